@@ -1,0 +1,64 @@
+//! Kinematics and rigid-body dynamics of one serial arm, for coop's agents, the
+//! simulator and the `arm-model` inspection tool.
+//!
+//! # Layout
+//! - [`model`]: the arm as a chain of joints and bodies ([`ArmModel`]); every loader
+//!   produces it.
+//! - [`dh`]: loads a Denavit–Hartenberg table (standard or modified) from TOML.
+//! - [`urdf`]: loads a base→tip chain from URDF, lumping fixed and off-chain links.
+//! - [`inertia`]: one body's inertial parameters, transforming and lumping them.
+//! - [`ArmDynamics`] (in `dynamics`): the per-cycle workspace. Its `update(q, q̇)`
+//!   runs forward kinematics and the Jacobian (`kinematics`), CRBA for M and g
+//!   (`crba`), RNEA for c and J̇q̇ (`rnea`) and the task-space terms Λ, μ
+//!   (`task_space`), all in the world frame and without allocating.
+//! - [`error`]: load errors that name file and field; per-cycle input errors.
+//!
+//! Conventions (see `docs/conventions.md`): SI units; twists [v; ω] and wrenches
+//! [f; m], linear part first; world-frame axes; the tip origin as reference point;
+//! gravity (0, 0, −9.81) m/s² unless set.
+
+pub mod crba;
+pub mod dh;
+mod dynamics;
+pub mod error;
+pub mod inertia;
+mod kinematics;
+pub mod model;
+mod rnea;
+mod task_space;
+pub mod urdf;
+
+pub use dh::{load_dh_file, parse_dh};
+pub use dynamics::{ArmDynamics, SINGULAR_CONDITION, STANDARD_GRAVITY, TaskSpace};
+pub use error::{LoadError, SingularJacobian, StateError};
+pub use inertia::RigidInertia;
+pub use model::{ArmModel, Joint, JointKind, JointLimits};
+pub use urdf::{load_urdf_file, parse_urdf};
+
+use nalgebra::{Matrix3, Vector3};
+
+/// The skew-symmetric matrix S(r) with S(r) f = r × f (`paper-notes.md` erratum 2:
+/// the paper's eq. (7) prints x and z swapped).
+pub fn skew(r: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -r.z, r.y, r.z, 0.0, -r.x, -r.y, r.x, 0.0)
+}
+
+/// Loads an arm from a file by extension: `.urdf` needs `tip` (and optionally `base`);
+/// anything else is read as a DH TOML table.
+pub fn load_arm(
+    path: impl AsRef<std::path::Path>,
+    base: Option<&str>,
+    tip: Option<&str>,
+) -> Result<ArmModel, LoadError> {
+    let path = path.as_ref();
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
+        let tip = tip.ok_or_else(|| LoadError::Invalid {
+            file: path.to_path_buf(),
+            field: "tip".into(),
+            reason: "a URDF arm needs the name of its tip link".into(),
+        })?;
+        load_urdf_file(path, base, tip)
+    } else {
+        load_dh_file(path)
+    }
+}

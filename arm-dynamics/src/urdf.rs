@@ -1,0 +1,297 @@
+//! Loading an arm from a URDF file (parsed by `urdf-rs`), between a base and a tip link.
+//!
+//! Bodies are the links moved by the chain's movable joints. Every other link below
+//! the base is lumped into the moving body it rides on: links on fixed joints (a
+//! flange, a hand, links hanging beyond the tip) and whole branches off the chain,
+//! whose movable joints (gripper fingers) are locked at zero. Links that do not move
+//! (the base and what is fixed to it) carry no dynamics and are dropped.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use nalgebra::{Isometry3, Matrix3, Unit, Vector3};
+use urdf_rs::JointType;
+
+use crate::dh::pose_from_xyz_rpy;
+use crate::error::LoadError;
+use crate::inertia::RigidInertia;
+use crate::model::{ArmModel, Joint, JointKind, JointLimits};
+
+/// Reads a URDF file and extracts the chain `base` → `tip`. Without `base`, the
+/// tree's root link is the base.
+pub fn load_urdf_file(
+    path: impl AsRef<Path>,
+    base: Option<&str>,
+    tip: &str,
+) -> Result<ArmModel, LoadError> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|e| LoadError::Io {
+        file: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    parse_urdf(&text, path, base, tip)
+}
+
+/// Where a link sits: on which moving body (`None`: the fixed base), and its pose in
+/// that body's frame.
+type Placement = (Option<usize>, Isometry3<f64>);
+
+/// Parses URDF text; `path` is only used in error messages.
+pub fn parse_urdf(
+    text: &str,
+    path: &Path,
+    base: Option<&str>,
+    tip: &str,
+) -> Result<ArmModel, LoadError> {
+    let file = || path.to_path_buf();
+    let robot = urdf_rs::read_from_string(text).map_err(|e| LoadError::Parse {
+        file: file(),
+        reason: format!("not a valid URDF: {e}").replace('\n', " "),
+    })?;
+    let link_index: HashMap<&str, usize> = robot
+        .links
+        .iter()
+        .enumerate()
+        .map(|(i, l)| (l.name.as_str(), i))
+        .collect();
+    let unknown = |link: &str| LoadError::UnknownLink {
+        file: file(),
+        link: link.to_string(),
+        known: robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+    };
+    // The joint that has each link as its child.
+    let mut parent_joint: HashMap<&str, usize> = HashMap::new();
+    for (j, joint) in robot.joints.iter().enumerate() {
+        for name in [&joint.parent.link, &joint.child.link] {
+            if !link_index.contains_key(name.as_str()) {
+                return Err(LoadError::Invalid {
+                    file: file(),
+                    field: format!("joint `{}`", joint.name),
+                    reason: format!("refers to link `{name}`, which is not defined"),
+                });
+            }
+        }
+        if parent_joint.insert(joint.child.link.as_str(), j).is_some() {
+            return Err(LoadError::Invalid {
+                file: file(),
+                field: format!("link `{}`", joint.child.link),
+                reason: "is the child of more than one joint".into(),
+            });
+        }
+    }
+    let base = match base {
+        Some(b) => {
+            if !link_index.contains_key(b) {
+                return Err(unknown(b));
+            }
+            b
+        }
+        None => {
+            let roots: Vec<&str> = robot
+                .links
+                .iter()
+                .map(|l| l.name.as_str())
+                .filter(|n| !parent_joint.contains_key(n))
+                .collect();
+            match roots.as_slice() {
+                [one] => *one,
+                _ => {
+                    return Err(LoadError::Invalid {
+                        file: file(),
+                        field: "robot".into(),
+                        reason: format!(
+                            "has {} root links ({}); name the base link",
+                            roots.len(),
+                            roots.join(", ")
+                        ),
+                    });
+                }
+            }
+        }
+    };
+    if !link_index.contains_key(tip) {
+        return Err(unknown(tip));
+    }
+
+    // Joints from base down to tip.
+    let mut path_joints = Vec::new();
+    let mut link = tip;
+    while link != base {
+        let Some(&j) = parent_joint.get(link) else {
+            return Err(LoadError::NotAChain {
+                file: file(),
+                base: base.to_string(),
+                tip: tip.to_string(),
+            });
+        };
+        path_joints.push(j);
+        link = robot.joints[j].parent.link.as_str();
+    }
+    path_joints.reverse();
+
+    let mut placement: HashMap<&str, Placement> = HashMap::new();
+    placement.insert(base, (None, Isometry3::identity()));
+    let mut joints = Vec::new();
+    let mut owner: Option<usize> = None;
+    let mut pending = Isometry3::identity();
+    for &j in &path_joints {
+        let uj = &robot.joints[j];
+        let origin = pose_from_xyz_rpy(uj.origin.xyz.0, uj.origin.rpy.0);
+        let kind = match uj.joint_type {
+            JointType::Fixed => None,
+            JointType::Revolute | JointType::Continuous => Some(JointKind::Revolute),
+            JointType::Prismatic => Some(JointKind::Prismatic),
+            ref other => {
+                return Err(LoadError::Invalid {
+                    file: file(),
+                    field: format!("joint `{}`.type", uj.name),
+                    reason: format!("{other:?} joints cannot be part of a serial arm"),
+                });
+            }
+        };
+        match kind {
+            None => pending *= origin,
+            Some(kind) => {
+                joints.push(movable_joint(uj, kind, pending * origin, path)?);
+                owner = Some(joints.len() - 1);
+                pending = Isometry3::identity();
+            }
+        }
+        placement.insert(uj.child.link.as_str(), (owner, pending));
+    }
+    if joints.is_empty() {
+        return Err(LoadError::Invalid {
+            file: file(),
+            field: format!("chain {base} → {tip}"),
+            reason: "has no movable joint".into(),
+        });
+    }
+    let tip_pose = pending;
+
+    // Every other link below the base rides on the body of its nearest placed ancestor.
+    let mut bodies = vec![RigidInertia::zero(); joints.len()];
+    for l in &robot.links {
+        let Some((body, pose)) = place(l.name.as_str(), &robot, &parent_joint, &mut placement)
+        else {
+            continue; // not below the base
+        };
+        let Some(body) = body else { continue }; // fixed to the base
+        let i = &l.inertial;
+        let local = RigidInertia {
+            mass: i.mass.value,
+            com: Vector3::zeros(),
+            inertia: Matrix3::new(
+                i.inertia.ixx,
+                i.inertia.ixy,
+                i.inertia.ixz,
+                i.inertia.ixy,
+                i.inertia.iyy,
+                i.inertia.iyz,
+                i.inertia.ixz,
+                i.inertia.iyz,
+                i.inertia.izz,
+            ),
+        };
+        if let Some(reason) = local.physical_error() {
+            return Err(LoadError::Invalid {
+                file: file(),
+                field: format!("link `{}`.inertial", l.name),
+                reason,
+            });
+        }
+        let frame = pose * pose_from_xyz_rpy(i.origin.xyz.0, i.origin.rpy.0);
+        bodies[body] = bodies[body].combined(&local.transformed(&frame));
+    }
+    Ok(ArmModel {
+        name: robot.name.clone(),
+        joints,
+        bodies,
+        tip: tip_pose,
+        base: Isometry3::identity(),
+    })
+}
+
+/// Finds (and memoises) where `link` rides, walking up to a placed ancestor; off-chain
+/// joints count at their zero position. `None` when the link is not below the base.
+fn place<'a>(
+    link: &'a str,
+    robot: &'a urdf_rs::Robot,
+    parent_joint: &HashMap<&'a str, usize>,
+    placement: &mut HashMap<&'a str, Placement>,
+) -> Option<Placement> {
+    if let Some(p) = placement.get(link) {
+        return Some(*p);
+    }
+    let j = &robot.joints[*parent_joint.get(link)?];
+    let (body, parent_pose) = place(j.parent.link.as_str(), robot, parent_joint, placement)?;
+    let p = (
+        body,
+        parent_pose * pose_from_xyz_rpy(j.origin.xyz.0, j.origin.rpy.0),
+    );
+    placement.insert(link, p);
+    Some(p)
+}
+
+fn movable_joint(
+    uj: &urdf_rs::Joint,
+    kind: JointKind,
+    origin: Isometry3<f64>,
+    path: &Path,
+) -> Result<Joint, LoadError> {
+    let invalid = |field: &str, reason: String| LoadError::Invalid {
+        file: path.to_path_buf(),
+        field: format!("joint `{}`.{field}", uj.name),
+        reason,
+    };
+    let axis = Vector3::from(uj.axis.xyz.0);
+    if !(axis.norm() > 1e-9) {
+        return Err(invalid("axis", "must be a non-zero vector".into()));
+    }
+    let lim = &uj.limit;
+    let continuous = uj.joint_type == JointType::Continuous;
+    let (lower, upper) = if continuous {
+        (f64::NEG_INFINITY, f64::INFINITY)
+    } else {
+        if lim.lower > lim.upper {
+            return Err(invalid(
+                "limit",
+                format!("lower {} is above upper {}", lim.lower, lim.upper),
+            ));
+        }
+        (lim.lower, lim.upper)
+    };
+    let effort = if lim.effort > 0.0 {
+        lim.effort
+    } else if continuous {
+        f64::INFINITY
+    } else {
+        return Err(invalid(
+            "limit.effort",
+            "must be positive (it bounds the joint torque)".into(),
+        ));
+    };
+    let velocity = if lim.velocity > 0.0 {
+        lim.velocity
+    } else {
+        f64::INFINITY
+    };
+    Ok(Joint {
+        name: uj.name.clone(),
+        kind,
+        origin,
+        axis: Unit::new_normalize(axis),
+        offset: 0.0,
+        limits: JointLimits {
+            lower,
+            upper,
+            velocity,
+            effort,
+        },
+        armature: 0.0,
+    })
+}
