@@ -83,7 +83,14 @@ impl ArmDynamics {
                 JointKind::Prismatic => Vector6::new(0.0, 0.0, 0.0, z.x, z.y, z.z),
             };
         }
-        let a_g = Vector6::new(0.0, 0.0, 0.0, -self.gravity.x, -self.gravity.y, -self.gravity.z);
+        let a_g = Vector6::new(
+            0.0,
+            0.0,
+            0.0,
+            -self.gravity.x,
+            -self.gravity.y,
+            -self.gravity.z,
+        );
         for j in 0..n {
             let f = s.composite[j].apply(&s.motion[j]);
             for i in 0..=j {

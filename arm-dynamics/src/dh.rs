@@ -198,7 +198,10 @@ fn build(file: DhFile, path: &Path) -> Result<ArmModel, LoadError> {
         reason,
     };
     if file.links.is_empty() {
-        return Err(invalid("links".into(), "an arm needs at least one link".into()));
+        return Err(invalid(
+            "links".into(),
+            "an arm needs at least one link".into(),
+        ));
     }
     let unit = file.angle_unit;
     let mut joints = Vec::with_capacity(file.links.len());
@@ -245,12 +248,14 @@ fn build(file: DhFile, path: &Path) -> Result<ArmModel, LoadError> {
         // origin: fixed placement before the joint motion; after: fixed part after it,
         // up to DH frame i (where the link's inertia is given).
         let (origin, after) = match (file.convention, kind) {
-            (DhConvention::Standard, JointKind::Revolute) => {
-                (previous_fixed, trans(0.0, 0.0, l.d) * trans(l.a, 0.0, 0.0) * rot_x(alpha))
-            }
-            (DhConvention::Standard, JointKind::Prismatic) => {
-                (previous_fixed * rot_z(theta), trans(l.a, 0.0, 0.0) * rot_x(alpha))
-            }
+            (DhConvention::Standard, JointKind::Revolute) => (
+                previous_fixed,
+                trans(0.0, 0.0, l.d) * trans(l.a, 0.0, 0.0) * rot_x(alpha),
+            ),
+            (DhConvention::Standard, JointKind::Prismatic) => (
+                previous_fixed * rot_z(theta),
+                trans(l.a, 0.0, 0.0) * rot_x(alpha),
+            ),
             (DhConvention::Modified, JointKind::Revolute) => (
                 rot_x(alpha) * trans(l.a, 0.0, 0.0) * trans(0.0, 0.0, l.d),
                 Isometry3::identity(),
@@ -340,11 +345,19 @@ inertia = { xx = 0.0, yy = 0.1, zz = 0.1 }
     #[test]
     fn bad_fields_are_named_with_the_file() {
         let bad = TWO_LINK.replacen("mass = 1.0", "mass = -1.0", 1);
-        let e = parse_dh(&bad, Path::new("arms/x.toml")).unwrap_err().to_string();
-        assert!(e.contains("arms/x.toml") && e.contains("links[0].inertia"), "{e}");
+        let e = parse_dh(&bad, Path::new("arms/x.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("arms/x.toml") && e.contains("links[0].inertia"),
+            "{e}"
+        );
         let bad = TWO_LINK.replacen("effort = 10.0", "effort = 0.0", 1);
         let e = parse_dh(&bad, Path::new("x.toml")).unwrap_err().to_string();
-        assert!(e.contains("links[0].effort") && e.contains("positive"), "{e}");
+        assert!(
+            e.contains("links[0].effort") && e.contains("positive"),
+            "{e}"
+        );
         let bad = TWO_LINK.replacen("lower = -3.0", "lower = 4.0", 1);
         let e = parse_dh(&bad, Path::new("x.toml")).unwrap_err().to_string();
         assert!(e.contains("links[0].lower"), "{e}");

@@ -63,7 +63,11 @@ impl RigidInertia {
     /// PUMA 560 link 1 does.)
     pub fn physical_error(&self) -> Option<String> {
         let values = [self.mass, self.com.x, self.com.y, self.com.z];
-        if values.iter().chain(self.inertia.iter()).any(|v| !v.is_finite()) {
+        if values
+            .iter()
+            .chain(self.inertia.iter())
+            .any(|v| !v.is_finite())
+        {
             return Some("mass, centre of mass and inertia must be finite".into());
         }
         if self.mass < 0.0 {
@@ -129,6 +133,10 @@ mod tests {
             com: Vector3::zeros(),
             inertia: Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -5.0)),
         };
-        assert!(b.physical_error().unwrap().contains("positive semi-definite"));
+        assert!(
+            b.physical_error()
+                .unwrap()
+                .contains("positive semi-definite")
+        );
     }
 }

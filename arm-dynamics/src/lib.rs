@@ -51,7 +51,10 @@ pub fn load_arm(
     tip: Option<&str>,
 ) -> Result<ArmModel, LoadError> {
     let path = path.as_ref();
-    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("urdf"))
+    {
         let tip = tip.ok_or_else(|| LoadError::Invalid {
             file: path.to_path_buf(),
             field: "tip".into(),

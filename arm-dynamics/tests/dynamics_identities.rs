@@ -15,13 +15,22 @@ fn rnea_equals_mass_matrix_times_qdd_plus_bias() {
     for model in test_arms() {
         let n = model.dof();
         for _ in 0..5 {
-            let (q, qd, qdd) = (random_q(&mut r, n, 2.0), random_q(&mut r, n, 1.5), random_q(&mut r, n, 3.0));
+            let (q, qd, qdd) = (
+                random_q(&mut r, n, 2.0),
+                random_q(&mut r, n, 1.5),
+                random_q(&mut r, n, 3.0),
+            );
             let mut arm = updated(&model, &q, &qd);
             let mut tau = vec![0.0; n];
             arm.inverse_dynamics(&qdd, &mut tau).unwrap();
-            let expected = arm.mass_matrix() * dvec(&qdd) + arm.coriolis_torques() + arm.gravity_torques();
+            let expected =
+                arm.mass_matrix() * dvec(&qdd) + arm.coriolis_torques() + arm.gravity_torques();
             let err = max_abs((dvec(&tau) - &expected).iter().copied());
-            assert!(err < 1e-10 * (1.0 + max_abs(expected.iter().copied())), "{}: {err}", model.name);
+            assert!(
+                err < 1e-10 * (1.0 + max_abs(expected.iter().copied())),
+                "{}: {err}",
+                model.name
+            );
         }
     }
 }
@@ -37,7 +46,11 @@ fn gravity_from_composites_matches_rnea_at_rest() {
         arm.inverse_dynamics(&vec![0.0; n], &mut tau).unwrap();
         let err = max_abs((dvec(&tau) - arm.gravity_torques()).iter().copied());
         assert!(err < 1e-10, "{}: {err}", model.name);
-        assert!(arm.coriolis_torques().norm() == 0.0, "{}: c at rest", model.name);
+        assert!(
+            arm.coriolis_torques().norm() == 0.0,
+            "{}: c at rest",
+            model.name
+        );
     }
 }
 
@@ -65,7 +78,9 @@ fn coriolis_matrix(model: &arm_dynamics::ArmModel, q: &[f64], qd: &[f64]) -> DMa
             let mut e = vec![0.0; n];
             e[i] = 1.0;
             let plus = updated(model, &shifted(q, &e, h), qd).mass_matrix().clone();
-            let minus = updated(model, &shifted(q, &e, -h), qd).mass_matrix().clone();
+            let minus = updated(model, &shifted(q, &e, -h), qd)
+                .mass_matrix()
+                .clone();
             (plus - minus) / (2.0 * h)
         })
         .collect();
@@ -94,7 +109,11 @@ fn coriolis_vector_matches_christoffel_matrix_and_mdot_minus_2c_is_skew() {
         assert!(err < 1e-6 * scale, "{}: C q̇ vs c: {err}", model.name);
         let n_mat = &mdot - &c * 2.0;
         let skew_err = max_abs((&n_mat + n_mat.transpose()).iter().copied());
-        assert!(skew_err < 1e-6 * (1.0 + max_abs(mdot.iter().copied())), "{}: {skew_err}", model.name);
+        assert!(
+            skew_err < 1e-6 * (1.0 + max_abs(mdot.iter().copied())),
+            "{}: {skew_err}",
+            model.name
+        );
     }
 }
 
@@ -114,8 +133,16 @@ fn jacobian_and_jdot_qdot_match_finite_differences_of_forward_kinematics() {
             let lin = (plus.translation.vector - minus.translation.vector) / (2.0 * h);
             let ang = (plus.rotation * minus.rotation.inverse()).scaled_axis() / (2.0 * h);
             let col = arm.jacobian().column(i);
-            assert!((col.fixed_rows::<3>(0) - lin).norm() < 1e-7, "{} linear column {i}", model.name);
-            assert!((col.fixed_rows::<3>(3) - ang).norm() < 1e-7, "{} angular column {i}", model.name);
+            assert!(
+                (col.fixed_rows::<3>(0) - lin).norm() < 1e-7,
+                "{} linear column {i}",
+                model.name
+            );
+            assert!(
+                (col.fixed_rows::<3>(3) - ang).norm() < 1e-7,
+                "{} angular column {i}",
+                model.name
+            );
         }
         // d/dt (J q̇) along q(t) = q + t q̇ at constant q̇.
         let jp = updated(&model, &shifted(&q, &qd, h), &qd);
@@ -123,7 +150,11 @@ fn jacobian_and_jdot_qdot_match_finite_differences_of_forward_kinematics() {
         let fd = (jp.jacobian() * dvec(&qd) - jm.jacobian() * dvec(&qd)) / (2.0 * h);
         assert!((fd - arm.jdot_qdot()).norm() < 1e-6, "{} J̇q̇", model.name);
         assert!((arm.jacobian() * dvec(&qd) - arm.tip_twist()).norm() < 1e-14);
-        assert!((arm.tip_pose().to_homogeneous() - model.forward_kinematics(&q).to_homogeneous()).norm() < 1e-12);
+        assert!(
+            (arm.tip_pose().to_homogeneous() - model.forward_kinematics(&q).to_homogeneous())
+                .norm()
+                < 1e-12
+        );
     }
 }
 
@@ -139,11 +170,16 @@ fn task_space_model_reproduces_forward_dynamics() {
         let mut tau = vec![0.0; n];
         arm.joint_torques(&d, None, &mut tau);
         let mut qdd = vec![0.0; n];
-        arm.forward_dynamics(&tau, &Vector6::zeros(), &mut qdd).unwrap();
+        arm.forward_dynamics(&tau, &Vector6::zeros(), &mut qdd)
+            .unwrap();
         let vdot = arm.jacobian() * dvec(&qdd) + arm.jdot_qdot();
         let ts = *arm.task_space().unwrap();
         let err = (ts.lambda * vdot + ts.mu - d).norm();
-        assert!(err < 1e-8 * (1.0 + d.norm() + ts.mu.norm()), "{}: {err}", model.name);
+        assert!(
+            err < 1e-8 * (1.0 + d.norm() + ts.mu.norm()),
+            "{}: {err}",
+            model.name
+        );
         let sym = (ts.lambda - ts.lambda.transpose()).norm();
         assert!(sym < 1e-9 * ts.lambda.norm(), "{}", model.name);
     }
@@ -162,12 +198,21 @@ fn null_space_torque_does_not_move_the_tip_of_a_redundant_arm() {
         let (mut t_plain, mut t_null) = (vec![0.0; n], vec![0.0; n]);
         arm.joint_torques(&d, None, &mut t_plain);
         arm.joint_torques(&d, Some(&tau0), &mut t_null);
-        assert!((dvec(&t_plain) - dvec(&t_null)).norm() > 1e-3, "null-space torque is not zero");
+        assert!(
+            (dvec(&t_plain) - dvec(&t_null)).norm() > 1e-3,
+            "null-space torque is not zero"
+        );
         let (mut a1, mut a2) = (vec![0.0; n], vec![0.0; n]);
-        arm.forward_dynamics(&t_plain, &Vector6::zeros(), &mut a1).unwrap();
-        arm.forward_dynamics(&t_null, &Vector6::zeros(), &mut a2).unwrap();
+        arm.forward_dynamics(&t_plain, &Vector6::zeros(), &mut a1)
+            .unwrap();
+        arm.forward_dynamics(&t_null, &Vector6::zeros(), &mut a2)
+            .unwrap();
         let dv = arm.jacobian() * (dvec(&a1) - dvec(&a2));
-        assert!(dv.norm() < 1e-9, "tip acceleration changed by {}", dv.norm());
+        assert!(
+            dv.norm() < 1e-9,
+            "tip acceleration changed by {}",
+            dv.norm()
+        );
     }
 }
 
@@ -178,7 +223,10 @@ fn contact_wrench_enters_as_jacobian_transpose() {
     let q = [0.3, -1.2, 1.4, -0.5, 1.2, 0.2];
     let mut arm = updated(&model, &q, &[0.0; 6]);
     let h = Vector6::new(5.0, -3.0, 10.0, 0.5, 0.2, -0.1);
-    let tau: Vec<f64> = (arm.gravity_torques() - arm.jacobian().transpose() * h).iter().copied().collect();
+    let tau: Vec<f64> = (arm.gravity_torques() - arm.jacobian().transpose() * h)
+        .iter()
+        .copied()
+        .collect();
     let mut qdd = vec![0.0; 6];
     arm.forward_dynamics(&tau, &h, &mut qdd).unwrap();
     assert!(max_abs(qdd.iter().copied()) < 1e-10);
@@ -193,7 +241,11 @@ fn singular_configurations_are_reported_not_panicked() {
     // Fewer than six joints can never span the task space.
     let mut r = rng(9);
     let planar = random_arm(&mut r, 3, false);
-    assert!(updated(&planar, &[0.1, 0.2, 0.3], &[0.0; 3]).task_space().is_err());
+    assert!(
+        updated(&planar, &[0.1, 0.2, 0.3], &[0.0; 3])
+            .task_space()
+            .is_err()
+    );
     // Away from the singularity Λ exists.
     let arm = updated(&ur5(), &[0.2, -1.0, 1.2, 0.3, 0.8, 0.4], &[0.0; 6]);
     assert!(arm.task_space().is_ok());
@@ -206,12 +258,40 @@ fn bad_joint_states_are_refused_and_change_nothing() {
     let before = arm.mass_matrix().clone();
     assert_eq!(
         arm.update(&[0.0; 5], &[0.0; 6]),
-        Err(StateError::WrongSize { what: "q", expected: 6, got: 5 })
+        Err(StateError::WrongSize {
+            what: "q",
+            expected: 6,
+            got: 5
+        })
     );
-    let err = arm.update(&[0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0], &[0.0; 6]).unwrap_err();
-    assert!(matches!(err, StateError::NotFinite { what: "q", index: 2, .. }), "{err}");
-    let err = arm.update(&[0.0; 6], &[0.0, 0.0, 0.0, 0.0, 0.0, f64::INFINITY]).unwrap_err();
-    assert!(matches!(err, StateError::NotFinite { what: "qd", index: 5, .. }), "{err}");
+    let err = arm
+        .update(&[0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0], &[0.0; 6])
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            StateError::NotFinite {
+                what: "q",
+                index: 2,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let err = arm
+        .update(&[0.0; 6], &[0.0, 0.0, 0.0, 0.0, 0.0, f64::INFINITY])
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            StateError::NotFinite {
+                what: "qd",
+                index: 5,
+                ..
+            }
+        ),
+        "{err}"
+    );
     assert_eq!(arm.mass_matrix(), &before);
     let mut tau = [0.0; 6];
     assert!(arm.inverse_dynamics(&[0.0; 7], &mut tau).is_err());

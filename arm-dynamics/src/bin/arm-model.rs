@@ -17,7 +17,10 @@ use nalgebra::{DMatrix, Matrix3};
 use serde_json::{Value, json};
 
 #[derive(Parser, Debug)]
-#[command(name = "arm-model", about = "Inspect an arm model: pose, J, M, g, c, Λ at one joint state")]
+#[command(
+    name = "arm-model",
+    about = "Inspect an arm model: pose, J, M, g, c, Λ at one joint state"
+)]
 #[command(group(ArgGroup::new("source").required(true).args(["urdf", "arm"])))]
 struct Cli {
     /// URDF file of the arm (needs --tip).
@@ -52,8 +55,16 @@ fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
         Err(e) => {
+            // clap spreads one error over several lines before its usage block;
+            // fold them into one.
             let text = e.to_string();
-            let line = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("bad arguments");
+            let line = text
+                .lines()
+                .map(str::trim)
+                .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more"))
+                .filter(|l| !l.is_empty())
+                .collect::<Vec<_>>()
+                .join(" ");
             eprintln!("arm-model: {}", line.trim_start_matches("error: "));
             return ExitCode::from(2);
         }
@@ -72,7 +83,11 @@ fn main() -> ExitCode {
 
 fn run(cli: &Cli) -> Result<String, String> {
     let model: ArmModel = match (&cli.urdf, &cli.arm) {
-        (Some(f), _) => load_urdf_file(f, cli.base.as_deref(), cli.tip.as_deref().unwrap_or_default()),
+        (Some(f), _) => load_urdf_file(
+            f,
+            cli.base.as_deref(),
+            cli.tip.as_deref().unwrap_or_default(),
+        ),
         (None, Some(f)) => {
             if cli.tip.is_some() || cli.base.is_some() {
                 return Err("--tip and --base apply to --urdf only".into());
@@ -159,7 +174,12 @@ fn report_text(arm: &ArmDynamics) -> String {
     let pose = arm.tip_pose();
     let r: Matrix3<f64> = *pose.rotation.to_rotation_matrix().matrix();
     let p = pose.translation.vector;
-    let vector = |v: &[f64]| v.iter().map(|x| format!("{x:>11.5}")).collect::<Vec<_>>().join(" ");
+    let vector = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:>11.5}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
     let mut s = format!(
         "{} ({} joints), gravity (0, 0, -9.81) m/s² in the base frame\n\n",
         arm.model().name,
@@ -175,7 +195,10 @@ fn report_text(arm: &ArmDynamics) -> String {
         &DMatrix::from_iterator(6, arm.dof(), arm.jacobian().iter().copied()),
     );
     s += &matrix_text("\nmass matrix M [kg·m²]", arm.mass_matrix());
-    s += &format!("\ngravity torques g [N·m]\n  {}\n", vector(arm.gravity_torques().as_slice()));
+    s += &format!(
+        "\ngravity torques g [N·m]\n  {}\n",
+        vector(arm.gravity_torques().as_slice())
+    );
     s += &format!(
         "\ncoriolis torques c [N·m]\n  {}\n",
         vector(arm.coriolis_torques().as_slice())

@@ -53,7 +53,9 @@ pub fn body(rng: &mut ChaCha8Rng) -> RigidInertia {
     RigidInertia {
         mass: rng.random_range(0.3..5.0),
         com: vec3(rng, 0.2),
-        inertia: r.matrix() * Matrix3::from_diagonal(&Vector3::new(a, b, c)) * r.matrix().transpose(),
+        inertia: r.matrix()
+            * Matrix3::from_diagonal(&Vector3::new(a, b, c))
+            * r.matrix().transpose(),
     }
 }
 
@@ -72,7 +74,11 @@ pub fn random_arm(rng: &mut ChaCha8Rng, n: usize, prismatic: bool) -> ArmModel {
             axis: Unit::new_normalize(vec3(rng, 1.0) + Vector3::new(0.0, 0.0, 0.1)),
             offset: rng.random_range(-0.5..0.5),
             limits: JointLimits::unbounded(),
-            armature: if i % 2 == 0 { rng.random_range(0.0..0.1) } else { 0.0 },
+            armature: if i % 2 == 0 {
+                rng.random_range(0.0..0.1)
+            } else {
+                0.0
+            },
         })
         .collect();
     ArmModel {
