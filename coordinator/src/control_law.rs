@@ -1,0 +1,260 @@
+//! The dynamic force/motion control law: the linear action α (eq. 34) on the
+//! decoupled system ẏ = α (eq. 33), obtained by the nonlinear decoupling action d
+//! (eq. 32). Per cycle: arm inputs and the reference in, one task-space command d_i
+//! per arm out; the agents apply τ_i = J_iᵀ d_i (eq. 38). No allocation after `new`.
+
+use nalgebra::{Isometry3, UnitQuaternion, Vector3, Vector6};
+
+use crate::config::{ConfigError, ControllerConfig, Formulation};
+use crate::cooperative_state::CooperativeState;
+use crate::grasp::Grasp;
+use crate::input::ArmInput;
+use crate::orientation::orientation_error;
+use crate::rpy::RpyWorkspace;
+
+/// The desired motion of the object and the desired internal wrenches at one instant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reference {
+    /// Desired absolute position p_ad, world frame, m.
+    pub position: Vector3<f64>,
+    /// Desired absolute attitude R_ad.
+    pub orientation: UnitQuaternion<f64>,
+    /// Desired absolute twist v_ad, world frame.
+    pub twist: Vector6<f64>,
+    /// Desired absolute acceleration v̇_ad, world frame.
+    pub acceleration: Vector6<f64>,
+    /// Desired internal wrenches ᵃh_rd in the object frame, one per pair (K−1).
+    pub internal: Vec<Vector6<f64>>,
+}
+
+impl Reference {
+    /// Hold a pose with the given internal wrenches.
+    pub fn hold(pose: &Isometry3<f64>, internal: Vec<Vector6<f64>>) -> Self {
+        Self {
+            position: pose.translation.vector,
+            orientation: pose.rotation,
+            twist: Vector6::zeros(),
+            acceleration: Vector6::zeros(),
+            internal,
+        }
+    }
+}
+
+/// Why a control step produced no commands. The previous commands stay available.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControlError {
+    /// Not one input per arm.
+    #[error("expected {expected} arm inputs, got {got}")]
+    WrongArmCount {
+        /// K.
+        expected: usize,
+        /// Inputs given.
+        got: usize,
+    },
+    /// The reference has the wrong number of internal wrenches.
+    #[error("reference has {got} internal wrenches, expected {expected} (one per pair)")]
+    WrongPairCount {
+        /// K − 1.
+        expected: usize,
+        /// Wrenches given.
+        got: usize,
+    },
+    /// NaN or ∞ in an arm's input.
+    #[error("arm {arm}: {field} is not finite")]
+    NonFiniteInput {
+        /// Zero-based arm index.
+        arm: usize,
+        /// Offending field.
+        field: &'static str,
+    },
+    /// NaN or ∞ in the reference.
+    #[error("reference is not finite")]
+    NonFiniteReference,
+    /// The command came out non-finite (it is withheld, never sent to a torque).
+    #[error("command for arm {arm} is not finite")]
+    NonFiniteCommand {
+        /// Zero-based arm index.
+        arm: usize,
+    },
+    /// Roll–pitch–yaw formulation at its singularity (pitch = ±π/2).
+    #[error("arm {arm}: roll–pitch–yaw coordinates are singular (pitch {pitch:.4} rad)")]
+    RpySingular {
+        /// Zero-based arm index.
+        arm: usize,
+        /// The arm's pitch angle.
+        pitch: f64,
+    },
+}
+
+/// The coordinator's control law for K arms.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    config: ControllerConfig,
+    gains: [Vector6<f64>; 4],
+    state: CooperativeState,
+    e_a: Vector6<f64>,
+    alpha: Vec<Vector6<f64>>,
+    z: Vec<Vector6<f64>>,
+    accel: Vec<Vector6<f64>>,
+    commands: Vec<Vector6<f64>>,
+    rpy: RpyWorkspace,
+}
+
+impl Controller {
+    /// A controller for arms grasping the object at `grasp_offsets` (ᵒT_g_i, one per arm).
+    pub fn new(
+        config: ControllerConfig,
+        grasp_offsets: Vec<Isometry3<f64>>,
+    ) -> Result<Self, ConfigError> {
+        let k = grasp_offsets.len();
+        let inverse = config.right_inverse(k)?;
+        let grasp = Grasp::new(k, config.topology, inverse).map_err(|e| ConfigError {
+            field: "arms".into(),
+            reason: e.to_string(),
+        })?;
+        let z = vec![Vector6::zeros(); k];
+        Ok(Self {
+            gains: config.gains.vectors(),
+            config,
+            state: CooperativeState::new(grasp, grasp_offsets),
+            e_a: Vector6::zeros(),
+            alpha: z.clone(),
+            z: z.clone(),
+            accel: z.clone(),
+            commands: z,
+            rpy: RpyWorkspace::new(k),
+        })
+    }
+
+    /// Number of arms K.
+    pub fn arms(&self) -> usize {
+        self.commands.len()
+    }
+
+    /// One control cycle: updates the cooperative state, computes α (eq. 34) and the
+    /// commands d_i (eq. 32). On error nothing is changed.
+    pub fn step(
+        &mut self,
+        arms: &[ArmInput],
+        reference: &Reference,
+    ) -> Result<&[Vector6<f64>], ControlError> {
+        let k = self.arms();
+        if arms.len() != k {
+            return Err(ControlError::WrongArmCount {
+                expected: k,
+                got: arms.len(),
+            });
+        }
+        if reference.internal.len() != k - 1 {
+            return Err(ControlError::WrongPairCount {
+                expected: k - 1,
+                got: reference.internal.len(),
+            });
+        }
+        for (i, a) in arms.iter().enumerate() {
+            if let Some(field) = a.first_non_finite() {
+                return Err(ControlError::NonFiniteInput { arm: i, field });
+            }
+        }
+        let finite = reference.position.iter().all(|v| v.is_finite())
+            && reference.orientation.coords.iter().all(|v| v.is_finite())
+            && reference
+                .twist
+                .iter()
+                .chain(reference.acceleration.iter())
+                .all(|v| v.is_finite())
+            && reference
+                .internal
+                .iter()
+                .all(|h| h.iter().all(|v| v.is_finite()));
+        if !finite {
+            return Err(ControlError::NonFiniteReference);
+        }
+        if self.config.formulation == Formulation::RollPitchYaw {
+            self.rpy.check(arms)?;
+        }
+        self.state.update(arms);
+        self.linear_action(reference);
+        // z = α − Ṫ v (eq. 32's bracket).
+        for b in 0..k {
+            self.z[b] = self.alpha[b];
+            if self.config.velocity_product_compensation {
+                self.z[b] -= self.state.tdot_v()[b];
+            }
+        }
+        let mut cmd = std::mem::take(&mut self.commands);
+        let result = match self.config.formulation {
+            Formulation::Twist => {
+                // eq. (32) with E = I: d = Λ T⁻¹ (α − Ṫv) + μ − h̃.
+                self.state.apply_t_inverse(&self.z, &mut self.accel);
+                for (i, a) in arms.iter().enumerate() {
+                    cmd[i] = a.lambda * self.accel[i] + a.mu - a.wrench;
+                }
+                Ok(())
+            }
+            Formulation::RollPitchYaw => self.rpy.decouple(
+                &mut self.state,
+                arms,
+                &self.z,
+                self.config.velocity_product_compensation,
+                &mut cmd,
+            ),
+        };
+        let bad = cmd.iter().position(|d| d.iter().any(|v| !v.is_finite()));
+        if let Some(arm) = bad.filter(|_| result.is_ok()) {
+            // Keep the last good commands.
+            let _ = std::mem::replace(&mut self.commands, cmd);
+            return Err(ControlError::NonFiniteCommand { arm });
+        }
+        self.commands = cmd;
+        result.map(|_| self.commands.as_slice())
+    }
+
+    /// α of eq. (34): absolute tracking with K_p, K_v; internal impedance with M, D.
+    fn linear_action(&mut self, reference: &Reference) {
+        let [kp, kv, m, d] = &self.gains;
+        let pose = self.state.absolute_pose();
+        let e_p = reference.position - pose.translation.vector;
+        let e_o = orientation_error(
+            self.config.orientation_error,
+            &pose.rotation,
+            &reference.orientation,
+        );
+        self.e_a = Vector6::new(e_p.x, e_p.y, e_p.z, e_o.x, e_o.y, e_o.z);
+        let v_a = self.state.v_a();
+        self.alpha[0] = reference.acceleration
+            + kv.component_mul(&(reference.twist - v_a))
+            + kp.component_mul(&self.e_a);
+        let y = self.state.y();
+        let h_r = self.state.h_r_object();
+        for p in 0..self.arms() - 1 {
+            let force_error = reference.internal[p] - h_r[p];
+            self.alpha[p + 1] = -(force_error + d.component_mul(&y[p + 1])).component_div(m);
+        }
+    }
+
+    /// Commands d_i of the last successful step (world frame, at each end-effector).
+    pub fn commands(&self) -> &[Vector6<f64>] {
+        &self.commands
+    }
+    /// α of the last step, K blocks (absolute, then pairs).
+    pub fn alpha(&self) -> &[Vector6<f64>] {
+        &self.alpha
+    }
+    /// Absolute pose error e_a = [p_ad − p_a; e_O] (eq. 35) of the last step.
+    pub fn absolute_error(&self) -> &Vector6<f64> {
+        &self.e_a
+    }
+    /// The cooperative state of the last step.
+    pub fn state(&self) -> &CooperativeState {
+        &self.state
+    }
+    /// Mutable cooperative state (for T and T⁻¹ applications in tests and tools).
+    pub fn state_mut(&mut self) -> &mut CooperativeState {
+        &mut self.state
+    }
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+}
