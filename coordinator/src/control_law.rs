@@ -97,6 +97,8 @@ pub struct Controller {
     z: Vec<Vector6<f64>>,
     accel: Vec<Vector6<f64>>,
     commands: Vec<Vector6<f64>>,
+    /// Commands being computed; swapped into `commands` only when all are finite.
+    pending: Vec<Vector6<f64>>,
     rpy: RpyWorkspace,
 }
 
@@ -121,7 +123,8 @@ impl Controller {
             alpha: z.clone(),
             z: z.clone(),
             accel: z.clone(),
-            commands: z,
+            commands: z.clone(),
+            pending: z,
             rpy: RpyWorkspace::new(k),
         })
     }
@@ -132,7 +135,7 @@ impl Controller {
     }
 
     /// One control cycle: updates the cooperative state, computes α (eq. 34) and the
-    /// commands d_i (eq. 32). On error nothing is changed.
+    /// commands d_i (eq. 32). On error the last good commands are kept.
     pub fn step(
         &mut self,
         arms: &[ArmInput],
@@ -182,32 +185,26 @@ impl Controller {
                 self.z[b] -= self.state.tdot_v()[b];
             }
         }
-        let mut cmd = std::mem::take(&mut self.commands);
-        let result = match self.config.formulation {
+        let cmd = &mut self.pending;
+        match self.config.formulation {
             Formulation::Twist => {
                 // eq. (32) with E = I: d = Λ T⁻¹ (α − Ṫv) + μ − h̃.
                 self.state.apply_t_inverse(&self.z, &mut self.accel);
                 for (i, a) in arms.iter().enumerate() {
                     cmd[i] = a.lambda * self.accel[i] + a.mu - a.wrench;
                 }
-                Ok(())
             }
-            Formulation::RollPitchYaw => self.rpy.decouple(
-                &mut self.state,
-                arms,
-                &self.z,
-                self.config.velocity_product_compensation,
-                &mut cmd,
-            ),
-        };
-        let bad = cmd.iter().position(|d| d.iter().any(|v| !v.is_finite()));
-        if let Some(arm) = bad.filter(|_| result.is_ok()) {
-            // Keep the last good commands.
-            let _ = std::mem::replace(&mut self.commands, cmd);
+            Formulation::RollPitchYaw => {
+                let products = self.config.velocity_product_compensation;
+                self.rpy
+                    .decouple(&mut self.state, arms, &self.z, products, cmd)?;
+            }
+        }
+        if let Some(arm) = cmd.iter().position(|d| d.iter().any(|v| !v.is_finite())) {
             return Err(ControlError::NonFiniteCommand { arm });
         }
-        self.commands = cmd;
-        result.map(|_| self.commands.as_slice())
+        std::mem::swap(&mut self.commands, &mut self.pending);
+        Ok(&self.commands)
     }
 
     /// α of eq. (34): absolute tracking with K_p, K_v; internal impedance with M, D.
