@@ -61,12 +61,17 @@ impl TorqueOutput {
                 config.effort.len()
             )));
         }
-        if let Some((k, e)) = config.effort.iter().enumerate().find(|(_, e)| !(**e > 0.0)) {
+        if let Some((k, e)) = config
+            .effort
+            .iter()
+            .enumerate()
+            .find(|(_, e)| e.is_nan() || **e <= 0.0)
+        {
             return Err(TorqueError::Config(format!(
                 "effort[{k}] = {e} must be positive"
             )));
         }
-        if !(config.max_rate > 0.0) {
+        if config.max_rate.is_nan() || config.max_rate <= 0.0 {
             return Err(TorqueError::Config(format!(
                 "max_rate = {} must be positive",
                 config.max_rate

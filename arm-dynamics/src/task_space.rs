@@ -26,8 +26,10 @@ impl ArmDynamics {
         let chol = self.cholesky.as_ref().expect("factored in update");
         self.minv_jt.tr_copy_from(&self.jacobian);
         chol.solve_mut(&mut self.minv_jt);
-        let mut a = Matrix6::zeros();
-        self.jacobian.mul_to(&self.minv_jt, &mut a);
+        // A = J M⁻¹ Jᵀ, by hand: nalgebra's dynamic-size gemm packs into a heap buffer.
+        let (j, x) = (&self.jacobian, &self.minv_jt);
+        let a: Matrix6<f64> =
+            Matrix6::from_fn(|r, c| (0..j.ncols()).map(|k| j[(r, k)] * x[(k, c)]).sum());
         let singular = |condition| SingularJacobian {
             condition,
             limit: SINGULAR_CONDITION,
@@ -38,7 +40,7 @@ impl ArmDynamics {
         // (max/min pivot)² estimates the condition number of J M⁻¹ Jᵀ.
         let d = a_chol.l_dirty().diagonal();
         let condition = (d.max() / d.min()).powi(2);
-        if !(condition < SINGULAR_CONDITION) {
+        if condition.is_nan() || condition >= SINGULAR_CONDITION {
             return Err(singular(condition));
         }
         let lambda = a_chol.inverse();

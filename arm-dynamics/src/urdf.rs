@@ -249,7 +249,7 @@ fn movable_joint(
         reason,
     };
     let axis = Vector3::from(uj.axis.xyz.0);
-    if !(axis.norm() > 1e-9) {
+    if axis.norm().is_nan() || axis.norm() <= 1e-9 {
         return Err(invalid("axis", "must be a non-zero vector".into()));
     }
     let lim = &uj.limit;

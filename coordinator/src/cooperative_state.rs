@@ -97,12 +97,12 @@ impl CooperativeState {
         debug_assert_eq!(arms.len(), k);
         // Per-arm object estimates and grasp vectors r_i (object COM → end-effector i).
         let mut p_a = Vector3::zeros();
-        for i in 0..k {
-            let est = arms[i].pose * self.offsets[i].inverse();
+        for (i, arm) in arms.iter().enumerate() {
+            let est = arm.pose * self.offsets[i].inverse();
             self.object_estimates[i] = est;
             p_a += est.translation.vector * self.weights[i];
-            self.v[i] = arms[i].twist;
-            self.h[i] = arms[i].wrench;
+            self.v[i] = arm.twist;
+            self.h[i] = arm.wrench;
         }
         let (q_a, frame_rate) = self.mean_rotation();
         self.absolute_pose = Isometry3::from_parts(Translation3::from(p_a), q_a);
@@ -181,11 +181,11 @@ impl CooperativeState {
                 let mut s = Vector6::zeros();
                 let mut wdot_v = Vector6::zeros();
                 let mut gdot = Matrix6::zeros();
-                for i in 0..k {
-                    s += crate::grasp::w_apply(&r[i], &self.v[i]);
+                for (i, (ri, vi)) in r.iter().zip(&self.v).enumerate() {
+                    s += crate::grasp::w_apply(ri, vi);
                     let rd = rdot(i);
-                    wdot_v += stack(Vector3::zeros(), rd.cross(&lin(&self.v[i])));
-                    let (si, sdi) = (skew(&r[i]), skew(&rd));
+                    wdot_v += stack(Vector3::zeros(), rd.cross(&lin(vi)));
+                    let (si, sdi) = (skew(ri), skew(&rd));
                     // Ẇ_i W_iᵀ + W_i Ẇ_iᵀ with Ẇ_i = [0 0; S(ṙ_i) 0].
                     let mut b = Matrix6::zeros();
                     b.fixed_view_mut::<3, 3>(3, 0).copy_from(&sdi);

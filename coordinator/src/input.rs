@@ -1,5 +1,6 @@
 //! What the coordinator needs from each arm every cycle (world frame, SI units).
 
+use arm_dynamics::{ArmDynamics, SingularJacobian};
 use nalgebra::{Isometry3, Matrix6, Vector6};
 
 /// One arm's state as seen by the control law: its end-effector pose and twist, its
@@ -20,6 +21,22 @@ pub struct ArmInput {
 }
 
 impl ArmInput {
+    /// The input an arm with model state `arm` and measured wrench `wrench` reports;
+    /// fails where its Jacobian is singular (no Λ).
+    pub fn from_dynamics(
+        arm: &ArmDynamics,
+        wrench: Vector6<f64>,
+    ) -> Result<Self, SingularJacobian> {
+        let ts = arm.task_space()?;
+        Ok(Self {
+            pose: *arm.tip_pose(),
+            twist: *arm.tip_twist(),
+            lambda: ts.lambda,
+            mu: ts.mu,
+            wrench,
+        })
+    }
+
     /// Index and name of the first non-finite field, if any.
     pub fn first_non_finite(&self) -> Option<&'static str> {
         let t = self.pose.translation.vector;

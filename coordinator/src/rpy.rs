@@ -90,7 +90,6 @@ impl RpyWorkspace {
         velocity_products: bool,
         out: &mut [Vector6<f64>],
     ) -> Result<(), ControlError> {
-        let k = arms.len();
         for (i, a) in arms.iter().enumerate() {
             let (roll, pitch, yaw) = a.pose.rotation.euler_angles();
             let phi = Vector3::new(roll, pitch, yaw);
@@ -111,11 +110,12 @@ impl RpyWorkspace {
         }
         // Ṫ_x ẋ = Ṫ v + T Ė ẋ, so α − Ṫ_x ẋ = z − T Ė ẋ.
         state.apply_t(&self.e_dot_xdot, &mut self.t_e_dot_xdot);
-        for b in 0..k {
-            self.z[b] = z[b];
-            if velocity_products {
-                self.z[b] -= self.t_e_dot_xdot[b];
-            }
+        for ((zb, given), ted) in self.z.iter_mut().zip(z).zip(&self.t_e_dot_xdot) {
+            *zb = if velocity_products {
+                given - ted
+            } else {
+                *given
+            };
         }
         // T_x⁻¹ = E⁻¹ T⁻¹.
         state.apply_t_inverse(&self.z, &mut self.accel);

@@ -2,6 +2,8 @@
 //! the RPY path against the twist path, input validation, and the sign of the
 //! internal-force loop in a small closed-loop simulation.
 
+#![allow(clippy::needless_range_loop)] // block-indexed math reads clearer with indices
+
 use coordinator::{
     ArmInput, ControlError, Controller, ControllerConfig, Formulation, Gains, InverseKind,
     OrientationErrorKind, Reference, Topology,
