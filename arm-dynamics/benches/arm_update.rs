@@ -33,11 +33,10 @@ fn bench(c: &mut Criterion) {
     ] {
         let mut a = arm(file);
         let qd = vec![0.2; q.len()];
-        let mut step = 0.0;
+        let mut qq = q.clone();
         c.bench_function(&format!("arm update/{name}"), |b| {
             b.iter(|| {
-                step += 1e-6;
-                let qq: Vec<f64> = q.iter().map(|v| v + step).collect();
+                qq.iter_mut().for_each(|v| *v += 1e-9);
                 a.update(black_box(&qq), black_box(&qd)).unwrap();
                 black_box(a.task_space().is_ok())
             })

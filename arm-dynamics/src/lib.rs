@@ -65,3 +65,16 @@ pub fn load_arm(
         load_dh_file(path)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn skew_matrix_is_the_cross_product() {
+        // paper-notes erratum 2: the printed eq. (7) swaps x and z and fails this.
+        let (r, f) = (Vector3::new(0.3, -1.2, 2.0), Vector3::new(-0.7, 0.4, 1.1));
+        assert!((skew(&r) * f - r.cross(&f)).norm() < 1e-15);
+        assert_eq!(skew(&r).transpose(), -skew(&r));
+    }
+}
