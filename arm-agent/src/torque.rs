@@ -109,6 +109,19 @@ impl TorqueOutput {
         dt: f64,
         out: &mut [f64],
     ) -> Result<Saturation, TorqueError> {
+        self.compute_with_bias(arm, d, None, dt, out)
+    }
+
+    /// As [`Self::compute`], with a joint-space torque `bias` (e.g. g(q)) added before
+    /// the bounds.
+    pub fn compute_with_bias(
+        &mut self,
+        arm: &ArmDynamics,
+        d: &Vector6<f64>,
+        bias: Option<&[f64]>,
+        dt: f64,
+        out: &mut [f64],
+    ) -> Result<Saturation, TorqueError> {
         if let Some((index, &value)) = d.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(TorqueError::NonFiniteCommand { index, value });
         }
@@ -120,6 +133,9 @@ impl TorqueOutput {
             }
         }
         arm.joint_torques(d, redundant.then_some(self.tau0.as_slice()), out);
+        if let Some(b) = bias {
+            out.iter_mut().zip(b).for_each(|(t, b)| *t += b);
+        }
         Ok(self.limit(out, dt))
     }
 

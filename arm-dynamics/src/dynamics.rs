@@ -140,6 +140,20 @@ impl ArmDynamics {
         Ok(())
     }
 
+    /// As [`Self::update`] but without the task-space terms (Λ, μ are left as they
+    /// were): what a physics simulator needs for forward dynamics, and cheaper.
+    pub fn update_joint_space(&mut self, q: &[f64], qd: &[f64]) -> Result<(), StateError> {
+        let n = self.dof();
+        check_vector("q", q, n)?;
+        check_vector("qd", qd, n)?;
+        self.q.copy_from_slice(q);
+        self.qd.copy_from_slice(qd);
+        self.forward_kinematics();
+        self.composite_rigid_body();
+        self.velocity_products();
+        self.factor_mass_matrix()
+    }
+
     /// Joint positions of the last update.
     pub fn q(&self) -> &DVector<f64> {
         &self.q

@@ -11,6 +11,7 @@
 //!   runs forward kinematics and the Jacobian (`kinematics`), CRBA for M and g
 //!   (`crba`), RNEA for c and J̇q̇ (`rnea`) and the task-space terms Λ, μ
 //!   (`task_space`), all in the world frame and without allocating.
+//! - [`ik`]: damped-least-squares inverse kinematics (scenario set-up only).
 //! - [`error`]: load errors that name file and field; per-cycle input errors.
 //!
 //! Conventions (see `docs/conventions.md`): SI units; twists [v; ω] and wrenches
@@ -21,6 +22,7 @@ pub mod crba;
 pub mod dh;
 mod dynamics;
 pub mod error;
+pub mod ik;
 pub mod inertia;
 mod kinematics;
 pub mod model;
@@ -31,6 +33,7 @@ pub mod urdf;
 pub use dh::{load_dh_file, parse_dh};
 pub use dynamics::{ArmDynamics, SINGULAR_CONDITION, STANDARD_GRAVITY, TaskSpace};
 pub use error::{LoadError, SingularJacobian, StateError};
+pub use ik::{IkError, inverse_kinematics};
 pub use inertia::RigidInertia;
 pub use model::{ArmModel, Joint, JointKind, JointLimits};
 pub use urdf::{load_urdf_file, parse_urdf};

@@ -35,6 +35,26 @@ pub struct CooperativeState {
     tdot_v: Vec<Vector6<f64>>,
     scratch: Vec<Vector6<f64>>,
     r_buf: Vec<Vector3<f64>>,
+    /// Per-grasp compliance (1/stiffness, grasp-frame axes) for the deflection correction.
+    compliance: Option<Vec<Vector6<f64>>>,
+}
+
+/// The grasp frame implied by the end-effector pose and the spring wrench h̃ it feels:
+/// p_g = p_e + R C_t Rᵀ f, R_g = exp(R C_r Rᵀ m) R_e (C: compliance, R ≈ R_g ≈ R_e).
+fn deflected(
+    pose: &Isometry3<f64>,
+    wrench: &Vector6<f64>,
+    compliance: &Vector6<f64>,
+) -> Isometry3<f64> {
+    let r = pose.rotation;
+    let f_local = r.inverse() * lin(wrench);
+    let m_local = r.inverse() * ang(wrench);
+    let dp = r * f_local.component_mul(&compliance.fixed_rows::<3>(0));
+    let dth = r * m_local.component_mul(&compliance.fixed_rows::<3>(3));
+    Isometry3::from_parts(
+        Translation3::from(pose.translation.vector + dp),
+        UnitQuaternion::from_scaled_axis(dth) * r,
+    )
 }
 
 /// Rotates both 3-vector halves of a twist or wrench by `r`.
@@ -83,6 +103,7 @@ impl CooperativeState {
             tdot_v: z.clone(),
             scratch: z,
             r_buf: vec![Vector3::zeros(); k],
+            compliance: None,
         }
     }
 
@@ -98,7 +119,11 @@ impl CooperativeState {
         // Per-arm object estimates and grasp vectors r_i (object COM → end-effector i).
         let mut p_a = Vector3::zeros();
         for (i, arm) in arms.iter().enumerate() {
-            let est = arm.pose * self.offsets[i].inverse();
+            let grasp_frame = match &self.compliance {
+                Some(c) => deflected(&arm.pose, &arm.wrench, &c[i]),
+                None => arm.pose,
+            };
+            let est = grasp_frame * self.offsets[i].inverse();
             self.object_estimates[i] = est;
             p_a += est.translation.vector * self.weights[i];
             self.v[i] = arm.twist;
@@ -130,6 +155,17 @@ impl CooperativeState {
             *r = arms[i].pose.translation.vector - self.object_estimates[i].translation.vector;
         }
         self.grasp.set_vectors(&self.r_buf);
+    }
+
+    /// Corrects the object estimates for grasp deflection: with per-grasp stiffness
+    /// [k_x, k_y, k_z, k_rx, k_ry, k_rz] (grasp-frame axes), the grasp frame sits at
+    /// the end-effector displaced by K⁻¹ h̃ (quasi-static spring). `None` turns it off.
+    pub fn set_grasp_stiffness(&mut self, stiffness: Option<&[[f64; 6]]>) {
+        self.compliance = stiffness.map(|s| {
+            s.iter()
+                .map(|k| Vector6::from_fn(|r, _| 1.0 / k[r]))
+                .collect()
+        });
     }
 
     /// Weighted quaternion mean of the per-arm object attitudes and its exact rate of

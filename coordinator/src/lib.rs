@@ -14,6 +14,10 @@
 //! - [`rpy`]: the same law in roll–pitch–yaw coordinates with E(x) (eqs. 20–24).
 //! - [`config`]: gains and choices as read from scenario files, with validation.
 //! - [`input`]: what each arm reports to the coordinator every cycle.
+//! - [`trajectory`]: the task — desired absolute motion (waypoints, minimum-jerk
+//!   timing) and the desired internal wrenches over time.
+//! - [`core`]: the coordinator's I/O-free state machine around the control law:
+//!   state messages and time in, commands out.
 //!
 //! Data flow per cycle: `ArmInput` × K → [`CooperativeState::update`] → α →
 //! [`Controller::step`] → d_i × K, which the arm agents turn into τ_i = J_iᵀ d_i.
@@ -21,14 +25,18 @@
 pub mod config;
 pub mod control_law;
 pub mod cooperative_state;
+pub mod core;
 pub mod grasp;
 pub mod input;
 pub mod orientation;
 pub mod rpy;
+pub mod trajectory;
 
 pub use config::{ConfigError, ControllerConfig, Formulation, Gains, InverseKind};
 pub use control_law::{ControlError, Controller, Reference};
 pub use cooperative_state::CooperativeState;
+pub use core::{CoordinatorConfig, CoordinatorCore, StateRejected, StepError};
 pub use grasp::{Grasp, GraspError, RightInverse, Topology};
 pub use input::ArmInput;
 pub use orientation::{OrientationErrorKind, orientation_error, paper_error, quaternion_error};
+pub use trajectory::{InternalChange, InternalSchedule, Timing, Trajectory, Waypoint};

@@ -1,0 +1,376 @@
+//! The agent core: one arm's I/O-free state machine. Fed sensor samples, commands and
+//! the time; it produces state messages and joint torques. The simulator, the Zenoh
+//! binary and the tests all drive this same struct.
+//!
+//! Modes (`AgentMode`): `Idle` until the first command, `Following` while the last
+//! command is valid (its deadline, on this agent's clock, is not past), `HoldingLast`
+//! for `hold_time` after the deadline, then `Safe`: gravity compensation plus a
+//! Cartesian impedance hold at the pose where safe mode began, with the wrench
+//! measured then fed forward so a shared object is neither dropped nor squeezed.
+//! `Safe` is left only for a command computed from a state that already reported
+//! `Safe` (the coordinator's word).
+
+use arm_dynamics::{ArmDynamics, ArmModel, StateError};
+use coop_protocol::{
+    AgentMode, ArmCommand, ArmState, Health, MessageError, PROTOCOL_VERSION, Pose,
+};
+use nalgebra::{Isometry3, Vector3, Vector6};
+
+use crate::torque::{Saturation, TorqueConfig, TorqueError, TorqueOutput};
+
+/// Gains of the local Cartesian impedance hold (safe and idle modes).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoldGains {
+    /// Stiffness [N/m ×3, N·m/rad ×3].
+    pub stiffness: [f64; 6],
+    /// Damping [N·s/m ×3, N·m·s/rad ×3].
+    pub damping: [f64; 6],
+}
+
+/// Everything an agent needs besides its arm model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentConfig {
+    /// This arm's index in the cell.
+    pub arm: u16,
+    /// Torque bounds and null-space damping.
+    pub torque: TorqueConfig,
+    /// How long the last command is still applied after its deadline, ns.
+    pub hold_time_ns: u64,
+    /// Local hold gains.
+    pub hold: HoldGains,
+    /// Gravity in the world frame, m/s².
+    pub gravity: [f64; 3],
+}
+
+/// Why a command was not accepted (the previous one stays in force).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CommandRejected {
+    /// Malformed.
+    #[error("malformed command: {0}")]
+    Malformed(#[from] MessageError),
+    /// Not for this arm.
+    #[error("command for arm {got}, this is arm {expected}")]
+    WrongArm {
+        /// This agent's arm.
+        expected: u16,
+        /// Arm in the command.
+        got: u16,
+    },
+    /// Sequence number not newer than the last accepted one (replay or reordering).
+    #[error("command seq {got} is not newer than {last}")]
+    OutOfOrder {
+        /// Last accepted.
+        last: u64,
+        /// Received.
+        got: u64,
+    },
+    /// Claims to answer a state this agent has not sent yet.
+    #[error("command answers state {got}, newest sent is {newest}")]
+    FromTheFuture {
+        /// Newest state sequence sent.
+        newest: u64,
+        /// Claimed.
+        got: u64,
+    },
+    /// Its deadline has already passed.
+    #[error("command expired {late_ns} ns ago")]
+    Expired {
+        /// How late it arrived.
+        late_ns: u64,
+    },
+    /// In safe mode, only a command computed after the coordinator saw `Safe` counts.
+    #[error("safe mode: command answers state {got}, safe mode was reported from state {since}")]
+    NotAcknowledgingSafe {
+        /// First state that reported Safe.
+        since: u64,
+        /// The state the command answers.
+        got: u64,
+    },
+}
+
+/// One arm's agent core.
+#[derive(Debug, Clone)]
+pub struct AgentCore {
+    config: AgentConfig,
+    dynamics: ArmDynamics,
+    torque: TorqueOutput,
+    state: ArmState,
+    command: Option<ArmCommand>,
+    last_command_seq: Option<u64>,
+    mode: AgentMode,
+    safe_since_seq: Option<u64>,
+    hold_anchor: Option<(Isometry3<f64>, Vector6<f64>)>,
+    wrench: Vector6<f64>,
+    tau: Vec<f64>,
+    last_torque_time_ns: Option<u64>,
+    saturation: Saturation,
+    rejected: u64,
+}
+
+fn row_major_into(out: &mut [f64], rows: usize, cols: usize, at: impl Fn(usize, usize) -> f64) {
+    for r in 0..rows {
+        for c in 0..cols {
+            out[r * cols + c] = at(r, c);
+        }
+    }
+}
+
+impl AgentCore {
+    /// An agent for `model` (mounted at its base in the cell).
+    pub fn new(model: ArmModel, config: AgentConfig) -> Result<Self, TorqueError> {
+        let n = model.dof();
+        let torque = TorqueOutput::new(n, config.torque.clone())?;
+        let mut dynamics = ArmDynamics::new(model);
+        dynamics.set_gravity(Vector3::from(config.gravity));
+        let state = ArmState {
+            version: PROTOCOL_VERSION,
+            arm: config.arm,
+            seq: 0,
+            sample_time_ns: 0,
+            send_time_ns: 0,
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            pose: Pose {
+                position: [0.0; 3],
+                orientation: [1.0, 0.0, 0.0, 0.0],
+            },
+            twist: [0.0; 6],
+            jacobian: vec![0.0; 6 * n],
+            lambda: vec![0.0; 36],
+            mu: [0.0; 6],
+            wrench: [0.0; 6],
+            mode: AgentMode::Idle,
+            health: Health::default(),
+        };
+        Ok(Self {
+            config,
+            dynamics,
+            torque,
+            state,
+            command: None,
+            last_command_seq: None,
+            mode: AgentMode::Idle,
+            safe_since_seq: None,
+            hold_anchor: None,
+            wrench: Vector6::zeros(),
+            tau: vec![0.0; n],
+            last_torque_time_ns: None,
+            saturation: Saturation::default(),
+            rejected: 0,
+        })
+    }
+
+    /// Takes one sensor sample at `now_ns` (agent clock): joint positions and
+    /// velocities and the wrist wrench `[f; m]` exerted by the object on the
+    /// end-effector, in the *end-effector* frame (as a wrist sensor reports it).
+    /// Returns the state message to send.
+    pub fn sample(
+        &mut self,
+        now_ns: u64,
+        q: &[f64],
+        qd: &[f64],
+        wrench_tip: &[f64; 6],
+    ) -> Result<&ArmState, StateError> {
+        if let Some((i, v)) = wrench_tip.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(StateError::NotFinite {
+                what: "wrench",
+                index: i,
+                value: *v,
+            });
+        }
+        self.dynamics.update(q, qd)?;
+        self.update_mode(now_ns);
+        let pose = *self.dynamics.tip_pose();
+        let r = pose.rotation;
+        let f = r * Vector3::new(wrench_tip[0], wrench_tip[1], wrench_tip[2]);
+        let m = r * Vector3::new(wrench_tip[3], wrench_tip[4], wrench_tip[5]);
+        self.wrench = Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+        let n = self.dynamics.dof();
+        let s = &mut self.state;
+        s.seq += 1;
+        s.sample_time_ns = now_ns;
+        s.send_time_ns = now_ns;
+        s.q.copy_from_slice(q);
+        s.qd.copy_from_slice(qd);
+        let qv = pose.rotation.coords; // (i, j, k, w)
+        s.pose = Pose {
+            position: pose.translation.vector.into(),
+            orientation: [qv[3], qv[0], qv[1], qv[2]],
+        };
+        s.twist = (*self.dynamics.tip_twist()).into();
+        let j = self.dynamics.jacobian();
+        row_major_into(&mut s.jacobian, 6, n, |r, c| j[(r, c)]);
+        match self.dynamics.task_space() {
+            Ok(ts) => {
+                row_major_into(&mut s.lambda, 6, 6, |r, c| ts.lambda[(r, c)]);
+                s.mu = ts.mu.into();
+                s.health.singular = false;
+            }
+            Err(_) => {
+                s.lambda.iter_mut().for_each(|x| *x = 0.0);
+                s.mu = [0.0; 6];
+                s.health.singular = true;
+            }
+        }
+        s.wrench = self.wrench.into();
+        s.mode = self.mode;
+        s.health.saturated_joints = self.saturation.clamped_joints as u32;
+        s.health.peak_torque_ratio = self.saturation.peak_ratio;
+        s.health.rejected_commands = self.rejected;
+        if self.mode == AgentMode::Safe && self.safe_since_seq.is_none() {
+            self.safe_since_seq = Some(s.seq);
+        }
+        Ok(&self.state)
+    }
+
+    /// Mode from the clock and the last command's deadline.
+    fn update_mode(&mut self, now_ns: u64) {
+        let next = match (&self.command, self.mode) {
+            (None, AgentMode::Safe) => AgentMode::Safe,
+            (None, _) => AgentMode::Idle,
+            (Some(_), AgentMode::Safe) => AgentMode::Safe,
+            (Some(c), _) if now_ns <= c.deadline_ns => AgentMode::Following,
+            (Some(c), _) if now_ns <= c.deadline_ns.saturating_add(self.config.hold_time_ns) => {
+                AgentMode::HoldingLast
+            }
+            (Some(_), _) => AgentMode::Safe,
+        };
+        let holding = matches!(next, AgentMode::Safe | AgentMode::Idle);
+        if holding && self.hold_anchor.is_none() {
+            // Hold where we are, carrying what we carried.
+            self.hold_anchor = Some((*self.dynamics.tip_pose(), self.wrench));
+        }
+        if !holding {
+            self.hold_anchor = None;
+        }
+        if next == AgentMode::Safe && self.mode != AgentMode::Safe {
+            self.command = None;
+        }
+        self.mode = next;
+    }
+
+    /// Offers a command received at `now_ns`. Accepted commands replace the previous one.
+    pub fn handle_command(&mut self, now_ns: u64, cmd: &ArmCommand) -> Result<(), CommandRejected> {
+        let result = self.check_command(now_ns, cmd);
+        match result {
+            Ok(()) => {
+                self.last_command_seq = Some(cmd.seq);
+                self.command = Some(cmd.clone());
+                if self.mode == AgentMode::Safe {
+                    self.safe_since_seq = None;
+                }
+                self.mode = AgentMode::Following;
+                self.hold_anchor = None;
+            }
+            Err(_) => self.rejected += 1,
+        }
+        result
+    }
+
+    fn check_command(&self, now_ns: u64, cmd: &ArmCommand) -> Result<(), CommandRejected> {
+        cmd.validate()?;
+        if cmd.arm != self.config.arm {
+            return Err(CommandRejected::WrongArm {
+                expected: self.config.arm,
+                got: cmd.arm,
+            });
+        }
+        if let Some(last) = self.last_command_seq.filter(|&l| cmd.seq <= l) {
+            return Err(CommandRejected::OutOfOrder { last, got: cmd.seq });
+        }
+        if cmd.state_seq > self.state.seq {
+            return Err(CommandRejected::FromTheFuture {
+                newest: self.state.seq,
+                got: cmd.state_seq,
+            });
+        }
+        if now_ns > cmd.deadline_ns {
+            return Err(CommandRejected::Expired {
+                late_ns: now_ns - cmd.deadline_ns,
+            });
+        }
+        if self.mode == AgentMode::Safe {
+            let since = self.safe_since_seq.unwrap_or(u64::MAX);
+            if cmd.state_seq < since {
+                return Err(CommandRejected::NotAcknowledgingSafe {
+                    since,
+                    got: cmd.state_seq,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Joint torques for `now_ns`, from the current mode, with the arm's freshest
+    /// Jacobian (eq. 38), within the torque and rate bounds.
+    pub fn torques(&mut self, now_ns: u64) -> &[f64] {
+        self.update_mode(now_ns);
+        let dt = self
+            .last_torque_time_ns
+            .map_or(0.0, |t| now_ns.saturating_sub(t) as f64 * 1e-9);
+        let dt = if self.last_torque_time_ns.is_none() {
+            f64::INFINITY
+        } else {
+            dt
+        };
+        self.last_torque_time_ns = Some(now_ns);
+        let result = match (&self.command, &self.hold_anchor) {
+            (Some(c), _) if matches!(self.mode, AgentMode::Following | AgentMode::HoldingLast) => {
+                let d = Vector6::from_column_slice(&c.d);
+                self.torque.compute(&self.dynamics, &d, dt, &mut self.tau)
+            }
+            (_, Some((anchor, carried))) => {
+                let d = self.hold_wrench(anchor, carried);
+                let g = self.dynamics.gravity_torques().as_slice();
+                self.torque
+                    .compute_with_bias(&self.dynamics, &d, Some(g), dt, &mut self.tau)
+            }
+            _ => Ok(Saturation::default()),
+        };
+        if let Ok(s) = result {
+            self.saturation = s;
+        }
+        // On error the TorqueOutput left τ as it was: the last good torque.
+        &self.tau
+    }
+
+    /// Cartesian impedance toward `anchor`, plus the wrench carried at entry.
+    fn hold_wrench(&self, anchor: &Isometry3<f64>, carried: &Vector6<f64>) -> Vector6<f64> {
+        let pose = self.dynamics.tip_pose();
+        let e_p = anchor.translation.vector - pose.translation.vector;
+        let e_o = (anchor.rotation * pose.rotation.inverse()).scaled_axis();
+        let e = Vector6::new(e_p.x, e_p.y, e_p.z, e_o.x, e_o.y, e_o.z);
+        let k = Vector6::from_column_slice(&self.config.hold.stiffness);
+        let c = Vector6::from_column_slice(&self.config.hold.damping);
+        k.component_mul(&e) - c.component_mul(self.dynamics.tip_twist()) - carried
+    }
+
+    /// Current mode.
+    pub fn mode(&self) -> AgentMode {
+        self.mode
+    }
+    /// The arm model workspace (updated at the last sample).
+    pub fn dynamics(&self) -> &ArmDynamics {
+        &self.dynamics
+    }
+    /// The last state message.
+    pub fn state(&self) -> &ArmState {
+        &self.state
+    }
+    /// The last torques.
+    pub fn last_torques(&self) -> &[f64] {
+        &self.tau
+    }
+    /// Saturation of the last torques.
+    pub fn saturation(&self) -> Saturation {
+        self.saturation
+    }
+    /// Commands refused so far.
+    pub fn rejected_commands(&self) -> u64 {
+        self.rejected
+    }
+    /// The configuration.
+    pub fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+}

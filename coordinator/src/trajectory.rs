@@ -1,0 +1,257 @@
+//! The task: the desired absolute motion of the object (waypoints with smooth timing)
+//! and the desired internal wrenches over time, sampled into a [`Reference`].
+
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use serde::Deserialize;
+
+use crate::control_law::Reference;
+
+/// How the reference moves between two waypoints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Timing {
+    /// Minimum-jerk (quintic) s(τ) = 10τ³ − 15τ⁴ + 6τ⁵: zero velocity and
+    /// acceleration at both ends.
+    #[default]
+    MinimumJerk,
+    /// Jump to the next waypoint at its time (a set-point step).
+    Step,
+}
+
+/// An absolute pose of the object frame to reach at `time`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Waypoint {
+    /// Task time, s.
+    pub time: f64,
+    /// Position, world frame, m.
+    pub position: Vector3<f64>,
+    /// Attitude.
+    pub orientation: UnitQuaternion<f64>,
+}
+
+/// Minimum-jerk profile: (s, ṡ, s̈) for normalised time τ over a duration `t`.
+fn min_jerk(tau: f64, t: f64) -> (f64, f64, f64) {
+    let x = tau.clamp(0.0, 1.0);
+    let s = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
+    let sd = 30.0 * x * x * (1.0 - x) * (1.0 - x) / t;
+    let sdd = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / (t * t);
+    (s, sd, sdd)
+}
+
+/// Waypoints in time order; before the first and after the last, the reference holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    waypoints: Vec<Waypoint>,
+    timing: Timing,
+}
+
+impl Trajectory {
+    /// A trajectory through `waypoints` (at least one, strictly increasing times).
+    pub fn new(waypoints: Vec<Waypoint>, timing: Timing) -> Result<Self, String> {
+        if waypoints.is_empty() {
+            return Err("needs at least one waypoint".into());
+        }
+        if let Some(i) =
+            (1..waypoints.len()).find(|&i| !(waypoints[i].time > waypoints[i - 1].time))
+        {
+            return Err(format!("waypoint {i} is not later than waypoint {}", i - 1));
+        }
+        Ok(Self { waypoints, timing })
+    }
+
+    /// Holding one pose forever.
+    pub fn hold(position: Vector3<f64>, orientation: UnitQuaternion<f64>) -> Self {
+        Self {
+            waypoints: vec![Waypoint {
+                time: 0.0,
+                position,
+                orientation,
+            }],
+            timing: Timing::MinimumJerk,
+        }
+    }
+
+    /// The waypoints.
+    pub fn waypoints(&self) -> &[Waypoint] {
+        &self.waypoints
+    }
+
+    /// Writes p_d, R_d, v_d and v̇_d at task time `t` into `r` (internal wrenches untouched).
+    pub fn sample_into(&self, t: f64, r: &mut Reference) {
+        let w = &self.waypoints;
+        let seg = w.iter().rposition(|p| p.time <= t);
+        let (a, b) = match seg {
+            None => (w[0], w[0]),
+            Some(i) if i + 1 >= w.len() => (w[i], w[i]),
+            Some(i) => (w[i], w[i + 1]),
+        };
+        if a.time == b.time || self.timing == Timing::Step {
+            r.position = a.position;
+            r.orientation = a.orientation;
+            r.twist = Vector6::zeros();
+            r.acceleration = Vector6::zeros();
+            return;
+        }
+        let duration = b.time - a.time;
+        let (s, sd, sdd) = min_jerk((t - a.time) / duration, duration);
+        let dp = b.position - a.position;
+        // Rotation from a to b about a fixed axis: R(s) = exp(s θ u) R_a, world axis θu.
+        let rot = (b.orientation * a.orientation.inverse()).scaled_axis();
+        r.position = a.position + dp * s;
+        r.orientation = UnitQuaternion::from_scaled_axis(rot * s) * a.orientation;
+        let (v, w_) = (dp * sd, rot * sd);
+        let (acc, alpha) = (dp * sdd, rot * sdd);
+        r.twist = Vector6::new(v.x, v.y, v.z, w_.x, w_.y, w_.z);
+        r.acceleration = Vector6::new(acc.x, acc.y, acc.z, alpha.x, alpha.y, alpha.z);
+    }
+}
+
+/// A change of the desired internal wrench: from `time`, ramp over `ramp` seconds
+/// (minimum-jerk; 0 = step) to `wrench` (object frame), on one pair or all.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InternalChange {
+    /// Task time the ramp starts, s.
+    pub time: f64,
+    /// Ramp duration, s (0: step).
+    pub ramp: f64,
+    /// Pair index, or `None` for every pair.
+    pub pair: Option<usize>,
+    /// Target ᵃh_rd = [f; m], object frame.
+    pub wrench: Vector6<f64>,
+}
+
+/// Desired internal wrenches over time; zero before the first change.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InternalSchedule {
+    pairs: usize,
+    changes: Vec<InternalChange>,
+}
+
+impl InternalSchedule {
+    /// A schedule for `pairs` pairs; changes are applied in time order.
+    pub fn new(pairs: usize, mut changes: Vec<InternalChange>) -> Result<Self, String> {
+        if let Some((i, c)) = changes
+            .iter()
+            .enumerate()
+            .find(|(_, c)| c.pair.is_some_and(|p| p >= pairs))
+        {
+            return Err(format!(
+                "change {i} names pair {}, but there are {pairs} pairs",
+                c.pair.unwrap_or(0)
+            ));
+        }
+        if let Some(i) = changes
+            .iter()
+            .position(|c| !(c.ramp >= 0.0 && c.ramp.is_finite() && c.time.is_finite()))
+        {
+            return Err(format!(
+                "change {i}: time and ramp must be finite, ramp ≥ 0"
+            ));
+        }
+        changes.sort_by(|a, b| a.time.total_cmp(&b.time));
+        Ok(Self { pairs, changes })
+    }
+
+    /// Writes ᵃh_rd for every pair at task time `t` into `out` (len = pairs).
+    pub fn sample_into(&self, t: f64, out: &mut [Vector6<f64>]) {
+        out.iter_mut().for_each(|h| *h = Vector6::zeros());
+        for c in self.changes.iter().take_while(|c| c.time <= t) {
+            let s = if c.ramp > 0.0 {
+                min_jerk((t - c.time) / c.ramp, c.ramp).0
+            } else {
+                1.0
+            };
+            let apply = |h: &mut Vector6<f64>| *h += (c.wrench - *h) * s;
+            match c.pair {
+                Some(p) => apply(&mut out[p]),
+                None => out.iter_mut().for_each(apply),
+            }
+        }
+        debug_assert_eq!(out.len(), self.pairs);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reference() -> Reference {
+        Reference::hold(&nalgebra::Isometry3::identity(), vec![Vector6::zeros(); 1])
+    }
+
+    #[test]
+    fn minimum_jerk_segment_has_consistent_derivatives_and_ends_at_rest() {
+        let a = Waypoint {
+            time: 1.0,
+            position: Vector3::new(0.0, 0.0, 0.5),
+            orientation: UnitQuaternion::identity(),
+        };
+        let b = Waypoint {
+            time: 4.0,
+            position: Vector3::new(0.3, 0.1, 0.5),
+            orientation: UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.5),
+        };
+        let tr = Trajectory::new(vec![a, b], Timing::MinimumJerk).unwrap();
+        let (mut r0, mut r1, mut r2) = (reference(), reference(), reference());
+        let h = 1e-6;
+        for t in [1.3, 2.0, 2.5, 3.7] {
+            tr.sample_into(t - h, &mut r0);
+            tr.sample_into(t, &mut r1);
+            tr.sample_into(t + h, &mut r2);
+            let v = (r2.position - r0.position) / (2.0 * h);
+            assert!((v - r1.twist.fixed_rows::<3>(0)).norm() < 1e-7);
+            let w = (r2.orientation * r0.orientation.inverse()).scaled_axis() / (2.0 * h);
+            assert!((w - r1.twist.fixed_rows::<3>(3)).norm() < 1e-7);
+            let acc = (r2.twist - r0.twist) / (2.0 * h);
+            assert!((acc - r1.acceleration).norm() < 1e-5);
+        }
+        tr.sample_into(4.5, &mut r1);
+        assert_eq!(r1.position, b.position);
+        assert!(r1.twist.norm() == 0.0);
+        tr.sample_into(0.0, &mut r1);
+        assert_eq!(r1.position, a.position);
+    }
+
+    #[test]
+    fn internal_schedule_steps_and_ramps() {
+        let s = InternalSchedule::new(
+            2,
+            vec![
+                InternalChange {
+                    time: 1.0,
+                    ramp: 0.0,
+                    pair: None,
+                    wrench: Vector6::new(-20.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                },
+                InternalChange {
+                    time: 2.0,
+                    ramp: 1.0,
+                    pair: Some(1),
+                    wrench: Vector6::new(-20.0, 0.0, 0.0, 1.0, 0.0, 0.0),
+                },
+            ],
+        )
+        .unwrap();
+        let mut out = vec![Vector6::zeros(); 2];
+        s.sample_into(0.5, &mut out);
+        assert!(out[0].norm() == 0.0);
+        s.sample_into(1.0, &mut out);
+        assert_eq!(out[0][0], -20.0);
+        s.sample_into(2.5, &mut out);
+        assert!((out[1][3] - 0.5).abs() < 1e-12 && out[0][3] == 0.0);
+        s.sample_into(9.0, &mut out);
+        assert_eq!(out[1][3], 1.0);
+        assert!(
+            InternalSchedule::new(
+                1,
+                vec![InternalChange {
+                    time: 0.0,
+                    ramp: 0.0,
+                    pair: Some(3),
+                    wrench: Vector6::zeros()
+                }]
+            )
+            .is_err()
+        );
+    }
+}

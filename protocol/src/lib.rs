@@ -1,0 +1,307 @@
+//! The messages an arm agent and the coordinator exchange every control cycle.
+//!
+//! # Layout
+//! - [`ArmState`]: agent → coordinator, one per arm per cycle.
+//! - [`ArmCommand`]: coordinator → agent, one per arm per cycle.
+//! - [`Pose`], [`AgentMode`], [`CommandMode`], [`Health`]: their parts.
+//! - [`MessageError`] and the `validate` methods: what a receiver checks before it
+//!   uses a message (version, sizes, finite numbers).
+//!
+//! Plain data only (arrays and vectors of `f64`, integers, enums), serde-serialisable,
+//! so the same structs are the simulator's in-memory messages, the MCAP record's JSON
+//! and the wire format. Frames and units: `docs/conventions.md`. Times are nanoseconds
+//! on the *sender's* clock; clocks of different hosts are never compared directly.
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+/// Protocol version carried by every message; receivers refuse other versions.
+pub const PROTOCOL_VERSION: u16 = 1;
+
+/// A rigid pose: position (m) and unit quaternion (w, x, y, z), world frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Pose {
+    /// Position, m.
+    pub position: [f64; 3],
+    /// Orientation as a unit quaternion, scalar first: (w, x, y, z).
+    pub orientation: [f64; 4],
+}
+
+/// What an agent is doing with its arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AgentMode {
+    /// Waiting for a first command; the arm holds still under local control.
+    #[default]
+    Idle,
+    /// Applying the coordinator's commands.
+    Following,
+    /// The last command expired; it is still applied for the short hold time.
+    HoldingLast,
+    /// Local safe mode: gravity compensation and a Cartesian impedance hold at the
+    /// pose where it started. Left only on the coordinator's word.
+    Safe,
+}
+
+/// What the coordinator asks of an arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandMode {
+    /// Normal cooperative control: apply `d`.
+    #[default]
+    Run,
+    /// The cell holds the object (some arm is missing): apply `d`, which now holds the
+    /// absolute pose and ramps the internal force to its safe value.
+    Hold,
+}
+
+/// Agent-side health flags of one cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema, Default)]
+pub struct Health {
+    /// The arm's Jacobian is singular here: `lambda` and `mu` are zero and unusable.
+    pub singular: bool,
+    /// Joints whose last torque was clamped at its limit.
+    pub saturated_joints: u32,
+    /// max |τ_k| / limit_k of the last torque.
+    pub peak_torque_ratio: f64,
+    /// Commands refused since start (stale, out of order, malformed).
+    pub rejected_commands: u64,
+}
+
+/// Agent → coordinator: one arm's state and model terms at one sample. All vectors
+/// in the world (cell) frame, twists [v; ω], wrenches [f; m].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ArmState {
+    /// [`PROTOCOL_VERSION`].
+    pub version: u16,
+    /// Arm index in the scenario, 0-based.
+    pub arm: u16,
+    /// Strictly increasing per agent.
+    pub seq: u64,
+    /// When q, q̇ and the wrench were sampled, agent clock, ns.
+    pub sample_time_ns: u64,
+    /// When this message was sent, agent clock, ns.
+    pub send_time_ns: u64,
+    /// Joint positions, rad or m.
+    pub q: Vec<f64>,
+    /// Joint velocities.
+    pub qd: Vec<f64>,
+    /// End-effector pose.
+    pub pose: Pose,
+    /// End-effector twist [ṗ; ω].
+    pub twist: [f64; 6],
+    /// Geometric Jacobian, 6 × n, row-major.
+    pub jacobian: Vec<f64>,
+    /// Task-space inertia Λ, 6 × 6, row-major.
+    pub lambda: Vec<f64>,
+    /// Task-space bias μ (Λ v̇ + μ = d + h).
+    pub mu: [f64; 6],
+    /// Measured wrench exerted by the object on the end-effector, about its origin.
+    pub wrench: [f64; 6],
+    /// Agent mode at the sample.
+    pub mode: AgentMode,
+    /// Health flags.
+    pub health: Health,
+}
+
+/// Coordinator → agent: the task-space command for one arm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ArmCommand {
+    /// [`PROTOCOL_VERSION`].
+    pub version: u16,
+    /// Arm index the command is for.
+    pub arm: u16,
+    /// Strictly increasing per coordinator.
+    pub seq: u64,
+    /// `seq` of this arm's state the command was computed from.
+    pub state_seq: u64,
+    /// `sample_time_ns` of that state (agent clock, echoed back).
+    pub state_sample_time_ns: u64,
+    /// When this command was sent, coordinator clock, ns.
+    pub send_time_ns: u64,
+    /// Valid until this time on the *agent's* clock (= echoed sample time + allowed age).
+    pub deadline_ns: u64,
+    /// Task-space command d_i = [f; m] (eq. 32), world frame, at the end-effector.
+    pub d: [f64; 6],
+    /// Run or hold.
+    pub mode: CommandMode,
+}
+
+/// Why a message is refused. Every receiver counts these per kind.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum MessageError {
+    /// Different protocol version.
+    #[error("protocol version {got}, expected {PROTOCOL_VERSION}")]
+    Version {
+        /// Version received.
+        got: u16,
+    },
+    /// An array has the wrong length.
+    #[error("field `{field}` has {got} values, expected {expected}")]
+    Size {
+        /// Field name.
+        field: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Received length.
+        got: usize,
+    },
+    /// NaN or infinity.
+    #[error("field `{field}` is not finite")]
+    NotFinite {
+        /// Field name.
+        field: &'static str,
+    },
+    /// The orientation quaternion is far from unit length.
+    #[error("pose orientation is not a unit quaternion (norm {norm:.6})")]
+    NotUnit {
+        /// Its norm.
+        norm: String,
+    },
+    /// Message for an arm this receiver does not know.
+    #[error("unknown arm {0}")]
+    UnknownArm(u16),
+}
+
+fn finite(field: &'static str, v: &[f64]) -> Result<(), MessageError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(MessageError::NotFinite { field })
+    }
+}
+fn size(field: &'static str, v: &[f64], expected: usize) -> Result<(), MessageError> {
+    if v.len() == expected {
+        Ok(())
+    } else {
+        Err(MessageError::Size {
+            field,
+            expected,
+            got: v.len(),
+        })
+    }
+}
+
+impl Pose {
+    /// Checks finiteness and unit norm (to 1e-6).
+    pub fn validate(&self) -> Result<(), MessageError> {
+        finite("pose.position", &self.position)?;
+        finite("pose.orientation", &self.orientation)?;
+        let norm = self.orientation.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if (norm - 1.0).abs() > 1e-6 {
+            return Err(MessageError::NotUnit {
+                norm: format!("{norm:.6}"),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl ArmState {
+    /// Checks version, sizes against `dof` and that every number is finite.
+    pub fn validate(&self, dof: usize) -> Result<(), MessageError> {
+        if self.version != PROTOCOL_VERSION {
+            return Err(MessageError::Version { got: self.version });
+        }
+        size("q", &self.q, dof)?;
+        size("qd", &self.qd, dof)?;
+        size("jacobian", &self.jacobian, 6 * dof)?;
+        size("lambda", &self.lambda, 36)?;
+        finite("q", &self.q)?;
+        finite("qd", &self.qd)?;
+        self.pose.validate()?;
+        finite("twist", &self.twist)?;
+        finite("jacobian", &self.jacobian)?;
+        finite("lambda", &self.lambda)?;
+        finite("mu", &self.mu)?;
+        finite("wrench", &self.wrench)?;
+        if !self.health.peak_torque_ratio.is_finite() {
+            return Err(MessageError::NotFinite {
+                field: "health.peak_torque_ratio",
+            });
+        }
+        Ok(())
+    }
+}
+
+impl ArmCommand {
+    /// Checks version and that `d` is finite.
+    pub fn validate(&self) -> Result<(), MessageError> {
+        if self.version != PROTOCOL_VERSION {
+            return Err(MessageError::Version { got: self.version });
+        }
+        finite("d", &self.d)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state() -> ArmState {
+        ArmState {
+            version: PROTOCOL_VERSION,
+            arm: 0,
+            seq: 1,
+            sample_time_ns: 10,
+            send_time_ns: 11,
+            q: vec![0.0; 6],
+            qd: vec![0.0; 6],
+            pose: Pose {
+                position: [0.0; 3],
+                orientation: [1.0, 0.0, 0.0, 0.0],
+            },
+            twist: [0.0; 6],
+            jacobian: vec![0.0; 36],
+            lambda: vec![0.0; 36],
+            mu: [0.0; 6],
+            wrench: [0.0; 6],
+            mode: AgentMode::Following,
+            health: Health::default(),
+        }
+    }
+
+    #[test]
+    fn valid_state_passes_and_each_defect_is_named() {
+        assert_eq!(state().validate(6), Ok(()));
+        assert_eq!(
+            state().validate(7),
+            Err(MessageError::Size {
+                field: "q",
+                expected: 7,
+                got: 6
+            })
+        );
+        let mut s = state();
+        s.version = 0;
+        assert_eq!(s.validate(6), Err(MessageError::Version { got: 0 }));
+        let mut s = state();
+        s.wrench[3] = f64::NAN;
+        assert_eq!(
+            s.validate(6),
+            Err(MessageError::NotFinite { field: "wrench" })
+        );
+        let mut s = state();
+        s.lambda.pop();
+        assert_eq!(
+            s.validate(6),
+            Err(MessageError::Size {
+                field: "lambda",
+                expected: 36,
+                got: 35
+            })
+        );
+        let mut s = state();
+        s.pose.orientation = [0.5, 0.0, 0.0, 0.0];
+        assert!(matches!(s.validate(6), Err(MessageError::NotUnit { .. })));
+    }
+
+    #[test]
+    fn messages_round_trip_through_json() {
+        let s = state();
+        let back: ArmState = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert_eq!(back, s);
+        let json = serde_json::to_value(&s).unwrap();
+        assert_eq!(json["mode"], "following");
+    }
+}

@@ -1,0 +1,167 @@
+//! What `sim run` does: load, run with progress, write metrics, record and report,
+//! print a summary table.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::closed_loop::{ClosedLoop, Observer};
+use crate::metrics::Metrics;
+use crate::record::McapRecorder;
+use crate::scenario::Scenario;
+
+struct Progress {
+    bar: Option<ProgressBar>,
+    every: u64,
+    n: u64,
+}
+
+impl Observer for Progress {
+    fn on_cycle(
+        &mut self,
+        _: u64,
+        _: &[coop_protocol::ArmState],
+        _: &[coop_protocol::ArmCommand],
+        _: &coordinator::CoordinatorCore,
+        _: &crate::world::World,
+    ) {
+        self.n += 1;
+        if let Some(b) = &self.bar {
+            if self.n % self.every == 0 {
+                b.set_position(self.n);
+            }
+        }
+    }
+}
+
+struct Both<'a>(&'a mut dyn Observer, &'a mut dyn Observer);
+impl Observer for Both<'_> {
+    fn on_cycle(
+        &mut self,
+        t: u64,
+        s: &[coop_protocol::ArmState],
+        c: &[coop_protocol::ArmCommand],
+        k: &coordinator::CoordinatorCore,
+        w: &crate::world::World,
+    ) {
+        self.0.on_cycle(t, s, c, k, w);
+        self.1.on_cycle(t, s, c, k, w);
+    }
+}
+
+/// `sim run SCENARIO [--out DIR]`.
+pub fn run_command(path: &Path, out: Option<PathBuf>, record: bool) -> anyhow::Result<()> {
+    let scenario = Scenario::load(path)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let cycles = scenario.cycles();
+    let bar = (cycles >= 2000).then(|| {
+        let b = ProgressBar::new(cycles);
+        b.set_style(
+            ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} cycles ({eta})")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        b.set_message(scenario.name.clone());
+        b
+    });
+    let mut progress = Progress {
+        bar,
+        every: 100,
+        n: 0,
+    };
+    let mcap_path = out.join("run.mcap");
+    let mut recorder = if record {
+        Some(McapRecorder::create(&mcap_path, &scenario)?)
+    } else {
+        None
+    };
+    let started = std::time::Instant::now();
+    let mut cl = ClosedLoop::new(&scenario)?;
+    let result: anyhow::Result<()> = (|| {
+        for _ in 0..cycles {
+            match recorder.as_mut() {
+                Some(r) => cl.cycle(&mut Both(&mut progress, r))?,
+                None => cl.cycle(&mut progress)?,
+            }
+        }
+        Ok(())
+    })();
+    if let Some(b) = &progress.bar {
+        b.finish_and_clear();
+    }
+    if let Some(r) = recorder.take() {
+        r.finish().context("finishing run.mcap")?;
+    }
+    result?;
+    let metrics = cl
+        .recorder
+        .metrics(cl.time_ns() as f64 * 1e-9, started.elapsed().as_secs_f64());
+    std::fs::write(
+        out.join("metrics.json"),
+        serde_json::to_string_pretty(&metrics)? + "\n",
+    )?;
+    crate::report::write_png(&out.join("report.png"), &scenario, &cl.recorder.trace)
+        .context("writing report.png")?;
+    print_summary(&scenario, &metrics, &out, record);
+    Ok(())
+}
+
+fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool) {
+    println!(
+        "{} — {} arms, {:.1} s simulated in {:.2} s ({:.1}× real time)",
+        s.name,
+        s.arms.len(),
+        m.sim_time_s,
+        m.wall_time_s,
+        m.sim_time_s / m.wall_time_s.max(1e-9)
+    );
+    println!("  (errors after t = {:.2} s)", s.settle_time);
+    let rows = [
+        (
+            "absolute position RMS / max",
+            format!(
+                "{:.4} / {:.4} mm",
+                m.absolute_position_rms_m * 1e3,
+                m.absolute_position_max_m * 1e3
+            ),
+        ),
+        (
+            "absolute orientation RMS / max",
+            format!(
+                "{:.4} / {:.4} mrad",
+                m.absolute_orientation_rms_rad * 1e3,
+                m.absolute_orientation_max_rad * 1e3
+            ),
+        ),
+        (
+            "object position RMS (truth)",
+            format!("{:.4} mm", m.object_position_rms_m * 1e3),
+        ),
+        (
+            "object orientation RMS (truth)",
+            format!("{:.4} mrad", m.object_orientation_rms_rad * 1e3),
+        ),
+        (
+            "internal force RMS / max",
+            format!(
+                "{:.4} / {:.4} N",
+                m.internal_force_rms_n, m.internal_force_max_n
+            ),
+        ),
+        (
+            "internal moment RMS",
+            format!("{:.4} N·m", m.internal_moment_rms_nm),
+        ),
+        ("peak torque / limit", format!("{:.3}", m.peak_torque_ratio)),
+    ];
+    for (k, v) in rows {
+        println!("  {k:<32} {v}");
+    }
+    println!(
+        "  wrote {}/metrics.json, report.png{}",
+        out.display(),
+        if record { ", run.mcap" } else { "" }
+    );
+}

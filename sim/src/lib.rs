@@ -1,0 +1,26 @@
+//! coop's simulator: the physical world the cores are tested against, and the
+//! closed loop in simulated time.
+//!
+//! # Layout
+//! - [`scenario`]: scenario files (`config/scenarios/*.toml`), loading and validation.
+//! - [`world`]: arms (plant dynamics), the object, compliant grasps; semi-implicit Euler.
+//! - [`sensors`]: encoders and wrist force/torque sensors with noise, bias, low-pass.
+//! - [`closed_loop`]: agents, coordinator and world in one deterministic loop.
+//! - [`metrics`]: `metrics.json` and the per-cycle trace.
+//! - [`record`]: the MCAP record of a run (JSON-schema'd JSON channels).
+//! - [`report`]: `report.png`.
+//!
+//! The binary `sim` (`src/main.rs`) is the command-line shell: `sim run FILE`.
+
+pub mod cli;
+pub mod closed_loop;
+pub mod metrics;
+pub mod record;
+pub mod report;
+pub mod scenario;
+pub mod sensors;
+pub mod world;
+
+pub use closed_loop::{ClosedLoop, NoObserver, Observer, RunError, run};
+pub use metrics::Metrics;
+pub use scenario::{Scenario, ScenarioError};

@@ -1,0 +1,171 @@
+//! Run metrics (`metrics.json`) and the per-cycle trace behind `report.png`.
+
+use coordinator::CoordinatorCore;
+use serde::Serialize;
+
+use crate::world::World;
+
+/// What `sim run` reports. Errors are taken after the scenario's settle time; the
+/// peak torque ratio over the whole run.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct Metrics {
+    /// RMS of |p_ad − p_a| (controlled absolute position), m.
+    pub absolute_position_rms_m: f64,
+    /// Max of |p_ad − p_a|, m.
+    pub absolute_position_max_m: f64,
+    /// RMS of the angle between R_a and R_ad, rad.
+    pub absolute_orientation_rms_rad: f64,
+    /// Max of that angle, rad.
+    pub absolute_orientation_max_rad: f64,
+    /// RMS of |p_ad − p_object| with the object's true pose from the world, m.
+    pub object_position_rms_m: f64,
+    /// RMS of the angle between the object's true attitude and R_ad, rad.
+    pub object_orientation_rms_rad: f64,
+    /// RMS over time of the internal force error, all pairs (‖ᵃf_r − ᵃf_rd‖), N.
+    pub internal_force_rms_n: f64,
+    /// Max over time and pairs of the internal force error, N.
+    pub internal_force_max_n: f64,
+    /// RMS over time of the internal moment error, all pairs, N·m.
+    pub internal_moment_rms_nm: f64,
+    /// max |τ| / limit over arms, joints and the whole run.
+    pub peak_torque_ratio: f64,
+    /// Control cycles run.
+    pub cycles: u64,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall-clock time of the run, s (the only field that differs between identical runs).
+    pub wall_time_s: f64,
+}
+
+/// One control cycle's numbers for plots.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// Simulated time, s.
+    pub t: f64,
+    /// p_ad − p_a, m.
+    pub position_error: [f64; 3],
+    /// Orientation error vector e_O (rad).
+    pub orientation_error: [f64; 3],
+    /// p_ad − p_object (truth), m.
+    pub object_error: [f64; 3],
+    /// ᵃh_r per pair.
+    pub internal: Vec<[f64; 6]>,
+    /// ᵃh_rd per pair.
+    pub internal_desired: Vec<[f64; 6]>,
+    /// max_k |τ_k| / limit_k per arm.
+    pub torque_ratio: Vec<f64>,
+}
+
+/// Accumulates metrics and the trace cycle by cycle.
+#[derive(Debug, Clone, Default)]
+pub struct Recorder {
+    settle: f64,
+    n: u64,
+    pos_sq: f64,
+    pos_max: f64,
+    ori_sq: f64,
+    ori_max: f64,
+    obj_sq: f64,
+    obj_ori_sq: f64,
+    force_sq: f64,
+    force_max: f64,
+    moment_sq: f64,
+    peak_torque: f64,
+    cycles: u64,
+    /// The trace, one sample per cycle.
+    pub trace: Vec<Sample>,
+}
+
+fn angle_between(a: &nalgebra::UnitQuaternion<f64>, b: &nalgebra::UnitQuaternion<f64>) -> f64 {
+    a.angle_to(b)
+}
+
+impl Recorder {
+    /// A recorder that ignores errors before `settle_time` seconds.
+    pub fn new(settle_time: f64) -> Self {
+        Self {
+            settle: settle_time,
+            ..Self::default()
+        }
+    }
+
+    /// Observes the cycle that just ran at time `t` s.
+    pub fn observe(&mut self, t: f64, coordinator: &CoordinatorCore, world: &World) {
+        self.cycles += 1;
+        let ctl = coordinator.controller();
+        let reference = coordinator.reference();
+        let e = ctl.absolute_error();
+        let abs = ctl.state().absolute_pose();
+        let e_p = reference.position - abs.translation.vector;
+        let ori = angle_between(&abs.rotation, &reference.orientation);
+        let obj = reference.position - world.object.pose.translation.vector;
+        let obj_ori = angle_between(&world.object.pose.rotation, &reference.orientation);
+        let h_r = ctl.state().h_r_object();
+        let (mut f_sq, mut m_sq, mut f_max) = (0.0, 0.0, 0.0_f64);
+        for (h, hd) in h_r.iter().zip(&reference.internal) {
+            let d = h - hd;
+            let f = d.fixed_rows::<3>(0).norm_squared();
+            f_sq += f;
+            f_max = f_max.max(f.sqrt());
+            m_sq += d.fixed_rows::<3>(3).norm_squared();
+        }
+        let torque_ratio: Vec<f64> = world
+            .arms
+            .iter()
+            .enumerate()
+            .map(|(i, a)| {
+                let limits = world.arm_dynamics(i).model().effort_limits();
+                a.tau_command
+                    .iter()
+                    .zip(&limits)
+                    .map(|(t, l)| t.abs() / l)
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        self.peak_torque = torque_ratio
+            .iter()
+            .copied()
+            .fold(self.peak_torque, f64::max);
+        if t >= self.settle {
+            self.n += 1;
+            self.pos_sq += e_p.norm_squared();
+            self.pos_max = self.pos_max.max(e_p.norm());
+            self.ori_sq += ori * ori;
+            self.ori_max = self.ori_max.max(ori);
+            self.obj_sq += obj.norm_squared();
+            self.obj_ori_sq += obj_ori * obj_ori;
+            self.force_sq += f_sq;
+            self.force_max = self.force_max.max(f_max);
+            self.moment_sq += m_sq;
+        }
+        self.trace.push(Sample {
+            t,
+            position_error: e_p.into(),
+            orientation_error: [e[3], e[4], e[5]],
+            object_error: obj.into(),
+            internal: h_r.iter().map(|h| (*h).into()).collect(),
+            internal_desired: reference.internal.iter().map(|h| (*h).into()).collect(),
+            torque_ratio,
+        });
+    }
+
+    /// The metrics so far.
+    pub fn metrics(&self, sim_time_s: f64, wall_time_s: f64) -> Metrics {
+        let n = self.n.max(1) as f64;
+        Metrics {
+            absolute_position_rms_m: (self.pos_sq / n).sqrt(),
+            absolute_position_max_m: self.pos_max,
+            absolute_orientation_rms_rad: (self.ori_sq / n).sqrt(),
+            absolute_orientation_max_rad: self.ori_max,
+            object_position_rms_m: (self.obj_sq / n).sqrt(),
+            object_orientation_rms_rad: (self.obj_ori_sq / n).sqrt(),
+            internal_force_rms_n: (self.force_sq / n).sqrt(),
+            internal_force_max_n: self.force_max,
+            internal_moment_rms_nm: (self.moment_sq / n).sqrt(),
+            peak_torque_ratio: self.peak_torque,
+            cycles: self.cycles,
+            sim_time_s,
+            wall_time_s,
+        }
+    }
+}

@@ -1,0 +1,237 @@
+//! The MCAP record of a run: every state and command message, the coordinator's
+//! status and the world's ground truth, as JSON with JSON-Schema on documented
+//! topics (`docs/recording.md`), zstd-compressed. Foxglove opens and plots it.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+use anyhow::Context;
+use coop_protocol::{ArmCommand, ArmState, Pose};
+use coordinator::CoordinatorCore;
+use nalgebra::Isometry3;
+use schemars::JsonSchema;
+use serde::Serialize;
+
+use crate::closed_loop::Observer;
+use crate::scenario::Scenario;
+use crate::world::World;
+
+/// `/coordinator/status`: the coordinator's view of the cell each cycle.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct CoordinatorStatus {
+    /// Task time, s.
+    pub task_time: f64,
+    /// Absolute frame (p_a, R_a) as estimated from the arms.
+    pub absolute_pose: Pose,
+    /// Desired absolute pose.
+    pub reference_pose: Pose,
+    /// e_a = [p_ad − p_a; e_O] (eq. 35).
+    pub e_a: [f64; 6],
+    /// Absolute twist v_a.
+    pub v_a: [f64; 6],
+    /// Output y = [v_a; ᵃv_r] (eq. 26), blocks of 6.
+    pub y: Vec<[f64; 6]>,
+    /// Internal wrenches ᵃh_r in the object frame, per pair.
+    pub h_r_object: Vec<[f64; 6]>,
+    /// Desired internal wrenches ᵃh_rd, per pair.
+    pub h_r_desired: Vec<[f64; 6]>,
+    /// α (eq. 34), blocks of 6.
+    pub alpha: Vec<[f64; 6]>,
+}
+
+/// Ground truth of one arm.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct ArmTruth {
+    /// True joint positions.
+    pub q: Vec<f64>,
+    /// True joint velocities.
+    pub qd: Vec<f64>,
+    /// Torques commanded by the agent.
+    pub tau_command: Vec<f64>,
+    /// Torques applied after saturation and friction.
+    pub tau_applied: Vec<f64>,
+    /// True grasp-spring wrench on the end-effector, world frame.
+    pub grasp_wrench: [f64; 6],
+}
+
+/// `/world/truth`: the simulator's ground truth.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct WorldTruth {
+    /// True object pose (centre of mass).
+    pub object_pose: Pose,
+    /// True object twist [v; ω], world frame.
+    pub object_twist: [f64; 6],
+    /// Every arm.
+    pub arms: Vec<ArmTruth>,
+}
+
+/// Converts an isometry into a message pose.
+pub fn pose(p: &Isometry3<f64>) -> Pose {
+    let q = p.rotation.coords;
+    Pose {
+        position: p.translation.vector.into(),
+        orientation: [q[3], q[0], q[1], q[2]],
+    }
+}
+
+/// Writes the record while the loop runs.
+pub struct McapRecorder {
+    writer: mcap::Writer<BufWriter<File>>,
+    state_channels: Vec<u16>,
+    command_channels: Vec<u16>,
+    status_channel: u16,
+    truth_channel: u16,
+    sequence: u32,
+}
+
+fn schema_of<T: JsonSchema>() -> Vec<u8> {
+    serde_json::to_vec(&schemars::schema_for!(T)).expect("schemas serialise")
+}
+
+impl McapRecorder {
+    /// Creates `path` with one channel per topic.
+    pub fn create(path: &Path, scenario: &Scenario) -> anyhow::Result<Self> {
+        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let mut writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("")
+            .create(BufWriter::new(file))?;
+        let meta = BTreeMap::new();
+        let state_schema =
+            writer.add_schema("coop.ArmState", "jsonschema", &schema_of::<ArmState>())?;
+        let command_schema =
+            writer.add_schema("coop.ArmCommand", "jsonschema", &schema_of::<ArmCommand>())?;
+        let status_schema = writer.add_schema(
+            "coop.CoordinatorStatus",
+            "jsonschema",
+            &schema_of::<CoordinatorStatus>(),
+        )?;
+        let truth_schema =
+            writer.add_schema("coop.WorldTruth", "jsonschema", &schema_of::<WorldTruth>())?;
+        let k = scenario.arms.len();
+        let state_channels = (0..k)
+            .map(|i| writer.add_channel(state_schema, &format!("/arm/{i}/state"), "json", &meta))
+            .collect::<Result<_, _>>()?;
+        let command_channels = (0..k)
+            .map(|i| {
+                writer.add_channel(command_schema, &format!("/arm/{i}/command"), "json", &meta)
+            })
+            .collect::<Result<_, _>>()?;
+        let status_channel =
+            writer.add_channel(status_schema, "/coordinator/status", "json", &meta)?;
+        let truth_channel = writer.add_channel(truth_schema, "/world/truth", "json", &meta)?;
+        let mut info = BTreeMap::new();
+        info.insert("scenario".to_string(), scenario.name.clone());
+        info.insert("file".to_string(), scenario.file.display().to_string());
+        info.insert("seed".to_string(), scenario.seed.to_string());
+        writer.write_metadata(&mcap::records::Metadata {
+            name: "coop".into(),
+            metadata: info,
+        })?;
+        Ok(Self {
+            writer,
+            state_channels,
+            command_channels,
+            status_channel,
+            truth_channel,
+            sequence: 0,
+        })
+    }
+
+    fn write<T: Serialize>(&mut self, channel: u16, t_ns: u64, msg: &T) -> anyhow::Result<()> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.sequence,
+            log_time: t_ns,
+            publish_time: t_ns,
+        };
+        let data = serde_json::to_vec(msg)?;
+        self.writer.write_to_known_channel(&header, &data)?;
+        Ok(())
+    }
+
+    fn write_cycle(
+        &mut self,
+        t_ns: u64,
+        states: &[ArmState],
+        commands: &[ArmCommand],
+        c: &CoordinatorCore,
+        w: &World,
+    ) -> anyhow::Result<()> {
+        for (i, s) in states.iter().enumerate() {
+            self.write(self.state_channels[i], t_ns, s)?;
+        }
+        for (i, cmd) in commands.iter().enumerate() {
+            self.write(self.command_channels[i], t_ns, cmd)?;
+        }
+        let ctl = c.controller();
+        let r = c.reference();
+        let status = CoordinatorStatus {
+            task_time: c.task_time(t_ns),
+            absolute_pose: pose(ctl.state().absolute_pose()),
+            reference_pose: pose(&Isometry3::from_parts(r.position.into(), r.orientation)),
+            e_a: (*ctl.absolute_error()).into(),
+            v_a: (*ctl.state().v_a()).into(),
+            y: ctl.state().y().iter().map(|b| (*b).into()).collect(),
+            h_r_object: ctl
+                .state()
+                .h_r_object()
+                .iter()
+                .map(|b| (*b).into())
+                .collect(),
+            h_r_desired: r.internal.iter().map(|b| (*b).into()).collect(),
+            alpha: ctl.alpha().iter().map(|b| (*b).into()).collect(),
+        };
+        self.write(self.status_channel, t_ns, &status)?;
+        let o = &w.object;
+        let truth = WorldTruth {
+            object_pose: pose(&o.pose),
+            object_twist: [
+                o.velocity.x,
+                o.velocity.y,
+                o.velocity.z,
+                o.angular_velocity.x,
+                o.angular_velocity.y,
+                o.angular_velocity.z,
+            ],
+            arms: w
+                .arms
+                .iter()
+                .zip(&w.grasp_wrench)
+                .map(|(a, h)| ArmTruth {
+                    q: a.q.clone(),
+                    qd: a.qd.clone(),
+                    tau_command: a.tau_command.clone(),
+                    tau_applied: a.tau_applied.clone(),
+                    grasp_wrench: (*h).into(),
+                })
+                .collect(),
+        };
+        self.write(self.truth_channel, t_ns, &truth)
+    }
+
+    /// Writes the summary and closes the file.
+    pub fn finish(mut self) -> anyhow::Result<()> {
+        self.writer.finish()?;
+        Ok(())
+    }
+}
+
+impl Observer for McapRecorder {
+    fn on_cycle(
+        &mut self,
+        t_ns: u64,
+        states: &[ArmState],
+        commands: &[ArmCommand],
+        c: &CoordinatorCore,
+        w: &World,
+    ) {
+        if let Err(e) = self.write_cycle(t_ns, states, commands, c, w) {
+            // A recording failure must not stop the control loop; report once per cycle.
+            eprintln!("sim: recording failed at t = {} ns: {e:#}", t_ns);
+        }
+    }
+}

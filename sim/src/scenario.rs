@@ -1,0 +1,497 @@
+//! Scenario files (`config/scenarios/*.toml`): the cell, the object, the grasps, the
+//! gains, the task, sensors and plant errors. Loading resolves model paths, places
+//! every arm at its grasp by inverse kinematics and validates every field; errors
+//! name the file, the field and the reason.
+
+use std::path::{Path, PathBuf};
+
+use arm_dynamics::dh::PoseToml;
+use arm_dynamics::{ArmDynamics, ArmModel, RigidInertia, inverse_kinematics, load_arm};
+use coordinator::{
+    ControllerConfig, InternalChange, InternalSchedule, Timing, Trajectory, Waypoint,
+};
+use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3, Vector6};
+use serde::Deserialize;
+
+/// A scenario that cannot be used: `file: field `x`: reason`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}: {}{reason}", field.as_ref().map(|f| format!("field `{f}`: ")).unwrap_or_default())]
+pub struct ScenarioError {
+    /// The scenario file.
+    pub file: PathBuf,
+    /// Dotted path of the offending field, when one is to blame.
+    pub field: Option<String>,
+    /// What is wrong.
+    pub reason: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    name: String,
+    duration: f64,
+    #[serde(default)]
+    seed: u64,
+    #[serde(default)]
+    settle_time: f64,
+    #[serde(default = "default_control_period")]
+    control_period: f64,
+    #[serde(default = "default_physics_step")]
+    physics_step: f64,
+    #[serde(default = "default_gravity")]
+    gravity: [f64; 3],
+    object: ObjectToml,
+    grasp: GraspToml,
+    arms: Vec<ArmToml>,
+    controller: ControllerConfig,
+    #[serde(default)]
+    estimation: EstimationToml,
+    #[serde(default)]
+    agent: AgentToml,
+    task: TaskToml,
+    #[serde(default)]
+    sensors: SensorToml,
+    #[serde(default)]
+    plant: PlantToml,
+}
+
+fn default_control_period() -> f64 {
+    0.001
+}
+fn default_physics_step() -> f64 {
+    0.0002
+}
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObjectToml {
+    mass: f64,
+    inertia: [f64; 3],
+    pose: PoseToml,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GraspToml {
+    stiffness: [f64; 6],
+    damping: [f64; 6],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ArmToml {
+    #[serde(default)]
+    name: Option<String>,
+    model: PathBuf,
+    #[serde(default)]
+    tip: Option<String>,
+    #[serde(default)]
+    base_link: Option<String>,
+    base: PoseToml,
+    q0: Vec<f64>,
+    grasp: PoseToml,
+    #[serde(default)]
+    tool: Option<ToolToml>,
+}
+
+/// A gripper or tool rigidly mounted at the tip, lumped into the last link of both
+/// the controller's and the plant's model (the wrist sensor is modelled at the grasp,
+/// so it does not see the tool's own weight).
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ToolToml {
+    mass: f64,
+    /// Centre of mass in the tip frame, m.
+    com: [f64; 3],
+    /// Principal moments about the centre of mass, tip axes, kg·m².
+    inertia: [f64; 3],
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct EstimationToml {
+    #[serde(default)]
+    deflection_correction: bool,
+}
+
+/// Agent settings of a scenario (`[agent]`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentToml {
+    /// Null-space joint damping for redundant arms, N·m·s/rad.
+    pub null_space_damping: f64,
+    /// Torque-rate bound, N·m/s.
+    pub max_torque_rate: f64,
+    /// How long the last command is applied after its deadline, s.
+    pub hold_time: f64,
+    /// A command is valid until its state's sample time plus this, s.
+    pub command_validity: f64,
+    /// Safe-mode Cartesian stiffness.
+    pub hold_stiffness: [f64; 6],
+    /// Safe-mode Cartesian damping.
+    pub hold_damping: [f64; 6],
+}
+
+impl Default for AgentToml {
+    fn default() -> Self {
+        Self {
+            null_space_damping: 2.0,
+            max_torque_rate: 1.0e5,
+            hold_time: 0.005,
+            command_validity: 0.003,
+            hold_stiffness: [2000.0, 2000.0, 2000.0, 50.0, 50.0, 50.0],
+            hold_damping: [100.0, 100.0, 100.0, 2.0, 2.0, 2.0],
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TaskToml {
+    #[serde(default)]
+    timing: Timing,
+    waypoints: Vec<WaypointToml>,
+    #[serde(default)]
+    internal: Vec<InternalToml>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WaypointToml {
+    at: f64,
+    xyz: [f64; 3],
+    #[serde(default)]
+    rpy: [f64; 3],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InternalToml {
+    at: f64,
+    #[serde(default)]
+    ramp: f64,
+    #[serde(default)]
+    pair: Option<usize>,
+    wrench: [f64; 6],
+}
+
+/// Sensor imperfections (`[sensors]`); all default to ideal.
+#[derive(Debug, Clone, Deserialize, Default, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorToml {
+    /// Standard deviation of wrist force and moment noise [N, N·m].
+    pub force_noise: [f64; 2],
+    /// Constant wrist sensor bias [f; m] in the sensor (end-effector) frame.
+    pub force_bias: [f64; 6],
+    /// First-order low-pass cut-off of the wrist sensor, Hz (0: none).
+    pub force_lowpass_hz: f64,
+    /// Standard deviation of joint position noise, rad.
+    pub encoder_noise: f64,
+    /// Standard deviation of joint velocity noise, rad/s.
+    pub velocity_noise: f64,
+}
+
+/// How the simulated plant differs from the controller's model (`[plant]`).
+#[derive(Debug, Clone, Deserialize, Default, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantToml {
+    /// Relative error of every link's mass and inertia in the plant (0.1 = +10 %).
+    pub link_mass_error: f64,
+    /// Relative error of the object's mass (the controller does not model it; this
+    /// changes only the world).
+    pub payload_mass_error: f64,
+    /// Relative error of the object's inertia.
+    pub payload_inertia_error: f64,
+    /// Viscous joint friction in the plant, N·m·s/rad (N·s/m).
+    pub joint_friction: f64,
+}
+
+/// One arm of a loaded scenario.
+#[derive(Debug, Clone)]
+pub struct ArmSpec {
+    /// Display name.
+    pub name: String,
+    /// The controller's (nominal) model, mounted at its base.
+    pub model: ArmModel,
+    /// Initial joint positions: the tip exactly at the grasp frame.
+    pub q0: Vec<f64>,
+    /// ᵒT_g: grasp frame in the object frame.
+    pub grasp: Isometry3<f64>,
+}
+
+/// A loaded, validated scenario. Fields are public so tests and tools can vary them.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Name (used for the default output folder).
+    pub name: String,
+    /// The file it came from.
+    pub file: PathBuf,
+    /// Simulated duration, s.
+    pub duration: f64,
+    /// Seed of every random process.
+    pub seed: u64,
+    /// Metrics ignore the first `settle_time` seconds.
+    pub settle_time: f64,
+    /// Control period, ns.
+    pub control_period_ns: u64,
+    /// Physics step, ns (divides the control period).
+    pub physics_step_ns: u64,
+    /// Gravity, world frame.
+    pub gravity: Vector3<f64>,
+    /// Object mass, kg.
+    pub object_mass: f64,
+    /// Object principal inertia about its centre of mass (object axes), kg·m².
+    pub object_inertia: Vector3<f64>,
+    /// Initial object pose.
+    pub object_pose: Isometry3<f64>,
+    /// Grasp stiffness [N/m ×3, N·m/rad ×3], grasp-frame axes.
+    pub grasp_stiffness: [f64; 6],
+    /// Grasp damping.
+    pub grasp_damping: [f64; 6],
+    /// The arms.
+    pub arms: Vec<ArmSpec>,
+    /// The control law.
+    pub controller: ControllerConfig,
+    /// Correct the absolute pose for grasp deflection.
+    pub deflection_correction: bool,
+    /// Agent settings.
+    pub agent: AgentToml,
+    /// Desired absolute motion.
+    pub trajectory: Trajectory,
+    /// Desired internal wrenches.
+    pub internal: InternalSchedule,
+    /// Sensor imperfections.
+    pub sensors: SensorToml,
+    /// Plant-model errors.
+    pub plant: PlantToml,
+}
+
+impl Scenario {
+    /// Loads and validates a scenario file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: path.to_path_buf(),
+            field: None,
+            reason: format!("cannot read: {e}"),
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses scenario text; relative model paths are resolved against `path`'s folder.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        let err = |field: Option<&str>, reason: String| ScenarioError {
+            file: path.to_path_buf(),
+            field: field.map(str::to_string),
+            reason,
+        };
+        let f: File =
+            toml::from_str(text).map_err(|e| err(None, e.to_string().trim().replace('\n', " ")))?;
+        let positive = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(err(Some(field), format!("{v} must be a positive number")))
+            }
+        };
+        positive("duration", f.duration)?;
+        positive("control_period", f.control_period)?;
+        positive("physics_step", f.physics_step)?;
+        positive("object.mass", f.object.mass)?;
+        if !(f.settle_time >= 0.0 && f.settle_time < f.duration) {
+            return Err(err(
+                Some("settle_time"),
+                format!("{} must lie in [0, duration)", f.settle_time),
+            ));
+        }
+        let control_period_ns = (f.control_period * 1e9).round() as u64;
+        let physics_step_ns = (f.physics_step * 1e9).round() as u64;
+        if physics_step_ns == 0 || control_period_ns % physics_step_ns != 0 {
+            return Err(err(
+                Some("physics_step"),
+                format!(
+                    "{} s must divide control_period {} s",
+                    f.physics_step, f.control_period
+                ),
+            ));
+        }
+        for (i, v) in f.object.inertia.iter().enumerate() {
+            positive(&format!("object.inertia[{i}]"), *v)?;
+        }
+        for (i, v) in f.grasp.stiffness.iter().enumerate() {
+            positive(&format!("grasp.stiffness[{i}]"), *v)?;
+        }
+        for (i, v) in f.grasp.damping.iter().enumerate() {
+            if !(v.is_finite() && *v >= 0.0) {
+                return Err(err(
+                    Some(&format!("grasp.damping[{i}]")),
+                    format!("{v} must be ≥ 0"),
+                ));
+            }
+        }
+        if f.arms.len() < 2 {
+            return Err(err(
+                Some("arms"),
+                format!(
+                    "a cooperative task needs at least 2 arms, found {}",
+                    f.arms.len()
+                ),
+            ));
+        }
+        let k = f.arms.len();
+        f.controller
+            .right_inverse(k)
+            .map_err(|e| err(Some(&format!("controller.{}", e.field)), e.reason))?;
+        let object_pose = f.object.pose.to_isometry();
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let mut arms = Vec::with_capacity(k);
+        for (i, a) in f.arms.iter().enumerate() {
+            let field = |s: &str| format!("arms[{i}].{s}");
+            let model_path = dir.join(&a.model);
+            let mut model = load_arm(&model_path, a.base_link.as_deref(), a.tip.as_deref())
+                .map_err(|e| err(Some(&field("model")), e.to_string()))?
+                .with_base(a.base.to_isometry());
+            if let Some(t) = a.tool {
+                let tool = RigidInertia {
+                    mass: t.mass,
+                    com: Vector3::from(t.com),
+                    inertia: Matrix3::from_diagonal(&Vector3::from(t.inertia)),
+                };
+                if let Some(reason) = tool.physical_error() {
+                    return Err(err(Some(&field("tool")), reason));
+                }
+                let last = model.bodies.len() - 1;
+                model.bodies[last] = model.bodies[last].combined(&tool.transformed(&model.tip));
+            }
+            if a.q0.len() != model.dof() {
+                return Err(err(
+                    Some(&field("q0")),
+                    format!("{} values for a {}-joint arm", a.q0.len(), model.dof()),
+                ));
+            }
+            let grasp = a.grasp.to_isometry();
+            let mut dynamics = ArmDynamics::new(model.clone());
+            let target = object_pose * grasp;
+            let q0 = inverse_kinematics(&mut dynamics, &target, &a.q0).map_err(|e| {
+                err(
+                    Some(&field("grasp")),
+                    format!("the arm cannot reach its grasp from q0: {e}"),
+                )
+            })?;
+            dynamics
+                .update(&q0, &vec![0.0; q0.len()])
+                .map_err(|e| err(Some(&field("q0")), e.to_string()))?;
+            if let Err(e) = dynamics.task_space() {
+                return Err(err(
+                    Some(&field("grasp")),
+                    format!("the arm reaches its grasp only at a singular configuration ({e})"),
+                ));
+            }
+            arms.push(ArmSpec {
+                name: a.name.clone().unwrap_or_else(|| format!("arm{i}")),
+                model,
+                q0,
+                grasp,
+            });
+        }
+        let waypoints = f
+            .task
+            .waypoints
+            .iter()
+            .map(|w| Waypoint {
+                time: w.at,
+                position: Vector3::from(w.xyz),
+                orientation: UnitQuaternion::from_euler_angles(w.rpy[0], w.rpy[1], w.rpy[2]),
+            })
+            .collect();
+        let trajectory = Trajectory::new(waypoints, f.task.timing)
+            .map_err(|e| err(Some("task.waypoints"), e))?;
+        let changes = f
+            .task
+            .internal
+            .iter()
+            .map(|c| InternalChange {
+                time: c.at,
+                ramp: c.ramp,
+                pair: c.pair,
+                wrench: Vector6::from(c.wrench),
+            })
+            .collect();
+        let internal =
+            InternalSchedule::new(k - 1, changes).map_err(|e| err(Some("task.internal"), e))?;
+        let a = &f.agent;
+        for (name, v) in [
+            ("agent.max_torque_rate", a.max_torque_rate),
+            ("agent.command_validity", a.command_validity),
+        ] {
+            positive(name, v)?;
+        }
+        if !(a.hold_time >= 0.0 && a.null_space_damping >= 0.0) {
+            return Err(err(
+                Some("agent"),
+                "hold_time and null_space_damping must be ≥ 0".into(),
+            ));
+        }
+        let s = &f.sensors;
+        if s.force_noise
+            .iter()
+            .chain([&s.force_lowpass_hz, &s.encoder_noise, &s.velocity_noise])
+            .any(|v| !(v.is_finite() && *v >= 0.0))
+        {
+            return Err(err(
+                Some("sensors"),
+                "noise levels and the low-pass cut-off must be ≥ 0".into(),
+            ));
+        }
+        let p = &f.plant;
+        if [
+            p.link_mass_error,
+            p.payload_mass_error,
+            p.payload_inertia_error,
+        ]
+        .iter()
+        .any(|e| !(e.is_finite() && *e > -1.0))
+        {
+            return Err(err(
+                Some("plant"),
+                "relative errors must be finite and > −1".into(),
+            ));
+        }
+        Ok(Self {
+            name: f.name,
+            file: path.to_path_buf(),
+            duration: f.duration,
+            seed: f.seed,
+            settle_time: f.settle_time,
+            control_period_ns,
+            physics_step_ns,
+            gravity: Vector3::from(f.gravity),
+            object_mass: f.object.mass,
+            object_inertia: Vector3::from(f.object.inertia),
+            object_pose,
+            grasp_stiffness: f.grasp.stiffness,
+            grasp_damping: f.grasp.damping,
+            arms,
+            controller: f.controller,
+            deflection_correction: f.estimation.deflection_correction,
+            agent: f.agent,
+            trajectory,
+            internal,
+            sensors: f.sensors,
+            plant: f.plant,
+        })
+    }
+
+    /// Object inertia tensor about its centre of mass, object axes.
+    pub fn object_inertia_matrix(&self) -> Matrix3<f64> {
+        Matrix3::from_diagonal(&self.object_inertia)
+    }
+
+    /// Number of control cycles in the run.
+    pub fn cycles(&self) -> u64 {
+        (self.duration * 1e9 / self.control_period_ns as f64).round() as u64
+    }
+}

@@ -1,0 +1,234 @@
+//! The physical world: K arms (joint-space rigid-body dynamics of the *plant* model),
+//! one free rigid object, and one 6-D spring–damper grasp per arm, stepped with
+//! semi-implicit (symplectic) Euler at a fixed physics step.
+//!
+//! Grasp i connects end-effector frame e_i to the object's grasp frame g_i = o · ᵒT_gᵢ.
+//! With K, C diagonal in grasp-frame axes (world form R_g K R_gᵀ):
+//!   f = K_t (p_g − p_e) + C_t (v_g − v_e),   m = K_r log(R_g R_eᵀ) + C_r (ω_g − ω_e),
+//! the wrench on the end-effector about its origin; the object receives −f and
+//! −m − (p_e − p_o) × f about its centre of mass, so the spring is massless and
+//! conserves momentum.
+
+use arm_dynamics::{ArmDynamics, ArmModel, RigidInertia};
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3, Vector6};
+
+use crate::scenario::Scenario;
+
+/// One simulated arm (its true dynamics and joint state).
+#[derive(Debug, Clone)]
+pub struct PlantArm {
+    dynamics: ArmDynamics,
+    /// Joint positions.
+    pub q: Vec<f64>,
+    /// Joint velocities.
+    pub qd: Vec<f64>,
+    /// Torque command held since the last control cycle.
+    pub tau_command: Vec<f64>,
+    /// Torque actually applied (after saturation at the arm's limits).
+    pub tau_applied: Vec<f64>,
+    effort: Vec<f64>,
+    friction: f64,
+    qdd: Vec<f64>,
+}
+
+/// The rigid object.
+#[derive(Debug, Clone, Copy)]
+pub struct Body {
+    /// Mass, kg.
+    pub mass: f64,
+    /// Principal inertia about the centre of mass, body axes.
+    pub inertia: Matrix3<f64>,
+    /// Pose of the body frame (origin at the centre of mass).
+    pub pose: Isometry3<f64>,
+    /// Linear velocity of the centre of mass, world frame.
+    pub velocity: Vector3<f64>,
+    /// Angular velocity, world frame.
+    pub angular_velocity: Vector3<f64>,
+}
+
+/// The world's state and parameters.
+#[derive(Debug, Clone)]
+pub struct World {
+    /// The arms.
+    pub arms: Vec<PlantArm>,
+    /// The carried object.
+    pub object: Body,
+    grasp_offsets: Vec<Isometry3<f64>>,
+    stiffness: Vector6<f64>,
+    damping: Vector6<f64>,
+    gravity: Vector3<f64>,
+    dt: f64,
+    /// Spring wrench on each end-effector (world frame, about its origin), last step.
+    pub grasp_wrench: Vec<Vector6<f64>>,
+    time_ns: u64,
+    step_ns: u64,
+}
+
+/// The plant's version of an arm model: every body's mass and inertia scaled.
+pub fn perturbed_model(model: &ArmModel, mass_error: f64) -> ArmModel {
+    let mut m = model.clone();
+    for b in &mut m.bodies {
+        *b = RigidInertia {
+            mass: b.mass * (1.0 + mass_error),
+            com: b.com,
+            inertia: b.inertia * (1.0 + mass_error),
+        };
+    }
+    m
+}
+
+fn world_diag(r: &UnitQuaternion<f64>, d: &Vector3<f64>) -> Matrix3<f64> {
+    let m = r.to_rotation_matrix();
+    m.matrix() * Matrix3::from_diagonal(d) * m.matrix().transpose()
+}
+
+impl World {
+    /// The world of `scenario` at t = 0: arms at their grasps, object at rest, springs
+    /// unloaded.
+    pub fn new(scenario: &Scenario) -> Self {
+        let plant = &scenario.plant;
+        let arms = scenario
+            .arms
+            .iter()
+            .map(|a| {
+                let model = perturbed_model(&a.model, plant.link_mass_error);
+                let n = model.dof();
+                let effort = model.effort_limits();
+                let mut dynamics = ArmDynamics::new(model);
+                dynamics.set_gravity(scenario.gravity);
+                dynamics
+                    .update_joint_space(&a.q0, &vec![0.0; n])
+                    .expect("scenario q0 is valid");
+                PlantArm {
+                    dynamics,
+                    q: a.q0.clone(),
+                    qd: vec![0.0; n],
+                    tau_command: vec![0.0; n],
+                    tau_applied: vec![0.0; n],
+                    effort,
+                    friction: plant.joint_friction,
+                    qdd: vec![0.0; n],
+                }
+            })
+            .collect();
+        let k = scenario.arms.len();
+        Self {
+            arms,
+            object: Body {
+                mass: scenario.object_mass * (1.0 + plant.payload_mass_error),
+                inertia: scenario.object_inertia_matrix() * (1.0 + plant.payload_inertia_error),
+                pose: scenario.object_pose,
+                velocity: Vector3::zeros(),
+                angular_velocity: Vector3::zeros(),
+            },
+            grasp_offsets: scenario.arms.iter().map(|a| a.grasp).collect(),
+            stiffness: Vector6::from(scenario.grasp_stiffness),
+            damping: Vector6::from(scenario.grasp_damping),
+            gravity: scenario.gravity,
+            dt: scenario.physics_step_ns as f64 * 1e-9,
+            grasp_wrench: vec![Vector6::zeros(); k],
+            time_ns: 0,
+            step_ns: scenario.physics_step_ns,
+        }
+    }
+
+    /// Simulated time, ns.
+    pub fn time_ns(&self) -> u64 {
+        self.time_ns
+    }
+
+    /// The plant model workspace of arm `i` (state of the last step).
+    pub fn arm_dynamics(&self, i: usize) -> &ArmDynamics {
+        &self.arms[i].dynamics
+    }
+
+    /// Holds `tau` on arm `i` until the next call.
+    pub fn set_torque(&mut self, i: usize, tau: &[f64]) {
+        self.arms[i].tau_command.copy_from_slice(tau);
+    }
+
+    /// World pose of grasp frame i on the object.
+    pub fn grasp_frame(&self, i: usize) -> Isometry3<f64> {
+        self.object.pose * self.grasp_offsets[i]
+    }
+
+    /// Spring–damper wrenches of all grasps at the current state (see module doc).
+    fn compute_grasp_wrenches(&mut self) {
+        let o = &self.object;
+        let p_o = o.pose.translation.vector;
+        for i in 0..self.arms.len() {
+            let g = o.pose * self.grasp_offsets[i];
+            let e = self.arms[i].dynamics.tip_pose();
+            let ve = self.arms[i].dynamics.tip_twist();
+            let p_g = g.translation.vector;
+            let v_g = o.velocity + o.angular_velocity.cross(&(p_g - p_o));
+            let e_p = p_g - e.translation.vector;
+            let e_r = (g.rotation * e.rotation.inverse()).scaled_axis();
+            let kt = world_diag(&g.rotation, &self.stiffness.fixed_rows::<3>(0).into_owned());
+            let kr = world_diag(&g.rotation, &self.stiffness.fixed_rows::<3>(3).into_owned());
+            let ct = world_diag(&g.rotation, &self.damping.fixed_rows::<3>(0).into_owned());
+            let cr = world_diag(&g.rotation, &self.damping.fixed_rows::<3>(3).into_owned());
+            let f = kt * e_p + ct * (v_g - ve.fixed_rows::<3>(0));
+            let m = kr * e_r + cr * (o.angular_velocity - ve.fixed_rows::<3>(3));
+            self.grasp_wrench[i] = Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+        }
+    }
+
+    /// One physics step with the held torques.
+    pub fn step(&mut self) {
+        self.compute_grasp_wrenches();
+        let dt = self.dt;
+        let mut force = self.gravity * self.object.mass;
+        let mut moment = Vector3::zeros();
+        let p_o = self.object.pose.translation.vector;
+        for (arm, h) in self.arms.iter_mut().zip(&self.grasp_wrench) {
+            let f = h.fixed_rows::<3>(0).into_owned();
+            let m = h.fixed_rows::<3>(3).into_owned();
+            let p_e = arm.dynamics.tip_pose().translation.vector;
+            force -= f;
+            moment -= m + (p_e - p_o).cross(&f);
+            for k in 0..arm.q.len() {
+                let t = arm.tau_command[k].clamp(-arm.effort[k], arm.effort[k]);
+                arm.tau_applied[k] = t - arm.friction * arm.qd[k];
+            }
+            arm.dynamics
+                .forward_dynamics(&arm.tau_applied, h, &mut arm.qdd)
+                .expect("finite plant state");
+            for k in 0..arm.q.len() {
+                arm.qd[k] += dt * arm.qdd[k];
+                arm.q[k] += dt * arm.qd[k];
+            }
+            arm.dynamics
+                .update_joint_space(&arm.q, &arm.qd)
+                .expect("finite plant state");
+        }
+        let o = &mut self.object;
+        let i_world = world_diag(&o.pose.rotation, &o.inertia.diagonal());
+        let w = o.angular_velocity;
+        let alpha =
+            i_world.try_inverse().expect("positive inertia") * (moment - w.cross(&(i_world * w)));
+        o.velocity += dt * force / o.mass;
+        o.angular_velocity += dt * alpha;
+        o.pose = Isometry3::from_parts(
+            Translation3::from(o.pose.translation.vector + dt * o.velocity),
+            UnitQuaternion::from_scaled_axis(o.angular_velocity * dt) * o.pose.rotation,
+        );
+        self.time_ns += self.step_ns;
+    }
+
+    /// The true spring wrench on end-effector i expressed in the end-effector frame
+    /// (what an ideal wrist sensor reads).
+    pub fn tip_frame_wrench(&self, i: usize) -> Vector6<f64> {
+        let r = self.arms[i].dynamics.tip_pose().rotation.inverse();
+        let h = &self.grasp_wrench[i];
+        let f = r * h.fixed_rows::<3>(0).into_owned();
+        let m = r * h.fixed_rows::<3>(3).into_owned();
+        Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z)
+    }
+
+    /// Refreshes the grasp wrenches for the current state (after construction or
+    /// external edits), so sensors read the present, not the last step.
+    pub fn refresh(&mut self) {
+        self.compute_grasp_wrenches();
+    }
+}
