@@ -23,6 +23,9 @@ pub struct CoordinatorConfig {
     pub command_validity_ns: u64,
     /// Grasp stiffness per arm, when the absolute pose is corrected for deflection.
     pub deflection_correction: Option<Vec<[f64; 6]>>,
+    /// Bumpless start: the desired internal wrench begins at the measured one and
+    /// blends into the task's schedule over this many seconds (minimum-jerk); 0 = off.
+    pub internal_blend_s: f64,
 }
 
 /// Why a state message was refused.
@@ -79,6 +82,8 @@ pub struct CoordinatorCore {
     seq: u64,
     start_ns: Option<u64>,
     rejected_states: u64,
+    /// Measured minus scheduled internal wrench at the start, faded out by the blend.
+    blend_offset: Vec<Vector6<f64>>,
 }
 
 fn pose_of(s: &ArmState) -> Isometry3<f64> {
@@ -141,6 +146,7 @@ impl CoordinatorCore {
             seq: 0,
             start_ns: None,
             rejected_states: 0,
+            blend_offset: vec![Vector6::zeros(); k - 1],
         })
     }
 
@@ -198,10 +204,30 @@ impl CoordinatorCore {
             input.mu = Vector6::from_column_slice(&s.mu);
             input.wrench = Vector6::from_column_slice(&s.wrench);
         }
+        let first = self.start_ns.is_none();
         let start = *self.start_ns.get_or_insert(now_ns);
         let t = now_ns.saturating_sub(start) as f64 * 1e-9;
         self.trajectory.sample_into(t, &mut self.reference);
         self.internal.sample_into(t, &mut self.reference.internal);
+        if first && self.config.internal_blend_s > 0.0 {
+            self.controller.state_mut().update(&self.inputs);
+            let measured = self.controller.state().h_r_object();
+            for ((o, m), d) in self
+                .blend_offset
+                .iter_mut()
+                .zip(measured)
+                .zip(&self.reference.internal)
+            {
+                *o = m - d;
+            }
+        }
+        if t < self.config.internal_blend_s {
+            let x = t / self.config.internal_blend_s;
+            let fade = 1.0 - x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
+            for (h, o) in self.reference.internal.iter_mut().zip(&self.blend_offset) {
+                *h += o * fade;
+            }
+        }
         let d = self.controller.step(&self.inputs, &self.reference)?;
         self.seq += 1;
         for (i, c) in self.commands.iter_mut().enumerate() {

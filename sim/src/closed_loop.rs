@@ -129,6 +129,7 @@ pub fn coordinator_config(scenario: &Scenario) -> CoordinatorConfig {
         deflection_correction: scenario
             .deflection_correction
             .then(|| vec![scenario.grasp_stiffness; scenario.arms.len()]),
+        internal_blend_s: scenario.agent.internal_blend,
     }
 }
 

@@ -95,6 +95,10 @@ struct ArmToml {
     grasp: PoseToml,
     #[serde(default)]
     tool: Option<ToolToml>,
+    /// Reflected rotor inertia per joint (motor inertia × gear ratio²), added to the
+    /// model's, kg·m².
+    #[serde(default)]
+    armature: Option<Vec<f64>>,
 }
 
 /// A gripper or tool rigidly mounted at the tip, lumped into the last link of both
@@ -133,6 +137,9 @@ pub struct AgentToml {
     pub hold_stiffness: [f64; 6],
     /// Safe-mode Cartesian damping.
     pub hold_damping: [f64; 6],
+    /// Bumpless start of the internal-force loop: the desired internal wrench starts
+    /// at the measured one and blends into the schedule over this time, s.
+    pub internal_blend: f64,
 }
 
 impl Default for AgentToml {
@@ -144,6 +151,7 @@ impl Default for AgentToml {
             command_validity: 0.003,
             hold_stiffness: [2000.0, 2000.0, 2000.0, 50.0, 50.0, 50.0],
             hold_damping: [100.0, 100.0, 100.0, 2.0, 2.0, 2.0],
+            internal_blend: 0.3,
         }
     }
 }
@@ -365,6 +373,17 @@ impl Scenario {
                 }
                 let last = model.bodies.len() - 1;
                 model.bodies[last] = model.bodies[last].combined(&tool.transformed(&model.tip));
+            }
+            if let Some(arm) = &a.armature {
+                if arm.len() != model.dof() || arm.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+                    return Err(err(
+                        Some(&field("armature")),
+                        format!("needs {} values ≥ 0", model.dof()),
+                    ));
+                }
+                for (j, x) in model.joints.iter_mut().zip(arm) {
+                    j.armature += x;
+                }
             }
             if a.q0.len() != model.dof() {
                 return Err(err(

@@ -83,8 +83,8 @@ fn world_diag(r: &UnitQuaternion<f64>, d: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 impl World {
-    /// The world of `scenario` at t = 0: arms at their grasps, object at rest, springs
-    /// unloaded.
+    /// The world of `scenario` at t = 0: arms at their (unloaded) grasp frames, the
+    /// object at rest where its weight and the grasp springs balance.
     pub fn new(scenario: &Scenario) -> Self {
         let plant = &scenario.plant;
         let arms = scenario
@@ -112,7 +112,7 @@ impl World {
             })
             .collect();
         let k = scenario.arms.len();
-        Self {
+        let mut world = Self {
             arms,
             object: Body {
                 mass: scenario.object_mass * (1.0 + plant.payload_mass_error),
@@ -129,7 +129,56 @@ impl World {
             grasp_wrench: vec![Vector6::zeros(); k],
             time_ns: 0,
             step_ns: scenario.physics_step_ns,
+        };
+        world.settle_object();
+        world
+    }
+
+    /// Net wrench on the object (gravity and grasp springs) at its current pose, with
+    /// the arms where they are: [force; moment about the centre of mass].
+    fn object_net_wrench(&mut self) -> Vector6<f64> {
+        self.compute_grasp_wrenches();
+        let mut force = self.gravity * self.object.mass;
+        let mut moment = Vector3::zeros();
+        let p_o = self.object.pose.translation.vector;
+        for (arm, h) in self.arms.iter().zip(&self.grasp_wrench) {
+            let f = h.fixed_rows::<3>(0).into_owned();
+            let p_e = arm.dynamics.tip_pose().translation.vector;
+            force -= f;
+            moment -= h.fixed_rows::<3>(3) + (p_e - p_o).cross(&f);
         }
+        Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z)
+    }
+
+    /// Moves the object (arms fixed) to where gravity and the grasp springs balance, so
+    /// a run starts in static equilibrium instead of with the object dropping into its
+    /// grasps. Newton's method on the 6-D pose with a finite-difference Jacobian.
+    pub fn settle_object(&mut self) {
+        let perturb = |pose: &Isometry3<f64>, dx: &Vector6<f64>| {
+            Isometry3::from_parts(
+                Translation3::from(pose.translation.vector + dx.fixed_rows::<3>(0)),
+                UnitQuaternion::from_scaled_axis(dx.fixed_rows::<3>(3).into_owned())
+                    * pose.rotation,
+            )
+        };
+        for _ in 0..20 {
+            let base = self.object.pose;
+            let f0 = self.object_net_wrench();
+            if f0.norm() < 1e-9 {
+                break;
+            }
+            let h = 1e-7;
+            let mut jac = nalgebra::Matrix6::zeros();
+            for c in 0..6 {
+                self.object.pose = perturb(&base, &Vector6::ith(c, h));
+                jac.set_column(c, &((self.object_net_wrench() - f0) / h));
+            }
+            let Some(step) = jac.lu().solve(&f0) else {
+                break;
+            };
+            self.object.pose = perturb(&base, &(-step));
+        }
+        self.compute_grasp_wrenches();
     }
 
     /// Simulated time, ns.

@@ -1,0 +1,77 @@
+//! Helpers shared by the simulator's tests.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use coordinator::{InternalChange, InternalSchedule, Timing, Trajectory, Waypoint};
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use sim::{ClosedLoop, NoObserver, Scenario};
+
+pub fn scenario_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../config/scenarios")
+        .join(format!("{name}.toml"))
+}
+
+pub fn scenario(name: &str) -> Scenario {
+    Scenario::load(scenario_path(name)).unwrap()
+}
+
+/// A scenario that holds the initial pose, with a set-point step of the absolute pose
+/// at `t_step` (position offset and rotation vector), no internal wrench.
+pub fn absolute_step(
+    mut s: Scenario,
+    t_step: f64,
+    dp: Vector3<f64>,
+    drot: Vector3<f64>,
+    omega: f64,
+) -> Scenario {
+    let p0 = s.object_pose.translation.vector;
+    let q0 = s.object_pose.rotation;
+    s.trajectory = Trajectory::new(
+        vec![
+            Waypoint {
+                time: 0.0,
+                position: p0,
+                orientation: q0,
+            },
+            Waypoint {
+                time: t_step,
+                position: p0 + dp,
+                orientation: UnitQuaternion::from_scaled_axis(drot) * q0,
+            },
+        ],
+        Timing::Step,
+    )
+    .unwrap();
+    s.internal = InternalSchedule::new(s.arms.len() - 1, vec![]).unwrap();
+    s.controller.gains.kp = [omega * omega; 6];
+    s.controller.gains.kv = [2.0 * omega; 6];
+    s
+}
+
+/// Holds the initial pose; steps the desired internal wrench of pair 0 to `wrench` at `t_step`.
+pub fn internal_step(mut s: Scenario, t_step: f64, wrench: Vector6<f64>) -> Scenario {
+    s.trajectory = Trajectory::hold(s.object_pose.translation.vector, s.object_pose.rotation);
+    s.internal = InternalSchedule::new(
+        s.arms.len() - 1,
+        vec![InternalChange {
+            time: t_step,
+            ramp: 0.0,
+            pair: Some(0),
+            wrench,
+        }],
+    )
+    .unwrap();
+    s
+}
+
+/// Runs `s` for its duration, calling `each` after every cycle.
+pub fn run_with(s: &Scenario, mut each: impl FnMut(&ClosedLoop)) -> ClosedLoop {
+    let mut cl = ClosedLoop::new(s).unwrap();
+    for _ in 0..s.cycles() {
+        cl.cycle(&mut NoObserver).unwrap();
+        each(&cl);
+    }
+    cl
+}
