@@ -51,8 +51,22 @@ impl Observer for Both<'_> {
 }
 
 /// `sim run SCENARIO [--out DIR]`.
-pub fn run_command(path: &Path, out: Option<PathBuf>, record: bool) -> anyhow::Result<()> {
-    let scenario = Scenario::load(path)?;
+pub fn run_command(
+    path: &Path,
+    out: Option<PathBuf>,
+    record: bool,
+    duration: Option<f64>,
+) -> anyhow::Result<()> {
+    let mut scenario = Scenario::load(path)?;
+    if let Some(d) = duration {
+        if !(d.is_finite() && d > scenario.settle_time) {
+            anyhow::bail!(
+                "--duration {d}: must be a number above the settle time {} s",
+                scenario.settle_time
+            );
+        }
+        scenario.duration = d;
+    }
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let cycles = scenario.cycles();

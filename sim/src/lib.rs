@@ -8,7 +8,7 @@
 //! - [`closed_loop`]: agents, coordinator and world in one deterministic loop.
 //! - [`metrics`]: `metrics.json` and the per-cycle trace.
 //! - [`record`]: the MCAP record of a run (JSON-schema'd JSON channels).
-//! - [`report`]: `report.png`.
+//! - [`report`]: draws `report.png`.
 //!
 //! The binary `sim` (`src/main.rs`) is the command-line shell: `sim run FILE`.
 

@@ -9,7 +9,6 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use sim::Scenario;
 
 #[derive(Parser)]
 #[command(
@@ -33,6 +32,9 @@ enum Command {
         /// Do not write run.mcap (faster).
         #[arg(long)]
         no_record: bool,
+        /// Override the scenario's duration, s.
+        #[arg(long)]
+        duration: Option<f64>,
     },
 }
 
@@ -43,7 +45,8 @@ fn main() -> ExitCode {
             scenario,
             out,
             no_record,
-        } => match sim::cli::run_command(&scenario, out, !no_record) {
+            duration,
+        } => match sim::cli::run_command(&scenario, out, !no_record, duration) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("sim: {e:#}");
@@ -56,6 +59,3 @@ fn main() -> ExitCode {
         },
     }
 }
-
-#[allow(dead_code)]
-fn _types(_: Scenario) {}

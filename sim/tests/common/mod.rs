@@ -7,12 +7,14 @@ use coordinator::{InternalChange, InternalSchedule, Timing, Trajectory, Waypoint
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use sim::{ClosedLoop, NoObserver, Scenario};
 
+/// Path of a shipped scenario.
 pub fn scenario_path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../config/scenarios")
         .join(format!("{name}.toml"))
 }
 
+/// A shipped scenario, loaded.
 pub fn scenario(name: &str) -> Scenario {
     Scenario::load(scenario_path(name)).unwrap()
 }

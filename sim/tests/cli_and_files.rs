@@ -1,0 +1,154 @@
+//! `sim run` writes metrics.json, a readable run.mcap and report.png; bad scenario
+//! files fail with the file, the field and the reason.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::process::Command;
+
+use common::*;
+use sim::Scenario;
+
+#[test]
+fn sim_run_writes_metrics_record_and_report() {
+    let out = std::env::temp_dir().join(format!("coop-sim-run-{}", std::process::id()));
+    let status = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args([
+            "run",
+            scenario_path("two-arm-carry").to_str().unwrap(),
+            "--duration",
+            "1.2",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&status.stdout);
+    assert!(stdout.contains("internal force RMS"), "{stdout}");
+    let metrics: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
+    for key in [
+        "absolute_position_rms_m",
+        "absolute_position_max_m",
+        "absolute_orientation_rms_rad",
+        "absolute_orientation_max_rad",
+        "object_position_rms_m",
+        "internal_force_rms_n",
+        "internal_force_max_n",
+        "internal_moment_rms_nm",
+        "peak_torque_ratio",
+        "cycles",
+        "sim_time_s",
+        "wall_time_s",
+    ] {
+        assert!(metrics[key].is_number(), "metrics.json lacks {key}");
+    }
+    assert_eq!(metrics["cycles"], 1200);
+    let png = std::fs::read(out.join("report.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    // The MCAP record: every channel has one JSON message per cycle, with a schema.
+    let bytes = std::fs::read(out.join("run.mcap")).unwrap();
+    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let schema = message
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
+        assert_eq!(schema.encoding, "jsonschema");
+        assert_eq!(message.channel.message_encoding, "json");
+        let v: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+        assert!(v.is_object());
+        *counts.entry(message.channel.topic.clone()).or_default() += 1;
+    }
+    for topic in [
+        "/arm/0/state",
+        "/arm/1/state",
+        "/arm/0/command",
+        "/arm/1/command",
+        "/coordinator/status",
+        "/world/truth",
+    ] {
+        assert_eq!(counts.get(topic), Some(&1200), "{topic}: {counts:?}");
+    }
+    std::fs::remove_dir_all(&out).ok();
+}
+
+fn error_of(edit: impl Fn(String) -> String) -> String {
+    let path = scenario_path("two-arm-carry");
+    let text = edit(std::fs::read_to_string(&path).unwrap());
+    Scenario::parse(&text, &path).unwrap_err().to_string()
+}
+
+#[test]
+fn bad_scenarios_name_file_field_and_reason() {
+    let e = error_of(|t| t.replacen("kp = [400.0", "kp = [-400.0", 1));
+    assert!(
+        e.contains("two-arm-carry.toml")
+            && e.contains("controller.gains.kp[0]")
+            && e.contains("positive definite"),
+        "{e}"
+    );
+    let e = error_of(|t| t.replacen("../arms/ur5.urdf", "../arms/ur6.urdf", 1));
+    assert!(e.contains("arms[0].model") && e.contains("ur6.urdf"), "{e}");
+    let e = error_of(|t| {
+        t.replacen(
+            "q0 = [2.84, -1.654, 1.828, -0.174, 1.269, 3.142]",
+            "q0 = [2.84, -1.654]",
+            1,
+        )
+    });
+    assert!(
+        e.contains("arms[0].q0") && e.contains("2 values for a 6-joint arm"),
+        "{e}"
+    );
+    let e = error_of(|t| t.replacen("xyz = [0.0, -0.2, 0.0]", "xyz = [0.0, -2.0, 0.0]", 1));
+    assert!(
+        e.contains("arms[0].grasp") && e.contains("cannot reach"),
+        "{e}"
+    );
+    let e = error_of(|t| t.replacen("physics_step = 0.0002", "physics_step = 0.0003", 1));
+    assert!(e.contains("physics_step") && e.contains("divide"), "{e}");
+    let e = error_of(|t| t.replacen("mass = 5.0", "mass = 0.0", 1));
+    assert!(e.contains("object.mass"), "{e}");
+    let e = error_of(|t| t.replacen("duration = 6.0\n", "", 1));
+    assert!(
+        e.contains("two-arm-carry.toml") && e.contains("duration"),
+        "{e}"
+    );
+    let e = error_of(|t| t.replacen("[grasp]", "[grasp]\ncolour = \"red\"", 1));
+    assert!(e.contains("colour"), "{e}");
+    let e = error_of(|t| {
+        t.replacen(
+            "{ at = 0.1, ramp = 0.5, wrench",
+            "{ at = 0.1, ramp = 0.5, pair = 3, wrench",
+            1,
+        )
+    });
+    assert!(e.contains("task.internal") && e.contains("pair 3"), "{e}");
+    let e = Scenario::load("no/such/scenario.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("no/such/scenario.toml: cannot read"), "{e}");
+}
+
+#[test]
+fn sim_exits_with_code_2_on_a_bad_scenario() {
+    let dir = std::env::temp_dir().join(format!("coop-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "name = \"x\"\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(["run", bad.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.toml"));
+    std::fs::remove_dir_all(&dir).ok();
+}
