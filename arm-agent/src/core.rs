@@ -179,12 +179,13 @@ impl AgentCore {
             });
         }
         self.dynamics.update(q, qd)?;
-        self.update_mode(now_ns);
         let pose = *self.dynamics.tip_pose();
         let r = pose.rotation;
         let f = r * Vector3::new(wrench_tip[0], wrench_tip[1], wrench_tip[2]);
         let m = r * Vector3::new(wrench_tip[3], wrench_tip[4], wrench_tip[5]);
         self.wrench = Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+        // After the wrench: entering a hold captures what the arm carries now.
+        self.update_mode(now_ns);
         let n = self.dynamics.dof();
         let s = &mut self.state;
         s.seq += 1;

@@ -51,9 +51,10 @@ impl Trajectory {
         if waypoints.is_empty() {
             return Err("needs at least one waypoint".into());
         }
-        if let Some(i) =
-            (1..waypoints.len()).find(|&i| waypoints[i].time.partial_cmp(&waypoints[i - 1].time) != Some(std::cmp::Ordering::Greater))
-        {
+        if let Some(i) = (1..waypoints.len()).find(|&i| {
+            waypoints[i].time.partial_cmp(&waypoints[i - 1].time)
+                != Some(std::cmp::Ordering::Greater)
+        }) {
             return Err(format!("waypoint {i} is not later than waypoint {}", i - 1));
         }
         Ok(Self { waypoints, timing })

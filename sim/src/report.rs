@@ -3,7 +3,7 @@
 //! their limits.
 
 use std::path::Path;
-use std::sync::Once;
+use std::sync::OnceLock;
 
 use anyhow::{Context, bail};
 use plotters::prelude::*;
@@ -18,22 +18,20 @@ const FONT_PATHS: [&str; 3] = [
 ];
 
 fn register_font() -> anyhow::Result<()> {
-    static ONCE: Once = Once::new();
-    static mut OK: bool = false;
-    ONCE.call_once(|| {
-        for p in FONT_PATHS {
-            if let Ok(bytes) = std::fs::read(p) {
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
-                    // SAFETY: written once inside call_once, read after it.
-                    unsafe { OK = true };
-                    break;
-                }
-            }
-        }
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        FONT_PATHS.iter().any(|p| match std::fs::read(p) {
+            // plotters keeps fonts for the life of the process.
+            Ok(bytes) => plotters::style::register_font(
+                "sans-serif",
+                FontStyle::Normal,
+                Box::leak(bytes.into_boxed_slice()),
+            )
+            .is_ok(),
+            Err(_) => false,
+        })
     });
-    // SAFETY: call_once has completed.
-    if unsafe { OK } {
+    if ok {
         Ok(())
     } else {
         bail!("no DejaVuSans.ttf found (install fonts-dejavu-core); looked in {FONT_PATHS:?}")

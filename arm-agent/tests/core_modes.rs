@@ -1,0 +1,177 @@
+//! The agent core's state machine: following valid commands, holding the last one past
+//! its deadline, local safe mode, resuming only on the coordinator's word, and the
+//! refusal of bad commands.
+
+use arm_agent::{AgentConfig, AgentCore, CommandRejected, HoldGains, TorqueConfig};
+use arm_dynamics::load_dh_file;
+use coop_protocol::{AgentMode, ArmCommand, CommandMode, PROTOCOL_VERSION};
+
+const MS: u64 = 1_000_000;
+
+fn agent() -> AgentCore {
+    let model = load_dh_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../config/arms/ur5.toml"
+    ))
+    .unwrap();
+    let config = AgentConfig {
+        arm: 1,
+        torque: TorqueConfig {
+            effort: model.effort_limits(),
+            max_rate: f64::INFINITY,
+            null_space_damping: 0.0,
+        },
+        hold_time_ns: 5 * MS,
+        hold: HoldGains {
+            stiffness: [1000.0, 1000.0, 1000.0, 30.0, 30.0, 30.0],
+            damping: [50.0, 50.0, 50.0, 1.0, 1.0, 1.0],
+        },
+        gravity: [0.0, 0.0, -9.81],
+    };
+    AgentCore::new(model, config).unwrap()
+}
+
+const Q: [f64; 6] = [0.1, -1.2, 1.3, -0.4, 0.9, 0.2];
+
+fn command(seq: u64, state_seq: u64, sample: u64, valid_for: u64) -> ArmCommand {
+    ArmCommand {
+        version: PROTOCOL_VERSION,
+        arm: 1,
+        seq,
+        state_seq,
+        state_sample_time_ns: sample,
+        send_time_ns: 0,
+        deadline_ns: sample + valid_for,
+        d: [1.0, 2.0, 3.0, 0.1, 0.2, 0.3],
+        mode: CommandMode::Run,
+    }
+}
+
+#[test]
+fn follows_then_holds_then_goes_safe_and_resumes_only_when_acknowledged() {
+    let mut a = agent();
+    assert_eq!(
+        a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap().mode,
+        AgentMode::Idle
+    );
+    // Idle holds the arm with gravity compensation.
+    let tau = a.torques(0).to_vec();
+    let g = a.dynamics().gravity_torques().clone();
+    assert!(
+        tau.iter().zip(g.iter()).all(|(t, g)| (t - g).abs() < 1e-9),
+        "idle torque is g(q) at the anchor"
+    );
+    a.handle_command(MS / 2, &command(1, 1, 0, 2 * MS)).unwrap();
+    assert_eq!(a.mode(), AgentMode::Following);
+    let tau = a.torques(MS).to_vec();
+    let expect = a.dynamics().jacobian().transpose()
+        * nalgebra::Vector6::from([1.0, 2.0, 3.0, 0.1, 0.2, 0.3]);
+    assert!(
+        tau.iter()
+            .zip(expect.iter())
+            .all(|(t, e)| (t - e).abs() < 1e-9),
+        "τ = Jᵀ d"
+    );
+    // Past the deadline: the last command, for hold_time.
+    a.sample(3 * MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    assert_eq!(a.mode(), AgentMode::HoldingLast);
+    assert!(
+        a.torques(3 * MS)
+            .iter()
+            .zip(expect.iter())
+            .all(|(t, e)| (t - e).abs() < 1e-9)
+    );
+    // Past deadline + hold time: safe mode, reported in the state.
+    let s = a.sample(8 * MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap().clone();
+    assert_eq!(s.mode, AgentMode::Safe);
+    let safe_seq = s.seq;
+    // A command computed before the coordinator saw Safe does not end it...
+    let e = a
+        .handle_command(8 * MS, &command(2, safe_seq - 1, 7 * MS, 5 * MS))
+        .unwrap_err();
+    assert!(
+        matches!(e, CommandRejected::NotAcknowledgingSafe { .. }),
+        "{e}"
+    );
+    assert_eq!(a.mode(), AgentMode::Safe);
+    // ...one computed from the Safe state does.
+    a.handle_command(9 * MS, &command(3, safe_seq, 8 * MS, 5 * MS))
+        .unwrap();
+    assert_eq!(a.mode(), AgentMode::Following);
+}
+
+#[test]
+fn safe_mode_holds_pose_and_carried_wrench() {
+    let mut a = agent();
+    let carried = [0.0, 0.0, -20.0, 0.0, 0.5, 0.0]; // tip frame
+    a.sample(0, &Q, &[0.0; 6], &carried).unwrap();
+    let tau = a.torques(0).to_vec();
+    // At the anchor with zero velocity: τ = g − Jᵀ h (the wrench is fed forward).
+    let h_world = nalgebra::Vector6::from(a.state().wrench);
+    let expect = a.dynamics().gravity_torques() - a.dynamics().jacobian().transpose() * h_world;
+    assert!(
+        tau.iter()
+            .zip(expect.iter())
+            .all(|(t, e)| (t - e).abs() < 1e-9)
+    );
+    // Displaced from the anchor, the impedance pulls back.
+    let q2 = [0.12, -1.2, 1.3, -0.4, 0.9, 0.2];
+    a.sample(MS, &q2, &[0.0; 6], &carried).unwrap();
+    let tau2 = a.torques(MS);
+    assert!((tau2[0] - expect[0]).abs() > 1e-3);
+}
+
+#[test]
+fn bad_commands_are_refused_and_counted() {
+    let mut a = agent();
+    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    a.handle_command(0, &command(5, 1, 0, 2 * MS)).unwrap();
+    let cases: Vec<(ArmCommand, &str)> = vec![
+        (command(5, 1, 0, 2 * MS), "not newer"),
+        (command(4, 1, 0, 2 * MS), "not newer"),
+        (
+            ArmCommand {
+                arm: 0,
+                ..command(6, 1, 0, 2 * MS)
+            },
+            "for arm 0",
+        ),
+        (command(7, 9, 0, 2 * MS), "answers state 9"),
+        (
+            ArmCommand {
+                d: [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0],
+                ..command(8, 1, 0, 2 * MS)
+            },
+            "not finite",
+        ),
+        (
+            ArmCommand {
+                version: 9,
+                ..command(9, 1, 0, 2 * MS)
+            },
+            "protocol version 9",
+        ),
+    ];
+    for (c, needle) in &cases {
+        let e = a.handle_command(MS, c).unwrap_err().to_string();
+        assert!(e.contains(needle), "{e} lacks {needle}");
+    }
+    let e = a
+        .handle_command(5 * MS, &command(10, 1, 0, 2 * MS))
+        .unwrap_err();
+    assert!(matches!(e, CommandRejected::Expired { .. }));
+    assert_eq!(a.rejected_commands(), cases.len() as u64 + 1);
+    assert_eq!(
+        a.sample(6 * MS, &Q, &[0.0; 6], &[0.0; 6])
+            .unwrap()
+            .health
+            .rejected_commands,
+        cases.len() as u64 + 1
+    );
+    // A NaN sensor value is refused before it can reach the model or a torque.
+    assert!(
+        a.sample(7 * MS, &Q, &[0.0; 6], &[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0])
+            .is_err()
+    );
+    assert!(a.last_torques().iter().all(|t| t.is_finite()));
+}

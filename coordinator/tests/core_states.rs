@@ -1,0 +1,146 @@
+//! The coordinator core: it validates state messages, waits for every arm, and its
+//! commands echo the state they answer with a deadline on the agent's clock.
+
+use coop_protocol::{AgentMode, ArmState, Health, MessageError, PROTOCOL_VERSION, Pose};
+use coordinator::{
+    ControllerConfig, CoordinatorConfig, CoordinatorCore, Gains, InternalSchedule, StateRejected,
+    StepError, Trajectory,
+};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+
+fn state(arm: u16, seq: u64, sample: u64, y: f64) -> ArmState {
+    let mut lambda = vec![0.0; 36];
+    for i in 0..6 {
+        lambda[i * 7] = 3.0;
+    }
+    ArmState {
+        version: PROTOCOL_VERSION,
+        arm,
+        seq,
+        sample_time_ns: sample,
+        send_time_ns: sample,
+        q: vec![0.0; 6],
+        qd: vec![0.0; 6],
+        pose: Pose {
+            position: [0.0, y, 0.3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+        },
+        twist: [0.0; 6],
+        jacobian: vec![0.0; 36],
+        lambda,
+        mu: [0.0, 0.0, 9.81, 0.0, 0.0, 0.0],
+        wrench: [0.0; 6],
+        mode: AgentMode::Following,
+        health: Health::default(),
+    }
+}
+
+fn core() -> CoordinatorCore {
+    let config = CoordinatorConfig {
+        controller: ControllerConfig::with_gains(Gains::critically_damped(
+            10.0, [1.0; 6], [20.0; 6],
+        )),
+        grasp_offsets: vec![
+            Isometry3::translation(0.0, -0.2, 0.0),
+            Isometry3::translation(0.0, 0.2, 0.0),
+        ],
+        dofs: vec![6, 6],
+        command_validity_ns: 3_000_000,
+        deflection_correction: None,
+        internal_blend_s: 0.0,
+    };
+    let hold = Trajectory::hold(Vector3::new(0.0, 0.0, 0.3), UnitQuaternion::identity());
+    CoordinatorCore::new(config, hold, InternalSchedule::new(1, vec![]).unwrap()).unwrap()
+}
+
+#[test]
+fn waits_for_every_arm_then_answers_each_state() {
+    let mut c = core();
+    c.handle_state(0, &state(0, 7, 1_000, -0.2)).unwrap();
+    assert_eq!(c.step(0).unwrap_err(), StepError::Waiting(1));
+    c.handle_state(0, &state(1, 3, 2_000, 0.2)).unwrap();
+    let cmds = c.step(5_000).unwrap().to_vec();
+    assert_eq!(
+        (
+            cmds[0].state_seq,
+            cmds[0].state_sample_time_ns,
+            cmds[0].deadline_ns
+        ),
+        (7, 1_000, 3_001_000)
+    );
+    assert_eq!(
+        (
+            cmds[1].state_seq,
+            cmds[1].state_sample_time_ns,
+            cmds[1].deadline_ns
+        ),
+        (3, 2_000, 3_002_000)
+    );
+    assert_eq!(cmds[0].seq, 1);
+    // Holding still at the reference: d = μ (gravity only), nothing else.
+    assert!(
+        (cmds[0].d[2] - 9.81).abs() < 1e-9 && cmds[0].d[0].abs() < 1e-9,
+        "{:?}",
+        cmds[0].d
+    );
+    assert_eq!(c.step(6_000).unwrap()[0].seq, 2);
+}
+
+#[test]
+fn bad_states_are_refused_counted_and_do_not_replace_good_ones() {
+    let mut c = core();
+    c.handle_state(0, &state(0, 5, 0, -0.2)).unwrap();
+    assert_eq!(
+        c.handle_state(0, &state(4, 1, 0, 0.0)),
+        Err(StateRejected::UnknownArm(4))
+    );
+    assert_eq!(
+        c.handle_state(0, &state(0, 5, 0, -0.2)),
+        Err(StateRejected::OutOfOrder {
+            arm: 0,
+            last: 5,
+            got: 5
+        })
+    );
+    assert_eq!(
+        c.handle_state(0, &state(0, 4, 0, -0.2)),
+        Err(StateRejected::OutOfOrder {
+            arm: 0,
+            last: 5,
+            got: 4
+        })
+    );
+    let mut nan = state(0, 6, 0, -0.2);
+    nan.mu[1] = f64::NAN;
+    assert_eq!(
+        c.handle_state(0, &nan),
+        Err(StateRejected::Malformed {
+            arm: 0,
+            error: MessageError::NotFinite { field: "mu" }
+        })
+    );
+    let mut short = state(1, 1, 0, 0.2);
+    short.q.pop();
+    assert!(matches!(
+        c.handle_state(0, &short),
+        Err(StateRejected::Malformed {
+            arm: 1,
+            error: MessageError::Size { field: "q", .. }
+        })
+    ));
+    let mut old = state(1, 1, 0, 0.2);
+    old.version = 0;
+    assert!(matches!(
+        c.handle_state(0, &old),
+        Err(StateRejected::Malformed {
+            error: MessageError::Version { got: 0 },
+            ..
+        })
+    ));
+    assert_eq!(c.rejected_states(), 6);
+    assert_eq!(c.latest_states()[0].as_ref().unwrap().seq, 5);
+    let mut singular = state(1, 2, 0, 0.2);
+    singular.health.singular = true;
+    c.handle_state(0, &singular).unwrap();
+    assert_eq!(c.step(0).unwrap_err(), StepError::Singular(1));
+}
