@@ -125,17 +125,9 @@ impl ArmDynamics {
     }
 
     /// Recomputes everything for joint positions `q` and velocities `qd`.
-    /// On error nothing is changed.
+    /// Invalid input changes nothing.
     pub fn update(&mut self, q: &[f64], qd: &[f64]) -> Result<(), StateError> {
-        let n = self.dof();
-        check_vector("q", q, n)?;
-        check_vector("qd", qd, n)?;
-        self.q.copy_from_slice(q);
-        self.qd.copy_from_slice(qd);
-        self.forward_kinematics();
-        self.composite_rigid_body();
-        self.velocity_products();
-        self.factor_mass_matrix()?;
+        self.update_joint_space(q, qd)?;
         self.task = self.compute_task_space();
         Ok(())
     }

@@ -11,41 +11,37 @@ fn metrics(s: &Scenario) -> Metrics {
     run(s, &mut NoObserver).unwrap().1
 }
 
-#[test]
-fn two_arm_carry_is_accurate() {
-    let m = metrics(&scenario("two-arm-carry"));
-    println!("{m:#?}");
+/// The accuracy the carry scenarios must reach (absolute 0.1 mm / 0.1 mrad, 0.1 N).
+fn assert_accurate(name: &str) -> Metrics {
+    let m = metrics(&scenario(name));
+    println!("{name}: {m:#?}");
     assert!(
         m.absolute_position_rms_m < 1e-4,
-        "{}",
+        "{name}: {}",
         m.absolute_position_rms_m
     );
     assert!(
         m.absolute_orientation_rms_rad < 1e-4,
-        "{}",
+        "{name}: {}",
         m.absolute_orientation_rms_rad
     );
-    assert!(m.internal_force_rms_n < 0.1, "{}", m.internal_force_rms_n);
-    assert!(m.peak_torque_ratio < 1.0);
-    assert_eq!(m.cycles, 6000);
+    assert!(
+        m.internal_force_rms_n < 0.1,
+        "{name}: {}",
+        m.internal_force_rms_n
+    );
+    assert!(m.peak_torque_ratio < 1.0, "{name}: torque saturates");
+    m
+}
+
+#[test]
+fn two_arm_carry_is_accurate() {
+    assert_eq!(assert_accurate("two-arm-carry").cycles, 6000);
 }
 
 #[test]
 fn three_arm_carry_is_accurate() {
-    let m = metrics(&scenario("three-arm-carry"));
-    println!("{m:#?}");
-    assert!(
-        m.absolute_position_rms_m < 1e-4,
-        "{}",
-        m.absolute_position_rms_m
-    );
-    assert!(
-        m.absolute_orientation_rms_rad < 1e-4,
-        "{}",
-        m.absolute_orientation_rms_rad
-    );
-    assert!(m.internal_force_rms_n < 0.1, "{}", m.internal_force_rms_n);
-    assert!(m.peak_torque_ratio < 1.0);
+    assert_accurate("three-arm-carry");
 }
 
 #[test]
