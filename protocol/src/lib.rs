@@ -6,11 +6,16 @@
 //! - [`Pose`], [`AgentMode`], [`CommandMode`], [`Health`]: their parts.
 //! - [`MessageError`] and the `validate` methods: what a receiver checks before it
 //!   uses a message (version, sizes, finite numbers).
+//! - [`wire`]: the CBOR encoding and checked decoding.
+//! - [`keys`]: the key expressions of a cell (one place defines them).
 //!
 //! Plain data only (arrays and vectors of `f64`, integers, enums), serde-serialisable,
 //! so the same structs are the simulator's in-memory messages, the MCAP record's JSON
 //! and the wire format. Frames and units: `docs/conventions.md`. Times are nanoseconds
 //! on the *sender's* clock; clocks of different hosts are never compared directly.
+
+pub mod keys;
+pub mod wire;
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -235,10 +240,10 @@ impl ArmCommand {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn state() -> ArmState {
+    pub(crate) fn state() -> ArmState {
         ArmState {
             version: PROTOCOL_VERSION,
             arm: 0,

@@ -1,0 +1,146 @@
+//! The wire encoding: every message is one CBOR map (RFC 8949) whose keys are the
+//! field names of the Rust struct, so any CBOR library decodes it (Python `cbor2`,
+//! C `tinycbor`, …). Decoding checks, in order: size, CBOR well-formedness, protocol
+//! version, then the message's own `validate`.
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::{ArmCommand, ArmState, MessageError, PROTOCOL_VERSION};
+
+/// Largest payload a receiver accepts, bytes (a 7-joint state is about 1.2 KiB).
+pub const MAX_PAYLOAD: usize = 64 * 1024;
+
+/// Why a payload could not be turned into a message.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecodeError {
+    /// Larger than [`MAX_PAYLOAD`].
+    #[error("payload of {0} bytes exceeds {MAX_PAYLOAD}")]
+    TooLarge(usize),
+    /// Not CBOR, or not a map of the expected shape.
+    #[error("not a valid message: {0}")]
+    Malformed(String),
+    /// Decoded, but refused by validation (version, sizes, finite values).
+    #[error(transparent)]
+    Invalid(#[from] MessageError),
+}
+
+#[derive(serde::Deserialize)]
+struct VersionOnly {
+    version: u16,
+}
+
+/// Serialises a message to CBOR.
+pub fn encode<T: Serialize>(message: &T, out: &mut Vec<u8>) {
+    out.clear();
+    ciborium::into_writer(message, &mut *out).expect("writing CBOR into a Vec cannot fail");
+}
+
+fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
+    if bytes.len() > MAX_PAYLOAD {
+        return Err(DecodeError::TooLarge(bytes.len()));
+    }
+    let v: VersionOnly =
+        ciborium::from_reader(bytes).map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    if v.version != PROTOCOL_VERSION {
+        return Err(MessageError::Version { got: v.version }.into());
+    }
+    ciborium::from_reader(bytes).map_err(|e| DecodeError::Malformed(e.to_string()))
+}
+
+/// Decodes and validates an arm state for an arm with `dof` joints.
+pub fn decode_state(
+    bytes: &[u8],
+    dof: impl Fn(u16) -> Option<usize>,
+) -> Result<ArmState, DecodeError> {
+    let s: ArmState = decode(bytes)?;
+    let n = dof(s.arm).ok_or(MessageError::UnknownArm(s.arm))?;
+    s.validate(n)?;
+    Ok(s)
+}
+
+/// Decodes and validates a command.
+pub fn decode_command(bytes: &[u8]) -> Result<ArmCommand, DecodeError> {
+    let c: ArmCommand = decode(bytes)?;
+    c.validate()?;
+    Ok(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tests::state;
+    use proptest::prelude::*;
+
+    #[test]
+    fn state_and_command_round_trip_and_stay_small() {
+        let s = state();
+        let mut buf = Vec::new();
+        encode(&s, &mut buf);
+        assert!(buf.len() < 1500, "{} bytes", buf.len());
+        assert_eq!(decode_state(&buf, |_| Some(6)).unwrap(), s);
+        assert_eq!(
+            decode_state(&buf, |_| None),
+            Err(DecodeError::Invalid(MessageError::UnknownArm(0)))
+        );
+        assert!(matches!(
+            decode_state(&buf, |_| Some(7)),
+            Err(DecodeError::Invalid(MessageError::Size { .. }))
+        ));
+    }
+
+    #[test]
+    fn other_versions_truncation_and_garbage_are_refused() {
+        let mut s = state();
+        s.version = 2;
+        let mut buf = Vec::new();
+        encode(&s, &mut buf);
+        assert_eq!(
+            decode_state(&buf, |_| Some(6)),
+            Err(DecodeError::Invalid(MessageError::Version { got: 2 }))
+        );
+        encode(&state(), &mut buf);
+        buf.truncate(buf.len() / 2);
+        assert!(matches!(
+            decode_state(&buf, |_| Some(6)),
+            Err(DecodeError::Malformed(_))
+        ));
+        assert!(matches!(
+            decode_command(b"hello"),
+            Err(DecodeError::Malformed(_))
+        ));
+        assert!(matches!(
+            decode_command(&vec![0u8; MAX_PAYLOAD + 1]),
+            Err(DecodeError::TooLarge(_))
+        ));
+        let mut nan = state();
+        nan.twist[2] = f64::NAN;
+        encode(&nan, &mut buf);
+        assert_eq!(
+            decode_state(&buf, |_| Some(6)),
+            Err(DecodeError::Invalid(MessageError::NotFinite {
+                field: "twist"
+            }))
+        );
+    }
+
+    proptest! {
+        #[test]
+        fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..2048)) {
+            let _ = decode_state(&bytes, |_| Some(6));
+            let _ = decode_command(&bytes);
+        }
+
+        #[test]
+        fn flipped_bytes_of_a_valid_state_are_refused_or_valid(pos in 0usize..1000, bit in 0u8..8) {
+            let mut buf = Vec::new();
+            encode(&state(), &mut buf);
+            let i = pos % buf.len();
+            buf[i] ^= 1 << bit;
+            if let Ok(s) = decode_state(&buf, |_| Some(6)) {
+                // Whatever got through passed validation: finite and well-sized.
+                prop_assert!(s.validate(6).is_ok());
+            }
+        }
+    }
+}
