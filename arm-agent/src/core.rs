@@ -12,7 +12,7 @@
 
 use arm_dynamics::{ArmDynamics, ArmModel, StateError};
 use coop_protocol::{
-    AgentMode, ArmCommand, ArmState, Health, MessageError, PROTOCOL_VERSION, Pose,
+    AgentMode, ArmCommand, ArmState, CommandEcho, Health, MessageError, PROTOCOL_VERSION, Pose,
 };
 use nalgebra::{Isometry3, Vector3, Vector6};
 
@@ -141,6 +141,7 @@ impl AgentCore {
             wrench: [0.0; 6],
             mode: AgentMode::Idle,
             health: Health::default(),
+            echo: CommandEcho::default(),
         };
         Ok(Self {
             config,
@@ -256,6 +257,11 @@ impl AgentCore {
         match result {
             Ok(()) => {
                 self.last_command_seq = Some(cmd.seq);
+                self.state.echo = CommandEcho {
+                    seq: cmd.seq,
+                    send_time_ns: cmd.send_time_ns,
+                    receive_time_ns: now_ns,
+                };
                 self.command = Some(cmd.clone());
                 if self.mode == AgentMode::Safe {
                     self.safe_since_seq = None;

@@ -8,7 +8,8 @@ use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3, Vector
 use crate::config::{ConfigError, ControllerConfig};
 use crate::control_law::{ControlError, Controller, Reference};
 use crate::input::ArmInput;
-use crate::trajectory::{InternalSchedule, Trajectory};
+use crate::supervisor::{ArmLink, CellMode, TimingConfig};
+use crate::trajectory::{InternalSchedule, Trajectory, min_jerk};
 
 /// Static set-up of a coordinator.
 #[derive(Debug, Clone)]
@@ -26,6 +27,11 @@ pub struct CoordinatorConfig {
     /// Bumpless start: the desired internal wrench begins at the measured one and
     /// blends into the task's schedule over this many seconds (minimum-jerk); 0 = off.
     pub internal_blend_s: f64,
+    /// Staleness, extrapolation, hold and resync rules.
+    pub timing: TimingConfig,
+    /// In a hold the desired internal wrench ramps to this fraction of its value at
+    /// the hold's start (0: release the squeeze entirely, 1: keep it).
+    pub hold_internal_fraction: f64,
 }
 
 /// Why a state message was refused.
@@ -76,14 +82,37 @@ pub struct CoordinatorCore {
     trajectory: Trajectory,
     internal: InternalSchedule,
     latest: Vec<Option<ArmState>>,
+    links: Vec<ArmLink>,
     inputs: Vec<ArmInput>,
     reference: Reference,
     commands: Vec<ArmCommand>,
     seq: u64,
-    start_ns: Option<u64>,
+    mode: CellMode,
+    /// Task time in ns (integer: no drift from summing periods).
+    task_time_ns: u64,
+    last_step_ns: Option<u64>,
+    hold: Option<Hold>,
+    blend: Option<Blend>,
+    holds: u64,
     rejected_states: u64,
-    /// Measured minus scheduled internal wrench at the start, faded out by the blend.
-    blend_offset: Vec<Vector6<f64>>,
+}
+
+/// The frozen reference of a hold.
+#[derive(Debug, Clone)]
+struct Hold {
+    pose: Isometry3<f64>,
+    internal_from: Vec<Vector6<f64>>,
+    since_ns: u64,
+}
+
+/// Offsets of the reference from the task, faded out (minimum-jerk) after a start or
+/// a hold so that the reference starts where the cell is: bumpless.
+#[derive(Debug, Clone)]
+struct Blend {
+    since_ns: u64,
+    duration_s: f64,
+    pose: Vector6<f64>,
+    internal: Vec<Vector6<f64>>,
 }
 
 fn pose_of(s: &ArmState) -> Isometry3<f64> {
@@ -141,12 +170,17 @@ impl CoordinatorCore {
             trajectory,
             internal,
             latest: vec![None; k],
+            links: vec![ArmLink::new(); k],
             inputs,
             commands,
             seq: 0,
-            start_ns: None,
+            mode: CellMode::Starting,
+            task_time_ns: 0,
+            last_step_ns: None,
+            hold: None,
+            blend: None,
+            holds: 0,
             rejected_states: 0,
-            blend_offset: vec![Vector6::zeros(); k - 1],
         })
     }
 
@@ -155,17 +189,27 @@ impl CoordinatorCore {
         self.latest.len()
     }
 
-    /// Offers an arm's state message received at `_now_ns`.
-    pub fn handle_state(&mut self, _now_ns: u64, state: &ArmState) -> Result<(), StateRejected> {
+    /// Offers an arm's state message received at `now_ns` (coordinator clock).
+    pub fn handle_state(&mut self, now_ns: u64, state: &ArmState) -> Result<(), StateRejected> {
         let r = self.check_state(state);
         match r {
-            Ok(()) => match &mut self.latest[state.arm as usize] {
-                Some(held) => held.clone_from(state),
-                slot => *slot = Some(state.clone()),
-            },
+            Ok(()) => {
+                self.links[state.arm as usize].on_state(now_ns, state);
+                match &mut self.latest[state.arm as usize] {
+                    Some(held) => held.clone_from(state),
+                    slot => *slot = Some(state.clone()),
+                }
+            }
             Err(_) => self.rejected_states += 1,
         }
         r
+    }
+
+    /// Records that arm `arm`'s liveliness token appeared or vanished.
+    pub fn set_alive(&mut self, arm: u16, alive: bool) {
+        if let Some(l) = self.links.get_mut(arm as usize) {
+            l.alive = alive;
+        }
     }
 
     fn check_state(&self, state: &ArmState) -> Result<(), StateRejected> {
@@ -190,6 +234,8 @@ impl CoordinatorCore {
 
     /// One control cycle at `now_ns` (coordinator clock) on the latest states.
     pub fn step(&mut self, now_ns: u64) -> Result<&[ArmCommand], StepError> {
+        let t = &self.config.timing;
+        let mut all_fresh = true;
         for (i, s) in self.latest.iter().enumerate() {
             let Some(s) = s else {
                 return Err(StepError::Waiting(i as u16));
@@ -197,39 +243,40 @@ impl CoordinatorCore {
             if s.health.singular {
                 return Err(StepError::Singular(i as u16));
             }
+            let link = &mut self.links[i];
+            link.age_ns = link.age_at(now_ns);
+            all_fresh &= link.alive && link.age_ns <= t.stale_after_ns;
             let input = &mut self.inputs[i];
             input.pose = pose_of(s);
             input.twist = Vector6::from_column_slice(&s.twist);
             input.lambda = Matrix6::from_row_slice(&s.lambda);
             input.mu = Vector6::from_column_slice(&s.mu);
             input.wrench = Vector6::from_column_slice(&s.wrench);
-        }
-        let first = self.start_ns.is_none();
-        let start = *self.start_ns.get_or_insert(now_ns);
-        let t = now_ns.saturating_sub(start) as f64 * 1e-9;
-        self.trajectory.sample_into(t, &mut self.reference);
-        self.internal.sample_into(t, &mut self.reference.internal);
-        if first && self.config.internal_blend_s > 0.0 {
-            self.controller.state_mut().update(&self.inputs);
-            let measured = self.controller.state().h_r_object();
-            for ((o, m), d) in self
-                .blend_offset
-                .iter_mut()
-                .zip(measured)
-                .zip(&self.reference.internal)
-            {
-                *o = m - d;
+            if link.age_ns > t.extrapolate_after_ns {
+                // Move the old pose along its twist over its age (bounded).
+                let dt = link.age_ns.min(t.max_extrapolation_ns) as f64 * 1e-9;
+                let v = input.twist.fixed_rows::<3>(0).into_owned();
+                let w = input.twist.fixed_rows::<3>(3).into_owned();
+                input.pose = Isometry3::from_parts(
+                    Translation3::from(input.pose.translation.vector + v * dt),
+                    UnitQuaternion::from_scaled_axis(w * dt) * input.pose.rotation,
+                );
             }
         }
-        if t < self.config.internal_blend_s {
-            let x = t / self.config.internal_blend_s;
-            let fade = 1.0 - x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
-            for (h, o) in self.reference.internal.iter_mut().zip(&self.blend_offset) {
-                *h += o * fade;
-            }
+        let dt = self.last_step_ns.map_or(0, |l| now_ns.saturating_sub(l));
+        self.last_step_ns = Some(now_ns);
+        if self.mode == CellMode::Running {
+            self.task_time_ns += dt;
         }
+        self.transition(now_ns, all_fresh);
+        self.fill_reference(now_ns);
         let d = self.controller.step(&self.inputs, &self.reference)?;
         self.seq += 1;
+        let mode = if self.mode == CellMode::Holding {
+            CommandMode::Hold
+        } else {
+            CommandMode::Run
+        };
         for (i, c) in self.commands.iter_mut().enumerate() {
             let s = self.latest[i].as_ref().expect("checked above");
             c.seq = self.seq;
@@ -240,19 +287,136 @@ impl CoordinatorCore {
                 .sample_time_ns
                 .saturating_add(self.config.command_validity_ns);
             c.d = d[i].into();
-            c.mode = CommandMode::Run;
+            c.mode = mode;
         }
         Ok(&self.commands)
+    }
+
+    /// Mode changes: start, hold when an arm is stale or gone, resync when all are back.
+    fn transition(&mut self, now_ns: u64, all_fresh: bool) {
+        match (self.mode, all_fresh) {
+            (CellMode::Starting, _) => {
+                self.mode = CellMode::Running;
+                if self.config.internal_blend_s > 0.0 {
+                    self.start_blend(now_ns, self.config.internal_blend_s, false);
+                }
+            }
+            (CellMode::Running, false) => {
+                self.controller.state_mut().update(&self.inputs);
+                self.hold = Some(Hold {
+                    pose: *self.controller.state().absolute_pose(),
+                    internal_from: self.reference.internal.clone(),
+                    since_ns: now_ns,
+                });
+                self.blend = None;
+                self.holds += 1;
+                self.mode = CellMode::Holding;
+            }
+            (CellMode::Holding, true) => {
+                self.mode = CellMode::Running;
+                self.hold = None;
+                self.start_blend(now_ns, self.config.timing.resync_blend_s, true);
+            }
+            _ => {}
+        }
+    }
+
+    /// Offsets that make the reference start at the measured pose and internal wrench.
+    fn start_blend(&mut self, now_ns: u64, duration_s: f64, pose_too: bool) {
+        self.controller.state_mut().update(&self.inputs);
+        let mut task = self.reference.clone();
+        self.trajectory.sample_into(self.task_time(), &mut task);
+        self.internal
+            .sample_into(self.task_time(), &mut task.internal);
+        let state = self.controller.state();
+        let abs = state.absolute_pose();
+        let pose = if pose_too {
+            let dp = abs.translation.vector - task.position;
+            let dr = (abs.rotation * task.orientation.inverse()).scaled_axis();
+            Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
+        } else {
+            Vector6::zeros()
+        };
+        let internal = state
+            .h_r_object()
+            .iter()
+            .zip(&task.internal)
+            .map(|(m, d)| m - d)
+            .collect();
+        self.blend = (duration_s > 0.0).then_some(Blend {
+            since_ns: now_ns,
+            duration_s,
+            pose,
+            internal,
+        });
+    }
+
+    /// The reference for this step: the task (plus fading offsets), or the hold.
+    fn fill_reference(&mut self, now_ns: u64) {
+        if let Some(h) = &self.hold {
+            let r = &mut self.reference;
+            r.position = h.pose.translation.vector;
+            r.orientation = h.pose.rotation;
+            r.twist = Vector6::zeros();
+            r.acceleration = Vector6::zeros();
+            let ramp = self.config.timing.hold_ramp_s;
+            let x = if ramp > 0.0 {
+                now_ns.saturating_sub(h.since_ns) as f64 * 1e-9 / ramp
+            } else {
+                1.0
+            };
+            let s = min_jerk(x, ramp.max(1e-9)).0;
+            let target = self.config.hold_internal_fraction;
+            for (o, from) in r.internal.iter_mut().zip(&h.internal_from) {
+                *o = from * (1.0 + (target - 1.0) * s);
+            }
+            return;
+        }
+        self.trajectory
+            .sample_into(self.task_time(), &mut self.reference);
+        self.internal
+            .sample_into(self.task_time(), &mut self.reference.internal);
+        if let Some(b) = &self.blend {
+            let elapsed = now_ns.saturating_sub(b.since_ns) as f64 * 1e-9;
+            if elapsed >= b.duration_s {
+                self.blend = None;
+                return;
+            }
+            let (s, sd, sdd) = min_jerk(elapsed / b.duration_s, b.duration_s);
+            let (fade, fade_d, fade_dd) = (1.0 - s, -sd, -sdd);
+            let r = &mut self.reference;
+            let dp = b.pose.fixed_rows::<3>(0).into_owned();
+            let dr = b.pose.fixed_rows::<3>(3).into_owned();
+            r.position += dp * fade;
+            r.orientation = UnitQuaternion::from_scaled_axis(dr * fade) * r.orientation;
+            r.twist += b.pose * fade_d;
+            r.acceleration += b.pose * fade_dd;
+            for (h, o) in r.internal.iter_mut().zip(&b.internal) {
+                *h += o * fade;
+            }
+        }
+    }
+
+    /// The cell's mode.
+    pub fn mode(&self) -> CellMode {
+        self.mode
+    }
+    /// Per-arm link timing (age, round trip, liveliness) as of the last step.
+    pub fn links(&self) -> &[ArmLink] {
+        &self.links
+    }
+    /// Holds entered so far.
+    pub fn holds(&self) -> u64 {
+        self.holds
     }
 
     /// The commands of the last successful step.
     pub fn commands(&self) -> &[ArmCommand] {
         &self.commands
     }
-    /// Task time of the last step, s.
-    pub fn task_time(&self, now_ns: u64) -> f64 {
-        self.start_ns
-            .map_or(0.0, |s| now_ns.saturating_sub(s) as f64 * 1e-9)
+    /// Task time of the last step (it stops during holds), s.
+    pub fn task_time(&self) -> f64 {
+        self.task_time_ns as f64 * 1e-9
     }
     /// The reference of the last step.
     pub fn reference(&self) -> &Reference {

@@ -18,6 +18,8 @@
 //!   timing) and the desired internal wrenches over time.
 //! - [`core`]: the coordinator's I/O-free state machine around the control law:
 //!   state messages and time in, commands out.
+//! - [`supervisor`]: per-arm round trip and state age from echoed timestamps,
+//!   staleness, the cell's hold and bumpless resync.
 //!
 //! Data flow per cycle: `ArmInput` × K → [`CooperativeState::update`] → α →
 //! [`Controller::step`] → d_i × K, which the arm agents turn into τ_i = J_iᵀ d_i.
@@ -30,6 +32,7 @@ pub mod grasp;
 pub mod input;
 pub mod orientation;
 pub mod rpy;
+pub mod supervisor;
 pub mod trajectory;
 
 pub use config::{ConfigError, ControllerConfig, Formulation, Gains, InverseKind};
@@ -39,4 +42,5 @@ pub use core::{CoordinatorConfig, CoordinatorCore, StateRejected, StepError};
 pub use grasp::{Grasp, GraspError, RightInverse, Topology};
 pub use input::ArmInput;
 pub use orientation::{OrientationErrorKind, orientation_error, paper_error, quaternion_error};
+pub use supervisor::{ArmLink, CellMode, TimingConfig};
 pub use trajectory::{InternalChange, InternalSchedule, Timing, Trajectory, Waypoint};

@@ -30,7 +30,7 @@ pub struct Waypoint {
 }
 
 /// Minimum-jerk profile: (s, ṡ, s̈) for normalised time τ over a duration `t`.
-fn min_jerk(tau: f64, t: f64) -> (f64, f64, f64) {
+pub(crate) fn min_jerk(tau: f64, t: f64) -> (f64, f64, f64) {
     let x = tau.clamp(0.0, 1.0);
     let s = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
     let sd = 30.0 * x * x * (1.0 - x) * (1.0 - x) / t;

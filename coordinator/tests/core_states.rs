@@ -1,7 +1,9 @@
 //! The coordinator core: it validates state messages, waits for every arm, and its
 //! commands echo the state they answer with a deadline on the agent's clock.
 
-use coop_protocol::{AgentMode, ArmState, Health, MessageError, PROTOCOL_VERSION, Pose};
+use coop_protocol::{
+    AgentMode, ArmState, CommandEcho, Health, MessageError, PROTOCOL_VERSION, Pose,
+};
 use coordinator::{
     ControllerConfig, CoordinatorConfig, CoordinatorCore, Gains, InternalSchedule, StateRejected,
     StepError, Trajectory,
@@ -32,6 +34,7 @@ fn state(arm: u16, seq: u64, sample: u64, y: f64) -> ArmState {
         wrench: [0.0; 6],
         mode: AgentMode::Following,
         health: Health::default(),
+        echo: CommandEcho::default(),
     }
 }
 
@@ -48,6 +51,8 @@ fn core() -> CoordinatorCore {
         command_validity_ns: 3_000_000,
         deflection_correction: None,
         internal_blend_s: 0.0,
+        timing: coordinator::TimingConfig::default(),
+        hold_internal_fraction: 0.5,
     };
     let hold = Trajectory::hold(Vector3::new(0.0, 0.0, 0.3), UnitQuaternion::identity());
     CoordinatorCore::new(config, hold, InternalSchedule::new(1, vec![]).unwrap()).unwrap()

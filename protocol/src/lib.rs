@@ -107,6 +107,21 @@ pub struct ArmState {
     pub mode: AgentMode,
     /// Health flags.
     pub health: Health,
+    /// Timing echo for the coordinator's round-trip measurement (no clock sync needed).
+    pub echo: CommandEcho,
+}
+
+/// The last command an agent accepted, echoed in every state: with it the coordinator
+/// measures the round trip as (state receipt − command send) on its own clock minus
+/// (state send − command receipt) on the agent's clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]
+pub struct CommandEcho {
+    /// `seq` of that command (0: none yet).
+    pub seq: u64,
+    /// Its `send_time_ns` (coordinator clock).
+    pub send_time_ns: u64,
+    /// When the agent received it (agent clock).
+    pub receive_time_ns: u64,
 }
 
 /// Coordinator → agent: the task-space command for one arm.
@@ -263,6 +278,7 @@ pub(crate) mod tests {
             wrench: [0.0; 6],
             mode: AgentMode::Following,
             health: Health::default(),
+            echo: CommandEcho::default(),
         }
     }
 

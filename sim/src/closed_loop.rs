@@ -130,6 +130,8 @@ pub fn coordinator_config(scenario: &Scenario) -> CoordinatorConfig {
             .deflection_correction
             .then(|| vec![scenario.grasp_stiffness; scenario.arms.len()]),
         internal_blend_s: scenario.agent.internal_blend,
+        timing: coordinator::TimingConfig::default(),
+        hold_internal_fraction: 0.5,
     }
 }
 

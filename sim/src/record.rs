@@ -238,7 +238,7 @@ impl McapRecorder {
         let ctl = c.controller();
         let r = c.reference();
         let status = CoordinatorStatus {
-            task_time: c.task_time(t_ns),
+            task_time: c.task_time(),
             absolute_pose: pose(ctl.state().absolute_pose()),
             reference_pose: pose(&Isometry3::from_parts(r.position.into(), r.orientation)),
             e_a: (*ctl.absolute_error()).into(),

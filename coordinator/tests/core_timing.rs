@@ -1,0 +1,207 @@
+//! The coordinator's timing rules, without synchronised clocks: round trip and state
+//! age from echoed timestamps, extrapolation of aged states, a hold when an arm goes
+//! stale or loses its liveliness token, and a bumpless resync.
+
+use coop_protocol::{
+    AgentMode, ArmState, CommandEcho, CommandMode, Health, PROTOCOL_VERSION, Pose,
+};
+use coordinator::{
+    CellMode, ControllerConfig, CoordinatorConfig, CoordinatorCore, Gains, InternalChange,
+    InternalSchedule, TimingConfig, Trajectory, Waypoint,
+};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3, Vector6};
+
+const MS: u64 = 1_000_000;
+
+fn state(arm: u16, seq: u64, sample: u64, y: f64, twist_x: f64) -> ArmState {
+    let mut lambda = vec![0.0; 36];
+    for i in 0..6 {
+        lambda[i * 7] = 3.0;
+    }
+    ArmState {
+        version: PROTOCOL_VERSION,
+        arm,
+        seq,
+        sample_time_ns: sample,
+        send_time_ns: sample + MS / 10,
+        q: vec![0.0; 6],
+        qd: vec![0.0; 6],
+        pose: Pose {
+            position: [0.0, y, 0.3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+        },
+        twist: [twist_x, 0.0, 0.0, 0.0, 0.0, 0.0],
+        jacobian: vec![0.0; 36],
+        lambda,
+        mu: [0.0; 6],
+        wrench: [
+            0.0,
+            10.0 * if arm == 0 { -1.0 } else { 1.0 },
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        mode: AgentMode::Following,
+        health: Health::default(),
+        echo: CommandEcho::default(),
+    }
+}
+
+fn core() -> CoordinatorCore {
+    let config = CoordinatorConfig {
+        controller: ControllerConfig::with_gains(Gains::critically_damped(
+            10.0, [1.0; 6], [20.0; 6],
+        )),
+        grasp_offsets: vec![
+            Isometry3::translation(0.0, -0.2, 0.0),
+            Isometry3::translation(0.0, 0.2, 0.0),
+        ],
+        dofs: vec![6, 6],
+        command_validity_ns: 3 * MS,
+        deflection_correction: None,
+        internal_blend_s: 0.0,
+        timing: TimingConfig::default(),
+        hold_internal_fraction: 0.5,
+    };
+    let p = Vector3::new(0.0, 0.0, 0.3);
+    let q = UnitQuaternion::identity();
+    let trajectory = Trajectory::new(
+        vec![
+            Waypoint {
+                time: 0.0,
+                position: p,
+                orientation: q,
+            },
+            Waypoint {
+                time: 1.0,
+                position: p + Vector3::new(0.1, 0.0, 0.0),
+                orientation: q,
+            },
+        ],
+        coordinator::Timing::MinimumJerk,
+    )
+    .unwrap();
+    let squeeze = InternalSchedule::new(
+        1,
+        vec![InternalChange {
+            time: 0.0,
+            ramp: 0.0,
+            pair: None,
+            wrench: Vector6::new(0.0, -20.0, 0.0, 0.0, 0.0, 0.0),
+        }],
+    )
+    .unwrap();
+    CoordinatorCore::new(config, trajectory, squeeze).unwrap()
+}
+
+#[test]
+fn round_trip_and_age_need_no_synchronised_clocks() {
+    let offset = 5_000_000_000u64; // the agent's clock is 5 s ahead
+    let mut c = core();
+    c.handle_state(0, &state(0, 1, offset, -0.2, 0.0)).unwrap();
+    c.handle_state(0, &state(1, 1, offset, 0.2, 0.0)).unwrap();
+    let t1 = 10 * MS; // command sent (coordinator clock)
+    let cmd = c.step(t1).unwrap()[0].clone();
+    assert_eq!(cmd.send_time_ns, t1);
+    // 1 ms out, 0.2 ms until the next sample, 0.1 ms processing, 1 ms back.
+    let t2 = t1 + offset + MS; // received, agent clock
+    let mut s = state(0, 2, t2 + MS / 5, -0.2, 0.0);
+    s.echo = CommandEcho {
+        seq: cmd.seq,
+        send_time_ns: cmd.send_time_ns,
+        receive_time_ns: t2,
+    };
+    let t4 = s.send_time_ns - offset + MS; // arrival, coordinator clock
+    c.handle_state(t4, &s).unwrap();
+    let link = c.links()[0];
+    assert!(
+        (link.rtt_ns.unwrap() - 2.0 * MS as f64).abs() < 1.0,
+        "rtt {:?}",
+        link.rtt_ns
+    );
+    assert_eq!(link.age_at(t4), MS / 10 + MS, "processing + one-way delay");
+    assert_eq!(link.age_at(t4 + 3 * MS), MS / 10 + MS + 3 * MS);
+}
+
+#[test]
+fn a_stale_arm_holds_the_cell_and_the_resync_is_bumpless() {
+    let mut c = core();
+    let mut now = 0;
+    let mut seq = 0;
+    let feed = |c: &mut CoordinatorCore, now: u64, arms: &[u16], seq: &mut u64| {
+        *seq += 1;
+        for &a in arms {
+            c.handle_state(
+                now,
+                &state(a, *seq, now, if a == 0 { -0.2 } else { 0.2 }, 0.0),
+            )
+            .unwrap();
+        }
+    };
+    for _ in 0..100 {
+        feed(&mut c, now, &[0, 1], &mut seq);
+        c.step(now).unwrap();
+        now += MS;
+    }
+    assert_eq!(c.mode(), CellMode::Running);
+    let task_before = c.task_time();
+    // Arm 1 falls silent: after the stale limit (20 ms) the cell holds.
+    let mut held_at = None;
+    for i in 0..600 {
+        feed(&mut c, now, &[0], &mut seq);
+        let cmds = c.step(now).unwrap().to_vec();
+        if c.mode() == CellMode::Holding && held_at.is_none() {
+            held_at = Some(i);
+            assert!(cmds.iter().all(|c| c.mode == CommandMode::Hold));
+        }
+        now += MS;
+    }
+    let held_at = held_at.expect("the cell must hold");
+    assert!((19..=22).contains(&held_at), "held after {held_at} ms");
+    assert!(
+        c.task_time() - task_before < 0.03,
+        "the task clock stops in a hold"
+    );
+    // The hold keeps the pose where it was and relaxes the squeeze to half (0.5 s ramp).
+    let r = c.reference();
+    assert_eq!(r.twist, Vector6::zeros());
+    assert!(
+        (r.internal[0][1] - (-10.0)).abs() < 1e-9,
+        "{}",
+        r.internal[0]
+    );
+    // Arm 1 is back: the reference starts where the cell is (bumpless).
+    feed(&mut c, now, &[0, 1], &mut seq);
+    c.step(now).unwrap();
+    assert_eq!(c.mode(), CellMode::Running);
+    let abs = *c.controller().state().absolute_pose();
+    assert!((c.reference().position - abs.translation.vector).norm() < 1e-9);
+    assert!((c.reference().internal[0] - c.controller().state().h_r_object()[0]).norm() < 1e-9);
+    // A vanished liveliness token holds the cell at once.
+    c.set_alive(0, false);
+    now += MS;
+    feed(&mut c, now, &[0, 1], &mut seq);
+    c.step(now).unwrap();
+    assert_eq!(c.mode(), CellMode::Holding);
+    assert_eq!(c.holds(), 2);
+}
+
+#[test]
+fn aged_states_are_extrapolated_but_not_too_far() {
+    let mut c = core();
+    // Arm 0 moves at 0.1 m/s along x; its state is 4 ms old at the step.
+    c.handle_state(0, &state(0, 1, 0, -0.2, 0.1)).unwrap();
+    c.handle_state(4 * MS, &state(1, 1, 4 * MS, 0.2, 0.0))
+        .unwrap();
+    c.step(4 * MS).unwrap();
+    let x = c.controller().state().absolute_pose().translation.x;
+    // Age = 4 ms + 0.1 ms processing; the mean of two estimates moves by half of it.
+    assert!((x - 0.5 * 0.1 * 4.1e-3).abs() < 1e-9, "{x}");
+    // Much older than the extrapolation bound (5 ms): bounded.
+    c.handle_state(4 * MS, &state(1, 2, 4 * MS, 0.2, 0.0))
+        .unwrap();
+    c.step(15 * MS).unwrap();
+    let x = c.controller().state().absolute_pose().translation.x;
+    assert!((x - 0.5 * 0.1 * 5e-3).abs() < 1e-9, "{x}");
+}
