@@ -1,0 +1,271 @@
+//! coop's thin Zenoh shell, shared by every binary.
+//!
+//! # Layout
+//! - [`ZenohArgs`]: `--connect`, `--listen`, `--mode`, `--zenoh-config`, and
+//!   [`ZenohArgs::open`], a session tuned for control traffic.
+//! - [`FaultArgs`] / [`Faults`]: `--drop-out`, `--drop-in`, `--delay`, `--jitter`,
+//!   `--fault-seed`, applied by a process to its own control traffic.
+//! - [`control_publisher`]: publishers for latest-value control messages (express,
+//!   real-time priority, dropped rather than queued under congestion).
+
+use std::time::Duration;
+
+use clap::Args;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use zenoh::Wait;
+
+/// How a process joins the Zenoh network.
+#[derive(Debug, Clone, Args, Default)]
+pub struct ZenohArgs {
+    /// Endpoints to connect to, e.g. tcp/10.0.0.2:7447 (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Endpoints to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// peer or client.
+    #[arg(long, default_value = "peer")]
+    pub mode: String,
+    /// A Zenoh JSON5 configuration file; the options above are applied on top.
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<std::path::PathBuf>,
+    /// Keep multicast scouting on (off by default: explicit endpoints, no surprises).
+    #[arg(long)]
+    pub scouting: bool,
+}
+
+fn json_list(v: &[String]) -> String {
+    format!(
+        "[{}]",
+        v.iter()
+            .map(|e| format!("{e:?}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    )
+}
+
+impl ZenohArgs {
+    /// The Zenoh configuration these options describe.
+    pub fn config(&self) -> anyhow::Result<zenoh::Config> {
+        let mut c = match &self.zenoh_config {
+            Some(p) => {
+                zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
+            }
+            None => zenoh::Config::default(),
+        };
+        let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+            c.insert_json5(k, v)
+                .map_err(|e| anyhow::anyhow!("zenoh option {k} = {v}: {e}"))
+        };
+        if !matches!(self.mode.as_str(), "peer" | "client") {
+            anyhow::bail!("--mode {}: must be peer or client", self.mode);
+        }
+        set(&mut c, "mode", &format!("{:?}", self.mode))?;
+        if !self.scouting {
+            set(&mut c, "scouting/multicast/enabled", "false")?;
+        }
+        if !self.connect.is_empty() {
+            set(&mut c, "connect/endpoints", &json_list(&self.connect))?;
+        }
+        if !self.listen.is_empty() {
+            set(&mut c, "listen/endpoints", &json_list(&self.listen))?;
+        }
+        Ok(c)
+    }
+
+    /// Opens the session.
+    pub fn open(&self) -> anyhow::Result<zenoh::Session> {
+        zenoh::open(self.config()?)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))
+    }
+}
+
+/// A publisher for control traffic: only the latest value matters, so it is sent at
+/// once (express, no batching), at real-time priority, and dropped rather than queued
+/// when the link is congested.
+pub fn control_publisher<'a>(
+    session: &'a zenoh::Session,
+    key: &'a str,
+) -> anyhow::Result<zenoh::pubsub::Publisher<'a>> {
+    session
+        .declare_publisher(key)
+        .express(true)
+        .priority(zenoh::qos::Priority::RealTime)
+        .congestion_control(zenoh::qos::CongestionControl::Drop)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring publisher {key}: {e}"))
+}
+
+/// Faults a process applies to its own control traffic.
+#[derive(Debug, Clone, Args, Default)]
+pub struct FaultArgs {
+    /// Probability of dropping each outgoing control message.
+    #[arg(long, default_value_t = 0.0)]
+    pub drop_out: f64,
+    /// Probability of dropping each incoming control message.
+    #[arg(long, default_value_t = 0.0)]
+    pub drop_in: f64,
+    /// Extra delay of incoming control messages, ms.
+    #[arg(long, default_value_t = 0.0)]
+    pub delay: f64,
+    /// Uniform extra jitter (0…J) of incoming control messages, ms.
+    #[arg(long, default_value_t = 0.0)]
+    pub jitter: f64,
+    /// Seed of the fault generator.
+    #[arg(long, default_value_t = 1)]
+    pub fault_seed: u64,
+}
+
+/// Counters of injected faults (reported in status and metrics).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FaultCounts {
+    /// Outgoing messages dropped.
+    pub dropped_out: u64,
+    /// Incoming messages dropped.
+    pub dropped_in: u64,
+}
+
+/// A seeded fault generator.
+#[derive(Debug, Clone)]
+pub struct Faults {
+    args: FaultArgs,
+    rng: ChaCha8Rng,
+    /// What was injected so far.
+    pub counts: FaultCounts,
+}
+
+impl Faults {
+    /// Checks the options and seeds the generator.
+    pub fn new(args: FaultArgs) -> anyhow::Result<Self> {
+        for (name, p) in [("--drop-out", args.drop_out), ("--drop-in", args.drop_in)] {
+            if !(0.0..=1.0).contains(&p) {
+                anyhow::bail!("{name} {p}: must be a probability in [0, 1]");
+            }
+        }
+        for (name, v) in [("--delay", args.delay), ("--jitter", args.jitter)] {
+            if !(v.is_finite() && v >= 0.0) {
+                anyhow::bail!("{name} {v}: must be a number of milliseconds ≥ 0");
+            }
+        }
+        Ok(Self {
+            rng: ChaCha8Rng::seed_from_u64(args.fault_seed),
+            args,
+            counts: FaultCounts::default(),
+        })
+    }
+
+    /// Whether to send an outgoing message (false: drop it, counted).
+    pub fn pass_out(&mut self) -> bool {
+        let drop = self.args.drop_out > 0.0 && self.rng.random_range(0.0..1.0) < self.args.drop_out;
+        self.counts.dropped_out += drop as u64;
+        !drop
+    }
+
+    /// For an incoming message: `None` to drop it (counted), or the extra delay to
+    /// hold it for before handing it on.
+    pub fn pass_in(&mut self) -> Option<Duration> {
+        if self.args.drop_in > 0.0 && self.rng.random_range(0.0..1.0) < self.args.drop_in {
+            self.counts.dropped_in += 1;
+            return None;
+        }
+        let jitter = if self.args.jitter > 0.0 {
+            self.rng.random_range(0.0..self.args.jitter)
+        } else {
+            0.0
+        };
+        Some(Duration::from_secs_f64((self.args.delay + jitter) * 1e-3))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn faults_drop_the_asked_fraction_reproducibly() {
+        let args = FaultArgs {
+            drop_out: 0.1,
+            drop_in: 0.2,
+            delay: 2.0,
+            jitter: 1.0,
+            fault_seed: 7,
+        };
+        let mut f = Faults::new(args.clone()).unwrap();
+        let n = 20_000;
+        let sent = (0..n).filter(|_| f.pass_out()).count();
+        let delays: Vec<_> = (0..n).filter_map(|_| f.pass_in()).collect();
+        assert!((sent as f64 / n as f64 - 0.9).abs() < 0.01);
+        assert!((delays.len() as f64 / n as f64 - 0.8).abs() < 0.01);
+        assert!(
+            delays
+                .iter()
+                .all(|d| *d >= Duration::from_millis(2) && *d < Duration::from_millis(3))
+        );
+        assert_eq!(f.counts.dropped_out as usize, n - sent);
+        let mut g = Faults::new(args).unwrap();
+        assert_eq!((0..100).map(|_| g.pass_out()).collect::<Vec<_>>(), {
+            let mut h = Faults::new(FaultArgs {
+                drop_out: 0.1,
+                drop_in: 0.2,
+                delay: 2.0,
+                jitter: 1.0,
+                fault_seed: 7,
+            })
+            .unwrap();
+            (0..100).map(|_| h.pass_out()).collect::<Vec<_>>()
+        });
+    }
+
+    #[test]
+    fn bad_options_are_named() {
+        assert!(
+            Faults::new(FaultArgs {
+                drop_in: 1.5,
+                ..FaultArgs::default()
+            })
+            .unwrap_err()
+            .to_string()
+            .contains("--drop-in")
+        );
+        assert!(
+            Faults::new(FaultArgs {
+                delay: -1.0,
+                ..FaultArgs::default()
+            })
+            .unwrap_err()
+            .to_string()
+            .contains("--delay")
+        );
+        let z = ZenohArgs {
+            mode: "router".into(),
+            ..ZenohArgs::default()
+        };
+        assert!(
+            z.config()
+                .unwrap_err()
+                .to_string()
+                .contains("--mode router")
+        );
+    }
+
+    #[test]
+    fn a_session_on_loopback_carries_control_messages() {
+        let listen = ZenohArgs {
+            listen: vec!["tcp/127.0.0.1:0".into()],
+            mode: "peer".into(),
+            ..ZenohArgs::default()
+        };
+        let s = listen.open().unwrap();
+        let sub = s.declare_subscriber("coop/test/x").wait().unwrap();
+        let p = control_publisher(&s, "coop/test/x").unwrap();
+        p.put(vec![7u8; 300]).wait().unwrap();
+        let got = sub
+            .recv_timeout(Duration::from_secs(2))
+            .unwrap()
+            .expect("delivered");
+        assert_eq!(got.payload().to_bytes().len(), 300);
+        s.close().wait().unwrap();
+    }
+}
