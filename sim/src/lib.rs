@@ -2,7 +2,7 @@
 //! closed loop in simulated time.
 //!
 //! # Layout
-//! - [`scenario`]: scenario files (`config/scenarios/*.toml`), loading and validation.
+//! - [`scenario`]: scenario files (re-export of the `coop-scenario` crate).
 //! - [`world`]: arms (plant dynamics), the object, compliant grasps; semi-implicit Euler.
 //! - [`sensors`]: encoders and wrist force/torque sensors with noise, bias, low-pass.
 //! - [`closed_loop`]: agents, coordinator and world in one deterministic loop.
@@ -17,10 +17,10 @@ pub mod closed_loop;
 pub mod metrics;
 pub mod record;
 pub mod report;
-pub mod scenario;
 pub mod sensors;
 pub mod world;
 
 pub use closed_loop::{ClosedLoop, NoObserver, Observer, RunError, run};
+pub use coop_scenario as scenario;
+pub use coop_scenario::{Scenario, ScenarioError};
 pub use metrics::Metrics;
-pub use scenario::{Scenario, ScenarioError};

@@ -1,5 +1,7 @@
-//! Scenario files (`config/scenarios/*.toml`): the cell, the object, the grasps, the
-//! gains, the task, sensors and plant errors. Loading resolves model paths, places
+//! Scenario files (`config/scenarios/*.toml`, format in `docs/scenarios.md`): the
+//! cell, the object, the grasps, the gains, the task, sensors and plant errors. Its
+//! own crate so that the simulator and every process of a cell read the same file
+//! the same way. Loading resolves model paths, places
 //! every arm at its grasp by inverse kinematics and validates every field; errors
 //! name the file, the field and the reason.
 
