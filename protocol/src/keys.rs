@@ -7,6 +7,8 @@
 //! | `<prefix>/<cell>/coordinator/status` | coordinator | status (CBOR) |
 //! | `<prefix>/<cell>/alive/arm/<id>` | arm agent `<id>` | liveliness token |
 //! | `<prefix>/<cell>/alive/coordinator` | coordinator | liveliness token |
+//! | `<prefix>/<cell>/sim/arm/<id>/sensors` | simulated world | `SimSensors` (CBOR) |
+//! | `<prefix>/<cell>/sim/arm/<id>/torque` | arm agent `<id>` (sim driver) | `SimTorque` (CBOR) |
 
 /// Names of one cell's keys.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -78,12 +80,26 @@ impl CellKeys {
     pub fn coordinator_alive(&self) -> String {
         format!("{}/alive/coordinator", self.base)
     }
+    /// Where the simulated world publishes arm `id`'s sensors.
+    pub fn sim_sensors(&self, id: u16) -> String {
+        format!("{}/sim/arm/{id}/sensors", self.base)
+    }
+    /// Where arm `id`'s agent sends torques to the simulated world.
+    pub fn sim_torque(&self, id: u16) -> String {
+        format!("{}/sim/arm/{id}/torque", self.base)
+    }
+    /// All simulated arms' torques (the world's subscriber).
+    pub fn all_sim_torques(&self) -> String {
+        format!("{}/sim/arm/*/torque", self.base)
+    }
     /// The arm id in a key of the form `…/arm/<id>/…`, if it is one of this cell's.
     pub fn arm_of(&self, key: &str) -> Option<u16> {
         let rest = key.strip_prefix(&self.base)?.strip_prefix("/")?;
         let mut parts = rest.split('/');
         match (parts.next(), parts.next(), parts.next()) {
-            (Some("arm"), Some(id), _) | (Some("alive"), Some("arm"), Some(id)) => id.parse().ok(),
+            (Some("arm"), Some(id), _) | (Some("alive" | "sim"), Some("arm"), Some(id)) => {
+                id.parse().ok()
+            }
             _ => None,
         }
     }
@@ -102,6 +118,7 @@ mod tests {
         assert_eq!(k.agent_alive(2), "coop/lab-1/alive/arm/2");
         assert_eq!(k.arm_of(&k.state(12)), Some(12));
         assert_eq!(k.arm_of(&k.agent_alive(5)), Some(5));
+        assert_eq!(k.arm_of(&k.sim_torque(4)), Some(4));
         assert_eq!(k.arm_of("coop/other/arm/1/state"), None);
         assert_eq!(k.arm_of("coop/lab-1/arm/x/state"), None);
     }

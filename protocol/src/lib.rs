@@ -8,6 +8,7 @@
 //!   uses a message (version, sizes, finite numbers).
 //! - [`wire`]: the CBOR encoding and checked decoding.
 //! - [`keys`]: the key expressions of a cell (one place defines them).
+//! - [`sim_io`]: the simulated hardware's sensor and torque messages.
 //!
 //! Plain data only (arrays and vectors of `f64`, integers, enums), serde-serialisable,
 //! so the same structs are the simulator's in-memory messages, the MCAP record's JSON
@@ -15,6 +16,7 @@
 //! on the *sender's* clock; clocks of different hosts are never compared directly.
 
 pub mod keys;
+pub mod sim_io;
 pub mod wire;
 
 use schemars::JsonSchema;

@@ -7,10 +7,12 @@
 
 use std::path::{Path, PathBuf};
 
+use arm_agent::{AgentConfig, HoldGains, TorqueConfig};
 use arm_dynamics::dh::PoseToml;
 use arm_dynamics::{ArmDynamics, ArmModel, RigidInertia, inverse_kinematics, load_arm};
 use coordinator::{
-    ControllerConfig, InternalChange, InternalSchedule, Timing, Trajectory, Waypoint,
+    ControllerConfig, CoordinatorConfig, InternalChange, InternalSchedule, Timing, TimingConfig,
+    Trajectory, Waypoint,
 };
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3, Vector6};
 use serde::Deserialize;
@@ -509,6 +511,41 @@ impl Scenario {
     /// Object inertia tensor about its centre of mass, object axes.
     pub fn object_inertia_matrix(&self) -> Matrix3<f64> {
         Matrix3::from_diagonal(&self.object_inertia)
+    }
+
+    /// The agent configuration this scenario implies for arm `i`.
+    pub fn agent_config(&self, i: usize) -> AgentConfig {
+        let a = &self.agent;
+        AgentConfig {
+            arm: i as u16,
+            torque: TorqueConfig {
+                effort: self.arms[i].model.effort_limits(),
+                max_rate: a.max_torque_rate,
+                null_space_damping: a.null_space_damping,
+            },
+            hold_time_ns: (a.hold_time * 1e9) as u64,
+            hold: HoldGains {
+                stiffness: a.hold_stiffness,
+                damping: a.hold_damping,
+            },
+            gravity: self.gravity.into(),
+        }
+    }
+
+    /// The coordinator configuration this scenario implies.
+    pub fn coordinator_config(&self) -> CoordinatorConfig {
+        CoordinatorConfig {
+            controller: self.controller.clone(),
+            grasp_offsets: self.arms.iter().map(|a| a.grasp).collect(),
+            dofs: self.arms.iter().map(|a| a.model.dof()).collect(),
+            command_validity_ns: (self.agent.command_validity * 1e9) as u64,
+            deflection_correction: self
+                .deflection_correction
+                .then(|| vec![self.grasp_stiffness; self.arms.len()]),
+            internal_blend_s: self.agent.internal_blend,
+            timing: TimingConfig::default(),
+            hold_internal_fraction: 0.5,
+        }
     }
 
     /// Number of control cycles in the run.

@@ -3,9 +3,9 @@
 //! commands, the agents apply torques, and the world integrates until the next
 //! period. Deterministic: one thread, seeded noise, integer nanosecond time.
 
-use arm_agent::{AgentConfig, AgentCore, HoldGains, TorqueConfig};
+use arm_agent::AgentCore;
 use coop_protocol::{ArmCommand, ArmState};
-use coordinator::{CoordinatorConfig, CoordinatorCore};
+use coordinator::CoordinatorCore;
 
 use crate::metrics::{Metrics, Recorder};
 use crate::scenario::Scenario;
@@ -100,41 +100,6 @@ pub struct ClosedLoop {
     t_ns: u64,
 }
 
-/// The agent configuration a scenario implies for arm `i`.
-pub fn agent_config(scenario: &Scenario, i: usize) -> AgentConfig {
-    let a = &scenario.agent;
-    AgentConfig {
-        arm: i as u16,
-        torque: TorqueConfig {
-            effort: scenario.arms[i].model.effort_limits(),
-            max_rate: a.max_torque_rate,
-            null_space_damping: a.null_space_damping,
-        },
-        hold_time_ns: (a.hold_time * 1e9) as u64,
-        hold: HoldGains {
-            stiffness: a.hold_stiffness,
-            damping: a.hold_damping,
-        },
-        gravity: scenario.gravity.into(),
-    }
-}
-
-/// The coordinator configuration a scenario implies.
-pub fn coordinator_config(scenario: &Scenario) -> CoordinatorConfig {
-    CoordinatorConfig {
-        controller: scenario.controller.clone(),
-        grasp_offsets: scenario.arms.iter().map(|a| a.grasp).collect(),
-        dofs: scenario.arms.iter().map(|a| a.model.dof()).collect(),
-        command_validity_ns: (scenario.agent.command_validity * 1e9) as u64,
-        deflection_correction: scenario
-            .deflection_correction
-            .then(|| vec![scenario.grasp_stiffness; scenario.arms.len()]),
-        internal_blend_s: scenario.agent.internal_blend,
-        timing: coordinator::TimingConfig::default(),
-        hold_internal_fraction: 0.5,
-    }
-}
-
 impl ClosedLoop {
     /// Builds the world and the cores of `scenario`.
     pub fn new(scenario: &Scenario) -> Result<Self, RunError> {
@@ -147,12 +112,12 @@ impl ClosedLoop {
         );
         let agents = (0..scenario.arms.len())
             .map(|i| {
-                AgentCore::new(scenario.arms[i].model.clone(), agent_config(scenario, i))
+                AgentCore::new(scenario.arms[i].model.clone(), scenario.agent_config(i))
                     .map_err(|e| RunError::Setup(e.to_string()))
             })
             .collect::<Result<Vec<_>, _>>()?;
         let coordinator = CoordinatorCore::new(
-            coordinator_config(scenario),
+            scenario.coordinator_config(),
             scenario.trajectory.clone(),
             scenario.internal.clone(),
         )

@@ -26,6 +26,9 @@ pub struct PlantArm {
     pub tau_command: Vec<f64>,
     /// Torque actually applied (after saturation at the arm's limits).
     pub tau_applied: Vec<f64>,
+    /// Brakes on: the joints are held still (an arm that receives no torque for a
+    /// while brakes, as real arms do).
+    pub braked: bool,
     effort: Vec<f64>,
     friction: f64,
     qdd: Vec<f64>,
@@ -105,6 +108,7 @@ impl World {
                     qd: vec![0.0; n],
                     tau_command: vec![0.0; n],
                     tau_applied: vec![0.0; n],
+                    braked: false,
                     effort,
                     friction: plant.joint_friction,
                     qdd: vec![0.0; n],

@@ -1,0 +1,32 @@
+//! The simulated hardware's interface: what the simulated world (`sim world`) sends an
+//! agent's driver each arm cycle, and the torques it takes back. A real robot's driver
+//! replaces these with the vendor's interface.
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+/// World → agent: one arm's sensors, sampled at `time_ns` (world clock).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct SimSensors {
+    /// Arm index.
+    pub arm: u16,
+    /// World clock, ns.
+    pub time_ns: u64,
+    /// Joint positions (encoders).
+    pub q: Vec<f64>,
+    /// Joint velocities.
+    pub qd: Vec<f64>,
+    /// Wrist wrench on the end-effector, end-effector frame.
+    pub wrench: [f64; 6],
+}
+
+/// Agent → world: the torques to apply until the next ones.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct SimTorque {
+    /// Arm index.
+    pub arm: u16,
+    /// Strictly increasing per agent.
+    pub seq: u64,
+    /// Joint torques, N·m.
+    pub tau: Vec<f64>,
+}
