@@ -36,6 +36,15 @@ pub fn encode<T: Serialize>(message: &T, out: &mut Vec<u8>) {
     ciborium::into_writer(message, &mut *out).expect("writing CBOR into a Vec cannot fail");
 }
 
+/// Decodes any message without a version field (size and CBOR checks only), e.g. the
+/// simulated hardware's.
+pub fn decode_any<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
+    if bytes.len() > MAX_PAYLOAD {
+        return Err(DecodeError::TooLarge(bytes.len()));
+    }
+    ciborium::from_reader(bytes).map_err(|e| DecodeError::Malformed(e.to_string()))
+}
+
 fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
     if bytes.len() > MAX_PAYLOAD {
         return Err(DecodeError::TooLarge(bytes.len()));

@@ -9,6 +9,7 @@
 //! - [`metrics`]: `metrics.json` and the per-cycle trace.
 //! - [`record`]: the MCAP record of a run (JSON-schema'd JSON channels).
 //! - [`report`]: draws `report.png`.
+//! - [`world_node`]: the world as a Zenoh process (`sim world`).
 //!
 //! The binary `sim` (`src/main.rs`) is the command-line shell: `sim run FILE`.
 
@@ -19,6 +20,7 @@ pub mod record;
 pub mod report;
 pub mod sensors;
 pub mod world;
+pub mod world_node;
 
 pub use closed_loop::{ClosedLoop, NoObserver, Observer, RunError, run};
 pub use coop_scenario as scenario;

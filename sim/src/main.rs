@@ -36,11 +36,72 @@ enum Command {
         #[arg(long)]
         duration: Option<f64>,
     },
+    /// Run the simulated world as a process, serving the arms over Zenoh in real time.
+    World {
+        /// Scenario file.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Key prefix.
+        #[arg(long, default_value = "coop")]
+        prefix: String,
+        /// Cell name (default: the scenario's name).
+        #[arg(long)]
+        cell: Option<String>,
+        /// Seconds to run (default: the scenario's duration plus 2 s).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// An arm that receives no torque for this many ms brakes.
+        #[arg(long, default_value_t = 50.0)]
+        brake_after: f64,
+        #[command(flatten)]
+        zenoh: coop_link::ZenohArgs,
+    },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::World {
+            scenario,
+            prefix,
+            cell,
+            duration,
+            brake_after,
+            zenoh,
+        } => {
+            let run = || -> anyhow::Result<()> {
+                let s = sim::Scenario::load(&scenario)?;
+                let keys = coop_protocol::keys::CellKeys::new(
+                    &prefix,
+                    cell.as_deref().unwrap_or(&s.name),
+                )?;
+                let options = sim::world_node::WorldOptions {
+                    keys,
+                    zenoh,
+                    duration: duration.unwrap_or(s.duration + 2.0),
+                    brake_after: std::time::Duration::from_secs_f64(brake_after * 1e-3),
+                    verbose: true,
+                };
+                let summary = sim::world_node::run_world(&s, &options)?;
+                println!(
+                    "world: {} cycles ({} late), object travelled ≤ {:.1} mm, dropped ≤ {:.2} mm, grasp force ≤ {:.1} N, {} brake events",
+                    summary.cycles,
+                    summary.late_cycles,
+                    summary.object_travel_max_m * 1e3,
+                    summary.object_drop_max_m * 1e3,
+                    summary.grasp_force_max_n,
+                    summary.brake_events
+                );
+                Ok(())
+            };
+            match run() {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("sim world: {e:#}");
+                    ExitCode::from(2)
+                }
+            }
+        }
         Command::Run {
             scenario,
             out,

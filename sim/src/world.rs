@@ -244,12 +244,16 @@ impl World {
                 let t = arm.tau_command[k].clamp(-arm.effort[k], arm.effort[k]);
                 arm.tau_applied[k] = t - arm.friction * arm.qd[k];
             }
-            arm.dynamics
-                .forward_dynamics(&arm.tau_applied, h, &mut arm.qdd)
-                .expect("finite plant state");
-            for k in 0..arm.q.len() {
-                arm.qd[k] += dt * arm.qdd[k];
-                arm.q[k] += dt * arm.qd[k];
+            if arm.braked {
+                arm.qd.iter_mut().for_each(|v| *v = 0.0);
+            } else {
+                arm.dynamics
+                    .forward_dynamics(&arm.tau_applied, h, &mut arm.qdd)
+                    .expect("finite plant state");
+                for k in 0..arm.q.len() {
+                    arm.qd[k] += dt * arm.qdd[k];
+                    arm.q[k] += dt * arm.qd[k];
+                }
             }
             arm.dynamics
                 .update_joint_space(&arm.q, &arm.qd)
