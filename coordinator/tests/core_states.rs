@@ -1,9 +1,10 @@
 //! The coordinator core: it validates state messages, waits for every arm, and its
 //! commands echo the state they answer with a deadline on the agent's clock.
 
-use coop_protocol::{
-    AgentMode, ArmState, CommandEcho, Health, MessageError, PROTOCOL_VERSION, Pose,
-};
+mod common;
+
+use common::arm_state;
+use coop_protocol::{ArmState, MessageError};
 use coordinator::{
     ControllerConfig, CoordinatorConfig, CoordinatorCore, Gains, InternalSchedule, StateRejected,
     StepError, Trajectory,
@@ -11,31 +12,17 @@ use coordinator::{
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 
 fn state(arm: u16, seq: u64, sample: u64, y: f64) -> ArmState {
-    let mut lambda = vec![0.0; 36];
-    for i in 0..6 {
-        lambda[i * 7] = 3.0;
-    }
-    ArmState {
-        version: PROTOCOL_VERSION,
+    let mut s = arm_state(
         arm,
         seq,
-        sample_time_ns: sample,
-        send_time_ns: sample,
-        q: vec![0.0; 6],
-        qd: vec![0.0; 6],
-        pose: Pose {
-            position: [0.0, y, 0.3],
-            orientation: [1.0, 0.0, 0.0, 0.0],
-        },
-        twist: [0.0; 6],
-        jacobian: vec![0.0; 36],
-        lambda,
-        mu: [0.0, 0.0, 9.81, 0.0, 0.0, 0.0],
-        wrench: [0.0; 6],
-        mode: AgentMode::Following,
-        health: Health::default(),
-        echo: CommandEcho::default(),
-    }
+        sample,
+        y,
+        0.0,
+        [0.0, 0.0, 9.81, 0.0, 0.0, 0.0],
+        [0.0; 6],
+    );
+    s.send_time_ns = sample;
+    s
 }
 
 fn core() -> CoordinatorCore {

@@ -2,9 +2,10 @@
 //! age from echoed timestamps, extrapolation of aged states, a hold when an arm goes
 //! stale or loses its liveliness token, and a bumpless resync.
 
-use coop_protocol::{
-    AgentMode, ArmState, CommandEcho, CommandMode, Health, PROTOCOL_VERSION, Pose,
-};
+mod common;
+
+use common::arm_state;
+use coop_protocol::{ArmState, CommandEcho, CommandMode};
 use coordinator::{
     CellMode, ControllerConfig, CoordinatorConfig, CoordinatorCore, Gains, InternalChange,
     InternalSchedule, TimingConfig, Trajectory, Waypoint,
@@ -14,38 +15,16 @@ use nalgebra::{Isometry3, UnitQuaternion, Vector3, Vector6};
 const MS: u64 = 1_000_000;
 
 fn state(arm: u16, seq: u64, sample: u64, y: f64, twist_x: f64) -> ArmState {
-    let mut lambda = vec![0.0; 36];
-    for i in 0..6 {
-        lambda[i * 7] = 3.0;
-    }
-    ArmState {
-        version: PROTOCOL_VERSION,
+    let side = if arm == 0 { -1.0 } else { 1.0 };
+    arm_state(
         arm,
         seq,
-        sample_time_ns: sample,
-        send_time_ns: sample + MS / 10,
-        q: vec![0.0; 6],
-        qd: vec![0.0; 6],
-        pose: Pose {
-            position: [0.0, y, 0.3],
-            orientation: [1.0, 0.0, 0.0, 0.0],
-        },
-        twist: [twist_x, 0.0, 0.0, 0.0, 0.0, 0.0],
-        jacobian: vec![0.0; 36],
-        lambda,
-        mu: [0.0; 6],
-        wrench: [
-            0.0,
-            10.0 * if arm == 0 { -1.0 } else { 1.0 },
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-        ],
-        mode: AgentMode::Following,
-        health: Health::default(),
-        echo: CommandEcho::default(),
-    }
+        sample,
+        y,
+        twist_x,
+        [0.0; 6],
+        [0.0, 10.0 * side, 0.0, 0.0, 0.0, 0.0],
+    )
 }
 
 fn core() -> CoordinatorCore {

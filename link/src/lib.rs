@@ -7,6 +7,7 @@
 //!   `--fault-seed`, applied by a process to its own control traffic.
 //! - [`control_publisher`]: publishers for latest-value control messages (express,
 //!   real-time priority, dropped rather than queued under congestion).
+//! - [`CellArgs`]: `--scenario`, `--prefix`, `--cell`, shared by every process.
 
 use std::time::Duration;
 
@@ -14,6 +15,30 @@ use clap::Args;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use zenoh::Wait;
+
+/// Which cell a process belongs to and the scenario it reads.
+#[derive(Debug, Clone, Args)]
+pub struct CellArgs {
+    /// Scenario file (arm models, grasps, gains, task).
+    #[arg(long)]
+    pub scenario: std::path::PathBuf,
+    /// Key prefix.
+    #[arg(long, default_value = "coop")]
+    pub prefix: String,
+    /// Cell name (default: the scenario's name).
+    #[arg(long)]
+    pub cell: Option<String>,
+}
+
+impl CellArgs {
+    /// The cell's keys; `scenario_name` is the default cell name.
+    pub fn keys(&self, scenario_name: &str) -> anyhow::Result<coop_protocol::keys::CellKeys> {
+        Ok(coop_protocol::keys::CellKeys::new(
+            &self.prefix,
+            self.cell.as_deref().unwrap_or(scenario_name),
+        )?)
+    }
+}
 
 /// How a process joins the Zenoh network.
 #[derive(Debug, Clone, Args, Default)]

@@ -38,15 +38,8 @@ enum Command {
     },
     /// Run the simulated world as a process, serving the arms over Zenoh in real time.
     World {
-        /// Scenario file.
-        #[arg(long)]
-        scenario: PathBuf,
-        /// Key prefix.
-        #[arg(long, default_value = "coop")]
-        prefix: String,
-        /// Cell name (default: the scenario's name).
-        #[arg(long)]
-        cell: Option<String>,
+        #[command(flatten)]
+        cell: coop_link::CellArgs,
         /// Seconds to run (default: the scenario's duration plus 2 s).
         #[arg(long)]
         duration: Option<f64>,
@@ -62,19 +55,14 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::World {
-            scenario,
-            prefix,
             cell,
             duration,
             brake_after,
             zenoh,
         } => {
             let run = || -> anyhow::Result<()> {
-                let s = sim::Scenario::load(&scenario)?;
-                let keys = coop_protocol::keys::CellKeys::new(
-                    &prefix,
-                    cell.as_deref().unwrap_or(&s.name),
-                )?;
+                let s = sim::Scenario::load(&cell.scenario)?;
+                let keys = cell.keys(&s.name)?;
                 let options = sim::world_node::WorldOptions {
                     keys,
                     zenoh,

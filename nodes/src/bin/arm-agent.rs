@@ -3,16 +3,14 @@
 //! every sample it sends its state, takes the coordinator's latest valid command and
 //! applies τ = Jᵀ d — or holds, or goes to its local safe mode, on its own.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use arm_agent::AgentCore;
 use clap::Parser;
-use coop_link::{FaultArgs, Faults, ZenohArgs, control_publisher};
+use coop_link::{CellArgs, FaultArgs, Faults, ZenohArgs, control_publisher};
 use coop_nodes::{ArmSample, Delayed, Driver, clock};
-use coop_protocol::keys::CellKeys;
 use coop_protocol::sim_io::{SimSensors, SimTorque};
 use coop_protocol::wire::{decode_any, decode_command, encode};
 use coop_scenario::Scenario;
@@ -21,18 +19,11 @@ use zenoh::Wait;
 #[derive(Parser)]
 #[command(name = "arm-agent", about = "coop arm agent: one per arm")]
 struct Args {
-    /// Scenario file (the arm's model, grasp and agent settings).
-    #[arg(long)]
-    scenario: PathBuf,
+    #[command(flatten)]
+    cell: CellArgs,
     /// This arm's index in the scenario.
     #[arg(long)]
     arm: u16,
-    /// Key prefix.
-    #[arg(long, default_value = "coop")]
-    prefix: String,
-    /// Cell name (default: the scenario's name).
-    #[arg(long)]
-    cell: Option<String>,
     /// Stop after this many seconds (default: run until killed).
     #[arg(long)]
     duration: Option<f64>,
@@ -89,7 +80,7 @@ impl Driver for SimDriver<'_> {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let scenario = Scenario::load(&args.scenario)?;
+    let scenario = Scenario::load(&args.cell.scenario)?;
     let i = args.arm as usize;
     let spec = scenario.arms.get(i).with_context(|| {
         format!(
@@ -99,7 +90,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         )
     })?;
     let mut core = AgentCore::new(spec.model.clone(), scenario.agent_config(i))?;
-    let keys = CellKeys::new(&args.prefix, args.cell.as_deref().unwrap_or(&scenario.name))?;
+    let keys = args.cell.keys(&scenario.name)?;
     let mut faults = Faults::new(args.faults.clone())?;
     let session = args.zenoh.open()?;
     let _alive = session

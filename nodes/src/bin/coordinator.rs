@@ -4,14 +4,12 @@
 //! sends every arm its command; it holds the cell when an arm goes stale or its
 //! liveliness token vanishes, and resyncs bumplessly when all are back.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::Parser;
-use coop_link::{FaultArgs, Faults, ZenohArgs, control_publisher};
+use coop_link::{CellArgs, FaultArgs, Faults, ZenohArgs, control_publisher};
 use coop_nodes::{Delayed, clock};
-use coop_protocol::keys::CellKeys;
 use coop_protocol::wire::{decode_state, encode};
 use coop_scenario::Scenario;
 use coordinator::{CellMode, CoordinatorCore, StepError};
@@ -20,15 +18,8 @@ use zenoh::Wait;
 #[derive(Parser)]
 #[command(name = "coordinator", about = "coop coordinator: one per cell")]
 struct Args {
-    /// Scenario file (grasps, gains, task).
-    #[arg(long)]
-    scenario: PathBuf,
-    /// Key prefix.
-    #[arg(long, default_value = "coop")]
-    prefix: String,
-    /// Cell name (default: the scenario's name).
-    #[arg(long)]
-    cell: Option<String>,
+    #[command(flatten)]
+    cell: CellArgs,
     /// Stop after this many seconds of running the task (default: the scenario's duration).
     #[arg(long)]
     duration: Option<f64>,
@@ -39,7 +30,7 @@ struct Args {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let scenario = Scenario::load(&args.scenario)?;
+    let scenario = Scenario::load(&args.cell.scenario)?;
     let k = scenario.arms.len();
     let dofs: Vec<usize> = scenario.arms.iter().map(|a| a.model.dof()).collect();
     let mut core = CoordinatorCore::new(
@@ -47,7 +38,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         scenario.trajectory.clone(),
         scenario.internal.clone(),
     )?;
-    let keys = CellKeys::new(&args.prefix, args.cell.as_deref().unwrap_or(&scenario.name))?;
+    let keys = args.cell.keys(&scenario.name)?;
     let mut faults = Faults::new(args.faults.clone())?;
     let session = args.zenoh.open()?;
     let _alive = session

@@ -1,0 +1,42 @@
+//! Helpers shared by the coordinator core's tests.
+#![allow(dead_code)]
+
+use coop_protocol::{AgentMode, ArmState, CommandEcho, Health, PROTOCOL_VERSION, Pose};
+
+/// A valid 6-joint arm state at end-effector height 0.3 m, y = `y`, with Λ = 3 I,
+/// μ = `mu`, moving along x at `twist_x`, feeling `wrench`.
+pub fn arm_state(
+    arm: u16,
+    seq: u64,
+    sample: u64,
+    y: f64,
+    twist_x: f64,
+    mu: [f64; 6],
+    wrench: [f64; 6],
+) -> ArmState {
+    let mut lambda = vec![0.0; 36];
+    for i in 0..6 {
+        lambda[i * 7] = 3.0;
+    }
+    ArmState {
+        version: PROTOCOL_VERSION,
+        arm,
+        seq,
+        sample_time_ns: sample,
+        send_time_ns: sample + 100_000,
+        q: vec![0.0; 6],
+        qd: vec![0.0; 6],
+        pose: Pose {
+            position: [0.0, y, 0.3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+        },
+        twist: [twist_x, 0.0, 0.0, 0.0, 0.0, 0.0],
+        jacobian: vec![0.0; 36],
+        lambda,
+        mu,
+        wrench,
+        mode: AgentMode::Following,
+        health: Health::default(),
+        echo: CommandEcho::default(),
+    }
+}
