@@ -2,7 +2,10 @@
 //! arm state messages and the time, and returns one command per arm. The simulator,
 //! the Zenoh binary and the tests all drive this same struct.
 
-use coop_protocol::{ArmCommand, ArmState, CommandMode, MessageError, PROTOCOL_VERSION};
+use coop_protocol::{
+    ArmCommand, ArmState, CellModeWire, CommandMode, CoordinatorStatus, LinkStatus, MessageError,
+    PROTOCOL_VERSION, Pose,
+};
 use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3, Vector6};
 
 use crate::config::{ConfigError, ControllerConfig};
@@ -394,6 +397,48 @@ impl CoordinatorCore {
             for (h, o) in r.internal.iter_mut().zip(&b.internal) {
                 *h += o * fade;
             }
+        }
+    }
+
+    /// The cell's status at `now_ns` (for publishing and recording; it allocates).
+    pub fn status(&self, now_ns: u64) -> CoordinatorStatus {
+        let pose = |p: &Isometry3<f64>| {
+            let q = p.rotation.coords;
+            Pose {
+                position: p.translation.vector.into(),
+                orientation: [q[3], q[0], q[1], q[2]],
+            }
+        };
+        let ctl = &self.controller;
+        let r = &self.reference;
+        let blocks = |v: &[Vector6<f64>]| v.iter().map(|b| (*b).into()).collect();
+        CoordinatorStatus {
+            version: PROTOCOL_VERSION,
+            time_ns: now_ns,
+            task_time: self.task_time(),
+            mode: match self.mode {
+                CellMode::Starting => CellModeWire::Starting,
+                CellMode::Running => CellModeWire::Running,
+                CellMode::Holding => CellModeWire::Holding,
+            },
+            holds: self.holds,
+            links: self
+                .links
+                .iter()
+                .map(|l| LinkStatus {
+                    age_ns: l.age_ns,
+                    rtt_ns: l.rtt_ns.unwrap_or(-1.0),
+                    alive: l.alive,
+                })
+                .collect(),
+            absolute_pose: pose(ctl.state().absolute_pose()),
+            reference_pose: pose(&Isometry3::from_parts(r.position.into(), r.orientation)),
+            e_a: (*ctl.absolute_error()).into(),
+            v_a: (*ctl.state().v_a()).into(),
+            y: blocks(ctl.state().y()),
+            h_r_object: blocks(ctl.state().h_r_object()),
+            h_r_desired: blocks(&r.internal),
+            alpha: blocks(ctl.alpha()),
         }
     }
 

@@ -40,6 +40,18 @@ fn two_arm_carry_runs_across_processes() {
     };
     let s2 = scenario.clone();
     let world = std::thread::spawn(move || sim::world_node::run_world(&s2, &options));
+    // Listen to the coordinator's status like an operator's tool would.
+    let watcher = coop_link::ZenohArgs {
+        connect: vec![coord_ep.clone()],
+        mode: "peer".into(),
+        ..Default::default()
+    }
+    .open()
+    .unwrap();
+    let status = zenoh::Wait::wait(
+        watcher.declare_subscriber(CellKeys::new("coop", &cell).unwrap().status()),
+    )
+    .unwrap();
     std::thread::sleep(Duration::from_millis(500));
     let coordinator = Command::new(env!("CARGO_BIN_EXE_coordinator"))
         .args([
@@ -84,6 +96,14 @@ fn two_arm_carry_runs_across_processes() {
         a.wait().unwrap();
     }
     let summary = world.join().unwrap().unwrap();
+    let mut running = 0;
+    while let Ok(Some(sample)) = status.try_recv() {
+        let st: coop_protocol::CoordinatorStatus =
+            coop_protocol::wire::decode_any(&sample.payload().to_bytes()).unwrap();
+        assert_eq!(st.links.len(), 2);
+        running += (st.mode == coop_protocol::CellModeWire::Running) as usize;
+    }
+    assert!(running > 100, "status messages seen in Running: {running}");
     println!("{report}\n{summary:?}");
     assert!(out.status.success(), "coordinator failed: {report}");
     assert!(report.contains("mode Running"), "{report}");

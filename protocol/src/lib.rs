@@ -149,6 +149,64 @@ pub struct ArmCommand {
     pub mode: CommandMode,
 }
 
+/// The coordinator's view of one arm's link.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema, Default)]
+pub struct LinkStatus {
+    /// Age of the arm's latest state, ns (u64::MAX before any).
+    pub age_ns: u64,
+    /// Filtered round trip, ns (negative: not measured yet).
+    pub rtt_ns: f64,
+    /// The agent's liveliness token is present.
+    pub alive: bool,
+}
+
+/// Mode of the whole cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CellModeWire {
+    /// Waiting for every arm.
+    #[default]
+    Starting,
+    /// Running the task.
+    Running,
+    /// Holding the object: some arm is stale or gone.
+    Holding,
+}
+
+/// Coordinator → anyone: the state of the cell, published by the coordinator and
+/// recorded in `run.mcap`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct CoordinatorStatus {
+    /// [`PROTOCOL_VERSION`].
+    pub version: u16,
+    /// Coordinator clock, ns.
+    pub time_ns: u64,
+    /// Task time (it stops during holds), s.
+    pub task_time: f64,
+    /// Cell mode.
+    pub mode: CellModeWire,
+    /// Holds entered so far.
+    pub holds: u64,
+    /// Per-arm link timing.
+    pub links: Vec<LinkStatus>,
+    /// Absolute frame (p_a, R_a) as estimated from the arms.
+    pub absolute_pose: Pose,
+    /// Desired absolute pose.
+    pub reference_pose: Pose,
+    /// e_a = [p_ad − p_a; e_O] (eq. 35).
+    pub e_a: [f64; 6],
+    /// Absolute twist v_a.
+    pub v_a: [f64; 6],
+    /// Output y = [v_a; ᵃv_r] (eq. 26), blocks of 6.
+    pub y: Vec<[f64; 6]>,
+    /// Internal wrenches ᵃh_r in the object frame, per pair.
+    pub h_r_object: Vec<[f64; 6]>,
+    /// Desired internal wrenches ᵃh_rd, per pair.
+    pub h_r_desired: Vec<[f64; 6]>,
+    /// α (eq. 34), blocks of 6.
+    pub alpha: Vec<[f64; 6]>,
+}
+
 /// Why a message is refused. Every receiver counts these per kind.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum MessageError {

@@ -8,7 +8,7 @@ use std::io::BufWriter;
 use std::path::Path;
 
 use anyhow::Context;
-use coop_protocol::{ArmCommand, ArmState, Pose};
+use coop_protocol::{ArmCommand, ArmState, CoordinatorStatus, Pose};
 use coordinator::CoordinatorCore;
 use nalgebra::Isometry3;
 use schemars::JsonSchema;
@@ -17,29 +17,6 @@ use serde::Serialize;
 use crate::closed_loop::Observer;
 use crate::scenario::Scenario;
 use crate::world::World;
-
-/// `/coordinator/status`: the coordinator's view of the cell each cycle.
-#[derive(Debug, Clone, Serialize, JsonSchema)]
-pub struct CoordinatorStatus {
-    /// Task time, s.
-    pub task_time: f64,
-    /// Absolute frame (p_a, R_a) as estimated from the arms.
-    pub absolute_pose: Pose,
-    /// Desired absolute pose.
-    pub reference_pose: Pose,
-    /// e_a = [p_ad − p_a; e_O] (eq. 35).
-    pub e_a: [f64; 6],
-    /// Absolute twist v_a.
-    pub v_a: [f64; 6],
-    /// Output y = [v_a; ᵃv_r] (eq. 26), blocks of 6.
-    pub y: Vec<[f64; 6]>,
-    /// Internal wrenches ᵃh_r in the object frame, per pair.
-    pub h_r_object: Vec<[f64; 6]>,
-    /// Desired internal wrenches ᵃh_rd, per pair.
-    pub h_r_desired: Vec<[f64; 6]>,
-    /// α (eq. 34), blocks of 6.
-    pub alpha: Vec<[f64; 6]>,
-}
 
 /// Ground truth of one arm.
 #[derive(Debug, Clone, Serialize, JsonSchema)]
@@ -235,24 +212,7 @@ impl McapRecorder {
         c: &CoordinatorCore,
         w: &World,
     ) -> Frame {
-        let ctl = c.controller();
-        let r = c.reference();
-        let status = CoordinatorStatus {
-            task_time: c.task_time(),
-            absolute_pose: pose(ctl.state().absolute_pose()),
-            reference_pose: pose(&Isometry3::from_parts(r.position.into(), r.orientation)),
-            e_a: (*ctl.absolute_error()).into(),
-            v_a: (*ctl.state().v_a()).into(),
-            y: ctl.state().y().iter().map(|b| (*b).into()).collect(),
-            h_r_object: ctl
-                .state()
-                .h_r_object()
-                .iter()
-                .map(|b| (*b).into())
-                .collect(),
-            h_r_desired: r.internal.iter().map(|b| (*b).into()).collect(),
-            alpha: ctl.alpha().iter().map(|b| (*b).into()).collect(),
-        };
+        let status = c.status(t_ns);
         let o = &w.object;
         let truth = WorldTruth {
             object_pose: pose(&o.pose),

@@ -2,7 +2,8 @@
 //! coordinator. At a fixed rate it takes the latest state of every arm (measuring their
 //! age and round trip from the echoed timestamps), steps the coordinator core and
 //! sends every arm its command; it holds the cell when an arm goes stale or its
-//! liveliness token vanishes, and resyncs bumplessly when all are back.
+//! liveliness token vanishes, and resyncs bumplessly when all are back. Its status
+//! (`coordinator/status`) goes out every 10 cycles.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -61,6 +62,10 @@ fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|key| control_publisher(&session, key))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    let status_key = keys.status();
+    let status_pub = control_publisher(&session, &status_key)?;
+    let mut status_buf = Vec::new();
+    let mut cycle = 0u64;
     let period = scenario.control_period_ns;
     let duration_ns = (args.duration.unwrap_or(scenario.duration) * 1e9) as u64;
     let mut pending = Delayed::default();
@@ -109,6 +114,15 @@ fn run(args: Args) -> anyhow::Result<()> {
             Err(e) => eprintln!("coordinator: {e}"),
         }
         rtts.extend(core.links().iter().filter_map(|l| l.last_rtt_ns));
+        cycle += 1;
+        if cycle % 10 == 0 {
+            // Status at a tenth of the control rate: for people and recorders, not control.
+            encode(&core.status(now), &mut status_buf);
+            status_pub
+                .put(status_buf.clone())
+                .wait()
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
         if last_print.elapsed() > Duration::from_millis(500) {
             last_print = Instant::now();
             let e = core.controller().absolute_error();
