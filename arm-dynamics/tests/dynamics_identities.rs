@@ -5,9 +5,9 @@
 
 mod common;
 
-use arm_dynamics::{ArmDynamics, StateError};
+use arm_dynamics::StateError;
 use common::*;
-use nalgebra::{DMatrix, DVector, Vector6};
+use nalgebra::{DMatrix, Vector6};
 
 #[test]
 fn rnea_equals_mass_matrix_times_qdd_plus_bias() {
@@ -295,6 +295,4 @@ fn bad_joint_states_are_refused_and_change_nothing() {
     assert_eq!(arm.mass_matrix(), &before);
     let mut tau = [0.0; 6];
     assert!(arm.inverse_dynamics(&[0.0; 7], &mut tau).is_err());
-    let _ = DVector::<f64>::zeros(1);
-    let _ = ArmDynamics::new(model);
 }

@@ -1,12 +1,9 @@
 //! A 2-link planar arm against its textbook closed form (Spong, Hutchinson &
 //! Vidyasagar, "Robot Modeling and Control", §7.4.1), built from a standard DH table.
 
-mod common;
-
 use std::path::Path;
 
 use arm_dynamics::parse_dh;
-use common::*;
 use nalgebra::{Vector3, Vector6};
 
 const L1: f64 = 0.7;
@@ -94,7 +91,6 @@ fn two_link_planar_arm_matches_the_closed_form() {
         let col0 = Vector6::new(-L1 * s1 - L2 * s12, L1 * c1 + L2 * c12, 0.0, 0.0, 0.0, 1.0);
         let col1 = Vector6::new(-L2 * s12, L2 * c12, 0.0, 0.0, 0.0, 1.0);
         assert!((j.column(0) - col0).norm() < 1e-12 && (j.column(1) - col1).norm() < 1e-12);
-        let _ = max_abs([0.0]);
     }
 }
 

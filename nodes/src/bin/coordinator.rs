@@ -13,7 +13,7 @@ use coop_link::{CellArgs, FaultArgs, Faults, ZenohArgs, control_publisher};
 use coop_nodes::{Delayed, clock};
 use coop_protocol::wire::{decode_state, encode};
 use coop_scenario::Scenario;
-use coordinator::{CellMode, CoordinatorCore, StepError};
+use coordinator::{CoordinatorCore, StepError};
 use zenoh::Wait;
 
 #[derive(Parser)]
@@ -157,7 +157,6 @@ fn run(args: Args) -> anyhow::Result<()> {
         pct(0.5),
         pct(0.99)
     );
-    let _ = CellMode::Running;
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
 }
