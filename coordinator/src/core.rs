@@ -208,11 +208,18 @@ impl CoordinatorCore {
         r
     }
 
-    /// Records that arm `arm`'s liveliness token appeared or vanished.
+    /// Records that arm `arm`'s liveliness token appeared or vanished. A token that
+    /// reappears is a new agent process (a restart): its sequence numbers start over,
+    /// so the arm's held state and link are forgotten and it rejoins on its first state.
     pub fn set_alive(&mut self, arm: u16, alive: bool) {
-        if let Some(l) = self.links.get_mut(arm as usize) {
-            l.alive = alive;
+        let Some(l) = self.links.get_mut(arm as usize) else {
+            return;
+        };
+        if alive && !l.alive {
+            *l = ArmLink::new();
+            self.latest[arm as usize] = None;
         }
+        l.alive = alive;
     }
 
     fn check_state(&self, state: &ArmState) -> Result<(), StateRejected> {
@@ -241,7 +248,12 @@ impl CoordinatorCore {
         let mut all_fresh = true;
         for (i, s) in self.latest.iter().enumerate() {
             let Some(s) = s else {
-                return Err(StepError::Waiting(i as u16));
+                if self.mode == CellMode::Starting {
+                    return Err(StepError::Waiting(i as u16));
+                }
+                // A restarted agent has not reported yet: hold on its last input.
+                all_fresh = false;
+                continue;
             };
             if s.health.singular {
                 return Err(StepError::Singular(i as u16));
@@ -281,7 +293,9 @@ impl CoordinatorCore {
             CommandMode::Run
         };
         for (i, c) in self.commands.iter_mut().enumerate() {
-            let s = self.latest[i].as_ref().expect("checked above");
+            let Some(s) = self.latest[i].as_ref() else {
+                continue;
+            };
             c.seq = self.seq;
             c.state_seq = s.seq;
             c.state_sample_time_ns = s.sample_time_ns;

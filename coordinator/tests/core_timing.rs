@@ -184,3 +184,38 @@ fn aged_states_are_extrapolated_but_not_too_far() {
     let x = c.controller().state().absolute_pose().translation.x;
     assert!((x - 0.5 * 0.1 * 5e-3).abs() < 1e-9, "{x}");
 }
+
+#[test]
+fn a_restarted_agent_rejoins_with_fresh_sequence_numbers() {
+    let mut c = core();
+    let mut now = 0;
+    for seq in 1..=50 {
+        c.handle_state(now, &state(0, seq, now, -0.2, 0.0)).unwrap();
+        c.handle_state(now, &state(1, seq, now, 0.2, 0.0)).unwrap();
+        c.step(now).unwrap();
+        now += MS;
+    }
+    // Arm 1's process dies (token gone): hold at once, no Waiting error.
+    c.set_alive(1, false);
+    c.handle_state(now, &state(0, 51, now, -0.2, 0.0)).unwrap();
+    c.step(now).unwrap();
+    assert_eq!(c.mode(), CellMode::Holding);
+    // It restarts: a new token, sequence numbers from 1 again.
+    c.set_alive(1, true);
+    now += MS;
+    c.handle_state(now, &state(0, 52, now, -0.2, 0.0)).unwrap();
+    let cmds = c.step(now).unwrap().to_vec();
+    assert_eq!(
+        c.mode(),
+        CellMode::Holding,
+        "still holding until the new agent reports"
+    );
+    assert_eq!(cmds[0].state_seq, 52);
+    c.handle_state(now, &state(1, 1, now, 0.2, 0.0)).unwrap();
+    now += MS;
+    c.handle_state(now, &state(0, 53, now, -0.2, 0.0)).unwrap();
+    c.handle_state(now, &state(1, 2, now, 0.2, 0.0)).unwrap();
+    let cmds = c.step(now).unwrap().to_vec();
+    assert_eq!(c.mode(), CellMode::Running);
+    assert_eq!(cmds[1].state_seq, 2);
+}

@@ -3,7 +3,7 @@
 //! age and round trip from the echoed timestamps), steps the coordinator core and
 //! sends every arm its command; it holds the cell when an arm goes stale or its
 //! liveliness token vanishes, and resyncs bumplessly when all are back. Its status
-//! (`coordinator/status`) goes out every 10 cycles.
+//! (`coordinator/status`) goes out every 10 cycles and at every change of mode.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -66,6 +66,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let status_pub = control_publisher(&session, &status_key)?;
     let mut status_buf = Vec::new();
     let mut cycle = 0u64;
+    let mut last_mode = None;
     let period = scenario.control_period_ns;
     let duration_ns = (args.duration.unwrap_or(scenario.duration) * 1e9) as u64;
     let mut pending = Delayed::default();
@@ -101,7 +102,13 @@ fn run(args: Args) -> anyhow::Result<()> {
         }
         match core.step(now) {
             Ok(commands) => {
-                for (c, p) in commands.iter().zip(&publishers) {
+                let fresh: Vec<bool> = core.latest_states().iter().map(Option::is_some).collect();
+                let commands = core.commands();
+                for ((c, p), known) in commands.iter().zip(&publishers).zip(fresh) {
+                    // No command for an arm that has not reported since it (re)joined.
+                    if !known {
+                        continue;
+                    }
                     if faults.pass_out() {
                         encode(c, &mut buf);
                         p.put(buf.clone())
@@ -115,7 +122,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         }
         rtts.extend(core.links().iter().filter_map(|l| l.last_rtt_ns));
         cycle += 1;
-        if cycle % 10 == 0 {
+        let mode_changed = last_mode != Some(core.mode());
+        last_mode = Some(core.mode());
+        if cycle % 10 == 0 || mode_changed {
             // Status at a tenth of the control rate: for people and recorders, not control.
             encode(&core.status(now), &mut status_buf);
             status_pub
