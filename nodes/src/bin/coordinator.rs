@@ -101,7 +101,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         match core.step(now) {
-            Ok(commands) => {
+            Ok(_) => {
                 let fresh: Vec<bool> = core.latest_states().iter().map(Option::is_some).collect();
                 let commands = core.commands();
                 for ((c, p), known) in commands.iter().zip(&publishers).zip(fresh) {
