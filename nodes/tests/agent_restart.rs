@@ -93,7 +93,7 @@ fn killed_agent_holds_the_cell_and_a_restarted_one_rejoins() {
     let mut a1 = agent(1, &cell, &eps);
     // Collect status messages with their arrival time.
     let mut seen: Vec<(Instant, CoordinatorStatus)> = Vec::new();
-    let mut collect = |until: Instant, seen: &mut Vec<(Instant, CoordinatorStatus)>| {
+    let collect = |until: Instant, seen: &mut Vec<(Instant, CoordinatorStatus)>| {
         while Instant::now() < until {
             if let Ok(Some(s)) = status.recv_timeout(Duration::from_millis(20)) {
                 seen.push((
