@@ -3,13 +3,10 @@
 
 mod common;
 
-use common::arm_state;
+use common::{arm_state, two_arm_config};
 use coop_protocol::{ArmState, MessageError};
-use coordinator::{
-    ControllerConfig, CoordinatorConfig, CoordinatorCore, Gains, InternalSchedule, StateRejected,
-    StepError, Trajectory,
-};
-use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use coordinator::{CoordinatorCore, InternalSchedule, StateRejected, StepError, Trajectory};
+use nalgebra::{UnitQuaternion, Vector3};
 
 fn state(arm: u16, seq: u64, sample: u64, y: f64) -> ArmState {
     let mut s = arm_state(
@@ -26,21 +23,7 @@ fn state(arm: u16, seq: u64, sample: u64, y: f64) -> ArmState {
 }
 
 fn core() -> CoordinatorCore {
-    let config = CoordinatorConfig {
-        controller: ControllerConfig::with_gains(Gains::critically_damped(
-            10.0, [1.0; 6], [20.0; 6],
-        )),
-        grasp_offsets: vec![
-            Isometry3::translation(0.0, -0.2, 0.0),
-            Isometry3::translation(0.0, 0.2, 0.0),
-        ],
-        dofs: vec![6, 6],
-        command_validity_ns: 3_000_000,
-        deflection_correction: None,
-        internal_blend_s: 0.0,
-        timing: coordinator::TimingConfig::default(),
-        hold_internal_fraction: 0.5,
-    };
+    let config = two_arm_config();
     let hold = Trajectory::hold(Vector3::new(0.0, 0.0, 0.3), UnitQuaternion::identity());
     CoordinatorCore::new(config, hold, InternalSchedule::new(1, vec![]).unwrap()).unwrap()
 }

@@ -4,13 +4,12 @@
 
 mod common;
 
-use common::arm_state;
+use common::{arm_state, two_arm_config};
 use coop_protocol::{ArmState, CommandEcho, CommandMode};
 use coordinator::{
-    CellMode, ControllerConfig, CoordinatorConfig, CoordinatorCore, Gains, InternalChange,
-    InternalSchedule, TimingConfig, Trajectory, Waypoint,
+    CellMode, CoordinatorCore, InternalChange, InternalSchedule, Trajectory, Waypoint,
 };
-use nalgebra::{Isometry3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
 const MS: u64 = 1_000_000;
 
@@ -28,21 +27,7 @@ fn state(arm: u16, seq: u64, sample: u64, y: f64, twist_x: f64) -> ArmState {
 }
 
 fn core() -> CoordinatorCore {
-    let config = CoordinatorConfig {
-        controller: ControllerConfig::with_gains(Gains::critically_damped(
-            10.0, [1.0; 6], [20.0; 6],
-        )),
-        grasp_offsets: vec![
-            Isometry3::translation(0.0, -0.2, 0.0),
-            Isometry3::translation(0.0, 0.2, 0.0),
-        ],
-        dofs: vec![6, 6],
-        command_validity_ns: 3 * MS,
-        deflection_correction: None,
-        internal_blend_s: 0.0,
-        timing: TimingConfig::default(),
-        hold_internal_fraction: 0.5,
-    };
+    let config = two_arm_config();
     let p = Vector3::new(0.0, 0.0, 0.3);
     let q = UnitQuaternion::identity();
     let trajectory = Trajectory::new(

@@ -35,6 +35,17 @@ pub mod clock {
     }
 }
 
+/// Ends a process: success, or the error on one line and exit code 2.
+pub fn exit_with(name: &str, result: anyhow::Result<()>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
+
 /// One sample of an arm: joint positions, joint velocities, and the wrist wrench
 /// `[f; m]` on the end-effector in the end-effector frame.
 #[derive(Debug, Clone, PartialEq)]

@@ -139,7 +139,8 @@ impl World {
     }
 
     /// Net wrench on the object (gravity and grasp springs) at its current pose, with
-    /// the arms where they are: [force; moment about the centre of mass].
+    /// the arms where they are: [force; moment about the centre of mass]. Refreshes
+    /// the grasp wrenches.
     fn object_net_wrench(&mut self) -> Vector6<f64> {
         self.compute_grasp_wrenches();
         let mut force = self.gravity * self.object.mass;
@@ -229,17 +230,13 @@ impl World {
 
     /// One physics step with the held torques.
     pub fn step(&mut self) {
-        self.compute_grasp_wrenches();
+        let net = self.object_net_wrench();
+        let (force, moment) = (
+            net.fixed_rows::<3>(0).into_owned(),
+            net.fixed_rows::<3>(3).into_owned(),
+        );
         let dt = self.dt;
-        let mut force = self.gravity * self.object.mass;
-        let mut moment = Vector3::zeros();
-        let p_o = self.object.pose.translation.vector;
         for (arm, h) in self.arms.iter_mut().zip(&self.grasp_wrench) {
-            let f = h.fixed_rows::<3>(0).into_owned();
-            let m = h.fixed_rows::<3>(3).into_owned();
-            let p_e = arm.dynamics.tip_pose().translation.vector;
-            force -= f;
-            moment -= m + (p_e - p_o).cross(&f);
             for k in 0..arm.q.len() {
                 let t = arm.tau_command[k].clamp(-arm.effort[k], arm.effort[k]);
                 arm.tau_applied[k] = t - arm.friction * arm.qd[k];

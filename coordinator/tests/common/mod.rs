@@ -2,6 +2,27 @@
 #![allow(dead_code)]
 
 use coop_protocol::{AgentMode, ArmState, CommandEcho, Health, PROTOCOL_VERSION, Pose};
+use coordinator::{ControllerConfig, CoordinatorConfig, Gains, TimingConfig};
+use nalgebra::Isometry3;
+
+/// Two 6-joint arms gripping at y = ∓0.2 m, commands valid 3 ms, default timing.
+pub fn two_arm_config() -> CoordinatorConfig {
+    CoordinatorConfig {
+        controller: ControllerConfig::with_gains(Gains::critically_damped(
+            10.0, [1.0; 6], [20.0; 6],
+        )),
+        grasp_offsets: vec![
+            Isometry3::translation(0.0, -0.2, 0.0),
+            Isometry3::translation(0.0, 0.2, 0.0),
+        ],
+        dofs: vec![6, 6],
+        command_validity_ns: 3_000_000,
+        deflection_correction: None,
+        internal_blend_s: 0.0,
+        timing: TimingConfig::default(),
+        hold_internal_fraction: 0.5,
+    }
+}
 
 /// A valid 6-joint arm state at end-effector height 0.3 m, y = `y`, with Λ = 3 I,
 /// μ = `mu`, moving along x at `twist_x`, feeling `wrench`.

@@ -177,11 +177,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("arm-agent: {e:#}");
-            ExitCode::from(2)
-        }
-    }
+    coop_nodes::exit_with("arm-agent", run(Args::parse()))
 }

@@ -171,11 +171,5 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("coordinator: {e:#}");
-            ExitCode::from(2)
-        }
-    }
+    coop_nodes::exit_with("coordinator", run(Args::parse()))
 }

@@ -1,0 +1,111 @@
+//! A cell on loopback for the multi-process tests: the world in the test process, the
+//! agents and the coordinator as child processes.
+#![allow(dead_code)]
+
+use std::process::{Child, Command, Stdio};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use coop_protocol::keys::CellKeys;
+use sim::Scenario;
+use sim::world_node::WorldSummary;
+use zenoh::Wait;
+
+/// The scenario every multi-process test runs.
+pub const SCENARIO: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../config/scenarios/two-arm-carry.toml"
+);
+
+/// A TCP endpoint on a port that was free a moment ago.
+pub fn free_endpoint() -> String {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// Runs the simulated world on a thread, listening on `endpoint`, for `duration` s.
+pub fn start_world(
+    scenario: &Scenario,
+    cell: &str,
+    endpoint: &str,
+    duration: f64,
+) -> JoinHandle<anyhow::Result<WorldSummary>> {
+    let options = sim::world_node::WorldOptions {
+        keys: CellKeys::new("coop", cell).unwrap(),
+        zenoh: coop_link::ZenohArgs {
+            listen: vec![endpoint.to_string()],
+            mode: "peer".into(),
+            ..Default::default()
+        },
+        duration,
+        brake_after: Duration::from_millis(50),
+        verbose: false,
+    };
+    let scenario = scenario.clone();
+    std::thread::spawn(move || sim::world_node::run_world(&scenario, &options))
+}
+
+/// Starts the coordinator, connected to the world and listening for agents.
+pub fn spawn_coordinator(cell: &str, world: &str, listen: &str, stdout: Stdio) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_coordinator"))
+        .args([
+            "--scenario",
+            SCENARIO,
+            "--cell",
+            cell,
+            "--connect",
+            world,
+            "--listen",
+            listen,
+        ])
+        .stdout(stdout)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+/// Starts arm `arm`'s agent for `duration` s, connected to `endpoints`.
+pub fn spawn_agent(arm: u16, cell: &str, endpoints: &[&str], duration: f64) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_arm-agent"))
+        .args([
+            "--scenario",
+            SCENARIO,
+            "--arm",
+            &arm.to_string(),
+            "--cell",
+            cell,
+            "--duration",
+            &duration.to_string(),
+        ])
+        .args(endpoints.iter().flat_map(|e| ["--connect", e]))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+/// A session subscribed to the coordinator's status, as an operator's tool would be.
+pub fn watch_status(
+    cell: &str,
+    coordinator: &str,
+) -> (
+    zenoh::Session,
+    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+) {
+    let session = coop_link::ZenohArgs {
+        connect: vec![coordinator.to_string()],
+        mode: "peer".into(),
+        ..Default::default()
+    }
+    .open()
+    .unwrap();
+    let status = session
+        .declare_subscriber(CellKeys::new("coop", cell).unwrap().status())
+        .wait()
+        .unwrap();
+    (session, status)
+}
