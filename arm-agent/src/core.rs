@@ -12,7 +12,8 @@
 
 use arm_dynamics::{ArmDynamics, ArmModel, StateError};
 use coop_protocol::{
-    AgentMode, ArmCommand, ArmState, CommandEcho, Health, MessageError, PROTOCOL_VERSION, Pose,
+    AgentMode, ArmCommand, ArmState, CommandEcho, CommandMode, Health, MessageError,
+    PROTOCOL_VERSION, Pose,
 };
 use nalgebra::{Isometry3, Vector3, Vector6};
 
@@ -105,6 +106,7 @@ pub struct AgentCore {
     last_torque_time_ns: Option<u64>,
     saturation: Saturation,
     rejected: u64,
+    stops: u64,
 }
 
 fn row_major_into(out: &mut [f64], rows: usize, cols: usize, at: impl Fn(usize, usize) -> f64) {
@@ -158,6 +160,7 @@ impl AgentCore {
             last_torque_time_ns: None,
             saturation: Saturation::default(),
             rejected: 0,
+            stops: 0,
         })
     }
 
@@ -262,6 +265,17 @@ impl AgentCore {
                     send_time_ns: cmd.send_time_ns,
                     receive_time_ns: now_ns,
                 };
+                if cmd.mode == CommandMode::Stop {
+                    // An orderly stop: safe mode now, as if the deadline had passed.
+                    if self.mode != AgentMode::Safe {
+                        self.hold_anchor = Some((*self.dynamics.tip_pose(), self.wrench));
+                        self.safe_since_seq = None;
+                        self.stops += 1;
+                    }
+                    self.command = None;
+                    self.mode = AgentMode::Safe;
+                    return Ok(());
+                }
                 self.command = Some(cmd.clone());
                 if self.mode == AgentMode::Safe {
                     self.safe_since_seq = None;
@@ -371,6 +385,10 @@ impl AgentCore {
     /// Saturation of the last torques.
     pub fn saturation(&self) -> Saturation {
         self.saturation
+    }
+    /// Orderly stops (`CommandMode::Stop`) obeyed so far.
+    pub fn stops(&self) -> u64 {
+        self.stops
     }
     /// Commands refused so far.
     pub fn rejected_commands(&self) -> u64 {

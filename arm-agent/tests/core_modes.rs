@@ -122,6 +122,33 @@ fn safe_mode_holds_pose_and_carried_wrench() {
 }
 
 #[test]
+fn a_stop_command_means_safe_mode_at_once_and_resume_needs_a_fresh_answer() {
+    let mut a = agent();
+    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
+    a.torques(0);
+    assert_eq!(a.mode(), AgentMode::Following);
+    let mut stop = command(2, 1, 0, 3 * MS);
+    stop.mode = CommandMode::Stop;
+    a.handle_command(MS / 2, &stop).unwrap();
+    // Safe before the deadline: gravity compensation plus the impedance hold.
+    assert_eq!(a.mode(), AgentMode::Safe);
+    assert_eq!(a.stops(), 1);
+    let tau = a.torques(MS / 2).to_vec();
+    let g = a.dynamics().gravity_torques().clone();
+    assert!(tau.iter().zip(g.iter()).all(|(t, g)| (t - g).abs() < 1e-9));
+    let s = a.sample(MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    assert_eq!(s.mode, AgentMode::Safe);
+    // A run command computed before the coordinator saw Safe does not resume.
+    assert!(matches!(
+        a.handle_command(MS, &command(3, 1, 0, 3 * MS)),
+        Err(CommandRejected::NotAcknowledgingSafe { .. })
+    ));
+    a.handle_command(MS, &command(4, 2, MS, 3 * MS)).unwrap();
+    assert_eq!(a.mode(), AgentMode::Following);
+}
+
+#[test]
 fn bad_commands_are_refused_and_counted() {
     let mut a = agent();
     a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();

@@ -309,6 +309,29 @@ impl CoordinatorCore {
         Ok(&self.commands)
     }
 
+    /// Commands that tell every arm the coordinator is leaving ([`CommandMode::Stop`]):
+    /// each answers the arm's latest state, so an agent accepts it within the usual
+    /// validity. Arms that never reported get none.
+    pub fn stop_commands(&mut self, now_ns: u64) -> Vec<ArmCommand> {
+        self.seq += 1;
+        let mut out = Vec::with_capacity(self.commands.len());
+        for (c, s) in self.commands.iter().zip(&self.latest) {
+            let Some(s) = s else { continue };
+            let mut c = c.clone();
+            c.seq = self.seq;
+            c.state_seq = s.seq;
+            c.state_sample_time_ns = s.sample_time_ns;
+            c.send_time_ns = now_ns;
+            c.deadline_ns = s
+                .sample_time_ns
+                .saturating_add(self.config.command_validity_ns);
+            c.d = [0.0; 6];
+            c.mode = CommandMode::Stop;
+            out.push(c);
+        }
+        out
+    }
+
     /// Mode changes: start, hold when an arm is stale or gone, resync when all are back.
     fn transition(&mut self, now_ns: u64, all_fresh: bool) {
         match (self.mode, all_fresh) {
@@ -453,6 +476,7 @@ impl CoordinatorCore {
             h_r_object: blocks(ctl.state().h_r_object()),
             h_r_desired: blocks(&r.internal),
             alpha: blocks(ctl.alpha()),
+            traffic: Default::default(),
         }
     }
 

@@ -84,6 +84,11 @@ impl ArmLink {
         }
     }
 
+    /// Sequence number of the last command echoed back (one round-trip sample each).
+    pub fn last_echo_seq(&self) -> u64 {
+        self.last_echo_seq
+    }
+
     /// Age of the latest state at `now_ns` (∞ when none arrived).
     pub fn age_at(&self, now_ns: u64) -> u64 {
         match self.received_ns {

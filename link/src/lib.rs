@@ -58,6 +58,10 @@ pub struct ZenohArgs {
     /// Keep multicast scouting on (off by default: explicit endpoints, no surprises).
     #[arg(long)]
     pub scouting: bool,
+    /// Zenoh's low-latency unicast transport (no QoS priorities, no batching): lower
+    /// round trips; every process of the cell must use it, or they cannot talk.
+    #[arg(long)]
+    pub low_latency: bool,
 }
 
 fn json_list(v: &[String]) -> String {
@@ -89,6 +93,10 @@ impl ZenohArgs {
         set(&mut c, "mode", &format!("{:?}", self.mode))?;
         if !self.scouting {
             set(&mut c, "scouting/multicast/enabled", "false")?;
+        }
+        if self.low_latency {
+            set(&mut c, "transport/unicast/lowlatency", "true")?;
+            set(&mut c, "transport/unicast/qos/enabled", "false")?;
         }
         if !self.connect.is_empty() {
             set(&mut c, "connect/endpoints", &json_list(&self.connect))?;
@@ -141,6 +149,82 @@ pub struct FaultArgs {
     /// Seed of the fault generator.
     #[arg(long, default_value_t = 1)]
     pub fault_seed: u64,
+    /// A scheduled outage of one arm's traffic, e.g. `arm=1,at=2s,for=100ms`
+    /// (`at` counts from the start of the process's loop; repeatable).
+    #[arg(long, value_name = "arm=ID,at=T,for=D")]
+    pub blackout: Vec<Blackout>,
+}
+
+/// A scheduled outage: every message to and from arm `arm` is dropped for `duration`
+/// starting `at` after the process's loop began.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Blackout {
+    /// The arm cut off.
+    pub arm: u16,
+    /// Start, from the beginning of the loop.
+    pub at: Duration,
+    /// Length.
+    pub duration: Duration,
+}
+
+impl Blackout {
+    /// Whether arm `arm` is cut off `elapsed` after the loop began.
+    pub fn covers(&self, arm: u16, elapsed: Duration) -> bool {
+        arm == self.arm && elapsed >= self.at && elapsed < self.at + self.duration
+    }
+}
+
+fn parse_duration(v: &str) -> Option<Duration> {
+    let (num, scale) = if let Some(n) = v.strip_suffix("ms") {
+        (n, 1e-3)
+    } else if let Some(n) = v.strip_suffix("us") {
+        (n, 1e-6)
+    } else if let Some(n) = v.strip_suffix('s') {
+        (n, 1.0)
+    } else {
+        return None;
+    };
+    let x: f64 = num.trim().parse().ok()?;
+    (x.is_finite() && x >= 0.0).then(|| Duration::from_secs_f64(x * scale))
+}
+
+impl std::str::FromStr for Blackout {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (mut arm, mut at, mut duration) = (None, None, None);
+        for part in s.split(',') {
+            let (k, v) = part
+                .split_once('=')
+                .ok_or_else(|| format!("{part:?}: expected key=value"))?;
+            match k.trim() {
+                "arm" => {
+                    arm = Some(
+                        v.trim()
+                            .parse::<u16>()
+                            .map_err(|_| format!("arm={v}: expected an arm index"))?,
+                    )
+                }
+                "at" => {
+                    at =
+                        Some(parse_duration(v.trim()).ok_or_else(|| {
+                            format!("at={v}: expected a time such as 2s or 150ms")
+                        })?)
+                }
+                "for" => {
+                    duration = Some(
+                        parse_duration(v.trim())
+                            .ok_or_else(|| format!("for={v}: expected a duration such as 100ms"))?,
+                    )
+                }
+                other => return Err(format!("{other:?}: unknown key (arm, at, for)")),
+            }
+        }
+        Ok(Self {
+            arm: arm.ok_or("missing arm=ID")?,
+            at: at.ok_or("missing at=T")?,
+            duration: duration.ok_or("missing for=D")?,
+        })
+    }
 }
 
 /// Counters of injected faults (reported in status and metrics).
@@ -150,6 +234,8 @@ pub struct FaultCounts {
     pub dropped_out: u64,
     /// Incoming messages dropped.
     pub dropped_in: u64,
+    /// Messages dropped by a scheduled outage.
+    pub blacked_out: u64,
 }
 
 /// A seeded fault generator.
@@ -179,6 +265,19 @@ impl Faults {
             args,
             counts: FaultCounts::default(),
         })
+    }
+
+    /// Whether arm `arm`'s traffic is cut off by a scheduled outage `elapsed` after the
+    /// loop began; counts the message as dropped if so.
+    pub fn blacked_out(&mut self, arm: u16, elapsed: Duration) -> bool {
+        let cut = self.args.blackout.iter().any(|b| b.covers(arm, elapsed));
+        self.counts.blacked_out += cut as u64;
+        cut
+    }
+
+    /// Whether any outage is scheduled.
+    pub fn has_blackouts(&self) -> bool {
+        !self.args.blackout.is_empty()
     }
 
     /// Whether to send an outgoing message (false: drop it, counted).
@@ -216,6 +315,7 @@ mod tests {
             delay: 2.0,
             jitter: 1.0,
             fault_seed: 7,
+            blackout: vec![],
         };
         let mut f = Faults::new(args.clone()).unwrap();
         let n = 20_000;
@@ -237,10 +337,41 @@ mod tests {
                 delay: 2.0,
                 jitter: 1.0,
                 fault_seed: 7,
+                blackout: vec![],
             })
             .unwrap();
             (0..100).map(|_| h.pass_out()).collect::<Vec<_>>()
         });
+    }
+
+    #[test]
+    fn blackouts_parse_and_cover_their_window_only() {
+        let b: Blackout = "arm=1,at=2s,for=100ms".parse().unwrap();
+        assert_eq!(b.arm, 1);
+        assert_eq!(b.at, Duration::from_secs(2));
+        assert_eq!(b.duration, Duration::from_millis(100));
+        assert!(!b.covers(1, Duration::from_millis(1999)));
+        assert!(b.covers(1, Duration::from_millis(2000)));
+        assert!(b.covers(1, Duration::from_millis(2099)));
+        assert!(!b.covers(1, Duration::from_millis(2100)));
+        assert!(!b.covers(0, Duration::from_millis(2050)));
+        let mut f = Faults::new(FaultArgs {
+            blackout: vec![b],
+            ..FaultArgs::default()
+        })
+        .unwrap();
+        assert!(f.blacked_out(1, Duration::from_millis(2050)));
+        assert!(!f.blacked_out(1, Duration::from_millis(3000)));
+        assert_eq!(f.counts.blacked_out, 1);
+        for (bad, why) in [
+            ("arm=1,at=2s", "missing for"),
+            ("arm=x,at=2s,for=1s", "arm index"),
+            ("arm=1,at=2,for=1s", "at=2"),
+            ("arm=1,at=2s,for=1s,when=3", "unknown key"),
+        ] {
+            let e = bad.parse::<Blackout>().unwrap_err();
+            assert!(e.contains(why), "{bad}: {e}");
+        }
     }
 
     #[test]

@@ -1,12 +1,21 @@
-//! coop's Zenoh processes. Each binary is a thin shell: it reads the scenario, opens a
-//! Zenoh session (`coop-link`), and moves messages and time in and out of a sans-IO
-//! core (`arm_agent::AgentCore`, `coordinator::CoordinatorCore`).
+//! coop's Zenoh processes. Each is a thin shell: it reads the scenario, opens a Zenoh
+//! session (`coop-link`), and moves messages and time in and out of a sans-IO core
+//! (`arm_agent::AgentCore`, `coordinator::CoordinatorCore`).
 //!
 //! # Layout
-//! - `src/bin/arm-agent.rs`: one arm's agent, driving the arm through a [`Driver`].
-//! - `src/bin/coordinator.rs`: the coordinator at a fixed rate.
-//! - [`clock`]: the process's monotonic clock in ns.
-//! - [`Delayed`]: incoming messages held back by injected delay.
+//! - [`agent`]: one arm's agent process ([`agent::run`]), driving the arm through a
+//!   [`driver::Driver`]; the `arm-agent` binary and `sim agent` call it.
+//! - [`coordinator`]: the cell's coordinator process ([`coordinator::run`]); the
+//!   `coordinator` binary and `sim coordinator` call it.
+//! - [`driver`]: the hardware interface of an arm, and the shipped simulated one.
+//! - [`latency`]: fixed-size latency histograms (percentiles without growth).
+//! - [`clock`], [`shutdown`], [`Delayed`]: the process's clock, its Ctrl-C/SIGTERM
+//!   flag, and incoming messages held back by injected delay.
+
+pub mod agent;
+pub mod coordinator;
+pub mod driver;
+pub mod latency;
 
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -14,7 +23,7 @@ use std::time::Instant;
 /// The process's own monotonic clock.
 pub mod clock {
     use std::sync::OnceLock;
-    use std::time::Instant;
+    use std::time::{Duration, Instant};
 
     fn origin() -> Instant {
         static ORIGIN: OnceLock<Instant> = OnceLock::new();
@@ -26,12 +35,45 @@ pub mod clock {
         origin().elapsed().as_nanos() as u64
     }
 
+    /// The instant at which the clock reads `t_ns`.
+    pub fn instant_at(t_ns: u64) -> Instant {
+        origin() + Duration::from_nanos(t_ns)
+    }
+
     /// Sleeps until the clock reads `t_ns` (returns at once if it is past).
     pub fn sleep_until(t_ns: u64) {
         let now = now_ns();
         if t_ns > now {
-            std::thread::sleep(std::time::Duration::from_nanos(t_ns - now));
+            std::thread::sleep(Duration::from_nanos(t_ns - now));
         }
+    }
+}
+
+/// Ctrl-C and SIGTERM: a flag the loops poll, so a process stops at a cycle boundary,
+/// tells the others (orderly stop, liveliness), writes its summary and closes.
+pub mod shutdown {
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    static STOP: AtomicBool = AtomicBool::new(false);
+
+    /// Installs the handler (once per process; later calls do nothing).
+    pub fn install() {
+        static ONCE: std::sync::Once = std::sync::Once::new();
+        ONCE.call_once(|| {
+            // Failing to install (another handler exists) leaves the default: the
+            // process dies on the signal, which every peer already survives.
+            let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
+        });
+    }
+
+    /// Whether a stop was asked for.
+    pub fn requested() -> bool {
+        STOP.load(Ordering::SeqCst)
+    }
+
+    /// Asks this process to stop (as the signal would).
+    pub fn request() {
+        STOP.store(true, Ordering::SeqCst);
     }
 }
 
@@ -46,24 +88,11 @@ pub fn exit_with(name: &str, result: anyhow::Result<()>) -> std::process::ExitCo
     }
 }
 
-/// One sample of an arm: joint positions, joint velocities, and the wrist wrench
-/// `[f; m]` on the end-effector in the end-effector frame.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ArmSample {
-    /// Joint positions.
-    pub q: Vec<f64>,
-    /// Joint velocities.
-    pub qd: Vec<f64>,
-    /// Wrist wrench, end-effector frame.
-    pub wrench: [f64; 6],
-}
-
-/// The hardware interface of one arm, as an agent sees it.
-pub trait Driver {
-    /// Waits for the arm's next sample (it paces the agent). `None` on timeout.
-    fn next_sample(&mut self, timeout: std::time::Duration) -> anyhow::Result<Option<ArmSample>>;
-    /// Applies joint torques until the next call.
-    fn apply(&mut self, tau: &[f64]) -> anyhow::Result<()>;
+/// Writes `value` as pretty JSON to `path` (a process's `--summary`).
+pub fn write_json<T: serde::Serialize>(path: &std::path::Path, value: &T) -> anyhow::Result<()> {
+    use anyhow::Context;
+    std::fs::write(path, serde_json::to_string_pretty(value)? + "\n")
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Messages held back until a release time (injected delay and jitter).
@@ -97,5 +126,9 @@ impl<T> Delayed<T> {
         } else {
             None
         }
+    }
+    /// When the next item is due.
+    pub fn next_due(&self) -> Option<Instant> {
+        self.queue.front().map(|(t, _)| *t)
     }
 }

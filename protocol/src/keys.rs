@@ -92,6 +92,14 @@ impl CellKeys {
     pub fn all_sim_torques(&self) -> String {
         format!("{}/sim/arm/*/torque", self.base)
     }
+    /// Where the simulated world publishes its ground truth (for recorders and tests).
+    pub fn sim_truth(&self) -> String {
+        format!("{}/sim/truth", self.base)
+    }
+    /// All commands (for recorders).
+    pub fn all_commands(&self) -> String {
+        format!("{}/arm/*/command", self.base)
+    }
     /// The arm id in a key of the form `…/arm/<id>/…`, if it is one of this cell's.
     pub fn arm_of(&self, key: &str) -> Option<u16> {
         let rest = key.strip_prefix(&self.base)?.strip_prefix("/")?;

@@ -60,6 +60,10 @@ pub enum CommandMode {
     /// The cell holds the object (some arm is missing): apply `d`, which now holds the
     /// absolute pose and ramps the internal force to its safe value.
     Hold,
+    /// The coordinator is leaving (end of the task, or it was asked to stop): go to the
+    /// local safe mode now, without waiting for the deadline. `d` is not used. An
+    /// orderly stop, not a fault; resuming works as after any safe mode.
+    Stop,
 }
 
 /// Agent-side health flags of one cycle.
@@ -205,6 +209,23 @@ pub struct CoordinatorStatus {
     pub h_r_desired: Vec<[f64; 6]>,
     /// α (eq. 34), blocks of 6.
     pub alpha: Vec<[f64; 6]>,
+    /// What the coordinator's process refused or dropped so far.
+    #[serde(default)]
+    pub traffic: TrafficCounters,
+}
+
+/// Counters of a process's control traffic: messages refused (malformed, out of
+/// order, unknown arm) and messages dropped by injected faults or a scheduled outage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]
+pub struct TrafficCounters {
+    /// Incoming messages refused by decoding or validation.
+    pub refused: u64,
+    /// Incoming messages dropped by `--drop-in`.
+    pub dropped_in: u64,
+    /// Outgoing messages dropped by `--drop-out`.
+    pub dropped_out: u64,
+    /// Messages dropped by a scheduled outage (`--blackout`).
+    pub blacked_out: u64,
 }
 
 /// Why a message is refused. Every receiver counts these per kind.

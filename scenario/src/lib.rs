@@ -144,6 +144,9 @@ pub struct AgentToml {
     /// Bumpless start of the internal-force loop: the desired internal wrench starts
     /// at the measured one and blends into the schedule over this time, s.
     pub internal_blend: f64,
+    /// How long after a sample the agent waits for the command computed from that
+    /// sample before it applies the latest valid one, s (default: 0.6 control periods).
+    pub command_wait: Option<f64>,
 }
 
 impl Default for AgentToml {
@@ -156,6 +159,7 @@ impl Default for AgentToml {
             hold_stiffness: [2000.0, 2000.0, 2000.0, 50.0, 50.0, 50.0],
             hold_damping: [100.0, 100.0, 100.0, 2.0, 2.0, 2.0],
             internal_blend: 0.3,
+            command_wait: None,
         }
     }
 }
@@ -452,6 +456,14 @@ impl Scenario {
         ] {
             positive(name, v)?;
         }
+        if let Some(w) = a.command_wait {
+            if !(w.is_finite() && w >= 0.0 && w < f.control_period) {
+                return Err(err(
+                    Some("agent.command_wait"),
+                    format!("{w} s: must be ≥ 0 and shorter than the control period"),
+                ));
+            }
+        }
         if !(a.hold_time >= 0.0 && a.null_space_damping >= 0.0) {
             return Err(err(
                 Some("agent"),
@@ -546,6 +558,13 @@ impl Scenario {
             timing: TimingConfig::default(),
             hold_internal_fraction: 0.5,
         }
+    }
+
+    /// How long an agent waits for the command answering a sample, ns.
+    pub fn command_wait_ns(&self) -> u64 {
+        self.agent
+            .command_wait
+            .map_or(self.control_period_ns * 6 / 10, |w| (w * 1e9) as u64)
     }
 
     /// Number of control cycles in the run.

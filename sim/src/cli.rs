@@ -122,7 +122,7 @@ pub fn run_command(
     Ok(())
 }
 
-fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool) {
+pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool) {
     println!(
         "{} — {} arms, {:.1} s simulated in {:.2} s ({:.1}× real time)",
         s.name,

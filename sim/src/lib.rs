@@ -15,6 +15,7 @@
 
 pub mod cli;
 pub mod closed_loop;
+pub mod launch;
 pub mod metrics;
 pub mod record;
 pub mod report;

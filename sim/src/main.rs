@@ -1,9 +1,10 @@
-//! `sim`: run coop scenarios in simulated time.
+//! `sim`: run coop scenarios in simulated time, or as a cell of processes.
 //!
 //! ```text
-//! sim run config/scenarios/two-arm-carry.toml [--out DIR] [--no-record]
+//! sim run    config/scenarios/two-arm-carry.toml [--out DIR] [--no-record]
+//! sim launch config/scenarios/two-arm-carry.toml [--out DIR] [fault options]
+//! sim world | agent | coordinator …   (the processes `sim launch` starts)
 //! ```
-//! Writes `metrics.json`, `run.mcap` and `report.png` to DIR (default `runs/NAME/`).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -13,7 +14,7 @@ use clap::{Parser, Subcommand};
 #[derive(Parser)]
 #[command(
     name = "sim",
-    about = "coop's simulator: run scenarios in simulated time"
+    about = "coop's simulator: run scenarios in simulated time, or launch a cell of processes"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -36,6 +37,31 @@ enum Command {
         #[arg(long)]
         duration: Option<f64>,
     },
+    /// Start the world, one agent per arm and the coordinator as separate processes
+    /// over Zenoh on loopback, in real time; write metrics, record and report.
+    Launch {
+        /// Scenario file (config/scenarios/*.toml).
+        scenario: PathBuf,
+        /// Output folder (default runs/NAME-launch).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Do not write run.mcap.
+        #[arg(long)]
+        no_record: bool,
+        /// Override the scenario's duration, s.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// No live status line.
+        #[arg(long)]
+        quiet: bool,
+        /// Use Zenoh's standard transport (QoS, batching) instead of the low-latency
+        /// one that every launched process uses by default.
+        #[arg(long)]
+        standard_transport: bool,
+        /// Applied by every process to its own traffic; outages by the coordinator.
+        #[command(flatten)]
+        faults: coop_link::FaultArgs,
+    },
     /// Run the simulated world as a process, serving the arms over Zenoh in real time.
     World {
         #[command(flatten)]
@@ -46,65 +72,107 @@ enum Command {
         /// An arm that receives no torque for this many ms brakes.
         #[arg(long, default_value_t = 50.0)]
         brake_after: f64,
+        /// Write a JSON summary here on exit.
+        #[arg(long, value_name = "FILE")]
+        summary: Option<PathBuf>,
         #[command(flatten)]
         zenoh: coop_link::ZenohArgs,
+        #[command(flatten)]
+        faults: coop_link::FaultArgs,
     },
+    /// One arm's agent: the same program as the `arm-agent` binary.
+    Agent {
+        #[command(flatten)]
+        args: coop_nodes::agent::AgentArgs,
+    },
+    /// The cell's coordinator: the same program as the `coordinator` binary.
+    Coordinator {
+        #[command(flatten)]
+        args: coop_nodes::coordinator::CoordinatorArgs,
+    },
+}
+
+fn world(
+    cell: coop_link::CellArgs,
+    duration: Option<f64>,
+    brake_after: f64,
+    summary: Option<PathBuf>,
+    zenoh: coop_link::ZenohArgs,
+    faults: coop_link::FaultArgs,
+) -> anyhow::Result<()> {
+    coop_nodes::shutdown::install();
+    let s = sim::Scenario::load(&cell.scenario)?;
+    let keys = cell.keys(&s.name)?;
+    let options = sim::world_node::WorldOptions {
+        keys,
+        zenoh,
+        duration: duration.unwrap_or(s.duration + 2.0),
+        brake_after: std::time::Duration::from_secs_f64(brake_after * 1e-3),
+        verbose: true,
+        faults,
+    };
+    let summary_value = sim::world_node::run_world(&s, &options)?;
+    println!(
+        "world: {} cycles ({} late), object travelled ≤ {:.1} mm, dropped ≤ {:.2} mm, grasp force ≤ {:.1} N, {} brake events",
+        summary_value.cycles,
+        summary_value.late_cycles,
+        summary_value.object_travel_max_m * 1e3,
+        summary_value.object_drop_max_m * 1e3,
+        summary_value.grasp_force_max_n,
+        summary_value.brake_events
+    );
+    if let Some(p) = summary {
+        coop_nodes::write_json(&p, &summary_value)?;
+    }
+    Ok(())
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match cli.command {
+    let result = match cli.command {
         Command::World {
             cell,
             duration,
             brake_after,
+            summary,
             zenoh,
-        } => {
-            let run = || -> anyhow::Result<()> {
-                let s = sim::Scenario::load(&cell.scenario)?;
-                let keys = cell.keys(&s.name)?;
-                let options = sim::world_node::WorldOptions {
-                    keys,
-                    zenoh,
-                    duration: duration.unwrap_or(s.duration + 2.0),
-                    brake_after: std::time::Duration::from_secs_f64(brake_after * 1e-3),
-                    verbose: true,
-                };
-                let summary = sim::world_node::run_world(&s, &options)?;
-                println!(
-                    "world: {} cycles ({} late), object travelled ≤ {:.1} mm, dropped ≤ {:.2} mm, grasp force ≤ {:.1} N, {} brake events",
-                    summary.cycles,
-                    summary.late_cycles,
-                    summary.object_travel_max_m * 1e3,
-                    summary.object_drop_max_m * 1e3,
-                    summary.grasp_force_max_n,
-                    summary.brake_events
-                );
-                Ok(())
-            };
-            match run() {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("sim world: {e:#}");
-                    ExitCode::from(2)
-                }
-            }
-        }
+            faults,
+        } => world(cell, duration, brake_after, summary, zenoh, faults),
+        Command::Agent { args } => coop_nodes::agent::run(args).map(|_| ()),
+        Command::Coordinator { args } => coop_nodes::coordinator::run(args).map(|_| ()),
+        Command::Launch {
+            scenario,
+            out,
+            no_record,
+            duration,
+            quiet,
+            standard_transport,
+            faults,
+        } => sim::launch::launch(&sim::launch::LaunchOptions {
+            scenario,
+            out,
+            duration,
+            record: !no_record,
+            faults,
+            live: !quiet,
+            low_latency: !standard_transport,
+        })
+        .map(|_| ()),
         Command::Run {
             scenario,
             out,
             no_record,
             duration,
-        } => match sim::cli::run_command(&scenario, out, !no_record, duration) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("sim: {e:#}");
-                ExitCode::from(if e.downcast_ref::<sim::ScenarioError>().is_some() {
-                    2
-                } else {
-                    1
-                })
-            }
-        },
+        } => sim::cli::run_command(&scenario, out, !no_record, duration),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sim: {e:#}");
+            // Bad input (a scenario or an option) is exit code 2, a failed run 1.
+            let bad_input =
+                e.downcast_ref::<sim::ScenarioError>().is_some() || e.to_string().starts_with("--");
+            ExitCode::from(if bad_input { 2 } else { 1 })
+        }
     }
 }

@@ -76,6 +76,37 @@ pub struct Recorder {
     pub trace: Vec<Sample>,
 }
 
+/// max_k |τ_k| / limit_k.
+pub fn torque_ratio(tau: &[f64], limits: &[f64]) -> f64 {
+    tau.iter()
+        .zip(limits)
+        .map(|(t, l)| t.abs() / l)
+        .fold(0.0, f64::max)
+}
+
+/// One cycle's numbers, as [`Recorder::observe_values`] takes them.
+#[derive(Debug, Clone)]
+pub struct CycleValues<'a> {
+    /// Time, s.
+    pub t: f64,
+    /// The absolute frame as the coordinator estimates it.
+    pub absolute: &'a nalgebra::Isometry3<f64>,
+    /// p_ad.
+    pub reference_position: &'a nalgebra::Vector3<f64>,
+    /// R_ad.
+    pub reference_orientation: &'a nalgebra::UnitQuaternion<f64>,
+    /// Orientation error vector e_O (eq. 35).
+    pub e_o: [f64; 3],
+    /// The object's true pose.
+    pub object: &'a nalgebra::Isometry3<f64>,
+    /// ᵃh_r per pair.
+    pub internal: &'a [nalgebra::Vector6<f64>],
+    /// ᵃh_rd per pair.
+    pub internal_desired: &'a [nalgebra::Vector6<f64>],
+    /// max_k |τ_k| / limit_k per arm.
+    pub torque_ratio: Vec<f64>,
+}
+
 fn angle_between(a: &nalgebra::UnitQuaternion<f64>, b: &nalgebra::UnitQuaternion<f64>) -> f64 {
     a.angle_to(b)
 }
@@ -91,42 +122,54 @@ impl Recorder {
 
     /// Observes the cycle that just ran at time `t` s.
     pub fn observe(&mut self, t: f64, coordinator: &CoordinatorCore, world: &World) {
-        self.cycles += 1;
         let ctl = coordinator.controller();
         let reference = coordinator.reference();
         let e = ctl.absolute_error();
         let abs = ctl.state().absolute_pose();
-        let e_p = reference.position - abs.translation.vector;
-        let ori = angle_between(&abs.rotation, &reference.orientation);
-        let obj = reference.position - world.object.pose.translation.vector;
-        let obj_ori = angle_between(&world.object.pose.rotation, &reference.orientation);
-        let h_r = ctl.state().h_r_object();
-        let (mut f_sq, mut m_sq, mut f_max) = (0.0, 0.0, 0.0_f64);
-        for (h, hd) in h_r.iter().zip(&reference.internal) {
-            let d = h - hd;
-            let f = d.fixed_rows::<3>(0).norm_squared();
-            f_sq += f;
-            f_max = f_max.max(f.sqrt());
-            m_sq += d.fixed_rows::<3>(3).norm_squared();
-        }
         let torque_ratio: Vec<f64> = world
             .arms
             .iter()
             .enumerate()
             .map(|(i, a)| {
                 let limits = world.arm_dynamics(i).model().effort_limits();
-                a.tau_command
-                    .iter()
-                    .zip(&limits)
-                    .map(|(t, l)| t.abs() / l)
-                    .fold(0.0, f64::max)
+                torque_ratio(&a.tau_command, &limits)
             })
             .collect();
-        self.peak_torque = torque_ratio
+        self.observe_values(&CycleValues {
+            t,
+            absolute: abs,
+            reference_position: &reference.position,
+            reference_orientation: &reference.orientation,
+            e_o: [e[3], e[4], e[5]],
+            object: &world.object.pose,
+            internal: ctl.state().h_r_object(),
+            internal_desired: &reference.internal,
+            torque_ratio,
+        });
+    }
+
+    /// Observes one cycle's numbers, however they were obtained (the in-process loop,
+    /// or status and truth messages in `sim launch`).
+    pub fn observe_values(&mut self, v: &CycleValues<'_>) {
+        self.cycles += 1;
+        let e_p = v.reference_position - v.absolute.translation.vector;
+        let ori = angle_between(&v.absolute.rotation, v.reference_orientation);
+        let obj = v.reference_position - v.object.translation.vector;
+        let obj_ori = angle_between(&v.object.rotation, v.reference_orientation);
+        let (mut f_sq, mut m_sq, mut f_max) = (0.0, 0.0, 0.0_f64);
+        for (h, hd) in v.internal.iter().zip(v.internal_desired) {
+            let d = h - hd;
+            let f = d.fixed_rows::<3>(0).norm_squared();
+            f_sq += f;
+            f_max = f_max.max(f.sqrt());
+            m_sq += d.fixed_rows::<3>(3).norm_squared();
+        }
+        self.peak_torque = v
+            .torque_ratio
             .iter()
             .copied()
             .fold(self.peak_torque, f64::max);
-        if t >= self.settle {
+        if v.t >= self.settle {
             self.n += 1;
             self.pos_sq += e_p.norm_squared();
             self.pos_max = self.pos_max.max(e_p.norm());
@@ -139,13 +182,13 @@ impl Recorder {
             self.moment_sq += m_sq;
         }
         self.trace.push(Sample {
-            t,
+            t: v.t,
             position_error: e_p.into(),
-            orientation_error: [e[3], e[4], e[5]],
+            orientation_error: v.e_o,
             object_error: obj.into(),
-            internal: h_r.iter().map(|h| (*h).into()).collect(),
-            internal_desired: reference.internal.iter().map(|h| (*h).into()).collect(),
-            torque_ratio,
+            internal: v.internal.iter().map(|h| (*h).into()).collect(),
+            internal_desired: v.internal_desired.iter().map(|h| (*h).into()).collect(),
+            torque_ratio: v.torque_ratio.clone(),
         });
     }
 

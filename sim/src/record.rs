@@ -3,23 +3,20 @@
 //! topics (`docs/recording.md`), zstd-compressed. Foxglove opens and plots it.
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::Path;
 
-use anyhow::Context;
 use coop_protocol::{ArmCommand, ArmState, CoordinatorStatus, Pose};
 use coordinator::CoordinatorCore;
 use nalgebra::Isometry3;
 use schemars::JsonSchema;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::closed_loop::Observer;
 use crate::scenario::Scenario;
 use crate::world::World;
 
 /// Ground truth of one arm.
-#[derive(Debug, Clone, Serialize, JsonSchema)]
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 pub struct ArmTruth {
     /// True joint positions.
     pub q: Vec<f64>,
@@ -33,9 +30,13 @@ pub struct ArmTruth {
     pub grasp_wrench: [f64; 6],
 }
 
-/// `/world/truth`: the simulator's ground truth.
-#[derive(Debug, Clone, Serialize, JsonSchema)]
+/// `/world/truth`: the simulator's ground truth (also published by `sim world` on
+/// `coop/<cell>/sim/truth`).
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 pub struct WorldTruth {
+    /// World time, ns (simulated time in `sim run`, the world's clock in `sim world`).
+    #[serde(default)]
+    pub time_ns: u64,
     /// True object pose (centre of mass).
     pub object_pose: Pose,
     /// True object twist [v; ω], world frame.
@@ -53,74 +54,47 @@ pub fn pose(p: &Isometry3<f64>) -> Pose {
     }
 }
 
-/// One cycle's messages, handed to the writer thread.
-struct Frame {
-    t_ns: u64,
-    states: Vec<ArmState>,
-    commands: Vec<ArmCommand>,
-    status: CoordinatorStatus,
-    truth: WorldTruth,
-}
-
-/// Writes the record while the loop runs. Serialisation and compression happen on a
-/// writer thread (the machine's second core), so recording costs the loop little.
+/// Writes the record while the loop runs (on `coop-record`'s writer thread, the
+/// machine's second core, so recording costs the loop little).
 pub struct McapRecorder {
-    sender: Option<std::sync::mpsc::SyncSender<Frame>>,
-    writer: Option<std::thread::JoinHandle<anyhow::Result<()>>>,
+    record: coop_record::Record,
+    channels: Channels,
 }
 
-struct Channels {
-    states: Vec<u16>,
-    commands: Vec<u16>,
-    status: u16,
-    truth: u16,
+/// The channels of a cell's record (`docs/recording.md`).
+#[derive(Debug, Clone)]
+pub struct Channels {
+    /// `/arm/i/state`.
+    pub states: Vec<coop_record::Channel>,
+    /// `/arm/i/command`.
+    pub commands: Vec<coop_record::Channel>,
+    /// `/coordinator/status`.
+    pub status: coop_record::Channel,
+    /// `/world/truth`.
+    pub truth: coop_record::Channel,
 }
 
-fn schema_of<T: JsonSchema>() -> Vec<u8> {
-    serde_json::to_vec(&schemars::schema_for!(T)).expect("schemas serialise")
-}
-
-fn open(
+/// Creates `path` with the channels of a `k`-arm cell and the scenario's metadata.
+pub fn create_record(
     path: &Path,
     scenario: &Scenario,
-) -> anyhow::Result<(mcap::Writer<BufWriter<File>>, Channels)> {
-    let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut writer = mcap::WriteOptions::new()
-        .compression(Some(mcap::Compression::Zstd))
-        .compression_level(1)
-        .profile("")
-        .create(BufWriter::new(file))?;
-    let meta = BTreeMap::new();
-    let state_schema =
-        writer.add_schema("coop.ArmState", "jsonschema", &schema_of::<ArmState>())?;
-    let command_schema =
-        writer.add_schema("coop.ArmCommand", "jsonschema", &schema_of::<ArmCommand>())?;
-    let status_schema = writer.add_schema(
-        "coop.CoordinatorStatus",
-        "jsonschema",
-        &schema_of::<CoordinatorStatus>(),
-    )?;
-    let truth_schema =
-        writer.add_schema("coop.WorldTruth", "jsonschema", &schema_of::<WorldTruth>())?;
-    let k = scenario.arms.len();
-    let states = (0..k)
-        .map(|i| writer.add_channel(state_schema, &format!("/arm/{i}/state"), "json", &meta))
-        .collect::<Result<_, _>>()?;
-    let commands = (0..k)
-        .map(|i| writer.add_channel(command_schema, &format!("/arm/{i}/command"), "json", &meta))
-        .collect::<Result<_, _>>()?;
-    let status = writer.add_channel(status_schema, "/coordinator/status", "json", &meta)?;
-    let truth = writer.add_channel(truth_schema, "/world/truth", "json", &meta)?;
+) -> anyhow::Result<(coop_record::RecordBuilder, Channels)> {
     let mut info = BTreeMap::new();
     info.insert("scenario".to_string(), scenario.name.clone());
     info.insert("file".to_string(), scenario.file.display().to_string());
     info.insert("seed".to_string(), scenario.seed.to_string());
-    writer.write_metadata(&mcap::records::Metadata {
-        name: "coop".into(),
-        metadata: info,
-    })?;
+    let mut b = coop_record::RecordBuilder::create(path, info)?;
+    let k = scenario.arms.len();
+    let states = (0..k)
+        .map(|i| b.channel::<ArmState>("coop.ArmState", &format!("/arm/{i}/state")))
+        .collect::<anyhow::Result<_>>()?;
+    let commands = (0..k)
+        .map(|i| b.channel::<ArmCommand>("coop.ArmCommand", &format!("/arm/{i}/command")))
+        .collect::<anyhow::Result<_>>()?;
+    let status = b.channel::<CoordinatorStatus>("coop.CoordinatorStatus", "/coordinator/status")?;
+    let truth = b.channel::<WorldTruth>("coop.WorldTruth", "/world/truth")?;
     Ok((
-        writer,
+        b,
         Channels {
             states,
             commands,
@@ -130,120 +104,48 @@ fn open(
     ))
 }
 
-fn write_frames(
-    mut writer: mcap::Writer<BufWriter<File>>,
-    ch: Channels,
-    frames: std::sync::mpsc::Receiver<Frame>,
-) -> anyhow::Result<()> {
-    let mut sequence = 0u32;
-    let mut buf = Vec::with_capacity(4096);
-    let mut put = |writer: &mut mcap::Writer<BufWriter<File>>,
-                   channel: u16,
-                   t: u64,
-                   msg: &dyn erased::Json|
-     -> anyhow::Result<()> {
-        sequence = sequence.wrapping_add(1);
-        buf.clear();
-        msg.write_json(&mut buf)?;
-        let header = mcap::records::MessageHeader {
-            channel_id: channel,
-            sequence,
-            log_time: t,
-            publish_time: t,
-        };
-        writer.write_to_known_channel(&header, &buf)?;
-        Ok(())
-    };
-    for f in frames {
-        for (i, s) in f.states.iter().enumerate() {
-            put(&mut writer, ch.states[i], f.t_ns, s)?;
-        }
-        for (i, c) in f.commands.iter().enumerate() {
-            put(&mut writer, ch.commands[i], f.t_ns, c)?;
-        }
-        put(&mut writer, ch.status, f.t_ns, &f.status)?;
-        put(&mut writer, ch.truth, f.t_ns, &f.truth)?;
-    }
-    writer.finish()?;
-    Ok(())
-}
-
-/// Serialising different message types through one closure.
-mod erased {
-    /// A message that can write itself as JSON.
-    pub trait Json {
-        fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()>;
-    }
-    impl<T: serde::Serialize> Json for T {
-        fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
-            serde_json::to_writer(out, self)
-        }
+/// The world's ground truth now.
+pub fn world_truth(time_ns: u64, w: &World) -> WorldTruth {
+    let o = &w.object;
+    WorldTruth {
+        time_ns,
+        object_pose: pose(&o.pose),
+        object_twist: [
+            o.velocity.x,
+            o.velocity.y,
+            o.velocity.z,
+            o.angular_velocity.x,
+            o.angular_velocity.y,
+            o.angular_velocity.z,
+        ],
+        arms: w
+            .arms
+            .iter()
+            .zip(&w.grasp_wrench)
+            .map(|(a, h)| ArmTruth {
+                q: a.q.clone(),
+                qd: a.qd.clone(),
+                tau_command: a.tau_command.clone(),
+                tau_applied: a.tau_applied.clone(),
+                grasp_wrench: (*h).into(),
+            })
+            .collect(),
     }
 }
 
 impl McapRecorder {
     /// Creates `path` with one channel per topic and starts the writer thread.
     pub fn create(path: &Path, scenario: &Scenario) -> anyhow::Result<Self> {
-        let (writer, channels) = open(path, scenario)?;
-        let (sender, receiver) = std::sync::mpsc::sync_channel(4096);
-        let handle = std::thread::Builder::new()
-            .name("mcap-writer".into())
-            .spawn(move || write_frames(writer, channels, receiver))?;
+        let (b, channels) = create_record(path, scenario)?;
         Ok(Self {
-            sender: Some(sender),
-            writer: Some(handle),
+            record: b.start()?,
+            channels,
         })
     }
 
     /// Waits for the writer, writes the summary and closes the file.
-    pub fn finish(mut self) -> anyhow::Result<()> {
-        self.sender = None;
-        match self.writer.take().map(|h| h.join()) {
-            Some(Ok(r)) => r,
-            Some(Err(_)) => anyhow::bail!("the MCAP writer thread panicked"),
-            None => Ok(()),
-        }
-    }
-
-    fn frame(
-        t_ns: u64,
-        states: &[ArmState],
-        commands: &[ArmCommand],
-        c: &CoordinatorCore,
-        w: &World,
-    ) -> Frame {
-        let status = c.status(t_ns);
-        let o = &w.object;
-        let truth = WorldTruth {
-            object_pose: pose(&o.pose),
-            object_twist: [
-                o.velocity.x,
-                o.velocity.y,
-                o.velocity.z,
-                o.angular_velocity.x,
-                o.angular_velocity.y,
-                o.angular_velocity.z,
-            ],
-            arms: w
-                .arms
-                .iter()
-                .zip(&w.grasp_wrench)
-                .map(|(a, h)| ArmTruth {
-                    q: a.q.clone(),
-                    qd: a.qd.clone(),
-                    tau_command: a.tau_command.clone(),
-                    tau_applied: a.tau_applied.clone(),
-                    grasp_wrench: (*h).into(),
-                })
-                .collect(),
-        };
-        Frame {
-            t_ns,
-            states: states.to_vec(),
-            commands: commands.to_vec(),
-            status,
-            truth,
-        }
+    pub fn finish(self) -> anyhow::Result<()> {
+        self.record.finish().map(|_| ())
     }
 }
 
@@ -256,13 +158,16 @@ impl Observer for McapRecorder {
         c: &CoordinatorCore,
         w: &World,
     ) {
-        let frame = Self::frame(t_ns, states, commands, c, w);
-        if let Some(s) = &self.sender {
-            if s.send(frame).is_err() {
-                // The writer stopped (disk full, I/O error): keep the loop running, stop
-                // recording; `finish` reports the writer's error.
-                self.sender = None;
-            }
+        // A stopped writer (disk full, I/O error) makes these no-ops; the loop keeps
+        // running and `finish` reports the writer's error.
+        let ch = &self.channels;
+        for (s, &channel) in states.iter().zip(&ch.states) {
+            self.record.write(channel, t_ns, s.clone());
         }
+        for (m, &channel) in commands.iter().zip(&ch.commands) {
+            self.record.write(channel, t_ns, m.clone());
+        }
+        self.record.write(ch.status, t_ns, c.status(t_ns));
+        self.record.write(ch.truth, t_ns, world_truth(t_ns, w));
     }
 }

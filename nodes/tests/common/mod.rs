@@ -44,6 +44,7 @@ pub fn start_world(
         duration,
         brake_after: Duration::from_millis(50),
         verbose: false,
+        faults: Default::default(),
     };
     let scenario = scenario.clone();
     std::thread::spawn(move || sim::world_node::run_world(&scenario, &options))

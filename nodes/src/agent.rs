@@ -1,0 +1,234 @@
+//! One arm's agent process. Paced by its arm's driver: every sample it sends its state,
+//! waits (up to `agent.command_wait`) for the coordinator's command computed from that
+//! very state, and applies τ = Jᵀ d with the fresh Jacobian (eq. 38) — or holds the
+//! last command, or goes to its local safe mode, on its own.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use arm_agent::AgentCore;
+use coop_link::{CellArgs, FaultArgs, Faults, ZenohArgs, control_publisher};
+use coop_protocol::wire::{decode_command, encode};
+use coop_protocol::{AgentMode, TrafficCounters};
+use coop_scenario::Scenario;
+use serde::{Deserialize, Serialize};
+use zenoh::Wait;
+
+use crate::driver::{ArmSample, Driver, SimDriver};
+use crate::latency::{Histogram, LatencySummary};
+use crate::{Delayed, clock, shutdown};
+
+/// `arm-agent` options.
+#[derive(Debug, Clone, clap::Args)]
+pub struct AgentArgs {
+    #[command(flatten)]
+    /// Cell and scenario.
+    pub cell: CellArgs,
+    /// This arm's index in the scenario.
+    #[arg(long)]
+    pub arm: u16,
+    /// Stop after this many seconds (default: run until stopped).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Write a JSON summary (counters, loop latency) here on exit.
+    #[arg(long, value_name = "FILE")]
+    pub summary: Option<PathBuf>,
+    #[command(flatten)]
+    /// Zenoh options.
+    pub zenoh: ZenohArgs,
+    #[command(flatten)]
+    /// Injected faults.
+    pub faults: FaultArgs,
+}
+
+/// What an agent did, written by `--summary`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AgentSummary {
+    /// Arm index.
+    pub arm: u16,
+    /// Samples taken (cycles).
+    pub cycles: u64,
+    /// Cycles whose command did not arrive within `command_wait` while the agent was
+    /// following: τ was computed from the previous command (a missed deadline).
+    pub late_cycles: u64,
+    /// Times a command's validity ran out while following (Following → HoldingLast).
+    pub expired: u64,
+    /// Entries into safe mode for lack of commands (not counting orderly stops).
+    pub safe_entries: u64,
+    /// Orderly stops obeyed.
+    pub stops: u64,
+    /// Commands refused by the core (expired, out of order, not acknowledging safe…).
+    pub commands_refused: u64,
+    /// Traffic counters (decoding refusals, injected drops, outages).
+    pub traffic: TrafficCounters,
+    /// State sent → command computed from it received, agent clock.
+    pub loop_latency: LatencySummary,
+    /// Largest |τ|/limit over joints and the run.
+    pub peak_torque_ratio: f64,
+}
+
+/// Runs one agent until its duration ends or it is asked to stop.
+pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
+    shutdown::install();
+    let scenario = Scenario::load(&args.cell.scenario)?;
+    let i = args.arm as usize;
+    let spec = scenario.arms.get(i).with_context(|| {
+        format!(
+            "--arm {}: the scenario has {} arms",
+            args.arm,
+            scenario.arms.len()
+        )
+    })?;
+    let mut core = AgentCore::new(spec.model.clone(), scenario.agent_config(i))?;
+    let keys = args.cell.keys(&scenario.name)?;
+    let mut faults = Faults::new(args.faults.clone())?;
+    let session = args.zenoh.open()?;
+    let _alive = session
+        .liveliness()
+        .declare_token(keys.agent_alive(args.arm))
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let state_key = keys.state(args.arm);
+    let state_pub = control_publisher(&session, &state_key)?;
+    let commands = session
+        .declare_subscriber(keys.command(args.arm))
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (sensor_key, torque_key) = (keys.sim_sensors(args.arm), keys.sim_torque(args.arm));
+    let mut driver = SimDriver::new(&session, args.arm, &sensor_key, &torque_key)?;
+    let wait = Duration::from_nanos(scenario.command_wait_ns());
+    let started = Instant::now();
+    let mut pending = Delayed::default();
+    let mut buf = Vec::new();
+    let mut latency = Histogram::default();
+    let mut summary = AgentSummary {
+        arm: args.arm,
+        cycles: 0,
+        late_cycles: 0,
+        expired: 0,
+        safe_entries: 0,
+        stops: 0,
+        commands_refused: 0,
+        traffic: TrafficCounters::default(),
+        loop_latency: latency.summary(),
+        peak_torque_ratio: 0.0,
+    };
+    eprintln!(
+        "arm-agent {}: {} on {}",
+        args.arm,
+        spec.model.name,
+        keys.state(args.arm)
+    );
+    let mut mode = core.mode();
+    let mut refused_decoding = 0u64;
+    while !shutdown::requested()
+        && args
+            .duration
+            .is_none_or(|d| started.elapsed().as_secs_f64() < d)
+    {
+        let Some(ArmSample { q, qd, wrench }) = driver.next_sample(Duration::from_millis(100))?
+        else {
+            continue;
+        };
+        let sampled_at = Instant::now();
+        let cut = faults.blacked_out(args.arm, started.elapsed());
+        let seq = match core.sample(clock::now_ns(), &q, &qd, &wrench) {
+            Ok(state) => {
+                let seq = state.seq;
+                if !cut && faults.pass_out() {
+                    let mut s = state.clone();
+                    s.send_time_ns = clock::now_ns();
+                    encode(&s, &mut buf);
+                    state_pub
+                        .put(buf.clone())
+                        .wait()
+                        .map_err(|e| anyhow::anyhow!("{e}"))?;
+                }
+                Some(seq)
+            }
+            Err(e) => {
+                eprintln!("arm-agent {}: sample refused: {e}", args.arm);
+                None
+            }
+        };
+        let sent_at = Instant::now();
+        // Wait for the command computed from this state, but no longer than the budget.
+        let until = sampled_at + wait;
+        let mut answered = false;
+        loop {
+            while let Ok(Some(sample)) = commands.try_recv() {
+                if faults.blacked_out(args.arm, started.elapsed()) {
+                    continue;
+                }
+                if let Some(delay) = faults.pass_in() {
+                    pending.push(Instant::now() + delay, sample.payload().to_bytes().to_vec());
+                }
+            }
+            while let Some(bytes) = pending.pop_due(Instant::now()) {
+                match decode_command(&bytes) {
+                    Ok(c) => {
+                        if core.handle_command(clock::now_ns(), &c).is_ok()
+                            && Some(c.state_seq) == seq
+                        {
+                            answered = true;
+                            latency.record(sent_at.elapsed().as_nanos() as u64);
+                        }
+                    }
+                    Err(_) => refused_decoding += 1,
+                }
+            }
+            let now = Instant::now();
+            if answered || now >= until {
+                break;
+            }
+            let wake = pending.next_due().map_or(until, |t| t.min(until));
+            if let Ok(Some(sample)) = commands.recv_deadline(wake) {
+                if faults.blacked_out(args.arm, started.elapsed()) {
+                    continue;
+                }
+                if let Some(delay) = faults.pass_in() {
+                    pending.push(Instant::now() + delay, sample.payload().to_bytes().to_vec());
+                }
+            }
+        }
+        let tau = core.torques(clock::now_ns()).to_vec();
+        driver.apply(&tau)?;
+        summary.cycles += 1;
+        let now_mode = core.mode();
+        summary.late_cycles += (now_mode == AgentMode::Following && !answered) as u64;
+        summary.expired +=
+            (mode == AgentMode::Following && now_mode == AgentMode::HoldingLast) as u64;
+        summary.safe_entries += (mode != AgentMode::Safe
+            && now_mode == AgentMode::Safe
+            && core.stops() == summary.stops) as u64;
+        summary.stops = core.stops();
+        summary.peak_torque_ratio = summary.peak_torque_ratio.max(core.saturation().peak_ratio);
+        if now_mode != mode {
+            eprintln!("arm-agent {}: {:?} → {:?}", args.arm, mode, now_mode);
+        }
+        mode = now_mode;
+    }
+    summary.commands_refused = core.rejected_commands();
+    summary.traffic = TrafficCounters {
+        refused: refused_decoding,
+        dropped_in: faults.counts.dropped_in,
+        dropped_out: faults.counts.dropped_out,
+        blacked_out: faults.counts.blacked_out,
+    };
+    summary.loop_latency = latency.summary();
+    eprintln!(
+        "arm-agent {}: done; {} cycles, {} late, {} commands refused, loop p50 {:.0} µs p99 {:.0} µs",
+        args.arm,
+        summary.cycles,
+        summary.late_cycles,
+        summary.commands_refused,
+        summary.loop_latency.p50_us,
+        summary.loop_latency.p99_us
+    );
+    if let Some(p) = &args.summary {
+        crate::write_json(p, &summary)?;
+    }
+    session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(summary)
+}

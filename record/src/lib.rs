@@ -1,0 +1,278 @@
+//! coop's MCAP recorder. Every process that records (`sim run`, `sim launch`, the
+//! `coordinator --record`) writes the same kind of file: JSON messages with a
+//! JSON-Schema per message type, one channel per topic, zstd-compressed chunks, so
+//! Foxglove and the Python `mcap` reader open it directly (`docs/recording.md`).
+//!
+//! Serialisation and compression run on a writer thread; the control loop only hands
+//! over owned messages. [`Record::write`] waits when the writer falls behind (for
+//! simulated time, where nothing may be lost); [`Record::try_write`] never waits and
+//! counts what it had to leave out (for real-time loops).
+//!
+//! ```no_run
+//! # fn main() -> anyhow::Result<()> {
+//! let mut b = coop_record::RecordBuilder::create("run.mcap".as_ref(), Default::default())?;
+//! let ch = b.channel::<f64>("number", "/x")?;
+//! let mut record = b.start()?;
+//! record.write(ch, 0, 1.5);
+//! let stats = record.finish()?;
+//! # Ok(()) }
+//! ```
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
+
+use anyhow::Context;
+use schemars::JsonSchema;
+use serde::Serialize;
+
+type Writer = mcap::Writer<BufWriter<File>>;
+
+/// A channel of the record (one topic, one message type).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Channel(u16);
+
+/// A message that can write itself as JSON (type-erased for the writer thread).
+trait Json: Send {
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()>;
+}
+impl<T: Serialize + Send> Json for T {
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+        serde_json::to_writer(out, self)
+    }
+}
+
+struct Entry {
+    channel: u16,
+    t_ns: u64,
+    message: Box<dyn Json>,
+}
+
+/// Declares the channels of a record before it starts.
+pub struct RecordBuilder {
+    writer: Writer,
+    schemas: BTreeMap<String, u16>,
+    path: std::path::PathBuf,
+}
+
+impl RecordBuilder {
+    /// Creates `path` and writes `metadata` (name `coop`) into it.
+    pub fn create(path: &Path, metadata: BTreeMap<String, String>) -> anyhow::Result<Self> {
+        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let mut writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
+            .profile("")
+            .create(BufWriter::new(file))?;
+        writer.write_metadata(&mcap::records::Metadata {
+            name: "coop".into(),
+            metadata,
+        })?;
+        Ok(Self {
+            writer,
+            schemas: BTreeMap::new(),
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Adds topic `topic` carrying messages of type `T`, whose JSON-Schema is stored once
+    /// under `schema_name`.
+    pub fn channel<T: JsonSchema>(
+        &mut self,
+        schema_name: &str,
+        topic: &str,
+    ) -> anyhow::Result<Channel> {
+        let schema = match self.schemas.get(schema_name) {
+            Some(&id) => id,
+            None => {
+                let text = serde_json::to_vec(&schemars::schema_for!(T))?;
+                let id = self.writer.add_schema(schema_name, "jsonschema", &text)?;
+                self.schemas.insert(schema_name.to_string(), id);
+                id
+            }
+        };
+        let id = self
+            .writer
+            .add_channel(schema, topic, "json", &BTreeMap::new())?;
+        Ok(Channel(id))
+    }
+
+    /// Starts the writer thread.
+    pub fn start(self) -> anyhow::Result<Record> {
+        let (sender, receiver) = std::sync::mpsc::sync_channel(8192);
+        let writer = self.writer;
+        let handle = std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || write_entries(writer, receiver))
+            .with_context(|| format!("starting the writer of {}", self.path.display()))?;
+        Ok(Record {
+            sender: Some(sender),
+            writer: Some(handle),
+            left_out: 0,
+        })
+    }
+}
+
+fn write_entries(mut writer: Writer, entries: Receiver<Entry>) -> anyhow::Result<RecordStats> {
+    let mut sequence = 0u32;
+    let mut buf = Vec::with_capacity(4096);
+    let mut stats = RecordStats::default();
+    for e in entries {
+        sequence = sequence.wrapping_add(1);
+        buf.clear();
+        e.message.write_json(&mut buf)?;
+        let header = mcap::records::MessageHeader {
+            channel_id: e.channel,
+            sequence,
+            log_time: e.t_ns,
+            publish_time: e.t_ns,
+        };
+        writer.write_to_known_channel(&header, &buf)?;
+        stats.messages += 1;
+    }
+    writer.finish()?;
+    Ok(stats)
+}
+
+/// What a finished record holds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RecordStats {
+    /// Messages written.
+    pub messages: u64,
+    /// Messages [`Record::try_write`] left out because the writer was behind.
+    pub left_out: u64,
+}
+
+/// A record being written.
+pub struct Record {
+    sender: Option<SyncSender<Entry>>,
+    writer: Option<std::thread::JoinHandle<anyhow::Result<RecordStats>>>,
+    left_out: u64,
+}
+
+impl Record {
+    /// Hands `message` at `t_ns` to the writer, waiting if it is behind. False once
+    /// the writer has stopped (I/O error; [`Record::finish`] reports it).
+    pub fn write<T: Serialize + Send + 'static>(
+        &mut self,
+        channel: Channel,
+        t_ns: u64,
+        message: T,
+    ) -> bool {
+        let Some(s) = &self.sender else {
+            return false;
+        };
+        let entry = Entry {
+            channel: channel.0,
+            t_ns,
+            message: Box::new(message),
+        };
+        if s.send(entry).is_err() {
+            self.sender = None;
+            return false;
+        }
+        true
+    }
+
+    /// Like [`Record::write`] but never waits: a message that does not fit is left out
+    /// and counted.
+    pub fn try_write<T: Serialize + Send + 'static>(
+        &mut self,
+        channel: Channel,
+        t_ns: u64,
+        message: T,
+    ) -> bool {
+        let Some(s) = &self.sender else {
+            return false;
+        };
+        let entry = Entry {
+            channel: channel.0,
+            t_ns,
+            message: Box::new(message),
+        };
+        match s.try_send(entry) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_)) => {
+                self.left_out += 1;
+                false
+            }
+            Err(TrySendError::Disconnected(_)) => {
+                self.sender = None;
+                false
+            }
+        }
+    }
+
+    /// Waits for the writer, writes the summary section and closes the file.
+    pub fn finish(mut self) -> anyhow::Result<RecordStats> {
+        self.sender = None;
+        match self.writer.take().map(|h| h.join()) {
+            Some(Ok(r)) => r.map(|s| RecordStats {
+                left_out: self.left_out,
+                ..s
+            }),
+            Some(Err(_)) => anyhow::bail!("the MCAP writer thread panicked"),
+            None => Ok(RecordStats::default()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Serialize, JsonSchema)]
+    struct Point {
+        x: f64,
+        label: String,
+    }
+
+    #[test]
+    fn messages_come_back_in_order_on_their_channels() {
+        let dir = std::env::temp_dir().join(format!("coop-record-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("t.mcap");
+        let mut meta = BTreeMap::new();
+        meta.insert("scenario".into(), "test".into());
+        let mut b = RecordBuilder::create(&path, meta).unwrap();
+        let a = b.channel::<Point>("test.Point", "/a").unwrap();
+        let n = b.channel::<f64>("number", "/n").unwrap();
+        let a2 = b.channel::<Point>("test.Point", "/a2").unwrap();
+        let mut r = b.start().unwrap();
+        for i in 0..100u64 {
+            assert!(r.write(
+                a,
+                i,
+                Point {
+                    x: i as f64,
+                    label: "p".into()
+                }
+            ));
+            assert!(r.write(n, i, i as f64 * 0.5));
+        }
+        r.write(a2, 200, 0.0_f64);
+        let stats = r.finish().unwrap();
+        assert_eq!(stats.messages, 201);
+        let bytes = std::fs::read(&path).unwrap();
+        let messages: Vec<_> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .collect();
+        assert_eq!(messages.len(), 201);
+        let on_a: Vec<f64> = messages
+            .iter()
+            .filter(|m| m.channel.topic == "/a")
+            .map(|m| {
+                serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["x"]
+                    .as_f64()
+                    .unwrap()
+            })
+            .collect();
+        assert_eq!(on_a, (0..100).map(|i| i as f64).collect::<Vec<_>>());
+        let schema = messages[0].channel.schema.as_ref().unwrap();
+        assert_eq!(schema.encoding, "jsonschema");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -1,0 +1,246 @@
+//! Loop latency over Zenoh on loopback: an agent's state → the coordinator's command
+//! for that state, through `sim launch` (separate processes: world, K agents,
+//! coordinator), side by side with a bare Zenoh ping-pong between two processes with
+//! the same payloads (state out, command back), both at 1 kHz.
+//!
+//! `cargo bench -p sim --bench loop_latency [-- --samples N --arms 2,4,8 --duration S]`
+//! prints p50 / p99 / p99.9 of each and their ratio to the bare ping-pong.
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use arm_agent::AgentCore;
+use coop_protocol::wire::encode;
+use coop_protocol::{ArmCommand, CommandMode, PROTOCOL_VERSION};
+use sim::Scenario;
+use zenoh::Wait;
+
+const SCENARIOS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/scenarios");
+
+fn payload_sizes() -> (usize, usize) {
+    let s = Scenario::load(format!("{SCENARIOS}/two-arm-carry.toml")).unwrap();
+    let spec = &s.arms[0];
+    let mut agent = AgentCore::new(spec.model.clone(), s.agent_config(0)).unwrap();
+    let q = spec.q0.clone();
+    let state = agent.sample(0, &q, &vec![0.0; q.len()], &[0.0; 6]).unwrap();
+    let mut buf = Vec::new();
+    encode(state, &mut buf);
+    let state_len = buf.len();
+    encode(
+        &ArmCommand {
+            version: PROTOCOL_VERSION,
+            arm: 0,
+            seq: 1_000_000,
+            state_seq: 1_000_000,
+            state_sample_time_ns: 123_456_789_012,
+            send_time_ns: 123_456_789_012,
+            deadline_ns: 123_456_789_012,
+            d: [0.123456789; 6],
+            mode: CommandMode::Run,
+        },
+        &mut buf,
+    );
+    (state_len, buf.len())
+}
+
+fn low_latency() -> bool {
+    std::env::var("COOP_BENCH_LOW_LATENCY").is_ok()
+}
+
+fn session(listen: Option<&str>, connect: Option<&str>) -> zenoh::Session {
+    coop_link::ZenohArgs {
+        low_latency: low_latency(),
+        listen: listen.into_iter().map(String::from).collect(),
+        connect: connect.into_iter().map(String::from).collect(),
+        mode: "peer".into(),
+        ..Default::default()
+    }
+    .open()
+    .unwrap()
+}
+
+/// The pong process: answers every ping with a command-sized payload.
+fn pong(endpoint: &str, reply_len: usize) {
+    let s = session(None, Some(endpoint));
+    let sub = s.declare_subscriber("bench/ping").wait().unwrap();
+    let p = coop_link::control_publisher(&s, "bench/pong").unwrap();
+    let reply = vec![0x5au8; reply_len];
+    while let Ok(Some(_)) = sub.recv_timeout(Duration::from_secs(5)) {
+        p.put(reply.clone()).wait().unwrap();
+    }
+}
+
+struct Dist {
+    p50: f64,
+    p99: f64,
+    p999: f64,
+}
+
+fn dist(mut v: Vec<f64>) -> Dist {
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| v[((v.len() as f64 * p).ceil() as usize).clamp(1, v.len()) - 1];
+    Dist {
+        p50: q(0.5),
+        p99: q(0.99),
+        p999: q(0.999),
+    }
+}
+
+fn bare(samples: usize, ping_len: usize, pong_len: usize) -> Dist {
+    let endpoint = sim::launch::free_endpoint().unwrap();
+    let s = session(Some(&endpoint), None);
+    let sub = s.declare_subscriber("bench/pong").wait().unwrap();
+    let p = coop_link::control_publisher(&s, "bench/ping").unwrap();
+    let mut child = Command::new(std::env::current_exe().unwrap())
+        .env("COOP_BENCH_PONG", &endpoint)
+        .env("COOP_BENCH_PONG_LEN", pong_len.to_string())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let ping = vec![0xa5u8; ping_len];
+    // Warm up until the pong answers.
+    let until = Instant::now() + Duration::from_secs(20);
+    loop {
+        p.put(ping.clone()).wait().unwrap();
+        if sub
+            .recv_timeout(Duration::from_millis(50))
+            .unwrap()
+            .is_some()
+        {
+            break;
+        }
+        assert!(Instant::now() < until, "the pong process did not answer");
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    while let Ok(Some(_)) = sub.try_recv() {}
+    let mut rtt = Vec::with_capacity(samples);
+    let mut next = Instant::now();
+    while rtt.len() < samples {
+        next += Duration::from_millis(1);
+        if let Some(d) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+        let t0 = Instant::now();
+        p.put(ping.clone()).wait().unwrap();
+        if sub
+            .recv_timeout(Duration::from_millis(100))
+            .unwrap()
+            .is_some()
+        {
+            rtt.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    drop(p);
+    s.close().wait().unwrap();
+    let _ = child.wait();
+    dist(rtt)
+}
+
+struct Loop {
+    d: Dist,
+    missed: f64,
+    cycles: u64,
+}
+
+fn coop(k: usize, duration: f64) -> Loop {
+    let scenario = match k {
+        2 => "two-arm-carry.toml",
+        3 => "three-arm-carry.toml",
+        4 => "four-arm-carry.toml",
+        8 => "eight-arm-ring.toml",
+        _ => panic!("no scenario with {k} arms"),
+    };
+    let out = std::env::temp_dir().join(format!("coop-bench-latency-{k}-{}", std::process::id()));
+    let status = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args([
+            "launch",
+            &format!("{SCENARIOS}/{scenario}"),
+            "--quiet",
+            "--no-record",
+        ])
+        .args(["--duration", &duration.to_string()])
+        .args((!low_latency()).then_some("--standard-transport"))
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success(), "sim launch {scenario} failed");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let f = |k: &str| m[k].as_f64().unwrap();
+    let r = Loop {
+        d: Dist {
+            p50: f("loop_latency_p50_us"),
+            p99: f("loop_latency_p99_us"),
+            p999: f("loop_latency_p999_us"),
+        },
+        missed: f("missed_deadline_fraction"),
+        cycles: m["agent_cycles"].as_u64().unwrap(),
+    };
+    std::fs::remove_dir_all(&out).ok();
+    r
+}
+
+fn main() {
+    if let Ok(endpoint) = std::env::var("COOP_BENCH_PONG") {
+        let len = std::env::var("COOP_BENCH_PONG_LEN")
+            .unwrap()
+            .parse()
+            .unwrap();
+        pong(&endpoint, len);
+        return;
+    }
+    let args: Vec<String> = std::env::args().collect();
+    let opt = |name: &str| {
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|i| args.get(i + 1).cloned())
+    };
+    let samples: usize = opt("--samples").map_or(5000, |v| v.parse().unwrap());
+    let duration: f64 = opt("--duration").map_or(6.0, |v| v.parse().unwrap());
+    let arms: Vec<usize> = opt("--arms").map_or(vec![2, 4, 8], |v| {
+        v.split(',').map(|x| x.parse().unwrap()).collect()
+    });
+    if args.iter().any(|a| a == "--low-latency") {
+        // SAFETY: single-threaded here; the pong process inherits it.
+        unsafe { std::env::set_var("COOP_BENCH_LOW_LATENCY", "1") };
+    }
+    let (state_len, command_len) = payload_sizes();
+    println!(
+        "loop latency on loopback, 1 kHz, {} transport; payloads: state {state_len} B, command {command_len} B",
+        if low_latency() {
+            "low-latency"
+        } else {
+            "default"
+        }
+    );
+    let b = bare(samples, state_len, command_len);
+    println!(
+        "{:<28} {:>9} {:>9} {:>9} {:>8} {:>8} {:>9}",
+        "", "p50 µs", "p99 µs", "p99.9 µs", "×p50", "×p99", "missed"
+    );
+    println!(
+        "{:<28} {:>9.0} {:>9.0} {:>9.0} {:>8} {:>8} {:>9}",
+        format!("bare ping-pong ({samples})"),
+        b.p50,
+        b.p99,
+        b.p999,
+        "1.00",
+        "1.00",
+        "-"
+    );
+    for k in arms {
+        let l = coop(k, duration);
+        println!(
+            "{:<28} {:>9.0} {:>9.0} {:>9.0} {:>8.2} {:>8.2} {:>8.2}%",
+            format!("coop K={k} ({} cycles)", l.cycles),
+            l.d.p50,
+            l.d.p99,
+            l.d.p999,
+            l.d.p50 / b.p50,
+            l.d.p99 / b.p99,
+            l.missed * 100.0
+        );
+    }
+}

@@ -1,0 +1,355 @@
+//! The launcher's own Zenoh session: it watches the cell as an operator's tool would —
+//! the coordinator's status and the world's truth — records them, turns them into the
+//! run's metrics and trace, and feeds the live line. (States and commands are recorded
+//! by the coordinator itself: watching them here would make every agent and the
+//! coordinator send each message twice, which costs the loop measurable latency.)
+
+use std::time::Instant;
+
+use coop_protocol::keys::CellKeys;
+use coop_protocol::wire::decode_any;
+use coop_protocol::{CellModeWire, CoordinatorStatus, Pose};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3, Vector6};
+use zenoh::Wait;
+
+use crate::metrics::{CycleValues, Recorder, torque_ratio};
+use crate::record::{Channels, WorldTruth, create_record};
+use crate::scenario::Scenario;
+
+/// What the launcher sees of the cell.
+pub struct Watch {
+    session: zenoh::Session,
+    timed: std::sync::mpsc::Receiver<Timed>,
+    _status: zenoh::pubsub::Subscriber<()>,
+    _truth: zenoh::pubsub::Subscriber<()>,
+    keys: CellKeys,
+    limits: Vec<Vec<f64>>,
+    record: Option<(coop_record::Record, Channels)>,
+    started: Instant,
+    /// Metrics and trace, one sample per status message.
+    pub recorder: Recorder,
+    /// The latest status.
+    pub last_status: Option<CoordinatorStatus>,
+    /// The latest ground truth.
+    pub last_truth: Option<WorldTruth>,
+    /// Messages seen: states, commands, status, truth.
+    pub seen: [u64; 4],
+    /// Messages that did not decode.
+    pub undecodable: u64,
+    align: Align,
+}
+
+/// A status or truth message with the instant it arrived (taken in Zenoh's callback,
+/// so the arrival times are exact to a few µs).
+enum Timed {
+    Status(Instant, Vec<u8>),
+    Truth(Instant, Vec<u8>),
+}
+
+/// Pairs each status with the object's true pose at the same moment. The world and
+/// the coordinator stamp messages with their own clocks; each clock's offset to the
+/// launcher's is the smallest (arrival − stamp) seen, which converges to the offset
+/// plus the smallest transit time (tens of µs). The true pose is interpolated between
+/// the two truth messages around the status.
+#[derive(Default)]
+struct Align {
+    world_offset: Option<i128>,
+    coordinator_offset: Option<i128>,
+    truths: std::collections::VecDeque<WorldTruth>,
+    statuses: std::collections::VecDeque<CoordinatorStatus>,
+}
+
+fn min_offset(slot: &mut Option<i128>, arrived_ns: u64, stamp_ns: u64) {
+    let o = arrived_ns as i128 - stamp_ns as i128;
+    *slot = Some(slot.map_or(o, |x| x.min(o)));
+}
+
+impl Align {
+    fn truth_at(&self, t: &WorldTruth) -> i128 {
+        t.time_ns as i128 + self.world_offset.unwrap_or(0)
+    }
+
+    /// The next status and the object pose (and nearest truth) at its time, when the
+    /// truth around it has arrived (or `flush`).
+    fn next(&mut self, flush: bool) -> Option<(CoordinatorStatus, Isometry3<f64>, usize)> {
+        let s = self.statuses.front()?;
+        let ts = s.time_ns as i128 + self.coordinator_offset.unwrap_or(0);
+        let last = self.truths.back()?;
+        if self.truth_at(last) < ts && !flush {
+            return None;
+        }
+        let after = self
+            .truths
+            .iter()
+            .position(|t| self.truth_at(t) >= ts)
+            .unwrap_or(self.truths.len() - 1);
+        let before = after.saturating_sub(1);
+        let (a, b) = (&self.truths[before], &self.truths[after]);
+        let (ta, tb) = (self.truth_at(a), self.truth_at(b));
+        let x = if tb > ta {
+            ((ts - ta) as f64 / (tb - ta) as f64).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let (pa, pb) = (pose(&a.object_pose), pose(&b.object_pose));
+        let object = Isometry3::from_parts(
+            Translation3::from(pa.translation.vector.lerp(&pb.translation.vector, x)),
+            pa.rotation.slerp(&pb.rotation, x),
+        );
+        let nearest = if x < 0.5 { before } else { after };
+        let s = self.statuses.pop_front()?;
+        Some((s, object, nearest))
+    }
+}
+
+fn pose(p: &Pose) -> Isometry3<f64> {
+    let [w, x, y, z] = p.orientation;
+    Isometry3::from_parts(
+        Translation3::from(Vector3::from(p.position)),
+        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
+    )
+}
+
+impl Watch {
+    /// Opens the session listening on `listen` and, when `record` is given, the MCAP
+    /// file.
+    pub fn open(
+        scenario: &Scenario,
+        keys: CellKeys,
+        listen: &str,
+        low_latency: bool,
+        record: Option<&std::path::Path>,
+    ) -> anyhow::Result<Self> {
+        let session = coop_link::ZenohArgs {
+            listen: vec![listen.to_string()],
+            mode: "peer".into(),
+            low_latency,
+            ..Default::default()
+        }
+        .open()?;
+        let recording = match record {
+            Some(p) => {
+                let (b, ch) = create_record(p, scenario)?;
+                Some((b.start()?, ch))
+            }
+            None => None,
+        };
+        let (tx, timed) = std::sync::mpsc::channel();
+        let timed_sub = |key: String, truth: bool| {
+            let tx = tx.clone();
+            session
+                .declare_subscriber(key.clone())
+                .callback(move |s| {
+                    let bytes = s.payload().to_bytes().to_vec();
+                    let now = Instant::now();
+                    let _ = tx.send(if truth {
+                        Timed::Truth(now, bytes)
+                    } else {
+                        Timed::Status(now, bytes)
+                    });
+                })
+                .wait()
+                .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))
+        };
+        let status_sub = timed_sub(keys.status(), false)?;
+        let truth_sub = timed_sub(keys.sim_truth(), true)?;
+        Ok(Self {
+            timed,
+            _status: status_sub,
+            _truth: truth_sub,
+            session,
+            keys,
+            limits: scenario
+                .arms
+                .iter()
+                .map(|a| a.model.effort_limits())
+                .collect(),
+            record: recording,
+            started: Instant::now(),
+            recorder: Recorder::new(scenario.settle_time),
+            last_status: None,
+            last_truth: None,
+            seen: [0; 4],
+            undecodable: 0,
+            align: Align::default(),
+        })
+    }
+
+    /// Takes in everything that arrived.
+    pub fn poll(&mut self) {
+        while let Ok(m) = self.timed.try_recv() {
+            match m {
+                Timed::Truth(at, bytes) => match decode_any::<WorldTruth>(&bytes) {
+                    Ok(t) => {
+                        self.seen[3] += 1;
+                        let arrived = self.ns_at(at);
+                        min_offset(&mut self.align.world_offset, arrived, t.time_ns);
+                        if let Some((r, ch)) = self.record.as_mut() {
+                            r.write(ch.truth, arrived, t.clone());
+                        }
+                        self.align.truths.push_back(t.clone());
+                        if self.align.truths.len() > 8 {
+                            self.align.truths.pop_front();
+                        }
+                        self.last_truth = Some(t);
+                    }
+                    Err(_) => self.undecodable += 1,
+                },
+                Timed::Status(at, bytes) => match decode_any::<CoordinatorStatus>(&bytes) {
+                    Ok(m) => {
+                        self.seen[2] += 1;
+                        let arrived = self.ns_at(at);
+                        min_offset(&mut self.align.coordinator_offset, arrived, m.time_ns);
+                        self.align.statuses.push_back(m.clone());
+                        self.last_status = Some(m);
+                    }
+                    Err(_) => self.undecodable += 1,
+                },
+            }
+        }
+        self.observe_aligned(false);
+    }
+
+    fn ns_at(&self, at: Instant) -> u64 {
+        at.saturating_duration_since(self.started).as_nanos() as u64
+    }
+
+    /// Metrics samples for every status whose moment the truth has covered.
+    fn observe_aligned(&mut self, flush: bool) {
+        while let Some((s, object, nearest)) = self.align.next(flush) {
+            let truth = self.align.truths[nearest].clone();
+            self.observe(&s, &object, &truth);
+        }
+    }
+
+    /// One metrics sample from a status message and the truth at its moment.
+    fn observe(&mut self, s: &CoordinatorStatus, object: &Isometry3<f64>, truth: &WorldTruth) {
+        if s.mode == CellModeWire::Starting {
+            return;
+        }
+        let absolute = pose(&s.absolute_pose);
+        let reference = pose(&s.reference_pose);
+        let internal: Vec<Vector6<f64>> = s.h_r_object.iter().map(|h| (*h).into()).collect();
+        let desired: Vec<Vector6<f64>> = s.h_r_desired.iter().map(|h| (*h).into()).collect();
+        let ratios = truth
+            .arms
+            .iter()
+            .zip(&self.limits)
+            .map(|(a, l)| torque_ratio(&a.tau_command, l))
+            .collect();
+        self.recorder.observe_values(&CycleValues {
+            t: s.task_time,
+            absolute: &absolute,
+            reference_position: &reference.translation.vector,
+            reference_orientation: &reference.rotation,
+            e_o: [s.e_a[3], s.e_a[4], s.e_a[5]],
+            object,
+            internal: &internal,
+            internal_desired: &desired,
+            torque_ratio: ratios,
+        });
+    }
+
+    /// The live status line.
+    pub fn status_line(&self, duration: f64) -> String {
+        let Some(s) = &self.last_status else {
+            return format!(
+                "{}: waiting for the coordinator…",
+                self.keys.status().trim_end_matches("/coordinator/status")
+            );
+        };
+        let e_p = Vector3::from([s.e_a[0], s.e_a[1], s.e_a[2]]).norm();
+        let df = s
+            .h_r_object
+            .iter()
+            .zip(&s.h_r_desired)
+            .map(|(h, d)| Vector3::new(h[0] - d[0], h[1] - d[1], h[2] - d[2]).norm())
+            .fold(0.0, f64::max);
+        let rtt: Vec<String> = s
+            .links
+            .iter()
+            .map(|l| format!("{:.0}", l.rtt_ns * 1e-3))
+            .collect();
+        format!(
+            "t {:5.2}/{:.2} s  {:<8} |e_p| {:7.3} mm  |Δf_r| {:6.2} N  rtt [{}] µs  holds {}  dropped {}/{}",
+            s.task_time,
+            duration,
+            format!("{:?}", s.mode).to_lowercase(),
+            e_p * 1e3,
+            df,
+            rtt.join(" "),
+            s.holds,
+            s.traffic.dropped_in,
+            s.traffic.dropped_out
+        )
+    }
+
+    /// Closes the session and the record, merging into it the coordinator's record
+    /// at `coordinator_record` (states as received, commands as sent, status every
+    /// cycle), its times moved onto the launcher's clock.
+    pub fn finish(
+        mut self,
+        coordinator_record: Option<&std::path::Path>,
+    ) -> anyhow::Result<(Recorder, Option<coop_record::RecordStats>)> {
+        self.poll();
+        self.observe_aligned(true);
+        let offset = self.align.coordinator_offset.unwrap_or(0);
+        let stats = match self.record {
+            Some((mut r, ch)) => {
+                if let Some(p) = coordinator_record {
+                    // What was recorded up to a failure is kept; the rest is reported.
+                    if let Err(e) = merge(&mut r, &ch, p, offset) {
+                        eprintln!("sim launch: merging the coordinator's record: {e:#}");
+                    }
+                }
+                Some(r.finish()?)
+            }
+            None => None,
+        };
+        self.session
+            .close()
+            .wait()
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok((self.recorder, stats))
+    }
+}
+
+/// Copies the coordinator's record into `record`, `offset` ns added to its times.
+fn merge(
+    record: &mut coop_record::Record,
+    ch: &Channels,
+    path: &std::path::Path,
+    offset: i128,
+) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let file = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    // SAFETY: the file was closed by the coordinator before the launcher reads it, and
+    // nothing else writes it.
+    let bytes = unsafe { memmap2::Mmap::map(&file) }
+        .with_context(|| format!("mapping {}", path.display()))?;
+    for m in mcap::MessageStream::new(&bytes)? {
+        let m = m.with_context(|| format!("reading {}", path.display()))?;
+        let topic = m.channel.topic.as_str();
+        let channel = if topic == "/coordinator/status" {
+            Some(ch.status)
+        } else {
+            topic
+                .strip_prefix("/arm/")
+                .and_then(|r| r.split_once('/'))
+                .and_then(|(i, kind)| {
+                    let i: usize = i.parse().ok()?;
+                    match kind {
+                        "state" => ch.states.get(i).copied(),
+                        "command" => ch.commands.get(i).copied(),
+                        _ => None,
+                    }
+                })
+        };
+        let Some(channel) = channel else { continue };
+        let json: Box<serde_json::value::RawValue> =
+            serde_json::from_slice(&m.data).context("a recorded message is not JSON")?;
+        let t = (m.log_time as i128 + offset).max(0) as u64;
+        record.write(channel, t, json);
+    }
+    Ok(())
+}
