@@ -77,3 +77,42 @@ pub fn run_with(s: &Scenario, mut each: impl FnMut(&ClosedLoop)) -> ClosedLoop {
     }
     cl
 }
+
+/// A fresh output folder under the system's temporary directory.
+pub fn temp_out(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("coop-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs `sim launch NAME --quiet --out OUT extra…` and returns its metrics.
+pub fn launch(name: &str, out: &std::path::Path, extra: &[&str]) -> sim::launch::LaunchMetrics {
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_sim"))
+        .arg("launch")
+        .arg(scenario_path(name))
+        .args(["--quiet", "--out"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "sim launch failed:\n{}\n{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
+}
+
+/// Messages per topic in an MCAP file (it must read to the end without error).
+pub fn mcap_topics(path: &std::path::Path) -> std::collections::BTreeMap<String, u64> {
+    let bytes = std::fs::read(path).unwrap();
+    let mut counts = std::collections::BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        serde_json::from_slice::<serde_json::Value>(&m.data).expect("JSON messages");
+        *counts.entry(m.channel.topic.clone()).or_insert(0) += 1;
+    }
+    counts
+}

@@ -1,0 +1,115 @@
+//! Kill the coordinator (SIGKILL: no orderly stop) mid-run: every agent holds its last
+//! command for its short hold time past the command's deadline, then goes to its
+//! local safe mode — within its deadline plus one cycle — and the object is neither
+//! dropped nor crushed.
+
+mod common;
+
+use std::process::Stdio;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use common::*;
+use coop_protocol::AgentMode;
+use sim::Scenario;
+use zenoh::Wait;
+
+#[test]
+fn killed_coordinator_sends_every_agent_to_safe_mode_within_its_deadline() {
+    let scenario = Scenario::load(SCENARIO).unwrap();
+    let cell = format!("coordkill{}", std::process::id());
+    let (world_ep, coord_ep, watch_ep) = (free_endpoint(), free_endpoint(), free_endpoint());
+    let world = start_world(&scenario, &cell, &world_ep, 8.0);
+    std::thread::sleep(Duration::from_millis(500));
+    // A watcher that every agent also talks to: it sees each state as it is sent.
+    let watcher = coop_link::ZenohArgs {
+        listen: vec![watch_ep.clone()],
+        mode: "peer".into(),
+        ..Default::default()
+    }
+    .open()
+    .unwrap();
+    let seen: Arc<Mutex<Vec<(Instant, u16, AgentMode)>>> = Arc::default();
+    let sink = seen.clone();
+    let _states = watcher
+        .declare_subscriber(
+            coop_protocol::keys::CellKeys::new("coop", &cell)
+                .unwrap()
+                .all_states(),
+        )
+        .callback(move |s| {
+            let at = Instant::now();
+            let st: coop_protocol::ArmState =
+                coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
+            sink.lock().unwrap().push((at, st.arm, st.mode));
+        })
+        .wait()
+        .unwrap();
+    let mut coordinator = spawn_coordinator(&cell, &world_ep, &coord_ep, Stdio::null());
+    let eps = [world_ep.as_str(), coord_ep.as_str(), watch_ep.as_str()];
+    let agents: Vec<_> = (0..2).map(|i| spawn_agent(i, &cell, &eps, 7.0)).collect();
+    // Let the task run, then kill the coordinator.
+    let until = Instant::now() + Duration::from_secs(20);
+    loop {
+        let following = seen
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|(_, _, m)| *m == AgentMode::Following)
+            .count();
+        if following > 3000 {
+            break;
+        }
+        assert!(Instant::now() < until, "the agents never followed");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    coordinator.kill().unwrap();
+    let killed = Instant::now();
+    coordinator.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let validity = scenario.agent.command_validity;
+    let hold = scenario.agent.hold_time;
+    let period = scenario.control_period_ns as f64 * 1e-9;
+    // Deadline plus one cycle, plus 2 ms for the state to reach the watcher and for
+    // the last command's age at the kill (stated).
+    let bound = validity + hold + period + 2e-3;
+    let seen = seen.lock().unwrap().clone();
+    for arm in 0..2u16 {
+        let after: Vec<_> = seen
+            .iter()
+            .filter(|(t, a, _)| *t >= killed && *a == arm)
+            .collect();
+        let safe = after
+            .iter()
+            .find(|(_, _, m)| *m == AgentMode::Safe)
+            .map(|(t, _, _)| (*t - killed).as_secs_f64())
+            .unwrap_or_else(|| panic!("arm {arm} never went safe"));
+        println!("arm {arm}: safe {:.1} ms after the kill", safe * 1e3);
+        assert!(safe <= bound, "arm {arm}: safe after {safe} s > {bound} s");
+        // It held the last command first (the deadline path, not a guess).
+        assert!(
+            after.iter().any(|(_, _, m)| *m == AgentMode::HoldingLast),
+            "arm {arm} skipped HoldingLast"
+        );
+        assert!(safe >= hold, "arm {arm}: safe after only {safe} s");
+        // And stays safe: nobody commands it any more.
+        let last = after.last().unwrap();
+        assert_eq!(last.2, AgentMode::Safe);
+    }
+    for mut a in agents {
+        a.wait().ok();
+    }
+    let summary = world.join().unwrap().unwrap();
+    println!("{summary:?}");
+    assert!(
+        summary.object_drop_max_m < 0.005,
+        "dropped {} m",
+        summary.object_drop_max_m
+    );
+    assert!(
+        summary.grasp_force_max_n < 100.0,
+        "crushed: {} N",
+        summary.grasp_force_max_n
+    );
+    watcher.close().wait().unwrap();
+}

@@ -1,0 +1,64 @@
+//! `sim launch two-arm-carry`: world, two agents and the coordinator as separate
+//! processes over Zenoh on loopback, at 1 kHz in real time.
+
+mod common;
+
+#[test]
+fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
+    let out = common::temp_out("launch-clean");
+    let m = common::launch("two-arm-carry", &out, &[]);
+    // The bounds: absolute position RMS < 1 mm, internal force RMS < 2 N.
+    assert!(
+        m.run.absolute_position_rms_m < 1e-3,
+        "{}",
+        m.run.absolute_position_rms_m
+    );
+    assert!(
+        m.run.internal_force_rms_n < 2.0,
+        "{}",
+        m.run.internal_force_rms_n
+    );
+    // The task ran to its end: the object travelled its 300 mm and was not dropped
+    // (the static sag on the compliant grasps is about 1.1 mm).
+    assert!(!m.interrupted);
+    assert!(
+        (m.run.sim_time_s - 6.0).abs() < 0.01,
+        "{}",
+        m.run.sim_time_s
+    );
+    assert!((m.world.object_travel_max_m - 0.3).abs() < 0.005);
+    assert!(
+        m.world.object_drop_max_m < 2e-3,
+        "{}",
+        m.world.object_drop_max_m
+    );
+    assert!(m.run.peak_torque_ratio < 1.0);
+    // Stated small fraction: at most 5 % of agent cycles without the command of their
+    // own state in time (measured 0.5–3 % on a 2-core machine), no hold, no safe mode
+    // for lack of commands; at the end every agent obeyed the coordinator's stop.
+    assert!(
+        m.missed_deadline_fraction < 0.05,
+        "{}",
+        m.missed_deadline_fraction
+    );
+    assert_eq!(m.holds, 0);
+    assert_eq!(m.safe_entries, 0);
+    assert!(m.agents.iter().all(|a| a.stops == 1), "{:?}", m.agents);
+    assert!(m.loop_latency_p50_us > 0.0 && m.loop_latency_p99_us >= m.loop_latency_p50_us);
+    assert_eq!(m.dropped_in + m.dropped_out + m.blacked_out, 0);
+    // The record: every state and command as the coordinator saw them, its status
+    // every cycle, the world's truth every 10 cycles; all readable JSON.
+    let topics = common::mcap_topics(&out.join("run.mcap"));
+    for t in [
+        "/arm/0/state",
+        "/arm/1/state",
+        "/arm/0/command",
+        "/arm/1/command",
+    ] {
+        assert!(topics[t] > 5500, "{t}: {topics:?}");
+    }
+    assert!(topics["/coordinator/status"] > 5500, "{topics:?}");
+    assert!(topics["/world/truth"] > 550, "{topics:?}");
+    assert!(out.join("report.png").metadata().unwrap().len() > 10_000);
+    std::fs::remove_dir_all(&out).ok();
+}
