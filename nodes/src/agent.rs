@@ -31,6 +31,10 @@ pub struct AgentArgs {
     /// Stop after this many seconds (default: run until stopped).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Run on the SCHED_FIFO real-time policy at this priority (1–99; needs the
+    /// privilege, else a warning).
+    #[arg(long, value_name = "PRIORITY")]
+    pub rt_priority: Option<i32>,
     /// Write a JSON summary (counters, loop latency) here on exit.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
@@ -71,6 +75,7 @@ pub struct AgentSummary {
 /// Runs one agent until its duration ends or it is asked to stop.
 pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
     shutdown::install();
+    crate::realtime::elevate("arm-agent", args.rt_priority);
     let scenario = Scenario::load(&args.cell.scenario)?;
     let i = args.arm as usize;
     let spec = scenario.arms.get(i).with_context(|| {
@@ -205,7 +210,13 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         summary.stops = core.stops();
         summary.peak_torque_ratio = summary.peak_torque_ratio.max(core.saturation().peak_ratio);
         if now_mode != mode {
-            eprintln!("arm-agent {}: {:?} → {:?}", args.arm, mode, now_mode);
+            eprintln!(
+                "arm-agent {}: t {:.3} s {:?} → {:?}",
+                args.arm,
+                started.elapsed().as_secs_f64(),
+                mode,
+                now_mode
+            );
         }
         mode = now_mode;
     }

@@ -37,6 +37,10 @@ pub struct CoordinatorArgs {
     /// MCAP file.
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
+    /// Run on the SCHED_FIFO real-time policy at this priority (1–99; needs the
+    /// privilege, else a warning).
+    #[arg(long, value_name = "PRIORITY")]
+    pub rt_priority: Option<i32>,
     /// Write a JSON summary (counters, round trips) here on exit.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
@@ -134,6 +138,7 @@ impl Inbox {
 /// Runs the coordinator until the task's duration or a stop request.
 pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
     shutdown::install();
+    crate::realtime::elevate("coordinator", args.rt_priority);
     let scenario = Scenario::load(&args.cell.scenario)?;
     let k = scenario.arms.len();
     let dofs: Vec<usize> = scenario.arms.iter().map(|a| a.model.dof()).collect();
@@ -306,7 +311,8 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         }
         if mode_changed {
             eprintln!(
-                "coordinator: t {:.3} s → {:?}",
+                "coordinator: t {:.3} s (task {:.3} s) → {:?}",
+                inbox.started.elapsed().as_secs_f64(),
                 core.task_time(),
                 core.mode()
             );

@@ -77,6 +77,31 @@ pub mod shutdown {
     }
 }
 
+/// Real-time scheduling for a control process.
+pub mod realtime {
+    /// Puts this process (and the threads it starts afterwards, Zenoh's included) on
+    /// the SCHED_FIFO real-time policy at `priority` (1–99), as robot control
+    /// processes run, so a busy machine cannot stall a control cycle for
+    /// milliseconds. Without the privilege (CAP_SYS_NICE, or an rtprio limit) it says
+    /// so once and the process runs at normal priority.
+    pub fn elevate(name: &str, priority: Option<i32>) {
+        let Some(p) = priority.filter(|&p| p > 0) else {
+            return;
+        };
+        let param = libc::sched_param {
+            sched_priority: p.min(99),
+        };
+        // SAFETY: sched_setscheduler on this process (pid 0) with a valid parameter.
+        let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+        if r != 0 {
+            eprintln!(
+                "{name}: real-time priority {p} refused ({}); running at normal priority",
+                std::io::Error::last_os_error()
+            );
+        }
+    }
+}
+
 /// Ends a process: success, or the error on one line and exit code 2.
 pub fn exit_with(name: &str, result: anyhow::Result<()>) -> std::process::ExitCode {
     match result {

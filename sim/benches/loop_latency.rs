@@ -3,8 +3,10 @@
 //! coordinator), side by side with a bare Zenoh ping-pong between two processes with
 //! the same payloads (state out, command back), both at 1 kHz.
 //!
-//! `cargo bench -p sim --bench loop_latency [-- --samples N --arms 2,4,8 --duration S]`
-//! prints p50 / p99 / p99.9 of each and their ratio to the bare ping-pong.
+//! `cargo bench -p sim --bench loop_latency [-- --samples N --arms 2,4,8 --duration S
+//! --low-latency --no-rt]` prints p50 / p99 / p99.9 of each and their ratio to the bare
+//! ping-pong. Both sides use the same transport (`--low-latency`: Zenoh's low-latency
+//! one for both); the cell runs on SCHED_FIFO 20 unless `--no-rt`.
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -160,6 +162,11 @@ fn coop(k: usize, duration: f64) -> Loop {
         ])
         .args(["--duration", &duration.to_string()])
         .args((!low_latency()).then_some("--standard-transport"))
+        .args(
+            std::env::args()
+                .any(|a| a == "--no-rt")
+                .then_some("--no-rt"),
+        )
         .arg("--out")
         .arg(&out)
         .stdout(Stdio::null())
@@ -206,6 +213,9 @@ fn main() {
         // SAFETY: single-threaded here; the pong process inherits it.
         unsafe { std::env::set_var("COOP_BENCH_LOW_LATENCY", "1") };
     }
+    // The bare ping-pong runs at normal priority: measured, that is its best
+    // (SCHED_FIFO made it slower here, 156 → 225 µs p50), while the launched cell is
+    // best on SCHED_FIFO 20, its default. Each side at its best.
     let (state_len, command_len) = payload_sizes();
     println!(
         "loop latency on loopback, 1 kHz, {} transport; payloads: state {state_len} B, command {command_len} B",

@@ -54,6 +54,10 @@ enum Command {
         /// No live status line.
         #[arg(long)]
         quiet: bool,
+        /// Run the launched processes at normal priority (by default they ask for
+        /// SCHED_FIFO priority 20, as control processes on a robot's host do).
+        #[arg(long)]
+        no_rt: bool,
         /// Use Zenoh's standard transport (QoS, batching) instead of the low-latency
         /// one that every launched process uses by default.
         #[arg(long)]
@@ -75,6 +79,9 @@ enum Command {
         /// Write a JSON summary here on exit.
         #[arg(long, value_name = "FILE")]
         summary: Option<PathBuf>,
+        /// Run on the SCHED_FIFO real-time policy at this priority (1–99).
+        #[arg(long, value_name = "PRIORITY")]
+        rt_priority: Option<i32>,
         #[command(flatten)]
         zenoh: coop_link::ZenohArgs,
         #[command(flatten)]
@@ -92,8 +99,10 @@ enum Command {
     },
 }
 
+#[allow(clippy::too_many_arguments)]
 fn world(
     cell: coop_link::CellArgs,
+    rt_priority: Option<i32>,
     duration: Option<f64>,
     brake_after: f64,
     summary: Option<PathBuf>,
@@ -101,6 +110,7 @@ fn world(
     faults: coop_link::FaultArgs,
 ) -> anyhow::Result<()> {
     coop_nodes::shutdown::install();
+    coop_nodes::realtime::elevate("sim world", rt_priority);
     let s = sim::Scenario::load(&cell.scenario)?;
     let keys = cell.keys(&s.name)?;
     let options = sim::world_node::WorldOptions {
@@ -135,9 +145,18 @@ fn main() -> ExitCode {
             duration,
             brake_after,
             summary,
+            rt_priority,
             zenoh,
             faults,
-        } => world(cell, duration, brake_after, summary, zenoh, faults),
+        } => world(
+            cell,
+            rt_priority,
+            duration,
+            brake_after,
+            summary,
+            zenoh,
+            faults,
+        ),
         Command::Agent { args } => coop_nodes::agent::run(args).map(|_| ()),
         Command::Coordinator { args } => coop_nodes::coordinator::run(args).map(|_| ()),
         Command::Launch {
@@ -147,6 +166,7 @@ fn main() -> ExitCode {
             duration,
             quiet,
             standard_transport,
+            no_rt,
             faults,
         } => sim::launch::launch(&sim::launch::LaunchOptions {
             scenario,
@@ -156,6 +176,7 @@ fn main() -> ExitCode {
             faults,
             live: !quiet,
             low_latency: !standard_transport,
+            rt_priority: (!no_rt).then_some(20),
         })
         .map(|_| ()),
         Command::Run {

@@ -46,6 +46,8 @@ pub struct LaunchOptions {
     pub live: bool,
     /// Every session on Zenoh's low-latency transport.
     pub low_latency: bool,
+    /// SCHED_FIFO priority of the launched processes (None: normal priority).
+    pub rt_priority: Option<i32>,
 }
 
 /// `metrics.json` of a launched run: the metrics of `sim run` (from the coordinator's
@@ -193,6 +195,9 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         ];
         if options.low_latency {
             v.push("--low-latency".into());
+        }
+        if let Some(p) = options.rt_priority {
+            v.extend(["--rt-priority".into(), p.to_string()]);
         }
         v
     };

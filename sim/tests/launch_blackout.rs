@@ -1,0 +1,52 @@
+//! A scheduled outage (`--blackout arm=1,at=2.5s,for=100ms`, cut by the coordinator):
+//! arm 1's agent goes to its local safe mode, the cell holds, and when the link is back
+//! the cell resyncs and finishes the task; the outage is counted.
+
+mod common;
+
+#[test]
+fn a_100_ms_outage_of_one_arm_holds_the_cell_and_the_task_resumes() {
+    let out = common::temp_out("launch-blackout");
+    let m = common::launch(
+        "two-arm-carry",
+        &out,
+        &["--no-record", "--blackout", "arm=1,at=2.5s,for=100ms"],
+    );
+    assert_eq!(m.holds, 1, "one hold for the one outage");
+    let arm1 = &m.agents[1];
+    assert!(arm1.safe_entries >= 1, "{arm1:?}");
+    assert!(m.blacked_out > 50, "{}", m.blacked_out);
+    // The task finished (the task clock stopped during the hold) and the agents
+    // followed to the end (each obeyed the final stop).
+    assert!(
+        (m.run.sim_time_s - 6.0).abs() < 0.01,
+        "{}",
+        m.run.sim_time_s
+    );
+    assert!((m.world.object_travel_max_m - 0.3).abs() < 0.005);
+    assert!(m.agents.iter().all(|a| a.stops == 1), "{:?}", m.agents);
+    // Neither dropped nor crushed; errors bounded (measured: position max 3.3 mm,
+    // internal force max 8 N during the outage).
+    assert!(
+        m.world.object_drop_max_m < 3e-3,
+        "{}",
+        m.world.object_drop_max_m
+    );
+    assert!(
+        m.world.grasp_force_max_n < 60.0,
+        "{}",
+        m.world.grasp_force_max_n
+    );
+    assert!(
+        m.run.absolute_position_max_m < 10e-3,
+        "{}",
+        m.run.absolute_position_max_m
+    );
+    assert!(
+        m.run.internal_force_max_n < 25.0,
+        "{}",
+        m.run.internal_force_max_n
+    );
+    assert!(m.run.peak_torque_ratio < 1.0);
+    std::fs::remove_dir_all(&out).ok();
+}
