@@ -74,6 +74,12 @@ pub struct CoordinatorSummary {
     pub rtt: Vec<LatencySummary>,
     /// Record messages left out because the writer was behind.
     pub record_left_out: u64,
+    /// RMS of |p_ad − p_a| after the scenario's settle time (task time), as the
+    /// coordinator estimates it, m.
+    pub absolute_position_rms_m: f64,
+    /// RMS of the internal force error ‖ᵃf_r − ᵃf_rd‖ over pairs after the settle
+    /// time, N.
+    pub internal_force_rms_n: f64,
 }
 
 struct Recording {
@@ -199,7 +205,10 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         traffic: TrafficCounters::default(),
         rtt: vec![],
         record_left_out: 0,
+        absolute_position_rms_m: 0.0,
+        internal_force_rms_n: 0.0,
     };
+    let (mut n_err, mut pos_sq, mut force_sq) = (0u64, 0.0, 0.0);
     let mut last_mode = None;
     let mut last_step = clock::now_ns();
     let mut last_print = Instant::now();
@@ -250,6 +259,18 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
             Ok(_) => {
                 summary.cycles += 1;
                 summary.deadline_steps += (!ready && core.mode() != CellMode::Starting) as u64;
+                if core.task_time() >= scenario.settle_time {
+                    n_err += 1;
+                    pos_sq += core
+                        .controller()
+                        .absolute_error()
+                        .fixed_rows::<3>(0)
+                        .norm_squared();
+                    let h = core.controller().state().h_r_object();
+                    for (h, hd) in h.iter().zip(&core.reference().internal) {
+                        force_sq += (h - hd).fixed_rows::<3>(0).norm_squared();
+                    }
+                }
                 let cut: Vec<bool> = (0..k as u16)
                     .map(|i| inbox.faults.blacked_out(i, inbox.started.elapsed()))
                     .collect();
@@ -361,6 +382,8 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         blacked_out: inbox.faults.counts.blacked_out,
     };
     summary.rtt = rtt.iter().map(Histogram::summary).collect();
+    summary.absolute_position_rms_m = (pos_sq / n_err.max(1) as f64).sqrt();
+    summary.internal_force_rms_n = (force_sq / n_err.max(1) as f64).sqrt();
     if let Some(r) = recording.take() {
         summary.record_left_out = r.record.finish()?.left_out;
     }
