@@ -49,9 +49,9 @@ pub struct ZenohArgs {
     /// Endpoints to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
     #[arg(long, value_name = "ENDPOINT")]
     pub listen: Vec<String>,
-    /// peer or client.
-    #[arg(long, default_value = "peer")]
-    pub mode: String,
+    /// peer or client (default: the config file's, else peer).
+    #[arg(long)]
+    pub mode: Option<String>,
     /// A Zenoh JSON5 configuration file; the options above are applied on top.
     #[arg(long, value_name = "FILE")]
     pub zenoh_config: Option<std::path::PathBuf>,
@@ -87,10 +87,12 @@ impl ZenohArgs {
             c.insert_json5(k, v)
                 .map_err(|e| anyhow::anyhow!("zenoh option {k} = {v}: {e}"))
         };
-        if !matches!(self.mode.as_str(), "peer" | "client") {
-            anyhow::bail!("--mode {}: must be peer or client", self.mode);
+        match self.mode.as_deref() {
+            Some(m @ ("peer" | "client")) => set(&mut c, "mode", &format!("{m:?}"))?,
+            Some(m) => anyhow::bail!("--mode {m}: must be peer or client"),
+            None if self.zenoh_config.is_none() => set(&mut c, "mode", "\"peer\"")?,
+            None => {}
         }
-        set(&mut c, "mode", &format!("{:?}", self.mode))?;
         if !self.scouting {
             set(&mut c, "scouting/multicast/enabled", "false")?;
         }
@@ -395,7 +397,7 @@ mod tests {
             .contains("--delay")
         );
         let z = ZenohArgs {
-            mode: "router".into(),
+            mode: Some("router".into()),
             ..ZenohArgs::default()
         };
         assert!(
@@ -407,10 +409,44 @@ mod tests {
     }
 
     #[test]
+    fn the_shipped_zenoh_configs_load_and_keep_their_mode() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/zenoh");
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_none_or(|e| e != "json5") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&path).unwrap();
+            let mode = ["router", "client", "peer"]
+                .into_iter()
+                .find(|m| text.contains(&format!("mode: \"{m}\"")))
+                .unwrap();
+            if mode == "router" {
+                // zenohd's file: only check that Zenoh reads it.
+                zenoh::Config::from_file(&path).unwrap();
+            } else {
+                let z = ZenohArgs {
+                    zenoh_config: Some(path.clone()),
+                    mode: None,
+                    ..ZenohArgs::default()
+                };
+                let c = z
+                    .config()
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                // The file's mode is kept when --mode is not given.
+                assert_eq!(c.get_json("mode").unwrap(), format!("{mode:?}"));
+            }
+            n += 1;
+        }
+        assert!(n >= 5, "{n} configs in {}", dir.display());
+    }
+
+    #[test]
     fn a_session_on_loopback_carries_control_messages() {
         let listen = ZenohArgs {
             listen: vec!["tcp/127.0.0.1:0".into()],
-            mode: "peer".into(),
+            mode: Some("peer".into()),
             ..ZenohArgs::default()
         };
         let s = listen.open().unwrap();

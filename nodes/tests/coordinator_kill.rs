@@ -24,7 +24,7 @@ fn killed_coordinator_sends_every_agent_to_safe_mode_within_its_deadline() {
     // A watcher that every agent also talks to: it sees each state as it is sent.
     let watcher = coop_link::ZenohArgs {
         listen: vec![watch_ep.clone()],
-        mode: "peer".into(),
+        mode: Some("peer".into()),
         ..Default::default()
     }
     .open()

@@ -54,7 +54,7 @@ fn session(listen: Option<&str>, connect: Option<&str>) -> zenoh::Session {
         low_latency: low_latency(),
         listen: listen.into_iter().map(String::from).collect(),
         connect: connect.into_iter().map(String::from).collect(),
-        mode: "peer".into(),
+        mode: Some("peer".into()),
         ..Default::default()
     }
     .open()

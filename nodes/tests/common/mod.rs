@@ -38,7 +38,7 @@ pub fn start_world(
         keys: CellKeys::new("coop", cell).unwrap(),
         zenoh: coop_link::ZenohArgs {
             listen: vec![endpoint.to_string()],
-            mode: "peer".into(),
+            mode: Some("peer".into()),
             ..Default::default()
         },
         duration,
@@ -99,7 +99,7 @@ pub fn watch_status(
 ) {
     let session = coop_link::ZenohArgs {
         connect: vec![coordinator.to_string()],
-        mode: "peer".into(),
+        mode: Some("peer".into()),
         ..Default::default()
     }
     .open()

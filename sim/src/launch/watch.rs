@@ -122,7 +122,7 @@ impl Watch {
     ) -> anyhow::Result<Self> {
         let session = coop_link::ZenohArgs {
             listen: vec![listen.to_string()],
-            mode: "peer".into(),
+            mode: Some("peer".into()),
             low_latency,
             ..Default::default()
         }
