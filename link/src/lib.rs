@@ -16,6 +16,11 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use zenoh::Wait;
 
+/// Where the simulated world listens when given no Zenoh options.
+pub const LOCAL_WORLD: &str = "tcp/127.0.0.1:7447";
+/// Where the coordinator listens when given no Zenoh options.
+pub const LOCAL_COORDINATOR: &str = "tcp/127.0.0.1:7448";
+
 /// Which cell a process belongs to and the scenario it reads.
 #[derive(Debug, Clone, Args)]
 pub struct CellArgs {
@@ -107,6 +112,17 @@ impl ZenohArgs {
             set(&mut c, "listen/endpoints", &json_list(&self.listen))?;
         }
         Ok(c)
+    }
+
+    /// These options, or — when none of `--connect`, `--listen`, `--zenoh-config` was
+    /// given — a role's defaults that work on one machine with no set-up.
+    pub fn or_local_defaults(&self, listen: &[&str], connect: &[&str]) -> Self {
+        let mut z = self.clone();
+        if z.connect.is_empty() && z.listen.is_empty() && z.zenoh_config.is_none() {
+            z.listen = listen.iter().map(|s| s.to_string()).collect();
+            z.connect = connect.iter().map(|s| s.to_string()).collect();
+        }
+        z
     }
 
     /// Opens the session.

@@ -88,7 +88,11 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
     let mut core = AgentCore::new(spec.model.clone(), scenario.agent_config(i))?;
     let keys = args.cell.keys(&scenario.name)?;
     let mut faults = Faults::new(args.faults.clone())?;
-    let session = args.zenoh.open()?;
+    // No options: the world and the coordinator on this machine.
+    let session = args
+        .zenoh
+        .or_local_defaults(&[], &[coop_link::LOCAL_WORLD, coop_link::LOCAL_COORDINATOR])
+        .open()?;
     let _alive = session
         .liveliness()
         .declare_token(keys.agent_alive(args.arm))

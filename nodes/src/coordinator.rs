@@ -158,7 +158,10 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         Some(p) => Some(Recording::create(p, &scenario)?),
         None => None,
     };
-    let session = args.zenoh.open()?;
+    let session = args
+        .zenoh
+        .or_local_defaults(&[coop_link::LOCAL_COORDINATOR], &[])
+        .open()?;
     let _alive = session
         .liveliness()
         .declare_token(keys.coordinator_alive())

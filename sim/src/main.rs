@@ -115,7 +115,7 @@ fn world(
     let keys = cell.keys(&s.name)?;
     let options = sim::world_node::WorldOptions {
         keys,
-        zenoh,
+        zenoh: zenoh.or_local_defaults(&[coop_link::LOCAL_WORLD], &[]),
         duration: duration.unwrap_or(s.duration + 2.0),
         brake_after: std::time::Duration::from_secs_f64(brake_after * 1e-3),
         verbose: true,
