@@ -41,6 +41,9 @@ pub struct AgentConfig {
     pub hold: HoldGains,
     /// Gravity in the world frame, m/s².
     pub gravity: [f64; 3],
+    /// Leaving safe mode, the torque blends from the safe-mode torque to the
+    /// commanded one over this time (minimum-jerk), ns: a bumpless return.
+    pub resume_blend_ns: u64,
 }
 
 /// Why a command was not accepted (the previous one stays in force).
@@ -107,6 +110,8 @@ pub struct AgentCore {
     saturation: Saturation,
     rejected: u64,
     stops: u64,
+    resume_from: Vec<f64>,
+    resume_since: Option<u64>,
 }
 
 fn row_major_into(out: &mut [f64], rows: usize, cols: usize, at: impl Fn(usize, usize) -> f64) {
@@ -161,6 +166,8 @@ impl AgentCore {
             saturation: Saturation::default(),
             rejected: 0,
             stops: 0,
+            resume_from: vec![0.0; n],
+            resume_since: None,
         })
     }
 
@@ -279,6 +286,10 @@ impl AgentCore {
                 self.command = Some(cmd.clone());
                 if self.mode == AgentMode::Safe {
                     self.safe_since_seq = None;
+                    if self.config.resume_blend_ns > 0 {
+                        self.resume_from.copy_from_slice(&self.tau);
+                        self.resume_since = Some(now_ns);
+                    }
                 }
                 self.mode = AgentMode::Following;
                 self.hold_anchor = None;
@@ -350,6 +361,18 @@ impl AgentCore {
         };
         if let Ok(s) = result {
             self.saturation = s;
+        }
+        if let Some(since) = self.resume_since {
+            // Between two torques within the limits, so within the limits too.
+            let x = now_ns.saturating_sub(since) as f64 / self.config.resume_blend_ns as f64;
+            if x >= 1.0 || self.mode != AgentMode::Following {
+                self.resume_since = None;
+            } else {
+                let s = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
+                for (t, from) in self.tau.iter_mut().zip(&self.resume_from) {
+                    *t = from + (*t - from) * s;
+                }
+            }
         }
         // On error the TorqueOutput left τ as it was: the last good torque.
         &self.tau

@@ -27,6 +27,7 @@ fn agent() -> AgentCore {
             damping: [50.0, 50.0, 50.0, 1.0, 1.0, 1.0],
         },
         gravity: [0.0, 0.0, -9.81],
+        resume_blend_ns: 0,
     };
     AgentCore::new(model, config).unwrap()
 }

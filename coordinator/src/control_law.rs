@@ -234,6 +234,12 @@ impl Controller {
     pub fn commands(&self) -> &[Vector6<f64>] {
         &self.commands
     }
+    /// The end-effector accelerations a_i = (T⁻¹(α − Ṫv))_i commanded at the last step
+    /// (world frame, `[v̇; ω̇]`): what the decoupled arms do until the next command.
+    pub fn accelerations(&self) -> &[Vector6<f64>] {
+        &self.accel
+    }
+
     /// α of the last step, K blocks (absolute, then pairs).
     pub fn alpha(&self) -> &[Vector6<f64>] {
         &self.alpha

@@ -85,6 +85,9 @@ pub struct CoordinatorCore {
     trajectory: Trajectory,
     internal: InternalSchedule,
     latest: Vec<Option<ArmState>>,
+    /// Per arm, the wrench rate between its last two states (agent clock), for the
+    /// prediction.
+    wrench_rate: Vec<Vector6<f64>>,
     links: Vec<ArmLink>,
     inputs: Vec<ArmInput>,
     reference: Reference,
@@ -96,6 +99,9 @@ pub struct CoordinatorCore {
     last_step_ns: Option<u64>,
     hold: Option<Hold>,
     blend: Option<Blend>,
+    /// Since when (ns) the commands blend from those of the hold (bumpless transfer).
+    command_blend_since: Option<u64>,
+    held_commands: Vec<[f64; 6]>,
     holds: u64,
     rejected_states: u64,
 }
@@ -173,6 +179,7 @@ impl CoordinatorCore {
             trajectory,
             internal,
             latest: vec![None; k],
+            wrench_rate: vec![Vector6::zeros(); k],
             links: vec![ArmLink::new(); k],
             inputs,
             commands,
@@ -182,6 +189,8 @@ impl CoordinatorCore {
             last_step_ns: None,
             hold: None,
             blend: None,
+            command_blend_since: None,
+            held_commands: vec![[0.0; 6]; k],
             holds: 0,
             rejected_states: 0,
         })
@@ -198,6 +207,14 @@ impl CoordinatorCore {
         match r {
             Ok(()) => {
                 self.links[state.arm as usize].on_state(now_ns, state);
+                let i = state.arm as usize;
+                self.wrench_rate[i] = match &self.latest[i] {
+                    Some(prev) if state.sample_time_ns > prev.sample_time_ns => {
+                        let dt = (state.sample_time_ns - prev.sample_time_ns) as f64 * 1e-9;
+                        (Vector6::from(state.wrench) - Vector6::from(prev.wrench)) / dt
+                    }
+                    _ => Vector6::zeros(),
+                };
                 match &mut self.latest[state.arm as usize] {
                     Some(held) => held.clone_from(state),
                     slot => *slot = Some(state.clone()),
@@ -218,6 +235,7 @@ impl CoordinatorCore {
         if alive && !l.alive {
             *l = ArmLink::new();
             self.latest[arm as usize] = None;
+            self.wrench_rate[arm as usize] = Vector6::zeros();
         }
         l.alive = alive;
     }
@@ -267,15 +285,30 @@ impl CoordinatorCore {
             input.lambda = Matrix6::from_row_slice(&s.lambda);
             input.mu = Vector6::from_column_slice(&s.mu);
             input.wrench = Vector6::from_column_slice(&s.wrench);
-            if link.age_ns > t.extrapolate_after_ns {
-                // Move the old pose along its twist over its age (bounded).
+            if t.predict || link.age_ns > t.extrapolate_after_ns {
+                // Move the old pose along its twist over its age (bounded); with
+                // prediction, also along the acceleration last commanded to the arm
+                // (the decoupled model: the arm does what it was told), and the twist
+                // with it.
                 let dt = link.age_ns.min(t.max_extrapolation_ns) as f64 * 1e-9;
+                let acc = if t.predict && self.mode != CellMode::Starting {
+                    self.controller.accelerations()[i]
+                } else {
+                    Vector6::zeros()
+                };
                 let v = input.twist.fixed_rows::<3>(0).into_owned();
                 let w = input.twist.fixed_rows::<3>(3).into_owned();
+                let dv = acc.fixed_rows::<3>(0).into_owned();
+                let dw = acc.fixed_rows::<3>(3).into_owned();
                 input.pose = Isometry3::from_parts(
-                    Translation3::from(input.pose.translation.vector + v * dt),
-                    UnitQuaternion::from_scaled_axis(w * dt) * input.pose.rotation,
+                    Translation3::from(input.pose.translation.vector + (v + dv * (dt / 2.0)) * dt),
+                    UnitQuaternion::from_scaled_axis((w + dw * (dt / 2.0)) * dt)
+                        * input.pose.rotation,
                 );
+                input.twist += acc * dt;
+                if t.predict {
+                    input.wrench += self.wrench_rate[i] * dt;
+                }
             }
         }
         let dt = self.last_step_ns.map_or(0, |l| now_ns.saturating_sub(l));
@@ -306,6 +339,7 @@ impl CoordinatorCore {
             c.d = d[i].into();
             c.mode = mode;
         }
+        self.blend_commands(now_ns);
         Ok(&self.commands)
     }
 
@@ -332,6 +366,34 @@ impl CoordinatorCore {
         out
     }
 
+    /// Bumpless transfer out of a hold: the arm that came back reports a pose and a
+    /// wrench the hold had only extrapolated, and the live arms' commands would step
+    /// with that news. For `command_blend_s` the commands blend (minimum-jerk) from
+    /// the last ones of the hold to the control law's.
+    fn blend_commands(&mut self, now_ns: u64) {
+        let blend = self.config.timing.command_blend_s;
+        if self.mode == CellMode::Holding || blend <= 0.0 {
+            for (h, c) in self.held_commands.iter_mut().zip(&self.commands) {
+                *h = c.d;
+            }
+            return;
+        }
+        let Some(since) = self.command_blend_since else {
+            return;
+        };
+        let x = now_ns.saturating_sub(since) as f64 * 1e-9 / blend;
+        if x >= 1.0 {
+            self.command_blend_since = None;
+            return;
+        }
+        let s = min_jerk(x, blend).0;
+        for (c, h) in self.commands.iter_mut().zip(&self.held_commands) {
+            for (d, from) in c.d.iter_mut().zip(h) {
+                *d = from + (*d - from) * s;
+            }
+        }
+    }
+
     /// Mode changes: start, hold when an arm is stale or gone, resync when all are back.
     fn transition(&mut self, now_ns: u64, all_fresh: bool) {
         match (self.mode, all_fresh) {
@@ -355,6 +417,7 @@ impl CoordinatorCore {
             (CellMode::Holding, true) => {
                 self.mode = CellMode::Running;
                 self.hold = None;
+                self.command_blend_since = Some(now_ns);
                 self.start_blend(now_ns, self.config.timing.resync_blend_s, true);
             }
             _ => {}

@@ -24,6 +24,14 @@ pub struct TimingConfig {
     pub hold_ramp_s: f64,
     /// Time over which the reference blends back onto the task after a hold, s.
     pub resync_blend_s: f64,
+    /// After a hold, the commands blend from the hold's last ones to the control
+    /// law's over this time, s (bumpless transfer).
+    pub command_blend_s: f64,
+    /// Latency compensation: predict every state over its measured age (however
+    /// small) with the decoupled model — the pose along the twist and the commanded
+    /// end-effector acceleration a_i, the twist by a_i — rather than extrapolating
+    /// only old states along their twist.
+    pub predict: bool,
 }
 
 impl Default for TimingConfig {
@@ -34,6 +42,8 @@ impl Default for TimingConfig {
             stale_after_ns: 20_000_000,
             hold_ramp_s: 0.5,
             resync_blend_s: 0.5,
+            command_blend_s: 0.05,
+            predict: false,
         }
     }
 }

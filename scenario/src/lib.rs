@@ -5,6 +5,8 @@
 //! every arm at its grasp by inverse kinematics and validates every field; errors
 //! name the file, the field and the reason.
 
+pub mod network;
+
 use std::path::{Path, PathBuf};
 
 use arm_agent::{AgentConfig, HoldGains, TorqueConfig};
@@ -16,6 +18,8 @@ use coordinator::{
 };
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3, Vector6};
 use serde::Deserialize;
+
+pub use network::{BurstToml, LinkToml, NetworkToml, OutageToml};
 
 /// A scenario that cannot be used: `file: field `x`: reason`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -57,6 +61,8 @@ struct File {
     sensors: SensorToml,
     #[serde(default)]
     plant: PlantToml,
+    #[serde(default)]
+    network: NetworkToml,
 }
 
 fn default_control_period() -> f64 {
@@ -147,6 +153,9 @@ pub struct AgentToml {
     /// How long after a sample the agent waits for the command computed from that
     /// sample before it applies the latest valid one, s (default: 0.6 control periods).
     pub command_wait: Option<f64>,
+    /// Leaving safe mode, the torque blends from the safe torque to the commanded
+    /// one over this time, s.
+    pub resume_blend: f64,
 }
 
 impl Default for AgentToml {
@@ -160,6 +169,7 @@ impl Default for AgentToml {
             hold_damping: [100.0, 100.0, 100.0, 2.0, 2.0, 2.0],
             internal_blend: 0.3,
             command_wait: None,
+            resume_blend: 0.05,
         }
     }
 }
@@ -283,6 +293,8 @@ pub struct Scenario {
     pub sensors: SensorToml,
     /// Plant-model errors.
     pub plant: PlantToml,
+    /// The simulated network (ideal by default).
+    pub network: NetworkToml,
 }
 
 impl Scenario {
@@ -470,6 +482,9 @@ impl Scenario {
                 "hold_time and null_space_damping must be ≥ 0".into(),
             ));
         }
+        f.network
+            .check()
+            .map_err(|(field, reason)| err(Some(&field), reason))?;
         let s = &f.sensors;
         if s.force_noise
             .iter()
@@ -517,6 +532,7 @@ impl Scenario {
             internal,
             sensors: f.sensors,
             plant: f.plant,
+            network: f.network,
         })
     }
 
@@ -541,6 +557,7 @@ impl Scenario {
                 damping: a.hold_damping,
             },
             gravity: self.gravity.into(),
+            resume_blend_ns: (self.agent.resume_blend * 1e9) as u64,
         }
     }
 
@@ -550,13 +567,55 @@ impl Scenario {
             controller: self.controller.clone(),
             grasp_offsets: self.arms.iter().map(|a| a.grasp).collect(),
             dofs: self.arms.iter().map(|a| a.model.dof()).collect(),
-            command_validity_ns: (self.agent.command_validity * 1e9) as u64,
+            command_validity_ns: self.command_validity_ns(),
             deflection_correction: self
                 .deflection_correction
                 .then(|| vec![self.grasp_stiffness; self.arms.len()]),
             internal_blend_s: self.agent.internal_blend,
-            timing: TimingConfig::default(),
+            timing: self.timing(),
             hold_internal_fraction: 0.5,
+        }
+    }
+
+    /// The simulated network's worst one-way delays (up, down), ns: delay + jitter +
+    /// one period if it reorders.
+    fn worst_delays_ns(&self) -> (u64, u64) {
+        let worst = |l: &LinkToml| {
+            ((l.delay + l.jitter) * 1e9) as u64
+                + if l.reorder > 0.0 {
+                    self.control_period_ns
+                } else {
+                    0
+                }
+        };
+        (worst(&self.network.up), worst(&self.network.down))
+    }
+
+    /// A command's validity, ns: `agent.command_validity`, raised when the simulated
+    /// network's worst round trip plus two periods is longer (a deadline shorter than
+    /// the round trip refuses every command; the network map measures the control
+    /// loop, not that).
+    pub fn command_validity_ns(&self) -> u64 {
+        let (up, down) = self.worst_delays_ns();
+        ((self.agent.command_validity * 1e9) as u64).max(up + down + 2 * self.control_period_ns)
+    }
+
+    /// The coordinator's timing: the defaults, with latency compensation as the
+    /// network section asks, the prediction horizon raised to cover the simulated
+    /// network's worst delay, and the stale limit where the arm's agent must have gone
+    /// to safe mode.
+    pub fn timing(&self) -> TimingConfig {
+        let d = TimingConfig::default();
+        let (up, down) = self.worst_delays_ns();
+        TimingConfig {
+            predict: self.network.compensation,
+            max_extrapolation_ns: d.max_extrapolation_ns.max(up + self.control_period_ns),
+            // An arm is stale once its agent must have gone safe (its last command's
+            // validity and hold time are over), plus two periods.
+            stale_after_ns: self.command_validity_ns()
+                + (self.agent.hold_time * 1e9) as u64
+                + 2 * self.control_period_ns,
+            ..d
         }
     }
 

@@ -8,6 +8,7 @@ use coop_protocol::{ArmCommand, ArmState};
 use coordinator::CoordinatorCore;
 
 use crate::metrics::{Metrics, Recorder};
+use crate::network::Network;
 use crate::scenario::Scenario;
 use crate::sensors::Sensors;
 use crate::world::World;
@@ -94,10 +95,35 @@ pub struct ClosedLoop {
     pub coordinator: CoordinatorCore,
     /// Metrics and trace.
     pub recorder: Recorder,
+    /// The simulated network, when the scenario has one (else the ideal loop).
+    pub net: Option<NetLoop>,
     states: Vec<ArmState>,
     period_ns: u64,
     substeps: u64,
     t_ns: u64,
+}
+
+/// The networked loop's state: the network and what each side knows.
+#[derive(Debug, Clone)]
+pub struct NetLoop {
+    /// Links, clocks, outages.
+    pub network: Network<ArmState, ArmCommand>,
+    fresh: Vec<bool>,
+    answered: Vec<bool>,
+    applied: Vec<bool>,
+    last_step_ns: Option<u64>,
+    command_wait_ns: u64,
+    step_ns: u64,
+    inbox_states: Vec<ArmState>,
+    inbox_commands: Vec<ArmCommand>,
+    /// States the coordinator refused (duplicates, out of order).
+    pub states_refused: u64,
+    /// Commands the agents refused (duplicates, out of order, expired).
+    pub commands_refused: u64,
+    /// Agent periods whose command did not arrive within the command wait.
+    pub late_cycles: u64,
+    /// Coordinator steps taken at the deadline without every arm's fresh state.
+    pub deadline_steps: u64,
 }
 
 impl ClosedLoop {
@@ -123,7 +149,29 @@ impl ClosedLoop {
         )
         .map_err(|e| RunError::Setup(e.to_string()))?;
         let states = agents.iter().map(|a| a.state().clone()).collect();
+        let k = agents.len();
+        let net = (!scenario.network.is_ideal()).then(|| NetLoop {
+            network: Network::new(
+                &scenario.network,
+                k,
+                scenario.control_period_ns,
+                scenario.seed,
+            ),
+            fresh: vec![false; k],
+            answered: vec![false; k],
+            applied: vec![false; k],
+            last_step_ns: None,
+            command_wait_ns: scenario.command_wait_ns(),
+            step_ns: scenario.physics_step_ns,
+            inbox_states: Vec::new(),
+            inbox_commands: Vec::new(),
+            states_refused: 0,
+            commands_refused: 0,
+            late_cycles: 0,
+            deadline_steps: 0,
+        });
         Ok(Self {
+            net,
             world,
             sensors,
             agents,
@@ -141,8 +189,37 @@ impl ClosedLoop {
         self.t_ns
     }
 
+    /// The same run through the networked loop even if the network is ideal (which
+    /// must then give the ideal loop's numbers exactly).
+    pub fn force_network(&mut self, scenario: &Scenario) {
+        let k = self.agents.len();
+        self.net = Some(NetLoop {
+            network: Network::new(
+                &scenario.network,
+                k,
+                scenario.control_period_ns,
+                scenario.seed,
+            ),
+            fresh: vec![false; k],
+            answered: vec![false; k],
+            applied: vec![false; k],
+            last_step_ns: None,
+            command_wait_ns: scenario.command_wait_ns(),
+            step_ns: scenario.physics_step_ns,
+            inbox_states: Vec::new(),
+            inbox_commands: Vec::new(),
+            states_refused: 0,
+            commands_refused: 0,
+            late_cycles: 0,
+            deadline_steps: 0,
+        });
+    }
+
     /// One control period.
     pub fn cycle(&mut self, observer: &mut dyn Observer) -> Result<(), RunError> {
+        if self.net.is_some() {
+            return self.cycle_networked(observer);
+        }
         let t_ns = self.t_ns;
         let t = t_ns as f64 * 1e-9;
         self.world.refresh();
@@ -194,7 +271,124 @@ impl ClosedLoop {
             self.world.step();
             self.sensors.track(&self.world);
         }
-        if !self
+        self.check_finite(t_ns)?;
+        self.t_ns += self.period_ns;
+        Ok(())
+    }
+}
+
+impl ClosedLoop {
+    /// One control period through the simulated network, at physics-step resolution:
+    /// the agents sample at the period's start and send; states, commands and their
+    /// effects happen at the physics step at which they arrive. The coordinator steps
+    /// as soon as every arm's state is in (or 1.5 periods after its last step), and an
+    /// agent applies τ when the command for its state arrives (or its command wait
+    /// ends) — the rules of the Zenoh processes. With an ideal network every arrival
+    /// is immediate and this is the ideal loop, operation for operation.
+    fn cycle_networked(&mut self, observer: &mut dyn Observer) -> Result<(), RunError> {
+        let t0 = self.t_ns;
+        let k = self.agents.len();
+        let net = self.net.as_mut().expect("networked loop");
+        self.world.refresh();
+        for (i, agent) in self.agents.iter_mut().enumerate() {
+            let r = self.sensors.read(i, &self.world);
+            let now_i = net.network.clocks[i].at(t0);
+            let state =
+                agent
+                    .sample(now_i, &r.q, &r.qd, &r.wrench)
+                    .map_err(|e| RunError::Sample {
+                        t: t0 as f64 * 1e-9,
+                        arm: i,
+                        reason: e.to_string(),
+                    })?;
+            self.states[i].clone_from(state);
+            let cut = net.network.out(i, t0);
+            net.network.up[i].send(t0, state.clone(), cut);
+            net.answered[i] = false;
+            net.applied[i] = false;
+        }
+        for n in 0..self.substeps {
+            let tk = t0 + n * net.step_ns;
+            for i in 0..k {
+                net.inbox_states.clear();
+                net.network.up[i].deliver(tk, &mut net.inbox_states);
+                for s in &net.inbox_states {
+                    match self.coordinator.handle_state(tk, s) {
+                        Ok(()) => net.fresh[i] = true,
+                        Err(_) => net.states_refused += 1,
+                    }
+                }
+            }
+            let all_fresh = net.fresh.iter().all(|f| *f);
+            let due = net
+                .last_step_ns
+                .is_none_or(|l| tk >= l + self.period_ns * 3 / 2);
+            let mut stepped = false;
+            if all_fresh || due {
+                match self.coordinator.step(tk).map(|_| ()) {
+                    Ok(()) => {
+                        net.deadline_steps += (!all_fresh) as u64;
+                        let c = &self.coordinator;
+                        for (i, c) in c.commands().iter().zip(c.latest_states()).enumerate() {
+                            let (c, latest) = c;
+                            if latest.is_some() {
+                                let cut = net.network.out(i, tk);
+                                net.network.down[i].send(tk, c.clone(), cut);
+                            }
+                        }
+                        stepped = true;
+                    }
+                    Err(coordinator::StepError::Waiting(_)) => {}
+                    Err(e) => {
+                        return Err(RunError::Coordinator {
+                            t: tk as f64 * 1e-9,
+                            reason: e.to_string(),
+                        });
+                    }
+                }
+                net.last_step_ns = Some(tk);
+                net.fresh.iter_mut().for_each(|f| *f = false);
+            }
+            for (i, agent) in self.agents.iter_mut().enumerate() {
+                let now_i = net.network.clocks[i].at(tk);
+                net.inbox_commands.clear();
+                net.network.down[i].deliver(tk, &mut net.inbox_commands);
+                for c in &net.inbox_commands {
+                    match agent.handle_command(now_i, c) {
+                        Ok(()) => net.answered[i] |= c.state_seq == agent.state().seq,
+                        Err(_) => net.commands_refused += 1,
+                    }
+                }
+                if !net.applied[i] && (net.answered[i] || tk >= t0 + net.command_wait_ns) {
+                    net.late_cycles += (!net.answered[i]
+                        && agent.mode() == coop_protocol::AgentMode::Following)
+                        as u64;
+                    let tau = agent.torques(now_i);
+                    self.world.set_torque(i, tau);
+                    net.applied[i] = true;
+                }
+            }
+            if stepped {
+                self.recorder
+                    .observe(tk as f64 * 1e-9, &self.coordinator, &self.world);
+                observer.on_cycle(
+                    tk,
+                    &self.states,
+                    self.coordinator.commands(),
+                    &self.coordinator,
+                    &self.world,
+                );
+            }
+            self.world.step();
+            self.sensors.track(&self.world);
+        }
+        self.check_finite(t0)?;
+        self.t_ns += self.period_ns;
+        Ok(())
+    }
+
+    fn check_finite(&self, t_ns: u64) -> Result<(), RunError> {
+        let finite = self
             .world
             .object
             .pose
@@ -202,16 +396,18 @@ impl ClosedLoop {
             .vector
             .iter()
             .all(|v| v.is_finite())
-            || self
+            && self
                 .world
                 .arms
                 .iter()
-                .any(|a| a.q.iter().any(|v| !v.is_finite()))
-        {
-            return Err(RunError::Diverged { t });
+                .all(|a| a.q.iter().all(|v| v.is_finite()));
+        if finite {
+            Ok(())
+        } else {
+            Err(RunError::Diverged {
+                t: t_ns as f64 * 1e-9,
+            })
         }
-        self.t_ns += self.period_ns;
-        Ok(())
     }
 }
 

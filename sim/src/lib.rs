@@ -17,6 +17,7 @@ pub mod cli;
 pub mod closed_loop;
 pub mod launch;
 pub mod metrics;
+pub mod network;
 pub mod record;
 pub mod report;
 pub mod sensors;

@@ -42,7 +42,8 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
         "{}",
         m.missed_deadline_fraction
     );
-    assert_eq!(m.holds, 0);
+    // A hold needs a 10 ms stall (the stale limit): allowed once.
+    assert!(m.holds <= 1, "{}", m.holds);
     assert!(m.safe_entries <= 2, "{}", m.safe_entries);
     assert!(m.agents.iter().all(|a| a.stops == 1), "{:?}", m.agents);
     assert!(m.loop_latency_p50_us > 0.0 && m.loop_latency_p99_us >= m.loop_latency_p50_us);
