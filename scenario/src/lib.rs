@@ -606,7 +606,7 @@ impl Scenario {
     /// to safe mode.
     pub fn timing(&self) -> TimingConfig {
         let d = TimingConfig::default();
-        let (up, down) = self.worst_delays_ns();
+        let (up, _) = self.worst_delays_ns();
         TimingConfig {
             predict: self.network.compensation,
             max_extrapolation_ns: d.max_extrapolation_ns.max(up + self.control_period_ns),
