@@ -56,8 +56,16 @@ pub fn run_command(
     out: Option<PathBuf>,
     record: bool,
     duration: Option<f64>,
+    network: &crate::network_args::NetworkArgs,
 ) -> anyhow::Result<()> {
     let mut scenario = Scenario::load(path)?;
+    network.apply(&mut scenario.network);
+    scenario.network.check().map_err(|(field, reason)| {
+        anyhow::anyhow!(
+            "--{}: {reason}",
+            field.replace("network.up.", "").replace("network.", "")
+        )
+    })?;
     if let Some(d) = duration {
         if !(d.is_finite() && d > scenario.settle_time) {
             anyhow::bail!(
@@ -119,6 +127,28 @@ pub fn run_command(
     crate::report::write_png(&out.join("report.png"), &scenario, &cl.recorder.trace)
         .context("writing report.png")?;
     print_summary(&scenario, &metrics, &out, record);
+    if let Some(n) = &cl.net {
+        let (mut sent, mut lost, mut outage) = (0, 0, 0);
+        for c in n
+            .network
+            .up
+            .iter()
+            .map(|l| l.counts)
+            .chain(n.network.down.iter().map(|l| l.counts))
+        {
+            sent += c.sent;
+            lost += c.lost;
+            outage += c.outage;
+        }
+        println!(
+            "  network: {sent} messages, {lost} lost, {outage} in outages; {} late agent cycles, {} coordinator steps at the deadline, {} states and {} commands refused, {} holds",
+            n.late_cycles,
+            n.deadline_steps,
+            n.states_refused,
+            n.commands_refused,
+            cl.coordinator.holds()
+        );
+    }
     Ok(())
 }
 

@@ -18,9 +18,11 @@ pub mod closed_loop;
 pub mod launch;
 pub mod metrics;
 pub mod network;
+pub mod network_args;
 pub mod record;
 pub mod report;
 pub mod sensors;
+pub mod sweep;
 pub mod world;
 pub mod world_node;
 

@@ -36,6 +36,31 @@ enum Command {
         /// Override the scenario's duration, s.
         #[arg(long)]
         duration: Option<f64>,
+        /// The simulated network (on top of the scenario's `[network]`).
+        #[command(flatten)]
+        network: sim::network_args::NetworkArgs,
+    },
+    /// The robustness map: run a grid of one-way delays × losses through the
+    /// simulated network, with and without latency compensation; write sweep.csv,
+    /// sweep.md and sweep.png.
+    Sweep {
+        /// Scenario file.
+        scenario: PathBuf,
+        /// One-way delays, ms.
+        #[arg(long, value_delimiter = ',', default_value = "0,1,2,5,10")]
+        delay: Vec<f64>,
+        /// Losses, %.
+        #[arg(long, value_delimiter = ',', default_value = "0,1,5,20")]
+        loss: Vec<f64>,
+        /// Jitter, ms.
+        #[arg(long, default_value_t = 0.0)]
+        jitter: f64,
+        /// Override the scenario's duration, s.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Output folder (default runs/NAME-sweep).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Start the world, one agent per arm and the coordinator as separate processes
     /// over Zenoh on loopback, in real time; write metrics, record and report.
@@ -137,6 +162,51 @@ fn world(
     Ok(())
 }
 
+fn sweep(
+    path: &std::path::Path,
+    delays_ms: Vec<f64>,
+    losses_pct: Vec<f64>,
+    jitter_ms: f64,
+    duration: Option<f64>,
+    out: Option<PathBuf>,
+) -> anyhow::Result<()> {
+    let mut s = sim::Scenario::load(path)?;
+    if let Some(d) = duration {
+        s.duration = d;
+    }
+    if let Some(v) = delays_ms
+        .iter()
+        .find(|v| !(v.is_finite() && (0.0..10_000.0).contains(*v)))
+    {
+        anyhow::bail!("--delay {v}: must be milliseconds in [0, 10000)");
+    }
+    if let Some(v) = losses_pct.iter().find(|v| !(0.0..=100.0).contains(*v)) {
+        anyhow::bail!("--loss {v}: must be a percentage in [0, 100]");
+    }
+    if !(jitter_ms.is_finite() && jitter_ms >= 0.0) {
+        anyhow::bail!("--jitter {jitter_ms}: must be milliseconds ≥ 0");
+    }
+    let o = sim::sweep::SweepOptions {
+        delays_ms,
+        losses_pct,
+        jitter_ms,
+        threads: std::thread::available_parallelism().map_or(2, |n| n.get()),
+    };
+    let started = std::time::Instant::now();
+    let cells = sim::sweep::run_grid(&s, &o);
+    let out = out.unwrap_or_else(|| sim::sweep::default_out(&s));
+    sim::sweep::write(&out, &s, &o, &cells)?;
+    let unstable = cells.iter().filter(|c| !c.stable()).count();
+    println!(
+        "{}: {} runs in {:.1} s, {unstable} unstable; wrote {}/sweep.csv, sweep.md, sweep.png",
+        s.name,
+        cells.len(),
+        started.elapsed().as_secs_f64(),
+        out.display()
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -184,7 +254,16 @@ fn main() -> ExitCode {
             out,
             no_record,
             duration,
-        } => sim::cli::run_command(&scenario, out, !no_record, duration),
+            network,
+        } => sim::cli::run_command(&scenario, out, !no_record, duration, &network),
+        Command::Sweep {
+            scenario,
+            delay,
+            loss,
+            jitter,
+            duration,
+            out,
+        } => sweep(&scenario, delay, loss, jitter, duration, out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

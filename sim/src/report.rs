@@ -17,7 +17,8 @@ const FONT_PATHS: [&str; 3] = [
     "/usr/share/fonts/TTF/DejaVuSans.ttf",
 ];
 
-fn register_font() -> anyhow::Result<()> {
+/// Registers DejaVu Sans as plotters' sans-serif (once per process).
+pub(crate) fn register_font() -> anyhow::Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         FONT_PATHS.iter().any(|p| match std::fs::read(p) {
