@@ -187,13 +187,7 @@ fn markdown(scenario: &Scenario, o: &SweepOptions, cells: &[Cell]) -> String {
         UNSTABLE_FORCE_N,
         UNSTABLE_POSITION_M * 1e3
     );
-    let metric_tables: [(&str, fn(&Metrics) -> f64); 2] = [
-        ("absolute position RMS, mm", |m| {
-            m.absolute_position_rms_m * 1e3
-        }),
-        ("internal force RMS, N", |m| m.internal_force_rms_n),
-    ];
-    for (title, f) in metric_tables {
+    for (title, f) in METRICS {
         let _ = write!(s, "\n## {title}\n\n| delay \\ loss |");
         for l in &o.losses_pct {
             let _ = write!(s, " {l} % |");
@@ -260,14 +254,8 @@ fn heat_maps(
         ("sans-serif", 24),
     )?;
     let panels = root.split_evenly((2, 2));
-    let metric: [(&str, fn(&Metrics) -> f64); 2] = [
-        ("absolute position RMS [mm]", |m| {
-            m.absolute_position_rms_m * 1e3
-        }),
-        ("internal force RMS [N]", |m| m.internal_force_rms_n),
-    ];
     for (p, panel) in panels.iter().enumerate() {
-        let (name, f) = metric[p / 2];
+        let (name, f) = METRICS[p / 2];
         let comp = p % 2 == 1;
         let values: Vec<f64> = cells
             .iter()
