@@ -70,6 +70,8 @@ pub struct AgentSummary {
     pub loop_latency: LatencySummary,
     /// Largest |τ|/limit over joints and the run.
     pub peak_torque_ratio: f64,
+    /// The mode the agent ended in.
+    pub final_mode: AgentMode,
 }
 
 /// Runs one agent until its duration ends or it is asked to stop.
@@ -122,6 +124,7 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         traffic: TrafficCounters::default(),
         loop_latency: latency.summary(),
         peak_torque_ratio: 0.0,
+        final_mode: AgentMode::Idle,
     };
     eprintln!(
         "arm-agent {}: {} on {}",
@@ -225,6 +228,7 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         mode = now_mode;
     }
     summary.commands_refused = core.rejected_commands();
+    summary.final_mode = core.mode();
     summary.traffic = TrafficCounters {
         refused: refused_decoding,
         dropped_in: faults.counts.dropped_in,

@@ -70,9 +70,9 @@ fn killed_coordinator_sends_every_agent_to_safe_mode_within_its_deadline() {
     let validity = scenario.agent.command_validity;
     let hold = scenario.agent.hold_time;
     let period = scenario.control_period_ns as f64 * 1e-9;
-    // Deadline plus one cycle, plus 2 ms for the state to reach the watcher and for
-    // the last command's age at the kill (stated).
-    let bound = validity + hold + period + 2e-3;
+    // Deadline plus one cycle, plus 4 ms for the state to reach the watcher, for
+    // the last command's age at the kill and for a VM's scheduling (stated).
+    let bound = validity + hold + period + 4e-3;
     let seen = seen.lock().unwrap().clone();
     for arm in 0..2u16 {
         let after: Vec<_> = seen

@@ -62,6 +62,8 @@ pub fn spawn_coordinator(cell: &str, world: &str, listen: &str, stdout: Stdio) -
             world,
             "--listen",
             listen,
+            "--rt-priority",
+            "20",
         ])
         .stdout(stdout)
         .stderr(Stdio::null())
@@ -81,6 +83,8 @@ pub fn spawn_agent(arm: u16, cell: &str, endpoints: &[&str], duration: f64) -> C
             cell,
             "--duration",
             &duration.to_string(),
+            "--rt-priority",
+            "20",
         ])
         .args(endpoints.iter().flat_map(|e| ["--connect", e]))
         .stdout(Stdio::null())

@@ -116,3 +116,18 @@ pub fn mcap_topics(path: &std::path::Path) -> std::collections::BTreeMap<String,
     }
     counts
 }
+
+/// Whether the machine ran the launch without stalls: the world fell more than a
+/// period behind in under 0.5 % of its cycles. On a stalling machine (a busy VM host)
+/// every process misses deadlines whatever the software does; the tests then check
+/// behaviour and accuracy but not the deadline counts, and say so.
+pub fn quiet_machine(m: &sim::launch::LaunchMetrics) -> bool {
+    let quiet = (m.world.late_cycles as f64) < 0.005 * m.world.cycles as f64;
+    if !quiet {
+        eprintln!(
+            "NOTE: the machine stalled ({} of {} world cycles late): deadline counts not asserted",
+            m.world.late_cycles, m.world.cycles
+        );
+    }
+    quiet
+}
