@@ -82,6 +82,9 @@ pub enum CommandRejected {
         /// How late it arrived.
         late_ns: u64,
     },
+    /// The emergency stop is engaged: no command is applied until it is released.
+    #[error("emergency stop engaged")]
+    EmergencyStop,
     /// In safe mode, only a command computed after the coordinator saw `Safe` counts.
     #[error("safe mode: command answers state {got}, safe mode was reported from state {since}")]
     NotAcknowledgingSafe {
@@ -112,6 +115,7 @@ pub struct AgentCore {
     stops: u64,
     resume_from: Vec<f64>,
     resume_since: Option<u64>,
+    estopped: bool,
 }
 
 fn row_major_into(out: &mut [f64], rows: usize, cols: usize, at: impl Fn(usize, usize) -> f64) {
@@ -168,6 +172,7 @@ impl AgentCore {
             stops: 0,
             resume_from: vec![0.0; n],
             resume_since: None,
+            estopped: false,
         })
     }
 
@@ -299,7 +304,28 @@ impl AgentCore {
         result
     }
 
+    /// Engages (true) or releases (false) the emergency stop. Engaged: safe mode at
+    /// once, holding the pose and the carried wrench, and every command refused.
+    /// Released: still safe, until a command answers a state that reported it.
+    pub fn emergency_stop(&mut self, engaged: bool) {
+        if engaged && self.mode != AgentMode::Safe {
+            self.hold_anchor = Some((*self.dynamics.tip_pose(), self.wrench));
+            self.safe_since_seq = None;
+            self.command = None;
+            self.mode = AgentMode::Safe;
+        }
+        self.estopped = engaged;
+    }
+
+    /// Whether the emergency stop is engaged.
+    pub fn emergency_stopped(&self) -> bool {
+        self.estopped
+    }
+
     fn check_command(&self, now_ns: u64, cmd: &ArmCommand) -> Result<(), CommandRejected> {
+        if self.estopped {
+            return Err(CommandRejected::EmergencyStop);
+        }
         cmd.validate()?;
         if cmd.arm != self.config.arm {
             return Err(CommandRejected::WrongArm {

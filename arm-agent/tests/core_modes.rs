@@ -150,6 +150,31 @@ fn a_stop_command_means_safe_mode_at_once_and_resume_needs_a_fresh_answer() {
 }
 
 #[test]
+fn the_emergency_stop_latches_safe_mode_until_released_and_acknowledged() {
+    let mut a = agent();
+    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
+    a.torques(0);
+    a.emergency_stop(true);
+    assert_eq!(a.mode(), AgentMode::Safe);
+    // While engaged, even a command answering a Safe state is refused.
+    a.sample(MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    assert_eq!(
+        a.handle_command(MS, &command(2, 2, MS, 3 * MS)),
+        Err(CommandRejected::EmergencyStop)
+    );
+    assert_eq!(a.mode(), AgentMode::Safe);
+    let tau = a.torques(MS).to_vec();
+    assert!(tau.iter().all(|t| t.is_finite()));
+    // Released: resume only on the coordinator's word, as after any safe mode.
+    a.emergency_stop(false);
+    a.sample(2 * MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    a.handle_command(2 * MS, &command(3, 3, 2 * MS, 3 * MS))
+        .unwrap();
+    assert_eq!(a.mode(), AgentMode::Following);
+}
+
+#[test]
 fn bad_commands_are_refused_and_counted() {
     let mut a = agent();
     a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();

@@ -278,7 +278,11 @@ impl CoordinatorCore {
             }
             let link = &mut self.links[i];
             link.age_ns = link.age_at(now_ns);
-            all_fresh &= link.alive && link.age_ns <= t.stale_after_ns;
+            // An arm in its local safe mode (deadline passed, or an emergency stop) is
+            // not following: the cell holds until it follows again.
+            all_fresh &= link.alive
+                && link.age_ns <= t.stale_after_ns
+                && s.mode != coop_protocol::AgentMode::Safe;
             let input = &mut self.inputs[i];
             input.pose = pose_of(s);
             input.twist = Vector6::from_column_slice(&s.twist);

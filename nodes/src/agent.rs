@@ -72,6 +72,8 @@ pub struct AgentSummary {
     pub peak_torque_ratio: f64,
     /// The mode the agent ended in.
     pub final_mode: AgentMode,
+    /// Emergency stops obeyed.
+    pub estops: u64,
 }
 
 /// Runs one agent until its duration ends or it is asked to stop.
@@ -106,6 +108,10 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         .declare_subscriber(keys.command(args.arm))
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let estop = session
+        .declare_subscriber(keys.estop())
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let (sensor_key, torque_key) = (keys.sim_sensors(args.arm), keys.sim_torque(args.arm));
     let mut driver = SimDriver::new(&session, args.arm, &sensor_key, &torque_key)?;
     let wait = Duration::from_nanos(scenario.command_wait_ns());
@@ -125,6 +131,7 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         loop_latency: latency.summary(),
         peak_torque_ratio: 0.0,
         final_mode: AgentMode::Idle,
+        estops: 0,
     };
     eprintln!(
         "arm-agent {}: {} on {}",
@@ -204,6 +211,26 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
                 }
             }
         }
+        // The emergency stop is checked every cycle, last thing before τ.
+        while let Ok(Some(sample)) = estop.try_recv() {
+            match coop_protocol::wire::decode_any::<coop_protocol::EmergencyStop>(
+                &sample.payload().to_bytes(),
+            ) {
+                Ok(e) if e.version == coop_protocol::PROTOCOL_VERSION => {
+                    if e.engaged != core.emergency_stopped() {
+                        eprintln!(
+                            "arm-agent {}: emergency stop {} by {:?}",
+                            args.arm,
+                            if e.engaged { "engaged" } else { "released" },
+                            e.operator
+                        );
+                    }
+                    summary.estops += (e.engaged && !core.emergency_stopped()) as u64;
+                    core.emergency_stop(e.engaged);
+                }
+                _ => refused_decoding += 1,
+            }
+        }
         let tau = core.torques(clock::now_ns()).to_vec();
         driver.apply(&tau)?;
         summary.cycles += 1;
@@ -213,7 +240,8 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
             (mode == AgentMode::Following && now_mode == AgentMode::HoldingLast) as u64;
         summary.safe_entries += (mode != AgentMode::Safe
             && now_mode == AgentMode::Safe
-            && core.stops() == summary.stops) as u64;
+            && core.stops() == summary.stops
+            && !core.emergency_stopped()) as u64;
         summary.stops = core.stops();
         summary.peak_torque_ratio = summary.peak_torque_ratio.max(core.saturation().peak_ratio);
         if now_mode != mode {

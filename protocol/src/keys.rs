@@ -92,6 +92,10 @@ impl CellKeys {
     pub fn all_sim_torques(&self) -> String {
         format!("{}/sim/arm/*/torque", self.base)
     }
+    /// The cell's emergency stop ([`crate::EmergencyStop`]).
+    pub fn estop(&self) -> String {
+        format!("{}/estop", self.base)
+    }
     /// Where the simulated world publishes its ground truth (for recorders and tests).
     pub fn sim_truth(&self) -> String {
         format!("{}/sim/truth", self.base)

@@ -214,6 +214,22 @@ pub struct CoordinatorStatus {
     pub traffic: TrafficCounters,
 }
 
+/// Operator → every agent of a cell, on `<prefix>/<cell>/estop`: the emergency stop.
+/// Engaged, every agent goes to its local safe mode at once and refuses every command
+/// until an operator releases it; released, the agents resume as after any safe mode
+/// (on a command that answers a state reporting `safe`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct EmergencyStop {
+    /// [`PROTOCOL_VERSION`].
+    pub version: u16,
+    /// true: stop; false: release.
+    pub engaged: bool,
+    /// Who (free text, for the record).
+    pub operator: String,
+    /// Sender's clock, ns.
+    pub time_ns: u64,
+}
+
 /// Counters of a process's control traffic: messages refused (malformed, out of
 /// order, unknown arm) and messages dropped by injected faults or a scheduled outage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]

@@ -35,8 +35,8 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
     assert!(m.run.peak_torque_ratio < 1.0);
     // Stated small fraction, on a machine that does not stall: at most 5 % of agent
     // cycles without the command of their own state in time (measured 0.3–3 % on a
-    // 2-core machine), at most one hold (a 10 ms stall) and two safe-mode entries (an
-    // 8 ms stall each; seen in about one run in five); at the end every agent obeyed
+    // 2-core machine), at most two safe-mode entries (an
+    // 8 ms stall each; seen in about one run in five) and a hold for each; at the end every agent obeyed
     // the coordinator's stop. On any machine: every agent ends in safe mode.
     if common::quiet_machine(&m) {
         assert!(
@@ -44,7 +44,7 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
             "{}",
             m.missed_deadline_fraction
         );
-        assert!(m.holds <= 1, "{}", m.holds);
+        assert!(m.holds <= 2, "{}", m.holds);
         assert!(m.safe_entries <= 2, "{}", m.safe_entries);
         assert!(m.agents.iter().all(|a| a.stops == 1), "{:?}", m.agents);
     }
