@@ -76,6 +76,29 @@ pub struct AgentSummary {
     pub estops: u64,
 }
 
+/// A second agent for an arm that already has one is refused, and the first keeps
+/// control: before declaring its token, an agent asks whether the arm's token is
+/// alive (for up to a second, while its connections come up).
+fn refuse_if_taken(session: &zenoh::Session, key: &str, arm: u16) -> anyhow::Result<()> {
+    let until = Instant::now() + Duration::from_millis(1000);
+    while Instant::now() < until {
+        let replies = session
+            .liveliness()
+            .get(key)
+            .timeout(Duration::from_millis(200))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        while let Ok(reply) = replies.recv() {
+            if reply.result().is_ok() {
+                anyhow::bail!(
+                    "arm {arm} already has an agent ({key} is alive): refusing to start; the running one keeps control"
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Runs one agent until its duration ends or it is asked to stop.
 pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
     shutdown::install();
@@ -97,6 +120,7 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         .zenoh
         .or_local_defaults(&[], &[coop_link::LOCAL_WORLD, coop_link::LOCAL_COORDINATOR])
         .open()?;
+    refuse_if_taken(&session, &keys.agent_alive(args.arm), args.arm)?;
     let _alive = session
         .liveliness()
         .declare_token(keys.agent_alive(args.arm))
