@@ -228,3 +228,29 @@ fn bad_commands_are_refused_and_counted() {
     );
     assert!(a.last_torques().iter().all(|t| t.is_finite()));
 }
+
+/// Every component of d, and the deadline arithmetic's inputs, set to NaN, +∞ or −∞:
+/// refused and counted; the torques stay those of the last good command, finite.
+#[test]
+fn a_non_finite_command_is_refused_and_never_reaches_a_torque() {
+    let mut a = agent();
+    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
+    let good = a.torques(0).to_vec();
+    let mut seq = 2;
+    for i in 0..6 {
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let mut c = command(seq, 1, 0, 3 * MS);
+            seq += 1;
+            c.d[i] = bad;
+            assert!(matches!(
+                a.handle_command(MS / 10, &c),
+                Err(CommandRejected::Malformed(_))
+            ));
+            let tau = a.torques(MS / 10).to_vec();
+            assert!(tau.iter().all(|t| t.is_finite()));
+            assert_eq!(tau, good, "the last good command still rules");
+        }
+    }
+    assert_eq!(a.rejected_commands(), 18);
+}

@@ -119,3 +119,51 @@ fn bad_states_are_refused_counted_and_do_not_replace_good_ones() {
     c.handle_state(0, &singular).unwrap();
     assert_eq!(c.step(0).unwrap_err(), StepError::Singular(1));
 }
+
+/// Every float of a state, set to NaN, +∞ or −∞ in turn: refused with the field named,
+/// counted, and the commands keep coming from the last good data, finite.
+#[test]
+fn a_non_finite_number_in_any_field_is_refused_and_never_reaches_a_command() {
+    let mut c = core();
+    c.handle_state(0, &state(0, 1, 0, -0.2)).unwrap();
+    c.handle_state(0, &state(1, 1, 0, 0.2)).unwrap();
+    c.step(0).unwrap();
+    let good = state(0, 1, 0, -0.2);
+    type Field = (&'static str, fn(&mut ArmState) -> &mut [f64]);
+    let fields: [Field; 9] = [
+        ("q", |s| &mut s.q[..]),
+        ("qd", |s| &mut s.qd[..]),
+        ("pose", |s| &mut s.pose.position[..]),
+        ("pose", |s| &mut s.pose.orientation[..]),
+        ("twist", |s| &mut s.twist[..]),
+        ("jacobian", |s| &mut s.jacobian[..]),
+        ("lambda", |s| &mut s.lambda[..]),
+        ("mu", |s| &mut s.mu[..]),
+        ("wrench", |s| &mut s.wrench[..]),
+    ];
+    let mut seq = 2;
+    let mut tried = 0u64;
+    for (name, field) in fields {
+        let n = field(&mut good.clone()).len();
+        for i in 0..n {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut s = good.clone();
+                s.seq = seq;
+                seq += 1;
+                field(&mut s)[i] = bad;
+                match c.handle_state(1_000, &s) {
+                    Err(StateRejected::Malformed { arm: 0, error }) => {
+                        let text = error.to_string();
+                        assert!(text.contains(name), "{name}[{i}] = {bad}: {text}");
+                    }
+                    other => panic!("{name}[{i}] = {bad}: {other:?}"),
+                }
+                tried += 1;
+                let cmds = c.step(1_000).unwrap();
+                assert!(cmds.iter().all(|m| m.d.iter().all(|x| x.is_finite())));
+            }
+        }
+    }
+    assert_eq!(c.rejected_states(), tried);
+    assert!(tried > 200, "{tried}");
+}
