@@ -88,6 +88,8 @@ pub struct CoordinatorCore {
     /// Per arm, the wrench rate between its last two states (agent clock), for the
     /// prediction.
     wrench_rate: Vec<Vector6<f64>>,
+    /// Per arm, since when (coordinator clock) its states report safe mode.
+    safe_since: Vec<Option<u64>>,
     links: Vec<ArmLink>,
     inputs: Vec<ArmInput>,
     reference: Reference,
@@ -180,6 +182,7 @@ impl CoordinatorCore {
             internal,
             latest: vec![None; k],
             wrench_rate: vec![Vector6::zeros(); k],
+            safe_since: vec![None; k],
             links: vec![ArmLink::new(); k],
             inputs,
             commands,
@@ -208,6 +211,11 @@ impl CoordinatorCore {
             Ok(()) => {
                 self.links[state.arm as usize].on_state(now_ns, state);
                 let i = state.arm as usize;
+                self.safe_since[i] = match (state.mode, self.safe_since[i]) {
+                    (coop_protocol::AgentMode::Safe, None) => Some(now_ns),
+                    (coop_protocol::AgentMode::Safe, since) => since,
+                    _ => None,
+                };
                 self.wrench_rate[i] = match &self.latest[i] {
                     Some(prev) if state.sample_time_ns > prev.sample_time_ns => {
                         let dt = (state.sample_time_ns - prev.sample_time_ns) as f64 * 1e-9;
@@ -236,6 +244,7 @@ impl CoordinatorCore {
             *l = ArmLink::new();
             self.latest[arm as usize] = None;
             self.wrench_rate[arm as usize] = Vector6::zeros();
+            self.safe_since[arm as usize] = None;
         }
         l.alive = alive;
     }
@@ -278,11 +287,13 @@ impl CoordinatorCore {
             }
             let link = &mut self.links[i];
             link.age_ns = link.age_at(now_ns);
-            // An arm in its local safe mode (deadline passed, or an emergency stop) is
-            // not following: the cell holds until it follows again.
-            all_fresh &= link.alive
-                && link.age_ns <= t.stale_after_ns
-                && s.mode != coop_protocol::AgentMode::Safe;
+            // An arm that stays in its local safe mode (an emergency stop, or commands
+            // that keep failing to arrive) longer than the stale limit is not
+            // following: the cell holds until it follows again. A blip of safe mode
+            // that the next command ends does not stop the cell.
+            let safe_too_long = self.safe_since[i]
+                .is_some_and(|since| now_ns.saturating_sub(since) > t.stale_after_ns);
+            all_fresh &= link.alive && link.age_ns <= t.stale_after_ns && !safe_too_long;
             let input = &mut self.inputs[i];
             input.pose = pose_of(s);
             input.twist = Vector6::from_column_slice(&s.twist);

@@ -80,12 +80,13 @@ pub struct AgentSummary {
 /// control: before declaring its token, an agent asks whether the arm's token is
 /// alive (for up to a second, while its connections come up).
 fn refuse_if_taken(session: &zenoh::Session, key: &str, arm: u16) -> anyhow::Result<()> {
-    let until = Instant::now() + Duration::from_millis(1000);
-    while Instant::now() < until {
+    // A few queries a quarter second apart: a query with nobody to answer ends at
+    // once, so asking in a loop would spin (and Zenoh keeps what each query cost).
+    for _ in 0..4 {
         let replies = session
             .liveliness()
             .get(key)
-            .timeout(Duration::from_millis(200))
+            .timeout(Duration::from_millis(250))
             .wait()
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         while let Ok(reply) = replies.recv() {
@@ -95,6 +96,7 @@ fn refuse_if_taken(session: &zenoh::Session, key: &str, arm: u16) -> anyhow::Res
                 );
             }
         }
+        std::thread::sleep(Duration::from_millis(250));
     }
     Ok(())
 }

@@ -9,7 +9,21 @@ fn ten_percent_loss_each_way_on_every_process_stays_stable_and_is_counted() {
     let m = common::launch(
         "two-arm-carry",
         &out,
-        &["--no-record", "--drop-out", "0.1", "--drop-in", "0.1"],
+        &[
+            "--no-record",
+            "--drop-out",
+            "0.1",
+            "--drop-in",
+            "0.1",
+            "--duration",
+            "5",
+        ],
+    );
+    // --duration reaches every process: the task ran 5 s, not the scenario's 6.
+    assert!(
+        (m.run.sim_time_s - 5.0).abs() < 0.01,
+        "{}",
+        m.run.sim_time_s
     );
     // Measured: position RMS 0.03 mm, internal force RMS 0.2 N (max 1.2 N). Bounds
     // with margin, and the same task bounds as the clean run.

@@ -223,6 +223,8 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         l.clone(),
         "--summary".into(),
         summary_of("coordinator").display().to_string(),
+        "--duration".into(),
+        scenario.duration.to_string(),
     ]);
     let coordinator_record = out.join("coordinator.mcap");
     if options.record {

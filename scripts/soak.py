@@ -1,0 +1,101 @@
+#!/usr/bin/env python3
+"""Bounded soak of a launched cell (outside CI): `sim launch` of four-arm-carry for
+10 minutes at 1 kHz with 5 % loss each way on every process, sampling every
+process's resident memory every 10 s and the coordinator-measured round trips from
+the live status line every second. Prints a table and writes soak.json next to the
+run; the numbers go into docs/reliability.md.
+
+    cargo build --release -p sim
+    python3 scripts/soak.py [--minutes 10] [--scenario config/scenarios/four-arm-carry.toml]
+"""
+import argparse
+import json
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ap = argparse.ArgumentParser()
+ap.add_argument("--minutes", type=float, default=10.0)
+ap.add_argument("--scenario", default="config/scenarios/four-arm-carry.toml")
+ap.add_argument("--loss", default="0.05")
+ap.add_argument("--out", default="runs/soak")
+a = ap.parse_args()
+
+out = Path(a.out)
+out.mkdir(parents=True, exist_ok=True)
+duration = a.minutes * 60
+cmd = [
+    "target/release/sim", "launch", a.scenario, "--no-record", "--out", str(out),
+    "--duration", str(duration), "--drop-out", a.loss, "--drop-in", a.loss,
+]
+launch = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+rss = {}      # name -> [(t, kB)]
+rtt = []      # (t, worst rtt µs)
+t0 = time.time()
+last_mem = 0.0
+
+
+def sample_memory(t):
+    ps = subprocess.run(["ps", "-eo", "pid,rss,args"], capture_output=True, text=True).stdout
+    for line in ps.splitlines()[1:]:
+        parts = line.split(None, 2)
+        if len(parts) < 3 or str(out) not in parts[2]:
+            continue
+        args = parts[2].split()
+        if "launch" in args:
+            name = "launcher"
+        elif "world" in args:
+            name = "world"
+        elif "coordinator" in args:
+            name = "coordinator"
+        elif "agent" in args:
+            name = "agent-" + args[args.index("--arm") + 1]
+        else:
+            continue
+        rss.setdefault(name, []).append((t, int(parts[1])))
+
+
+for line in launch.stderr:
+    t = time.time() - t0
+    m = re.search(r"rtt \[([0-9 ]+)\] µs", line)
+    if m:
+        rtt.append((t, max(int(x) for x in m.group(1).split())))
+    if t - last_mem >= 10.0:
+        last_mem = t
+        sample_memory(t)
+launch.wait()
+summary = launch.stdout.read()
+metrics = json.loads((out / "metrics.json").read_text())
+
+
+def mean(xs):
+    return sum(xs) / max(len(xs), 1)
+
+
+first = [v for t, v in rtt if t < 60 + 2]
+last = [v for t, v in rtt if t > duration - 60]
+report = {
+    "minutes": a.minutes,
+    "scenario": a.scenario,
+    "loss_each_way": float(a.loss),
+    "memory_kb": {
+        n: {"first": s[0][1], "max": max(k for _, k in s), "last": s[-1][1]}
+        for n, s in sorted(rss.items()) if s
+    },
+    "rtt_first_minute_mean_us": mean(first),
+    "rtt_last_minute_mean_us": mean(last),
+    "loop_latency_p50_us": metrics["loop_latency_p50_us"],
+    "loop_latency_p99_us": metrics["loop_latency_p99_us"],
+    "missed_deadline_fraction": metrics["missed_deadline_fraction"],
+    "holds": metrics["holds"],
+    "safe_entries": metrics["safe_entries"],
+    "world_late_cycles": metrics["world"]["late_cycles"],
+    "internal_force_rms_n": metrics["internal_force_rms_n"],
+    "absolute_position_rms_m": metrics["absolute_position_rms_m"],
+}
+(out / "soak.json").write_text(json.dumps(report, indent=2) + "\n")
+print(summary)
+print(json.dumps(report, indent=2))
+sys.exit(launch.returncode)
