@@ -287,13 +287,12 @@ impl CoordinatorCore {
             }
             let link = &mut self.links[i];
             link.age_ns = link.age_at(now_ns);
-            // An arm that stays in its local safe mode (an emergency stop, or commands
-            // that keep failing to arrive) longer than the stale limit is not
-            // following: the cell holds until it follows again. A blip of safe mode
-            // that the next command ends does not stop the cell.
-            let safe_too_long = self.safe_since[i]
-                .is_some_and(|since| now_ns.saturating_sub(since) > t.stale_after_ns);
-            all_fresh &= link.alive && link.age_ns <= t.stale_after_ns && !safe_too_long;
+            // An arm in its local safe mode (deadline passed, or an emergency stop)
+            // holds its pose: if the others went on with the task they would fight it
+            // (a soak without this rule crushed the object with 1 kN). The cell holds
+            // until it follows again.
+            all_fresh &=
+                link.alive && link.age_ns <= t.stale_after_ns && self.safe_since[i].is_none();
             let input = &mut self.inputs[i];
             input.pose = pose_of(s);
             input.twist = Vector6::from_column_slice(&s.twist);

@@ -25,8 +25,8 @@ fn ten_percent_loss_each_way_on_every_process_stays_stable_and_is_counted() {
         "{}",
         m.run.sim_time_s
     );
-    // Measured: position RMS 0.03 mm, internal force RMS 0.2 N (max 1.2 N). Bounds
-    // with margin, and the same task bounds as the clean run.
+    // Measured: position RMS 0.03–0.12 mm, internal force RMS 0.2–0.5 N. Bounds with
+    // margin, and the same task bounds as the clean run.
     assert!(
         m.run.absolute_position_rms_m < 1e-3,
         "{}",
@@ -37,8 +37,10 @@ fn ten_percent_loss_each_way_on_every_process_stays_stable_and_is_counted() {
         "{}",
         m.run.internal_force_rms_n
     );
+    // Max: each safe-mode blip holds the cell, and the hold and resync transients
+    // reach about 13 N (measured 4–13 N).
     assert!(
-        m.run.internal_force_max_n < 10.0,
+        m.run.internal_force_max_n < 25.0,
         "{}",
         m.run.internal_force_max_n
     );
