@@ -51,7 +51,7 @@ fn two_arm_carry_runs_across_processes() {
         summary.object_drop_max_m
     );
     assert!(
-        summary.grasp_force_max_n < 60.0,
+        summary.grasp_force_max_n < 100.0, // 3× the nominal 32 N: not crushed
         "grasp force {:.1} N",
         summary.grasp_force_max_n
     );

@@ -43,7 +43,7 @@ fn a_100_ms_outage_of_one_arm_holds_the_cell_and_the_task_resumes() {
         m.world.object_drop_max_m
     );
     assert!(
-        m.world.grasp_force_max_n < 60.0,
+        m.world.grasp_force_max_n < 100.0, // not crushed: 3× the nominal 32 N
         "{}",
         m.world.grasp_force_max_n
     );

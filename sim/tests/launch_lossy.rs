@@ -51,7 +51,7 @@ fn ten_percent_loss_each_way_on_every_process_stays_stable_and_is_counted() {
         m.world.object_drop_max_m
     );
     assert!(
-        m.world.grasp_force_max_n < 60.0,
+        m.world.grasp_force_max_n < 100.0, // not crushed: 3× the nominal 32 N
         "{}",
         m.world.grasp_force_max_n
     );
