@@ -104,6 +104,7 @@ pub struct CoordinatorCore {
     /// Since when (ns) the commands blend from those of the hold (bumpless transfer).
     command_blend_since: Option<u64>,
     held_commands: Vec<[f64; 6]>,
+    held_valid: Vec<bool>,
     holds: u64,
     rejected_states: u64,
 }
@@ -194,6 +195,7 @@ impl CoordinatorCore {
             blend: None,
             command_blend_since: None,
             held_commands: vec![[0.0; 6]; k],
+            held_valid: vec![false; k],
             holds: 0,
             rejected_states: 0,
         })
@@ -243,6 +245,7 @@ impl CoordinatorCore {
         if alive && !l.alive {
             *l = ArmLink::new();
             self.latest[arm as usize] = None;
+            self.held_valid[arm as usize] = false;
             self.wrench_rate[arm as usize] = Vector6::zeros();
             self.safe_since[arm as usize] = None;
         }
@@ -387,8 +390,16 @@ impl CoordinatorCore {
     fn blend_commands(&mut self, now_ns: u64) {
         let blend = self.config.timing.command_blend_s;
         if self.mode == CellMode::Holding || blend <= 0.0 {
-            for (h, c) in self.held_commands.iter_mut().zip(&self.commands) {
+            // Only an arm that reported during the hold has a hold command to blend
+            // from; one that (re)joined starts from the control law's.
+            for ((h, c), (v, s)) in self
+                .held_commands
+                .iter_mut()
+                .zip(&self.commands)
+                .zip(self.held_valid.iter_mut().zip(&self.latest))
+            {
                 *h = c.d;
+                *v = s.is_some();
             }
             return;
         }
@@ -401,7 +412,15 @@ impl CoordinatorCore {
             return;
         }
         let s = min_jerk(x, blend).0;
-        for (c, h) in self.commands.iter_mut().zip(&self.held_commands) {
+        for ((c, h), valid) in self
+            .commands
+            .iter_mut()
+            .zip(&self.held_commands)
+            .zip(&self.held_valid)
+        {
+            if !valid {
+                continue;
+            }
             for (d, from) in c.d.iter_mut().zip(h) {
                 *d = from + (*d - from) * s;
             }

@@ -80,13 +80,13 @@ pub struct AgentSummary {
 /// control: before declaring its token, an agent asks whether the arm's token is
 /// alive (for up to a second, while its connections come up).
 fn refuse_if_taken(session: &zenoh::Session, key: &str, arm: u16) -> anyhow::Result<()> {
-    // A few queries a quarter second apart: a query with nobody to answer ends at
+    // Three queries 0.1 s apart: a query with nobody to answer ends at
     // once, so asking in a loop would spin (and Zenoh keeps what each query cost).
-    for _ in 0..4 {
+    for _ in 0..3 {
         let replies = session
             .liveliness()
             .get(key)
-            .timeout(Duration::from_millis(250))
+            .timeout(Duration::from_millis(100))
             .wait()
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         while let Ok(reply) = replies.recv() {
@@ -96,7 +96,7 @@ fn refuse_if_taken(session: &zenoh::Session, key: &str, arm: u16) -> anyhow::Res
                 );
             }
         }
-        std::thread::sleep(Duration::from_millis(250));
+        std::thread::sleep(Duration::from_millis(100));
     }
     Ok(())
 }
