@@ -50,6 +50,16 @@ struct Entry {
     message: Box<dyn Json>,
 }
 
+impl Entry {
+    fn new<T: Serialize + Send + 'static>(channel: Channel, t_ns: u64, message: T) -> Self {
+        Self {
+            channel: channel.0,
+            t_ns,
+            message: Box::new(message),
+        }
+    }
+}
+
 /// Declares the channels of a record before it starts.
 pub struct RecordBuilder {
     writer: Writer,
@@ -164,12 +174,7 @@ impl Record {
         let Some(s) = &self.sender else {
             return false;
         };
-        let entry = Entry {
-            channel: channel.0,
-            t_ns,
-            message: Box::new(message),
-        };
-        if s.send(entry).is_err() {
+        if s.send(Entry::new(channel, t_ns, message)).is_err() {
             self.sender = None;
             return false;
         }
@@ -187,12 +192,7 @@ impl Record {
         let Some(s) = &self.sender else {
             return false;
         };
-        let entry = Entry {
-            channel: channel.0,
-            t_ns,
-            message: Box::new(message),
-        };
-        match s.try_send(entry) {
+        match s.try_send(Entry::new(channel, t_ns, message)) {
             Ok(()) => true,
             Err(TrySendError::Full(_)) => {
                 self.left_out += 1;

@@ -126,6 +126,32 @@ pub struct NetLoop {
     pub deadline_steps: u64,
 }
 
+impl NetLoop {
+    /// The network of `scenario` for `k` arms, nothing sent yet.
+    fn new(scenario: &Scenario, k: usize) -> Self {
+        NetLoop {
+            network: Network::new(
+                &scenario.network,
+                k,
+                scenario.control_period_ns,
+                scenario.seed,
+            ),
+            fresh: vec![false; k],
+            answered: vec![false; k],
+            applied: vec![false; k],
+            last_step_ns: None,
+            command_wait_ns: scenario.command_wait_ns(),
+            step_ns: scenario.physics_step_ns,
+            inbox_states: Vec::new(),
+            inbox_commands: Vec::new(),
+            states_refused: 0,
+            commands_refused: 0,
+            late_cycles: 0,
+            deadline_steps: 0,
+        }
+    }
+}
+
 impl ClosedLoop {
     /// Builds the world and the cores of `scenario`.
     pub fn new(scenario: &Scenario) -> Result<Self, RunError> {
@@ -150,26 +176,7 @@ impl ClosedLoop {
         .map_err(|e| RunError::Setup(e.to_string()))?;
         let states = agents.iter().map(|a| a.state().clone()).collect();
         let k = agents.len();
-        let net = (!scenario.network.is_ideal()).then(|| NetLoop {
-            network: Network::new(
-                &scenario.network,
-                k,
-                scenario.control_period_ns,
-                scenario.seed,
-            ),
-            fresh: vec![false; k],
-            answered: vec![false; k],
-            applied: vec![false; k],
-            last_step_ns: None,
-            command_wait_ns: scenario.command_wait_ns(),
-            step_ns: scenario.physics_step_ns,
-            inbox_states: Vec::new(),
-            inbox_commands: Vec::new(),
-            states_refused: 0,
-            commands_refused: 0,
-            late_cycles: 0,
-            deadline_steps: 0,
-        });
+        let net = (!scenario.network.is_ideal()).then(|| NetLoop::new(scenario, k));
         Ok(Self {
             net,
             world,
@@ -192,27 +199,7 @@ impl ClosedLoop {
     /// The same run through the networked loop even if the network is ideal (which
     /// must then give the ideal loop's numbers exactly).
     pub fn force_network(&mut self, scenario: &Scenario) {
-        let k = self.agents.len();
-        self.net = Some(NetLoop {
-            network: Network::new(
-                &scenario.network,
-                k,
-                scenario.control_period_ns,
-                scenario.seed,
-            ),
-            fresh: vec![false; k],
-            answered: vec![false; k],
-            applied: vec![false; k],
-            last_step_ns: None,
-            command_wait_ns: scenario.command_wait_ns(),
-            step_ns: scenario.physics_step_ns,
-            inbox_states: Vec::new(),
-            inbox_commands: Vec::new(),
-            states_refused: 0,
-            commands_refused: 0,
-            late_cycles: 0,
-            deadline_steps: 0,
-        });
+        self.net = Some(NetLoop::new(scenario, self.agents.len()));
     }
 
     /// One control period.
