@@ -133,6 +133,16 @@ fn pose_of(s: &ArmState) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::from(Vector3::from(s.pose.position)), q)
 }
 
+/// Stamps `c` as command `seq`, sent at `now_ns`, answering state `s`: valid until
+/// that state's sample time (agent clock) plus `validity_ns`.
+fn answer(c: &mut ArmCommand, s: &ArmState, seq: u64, now_ns: u64, validity_ns: u64) {
+    c.seq = seq;
+    c.state_seq = s.seq;
+    c.state_sample_time_ns = s.sample_time_ns;
+    c.send_time_ns = now_ns;
+    c.deadline_ns = s.sample_time_ns.saturating_add(validity_ns);
+}
+
 impl CoordinatorCore {
     /// A coordinator running `trajectory` and `internal` (task time 0 = first step).
     pub fn new(
@@ -346,13 +356,7 @@ impl CoordinatorCore {
             let Some(s) = self.latest[i].as_ref() else {
                 continue;
             };
-            c.seq = self.seq;
-            c.state_seq = s.seq;
-            c.state_sample_time_ns = s.sample_time_ns;
-            c.send_time_ns = now_ns;
-            c.deadline_ns = s
-                .sample_time_ns
-                .saturating_add(self.config.command_validity_ns);
+            answer(c, s, self.seq, now_ns, self.config.command_validity_ns);
             c.d = d[i].into();
             c.mode = mode;
         }
@@ -369,13 +373,7 @@ impl CoordinatorCore {
         for (c, s) in self.commands.iter().zip(&self.latest) {
             let Some(s) = s else { continue };
             let mut c = c.clone();
-            c.seq = self.seq;
-            c.state_seq = s.seq;
-            c.state_sample_time_ns = s.sample_time_ns;
-            c.send_time_ns = now_ns;
-            c.deadline_ns = s
-                .sample_time_ns
-                .saturating_add(self.config.command_validity_ns);
+            answer(&mut c, s, self.seq, now_ns, self.config.command_validity_ns);
             c.d = [0.0; 6];
             c.mode = CommandMode::Stop;
             out.push(c);
