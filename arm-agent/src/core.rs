@@ -234,6 +234,7 @@ impl AgentCore {
         s.health.saturated_joints = self.saturation.clamped_joints as u32;
         s.health.peak_torque_ratio = self.saturation.peak_ratio;
         s.health.rejected_commands = self.rejected;
+        s.health.estopped = self.estopped;
         if self.mode == AgentMode::Safe && self.safe_since_seq.is_none() {
             self.safe_since_seq = Some(s.seq);
         }

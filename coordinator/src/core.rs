@@ -300,12 +300,14 @@ impl CoordinatorCore {
             }
             let link = &mut self.links[i];
             link.age_ns = link.age_at(now_ns);
-            // An arm in its local safe mode (deadline passed, or an emergency stop)
-            // holds its pose: if the others went on with the task they would fight it
-            // (a soak without this rule crushed the object with 1 kN). The cell holds
-            // until it follows again.
-            all_fresh &=
-                link.alive && link.age_ns <= t.stale_after_ns && self.safe_since[i].is_none();
+            // An arm in its local safe mode holds its pose: if the others went on
+            // with the task they would fight it (a soak without this rule crushed
+            // the object with 1 kN). An emergency stop holds the cell at once; a
+            // missed deadline only once the agent has not resumed within the grace.
+            let safe_too_long = self.safe_since[i].is_some_and(|since| {
+                s.health.estopped || now_ns.saturating_sub(since) > t.safe_grace_ns
+            });
+            all_fresh &= link.alive && link.age_ns <= t.stale_after_ns && !safe_too_long;
             let input = &mut self.inputs[i];
             input.pose = pose_of(s);
             input.twist = Vector6::from_column_slice(&s.twist);

@@ -20,6 +20,11 @@ pub struct TimingConfig {
     pub max_extrapolation_ns: u64,
     /// A state older than this makes its arm stale and the cell hold, ns.
     pub stale_after_ns: u64,
+    /// An arm reporting its local safe mode (not an emergency stop) for longer than
+    /// this makes the cell hold, ns. A shorter spell is a missed deadline the agent
+    /// leaves on the next command; holding the whole cell for each of those (with
+    /// its slow resync) made a loaded machine churn between hold and run.
+    pub safe_grace_ns: u64,
     /// Time over which the internal wrench ramps to its safe value in a hold, s.
     pub hold_ramp_s: f64,
     /// Time over which the reference blends back onto the task after a hold, s.
@@ -40,6 +45,7 @@ impl Default for TimingConfig {
             extrapolate_after_ns: 1_500_000,
             max_extrapolation_ns: 5_000_000,
             stale_after_ns: 20_000_000,
+            safe_grace_ns: 5_000_000,
             hold_ramp_s: 0.5,
             resync_blend_s: 0.5,
             command_blend_s: 0.05,

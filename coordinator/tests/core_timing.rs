@@ -5,9 +5,9 @@
 mod common;
 
 use common::{arm_state, two_arm_config};
-use coop_protocol::{ArmState, CommandEcho, CommandMode};
+use coop_protocol::{AgentMode, ArmState, CommandEcho, CommandMode};
 use coordinator::{
-    CellMode, CoordinatorCore, InternalChange, InternalSchedule, Trajectory, Waypoint,
+    CellMode, CoordinatorCore, InternalChange, InternalSchedule, TimingConfig, Trajectory, Waypoint,
 };
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
@@ -203,4 +203,42 @@ fn a_restarted_agent_rejoins_with_fresh_sequence_numbers() {
     let cmds = c.step(now).unwrap().to_vec();
     assert_eq!(c.mode(), CellMode::Running);
     assert_eq!(cmds[1].state_seq, 2);
+}
+
+#[test]
+fn a_safe_mode_blip_does_not_hold_the_cell_but_a_long_one_or_an_emergency_stop_does() {
+    let mut c = core();
+    let grace = TimingConfig::default().safe_grace_ns;
+    let mut now = 0;
+    let mut seq = 0;
+    // Arm 1 reports safe mode (or an emergency stop) from `safe_from` on.
+    let mut run = |c: &mut CoordinatorCore, ms: u64, safe: bool, estop: bool| {
+        for _ in 0..ms {
+            seq += 1;
+            for a in [0u16, 1] {
+                let mut s = state(a, seq, now, if a == 0 { -0.2 } else { 0.2 }, 0.0);
+                if a == 1 && safe {
+                    s.mode = AgentMode::Safe;
+                    s.health.estopped = estop;
+                }
+                c.handle_state(now, &s).unwrap();
+            }
+            c.step(now).unwrap();
+            now += MS;
+        }
+    };
+    run(&mut c, 100, false, false);
+    assert_eq!(c.mode(), CellMode::Running);
+    // Safe for less than the grace, then following again: the task goes on.
+    run(&mut c, grace / MS - 1, true, false);
+    run(&mut c, 5, false, false);
+    assert_eq!((c.mode(), c.holds()), (CellMode::Running, 0));
+    // Safe past the grace: the cell holds, and resumes when the arm follows again.
+    run(&mut c, grace / MS + 2, true, false);
+    assert_eq!((c.mode(), c.holds()), (CellMode::Holding, 1));
+    run(&mut c, 1, false, false);
+    assert_eq!(c.mode(), CellMode::Running);
+    // An emergency stop holds the cell on its first report.
+    run(&mut c, 1, true, true);
+    assert_eq!((c.mode(), c.holds()), (CellMode::Holding, 2));
 }

@@ -44,6 +44,11 @@ pub struct CoordinatorArgs {
     /// Write a JSON summary (counters, round trips) here on exit.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
+    /// Commands stay valid this long after their state's sample time, ms, instead of
+    /// the scenario's `agent.command_validity` (the stale limit and safe-mode grace
+    /// follow). A link's round trip p99 must fit in it with a period to spare.
+    #[arg(long, value_name = "MS", value_parser = positive_ms)]
+    pub command_validity: Option<f64>,
     #[command(flatten)]
     /// Zenoh options.
     pub zenoh: ZenohArgs,
@@ -141,11 +146,52 @@ impl Inbox {
     }
 }
 
+/// `--command-validity`: a positive, finite number of milliseconds.
+fn positive_ms(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!(
+            "{text:?}: must be a positive number of milliseconds"
+        )),
+    }
+}
+
+/// Says once per arm when its round trip p99 (over at least a second of samples)
+/// leaves less than a period of a command's validity: its agent will keep missing
+/// deadlines and blipping into safe mode.
+fn warn_if_validity_short(
+    arm: usize,
+    rtt: &Histogram,
+    validity_ns: u64,
+    period_ns: u64,
+    warned: &mut bool,
+) {
+    if *warned || rtt.count() < 1000 || rtt.count() % 500 != 0 {
+        return;
+    }
+    let p99_ms = rtt.quantile_us(0.99) * 1e-3;
+    let validity_ms = validity_ns as f64 * 1e-6;
+    let period_ms = period_ns as f64 * 1e-6;
+    if p99_ms + period_ms > validity_ms {
+        *warned = true;
+        eprintln!(
+            "coordinator: WARNING arm {arm}: round trip p99 {p99_ms:.1} ms leaves less than \
+             a period ({period_ms:.1} ms) of the {validity_ms:.1} ms command validity; raise agent.command_validity \
+             (or --command-validity) above the round trip p99 plus a period"
+        );
+    }
+}
+
 /// Runs the coordinator until the task's duration or a stop request.
 pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
     shutdown::install();
     crate::realtime::elevate("coordinator", args.rt_priority);
-    let scenario = Scenario::load(&args.cell.scenario)?;
+    let mut scenario = Scenario::load(&args.cell.scenario)?;
+    if let Some(ms) = args.command_validity {
+        scenario.agent.command_validity = ms * 1e-3;
+    }
+    let validity_ns = scenario.command_validity_ns();
+    let mut validity_warned = vec![false; scenario.arms.len()];
     let k = scenario.arms.len();
     let dofs: Vec<usize> = scenario.arms.iter().map(|a| a.model.dof()).collect();
     let mut core = CoordinatorCore::new(
@@ -308,6 +354,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
             if let (Some(v), true) = (l.last_rtt_ns, l.last_echo_seq() != last_rtt_echo[i]) {
                 rtt[i].record(v.max(0.0) as u64);
                 last_rtt_echo[i] = l.last_echo_seq();
+                warn_if_validity_short(i, &rtt[i], validity_ns, period, &mut validity_warned[i]);
             }
         }
         let mode_changed = last_mode != Some(core.mode());

@@ -11,6 +11,8 @@
 //! - [`latency`]: fixed-size latency histograms (percentiles without growth).
 //! - [`clock`], [`shutdown`], [`Delayed`]: the process's clock, its Ctrl-C/SIGTERM
 //!   flag, and incoming messages held back by injected delay.
+//! - [`realtime`], [`child`]: SCHED_FIFO for control processes; children that die
+//!   with their launcher.
 
 pub mod agent;
 pub mod coordinator;
@@ -98,6 +100,27 @@ pub mod realtime {
                 "{name}: real-time priority {p} refused ({}); running at normal priority",
                 std::io::Error::last_os_error()
             );
+        }
+    }
+}
+
+/// Child processes that do not outlive their parent.
+pub mod child {
+    use std::os::unix::process::CommandExt;
+    use std::process::Command;
+
+    /// Makes the child started by `cmd` get SIGKILL when the thread that starts it
+    /// ends (Linux `PR_SET_PDEATHSIG`): a launcher or a test that dies, even by
+    /// `kill -9` or a panic, leaves no cell processes behind to load the machine.
+    pub fn die_with_parent(cmd: &mut Command) -> &mut Command {
+        // SAFETY: prctl is async-signal-safe and touches only the child's own state.
+        unsafe {
+            cmd.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            })
         }
     }
 }

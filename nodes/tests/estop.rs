@@ -98,7 +98,7 @@ fn estop_sends_every_agent_safe_and_release_lets_them_resume() {
     // Each agent also listens, for operator tools on its host.
     let mut agents: Vec<_> = (0..2u16)
         .map(|i| {
-            Command::new(env!("CARGO_BIN_EXE_arm-agent"))
+            coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
                 .args([
                     "--scenario",
                     SCENARIO,

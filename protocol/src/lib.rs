@@ -77,6 +77,10 @@ pub struct Health {
     pub peak_torque_ratio: f64,
     /// Commands refused since start (stale, out of order, malformed).
     pub rejected_commands: u64,
+    /// The emergency stop is engaged (the arm is in safe mode until it is released).
+    /// Absent in messages of agents that predate it: false.
+    #[serde(default)]
+    pub estopped: bool,
 }
 
 /// Agent → coordinator: one arm's state and model terms at one sample. All vectors

@@ -615,6 +615,8 @@ impl Scenario {
             stale_after_ns: self.command_validity_ns()
                 + (self.agent.hold_time * 1e9) as u64
                 + 2 * self.control_period_ns,
+            // A missed deadline is left on the next command: within a validity.
+            safe_grace_ns: self.command_validity_ns() + 2 * self.control_period_ns,
             ..d
         }
     }

@@ -52,7 +52,7 @@ pub fn start_world(
 
 /// Starts the coordinator, connected to the world and listening for agents.
 pub fn spawn_coordinator(cell: &str, world: &str, listen: &str, stdout: Stdio) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_coordinator"))
+    coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_coordinator")))
         .args([
             "--scenario",
             SCENARIO,
@@ -73,7 +73,7 @@ pub fn spawn_coordinator(cell: &str, world: &str, listen: &str, stdout: Stdio) -
 
 /// Starts arm `arm`'s agent for `duration` s, connected to `endpoints`.
 pub fn spawn_agent(arm: u16, cell: &str, endpoints: &[&str], duration: f64) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_arm-agent"))
+    coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
         .args([
             "--scenario",
             SCENARIO,

@@ -24,7 +24,7 @@ impl Process {
         let log = log_dir.join(format!("{name}.log"));
         let file =
             std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
-        let child = Command::new(exe)
+        let child = coop_nodes::child::die_with_parent(&mut Command::new(exe))
             .args(args)
             .stdin(Stdio::null())
             .stdout(file.try_clone()?)
