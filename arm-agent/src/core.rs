@@ -95,6 +95,21 @@ pub enum CommandRejected {
     },
 }
 
+impl CommandRejected {
+    /// A short, stable name of the reason, for counters.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            CommandRejected::Malformed(e) => e.kind(),
+            CommandRejected::WrongArm { .. } => "wrong_arm",
+            CommandRejected::OutOfOrder { .. } => "out_of_order",
+            CommandRejected::FromTheFuture { .. } => "from_the_future",
+            CommandRejected::Expired { .. } => "expired",
+            CommandRejected::EmergencyStop => "emergency_stop",
+            CommandRejected::NotAcknowledgingSafe { .. } => "not_acknowledging_safe",
+        }
+    }
+}
+
 /// One arm's agent core.
 #[derive(Debug, Clone)]
 pub struct AgentCore {

@@ -63,6 +63,17 @@ pub enum StateRejected {
     },
 }
 
+impl StateRejected {
+    /// A short, stable name of the reason, for counters.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            StateRejected::Malformed { error, .. } => error.kind(),
+            StateRejected::UnknownArm(_) => "unknown_arm",
+            StateRejected::OutOfOrder { .. } => "out_of_order",
+        }
+    }
+}
+
 /// Why no commands came out of a step.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StepError {

@@ -17,6 +17,7 @@ use zenoh::Wait;
 
 use crate::driver::{ArmSample, Driver, SimDriver};
 use crate::latency::{Histogram, LatencySummary};
+use crate::refusals::Refusals;
 use crate::{Delayed, clock, shutdown};
 
 /// `arm-agent` options.
@@ -64,6 +65,9 @@ pub struct AgentSummary {
     pub stops: u64,
     /// Commands refused by the core (expired, out of order, not acknowledging safe…).
     pub commands_refused: u64,
+    /// Every refusal (also counted in `traffic.refused`: undecodable or invalid
+    /// messages, commands the core refused, unusable sensor samples) per reason.
+    pub refused_by_reason: std::collections::BTreeMap<String, u64>,
     /// Traffic counters (decoding refusals, injected drops, outages).
     pub traffic: TrafficCounters,
     /// State sent → command computed from it received, agent clock.
@@ -153,6 +157,7 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         safe_entries: 0,
         stops: 0,
         commands_refused: 0,
+        refused_by_reason: Default::default(),
         traffic: TrafficCounters::default(),
         loop_latency: latency.summary(),
         peak_torque_ratio: 0.0,
@@ -166,7 +171,7 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         keys.state(args.arm)
     );
     let mut mode = core.mode();
-    let mut refused_decoding = 0u64;
+    let mut refusals = Refusals::new(format!("arm-agent {}", args.arm));
     while !shutdown::requested()
         && args
             .duration
@@ -193,7 +198,7 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
                 Some(seq)
             }
             Err(e) => {
-                eprintln!("arm-agent {}: sample refused: {e}", args.arm);
+                refusals.refuse(clock::now_ns(), "bad_sample", &e);
                 None
             }
         };
@@ -211,16 +216,21 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
                 }
             }
             while let Some(bytes) = pending.pop_due(Instant::now()) {
+                let now = clock::now_ns();
                 match decode_command(&bytes) {
-                    Ok(c) => {
-                        if core.handle_command(clock::now_ns(), &c).is_ok()
-                            && Some(c.state_seq) == seq
-                        {
+                    Ok(c) => match core.handle_command(now, &c) {
+                        Ok(()) if Some(c.state_seq) == seq => {
                             answered = true;
                             latency.record(sent_at.elapsed().as_nanos() as u64);
                         }
+                        Ok(()) => {}
+                        Err(e) => {
+                            refusals.refuse(now, e.kind(), &e);
+                        }
+                    },
+                    Err(e) => {
+                        refusals.refuse(now, e.kind(), &e);
                     }
-                    Err(_) => refused_decoding += 1,
                 }
             }
             let now = Instant::now();
@@ -239,10 +249,8 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         }
         // The emergency stop is checked every cycle, last thing before τ.
         while let Ok(Some(sample)) = estop.try_recv() {
-            match coop_protocol::wire::decode_any::<coop_protocol::EmergencyStop>(
-                &sample.payload().to_bytes(),
-            ) {
-                Ok(e) if e.version == coop_protocol::PROTOCOL_VERSION => {
+            match coop_protocol::wire::decode_estop(&sample.payload().to_bytes()) {
+                Ok(e) => {
                     if e.engaged != core.emergency_stopped() {
                         eprintln!(
                             "arm-agent {}: emergency stop {} by {:?}",
@@ -254,7 +262,9 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
                     summary.estops += (e.engaged && !core.emergency_stopped()) as u64;
                     core.emergency_stop(e.engaged);
                 }
-                _ => refused_decoding += 1,
+                Err(e) => {
+                    refusals.refuse(clock::now_ns(), e.kind(), &format_args!("estop: {e}"));
+                }
             }
         }
         let tau = core.torques(clock::now_ns()).to_vec();
@@ -283,8 +293,9 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
     }
     summary.commands_refused = core.rejected_commands();
     summary.final_mode = core.mode();
+    summary.refused_by_reason = refusals.counts();
     summary.traffic = TrafficCounters {
-        refused: refused_decoding,
+        refused: refusals.total(),
         dropped_in: faults.counts.dropped_in,
         dropped_out: faults.counts.dropped_out,
         blacked_out: faults.counts.blacked_out,

@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 use zenoh::Wait;
 
 use crate::latency::{Histogram, LatencySummary};
+use crate::refusals::Refusals;
 use crate::{Delayed, clock, shutdown};
 
 /// `coordinator` options.
@@ -72,6 +73,8 @@ pub struct CoordinatorSummary {
     pub task_time_s: f64,
     /// States refused by the core (unknown arm, malformed, out of order).
     pub states_refused: u64,
+    /// Every refused message (also counted in `traffic.refused`) per reason.
+    pub refused_by_reason: std::collections::BTreeMap<String, u64>,
     /// Traffic counters (decoding refusals, injected drops, outages).
     pub traffic: TrafficCounters,
     /// Per-arm round trip (command sent → state echoing it received, less the agent's
@@ -125,13 +128,18 @@ struct Inbox {
     faults: Faults,
     pending: Delayed<(u16, Vec<u8>)>,
     started: Instant,
-    refused: u64,
+    refusals: Refusals,
 }
 
 impl Inbox {
     fn take(&mut self, keys: &coop_protocol::keys::CellKeys, sample: zenoh::sample::Sample) {
         let Some(arm) = keys.arm_of(sample.key_expr().as_str()) else {
-            self.refused += 1;
+            let key = sample.key_expr().as_str().to_string();
+            self.refusals.refuse(
+                clock::now_ns(),
+                "unknown_key",
+                &format_args!("state on {key}"),
+            );
             return;
         };
         if self.faults.blacked_out(arm, self.started.elapsed()) {
@@ -237,7 +245,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         faults: Faults::new(args.faults.clone())?,
         pending: Delayed::default(),
         started: Instant::now(),
-        refused: 0,
+        refusals: Refusals::new("coordinator"),
     };
     let mut buf = Vec::new();
     let mut status_buf = Vec::new();
@@ -251,6 +259,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         final_mode: String::new(),
         task_time_s: 0.0,
         states_refused: 0,
+        refused_by_reason: Default::default(),
         traffic: TrafficCounters::default(),
         rtt: vec![],
         record_left_out: 0,
@@ -271,17 +280,32 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
                 inbox.take(&keys, sample);
             }
             while let Some((arm, bytes)) = inbox.pending.pop_due(Instant::now()) {
+                let now = clock::now_ns();
                 match decode_state(&bytes, |a| dofs.get(a as usize).copied()) {
-                    Ok(s) if s.arm == arm => {
-                        if core.handle_state(clock::now_ns(), &s).is_ok() {
+                    Ok(s) if s.arm == arm => match core.handle_state(now, &s) {
+                        Ok(()) => {
                             fresh[arm as usize] = true;
                             if let Some(r) = recording.as_mut() {
-                                r.record
-                                    .try_write(r.states[arm as usize], clock::now_ns(), s);
+                                r.record.try_write(r.states[arm as usize], now, s);
                             }
                         }
+                        Err(e) => {
+                            inbox.refusals.refuse(now, e.kind(), &e);
+                        }
+                    },
+                    // A state for arm B on arm A's key: a confused or hostile sender.
+                    Ok(s) => {
+                        inbox.refusals.refuse(
+                            now,
+                            "arm_mismatch",
+                            &format_args!("state of arm {} on arm {arm}'s key", s.arm),
+                        );
                     }
-                    _ => inbox.refused += 1,
+                    Err(e) => {
+                        inbox
+                            .refusals
+                            .refuse(now, e.kind(), &format_args!("arm {arm}: {e}"));
+                    }
                 }
             }
             while let Ok(Some(token)) = alive.try_recv() {
@@ -363,7 +387,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         if publish || recording.is_some() {
             let mut status = core.status(now);
             status.traffic = TrafficCounters {
-                refused: inbox.refused + core.rejected_states(),
+                refused: inbox.refusals.total(),
                 dropped_in: inbox.faults.counts.dropped_in,
                 dropped_out: inbox.faults.counts.dropped_out,
                 blacked_out: inbox.faults.counts.blacked_out,
@@ -425,8 +449,9 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
     summary.final_mode = format!("{:?}", core.mode());
     summary.task_time_s = core.task_time();
     summary.states_refused = core.rejected_states();
+    summary.refused_by_reason = inbox.refusals.counts();
     summary.traffic = TrafficCounters {
-        refused: inbox.refused,
+        refused: inbox.refusals.total(),
         dropped_in: inbox.faults.counts.dropped_in,
         dropped_out: inbox.faults.counts.dropped_out,
         blacked_out: inbox.faults.counts.blacked_out,
@@ -444,7 +469,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         summary.deadline_steps,
         summary.final_mode,
         summary.holds,
-        summary.states_refused + summary.traffic.refused,
+        summary.traffic.refused,
         summary.traffic.dropped_in,
         summary.traffic.dropped_out,
         summary.traffic.blacked_out,

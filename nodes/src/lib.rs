@@ -9,6 +9,7 @@
 //!   `coordinator` binary and `sim coordinator` call it.
 //! - [`driver`]: the hardware interface of an arm, and the shipped simulated one.
 //! - [`latency`]: fixed-size latency histograms (percentiles without growth).
+//! - [`refusals`]: refused messages counted per reason, logged without flooding.
 //! - [`clock`], [`shutdown`], [`Delayed`]: the process's clock, its Ctrl-C/SIGTERM
 //!   flag, and incoming messages held back by injected delay.
 //! - [`realtime`], [`child`]: SCHED_FIFO for control processes; children that die
@@ -18,6 +19,7 @@ pub mod agent;
 pub mod coordinator;
 pub mod driver;
 pub mod latency;
+pub mod refusals;
 
 use std::collections::VecDeque;
 use std::time::Instant;

@@ -282,6 +282,30 @@ pub enum MessageError {
     /// Message for an arm this receiver does not know.
     #[error("unknown arm {0}")]
     UnknownArm(u16),
+    /// A text field is longer than allowed.
+    #[error("field `{field}` has {got} bytes, at most {max} allowed")]
+    TooLong {
+        /// Field name.
+        field: &'static str,
+        /// Its length, bytes.
+        got: usize,
+        /// The limit, bytes.
+        max: usize,
+    },
+}
+
+impl MessageError {
+    /// A short, stable name of the defect, for counters (`not_finite`, `size`, …).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            MessageError::Version { .. } => "version",
+            MessageError::Size { .. } => "size",
+            MessageError::NotFinite { .. } => "not_finite",
+            MessageError::NotUnit { .. } => "not_unit",
+            MessageError::UnknownArm(_) => "unknown_arm",
+            MessageError::TooLong { .. } => "too_long",
+        }
+    }
 }
 
 fn finite(field: &'static str, v: &[f64]) -> Result<(), MessageError> {
@@ -352,6 +376,26 @@ impl ArmCommand {
             return Err(MessageError::Version { got: self.version });
         }
         finite("d", &self.d)
+    }
+}
+
+impl EmergencyStop {
+    /// Longest accepted `operator`, bytes.
+    pub const MAX_OPERATOR: usize = 256;
+
+    /// Checks version and the operator's length.
+    pub fn validate(&self) -> Result<(), MessageError> {
+        if self.version != PROTOCOL_VERSION {
+            return Err(MessageError::Version { got: self.version });
+        }
+        if self.operator.len() > Self::MAX_OPERATOR {
+            return Err(MessageError::TooLong {
+                field: "operator",
+                got: self.operator.len(),
+                max: Self::MAX_OPERATOR,
+            });
+        }
+        Ok(())
     }
 }
 

@@ -6,7 +6,9 @@
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::{ArmCommand, ArmState, MessageError, PROTOCOL_VERSION};
+use crate::{
+    ArmCommand, ArmState, CoordinatorStatus, EmergencyStop, MessageError, PROTOCOL_VERSION,
+};
 
 /// Largest payload a receiver accepts, bytes (a 7-joint state is about 1.2 KiB).
 pub const MAX_PAYLOAD: usize = 64 * 1024;
@@ -23,6 +25,18 @@ pub enum DecodeError {
     /// Decoded, but refused by validation (version, sizes, finite values).
     #[error(transparent)]
     Invalid(#[from] MessageError),
+}
+
+impl DecodeError {
+    /// A short, stable name of the defect, for counters (`too_large`, `malformed`,
+    /// or the validation's [`MessageError::kind`]).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            DecodeError::TooLarge(_) => "too_large",
+            DecodeError::Malformed(_) => "malformed",
+            DecodeError::Invalid(e) => e.kind(),
+        }
+    }
 }
 
 #[derive(serde::Deserialize)]
@@ -73,6 +87,19 @@ pub fn decode_command(bytes: &[u8]) -> Result<ArmCommand, DecodeError> {
     let c: ArmCommand = decode(bytes)?;
     c.validate()?;
     Ok(c)
+}
+
+/// Decodes and validates an emergency stop.
+pub fn decode_estop(bytes: &[u8]) -> Result<EmergencyStop, DecodeError> {
+    let e: EmergencyStop = decode(bytes)?;
+    e.validate()?;
+    Ok(e)
+}
+
+/// Decodes a coordinator status (version checked; it is for people and recorders,
+/// nothing controls on it).
+pub fn decode_status(bytes: &[u8]) -> Result<CoordinatorStatus, DecodeError> {
+    decode(bytes)
 }
 
 #[cfg(test)]

@@ -44,6 +44,11 @@ pub struct WorldSummary {
     pub cycles: u64,
     /// Periods whose physics could not keep up with the wall clock.
     pub late_cycles: u64,
+    /// Longest the world fell behind its schedule, s: the worst stall the machine
+    /// dealt the cell (an agent stalled for validity + hold time, 8 ms by default,
+    /// goes to safe mode).
+    #[serde(default)]
+    pub longest_stall_s: f64,
     /// Largest distance of the object from its start, m.
     pub object_travel_max_m: f64,
     /// Lowest the object's centre went below its start, m (positive: it dropped).
@@ -107,6 +112,9 @@ pub fn run_world(scenario: &Scenario, options: &WorldOptions) -> anyhow::Result<
             std::thread::sleep(period_start - now);
         } else if now - period_start > period {
             summary.late_cycles += 1;
+            summary.longest_stall_s = summary
+                .longest_stall_s
+                .max((now - period_start).as_secs_f64());
         }
         let t0 = period_start;
         period_start += period;

@@ -89,8 +89,10 @@ pub struct LaunchMetrics {
     pub dropped_out: u64,
     /// Messages dropped by outages.
     pub blacked_out: u64,
-    /// Messages refused (decoding, validation), all processes.
+    /// Messages refused (decoding, validation, out of order, expired…), all processes.
     pub refused: u64,
+    /// The same per reason (`out_of_order`, `expired`, `not_finite`, …).
+    pub refused_by_reason: std::collections::BTreeMap<String, u64>,
     /// What the world saw (late physics cycles, drop of the object, brakes).
     pub world: WorldSummary,
     /// Per-agent summaries.
@@ -352,11 +354,12 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         blacked_out += t.blacked_out;
         refused += t.refused;
     }
-    refused += coord.states_refused
-        + agent_summaries
-            .iter()
-            .map(|a| a.commands_refused)
-            .sum::<u64>();
+    let mut refused_by_reason = coord.refused_by_reason.clone();
+    for a in &agent_summaries {
+        for (k, n) in &a.refused_by_reason {
+            *refused_by_reason.entry(k.clone()).or_default() += n;
+        }
+    }
     let metrics = LaunchMetrics {
         run,
         loop_latency_p50_us: worst(&|a| a.loop_latency.p50_us),
@@ -375,6 +378,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         dropped_out,
         blacked_out,
         refused,
+        refused_by_reason,
         world: world_summary,
         agents: agent_summaries,
         interrupted,

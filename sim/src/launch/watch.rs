@@ -7,7 +7,7 @@
 use std::time::Instant;
 
 use coop_protocol::keys::CellKeys;
-use coop_protocol::wire::decode_any;
+use coop_protocol::wire::{decode_any, decode_status};
 use coop_protocol::{CellModeWire, CoordinatorStatus, Pose};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3, Vector6};
 use zenoh::Wait;
@@ -195,7 +195,7 @@ impl Watch {
                     }
                     Err(_) => self.undecodable += 1,
                 },
-                Timed::Status(at, bytes) => match decode_any::<CoordinatorStatus>(&bytes) {
+                Timed::Status(at, bytes) => match decode_status(&bytes) {
                     Ok(m) => {
                         self.seen[2] += 1;
                         let arrived = self.ns_at(at);

@@ -122,11 +122,16 @@ pub fn mcap_topics(path: &std::path::Path) -> std::collections::BTreeMap<String,
 /// every process misses deadlines whatever the software does; the tests then check
 /// behaviour and accuracy but not the deadline counts, and say so.
 pub fn quiet_machine(m: &sim::launch::LaunchMetrics) -> bool {
-    let quiet = (m.world.late_cycles as f64) < 0.005 * m.world.cycles as f64;
+    // Few late physics cycles, and no stall long enough to send an agent to safe
+    // mode (validity + hold time = 8 ms) or near it.
+    let quiet = (m.world.late_cycles as f64) < 0.005 * m.world.cycles as f64
+        && m.world.longest_stall_s < 4e-3;
     if !quiet {
         eprintln!(
-            "NOTE: the machine stalled ({} of {} world cycles late): deadline counts not asserted",
-            m.world.late_cycles, m.world.cycles
+            "NOTE: the machine stalled ({} of {} world cycles late, longest {:.1} ms): deadline counts not asserted",
+            m.world.late_cycles,
+            m.world.cycles,
+            m.world.longest_stall_s * 1e3
         );
     }
     quiet
