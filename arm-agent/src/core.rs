@@ -37,6 +37,8 @@ pub struct AgentConfig {
     pub torque: TorqueConfig,
     /// How long the last command is still applied after its deadline, ns.
     pub hold_time_ns: u64,
+    /// A command whose deadline lies further ahead than this is refused, ns.
+    pub max_validity_ns: u64,
     /// Local hold gains.
     pub hold: HoldGains,
     /// Gravity in the world frame, m/s².
@@ -82,6 +84,14 @@ pub enum CommandRejected {
         /// How late it arrived.
         late_ns: u64,
     },
+    /// Its deadline lies further ahead than any command may be valid.
+    #[error("command deadline {ahead_ns} ns ahead, at most {max_ns} ns allowed")]
+    DeadlineTooFar {
+        /// How far ahead.
+        ahead_ns: u64,
+        /// The bound (`max_validity_ns`).
+        max_ns: u64,
+    },
     /// The emergency stop is engaged: no command is applied until it is released.
     #[error("emergency stop engaged")]
     EmergencyStop,
@@ -104,6 +114,7 @@ impl CommandRejected {
             CommandRejected::OutOfOrder { .. } => "out_of_order",
             CommandRejected::FromTheFuture { .. } => "from_the_future",
             CommandRejected::Expired { .. } => "expired",
+            CommandRejected::DeadlineTooFar { .. } => "deadline_too_far",
             CommandRejected::EmergencyStop => "emergency_stop",
             CommandRejected::NotAcknowledgingSafe { .. } => "not_acknowledging_safe",
         }
@@ -210,11 +221,31 @@ impl AgentCore {
             });
         }
         self.dynamics.update(q, qd)?;
-        let pose = *self.dynamics.tip_pose();
-        let r = pose.rotation;
+        let r = self.dynamics.tip_pose().rotation;
         let f = r * Vector3::new(wrench_tip[0], wrench_tip[1], wrench_tip[2]);
         let m = r * Vector3::new(wrench_tip[3], wrench_tip[4], wrench_tip[5]);
-        self.wrench = Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+        let wrench = Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+        let finite = wrench
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+            .map_or(Ok(()), |(index, value)| {
+                Err(StateError::NotFinite {
+                    what: "wrench in the world frame",
+                    index,
+                    value: *value,
+                })
+            });
+        if let Err(e) = finite.and_then(|()| self.model_terms_finite()) {
+            // Finite but absurd readings (a velocity of 1e308 rad/s) overflow the
+            // model: refuse the sample, and go on from the last good one so no
+            // torque is computed from it.
+            let (q, qd) = (self.state.q.clone(), self.state.qd.clone());
+            self.dynamics.update(&q, &qd)?;
+            return Err(e);
+        }
+        let pose = *self.dynamics.tip_pose();
+        self.wrench = wrench;
         // After the wrench: entering a hold captures what the arm carries now.
         self.update_mode(now_ns);
         let n = self.dynamics.dof();
@@ -254,6 +285,25 @@ impl AgentCore {
             self.safe_since_seq = Some(s.seq);
         }
         Ok(&self.state)
+    }
+
+    /// The tip twist, Jacobian, Λ and μ of the last update are finite.
+    fn model_terms_finite(&self) -> Result<(), StateError> {
+        let d = &self.dynamics;
+        // (No allocation: this runs every cycle.)
+        let task = d.task_space().ok();
+        let terms = d.tip_twist().iter().chain(d.jacobian().iter()).chain(
+            task.iter()
+                .flat_map(|ts| ts.lambda.iter().chain(ts.mu.iter())),
+        );
+        match terms.enumerate().find(|(_, v)| !v.is_finite()) {
+            Some((index, value)) => Err(StateError::NotFinite {
+                what: "model terms of the sample (twist, J, Λ, μ)",
+                index,
+                value: *value,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// Mode from the clock and the last command's deadline.
@@ -361,6 +411,12 @@ impl AgentCore {
         if now_ns > cmd.deadline_ns {
             return Err(CommandRejected::Expired {
                 late_ns: now_ns - cmd.deadline_ns,
+            });
+        }
+        if cmd.deadline_ns - now_ns > self.config.max_validity_ns {
+            return Err(CommandRejected::DeadlineTooFar {
+                ahead_ns: cmd.deadline_ns - now_ns,
+                max_ns: self.config.max_validity_ns,
             });
         }
         if self.mode == AgentMode::Safe {

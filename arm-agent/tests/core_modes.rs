@@ -22,6 +22,7 @@ fn agent() -> AgentCore {
             null_space_damping: 0.0,
         },
         hold_time_ns: 5 * MS,
+        max_validity_ns: 100 * MS,
         hold: HoldGains {
             stiffness: [1000.0, 1000.0, 1000.0, 30.0, 30.0, 30.0],
             damping: [50.0, 50.0, 50.0, 1.0, 1.0, 1.0],
@@ -253,4 +254,31 @@ fn a_non_finite_command_is_refused_and_never_reaches_a_torque() {
         }
     }
     assert_eq!(a.rejected_commands(), 18);
+}
+
+#[test]
+fn a_command_valid_for_longer_than_allowed_is_refused_and_absurd_samples_leave_no_trace() {
+    let mut a = agent();
+    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    // A forged or broken deadline far ahead (100 ms is the bound here).
+    let e = a
+        .handle_command(MS / 2, &command(1, 1, 0, u64::MAX / 2))
+        .unwrap_err();
+    assert!(matches!(e, CommandRejected::DeadlineTooFar { .. }), "{e}");
+    assert_eq!(e.kind(), "deadline_too_far");
+    a.handle_command(MS / 2, &command(2, 1, 0, 100 * MS))
+        .unwrap();
+    assert_eq!(a.mode(), AgentMode::Following);
+    // A finite but absurd sample (velocity 1e308 rad/s, wrench at f64::MAX) is
+    // refused; the torque stays the one of the last good sample.
+    let before = a.torques(MS).to_vec();
+    let e = a.sample(MS, &Q, &[1e308; 6], &[0.0; 6]).unwrap_err();
+    assert!(e.to_string().contains("model terms"), "{e}");
+    let mut wrench = [0.0; 6];
+    wrench[2] = f64::MAX;
+    wrench[1] = f64::MAX;
+    assert!(a.sample(MS, &Q, &[0.0; 6], &wrench).is_err());
+    let after = a.torques(MS).to_vec();
+    assert_eq!(before, after);
+    assert!(after.iter().all(|t| t.is_finite()));
 }

@@ -109,11 +109,13 @@ impl ArmLink {
     pub fn age_at(&self, now_ns: u64) -> u64 {
         match self.received_ns {
             None => u64::MAX,
-            Some(r) => {
-                now_ns.saturating_sub(r)
-                    + self.processing_ns
-                    + self.rtt_ns.map_or(0, |t| (t / 2.0) as u64)
-            }
+            // Saturating: the agent's timestamps are input, and a forged or broken
+            // one (send time far after sample time) must make the arm stale, not
+            // overflow.
+            Some(r) => now_ns
+                .saturating_sub(r)
+                .saturating_add(self.processing_ns)
+                .saturating_add(self.rtt_ns.map_or(0, |t| (t / 2.0) as u64)),
         }
     }
 }

@@ -5,6 +5,8 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use crate::MessageError;
+
 /// World → agent: one arm's sensors, sampled at `time_ns` (world clock).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SimSensors {
@@ -29,4 +31,23 @@ pub struct SimTorque {
     pub seq: u64,
     /// Joint torques, N·m.
     pub tau: Vec<f64>,
+}
+
+impl SimTorque {
+    /// Checks the arm (`dof` gives its joint count, `None` for an unknown arm), the
+    /// number of torques and that each is finite. The world applies nothing else.
+    pub fn validate(&self, dof: impl Fn(u16) -> Option<usize>) -> Result<(), MessageError> {
+        let n = dof(self.arm).ok_or(MessageError::UnknownArm(self.arm))?;
+        if self.tau.len() != n {
+            return Err(MessageError::Size {
+                field: "tau",
+                expected: n,
+                got: self.tau.len(),
+            });
+        }
+        if !self.tau.iter().all(|x| x.is_finite()) {
+            return Err(MessageError::NotFinite { field: "tau" });
+        }
+        Ok(())
+    }
 }

@@ -156,6 +156,10 @@ pub struct AgentToml {
     /// Leaving safe mode, the torque blends from the safe torque to the commanded
     /// one over this time, s.
     pub resume_blend: f64,
+    /// The agent refuses a command whose deadline lies further ahead than this, s:
+    /// no message, forged or broken, can make a command valid for long. At least
+    /// `command_validity`.
+    pub max_command_validity: f64,
 }
 
 impl Default for AgentToml {
@@ -170,6 +174,7 @@ impl Default for AgentToml {
             internal_blend: 0.3,
             command_wait: None,
             resume_blend: 0.05,
+            max_command_validity: 0.1,
         }
     }
 }
@@ -468,6 +473,15 @@ impl Scenario {
         ] {
             positive(name, v)?;
         }
+        if !(a.max_command_validity.is_finite() && a.max_command_validity >= a.command_validity) {
+            return Err(err(
+                Some("agent.max_command_validity"),
+                format!(
+                    "{} s: must be at least agent.command_validity ({} s)",
+                    a.max_command_validity, a.command_validity
+                ),
+            ));
+        }
         if let Some(w) = a.command_wait {
             if !(w.is_finite() && w >= 0.0 && w < f.control_period) {
                 return Err(err(
@@ -558,6 +572,10 @@ impl Scenario {
             },
             gravity: self.gravity.into(),
             resume_blend_ns: (self.agent.resume_blend * 1e9) as u64,
+            // Never shorter than what the coordinator may set (its validity can be
+            // raised for a slow network).
+            max_validity_ns: ((self.agent.max_command_validity * 1e9) as u64)
+                .max(self.command_validity_ns()),
         }
     }
 

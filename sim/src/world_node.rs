@@ -170,9 +170,8 @@ pub fn run_world(scenario: &Scenario, options: &WorldOptions) -> anyhow::Result<
                 if faults.blacked_out(t.arm, start.elapsed()) {
                     continue;
                 }
-                if i < k
-                    && t.tau.len() == world.arms[i].q.len()
-                    && t.tau.iter().all(|x| x.is_finite())
+                if t.validate(|a| world.arms.get(a as usize).map(|arm| arm.q.len()))
+                    .is_ok()
                 {
                     world.set_torque(i, &t.tau);
                     last_torque[i] = Some(Instant::now());
