@@ -8,6 +8,10 @@
 //! - [`control_publisher`]: publishers for latest-value control messages (express,
 //!   real-time priority, dropped rather than queued under congestion).
 //! - [`CellArgs`]: `--scenario`, `--prefix`, `--cell`, shared by every process.
+//! - [`secure`]: mutual TLS and access control: a cell's certificates and each
+//!   process's Zenoh configuration.
+
+pub mod secure;
 
 use std::time::Duration;
 

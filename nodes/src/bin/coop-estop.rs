@@ -1,7 +1,9 @@
 //! `coop-estop --scenario FILE [--release] [zenoh options]`: the cell's emergency stop.
 //! Publishes an engaged (or, with `--release`, released) [`EmergencyStop`] on
-//! `<prefix>/<cell>/estop` five times over 50 ms, so one lost packet does not matter;
-//! every agent goes to its local safe mode at once and stays there until released.
+//! `<prefix>/<cell>/estop` every 10 ms until every arm's state reports it
+//! (`health.estopped`), so a lost packet or a connection still being set up does not
+//! matter; every agent goes to its local safe mode at once and stays there until
+//! released. Exit code 1 names the arms that did not confirm within `--timeout`.
 //!
 //! [`EmergencyStop`]: coop_protocol::EmergencyStop
 
@@ -26,6 +28,9 @@ struct Cli {
     /// Operator name, for the record.
     #[arg(long, default_value = "operator")]
     operator: String,
+    /// Give up waiting for every arm to confirm after this many seconds.
+    #[arg(long, default_value_t = 2.0)]
+    timeout: f64,
     #[command(flatten)]
     zenoh: coop_link::ZenohArgs,
 }
@@ -39,14 +44,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         .open()?;
     let key = keys.estop();
     let publisher = coop_link::control_publisher(&session, &key)?;
-    // Let the session's routes to the agents settle before the first message.
-    std::thread::sleep(Duration::from_millis(200));
+    let states = session
+        .declare_subscriber(keys.all_states())
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let engaged = !cli.release;
+    let arms = scenario.arms.len();
+    let mut confirmed = vec![false; arms];
+    let give_up = std::time::Instant::now() + Duration::from_secs_f64(cli.timeout.max(0.0));
     let mut buf = Vec::new();
-    for _ in 0..5 {
+    let mut sent = 0u32;
+    // At least five messages, then until every arm reports it (or the timeout).
+    while sent < 5 || (!confirmed.iter().all(|&c| c) && std::time::Instant::now() < give_up) {
         encode(
             &EmergencyStop {
                 version: PROTOCOL_VERSION,
-                engaged: !cli.release,
+                engaged,
                 operator: cli.operator.clone(),
                 time_ns: coop_nodes::clock::now_ns(),
             },
@@ -56,16 +69,40 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             .put(buf.clone())
             .wait()
             .map_err(|e| anyhow::anyhow!("{e}"))?;
-        std::thread::sleep(Duration::from_millis(10));
+        sent += 1;
+        let next = std::time::Instant::now() + Duration::from_millis(10);
+        while let Ok(Some(sample)) = states.recv_deadline(next) {
+            let bytes = sample.payload().to_bytes();
+            if let Ok(s) = coop_protocol::wire::decode_state(&bytes, |a| {
+                scenario.arms.get(a as usize).map(|arm| arm.model.dof())
+            }) {
+                confirmed[s.arm as usize] = s.health.estopped == engaged;
+            }
+        }
     }
+    let missing: Vec<usize> = (0..arms).filter(|&i| !confirmed[i]).collect();
     println!(
-        "coop-estop: {} on {key}",
-        if cli.release { "released" } else { "engaged" }
+        "coop-estop: {} on {key} ({sent} messages); confirmed by {} of {arms} arms",
+        if engaged { "engaged" } else { "released" },
+        arms - missing.len()
     );
+    if !missing.is_empty() {
+        session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+        anyhow::bail!(
+            "arms {missing:?} did not report the stop within {} s",
+            cli.timeout
+        );
+    }
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
 }
 
 fn main() -> std::process::ExitCode {
-    coop_nodes::exit_with("coop-estop", run(Cli::parse()))
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("coop-estop: {e:#}");
+            std::process::ExitCode::from(1)
+        }
+    }
 }
