@@ -87,6 +87,10 @@ enum Command {
         /// one that every launched process uses by default.
         #[arg(long)]
         standard_transport: bool,
+        /// Every session on mutual TLS with the cell's access control, certificates
+        /// made for the run in OUT/certs (docs/deploy.md, "Who may talk to the cell").
+        #[arg(long)]
+        secure: bool,
         /// Applied by every process to its own traffic; outages by the coordinator.
         #[command(flatten)]
         faults: coop_link::FaultArgs,
@@ -237,6 +241,7 @@ fn main() -> ExitCode {
             quiet,
             standard_transport,
             no_rt,
+            secure,
             faults,
         } => sim::launch::launch(&sim::launch::LaunchOptions {
             scenario,
@@ -247,6 +252,7 @@ fn main() -> ExitCode {
             live: !quiet,
             low_latency: !standard_transport,
             rt_priority: (!no_rt).then_some(20),
+            secure,
         })
         .map(|_| ()),
         Command::Run {

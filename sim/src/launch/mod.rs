@@ -48,6 +48,9 @@ pub struct LaunchOptions {
     pub low_latency: bool,
     /// SCHED_FIFO priority of the launched processes (None: normal priority).
     pub rt_priority: Option<i32>,
+    /// Every session on mutual TLS with the cell's access control
+    /// (`coop_link::secure`; certificates made in `OUT/certs`).
+    pub secure: bool,
 }
 
 /// `metrics.json` of a launched run: the metrics of `sim run` (from the coordinator's
@@ -135,7 +138,9 @@ fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> anyhow::Result<T> {
 }
 
 fn wait_listening(endpoint: &str, child: &mut Process, timeout: Duration) -> anyhow::Result<()> {
-    let addr = endpoint.trim_start_matches("tcp/");
+    let addr = endpoint
+        .trim_start_matches("tcp/")
+        .trim_start_matches("tls/");
     let until = Instant::now() + timeout;
     while Instant::now() < until {
         if std::net::TcpStream::connect(addr).is_ok() {
@@ -178,16 +183,41 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let exe = std::env::current_exe().context("finding the sim executable")?;
     let keys = coop_protocol::keys::CellKeys::new("coop", &scenario.name)?;
-    let (w, c, l) = (free_endpoint()?, free_endpoint()?, free_endpoint()?);
+    let endpoint = || -> anyhow::Result<String> {
+        let e = free_endpoint()?;
+        Ok(if options.secure {
+            e.replace("tcp/127.0.0.1", "tls/localhost")
+        } else {
+            e
+        })
+    };
+    let (w, c, l) = (endpoint()?, endpoint()?, endpoint()?);
+    let secure: Option<Vec<(String, PathBuf)>> = if options.secure {
+        let cell = coop_link::secure::Cell {
+            prefix: "coop".into(),
+            cell: scenario.name.clone(),
+            arms: scenario.arms.len() as u16,
+            operators: vec!["operator".into()],
+        };
+        Some(cell.generate(&out.join("certs"), &[])?)
+    } else {
+        None
+    };
+    let config_of = |role: &str| -> Option<PathBuf> {
+        secure
+            .as_ref()
+            .and_then(|c| c.iter().find(|(r, _)| r == role).map(|(_, p)| p.clone()))
+    };
     let mut watch = watch::Watch::open(
         &scenario,
         keys,
         &l,
         options.low_latency,
+        config_of("operator"),
         options.record.then(|| out.join("run.mcap")).as_deref(),
     )?;
     let file = options.scenario.display().to_string();
-    let common = |sub: &str| -> Vec<String> {
+    let common = |sub: &str, role: &str| -> Vec<String> {
         let mut v: Vec<String> = vec![
             sub.into(),
             "--scenario".into(),
@@ -195,6 +225,9 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
             "--cell".into(),
             scenario.name.clone(),
         ];
+        if let Some(p) = config_of(role) {
+            v.extend(["--zenoh-config".into(), p.display().to_string()]);
+        }
         if options.low_latency {
             v.push("--low-latency".into());
         }
@@ -204,7 +237,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         v
     };
     let summary_of = |name: &str| out.join(format!("{name}.json"));
-    let mut world_args = common("world");
+    let mut world_args = common("world", coop_link::secure::WORLD);
     world_args.extend([
         "--listen".into(),
         w.clone(),
@@ -217,7 +250,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     ]);
     world_args.extend(fault_args(&options.faults, 0, false));
     let mut world = Process::spawn("world", &exe, &world_args, &logs)?;
-    let mut coord_args = common("coordinator");
+    let mut coord_args = common("coordinator", coop_link::secure::COORDINATOR);
     coord_args.extend([
         "--listen".into(),
         c.clone(),
@@ -238,7 +271,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     wait_listening(&c, &mut coordinator, Duration::from_secs(20))?;
     let mut agents = Vec::new();
     for i in 0..scenario.arms.len() {
-        let mut a = common("agent");
+        let mut a = common("agent", &coop_link::secure::arm(i as u16));
         a.extend([
             "--arm".into(),
             i.to_string(),

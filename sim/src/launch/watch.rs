@@ -118,12 +118,14 @@ impl Watch {
         keys: CellKeys,
         listen: &str,
         low_latency: bool,
+        zenoh_config: Option<std::path::PathBuf>,
         record: Option<&std::path::Path>,
     ) -> anyhow::Result<Self> {
         let session = coop_link::ZenohArgs {
             listen: vec![listen.to_string()],
             mode: Some("peer".into()),
             low_latency,
+            zenoh_config,
             ..Default::default()
         }
         .open()?;

@@ -1,0 +1,50 @@
+//! `sim launch --secure`: the same cell with every session on mutual TLS and the
+//! cell's access control carries its box within the same bounds as without, and the
+//! run leaves its certificates and per-role configs in OUT/certs.
+
+mod common;
+
+#[test]
+fn the_cell_over_mutual_tls_with_access_control_tracks_as_without() {
+    let out = common::temp_out("launch-secure");
+    let m = common::launch("two-arm-carry", &out, &["--secure", "--no-record"]);
+    // The same bounds as the clean launch (measured over TLS: 0.0094–0.0098 mm,
+    // 0.061–0.062 N, as without TLS).
+    assert!(
+        m.run.absolute_position_rms_m < 1e-3,
+        "{}",
+        m.run.absolute_position_rms_m
+    );
+    assert!(
+        m.run.internal_force_rms_n < 2.0,
+        "{}",
+        m.run.internal_force_rms_n
+    );
+    assert!(
+        (m.run.sim_time_s - 6.0).abs() < 0.01,
+        "{}",
+        m.run.sim_time_s
+    );
+    assert!((m.world.object_travel_max_m - 0.3).abs() < 0.005);
+    assert!(m.world.object_drop_max_m < 2e-3);
+    // Every agent obeyed the coordinator's final stop (it got through the access
+    // control, as every command did).
+    assert!(
+        m.agents
+            .iter()
+            .all(|a| a.final_mode == coop_protocol::AgentMode::Safe),
+        "{:?}",
+        m.agents
+    );
+    assert!(m.loop_latency_p50_us > 0.0);
+    for role in ["coordinator", "world", "arm-0", "arm-1", "operator"] {
+        let config =
+            std::fs::read_to_string(out.join("certs").join(format!("{role}.json5"))).unwrap();
+        assert!(config.contains("\"enable_mtls\": true"), "{role}");
+        assert!(
+            config.contains("\"default_permission\": \"deny\""),
+            "{role}"
+        );
+    }
+    std::fs::remove_dir_all(&out).ok();
+}
