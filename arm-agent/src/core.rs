@@ -383,6 +383,14 @@ impl AgentCore {
         self.estopped = engaged;
     }
 
+    /// A new coordinator process took over (its liveliness token came back after it
+    /// had vanished): its sequence numbers start over, so the last accepted one is
+    /// forgotten. Every other check stays — its first commands must still answer a
+    /// state that reported safe mode, within their deadlines.
+    pub fn coordinator_restarted(&mut self) {
+        self.last_command_seq = None;
+    }
+
     /// Whether the emergency stop is engaged.
     pub fn emergency_stopped(&self) -> bool {
         self.estopped

@@ -282,3 +282,28 @@ fn a_command_valid_for_longer_than_allowed_is_refused_and_absurd_samples_leave_n
     assert_eq!(before, after);
     assert!(after.iter().all(|t| t.is_finite()));
 }
+
+#[test]
+fn a_restarted_coordinator_is_followed_although_its_sequence_starts_over() {
+    let mut a = agent();
+    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    a.handle_command(MS / 2, &command(5000, 1, 0, 2 * MS))
+        .unwrap();
+    // The coordinator dies: safe mode after deadline + hold.
+    let s = a.sample(8 * MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap().clone();
+    assert_eq!(s.mode, AgentMode::Safe);
+    // A new coordinator counts from 1: refused as a replay until the agent knows.
+    let first = command(1, s.seq, 8 * MS, 3 * MS);
+    assert!(matches!(
+        a.handle_command(8 * MS, &first),
+        Err(CommandRejected::OutOfOrder { .. })
+    ));
+    a.coordinator_restarted();
+    a.handle_command(8 * MS, &first).unwrap();
+    assert_eq!(a.mode(), AgentMode::Following);
+    // Replays of its own commands are still refused.
+    assert!(matches!(
+        a.handle_command(8 * MS, &first),
+        Err(CommandRejected::OutOfOrder { .. })
+    ));
+}

@@ -443,7 +443,16 @@ impl CoordinatorCore {
         match (self.mode, all_fresh) {
             (CellMode::Starting, _) => {
                 self.mode = CellMode::Running;
-                if self.config.internal_blend_s > 0.0 {
+                if self.away_from_task_start() {
+                    // A coordinator (re)started on a cell that holds its object away
+                    // from where the task begins (after a crash): the reference starts
+                    // at the measured pose and blends onto the task, as after a hold.
+                    let s = self
+                        .config
+                        .internal_blend_s
+                        .max(self.config.timing.resync_blend_s);
+                    self.start_blend(now_ns, s, true);
+                } else if self.config.internal_blend_s > 0.0 {
                     self.start_blend(now_ns, self.config.internal_blend_s, false);
                 }
             }
@@ -466,6 +475,18 @@ impl CoordinatorCore {
             }
             _ => {}
         }
+    }
+
+    /// Whether the measured absolute pose is more than 5 mm or 0.05 rad from the
+    /// task's pose at its start.
+    fn away_from_task_start(&mut self) -> bool {
+        self.controller.state_mut().update(&self.inputs);
+        let mut task = self.reference.clone();
+        self.trajectory.sample_into(self.task_time(), &mut task);
+        let abs = self.controller.state().absolute_pose();
+        let dp = (abs.translation.vector - task.position).norm();
+        let dr = (abs.rotation * task.orientation.inverse()).angle();
+        dp > 5e-3 || dr > 0.05
     }
 
     /// Offsets that make the reference start at the measured pose and internal wrench.

@@ -242,3 +242,32 @@ fn a_safe_mode_blip_does_not_hold_the_cell_but_a_long_one_or_an_emergency_stop_d
     run(&mut c, 1, true, true);
     assert_eq!((c.mode(), c.holds()), (CellMode::Holding, 2));
 }
+
+#[test]
+fn a_coordinator_started_on_a_cell_away_from_the_task_start_starts_from_where_it_is() {
+    // Task starts at (0, 0, 0.3); the arms hold the object 0.12 m along x from there
+    // (a coordinator restarted after a crash mid-task).
+    let mut c = core();
+    for arm in 0..2u16 {
+        let mut s = state(arm, 1, 0, if arm == 0 { -0.2 } else { 0.2 }, 0.0);
+        s.pose.position[0] = 0.12;
+        c.handle_state(0, &s).unwrap();
+    }
+    c.step(0).unwrap();
+    let abs = *c.controller().state().absolute_pose();
+    assert!((abs.translation.x - 0.12).abs() < 1e-9);
+    assert!(
+        (c.reference().position - abs.translation.vector).norm() < 1e-9,
+        "no jump: {} vs {}",
+        c.reference().position,
+        abs.translation.vector
+    );
+    // At the task's start pose (a normal start) the reference is the task's own.
+    let mut c = core();
+    for arm in 0..2u16 {
+        let s = state(arm, 1, 0, if arm == 0 { -0.2 } else { 0.2 }, 0.0);
+        c.handle_state(0, &s).unwrap();
+    }
+    c.step(0).unwrap();
+    assert!((c.reference().position - Vector3::new(0.0, 0.0, 0.3)).norm() < 1e-12);
+}

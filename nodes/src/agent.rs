@@ -78,6 +78,14 @@ pub struct AgentSummary {
     pub final_mode: AgentMode,
     /// Emergency stops obeyed.
     pub estops: u64,
+    /// Longest a single publication (state, or torques to the driver) took, µs: the
+    /// loop waits on it.
+    #[serde(default)]
+    pub longest_publish_us: f64,
+    /// Longest time between two consecutive samples taken in, ms (the world or the
+    /// arm sends one per period; more is a stall of this loop or of its input).
+    #[serde(default)]
+    pub longest_sample_gap_ms: f64,
 }
 
 /// A second agent for an arm that already has one is refused, and the first keeps
@@ -127,6 +135,15 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         .or_local_defaults(&[], &[coop_link::LOCAL_WORLD, coop_link::LOCAL_COORDINATOR])
         .open()?;
     refuse_if_taken(&session, &keys.agent_alive(args.arm), args.arm)?;
+    // The coordinator's presence: a token that comes back is a new coordinator
+    // process, whose command sequence starts over.
+    let coordinator_alive = session
+        .liveliness()
+        .declare_subscriber(keys.coordinator_alive())
+        .history(true)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut coordinator_seen = false;
     let _alive = session
         .liveliness()
         .declare_token(keys.agent_alive(args.arm))
@@ -163,7 +180,10 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         peak_torque_ratio: 0.0,
         final_mode: AgentMode::Idle,
         estops: 0,
+        longest_publish_us: 0.0,
+        longest_sample_gap_ms: 0.0,
     };
+    let mut last_sample: Option<Instant> = None;
     eprintln!(
         "arm-agent {}: {} on {}",
         args.arm,
@@ -182,6 +202,12 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
             continue;
         };
         let sampled_at = Instant::now();
+        if let Some(l) = last_sample {
+            summary.longest_sample_gap_ms = summary
+                .longest_sample_gap_ms
+                .max((sampled_at - l).as_secs_f64() * 1e3);
+        }
+        last_sample = Some(sampled_at);
         let cut = faults.blacked_out(args.arm, started.elapsed());
         let seq = match core.sample(clock::now_ns(), &q, &qd, &wrench) {
             Ok(state) => {
@@ -190,10 +216,14 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
                     let mut s = state.clone();
                     s.send_time_ns = clock::now_ns();
                     encode(&s, &mut buf);
+                    let t = Instant::now();
                     state_pub
                         .put(buf.clone())
                         .wait()
                         .map_err(|e| anyhow::anyhow!("{e}"))?;
+                    summary.longest_publish_us = summary
+                        .longest_publish_us
+                        .max(t.elapsed().as_secs_f64() * 1e6);
                 }
                 Some(seq)
             }
@@ -247,6 +277,15 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
                 }
             }
         }
+        while let Ok(Some(token)) = coordinator_alive.try_recv() {
+            if token.kind() == zenoh::sample::SampleKind::Put {
+                if coordinator_seen {
+                    eprintln!("arm-agent {}: a new coordinator joined", args.arm);
+                    core.coordinator_restarted();
+                }
+                coordinator_seen = true;
+            }
+        }
         // The emergency stop is checked every cycle, last thing before τ.
         while let Ok(Some(sample)) = estop.try_recv() {
             match coop_protocol::wire::decode_estop(&sample.payload().to_bytes()) {
@@ -268,7 +307,11 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
             }
         }
         let tau = core.torques(clock::now_ns()).to_vec();
+        let t = Instant::now();
         driver.apply(&tau)?;
+        summary.longest_publish_us = summary
+            .longest_publish_us
+            .max(t.elapsed().as_secs_f64() * 1e6);
         summary.cycles += 1;
         let now_mode = core.mode();
         summary.late_cycles += (now_mode == AgentMode::Following && !answered) as u64;

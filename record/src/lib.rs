@@ -125,11 +125,31 @@ impl RecordBuilder {
     }
 }
 
+/// The writer closes its chunk and flushes it to the file at least this often, so a
+/// process killed at any moment (`kill -9`) leaves a file readable up to at most this
+/// long before its end.
+pub const FLUSH_EVERY: std::time::Duration = std::time::Duration::from_millis(50);
+
 fn write_entries(mut writer: Writer, entries: Receiver<Entry>) -> anyhow::Result<RecordStats> {
+    use std::sync::mpsc::RecvTimeoutError;
     let mut sequence = 0u32;
     let mut buf = Vec::with_capacity(4096);
     let mut stats = RecordStats::default();
-    for e in entries {
+    let mut flushed = std::time::Instant::now();
+    let mut dirty = false;
+    loop {
+        let e = match entries.recv_timeout(FLUSH_EVERY) {
+            Ok(e) => e,
+            Err(RecvTimeoutError::Timeout) => {
+                if dirty {
+                    writer.flush()?;
+                    dirty = false;
+                    flushed = std::time::Instant::now();
+                }
+                continue;
+            }
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
         sequence = sequence.wrapping_add(1);
         buf.clear();
         e.message.write_json(&mut buf)?;
@@ -141,6 +161,13 @@ fn write_entries(mut writer: Writer, entries: Receiver<Entry>) -> anyhow::Result
         };
         writer.write_to_known_channel(&header, &buf)?;
         stats.messages += 1;
+        dirty = true;
+        if flushed.elapsed() >= FLUSH_EVERY {
+            // A finished chunk on disk: what a crash leaves is readable up to here.
+            writer.flush()?;
+            dirty = false;
+            flushed = std::time::Instant::now();
+        }
     }
     writer.finish()?;
     Ok(stats)
@@ -273,6 +300,32 @@ mod tests {
         assert_eq!(on_a, (0..100).map(|i| i as f64).collect::<Vec<_>>());
         let schema = messages[0].channel.schema.as_ref().unwrap();
         assert_eq!(schema.encoding, "jsonschema");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_record_cut_off_at_any_moment_reads_up_to_its_last_flush() {
+        let dir = std::env::temp_dir().join(format!("coop-record-cut-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("cut.mcap");
+        let mut b = RecordBuilder::create(&path, BTreeMap::new()).unwrap();
+        let n = b.channel::<f64>("number", "/n").unwrap();
+        let mut r = b.start().unwrap();
+        for i in 0..500u64 {
+            assert!(r.write(n, i, i as f64));
+        }
+        // The process "dies" now: the record is never finished (no footer). What the
+        // file holds after the flush interval is every message written, readable in
+        // order up to the cut.
+        std::thread::sleep(FLUSH_EVERY * 3);
+        let bytes = std::fs::read(&path).unwrap();
+        let read: Vec<f64> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map_while(|m| m.ok())
+            .map(|m| serde_json::from_slice::<f64>(&m.data).unwrap())
+            .collect();
+        assert_eq!(read, (0..500).map(|i| i as f64).collect::<Vec<_>>());
+        r.finish().unwrap();
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -91,6 +91,13 @@ enum Command {
         /// made for the run in OUT/certs (docs/deploy.md, "Who may talk to the cell").
         #[arg(long)]
         secure: bool,
+        /// kill -9 this many times, at random moments, the coordinator or an agent,
+        /// each restarted 0.3 s later; metrics.json reports what followed each kill.
+        #[arg(long, value_name = "N")]
+        chaos: Option<u32>,
+        /// Seed of the chaos (moments and victims).
+        #[arg(long, default_value_t = 1)]
+        chaos_seed: u64,
         /// Applied by every process to its own traffic; outages by the coordinator.
         #[command(flatten)]
         faults: coop_link::FaultArgs,
@@ -242,6 +249,8 @@ fn main() -> ExitCode {
             standard_transport,
             no_rt,
             secure,
+            chaos,
+            chaos_seed,
             faults,
         } => sim::launch::launch(&sim::launch::LaunchOptions {
             scenario,
@@ -253,6 +262,11 @@ fn main() -> ExitCode {
             low_latency: !standard_transport,
             rt_priority: (!no_rt).then_some(20),
             secure,
+            chaos: chaos.map(|kills| sim::launch::chaos::ChaosOptions {
+                kills,
+                seed: chaos_seed,
+                restart_after: std::time::Duration::from_millis(300),
+            }),
         })
         .map(|_| ()),
         Command::Run {

@@ -59,6 +59,10 @@ pub struct WorldSummary {
     pub brake_events: u64,
     /// max |τ commanded| / limit over arms, joints and the run.
     pub peak_torque_ratio: f64,
+    /// Largest change between consecutive torques applied to an unbraked arm, as a
+    /// fraction of the joint's limit (max over joints, arms and the run).
+    #[serde(default)]
+    pub max_torque_step_ratio: f64,
     /// Torque messages refused (undecodable, unknown arm, wrong size, not finite).
     pub torques_refused: u64,
     /// Injected drops and outages.
@@ -173,6 +177,18 @@ pub fn run_world(scenario: &Scenario, options: &WorldOptions) -> anyhow::Result<
                 if t.validate(|a| world.arms.get(a as usize).map(|arm| arm.q.len()))
                     .is_ok()
                 {
+                    if !world.arms[i].braked {
+                        // Torque steps between consecutive torques of a moving arm
+                        // (a brake's release starts afresh).
+                        let step = t
+                            .tau
+                            .iter()
+                            .zip(&world.arms[i].tau_command)
+                            .zip(&limits[i])
+                            .map(|((new, old), l)| (new - old).abs() / l)
+                            .fold(0.0, f64::max);
+                        summary.max_torque_step_ratio = summary.max_torque_step_ratio.max(step);
+                    }
                     world.set_torque(i, &t.tau);
                     last_torque[i] = Some(Instant::now());
                     answered[i] = true;

@@ -9,6 +9,7 @@
 //! listens on W and connects to L; the coordinator listens on C and connects to L;
 //! every agent connects to W, C and L.
 
+pub mod chaos;
 mod children;
 mod watch;
 
@@ -51,6 +52,8 @@ pub struct LaunchOptions {
     /// Every session on mutual TLS with the cell's access control
     /// (`coop_link::secure`; certificates made in `OUT/certs`).
     pub secure: bool,
+    /// kill -9 of the coordinator and agents at random moments, each restarted.
+    pub chaos: Option<chaos::ChaosOptions>,
 }
 
 /// `metrics.json` of a launched run: the metrics of `sim run` (from the coordinator's
@@ -102,6 +105,9 @@ pub struct LaunchMetrics {
     pub agents: Vec<AgentSummary>,
     /// The run was stopped by Ctrl-C before the task's end.
     pub interrupted: bool,
+    /// With `--chaos`: every kill and what followed it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub chaos: Vec<chaos::ChaosEvent>,
 }
 
 fn fault_args(f: &FaultArgs, seed_offset: u64, with_blackout: bool) -> Vec<String> {
@@ -183,6 +189,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let exe = std::env::current_exe().context("finding the sim executable")?;
     let keys = coop_protocol::keys::CellKeys::new("coop", &scenario.name)?;
+    let watch_keys = keys.clone();
     let endpoint = || -> anyhow::Result<String> {
         let e = free_endpoint()?;
         Ok(if options.secure {
@@ -261,15 +268,31 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         "--duration".into(),
         scenario.duration.to_string(),
     ]);
-    let coordinator_record = out.join("coordinator.mcap");
-    if options.record {
-        coord_args.extend(["--record".into(), coordinator_record.display().to_string()]);
-    }
+    // Each life of the coordinator (a restart after a kill) records to its own file.
+    let record_of = {
+        let out = out.clone();
+        move |life: u32| {
+            out.join(if life == 0 {
+                "coordinator.mcap".to_string()
+            } else {
+                format!("coordinator-life{life}.mcap")
+            })
+        }
+    };
+    let mut coordinator_record = record_of(0);
     coord_args.extend(fault_args(&options.faults, 1, true));
-    let mut coordinator = Process::spawn("coordinator", &exe, &coord_args, &logs)?;
+    let coordinator_args = |life: u32| -> Vec<String> {
+        let mut a = coord_args.clone();
+        if options.record {
+            a.extend(["--record".into(), record_of(life).display().to_string()]);
+        }
+        a
+    };
+    let mut coordinator = Process::spawn("coordinator", &exe, &coordinator_args(0), &logs)?;
     wait_listening(&w, &mut world, Duration::from_secs(20))?;
     wait_listening(&c, &mut coordinator, Duration::from_secs(20))?;
     let mut agents = Vec::new();
+    let mut agent_args = Vec::new();
     for i in 0..scenario.arms.len() {
         let mut a = common("agent", &coop_link::secure::arm(i as u16));
         a.extend([
@@ -286,9 +309,37 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         ]);
         a.extend(fault_args(&options.faults, 2 + i as u64, false));
         agents.push(Process::spawn(&format!("agent-{i}"), &exe, &a, &logs)?);
+        agent_args.push(a);
     }
     let started = Instant::now();
-    let give_up = started + Duration::from_secs_f64(scenario.duration + 90.0);
+    let mut give_up = started + Duration::from_secs_f64(scenario.duration + 90.0);
+    let mut chaos = match &options.chaos {
+        Some(o) => {
+            let modes = chaos::ModeWatch::open(watch.session(), &watch_keys, scenario.arms.len())?;
+            let plan = chaos::plan(o, scenario.arms.len(), scenario.duration);
+            let records: Option<Box<dyn Fn(u32) -> PathBuf>> = options
+                .record
+                .then(|| Box::new(record_of.clone()) as Box<dyn Fn(u32) -> PathBuf>);
+            Some(chaos::Chaos::new(plan, o, started, modes, records))
+        }
+        None => None,
+    };
+    let mut respawn = |v: chaos::Victim, life: u32| -> anyhow::Result<Process> {
+        match v {
+            chaos::Victim::Coordinator => Process::spawn(
+                &format!("coordinator-life{life}"),
+                &exe,
+                &coordinator_args(life),
+                &logs,
+            ),
+            chaos::Victim::Agent(i) => Process::spawn(
+                &format!("agent-{i}-life{life}"),
+                &exe,
+                &agent_args[i],
+                &logs,
+            ),
+        }
+    };
     let tty = options.live && std::io::stderr().is_terminal();
     let mut last_line = Instant::now() - Duration::from_secs(10);
     let mut interrupted = false;
@@ -309,7 +360,18 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
             interrupted = true;
             break;
         }
-        if let Some(s) = coordinator.poll() {
+        if let Some(c) = chaos.as_mut() {
+            let kills = c.coordinator_kills();
+            c.tick(&mut coordinator, &mut agents, &mut respawn)?;
+            if c.coordinator_kills() > kills {
+                // A restarted coordinator runs the task again from its start.
+                give_up += Duration::from_secs_f64(scenario.duration + 5.0);
+            }
+        }
+        let down = |v: chaos::Victim| chaos.as_ref().is_some_and(|c| c.is_down(v));
+        if down(chaos::Victim::Coordinator) {
+            // Killed on purpose; restarted by the next ticks.
+        } else if let Some(s) = coordinator.poll() {
             if !s.success() {
                 failure = Some(format!(
                     "the coordinator failed ({s}):\n{}",
@@ -319,7 +381,13 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
             break;
         }
         if let Some(p) = std::iter::once(&mut world)
-            .chain(agents.iter_mut())
+            .chain(
+                agents
+                    .iter_mut()
+                    .enumerate()
+                    .filter(|(i, _)| !down(chaos::Victim::Agent(*i)))
+                    .map(|(_, a)| a),
+            )
             .find_map(|p| p.poll().is_some().then_some(p))
         {
             failure = Some(format!(
@@ -357,6 +425,14 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     world.wait(Duration::from_secs(5));
     watch.poll();
     let wall = started.elapsed().as_secs_f64();
+    let chaos_report = chaos
+        .as_ref()
+        .map_or(Vec::new(), |c| c.report(scenario.arms.len()));
+    if let Some(c) = &chaos {
+        // The last life's record is the one that ran to the end: merged below.
+        coordinator_record = record_of(c.coordinator_life());
+    }
+    drop(chaos);
     let (recorder, _) = watch.finish(options.record.then_some(coordinator_record.as_path()))?;
     if options.record {
         // Merged into run.mcap.
@@ -415,6 +491,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         world: world_summary,
         agents: agent_summaries,
         interrupted,
+        chaos: chaos_report,
     };
     std::fs::write(
         out.join("metrics.json"),

@@ -177,6 +177,11 @@ impl Watch {
         })
     }
 
+    /// The launcher's Zenoh session.
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
     /// Takes in everything that arrived.
     pub fn poll(&mut self) {
         while let Ok(m) = self.timed.try_recv() {
@@ -201,6 +206,14 @@ impl Watch {
                     Ok(m) => {
                         self.seen[2] += 1;
                         let arrived = self.ns_at(at);
+                        if self
+                            .last_status
+                            .as_ref()
+                            .is_some_and(|l| m.time_ns < l.time_ns)
+                        {
+                            // A restarted coordinator: a new clock.
+                            self.align.coordinator_offset = None;
+                        }
                         min_offset(&mut self.align.coordinator_offset, arrived, m.time_ns);
                         self.align.statuses.push_back(m.clone());
                         self.last_status = Some(m);
