@@ -54,15 +54,23 @@ fn listen(s: &zenoh::Session, cell: &str) -> (Arc<AtomicU64>, impl Drop) {
     (n, sub)
 }
 
-fn spawn(exe: &str, config: &Path, args: &[String]) -> Child {
+/// Starts `exe` with its output in `log`.
+fn spawn(exe: &str, config: &Path, args: &[String], log: &Path) -> Child {
+    let file = std::fs::File::create(log).unwrap();
     coop_nodes::child::die_with_parent(&mut Command::new(exe))
         .arg("--zenoh-config")
         .arg(config)
         .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stdout(file.try_clone().unwrap())
+        .stderr(file)
         .spawn()
         .unwrap()
+}
+
+fn tail(log: &Path) -> String {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    let lines: Vec<&str> = text.lines().collect();
+    lines[lines.len().saturating_sub(15)..].join("\n")
 }
 
 fn summary(path: &Path) -> serde_json::Value {
@@ -131,6 +139,7 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
             "--summary",
             coordinator_summary.to_str().unwrap(),
         ]),
+        &dir.join("coordinator.log"),
     );
     std::thread::sleep(Duration::from_millis(500));
     let agent_summaries: Vec<PathBuf> = (0..2)
@@ -155,6 +164,7 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
                     "--summary",
                     agent_summaries[i as usize].to_str().unwrap(),
                 ]),
+                &dir.join(format!("agent-{i}.log")),
             )
         })
         .collect();
@@ -272,7 +282,11 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
         a.wait().unwrap();
     }
     let w = world.join().unwrap().unwrap();
-    assert!(status.success(), "{status}");
+    assert!(
+        status.success(),
+        "{status}:\n{}",
+        tail(&dir.join("coordinator.log"))
+    );
     let c = summary(&coordinator_summary);
     let agents: Vec<serde_json::Value> = agent_summaries.iter().map(|p| summary(p)).collect();
     println!(

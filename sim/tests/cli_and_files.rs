@@ -132,6 +132,11 @@ fn bad_scenarios_name_file_field_and_reason() {
         )
     });
     assert!(e.contains("task.internal") && e.contains("pair 3"), "{e}");
+    let e = error_of(|t| t + "\n[agent]\nmax_command_validity = 0.001\n");
+    assert!(
+        e.contains("agent.max_command_validity") && e.contains("at least agent.command_validity"),
+        "{e}"
+    );
     let e = Scenario::load("no/such/scenario.toml")
         .unwrap_err()
         .to_string();
