@@ -129,13 +129,27 @@ pub mod child {
 
 /// Ends a process: success, or the error on one line and exit code 2.
 pub fn exit_with(name: &str, result: anyhow::Result<()>) -> std::process::ExitCode {
-    match result {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+    let code = match result {
+        Ok(()) => 0,
         Err(e) => {
             eprintln!("{name}: {e:#}");
-            std::process::ExitCode::from(2)
+            2
         }
-    }
+    };
+    exit_now(code)
+}
+
+/// Leaves the process at once with `code`, once its output is flushed, without
+/// running destructors or exit handlers. A control process's files (summary, record)
+/// are complete when its run returns; what is left is Zenoh's runtime teardown, which
+/// once aborted a coordinator that had finished (SIGABRT at exit, in CI; not
+/// reproduced) — that must not turn a finished run into a failed one.
+pub fn exit_now(code: i32) -> ! {
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    let _ = std::io::stderr().flush();
+    // SAFETY: _exit ends the process; nothing runs after it.
+    unsafe { libc::_exit(code) }
 }
 
 /// Writes `value` as pretty JSON to `path` (a process's `--summary`).

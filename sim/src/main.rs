@@ -285,14 +285,16 @@ fn main() -> ExitCode {
             out,
         } => sweep(&scenario, delay, loss, jitter, duration, out),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
+    let code = match result {
+        Ok(()) => 0,
         Err(e) => {
             eprintln!("sim: {e:#}");
             // Bad input (a scenario or an option) is exit code 2, a failed run 1.
             let bad_input =
                 e.downcast_ref::<sim::ScenarioError>().is_some() || e.to_string().starts_with("--");
-            ExitCode::from(if bad_input { 2 } else { 1 })
+            if bad_input { 2 } else { 1 }
         }
-    }
+    };
+    // Every file of the run is written: leave without Zenoh's runtime teardown.
+    coop_nodes::exit_now(code)
 }
