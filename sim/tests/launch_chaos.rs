@@ -34,11 +34,11 @@ fn kill_9_of_coordinator_and_agents_is_survived_and_each_rejoins() {
         match e.victim {
             Victim::Coordinator => {
                 // Every agent in safe mode: within its deadline (validity 3 ms + hold
-                // 5 ms) and a cycle in 10 of 12 kills measured (7.8–8.8 ms, as seen by
-                // the launcher); in 2, both the second kill of this seed, one agent
-                // reported it only after 205 ms (an agent loop stalled by the dead
-                // peer, suspected; docs/reliability.md). Bounded here by what was
-                // seen, not by the deadline.
+                // 5 ms) and a cycle in most kills (7.3–8.9 ms, as seen by the
+                // launcher); after the second kill of this seed, in 3 of 12 runs,
+                // one agent only after ~205 ms, still following commands meanwhile
+                // (open: docs/reliability.md). Bounded here by what was seen, not by
+                // the deadline.
                 let bound = if quiet { 300.0 } else { 500.0 };
                 assert!(reaction <= bound, "{e:?}");
                 // Its record reads, in order, up to within the writer's flush
