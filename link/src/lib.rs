@@ -64,7 +64,9 @@ pub struct ZenohArgs {
     /// A Zenoh JSON5 configuration file; the options above are applied on top.
     #[arg(long, value_name = "FILE")]
     pub zenoh_config: Option<std::path::PathBuf>,
-    /// Keep multicast scouting on (off by default: explicit endpoints, no surprises).
+    /// Keep multicast scouting and gossip on (off by default: explicit endpoints, no
+    /// surprises — peers learning of each other by gossip opened links that raced the
+    /// explicit ones when a process restarted).
     #[arg(long)]
     pub scouting: bool,
     /// Zenoh's low-latency unicast transport (no QoS priorities, no batching): lower
@@ -104,6 +106,7 @@ impl ZenohArgs {
         }
         if !self.scouting {
             set(&mut c, "scouting/multicast/enabled", "false")?;
+            set(&mut c, "scouting/gossip/enabled", "false")?;
         }
         if self.low_latency {
             set(&mut c, "transport/unicast/lowlatency", "true")?;

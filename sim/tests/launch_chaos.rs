@@ -33,26 +33,25 @@ fn kill_9_of_coordinator_and_agents_is_survived_and_each_rejoins() {
         let rejoined = e.rejoined_ms.unwrap_or_else(|| panic!("no rejoin: {e:?}"));
         match e.victim {
             Victim::Coordinator => {
-                // Every agent in safe mode: within its deadline (validity 3 ms + hold
-                // 5 ms) and a cycle in most kills (7.3–8.9 ms, as seen by the
-                // launcher); after the second kill of this seed, in 3 of 12 runs,
-                // one agent only after ~205 ms, still following commands meanwhile
-                // (open: docs/reliability.md). Bounded here by what was seen, not by
-                // the deadline.
-                let bound = if quiet { 300.0 } else { 500.0 };
+                // Every agent in safe mode within its deadline (validity 3 ms + hold
+                // 5 ms) and a cycle, as seen by the launcher (measured 7.3–8.9 ms in
+                // 12 kills; before gossip was turned off, ~205 ms in 3 of 12 runs of
+                // this seed: docs/reliability.md). A stalling machine gets 50 ms.
+                let bound = if quiet { 10.0 } else { 50.0 };
                 assert!(reaction <= bound, "{e:?}");
                 // Its record reads, in order, up to within the writer's flush
                 // interval (50 ms) of the kill (measured: 3–51 ms).
                 let r = e.record.as_ref().expect("a record per coordinator life");
                 assert!(r.messages > 1000, "{r:?}");
                 assert!(r.life_s - r.last_s < 0.1, "{r:?}");
-                // The new coordinator runs the cell (measured 13–14 ms).
+                // The new coordinator runs the cell once the agents' connections to
+                // it are back (measured 703–705 ms).
                 assert!(rejoined < 2000.0, "{e:?}");
             }
             Victim::Agent(_) => {
                 // The cell holds as soon as the agent's token vanishes (measured
-                // 2.3–4.4 ms; issue bound 50 ms), and the restarted agent follows
-                // again (measured 0.8–1.0 s, mostly its start-up checks).
+                // 1.6–3.9 ms; issue bound 50 ms), and the restarted agent follows
+                // again (measured 309–314 ms, mostly its duplicate-arm check).
                 assert!(reaction <= 50.0, "{e:?}");
                 assert!(rejoined < 3000.0, "{e:?}");
             }
