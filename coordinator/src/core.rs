@@ -591,7 +591,7 @@ impl CoordinatorCore {
                 .links
                 .iter()
                 .map(|l| LinkStatus {
-                    age_ns: l.age_ns,
+                    age_ns: l.age_at(now_ns),
                     rtt_ns: l.rtt_ns.unwrap_or(-1.0),
                     alive: l.alive,
                 })

@@ -90,25 +90,61 @@ pub struct AgentSummary {
 
 /// A second agent for an arm that already has one is refused, and the first keeps
 /// control: before declaring its token, an agent asks whether the arm's token is
-/// alive (for up to a second, while its connections come up).
-fn refuse_if_taken(session: &zenoh::Session, key: &str, arm: u16) -> anyhow::Result<()> {
+/// alive — of the peers it is connected to, and of the coordinator, whose status says
+/// which arms' tokens it sees (peers do not pass on each other's tokens, so a second
+/// agent that only talks to the world and the coordinator cannot see the first's).
+fn refuse_if_taken(
+    session: &zenoh::Session,
+    keys: &coop_protocol::keys::CellKeys,
+    arm: u16,
+) -> anyhow::Result<()> {
+    let key = keys.agent_alive(arm);
+    let taken = || {
+        anyhow::anyhow!(
+            "arm {arm} already has an agent ({key} is alive): refusing to start; the running one keeps control"
+        )
+    };
+    let status = session
+        .declare_subscriber(keys.status())
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    // The coordinator's statuses so far (it publishes every 10 cycles).
+    let coordinator_sees_it = || {
+        while let Ok(Some(sample)) = status.try_recv() {
+            if let Ok(s) = coop_protocol::wire::decode_status(&sample.payload().to_bytes()) {
+                // Alive and reporting: its token is there and its states are fresh
+                // (under a second old).
+                if s.links
+                    .get(arm as usize)
+                    .is_some_and(|l| l.alive && l.age_ns < 1_000_000_000)
+                {
+                    return true;
+                }
+            }
+        }
+        false
+    };
     // Three queries 0.1 s apart: a query with nobody to answer ends at
     // once, so asking in a loop would spin (and Zenoh keeps what each query cost).
     for _ in 0..3 {
+        if coordinator_sees_it() {
+            return Err(taken());
+        }
         let replies = session
             .liveliness()
-            .get(key)
+            .get(&key)
             .timeout(Duration::from_millis(100))
             .wait()
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         while let Ok(reply) = replies.recv() {
             if reply.result().is_ok() {
-                anyhow::bail!(
-                    "arm {arm} already has an agent ({key} is alive): refusing to start; the running one keeps control"
-                );
+                return Err(taken());
             }
         }
         std::thread::sleep(Duration::from_millis(100));
+    }
+    if coordinator_sees_it() {
+        return Err(taken());
     }
     Ok(())
 }
@@ -134,7 +170,7 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         .zenoh
         .or_local_defaults(&[], &[coop_link::LOCAL_WORLD, coop_link::LOCAL_COORDINATOR])
         .open()?;
-    refuse_if_taken(&session, &keys.agent_alive(args.arm), args.arm)?;
+    refuse_if_taken(&session, &keys, args.arm)?;
     // The coordinator's presence: a token that comes back is a new coordinator
     // process, whose command sequence starts over.
     let coordinator_alive = session
