@@ -157,3 +157,72 @@ fn sim_exits_with_code_2_on_a_bad_scenario() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.toml"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A grasp the arm reaches only at a kinematic singularity (its last two joints
+/// coaxial, so its Jacobian never has full rank): refused at load, naming the field.
+#[test]
+fn a_grasp_reached_only_at_a_singularity_is_refused_with_the_field_named() {
+    let dir = std::env::temp_dir().join(format!("coop-singular-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // The UR5 with wrist_2 turned coaxial with wrist_3 (alpha 0, no offset).
+    let ur5 = std::fs::read_to_string(
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/arms/ur5.toml"),
+    )
+    .unwrap();
+    let degenerate = ur5.replacen(
+        "alpha = -1.5707963267948966\nd = 0.09465",
+        "alpha = 0.0\nd = 0.09465",
+        1,
+    );
+    assert_ne!(degenerate, ur5);
+    let arm_file = dir.join("coaxial.toml");
+    std::fs::write(&arm_file, &degenerate).unwrap();
+    // Each arm's grasp is exactly where its tip is at q0: reachable, but singular.
+    let model = arm_dynamics::load_dh_file(&arm_file).unwrap();
+    let mut arm = arm_dynamics::ArmDynamics::new(model);
+    let q0 = [0.3, -1.2, 1.4, -0.6, 1.1, 0.4];
+    arm.update(&q0, &[0.0; 6]).unwrap();
+    assert!(arm.task_space().is_err(), "the model must be singular");
+    let tip = *arm.tip_pose();
+    let object = nalgebra::Vector3::new(0.3, 0.0, 0.35);
+    let p = tip.translation.vector - object;
+    let (r, pi, y) = tip.rotation.euler_angles();
+    let grasp = format!(
+        "{{ xyz = [{:?}, {:?}, {:?}], rpy = [{r:?}, {pi:?}, {y:?}] }}",
+        p.x, p.y, p.z
+    );
+    let q0s = format!("{q0:?}");
+    let arms: String = (0..2)
+        .map(|_| {
+            format!(
+                "[[arms]]\nmodel = {:?}\nbase = {{ xyz = [0.0, 0.0, 0.0] }}\nq0 = {q0s}\ngrasp = {grasp}\n\n",
+                arm_file.display().to_string()
+            )
+        })
+        .collect();
+    let text = format!(
+        "name = \"singular\"\nduration = 2.0\ncontrol_period = 0.001\nphysics_step = 0.0002\n\n\
+         [object]\nmass = 1.0\ninertia = [0.01, 0.01, 0.01]\npose = {{ xyz = [0.3, 0.0, 0.35] }}\n\n\
+         [grasp]\nstiffness = [1.0e5, 1.0e5, 1.0e5, 1.0e3, 1.0e3, 1.0e3]\n\
+         damping = [50.0, 50.0, 50.0, 0.5, 0.5, 0.5]\n\n{arms}\
+         [controller.gains]\nkp = [400.0, 400.0, 400.0, 400.0, 400.0, 400.0]\n\
+         kv = [40.0, 40.0, 40.0, 40.0, 40.0, 40.0]\nm = [8.0, 2.0, 8.0, 0.2, 0.2, 0.2]\n\
+         d = [396.0, 443.0, 396.0, 14.0, 14.0, 14.0]\n\n\
+         [task]\nwaypoints = [ {{ at = 0.0, xyz = [0.3, 0.0, 0.35] }} ]\n"
+    );
+    let path = dir.join("singular.toml");
+    std::fs::write(&path, &text).unwrap();
+    let e = Scenario::load(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("singular.toml")
+            && e.contains("arms[0].grasp")
+            && e.contains("singular configuration"),
+        "{e}\n{text}"
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(["run", path.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).ok();
+}
