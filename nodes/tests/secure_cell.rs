@@ -26,15 +26,8 @@ use coop_protocol::{ArmCommand, CommandMode, EmergencyStop, PROTOCOL_VERSION};
 use sim::Scenario;
 use zenoh::Wait;
 
-/// QUIC (TLS 1.3 over UDP): Zenoh's TLS-over-TCP link is unsound under concurrent
-/// reads and writes (eclipse-zenoh/zenoh#2557) and aborted this test in CI.
 fn tls_endpoint() -> String {
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    format!("quic/localhost:{port}")
+    common::free_endpoint().replace("tcp/127.0.0.1", "tls/localhost")
 }
 
 fn session(config: &Path, connect: &[String]) -> zenoh::Session {

@@ -8,8 +8,8 @@ mod common;
 fn the_cell_over_mutual_tls_with_access_control_tracks_as_without() {
     let out = common::temp_out("launch-secure");
     let m = common::launch("two-arm-carry", &out, &["--secure", "--no-record"]);
-    // The same bounds as the clean launch (measured over QUIC: 0.010–0.016 mm,
-    // 0.062 N, as without).
+    // The same bounds as the clean launch (measured over TLS: 0.0094–0.0098 mm,
+    // 0.061–0.062 N, as without TLS).
     assert!(
         m.run.absolute_position_rms_m < 1e-3,
         "{}",

@@ -3,8 +3,7 @@
 //! `world`, `arm-<i>`, each operator) and each role's Zenoh configuration
 //! (`DIR/<role>.json5`: mutual TLS with its certificate and the cell's access control
 //! list; `coop_link::secure`). Give each process its own file with `--zenoh-config`
-//! and `quic/HOST:PORT` endpoints (TLS 1.3 over UDP; see docs/deploy.md on `tls/`); keep
-//! `DIR/ca.key` off the cell's machines.
+//! and `tls/HOST:PORT` endpoints; keep `DIR/ca.key` off the cell's machines.
 
 use clap::Parser;
 

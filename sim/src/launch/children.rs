@@ -109,11 +109,3 @@ pub fn free_endpoint() -> anyhow::Result<String> {
         .port();
     Ok(format!("tcp/127.0.0.1:{port}"))
 }
-
-/// A QUIC endpoint (TLS 1.3 over UDP) on a loopback port that was free a moment ago.
-pub fn free_quic_endpoint() -> anyhow::Result<String> {
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port();
-    Ok(format!("quic/localhost:{port}"))
-}

@@ -23,7 +23,7 @@ use coop_nodes::agent::AgentSummary;
 use coop_nodes::coordinator::CoordinatorSummary;
 use serde::{Deserialize, Serialize};
 
-pub use children::{Process, free_endpoint, free_quic_endpoint};
+pub use children::{Process, free_endpoint};
 
 use crate::metrics::Metrics;
 use crate::scenario::Scenario;
@@ -144,21 +144,12 @@ fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> anyhow::Result<T> {
 }
 
 fn wait_listening(endpoint: &str, child: &mut Process, timeout: Duration) -> anyhow::Result<()> {
+    let addr = endpoint
+        .trim_start_matches("tcp/")
+        .trim_start_matches("tls/");
     let until = Instant::now() + timeout;
     while Instant::now() < until {
-        let listening = match endpoint.strip_prefix("quic/") {
-            // A UDP port is taken once the QUIC listener has bound it.
-            Some(addr) => {
-                std::net::UdpSocket::bind(addr.replace("localhost", "127.0.0.1")).is_err()
-            }
-            None => std::net::TcpStream::connect(
-                endpoint
-                    .trim_start_matches("tcp/")
-                    .trim_start_matches("tls/"),
-            )
-            .is_ok(),
-        };
-        if listening {
+        if std::net::TcpStream::connect(addr).is_ok() {
             return Ok(());
         }
         if child.poll().is_some() {
@@ -199,15 +190,13 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     let exe = std::env::current_exe().context("finding the sim executable")?;
     let keys = coop_protocol::keys::CellKeys::new("coop", &scenario.name)?;
     let watch_keys = keys.clone();
-    // Secure sessions run on QUIC (TLS 1.3 over UDP): Zenoh's TLS-over-TCP link reads
-    // and writes one rustls session from two tasks at once (eclipse-zenoh/zenoh#2557)
-    // and aborted a process of this cell twice in CI.
     let endpoint = || -> anyhow::Result<String> {
-        if options.secure {
-            free_quic_endpoint()
+        let e = free_endpoint()?;
+        Ok(if options.secure {
+            e.replace("tcp/127.0.0.1", "tls/localhost")
         } else {
-            free_endpoint()
-        }
+            e
+        })
     };
     let (w, c, l) = (endpoint()?, endpoint()?, endpoint()?);
     let secure: Option<Vec<(String, PathBuf)>> = if options.secure {
