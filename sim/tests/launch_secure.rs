@@ -5,6 +5,7 @@
 mod common;
 
 #[test]
+#[ignore = "Zenoh's TLS link is unsound (eclipse-zenoh/zenoh#2557) and aborts a process in about 1 of 8 runs; run by hand: cargo test -- --ignored"]
 fn the_cell_over_mutual_tls_with_access_control_tracks_as_without() {
     let out = common::temp_out("launch-secure");
     let m = common::launch("two-arm-carry", &out, &["--secure", "--no-record"]);
