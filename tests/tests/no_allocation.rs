@@ -2,7 +2,7 @@
 //! coordinator's control step and the agent's torque output, K = 3.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use arm_agent::{TorqueConfig, TorqueOutput};
 use coop_tests::mounted;
@@ -12,11 +12,22 @@ use coordinator::{
 use nalgebra::{Isometry3, Vector6};
 
 struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    // Per thread: the test harness's own threads allocate while a cycle runs
+    // (a global counter once saw 4 allocations that were not the cycle's).
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+/// Allocations made so far by the calling thread.
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // `try_with`: the thread's counter may already be gone while it exits.
+        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -100,11 +111,11 @@ fn a_control_cycle_allocates_nothing() {
             }
         };
         cycle(&mut arms, &mut inputs, 0);
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = allocations();
         for step in 1..50 {
             cycle(&mut arms, &mut inputs, step);
         }
-        let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        let allocated = allocations() - before;
         assert_eq!(
             allocated, 0,
             "{inverse:?} {formulation:?}: {allocated} allocations in 49 cycles"

@@ -136,3 +136,12 @@ pub fn quiet_machine(m: &sim::launch::LaunchMetrics) -> bool {
     }
     quiet
 }
+
+/// Real-time cells share this machine's cores: the tests of one binary take it in
+/// turn. Hold the guard for the whole test; a failed test does not poison it.
+pub fn one_cell_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static MACHINE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    MACHINE
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}

@@ -1,9 +1,7 @@
 //! With the exact model and an ideal loop, the decoupled absolute loop follows its
 //! design: a set-point step with K_p = ω², K_v = 2ω gives e(t) = e₀ (1 + ωt) e^{−ωt}.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use nalgebra::Vector3;
 
 #[test]

@@ -2,11 +2,12 @@
 //! cell's access control carries its box within the same bounds as without, and the
 //! run leaves its certificates and per-role configs in OUT/certs.
 
-mod common;
+use crate::common;
 
 #[test]
 #[ignore = "Zenoh's TLS link is unsound (eclipse-zenoh/zenoh#2557) and aborts a process in about 1 of 8 runs; run by hand: cargo test -- --ignored"]
 fn the_cell_over_mutual_tls_with_access_control_tracks_as_without() {
+    let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-secure");
     let m = common::launch("two-arm-carry", &out, &["--secure", "--no-record"]);
     // The same bounds as the clean launch (measured over TLS: 0.0094–0.0098 mm,

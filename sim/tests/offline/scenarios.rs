@@ -2,9 +2,7 @@
 //! stable, the deflection correction brings the object onto its trajectory, and runs
 //! are deterministic.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use sim::{Metrics, NoObserver, Scenario, run};
 
 fn metrics(s: &Scenario) -> Metrics {

@@ -2,10 +2,11 @@
 //! arm 1's agent goes to its local safe mode, the cell holds, and when the link is back
 //! the cell resyncs and finishes the task; the outage is counted.
 
-mod common;
+use crate::common;
 
 #[test]
 fn a_100_ms_outage_of_one_arm_holds_the_cell_and_the_task_resumes() {
+    let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-blackout");
     let m = common::launch(
         "two-arm-carry",

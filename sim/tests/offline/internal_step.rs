@@ -2,9 +2,7 @@
 //! frequency and damping predicted from the grasp stiffness and damping, M and D
 //! (derivation in docs/control.md), and with no steady-state error.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use nalgebra::Vector6;
 
 /// Normalised step response of H(s) = ω² (1 + βs) / (s² + 2ζω s + ω²): the internal

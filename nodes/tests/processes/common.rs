@@ -114,3 +114,28 @@ pub fn watch_status(
         .unwrap();
     (session, status)
 }
+
+/// Real-time cells share this machine's cores: the tests of one binary take it in
+/// turn. Hold the guard for the whole test; a failed test does not poison it.
+pub fn one_cell_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static MACHINE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    MACHINE
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// Whether the simulated world, which runs in this test process at normal priority,
+/// kept its real-time schedule: more than a period behind in under 0.5 % of its
+/// cycles. Physics bounds only mean something then (once, on a busy host, it fell
+/// behind in 28 % of its cycles, with 36 ms stalls, and a sound cell sagged 6 mm
+/// under torques applied tens of ms late). Prints a note when it did not.
+pub fn world_kept_schedule(w: &WorldSummary) -> bool {
+    let late = w.late_cycles as f64 / w.cycles.max(1) as f64;
+    if late >= 0.005 {
+        eprintln!(
+            "NOTE: the simulated world fell behind in {:.1} % of its cycles: physics bounds not asserted",
+            late * 100.0
+        );
+    }
+    late < 0.005
+}

@@ -1,7 +1,7 @@
 //! `sim sweep` writes the map's three files; `sim run` takes network options and
 //! names bad ones.
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 

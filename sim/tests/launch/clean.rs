@@ -1,10 +1,11 @@
 //! `sim launch two-arm-carry`: world, two agents and the coordinator as separate
 //! processes over Zenoh on loopback, at 1 kHz in real time.
 
-mod common;
+use crate::common;
 
 #[test]
 fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
+    let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-clean");
     let m = common::launch("two-arm-carry", &out, &[]);
     // The bounds: absolute position RMS < 1 mm, internal force RMS < 2 N.

@@ -2,17 +2,18 @@
 //! goes) and the cell holds; the box is neither dropped nor crushed; a restarted agent
 //! rejoins and the task resumes.
 
-mod common;
+use crate::common;
 
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 use coop_protocol::{CellModeWire, CoordinatorStatus};
 use sim::Scenario;
 
 #[test]
 fn killed_agent_holds_the_cell_and_a_restarted_one_rejoins() {
+    let _machine = common::one_cell_at_a_time();
     let scenario = Scenario::load(SCENARIO).unwrap();
     let cell = format!("restart{}", std::process::id());
     let (world_ep, coord_ep) = (free_endpoint(), free_endpoint());
@@ -70,15 +71,7 @@ fn killed_agent_holds_the_cell_and_a_restarted_one_rejoins() {
     }
     let summary = world.join().unwrap().unwrap();
     println!("{summary:?}");
-    // The physics only means something while the simulated world, which runs in
-    // this process at normal priority, keeps its real-time schedule (once, on a busy
-    // host, it fell more than a period behind in 28 % of its cycles).
-    let late = summary.late_cycles as f64 / summary.cycles as f64;
-    if late >= 0.005 {
-        eprintln!(
-            "NOTE: the simulated world fell behind in {:.1} % of its cycles: physics bounds not asserted",
-            late * 100.0
-        );
+    if !world_kept_schedule(&summary) {
         return;
     }
     assert!(

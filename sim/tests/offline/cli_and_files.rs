@@ -1,12 +1,10 @@
 //! `sim run` writes metrics.json, a readable run.mcap and report.png; bad scenario
 //! files fail with the file, the field and the reason.
 
-mod common;
-
 use std::collections::BTreeMap;
 use std::process::Command;
 
-use common::*;
+use crate::common::*;
 use sim::Scenario;
 
 #[test]

@@ -4,12 +4,13 @@
 //! beyond a stated fraction of the limit, the box is neither dropped nor crushed, and
 //! every killed coordinator's record reads up to its crash.
 
-mod common;
+use crate::common;
 
 use sim::launch::chaos::Victim;
 
 #[test]
 fn kill_9_of_coordinator_and_agents_is_survived_and_each_rejoins() {
+    let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-chaos");
     let m = common::launch(
         "two-arm-carry",

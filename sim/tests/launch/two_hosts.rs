@@ -8,7 +8,7 @@
 //! skipped (with a message) where namespaces cannot be made (not root, no `ip`, no
 //! `nft`).
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -149,6 +149,7 @@ fn strings(v: &[&str]) -> Vec<String> {
 
 #[test]
 fn coordinator_on_another_host_over_a_lossy_udp_link_carries_the_object() {
+    let _machine = common::one_cell_at_a_time();
     let n = std::process::id() % 10_000;
     let ns = match Netns::create(n) {
         Ok(ns) => ns,

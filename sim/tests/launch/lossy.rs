@@ -1,10 +1,11 @@
 //! `sim launch` with 10 % of every process's incoming and outgoing control traffic
 //! dropped: the cell stays stable, the losses are counted, the errors stay bounded.
 
-mod common;
+use crate::common;
 
 #[test]
 fn ten_percent_loss_each_way_on_every_process_stays_stable_and_is_counted() {
+    let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-lossy");
     let m = common::launch(
         "two-arm-carry",

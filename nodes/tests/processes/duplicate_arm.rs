@@ -1,17 +1,18 @@
 //! Two agents that claim the same arm: the second is refused (exit code 2, a message
 //! naming the arm), the first keeps control.
 
-mod common;
+use crate::common;
 
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 use coop_protocol::{CellModeWire, CoordinatorStatus};
 use sim::Scenario;
 
 #[test]
 fn a_second_agent_for_an_arm_is_refused_and_the_first_keeps_control() {
+    let _machine = common::one_cell_at_a_time();
     let scenario = Scenario::load(SCENARIO).unwrap();
     let cell = format!("dup{}", std::process::id());
     let (world_ep, coord_ep) = (free_endpoint(), free_endpoint());

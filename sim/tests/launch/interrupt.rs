@@ -1,12 +1,13 @@
 //! Ctrl-C during `sim launch`: every process stops cleanly, the outputs are written
 //! with what was run, and no process is left behind.
 
-mod common;
+use crate::common;
 
 use std::time::{Duration, Instant};
 
 #[test]
 fn an_interrupted_launch_stops_every_process_and_still_writes_its_outputs() {
+    let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-interrupt");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_sim"))
         .arg("launch")

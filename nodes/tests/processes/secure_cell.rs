@@ -9,7 +9,7 @@
 //!   stop are all dropped by the receivers: the task runs as if they were not sent;
 //! - an operator's emergency stop is obeyed by every agent.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
@@ -80,6 +80,7 @@ fn summary(path: &Path) -> serde_json::Value {
 #[test]
 #[ignore = "Zenoh's TLS link is unsound (eclipse-zenoh/zenoh#2557) and aborts a process in about 1 of 8 runs; run by hand: cargo test -- --ignored"]
 fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
+    let _machine = common::one_cell_at_a_time();
     let scenario = Scenario::load(SCENARIO).unwrap();
     let cell = format!("secure{}", std::process::id());
     let dir = std::env::temp_dir().join(format!("coop-test-{cell}"));
@@ -326,22 +327,14 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
         "{c}"
     );
     assert!(c["holds"].as_u64().unwrap() >= 1, "{c}");
-    // The physics only means something while the simulated world, which runs in
-    // this process, keeps its real-time schedule: once it fell more than a period
-    // behind in 17 % of its cycles (24 ms stalls, the machine writing back freshly
-    // linked binaries) and the box was crushed by torques applied tens of ms late.
-    let late = w.late_cycles as f64 / w.cycles as f64;
-    if late < 0.005 {
+    // (Once the world fell behind in 17 % of its cycles here, with 24 ms stalls
+    // while the machine wrote back freshly linked binaries, and crushed the box.)
+    if common::world_kept_schedule(&w) {
         assert!(w.peak_torque_ratio < 1.0, "{w:?}");
         assert!(w.grasp_force_max_n < 100.0, "{w:?}");
         assert!(w.object_drop_max_m < 5e-3, "{w:?}");
         assert!(c["absolute_position_rms_m"].as_f64().unwrap() < 5e-3, "{c}");
         assert!(c["internal_force_rms_n"].as_f64().unwrap() < 5.0, "{c}");
-    } else {
-        eprintln!(
-            "NOTE: the simulated world fell behind in {:.1} % of its cycles: physics bounds not asserted",
-            late * 100.0
-        );
     }
     std::fs::remove_dir_all(&dir).ok();
 }

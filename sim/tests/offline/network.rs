@@ -2,7 +2,7 @@
 //! the Zenoh processes, with delay, loss, duplicates, reordering, outages and clock
 //! offsets between hosts; latency compensation.
 
-mod common;
+use crate::common;
 
 use sim::scenario::{LinkToml, NetworkToml, OutageToml};
 use sim::{ClosedLoop, Metrics, NoObserver, Scenario};

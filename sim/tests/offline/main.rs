@@ -1,0 +1,13 @@
+//! The simulator in simulated time: shipped scenarios, designed responses, the
+//! simulated network, the sweep and the command line. Deterministic; the tests run
+//! in parallel.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod cli_and_files;
+mod designed_response;
+mod internal_step;
+mod network;
+mod scenarios;
+mod sweep_cli;
