@@ -46,6 +46,11 @@ pub struct AgentConfig {
     /// Leaving safe mode, the torque blends from the safe-mode torque to the
     /// commanded one over this time (minimum-jerk), ns: a bumpless return.
     pub resume_blend_ns: u64,
+    /// Time constant of the low-pass on the wrist wrench whose value safe mode feeds
+    /// forward, ns (0: the last sample). The carried load, not the last vibration:
+    /// entering safe mode from an oscillating loop with the instantaneous wrench fed
+    /// forward kept squeezing the box with the oscillation's peak (600 N).
+    pub carried_wrench_filter_ns: u64,
 }
 
 /// Why a command was not accepted (the previous one stays in force).
@@ -134,6 +139,9 @@ pub struct AgentCore {
     safe_since_seq: Option<u64>,
     hold_anchor: Option<(Isometry3<f64>, Vector6<f64>)>,
     wrench: Vector6<f64>,
+    /// The wrench, low-passed (`carried_wrench_filter_ns`): what safe mode carries.
+    carried: Vector6<f64>,
+    last_sample_ns: Option<u64>,
     tau: Vec<f64>,
     last_torque_time_ns: Option<u64>,
     saturation: Saturation,
@@ -191,6 +199,8 @@ impl AgentCore {
             safe_since_seq: None,
             hold_anchor: None,
             wrench: Vector6::zeros(),
+            carried: Vector6::zeros(),
+            last_sample_ns: None,
             tau: vec![0.0; n],
             last_torque_time_ns: None,
             saturation: Saturation::default(),
@@ -246,6 +256,17 @@ impl AgentCore {
         }
         let pose = *self.dynamics.tip_pose();
         self.wrench = wrench;
+        // First-order low-pass, exact for any sample interval; the first sample
+        // starts it.
+        let tau = self.config.carried_wrench_filter_ns as f64;
+        self.carried = match self.last_sample_ns {
+            Some(t) if tau > 0.0 => {
+                let a = 1.0 - (-(now_ns.saturating_sub(t) as f64) / tau).exp();
+                self.carried + (wrench - self.carried) * a
+            }
+            _ => wrench,
+        };
+        self.last_sample_ns = Some(now_ns);
         // After the wrench: entering a hold captures what the arm carries now.
         self.update_mode(now_ns);
         let n = self.dynamics.dof();
@@ -321,7 +342,7 @@ impl AgentCore {
         let holding = matches!(next, AgentMode::Safe | AgentMode::Idle);
         if holding && self.hold_anchor.is_none() {
             // Hold where we are, carrying what we carried.
-            self.hold_anchor = Some((*self.dynamics.tip_pose(), self.wrench));
+            self.hold_anchor = Some((*self.dynamics.tip_pose(), self.carried));
         }
         if !holding {
             self.hold_anchor = None;
@@ -346,7 +367,7 @@ impl AgentCore {
                 if cmd.mode == CommandMode::Stop {
                     // An orderly stop: safe mode now, as if the deadline had passed.
                     if self.mode != AgentMode::Safe {
-                        self.hold_anchor = Some((*self.dynamics.tip_pose(), self.wrench));
+                        self.hold_anchor = Some((*self.dynamics.tip_pose(), self.carried));
                         self.safe_since_seq = None;
                         self.stops += 1;
                     }
@@ -375,7 +396,7 @@ impl AgentCore {
     /// Released: still safe, until a command answers a state that reported it.
     pub fn emergency_stop(&mut self, engaged: bool) {
         if engaged && self.mode != AgentMode::Safe {
-            self.hold_anchor = Some((*self.dynamics.tip_pose(), self.wrench));
+            self.hold_anchor = Some((*self.dynamics.tip_pose(), self.carried));
             self.safe_since_seq = None;
             self.command = None;
             self.mode = AgentMode::Safe;
@@ -427,7 +448,8 @@ impl AgentCore {
                 max_ns: self.config.max_validity_ns,
             });
         }
-        if self.mode == AgentMode::Safe {
+        // A stop is always obeyed: in safe mode it only keeps the arm there.
+        if self.mode == AgentMode::Safe && cmd.mode != CommandMode::Stop {
             let since = self.safe_since_seq.unwrap_or(u64::MAX);
             if cmd.state_seq < since {
                 return Err(CommandRejected::NotAcknowledgingSafe {

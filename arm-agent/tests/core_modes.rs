@@ -9,6 +9,10 @@ use coop_protocol::{AgentMode, ArmCommand, CommandMode, PROTOCOL_VERSION};
 const MS: u64 = 1_000_000;
 
 fn agent() -> AgentCore {
+    agent_with_filter(0)
+}
+
+fn agent_with_filter(carried_wrench_filter_ns: u64) -> AgentCore {
     let model = load_dh_file(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../config/arms/ur5.toml"
@@ -29,6 +33,7 @@ fn agent() -> AgentCore {
         },
         gravity: [0.0, 0.0, -9.81],
         resume_blend_ns: 0,
+        carried_wrench_filter_ns,
     };
     AgentCore::new(model, config).unwrap()
 }
@@ -306,4 +311,51 @@ fn a_restarted_coordinator_is_followed_although_its_sequence_starts_over() {
         a.handle_command(8 * MS, &first),
         Err(CommandRejected::OutOfOrder { .. })
     ));
+}
+
+#[test]
+fn safe_mode_carries_the_low_passed_wrench_not_the_last_vibration() {
+    // 50 ms filter, 1 kHz samples, following commands: a steady 20 N load for
+    // 0.5 s, then one 600 N spike (an oscillating loop's peak) in the sample just
+    // before a stop sends the arm to safe mode.
+    let mut a = agent_with_filter(50 * MS);
+    let load = [0.0, 0.0, -20.0, 0.0, 0.0, 0.0];
+    for i in 0..500 {
+        let s = a.sample(i * MS, &Q, &[0.0; 6], &load).unwrap().seq;
+        a.handle_command(i * MS, &command(s, s, i * MS, 3 * MS))
+            .unwrap();
+    }
+    let spike = [0.0, 0.0, -600.0, 0.0, 0.0, 0.0];
+    let s = a.sample(500 * MS, &Q, &[0.0; 6], &spike).unwrap().seq;
+    let mut stop = command(s, s, 500 * MS, 3 * MS);
+    stop.mode = CommandMode::Stop;
+    a.handle_command(500 * MS, &stop).unwrap();
+    assert_eq!(a.mode(), AgentMode::Safe);
+    let tau = a.torques(500 * MS).to_vec();
+    // Fed forward: the load plus 1 − e^(−1/50) ≈ 2 % of the spike, about 31.5 N.
+    let r = a.dynamics().tip_pose().rotation;
+    let f = r * nalgebra::Vector3::new(0.0, 0.0, -20.0 - 580.0 * (1.0 - (-1.0_f64 / 50.0).exp()));
+    let h = nalgebra::Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
+    let expect = a.dynamics().gravity_torques() - a.dynamics().jacobian().transpose() * h;
+    for (t, e) in tau.iter().zip(expect.iter()) {
+        assert!((t - e).abs() < 1e-6, "{tau:?} vs {expect:?}");
+    }
+}
+
+#[test]
+fn a_stop_is_obeyed_in_safe_mode_too() {
+    let mut a = agent();
+    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
+    let mut stop = command(2, 1, 0, 3 * MS);
+    stop.mode = CommandMode::Stop;
+    a.handle_command(MS / 2, &stop).unwrap();
+    assert_eq!(a.mode(), AgentMode::Safe);
+    // A tripped coordinator keeps sending stops, some computed from states sent
+    // before this agent reported safe mode: accepted (not refused), still safe.
+    let mut again = command(3, 1, 0, 3 * MS);
+    again.mode = CommandMode::Stop;
+    a.handle_command(MS, &again).unwrap();
+    assert_eq!(a.mode(), AgentMode::Safe);
+    assert_eq!((a.stops(), a.rejected_commands()), (1, 0));
 }

@@ -13,6 +13,7 @@ use crate::control_law::{ControlError, Controller, Reference};
 use crate::input::ArmInput;
 use crate::supervisor::{ArmLink, CellMode, TimingConfig};
 use crate::trajectory::{InternalSchedule, Trajectory, min_jerk};
+use crate::trip::{Envelope, TripConfig, TripMonitor, TripReason};
 
 /// Static set-up of a coordinator.
 #[derive(Debug, Clone)]
@@ -35,6 +36,8 @@ pub struct CoordinatorConfig {
     /// In a hold the desired internal wrench ramps to this fraction of its value at
     /// the hold's start (0: release the squeeze entirely, 1: keep it).
     pub hold_internal_fraction: f64,
+    /// The envelope past which the cell trips (stops every arm); None: never.
+    pub trip: Option<TripConfig>,
 }
 
 /// Why a state message was refused.
@@ -118,6 +121,11 @@ pub struct CoordinatorCore {
     held_valid: Vec<bool>,
     holds: u64,
     rejected_states: u64,
+    trip: Option<TripMonitor>,
+    /// Per pair, this cycle's internal force error (no allocation per cycle).
+    force_errors: Vec<f64>,
+    /// Per arm, whether its latest state reports saturated torques.
+    saturated: Vec<bool>,
 }
 
 /// The frozen reference of a hold.
@@ -196,6 +204,7 @@ impl CoordinatorCore {
                 mode: CommandMode::Run,
             })
             .collect();
+        let trip = config.trip.map(TripMonitor::new);
         Ok(Self {
             reference: Reference::hold(&Isometry3::identity(), vec![Vector6::zeros(); k - 1]),
             config,
@@ -219,6 +228,9 @@ impl CoordinatorCore {
             held_valid: vec![false; k],
             holds: 0,
             rejected_states: 0,
+            trip,
+            force_errors: vec![0.0; k - 1],
+            saturated: vec![false; k],
         })
     }
 
@@ -358,23 +370,67 @@ impl CoordinatorCore {
         }
         self.transition(now_ns, all_fresh);
         self.fill_reference(now_ns);
-        let d = self.controller.step(&self.inputs, &self.reference)?;
+        self.controller.step(&self.inputs, &self.reference)?;
+        self.watch_envelope(now_ns);
         self.seq += 1;
-        let mode = if self.mode == CellMode::Holding {
-            CommandMode::Hold
-        } else {
-            CommandMode::Run
+        let mode = match self.mode {
+            CellMode::Holding => CommandMode::Hold,
+            CellMode::Tripped => CommandMode::Stop,
+            _ => CommandMode::Run,
         };
+        let d = self.controller.commands();
         for (i, c) in self.commands.iter_mut().enumerate() {
             let Some(s) = self.latest[i].as_ref() else {
                 continue;
             };
             answer(c, s, self.seq, now_ns, self.config.command_validity_ns);
-            c.d = d[i].into();
+            c.d = if mode == CommandMode::Stop {
+                [0.0; 6]
+            } else {
+                d[i].into()
+            };
             c.mode = mode;
         }
-        self.blend_commands(now_ns);
+        if mode != CommandMode::Stop {
+            self.blend_commands(now_ns);
+        }
         Ok(&self.commands)
+    }
+
+    /// Trips the cell (latched) once its errors or torques have left the healthy
+    /// envelope for long enough; only while the cell runs or holds the task.
+    fn watch_envelope(&mut self, now_ns: u64) {
+        let Some(monitor) = self.trip.as_mut() else {
+            return;
+        };
+        if !matches!(self.mode, CellMode::Running | CellMode::Holding) {
+            return;
+        }
+        let state = self.controller.state();
+        for ((e, h), hd) in self
+            .force_errors
+            .iter_mut()
+            .zip(state.h_r_object())
+            .zip(&self.reference.internal)
+        {
+            *e = (h - hd).fixed_rows::<3>(0).norm();
+        }
+        for (sat, s) in self.saturated.iter_mut().zip(&self.latest) {
+            *sat = s.as_ref().is_some_and(|s| s.health.saturated_joints > 0);
+        }
+        let envelope = Envelope {
+            internal_force_errors: &self.force_errors,
+            position_error_m: self.controller.absolute_error().fixed_rows::<3>(0).norm(),
+            saturated: &self.saturated,
+        };
+        if monitor.check(now_ns, envelope).is_some() {
+            self.mode = CellMode::Tripped;
+        }
+    }
+
+    /// Why the cell tripped and when (coordinator clock, ns), if it did.
+    pub fn trip(&self) -> Option<(u64, TripReason)> {
+        self.trip.as_ref().and_then(TripMonitor::tripped)
     }
 
     /// Commands that tell every arm the coordinator is leaving ([`CommandMode::Stop`]):
@@ -585,7 +641,9 @@ impl CoordinatorCore {
                 CellMode::Starting => CellModeWire::Starting,
                 CellMode::Running => CellModeWire::Running,
                 CellMode::Holding => CellModeWire::Holding,
+                CellMode::Tripped => CellModeWire::Tripped,
             },
+            trip: self.trip().map(|(_, r)| r.to_string()),
             holds: self.holds,
             links: self
                 .links

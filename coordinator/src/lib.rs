@@ -20,6 +20,8 @@
 //!   state messages and time in, commands out.
 //! - [`supervisor`]: per-arm round trip and state age from echoed timestamps,
 //!   staleness, the cell's hold and bumpless resync.
+//! - [`trip`]: the healthy envelope (internal force and position errors, torque
+//!   saturation); outside it for long enough, the cell stops every arm, latched.
 //!
 //! Data flow per cycle: `ArmInput` × K → [`CooperativeState::update`] → α →
 //! [`Controller::step`] → d_i × K, which the arm agents turn into τ_i = J_iᵀ d_i.
@@ -34,6 +36,7 @@ pub mod orientation;
 pub mod rpy;
 pub mod supervisor;
 pub mod trajectory;
+pub mod trip;
 
 pub use config::{ConfigError, ControllerConfig, Formulation, Gains, InverseKind};
 pub use control_law::{ControlError, Controller, Reference};
@@ -44,3 +47,4 @@ pub use input::ArmInput;
 pub use orientation::{OrientationErrorKind, orientation_error, paper_error, quaternion_error};
 pub use supervisor::{ArmLink, CellMode, TimingConfig};
 pub use trajectory::{InternalChange, InternalSchedule, Timing, Trajectory, Waypoint};
+pub use trip::{TripConfig, TripMonitor, TripReason};

@@ -131,4 +131,7 @@ pub enum CellMode {
     /// An arm is stale or gone: every live arm holds the absolute pose, the internal
     /// wrench ramps to its safe value, the task clock stops.
     Holding,
+    /// Latched: the errors or torques left the healthy envelope
+    /// ([`crate::trip`]); every arm is told to stop (local safe mode).
+    Tripped,
 }

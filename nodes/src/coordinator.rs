@@ -69,6 +69,9 @@ pub struct CoordinatorSummary {
     pub holds: u64,
     /// Final cell mode.
     pub final_mode: String,
+    /// Why the cell tripped, if it did (it then stayed tripped).
+    #[serde(default)]
+    pub trip: Option<String>,
     /// Task time reached, s.
     pub task_time_s: f64,
     /// States refused by the core (unknown arm, malformed, out of order).
@@ -257,6 +260,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         deadline_steps: 0,
         holds: 0,
         final_mode: String::new(),
+        trip: None,
         task_time_s: 0.0,
         states_refused: 0,
         refused_by_reason: Default::default(),
@@ -411,6 +415,11 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
                 core.task_time(),
                 core.mode()
             );
+            if let Some((_, reason)) = core.trip() {
+                eprintln!(
+                    "coordinator: TRIPPED: {reason}; every arm is told to stop (local safe mode) until this coordinator is restarted"
+                );
+            }
         }
         if last_print.elapsed().as_secs_f64() > 1.0 {
             last_print = Instant::now();
@@ -447,6 +456,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
     }
     summary.holds = core.holds();
     summary.final_mode = format!("{:?}", core.mode());
+    summary.trip = core.trip().map(|(_, r)| r.to_string());
     summary.task_time_s = core.task_time();
     summary.states_refused = core.rejected_states();
     summary.refused_by_reason = inbox.refusals.counts();

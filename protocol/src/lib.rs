@@ -179,6 +179,9 @@ pub enum CellModeWire {
     Running,
     /// Holding the object: some arm is stale or gone.
     Holding,
+    /// Tripped (latched until the coordinator restarts): the errors or torques left
+    /// the healthy envelope, and every arm is told to stop (`CommandMode::Stop`).
+    Tripped,
 }
 
 /// Coordinator → anyone: the state of the cell, published by the coordinator and
@@ -216,6 +219,9 @@ pub struct CoordinatorStatus {
     /// What the coordinator's process refused or dropped so far.
     #[serde(default)]
     pub traffic: TrafficCounters,
+    /// Why the cell tripped (mode `tripped`), in words; absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trip: Option<String>,
 }
 
 /// Operator → every agent of a cell, on `<prefix>/<cell>/estop`: the emergency stop.

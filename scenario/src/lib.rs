@@ -14,7 +14,7 @@ use arm_dynamics::dh::PoseToml;
 use arm_dynamics::{ArmDynamics, ArmModel, RigidInertia, inverse_kinematics, load_arm};
 use coordinator::{
     ControllerConfig, CoordinatorConfig, InternalChange, InternalSchedule, Timing, TimingConfig,
-    Trajectory, Waypoint,
+    Trajectory, TripConfig, Waypoint,
 };
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3, Vector6};
 use serde::Deserialize;
@@ -63,6 +63,8 @@ struct File {
     plant: PlantToml,
     #[serde(default)]
     network: NetworkToml,
+    #[serde(default)]
+    trip: TripToml,
 }
 
 fn default_control_period() -> f64 {
@@ -160,6 +162,9 @@ pub struct AgentToml {
     /// no message, forged or broken, can make a command valid for long. At least
     /// `command_validity`.
     pub max_command_validity: f64,
+    /// Time constant of the low-pass on the wrist wrench that safe mode feeds
+    /// forward (the carried load), s; 0: the last sample.
+    pub carried_wrench_filter: f64,
 }
 
 impl Default for AgentToml {
@@ -175,6 +180,37 @@ impl Default for AgentToml {
             command_wait: None,
             resume_blend: 0.05,
             max_command_validity: 0.1,
+            carried_wrench_filter: 0.05,
+        }
+    }
+}
+
+/// When the coordinator trips the cell (`[trip]`): a bound exceeded for `after`
+/// seconds without a break stops every arm (local safe mode), latched.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TripToml {
+    /// Off: the cell never trips (the network sweep measures the bare loop).
+    pub enabled: bool,
+    /// Internal force error bound of any pair, N.
+    pub internal_force_error: f64,
+    /// Absolute position error bound, m.
+    pub position_error: f64,
+    /// Trip on an arm reporting saturated torques.
+    pub saturation: bool,
+    /// How long a bound must be exceeded, s.
+    pub after: f64,
+}
+
+impl Default for TripToml {
+    fn default() -> Self {
+        let d = TripConfig::default();
+        Self {
+            enabled: true,
+            internal_force_error: d.internal_force_error_n,
+            position_error: d.position_error_m,
+            saturation: d.saturation,
+            after: d.after_ns as f64 * 1e-9,
         }
     }
 }
@@ -300,6 +336,8 @@ pub struct Scenario {
     pub plant: PlantToml,
     /// The simulated network (ideal by default).
     pub network: NetworkToml,
+    /// When the coordinator trips the cell.
+    pub trip: TripToml,
 }
 
 impl Scenario {
@@ -473,6 +511,12 @@ impl Scenario {
         ] {
             positive(name, v)?;
         }
+        if !(a.carried_wrench_filter.is_finite() && a.carried_wrench_filter >= 0.0) {
+            return Err(err(
+                Some("agent.carried_wrench_filter"),
+                format!("{} s: must be ≥ 0", a.carried_wrench_filter),
+            ));
+        }
         if !(a.max_command_validity.is_finite() && a.max_command_validity >= a.command_validity) {
             return Err(err(
                 Some("agent.max_command_validity"),
@@ -499,6 +543,13 @@ impl Scenario {
         f.network
             .check()
             .map_err(|(field, reason)| err(Some(&field), reason))?;
+        for (name, v) in [
+            ("trip.internal_force_error", f.trip.internal_force_error),
+            ("trip.position_error", f.trip.position_error),
+            ("trip.after", f.trip.after),
+        ] {
+            positive(name, v)?;
+        }
         let s = &f.sensors;
         if s.force_noise
             .iter()
@@ -547,6 +598,7 @@ impl Scenario {
             sensors: f.sensors,
             plant: f.plant,
             network: f.network,
+            trip: f.trip,
         })
     }
 
@@ -572,6 +624,7 @@ impl Scenario {
             },
             gravity: self.gravity.into(),
             resume_blend_ns: (self.agent.resume_blend * 1e9) as u64,
+            carried_wrench_filter_ns: (self.agent.carried_wrench_filter * 1e9) as u64,
             // Never shorter than what the coordinator may set (its validity can be
             // raised for a slow network).
             max_validity_ns: ((self.agent.max_command_validity * 1e9) as u64)
@@ -592,6 +645,12 @@ impl Scenario {
             internal_blend_s: self.agent.internal_blend,
             timing: self.timing(),
             hold_internal_fraction: 0.5,
+            trip: self.trip.enabled.then_some(TripConfig {
+                internal_force_error_n: self.trip.internal_force_error,
+                position_error_m: self.trip.position_error,
+                saturation: self.trip.saturation,
+                after_ns: (self.trip.after * 1e9) as u64,
+            }),
         }
     }
 

@@ -117,9 +117,7 @@ pub fn run_command(
         r.finish().context("finishing run.mcap")?;
     }
     result?;
-    let metrics = cl
-        .recorder
-        .metrics(cl.time_ns() as f64 * 1e-9, started.elapsed().as_secs_f64());
+    let metrics = cl.metrics(started.elapsed().as_secs_f64());
     std::fs::write(
         out.join("metrics.json"),
         serde_json::to_string_pretty(&metrics)? + "\n",
@@ -202,6 +200,9 @@ pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool)
     ];
     for (k, v) in rows {
         println!("  {k:<32} {v}");
+    }
+    if let Some(trip) = &m.trip {
+        println!("  {:<32} {trip}: every arm stopped", "TRIPPED");
     }
     println!(
         "  wrote {}/metrics.json, report.png{}",

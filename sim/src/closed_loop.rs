@@ -202,6 +202,16 @@ impl ClosedLoop {
         self.net = Some(NetLoop::new(scenario, self.agents.len()));
     }
 
+    /// The run's metrics so far, with `wall_time_s` as its wall-clock time.
+    pub fn metrics(&self, wall_time_s: f64) -> Metrics {
+        let mut m = self.recorder.metrics(self.t_ns as f64 * 1e-9, wall_time_s);
+        m.trip = self
+            .coordinator
+            .trip()
+            .map(|(t, r)| format!("{r} at {:.3} s", t as f64 * 1e-9));
+        m
+    }
+
     /// One control period.
     pub fn cycle(&mut self, observer: &mut dyn Observer) -> Result<(), RunError> {
         if self.net.is_some() {
@@ -408,8 +418,6 @@ pub fn run(
     for _ in 0..scenario.cycles() {
         cl.cycle(observer)?;
     }
-    let metrics = cl
-        .recorder
-        .metrics(cl.t_ns as f64 * 1e-9, started.elapsed().as_secs_f64());
+    let metrics = cl.metrics(started.elapsed().as_secs_f64());
     Ok((cl, metrics))
 }

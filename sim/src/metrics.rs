@@ -35,6 +35,9 @@ pub struct Metrics {
     pub sim_time_s: f64,
     /// Wall-clock time of the run, s (the only field that differs between identical runs).
     pub wall_time_s: f64,
+    /// Why the coordinator tripped the cell (every arm stopped), if it did.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trip: Option<String>,
 }
 
 /// One control cycle's numbers for plots.
@@ -209,6 +212,7 @@ impl Recorder {
             cycles: self.cycles,
             sim_time_s,
             wall_time_s,
+            trip: None,
         }
     }
 }

@@ -86,6 +86,9 @@ pub fn run_grid(scenario: &Scenario, o: &SweepOptions) -> Vec<Cell> {
                     sc.network.up = link;
                     sc.network.down = link;
                     sc.network.compensation = comp;
+                    // The map measures the control loop's own margins: a trip
+                    // would stop an unstable run before it showed.
+                    sc.trip.enabled = false;
                     let result = crate::run(&sc, &mut NoObserver)
                         .map(|(_, m)| m)
                         .map_err(|e| e.to_string());

@@ -21,6 +21,7 @@ pub fn two_arm_config() -> CoordinatorConfig {
         internal_blend_s: 0.0,
         timing: TimingConfig::default(),
         hold_internal_fraction: 0.5,
+        trip: None,
     }
 }
 

@@ -71,17 +71,5 @@ fn killed_agent_holds_the_cell_and_a_restarted_one_rejoins() {
     }
     let summary = world.join().unwrap().unwrap();
     println!("{summary:?}");
-    if !world_kept_schedule(&summary) {
-        return;
-    }
-    assert!(
-        summary.object_drop_max_m < 0.005,
-        "dropped {:.4} m",
-        summary.object_drop_max_m
-    );
-    assert!(
-        summary.grasp_force_max_n < 100.0,
-        "crushed: {:.1} N",
-        summary.grasp_force_max_n
-    );
+    assert_box_safe(&summary);
 }

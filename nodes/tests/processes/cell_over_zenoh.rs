@@ -46,17 +46,5 @@ fn two_arm_carry_runs_across_processes() {
         "travel {:.4} m",
         summary.object_travel_max_m
     );
-    if !world_kept_schedule(&summary) {
-        return;
-    }
-    assert!(
-        summary.object_drop_max_m < 0.005,
-        "dropped {:.4} m",
-        summary.object_drop_max_m
-    );
-    assert!(
-        summary.grasp_force_max_n < 100.0, // 3× the nominal 32 N: not crushed
-        "grasp force {:.1} N",
-        summary.grasp_force_max_n
-    );
+    assert_box_safe(&summary);
 }

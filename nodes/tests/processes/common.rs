@@ -139,3 +139,12 @@ pub fn world_kept_schedule(w: &WorldSummary) -> bool {
     }
     late < 0.005
 }
+
+/// The box was neither dropped (sagged under 5 mm) nor crushed (grasp force under
+/// 3× the nominal 32 N) — asserted when the world kept its schedule.
+pub fn assert_box_safe(w: &WorldSummary) {
+    if world_kept_schedule(w) {
+        assert!(w.object_drop_max_m < 0.005, "dropped: {w:?}");
+        assert!(w.grasp_force_max_n < 100.0, "crushed: {w:?}");
+    }
+}

@@ -102,17 +102,6 @@ fn killed_coordinator_sends_every_agent_to_safe_mode_within_its_deadline() {
     }
     let summary = world.join().unwrap().unwrap();
     println!("{summary:?}");
-    if world_kept_schedule(&summary) {
-        assert!(
-            summary.object_drop_max_m < 0.005,
-            "dropped {} m",
-            summary.object_drop_max_m
-        );
-        assert!(
-            summary.grasp_force_max_n < 100.0,
-            "crushed: {} N",
-            summary.grasp_force_max_n
-        );
-    }
+    assert_box_safe(&summary);
     watcher.close().wait().unwrap();
 }

@@ -177,17 +177,6 @@ fn estop_sends_every_agent_safe_and_release_lets_them_resume() {
         a.wait().ok();
     }
     let summary = world.join().unwrap().unwrap();
-    if world_kept_schedule(&summary) {
-        assert!(
-            summary.object_drop_max_m < 0.005,
-            "dropped {} m",
-            summary.object_drop_max_m
-        );
-        assert!(
-            summary.grasp_force_max_n < 100.0,
-            "crushed: {} N",
-            summary.grasp_force_max_n
-        );
-    }
+    assert_box_safe(&summary);
     watcher.close().wait().unwrap();
 }

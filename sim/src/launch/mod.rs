@@ -85,6 +85,9 @@ pub struct LaunchMetrics {
     pub safe_entries: u64,
     /// Holds of the cell.
     pub holds: u64,
+    /// Why the coordinator tripped the cell, if it did.
+    #[serde(default)]
+    pub trip: Option<String>,
     /// Round trip measured by the coordinator from the echoes, p50 (worst arm), µs.
     pub round_trip_p50_us: f64,
     /// Same, p99 (worst arm), µs.
@@ -481,6 +484,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         expired_commands: agent_summaries.iter().map(|a| a.expired).sum(),
         safe_entries: agent_summaries.iter().map(|a| a.safe_entries).sum(),
         holds: coord.holds,
+        trip: coord.trip.clone(),
         round_trip_p50_us: coord.rtt.iter().map(|r| r.p50_us).fold(f64::NAN, f64::max),
         round_trip_p99_us: coord.rtt.iter().map(|r| r.p99_us).fold(f64::NAN, f64::max),
         dropped_in,
@@ -526,6 +530,7 @@ fn print_launch_rows(m: &LaunchMetrics) {
             "holds / safe entries / expired",
             format!("{} / {} / {}", m.holds, m.safe_entries, m.expired_commands),
         ),
+        ("tripped", m.trip.clone().unwrap_or_else(|| "no".into())),
         (
             "dropped in / out / outage",
             format!("{} / {} / {}", m.dropped_in, m.dropped_out, m.blacked_out),

@@ -145,3 +145,55 @@ pub fn one_cell_at_a_time() -> std::sync::MutexGuard<'static, ()> {
         .lock()
         .unwrap_or_else(|poisoned| poisoned.into_inner())
 }
+
+/// What a launch of `two-arm-carry` must have done, whatever else its test checks:
+/// the bounds are each test's own (and say what was measured there).
+pub struct Carried {
+    /// How long the task ran, s.
+    pub task_s: f64,
+    /// Absolute position error RMS bound, m.
+    pub position_rms_m: f64,
+    /// Internal force error RMS bound, N.
+    pub internal_force_rms_n: f64,
+    /// Absolute position error max bound, m (None: not bounded by this test).
+    pub position_max_m: Option<f64>,
+    /// Internal force error max bound, N (None: not bounded by this test).
+    pub internal_force_max_n: Option<f64>,
+    /// How far the object may sag below its path, m.
+    pub drop_m: f64,
+}
+
+/// Asserts that the task ran to its end and carried the object its 300 mm within
+/// `b`, not crushed (grasp force under 3× the nominal 32 N), with torques within
+/// their limits, and that every agent ended in safe mode (the final stop).
+pub fn assert_carried(m: &sim::launch::LaunchMetrics, b: Carried) {
+    let (run, world) = (&m.run, &m.world);
+    assert_eq!(m.trip, None, "a healthy cell tripped");
+    assert!(
+        (run.sim_time_s - b.task_s).abs() < 0.01,
+        "task time {run:?}"
+    );
+    assert!(
+        (world.object_travel_max_m - 0.3).abs() < 0.005,
+        "travel {world:?}"
+    );
+    assert!(world.object_drop_max_m < b.drop_m, "dropped {world:?}");
+    assert!(world.grasp_force_max_n < 100.0, "crushed {world:?}");
+    assert!(run.absolute_position_rms_m < b.position_rms_m, "{run:?}");
+    assert!(run.internal_force_rms_n < b.internal_force_rms_n, "{run:?}");
+    if let Some(max) = b.position_max_m {
+        assert!(run.absolute_position_max_m < max, "{run:?}");
+    }
+    if let Some(max) = b.internal_force_max_n {
+        assert!(run.internal_force_max_n < max, "{run:?}");
+    }
+    assert!(run.peak_torque_ratio < 1.0, "{run:?}");
+    assert!(world.peak_torque_ratio < 1.0, "{world:?}");
+    assert!(
+        m.agents
+            .iter()
+            .all(|a| a.final_mode == coop_protocol::AgentMode::Safe),
+        "{:?}",
+        m.agents
+    );
+}

@@ -21,43 +21,20 @@ fn a_100_ms_outage_of_one_arm_holds_the_cell_and_the_task_resumes() {
     let arm1 = &m.agents[1];
     assert!(arm1.safe_entries >= 1, "{arm1:?}");
     assert!(m.blacked_out > 50, "{}", m.blacked_out);
-    // The task finished (the task clock stopped during the hold) and the agents
-    // followed to the end (each obeyed the final stop).
-    assert!(
-        (m.run.sim_time_s - 6.0).abs() < 0.01,
-        "{}",
-        m.run.sim_time_s
+    // The task finished (the task clock stopped during the hold), the agents
+    // followed to the end (each obeyed the final stop); neither dropped nor
+    // crushed, errors bounded (measured: position max 3.3 mm, internal force max
+    // 8 N during the outage).
+    common::assert_carried(
+        &m,
+        common::Carried {
+            task_s: 6.0,
+            position_rms_m: 5e-3,
+            internal_force_rms_n: 3.0,
+            position_max_m: Some(10e-3),
+            internal_force_max_n: Some(25.0),
+            drop_m: 3e-3,
+        },
     );
-    assert!((m.world.object_travel_max_m - 0.3).abs() < 0.005);
-    assert!(
-        m.agents
-            .iter()
-            .all(|a| a.final_mode == coop_protocol::AgentMode::Safe),
-        "{:?}",
-        m.agents
-    );
-    // Neither dropped nor crushed; errors bounded (measured: position max 3.3 mm,
-    // internal force max 8 N during the outage).
-    assert!(
-        m.world.object_drop_max_m < 3e-3,
-        "{}",
-        m.world.object_drop_max_m
-    );
-    assert!(
-        m.world.grasp_force_max_n < 100.0, // not crushed: 3× the nominal 32 N
-        "{}",
-        m.world.grasp_force_max_n
-    );
-    assert!(
-        m.run.absolute_position_max_m < 10e-3,
-        "{}",
-        m.run.absolute_position_max_m
-    );
-    assert!(
-        m.run.internal_force_max_n < 25.0,
-        "{}",
-        m.run.internal_force_max_n
-    );
-    assert!(m.run.peak_torque_ratio < 1.0);
     std::fs::remove_dir_all(&out).ok();
 }

@@ -8,37 +8,26 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
     let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-clean");
     let m = common::launch("two-arm-carry", &out, &[]);
-    // The bounds: absolute position RMS < 1 mm, internal force RMS < 2 N.
-    assert!(
-        m.run.absolute_position_rms_m < 1e-3,
-        "{}",
-        m.run.absolute_position_rms_m
-    );
-    assert!(
-        m.run.internal_force_rms_n < 2.0,
-        "{}",
-        m.run.internal_force_rms_n
-    );
-    // The task ran to its end: the object travelled its 300 mm and was not dropped
-    // (the static sag on the compliant grasps is about 1.1 mm).
+    // The bounds: absolute position RMS < 1 mm, internal force RMS < 2 N;
+    // the task ran to its end and the box was not dropped (the static sag on the
+    // compliant grasps is about 1.1 mm).
     assert!(!m.interrupted);
-    assert!(
-        (m.run.sim_time_s - 6.0).abs() < 0.01,
-        "{}",
-        m.run.sim_time_s
+    common::assert_carried(
+        &m,
+        common::Carried {
+            task_s: 6.0,
+            position_rms_m: 1e-3,
+            internal_force_rms_n: 2.0,
+            position_max_m: None,
+            internal_force_max_n: None,
+            drop_m: 2e-3,
+        },
     );
-    assert!((m.world.object_travel_max_m - 0.3).abs() < 0.005);
-    assert!(
-        m.world.object_drop_max_m < 2e-3,
-        "{}",
-        m.world.object_drop_max_m
-    );
-    assert!(m.run.peak_torque_ratio < 1.0);
     // Stated small fraction, on a machine that does not stall: at most 5 % of agent
     // cycles without the command of their own state in time (measured 0.3–3 % on a
     // 2-core machine), at most two safe-mode entries (an
     // 8 ms stall each; seen in about one run in five) and a hold for each; at the end every agent obeyed
-    // the coordinator's stop. On any machine: every agent ends in safe mode.
+    // the coordinator's stop.
     if common::quiet_machine(&m) {
         assert!(
             m.missed_deadline_fraction < 0.05,
@@ -49,13 +38,6 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
         assert!(m.safe_entries <= 2, "{}", m.safe_entries);
         assert!(m.agents.iter().all(|a| a.stops == 1), "{:?}", m.agents);
     }
-    assert!(
-        m.agents
-            .iter()
-            .all(|a| a.final_mode == coop_protocol::AgentMode::Safe),
-        "{:?}",
-        m.agents
-    );
     assert!(m.loop_latency_p50_us > 0.0 && m.loop_latency_p99_us >= m.loop_latency_p50_us);
     assert_eq!(m.dropped_in + m.dropped_out + m.blacked_out, 0);
     // The record: every state and command as the coordinator saw them, its status

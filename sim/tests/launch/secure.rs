@@ -12,31 +12,18 @@ fn the_cell_over_mutual_tls_with_access_control_tracks_as_without() {
     let m = common::launch("two-arm-carry", &out, &["--secure", "--no-record"]);
     // The same bounds as the clean launch (measured over TLS: 0.0094–0.0098 mm,
     // 0.061–0.062 N, as without TLS).
-    assert!(
-        m.run.absolute_position_rms_m < 1e-3,
-        "{}",
-        m.run.absolute_position_rms_m
-    );
-    assert!(
-        m.run.internal_force_rms_n < 2.0,
-        "{}",
-        m.run.internal_force_rms_n
-    );
-    assert!(
-        (m.run.sim_time_s - 6.0).abs() < 0.01,
-        "{}",
-        m.run.sim_time_s
-    );
-    assert!((m.world.object_travel_max_m - 0.3).abs() < 0.005);
-    assert!(m.world.object_drop_max_m < 2e-3);
-    // Every agent obeyed the coordinator's final stop (it got through the access
-    // control, as every command did).
-    assert!(
-        m.agents
-            .iter()
-            .all(|a| a.final_mode == coop_protocol::AgentMode::Safe),
-        "{:?}",
-        m.agents
+    // Every agent ending in safe mode: it obeyed the coordinator's final stop (which
+    // got through the access control, as every command did).
+    common::assert_carried(
+        &m,
+        common::Carried {
+            task_s: 6.0,
+            position_rms_m: 1e-3,
+            internal_force_rms_n: 2.0,
+            position_max_m: None,
+            internal_force_max_n: None,
+            drop_m: 2e-3,
+        },
     );
     assert!(m.loop_latency_p50_us > 0.0);
     for role in ["coordinator", "world", "arm-0", "arm-1", "operator"] {

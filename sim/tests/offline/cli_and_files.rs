@@ -135,6 +135,13 @@ fn bad_scenarios_name_file_field_and_reason() {
         e.contains("agent.max_command_validity") && e.contains("at least agent.command_validity"),
         "{e}"
     );
+    let e = error_of(|t| t + "\n[trip]\ninternal_force_error = -5.0\n");
+    assert!(
+        e.contains("trip.internal_force_error") && e.contains("positive"),
+        "{e}"
+    );
+    let e = error_of(|t| t + "\n[agent]\ncarried_wrench_filter = -0.1\n");
+    assert!(e.contains("agent.carried_wrench_filter"), "{e}");
     let e = Scenario::load("no/such/scenario.toml")
         .unwrap_err()
         .to_string();

@@ -11,3 +11,4 @@ mod internal_step;
 mod network;
 mod scenarios;
 mod sweep_cli;
+mod trip;

@@ -181,6 +181,7 @@ fn a_twenty_cycle_outage_holds_the_cell_sends_the_arm_safe_and_resumes_smoothly(
     // Safe within the deadline (validity + hold) plus one cycle.
     assert!(safe_at <= deadline + period + 1e-9, "{safe_at}");
     assert!(held, "the cell never held");
+    assert_eq!(cl.coordinator.trip(), None, "a hold is not a trip");
     assert_eq!(cl.coordinator.mode(), coordinator::CellMode::Running);
     assert!((cl.coordinator.task_time() - (s.duration - 0.02)).abs() < 0.05);
     assert!(peak_ratio <= 1.0 + 1e-12);
