@@ -155,7 +155,13 @@ fn a_healthy_cell_never_trips_even_through_holds() {
         assert_eq!(out.failed, None);
         assert_eq!(out.cl.coordinator.trip(), None);
     }
-    for name in ["three-arm-carry", "two-arm-twist", "two-arm-model-error"] {
+    for name in [
+        "three-arm-carry",
+        "four-arm-carry",
+        "eight-arm-ring",
+        "two-arm-twist",
+        "two-arm-model-error",
+    ] {
         let out = run(&common::scenario(name), |_| {});
         assert_eq!(out.cl.coordinator.trip(), None, "{name}");
     }
