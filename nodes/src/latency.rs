@@ -31,14 +31,24 @@ impl Default for Histogram {
 pub struct LatencySummary {
     /// Samples.
     pub count: u64,
-    /// Median, µs.
+    /// Median, µs (NaN without samples; JSON writes it as null).
+    #[serde(deserialize_with = "nan_if_null")]
     pub p50_us: f64,
     /// 99th percentile, µs.
+    #[serde(deserialize_with = "nan_if_null")]
     pub p99_us: f64,
     /// 99.9th percentile, µs.
+    #[serde(deserialize_with = "nan_if_null")]
     pub p999_us: f64,
     /// Largest, µs.
+    #[serde(deserialize_with = "nan_if_null")]
     pub max_us: f64,
+}
+
+/// Reads back what JSON made of a NaN (null): a summary without samples, e.g. the
+/// round trip of an arm that never accepted a command.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 impl Histogram {
@@ -104,6 +114,16 @@ impl Histogram {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_empty_summary_reads_back_from_json() {
+        let empty = Histogram::default().summary();
+        assert_eq!(empty.count, 0);
+        let json = serde_json::to_string(&empty).unwrap();
+        assert!(json.contains("\"p50_us\":null"), "{json}");
+        let back: LatencySummary = serde_json::from_str(&json).unwrap();
+        assert!(back.p50_us.is_nan() && back.max_us.is_nan());
+    }
 
     #[test]
     fn quantiles_of_a_known_distribution() {

@@ -347,8 +347,20 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     let mut last_line = Instant::now() - Duration::from_secs(10);
     let mut interrupted = false;
     let mut failure: Option<String> = None;
+    let mut tripped_since: Option<Instant> = None;
     loop {
         watch.poll();
+        let tripped = watch
+            .last_status
+            .as_ref()
+            .is_some_and(|s| s.mode == coop_protocol::CellModeWire::Tripped);
+        if tripped {
+            // A tripped cell stays stopped until its coordinator restarts: show a
+            // second of the agents' safe hold, then end the run (and report it).
+            if tripped_since.get_or_insert_with(Instant::now).elapsed() > Duration::from_secs(1) {
+                break;
+            }
+        }
         if options.live && last_line.elapsed() > Duration::from_millis(if tty { 200 } else { 1000 })
         {
             last_line = Instant::now();
@@ -505,6 +517,12 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         .context("writing report.png")?;
     crate::cli::print_summary(&scenario, &metrics.run, &out, options.record);
     print_launch_rows(&metrics);
+    if let Some(trip) = &metrics.trip {
+        anyhow::bail!(
+            "the cell tripped ({trip}): every arm was stopped in its local safe mode; outputs in {}",
+            out.display()
+        );
+    }
     Ok((metrics, out))
 }
 
