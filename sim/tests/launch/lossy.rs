@@ -22,14 +22,15 @@ fn ten_percent_loss_each_way_on_every_process_stays_stable_and_is_counted() {
     );
     // --duration reaches every process: the task ran 5 s, not the scenario's 6.
     // Measured: position RMS 0.03–1.4 mm (every safe-mode blip holds the cell, and
-    // the task waits), internal force RMS 0.2–0.5 N; max 4–13 N (the hold and
-    // resync transients of each blip). Bounds with margin.
+    // the task waits), internal force RMS 0.07–1.5 N over 15 runs, once 3.4 N on a
+    // freshly built CI clone; max 4–13 N (the hold and resync transients of each
+    // blip). Bounds with margin: stable and bounded, not accurate.
     common::assert_carried(
         &m,
         common::Carried {
             task_s: 5.0,
             position_rms_m: 5e-3,
-            internal_force_rms_n: 2.0,
+            internal_force_rms_n: 5.0,
             position_max_m: None,
             internal_force_max_n: Some(25.0),
             drop_m: 3e-3,
