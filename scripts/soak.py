@@ -21,13 +21,14 @@ ap.add_argument("--minutes", type=float, default=10.0)
 ap.add_argument("--scenario", default="config/scenarios/four-arm-carry.toml")
 ap.add_argument("--loss", default="0.05")
 ap.add_argument("--out", default="runs/soak")
+ap.add_argument("--sim", default="target/release/sim", help="the sim binary to launch with")
 a = ap.parse_args()
 
 out = Path(a.out)
 out.mkdir(parents=True, exist_ok=True)
 duration = a.minutes * 60
 cmd = [
-    "target/release/sim", "launch", a.scenario, "--no-record", "--out", str(out),
+    a.sim, "launch", a.scenario, "--no-record", "--out", str(out),
     "--duration", str(duration), "--drop-out", a.loss, "--drop-in", a.loss,
 ]
 launch = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)

@@ -398,12 +398,16 @@ impl CoordinatorCore {
     }
 
     /// Trips the cell (latched) once its errors or torques have left the healthy
-    /// envelope for long enough; only while the cell runs or holds the task.
+    /// envelope for long enough; only while the cell runs the task. A hold has its
+    /// own rules (it is entered because some arm is stale, gone or safe, and its
+    /// errors are made of that arm's last, extrapolated state): watching it could
+    /// latch a cell that was about to rejoin a restarted agent.
     fn watch_envelope(&mut self, now_ns: u64) {
         let Some(monitor) = self.trip.as_mut() else {
             return;
         };
-        if !matches!(self.mode, CellMode::Running | CellMode::Holding) {
+        if self.mode != CellMode::Running {
+            monitor.pause();
             return;
         }
         let state = self.controller.state();

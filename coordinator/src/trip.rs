@@ -2,6 +2,8 @@
 //! errors or the arms' torques leave the envelope a healthy cell never leaves, and
 //! stay out for a moment, the coordinator trips — it stops commanding the task and
 //! sends every arm to its local safe mode, and stays tripped until it is restarted.
+//! It watches the running task only; a hold (an arm stale, gone or safe) has its own
+//! rules.
 //!
 //! Why a stop and not a hold: a hold runs the same network loop (the hold pose and
 //! the ramped squeeze are tracked by eq. 34 over the same delays), so a loop that
@@ -21,8 +23,12 @@ pub struct TripConfig {
     pub position_error_m: f64,
     /// An arm reporting saturated joint torques (its agent clamps τ to the limits).
     pub saturation: bool,
-    /// How long a bound must be exceeded without a break, ns.
+    /// How long an error bound must be exceeded without a break, ns.
     pub after_ns: u64,
+    /// How long an arm must report saturation without a break, ns: longer, since
+    /// a clamped torque is itself safe and brief ones come with every hold and
+    /// resync of a lossy start (a four-arm start with 5 % loss saturated for 3 ms).
+    pub saturation_after_ns: u64,
 }
 
 impl Default for TripConfig {
@@ -32,6 +38,7 @@ impl Default for TripConfig {
             position_error_m: 0.05,
             saturation: true,
             after_ns: 3_000_000,
+            saturation_after_ns: 50_000_000,
         }
     }
 }
@@ -98,8 +105,10 @@ pub struct Envelope<'a> {
 #[derive(Debug, Clone)]
 pub struct TripMonitor {
     config: TripConfig,
-    /// Since when (ns) some bound has been exceeded without a break.
+    /// Since when (ns) an error bound has been exceeded without a break.
     outside_since: Option<u64>,
+    /// Since when (ns) some arm has reported saturated torques without a break.
+    saturated_since: Option<u64>,
     tripped: Option<(u64, TripReason)>,
 }
 
@@ -109,6 +118,7 @@ impl TripMonitor {
         Self {
             config,
             outside_since: None,
+            saturated_since: None,
             tripped: None,
         }
     }
@@ -119,10 +129,10 @@ impl TripMonitor {
         if let Some((_, r)) = self.tripped {
             return Some(r);
         }
-        let c = &self.config;
+        let c = self.config;
         // NaN compares false: a non-finite error counts as outside.
         let outside = |v: f64, bound: f64| v.is_nan() || v > bound;
-        let reason = e
+        let error = e
             .internal_force_errors
             .iter()
             .position(|&v| outside(v, c.internal_force_error_n))
@@ -134,21 +144,36 @@ impl TripMonitor {
                 outside(e.position_error_m, c.position_error_m).then_some(TripReason::Position {
                     error_m: e.position_error_m,
                 })
-            })
-            .or_else(|| {
-                let arm = e.saturated.iter().position(|&s| s && c.saturation)?;
-                Some(TripReason::Saturation { arm: arm as u16 })
             });
-        let Some(reason) = reason else {
-            self.outside_since = None;
-            return None;
+        let saturated = e
+            .saturated
+            .iter()
+            .position(|&s| s && c.saturation)
+            .map(|arm| TripReason::Saturation { arm: arm as u16 });
+        let held = |since: &mut Option<u64>, reason: Option<TripReason>, after: u64| {
+            let Some(reason) = reason else {
+                *since = None;
+                return None;
+            };
+            let t0 = *since.get_or_insert(now_ns);
+            (now_ns.saturating_sub(t0) >= after).then_some(reason)
         };
-        let since = *self.outside_since.get_or_insert(now_ns);
-        if now_ns.saturating_sub(since) >= c.after_ns {
+        let trip = held(&mut self.outside_since, error, c.after_ns).or(held(
+            &mut self.saturated_since,
+            saturated,
+            c.saturation_after_ns,
+        ));
+        if let Some(reason) = trip {
             self.tripped = Some((now_ns, reason));
-            return Some(reason);
         }
-        None
+        trip
+    }
+
+    /// Not watching (the cell is not running the task): a bound exceeded before
+    /// must be exceeded anew, for the whole time, afterwards.
+    pub fn pause(&mut self) {
+        self.outside_since = None;
+        self.saturated_since = None;
     }
 
     /// The trip, and when it happened (ns), once latched.
@@ -181,7 +206,7 @@ mod tests {
             ..TripConfig::default()
         });
         let out = Envelope {
-            internal_force_errors: &[80.0],
+            internal_force_errors: &[150.0],
             ..quiet()
         };
         for t in 0..10 {
@@ -193,6 +218,20 @@ mod tests {
             assert_eq!(m.check(t * 1_000_000, out), None, "{t} ms");
         }
         assert!(m.check(21_000_000, out).is_some());
+    }
+
+    #[test]
+    fn a_pause_restarts_the_clock() {
+        let mut m = TripMonitor::new(TripConfig::default());
+        let out = Envelope {
+            position_error_m: 0.2,
+            ..quiet()
+        };
+        let after = m.config().after_ns;
+        assert_eq!(m.check(0, out), None);
+        m.pause(); // a hold in between
+        assert_eq!(m.check(after, out), None);
+        assert!(m.check(2 * after, out).is_some());
     }
 
     #[test]
@@ -221,14 +260,13 @@ mod tests {
             saturated: &[false, true],
             ..quiet()
         };
-        let after_ns = 10_000_000;
         let mut on = TripMonitor::new(TripConfig {
-            after_ns,
+            saturation_after_ns: 10_000_000,
             ..TripConfig::default()
         });
         let mut off = TripMonitor::new(TripConfig {
-            after_ns,
             saturation: false,
+            saturation_after_ns: 10_000_000,
             ..TripConfig::default()
         });
         on.check(0, sat);

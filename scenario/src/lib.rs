@@ -198,8 +198,10 @@ pub struct TripToml {
     pub position_error: f64,
     /// Trip on an arm reporting saturated torques.
     pub saturation: bool,
-    /// How long a bound must be exceeded, s.
+    /// How long an error bound must be exceeded, s.
     pub after: f64,
+    /// How long an arm must report saturated torques, s.
+    pub saturation_after: f64,
 }
 
 impl Default for TripToml {
@@ -211,6 +213,7 @@ impl Default for TripToml {
             position_error: d.position_error_m,
             saturation: d.saturation,
             after: d.after_ns as f64 * 1e-9,
+            saturation_after: d.saturation_after_ns as f64 * 1e-9,
         }
     }
 }
@@ -547,6 +550,7 @@ impl Scenario {
             ("trip.internal_force_error", f.trip.internal_force_error),
             ("trip.position_error", f.trip.position_error),
             ("trip.after", f.trip.after),
+            ("trip.saturation_after", f.trip.saturation_after),
         ] {
             positive(name, v)?;
         }
@@ -650,6 +654,7 @@ impl Scenario {
                 position_error_m: self.trip.position_error,
                 saturation: self.trip.saturation,
                 after_ns: (self.trip.after * 1e9) as u64,
+                saturation_after_ns: (self.trip.saturation_after * 1e9) as u64,
             }),
         }
     }
