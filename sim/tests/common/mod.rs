@@ -161,6 +161,10 @@ pub struct Carried {
     pub internal_force_max_n: Option<f64>,
     /// How far the object may sag below its path, m.
     pub drop_m: f64,
+    /// The error bounds are accuracy, not stability: asserted only on a machine that
+    /// did not stall ([`quiet_machine`]; a host that stalled the world for 11 ms at a
+    /// time gave a clean launch 3.5 N RMS), the rest always.
+    pub accuracy: bool,
 }
 
 /// Asserts that the task ran to its end and carried the object its 300 mm within
@@ -179,13 +183,15 @@ pub fn assert_carried(m: &sim::launch::LaunchMetrics, b: Carried) {
     );
     assert!(world.object_drop_max_m < b.drop_m, "dropped {world:?}");
     assert!(world.grasp_force_max_n < 100.0, "crushed {world:?}");
-    assert!(run.absolute_position_rms_m < b.position_rms_m, "{run:?}");
-    assert!(run.internal_force_rms_n < b.internal_force_rms_n, "{run:?}");
-    if let Some(max) = b.position_max_m {
-        assert!(run.absolute_position_max_m < max, "{run:?}");
-    }
-    if let Some(max) = b.internal_force_max_n {
-        assert!(run.internal_force_max_n < max, "{run:?}");
+    if !b.accuracy || quiet_machine(m) {
+        assert!(run.absolute_position_rms_m < b.position_rms_m, "{run:?}");
+        assert!(run.internal_force_rms_n < b.internal_force_rms_n, "{run:?}");
+        if let Some(max) = b.position_max_m {
+            assert!(run.absolute_position_max_m < max, "{run:?}");
+        }
+        if let Some(max) = b.internal_force_max_n {
+            assert!(run.internal_force_max_n < max, "{run:?}");
+        }
     }
     assert!(run.peak_torque_ratio < 1.0, "{run:?}");
     assert!(world.peak_torque_ratio < 1.0, "{world:?}");

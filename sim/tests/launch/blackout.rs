@@ -34,6 +34,7 @@ fn a_100_ms_outage_of_one_arm_holds_the_cell_and_the_task_resumes() {
             position_max_m: Some(10e-3),
             internal_force_max_n: Some(25.0),
             drop_m: 3e-3,
+            accuracy: false,
         },
     );
     std::fs::remove_dir_all(&out).ok();

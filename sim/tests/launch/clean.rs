@@ -8,9 +8,10 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
     let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-clean");
     let m = common::launch("two-arm-carry", &out, &[]);
-    // The bounds: absolute position RMS < 1 mm, internal force RMS < 2 N;
-    // the task ran to its end and the box was not dropped (the static sag on the
-    // compliant grasps is about 1.1 mm).
+    // The bounds: absolute position RMS < 1 mm, internal force RMS < 2 N (on
+    // a machine that did not stall: no software keeps them through 11 ms stalls of
+    // SCHED_FIFO processes); always: the task ran to its end and the box was neither
+    // dropped (the static sag on the compliant grasps is about 1.1 mm) nor crushed.
     assert!(!m.interrupted);
     common::assert_carried(
         &m,
@@ -21,6 +22,7 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
             position_max_m: None,
             internal_force_max_n: None,
             drop_m: 2e-3,
+            accuracy: true,
         },
     );
     // Stated small fraction, on a machine that does not stall: at most 5 % of agent

@@ -34,6 +34,7 @@ fn ten_percent_loss_each_way_on_every_process_stays_stable_and_is_counted() {
             position_max_m: None,
             internal_force_max_n: Some(25.0),
             drop_m: 3e-3,
+            accuracy: false,
         },
     );
     // Every agent dropped about a tenth of its states and of its commands.

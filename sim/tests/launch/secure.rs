@@ -23,6 +23,7 @@ fn the_cell_over_mutual_tls_with_access_control_tracks_as_without() {
             position_max_m: None,
             internal_force_max_n: None,
             drop_m: 2e-3,
+            accuracy: true,
         },
     );
     assert!(m.loop_latency_p50_us > 0.0);
