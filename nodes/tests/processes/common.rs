@@ -148,3 +148,35 @@ pub fn assert_box_safe(w: &WorldSummary) {
         assert!(w.grasp_force_max_n < 100.0, "crushed: {w:?}");
     }
 }
+
+/// Every state's (arrival, arm, mode), as a watcher saw it.
+pub type Seen =
+    std::sync::Arc<std::sync::Mutex<Vec<(std::time::Instant, u16, coop_protocol::AgentMode)>>>;
+
+/// A session listening on `endpoint` that every agent also talks to: it notes each
+/// state as it is sent. Keep the subscriber while watching.
+pub fn watch_states(
+    cell: &str,
+    endpoint: &str,
+) -> (zenoh::Session, zenoh::pubsub::Subscriber<()>, Seen) {
+    let watcher = coop_link::ZenohArgs {
+        listen: vec![endpoint.to_string()],
+        mode: Some("peer".into()),
+        ..Default::default()
+    }
+    .open()
+    .unwrap();
+    let seen: Seen = Seen::default();
+    let sink = seen.clone();
+    let states = watcher
+        .declare_subscriber(CellKeys::new("coop", cell).unwrap().all_states())
+        .callback(move |s| {
+            let at = std::time::Instant::now();
+            let st: coop_protocol::ArmState =
+                coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
+            sink.lock().unwrap().push((at, st.arm, st.mode));
+        })
+        .wait()
+        .unwrap();
+    (watcher, states, seen)
+}

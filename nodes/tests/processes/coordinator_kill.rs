@@ -6,7 +6,6 @@
 use crate::common;
 
 use std::process::Stdio;
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use crate::common::*;
@@ -23,29 +22,7 @@ fn killed_coordinator_sends_every_agent_to_safe_mode_within_its_deadline() {
     let world = start_world(&scenario, &cell, &world_ep, 8.0);
     std::thread::sleep(Duration::from_millis(500));
     // A watcher that every agent also talks to: it sees each state as it is sent.
-    let watcher = coop_link::ZenohArgs {
-        listen: vec![watch_ep.clone()],
-        mode: Some("peer".into()),
-        ..Default::default()
-    }
-    .open()
-    .unwrap();
-    let seen: Arc<Mutex<Vec<(Instant, u16, AgentMode)>>> = Arc::default();
-    let sink = seen.clone();
-    let _states = watcher
-        .declare_subscriber(
-            coop_protocol::keys::CellKeys::new("coop", &cell)
-                .unwrap()
-                .all_states(),
-        )
-        .callback(move |s| {
-            let at = Instant::now();
-            let st: coop_protocol::ArmState =
-                coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
-            sink.lock().unwrap().push((at, st.arm, st.mode));
-        })
-        .wait()
-        .unwrap();
+    let (watcher, _states, seen) = watch_states(&cell, &watch_ep);
     let mut coordinator = spawn_coordinator(&cell, &world_ep, &coord_ep, Stdio::null());
     let eps = [world_ep.as_str(), coord_ep.as_str(), watch_ep.as_str()];
     let agents: Vec<_> = (0..2).map(|i| spawn_agent(i, &cell, &eps, 7.0)).collect();

@@ -13,8 +13,6 @@ use coop_protocol::AgentMode;
 use sim::Scenario;
 use zenoh::Wait;
 
-type Seen = Arc<Mutex<Vec<(Instant, u16, AgentMode)>>>;
-
 /// Runs `coop-estop`, connected to the agents and to the watcher (which notes when
 /// the first message arrives: the reference time).
 fn estop(
@@ -62,28 +60,7 @@ fn estop_sends_every_agent_safe_and_release_lets_them_resume() {
     let agent_eps = [free_endpoint(), free_endpoint()];
     let world = start_world(&scenario, &cell, &world_ep, 9.0);
     std::thread::sleep(Duration::from_millis(500));
-    let watcher = coop_link::ZenohArgs {
-        listen: vec![watch_ep.clone()],
-        mode: Some("peer".into()),
-        ..Default::default()
-    }
-    .open()
-    .unwrap();
-    let seen: Seen = Arc::default();
-    let sink = seen.clone();
-    let _states = watcher
-        .declare_subscriber(
-            coop_protocol::keys::CellKeys::new("coop", &cell)
-                .unwrap()
-                .all_states(),
-        )
-        .callback(move |s| {
-            let st: coop_protocol::ArmState =
-                coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
-            sink.lock().unwrap().push((Instant::now(), st.arm, st.mode));
-        })
-        .wait()
-        .unwrap();
+    let (watcher, _states, seen) = watch_states(&cell, &watch_ep);
     let heard: Arc<Mutex<Vec<Instant>>> = Arc::default();
     let ears = heard.clone();
     let _estops = watcher

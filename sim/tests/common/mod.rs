@@ -167,6 +167,22 @@ pub struct Carried {
     pub accuracy: bool,
 }
 
+impl Carried {
+    /// The bounds for a clean launch of two-arm-carry: absolute position RMS
+    /// < 1 mm, internal force RMS < 2 N (accuracy), sag under 2 mm, the whole 6 s task.
+    pub fn clean() -> Self {
+        Self {
+            task_s: 6.0,
+            position_rms_m: 1e-3,
+            internal_force_rms_n: 2.0,
+            position_max_m: None,
+            internal_force_max_n: None,
+            drop_m: 2e-3,
+            accuracy: true,
+        }
+    }
+}
+
 /// Asserts that the task ran to its end and carried the object its 300 mm within
 /// `b`, not crushed (grasp force under 3× the nominal 32 N), with torques within
 /// their limits, and that every agent ended in safe mode (the final stop).
@@ -195,6 +211,11 @@ pub fn assert_carried(m: &sim::launch::LaunchMetrics, b: Carried) {
     }
     assert!(run.peak_torque_ratio < 1.0, "{run:?}");
     assert!(world.peak_torque_ratio < 1.0, "{world:?}");
+    assert_every_agent_ended_safe(m);
+}
+
+/// Every agent ended in safe mode: it obeyed the coordinator's final stop.
+pub fn assert_every_agent_ended_safe(m: &sim::launch::LaunchMetrics) {
     assert!(
         m.agents
             .iter()

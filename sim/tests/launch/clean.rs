@@ -13,18 +13,7 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
     // SCHED_FIFO processes); always: the task ran to its end and the box was neither
     // dropped (the static sag on the compliant grasps is about 1.1 mm) nor crushed.
     assert!(!m.interrupted);
-    common::assert_carried(
-        &m,
-        common::Carried {
-            task_s: 6.0,
-            position_rms_m: 1e-3,
-            internal_force_rms_n: 2.0,
-            position_max_m: None,
-            internal_force_max_n: None,
-            drop_m: 2e-3,
-            accuracy: true,
-        },
-    );
+    common::assert_carried(&m, common::Carried::clean());
     // Stated small fraction, on a machine that does not stall: at most 5 % of agent
     // cycles without the command of their own state in time (measured 0.3–3 % on a
     // 2-core machine), at most two safe-mode entries (an

@@ -45,13 +45,7 @@ fn an_interrupted_launch_stops_every_process_and_still_writes_its_outputs() {
     for name in ["world", "coordinator", "agent-0", "agent-1"] {
         assert!(out.join(format!("{name}.json")).exists(), "{name}");
     }
-    assert!(
-        m.agents
-            .iter()
-            .all(|a| a.final_mode == coop_protocol::AgentMode::Safe),
-        "{:?}",
-        m.agents
-    );
+    common::assert_every_agent_ended_safe(&m);
     let topics = common::mcap_topics(&out.join("run.mcap"));
     assert!(topics["/arm/0/state"] > 1000, "{topics:?}");
     // No process of this launch is left.

@@ -14,18 +14,7 @@ fn the_cell_over_mutual_tls_with_access_control_tracks_as_without() {
     // 0.061–0.062 N, as without TLS).
     // Every agent ending in safe mode: it obeyed the coordinator's final stop (which
     // got through the access control, as every command did).
-    common::assert_carried(
-        &m,
-        common::Carried {
-            task_s: 6.0,
-            position_rms_m: 1e-3,
-            internal_force_rms_n: 2.0,
-            position_max_m: None,
-            internal_force_max_n: None,
-            drop_m: 2e-3,
-            accuracy: true,
-        },
-    );
+    common::assert_carried(&m, common::Carried::clean());
     assert!(m.loop_latency_p50_us > 0.0);
     for role in ["coordinator", "world", "arm-0", "arm-1", "operator"] {
         let config =
