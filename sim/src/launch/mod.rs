@@ -565,6 +565,15 @@ fn print_launch_rows(m: &LaunchMetrics) {
     for (k, v) in rows {
         println!("  {k:<32} {v}");
     }
+    // Missed deadlines count only cycles of an agent that follows: one whose every
+    // command arrives expired never follows, and would show none.
+    let expired = m.refused_by_reason.get("expired").copied().unwrap_or(0);
+    if expired * 10 > m.agent_cycles {
+        println!(
+            "  {:<32} {expired} commands arrived past their deadline: the round trip does not fit the command validity (raise agent.command_validity, or --command-validity on the coordinator)",
+            "WARNING"
+        );
+    }
     if m.interrupted {
         println!("  (interrupted by Ctrl-C)");
     }
