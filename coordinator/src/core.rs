@@ -122,7 +122,8 @@ pub struct CoordinatorCore {
     holds: u64,
     rejected_states: u64,
     trip: Option<TripMonitor>,
-    /// Per pair, this cycle's internal force error (no allocation per cycle).
+    /// Per pair, the last step's internal force error ‖ᵃf_r − ᵃf_rd‖ (no
+    /// allocation per cycle).
     force_errors: Vec<f64>,
     /// Per arm, whether its latest state reports saturated torques.
     saturated: Vec<bool>,
@@ -371,6 +372,15 @@ impl CoordinatorCore {
         self.transition(now_ns, all_fresh);
         self.fill_reference(now_ns);
         self.controller.step(&self.inputs, &self.reference)?;
+        let state = self.controller.state();
+        for ((e, h), hd) in self
+            .force_errors
+            .iter_mut()
+            .zip(state.h_r_object())
+            .zip(&self.reference.internal)
+        {
+            *e = (h - hd).fixed_rows::<3>(0).norm();
+        }
         self.watch_envelope(now_ns);
         self.seq += 1;
         let mode = match self.mode {
@@ -410,15 +420,6 @@ impl CoordinatorCore {
             monitor.pause();
             return;
         }
-        let state = self.controller.state();
-        for ((e, h), hd) in self
-            .force_errors
-            .iter_mut()
-            .zip(state.h_r_object())
-            .zip(&self.reference.internal)
-        {
-            *e = (h - hd).fixed_rows::<3>(0).norm();
-        }
         for (sat, s) in self.saturated.iter_mut().zip(&self.latest) {
             *sat = s.as_ref().is_some_and(|s| s.health.saturated_joints > 0);
         }
@@ -430,6 +431,11 @@ impl CoordinatorCore {
         if monitor.check(now_ns, envelope).is_some() {
             self.mode = CellMode::Tripped;
         }
+    }
+
+    /// Per pair, the last step's internal force error ‖ᵃf_r − ᵃf_rd‖, N.
+    pub fn internal_force_errors(&self) -> &[f64] {
+        &self.force_errors
     }
 
     /// Why the cell tripped and when (coordinator clock, ns), if it did.

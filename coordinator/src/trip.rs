@@ -65,17 +65,6 @@ pub enum TripReason {
     },
 }
 
-impl TripReason {
-    /// A short, stable name of the reason (status, counters).
-    pub fn kind(&self) -> &'static str {
-        match self {
-            TripReason::InternalForce { .. } => "internal_force",
-            TripReason::Position { .. } => "position",
-            TripReason::Saturation { .. } => "saturation",
-        }
-    }
-}
-
 impl fmt::Display for TripReason {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -245,12 +234,10 @@ mod tests {
             ..quiet()
         };
         m.check(0, nan);
-        assert_eq!(m.check(10_000_000, nan).unwrap().kind(), "position");
-        // (Latched although the cell looks healthy again; NaN ≠ NaN, so by kind.)
-        assert_eq!(
-            m.check(20_000_000, quiet()).map(|r| r.kind()),
-            Some("position")
-        );
+        let position = |r: Option<TripReason>| matches!(r, Some(TripReason::Position { .. }));
+        assert!(position(m.check(10_000_000, nan)));
+        // (Latched although the cell looks healthy again; NaN ≠ NaN, so by variant.)
+        assert!(position(m.check(20_000_000, quiet())));
         assert_eq!(m.tripped().unwrap().0, 10_000_000);
     }
 

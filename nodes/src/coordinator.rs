@@ -343,10 +343,11 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
                         .absolute_error()
                         .fixed_rows::<3>(0)
                         .norm_squared();
-                    let h = core.controller().state().h_r_object();
-                    for (h, hd) in h.iter().zip(&core.reference().internal) {
-                        force_sq += (h - hd).fixed_rows::<3>(0).norm_squared();
-                    }
+                    force_sq += core
+                        .internal_force_errors()
+                        .iter()
+                        .map(|e| e * e)
+                        .sum::<f64>();
                 }
                 let cut: Vec<bool> = (0..k as u16)
                     .map(|i| inbox.faults.blacked_out(i, inbox.started.elapsed()))

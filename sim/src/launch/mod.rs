@@ -354,12 +354,12 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
             .last_status
             .as_ref()
             .is_some_and(|s| s.mode == coop_protocol::CellModeWire::Tripped);
-        if tripped {
-            // A tripped cell stays stopped until its coordinator restarts: show a
-            // second of the agents' safe hold, then end the run (and report it).
-            if tripped_since.get_or_insert_with(Instant::now).elapsed() > Duration::from_secs(1) {
-                break;
-            }
+        // A tripped cell stays stopped until its coordinator restarts: show a second
+        // of the agents' safe hold, then end the run (and report it).
+        if tripped
+            && tripped_since.get_or_insert_with(Instant::now).elapsed() > Duration::from_secs(1)
+        {
+            break;
         }
         if options.live && last_line.elapsed() > Duration::from_millis(if tty { 200 } else { 1000 })
         {
