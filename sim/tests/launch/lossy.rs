@@ -22,7 +22,7 @@ fn ten_percent_loss_each_way_on_every_process_stays_stable_and_is_counted() {
     );
     // --duration reaches every process: the task ran 5 s, not the scenario's 6.
     // Measured: position RMS 0.03–1.4 mm (every safe-mode blip holds the cell, and
-    // the task waits), internal force RMS 0.07–1.5 N over 15 runs, once 3.4 N on a
+    // the task waits), internal force RMS 0.07–1.5 N over 18 runs, once 3.4 N on a
     // freshly built CI clone; max 4–13 N (the hold and resync transients of each
     // blip). Bounds with margin: stable and bounded, not accurate.
     common::assert_carried(
