@@ -1,22 +1,29 @@
-//! The agent core: one arm's I/O-free state machine. Fed sensor samples, commands and
-//! the time; it produces state messages and joint torques. The simulator, the Zenoh
-//! binary and the tests all drive this same struct.
+//! The agent core: one arm's I/O-free state machine, in the shape of a sans-IO
+//! protocol implementation. It is fed sensor samples, commands, emergency stops and
+//! the coordinator's liveliness with the time (`handle_*`), and polled for the state
+//! message to send, the torques to apply, its next wake-up and its events
+//! (`poll_*`). It never reads a clock or a socket: the Zenoh process, the simulator
+//! and the tests drive this same struct.
 //!
 //! Modes (`AgentMode`): `Idle` until the first command, `Following` while the last
 //! command is valid (its deadline, on this agent's clock, is not past), `HoldingLast`
 //! for `hold_time` after the deadline, then `Safe`: gravity compensation plus a
 //! Cartesian impedance hold at the pose where safe mode began, with the wrench
-//! measured then fed forward so a shared object is neither dropped nor squeezed.
+//! carried then fed forward so a shared object is neither dropped nor squeezed.
 //! `Safe` is left only for a command computed from a state that already reported
 //! `Safe` (the coordinator's word).
 
-use arm_dynamics::{ArmDynamics, ArmModel, StateError};
+use std::collections::VecDeque;
+
+use arm_dynamics::{ArmDynamics, ArmModel, StateError, min_jerk};
+use coop_protocol::convert::{vector6, write_row_major};
 use coop_protocol::{
-    AgentMode, ArmCommand, ArmState, CommandEcho, CommandMode, Health, MessageError,
-    PROTOCOL_VERSION, Pose,
+    AgentMode, ArmCommand, ArmState, CommandEcho, CommandMode, Health, PROTOCOL_VERSION, Pose,
 };
 use nalgebra::{Isometry3, Vector3, Vector6};
 
+use crate::command_check::{CommandRejected, Receiver, check};
+use crate::events::{AgentEvent, AgentStats, SafeCause};
 use crate::torque::{Saturation, TorqueConfig, TorqueError, TorqueOutput};
 
 /// Gains of the local Cartesian impedance hold (safe and idle modes).
@@ -35,6 +42,9 @@ pub struct AgentConfig {
     pub arm: u16,
     /// Torque bounds and null-space damping.
     pub torque: TorqueConfig,
+    /// After a sample, the agent waits this long for the command computed from it
+    /// before applying the last valid one, ns (counted from the sample).
+    pub command_wait_ns: u64,
     /// How long the last command is still applied after its deadline, ns.
     pub hold_time_ns: u64,
     /// A command whose deadline lies further ahead than this is refused, ns.
@@ -53,80 +63,43 @@ pub struct AgentConfig {
     pub carried_wrench_filter_ns: u64,
 }
 
-/// Why a command was not accepted (the previous one stays in force).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum CommandRejected {
-    /// Malformed.
-    #[error("malformed command: {0}")]
-    Malformed(#[from] MessageError),
-    /// Not for this arm.
-    #[error("command for arm {got}, this is arm {expected}")]
-    WrongArm {
-        /// This agent's arm.
-        expected: u16,
-        /// Arm in the command.
-        got: u16,
-    },
-    /// Sequence number not newer than the last accepted one (replay or reordering).
-    #[error("command seq {got} is not newer than {last}")]
-    OutOfOrder {
-        /// Last accepted.
-        last: u64,
-        /// Received.
-        got: u64,
-    },
-    /// Claims to answer a state this agent has not sent yet.
-    #[error("command answers state {got}, newest sent is {newest}")]
-    FromTheFuture {
-        /// Newest state sequence sent.
-        newest: u64,
-        /// Claimed.
-        got: u64,
-    },
-    /// Its deadline has already passed.
-    #[error("command expired {late_ns} ns ago")]
-    Expired {
-        /// How late it arrived.
-        late_ns: u64,
-    },
-    /// Its deadline lies further ahead than any command may be valid.
-    #[error("command deadline {ahead_ns} ns ahead, at most {max_ns} ns allowed")]
-    DeadlineTooFar {
-        /// How far ahead.
-        ahead_ns: u64,
-        /// The bound (`max_validity_ns`).
-        max_ns: u64,
-    },
-    /// The emergency stop is engaged: no command is applied until it is released.
-    #[error("emergency stop engaged")]
-    EmergencyStop,
-    /// In safe mode, only a command computed after the coordinator saw `Safe` counts.
-    #[error("safe mode: command answers state {got}, safe mode was reported from state {since}")]
-    NotAcknowledgingSafe {
-        /// First state that reported Safe.
-        since: u64,
-        /// The state the command answers.
-        got: u64,
-    },
+/// One sample's cycle: sample, state sent, command awaited, τ applied.
+#[derive(Debug, Clone, Copy)]
+struct Cycle {
+    sample_ns: u64,
+    /// The state of this sample (None: the sample was refused, nothing was sent).
+    seq: Option<u64>,
+    sent_ns: Option<u64>,
+    answered: bool,
+    applied: bool,
 }
 
-impl CommandRejected {
-    /// A short, stable name of the reason, for counters.
-    pub fn kind(&self) -> &'static str {
-        match self {
-            CommandRejected::Malformed(e) => e.kind(),
-            CommandRejected::WrongArm { .. } => "wrong_arm",
-            CommandRejected::OutOfOrder { .. } => "out_of_order",
-            CommandRejected::FromTheFuture { .. } => "from_the_future",
-            CommandRejected::Expired { .. } => "expired",
-            CommandRejected::DeadlineTooFar { .. } => "deadline_too_far",
-            CommandRejected::EmergencyStop => "emergency_stop",
-            CommandRejected::NotAcknowledgingSafe { .. } => "not_acknowledging_safe",
-        }
-    }
-}
+/// The event queue's bound: a shell that never drains it loses the oldest.
+const EVENT_QUEUE: usize = 64;
 
 /// One arm's agent core.
+///
+/// Inputs, each with the time `now_ns` on the agent's own monotonic clock:
+/// - [`handle_sample`](Self::handle_sample): the arm's sensors (it starts a cycle);
+/// - [`handle_command`](Self::handle_command): a command arrived;
+/// - [`handle_estop`](Self::handle_estop): the emergency stop was engaged or released;
+/// - [`handle_coordinator_liveliness`](Self::handle_coordinator_liveliness): the
+///   coordinator's token appeared or vanished;
+/// - [`handle_timeout`](Self::handle_timeout): the instant of `poll_timeout` passed.
+///
+/// Outputs:
+/// - [`poll_state`](Self::poll_state): the state message of this cycle's sample,
+///   stamped with its send time (once per sample);
+/// - [`poll_torques`](Self::poll_torques): the joint torques, once per cycle, as soon
+///   as the command answering this cycle's state arrived or the command wait ended;
+/// - [`poll_timeout`](Self::poll_timeout): the next instant the core must be woken
+///   without an input (the end of the command wait; with τ applied, the instant the
+///   mode changes: deadline, end of the hold time);
+/// - [`poll_event`](Self::poll_event), [`stats`](Self::stats).
+///
+/// A driver loops: wait for the arm's sample or a message until `poll_timeout()`;
+/// feed it (`handle_timeout` when the wait ran out); send `poll_state`, apply
+/// `poll_torques`, drain `poll_event`.
 #[derive(Debug, Clone)]
 pub struct AgentCore {
     config: AgentConfig,
@@ -145,19 +118,15 @@ pub struct AgentCore {
     tau: Vec<f64>,
     last_torque_time_ns: Option<u64>,
     saturation: Saturation,
-    rejected: u64,
-    stops: u64,
     resume_from: Vec<f64>,
     resume_since: Option<u64>,
     estopped: bool,
-}
-
-fn row_major_into(out: &mut [f64], rows: usize, cols: usize, at: impl Fn(usize, usize) -> f64) {
-    for r in 0..rows {
-        for c in 0..cols {
-            out[r * cols + c] = at(r, c);
-        }
-    }
+    cycle: Option<Cycle>,
+    state_ready: bool,
+    tau_ready: bool,
+    coordinator_seen: bool,
+    events: VecDeque<AgentEvent>,
+    stats: AgentStats,
 }
 
 impl AgentCore {
@@ -204,25 +173,266 @@ impl AgentCore {
             tau: vec![0.0; n],
             last_torque_time_ns: None,
             saturation: Saturation::default(),
-            rejected: 0,
-            stops: 0,
             resume_from: vec![0.0; n],
             resume_since: None,
             estopped: false,
+            cycle: None,
+            state_ready: false,
+            tau_ready: false,
+            coordinator_seen: false,
+            events: VecDeque::with_capacity(EVENT_QUEUE),
+            stats: AgentStats::default(),
         })
     }
 
-    /// Takes one sensor sample at `now_ns` (agent clock): joint positions and
-    /// velocities and the wrist wrench `[f; m]` exerted by the object on the
-    /// end-effector, in the *end-effector* frame (as a wrist sensor reports it).
-    /// Returns the state message to send.
-    pub fn sample(
+    // ---- inputs ----
+
+    /// A sensor sample at `now_ns`: joint positions and velocities and the wrist
+    /// wrench `[f; m]` exerted by the object on the end-effector, in the
+    /// *end-effector* frame (as a wrist sensor reports it). It starts a cycle: its
+    /// state is ready for [`poll_state`](Self::poll_state). A refused sample (non-finite,
+    /// or absurd enough to overflow the model) sends nothing; its cycle's τ comes from
+    /// the last good sample at the end of the command wait.
+    pub fn handle_sample(
         &mut self,
         now_ns: u64,
         q: &[f64],
         qd: &[f64],
         wrench_tip: &[f64; 6],
-    ) -> Result<&ArmState, StateError> {
+    ) -> Result<(), StateError> {
+        if self.cycle.is_some_and(|c| !c.applied) {
+            // The next sample came before the command wait was seen to end (a stalled
+            // driver loop): the last cycle's τ is due now, from the last command.
+            self.apply(now_ns);
+        }
+        self.stats.cycles += 1;
+        let result = self.take_sample(now_ns, q, qd, wrench_tip);
+        self.cycle = Some(Cycle {
+            sample_ns: now_ns,
+            seq: result.is_ok().then_some(self.state.seq),
+            sent_ns: None,
+            answered: false,
+            applied: false,
+        });
+        self.state_ready = result.is_ok();
+        if let Err(error) = &result {
+            self.stats.samples_refused += 1;
+            self.push_event(AgentEvent::SampleRefused {
+                at_ns: now_ns,
+                error: error.clone(),
+            });
+        }
+        result
+    }
+
+    /// A command received at `now_ns`. An accepted one replaces the previous one; if it
+    /// answers this cycle's state, τ is due now. A refused one changes nothing (and is
+    /// counted and reported).
+    pub fn handle_command(&mut self, now_ns: u64, cmd: &ArmCommand) -> Result<(), CommandRejected> {
+        if let Err(error) = check(&self.receiver(), now_ns, cmd) {
+            self.stats.commands_refused.add(error.kind());
+            self.push_event(AgentEvent::CommandRefused {
+                at_ns: now_ns,
+                error: error.clone(),
+            });
+            return Err(error);
+        }
+        self.stats.commands_accepted += 1;
+        self.last_command_seq = Some(cmd.seq);
+        self.state.echo = CommandEcho {
+            seq: cmd.seq,
+            send_time_ns: cmd.send_time_ns,
+            receive_time_ns: now_ns,
+        };
+        if cmd.mode == CommandMode::Stop {
+            // An orderly stop: safe mode now, as if the deadline had passed.
+            if self.mode != AgentMode::Safe {
+                self.hold_anchor = Some((*self.dynamics.tip_pose(), self.carried));
+                self.safe_since_seq = None;
+                self.stats.stops += 1;
+            }
+            self.command = None;
+            self.set_mode(now_ns, AgentMode::Safe, Some(SafeCause::Stop));
+        } else {
+            self.command = Some(*cmd);
+            if self.mode == AgentMode::Safe {
+                self.safe_since_seq = None;
+                if self.config.resume_blend_ns > 0 {
+                    self.resume_from.copy_from_slice(&self.tau);
+                    self.resume_since = Some(now_ns);
+                }
+            }
+            self.set_mode(now_ns, AgentMode::Following, None);
+            self.hold_anchor = None;
+        }
+        if let Some(c) = self.cycle.as_mut() {
+            if !c.applied && c.seq == Some(cmd.state_seq) {
+                c.answered = true;
+                let latency_ns = now_ns.saturating_sub(c.sent_ns.unwrap_or(c.sample_ns));
+                self.push_event(AgentEvent::Answered {
+                    at_ns: now_ns,
+                    latency_ns,
+                });
+                self.apply(now_ns);
+            }
+        }
+        Ok(())
+    }
+
+    /// The emergency stop was engaged (`true`) or released at `now_ns`. Engaged: safe
+    /// mode at once (the next τ computed is the safe one), holding the pose and the
+    /// carried wrench, and every command refused. Released: still safe, until a
+    /// command answers a state that reported it.
+    pub fn handle_estop(&mut self, now_ns: u64, engaged: bool) {
+        if engaged == self.estopped {
+            return;
+        }
+        if engaged {
+            self.stats.estops += 1;
+            if self.mode != AgentMode::Safe {
+                self.hold_anchor = Some((*self.dynamics.tip_pose(), self.carried));
+                self.safe_since_seq = None;
+                self.command = None;
+                self.set_mode(now_ns, AgentMode::Safe, Some(SafeCause::EmergencyStop));
+            }
+        }
+        self.estopped = engaged;
+        self.push_event(AgentEvent::EmergencyStop {
+            at_ns: now_ns,
+            engaged,
+        });
+    }
+
+    /// The coordinator's liveliness token appeared (`alive`) or vanished at `now_ns`.
+    /// A token that appears after the first one is a new coordinator process: its
+    /// sequence numbers start over, so the last accepted one is forgotten. Every other
+    /// check stays — its first commands must still answer a state that reported safe
+    /// mode, within their deadlines.
+    pub fn handle_coordinator_liveliness(&mut self, now_ns: u64, alive: bool) {
+        if !alive {
+            return;
+        }
+        if self.coordinator_seen {
+            self.last_command_seq = None;
+            self.push_event(AgentEvent::CoordinatorRestarted { at_ns: now_ns });
+        }
+        self.coordinator_seen = true;
+    }
+
+    /// The instant of [`poll_timeout`](Self::poll_timeout) has come: the command wait
+    /// ended (τ from the last valid command, a missed deadline), or the mode changes.
+    pub fn handle_timeout(&mut self, now_ns: u64) {
+        let wait_over = self
+            .cycle
+            .is_some_and(|c| !c.applied && now_ns >= c.sample_ns + self.config.command_wait_ns);
+        if wait_over {
+            self.apply(now_ns);
+        } else {
+            self.update_mode(now_ns);
+        }
+    }
+
+    // ---- outputs ----
+
+    /// This cycle's state message, once, stamped as sent at `now_ns`.
+    pub fn poll_state(&mut self, now_ns: u64) -> Option<&ArmState> {
+        if !self.state_ready {
+            return None;
+        }
+        self.state_ready = false;
+        self.state.send_time_ns = now_ns;
+        if let Some(c) = self.cycle.as_mut() {
+            c.sent_ns = Some(now_ns);
+        }
+        Some(&self.state)
+    }
+
+    /// This cycle's joint torques, once, when due: bounded, from the current mode, with
+    /// the arm's freshest Jacobian (eq. 38).
+    pub fn poll_torques(&mut self) -> Option<&[f64]> {
+        if !self.tau_ready {
+            return None;
+        }
+        self.tau_ready = false;
+        Some(&self.tau)
+    }
+
+    /// The next instant the core must be woken without an input.
+    pub fn poll_timeout(&self) -> Option<u64> {
+        if let Some(c) = self.cycle.filter(|c| !c.applied) {
+            return Some(c.sample_ns + self.config.command_wait_ns);
+        }
+        let c = self.command.as_ref()?;
+        match self.mode {
+            AgentMode::Following => Some(c.deadline_ns.saturating_add(1)),
+            AgentMode::HoldingLast => Some(
+                c.deadline_ns
+                    .saturating_add(self.config.hold_time_ns)
+                    .saturating_add(1),
+            ),
+            _ => None,
+        }
+    }
+
+    /// The next event, oldest first.
+    pub fn poll_event(&mut self) -> Option<AgentEvent> {
+        self.events.pop_front()
+    }
+
+    /// The counters the core keeps.
+    pub fn stats(&self) -> &AgentStats {
+        &self.stats
+    }
+
+    // ---- the rules ----
+
+    fn receiver(&self) -> Receiver {
+        Receiver {
+            arm: self.config.arm,
+            last_seq: self.last_command_seq,
+            newest_state: self.state.seq,
+            mode: self.mode,
+            safe_since_seq: self.safe_since_seq,
+            estopped: self.estopped,
+            max_validity_ns: self.config.max_validity_ns,
+        }
+    }
+
+    fn push_event(&mut self, e: AgentEvent) {
+        if self.events.len() >= EVENT_QUEUE {
+            self.events.pop_front();
+            self.stats.events_left_out += 1;
+        }
+        self.events.push_back(e);
+    }
+
+    fn set_mode(&mut self, now_ns: u64, next: AgentMode, cause: Option<SafeCause>) {
+        if next == self.mode {
+            return;
+        }
+        if (self.mode, next) == (AgentMode::Following, AgentMode::HoldingLast) {
+            self.stats.expired += 1;
+        }
+        if next == AgentMode::Safe && cause == Some(SafeCause::Expired) {
+            self.stats.safe_entries += 1;
+        }
+        self.push_event(AgentEvent::ModeChanged {
+            at_ns: now_ns,
+            from: self.mode,
+            to: next,
+            cause: (next == AgentMode::Safe).then_some(cause).flatten(),
+        });
+        self.mode = next;
+    }
+
+    /// The sample proper: model update, the wrench in the world frame, the state.
+    fn take_sample(
+        &mut self,
+        now_ns: u64,
+        q: &[f64],
+        qd: &[f64],
+        wrench_tip: &[f64; 6],
+    ) -> Result<(), StateError> {
         if let Some((i, v)) = wrench_tip.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(StateError::NotFinite {
                 what: "wrench",
@@ -254,7 +464,6 @@ impl AgentCore {
             self.dynamics.update(&q, &qd)?;
             return Err(e);
         }
-        let pose = *self.dynamics.tip_pose();
         self.wrench = wrench;
         // First-order low-pass, exact for any sample interval; the first sample
         // starts it.
@@ -269,6 +478,12 @@ impl AgentCore {
         self.last_sample_ns = Some(now_ns);
         // After the wrench: entering a hold captures what the arm carries now.
         self.update_mode(now_ns);
+        self.fill_state(now_ns, q, qd);
+        Ok(())
+    }
+
+    /// The state message of the sample just taken.
+    fn fill_state(&mut self, now_ns: u64, q: &[f64], qd: &[f64]) {
         let n = self.dynamics.dof();
         let s = &mut self.state;
         s.seq += 1;
@@ -276,17 +491,13 @@ impl AgentCore {
         s.send_time_ns = now_ns;
         s.q.copy_from_slice(q);
         s.qd.copy_from_slice(qd);
-        let qv = pose.rotation.coords; // (i, j, k, w)
-        s.pose = Pose {
-            position: pose.translation.vector.into(),
-            orientation: [qv[3], qv[0], qv[1], qv[2]],
-        };
+        s.pose = Pose::from_isometry(self.dynamics.tip_pose());
         s.twist = (*self.dynamics.tip_twist()).into();
         let j = self.dynamics.jacobian();
-        row_major_into(&mut s.jacobian, 6, n, |r, c| j[(r, c)]);
+        write_row_major(&mut s.jacobian, 6, n, |r, c| j[(r, c)]);
         match self.dynamics.task_space() {
             Ok(ts) => {
-                row_major_into(&mut s.lambda, 6, 6, |r, c| ts.lambda[(r, c)]);
+                write_row_major(&mut s.lambda, 6, 6, |r, c| ts.lambda[(r, c)]);
                 s.mu = ts.mu.into();
                 s.health.singular = false;
             }
@@ -300,12 +511,11 @@ impl AgentCore {
         s.mode = self.mode;
         s.health.saturated_joints = self.saturation.clamped_joints as u32;
         s.health.peak_torque_ratio = self.saturation.peak_ratio;
-        s.health.rejected_commands = self.rejected;
+        s.health.rejected_commands = self.stats.commands_refused.total();
         s.health.estopped = self.estopped;
         if self.mode == AgentMode::Safe && self.safe_since_seq.is_none() {
             self.safe_since_seq = Some(s.seq);
         }
-        Ok(&self.state)
     }
 
     /// The tip twist, Jacobian, Λ and μ of the last update are finite.
@@ -327,7 +537,7 @@ impl AgentCore {
         }
     }
 
-    /// Mode from the clock and the last command's deadline.
+    /// Mode from the clock and the last command's deadline (agent rules 3–5).
     fn update_mode(&mut self, now_ns: u64) {
         let next = match (&self.command, self.mode) {
             (None, AgentMode::Safe) => AgentMode::Safe,
@@ -350,133 +560,32 @@ impl AgentCore {
         if next == AgentMode::Safe && self.mode != AgentMode::Safe {
             self.command = None;
         }
-        self.mode = next;
+        self.set_mode(now_ns, next, Some(SafeCause::Expired));
     }
 
-    /// Offers a command received at `now_ns`. Accepted commands replace the previous one.
-    pub fn handle_command(&mut self, now_ns: u64, cmd: &ArmCommand) -> Result<(), CommandRejected> {
-        let result = self.check_command(now_ns, cmd);
-        match result {
-            Ok(()) => {
-                self.last_command_seq = Some(cmd.seq);
-                self.state.echo = CommandEcho {
-                    seq: cmd.seq,
-                    send_time_ns: cmd.send_time_ns,
-                    receive_time_ns: now_ns,
-                };
-                if cmd.mode == CommandMode::Stop {
-                    // An orderly stop: safe mode now, as if the deadline had passed.
-                    if self.mode != AgentMode::Safe {
-                        self.hold_anchor = Some((*self.dynamics.tip_pose(), self.carried));
-                        self.safe_since_seq = None;
-                        self.stops += 1;
-                    }
-                    self.command = None;
-                    self.mode = AgentMode::Safe;
-                    return Ok(());
-                }
-                self.command = Some(cmd.clone());
-                if self.mode == AgentMode::Safe {
-                    self.safe_since_seq = None;
-                    if self.config.resume_blend_ns > 0 {
-                        self.resume_from.copy_from_slice(&self.tau);
-                        self.resume_since = Some(now_ns);
-                    }
-                }
-                self.mode = AgentMode::Following;
-                self.hold_anchor = None;
+    /// The cycle's τ at `now_ns`: a missed deadline unless its command arrived.
+    fn apply(&mut self, now_ns: u64) {
+        self.compute_torques(now_ns);
+        if let Some(c) = self.cycle.as_mut() {
+            if !c.answered && self.mode == AgentMode::Following {
+                self.stats.late_cycles += 1;
             }
-            Err(_) => self.rejected += 1,
+            c.applied = true;
         }
-        result
-    }
-
-    /// Engages (true) or releases (false) the emergency stop. Engaged: safe mode at
-    /// once, holding the pose and the carried wrench, and every command refused.
-    /// Released: still safe, until a command answers a state that reported it.
-    pub fn emergency_stop(&mut self, engaged: bool) {
-        if engaged && self.mode != AgentMode::Safe {
-            self.hold_anchor = Some((*self.dynamics.tip_pose(), self.carried));
-            self.safe_since_seq = None;
-            self.command = None;
-            self.mode = AgentMode::Safe;
-        }
-        self.estopped = engaged;
-    }
-
-    /// A new coordinator process took over (its liveliness token came back after it
-    /// had vanished): its sequence numbers start over, so the last accepted one is
-    /// forgotten. Every other check stays — its first commands must still answer a
-    /// state that reported safe mode, within their deadlines.
-    pub fn coordinator_restarted(&mut self) {
-        self.last_command_seq = None;
-    }
-
-    /// Whether the emergency stop is engaged.
-    pub fn emergency_stopped(&self) -> bool {
-        self.estopped
-    }
-
-    fn check_command(&self, now_ns: u64, cmd: &ArmCommand) -> Result<(), CommandRejected> {
-        if self.estopped {
-            return Err(CommandRejected::EmergencyStop);
-        }
-        cmd.validate()?;
-        if cmd.arm != self.config.arm {
-            return Err(CommandRejected::WrongArm {
-                expected: self.config.arm,
-                got: cmd.arm,
-            });
-        }
-        if let Some(last) = self.last_command_seq.filter(|&l| cmd.seq <= l) {
-            return Err(CommandRejected::OutOfOrder { last, got: cmd.seq });
-        }
-        if cmd.state_seq > self.state.seq {
-            return Err(CommandRejected::FromTheFuture {
-                newest: self.state.seq,
-                got: cmd.state_seq,
-            });
-        }
-        if now_ns > cmd.deadline_ns {
-            return Err(CommandRejected::Expired {
-                late_ns: now_ns - cmd.deadline_ns,
-            });
-        }
-        if cmd.deadline_ns - now_ns > self.config.max_validity_ns {
-            return Err(CommandRejected::DeadlineTooFar {
-                ahead_ns: cmd.deadline_ns - now_ns,
-                max_ns: self.config.max_validity_ns,
-            });
-        }
-        // A stop is always obeyed: in safe mode it only keeps the arm there.
-        if self.mode == AgentMode::Safe && cmd.mode != CommandMode::Stop {
-            let since = self.safe_since_seq.unwrap_or(u64::MAX);
-            if cmd.state_seq < since {
-                return Err(CommandRejected::NotAcknowledgingSafe {
-                    since,
-                    got: cmd.state_seq,
-                });
-            }
-        }
-        Ok(())
+        self.tau_ready = true;
     }
 
     /// Joint torques for `now_ns`, from the current mode, with the arm's freshest
     /// Jacobian (eq. 38), within the torque and rate bounds.
-    pub fn torques(&mut self, now_ns: u64) -> &[f64] {
+    fn compute_torques(&mut self, now_ns: u64) {
         self.update_mode(now_ns);
         let dt = self
             .last_torque_time_ns
-            .map_or(0.0, |t| now_ns.saturating_sub(t) as f64 * 1e-9);
-        let dt = if self.last_torque_time_ns.is_none() {
-            f64::INFINITY
-        } else {
-            dt
-        };
+            .map_or(f64::INFINITY, |t| now_ns.saturating_sub(t) as f64 * 1e-9);
         self.last_torque_time_ns = Some(now_ns);
         let result = match (&self.command, &self.hold_anchor) {
             (Some(c), _) if matches!(self.mode, AgentMode::Following | AgentMode::HoldingLast) => {
-                let d = Vector6::from_column_slice(&c.d);
+                let d = vector6(&c.d);
                 self.torque.compute(&self.dynamics, &d, dt, &mut self.tau)
             }
             (_, Some((anchor, carried))) => {
@@ -489,6 +598,7 @@ impl AgentCore {
         };
         if let Ok(s) = result {
             self.saturation = s;
+            self.stats.peak_torque_ratio = self.stats.peak_torque_ratio.max(s.peak_ratio);
         }
         if let Some(since) = self.resume_since {
             // Between two torques within the limits, so within the limits too.
@@ -496,14 +606,13 @@ impl AgentCore {
             if x >= 1.0 || self.mode != AgentMode::Following {
                 self.resume_since = None;
             } else {
-                let s = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
+                let s = min_jerk(x, 1.0).0;
                 for (t, from) in self.tau.iter_mut().zip(&self.resume_from) {
                     *t = from + (*t - from) * s;
                 }
             }
         }
         // On error the TorqueOutput left τ as it was: the last good torque.
-        &self.tau
     }
 
     /// Cartesian impedance toward `anchor`, plus the wrench carried at entry.
@@ -512,10 +621,12 @@ impl AgentCore {
         let e_p = anchor.translation.vector - pose.translation.vector;
         let e_o = (anchor.rotation * pose.rotation.inverse()).scaled_axis();
         let e = Vector6::new(e_p.x, e_p.y, e_p.z, e_o.x, e_o.y, e_o.z);
-        let k = Vector6::from_column_slice(&self.config.hold.stiffness);
-        let c = Vector6::from_column_slice(&self.config.hold.damping);
+        let k = vector6(&self.config.hold.stiffness);
+        let c = vector6(&self.config.hold.damping);
         k.component_mul(&e) - c.component_mul(self.dynamics.tip_twist()) - carried
     }
+
+    // ---- getters ----
 
     /// Current mode.
     pub fn mode(&self) -> AgentMode {
@@ -537,13 +648,9 @@ impl AgentCore {
     pub fn saturation(&self) -> Saturation {
         self.saturation
     }
-    /// Orderly stops (`CommandMode::Stop`) obeyed so far.
-    pub fn stops(&self) -> u64 {
-        self.stops
-    }
-    /// Commands refused so far.
-    pub fn rejected_commands(&self) -> u64 {
-        self.rejected
+    /// Whether the emergency stop is engaged.
+    pub fn emergency_stopped(&self) -> bool {
+        self.estopped
     }
     /// The configuration.
     pub fn config(&self) -> &AgentConfig {

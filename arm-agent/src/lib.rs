@@ -3,14 +3,23 @@
 //! task-space command d_i into bounded joint torques.
 //!
 //! # Layout
-//! - [`core`]: the agent's I/O-free state machine ([`AgentCore`]): sensor sample →
-//!   state message; command → validity checks; time → mode (following, holding the
-//!   last command, local safe mode) → joint torques.
+//! - [`core`]: the agent's sans-IO state machine ([`AgentCore`]): `handle_sample`,
+//!   `handle_command`, `handle_estop`, `handle_coordinator_liveliness`,
+//!   `handle_timeout` in; `poll_state`, `poll_torques`, `poll_timeout`,
+//!   `poll_event`, `stats` out. Modes: following, holding the last command, local
+//!   safe mode.
+//! - [`command_check`]: which commands are accepted (agent rule 2) and why others
+//!   are refused ([`CommandRejected`]).
+//! - [`events`]: the events the core reports and the counters it keeps.
 //! - [`torque`]: τ = J_iᵀ d_i (eq. 38), null-space damping for redundant arms, torque
 //!   and torque-rate bounds, refusal of non-finite commands.
 
+pub mod command_check;
 pub mod core;
+pub mod events;
 pub mod torque;
 
-pub use core::{AgentConfig, AgentCore, CommandRejected, HoldGains};
+pub use command_check::CommandRejected;
+pub use core::{AgentConfig, AgentCore, HoldGains};
+pub use events::{AgentEvent, AgentStats, SafeCause};
 pub use torque::{Saturation, TorqueConfig, TorqueError, TorqueOutput};

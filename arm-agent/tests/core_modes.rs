@@ -1,12 +1,17 @@
-//! The agent core's state machine: following valid commands, holding the last one past
-//! its deadline, local safe mode, resuming only on the coordinator's word, and the
-//! refusal of bad commands.
+//! The agent core's state machine: the cycle (sample → state → command or the end of
+//! the command wait → τ), following valid commands, holding the last one past its
+//! deadline, local safe mode, resuming only on the coordinator's word, the refusal of
+//! bad commands, and the counters it keeps.
 
-use arm_agent::{AgentConfig, AgentCore, CommandRejected, HoldGains, TorqueConfig};
+use arm_agent::{
+    AgentConfig, AgentCore, AgentEvent, CommandRejected, HoldGains, SafeCause, TorqueConfig,
+};
 use arm_dynamics::load_dh_file;
-use coop_protocol::{AgentMode, ArmCommand, CommandMode, PROTOCOL_VERSION};
+use coop_protocol::{AgentMode, ArmCommand, ArmState, CommandMode, PROTOCOL_VERSION};
 
 const MS: u64 = 1_000_000;
+/// The command wait of these agents.
+const WAIT: u64 = 600_000;
 
 fn agent() -> AgentCore {
     agent_with_filter(0)
@@ -25,6 +30,7 @@ fn agent_with_filter(carried_wrench_filter_ns: u64) -> AgentCore {
             max_rate: f64::INFINITY,
             null_space_damping: 0.0,
         },
+        command_wait_ns: WAIT,
         hold_time_ns: 5 * MS,
         max_validity_ns: 100 * MS,
         hold: HoldGains {
@@ -54,47 +60,73 @@ fn command(seq: u64, state_seq: u64, sample: u64, valid_for: u64) -> ArmCommand 
     }
 }
 
+/// A sample at `t`: its state message (sent at once).
+fn sample(a: &mut AgentCore, t: u64, q: &[f64; 6], wrench: &[f64; 6]) -> ArmState {
+    a.handle_sample(t, q, &[0.0; 6], wrench).unwrap();
+    a.poll_state(t).unwrap().clone()
+}
+
+/// The cycle's τ, waiting for the end of the command wait if it is not due yet.
+fn torques(a: &mut AgentCore) -> Vec<f64> {
+    if let Some(t) = a.poll_torques() {
+        return t.to_vec();
+    }
+    let end = a.poll_timeout().expect("a cycle waiting for its command");
+    a.handle_timeout(end);
+    a.poll_torques().expect("τ at the end of the wait").to_vec()
+}
+
+fn events(a: &mut AgentCore) -> Vec<AgentEvent> {
+    std::iter::from_fn(|| a.poll_event()).collect()
+}
+
+fn close(a: &[f64], b: impl IntoIterator<Item = f64>) -> bool {
+    a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9)
+}
+
 #[test]
 fn follows_then_holds_then_goes_safe_and_resumes_only_when_acknowledged() {
     let mut a = agent();
-    assert_eq!(
-        a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap().mode,
-        AgentMode::Idle
-    );
-    // Idle holds the arm with gravity compensation.
-    let tau = a.torques(0).to_vec();
+    assert_eq!(sample(&mut a, 0, &Q, &[0.0; 6]).mode, AgentMode::Idle);
+    // No command within the wait: idle holds the arm with gravity compensation.
+    assert_eq!(a.poll_timeout(), Some(WAIT));
+    let tau = torques(&mut a);
     let g = a.dynamics().gravity_torques().clone();
     assert!(
-        tau.iter().zip(g.iter()).all(|(t, g)| (t - g).abs() < 1e-9),
+        close(&tau, g.iter().copied()),
         "idle torque is g(q) at the anchor"
     );
-    a.handle_command(MS / 2, &command(1, 1, 0, 2 * MS)).unwrap();
+    // The command answering the next state: τ = Jᵀ d at once, following.
+    sample(&mut a, MS, &Q, &[0.0; 6]);
+    a.handle_command(MS + MS / 2, &command(1, 2, MS, 2 * MS))
+        .unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
-    let tau = a.torques(MS).to_vec();
     let expect = a.dynamics().jacobian().transpose()
         * nalgebra::Vector6::from([1.0, 2.0, 3.0, 0.1, 0.2, 0.3]);
-    assert!(
-        tau.iter()
-            .zip(expect.iter())
-            .all(|(t, e)| (t - e).abs() < 1e-9),
-        "τ = Jᵀ d"
-    );
-    // Past the deadline: the last command, for hold_time.
-    a.sample(3 * MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    let tau = a.poll_torques().expect("due on the answer").to_vec();
+    assert!(close(&tau, expect.iter().copied()), "τ = Jᵀ d");
+    assert_eq!(a.stats().late_cycles, 0);
+    // Past the deadline (3 ms): the last command, for hold_time; no answer: late.
+    sample(&mut a, 4 * MS, &Q, &[0.0; 6]);
     assert_eq!(a.mode(), AgentMode::HoldingLast);
-    assert!(
-        a.torques(3 * MS)
-            .iter()
-            .zip(expect.iter())
-            .all(|(t, e)| (t - e).abs() < 1e-9)
-    );
+    assert!(close(&torques(&mut a), expect.iter().copied()));
+    assert_eq!(a.stats().expired, 1);
     // Past deadline + hold time: safe mode, reported in the state.
-    let s = a.sample(8 * MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap().clone();
+    let s = sample(&mut a, 9 * MS, &Q, &[0.0; 6]);
     assert_eq!(s.mode, AgentMode::Safe);
+    assert_eq!(a.stats().safe_entries, 1);
+    assert!(events(&mut a).iter().any(|e| matches!(
+        e,
+        AgentEvent::ModeChanged {
+            to: AgentMode::Safe,
+            cause: Some(SafeCause::Expired),
+            ..
+        }
+    )));
     let safe_seq = s.seq;
     // A command computed before the coordinator saw Safe does not end it...
     let e = a
-        .handle_command(8 * MS, &command(2, safe_seq - 1, 7 * MS, 5 * MS))
+        .handle_command(9 * MS, &command(2, safe_seq - 1, 8 * MS, 5 * MS))
         .unwrap_err();
     assert!(
         matches!(e, CommandRejected::NotAcknowledgingSafe { .. }),
@@ -102,88 +134,154 @@ fn follows_then_holds_then_goes_safe_and_resumes_only_when_acknowledged() {
     );
     assert_eq!(a.mode(), AgentMode::Safe);
     // ...one computed from the Safe state does.
-    a.handle_command(9 * MS, &command(3, safe_seq, 8 * MS, 5 * MS))
+    a.handle_command(9 * MS + MS / 2, &command(3, safe_seq, 9 * MS, 5 * MS))
         .unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
+}
+
+#[test]
+fn the_mode_changes_at_its_deadline_even_between_samples() {
+    let mut a = agent();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
+    a.handle_command(MS / 2, &command(1, 1, 0, 2 * MS)).unwrap();
+    a.poll_torques().unwrap();
+    // τ applied: the next wake-up is the instant the command expires.
+    assert_eq!(a.poll_timeout(), Some(2 * MS + 1));
+    a.handle_timeout(2 * MS + 1);
+    assert_eq!(a.mode(), AgentMode::HoldingLast);
+    assert_eq!(
+        a.poll_timeout(),
+        Some(7 * MS + 1),
+        "then the end of the hold time"
+    );
+    a.handle_timeout(7 * MS + 1);
+    assert_eq!(a.mode(), AgentMode::Safe);
+    assert_eq!(
+        a.poll_timeout(),
+        None,
+        "safe mode waits for the coordinator"
+    );
+    assert_eq!((a.stats().expired, a.stats().safe_entries), (1, 1));
+}
+
+#[test]
+fn a_cycle_applies_torques_once_on_the_answer_or_at_the_end_of_the_wait() {
+    let mut a = agent();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
+    a.handle_command(MS / 4, &command(1, 1, 0, 3 * MS)).unwrap();
+    assert!(a.poll_torques().is_some());
+    assert!(a.poll_torques().is_none(), "once per cycle");
+    // A second command for the same state is taken but computes no second τ.
+    a.handle_command(MS / 2, &command(2, 1, 0, 3 * MS)).unwrap();
+    assert!(a.poll_torques().is_none());
+    // The next cycle's command is late: τ at the end of the wait, counted late.
+    sample(&mut a, MS, &Q, &[0.0; 6]);
+    a.handle_timeout(MS + WAIT - 1);
+    assert!(a.poll_torques().is_none(), "not before the wait ends");
+    a.handle_timeout(MS + WAIT);
+    assert!(a.poll_torques().is_some());
+    assert_eq!((a.stats().late_cycles, a.stats().cycles), (1, 2));
+    // Its command arriving afterwards is accepted, computes nothing.
+    a.handle_command(MS + WAIT + 1, &command(3, 2, MS, 3 * MS))
+        .unwrap();
+    assert!(a.poll_torques().is_none());
+    // Answered cycles report their latency (state sent → command received).
+    let latencies: Vec<u64> = events(&mut a)
+        .iter()
+        .filter_map(|e| match e {
+            AgentEvent::Answered { latency_ns, .. } => Some(*latency_ns),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(latencies, vec![MS / 4]);
 }
 
 #[test]
 fn safe_mode_holds_pose_and_carried_wrench() {
     let mut a = agent();
     let carried = [0.0, 0.0, -20.0, 0.0, 0.5, 0.0]; // tip frame
-    a.sample(0, &Q, &[0.0; 6], &carried).unwrap();
-    let tau = a.torques(0).to_vec();
+    sample(&mut a, 0, &Q, &carried);
+    let tau = torques(&mut a);
     // At the anchor with zero velocity: τ = g − Jᵀ h (the wrench is fed forward).
     let h_world = nalgebra::Vector6::from(a.state().wrench);
     let expect = a.dynamics().gravity_torques() - a.dynamics().jacobian().transpose() * h_world;
-    assert!(
-        tau.iter()
-            .zip(expect.iter())
-            .all(|(t, e)| (t - e).abs() < 1e-9)
-    );
+    assert!(close(&tau, expect.iter().copied()));
     // Displaced from the anchor, the impedance pulls back.
     let q2 = [0.12, -1.2, 1.3, -0.4, 0.9, 0.2];
-    a.sample(MS, &q2, &[0.0; 6], &carried).unwrap();
-    let tau2 = a.torques(MS);
+    sample(&mut a, MS, &q2, &carried);
+    let tau2 = torques(&mut a);
     assert!((tau2[0] - expect[0]).abs() > 1e-3);
 }
 
 #[test]
 fn a_stop_command_means_safe_mode_at_once_and_resume_needs_a_fresh_answer() {
     let mut a = agent();
-    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
     a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
-    a.torques(0);
+    a.poll_torques().unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
-    let mut stop = command(2, 1, 0, 3 * MS);
+    let s = sample(&mut a, MS, &Q, &[0.0; 6]);
+    let mut stop = command(2, s.seq, MS, 3 * MS);
     stop.mode = CommandMode::Stop;
-    a.handle_command(MS / 2, &stop).unwrap();
-    // Safe before the deadline: gravity compensation plus the impedance hold.
+    a.handle_command(MS + MS / 2, &stop).unwrap();
+    // Safe before the deadline: gravity compensation plus the impedance hold, at once.
     assert_eq!(a.mode(), AgentMode::Safe);
-    assert_eq!(a.stops(), 1);
-    let tau = a.torques(MS / 2).to_vec();
+    assert_eq!(a.stats().stops, 1);
+    assert_eq!(a.stats().safe_entries, 0, "an orderly stop is not a fault");
+    let tau = a
+        .poll_torques()
+        .expect("a stop answering the state is an answer")
+        .to_vec();
     let g = a.dynamics().gravity_torques().clone();
-    assert!(tau.iter().zip(g.iter()).all(|(t, g)| (t - g).abs() < 1e-9));
-    let s = a.sample(MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    assert!(close(&tau, g.iter().copied()));
+    let s = sample(&mut a, 2 * MS, &Q, &[0.0; 6]);
     assert_eq!(s.mode, AgentMode::Safe);
     // A run command computed before the coordinator saw Safe does not resume.
     assert!(matches!(
-        a.handle_command(MS, &command(3, 1, 0, 3 * MS)),
+        a.handle_command(2 * MS, &command(3, 2, MS, 3 * MS)),
         Err(CommandRejected::NotAcknowledgingSafe { .. })
     ));
-    a.handle_command(MS, &command(4, 2, MS, 3 * MS)).unwrap();
+    a.handle_command(2 * MS, &command(4, 3, 2 * MS, 3 * MS))
+        .unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
 }
 
 #[test]
 fn the_emergency_stop_latches_safe_mode_until_released_and_acknowledged() {
     let mut a = agent();
-    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
     a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
-    a.torques(0);
-    a.emergency_stop(true);
+    a.poll_torques().unwrap();
+    a.handle_estop(MS / 2, true);
+    a.handle_estop(MS / 2, true);
     assert_eq!(a.mode(), AgentMode::Safe);
+    assert_eq!(
+        a.stats().estops,
+        1,
+        "one engagement, however often it is repeated"
+    );
     // While engaged, even a command answering a Safe state is refused.
-    a.sample(MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    let s = sample(&mut a, MS, &Q, &[0.0; 6]);
+    assert!(s.health.estopped);
     assert_eq!(
         a.handle_command(MS, &command(2, 2, MS, 3 * MS)),
         Err(CommandRejected::EmergencyStop)
     );
     assert_eq!(a.mode(), AgentMode::Safe);
-    let tau = a.torques(MS).to_vec();
-    assert!(tau.iter().all(|t| t.is_finite()));
+    assert!(torques(&mut a).iter().all(|t| t.is_finite()));
     // Released: resume only on the coordinator's word, as after any safe mode.
-    a.emergency_stop(false);
-    a.sample(2 * MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    a.handle_estop(2 * MS, false);
+    sample(&mut a, 2 * MS, &Q, &[0.0; 6]);
     a.handle_command(2 * MS, &command(3, 3, 2 * MS, 3 * MS))
         .unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
+    assert_eq!(a.stats().safe_entries, 0);
 }
 
 #[test]
 fn bad_commands_are_refused_and_counted() {
     let mut a = agent();
-    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
     a.handle_command(0, &command(5, 1, 0, 2 * MS)).unwrap();
     let cases: Vec<(ArmCommand, &str)> = vec![
         (command(5, 1, 0, 2 * MS), "not newer"),
@@ -219,20 +317,25 @@ fn bad_commands_are_refused_and_counted() {
         .handle_command(5 * MS, &command(10, 1, 0, 2 * MS))
         .unwrap_err();
     assert!(matches!(e, CommandRejected::Expired { .. }));
-    assert_eq!(a.rejected_commands(), cases.len() as u64 + 1);
+    let refused = &a.stats().commands_refused;
+    assert_eq!(refused.total(), cases.len() as u64 + 1);
+    assert_eq!(refused.get("out_of_order"), 2);
+    assert_eq!(refused.get("expired"), 1);
     assert_eq!(
-        a.sample(6 * MS, &Q, &[0.0; 6], &[0.0; 6])
-            .unwrap()
+        sample(&mut a, 6 * MS, &Q, &[0.0; 6])
             .health
             .rejected_commands,
         cases.len() as u64 + 1
     );
     // A NaN sensor value is refused before it can reach the model or a torque.
+    let nan = [0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0];
+    assert!(a.handle_sample(7 * MS, &Q, &[0.0; 6], &nan).is_err());
     assert!(
-        a.sample(7 * MS, &Q, &[0.0; 6], &[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0])
-            .is_err()
+        a.poll_state(7 * MS).is_none(),
+        "no state for a refused sample"
     );
-    assert!(a.last_torques().iter().all(|t| t.is_finite()));
+    assert_eq!(a.stats().samples_refused, 1);
+    assert!(torques(&mut a).iter().all(|t| t.is_finite()));
 }
 
 /// Every component of d, and the deadline arithmetic's inputs, set to NaN, +∞ or −∞:
@@ -240,31 +343,33 @@ fn bad_commands_are_refused_and_counted() {
 #[test]
 fn a_non_finite_command_is_refused_and_never_reaches_a_torque() {
     let mut a = agent();
-    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
-    a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
-    let good = a.torques(0).to_vec();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
+    a.handle_command(0, &command(1, 1, 0, 30 * MS)).unwrap();
+    let good = a.poll_torques().unwrap().to_vec();
     let mut seq = 2;
     for i in 0..6 {
         for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-            let mut c = command(seq, 1, 0, 3 * MS);
-            seq += 1;
+            let t = seq * MS;
+            sample(&mut a, t, &Q, &[0.0; 6]);
+            let mut c = command(seq, seq, t, 3 * MS);
             c.d[i] = bad;
             assert!(matches!(
-                a.handle_command(MS / 10, &c),
+                a.handle_command(t + MS / 10, &c),
                 Err(CommandRejected::Malformed(_))
             ));
-            let tau = a.torques(MS / 10).to_vec();
+            seq += 1;
+            let tau = torques(&mut a);
             assert!(tau.iter().all(|t| t.is_finite()));
             assert_eq!(tau, good, "the last good command still rules");
         }
     }
-    assert_eq!(a.rejected_commands(), 18);
+    assert_eq!(a.stats().commands_refused.total(), 18);
 }
 
 #[test]
 fn a_command_valid_for_longer_than_allowed_is_refused_and_absurd_samples_leave_no_trace() {
     let mut a = agent();
-    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
     // A forged or broken deadline far ahead (100 ms is the bound here).
     let e = a
         .handle_command(MS / 2, &command(1, 1, 0, u64::MAX / 2))
@@ -274,16 +379,17 @@ fn a_command_valid_for_longer_than_allowed_is_refused_and_absurd_samples_leave_n
     a.handle_command(MS / 2, &command(2, 1, 0, 100 * MS))
         .unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
+    let before = a.poll_torques().unwrap().to_vec();
     // A finite but absurd sample (velocity 1e308 rad/s, wrench at f64::MAX) is
     // refused; the torque stays the one of the last good sample.
-    let before = a.torques(MS).to_vec();
-    let e = a.sample(MS, &Q, &[1e308; 6], &[0.0; 6]).unwrap_err();
+    let e = a.handle_sample(MS, &Q, &[1e308; 6], &[0.0; 6]).unwrap_err();
     assert!(e.to_string().contains("model terms"), "{e}");
+    assert_eq!(torques(&mut a), before);
     let mut wrench = [0.0; 6];
     wrench[2] = f64::MAX;
     wrench[1] = f64::MAX;
-    assert!(a.sample(MS, &Q, &[0.0; 6], &wrench).is_err());
-    let after = a.torques(MS).to_vec();
+    assert!(a.handle_sample(2 * MS, &Q, &[0.0; 6], &wrench).is_err());
+    let after = torques(&mut a);
     assert_eq!(before, after);
     assert!(after.iter().all(|t| t.is_finite()));
 }
@@ -291,11 +397,13 @@ fn a_command_valid_for_longer_than_allowed_is_refused_and_absurd_samples_leave_n
 #[test]
 fn a_restarted_coordinator_is_followed_although_its_sequence_starts_over() {
     let mut a = agent();
-    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    a.handle_coordinator_liveliness(0, true);
+    sample(&mut a, 0, &Q, &[0.0; 6]);
     a.handle_command(MS / 2, &command(5000, 1, 0, 2 * MS))
         .unwrap();
     // The coordinator dies: safe mode after deadline + hold.
-    let s = a.sample(8 * MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap().clone();
+    a.handle_coordinator_liveliness(3 * MS, false);
+    let s = sample(&mut a, 8 * MS, &Q, &[0.0; 6]);
     assert_eq!(s.mode, AgentMode::Safe);
     // A new coordinator counts from 1: refused as a replay until the agent knows.
     let first = command(1, s.seq, 8 * MS, 3 * MS);
@@ -303,7 +411,13 @@ fn a_restarted_coordinator_is_followed_although_its_sequence_starts_over() {
         a.handle_command(8 * MS, &first),
         Err(CommandRejected::OutOfOrder { .. })
     ));
-    a.coordinator_restarted();
+    // Its token appears: the agent forgets the old sequence.
+    a.handle_coordinator_liveliness(8 * MS, true);
+    assert!(
+        events(&mut a)
+            .iter()
+            .any(|e| matches!(e, AgentEvent::CoordinatorRestarted { .. }))
+    );
     a.handle_command(8 * MS, &first).unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
     // Replays of its own commands are still refused.
@@ -321,17 +435,17 @@ fn safe_mode_carries_the_low_passed_wrench_not_the_last_vibration() {
     let mut a = agent_with_filter(50 * MS);
     let load = [0.0, 0.0, -20.0, 0.0, 0.0, 0.0];
     for i in 0..500 {
-        let s = a.sample(i * MS, &Q, &[0.0; 6], &load).unwrap().seq;
+        let s = sample(&mut a, i * MS, &Q, &load).seq;
         a.handle_command(i * MS, &command(s, s, i * MS, 3 * MS))
             .unwrap();
     }
     let spike = [0.0, 0.0, -600.0, 0.0, 0.0, 0.0];
-    let s = a.sample(500 * MS, &Q, &[0.0; 6], &spike).unwrap().seq;
+    let s = sample(&mut a, 500 * MS, &Q, &spike).seq;
     let mut stop = command(s, s, 500 * MS, 3 * MS);
     stop.mode = CommandMode::Stop;
     a.handle_command(500 * MS, &stop).unwrap();
     assert_eq!(a.mode(), AgentMode::Safe);
-    let tau = a.torques(500 * MS).to_vec();
+    let tau = a.poll_torques().unwrap().to_vec();
     // Fed forward: the load plus 1 − e^(−1/50) ≈ 2 % of the spike, about 31.5 N.
     let r = a.dynamics().tip_pose().rotation;
     let f = r * nalgebra::Vector3::new(0.0, 0.0, -20.0 - 580.0 * (1.0 - (-1.0_f64 / 50.0).exp()));
@@ -345,7 +459,7 @@ fn safe_mode_carries_the_low_passed_wrench_not_the_last_vibration() {
 #[test]
 fn a_stop_is_obeyed_in_safe_mode_too() {
     let mut a = agent();
-    a.sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
     a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
     let mut stop = command(2, 1, 0, 3 * MS);
     stop.mode = CommandMode::Stop;
@@ -357,5 +471,8 @@ fn a_stop_is_obeyed_in_safe_mode_too() {
     again.mode = CommandMode::Stop;
     a.handle_command(MS, &again).unwrap();
     assert_eq!(a.mode(), AgentMode::Safe);
-    assert_eq!((a.stops(), a.rejected_commands()), (1, 0));
+    assert_eq!(
+        (a.stats().stops, a.stats().commands_refused.total()),
+        (1, 0)
+    );
 }

@@ -11,6 +11,7 @@
 //!   runs forward kinematics and the Jacobian (`kinematics`), CRBA for M and g
 //!   (`crba`), RNEA for c and J̇q̇ (`rnea`) and the task-space terms Λ, μ
 //!   (`task_space`), all in the world frame and without allocating.
+//! - [`min_jerk()`]: the minimum-jerk timing law every blend in coop uses.
 //! - [`ik`]: damped-least-squares inverse kinematics (scenario set-up only).
 //! - [`error`]: load errors that name file and field; per-cycle input errors.
 //!
@@ -25,6 +26,7 @@ pub mod error;
 pub mod ik;
 pub mod inertia;
 mod kinematics;
+mod min_jerk;
 pub mod model;
 mod rnea;
 mod task_space;
@@ -35,6 +37,7 @@ pub use dynamics::{ArmDynamics, SINGULAR_CONDITION, STANDARD_GRAVITY, TaskSpace}
 pub use error::{LoadError, SingularJacobian, StateError};
 pub use ik::{IkError, inverse_kinematics};
 pub use inertia::RigidInertia;
+pub use min_jerk::min_jerk;
 pub use model::{ArmModel, Joint, JointKind, JointLimits};
 pub use urdf::{load_urdf_file, parse_urdf};
 

@@ -1,9 +1,10 @@
 //! coop's coordinator: the cooperative kineto-statics and the dynamic force/motion
 //! control law of "Dynamic force/motion control of cooperative robot systems"
-//! (`shared/seed-paper.txt`, corrected by `shared/paper-notes.md`), as plain,
-//! I/O-free code.
+//! (`shared/seed-paper.txt`, corrected by `shared/paper-notes.md`), and the
+//! coordinator's sans-IO core, as plain, I/O-free code.
 //!
 //! # Layout
+//! The physics:
 //! - [`grasp`]: W, V, W† / W‡ and U = [W† V] with its inverse by block structure
 //!   (eqs. 4–12, 17).
 //! - [`cooperative_state`]: absolute pose and twist, relative twists, h_a, h_r and
@@ -13,38 +14,60 @@
 //! - [`control_law`]: α (eq. 34) and the decoupling action d (eq. 32).
 //! - [`rpy`]: the same law in roll–pitch–yaw coordinates with E(x) (eqs. 20–24).
 //! - [`config`]: gains and choices as read from scenario files, with validation.
-//! - [`input`]: what each arm reports to the coordinator every cycle.
+//! - [`input`]: what each arm reports to the control law every cycle.
 //! - [`trajectory`]: the task — desired absolute motion (waypoints, minimum-jerk
 //!   timing) and the desired internal wrenches over time.
-//! - [`core`]: the coordinator's I/O-free state machine around the control law:
-//!   state messages and time in, commands out.
-//! - [`supervisor`]: per-arm round trip and state age from echoed timestamps,
-//!   staleness, the cell's hold and bumpless resync.
-//! - [`trip`]: the healthy envelope (internal force and position errors, torque
-//!   saturation); outside it for long enough, the cell stops every arm, latched.
 //!
-//! Data flow per cycle: `ArmInput` × K → [`CooperativeState::update`] → α →
-//! [`Controller::step`] → d_i × K, which the arm agents turn into τ_i = J_iᵀ d_i.
+//! The core (`handle_*` inputs, `poll_*` outputs; see [`CoordinatorCore`]):
+//! - [`core`]: the state machine — states, liveliness, timeouts in; stamped
+//!   commands, events, the next wake-up out.
+//! - [`timing`]: the timing rules — when to step, staleness, extrapolation, blends.
+//! - [`links`]: each arm's latest state, round trip and age from echoed timestamps,
+//!   liveliness, safe-mode spell; whether it lets the cell run.
+//! - [`state_input`]: a state message → the control law's input, moved over its age.
+//! - [`supervisor`]: the cell's modes (starting, running, holding, tripped), the task
+//!   clock, the reference of every step, hold, resync and bumpless blends.
+//! - [`trip`]: the healthy envelope; outside it for long enough, the cell stops
+//!   every arm, latched.
+//! - [`status`]: the status message built from the core's parts.
+//! - [`events`]: the events the core reports and the counters it keeps.
+//! - [`recorded`]: the core's inputs as data, for records and `sim replay`.
+//!
+//! Data flow per cycle: `ArmState` × K → [`StateInputs`] → `ArmInput` × K →
+//! [`CooperativeState::update`] → α → [`Controller::step`] → d_i × K →
+//! `ArmCommand` × K, which the arm agents turn into τ_i = J_iᵀ d_i.
 
 pub mod config;
 pub mod control_law;
 pub mod cooperative_state;
 pub mod core;
+pub mod events;
 pub mod grasp;
 pub mod input;
+pub mod links;
 pub mod orientation;
+pub mod recorded;
 pub mod rpy;
+pub mod state_input;
+pub mod status;
 pub mod supervisor;
+pub mod timing;
 pub mod trajectory;
 pub mod trip;
 
 pub use config::{ConfigError, ControllerConfig, Formulation, Gains, InverseKind};
 pub use control_law::{ControlError, Controller, Reference};
+pub use coop_protocol::CellMode;
 pub use cooperative_state::CooperativeState;
 pub use core::{CoordinatorConfig, CoordinatorCore, StateRejected, StepError};
+pub use events::{CoordinatorStats, Event, ReasonCounts};
 pub use grasp::{Grasp, GraspError, RightInverse, Topology};
 pub use input::ArmInput;
+pub use links::{Arm, ArmLink};
 pub use orientation::{OrientationErrorKind, orientation_error, paper_error, quaternion_error};
-pub use supervisor::{ArmLink, CellMode, TimingConfig};
+pub use recorded::{CoordinatorInput, InputRecord};
+pub use state_input::StateInputs;
+pub use supervisor::{Supervisor, SupervisorConfig};
+pub use timing::{StepClock, TimingConfig};
 pub use trajectory::{InternalChange, InternalSchedule, Timing, Trajectory, Waypoint};
 pub use trip::{TripConfig, TripMonitor, TripReason};

@@ -1,137 +1,411 @@
-//! Timing and modes of the cell: each arm's round trip and state age measured from
-//! echoed timestamps (no synchronised clocks), staleness, the cell's hold and its
-//! bumpless resync. Plain data and arithmetic; the coordinator core drives it.
+//! The supervision of the cell: its mode (starting, running, holding, tripped), the
+//! task clock that stops during holds, the reference of every step (the task, a
+//! frozen hold, or the task with fading offsets after a start or a resync), the
+//! bumpless transfer of the commands out of a hold, and the trip. Plain data and
+//! arithmetic; the coordinator core calls it once per step.
 //!
-//! Age of arm i's latest state at coordinator time `now`:
-//!   age = (now − received)            coordinator clock: time since it arrived
-//!       + (sent − sampled)            agent clock: the agent's own processing
-//!       + rtt / 2                     the one-way trip, assumed symmetric
-//! with rtt = (received − command sent) − (state sent − command received), the first
-//! difference on the coordinator's clock, the second on the agent's.
+//! Modes (`docs/protocol.md`, coordinator rules 4, 5 and 7):
+//! - `starting` → `running` at the first step with every arm's state; a coordinator
+//!   started on a cell away from the task's start blends from the measured pose.
+//! - `running` → `holding` when some arm is not fit (stale, gone, safe too long): the
+//!   reference freezes at the measured absolute pose, the desired internal wrench
+//!   ramps to `hold_internal_fraction` of its value, the task clock stops.
+//! - `holding` → `running` when every arm is fit again: the reference starts at the
+//!   measured pose and internal wrench and blends back onto the task; the commands
+//!   blend from the hold's last ones.
+//! - `running` → `tripped` (latched) when the envelope is left for long enough.
 
-use coop_protocol::ArmState;
+use arm_dynamics::min_jerk;
+use coop_protocol::{ArmCommand, CellMode, CommandMode};
+use nalgebra::{Isometry3, UnitQuaternion, Vector6};
 
-/// Timing rules of a cell.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TimingConfig {
-    /// A state older than this is extrapolated over its age, ns.
-    pub extrapolate_after_ns: u64,
-    /// Extrapolation never reaches further than this, ns.
-    pub max_extrapolation_ns: u64,
-    /// A state older than this makes its arm stale and the cell hold, ns.
-    pub stale_after_ns: u64,
-    /// An arm reporting its local safe mode (not an emergency stop) for longer than
-    /// this makes the cell hold, ns. A shorter spell is a missed deadline the agent
-    /// leaves on the next command; holding the whole cell for each of those (with
-    /// its slow resync) made a loaded machine churn between hold and run.
-    pub safe_grace_ns: u64,
-    /// Time over which the internal wrench ramps to its safe value in a hold, s.
-    pub hold_ramp_s: f64,
-    /// Time over which the reference blends back onto the task after a hold, s.
-    pub resync_blend_s: f64,
-    /// After a hold, the commands blend from the hold's last ones to the control
-    /// law's over this time, s (bumpless transfer).
-    pub command_blend_s: f64,
-    /// Latency compensation: predict every state over its measured age (however
-    /// small) with the decoupled model — the pose along the twist and the commanded
-    /// end-effector acceleration a_i, the twist by a_i — rather than extrapolating
-    /// only old states along their twist.
-    pub predict: bool,
+use crate::control_law::{Controller, Reference};
+use crate::input::ArmInput;
+use crate::timing::TimingConfig;
+use crate::trajectory::{InternalSchedule, Trajectory};
+use crate::trip::{Envelope, TripConfig, TripMonitor, TripReason};
+
+/// What the supervision is configured with.
+#[derive(Debug, Clone)]
+pub struct SupervisorConfig {
+    /// Timing of holds and blends.
+    pub timing: TimingConfig,
+    /// Bumpless start of the internal wrench over this many seconds (0 = off).
+    pub internal_blend_s: f64,
+    /// In a hold the desired internal wrench ramps to this fraction of its value.
+    pub hold_internal_fraction: f64,
+    /// The envelope past which the cell trips; None: never.
+    pub trip: Option<TripConfig>,
 }
 
-impl Default for TimingConfig {
-    fn default() -> Self {
+/// The frozen reference of a hold.
+#[derive(Debug, Clone)]
+struct Hold {
+    pose: Isometry3<f64>,
+    internal_from: Vec<Vector6<f64>>,
+    since_ns: u64,
+}
+
+/// Offsets of the reference from the task, faded out (minimum-jerk) after a start or
+/// a hold so that the reference starts where the cell is: bumpless.
+#[derive(Debug, Clone)]
+struct Blend {
+    since_ns: u64,
+    duration_s: f64,
+    pose: Vector6<f64>,
+    internal: Vec<Vector6<f64>>,
+}
+
+/// The cell's supervision.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    config: SupervisorConfig,
+    trajectory: Trajectory,
+    internal: InternalSchedule,
+    mode: CellMode,
+    reference: Reference,
+    /// Task time in ns (integer: no drift from summing periods).
+    task_time_ns: u64,
+    last_step_ns: Option<u64>,
+    hold: Option<Hold>,
+    blend: Option<Blend>,
+    /// Since when (ns) the commands blend from those of the hold (bumpless transfer).
+    command_blend_since: Option<u64>,
+    held_commands: Vec<[f64; 6]>,
+    held_valid: Vec<bool>,
+    holds: u64,
+    trip: Option<TripMonitor>,
+    /// Per pair, the last step's internal force error ‖ᵃf_r − ᵃf_rd‖ (no allocation
+    /// per cycle).
+    force_errors: Vec<f64>,
+    /// Per arm, whether its latest state reports saturated torques.
+    saturated: Vec<bool>,
+}
+
+impl Supervisor {
+    /// The supervision of `k` arms running `trajectory` and `internal`.
+    pub fn new(
+        k: usize,
+        config: SupervisorConfig,
+        trajectory: Trajectory,
+        internal: InternalSchedule,
+    ) -> Self {
         Self {
-            extrapolate_after_ns: 1_500_000,
-            max_extrapolation_ns: 5_000_000,
-            stale_after_ns: 20_000_000,
-            safe_grace_ns: 5_000_000,
-            hold_ramp_s: 0.5,
-            resync_blend_s: 0.5,
-            command_blend_s: 0.05,
-            predict: false,
-        }
-    }
-}
-
-/// What the coordinator knows about one arm's link.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ArmLink {
-    /// Coordinator time the latest state arrived, ns.
-    pub received_ns: Option<u64>,
-    /// Agent processing of the latest state (send − sample), ns.
-    pub processing_ns: u64,
-    /// Filtered round trip, ns (None until the first echo).
-    pub rtt_ns: Option<f64>,
-    /// Last round-trip sample, ns.
-    pub last_rtt_ns: Option<f64>,
-    /// Age of the latest state at the last step, ns.
-    pub age_ns: u64,
-    /// The agent's liveliness token is present (true until told otherwise).
-    pub alive: bool,
-    last_echo_seq: u64,
-}
-
-impl ArmLink {
-    /// A link not heard from yet.
-    pub fn new() -> Self {
-        Self {
-            alive: true,
-            ..Self::default()
+            trip: config.trip.map(TripMonitor::new),
+            config,
+            trajectory,
+            internal,
+            mode: CellMode::Starting,
+            reference: Reference::hold(&Isometry3::identity(), vec![Vector6::zeros(); k - 1]),
+            task_time_ns: 0,
+            last_step_ns: None,
+            hold: None,
+            blend: None,
+            command_blend_since: None,
+            held_commands: vec![[0.0; 6]; k],
+            held_valid: vec![false; k],
+            holds: 0,
+            force_errors: vec![0.0; k - 1],
+            saturated: vec![false; k],
         }
     }
 
-    /// Records the arrival of `state` at coordinator time `now_ns`.
-    pub fn on_state(&mut self, now_ns: u64, state: &ArmState) {
-        self.received_ns = Some(now_ns);
-        self.processing_ns = state.send_time_ns.saturating_sub(state.sample_time_ns);
-        let e = &state.echo;
-        if e.seq > self.last_echo_seq && e.seq > 0 {
-            self.last_echo_seq = e.seq;
-            let out_and_back = now_ns.saturating_sub(e.send_time_ns) as f64;
-            let at_agent = state.send_time_ns.saturating_sub(e.receive_time_ns) as f64;
-            let sample = (out_and_back - at_agent).max(0.0);
-            self.last_rtt_ns = Some(sample);
-            // Light filtering: jitter averages out, a changed link shows within ~10 samples.
-            self.rtt_ns = Some(match self.rtt_ns {
-                Some(r) => r + 0.1 * (sample - r),
-                None => sample,
-            });
+    /// The cell's mode.
+    pub fn mode(&self) -> CellMode {
+        self.mode
+    }
+    /// The reference of the last step.
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+    /// Task time of the last step (it stops during holds), s.
+    pub fn task_time(&self) -> f64 {
+        self.task_time_ns as f64 * 1e-9
+    }
+    /// Holds entered so far.
+    pub fn holds(&self) -> u64 {
+        self.holds
+    }
+    /// Per pair, the last step's internal force error ‖ᵃf_r − ᵃf_rd‖, N.
+    pub fn internal_force_errors(&self) -> &[f64] {
+        &self.force_errors
+    }
+    /// Why the cell tripped and when (ns), if it did.
+    pub fn trip(&self) -> Option<(u64, TripReason)> {
+        self.trip.as_ref().and_then(TripMonitor::tripped)
+    }
+
+    /// The arm's agent restarted: it has no hold command to blend from.
+    pub fn forget(&mut self, arm: usize) {
+        self.held_valid[arm] = false;
+    }
+
+    /// The first half of a step at `now_ns`: the task clock, the mode's transition
+    /// (`all_fit`: every arm lets the cell run) and this step's reference.
+    pub fn begin_step(
+        &mut self,
+        now_ns: u64,
+        all_fit: bool,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) -> &Reference {
+        let dt = self.last_step_ns.map_or(0, |l| now_ns.saturating_sub(l));
+        self.last_step_ns = Some(now_ns);
+        if self.mode == CellMode::Running {
+            self.task_time_ns += dt;
+        }
+        self.transition(now_ns, all_fit, controller, inputs);
+        self.fill_reference(now_ns);
+        &self.reference
+    }
+
+    /// The second half, after the control law ran: the internal force errors and the
+    /// trip (`saturated(i)`: arm i's latest state reports clamped torques).
+    pub fn end_step(
+        &mut self,
+        now_ns: u64,
+        controller: &Controller,
+        saturated: impl Fn(usize) -> bool,
+    ) {
+        for ((e, h), hd) in self
+            .force_errors
+            .iter_mut()
+            .zip(controller.state().h_r_object())
+            .zip(&self.reference.internal)
+        {
+            *e = (h - hd).fixed_rows::<3>(0).norm();
+        }
+        self.watch_envelope(now_ns, controller, saturated);
+    }
+
+    /// What every command of this step asks of the arms.
+    pub fn command_mode(&self) -> CommandMode {
+        match self.mode {
+            CellMode::Holding => CommandMode::Hold,
+            CellMode::Tripped => CommandMode::Stop,
+            _ => CommandMode::Run,
         }
     }
 
-    /// Sequence number of the last command echoed back (one round-trip sample each).
-    pub fn last_echo_seq(&self) -> u64 {
-        self.last_echo_seq
-    }
-
-    /// Age of the latest state at `now_ns` (∞ when none arrived).
-    pub fn age_at(&self, now_ns: u64) -> u64 {
-        match self.received_ns {
-            None => u64::MAX,
-            // Saturating: the agent's timestamps are input, and a forged or broken
-            // one (send time far after sample time) must make the arm stale, not
-            // overflow.
-            Some(r) => now_ns
-                .saturating_sub(r)
-                .saturating_add(self.processing_ns)
-                .saturating_add(self.rtt_ns.map_or(0, |t| (t / 2.0) as u64)),
+    /// Trips the cell (latched) once its errors or torques have left the healthy
+    /// envelope for long enough; only while the cell runs the task. A hold has its
+    /// own rules (it is entered because some arm is stale, gone or safe, and its
+    /// errors are made of that arm's last, extrapolated state): watching it could
+    /// latch a cell that was about to rejoin a restarted agent.
+    fn watch_envelope(
+        &mut self,
+        now_ns: u64,
+        controller: &Controller,
+        saturated: impl Fn(usize) -> bool,
+    ) {
+        let Some(monitor) = self.trip.as_mut() else {
+            return;
+        };
+        if self.mode != CellMode::Running {
+            monitor.pause();
+            return;
+        }
+        for (i, sat) in self.saturated.iter_mut().enumerate() {
+            *sat = saturated(i);
+        }
+        let envelope = Envelope {
+            internal_force_errors: &self.force_errors,
+            position_error_m: controller.absolute_error().fixed_rows::<3>(0).norm(),
+            saturated: &self.saturated,
+        };
+        if monitor.check(now_ns, envelope).is_some() {
+            self.mode = CellMode::Tripped;
         }
     }
-}
 
-/// The cell's mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum CellMode {
-    /// Waiting for every arm's first state.
-    #[default]
-    Starting,
-    /// Running the task.
-    Running,
-    /// An arm is stale or gone: every live arm holds the absolute pose, the internal
-    /// wrench ramps to its safe value, the task clock stops.
-    Holding,
-    /// Latched: the errors or torques left the healthy envelope
-    /// ([`crate::trip`]); every arm is told to stop (local safe mode).
-    Tripped,
+    /// Bumpless transfer out of a hold: the arm that came back reports a pose and a
+    /// wrench the hold had only extrapolated, and the live arms' commands would step
+    /// with that news. For `command_blend_s` the commands blend (minimum-jerk) from
+    /// the last ones of the hold to the control law's. `reported(i)`: arm i has a
+    /// state (only such an arm got a command in the hold).
+    pub fn blend_commands(
+        &mut self,
+        now_ns: u64,
+        commands: &mut [ArmCommand],
+        reported: impl Fn(usize) -> bool,
+    ) {
+        let blend = self.config.timing.command_blend_s;
+        if self.mode == CellMode::Holding || blend <= 0.0 {
+            // Only an arm that reported during the hold has a hold command to blend
+            // from; one that (re)joined starts from the control law's.
+            for (i, (h, c)) in self
+                .held_commands
+                .iter_mut()
+                .zip(commands.iter())
+                .enumerate()
+            {
+                *h = c.d;
+                self.held_valid[i] = reported(i);
+            }
+            return;
+        }
+        let Some(since) = self.command_blend_since else {
+            return;
+        };
+        let x = now_ns.saturating_sub(since) as f64 * 1e-9 / blend;
+        if x >= 1.0 {
+            self.command_blend_since = None;
+            return;
+        }
+        let s = min_jerk(x, blend).0;
+        for ((c, h), valid) in commands
+            .iter_mut()
+            .zip(&self.held_commands)
+            .zip(&self.held_valid)
+        {
+            if !valid {
+                continue;
+            }
+            for (d, from) in c.d.iter_mut().zip(h) {
+                *d = from + (*d - from) * s;
+            }
+        }
+    }
+
+    /// Mode changes: start, hold when an arm is not fit, resync when all are back.
+    fn transition(
+        &mut self,
+        now_ns: u64,
+        all_fit: bool,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        match (self.mode, all_fit) {
+            (CellMode::Starting, _) => {
+                self.mode = CellMode::Running;
+                if self.away_from_task_start(controller, inputs) {
+                    // A coordinator (re)started on a cell that holds its object away
+                    // from where the task begins (after a crash): the reference starts
+                    // at the measured pose and blends onto the task, as after a hold.
+                    let s = self
+                        .config
+                        .internal_blend_s
+                        .max(self.config.timing.resync_blend_s);
+                    self.start_blend(now_ns, s, true, controller, inputs);
+                } else if self.config.internal_blend_s > 0.0 {
+                    let s = self.config.internal_blend_s;
+                    self.start_blend(now_ns, s, false, controller, inputs);
+                }
+            }
+            (CellMode::Running, false) => {
+                controller.state_mut().update(inputs);
+                self.hold = Some(Hold {
+                    pose: *controller.state().absolute_pose(),
+                    internal_from: self.reference.internal.clone(),
+                    since_ns: now_ns,
+                });
+                self.blend = None;
+                self.holds += 1;
+                self.mode = CellMode::Holding;
+            }
+            (CellMode::Holding, true) => {
+                self.mode = CellMode::Running;
+                self.hold = None;
+                self.command_blend_since = Some(now_ns);
+                let s = self.config.timing.resync_blend_s;
+                self.start_blend(now_ns, s, true, controller, inputs);
+            }
+            _ => {}
+        }
+    }
+
+    /// Whether the measured absolute pose is more than 5 mm or 0.05 rad from the
+    /// task's pose at its start.
+    fn away_from_task_start(&mut self, controller: &mut Controller, inputs: &[ArmInput]) -> bool {
+        controller.state_mut().update(inputs);
+        let mut task = self.reference.clone();
+        self.trajectory.sample_into(self.task_time(), &mut task);
+        let abs = controller.state().absolute_pose();
+        let dp = (abs.translation.vector - task.position).norm();
+        let dr = (abs.rotation * task.orientation.inverse()).angle();
+        dp > 5e-3 || dr > 0.05
+    }
+
+    /// Offsets that make the reference start at the measured pose and internal wrench.
+    fn start_blend(
+        &mut self,
+        now_ns: u64,
+        duration_s: f64,
+        pose_too: bool,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        controller.state_mut().update(inputs);
+        let mut task = self.reference.clone();
+        self.trajectory.sample_into(self.task_time(), &mut task);
+        self.internal
+            .sample_into(self.task_time(), &mut task.internal);
+        let state = controller.state();
+        let abs = state.absolute_pose();
+        let pose = if pose_too {
+            let dp = abs.translation.vector - task.position;
+            let dr = (abs.rotation * task.orientation.inverse()).scaled_axis();
+            Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
+        } else {
+            Vector6::zeros()
+        };
+        let internal = state
+            .h_r_object()
+            .iter()
+            .zip(&task.internal)
+            .map(|(m, d)| m - d)
+            .collect();
+        self.blend = (duration_s > 0.0).then_some(Blend {
+            since_ns: now_ns,
+            duration_s,
+            pose,
+            internal,
+        });
+    }
+
+    /// The reference for this step: the task (plus fading offsets), or the hold.
+    fn fill_reference(&mut self, now_ns: u64) {
+        if let Some(h) = &self.hold {
+            let r = &mut self.reference;
+            r.position = h.pose.translation.vector;
+            r.orientation = h.pose.rotation;
+            r.twist = Vector6::zeros();
+            r.acceleration = Vector6::zeros();
+            let ramp = self.config.timing.hold_ramp_s;
+            let x = if ramp > 0.0 {
+                now_ns.saturating_sub(h.since_ns) as f64 * 1e-9 / ramp
+            } else {
+                1.0
+            };
+            let s = min_jerk(x, ramp.max(1e-9)).0;
+            let target = self.config.hold_internal_fraction;
+            for (o, from) in r.internal.iter_mut().zip(&h.internal_from) {
+                *o = from * (1.0 + (target - 1.0) * s);
+            }
+            return;
+        }
+        self.trajectory
+            .sample_into(self.task_time(), &mut self.reference);
+        self.internal
+            .sample_into(self.task_time(), &mut self.reference.internal);
+        if let Some(b) = &self.blend {
+            let elapsed = now_ns.saturating_sub(b.since_ns) as f64 * 1e-9;
+            if elapsed >= b.duration_s {
+                self.blend = None;
+                return;
+            }
+            let (s, sd, sdd) = min_jerk(elapsed / b.duration_s, b.duration_s);
+            let (fade, fade_d, fade_dd) = (1.0 - s, -sd, -sdd);
+            let r = &mut self.reference;
+            let dp = b.pose.fixed_rows::<3>(0).into_owned();
+            let dr = b.pose.fixed_rows::<3>(3).into_owned();
+            r.position += dp * fade;
+            r.orientation = UnitQuaternion::from_scaled_axis(dr * fade) * r.orientation;
+            r.twist += b.pose * fade_d;
+            r.acceleration += b.pose * fade_dd;
+            for (h, o) in r.internal.iter_mut().zip(&b.internal) {
+                *h += o * fade;
+            }
+        }
+    }
 }

@@ -29,14 +29,7 @@ pub struct Waypoint {
     pub orientation: UnitQuaternion<f64>,
 }
 
-/// Minimum-jerk profile: (s, ṡ, s̈) for normalised time τ over a duration `t`.
-pub(crate) fn min_jerk(tau: f64, t: f64) -> (f64, f64, f64) {
-    let x = tau.clamp(0.0, 1.0);
-    let s = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
-    let sd = 30.0 * x * x * (1.0 - x) * (1.0 - x) / t;
-    let sdd = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / (t * t);
-    (s, sd, sdd)
-}
+pub(crate) use arm_dynamics::min_jerk;
 
 /// Waypoints in time order; before the first and after the last, the reference holds.
 #[derive(Debug, Clone, PartialEq)]

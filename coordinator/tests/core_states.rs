@@ -1,11 +1,12 @@
-//! The coordinator core: it validates state messages, waits for every arm, and its
-//! commands echo the state they answer with a deadline on the agent's clock.
+//! The coordinator core: it validates state messages, steps when every arm's state is
+//! in (or at the deadline), and its commands echo the state they answer with a
+//! deadline on the agent's clock.
 
 mod common;
 
-use common::{arm_state, two_arm_config};
+use common::{arm_state, drain, tick, two_arm_config};
 use coop_protocol::{ArmState, MessageError};
-use coordinator::{CoordinatorCore, InternalSchedule, StateRejected, StepError, Trajectory};
+use coordinator::{CoordinatorCore, Event, InternalSchedule, StateRejected, StepError, Trajectory};
 use nalgebra::{UnitQuaternion, Vector3};
 
 fn state(arm: u16, seq: u64, sample: u64, y: f64) -> ArmState {
@@ -32,16 +33,29 @@ fn core() -> CoordinatorCore {
 fn waits_for_every_arm_then_answers_each_state() {
     let mut c = core();
     c.handle_state(0, &state(0, 7, 1_000, -0.2)).unwrap();
-    assert_eq!(c.step(0).unwrap_err(), StepError::Waiting(1));
-    c.handle_state(0, &state(1, 3, 2_000, 0.2)).unwrap();
-    let cmds = c.step(5_000).unwrap().to_vec();
+    // Arm 1 has not reported: no step, only the deadline to wake at.
+    assert!(drain(&mut c).commands.is_empty());
+    assert_eq!(c.poll_timeout(), Some(1_500_000));
+    c.handle_state(5_000, &state(1, 3, 2_000, 0.2)).unwrap();
+    // Every state in: the step is due now, and runs when the shell says so.
+    assert_eq!(c.poll_timeout(), Some(5_000));
+    assert!(drain(&mut c).commands.is_empty());
+    c.handle_timeout(5_000);
+    let out = drain(&mut c);
+    assert_eq!(
+        out.stepped(),
+        Some(false),
+        "stepped on every state, not the deadline"
+    );
+    let cmds = out.commands;
     assert_eq!(
         (
             cmds[0].state_seq,
             cmds[0].state_sample_time_ns,
-            cmds[0].deadline_ns
+            cmds[0].deadline_ns,
+            cmds[0].send_time_ns
         ),
-        (7, 1_000, 3_001_000)
+        (7, 1_000, 3_001_000, 5_000)
     );
     assert_eq!(
         (
@@ -58,7 +72,41 @@ fn waits_for_every_arm_then_answers_each_state() {
         "{:?}",
         cmds[0].d
     );
-    assert_eq!(c.step(6_000).unwrap()[0].seq, 2);
+    let next = tick(
+        &mut c,
+        6_000,
+        &[state(0, 8, 6_000, -0.2), state(1, 4, 6_000, 0.2)],
+    );
+    assert_eq!(next.commands[0].seq, 2);
+    assert_eq!(c.stats().steps, 2);
+}
+
+#[test]
+fn without_every_state_the_deadline_step_reports_the_missing_arm() {
+    let mut c = core();
+    c.handle_state(0, &state(0, 1, 0, -0.2)).unwrap();
+    // Before the deadline a timeout does nothing.
+    c.handle_timeout(1_000_000);
+    assert!(drain(&mut c).events.is_empty());
+    c.handle_timeout(1_500_000);
+    let out = drain(&mut c);
+    assert!(out.commands.is_empty());
+    assert!(
+        out.events.iter().any(|e| matches!(
+            e,
+            Event::StepFailed {
+                error: StepError::Waiting(1),
+                ..
+            }
+        )),
+        "{:?}",
+        out.events
+    );
+    assert_eq!(c.stats().failed_steps, 1);
+    // The same reason is reported once, not every period.
+    c.handle_timeout(3_000_000);
+    assert!(drain(&mut c).events.is_empty());
+    assert_eq!(c.stats().failed_steps, 2);
 }
 
 #[test]
@@ -112,12 +160,27 @@ fn bad_states_are_refused_counted_and_do_not_replace_good_ones() {
             ..
         })
     ));
-    assert_eq!(c.rejected_states(), 6);
-    assert_eq!(c.latest_states()[0].as_ref().unwrap().seq, 5);
+    assert_eq!(c.stats().states_refused.total(), 6);
+    assert_eq!(c.stats().states_refused.get("out_of_order"), 2);
+    assert_eq!(c.latest_state(0).unwrap().seq, 5);
+    // Each refusal is an event too.
+    let refused = drain(&mut c)
+        .events
+        .iter()
+        .filter(|e| matches!(e, Event::StateRefused { .. }))
+        .count();
+    assert_eq!(refused, 6);
     let mut singular = state(1, 2, 0, 0.2);
     singular.health.singular = true;
-    c.handle_state(0, &singular).unwrap();
-    assert_eq!(c.step(0).unwrap_err(), StepError::Singular(1));
+    let out = tick(&mut c, 0, &[singular]);
+    assert!(out.commands.is_empty());
+    assert!(out.events.iter().any(|e| matches!(
+        e,
+        Event::StepFailed {
+            error: StepError::Singular(1),
+            ..
+        }
+    )));
 }
 
 /// Every float of a state, set to NaN, +∞ or −∞ in turn: refused with the field named,
@@ -125,10 +188,9 @@ fn bad_states_are_refused_counted_and_do_not_replace_good_ones() {
 #[test]
 fn a_non_finite_number_in_any_field_is_refused_and_never_reaches_a_command() {
     let mut c = core();
-    c.handle_state(0, &state(0, 1, 0, -0.2)).unwrap();
-    c.handle_state(0, &state(1, 1, 0, 0.2)).unwrap();
-    c.step(0).unwrap();
+    tick(&mut c, 0, &[state(0, 1, 0, -0.2), state(1, 1, 0, 0.2)]);
     let good = state(0, 1, 0, -0.2);
+    let mut now = 0;
     type Field = (&'static str, fn(&mut ArmState) -> &mut [f64]);
     let fields: [Field; 9] = [
         ("q", |s| &mut s.q[..]),
@@ -151,7 +213,8 @@ fn a_non_finite_number_in_any_field_is_refused_and_never_reaches_a_command() {
                 s.seq = seq;
                 seq += 1;
                 field(&mut s)[i] = bad;
-                match c.handle_state(1_000, &s) {
+                now += 2_000_000;
+                match c.handle_state(now, &s) {
                     Err(StateRejected::Malformed { arm: 0, error }) => {
                         let text = error.to_string();
                         assert!(text.contains(name), "{name}[{i}] = {bad}: {text}");
@@ -159,11 +222,19 @@ fn a_non_finite_number_in_any_field_is_refused_and_never_reaches_a_command() {
                     other => panic!("{name}[{i}] = {bad}: {other:?}"),
                 }
                 tried += 1;
-                let cmds = c.step(1_000).unwrap();
-                assert!(cmds.iter().all(|m| m.d.iter().all(|x| x.is_finite())));
+                // Arm 1 reports; the step (at the deadline: arm 0 sent nothing
+                // usable) runs on arm 0's last good state.
+                let out = tick(&mut c, now, &[state(1, seq, now, 0.2)]);
+                seq += 1;
+                assert_eq!(out.stepped(), Some(true));
+                assert!(
+                    out.commands
+                        .iter()
+                        .all(|m| m.d.iter().all(|x| x.is_finite()))
+                );
             }
         }
     }
-    assert_eq!(c.rejected_states(), tried);
+    assert_eq!(c.stats().states_refused.total(), tried);
     assert!(tried > 200, "{tried}");
 }

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{arm_state, two_arm_config};
+use common::{arm_state, tick, two_arm_config};
 use coop_protocol::{AgentMode, ArmState, CommandEcho, CommandMode};
 use coordinator::{
     CellMode, CoordinatorCore, InternalChange, InternalSchedule, TimingConfig, Trajectory, Waypoint,
@@ -63,10 +63,16 @@ fn core() -> CoordinatorCore {
 fn round_trip_and_age_need_no_synchronised_clocks() {
     let offset = 5_000_000_000u64; // the agent's clock is 5 s ahead
     let mut c = core();
-    c.handle_state(0, &state(0, 1, offset, -0.2, 0.0)).unwrap();
-    c.handle_state(0, &state(1, 1, offset, 0.2, 0.0)).unwrap();
     let t1 = 10 * MS; // command sent (coordinator clock)
-    let cmd = c.step(t1).unwrap()[0].clone();
+    let out = tick(
+        &mut c,
+        t1,
+        &[
+            state(0, 1, offset, -0.2, 0.0),
+            state(1, 1, offset, 0.2, 0.0),
+        ],
+    );
+    let cmd = out.commands[0];
     assert_eq!(cmd.send_time_ns, t1);
     // 1 ms out, 0.2 ms until the next sample, 0.1 ms processing, 1 ms back.
     let t2 = t1 + offset + MS; // received, agent clock
@@ -78,7 +84,7 @@ fn round_trip_and_age_need_no_synchronised_clocks() {
     };
     let t4 = s.send_time_ns - offset + MS; // arrival, coordinator clock
     c.handle_state(t4, &s).unwrap();
-    let link = c.links()[0];
+    let link = c.arms()[0].link;
     assert!(
         (link.rtt_ns.unwrap() - 2.0 * MS as f64).abs() < 1.0,
         "rtt {:?}",
@@ -102,27 +108,29 @@ fn a_stale_arm_holds_the_cell_and_the_resync_is_bumpless() {
             )
             .unwrap();
         }
+        tick(c, now, &[])
     };
     for _ in 0..100 {
         feed(&mut c, now, &[0, 1], &mut seq);
-        c.step(now).unwrap();
         now += MS;
     }
     assert_eq!(c.mode(), CellMode::Running);
     let task_before = c.task_time();
-    // Arm 1 falls silent: after the stale limit (20 ms) the cell holds.
+    // Arm 1 falls silent: the core steps at its deadlines (1.5 periods) on arm 0's
+    // states, and once arm 1's state is older than the stale limit (20 ms) the cell
+    // holds.
     let mut held_at = None;
     for i in 0..600 {
-        feed(&mut c, now, &[0], &mut seq);
-        let cmds = c.step(now).unwrap().to_vec();
+        let out = feed(&mut c, now, &[0], &mut seq);
         if c.mode() == CellMode::Holding && held_at.is_none() {
             held_at = Some(i);
-            assert!(cmds.iter().all(|c| c.mode == CommandMode::Hold));
+            assert!(out.commands.iter().all(|c| c.mode == CommandMode::Hold));
+            assert_eq!(out.stepped(), Some(true), "a step at the deadline");
         }
         now += MS;
     }
     let held_at = held_at.expect("the cell must hold");
-    assert!((19..=22).contains(&held_at), "held after {held_at} ms");
+    assert!((19..=23).contains(&held_at), "held after {held_at} ms");
     assert!(
         c.task_time() - task_before < 0.03,
         "the task clock stops in a hold"
@@ -137,18 +145,17 @@ fn a_stale_arm_holds_the_cell_and_the_resync_is_bumpless() {
     );
     // Arm 1 is back: the reference starts where the cell is (bumpless).
     feed(&mut c, now, &[0, 1], &mut seq);
-    c.step(now).unwrap();
     assert_eq!(c.mode(), CellMode::Running);
     let abs = *c.controller().state().absolute_pose();
     assert!((c.reference().position - abs.translation.vector).norm() < 1e-9);
     assert!((c.reference().internal[0] - c.controller().state().h_r_object()[0]).norm() < 1e-9);
-    // A vanished liveliness token holds the cell at once.
-    c.set_alive(0, false);
+    // A vanished liveliness token holds the cell at the next step.
+    c.handle_liveliness(now, 0, false);
     now += MS;
     feed(&mut c, now, &[0, 1], &mut seq);
-    c.step(now).unwrap();
     assert_eq!(c.mode(), CellMode::Holding);
     assert_eq!(c.holds(), 2);
+    assert_eq!(c.stats().holds, 2);
 }
 
 #[test]
@@ -156,16 +163,19 @@ fn aged_states_are_extrapolated_but_not_too_far() {
     let mut c = core();
     // Arm 0 moves at 0.1 m/s along x; its state is 4 ms old at the step.
     c.handle_state(0, &state(0, 1, 0, -0.2, 0.1)).unwrap();
-    c.handle_state(4 * MS, &state(1, 1, 4 * MS, 0.2, 0.0))
-        .unwrap();
-    c.step(4 * MS).unwrap();
+    // (The deadline at 1.5 ms passes without arm 1: a step that waits for it.)
+    tick(&mut c, 2 * MS, &[]);
+    // Arm 1's state at 4 ms, arm 0 silent since 0: the deadline step comes at 4 ms,
+    // on arm 0's 4 ms old state.
+    let out = tick(&mut c, 4 * MS, &[state(1, 1, 4 * MS, 0.2, 0.0)]);
+    assert_eq!(out.stepped(), Some(true));
     let x = c.controller().state().absolute_pose().translation.x;
     // Age = 4 ms + 0.1 ms processing; the mean of two estimates moves by half of it.
     assert!((x - 0.5 * 0.1 * 4.1e-3).abs() < 1e-9, "{x}");
     // Much older than the extrapolation bound (5 ms): bounded.
     c.handle_state(4 * MS, &state(1, 2, 4 * MS, 0.2, 0.0))
         .unwrap();
-    c.step(15 * MS).unwrap();
+    assert_eq!(tick(&mut c, 15 * MS, &[]).stepped(), Some(true));
     let x = c.controller().state().absolute_pose().translation.x;
     assert!((x - 0.5 * 0.1 * 5e-3).abs() < 1e-9, "{x}");
 }
@@ -175,34 +185,42 @@ fn a_restarted_agent_rejoins_with_fresh_sequence_numbers() {
     let mut c = core();
     let mut now = 0;
     for seq in 1..=50 {
-        c.handle_state(now, &state(0, seq, now, -0.2, 0.0)).unwrap();
-        c.handle_state(now, &state(1, seq, now, 0.2, 0.0)).unwrap();
-        c.step(now).unwrap();
+        tick(
+            &mut c,
+            now,
+            &[state(0, seq, now, -0.2, 0.0), state(1, seq, now, 0.2, 0.0)],
+        );
         now += MS;
     }
-    // Arm 1's process dies (token gone): hold at once, no Waiting error.
-    c.set_alive(1, false);
-    c.handle_state(now, &state(0, 51, now, -0.2, 0.0)).unwrap();
-    c.step(now).unwrap();
+    // Arm 1's process dies (token gone): arm 0's state alone makes the cell ready,
+    // and it holds at once (no wait for the missing arm).
+    c.handle_liveliness(now, 1, false);
+    let out = tick(&mut c, now, &[state(0, 51, now, -0.2, 0.0)]);
+    assert_eq!(out.stepped(), Some(false));
     assert_eq!(c.mode(), CellMode::Holding);
-    // It restarts: a new token, sequence numbers from 1 again.
-    c.set_alive(1, true);
-    now += MS;
-    c.handle_state(now, &state(0, 52, now, -0.2, 0.0)).unwrap();
-    let cmds = c.step(now).unwrap().to_vec();
+    // It restarts: a new token, sequence numbers from 1 again. Until it reports, the
+    // cell steps at the deadline on arm 0's states, still holding, and sends arm 1
+    // nothing.
+    c.handle_liveliness(now, 1, true);
+    now += 2 * MS;
+    let out = tick(&mut c, now, &[state(0, 52, now, -0.2, 0.0)]);
+    assert_eq!(out.stepped(), Some(true));
     assert_eq!(
         c.mode(),
         CellMode::Holding,
         "still holding until the new agent reports"
     );
-    assert_eq!(cmds[0].state_seq, 52);
-    c.handle_state(now, &state(1, 1, now, 0.2, 0.0)).unwrap();
+    assert_eq!(out.commands.len(), 1);
+    assert_eq!((out.commands[0].arm, out.commands[0].state_seq), (0, 52));
+    assert_eq!(c.stats().arm_restarts, 1);
     now += MS;
-    c.handle_state(now, &state(0, 53, now, -0.2, 0.0)).unwrap();
-    c.handle_state(now, &state(1, 2, now, 0.2, 0.0)).unwrap();
-    let cmds = c.step(now).unwrap().to_vec();
+    let out = tick(
+        &mut c,
+        now,
+        &[state(1, 1, now, 0.2, 0.0), state(0, 53, now, -0.2, 0.0)],
+    );
     assert_eq!(c.mode(), CellMode::Running);
-    assert_eq!(cmds[1].state_seq, 2);
+    assert_eq!(out.commands[1].state_seq, 1);
 }
 
 #[test]
@@ -223,7 +241,7 @@ fn a_safe_mode_blip_does_not_hold_the_cell_but_a_long_one_or_an_emergency_stop_d
                 }
                 c.handle_state(now, &s).unwrap();
             }
-            c.step(now).unwrap();
+            tick(c, now, &[]);
             now += MS;
         }
     };
@@ -253,7 +271,7 @@ fn a_coordinator_started_on_a_cell_away_from_the_task_start_starts_from_where_it
         s.pose.position[0] = 0.12;
         c.handle_state(0, &s).unwrap();
     }
-    c.step(0).unwrap();
+    tick(&mut c, 0, &[]);
     let abs = *c.controller().state().absolute_pose();
     assert!((abs.translation.x - 0.12).abs() < 1e-9);
     assert!(
@@ -268,6 +286,6 @@ fn a_coordinator_started_on_a_cell_away_from_the_task_start_starts_from_where_it
         let s = state(arm, 1, 0, if arm == 0 { -0.2 } else { 0.2 }, 0.0);
         c.handle_state(0, &s).unwrap();
     }
-    c.step(0).unwrap();
+    tick(&mut c, 0, &[]);
     assert!((c.reference().position - Vector3::new(0.0, 0.0, 0.3)).norm() < 1e-12);
 }

@@ -2,8 +2,9 @@
 //! alive across runs (the coordinator core for states, an agent core for commands,
 //! emergency stops and sensor samples) so mutated messages meet a running state
 //! machine, and checks after every run what must hold whatever arrived: a message
-//! that decodes also validates, and no torque and no command is ever non-finite or
-//! beyond its limit.
+//! that decodes also validates, no torque and no command is ever non-finite or
+//! beyond its limit, and a refused message changes nothing — the legitimate cell
+//! still runs (coordinator running, every agent following).
 
 use std::collections::BTreeMap;
 
@@ -12,7 +13,7 @@ use coop_protocol::sim_io::{SimSensors, SimTorque};
 use coop_protocol::wire::{
     decode_any, decode_command, decode_estop, decode_state, decode_status, encode,
 };
-use coop_protocol::{ArmCommand, ArmState, EmergencyStop, PROTOCOL_VERSION};
+use coop_protocol::{AgentMode, ArmCommand, ArmState, CellMode, EmergencyStop, PROTOCOL_VERSION};
 use coop_scenario::Scenario;
 use coordinator::CoordinatorCore;
 
@@ -109,21 +110,46 @@ impl Harness {
     }
 
     /// One control cycle of the legitimate cell: every agent samples at its initial
-    /// pose, the coordinator steps on their states, the agents take the commands.
+    /// pose and sends its state, the coordinator steps on them, the agents take the
+    /// commands and apply their torques.
     fn cycle(&mut self) -> anyhow::Result<()> {
         self.now_ns += MS;
+        let now = self.now_ns;
         for (i, a) in self.agents.iter_mut().enumerate() {
             let q0 = &self.scenario.arms[i].q0;
-            let state = a.sample(self.now_ns, q0, &vec![0.0; q0.len()], &[0.0; 6])?;
-            let _ = self.coordinator.handle_state(self.now_ns, state);
-        }
-        if let Ok(commands) = self.coordinator.step(self.now_ns) {
-            let commands = commands.to_vec();
-            for (a, c) in self.agents.iter_mut().zip(&commands) {
-                let _ = a.handle_command(self.now_ns, c);
+            a.handle_sample(now, q0, &vec![0.0; q0.len()], &[0.0; 6])?;
+            if let Some(state) = a.poll_state(now) {
+                let _ = self.coordinator.handle_state(now, state);
             }
         }
+        while let Some(c) = self.coordinator.poll_command() {
+            if let Some(a) = self.agents.get_mut(c.arm as usize) {
+                let _ = a.handle_command(now, &c);
+            }
+        }
+        while self.coordinator.poll_event().is_some() {}
+        for a in &mut self.agents {
+            // An agent whose command did not come applies τ at the end of its wait.
+            a.handle_timeout(now + a.config().command_wait_ns);
+            while a.poll_event().is_some() {}
+        }
         Ok(())
+    }
+
+    /// Whether the legitimate cell runs: the coordinator running the task and every
+    /// agent following its commands.
+    fn cell_runs(&self) -> Result<(), String> {
+        if self.coordinator.mode() != CellMode::Running {
+            return Err(format!("the coordinator is {:?}", self.coordinator.mode()));
+        }
+        match self
+            .agents
+            .iter()
+            .position(|a| a.mode() != AgentMode::Following)
+        {
+            Some(i) => Err(format!("agent {i} is {:?}", self.agents[i].mode())),
+            None => Ok(()),
+        }
     }
 
     /// Valid encodings of the target's message as the cell stands now.
@@ -150,7 +176,7 @@ impl Harness {
                     seq: 1_000_000 + self.command_seq,
                     state_seq: a.state().seq,
                     deadline_ns: self.now_ns + 3 * MS,
-                    ..self.coordinator.commands()[0].clone()
+                    ..self.coordinator.commands()[0]
                 };
                 push(&|b| encode(&c, b));
             }
@@ -202,21 +228,28 @@ impl Harness {
             let corpus = self.corpus();
             let payload = self.mutator.next(&corpus);
             self.report.runs += 1;
+            let finding = |what: String, payload: Vec<u8>, run| Finding { run, what, payload };
+            let accepted_before = self.report.accepted;
             if let Err(what) = self.one(&payload) {
-                return Err(Finding {
-                    run: self.report.runs,
-                    what,
-                    payload,
-                });
+                return Err(finding(what, payload, self.report.runs));
             }
-            if self.report.runs % 1000 == 0 {
-                // A forged state or command with a huge sequence number locks its
-                // arm out until a restart (replay protection): start the cell over so
-                // the fuzzing keeps meeting a running loop.
-                self.restart().map_err(|e| Finding {
-                    run: self.report.runs,
-                    what: format!("restarting the cell: {e}"),
-                    payload: vec![],
+            if self.report.accepted == accepted_before {
+                // A refused payload changes nothing: the cell still runs.
+                self.cell_runs().map_err(|what| {
+                    let what = format!("after a refused payload, {what}");
+                    finding(what, payload.clone(), self.report.runs)
+                })?;
+            } else {
+                // An accepted one is a message a legitimate sender could send (a
+                // forged state with a huge sequence number locks its arm out until a
+                // restart, an emergency stop stops): start the cell over, so the next
+                // payload meets a running loop.
+                self.restart().map_err(|e| {
+                    finding(
+                        format!("restarting the cell: {e}"),
+                        vec![],
+                        self.report.runs,
+                    )
                 })?;
             }
         }
@@ -225,6 +258,9 @@ impl Harness {
 
     fn restart(&mut self) -> anyhow::Result<()> {
         let fresh = Harness::new(self.target, self.scenario.clone(), 0)?;
+        fresh
+            .cell_runs()
+            .map_err(|e| anyhow::anyhow!("a fresh cell does not run: {e}"))?;
         self.agents = fresh.agents;
         self.coordinator = fresh.coordinator;
         self.now_ns = fresh.now_ns;
@@ -261,16 +297,16 @@ impl Harness {
             },
             Target::Estop => match decode_estop(payload) {
                 Ok(e) => {
-                    self.agents[0].emergency_stop(e.engaged);
+                    self.agents[0].handle_estop(now, e.engaged);
                     self.report.accepted += 1;
                 }
                 Err(e) => self.refuse(e.kind()),
             },
             Target::SimSensors => match decode_any::<SimSensors>(payload) {
-                Ok(s) => match self.agents[0].sample(now, &s.q, &s.qd, &s.wrench) {
-                    Ok(state) => {
-                        let state = state.clone();
-                        check_state(&state, &dofs)?;
+                Ok(s) => match self.agents[0].handle_sample(now, &s.q, &s.qd, &s.wrench) {
+                    Ok(()) => {
+                        let state = self.agents[0].poll_state(now).cloned();
+                        check_state(&state.ok_or("an accepted sample sent no state")?, &dofs)?;
                         self.report.accepted += 1;
                     }
                     Err(_) => self.refuse("bad_sample"),
@@ -301,8 +337,7 @@ impl Harness {
     fn check_outputs(&mut self) -> Result<(), String> {
         for (i, a) in self.agents.iter_mut().enumerate() {
             let effort = self.scenario.arms[i].model.effort_limits();
-            let tau = a.torques(self.now_ns);
-            for (k, (t, lim)) in tau.iter().zip(&effort).enumerate() {
+            for (k, (t, lim)) in a.last_torques().iter().zip(&effort).enumerate() {
                 if !t.is_finite() || t.abs() > lim * (1.0 + 1e-9) {
                     return Err(format!("arm {i} joint {k}: torque {t} (limit {lim})"));
                 }

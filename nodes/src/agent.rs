@@ -1,24 +1,27 @@
-//! One arm's agent process. Paced by its arm's driver: every sample it sends its state,
-//! waits (up to `agent.command_wait`) for the coordinator's command computed from that
-//! very state, and applies τ = Jᵀ d with the fresh Jacobian (eq. 38) — or holds the
-//! last command, or goes to its local safe mode, on its own.
+//! One arm's agent process: a thin shell around [`AgentCore`]. Every input — the
+//! arm's samples (its driver paces the agent), commands, emergency stops, the
+//! coordinator's liveliness — arrives in one queue ([`FaultyInbox`], where injected
+//! faults apply); the shell waits on it until the core's `poll_timeout()`, feeds the
+//! core, publishes its state, applies its torques and logs its events. The timing
+//! rules (the command wait, deadlines, safe mode) are the core's.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use arm_agent::AgentCore;
-use coop_link::{CellArgs, FaultArgs, Faults, ZenohArgs, control_publisher};
-use coop_protocol::wire::{decode_command, encode};
+use arm_agent::{AgentCore, AgentEvent};
+use coop_link::control_publisher;
+use coop_link::{CellArgs, Exposure, FaultArgs, Faults, FaultyInbox, FaultyOutbox, ZenohArgs};
+use coop_protocol::wire::{decode_command, decode_estop, encode};
 use coop_protocol::{AgentMode, TrafficCounters};
 use coop_scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use zenoh::Wait;
 
-use crate::driver::{ArmSample, Driver, SimDriver};
+use crate::driver::{Driver, SimDriver};
 use crate::latency::{Histogram, LatencySummary};
 use crate::refusals::Refusals;
-use crate::{Delayed, clock, shutdown};
+use crate::{clock, shutdown};
 
 /// `arm-agent` options.
 #[derive(Debug, Clone, clap::Args)]
@@ -149,249 +152,294 @@ fn refuse_if_taken(
     Ok(())
 }
 
+/// Everything that reaches an agent, in arrival order.
+enum Incoming {
+    /// The driver has a new sample.
+    Sample,
+    /// A command for `arm` (this agent's), undecoded.
+    Command { arm: u16, bytes: Vec<u8> },
+    /// An emergency-stop message, undecoded.
+    Estop(Vec<u8>),
+    /// The coordinator's liveliness token appeared (true) or vanished.
+    Coordinator(bool),
+}
+
+/// Commands are the agent's control traffic; the rest passes untouched.
+fn exposure(m: &Incoming) -> Exposure {
+    match m {
+        Incoming::Command { arm, .. } => Exposure::Control { arm: *arm },
+        _ => Exposure::Exempt,
+    }
+}
+
+/// The agent's Zenoh side: its subscriptions feed the inbox.
+struct Subscriptions {
+    _commands: zenoh::pubsub::Subscriber<()>,
+    _estop: zenoh::pubsub::Subscriber<()>,
+    _coordinator: zenoh::pubsub::Subscriber<()>,
+}
+
+fn subscribe(
+    session: &zenoh::Session,
+    keys: &coop_protocol::keys::CellKeys,
+    arm: u16,
+    inbox: &FaultyInbox<Incoming>,
+) -> anyhow::Result<Subscriptions> {
+    let zerr = |e: zenoh::Error| anyhow::anyhow!("{e}");
+    let tx = inbox.sender();
+    let commands = session
+        .declare_subscriber(keys.command(arm))
+        .callback(move |s| {
+            let bytes = s.payload().to_bytes().to_vec();
+            let _ = tx.send(Incoming::Command { arm, bytes });
+        })
+        .wait()
+        .map_err(zerr)?;
+    let tx = inbox.sender();
+    let estop = session
+        .declare_subscriber(keys.estop())
+        .callback(move |s| {
+            let _ = tx.send(Incoming::Estop(s.payload().to_bytes().to_vec()));
+        })
+        .wait()
+        .map_err(zerr)?;
+    // A token that comes back is a new coordinator process, whose command sequence
+    // starts over (the core's rule).
+    let tx = inbox.sender();
+    let coordinator = session
+        .liveliness()
+        .declare_subscriber(keys.coordinator_alive())
+        .history(true)
+        .callback(move |s| {
+            let _ = tx.send(Incoming::Coordinator(
+                s.kind() == zenoh::sample::SampleKind::Put,
+            ));
+        })
+        .wait()
+        .map_err(zerr)?;
+    Ok(Subscriptions {
+        _commands: commands,
+        _estop: estop,
+        _coordinator: coordinator,
+    })
+}
+
+/// The running agent: the core and what moves its inputs and outputs.
+struct Shell<'a> {
+    arm: u16,
+    core: AgentCore,
+    driver: SimDriver<'a>,
+    inbox: FaultyInbox<Incoming>,
+    outbox: FaultyOutbox,
+    state_pub: zenoh::pubsub::Publisher<'a>,
+    buf: Vec<u8>,
+    started: Instant,
+    latency: Histogram,
+    refusals: Refusals,
+    longest_publish_us: f64,
+    longest_sample_gap_ms: f64,
+    last_sample: Option<Instant>,
+}
+
+impl Shell<'_> {
+    /// Waits for an input or the core's timeout, feeds the core, drains its outputs;
+    /// until the duration ends or a stop is asked for.
+    fn run(&mut self, duration: Option<f64>) -> anyhow::Result<()> {
+        while !shutdown::requested()
+            && duration.is_none_or(|d| self.started.elapsed().as_secs_f64() < d)
+        {
+            // Woken at least every 100 ms to see a stop request.
+            let idle = Instant::now() + Duration::from_millis(100);
+            let wake = self
+                .core
+                .poll_timeout()
+                .map_or(idle, |t| clock::instant_at(t).min(idle));
+            match self.inbox.recv_until(wake) {
+                Some(m) => self.handle(m)?,
+                None => {
+                    let now = clock::now_ns();
+                    if self.core.poll_timeout().is_some_and(|t| t <= now) {
+                        self.core.handle_timeout(now);
+                    }
+                }
+            }
+            self.drain()?;
+        }
+        Ok(())
+    }
+
+    fn handle(&mut self, m: Incoming) -> anyhow::Result<()> {
+        let now = clock::now_ns();
+        match m {
+            Incoming::Sample => {
+                let Some(s) = self.driver.take_sample() else {
+                    return Ok(());
+                };
+                let at = Instant::now();
+                if let Some(l) = self.last_sample.replace(at) {
+                    let gap = (at - l).as_secs_f64() * 1e3;
+                    self.longest_sample_gap_ms = self.longest_sample_gap_ms.max(gap);
+                }
+                // A refused sample is reported as an event.
+                let _ = self.core.handle_sample(now, &s.q, &s.qd, &s.wrench);
+                if let Some(state) = self.core.poll_state(clock::now_ns()) {
+                    encode(state, &mut self.buf);
+                    let t = Instant::now();
+                    self.outbox.put(&self.state_pub, self.arm, &self.buf)?;
+                    self.note_publish(t);
+                }
+            }
+            Incoming::Command { bytes, .. } => match decode_command(&bytes) {
+                // A refused command is reported as an event.
+                Ok(c) => drop(self.core.handle_command(now, &c)),
+                Err(e) => drop(self.refusals.refuse(now, e.kind(), &e)),
+            },
+            Incoming::Estop(bytes) => match decode_estop(&bytes) {
+                Ok(e) => {
+                    if e.engaged != self.core.emergency_stopped() {
+                        eprintln!(
+                            "arm-agent {}: emergency stop {} by {:?}",
+                            self.arm,
+                            if e.engaged { "engaged" } else { "released" },
+                            e.operator
+                        );
+                    }
+                    self.core.handle_estop(now, e.engaged);
+                }
+                Err(e) => drop(
+                    self.refusals
+                        .refuse(now, e.kind(), &format_args!("estop: {e}")),
+                ),
+            },
+            Incoming::Coordinator(alive) => self.core.handle_coordinator_liveliness(now, alive),
+        }
+        Ok(())
+    }
+
+    fn note_publish(&mut self, since: Instant) {
+        let us = since.elapsed().as_secs_f64() * 1e6;
+        self.longest_publish_us = self.longest_publish_us.max(us);
+    }
+
+    /// Applies the core's torques and takes in its events.
+    fn drain(&mut self) -> anyhow::Result<()> {
+        if let Some(tau) = self.core.poll_torques() {
+            let t = Instant::now();
+            self.driver.apply(tau)?;
+            self.note_publish(t);
+        }
+        while let Some(e) = self.core.poll_event() {
+            match e {
+                AgentEvent::Answered { latency_ns, .. } => self.latency.record(latency_ns),
+                AgentEvent::ModeChanged { from, to, .. } => eprintln!(
+                    "arm-agent {}: t {:.3} s {from:?} → {to:?}",
+                    self.arm,
+                    self.started.elapsed().as_secs_f64()
+                ),
+                AgentEvent::CommandRefused { at_ns, error } => {
+                    self.refusals.refuse(at_ns, error.kind(), &error);
+                }
+                AgentEvent::SampleRefused { at_ns, error } => {
+                    self.refusals.refuse(at_ns, "bad_sample", &error);
+                }
+                AgentEvent::CoordinatorRestarted { .. } => {
+                    eprintln!("arm-agent {}: a new coordinator joined", self.arm)
+                }
+                AgentEvent::EmergencyStop { .. } => {}
+            }
+        }
+        Ok(())
+    }
+
+    fn summary(&self) -> AgentSummary {
+        let s = self.core.stats();
+        let (i, o) = (self.inbox.counts(), self.outbox.counts());
+        AgentSummary {
+            arm: self.arm,
+            cycles: s.cycles,
+            late_cycles: s.late_cycles,
+            expired: s.expired,
+            safe_entries: s.safe_entries,
+            stops: s.stops,
+            commands_refused: s.commands_refused.total(),
+            refused_by_reason: self.refusals.counts(),
+            traffic: TrafficCounters {
+                refused: self.refusals.total(),
+                dropped_in: i.dropped_in,
+                dropped_out: o.dropped_out,
+                blacked_out: i.blacked_out + o.blacked_out,
+            },
+            loop_latency: self.latency.summary(),
+            peak_torque_ratio: s.peak_torque_ratio,
+            final_mode: self.core.mode(),
+            estops: s.estops,
+            longest_publish_us: self.longest_publish_us,
+            longest_sample_gap_ms: self.longest_sample_gap_ms,
+        }
+    }
+}
+
 /// Runs one agent until its duration ends or it is asked to stop.
 pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
+    // The process's clock starts now: records and summaries count from its start.
+    clock::now_ns();
     shutdown::install();
     crate::realtime::elevate("arm-agent", args.rt_priority);
     let scenario = Scenario::load(&args.cell.scenario)?;
-    let i = args.arm as usize;
-    let spec = scenario.arms.get(i).with_context(|| {
-        format!(
-            "--arm {}: the scenario has {} arms",
-            args.arm,
-            scenario.arms.len()
-        )
-    })?;
-    let mut core = AgentCore::new(spec.model.clone(), scenario.agent_config(i))?;
+    let arm = args.arm;
+    let spec = scenario
+        .arms
+        .get(arm as usize)
+        .with_context(|| format!("--arm {arm}: the scenario has {} arms", scenario.arms.len()))?;
+    let core = AgentCore::new(spec.model.clone(), scenario.agent_config(arm as usize))?;
     let keys = args.cell.keys(&scenario.name)?;
-    let mut faults = Faults::new(args.faults.clone())?;
+    let faults = Faults::new(args.faults.clone())?;
     // No options: the world and the coordinator on this machine.
     let session = args
         .zenoh
         .or_local_defaults(&[], &[coop_link::LOCAL_WORLD, coop_link::LOCAL_COORDINATOR])
         .open()?;
-    refuse_if_taken(&session, &keys, args.arm)?;
-    // The coordinator's presence: a token that comes back is a new coordinator
-    // process, whose command sequence starts over.
-    let coordinator_alive = session
-        .liveliness()
-        .declare_subscriber(keys.coordinator_alive())
-        .history(true)
-        .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut coordinator_seen = false;
+    refuse_if_taken(&session, &keys, arm)?;
+    let started = Instant::now();
+    let inbox = FaultyInbox::new(faults.stream(1), started, exposure);
+    let _subscriptions = subscribe(&session, &keys, arm, &inbox)?;
     let _alive = session
         .liveliness()
-        .declare_token(keys.agent_alive(args.arm))
+        .declare_token(keys.agent_alive(arm))
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let state_key = keys.state(args.arm);
-    let state_pub = control_publisher(&session, &state_key)?;
-    let commands = session
-        .declare_subscriber(keys.command(args.arm))
-        .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let estop = session
-        .declare_subscriber(keys.estop())
-        .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let (sensor_key, torque_key) = (keys.sim_sensors(args.arm), keys.sim_torque(args.arm));
-    let mut driver = SimDriver::new(&session, args.arm, &sensor_key, &torque_key)?;
-    let wait = Duration::from_nanos(scenario.command_wait_ns());
-    let started = Instant::now();
-    let mut pending = Delayed::default();
-    let mut buf = Vec::new();
-    let mut latency = Histogram::default();
-    let mut summary = AgentSummary {
-        arm: args.arm,
-        cycles: 0,
-        late_cycles: 0,
-        expired: 0,
-        safe_entries: 0,
-        stops: 0,
-        commands_refused: 0,
-        refused_by_reason: Default::default(),
-        traffic: TrafficCounters::default(),
-        loop_latency: latency.summary(),
-        peak_torque_ratio: 0.0,
-        final_mode: AgentMode::Idle,
-        estops: 0,
+    let state_key = keys.state(arm);
+    let torque_key = keys.sim_torque(arm);
+    let mut driver = SimDriver::new(&session, arm, &keys.sim_sensors(arm), &torque_key)?;
+    let tx = inbox.sender();
+    driver.start(Box::new(move || drop(tx.send(Incoming::Sample))))?;
+    eprintln!("arm-agent {arm}: {} on {state_key}", spec.model.name);
+    let mut shell = Shell {
+        arm,
+        core,
+        driver,
+        inbox,
+        outbox: FaultyOutbox::new(faults.stream(2), started),
+        state_pub: control_publisher(&session, &state_key)?,
+        buf: Vec::new(),
+        started,
+        latency: Histogram::default(),
+        refusals: Refusals::new(format!("arm-agent {arm}")),
         longest_publish_us: 0.0,
         longest_sample_gap_ms: 0.0,
+        last_sample: None,
     };
-    let mut last_sample: Option<Instant> = None;
+    shell.run(args.duration)?;
+    let summary = shell.summary();
+    let l = &summary.loop_latency;
     eprintln!(
-        "arm-agent {}: {} on {}",
-        args.arm,
-        spec.model.name,
-        keys.state(args.arm)
-    );
-    let mut mode = core.mode();
-    let mut refusals = Refusals::new(format!("arm-agent {}", args.arm));
-    while !shutdown::requested()
-        && args
-            .duration
-            .is_none_or(|d| started.elapsed().as_secs_f64() < d)
-    {
-        let Some(ArmSample { q, qd, wrench }) = driver.next_sample(Duration::from_millis(100))?
-        else {
-            continue;
-        };
-        let sampled_at = Instant::now();
-        if let Some(l) = last_sample {
-            summary.longest_sample_gap_ms = summary
-                .longest_sample_gap_ms
-                .max((sampled_at - l).as_secs_f64() * 1e3);
-        }
-        last_sample = Some(sampled_at);
-        let cut = faults.blacked_out(args.arm, started.elapsed());
-        let seq = match core.sample(clock::now_ns(), &q, &qd, &wrench) {
-            Ok(state) => {
-                let seq = state.seq;
-                if !cut && faults.pass_out() {
-                    let mut s = state.clone();
-                    s.send_time_ns = clock::now_ns();
-                    encode(&s, &mut buf);
-                    let t = Instant::now();
-                    state_pub
-                        .put(buf.clone())
-                        .wait()
-                        .map_err(|e| anyhow::anyhow!("{e}"))?;
-                    summary.longest_publish_us = summary
-                        .longest_publish_us
-                        .max(t.elapsed().as_secs_f64() * 1e6);
-                }
-                Some(seq)
-            }
-            Err(e) => {
-                refusals.refuse(clock::now_ns(), "bad_sample", &e);
-                None
-            }
-        };
-        let sent_at = Instant::now();
-        // Wait for the command computed from this state, but no longer than the budget.
-        let until = sampled_at + wait;
-        let mut answered = false;
-        loop {
-            while let Ok(Some(sample)) = commands.try_recv() {
-                if faults.blacked_out(args.arm, started.elapsed()) {
-                    continue;
-                }
-                if let Some(delay) = faults.pass_in() {
-                    pending.push(Instant::now() + delay, sample.payload().to_bytes().to_vec());
-                }
-            }
-            while let Some(bytes) = pending.pop_due(Instant::now()) {
-                let now = clock::now_ns();
-                match decode_command(&bytes) {
-                    Ok(c) => match core.handle_command(now, &c) {
-                        Ok(()) if Some(c.state_seq) == seq => {
-                            answered = true;
-                            latency.record(sent_at.elapsed().as_nanos() as u64);
-                        }
-                        Ok(()) => {}
-                        Err(e) => {
-                            refusals.refuse(now, e.kind(), &e);
-                        }
-                    },
-                    Err(e) => {
-                        refusals.refuse(now, e.kind(), &e);
-                    }
-                }
-            }
-            let now = Instant::now();
-            if answered || now >= until {
-                break;
-            }
-            let wake = pending.next_due().map_or(until, |t| t.min(until));
-            if let Ok(Some(sample)) = commands.recv_deadline(wake) {
-                if faults.blacked_out(args.arm, started.elapsed()) {
-                    continue;
-                }
-                if let Some(delay) = faults.pass_in() {
-                    pending.push(Instant::now() + delay, sample.payload().to_bytes().to_vec());
-                }
-            }
-        }
-        while let Ok(Some(token)) = coordinator_alive.try_recv() {
-            if token.kind() == zenoh::sample::SampleKind::Put {
-                if coordinator_seen {
-                    eprintln!("arm-agent {}: a new coordinator joined", args.arm);
-                    core.coordinator_restarted();
-                }
-                coordinator_seen = true;
-            }
-        }
-        // The emergency stop is checked every cycle, last thing before τ.
-        while let Ok(Some(sample)) = estop.try_recv() {
-            match coop_protocol::wire::decode_estop(&sample.payload().to_bytes()) {
-                Ok(e) => {
-                    if e.engaged != core.emergency_stopped() {
-                        eprintln!(
-                            "arm-agent {}: emergency stop {} by {:?}",
-                            args.arm,
-                            if e.engaged { "engaged" } else { "released" },
-                            e.operator
-                        );
-                    }
-                    summary.estops += (e.engaged && !core.emergency_stopped()) as u64;
-                    core.emergency_stop(e.engaged);
-                }
-                Err(e) => {
-                    refusals.refuse(clock::now_ns(), e.kind(), &format_args!("estop: {e}"));
-                }
-            }
-        }
-        let tau = core.torques(clock::now_ns()).to_vec();
-        let t = Instant::now();
-        driver.apply(&tau)?;
-        summary.longest_publish_us = summary
-            .longest_publish_us
-            .max(t.elapsed().as_secs_f64() * 1e6);
-        summary.cycles += 1;
-        let now_mode = core.mode();
-        summary.late_cycles += (now_mode == AgentMode::Following && !answered) as u64;
-        summary.expired +=
-            (mode == AgentMode::Following && now_mode == AgentMode::HoldingLast) as u64;
-        summary.safe_entries += (mode != AgentMode::Safe
-            && now_mode == AgentMode::Safe
-            && core.stops() == summary.stops
-            && !core.emergency_stopped()) as u64;
-        summary.stops = core.stops();
-        summary.peak_torque_ratio = summary.peak_torque_ratio.max(core.saturation().peak_ratio);
-        if now_mode != mode {
-            eprintln!(
-                "arm-agent {}: t {:.3} s {:?} → {:?}",
-                args.arm,
-                started.elapsed().as_secs_f64(),
-                mode,
-                now_mode
-            );
-        }
-        mode = now_mode;
-    }
-    summary.commands_refused = core.rejected_commands();
-    summary.final_mode = core.mode();
-    summary.refused_by_reason = refusals.counts();
-    summary.traffic = TrafficCounters {
-        refused: refusals.total(),
-        dropped_in: faults.counts.dropped_in,
-        dropped_out: faults.counts.dropped_out,
-        blacked_out: faults.counts.blacked_out,
-    };
-    summary.loop_latency = latency.summary();
-    eprintln!(
-        "arm-agent {}: done; {} cycles, {} late, {} commands refused, loop p50 {:.0} µs p99 {:.0} µs",
-        args.arm,
-        summary.cycles,
-        summary.late_cycles,
-        summary.commands_refused,
-        summary.loop_latency.p50_us,
-        summary.loop_latency.p99_us
+        "arm-agent {arm}: done; {} cycles, {} late, {} commands refused, loop p50 {:.0} µs p99 {:.0} µs",
+        summary.cycles, summary.late_cycles, summary.commands_refused, l.p50_us, l.p99_us
     );
     if let Some(p) = &args.summary {
         crate::write_json(p, &summary)?;
     }
+    drop(shell);
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(summary)
 }

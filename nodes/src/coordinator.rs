@@ -1,26 +1,29 @@
-//! The cell's coordinator process. It steps the coordinator core once per control
-//! period: as soon as every live arm's state of the period has arrived (so a state's
-//! round trip is network + compute, not a wait for a tick), or when the period's
-//! deadline passes without them (then on the latest states, extrapolated by their
-//! measured age). It holds the cell when an arm is stale or its liveliness token
-//! vanishes, resyncs bumplessly when all are back, publishes its status, records when
-//! asked, and tells every agent to go safe when it leaves.
+//! The cell's coordinator process: a thin shell around [`CoordinatorCore`]. Every
+//! input — states, agents' liveliness tokens — arrives in one queue
+//! ([`FaultyInbox`], where injected faults apply); the shell waits on it until the
+//! core's `poll_timeout()`, feeds the core, publishes its commands (through
+//! [`FaultyOutbox`]) and its status, and records every input and output when asked.
+//! When to step, what is stale, holds, resyncs, the trip and the orderly stop at the
+//! end are the core's rules.
 
 use std::path::PathBuf;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
-use coop_link::{CellArgs, FaultArgs, Faults, ZenohArgs, control_publisher};
+use coop_link::{
+    CellArgs, Exposure, FaultArgs, Faults, FaultyInbox, FaultyOutbox, ZenohArgs, control_publisher,
+};
+use coop_protocol::TrafficCounters;
+use coop_protocol::keys::CellKeys;
 use coop_protocol::wire::{decode_state, encode};
-use coop_protocol::{ArmCommand, ArmState, CoordinatorStatus, TrafficCounters};
-use coop_record::{Channel, Record, RecordBuilder};
 use coop_scenario::Scenario;
-use coordinator::{CellMode, CoordinatorCore, StepError};
+use coordinator::{CoordinatorCore, CoordinatorInput, Event};
 use serde::{Deserialize, Serialize};
 use zenoh::Wait;
 
 use crate::latency::{Histogram, LatencySummary};
+use crate::record::CoordinatorRecorder;
 use crate::refusals::Refusals;
-use crate::{Delayed, clock, shutdown};
+use crate::{clock, shutdown};
 
 /// `coordinator` options.
 #[derive(Debug, Clone, clap::Args)]
@@ -34,8 +37,9 @@ pub struct CoordinatorArgs {
     /// Publish the status every N cycles (and at every change of mode).
     #[arg(long, default_value_t = 10)]
     pub status_every: u64,
-    /// Record states received, commands sent and the status of every cycle to this
-    /// MCAP file.
+    /// Record every input of the core (states as received, liveliness, timeouts), the
+    /// commands sent and the status of every cycle to this MCAP file (`sim replay`
+    /// replays it).
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
     /// Run on the SCHED_FIFO real-time policy at this priority (1–99; needs the
@@ -93,70 +97,6 @@ pub struct CoordinatorSummary {
     pub internal_force_rms_n: f64,
 }
 
-struct Recording {
-    record: Record,
-    states: Vec<Channel>,
-    commands: Vec<Channel>,
-    status: Channel,
-}
-
-impl Recording {
-    fn create(path: &std::path::Path, scenario: &Scenario) -> anyhow::Result<Self> {
-        let mut meta = std::collections::BTreeMap::new();
-        meta.insert("scenario".into(), scenario.name.clone());
-        meta.insert("recorded_by".into(), "coordinator".into());
-        let mut b = RecordBuilder::create(path, meta)?;
-        let k = scenario.arms.len();
-        let states = (0..k)
-            .map(|i| b.channel::<ArmState>("coop.ArmState", &format!("/arm/{i}/state")))
-            .collect::<anyhow::Result<_>>()?;
-        let commands = (0..k)
-            .map(|i| b.channel::<ArmCommand>("coop.ArmCommand", &format!("/arm/{i}/command")))
-            .collect::<anyhow::Result<_>>()?;
-        let status =
-            b.channel::<CoordinatorStatus>("coop.CoordinatorStatus", "/coordinator/status")?;
-        Ok(Self {
-            record: b.start()?,
-            states,
-            commands,
-            status,
-        })
-    }
-}
-
-type Fifo = zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>;
-
-/// Incoming states: injected faults, then decoding and the core.
-struct Inbox {
-    faults: Faults,
-    pending: Delayed<(u16, Vec<u8>)>,
-    started: Instant,
-    refusals: Refusals,
-}
-
-impl Inbox {
-    fn take(&mut self, keys: &coop_protocol::keys::CellKeys, sample: zenoh::sample::Sample) {
-        let Some(arm) = keys.arm_of(sample.key_expr().as_str()) else {
-            let key = sample.key_expr().as_str().to_string();
-            self.refusals.refuse(
-                clock::now_ns(),
-                "unknown_key",
-                &format_args!("state on {key}"),
-            );
-            return;
-        };
-        if self.faults.blacked_out(arm, self.started.elapsed()) {
-            return;
-        }
-        if let Some(delay) = self.faults.pass_in() {
-            self.pending.push(
-                Instant::now() + delay,
-                (arm, sample.payload().to_bytes().to_vec()),
-            );
-        }
-    }
-}
-
 /// `--command-validity`: a positive, finite number of milliseconds.
 fn positive_ms(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
@@ -164,6 +104,316 @@ fn positive_ms(text: &str) -> Result<f64, String> {
         _ => Err(format!(
             "{text:?}: must be a positive number of milliseconds"
         )),
+    }
+}
+
+/// Everything that reaches the coordinator, in arrival order.
+enum Incoming {
+    /// A state on arm `arm`'s key, undecoded.
+    State { arm: u16, bytes: Vec<u8> },
+    /// A state on a key that names no arm.
+    UnknownKey(String),
+    /// Arm `arm`'s liveliness token appeared (true) or vanished.
+    Alive { arm: u16, alive: bool },
+}
+
+/// States are the coordinator's incoming control traffic; tokens pass untouched.
+fn exposure(m: &Incoming) -> Exposure {
+    match m {
+        Incoming::State { arm, .. } => Exposure::Control { arm: *arm },
+        _ => Exposure::Exempt,
+    }
+}
+
+fn subscribe(
+    session: &zenoh::Session,
+    keys: &CellKeys,
+    inbox: &FaultyInbox<Incoming>,
+) -> anyhow::Result<(zenoh::pubsub::Subscriber<()>, zenoh::pubsub::Subscriber<()>)> {
+    let zerr = |e: zenoh::Error| anyhow::anyhow!("{e}");
+    let (tx, k) = (inbox.sender(), keys.clone());
+    let states = session
+        .declare_subscriber(keys.all_states())
+        .callback(move |s| {
+            let key = s.key_expr().as_str();
+            let _ = tx.send(match k.arm_of(key) {
+                Some(arm) => Incoming::State {
+                    arm,
+                    bytes: s.payload().to_bytes().to_vec(),
+                },
+                None => Incoming::UnknownKey(key.to_string()),
+            });
+        })
+        .wait()
+        .map_err(zerr)?;
+    let (tx, k) = (inbox.sender(), keys.clone());
+    let alive = session
+        .liveliness()
+        .declare_subscriber(keys.all_agents_alive())
+        .history(true)
+        .callback(move |s| {
+            if let Some(arm) = k.arm_of(s.key_expr().as_str()) {
+                let alive = s.kind() == zenoh::sample::SampleKind::Put;
+                let _ = tx.send(Incoming::Alive { arm, alive });
+            }
+        })
+        .wait()
+        .map_err(zerr)?;
+    Ok((states, alive))
+}
+
+/// Errors after the settle time, as the coordinator estimates them.
+#[derive(Default)]
+struct Accuracy {
+    n: u64,
+    pos_sq: f64,
+    force_sq: f64,
+}
+
+/// The running coordinator: the core and what moves its inputs and outputs.
+struct Shell<'a> {
+    settle_time: f64,
+    period_ns: u64,
+    core: CoordinatorCore,
+    inbox: FaultyInbox<Incoming>,
+    outbox: FaultyOutbox,
+    commands: Vec<zenoh::pubsub::Publisher<'a>>,
+    status_pub: zenoh::pubsub::Publisher<'a>,
+    status_every: u64,
+    recording: Option<CoordinatorRecorder>,
+    buf: Vec<u8>,
+    started: Instant,
+    refusals: Refusals,
+    rtt: Vec<Histogram>,
+    rtt_echo: Vec<u64>,
+    validity_warned: Vec<bool>,
+    accuracy: Accuracy,
+    last_print: Instant,
+    mode_changed: bool,
+}
+
+impl Shell<'_> {
+    /// Waits for an input or the core's timeout, feeds the core, drains its outputs;
+    /// closes at the duration's end or on a stop request, until the core is closed.
+    fn run(&mut self, duration: f64) -> anyhow::Result<()> {
+        while !self.core.is_closed() {
+            if !self.core.is_closing()
+                && (shutdown::requested() || self.core.task_time() >= duration)
+            {
+                let now = clock::now_ns();
+                self.record_input(now, CoordinatorInput::Close);
+                self.core.handle_close(now);
+            } else {
+                self.wait_and_handle();
+            }
+            self.drain()?;
+        }
+        Ok(())
+    }
+
+    /// The next input, or the core's timeout (woken at least every 100 ms to see a
+    /// stop request).
+    fn wait_and_handle(&mut self) {
+        let idle = Instant::now() + Duration::from_millis(100);
+        let wake = self
+            .core
+            .poll_timeout()
+            .map_or(idle, |t| clock::instant_at(t).min(idle));
+        match self.inbox.recv_until(wake) {
+            Some(m) => self.handle(m),
+            None => {
+                let now = clock::now_ns();
+                if self.core.poll_timeout().is_some_and(|t| t <= now) {
+                    self.record_input(now, CoordinatorInput::Timeout);
+                    self.core.handle_timeout(now);
+                }
+            }
+        }
+    }
+
+    fn record_input(&mut self, now: u64, input: CoordinatorInput) {
+        if let Some(r) = self.recording.as_mut() {
+            r.input(now, input);
+        }
+    }
+
+    fn handle(&mut self, m: Incoming) {
+        let now = clock::now_ns();
+        match m {
+            Incoming::State { arm, bytes } => {
+                let dofs = &self.core.config().dofs;
+                match decode_state(&bytes, |a| dofs.get(a as usize).copied()) {
+                    Ok(s) if s.arm == arm => {
+                        if let Some(r) = self.recording.as_mut() {
+                            r.state(now, &s);
+                        }
+                        // A refused state is reported as an event.
+                        let _ = self.core.handle_state(now, &s);
+                        self.note_rtt(arm as usize);
+                    }
+                    // A state for arm B on arm A's key: a confused or hostile sender.
+                    Ok(s) => drop(self.refusals.refuse(
+                        now,
+                        "arm_mismatch",
+                        &format_args!("state of arm {} on arm {arm}'s key", s.arm),
+                    )),
+                    Err(e) => drop(self.refusals.refuse(
+                        now,
+                        e.kind(),
+                        &format_args!("arm {arm}: {e}"),
+                    )),
+                }
+            }
+            Incoming::UnknownKey(key) => {
+                self.refusals
+                    .refuse(now, "unknown_key", &format_args!("state on {key}"));
+            }
+            Incoming::Alive { arm, alive } => {
+                self.record_input(now, CoordinatorInput::Liveliness { arm, alive });
+                self.core.handle_liveliness(now, arm, alive);
+            }
+        }
+    }
+
+    /// One round-trip sample per echoed command.
+    fn note_rtt(&mut self, i: usize) {
+        let Some(link) = self.core.arms().get(i).map(|a| a.link) else {
+            return;
+        };
+        if link.last_echo_seq() == self.rtt_echo[i] {
+            return;
+        }
+        self.rtt_echo[i] = link.last_echo_seq();
+        if let Some(v) = link.last_rtt_ns {
+            self.rtt[i].record(v.max(0.0) as u64);
+            let validity = self.core.config().command_validity_ns;
+            warn_if_validity_short(
+                i,
+                &self.rtt[i],
+                validity,
+                self.period_ns,
+                &mut self.validity_warned[i],
+            );
+        }
+    }
+
+    /// Publishes the core's commands, and takes in its events (status, logs, the
+    /// accuracy figures).
+    fn drain(&mut self) -> anyhow::Result<()> {
+        let now = clock::now_ns();
+        while let Some(c) = self.core.poll_command() {
+            encode(&c, &mut self.buf);
+            let i = c.arm as usize;
+            self.outbox.put(&self.commands[i], c.arm, &self.buf)?;
+            if let Some(r) = self.recording.as_mut() {
+                r.command(now, &c);
+            }
+        }
+        while let Some(e) = self.core.poll_event() {
+            match e {
+                Event::Stepped { at_ns, .. } => {
+                    let changed = std::mem::take(&mut self.mode_changed);
+                    self.stepped(at_ns, changed)?;
+                }
+                Event::ModeChanged { to, .. } => {
+                    self.mode_changed = true;
+                    eprintln!(
+                        "coordinator: t {:.3} s (task {:.3} s) → {to:?}",
+                        self.started.elapsed().as_secs_f64(),
+                        self.core.task_time(),
+                    );
+                }
+                Event::Tripped { reason, .. } => eprintln!(
+                    "coordinator: TRIPPED: {reason}; every arm is told to stop (local safe mode) until this coordinator is restarted"
+                ),
+                Event::StateRefused { at_ns, error } => {
+                    self.refusals.refuse(at_ns, error.kind(), &error);
+                }
+                Event::StepFailed { error, .. } => eprintln!("coordinator: {error}"),
+                Event::ArmRestarted { arm, .. } => {
+                    eprintln!("coordinator: arm {arm}'s agent came back (new process)")
+                }
+                Event::Closed { .. } => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// After a step: the accuracy figures, the status (published every
+    /// `status_every` steps and at a change of mode, recorded every step) and a
+    /// progress line a second.
+    fn stepped(&mut self, at_ns: u64, mode_changed: bool) -> anyhow::Result<()> {
+        let core = &self.core;
+        if core.task_time() >= self.settle_time {
+            let a = &mut self.accuracy;
+            a.n += 1;
+            a.pos_sq += core
+                .controller()
+                .absolute_error()
+                .fixed_rows::<3>(0)
+                .norm_squared();
+            a.force_sq += core
+                .internal_force_errors()
+                .iter()
+                .map(|e| e * e)
+                .sum::<f64>();
+        }
+        let publish = mode_changed || core.stats().steps % self.status_every.max(1) == 0;
+        if publish || self.recording.is_some() {
+            let mut status = core.status(at_ns);
+            status.traffic = self.traffic();
+            if publish {
+                // Status is for people and recorders, not for control.
+                encode(&status, &mut self.buf);
+                self.status_pub
+                    .put(self.buf.clone())
+                    .wait()
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+            }
+            if let Some(r) = self.recording.as_mut() {
+                r.status(at_ns, status);
+            }
+        }
+        if self.last_print.elapsed() > Duration::from_secs(1) {
+            self.last_print = Instant::now();
+            let e = self.core.controller().absolute_error();
+            eprintln!(
+                "coordinator: t {:.1} s {:?} |e_p| {:.3} mm",
+                self.core.task_time(),
+                self.core.mode(),
+                e.fixed_rows::<3>(0).norm() * 1e3,
+            );
+        }
+        Ok(())
+    }
+
+    fn traffic(&self) -> TrafficCounters {
+        let (i, o) = (self.inbox.counts(), self.outbox.counts());
+        TrafficCounters {
+            refused: self.refusals.total(),
+            dropped_in: i.dropped_in,
+            dropped_out: o.dropped_out,
+            blacked_out: i.blacked_out + o.blacked_out,
+        }
+    }
+
+    fn summary(&self, record_left_out: u64) -> CoordinatorSummary {
+        let (core, s, a) = (&self.core, self.core.stats(), &self.accuracy);
+        CoordinatorSummary {
+            cycles: s.steps,
+            deadline_steps: s.deadline_steps,
+            holds: core.holds(),
+            final_mode: format!("{:?}", core.mode()),
+            trip: core.trip().map(|(_, r)| r.to_string()),
+            task_time_s: core.task_time(),
+            states_refused: s.states_refused.total(),
+            refused_by_reason: self.refusals.counts(),
+            traffic: self.traffic(),
+            rtt: self.rtt.iter().map(Histogram::summary).collect(),
+            record_left_out,
+            absolute_position_rms_m: (a.pos_sq / a.n.max(1) as f64).sqrt(),
+            internal_force_rms_n: (a.force_sq / a.n.max(1) as f64).sqrt(),
+        }
     }
 }
 
@@ -193,28 +443,34 @@ fn warn_if_validity_short(
     }
 }
 
+/// Opens the record of `--record`, if asked for.
+fn open_record(
+    path: Option<&std::path::Path>,
+    scenario: &Scenario,
+) -> anyhow::Result<Option<CoordinatorRecorder>> {
+    let Some(p) = path else { return Ok(None) };
+    let (b, channels) = crate::record::create(p, scenario, "coordinator", true)?;
+    Ok(Some(CoordinatorRecorder::new(b.start()?, channels, false)))
+}
+
 /// Runs the coordinator until the task's duration or a stop request.
 pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
+    // The process's clock starts now: records and summaries count from its start.
+    clock::now_ns();
     shutdown::install();
     crate::realtime::elevate("coordinator", args.rt_priority);
     let mut scenario = Scenario::load(&args.cell.scenario)?;
     if let Some(ms) = args.command_validity {
         scenario.agent.command_validity = ms * 1e-3;
     }
-    let validity_ns = scenario.command_validity_ns();
-    let mut validity_warned = vec![false; scenario.arms.len()];
     let k = scenario.arms.len();
-    let dofs: Vec<usize> = scenario.arms.iter().map(|a| a.model.dof()).collect();
-    let mut core = CoordinatorCore::new(
+    let core = CoordinatorCore::new(
         scenario.coordinator_config(),
         scenario.trajectory.clone(),
         scenario.internal.clone(),
     )?;
     let keys = args.cell.keys(&scenario.name)?;
-    let mut recording = match &args.record {
-        Some(p) => Some(Recording::create(p, &scenario)?),
-        None => None,
-    };
+    let recording = open_record(args.record.as_deref(), &scenario)?;
     let session = args
         .zenoh
         .or_local_defaults(&[coop_link::LOCAL_COORDINATOR], &[])
@@ -224,271 +480,63 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         .declare_token(keys.coordinator_alive())
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let states: zenoh::pubsub::Subscriber<Fifo> = session
-        .declare_subscriber(keys.all_states())
-        .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let alive = session
-        .liveliness()
-        .declare_subscriber(keys.all_agents_alive())
-        .history(true)
-        .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let faults = Faults::new(args.faults.clone())?;
+    let started = Instant::now();
+    let inbox = FaultyInbox::new(faults.stream(1), started, exposure);
+    let _subscriptions = subscribe(&session, &keys, &inbox)?;
     let command_keys: Vec<String> = (0..k as u16).map(|i| keys.command(i)).collect();
-    let publishers = command_keys
-        .iter()
-        .map(|key| control_publisher(&session, key))
-        .collect::<anyhow::Result<Vec<_>>>()?;
     let status_key = keys.status();
-    let status_pub = control_publisher(&session, &status_key)?;
-    let period = scenario.control_period_ns;
-    let max_wait = period * 3 / 2;
-    let duration = args.duration.unwrap_or(scenario.duration);
-    let mut inbox = Inbox {
-        faults: Faults::new(args.faults.clone())?,
-        pending: Delayed::default(),
-        started: Instant::now(),
-        refusals: Refusals::new("coordinator"),
-    };
-    let mut buf = Vec::new();
-    let mut status_buf = Vec::new();
-    let mut rtt: Vec<Histogram> = vec![Histogram::default(); k];
-    let mut last_rtt_echo = vec![0u64; k];
-    let mut fresh = vec![false; k];
-    let mut summary = CoordinatorSummary {
-        cycles: 0,
-        deadline_steps: 0,
-        holds: 0,
-        final_mode: String::new(),
-        trip: None,
-        task_time_s: 0.0,
-        states_refused: 0,
-        refused_by_reason: Default::default(),
-        traffic: TrafficCounters::default(),
-        rtt: vec![],
-        record_left_out: 0,
-        absolute_position_rms_m: 0.0,
-        internal_force_rms_n: 0.0,
-    };
-    let (mut n_err, mut pos_sq, mut force_sq) = (0u64, 0.0, 0.0);
-    let mut last_mode = None;
-    let mut last_step = clock::now_ns();
-    let mut last_print = Instant::now();
-    let mut last_error = String::new();
     eprintln!("coordinator: {k} arms, status on {status_key}");
-    while !shutdown::requested() && core.task_time() < duration {
-        // Gather this period's states: all live arms fresh, or the deadline.
-        let deadline = last_step + max_wait;
-        let ready = loop {
-            while let Ok(Some(sample)) = states.try_recv() {
-                inbox.take(&keys, sample);
-            }
-            while let Some((arm, bytes)) = inbox.pending.pop_due(Instant::now()) {
-                let now = clock::now_ns();
-                match decode_state(&bytes, |a| dofs.get(a as usize).copied()) {
-                    Ok(s) if s.arm == arm => match core.handle_state(now, &s) {
-                        Ok(()) => {
-                            fresh[arm as usize] = true;
-                            if let Some(r) = recording.as_mut() {
-                                r.record.try_write(r.states[arm as usize], now, s);
-                            }
-                        }
-                        Err(e) => {
-                            inbox.refusals.refuse(now, e.kind(), &e);
-                        }
-                    },
-                    // A state for arm B on arm A's key: a confused or hostile sender.
-                    Ok(s) => {
-                        inbox.refusals.refuse(
-                            now,
-                            "arm_mismatch",
-                            &format_args!("state of arm {} on arm {arm}'s key", s.arm),
-                        );
-                    }
-                    Err(e) => {
-                        inbox
-                            .refusals
-                            .refuse(now, e.kind(), &format_args!("arm {arm}: {e}"));
-                    }
-                }
-            }
-            while let Ok(Some(token)) = alive.try_recv() {
-                if let Some(arm) = keys.arm_of(token.key_expr().as_str()) {
-                    core.set_alive(arm, token.kind() == zenoh::sample::SampleKind::Put);
-                }
-            }
-            let live: Vec<usize> = (0..k).filter(|&i| core.links()[i].alive).collect();
-            if !live.is_empty() && live.iter().all(|&i| fresh[i]) {
-                break true;
-            }
-            if clock::now_ns() >= deadline {
-                break false;
-            }
-            let until = clock::instant_at(deadline);
-            let wake = inbox.pending.next_due().map_or(until, |t| t.min(until));
-            if let Ok(Some(sample)) = states.recv_deadline(wake) {
-                inbox.take(&keys, sample);
-            }
-        };
-        let now = clock::now_ns();
-        last_step = now;
-        match core.step(now) {
-            Ok(_) => {
-                summary.cycles += 1;
-                summary.deadline_steps += (!ready && core.mode() != CellMode::Starting) as u64;
-                if core.task_time() >= scenario.settle_time {
-                    n_err += 1;
-                    pos_sq += core
-                        .controller()
-                        .absolute_error()
-                        .fixed_rows::<3>(0)
-                        .norm_squared();
-                    force_sq += core
-                        .internal_force_errors()
-                        .iter()
-                        .map(|e| e * e)
-                        .sum::<f64>();
-                }
-                let cut: Vec<bool> = (0..k as u16)
-                    .map(|i| inbox.faults.blacked_out(i, inbox.started.elapsed()))
-                    .collect();
-                for (i, (c, p)) in core.commands().iter().zip(&publishers).enumerate() {
-                    // No command for an arm that has not reported since it (re)joined.
-                    if core.latest_states()[i].is_none() || cut[i] {
-                        continue;
-                    }
-                    if inbox.faults.pass_out() {
-                        encode(c, &mut buf);
-                        p.put(buf.clone())
-                            .wait()
-                            .map_err(|e| anyhow::anyhow!("{e}"))?;
-                    }
-                    if let Some(r) = recording.as_mut() {
-                        r.record.try_write(r.commands[i], now, c.clone());
-                    }
-                }
-            }
-            Err(StepError::Waiting(_)) => {}
-            Err(e) => {
-                let text = e.to_string();
-                if text != last_error {
-                    eprintln!("coordinator: {text}");
-                    last_error = text;
-                }
-            }
-        }
-        fresh.iter_mut().for_each(|f| *f = false);
-        for (i, l) in core.links().iter().enumerate() {
-            // One sample per echoed command.
-            if let (Some(v), true) = (l.last_rtt_ns, l.last_echo_seq() != last_rtt_echo[i]) {
-                rtt[i].record(v.max(0.0) as u64);
-                last_rtt_echo[i] = l.last_echo_seq();
-                warn_if_validity_short(i, &rtt[i], validity_ns, period, &mut validity_warned[i]);
-            }
-        }
-        let mode_changed = last_mode != Some(core.mode());
-        last_mode = Some(core.mode());
-        let publish = summary.cycles % args.status_every.max(1) == 0 || mode_changed;
-        if publish || recording.is_some() {
-            let mut status = core.status(now);
-            status.traffic = TrafficCounters {
-                refused: inbox.refusals.total(),
-                dropped_in: inbox.faults.counts.dropped_in,
-                dropped_out: inbox.faults.counts.dropped_out,
-                blacked_out: inbox.faults.counts.blacked_out,
-            };
-            if publish {
-                // Status is for people and recorders, not for control.
-                encode(&status, &mut status_buf);
-                status_pub
-                    .put(status_buf.clone())
-                    .wait()
-                    .map_err(|e| anyhow::anyhow!("{e}"))?;
-            }
-            if let Some(r) = recording.as_mut() {
-                r.record.try_write(r.status, now, status);
-            }
-        }
-        if mode_changed {
-            eprintln!(
-                "coordinator: t {:.3} s (task {:.3} s) → {:?}",
-                inbox.started.elapsed().as_secs_f64(),
-                core.task_time(),
-                core.mode()
-            );
-            if let Some((_, reason)) = core.trip() {
-                eprintln!(
-                    "coordinator: TRIPPED: {reason}; every arm is told to stop (local safe mode) until this coordinator is restarted"
-                );
-            }
-        }
-        if last_print.elapsed().as_secs_f64() > 1.0 {
-            last_print = Instant::now();
-            let e = core.controller().absolute_error();
-            eprintln!(
-                "coordinator: t {:.1} s {:?} |e_p| {:.3} mm",
-                core.task_time(),
-                core.mode(),
-                e.fixed_rows::<3>(0).norm() * 1e3,
-            );
-        }
-    }
-    // Leaving: tell every agent to go safe now rather than at its deadline (three
-    // times, one period apart, in case one is lost).
-    for _ in 0..3 {
-        while let Ok(Some(sample)) = states.try_recv() {
-            inbox.take(&keys, sample);
-        }
-        while let Some((arm, bytes)) = inbox.pending.pop_due(Instant::now()) {
-            if let Ok(s) = decode_state(&bytes, |a| dofs.get(a as usize).copied()) {
-                if s.arm == arm {
-                    let _ = core.handle_state(clock::now_ns(), &s);
-                }
-            }
-        }
-        for c in core.stop_commands(clock::now_ns()) {
-            encode(&c, &mut buf);
-            publishers[c.arm as usize]
-                .put(buf.clone())
-                .wait()
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
-        }
-        clock::sleep_until(clock::now_ns() + period);
-    }
-    summary.holds = core.holds();
-    summary.final_mode = format!("{:?}", core.mode());
-    summary.trip = core.trip().map(|(_, r)| r.to_string());
-    summary.task_time_s = core.task_time();
-    summary.states_refused = core.rejected_states();
-    summary.refused_by_reason = inbox.refusals.counts();
-    summary.traffic = TrafficCounters {
-        refused: inbox.refusals.total(),
-        dropped_in: inbox.faults.counts.dropped_in,
-        dropped_out: inbox.faults.counts.dropped_out,
-        blacked_out: inbox.faults.counts.blacked_out,
+    let mut shell = Shell {
+        settle_time: scenario.settle_time,
+        period_ns: scenario.control_period_ns,
+        core,
+        inbox,
+        outbox: FaultyOutbox::new(faults.stream(2), started),
+        commands: command_keys
+            .iter()
+            .map(|key| control_publisher(&session, key))
+            .collect::<anyhow::Result<_>>()?,
+        status_pub: control_publisher(&session, &status_key)?,
+        status_every: args.status_every,
+        recording,
+        buf: Vec::new(),
+        started,
+        refusals: Refusals::new("coordinator"),
+        rtt: vec![Histogram::default(); k],
+        rtt_echo: vec![0; k],
+        validity_warned: vec![false; k],
+        accuracy: Accuracy::default(),
+        last_print: Instant::now(),
+        mode_changed: false,
     };
-    summary.rtt = rtt.iter().map(Histogram::summary).collect();
-    summary.absolute_position_rms_m = (pos_sq / n_err.max(1) as f64).sqrt();
-    summary.internal_force_rms_n = (force_sq / n_err.max(1) as f64).sqrt();
-    if let Some(r) = recording.take() {
-        summary.record_left_out = r.record.finish()?.left_out;
-    }
-    let worst_p99 = summary.rtt.iter().map(|r| r.p99_us).fold(0.0, f64::max);
-    println!(
-        "coordinator: done, {} cycles ({} at the deadline), mode {}, {} holds, {} refused, {} dropped in / {} out, {} blacked out, round trip p99 {:.0} µs",
-        summary.cycles,
-        summary.deadline_steps,
-        summary.final_mode,
-        summary.holds,
-        summary.traffic.refused,
-        summary.traffic.dropped_in,
-        summary.traffic.dropped_out,
-        summary.traffic.blacked_out,
-        worst_p99
-    );
+    shell.run(args.duration.unwrap_or(scenario.duration))?;
+    let left_out = match shell.recording.take() {
+        Some(r) => r.record.finish()?.left_out,
+        None => 0,
+    };
+    let summary = shell.summary(left_out);
+    print_done(&summary);
     if let Some(p) = &args.summary {
         crate::write_json(p, &summary)?;
     }
+    drop(shell);
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(summary)
+}
+
+fn print_done(s: &CoordinatorSummary) {
+    let worst_p99 = s.rtt.iter().map(|r| r.p99_us).fold(0.0, f64::max);
+    let t = &s.traffic;
+    println!(
+        "coordinator: done, {} cycles ({} at the deadline), mode {}, {} holds, {} refused, {} dropped in / {} out, {} blacked out, round trip p99 {worst_p99:.0} µs",
+        s.cycles,
+        s.deadline_steps,
+        s.final_mode,
+        s.holds,
+        t.refused,
+        t.dropped_in,
+        t.dropped_out,
+        t.blacked_out,
+    );
 }

@@ -2,7 +2,7 @@
 //! implementation: the simulated arm served by `sim world` over Zenoh. A driver for a
 //! real robot implements [`Driver`] over the vendor's interface.
 
-use std::time::Duration;
+use std::sync::{Arc, Mutex};
 
 use coop_protocol::sim_io::{SimSensors, SimTorque};
 use coop_protocol::wire::{decode_any, encode};
@@ -20,39 +20,47 @@ pub struct ArmSample {
     pub wrench: [f64; 6],
 }
 
-/// The hardware interface of one arm.
+/// Called by a driver whenever a new sample is ready (from any thread).
+pub type Wake = Box<dyn Fn() + Send + Sync>;
+
+/// The hardware interface of one arm. The arm paces its agent: the agent takes each
+/// sample as soon as the driver says it is ready.
 pub trait Driver {
-    /// Waits for the arm's next sample (it paces the agent). `None` on timeout.
-    fn next_sample(&mut self, timeout: Duration) -> anyhow::Result<Option<ArmSample>>;
+    /// Starts the arm's samples; `wake` is called each time a new one is ready.
+    fn start(&mut self, wake: Wake) -> anyhow::Result<()>;
+    /// The newest sample not taken yet (older ones are dropped: only the newest
+    /// matters to a control loop).
+    fn take_sample(&mut self) -> Option<ArmSample>;
     /// Applies joint torques until the next call.
     fn apply(&mut self, tau: &[f64]) -> anyhow::Result<()>;
 }
 
-type Fifo = zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>;
-
 /// The simulated arm, served by `sim world` over Zenoh.
 pub struct SimDriver<'a> {
     arm: u16,
-    sensors: zenoh::pubsub::Subscriber<Fifo>,
+    session: &'a zenoh::Session,
+    sensor_key: String,
+    sensors: Option<zenoh::pubsub::Subscriber<()>>,
+    newest: Arc<Mutex<Option<ArmSample>>>,
     torque: zenoh::pubsub::Publisher<'a>,
     seq: u64,
     buf: Vec<u8>,
 }
 
 impl<'a> SimDriver<'a> {
-    /// Subscribes to arm `arm`'s sensors and declares its torque publisher.
+    /// Arm `arm`'s sensors on `sensor_key`, its torques on `torque_key`.
     pub fn new(
         session: &'a zenoh::Session,
         arm: u16,
-        sensor_key: &'a str,
+        sensor_key: &str,
         torque_key: &'a str,
     ) -> anyhow::Result<Self> {
         Ok(Self {
             arm,
-            sensors: session
-                .declare_subscriber(sensor_key)
-                .wait()
-                .map_err(|e| anyhow::anyhow!("subscribing to {sensor_key}: {e}"))?,
+            session,
+            sensor_key: sensor_key.into(),
+            sensors: None,
+            newest: Arc::new(Mutex::new(None)),
             torque: coop_link::control_publisher(session, torque_key)?,
             seq: 0,
             buf: Vec::new(),
@@ -61,24 +69,33 @@ impl<'a> SimDriver<'a> {
 }
 
 impl Driver for SimDriver<'_> {
-    fn next_sample(&mut self, timeout: Duration) -> anyhow::Result<Option<ArmSample>> {
-        let Some(mut sample) = self
-            .sensors
-            .recv_timeout(timeout)
-            .map_err(|e| anyhow::anyhow!("{e}"))?
-        else {
-            return Ok(None);
-        };
-        // Only the newest sample matters.
-        while let Ok(Some(newer)) = self.sensors.try_recv() {
-            sample = newer;
-        }
-        let s: SimSensors = decode_any(&sample.payload().to_bytes())?;
-        Ok(Some(ArmSample {
-            q: s.q,
-            qd: s.qd,
-            wrench: s.wrench,
-        }))
+    fn start(&mut self, wake: Wake) -> anyhow::Result<()> {
+        let newest = self.newest.clone();
+        let key = self.sensor_key.clone();
+        let sub = self
+            .session
+            .declare_subscriber(&key)
+            .callback(move |sample| {
+                // The world's own messages; one that does not decode is dropped here
+                // (the agent would refuse its wrench anyway).
+                if let Ok(s) = decode_any::<SimSensors>(&sample.payload().to_bytes()) {
+                    let s = ArmSample {
+                        q: s.q,
+                        qd: s.qd,
+                        wrench: s.wrench,
+                    };
+                    *newest.lock().unwrap_or_else(|p| p.into_inner()) = Some(s);
+                    wake();
+                }
+            })
+            .wait()
+            .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))?;
+        self.sensors = Some(sub);
+        Ok(())
+    }
+
+    fn take_sample(&mut self) -> Option<ArmSample> {
+        self.newest.lock().unwrap_or_else(|p| p.into_inner()).take()
     }
 
     fn apply(&mut self, tau: &[f64]) -> anyhow::Result<()> {

@@ -10,8 +10,9 @@
 //! - [`driver`]: the hardware interface of an arm, and the shipped simulated one.
 //! - [`latency`]: fixed-size latency histograms (percentiles without growth).
 //! - [`refusals`]: refused messages counted per reason, logged without flooding.
-//! - [`clock`], [`shutdown`], [`Delayed`]: the process's clock, its Ctrl-C/SIGTERM
-//!   flag, and incoming messages held back by injected delay.
+//! - [`record`]: the coordinator's record (its core's inputs and outputs, and its
+//!   set-up), shared with `sim run` and `sim launch`; `sim replay` reads it.
+//! - [`clock`], [`shutdown`]: the process's clock and its Ctrl-C/SIGTERM flag.
 //! - [`realtime`], [`child`]: SCHED_FIFO for control processes; children that die
 //!   with their launcher.
 
@@ -19,10 +20,8 @@ pub mod agent;
 pub mod coordinator;
 pub mod driver;
 pub mod latency;
+pub mod record;
 pub mod refusals;
-
-use std::collections::VecDeque;
-use std::time::Instant;
 
 /// The process's own monotonic clock.
 pub mod clock {
@@ -157,42 +156,4 @@ pub fn write_json<T: serde::Serialize>(path: &std::path::Path, value: &T) -> any
     use anyhow::Context;
     std::fs::write(path, serde_json::to_string_pretty(value)? + "\n")
         .with_context(|| format!("writing {}", path.display()))
-}
-
-/// Messages held back until a release time (injected delay and jitter).
-#[derive(Debug)]
-pub struct Delayed<T> {
-    queue: VecDeque<(Instant, T)>,
-}
-
-impl<T> Default for Delayed<T> {
-    fn default() -> Self {
-        Self {
-            queue: VecDeque::new(),
-        }
-    }
-}
-
-impl<T> Delayed<T> {
-    /// Holds `item` until `at`.
-    pub fn push(&mut self, at: Instant, item: T) {
-        let i = self
-            .queue
-            .iter()
-            .position(|(t, _)| *t > at)
-            .unwrap_or(self.queue.len());
-        self.queue.insert(i, (at, item));
-    }
-    /// The next item whose time has come.
-    pub fn pop_due(&mut self, now: Instant) -> Option<T> {
-        if self.queue.front().is_some_and(|(t, _)| *t <= now) {
-            self.queue.pop_front().map(|(_, x)| x)
-        } else {
-            None
-        }
-    }
-    /// When the next item is due.
-    pub fn next_due(&self) -> Option<Instant> {
-        self.queue.front().map(|(t, _)| *t)
-    }
 }

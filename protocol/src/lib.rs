@@ -7,6 +7,8 @@
 //! - [`MessageError`] and the `validate` methods: what a receiver checks before it
 //!   uses a message (version, sizes, finite numbers).
 //! - [`wire`]: the CBOR encoding and checked decoding.
+//! - [`counts`]: refusals counted per reason.
+//! - [`convert`]: poses, 6-vectors and row-major matrices ↔ nalgebra.
 //! - [`keys`]: the key expressions of a cell (one place defines them).
 //! - [`sim_io`]: the simulated hardware's sensor and torque messages.
 //!
@@ -15,6 +17,8 @@
 //! and the wire format. Frames and units: `docs/conventions.md`. Times are nanoseconds
 //! on the *sender's* clock; clocks of different hosts are never compared directly.
 
+pub mod convert;
+pub mod counts;
 pub mod keys;
 pub mod sim_io;
 pub mod wire;
@@ -135,7 +139,7 @@ pub struct CommandEcho {
 }
 
 /// Coordinator → agent: the task-space command for one arm.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ArmCommand {
     /// [`PROTOCOL_VERSION`].
     pub version: u16,
@@ -171,7 +175,7 @@ pub struct LinkStatus {
 /// Mode of the whole cell.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]
 #[serde(rename_all = "snake_case")]
-pub enum CellModeWire {
+pub enum CellMode {
     /// Waiting for every arm.
     #[default]
     Starting,
@@ -195,7 +199,7 @@ pub struct CoordinatorStatus {
     /// Task time (it stops during holds), s.
     pub task_time: f64,
     /// Cell mode.
-    pub mode: CellModeWire,
+    pub mode: CellMode,
     /// Holds entered so far.
     pub holds: u64,
     /// Per-arm link timing.
@@ -349,6 +353,46 @@ impl Pose {
 }
 
 impl ArmState {
+    /// Makes `self` a copy of `other`, reusing its vectors' storage (no allocation
+    /// when the sizes match: the derived `clone_from` would allocate anew).
+    pub fn assign(&mut self, other: &ArmState) {
+        // Destructured, so that a new field cannot be forgotten here.
+        let ArmState {
+            version,
+            arm,
+            seq,
+            sample_time_ns,
+            send_time_ns,
+            q,
+            qd,
+            pose,
+            twist,
+            jacobian,
+            lambda,
+            mu,
+            wrench,
+            mode,
+            health,
+            echo,
+        } = other;
+        self.version = *version;
+        self.arm = *arm;
+        self.seq = *seq;
+        self.sample_time_ns = *sample_time_ns;
+        self.send_time_ns = *send_time_ns;
+        self.q.clone_from(q);
+        self.qd.clone_from(qd);
+        self.pose = *pose;
+        self.twist = *twist;
+        self.jacobian.clone_from(jacobian);
+        self.lambda.clone_from(lambda);
+        self.mu = *mu;
+        self.wrench = *wrench;
+        self.mode = *mode;
+        self.health = *health;
+        self.echo = *echo;
+    }
+
     /// Checks version, sizes against `dof` and that every number is finite.
     pub fn validate(&self, dof: usize) -> Result<(), MessageError> {
         if self.version != PROTOCOL_VERSION {
@@ -376,6 +420,22 @@ impl ArmState {
 }
 
 impl ArmCommand {
+    /// A zero command for `arm` (`run`, every number 0): what a coordinator holds for
+    /// an arm before its first step.
+    pub fn zero(arm: u16) -> Self {
+        Self {
+            version: PROTOCOL_VERSION,
+            arm,
+            seq: 0,
+            state_seq: 0,
+            state_sample_time_ns: 0,
+            send_time_ns: 0,
+            deadline_ns: 0,
+            d: [0.0; 6],
+            mode: CommandMode::Run,
+        }
+    }
+
     /// Checks version and that `d` is finite.
     pub fn validate(&self) -> Result<(), MessageError> {
         if self.version != PROTOCOL_VERSION {
@@ -408,6 +468,21 @@ impl EmergencyStop {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+
+    #[test]
+    fn assign_copies_every_field() {
+        let mut other = state();
+        other.seq = 42;
+        other.q[3] = 0.5;
+        other.lambda[7] = 2.0;
+        other.wrench[1] = -3.0;
+        other.mode = AgentMode::Safe;
+        other.health.estopped = true;
+        other.echo.seq = 9;
+        let mut s = state();
+        s.assign(&other);
+        assert_eq!(s, other);
+    }
 
     pub(crate) fn state() -> ArmState {
         ArmState {

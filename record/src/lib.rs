@@ -44,17 +44,31 @@ impl<T: Serialize + Send> Json for T {
     }
 }
 
+enum Item {
+    Message(Entry),
+    Metadata(mcap::records::Metadata),
+}
+
 struct Entry {
     channel: u16,
-    t_ns: u64,
+    log_ns: u64,
+    publish_ns: u64,
+    sequence: u32,
     message: Box<dyn Json>,
 }
 
 impl Entry {
-    fn new<T: Serialize + Send + 'static>(channel: Channel, t_ns: u64, message: T) -> Self {
+    fn new<T: Serialize + Send + 'static>(
+        channel: Channel,
+        (log_ns, publish_ns): (u64, u64),
+        sequence: u32,
+        message: T,
+    ) -> Self {
         Self {
             channel: channel.0,
-            t_ns,
+            log_ns,
+            publish_ns,
+            sequence,
             message: Box::new(message),
         }
     }
@@ -85,6 +99,19 @@ impl RecordBuilder {
             schemas: BTreeMap::new(),
             path: path.to_path_buf(),
         })
+    }
+
+    /// Adds a metadata record named `name` (besides the `coop` one of `create`).
+    pub fn metadata(
+        &mut self,
+        name: &str,
+        metadata: BTreeMap<String, String>,
+    ) -> anyhow::Result<()> {
+        self.writer.write_metadata(&mcap::records::Metadata {
+            name: name.into(),
+            metadata,
+        })?;
+        Ok(())
     }
 
     /// Adds topic `topic` carrying messages of type `T`, whose JSON-Schema is stored once
@@ -121,6 +148,7 @@ impl RecordBuilder {
             sender: Some(sender),
             writer: Some(handle),
             left_out: 0,
+            sequences: Vec::new(),
         })
     }
 }
@@ -130,9 +158,8 @@ impl RecordBuilder {
 /// long before its end.
 pub const FLUSH_EVERY: std::time::Duration = std::time::Duration::from_millis(50);
 
-fn write_entries(mut writer: Writer, entries: Receiver<Entry>) -> anyhow::Result<RecordStats> {
+fn write_entries(mut writer: Writer, entries: Receiver<Item>) -> anyhow::Result<RecordStats> {
     use std::sync::mpsc::RecvTimeoutError;
-    let mut sequence = 0u32;
     let mut buf = Vec::with_capacity(4096);
     let mut stats = RecordStats::default();
     let mut flushed = std::time::Instant::now();
@@ -150,14 +177,20 @@ fn write_entries(mut writer: Writer, entries: Receiver<Entry>) -> anyhow::Result
             }
             Err(RecvTimeoutError::Disconnected) => break,
         };
-        sequence = sequence.wrapping_add(1);
+        let e = match e {
+            Item::Message(e) => e,
+            Item::Metadata(m) => {
+                writer.write_metadata(&m)?;
+                continue;
+            }
+        };
         buf.clear();
         e.message.write_json(&mut buf)?;
         let header = mcap::records::MessageHeader {
             channel_id: e.channel,
-            sequence,
-            log_time: e.t_ns,
-            publish_time: e.t_ns,
+            sequence: e.sequence,
+            log_time: e.log_ns,
+            publish_time: e.publish_ns,
         };
         writer.write_to_known_channel(&header, &buf)?;
         stats.messages += 1;
@@ -183,10 +216,17 @@ pub struct RecordStats {
 }
 
 /// A record being written.
+///
+/// Every message handed over gets its channel's next `sequence` number (MCAP's
+/// per-message field, counted per channel from 1), whether it is written or left out:
+/// a reader finds what [`Record::try_write`] left out as gaps in a channel's sequence. `log_time` and
+/// `publish_time` are both the time given, on the recording process's clock;
+/// [`Record::write_copy`] keeps another record's.
 pub struct Record {
-    sender: Option<SyncSender<Entry>>,
+    sender: Option<SyncSender<Item>>,
     writer: Option<std::thread::JoinHandle<anyhow::Result<RecordStats>>>,
     left_out: u64,
+    sequences: Vec<u32>,
 }
 
 impl Record {
@@ -198,10 +238,51 @@ impl Record {
         t_ns: u64,
         message: T,
     ) -> bool {
+        let sequence = self.next_sequence(channel);
+        let entry = Entry::new(channel, (t_ns, t_ns), sequence, message);
+        self.send(entry)
+    }
+
+    /// Writes a message copied from another record, keeping its `publish_time` and
+    /// `sequence` (times on the clock of the process that recorded it) and logging
+    /// it at `log_ns` (this record's clock). Waits like [`Record::write`].
+    pub fn write_copy<T: Serialize + Send + 'static>(
+        &mut self,
+        channel: Channel,
+        log_ns: u64,
+        original: (u64, u32),
+        message: T,
+    ) -> bool {
+        let (publish_ns, sequence) = original;
+        self.send(Entry::new(channel, (log_ns, publish_ns), sequence, message))
+    }
+
+    /// Adds a metadata record named `name` (e.g. one copied from another record).
+    pub fn write_metadata(&mut self, name: &str, metadata: BTreeMap<String, String>) -> bool {
+        self.send_item(Item::Metadata(mcap::records::Metadata {
+            name: name.into(),
+            metadata,
+        }))
+    }
+
+    fn next_sequence(&mut self, channel: Channel) -> u32 {
+        let i = channel.0 as usize;
+        if self.sequences.len() <= i {
+            self.sequences.resize(i + 1, 0);
+        }
+        self.sequences[i] = self.sequences[i].wrapping_add(1);
+        self.sequences[i]
+    }
+
+    fn send(&mut self, entry: Entry) -> bool {
+        self.send_item(Item::Message(entry))
+    }
+
+    fn send_item(&mut self, item: Item) -> bool {
         let Some(s) = &self.sender else {
             return false;
         };
-        if s.send(Entry::new(channel, t_ns, message)).is_err() {
+        if s.send(item).is_err() {
             self.sender = None;
             return false;
         }
@@ -216,10 +297,16 @@ impl Record {
         t_ns: u64,
         message: T,
     ) -> bool {
+        let sequence = self.next_sequence(channel);
         let Some(s) = &self.sender else {
             return false;
         };
-        match s.try_send(Entry::new(channel, t_ns, message)) {
+        match s.try_send(Item::Message(Entry::new(
+            channel,
+            (t_ns, t_ns),
+            sequence,
+            message,
+        ))) {
             Ok(()) => true,
             Err(TrySendError::Full(_)) => {
                 self.left_out += 1;
@@ -300,6 +387,18 @@ mod tests {
         assert_eq!(on_a, (0..100).map(|i| i as f64).collect::<Vec<_>>());
         let schema = messages[0].channel.schema.as_ref().unwrap();
         assert_eq!(schema.encoding, "jsonschema");
+        // One sequence per channel, in the order handed over.
+        let seq = |topic: &str| -> Vec<u32> {
+            messages
+                .iter()
+                .filter(|m| m.channel.topic == topic)
+                .map(|m| m.sequence)
+                .collect()
+        };
+        assert_eq!(seq("/a"), (1..=100).collect::<Vec<_>>());
+        assert_eq!(seq("/n"), (1..=100).collect::<Vec<_>>());
+        assert_eq!(seq("/a2"), vec![1]);
+        assert!(messages.iter().all(|m| m.publish_time == m.log_time));
         std::fs::remove_dir_all(&dir).ok();
     }
 

@@ -6,6 +6,7 @@
 //! name the file, the field and the reason.
 
 pub mod network;
+mod setup;
 
 use std::path::{Path, PathBuf};
 
@@ -20,6 +21,7 @@ use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3, Vector6};
 use serde::Deserialize;
 
 pub use network::{BurstToml, LinkToml, NetworkToml, OutageToml};
+pub use setup::SETUP_METADATA;
 
 /// A scenario that cannot be used: `file: field `x`: reason`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -299,6 +301,8 @@ pub struct Scenario {
     pub name: String,
     /// The file it came from.
     pub file: PathBuf,
+    /// The text it was parsed from (records keep it, so a run can be replayed).
+    pub source: String,
     /// Simulated duration, s.
     pub duration: f64,
     /// Seed of every random process.
@@ -582,6 +586,7 @@ impl Scenario {
         Ok(Self {
             name: f.name,
             file: path.to_path_buf(),
+            source: text.to_string(),
             duration: f.duration,
             seed: f.seed,
             settle_time: f.settle_time,
@@ -621,6 +626,7 @@ impl Scenario {
                 max_rate: a.max_torque_rate,
                 null_space_damping: a.null_space_damping,
             },
+            command_wait_ns: self.command_wait_ns(),
             hold_time_ns: (a.hold_time * 1e9) as u64,
             hold: HoldGains {
                 stiffness: a.hold_stiffness,
@@ -690,6 +696,12 @@ impl Scenario {
         let d = TimingConfig::default();
         let (up, _) = self.worst_delays_ns();
         TimingConfig {
+            period_ns: self.control_period_ns,
+            step_after_ns: self.control_period_ns * 3 / 2,
+            // A state a period old has a newer one missing: move it over its age. (At
+            // 1.5 periods, the step deadline, a missing arm's state is exactly that
+            // old when the network adds no delay, and went unextrapolated.)
+            extrapolate_after_ns: self.control_period_ns,
             predict: self.network.compensation,
             max_extrapolation_ns: d.max_extrapolation_ns.max(up + self.control_period_ns),
             // An arm is stale once its agent must have gone safe (its last command's

@@ -2,11 +2,11 @@
 //! and the coordinator (used by `sim run` in simulated time; the Zenoh processes have
 //! their own fault options). Everything defaults to an ideal network.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// Bursty loss (Gilbert–Elliott): a good and a bad state, each message moves between
 /// them with these probabilities and is lost with the state's loss probability.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct BurstToml {
     /// P(good → bad) per message.
@@ -18,7 +18,7 @@ pub struct BurstToml {
 }
 
 /// One direction of every agent's link.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct LinkToml {
     /// Fixed one-way delay, s.
@@ -28,6 +28,7 @@ pub struct LinkToml {
     /// Independent loss probability per message.
     pub loss: f64,
     /// Bursty loss on top.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub burst: Option<BurstToml>,
     /// Probability that a message is held back one extra control period (reordering).
     pub reorder: f64,
@@ -36,7 +37,7 @@ pub struct LinkToml {
 }
 
 /// A scheduled outage of one arm's link, both directions.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutageToml {
     /// Arm index.
@@ -48,7 +49,7 @@ pub struct OutageToml {
 }
 
 /// `[network]`.
-#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct NetworkToml {
     /// Agent → coordinator.

@@ -24,9 +24,11 @@ fn payload_sizes() -> (usize, usize) {
     let spec = &s.arms[0];
     let mut agent = AgentCore::new(spec.model.clone(), s.agent_config(0)).unwrap();
     let q = spec.q0.clone();
-    let state = agent.sample(0, &q, &vec![0.0; q.len()], &[0.0; 6]).unwrap();
+    agent
+        .handle_sample(0, &q, &vec![0.0; q.len()], &[0.0; 6])
+        .unwrap();
     let mut buf = Vec::new();
-    encode(state, &mut buf);
+    encode(agent.poll_state(0).unwrap(), &mut buf);
     let state_len = buf.len();
     encode(
         &ArmCommand {

@@ -4,51 +4,13 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use coop_link::BadOption;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::closed_loop::{ClosedLoop, Observer};
+use crate::closed_loop::{ClosedLoop, NoObserver};
 use crate::metrics::Metrics;
 use crate::record::McapRecorder;
 use crate::scenario::Scenario;
-
-struct Progress {
-    bar: Option<ProgressBar>,
-    every: u64,
-    n: u64,
-}
-
-impl Observer for Progress {
-    fn on_cycle(
-        &mut self,
-        _: u64,
-        _: &[coop_protocol::ArmState],
-        _: &[coop_protocol::ArmCommand],
-        _: &coordinator::CoordinatorCore,
-        _: &crate::world::World,
-    ) {
-        self.n += 1;
-        if let Some(b) = &self.bar {
-            if self.n % self.every == 0 {
-                b.set_position(self.n);
-            }
-        }
-    }
-}
-
-struct Both<'a>(&'a mut dyn Observer, &'a mut dyn Observer);
-impl Observer for Both<'_> {
-    fn on_cycle(
-        &mut self,
-        t: u64,
-        s: &[coop_protocol::ArmState],
-        c: &[coop_protocol::ArmCommand],
-        k: &coordinator::CoordinatorCore,
-        w: &crate::world::World,
-    ) {
-        self.0.on_cycle(t, s, c, k, w);
-        self.1.on_cycle(t, s, c, k, w);
-    }
-}
 
 /// `sim run SCENARIO [--out DIR]`.
 pub fn run_command(
@@ -61,19 +23,14 @@ pub fn run_command(
     let mut scenario = Scenario::load(path)?;
     network.apply(&mut scenario.network);
     scenario.network.check().map_err(|(field, reason)| {
-        anyhow::anyhow!(
-            "--{}: {reason}",
+        let option = format!(
+            "--{}",
             field.replace("network.up.", "").replace("network.", "")
-        )
+        );
+        BadOption::new(&option, "", reason)
     })?;
     if let Some(d) = duration {
-        if !(d.is_finite() && d > scenario.settle_time) {
-            anyhow::bail!(
-                "--duration {d}: must be a number above the settle time {} s",
-                scenario.settle_time
-            );
-        }
-        scenario.duration = d;
+        scenario.duration = checked_duration(d, &scenario)?;
     }
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
@@ -88,11 +45,6 @@ pub fn run_command(
         b.set_message(scenario.name.clone());
         b
     });
-    let mut progress = Progress {
-        bar,
-        every: 100,
-        n: 0,
-    };
     let mcap_path = out.join("run.mcap");
     let mut recorder = if record {
         Some(McapRecorder::create(&mcap_path, &scenario)?)
@@ -102,15 +54,18 @@ pub fn run_command(
     let started = std::time::Instant::now();
     let mut cl = ClosedLoop::new(&scenario)?;
     let result: anyhow::Result<()> = (|| {
-        for _ in 0..cycles {
+        for n in 0..cycles {
             match recorder.as_mut() {
-                Some(r) => cl.cycle(&mut Both(&mut progress, r))?,
-                None => cl.cycle(&mut progress)?,
+                Some(r) => cl.cycle(r)?,
+                None => cl.cycle(&mut NoObserver)?,
+            }
+            if let Some(b) = bar.as_ref().filter(|_| n % 100 == 0) {
+                b.set_position(n);
             }
         }
         Ok(())
     })();
-    if let Some(b) = &progress.bar {
+    if let Some(b) = &bar {
         b.finish_and_clear();
     }
     if let Some(r) = recorder.take() {
@@ -125,19 +80,20 @@ pub fn run_command(
     crate::report::write_png(&out.join("report.png"), &scenario, &cl.recorder.trace)
         .context("writing report.png")?;
     print_summary(&scenario, &metrics, &out, record);
-    if let Some(n) = &cl.net {
-        let (mut sent, mut lost, mut outage) = (0, 0, 0);
-        for c in n
-            .network
-            .up
-            .iter()
-            .map(|l| l.counts)
-            .chain(n.network.down.iter().map(|l| l.counts))
-        {
-            sent += c.sent;
-            lost += c.lost;
-            outage += c.outage;
-        }
+    let (mut sent, mut lost, mut outage) = (0, 0, 0);
+    let net = &cl.network;
+    for c in net
+        .up
+        .iter()
+        .map(|l| l.counts)
+        .chain(net.down.iter().map(|l| l.counts))
+    {
+        sent += c.sent;
+        lost += c.lost;
+        outage += c.outage;
+    }
+    if !scenario.network.is_ideal() {
+        let n = cl.counts();
         println!(
             "  network: {sent} messages, {lost} lost, {outage} in outages; {} late agent cycles, {} coordinator steps at the deadline, {} states and {} commands refused, {} holds",
             n.late_cycles,
@@ -148,6 +104,19 @@ pub fn run_command(
         );
     }
     Ok(())
+}
+
+/// `--duration`: a number of seconds past the scenario's settle time.
+pub fn checked_duration(d: f64, scenario: &Scenario) -> Result<f64, BadOption> {
+    if d.is_finite() && d > scenario.settle_time {
+        Ok(d)
+    } else {
+        let reason = format!(
+            "must be a number above the settle time {} s",
+            scenario.settle_time
+        );
+        Err(BadOption::new("--duration", d, reason))
+    }
 }
 
 pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool) {

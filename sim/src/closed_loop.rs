@@ -1,11 +1,19 @@
-//! The closed loop in simulated time with an ideal network: every control period the
-//! agents sample their arms and send states, the coordinator steps and sends
-//! commands, the agents apply torques, and the world integrates until the next
-//! period. Deterministic: one thread, seeded noise, integer nanosecond time.
+//! The closed loop in simulated time: the world, one agent core per arm and the
+//! coordinator core, joined by the simulated network (an ideal network is the case
+//! with no delay and no loss). Time advances to the earliest of: a message's arrival,
+//! a core's timeout, a physics step, a sample. Each core is driven exactly as its
+//! Zenoh shell drives it — `handle_*` at the instant of the input, then its polls
+//! drained — so the simulator runs the cores' own timing rules and nothing else.
+//! Deterministic: one thread, seeded noise, integer nanosecond time.
+//!
+//! Within one instant the order is: samples (at a period's start), states arriving
+//! at the coordinator, its timeout, commands arriving at the agents, their timeouts;
+//! then the physics step that starts at that instant. A torque thus acts from the
+//! first physics step after it arrives, as on hardware.
 
 use arm_agent::AgentCore;
 use coop_protocol::{ArmCommand, ArmState};
-use coordinator::CoordinatorCore;
+use coordinator::{CoordinatorCore, Event, StepError};
 
 use crate::metrics::{Metrics, Recorder};
 use crate::network::Network;
@@ -29,21 +37,11 @@ pub enum RunError {
         /// Why.
         reason: String,
     },
-    /// The coordinator refused a state or could not step.
+    /// The coordinator could not step (a singular arm, refused inputs).
     #[error("t = {t:.3} s: coordinator: {reason}")]
     Coordinator {
         /// Time, s.
         t: f64,
-        /// Why.
-        reason: String,
-    },
-    /// An agent refused a command.
-    #[error("t = {t:.3} s, arm {arm}: command refused: {reason}")]
-    Command {
-        /// Time, s.
-        t: f64,
-        /// Arm.
-        arm: usize,
         /// Why.
         reason: String,
     },
@@ -55,35 +53,39 @@ pub enum RunError {
     },
 }
 
-/// Something that watches every cycle (the MCAP writer, progress display).
+/// Something that watches the loop (the MCAP writer, progress display). Every
+/// method has a default that does nothing.
 pub trait Observer {
-    /// Called after the commands of the cycle at `t_ns` were applied, before the world
-    /// steps.
-    fn on_cycle(
-        &mut self,
-        t_ns: u64,
-        states: &[ArmState],
-        commands: &[ArmCommand],
-        coordinator: &CoordinatorCore,
-        world: &World,
-    );
+    /// A state reached the coordinator at `t_ns` and was offered to it (refused ones
+    /// too: what the coordinator was given, as a record must hold it).
+    fn on_state(&mut self, _t_ns: u64, _state: &ArmState) {}
+    /// The coordinator's timeout was handled at `t_ns`.
+    fn on_timeout(&mut self, _t_ns: u64) {}
+    /// The coordinator sent `command` at `t_ns`.
+    fn on_command(&mut self, _t_ns: u64, _command: &ArmCommand) {}
+    /// The coordinator stepped at `t_ns`; called once every event of that instant has
+    /// been handled (the agents' torques set), before the physics step.
+    fn on_step(&mut self, _t_ns: u64, _coordinator: &CoordinatorCore, _world: &World) {}
 }
 
 /// An observer that does nothing.
 pub struct NoObserver;
-impl Observer for NoObserver {
-    fn on_cycle(
-        &mut self,
-        _: u64,
-        _: &[ArmState],
-        _: &[ArmCommand],
-        _: &CoordinatorCore,
-        _: &World,
-    ) {
-    }
+impl Observer for NoObserver {}
+
+/// What the loop's cores counted, summed over the arms.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LoopCounts {
+    /// States the coordinator refused (duplicates, out of order).
+    pub states_refused: u64,
+    /// Commands the agents refused (duplicates, out of order, expired).
+    pub commands_refused: u64,
+    /// Agent cycles whose command did not arrive within the command wait.
+    pub late_cycles: u64,
+    /// Coordinator steps taken at the deadline without every arm's fresh state.
+    pub deadline_steps: u64,
 }
 
-/// The cores and the world of one run.
+/// The cores, the world and the network of one run.
 pub struct ClosedLoop {
     /// The world.
     pub world: World,
@@ -95,65 +97,21 @@ pub struct ClosedLoop {
     pub coordinator: CoordinatorCore,
     /// Metrics and trace.
     pub recorder: Recorder,
-    /// The simulated network, when the scenario has one (else the ideal loop).
-    pub net: Option<NetLoop>,
-    states: Vec<ArmState>,
+    /// Links, clocks, outages (ideal: every message arrives when sent).
+    pub network: Network<ArmState, ArmCommand>,
     period_ns: u64,
+    step_ns: u64,
     substeps: u64,
     t_ns: u64,
-}
-
-/// The networked loop's state: the network and what each side knows.
-#[derive(Debug, Clone)]
-pub struct NetLoop {
-    /// Links, clocks, outages.
-    pub network: Network<ArmState, ArmCommand>,
-    fresh: Vec<bool>,
-    answered: Vec<bool>,
-    applied: Vec<bool>,
-    last_step_ns: Option<u64>,
-    command_wait_ns: u64,
-    step_ns: u64,
+    /// The coordinator stepped at this instant: observe once it is settled.
+    stepped_at: Option<u64>,
+    failure: Option<RunError>,
     inbox_states: Vec<ArmState>,
     inbox_commands: Vec<ArmCommand>,
-    /// States the coordinator refused (duplicates, out of order).
-    pub states_refused: u64,
-    /// Commands the agents refused (duplicates, out of order, expired).
-    pub commands_refused: u64,
-    /// Agent periods whose command did not arrive within the command wait.
-    pub late_cycles: u64,
-    /// Coordinator steps taken at the deadline without every arm's fresh state.
-    pub deadline_steps: u64,
-}
-
-impl NetLoop {
-    /// The network of `scenario` for `k` arms, nothing sent yet.
-    fn new(scenario: &Scenario, k: usize) -> Self {
-        NetLoop {
-            network: Network::new(
-                &scenario.network,
-                k,
-                scenario.control_period_ns,
-                scenario.seed,
-            ),
-            fresh: vec![false; k],
-            answered: vec![false; k],
-            applied: vec![false; k],
-            last_step_ns: None,
-            command_wait_ns: scenario.command_wait_ns(),
-            step_ns: scenario.physics_step_ns,
-            inbox_states: Vec::new(),
-            inbox_commands: Vec::new(),
-            states_refused: 0,
-            commands_refused: 0,
-            late_cycles: 0,
-            deadline_steps: 0,
-        }
-    }
 }
 
 impl ClosedLoop {
-    /// Builds the world and the cores of `scenario`.
+    /// Builds the world, the cores and the network of `scenario`.
     pub fn new(scenario: &Scenario) -> Result<Self, RunError> {
         let world = World::new(scenario);
         let sensors = Sensors::new(
@@ -174,32 +132,33 @@ impl ClosedLoop {
             scenario.internal.clone(),
         )
         .map_err(|e| RunError::Setup(e.to_string()))?;
-        let states = agents.iter().map(|a| a.state().clone()).collect();
         let k = agents.len();
-        let net = (!scenario.network.is_ideal()).then(|| NetLoop::new(scenario, k));
         Ok(Self {
-            net,
+            network: Network::new(
+                &scenario.network,
+                k,
+                scenario.control_period_ns,
+                scenario.seed,
+            ),
             world,
             sensors,
             agents,
             coordinator,
             recorder: Recorder::new(scenario.settle_time),
-            states,
             period_ns: scenario.control_period_ns,
+            step_ns: scenario.physics_step_ns,
             substeps: scenario.control_period_ns / scenario.physics_step_ns,
             t_ns: 0,
+            stepped_at: None,
+            failure: None,
+            inbox_states: Vec::new(),
+            inbox_commands: Vec::new(),
         })
     }
 
     /// Simulated time, ns.
     pub fn time_ns(&self) -> u64 {
         self.t_ns
-    }
-
-    /// The same run through the networked loop even if the network is ideal (which
-    /// must then give the ideal loop's numbers exactly).
-    pub fn force_network(&mut self, scenario: &Scenario) {
-        self.net = Some(NetLoop::new(scenario, self.agents.len()));
     }
 
     /// The run's metrics so far, with `wall_time_s` as its wall-clock time.
@@ -212,176 +171,161 @@ impl ClosedLoop {
         m
     }
 
-    /// One control period.
-    pub fn cycle(&mut self, observer: &mut dyn Observer) -> Result<(), RunError> {
-        if self.net.is_some() {
-            return self.cycle_networked(observer);
+    /// What the cores counted so far.
+    pub fn counts(&self) -> LoopCounts {
+        let c = self.coordinator.stats();
+        LoopCounts {
+            states_refused: c.states_refused.total(),
+            commands_refused: self
+                .agents
+                .iter()
+                .map(|a| a.stats().commands_refused.total())
+                .sum(),
+            late_cycles: self.agents.iter().map(|a| a.stats().late_cycles).sum(),
+            deadline_steps: c.deadline_steps,
         }
-        let t_ns = self.t_ns;
-        let t = t_ns as f64 * 1e-9;
-        self.world.refresh();
-        for (i, agent) in self.agents.iter_mut().enumerate() {
-            let r = self.sensors.read(i, &self.world);
-            let state =
-                agent
-                    .sample(t_ns, &r.q, &r.qd, &r.wrench)
-                    .map_err(|e| RunError::Sample {
-                        t,
-                        arm: i,
-                        reason: e.to_string(),
-                    })?;
-            self.coordinator
-                .handle_state(t_ns, state)
-                .map_err(|e| RunError::Coordinator {
-                    t,
-                    reason: e.to_string(),
-                })?;
-            self.states[i].clone_from(state);
-        }
-        let commands = self
-            .coordinator
-            .step(t_ns)
-            .map_err(|e| RunError::Coordinator {
-                t,
-                reason: e.to_string(),
-            })?;
-        for (i, agent) in self.agents.iter_mut().enumerate() {
-            agent
-                .handle_command(t_ns, &commands[i])
-                .map_err(|e| RunError::Command {
-                    t,
-                    arm: i,
-                    reason: e.to_string(),
-                })?;
-            let tau = agent.torques(t_ns);
-            self.world.set_torque(i, tau);
-        }
-        self.recorder.observe(t, &self.coordinator, &self.world);
-        observer.on_cycle(
-            t_ns,
-            &self.states,
-            self.coordinator.commands(),
-            &self.coordinator,
-            &self.world,
-        );
-        for _ in 0..self.substeps {
-            self.world.step();
-            self.sensors.track(&self.world);
-        }
-        self.check_finite(t_ns)?;
-        self.t_ns += self.period_ns;
-        Ok(())
     }
-}
 
-impl ClosedLoop {
-    /// One control period through the simulated network, at physics-step resolution:
-    /// the agents sample at the period's start and send; states, commands and their
-    /// effects happen at the physics step at which they arrive. The coordinator steps
-    /// as soon as every arm's state is in (or 1.5 periods after its last step), and an
-    /// agent applies τ when the command for its state arrives (or its command wait
-    /// ends) — the rules of the Zenoh processes. With an ideal network every arrival
-    /// is immediate and this is the ideal loop, operation for operation.
-    fn cycle_networked(&mut self, observer: &mut dyn Observer) -> Result<(), RunError> {
+    /// One control period: every agent samples its arm at the period's start, then
+    /// the events of the period run at their instants between the physics steps.
+    pub fn cycle(&mut self, observer: &mut dyn Observer) -> Result<(), RunError> {
         let t0 = self.t_ns;
-        let k = self.agents.len();
-        let net = self.net.as_mut().expect("networked loop");
         self.world.refresh();
-        for (i, agent) in self.agents.iter_mut().enumerate() {
-            let r = self.sensors.read(i, &self.world);
-            let now_i = net.network.clocks[i].at(t0);
-            let state =
-                agent
-                    .sample(now_i, &r.q, &r.qd, &r.wrench)
-                    .map_err(|e| RunError::Sample {
-                        t: t0 as f64 * 1e-9,
-                        arm: i,
-                        reason: e.to_string(),
-                    })?;
-            self.states[i].clone_from(state);
-            let cut = net.network.out(i, t0);
-            net.network.up[i].send(t0, state.clone(), cut);
-            net.answered[i] = false;
-            net.applied[i] = false;
+        for i in 0..self.agents.len() {
+            self.sample(i, t0)?;
         }
         for n in 0..self.substeps {
-            let tk = t0 + n * net.step_ns;
-            for i in 0..k {
-                net.inbox_states.clear();
-                net.network.up[i].deliver(tk, &mut net.inbox_states);
-                for s in &net.inbox_states {
-                    match self.coordinator.handle_state(tk, s) {
-                        Ok(()) => net.fresh[i] = true,
-                        Err(_) => net.states_refused += 1,
-                    }
-                }
-            }
-            let all_fresh = net.fresh.iter().all(|f| *f);
-            let due = net
-                .last_step_ns
-                .is_none_or(|l| tk >= l + self.period_ns * 3 / 2);
-            let mut stepped = false;
-            if all_fresh || due {
-                match self.coordinator.step(tk).map(|_| ()) {
-                    Ok(()) => {
-                        net.deadline_steps += (!all_fresh) as u64;
-                        let c = &self.coordinator;
-                        for (i, c) in c.commands().iter().zip(c.latest_states()).enumerate() {
-                            let (c, latest) = c;
-                            if latest.is_some() {
-                                let cut = net.network.out(i, tk);
-                                net.network.down[i].send(tk, c.clone(), cut);
-                            }
-                        }
-                        stepped = true;
-                    }
-                    Err(coordinator::StepError::Waiting(_)) => {}
-                    Err(e) => {
-                        return Err(RunError::Coordinator {
-                            t: tk as f64 * 1e-9,
-                            reason: e.to_string(),
-                        });
-                    }
-                }
-                net.last_step_ns = Some(tk);
-                net.fresh.iter_mut().for_each(|f| *f = false);
-            }
-            for (i, agent) in self.agents.iter_mut().enumerate() {
-                let now_i = net.network.clocks[i].at(tk);
-                net.inbox_commands.clear();
-                net.network.down[i].deliver(tk, &mut net.inbox_commands);
-                for c in &net.inbox_commands {
-                    match agent.handle_command(now_i, c) {
-                        Ok(()) => net.answered[i] |= c.state_seq == agent.state().seq,
-                        Err(_) => net.commands_refused += 1,
-                    }
-                }
-                if !net.applied[i] && (net.answered[i] || tk >= t0 + net.command_wait_ns) {
-                    net.late_cycles += (!net.answered[i]
-                        && agent.mode() == coop_protocol::AgentMode::Following)
-                        as u64;
-                    let tau = agent.torques(now_i);
-                    self.world.set_torque(i, tau);
-                    net.applied[i] = true;
-                }
-            }
-            if stepped {
-                self.recorder
-                    .observe(tk as f64 * 1e-9, &self.coordinator, &self.world);
-                observer.on_cycle(
-                    tk,
-                    &self.states,
-                    self.coordinator.commands(),
-                    &self.coordinator,
-                    &self.world,
-                );
-            }
+            let tk = t0 + n * self.step_ns;
+            self.run_events(tk, observer)?;
             self.world.step();
             self.sensors.track(&self.world);
         }
+        // What arrives after the last physics step and before the next sample.
+        self.run_events(t0 + self.period_ns - 1, observer)?;
         self.check_finite(t0)?;
         self.t_ns += self.period_ns;
         Ok(())
+    }
+
+    /// Agent `i` samples its arm at true time `t` and sends its state.
+    fn sample(&mut self, i: usize, t: u64) -> Result<(), RunError> {
+        let r = self.sensors.read(i, &self.world);
+        let now = self.network.clocks[i].at(t);
+        let agent = &mut self.agents[i];
+        agent
+            .handle_sample(now, &r.q, &r.qd, &r.wrench)
+            .map_err(|e| RunError::Sample {
+                t: t as f64 * 1e-9,
+                arm: i,
+                reason: e.to_string(),
+            })?;
+        if let Some(state) = agent.poll_state(now) {
+            let cut = self.network.out(i, t);
+            self.network.up[i].send(t, state.clone(), cut);
+        }
+        if let Some(tau) = agent.poll_torques() {
+            self.world.set_torque(i, tau);
+        }
+        while agent.poll_event().is_some() {}
+        Ok(())
+    }
+
+    /// Runs every event due at or before `until`, each at its own instant, in time
+    /// order; then tells the observer about a step at the last instant.
+    fn run_events(&mut self, until: u64, observer: &mut dyn Observer) -> Result<(), RunError> {
+        while let Some(t) = self.next_event().filter(|&t| t <= until) {
+            if self.stepped_at.is_some_and(|s| s < t) {
+                self.observe_step(observer);
+            }
+            self.run_instant(t, observer);
+            if let Some(e) = self.failure.take() {
+                return Err(e);
+            }
+        }
+        if self.stepped_at.is_some() {
+            self.observe_step(observer);
+        }
+        Ok(())
+    }
+
+    fn observe_step(&mut self, observer: &mut dyn Observer) {
+        if let Some(t) = self.stepped_at.take() {
+            self.recorder
+                .observe(t as f64 * 1e-9, &self.coordinator, &self.world);
+            observer.on_step(t, &self.coordinator, &self.world);
+        }
+    }
+
+    /// The earliest pending event: an arrival, or a core's timeout (true time).
+    fn next_event(&self) -> Option<u64> {
+        let net = &self.network;
+        let arrivals = net.up.iter().filter_map(|l| l.next_due());
+        let arrivals = arrivals.chain(net.down.iter().filter_map(|l| l.next_due()));
+        let agents = self
+            .agents
+            .iter()
+            .zip(&net.clocks)
+            .filter_map(|(a, c)| a.poll_timeout().map(|t| c.first_at_or_after(t)));
+        arrivals
+            .chain(agents)
+            .chain(self.coordinator.poll_timeout())
+            .min()
+    }
+
+    /// Everything that happens at instant `t`.
+    fn run_instant(&mut self, t: u64, observer: &mut dyn Observer) {
+        for i in 0..self.agents.len() {
+            self.inbox_states.clear();
+            self.network.up[i].deliver(t, &mut self.inbox_states);
+            for s in &self.inbox_states {
+                observer.on_state(t, s);
+                let _ = self.coordinator.handle_state(t, s);
+            }
+            self.drain_coordinator(t, observer);
+        }
+        if self.coordinator.poll_timeout().is_some_and(|d| d <= t) {
+            observer.on_timeout(t);
+            self.coordinator.handle_timeout(t);
+            self.drain_coordinator(t, observer);
+        }
+        for i in 0..self.agents.len() {
+            let now = self.network.clocks[i].at(t);
+            let agent = &mut self.agents[i];
+            self.inbox_commands.clear();
+            self.network.down[i].deliver(t, &mut self.inbox_commands);
+            for c in &self.inbox_commands {
+                let _ = agent.handle_command(now, c);
+            }
+            if agent.poll_timeout().is_some_and(|d| d <= now) {
+                agent.handle_timeout(now);
+            }
+            if let Some(tau) = agent.poll_torques() {
+                self.world.set_torque(i, tau);
+            }
+            while agent.poll_event().is_some() {}
+        }
+    }
+
+    /// Sends the coordinator's commands and takes in its events.
+    fn drain_coordinator(&mut self, t: u64, observer: &mut dyn Observer) {
+        while let Some(c) = self.coordinator.poll_command() {
+            observer.on_command(t, &c);
+            let i = c.arm as usize;
+            let cut = self.network.out(i, t);
+            self.network.down[i].send(t, c, cut);
+        }
+        while let Some(e) = self.coordinator.poll_event() {
+            match e {
+                Event::Stepped { at_ns, .. } => self.stepped_at = Some(at_ns),
+                Event::StepFailed { error, .. } if !matches!(error, StepError::Waiting(_)) => {
+                    self.failure = Some(RunError::Coordinator {
+                        t: t as f64 * 1e-9,
+                        reason: error.to_string(),
+                    });
+                }
+                _ => {}
+            }
+        }
     }
 
     fn check_finite(&self, t_ns: u64) -> Result<(), RunError> {

@@ -8,8 +8,12 @@
 //! - [`closed_loop`]: agents, coordinator and world in one deterministic loop.
 //! - [`metrics`]: `metrics.json` and the per-cycle trace.
 //! - [`record`]: the MCAP record of a run (JSON-schema'd JSON channels).
+//! - [`replay`]: `sim replay` — a record's inputs fed to a coordinator core again,
+//!   its commands compared with the recorded ones.
 //! - [`report`]: draws `report.png`.
-//! - [`world_node`]: the world as a Zenoh process (`sim world`).
+//! - [`world_core`]: the world on a real-time schedule, sans-IO (periods, steps,
+//!   brakes, what it measures).
+//! - [`world_node`]: its Zenoh shell (`sim world`).
 //!
 //! The binary `sim` (`src/main.rs`) is the command-line shell: `sim run FILE`.
 
@@ -20,10 +24,12 @@ pub mod metrics;
 pub mod network;
 pub mod network_args;
 pub mod record;
+pub mod replay;
 pub mod report;
 pub mod sensors;
 pub mod sweep;
 pub mod world;
+pub mod world_core;
 pub mod world_node;
 
 pub use closed_loop::{ClosedLoop, NoObserver, Observer, RunError, run};

@@ -3,6 +3,7 @@
 //! ```text
 //! sim run    config/scenarios/two-arm-carry.toml [--out DIR] [--no-record]
 //! sim launch config/scenarios/two-arm-carry.toml [--out DIR] [fault options]
+//! sim replay runs/two-arm-carry/run.mcap
 //! sim world | agent | coordinator …   (the processes `sim launch` starts)
 //! ```
 
@@ -10,6 +11,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use coop_link::BadOption;
 
 #[derive(Parser)]
 #[command(
@@ -102,6 +104,13 @@ enum Command {
         #[command(flatten)]
         faults: coop_link::FaultArgs,
     },
+    /// Feed a coordinator core the inputs of a record (`run.mcap` of `sim run` or `sim
+    /// launch`, or `coordinator --record`) exactly as they were handled, and compare
+    /// its commands with the recorded ones: exit 0 only when every one is equal.
+    Replay {
+        /// The record.
+        record: PathBuf,
+    },
     /// Run the simulated world as a process, serving the arms over Zenoh in real time.
     World {
         #[command(flatten)]
@@ -189,13 +198,13 @@ fn sweep(
         .iter()
         .find(|v| !(v.is_finite() && (0.0..10_000.0).contains(*v)))
     {
-        anyhow::bail!("--delay {v}: must be milliseconds in [0, 10000)");
+        return Err(BadOption::new("--delay", v, "must be milliseconds in [0, 10000)").into());
     }
     if let Some(v) = losses_pct.iter().find(|v| !(0.0..=100.0).contains(*v)) {
-        anyhow::bail!("--loss {v}: must be a percentage in [0, 100]");
+        return Err(BadOption::new("--loss", v, "must be a percentage in [0, 100]").into());
     }
     if !(jitter_ms.is_finite() && jitter_ms >= 0.0) {
-        anyhow::bail!("--jitter {jitter_ms}: must be milliseconds ≥ 0");
+        return Err(BadOption::new("--jitter", jitter_ms, "must be milliseconds ≥ 0").into());
     }
     let o = sim::sweep::SweepOptions {
         delays_ms,
@@ -218,6 +227,32 @@ fn sweep(
     Ok(())
 }
 
+/// Bad input (a scenario file, an option, a record that cannot be replayed) is exit
+/// code 2; a failed run (or a replay that differs) 1.
+fn exit_code(e: &anyhow::Error) -> i32 {
+    let bad_input = e.downcast_ref::<sim::ScenarioError>().is_some()
+        || e.downcast_ref::<coop_link::BadOption>().is_some()
+        || e.downcast_ref::<sim::replay::ReplayError>().is_some();
+    if bad_input { 2 } else { 1 }
+}
+
+fn replay(path: &std::path::Path) -> anyhow::Result<()> {
+    let r = sim::replay::replay(path)?;
+    let tail = if r.after_end > 0 {
+        format!(" ({} more after the record's end)", r.after_end)
+    } else {
+        String::new()
+    };
+    println!(
+        "replayed {} commands, {} differ{tail} ({} inputs)",
+        r.commands, r.differing, r.inputs
+    );
+    match r.first_difference {
+        Some(d) => anyhow::bail!("first difference: {d}"),
+        None => Ok(()),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -238,6 +273,7 @@ fn main() -> ExitCode {
             zenoh,
             faults,
         ),
+        Command::Replay { record } => replay(&record),
         Command::Agent { args } => coop_nodes::agent::run(args).map(|_| ()),
         Command::Coordinator { args } => coop_nodes::coordinator::run(args).map(|_| ()),
         Command::Launch {
@@ -289,10 +325,7 @@ fn main() -> ExitCode {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("sim: {e:#}");
-            // Bad input (a scenario or an option) is exit code 2, a failed run 1.
-            let bad_input =
-                e.downcast_ref::<sim::ScenarioError>().is_some() || e.to_string().starts_with("--");
-            if bad_input { 2 } else { 1 }
+            exit_code(&e)
         }
     };
     // Every file of the run is written: leave without Zenoh's runtime teardown.

@@ -92,6 +92,11 @@ impl<T: Clone> Link<T> {
         }
     }
 
+    /// When the next message arrives (None: nothing in flight).
+    pub fn next_due(&self) -> Option<u64> {
+        self.queue.iter().map(|(t, _, _)| *t).min()
+    }
+
     /// Every message due by `now_ns`, in order of arrival.
     pub fn deliver(&mut self, now_ns: u64, out: &mut Vec<T>) {
         if self.queue.iter().all(|(t, _, _)| *t > now_ns) {
@@ -121,6 +126,21 @@ impl HostClock {
     pub fn at(&self, t_ns: u64) -> u64 {
         let drift = (t_ns as f64 * self.drift).round() as i128;
         (self.offset_ns as i128 + t_ns as i128 + drift).max(0) as u64
+    }
+
+    /// The first true time at which the host's clock reads `reading` or later (when
+    /// a core on that host asked to be woken).
+    pub fn first_at_or_after(&self, reading: u64) -> u64 {
+        let guess = (reading as f64 - self.offset_ns as f64) / (1.0 + self.drift);
+        let mut t = guess.max(0.0) as u64;
+        // The guess is within a few ns; walk to the exact first instant.
+        while t > 0 && self.at(t - 1) >= reading {
+            t -= 1;
+        }
+        while self.at(t) < reading {
+            t += 1;
+        }
+        t
     }
 }
 
@@ -249,5 +269,9 @@ mod tests {
         };
         assert_eq!(c.at(0), 3_000_000_000);
         assert_eq!(c.at(1_000_000_000), 4_000_100_000);
+        for reading in [3_000_000_000, 3_123_456_789, 4_000_100_000, 9_999_999_999] {
+            let t = c.first_at_or_after(reading);
+            assert!(c.at(t) >= reading && (t == 0 || c.at(t - 1) < reading));
+        }
     }
 }

@@ -1,13 +1,12 @@
-//! The MCAP record of a run: every state and command message, the coordinator's
-//! status and the world's ground truth, as JSON with JSON-Schema on documented
+//! The MCAP record of a run: the coordinator's inputs (states as received, timeouts),
+//! its commands and status, and the world's ground truth, as JSON with JSON-Schema on documented
 //! topics (`docs/recording.md`), zstd-compressed. Foxglove opens and plots it.
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
-use coop_protocol::{ArmCommand, ArmState, CoordinatorStatus, Pose};
-use coordinator::CoordinatorCore;
-use nalgebra::Isometry3;
+use coop_nodes::record::{CoordinatorChannels, CoordinatorRecorder};
+use coop_protocol::{ArmCommand, ArmState, Pose};
+use coordinator::{CoordinatorCore, CoordinatorInput};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -45,63 +44,35 @@ pub struct WorldTruth {
     pub arms: Vec<ArmTruth>,
 }
 
-/// Converts an isometry into a message pose.
-pub fn pose(p: &Isometry3<f64>) -> Pose {
-    let q = p.rotation.coords;
-    Pose {
-        position: p.translation.vector.into(),
-        orientation: [q[3], q[0], q[1], q[2]],
-    }
-}
-
 /// Writes the record while the loop runs (on `coop-record`'s writer thread, the
-/// machine's second core, so recording costs the loop little).
+/// machine's second core, so recording costs the loop little): the coordinator's
+/// inputs and outputs as its own record holds them (`coop_nodes::record`), and the
+/// world's ground truth.
 pub struct McapRecorder {
-    record: coop_record::Record,
-    channels: Channels,
+    coordinator: CoordinatorRecorder,
+    truth: coop_record::Channel,
 }
 
 /// The channels of a cell's record (`docs/recording.md`).
 #[derive(Debug, Clone)]
 pub struct Channels {
-    /// `/arm/i/state`.
-    pub states: Vec<coop_record::Channel>,
-    /// `/arm/i/command`.
-    pub commands: Vec<coop_record::Channel>,
-    /// `/coordinator/status`.
-    pub status: coop_record::Channel,
+    /// The coordinator's: states, commands, status, other inputs.
+    pub coordinator: CoordinatorChannels,
     /// `/world/truth`.
     pub truth: coop_record::Channel,
 }
 
-/// Creates `path` with the channels of a `k`-arm cell and the scenario's metadata.
+/// Creates `path` with the channels of the scenario's cell, its metadata and (with
+/// `setup`) the coordinator's set-up.
 pub fn create_record(
     path: &Path,
     scenario: &Scenario,
+    recorded_by: &str,
+    setup: bool,
 ) -> anyhow::Result<(coop_record::RecordBuilder, Channels)> {
-    let mut info = BTreeMap::new();
-    info.insert("scenario".to_string(), scenario.name.clone());
-    info.insert("file".to_string(), scenario.file.display().to_string());
-    info.insert("seed".to_string(), scenario.seed.to_string());
-    let mut b = coop_record::RecordBuilder::create(path, info)?;
-    let k = scenario.arms.len();
-    let states = (0..k)
-        .map(|i| b.channel::<ArmState>("coop.ArmState", &format!("/arm/{i}/state")))
-        .collect::<anyhow::Result<_>>()?;
-    let commands = (0..k)
-        .map(|i| b.channel::<ArmCommand>("coop.ArmCommand", &format!("/arm/{i}/command")))
-        .collect::<anyhow::Result<_>>()?;
-    let status = b.channel::<CoordinatorStatus>("coop.CoordinatorStatus", "/coordinator/status")?;
+    let (mut b, coordinator) = coop_nodes::record::create(path, scenario, recorded_by, setup)?;
     let truth = b.channel::<WorldTruth>("coop.WorldTruth", "/world/truth")?;
-    Ok((
-        b,
-        Channels {
-            states,
-            commands,
-            status,
-            truth,
-        },
-    ))
+    Ok((b, Channels { coordinator, truth }))
 }
 
 /// The world's ground truth now.
@@ -109,7 +80,7 @@ pub fn world_truth(time_ns: u64, w: &World) -> WorldTruth {
     let o = &w.object;
     WorldTruth {
         time_ns,
-        object_pose: pose(&o.pose),
+        object_pose: Pose::from_isometry(&o.pose),
         object_twist: [
             o.velocity.x,
             o.velocity.y,
@@ -136,38 +107,35 @@ pub fn world_truth(time_ns: u64, w: &World) -> WorldTruth {
 impl McapRecorder {
     /// Creates `path` with one channel per topic and starts the writer thread.
     pub fn create(path: &Path, scenario: &Scenario) -> anyhow::Result<Self> {
-        let (b, channels) = create_record(path, scenario)?;
+        let (b, channels) = create_record(path, scenario, "sim run", true)?;
         Ok(Self {
-            record: b.start()?,
-            channels,
+            coordinator: CoordinatorRecorder::new(b.start()?, channels.coordinator, true),
+            truth: channels.truth,
         })
     }
 
     /// Waits for the writer, writes the summary and closes the file.
     pub fn finish(self) -> anyhow::Result<()> {
-        self.record.finish().map(|_| ())
+        self.coordinator.record.finish().map(|_| ())
     }
 }
 
+// A stopped writer (disk full, I/O error) makes these no-ops; the loop keeps running
+// and `finish` reports the writer's error.
 impl Observer for McapRecorder {
-    fn on_cycle(
-        &mut self,
-        t_ns: u64,
-        states: &[ArmState],
-        commands: &[ArmCommand],
-        c: &CoordinatorCore,
-        w: &World,
-    ) {
-        // A stopped writer (disk full, I/O error) makes these no-ops; the loop keeps
-        // running and `finish` reports the writer's error.
-        let ch = &self.channels;
-        for (s, &channel) in states.iter().zip(&ch.states) {
-            self.record.write(channel, t_ns, s.clone());
-        }
-        for (m, &channel) in commands.iter().zip(&ch.commands) {
-            self.record.write(channel, t_ns, m.clone());
-        }
-        self.record.write(ch.status, t_ns, c.status(t_ns));
-        self.record.write(ch.truth, t_ns, world_truth(t_ns, w));
+    fn on_state(&mut self, t_ns: u64, state: &ArmState) {
+        self.coordinator.state(t_ns, state);
+    }
+    fn on_timeout(&mut self, t_ns: u64) {
+        self.coordinator.input(t_ns, CoordinatorInput::Timeout);
+    }
+    fn on_command(&mut self, t_ns: u64, command: &ArmCommand) {
+        self.coordinator.command(t_ns, command);
+    }
+    fn on_step(&mut self, t_ns: u64, c: &CoordinatorCore, w: &World) {
+        self.coordinator.status(t_ns, c.status(t_ns));
+        self.coordinator
+            .record
+            .write(self.truth, t_ns, world_truth(t_ns, w));
     }
 }

@@ -1,24 +1,21 @@
-//! `sim world --scenario FILE`: the simulated world as a process. It steps the physics
-//! against the wall clock, publishes each arm's sensors every control period and takes
-//! its torques over Zenoh; an arm that receives no torque for `brake_after` brakes, as
-//! real arms do. It publishes its ground truth every 10 periods (for `sim launch` and
-//! tests), applies injected faults to its own traffic (sensors out, torques in), and
-//! cuts an arm off during a scheduled outage.
+//! `sim world --scenario FILE`: the simulated world as a process — a thin Zenoh shell
+//! around [`RealTimeWorld`] (the schedule, brakes and measurements). It publishes each
+//! arm's sensors every control period and takes its torques over Zenoh, publishes its
+//! ground truth every 10 periods (for `sim launch` and tests), and applies injected
+//! faults to its own traffic (sensors out, torques in, outages).
 
 use std::time::{Duration, Instant};
 
-use coop_link::{Faults, ZenohArgs};
+use coop_link::{Exposure, Faults, FaultyInbox, FaultyOutbox, ZenohArgs};
 use coop_protocol::TrafficCounters;
 use coop_protocol::keys::CellKeys;
-use coop_protocol::sim_io::{SimSensors, SimTorque};
+use coop_protocol::sim_io::SimTorque;
 use coop_protocol::wire::{decode_any, encode};
 use serde::{Deserialize, Serialize};
 use zenoh::Wait;
 
-use crate::record::world_truth;
 use crate::scenario::Scenario;
-use crate::sensors::Sensors;
-use crate::world::World;
+use crate::world_core::RealTimeWorld;
 
 /// Options of `sim world`.
 #[derive(Debug, Clone)]
@@ -69,23 +66,29 @@ pub struct WorldSummary {
     pub traffic: TrafficCounters,
 }
 
-/// Runs the world until `duration` elapses or a stop is asked for.
+/// Torques to the world are its control traffic (from each arm's agent).
+fn exposure(m: &(u16, Vec<u8>)) -> Exposure {
+    Exposure::Control { arm: m.0 }
+}
+
+/// Runs the world until `duration` elapses or a stop is asked for: waits for torques
+/// until the world's next instant, feeds it, publishes its sensors and truth.
 pub fn run_world(scenario: &Scenario, options: &WorldOptions) -> anyhow::Result<WorldSummary> {
-    let mut world = World::new(scenario);
-    let mut sensors = Sensors::new(
-        scenario.sensors.clone(),
-        &world,
-        scenario.physics_step_ns as f64 * 1e-9,
-        scenario.seed,
-    );
+    let brake_after_ns = options.brake_after.as_nanos() as u64;
+    let mut world = RealTimeWorld::new(scenario, brake_after_ns);
     let k = scenario.arms.len();
-    let limits: Vec<Vec<f64>> = (0..k)
-        .map(|i| world.arm_dynamics(i).model().effort_limits())
-        .collect();
-    let mut faults = Faults::new(options.faults.clone())?;
+    let faults = Faults::new(options.faults.clone())?;
     let session = options.zenoh.open()?;
-    let torques = session
+    let start = Instant::now();
+    let mut inbox = FaultyInbox::new(faults.stream(1), start, exposure);
+    let tx = inbox.sender();
+    let keys = options.keys.clone();
+    let _torques = session
         .declare_subscriber(options.keys.all_sim_torques())
+        .callback(move |s| {
+            let arm = keys.arm_of(s.key_expr().as_str()).unwrap_or(u16::MAX);
+            let _ = tx.send((arm, s.payload().to_bytes().to_vec()));
+        })
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let sensor_keys: Vec<String> = (0..k as u16).map(|i| options.keys.sim_sensors(i)).collect();
@@ -98,208 +101,48 @@ pub fn run_world(scenario: &Scenario, options: &WorldOptions) -> anyhow::Result<
         .declare_publisher(&truth_key)
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let period = Duration::from_nanos(scenario.control_period_ns);
-    let step = Duration::from_nanos(scenario.physics_step_ns);
-    let substeps = (scenario.control_period_ns / scenario.physics_step_ns) as u32;
-    let start = Instant::now();
-    let start_pos = world.object.pose.translation.vector;
-    let mut last_torque: Vec<Option<Instant>> = vec![None; k];
-    let mut pending = coop_nodes::Delayed::default();
-    let mut summary = WorldSummary::default();
+    let mut outbox = FaultyOutbox::new(faults.stream(2), start);
     let mut buf = Vec::new();
-    let mut period_start = start;
-    // Brakes hold every arm until its agent sends torques.
-    world.arms.iter_mut().for_each(|a| a.braked = true);
+    let now_ns = || start.elapsed().as_nanos() as u64;
     while start.elapsed().as_secs_f64() < options.duration && !coop_nodes::shutdown::requested() {
-        let now = Instant::now();
-        if now < period_start {
-            std::thread::sleep(period_start - now);
-        } else if now - period_start > period {
-            summary.late_cycles += 1;
-            summary.longest_stall_s = summary
-                .longest_stall_s
-                .max((now - period_start).as_secs_f64());
-        }
-        let t0 = period_start;
-        period_start += period;
-        publish_period(
-            &mut world,
-            &mut sensors,
-            &mut faults,
-            &mut summary,
-            PeriodIo {
-                start,
-                last_torque: &last_torque,
-                brake_after: options.brake_after,
-                limits: &limits,
-                publishers: &publishers,
-                truth: &truth_pub,
-                buf: &mut buf,
+        let wake = start + Duration::from_nanos(world.poll_timeout());
+        match inbox.recv_until(wake) {
+            Some((_, bytes)) => match decode_any::<SimTorque>(&bytes) {
+                Ok(t) => drop(world.handle_torque(now_ns(), &t)?),
+                Err(_) => world.refuse_undecodable(),
             },
-        )?;
-        // The period's physics: each arm's torque acts from the first physics step
-        // after it arrives (as on hardware). Steps are integrated when a torque
-        // arrives (those before it, with the old torques) and, once every active arm
-        // has answered, all at once — so the physics' CPU time falls after the
-        // agents' and the coordinator's race to answer the sensors, not during it.
-        let mut done = 0u32;
-        let mut answered = vec![false; k];
-        let expecting: Vec<bool> = world.arms.iter().map(|a| !a.braked).collect();
-        let deadline = t0 + period - step.min(period / 4);
-        loop {
-            let mut arrived = Vec::new();
-            while let Ok(Some(sample)) = torques.try_recv() {
-                if let Some(delay) = faults.pass_in() {
-                    pending.push(Instant::now() + delay, sample.payload().to_bytes().to_vec());
-                }
-            }
-            while let Some(bytes) = pending.pop_due(Instant::now()) {
-                arrived.push(bytes);
-            }
-            if !arrived.is_empty() {
-                let elapsed = Instant::now().saturating_duration_since(t0);
-                let due = ((elapsed.as_nanos() / step.as_nanos()) as u32 + 1).min(substeps);
-                while done < due {
-                    world.step();
-                    sensors.track(&world);
-                    done += 1;
-                }
-            }
-            for bytes in arrived {
-                let Ok(t) = decode_any::<SimTorque>(&bytes) else {
-                    summary.torques_refused += 1;
-                    continue;
-                };
-                let i = t.arm as usize;
-                if faults.blacked_out(t.arm, start.elapsed()) {
-                    continue;
-                }
-                if t.validate(|a| world.arms.get(a as usize).map(|arm| arm.q.len()))
-                    .is_ok()
-                {
-                    if !world.arms[i].braked {
-                        // Torque steps between consecutive torques of a moving arm
-                        // (a brake's release starts afresh).
-                        let step = t
-                            .tau
-                            .iter()
-                            .zip(&world.arms[i].tau_command)
-                            .zip(&limits[i])
-                            .map(|((new, old), l)| (new - old).abs() / l)
-                            .fold(0.0, f64::max);
-                        summary.max_torque_step_ratio = summary.max_torque_step_ratio.max(step);
-                    }
-                    world.set_torque(i, &t.tau);
-                    last_torque[i] = Some(Instant::now());
-                    answered[i] = true;
-                } else {
-                    summary.torques_refused += 1;
-                }
-            }
-            let all = (0..k).all(|i| answered[i] || !expecting[i]);
-            if (all && expecting.iter().any(|&e| e)) || Instant::now() >= deadline {
-                break;
-            }
-            let wake = pending.next_due().map_or(deadline, |t| t.min(deadline));
-            if let Ok(Some(sample)) = torques.recv_deadline(wake) {
-                if let Some(delay) = faults.pass_in() {
-                    pending.push(Instant::now() + delay, sample.payload().to_bytes().to_vec());
-                }
-            }
+            None => world.handle_timeout(now_ns())?,
         }
-        while done < substeps {
-            world.step();
-            sensors.track(&world);
-            done += 1;
+        while let Some(s) = world.poll_sensors() {
+            encode(&s, &mut buf);
+            outbox.put(&publishers[s.arm as usize], s.arm, &buf)?;
         }
-        let p = world.object.pose.translation.vector;
-        anyhow::ensure!(p.iter().all(|v| v.is_finite()), "the simulation diverged");
-        summary.cycles += 1;
-        if options.verbose && summary.cycles % 1000 == 0 {
-            let braked: Vec<bool> = world.arms.iter().map(|a| a.braked).collect();
-            eprintln!(
-                "world: t {:.1} s object at [{:.4}, {:.4}, {:.4}] m, braked {braked:?}",
-                start.elapsed().as_secs_f64(),
-                p.x,
-                p.y,
-                p.z
-            );
-        }
-        summary.object_travel_max_m = summary.object_travel_max_m.max((p - start_pos).norm());
-        summary.object_drop_max_m = summary.object_drop_max_m.max(start_pos.z - p.z);
-        for h in &world.grasp_wrench {
-            summary.grasp_force_max_n = summary.grasp_force_max_n.max(h.fixed_rows::<3>(0).norm());
+        if let Some(t) = world.poll_truth() {
+            encode(&t, &mut buf);
+            truth_pub
+                .put(buf.clone())
+                .wait()
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            if options.verbose && world.summary().cycles % 1000 == 0 {
+                let p = t.object_pose.position;
+                eprintln!(
+                    "world: t {:.1} s object at [{:.4}, {:.4}, {:.4}] m",
+                    start.elapsed().as_secs_f64(),
+                    p[0],
+                    p[1],
+                    p[2]
+                );
+            }
         }
     }
+    let mut summary = world.summary().clone();
+    let (i, o) = (inbox.counts(), outbox.counts());
     summary.traffic = TrafficCounters {
         refused: summary.torques_refused,
-        dropped_in: faults.counts.dropped_in,
-        dropped_out: faults.counts.dropped_out,
-        blacked_out: faults.counts.blacked_out,
+        dropped_in: i.dropped_in,
+        dropped_out: o.dropped_out,
+        blacked_out: i.blacked_out + o.blacked_out,
     };
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(summary)
-}
-
-/// What a period's start needs besides the world.
-struct PeriodIo<'a, 'b> {
-    start: Instant,
-    last_torque: &'a [Option<Instant>],
-    brake_after: Duration,
-    limits: &'a [Vec<f64>],
-    publishers: &'a [zenoh::pubsub::Publisher<'b>],
-    truth: &'a zenoh::pubsub::Publisher<'b>,
-    buf: &'a mut Vec<u8>,
-}
-
-/// At the start of a control period: brakes, torque peaks, every arm's sensors, and
-/// the truth every 10 periods.
-fn publish_period(
-    world: &mut World,
-    sensors: &mut Sensors,
-    faults: &mut Faults,
-    summary: &mut WorldSummary,
-    io: PeriodIo<'_, '_>,
-) -> anyhow::Result<()> {
-    for (i, arm) in world.arms.iter_mut().enumerate() {
-        let brake = io.last_torque[i].is_none_or(|t| t.elapsed() > io.brake_after);
-        summary.brake_events += (brake && !arm.braked) as u64;
-        arm.braked = brake;
-        let ratio = arm
-            .tau_command
-            .iter()
-            .zip(&io.limits[i])
-            .map(|(t, l)| t.abs() / l)
-            .fold(0.0, f64::max);
-        summary.peak_torque_ratio = summary.peak_torque_ratio.max(ratio);
-    }
-    world.refresh();
-    let time_ns = io.start.elapsed().as_nanos() as u64;
-    for (i, p) in io.publishers.iter().enumerate() {
-        let r = sensors.read(i, world);
-        if faults.blacked_out(i as u16, io.start.elapsed()) || !faults.pass_out() {
-            continue;
-        }
-        encode(
-            &SimSensors {
-                arm: i as u16,
-                time_ns,
-                q: r.q.clone(),
-                qd: r.qd.clone(),
-                wrench: r.wrench,
-            },
-            io.buf,
-        );
-        p.put(io.buf.clone())
-            .wait()
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-    }
-    if summary.cycles % 10 == 0 {
-        encode(&world_truth(time_ns, world), io.buf);
-        io.truth
-            .put(io.buf.clone())
-            .wait()
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-    }
-    Ok(())
 }

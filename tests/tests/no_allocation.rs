@@ -1,5 +1,8 @@
 //! The per-cycle path allocates nothing once set up: the arm model update, the
-//! coordinator's control step and the agent's torque output, K = 3.
+//! coordinator's control step and the agent's torque output (K = 3, every inverse and
+//! formulation); the agent and coordinator cores driven through a whole cycle; and
+//! the wire, whose encoding allocates nothing and whose decoding allocates only the
+//! message's own vectors.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -121,4 +124,99 @@ fn a_control_cycle_allocates_nothing() {
             "{inverse:?} {formulation:?}: {allocated} allocations in 49 cycles"
         );
     }
+}
+
+/// A cycle of the two-arm cell through its cores and the wire, as the Zenoh shells run
+/// it: each agent samples and sends its state (encoded), the coordinator takes the
+/// decoded states and steps, its commands go back encoded, the agents take them and
+/// compute their torques.
+struct TwoArmCell {
+    agents: Vec<arm_agent::AgentCore>,
+    coordinator: coordinator::CoordinatorCore,
+    q0: Vec<Vec<f64>>,
+    dofs: Vec<usize>,
+    buf: Vec<u8>,
+}
+
+impl TwoArmCell {
+    fn new() -> Self {
+        let s = coop_scenario::Scenario::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../config/scenarios/two-arm-carry.toml"
+        ))
+        .unwrap();
+        let agents = (0..s.arms.len())
+            .map(|i| arm_agent::AgentCore::new(s.arms[i].model.clone(), s.agent_config(i)).unwrap())
+            .collect();
+        let coordinator = coordinator::CoordinatorCore::new(
+            s.coordinator_config(),
+            s.trajectory.clone(),
+            s.internal.clone(),
+        )
+        .unwrap();
+        Self {
+            agents,
+            coordinator,
+            q0: s.arms.iter().map(|a| a.q0.clone()).collect(),
+            dofs: s.arms.iter().map(|a| a.model.dof()).collect(),
+            buf: Vec::with_capacity(4096),
+        }
+    }
+
+    /// One cycle at `now`; returns the allocations made while decoding states.
+    fn cycle(&mut self, now: u64) -> usize {
+        use coop_protocol::wire::{decode_command, decode_state, encode};
+        let mut decoding = 0;
+        let qd = [0.01; 6];
+        let wrench = [0.0, 12.0, -20.0, 0.0, 0.1, 0.0];
+        for (i, a) in self.agents.iter_mut().enumerate() {
+            a.handle_sample(now, &self.q0[i], &qd, &wrench).unwrap();
+            encode(a.poll_state(now).unwrap(), &mut self.buf);
+            let before = allocations();
+            let dofs = &self.dofs;
+            let s = decode_state(&self.buf, |arm| dofs.get(arm as usize).copied()).unwrap();
+            decoding += allocations() - before;
+            self.coordinator.handle_state(now + 100_000, &s).unwrap();
+        }
+        while let Some(c) = self.coordinator.poll_command() {
+            encode(&c, &mut self.buf);
+            let c = decode_command(&self.buf).unwrap();
+            let a = &mut self.agents[c.arm as usize];
+            a.handle_command(now + 200_000, &c).unwrap();
+            assert!(a.poll_torques().is_some());
+        }
+        while self.coordinator.poll_event().is_some() {}
+        for a in &mut self.agents {
+            while a.poll_event().is_some() {}
+        }
+        decoding
+    }
+}
+
+#[test]
+fn the_cores_and_the_wire_allocate_nothing_per_cycle_but_the_decoded_vectors() {
+    let mut cell = TwoArmCell::new();
+    // Set-up: the first cycles fill the queues and the held states.
+    for i in 0..20 {
+        cell.cycle(i * 1_000_000);
+    }
+    let before = allocations();
+    let mut decoding = 0;
+    for i in 20..220 {
+        decoding += cell.cycle(i * 1_000_000);
+    }
+    let allocated = allocations() - before;
+    assert!(
+        cell.agents
+            .iter()
+            .all(|a| a.mode() == coop_protocol::AgentMode::Following)
+    );
+    assert_eq!(cell.coordinator.stats().steps, 220);
+    // A decoded state owns its four vectors (q, q̇, J, Λ): one allocation each.
+    assert_eq!(decoding, 200 * 2 * 4, "decoding states");
+    assert_eq!(
+        allocated - decoding,
+        0,
+        "the cores, encoding and command decoding in 200 cycles"
+    );
 }

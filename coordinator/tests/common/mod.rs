@@ -62,3 +62,49 @@ pub fn arm_state(
         echo: CommandEcho::default(),
     }
 }
+
+use coop_protocol::ArmCommand;
+use coordinator::{CoordinatorCore, Event};
+
+/// Everything the core has to say after an input: its commands and events.
+#[derive(Debug, Default)]
+pub struct Out {
+    /// Commands, in the order polled.
+    pub commands: Vec<ArmCommand>,
+    /// Events, oldest first.
+    pub events: Vec<Event>,
+}
+
+impl Out {
+    /// Whether a step ran (at the deadline: `Some(true)`).
+    pub fn stepped(&self) -> Option<bool> {
+        self.events.iter().find_map(|e| match e {
+            Event::Stepped { deadline, .. } => Some(*deadline),
+            _ => None,
+        })
+    }
+}
+
+/// Drains the core's polls.
+pub fn drain(c: &mut CoordinatorCore) -> Out {
+    let mut out = Out::default();
+    while let Some(cmd) = c.poll_command() {
+        out.commands.push(cmd);
+    }
+    while let Some(e) = c.poll_event() {
+        out.events.push(e);
+    }
+    out
+}
+
+/// One tick of a shell at `now`: the states that arrived, then the timeout if it is
+/// due; what came out.
+pub fn tick(c: &mut CoordinatorCore, now: u64, states: &[ArmState]) -> Out {
+    for s in states {
+        let _ = c.handle_state(now, s);
+    }
+    if c.poll_timeout().is_some_and(|t| t <= now) {
+        c.handle_timeout(now);
+    }
+    drain(c)
+}

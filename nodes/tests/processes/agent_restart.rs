@@ -8,7 +8,7 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use crate::common::*;
-use coop_protocol::{CellModeWire, CoordinatorStatus};
+use coop_protocol::{CellMode, CoordinatorStatus};
 use sim::Scenario;
 
 #[test]
@@ -38,7 +38,7 @@ fn killed_agent_holds_the_cell_and_a_restarted_one_rejoins() {
     };
     collect(Instant::now() + Duration::from_millis(3000), &mut seen);
     assert!(
-        seen.iter().any(|(_, s)| s.mode == CellModeWire::Running),
+        seen.iter().any(|(_, s)| s.mode == CellMode::Running),
         "the cell never ran"
     );
     a1.kill().unwrap();
@@ -47,7 +47,7 @@ fn killed_agent_holds_the_cell_and_a_restarted_one_rejoins() {
     collect(Instant::now() + Duration::from_millis(1000), &mut seen);
     let held = seen
         .iter()
-        .find(|(t, s)| *t >= killed && s.mode == CellModeWire::Holding)
+        .find(|(t, s)| *t >= killed && s.mode == CellMode::Holding)
         .map(|(t, _)| *t - killed);
     let held = held.expect("the cell did not hold after the agent was killed");
     println!("hold seen {} ms after the kill", held.as_millis());
@@ -61,7 +61,7 @@ fn killed_agent_holds_the_cell_and_a_restarted_one_rejoins() {
     collect(Instant::now() + Duration::from_millis(3000), &mut seen);
     let resumed = seen
         .iter()
-        .find(|(t, s)| *t >= restarted && s.mode == CellModeWire::Running);
+        .find(|(t, s)| *t >= restarted && s.mode == CellMode::Running);
     assert!(resumed.is_some(), "the restarted agent did not rejoin");
     coordinator.kill().ok();
     coordinator.wait().ok();

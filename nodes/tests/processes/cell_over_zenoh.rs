@@ -34,7 +34,7 @@ fn two_arm_carry_runs_across_processes() {
         let st: coop_protocol::CoordinatorStatus =
             coop_protocol::wire::decode_any(&sample.payload().to_bytes()).unwrap();
         assert_eq!(st.links.len(), 2);
-        running += (st.mode == coop_protocol::CellModeWire::Running) as usize;
+        running += (st.mode == coop_protocol::CellMode::Running) as usize;
     }
     println!("{report}\n{summary:?}");
     assert!(running > 100, "status messages seen in Running: {running}");

@@ -7,7 +7,7 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use crate::common::*;
-use coop_protocol::{CellModeWire, CoordinatorStatus};
+use coop_protocol::{CellMode, CoordinatorStatus};
 use sim::Scenario;
 
 #[test]
@@ -30,7 +30,7 @@ fn a_second_agent_for_an_arm_is_refused_and_the_first_keeps_control() {
         if let Ok(Some(s)) = status.recv_timeout(Duration::from_millis(50)) {
             let s: CoordinatorStatus =
                 coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
-            if s.mode == CellModeWire::Running && s.task_time > 1.0 {
+            if s.mode == CellMode::Running && s.task_time > 1.0 {
                 break;
             }
         }
@@ -66,7 +66,7 @@ fn a_second_agent_for_an_arm_is_refused_and_the_first_keeps_control() {
         if let Ok(Some(s)) = status.recv_timeout(Duration::from_millis(50)) {
             let s: CoordinatorStatus =
                 coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
-            running |= s.mode == CellModeWire::Running;
+            running |= s.mode == CellMode::Running;
             alive = s.links[1].alive;
         }
     }

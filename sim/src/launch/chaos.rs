@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use coop_protocol::keys::CellKeys;
-use coop_protocol::{AgentMode, ArmState, CellModeWire, CoordinatorStatus};
+use coop_protocol::{AgentMode, ArmState, CellMode, CoordinatorStatus};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -132,7 +132,7 @@ pub struct ModeWatch {
     _states: zenoh::pubsub::Subscriber<()>,
     _status: zenoh::pubsub::Subscriber<()>,
     agents: Changes<(u16, AgentMode)>,
-    cell: Changes<CellModeWire>,
+    cell: Changes<CellMode>,
 }
 
 impl ModeWatch {
@@ -163,7 +163,7 @@ impl ModeWatch {
             })
             .wait()
             .map_err(|e| anyhow::anyhow!("{e}"))?;
-        let cell: Changes<CellModeWire> = Arc::default();
+        let cell: Changes<CellMode> = Arc::default();
         let sink = cell.clone();
         // A status clock that goes back is a restarted coordinator: its first mode
         // counts as a change.
@@ -197,7 +197,7 @@ impl ModeWatch {
     pub fn cell_running(&self, arms: usize) -> bool {
         let cell = self.cell.lock().unwrap().last().map(|(_, m)| *m);
         let agents = self.agents.lock().unwrap();
-        cell == Some(CellModeWire::Running)
+        cell == Some(CellMode::Running)
             && (0..arms as u16).all(|a| {
                 agents
                     .iter()
@@ -216,7 +216,7 @@ impl ModeWatch {
             .map(|(t, _)| *t)
     }
 
-    fn first_cell(&self, after: Instant, mode: CellModeWire) -> Option<Instant> {
+    fn first_cell(&self, after: Instant, mode: CellMode) -> Option<Instant> {
         self.cell
             .lock()
             .unwrap()
@@ -242,11 +242,11 @@ impl ModeWatch {
                 let latest = safe.and_then(|v| v.into_iter().max());
                 (
                     ms(latest, killed),
-                    ms(self.first_cell(restarted, CellModeWire::Running), restarted),
+                    ms(self.first_cell(restarted, CellMode::Running), restarted),
                 )
             }
             Victim::Agent(i) => (
-                ms(self.first_cell(killed, CellModeWire::Holding), killed),
+                ms(self.first_cell(killed, CellMode::Holding), killed),
                 ms(
                     self.first_agent(restarted, i as u16, AgentMode::Following),
                     restarted,

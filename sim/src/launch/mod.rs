@@ -175,13 +175,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     coop_nodes::shutdown::install();
     let mut scenario = Scenario::load(&options.scenario)?;
     if let Some(d) = options.duration {
-        if !(d.is_finite() && d > scenario.settle_time) {
-            anyhow::bail!(
-                "--duration {d}: must be a number above the settle time {} s",
-                scenario.settle_time
-            );
-        }
-        scenario.duration = d;
+        scenario.duration = crate::cli::checked_duration(d, &scenario)?;
     }
     coop_link::Faults::new(options.faults.clone())?;
     let out = options
@@ -353,7 +347,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         let tripped = watch
             .last_status
             .as_ref()
-            .is_some_and(|s| s.mode == coop_protocol::CellModeWire::Tripped);
+            .is_some_and(|s| s.mode == coop_protocol::CellMode::Tripped);
         // A tripped cell stays stopped until its coordinator restarts: show a second
         // of the agents' safe hold, then end the run (and report it).
         if tripped

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use coop_protocol::keys::CellKeys;
 use coop_protocol::wire::{decode_any, decode_status};
-use coop_protocol::{CellModeWire, CoordinatorStatus, Pose};
+use coop_protocol::{CellMode, CoordinatorStatus, Pose};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3, Vector6};
 use zenoh::Wait;
 
@@ -131,7 +131,7 @@ impl Watch {
         .open()?;
         let recording = match record {
             Some(p) => {
-                let (b, ch) = create_record(p, scenario)?;
+                let (b, ch) = create_record(p, scenario, "sim launch", false)?;
                 Some((b.start()?, ch))
             }
             None => None,
@@ -239,7 +239,7 @@ impl Watch {
 
     /// One metrics sample from a status message and the truth at its moment.
     fn observe(&mut self, s: &CoordinatorStatus, object: &Isometry3<f64>, truth: &WorldTruth) {
-        if s.mode == CellModeWire::Starting {
+        if s.mode == CellMode::Starting {
             return;
         }
         let absolute = pose(&s.absolute_pose);
@@ -329,7 +329,10 @@ impl Watch {
     }
 }
 
-/// Copies the coordinator's record into `record`, `offset` ns added to its times.
+/// Copies the coordinator's record into `record`: its set-up, and its messages with
+/// `offset` ns added to their log times (onto the launcher's clock) while their
+/// publish times and sequence numbers stay the coordinator's own (`sim replay` reads
+/// those).
 fn merge(
     record: &mut coop_record::Record,
     ch: &Channels,
@@ -342,29 +345,18 @@ fn merge(
     // nothing else writes it.
     let bytes = unsafe { memmap2::Mmap::map(&file) }
         .with_context(|| format!("mapping {}", path.display()))?;
+    if let Some(setup) = coop_nodes::record::read_metadata(&bytes, coop_scenario::SETUP_METADATA) {
+        record.write_metadata(coop_scenario::SETUP_METADATA, setup);
+    }
     for m in mcap::MessageStream::new(&bytes)? {
         let m = m.with_context(|| format!("reading {}", path.display()))?;
-        let topic = m.channel.topic.as_str();
-        let channel = if topic == "/coordinator/status" {
-            Some(ch.status)
-        } else {
-            topic
-                .strip_prefix("/arm/")
-                .and_then(|r| r.split_once('/'))
-                .and_then(|(i, kind)| {
-                    let i: usize = i.parse().ok()?;
-                    match kind {
-                        "state" => ch.states.get(i).copied(),
-                        "command" => ch.commands.get(i).copied(),
-                        _ => None,
-                    }
-                })
+        let Some(channel) = ch.coordinator.by_topic(&m.channel.topic) else {
+            continue;
         };
-        let Some(channel) = channel else { continue };
         let json: Box<serde_json::value::RawValue> =
             serde_json::from_slice(&m.data).context("a recorded message is not JSON")?;
         let t = (m.log_time as i128 + offset).max(0) as u64;
-        record.write(channel, t, json);
+        record.write_copy(channel, t, (m.publish_time, m.sequence), json);
     }
     Ok(())
 }

@@ -39,22 +39,6 @@ fn ideal() -> Metrics {
 }
 
 #[test]
-fn the_ideal_network_reproduces_the_ideal_loop_exactly() {
-    let s = common::scenario("two-arm-carry");
-    let (ideal_loop, m0) = sim::run(&s, &mut NoObserver).unwrap();
-    let mut cl = ClosedLoop::new(&s).unwrap();
-    cl.force_network(&s);
-    for _ in 0..s.cycles() {
-        cl.cycle(&mut NoObserver).unwrap();
-    }
-    let m1 = cl
-        .recorder
-        .metrics(cl.time_ns() as f64 * 1e-9, m0.wall_time_s);
-    assert_eq!(m0, m1);
-    assert_eq!(ideal_loop.recorder.trace, cl.recorder.trace);
-}
-
-#[test]
 fn one_ms_and_one_percent_with_compensation_stay_near_the_ideal() {
     let m0 = ideal();
     let m = run(&with_network("two-arm-carry", symmetric(1.0, 0.01, true)));
@@ -196,7 +180,6 @@ fn clock_offsets_of_seconds_and_100_ppm_drift_change_nothing_that_matters() {
     let base = {
         let s = common::scenario("two-arm-carry");
         let mut cl = ClosedLoop::new(&s).unwrap();
-        cl.force_network(&s);
         for _ in 0..s.cycles() {
             cl.cycle(&mut NoObserver).unwrap();
         }
@@ -215,7 +198,7 @@ fn clock_offsets_of_seconds_and_100_ppm_drift_change_nothing_that_matters() {
         cl.cycle(&mut NoObserver).unwrap();
     }
     let m = cl.recorder.metrics(6.0, 0.0);
-    let net = cl.net.as_ref().unwrap();
+    let net = cl.counts();
     // Agents' clocks read 3 s and 6 s ahead, one fast and one slow: nothing refused,
     // no hold, and the errors the same to 1 %.
     assert_eq!(net.states_refused + net.commands_refused, 0);
@@ -232,8 +215,8 @@ fn clock_offsets_of_seconds_and_100_ppm_drift_change_nothing_that_matters() {
     // The stamps are the agents' own: the first arm's clock is 3 s ahead.
     assert!(cl.agents[0].state().sample_time_ns > 3_000_000_000);
     // Round trips measured across the unsynchronised clocks are still ~0.
-    for l in cl.coordinator.links() {
-        assert!(l.rtt_ns.unwrap() < 1_000.0, "{l:?}");
+    for a in cl.coordinator.arms() {
+        assert!(a.link.rtt_ns.unwrap() < 1_000.0, "{:?}", a.link);
     }
 }
 
@@ -268,13 +251,13 @@ fn duplicated_and_reordered_messages_are_never_applied_out_of_order() {
                 last_command[i]
             );
             last_command[i] = applied;
-            if let Some(st) = &cl.coordinator.latest_states()[i] {
+            if let Some(st) = cl.coordinator.latest_state(i) {
                 assert!(st.seq >= last_state[i]);
                 last_state[i] = st.seq;
             }
         }
     }
-    let net = cl.net.as_ref().unwrap();
+    let net = cl.counts();
     println!(
         "refused: {} states, {} commands",
         net.states_refused, net.commands_refused

@@ -38,7 +38,6 @@ struct Outcome {
 fn run(s: &Scenario, mut each: impl FnMut(&ClosedLoop)) -> Outcome {
     let limits: Vec<Vec<f64>> = s.arms.iter().map(|a| a.model.effort_limits()).collect();
     let mut cl = ClosedLoop::new(s).unwrap();
-    cl.force_network(s);
     let z0 = cl.world.object.pose.translation.vector.z;
     let (mut force, mut sag, mut peak) = (0.0_f64, 0.0_f64, 0.0_f64);
     let mut failed = None;
@@ -105,7 +104,7 @@ fn a_diverging_force_loop_trips_the_cell_to_safe_mode_before_the_box_is_crushed(
     assert_eq!(out.cl.coordinator.mode(), CellMode::Tripped);
     assert!(out.cl.agents.iter().all(|a| a.mode() == AgentMode::Safe));
     let status = out.cl.coordinator.status(out.cl.time_ns());
-    assert_eq!(status.mode, coop_protocol::CellModeWire::Tripped);
+    assert_eq!(status.mode, coop_protocol::CellMode::Tripped);
     assert!(status.trip.unwrap().contains("internal force"));
     // The stop reached both arms over the 5 ms link: within the round trip and two
     // periods of the trip.

@@ -1,0 +1,98 @@
+//! What the agent core reports besides its state and torques: events as they happen
+//! ([`AgentEvent`], drained with `poll_event`) and the counters it keeps itself
+//! ([`AgentStats`]); a shell only reads them.
+
+use arm_dynamics::StateError;
+use coop_protocol::AgentMode;
+use coop_protocol::counts::ReasonCounts;
+
+use crate::command_check::CommandRejected;
+
+/// Why the agent entered its local safe mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SafeCause {
+    /// Its last command's deadline and hold time ran out (a fault).
+    Expired,
+    /// The coordinator's orderly stop (`mode = stop`).
+    Stop,
+    /// The emergency stop.
+    EmergencyStop,
+}
+
+/// Something the agent core did or saw, at `at_ns` (agent clock).
+#[derive(Debug, Clone, PartialEq)]
+pub enum AgentEvent {
+    /// The mode changed (`cause` says why, when the new mode is `safe`).
+    ModeChanged {
+        /// When.
+        at_ns: u64,
+        /// Before.
+        from: AgentMode,
+        /// After.
+        to: AgentMode,
+        /// Why, for an entry into safe mode.
+        cause: Option<SafeCause>,
+    },
+    /// The command computed from this cycle's state arrived.
+    Answered {
+        /// When.
+        at_ns: u64,
+        /// State sent → its command received, ns (agent clock).
+        latency_ns: u64,
+    },
+    /// A command was refused (the previous one stays in force).
+    CommandRefused {
+        /// When.
+        at_ns: u64,
+        /// Why.
+        error: CommandRejected,
+    },
+    /// A sensor sample was refused (no state sent; τ from the last good sample).
+    SampleRefused {
+        /// When.
+        at_ns: u64,
+        /// Why.
+        error: StateError,
+    },
+    /// A new coordinator process took over: the accepted sequence is forgotten.
+    CoordinatorRestarted {
+        /// When.
+        at_ns: u64,
+    },
+    /// The emergency stop was engaged (`true`) or released.
+    EmergencyStop {
+        /// When.
+        at_ns: u64,
+        /// Engaged.
+        engaged: bool,
+    },
+}
+
+/// The agent core's own counters.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AgentStats {
+    /// Samples taken in (cycles), refused ones included.
+    pub cycles: u64,
+    /// Cycles whose command did not arrive within the command wait while the agent
+    /// was following: τ came from the previous command (a missed deadline).
+    pub late_cycles: u64,
+    /// Times a command's validity ran out while following (following → holding_last).
+    pub expired: u64,
+    /// Entries into safe mode because commands stopped coming (not orderly stops,
+    /// not emergency stops).
+    pub safe_entries: u64,
+    /// Orderly stops obeyed (entries into safe mode by `mode = stop`).
+    pub stops: u64,
+    /// Emergency stops engaged.
+    pub estops: u64,
+    /// Commands accepted.
+    pub commands_accepted: u64,
+    /// Commands refused, per reason (`CommandRejected::kind`).
+    pub commands_refused: ReasonCounts,
+    /// Sensor samples refused (non-finite or absurd readings).
+    pub samples_refused: u64,
+    /// Largest |τ|/limit over joints and the run.
+    pub peak_torque_ratio: f64,
+    /// Events left out because nobody drained them (the queue holds 64).
+    pub events_left_out: u64,
+}

@@ -1,0 +1,93 @@
+//! What the coordinator core reports besides its commands: events as they happen
+//! ([`Event`], drained with `poll_event`) and the counters it keeps itself
+//! ([`CoordinatorStats`]); a shell only reads them.
+
+use coop_protocol::CellMode;
+pub use coop_protocol::counts::ReasonCounts;
+
+use crate::core::{StateRejected, StepError};
+use crate::trip::TripReason;
+
+/// Something the core did or saw, at `at_ns` (coordinator clock).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// A step ran and its commands are ready (`deadline`: without every live arm's
+    /// fresh state, at the step deadline).
+    Stepped {
+        /// When.
+        at_ns: u64,
+        /// Taken at the deadline.
+        deadline: bool,
+    },
+    /// The cell's mode changed.
+    ModeChanged {
+        /// When.
+        at_ns: u64,
+        /// Before.
+        from: CellMode,
+        /// After.
+        to: CellMode,
+    },
+    /// The cell tripped (latched): every arm is told to stop.
+    Tripped {
+        /// When.
+        at_ns: u64,
+        /// The first bound exceeded for long enough.
+        reason: TripReason,
+    },
+    /// A state was refused (it changed nothing).
+    StateRefused {
+        /// When.
+        at_ns: u64,
+        /// Why.
+        error: StateRejected,
+    },
+    /// A step could not run (an arm has not reported, is singular, or the control
+    /// law refused its inputs). Reported when the reason changes, not every period.
+    StepFailed {
+        /// When.
+        at_ns: u64,
+        /// Why.
+        error: StepError,
+    },
+    /// An arm's liveliness token came back: a new agent process, forgotten until it
+    /// reports.
+    ArmRestarted {
+        /// When.
+        at_ns: u64,
+        /// The arm.
+        arm: u16,
+    },
+    /// The orderly stop has been sent its last time: the core is done.
+    Closed {
+        /// When.
+        at_ns: u64,
+    },
+}
+
+/// The coordinator core's own counters.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CoordinatorStats {
+    /// Steps that produced commands.
+    pub steps: u64,
+    /// Of those, steps taken at the deadline without every live arm's fresh state
+    /// (not counting the start, when some arm had never reported).
+    pub deadline_steps: u64,
+    /// Step attempts that produced nothing (an arm missing at the start, singular,
+    /// refused inputs).
+    pub failed_steps: u64,
+    /// Holds entered.
+    pub holds: u64,
+    /// Commands produced (stops included).
+    pub commands: u64,
+    /// Of those, orderly stops (`mode = stop`: leaving, or tripped).
+    pub stops: u64,
+    /// States accepted.
+    pub states_accepted: u64,
+    /// States refused, per reason (`StateRejected::kind`).
+    pub states_refused: ReasonCounts,
+    /// Agents that came back (their token reappeared).
+    pub arm_restarts: u64,
+    /// Events left out because nobody drained them (the queue holds 256).
+    pub events_left_out: u64,
+}

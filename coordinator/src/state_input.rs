@@ -1,0 +1,99 @@
+//! From each arm's latest state message to the control law's input: the message's
+//! pose, twist, Λ, μ and wrench, moved over the state's age when it is old
+//! (coordinator rule 3: along its twist) or always with latency compensation (rule 6:
+//! also along the acceleration last commanded to the arm, and the wrench along its
+//! rate). No allocation per cycle.
+
+use coop_protocol::ArmState;
+use coop_protocol::convert::{matrix6_from_row_major, vector6};
+use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector6};
+
+use crate::input::ArmInput;
+use crate::timing::TimingConfig;
+
+/// The control law's inputs, one per arm, and what the prediction needs.
+#[derive(Debug, Clone)]
+pub struct StateInputs {
+    inputs: Vec<ArmInput>,
+    /// Per arm, the wrench rate between its last two states (agent clock).
+    wrench_rate: Vec<Vector6<f64>>,
+}
+
+impl StateInputs {
+    /// Inputs for `k` arms (identity poses until their first states).
+    pub fn new(k: usize) -> Self {
+        let rest = ArmInput {
+            pose: Isometry3::identity(),
+            twist: Vector6::zeros(),
+            lambda: Matrix6::identity(),
+            mu: Vector6::zeros(),
+            wrench: Vector6::zeros(),
+        };
+        Self {
+            inputs: vec![rest; k],
+            wrench_rate: vec![Vector6::zeros(); k],
+        }
+    }
+
+    /// The inputs as of the last [`StateInputs::refresh`].
+    pub fn inputs(&self) -> &[ArmInput] {
+        &self.inputs
+    }
+
+    /// A new state of arm `i` replaces `previous`: its wrench rate for the prediction.
+    pub fn on_state(&mut self, i: usize, previous: Option<&ArmState>, state: &ArmState) {
+        self.wrench_rate[i] = match previous {
+            Some(prev) if state.sample_time_ns > prev.sample_time_ns => {
+                let dt = (state.sample_time_ns - prev.sample_time_ns) as f64 * 1e-9;
+                (vector6(&state.wrench) - vector6(&prev.wrench)) / dt
+            }
+            _ => Vector6::zeros(),
+        };
+    }
+
+    /// Arm `i`'s agent restarted: nothing of its old states carries over.
+    pub fn forget(&mut self, i: usize) {
+        self.wrench_rate[i] = Vector6::zeros();
+    }
+
+    /// Arm `i`'s input from its state `s`, `age_ns` old; `commanded` is the
+    /// end-effector acceleration last commanded to it (used with prediction).
+    pub fn refresh(
+        &mut self,
+        i: usize,
+        s: &ArmState,
+        age_ns: u64,
+        commanded: Option<&Vector6<f64>>,
+        t: &TimingConfig,
+    ) {
+        let input = &mut self.inputs[i];
+        input.pose = s.pose.to_isometry();
+        input.twist = vector6(&s.twist);
+        input.lambda = matrix6_from_row_major(&s.lambda);
+        input.mu = vector6(&s.mu);
+        input.wrench = vector6(&s.wrench);
+        if !(t.predict || age_ns > t.extrapolate_after_ns) {
+            return;
+        }
+        // Move the old pose along its twist over its age (bounded); with prediction,
+        // also along the acceleration last commanded to the arm (the decoupled model:
+        // the arm does what it was told), and the twist with it.
+        let dt = age_ns.min(t.max_extrapolation_ns) as f64 * 1e-9;
+        let acc = match (t.predict, commanded) {
+            (true, Some(a)) => *a,
+            _ => Vector6::zeros(),
+        };
+        let v = input.twist.fixed_rows::<3>(0).into_owned();
+        let w = input.twist.fixed_rows::<3>(3).into_owned();
+        let dv = acc.fixed_rows::<3>(0).into_owned();
+        let dw = acc.fixed_rows::<3>(3).into_owned();
+        input.pose = Isometry3::from_parts(
+            Translation3::from(input.pose.translation.vector + (v + dv * (dt / 2.0)) * dt),
+            UnitQuaternion::from_scaled_axis((w + dw * (dt / 2.0)) * dt) * input.pose.rotation,
+        );
+        input.twist += acc * dt;
+        if t.predict {
+            input.wrench += self.wrench_rate[i] * dt;
+        }
+    }
+}
