@@ -122,6 +122,10 @@ impl Harness {
                 let _ = self.coordinator.handle_state(now, state);
             }
         }
+        // The shell's rule: the timeout when it has come (every state in: now).
+        if self.coordinator.poll_timeout().is_some_and(|t| t <= now) {
+            self.coordinator.handle_timeout(now);
+        }
         while let Some(c) = self.coordinator.poll_command() {
             if let Some(a) = self.agents.get_mut(c.arm as usize) {
                 let _ = a.handle_command(now, &c);

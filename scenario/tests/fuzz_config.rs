@@ -3,59 +3,14 @@
 //! zeros or huge values, strings garbled, the text truncated) either loads or fails
 //! with an error that names the file.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use coop_scenario::Scenario;
 use proptest::prelude::*;
 
 fn shipped(name: &str) -> (String, PathBuf) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../config/scenarios")
-        .join(format!("{name}.toml"));
+    let path = coop_testkit::paths::scenario(name);
     (std::fs::read_to_string(&path).unwrap(), path)
-}
-
-const NUMBERS: [&str; 8] = [
-    "nan", "inf", "-inf", "-1.0", "0.0", "1e308", "-1e-300", "\"x\"",
-];
-
-fn mutate(text: &str, ops: &[(u8, usize, usize)]) -> String {
-    let mut lines: Vec<String> = text.lines().map(String::from).collect();
-    for &(op, a, b) in ops {
-        if lines.is_empty() {
-            break;
-        }
-        let i = a % lines.len();
-        match op % 5 {
-            0 => {
-                lines.remove(i);
-            }
-            1 => {
-                let l = lines[i].clone();
-                lines.insert(i, l);
-            }
-            2 => {
-                // Replace the first number on the line.
-                let l = &lines[i];
-                if let Some(start) = l.find(|c: char| c.is_ascii_digit()) {
-                    let end = l[start..]
-                        .find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'))
-                        .map_or(l.len(), |e| start + e);
-                    lines[i] =
-                        format!("{}{}{}", &l[..start], NUMBERS[b % NUMBERS.len()], &l[end..]);
-                }
-            }
-            3 => {
-                let l = &mut lines[i];
-                let cut = b % (l.chars().count() + 1);
-                *l = l.chars().take(cut).collect();
-            }
-            _ => {
-                lines[i] = lines[i].replace('"', "\"../nowhere/");
-            }
-        }
-    }
-    lines.join("\n")
 }
 
 proptest! {
@@ -68,7 +23,7 @@ proptest! {
     ) {
         let name = ["two-arm-carry", "three-arm-carry", "two-arm-model-error"][which];
         let (text, path) = shipped(name);
-        let bad = mutate(&text, &ops);
+        let bad = coop_testkit::mutate::mutate_lines(&text, &ops);
         match Scenario::parse(&bad, &path) {
             Ok(s) => {
                 // Whatever loads is usable: finite timing and as many arms as it says.

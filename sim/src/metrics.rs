@@ -25,6 +25,13 @@ pub struct Metrics {
     pub internal_force_rms_n: f64,
     /// Max over time and pairs of the internal force error, N.
     pub internal_force_max_n: f64,
+    /// Median over time of |p_ad − p_a|, m: what the loop does most of the time, which
+    /// a few stalled cycles of a busy host barely move (the RMS and max show those).
+    #[serde(default)]
+    pub absolute_position_p50_m: f64,
+    /// Median over time of the internal force error (worst pair each cycle), N.
+    #[serde(default)]
+    pub internal_force_p50_n: f64,
     /// RMS over time of the internal moment error, all pairs, N·m.
     pub internal_moment_rms_nm: f64,
     /// max |τ| / limit over arms, joints and the whole run.
@@ -195,6 +202,11 @@ impl Recorder {
         });
     }
 
+    /// The trace's samples after the settle time.
+    fn settled(&self) -> impl Iterator<Item = &Sample> {
+        self.trace.iter().filter(|t| t.t >= self.settle)
+    }
+
     /// The metrics so far.
     pub fn metrics(&self, sim_time_s: f64, wall_time_s: f64) -> Metrics {
         let n = self.n.max(1) as f64;
@@ -213,6 +225,29 @@ impl Recorder {
             sim_time_s,
             wall_time_s,
             trip: None,
+            absolute_position_p50_m: median(
+                self.settled()
+                    .map(|t| nalgebra::Vector3::from(t.position_error).norm()),
+            ),
+            internal_force_p50_n: median(self.settled().map(|t| {
+                t.internal
+                    .iter()
+                    .zip(&t.internal_desired)
+                    .map(|(h, d)| {
+                        nalgebra::Vector3::new(h[0] - d[0], h[1] - d[1], h[2] - d[2]).norm()
+                    })
+                    .fold(0.0, f64::max)
+            })),
         }
     }
+}
+
+/// The median of `values` (0 when there are none).
+fn median(values: impl Iterator<Item = f64>) -> f64 {
+    let mut v: Vec<f64> = values.collect();
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }

@@ -7,9 +7,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 /// Path of a file under `config/`.
 pub fn config(rel: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../config")
-        .join(rel)
+    coop_testkit::paths::config(rel)
 }
 
 /// A shipped arm model by file name under `config/arms/` (URDF tip: `tool0`).

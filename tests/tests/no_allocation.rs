@@ -178,6 +178,9 @@ impl TwoArmCell {
             decoding += allocations() - before;
             self.coordinator.handle_state(now + 100_000, &s).unwrap();
         }
+        // Every state in: the step is due now.
+        assert_eq!(self.coordinator.poll_timeout(), Some(now + 100_000));
+        self.coordinator.handle_timeout(now + 100_000);
         while let Some(c) = self.coordinator.poll_command() {
             encode(&c, &mut self.buf);
             let c = decode_command(&self.buf).unwrap();

@@ -10,9 +10,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 pub fn config(path: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../config/arms")
-        .join(path)
+    coop_testkit::paths::config(&format!("arms/{path}"))
 }
 
 pub fn puma() -> ArmModel {

@@ -1,7 +1,8 @@
 //! Helpers shared by the coordinator core's tests.
 #![allow(dead_code)]
 
-use coop_protocol::{AgentMode, ArmState, CommandEcho, Health, PROTOCOL_VERSION, Pose};
+use coop_protocol::ArmState;
+use coop_testkit::states::StateExt;
 use coordinator::{ControllerConfig, CoordinatorConfig, Gains, TimingConfig};
 use nalgebra::Isometry3;
 
@@ -36,31 +37,10 @@ pub fn arm_state(
     mu: [f64; 6],
     wrench: [f64; 6],
 ) -> ArmState {
-    let mut lambda = vec![0.0; 36];
-    for i in 0..6 {
-        lambda[i * 7] = 3.0;
-    }
-    ArmState {
-        version: PROTOCOL_VERSION,
-        arm,
-        seq,
-        sample_time_ns: sample,
-        send_time_ns: sample + 100_000,
-        q: vec![0.0; 6],
-        qd: vec![0.0; 6],
-        pose: Pose {
-            position: [0.0, y, 0.3],
-            orientation: [1.0, 0.0, 0.0, 0.0],
-        },
-        twist: [twist_x, 0.0, 0.0, 0.0, 0.0, 0.0],
-        jacobian: vec![0.0; 36],
-        lambda,
-        mu,
-        wrench,
-        mode: AgentMode::Following,
-        health: Health::default(),
-        echo: CommandEcho::default(),
-    }
+    coop_testkit::states::arm_state(arm, seq, sample, 6, [0.0, y, 0.3])
+        .with_twist([twist_x, 0.0, 0.0, 0.0, 0.0, 0.0])
+        .with_mu(mu)
+        .with_wrench(wrench)
 }
 
 use coop_protocol::ArmCommand;

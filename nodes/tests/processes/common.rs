@@ -17,17 +17,13 @@ pub const SCENARIO: &str = concat!(
     "/../config/scenarios/two-arm-carry.toml"
 );
 
-/// A TCP endpoint on a port that was free a moment ago.
-pub fn free_endpoint() -> String {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    format!("tcp/127.0.0.1:{port}")
-}
+pub use coop_testkit::bounds::CRUSHED_N;
+pub use coop_testkit::machine::{Canary, one_cell_at_a_time};
+pub use coop_testkit::ports::free_endpoint;
 
-/// Runs the simulated world on a thread, listening on `endpoint`, for `duration` s.
+/// Runs the simulated world on a thread, listening on `endpoint`, for `duration` s, on
+/// SCHED_FIFO 20 as `sim world` runs in a launched cell (at normal priority the
+/// cell's real-time processes would delay it, and the physics with it).
 pub fn start_world(
     scenario: &Scenario,
     cell: &str,
@@ -47,7 +43,10 @@ pub fn start_world(
         faults: Default::default(),
     };
     let scenario = scenario.clone();
-    std::thread::spawn(move || sim::world_node::run_world(&scenario, &options))
+    std::thread::spawn(move || {
+        coop_nodes::realtime::elevate("world", Some(20));
+        sim::world_node::run_world(&scenario, &options)
+    })
 }
 
 /// Starts the coordinator, connected to the world and listening for agents.
@@ -115,38 +114,11 @@ pub fn watch_status(
     (session, status)
 }
 
-/// Real-time cells share this machine's cores: the tests of one binary take it in
-/// turn. Hold the guard for the whole test; a failed test does not poison it.
-pub fn one_cell_at_a_time() -> std::sync::MutexGuard<'static, ()> {
-    static MACHINE: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    MACHINE
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner())
-}
-
-/// Whether the simulated world, which runs in this test process at normal priority,
-/// kept its real-time schedule: more than a period behind in under 0.5 % of its
-/// cycles. Physics bounds only mean something then (once, on a busy host, it fell
-/// behind in 28 % of its cycles, with 36 ms stalls, and a sound cell sagged 6 mm
-/// under torques applied tens of ms late). Prints a note when it did not.
-pub fn world_kept_schedule(w: &WorldSummary) -> bool {
-    let late = w.late_cycles as f64 / w.cycles.max(1) as f64;
-    if late >= 0.005 {
-        eprintln!(
-            "NOTE: the simulated world fell behind in {:.1} % of its cycles: physics bounds not asserted",
-            late * 100.0
-        );
-    }
-    late < 0.005
-}
-
-/// The box was neither dropped (sagged under 5 mm) nor crushed (grasp force under
-/// 3× the nominal 32 N) — asserted when the world kept its schedule.
+/// The box was neither dropped (sagged under 5 mm) nor crushed ([`CRUSHED_N`]):
+/// asserted whatever the machine.
 pub fn assert_box_safe(w: &WorldSummary) {
-    if world_kept_schedule(w) {
-        assert!(w.object_drop_max_m < 0.005, "dropped: {w:?}");
-        assert!(w.grasp_force_max_n < 100.0, "crushed: {w:?}");
-    }
+    assert!(w.object_drop_max_m < 0.005, "dropped: {w:?}");
+    assert!(w.grasp_force_max_n < CRUSHED_N, "crushed: {w:?}");
 }
 
 /// Every state's (arrival, arm, mode), as a watcher saw it.

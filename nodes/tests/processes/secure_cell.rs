@@ -81,6 +81,7 @@ fn summary(path: &Path) -> serde_json::Value {
 #[ignore = "Zenoh's TLS link is unsound (eclipse-zenoh/zenoh#2557) and aborts a process in about 1 of 8 runs; run by hand: cargo test -- --ignored"]
 fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
     let _machine = common::one_cell_at_a_time();
+    let canary = common::Canary::start();
     let scenario = Scenario::load(SCENARIO).unwrap();
     let cell = format!("secure{}", std::process::id());
     let dir = std::env::temp_dir().join(format!("coop-test-{cell}"));
@@ -329,12 +330,17 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
     assert!(c["holds"].as_u64().unwrap() >= 1, "{c}");
     // (Once the world fell behind in 17 % of its cycles here, with 24 ms stalls
     // while the machine wrote back freshly linked binaries, and crushed the box.)
-    if common::world_kept_schedule(&w) {
-        assert!(w.peak_torque_ratio < 1.0, "{w:?}");
-        assert!(w.grasp_force_max_n < 100.0, "{w:?}");
-        assert!(w.object_drop_max_m < 5e-3, "{w:?}");
-        assert!(c["absolute_position_rms_m"].as_f64().unwrap() < 5e-3, "{c}");
-        assert!(c["internal_force_rms_n"].as_f64().unwrap() < 5.0, "{c}");
-    }
+    assert!(w.peak_torque_ratio < 1.0, "{w:?}");
+    common::assert_box_safe(&w);
+    let canary = canary.stop();
+    coop_testkit::gate::when_quiet(
+        "processes::secure_cell",
+        "position and internal force RMS",
+        &canary,
+        || {
+            assert!(c["absolute_position_rms_m"].as_f64().unwrap() < 5e-3, "{c}");
+            assert!(c["internal_force_rms_n"].as_f64().unwrap() < 5.0, "{c}");
+        },
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -1,5 +1,5 @@
 //! Helpers shared by the simulator's tests.
-#![allow(dead_code)]
+#![allow(dead_code, unused_imports)]
 
 use std::path::PathBuf;
 
@@ -7,11 +7,13 @@ use coordinator::{InternalChange, InternalSchedule, Timing, Trajectory, Waypoint
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use sim::{ClosedLoop, NoObserver, Scenario};
 
+pub use coop_testkit::bounds::CRUSHED_N;
+pub use coop_testkit::machine::{Canary, CanaryReport, one_cell_at_a_time};
+pub use coop_testkit::paths::temp_out;
+
 /// Path of a shipped scenario.
 pub fn scenario_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../config/scenarios")
-        .join(format!("{name}.toml"))
+    coop_testkit::paths::scenario(name)
 }
 
 /// A shipped scenario, loaded.
@@ -78,16 +80,18 @@ pub fn run_with(s: &Scenario, mut each: impl FnMut(&ClosedLoop)) -> ClosedLoop {
     cl
 }
 
-/// A fresh output folder under the system's temporary directory.
-pub fn temp_out(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("coop-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A launch's metrics, and what the canary saw of the machine meanwhile.
+pub struct Launched {
+    /// `metrics.json`.
+    pub m: sim::launch::LaunchMetrics,
+    /// The canary of the test process during the launch.
+    pub canary: CanaryReport,
 }
 
-/// Runs `sim launch NAME --quiet --out OUT extra…` and returns its metrics.
-pub fn launch(name: &str, out: &std::path::Path, extra: &[&str]) -> sim::launch::LaunchMetrics {
+/// Runs `sim launch NAME --quiet --out OUT extra…` with the canary watching; returns
+/// its metrics.
+pub fn launch(name: &str, out: &std::path::Path, extra: &[&str]) -> Launched {
+    let canary = Canary::start();
     let output = std::process::Command::new(env!("CARGO_BIN_EXE_sim"))
         .arg("launch")
         .arg(scenario_path(name))
@@ -96,13 +100,16 @@ pub fn launch(name: &str, out: &std::path::Path, extra: &[&str]) -> sim::launch:
         .args(extra)
         .output()
         .unwrap();
+    let canary = canary.stop();
     assert!(
         output.status.success(),
         "sim launch failed:\n{}\n{}",
         String::from_utf8_lossy(&output.stdout),
         String::from_utf8_lossy(&output.stderr)
     );
-    serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
+    let m =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    Launched { m, canary }
 }
 
 /// Messages per topic in an MCAP file (it must read to the end without error).
@@ -115,35 +122,6 @@ pub fn mcap_topics(path: &std::path::Path) -> std::collections::BTreeMap<String,
         *counts.entry(m.channel.topic.clone()).or_insert(0) += 1;
     }
     counts
-}
-
-/// Whether the machine ran the launch without stalls: the world fell more than a
-/// period behind in under 0.5 % of its cycles. On a stalling machine (a busy VM host)
-/// every process misses deadlines whatever the software does; the tests then check
-/// behaviour and accuracy but not the deadline counts, and say so.
-pub fn quiet_machine(m: &sim::launch::LaunchMetrics) -> bool {
-    // Few late physics cycles, and no stall long enough to send an agent to safe
-    // mode (validity + hold time = 8 ms) or near it.
-    let quiet = (m.world.late_cycles as f64) < 0.005 * m.world.cycles as f64
-        && m.world.longest_stall_s < 4e-3;
-    if !quiet {
-        eprintln!(
-            "NOTE: the machine stalled ({} of {} world cycles late, longest {:.1} ms): deadline counts not asserted",
-            m.world.late_cycles,
-            m.world.cycles,
-            m.world.longest_stall_s * 1e3
-        );
-    }
-    quiet
-}
-
-/// Real-time cells share this machine's cores: the tests of one binary take it in
-/// turn. Hold the guard for the whole test; a failed test does not poison it.
-pub fn one_cell_at_a_time() -> std::sync::MutexGuard<'static, ()> {
-    static MACHINE: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    MACHINE
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 /// What a launch of `two-arm-carry` must have done, whatever else its test checks:
@@ -161,15 +139,16 @@ pub struct Carried {
     pub internal_force_max_n: Option<f64>,
     /// How far the object may sag below its path, m.
     pub drop_m: f64,
-    /// The error bounds are accuracy, not stability: asserted only on a machine that
-    /// did not stall ([`quiet_machine`]; a host that stalled the world for 11 ms at a
-    /// time gave a clean launch 3.5 N RMS), the rest always.
+    /// The error bounds are accuracy, not stability: asserted only on a machine the
+    /// canary found quiet (a host that stalled every process for 11 ms at a time gave
+    /// a clean launch 3.5 N RMS), the rest always.
     pub accuracy: bool,
 }
 
 impl Carried {
-    /// The bounds for a clean launch of two-arm-carry: absolute position RMS
-    /// < 1 mm, internal force RMS < 2 N (accuracy), sag under 2 mm, the whole 6 s task.
+    /// The bounds of a clean launch of two-arm-carry: absolute position RMS < 1 mm,
+    /// internal force RMS < 2 N (accuracy: on a quiet machine), sag under 2 mm, the
+    /// whole 6 s task.
     pub fn clean() -> Self {
         Self {
             task_s: 6.0,
@@ -184,10 +163,11 @@ impl Carried {
 }
 
 /// Asserts that the task ran to its end and carried the object its 300 mm within
-/// `b`, not crushed (grasp force under 3× the nominal 32 N), with torques within
-/// their limits, and that every agent ended in safe mode (the final stop).
-pub fn assert_carried(m: &sim::launch::LaunchMetrics, b: Carried) {
-    let (run, world) = (&m.run, &m.world);
+/// `b`, not crushed ([`CRUSHED_N`]), with torques within their limits, and that
+/// every agent ended in safe mode (the final stop). `test` names the test in the gate
+/// log.
+pub fn assert_carried(test: &str, l: &Launched, b: Carried) {
+    let (m, run, world) = (&l.m, &l.m.run, &l.m.world);
     assert_eq!(m.trip, None, "a healthy cell tripped");
     assert!(
         (run.sim_time_s - b.task_s).abs() < 0.01,
@@ -198,8 +178,8 @@ pub fn assert_carried(m: &sim::launch::LaunchMetrics, b: Carried) {
         "travel {world:?}"
     );
     assert!(world.object_drop_max_m < b.drop_m, "dropped {world:?}");
-    assert!(world.grasp_force_max_n < 100.0, "crushed {world:?}");
-    if !b.accuracy || quiet_machine(m) {
+    assert!(world.grasp_force_max_n < CRUSHED_N, "crushed {world:?}");
+    let errors = || {
         assert!(run.absolute_position_rms_m < b.position_rms_m, "{run:?}");
         assert!(run.internal_force_rms_n < b.internal_force_rms_n, "{run:?}");
         if let Some(max) = b.position_max_m {
@@ -208,6 +188,11 @@ pub fn assert_carried(m: &sim::launch::LaunchMetrics, b: Carried) {
         if let Some(max) = b.internal_force_max_n {
             assert!(run.internal_force_max_n < max, "{run:?}");
         }
+    };
+    if b.accuracy {
+        coop_testkit::gate::when_quiet(test, "position and internal force RMS", &l.canary, errors);
+    } else {
+        errors();
     }
     assert!(run.peak_torque_ratio < 1.0, "{run:?}");
     assert!(world.peak_torque_ratio < 1.0, "{world:?}");

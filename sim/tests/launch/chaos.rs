@@ -12,13 +12,14 @@ use sim::launch::chaos::Victim;
 fn kill_9_of_coordinator_and_agents_is_survived_and_each_rejoins() {
     let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-chaos");
-    let m = common::launch(
+    let l = common::launch(
         "two-arm-carry",
         &out,
         &["--chaos", "4", "--chaos-seed", "2"],
     );
+    let m = &l.m;
     println!("{:#?}", m.chaos);
-    let quiet = common::quiet_machine(&m);
+    let test = "launch::chaos";
     assert_eq!(m.chaos.len(), 4, "{:#?}", m.chaos);
     assert_eq!(
         m.chaos
@@ -38,13 +39,22 @@ fn kill_9_of_coordinator_and_agents_is_survived_and_each_rejoins() {
                 // 5 ms) and a cycle, as seen by the launcher (measured 7.3–8.9 ms in
                 // 12 kills; before gossip was turned off, ~205 ms in 3 of 12 runs of
                 // this seed: docs/reliability.md). A stalling machine gets 50 ms.
-                let bound = if quiet { 10.0 } else { 50.0 };
-                assert!(reaction <= bound, "{e:?}");
+                assert!(reaction <= 50.0, "{e:?}");
+                coop_testkit::gate::when_quiet(
+                    test,
+                    "coordinator-kill reaction",
+                    &l.canary,
+                    || {
+                        assert!(reaction <= 10.0, "{e:?}");
+                    },
+                );
                 // Its record reads, in order, up to within the writer's flush
-                // interval (50 ms) of the kill (measured: 3–51 ms).
+                // interval (50 ms) of the kill, plus the time from the process's
+                // start to its clock's (measured: 3–51 ms in all).
                 let r = e.record.as_ref().expect("a record per coordinator life");
                 assert!(r.messages > 1000, "{r:?}");
-                assert!(r.life_s - r.last_s < 0.1, "{r:?}");
+                let flush = coop_record::FLUSH_EVERY.as_secs_f64();
+                assert!(r.life_s - r.last_s < flush + 0.02, "{r:?}");
                 // The new coordinator runs the cell once the agents' connections to
                 // it are back (measured 703–705 ms).
                 assert!(rejoined < 2000.0, "{e:?}");
@@ -68,7 +78,11 @@ fn kill_9_of_coordinator_and_agents_is_survived_and_each_rejoins() {
         m.run.sim_time_s
     );
     assert!(m.world.object_drop_max_m < 3e-3, "{:?}", m.world);
-    assert!(m.world.grasp_force_max_n < 100.0, "{:?}", m.world);
+    assert!(
+        m.world.grasp_force_max_n < common::CRUSHED_N,
+        "{:?}",
+        m.world
+    );
     assert!(m.world.peak_torque_ratio < 1.0, "{:?}", m.world);
     assert!(m.world.max_torque_step_ratio < 0.25, "{:?}", m.world);
     // The final record (the last coordinator's, merged with the truth) reads too.

@@ -7,7 +7,7 @@ use crate::common;
 fn ten_percent_loss_each_way_on_every_process_stays_stable_and_is_counted() {
     let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-lossy");
-    let m = common::launch(
+    let l = common::launch(
         "two-arm-carry",
         &out,
         &[
@@ -20,13 +20,15 @@ fn ten_percent_loss_each_way_on_every_process_stays_stable_and_is_counted() {
             "5",
         ],
     );
+    let m = &l.m;
     // --duration reaches every process: the task ran 5 s, not the scenario's 6.
     // Measured: position RMS 0.03–1.4 mm (every safe-mode blip holds the cell, and
     // the task waits), internal force RMS 0.07–1.5 N over 18 runs, once 3.4 N on a
     // freshly built CI clone; max 4–13 N (the hold and resync transients of each
     // blip). Bounds with margin: stable and bounded, not accurate.
     common::assert_carried(
-        &m,
+        "launch::lossy",
+        &l,
         common::Carried {
             task_s: 5.0,
             position_rms_m: 5e-3,

@@ -9,12 +9,13 @@ use crate::common;
 fn the_cell_over_mutual_tls_with_access_control_tracks_as_without() {
     let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-secure");
-    let m = common::launch("two-arm-carry", &out, &["--secure", "--no-record"]);
+    let l = common::launch("two-arm-carry", &out, &["--secure", "--no-record"]);
+    let m = &l.m;
     // The same bounds as the clean launch (measured over TLS: 0.0094–0.0098 mm,
     // 0.061–0.062 N, as without TLS).
     // Every agent ending in safe mode: it obeyed the coordinator's final stop (which
     // got through the access control, as every command did).
-    common::assert_carried(&m, common::Carried::clean());
+    common::assert_carried("launch::secure", &l, common::Carried::clean());
     assert!(m.loop_latency_p50_us > 0.0);
     for role in ["coordinator", "world", "arm-0", "arm-1", "operator"] {
         let config =

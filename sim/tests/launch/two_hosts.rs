@@ -143,6 +143,8 @@ fn in_ns(ns: &str, args: &[String], log: &Path) -> Proc {
     )
 }
 
+const TEST: &str = "launch::two_hosts";
+
 fn strings(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
 }
@@ -154,14 +156,16 @@ fn coordinator_on_another_host_over_a_lossy_udp_link_carries_the_object() {
     let ns = match Netns::create(n) {
         Ok(ns) => ns,
         Err(e) => {
-            eprintln!("SKIPPED: cannot create network namespaces here ({e})");
+            let why = format!("cannot create network namespaces here ({e})");
+            coop_testkit::gate::skip(TEST, "the whole test", &why);
             return;
         }
     };
     if sh(&["nft", "--version"]).is_err() {
-        eprintln!("SKIPPED: nftables (nft) is not installed");
+        coop_testkit::gate::skip(TEST, "the whole test", "nftables (nft) is not installed");
         return;
     }
+    let canary = common::Canary::start();
     let out = common::temp_out("two-hosts");
     let scenario = common::scenario_path("two-arm-carry");
     let scenario = scenario.to_str().unwrap();
@@ -236,6 +240,7 @@ fn coordinator_on_another_host_over_a_lossy_udp_link_carries_the_object() {
         assert!(Instant::now() < until, "the coordinator did not finish");
         std::thread::sleep(Duration::from_millis(20));
     };
+    let canary = canary.stop();
     let dropped = ns.dropped();
     // `ip netns exec` runs the program in its own process (exec), so these pids are
     // the programs'.
@@ -259,25 +264,18 @@ fn coordinator_on_another_host_over_a_lossy_udp_link_carries_the_object() {
         (w["object_travel_max_m"].as_f64().unwrap() - 0.3).abs() < 0.005,
         "{w}"
     );
-    // A machine that stalls the cell's processes (no real-time priority and other
-    // load) adds milliseconds to a loop already 2.3 ms long; there the object must
-    // still be neither dropped nor crushed. Otherwise the accuracy bounds (measured:
-    // tens of µm, < 1 N; under two busy loops without real-time priority 0.1–1.2 mm,
-    // 0.5–6 N, grasp force ≤ 105 N).
-    let late = w["late_cycles"].as_f64().unwrap() / w["cycles"].as_f64().unwrap();
-    if late < 0.005 {
+    // Always: neither dropped nor crushed. On a machine the canary found quiet, the
+    // accuracy bounds too (measured: tens of µm, < 1 N; under two busy loops without
+    // real-time priority 0.1–1.2 mm, 0.5–6 N).
+    assert!(w["object_drop_max_m"].as_f64().unwrap() < 3e-3, "{w}");
+    assert!(
+        w["grasp_force_max_n"].as_f64().unwrap() < common::CRUSHED_N,
+        "{w}"
+    );
+    coop_testkit::gate::when_quiet(TEST, "position and internal force RMS", &canary, || {
         assert!(c["absolute_position_rms_m"].as_f64().unwrap() < 1e-3, "{c}");
         assert!(c["internal_force_rms_n"].as_f64().unwrap() < 2.0, "{c}");
-        assert!(w["object_drop_max_m"].as_f64().unwrap() < 3e-3, "{w}");
-        assert!(w["grasp_force_max_n"].as_f64().unwrap() < 60.0, "{w}");
-    } else {
-        eprintln!(
-            "NOTE: the machine stalled ({:.1} % of world cycles late): only safety asserted",
-            late * 100.0
-        );
-        assert!(w["object_drop_max_m"].as_f64().unwrap() < 5e-3, "{w}");
-        assert!(w["grasp_force_max_n"].as_f64().unwrap() < 200.0, "{w}");
-    }
+    });
     // The round trip crossed the link with 2 × 1 ms of injected delay.
     let rtt = c["rtt"][0]["p50_us"].as_f64().unwrap();
     assert!(rtt > 2000.0, "round trip {rtt} µs");
