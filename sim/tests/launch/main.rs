@@ -13,5 +13,6 @@ mod chaos;
 mod clean;
 mod interrupt;
 mod lossy;
+mod replay;
 mod secure;
 mod two_hosts;

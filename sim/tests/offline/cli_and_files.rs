@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 use std::process::Command;
 
+use crate::common;
 use crate::common::*;
 use sim::Scenario;
 
@@ -230,4 +231,67 @@ fn a_grasp_reached_only_at_a_singularity_is_refused_with_the_field_named() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `sim replay` of a `sim run` record through a lossy, delayed network with an outage:
+/// every command again, bit for bit (exit 0); an altered record differs (exit 1, the
+/// first difference named); a file that is no coordinator record is bad input (2).
+#[test]
+fn sim_replay_reproduces_a_run_and_names_the_first_difference_of_an_altered_one() {
+    let out = common::temp_out("replay");
+    let sim = env!("CARGO_BIN_EXE_sim");
+    let run = std::process::Command::new(sim)
+        .arg("run")
+        .arg(common::scenario_path("two-arm-carry"))
+        .args([
+            "--duration",
+            "2",
+            "--delay",
+            "1ms",
+            "--jitter",
+            "0.5ms",
+            "--loss",
+            "5%",
+        ])
+        .args(["--outage", "arm=1,at=1.2s,for=40ms", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let replay = |file: &std::path::Path| {
+        std::process::Command::new(sim)
+            .arg("replay")
+            .arg(file)
+            .output()
+            .unwrap()
+    };
+    let record = out.join("run.mcap");
+    let ok = replay(&record);
+    let text = String::from_utf8_lossy(&ok.stdout);
+    assert_eq!(ok.status.code(), Some(0), "{text}");
+    assert!(
+        text.starts_with("replayed ") && text.contains(" commands, 0 differ"),
+        "{text}"
+    );
+    let altered = out.join("altered.mcap");
+    coop_testkit::mutate::alter_record(&record, &altered, "/arm/1/state", 700, |s| {
+        let x = s["pose"]["position"][0].as_f64().unwrap();
+        s["pose"]["position"][0] = serde_json::json!(x + 1e-6);
+    });
+    let bad = replay(&altered);
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&bad.stdout),
+        String::from_utf8_lossy(&bad.stderr),
+    );
+    assert_eq!(bad.status.code(), Some(1), "{stdout}{stderr}");
+    assert!(!stdout.contains(" 0 differ"), "{stdout}");
+    assert!(stderr.contains("first difference: command "), "{stderr}");
+    // The metrics file is no record at all.
+    let not_a_record = replay(&out.join("metrics.json"));
+    assert_eq!(not_a_record.status.code(), Some(2));
+    std::fs::remove_dir_all(&out).ok();
 }

@@ -12,3 +12,4 @@ mod network;
 mod scenarios;
 mod sweep_cli;
 mod trip;
+mod world_physics;
