@@ -476,3 +476,50 @@ fn a_stop_is_obeyed_in_safe_mode_too() {
         (1, 0)
     );
 }
+
+#[test]
+fn a_stop_past_its_deadline_is_refused_and_the_arm_goes_safe_on_its_own() {
+    let mut a = agent();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
+    a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
+    let mut stop = command(2, 1, 0, 3 * MS);
+    stop.mode = CommandMode::Stop;
+    assert!(matches!(
+        a.handle_command(4 * MS, &stop),
+        Err(CommandRejected::Expired { .. })
+    ));
+    assert_eq!(a.stats().stops, 0);
+    // The validity and hold time run out: safe mode all the same.
+    sample(&mut a, 9 * MS, &Q, &[0.0; 6]);
+    assert_eq!(a.mode(), AgentMode::Safe);
+}
+
+#[test]
+fn a_hold_command_is_applied_like_a_run_command() {
+    let mut a = agent();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
+    let mut hold = command(1, 1, 0, 3 * MS);
+    hold.mode = CommandMode::Hold;
+    a.handle_command(MS / 2, &hold).unwrap();
+    assert_eq!(a.mode(), AgentMode::Following);
+    let expect = a.dynamics().jacobian().transpose() * nalgebra::Vector6::from(hold.d);
+    assert!(close(a.poll_torques().unwrap(), expect.iter().copied()));
+}
+
+#[test]
+fn the_state_echoes_nothing_before_a_command_and_then_the_last_accepted_one() {
+    let mut a = agent();
+    let s = sample(&mut a, 0, &Q, &[0.0; 6]);
+    assert_eq!((s.echo.seq, s.echo.send_time_ns, s.echo.receive_time_ns), (0, 0, 0));
+    let mut c = command(7, 1, 0, 3 * MS);
+    c.send_time_ns = 42;
+    a.handle_command(MS / 2, &c).unwrap();
+    // A refused one is not echoed.
+    assert!(a.handle_command(MS / 2, &command(3, 1, 0, 3 * MS)).is_err());
+    let s = sample(&mut a, MS, &Q, &[0.0; 6]);
+    assert_eq!((s.echo.seq, s.echo.send_time_ns, s.echo.receive_time_ns), (7, 42, MS / 2));
+    assert_eq!(s.health.rejected_commands, 1);
+    // The peak torque ratio of the state is that of the last torques before it.
+    assert!(s.health.peak_torque_ratio > 0.0);
+    assert_eq!(s.health.peak_torque_ratio, a.saturation().peak_ratio);
+}

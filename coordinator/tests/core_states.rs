@@ -5,7 +5,7 @@
 mod common;
 
 use common::{arm_state, drain, tick, two_arm_config};
-use coop_protocol::{ArmState, MessageError};
+use coop_protocol::{ArmState, CommandMode, MessageError};
 use coordinator::{CoordinatorCore, Event, InternalSchedule, StateRejected, StepError, Trajectory};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -237,4 +237,42 @@ fn a_non_finite_number_in_any_field_is_refused_and_never_reaches_a_command() {
     }
     assert_eq!(c.stats().states_refused.total(), tried);
     assert!(tried > 200, "{tried}");
+}
+
+#[test]
+fn leaving_sends_every_arm_that_reported_a_stop_three_times_one_period_apart() {
+    let mut c = core();
+    tick(&mut c, 0, &[state(0, 1, 0, -0.2), state(1, 1, 0, 0.2)]);
+    c.handle_close(1_000_000);
+    let first = drain(&mut c).commands;
+    assert_eq!(first.len(), 2);
+    assert!(first.iter().all(|m| m.mode == CommandMode::Stop && m.d == [0.0; 6]));
+    assert_eq!(c.poll_timeout(), Some(2_000_000));
+    // States still come in (each stop answers the newest); no step runs.
+    c.handle_state(1_500_000, &state(0, 2, 1_400_000, -0.2)).unwrap();
+    c.handle_state(1_500_000, &state(1, 2, 1_400_000, 0.2)).unwrap();
+    assert!(drain(&mut c).commands.is_empty());
+    c.handle_timeout(2_000_000);
+    let second = drain(&mut c).commands;
+    assert_eq!(second[0].state_seq, 2);
+    assert!(second[0].seq > first[0].seq);
+    c.handle_timeout(3_000_000);
+    let out = drain(&mut c);
+    assert_eq!(out.commands.len(), 2);
+    assert!(out.events.iter().any(|e| matches!(e, Event::Closed { .. })));
+    assert!(c.is_closed());
+    assert_eq!(c.poll_timeout(), None);
+    assert_eq!((c.stats().stops, c.stats().steps), (6, 1));
+}
+
+#[test]
+fn the_status_reports_unmeasured_links_with_their_sentinels() {
+    let mut c = core();
+    c.handle_state(0, &state(0, 1, 0, -0.2)).unwrap();
+    let s = c.status(1_000);
+    // Arm 1 never reported: age u64::MAX; no echo yet: round trip −1 (a real).
+    assert_eq!(s.links[1].age_ns, u64::MAX);
+    assert_eq!(s.links[0].rtt_ns, -1.0);
+    assert!(s.links[0].age_ns < 1_000_000);
+    assert_eq!(s.mode, coop_protocol::CellMode::Starting);
 }
