@@ -510,14 +510,20 @@ fn a_hold_command_is_applied_like_a_run_command() {
 fn the_state_echoes_nothing_before_a_command_and_then_the_last_accepted_one() {
     let mut a = agent();
     let s = sample(&mut a, 0, &Q, &[0.0; 6]);
-    assert_eq!((s.echo.seq, s.echo.send_time_ns, s.echo.receive_time_ns), (0, 0, 0));
+    assert_eq!(
+        (s.echo.seq, s.echo.send_time_ns, s.echo.receive_time_ns),
+        (0, 0, 0)
+    );
     let mut c = command(7, 1, 0, 3 * MS);
     c.send_time_ns = 42;
     a.handle_command(MS / 2, &c).unwrap();
     // A refused one is not echoed.
     assert!(a.handle_command(MS / 2, &command(3, 1, 0, 3 * MS)).is_err());
     let s = sample(&mut a, MS, &Q, &[0.0; 6]);
-    assert_eq!((s.echo.seq, s.echo.send_time_ns, s.echo.receive_time_ns), (7, 42, MS / 2));
+    assert_eq!(
+        (s.echo.seq, s.echo.send_time_ns, s.echo.receive_time_ns),
+        (7, 42, MS / 2)
+    );
     assert_eq!(s.health.rejected_commands, 1);
     // The peak torque ratio of the state is that of the last torques before it.
     assert!(s.health.peak_torque_ratio > 0.0);

@@ -246,11 +246,17 @@ fn leaving_sends_every_arm_that_reported_a_stop_three_times_one_period_apart() {
     c.handle_close(1_000_000);
     let first = drain(&mut c).commands;
     assert_eq!(first.len(), 2);
-    assert!(first.iter().all(|m| m.mode == CommandMode::Stop && m.d == [0.0; 6]));
+    assert!(
+        first
+            .iter()
+            .all(|m| m.mode == CommandMode::Stop && m.d == [0.0; 6])
+    );
     assert_eq!(c.poll_timeout(), Some(2_000_000));
     // States still come in (each stop answers the newest); no step runs.
-    c.handle_state(1_500_000, &state(0, 2, 1_400_000, -0.2)).unwrap();
-    c.handle_state(1_500_000, &state(1, 2, 1_400_000, 0.2)).unwrap();
+    c.handle_state(1_500_000, &state(0, 2, 1_400_000, -0.2))
+        .unwrap();
+    c.handle_state(1_500_000, &state(1, 2, 1_400_000, 0.2))
+        .unwrap();
     assert!(drain(&mut c).commands.is_empty());
     c.handle_timeout(2_000_000);
     let second = drain(&mut c).commands;

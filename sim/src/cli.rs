@@ -12,14 +12,12 @@ use crate::metrics::Metrics;
 use crate::record::McapRecorder;
 use crate::scenario::Scenario;
 
-/// `sim run SCENARIO [--out DIR]`.
-pub fn run_command(
+/// The scenario of `sim run` with its command-line changes.
+fn scenario_for_run(
     path: &Path,
-    out: Option<PathBuf>,
-    record: bool,
     duration: Option<f64>,
     network: &crate::network_args::NetworkArgs,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Scenario> {
     let mut scenario = Scenario::load(path)?;
     network.apply(&mut scenario.network);
     scenario.network.check().map_err(|(field, reason)| {
@@ -32,10 +30,13 @@ pub fn run_command(
     if let Some(d) = duration {
         scenario.duration = checked_duration(d, &scenario)?;
     }
-    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    Ok(scenario)
+}
+
+/// A progress bar for runs long enough to want one.
+fn progress_bar(scenario: &Scenario) -> Option<ProgressBar> {
     let cycles = scenario.cycles();
-    let bar = (cycles >= 2000).then(|| {
+    (cycles >= 2000).then(|| {
         let b = ProgressBar::new(cycles);
         b.set_style(
             ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} cycles ({eta})")
@@ -44,17 +45,19 @@ pub fn run_command(
         );
         b.set_message(scenario.name.clone());
         b
-    });
-    let mcap_path = out.join("run.mcap");
-    let mut recorder = if record {
-        Some(McapRecorder::create(&mcap_path, &scenario)?)
-    } else {
-        None
-    };
+    })
+}
+
+/// Every cycle of the run, recorded when asked; the loop and its wall time.
+fn run_cycles(
+    scenario: &Scenario,
+    mut recorder: Option<McapRecorder>,
+) -> anyhow::Result<(ClosedLoop, f64)> {
+    let bar = progress_bar(scenario);
     let started = std::time::Instant::now();
-    let mut cl = ClosedLoop::new(&scenario)?;
+    let mut cl = ClosedLoop::new(scenario)?;
     let result: anyhow::Result<()> = (|| {
-        for n in 0..cycles {
+        for n in 0..scenario.cycles() {
             match recorder.as_mut() {
                 Some(r) => cl.cycle(r)?,
                 None => cl.cycle(&mut NoObserver)?,
@@ -72,7 +75,47 @@ pub fn run_command(
         r.finish().context("finishing run.mcap")?;
     }
     result?;
-    let metrics = cl.metrics(started.elapsed().as_secs_f64());
+    Ok((cl, started.elapsed().as_secs_f64()))
+}
+
+/// The simulated network's row of the summary.
+fn print_network(cl: &ClosedLoop) {
+    let (mut sent, mut lost, mut outage) = (0, 0, 0);
+    let net = &cl.network;
+    let down = net.down.iter().map(|l| l.counts);
+    for c in net.up.iter().map(|l| l.counts).chain(down) {
+        sent += c.sent;
+        lost += c.lost;
+        outage += c.outage;
+    }
+    let n = cl.counts();
+    println!(
+        "  network: {sent} messages, {lost} lost, {outage} in outages; {} late agent cycles, {} coordinator steps at the deadline, {} states and {} commands refused, {} holds",
+        n.late_cycles,
+        n.deadline_steps,
+        n.states_refused,
+        n.commands_refused,
+        cl.coordinator.holds()
+    );
+}
+
+/// `sim run SCENARIO [--out DIR]`.
+pub fn run_command(
+    path: &Path,
+    out: Option<PathBuf>,
+    record: bool,
+    duration: Option<f64>,
+    network: &crate::network_args::NetworkArgs,
+) -> anyhow::Result<()> {
+    let scenario = scenario_for_run(path, duration, network)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let recorder = match record {
+        true => Some(McapRecorder::create(&out.join("run.mcap"), &scenario)?),
+        false => None,
+    };
+    let (cl, wall_s) = run_cycles(&scenario, recorder)?;
+    let metrics = cl.metrics(wall_s);
     std::fs::write(
         out.join("metrics.json"),
         serde_json::to_string_pretty(&metrics)? + "\n",
@@ -80,28 +123,8 @@ pub fn run_command(
     crate::report::write_png(&out.join("report.png"), &scenario, &cl.recorder.trace)
         .context("writing report.png")?;
     print_summary(&scenario, &metrics, &out, record);
-    let (mut sent, mut lost, mut outage) = (0, 0, 0);
-    let net = &cl.network;
-    for c in net
-        .up
-        .iter()
-        .map(|l| l.counts)
-        .chain(net.down.iter().map(|l| l.counts))
-    {
-        sent += c.sent;
-        lost += c.lost;
-        outage += c.outage;
-    }
     if !scenario.network.is_ideal() {
-        let n = cl.counts();
-        println!(
-            "  network: {sent} messages, {lost} lost, {outage} in outages; {} late agent cycles, {} coordinator steps at the deadline, {} states and {} commands refused, {} holds",
-            n.late_cycles,
-            n.deadline_steps,
-            n.states_refused,
-            n.commands_refused,
-            cl.coordinator.holds()
-        );
+        print_network(&cl);
     }
     Ok(())
 }

@@ -104,9 +104,13 @@ fn a_diverging_force_loop_trips_the_cell_to_safe_mode_before_the_box_is_crushed(
     assert_eq!(out.cl.coordinator.mode(), CellMode::Tripped);
     assert!(out.cl.agents.iter().all(|a| a.mode() == AgentMode::Safe));
     // Every command of a tripped cell is a stop with d = 0, every cycle.
-    assert!(out.cl.coordinator.commands().iter().all(|c| c.mode
-        == coop_protocol::CommandMode::Stop
-        && c.d == [0.0; 6]));
+    assert!(
+        out.cl
+            .coordinator
+            .commands()
+            .iter()
+            .all(|c| c.mode == coop_protocol::CommandMode::Stop && c.d == [0.0; 6])
+    );
     assert!(out.cl.coordinator.stats().stops > 100);
     let status = out.cl.coordinator.status(out.cl.time_ns());
     assert_eq!(status.mode, coop_protocol::CellMode::Tripped);

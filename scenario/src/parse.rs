@@ -1,0 +1,274 @@
+//! Scenario text → a validated [`Scenario`]: each section checked on its own, every
+//! error naming the file, the field and the reason; the arms loaded, tooled and placed
+//! at their grasps by inverse kinematics.
+
+use std::path::Path;
+
+use arm_dynamics::{ArmDynamics, RigidInertia, inverse_kinematics, load_arm};
+use coordinator::{InternalChange, InternalSchedule, Trajectory, Waypoint};
+use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3, Vector6};
+
+use crate::{ArmSpec, ArmToml, File, Scenario, ScenarioError};
+
+/// Errors about one file.
+struct Checker<'a> {
+    path: &'a Path,
+}
+
+impl Checker<'_> {
+    fn err(&self, field: Option<&str>, reason: String) -> ScenarioError {
+        ScenarioError {
+            file: self.path.to_path_buf(),
+            field: field.map(str::to_string),
+            reason,
+        }
+    }
+
+    fn positive(&self, field: &str, v: f64) -> Result<(), ScenarioError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(Some(field), format!("{v} must be a positive number")))
+        }
+    }
+
+    /// Durations, periods, the object and the grasps; returns (period, step) in ns.
+    fn timing_object_grasp(&self, f: &File) -> Result<(u64, u64), ScenarioError> {
+        self.positive("duration", f.duration)?;
+        self.positive("control_period", f.control_period)?;
+        self.positive("physics_step", f.physics_step)?;
+        self.positive("object.mass", f.object.mass)?;
+        if !(f.settle_time >= 0.0 && f.settle_time < f.duration) {
+            let reason = format!("{} must lie in [0, duration)", f.settle_time);
+            return Err(self.err(Some("settle_time"), reason));
+        }
+        let control_period_ns = (f.control_period * 1e9).round() as u64;
+        let physics_step_ns = (f.physics_step * 1e9).round() as u64;
+        if physics_step_ns == 0 || control_period_ns % physics_step_ns != 0 {
+            let reason = format!(
+                "{} s must divide control_period {} s",
+                f.physics_step, f.control_period
+            );
+            return Err(self.err(Some("physics_step"), reason));
+        }
+        for (i, v) in f.object.inertia.iter().enumerate() {
+            self.positive(&format!("object.inertia[{i}]"), *v)?;
+        }
+        for (i, v) in f.grasp.stiffness.iter().enumerate() {
+            self.positive(&format!("grasp.stiffness[{i}]"), *v)?;
+        }
+        for (i, v) in f.grasp.damping.iter().enumerate() {
+            if !(v.is_finite() && *v >= 0.0) {
+                let field = format!("grasp.damping[{i}]");
+                return Err(self.err(Some(&field), format!("{v} must be ≥ 0")));
+            }
+        }
+        Ok((control_period_ns, physics_step_ns))
+    }
+
+    /// Arm `i`: its model (with tool and armature), placed by IK at its grasp on the
+    /// object at `object_pose`, away from singular configurations.
+    fn arm(
+        &self,
+        i: usize,
+        a: &ArmToml,
+        dir: &Path,
+        object_pose: &Isometry3<f64>,
+    ) -> Result<ArmSpec, ScenarioError> {
+        let field = |s: &str| format!("arms[{i}].{s}");
+        let mut model = load_arm(dir.join(&a.model), a.base_link.as_deref(), a.tip.as_deref())
+            .map_err(|e| self.err(Some(&field("model")), e.to_string()))?
+            .with_base(a.base.to_isometry());
+        if let Some(t) = a.tool {
+            let tool = RigidInertia {
+                mass: t.mass,
+                com: Vector3::from(t.com),
+                inertia: Matrix3::from_diagonal(&Vector3::from(t.inertia)),
+            };
+            if let Some(reason) = tool.physical_error() {
+                return Err(self.err(Some(&field("tool")), reason));
+            }
+            let last = model.bodies.len() - 1;
+            model.bodies[last] = model.bodies[last].combined(&tool.transformed(&model.tip));
+        }
+        if let Some(arm) = &a.armature {
+            if arm.len() != model.dof() || arm.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+                let reason = format!("needs {} values ≥ 0", model.dof());
+                return Err(self.err(Some(&field("armature")), reason));
+            }
+            for (j, x) in model.joints.iter_mut().zip(arm) {
+                j.armature += x;
+            }
+        }
+        if a.q0.len() != model.dof() {
+            let reason = format!("{} values for a {}-joint arm", a.q0.len(), model.dof());
+            return Err(self.err(Some(&field("q0")), reason));
+        }
+        let grasp = a.grasp.to_isometry();
+        let mut dynamics = ArmDynamics::new(model.clone());
+        let q0 = inverse_kinematics(&mut dynamics, &(object_pose * grasp), &a.q0).map_err(|e| {
+            let reason = format!("the arm cannot reach its grasp from q0: {e}");
+            self.err(Some(&field("grasp")), reason)
+        })?;
+        dynamics
+            .update(&q0, &vec![0.0; q0.len()])
+            .map_err(|e| self.err(Some(&field("q0")), e.to_string()))?;
+        if let Err(e) = dynamics.task_space() {
+            let reason =
+                format!("the arm reaches its grasp only at a singular configuration ({e})");
+            return Err(self.err(Some(&field("grasp")), reason));
+        }
+        Ok(ArmSpec {
+            name: a.name.clone().unwrap_or_else(|| format!("arm{i}")),
+            model,
+            q0,
+            grasp,
+        })
+    }
+
+    /// The task: the absolute motion and the internal wrench schedule of `k` arms.
+    fn task(&self, f: &File, k: usize) -> Result<(Trajectory, InternalSchedule), ScenarioError> {
+        let waypoints = f
+            .task
+            .waypoints
+            .iter()
+            .map(|w| Waypoint {
+                time: w.at,
+                position: Vector3::from(w.xyz),
+                orientation: UnitQuaternion::from_euler_angles(w.rpy[0], w.rpy[1], w.rpy[2]),
+            })
+            .collect();
+        let trajectory = Trajectory::new(waypoints, f.task.timing)
+            .map_err(|e| self.err(Some("task.waypoints"), e))?;
+        let changes = f
+            .task
+            .internal
+            .iter()
+            .map(|c| InternalChange {
+                time: c.at,
+                ramp: c.ramp,
+                pair: c.pair,
+                wrench: Vector6::from(c.wrench),
+            })
+            .collect();
+        let internal = InternalSchedule::new(k - 1, changes)
+            .map_err(|e| self.err(Some("task.internal"), e))?;
+        Ok((trajectory, internal))
+    }
+
+    /// `[agent]`.
+    fn agent(&self, f: &File) -> Result<(), ScenarioError> {
+        let a = &f.agent;
+        self.positive("agent.max_torque_rate", a.max_torque_rate)?;
+        self.positive("agent.command_validity", a.command_validity)?;
+        if !(a.carried_wrench_filter.is_finite() && a.carried_wrench_filter >= 0.0) {
+            let reason = format!("{} s: must be ≥ 0", a.carried_wrench_filter);
+            return Err(self.err(Some("agent.carried_wrench_filter"), reason));
+        }
+        if !(a.max_command_validity.is_finite() && a.max_command_validity >= a.command_validity) {
+            let reason = format!(
+                "{} s: must be at least agent.command_validity ({} s)",
+                a.max_command_validity, a.command_validity
+            );
+            return Err(self.err(Some("agent.max_command_validity"), reason));
+        }
+        if let Some(w) = a.command_wait {
+            if !(w.is_finite() && w >= 0.0 && w < f.control_period) {
+                let reason = format!("{w} s: must be ≥ 0 and shorter than the control period");
+                return Err(self.err(Some("agent.command_wait"), reason));
+            }
+        }
+        if !(a.hold_time >= 0.0 && a.null_space_damping >= 0.0) {
+            let reason = "hold_time and null_space_damping must be ≥ 0".into();
+            return Err(self.err(Some("agent"), reason));
+        }
+        Ok(())
+    }
+
+    /// `[network]`, `[trip]`, `[sensors]`, `[plant]`.
+    fn network_trip_sensors_plant(&self, f: &File) -> Result<(), ScenarioError> {
+        f.network
+            .check()
+            .map_err(|(field, reason)| self.err(Some(&field), reason))?;
+        for (name, v) in [
+            ("trip.internal_force_error", f.trip.internal_force_error),
+            ("trip.position_error", f.trip.position_error),
+            ("trip.after", f.trip.after),
+            ("trip.saturation_after", f.trip.saturation_after),
+        ] {
+            self.positive(name, v)?;
+        }
+        let s = &f.sensors;
+        if s.force_noise
+            .iter()
+            .chain([&s.force_lowpass_hz, &s.encoder_noise, &s.velocity_noise])
+            .any(|v| !(v.is_finite() && *v >= 0.0))
+        {
+            let reason = "noise levels and the low-pass cut-off must be ≥ 0".into();
+            return Err(self.err(Some("sensors"), reason));
+        }
+        let p = &f.plant;
+        let errors = [
+            p.link_mass_error,
+            p.payload_mass_error,
+            p.payload_inertia_error,
+        ];
+        if errors.iter().any(|e| !(e.is_finite() && *e > -1.0)) {
+            let reason = "relative errors must be finite and > −1".into();
+            return Err(self.err(Some("plant"), reason));
+        }
+        Ok(())
+    }
+}
+
+impl Scenario {
+    /// Parses scenario text; relative model paths are resolved against `path`'s folder.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        let c = Checker { path };
+        let f: File = toml::from_str(text)
+            .map_err(|e| c.err(None, e.to_string().trim().replace('\n', " ")))?;
+        let (control_period_ns, physics_step_ns) = c.timing_object_grasp(&f)?;
+        let k = f.arms.len();
+        if k < 2 {
+            let reason = format!("a cooperative task needs at least 2 arms, found {k}");
+            return Err(c.err(Some("arms"), reason));
+        }
+        f.controller
+            .right_inverse(k)
+            .map_err(|e| c.err(Some(&format!("controller.{}", e.field)), e.reason))?;
+        let object_pose = f.object.pose.to_isometry();
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let arms = (f.arms.iter().enumerate())
+            .map(|(i, a)| c.arm(i, a, dir, &object_pose))
+            .collect::<Result<Vec<_>, _>>()?;
+        let (trajectory, internal) = c.task(&f, k)?;
+        c.agent(&f)?;
+        c.network_trip_sensors_plant(&f)?;
+        Ok(Self {
+            name: f.name,
+            file: path.to_path_buf(),
+            source: text.to_string(),
+            duration: f.duration,
+            seed: f.seed,
+            settle_time: f.settle_time,
+            control_period_ns,
+            physics_step_ns,
+            gravity: Vector3::from(f.gravity),
+            object_mass: f.object.mass,
+            object_inertia: Vector3::from(f.object.inertia),
+            object_pose,
+            grasp_stiffness: f.grasp.stiffness,
+            grasp_damping: f.grasp.damping,
+            arms,
+            controller: f.controller,
+            deflection_correction: f.estimation.deflection_correction,
+            agent: f.agent,
+            trajectory,
+            internal,
+            sensors: f.sensors,
+            plant: f.plant,
+            network: f.network,
+            trip: f.trip,
+        })
+    }
+}

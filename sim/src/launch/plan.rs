@@ -1,0 +1,224 @@
+//! The command lines of a launched cell: where each process listens, what it is told,
+//! where it writes. Topology (peers do not relay for each other): the launcher listens
+//! on L; the world listens on W and connects to L; the coordinator listens on C and
+//! connects to L; every agent connects to W, C and L.
+
+use std::path::{Path, PathBuf};
+
+use coop_link::FaultArgs;
+
+use super::LaunchOptions;
+use crate::scenario::Scenario;
+
+/// Every process's arguments and files.
+pub struct Plan {
+    /// The launcher's endpoint.
+    pub launcher: String,
+    /// The world's endpoint.
+    pub world_endpoint: String,
+    /// The coordinator's endpoint.
+    pub coordinator_endpoint: String,
+    /// `sim world …`.
+    pub world: Vec<String>,
+    /// `sim coordinator …` without its record (see [`Plan::coordinator`]).
+    coordinator: Vec<String>,
+    /// `sim agent …` per arm.
+    pub agents: Vec<Vec<String>>,
+    /// Per-role Zenoh configurations with mutual TLS (`--secure`).
+    secure: Option<Vec<(String, PathBuf)>>,
+    out: PathBuf,
+    record: bool,
+}
+
+/// The coordinator's record of its `life` in `out`.
+pub fn record_in(out: &Path, life: u32) -> PathBuf {
+    out.join(if life == 0 {
+        "coordinator.mcap".to_string()
+    } else {
+        format!("coordinator-life{life}.mcap")
+    })
+}
+
+fn fault_args(f: &FaultArgs, seed_offset: u64, with_blackout: bool) -> Vec<String> {
+    let mut a = vec![
+        "--drop-out".into(),
+        f.drop_out.to_string(),
+        "--drop-in".into(),
+        f.drop_in.to_string(),
+        "--delay".into(),
+        f.delay.to_string(),
+        "--jitter".into(),
+        f.jitter.to_string(),
+        "--fault-seed".into(),
+        (f.fault_seed.wrapping_add(seed_offset)).to_string(),
+    ];
+    if with_blackout {
+        for b in &f.blackout {
+            a.push("--blackout".into());
+            a.push(format!(
+                "arm={},at={}s,for={}s",
+                b.arm,
+                b.at.as_secs_f64(),
+                b.duration.as_secs_f64()
+            ));
+        }
+    }
+    a
+}
+
+impl Plan {
+    /// The plan of `scenario`'s cell for `options`, writing into `out`.
+    pub fn new(options: &LaunchOptions, scenario: &Scenario, out: &Path) -> anyhow::Result<Self> {
+        let endpoint = || -> anyhow::Result<String> {
+            let e = super::free_endpoint()?;
+            Ok(if options.secure {
+                e.replace("tcp/127.0.0.1", "tls/localhost")
+            } else {
+                e
+            })
+        };
+        let (w, c, l) = (endpoint()?, endpoint()?, endpoint()?);
+        let secure = if options.secure {
+            let cell = coop_link::secure::Cell {
+                prefix: "coop".into(),
+                cell: scenario.name.clone(),
+                arms: scenario.arms.len() as u16,
+                operators: vec!["operator".into()],
+            };
+            Some(cell.generate(&out.join("certs"), &[])?)
+        } else {
+            None
+        };
+        let mut plan = Self {
+            launcher: l,
+            world_endpoint: w,
+            coordinator_endpoint: c,
+            world: vec![],
+            coordinator: vec![],
+            agents: vec![],
+            secure,
+            out: out.to_path_buf(),
+            record: options.record,
+        };
+        plan.world = plan.world_args(options, scenario);
+        plan.coordinator = plan.coordinator_args(options, scenario);
+        plan.agents = (0..scenario.arms.len() as u16)
+            .map(|i| plan.agent_args(options, scenario, i))
+            .collect();
+        Ok(plan)
+    }
+
+    /// The Zenoh configuration of `role` with `--secure`.
+    pub fn config_of(&self, role: &str) -> Option<PathBuf> {
+        self.secure
+            .as_ref()
+            .and_then(|c| c.iter().find(|(r, _)| r == role).map(|(_, p)| p.clone()))
+    }
+
+    /// A process's summary file.
+    pub fn summary_of(&self, name: &str) -> PathBuf {
+        self.out.join(format!("{name}.json"))
+    }
+
+    /// The record of the coordinator's `life` (a restart after a kill records to its
+    /// own file).
+    pub fn record_of(&self, life: u32) -> PathBuf {
+        record_in(&self.out, life)
+    }
+
+    /// The output folder.
+    pub fn out(&self) -> &Path {
+        &self.out
+    }
+
+    /// `sim coordinator …` of the coordinator's `life`.
+    pub fn coordinator(&self, life: u32) -> Vec<String> {
+        let mut a = self.coordinator.clone();
+        if self.record {
+            a.extend([
+                "--record".into(),
+                self.record_of(life).display().to_string(),
+            ]);
+        }
+        a
+    }
+
+    fn common(
+        &self,
+        options: &LaunchOptions,
+        scenario: &Scenario,
+        sub: &str,
+        role: &str,
+    ) -> Vec<String> {
+        let mut v: Vec<String> = vec![
+            sub.into(),
+            "--scenario".into(),
+            options.scenario.display().to_string(),
+            "--cell".into(),
+            scenario.name.clone(),
+        ];
+        if let Some(p) = self.config_of(role) {
+            v.extend(["--zenoh-config".into(), p.display().to_string()]);
+        }
+        if options.low_latency {
+            v.push("--low-latency".into());
+        }
+        if let Some(p) = options.rt_priority {
+            v.extend(["--rt-priority".into(), p.to_string()]);
+        }
+        v
+    }
+
+    fn world_args(&self, options: &LaunchOptions, scenario: &Scenario) -> Vec<String> {
+        let mut a = self.common(options, scenario, "world", coop_link::secure::WORLD);
+        a.extend([
+            "--listen".into(),
+            self.world_endpoint.clone(),
+            "--connect".into(),
+            self.launcher.clone(),
+            "--duration".into(),
+            (scenario.duration + 120.0).to_string(),
+            "--summary".into(),
+            self.summary_of("world").display().to_string(),
+        ]);
+        a.extend(fault_args(&options.faults, 0, false));
+        a
+    }
+
+    fn coordinator_args(&self, options: &LaunchOptions, scenario: &Scenario) -> Vec<String> {
+        let role = coop_link::secure::COORDINATOR;
+        let mut a = self.common(options, scenario, "coordinator", role);
+        a.extend([
+            "--listen".into(),
+            self.coordinator_endpoint.clone(),
+            "--connect".into(),
+            self.launcher.clone(),
+            "--summary".into(),
+            self.summary_of("coordinator").display().to_string(),
+            "--duration".into(),
+            scenario.duration.to_string(),
+        ]);
+        // Outages are the coordinator's to apply (it cuts the arm's traffic both ways).
+        a.extend(fault_args(&options.faults, 1, true));
+        a
+    }
+
+    fn agent_args(&self, options: &LaunchOptions, scenario: &Scenario, i: u16) -> Vec<String> {
+        let role = coop_link::secure::arm(i);
+        let mut a = self.common(options, scenario, "agent", &role);
+        a.extend([
+            "--arm".into(),
+            i.to_string(),
+            "--connect".into(),
+            self.world_endpoint.clone(),
+            "--connect".into(),
+            self.coordinator_endpoint.clone(),
+            "--connect".into(),
+            self.launcher.clone(),
+            "--summary".into(),
+            self.summary_of(&format!("agent-{i}")).display().to_string(),
+        ]);
+        a.extend(fault_args(&options.faults, 2 + i as u64, false));
+        a
+    }
+}

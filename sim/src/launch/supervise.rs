@@ -1,0 +1,271 @@
+//! The launched cell while it runs: its processes started in order, watched (the live
+//! line, chaos kills and restarts, a process that fails), and stopped in order.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use super::chaos::{self, Chaos, Victim};
+use super::plan::Plan;
+use super::watch::Watch;
+use super::{LaunchOptions, Process};
+use crate::scenario::Scenario;
+
+/// The cell's processes.
+pub struct Cell {
+    /// The simulated world.
+    pub world: Process,
+    /// The coordinator (its current life).
+    pub coordinator: Process,
+    /// One agent per arm.
+    pub agents: Vec<Process>,
+    spawner: Spawner,
+}
+
+/// Starts processes of the cell: the executable and the logs folder.
+struct Spawner {
+    exe: PathBuf,
+    logs: PathBuf,
+}
+
+impl Spawner {
+    /// Starts `v` again (its `life`-th restart).
+    fn respawn(&self, plan: &Plan, v: Victim, life: u32) -> anyhow::Result<Process> {
+        match v {
+            Victim::Coordinator => Process::spawn(
+                &format!("coordinator-life{life}"),
+                &self.exe,
+                &plan.coordinator(life),
+                &self.logs,
+            ),
+            Victim::Agent(i) => Process::spawn(
+                &format!("agent-{i}-life{life}"),
+                &self.exe,
+                &plan.agents[i],
+                &self.logs,
+            ),
+        }
+    }
+}
+
+/// How the run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Ending {
+    /// The coordinator finished its task.
+    Finished,
+    /// Ctrl-C.
+    Interrupted,
+    /// The coordinator tripped the cell: a second of the agents' safe hold shown.
+    Tripped,
+    /// A process failed or the task did not finish in time.
+    Failed(String),
+}
+
+fn wait_listening(endpoint: &str, child: &mut Process, timeout: Duration) -> anyhow::Result<()> {
+    let addr = endpoint
+        .trim_start_matches("tcp/")
+        .trim_start_matches("tls/");
+    let until = Instant::now() + timeout;
+    while Instant::now() < until {
+        if std::net::TcpStream::connect(addr).is_ok() {
+            return Ok(());
+        }
+        if child.poll().is_some() {
+            anyhow::bail!(
+                "{} exited during start-up:\n{}",
+                child.name,
+                child.log_tail(10)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    anyhow::bail!(
+        "{} did not listen on {endpoint} within {timeout:?}",
+        child.name
+    )
+}
+
+impl Cell {
+    /// Starts the world and the coordinator, waits until both listen, then the agents.
+    pub fn start(plan: &Plan, exe: &Path, logs: &Path) -> anyhow::Result<Self> {
+        let mut world = Process::spawn("world", exe, &plan.world, logs)?;
+        let mut coordinator = Process::spawn("coordinator", exe, &plan.coordinator(0), logs)?;
+        wait_listening(&plan.world_endpoint, &mut world, Duration::from_secs(20))?;
+        wait_listening(
+            &plan.coordinator_endpoint,
+            &mut coordinator,
+            Duration::from_secs(20),
+        )?;
+        let agents = plan
+            .agents
+            .iter()
+            .enumerate()
+            .map(|(i, a)| Process::spawn(&format!("agent-{i}"), exe, a, logs))
+            .collect::<anyhow::Result<_>>()?;
+        Ok(Self {
+            world,
+            coordinator,
+            agents,
+            spawner: Spawner {
+                exe: exe.to_path_buf(),
+                logs: logs.to_path_buf(),
+            },
+        })
+    }
+
+    /// A process that ended before it should have (not one chaos killed), with why.
+    fn failure(&mut self, chaos: Option<&Chaos>) -> Option<Result<(), String>> {
+        let down = |v: Victim| chaos.is_some_and(|c| c.is_down(v));
+        if !down(Victim::Coordinator) {
+            if let Some(s) = self.coordinator.poll() {
+                return Some(if s.success() {
+                    Ok(())
+                } else {
+                    let tail = self.coordinator.log_tail(10);
+                    Err(format!("the coordinator failed ({s}):\n{tail}"))
+                });
+            }
+        }
+        let agents = self
+            .agents
+            .iter_mut()
+            .enumerate()
+            .filter(|(i, _)| !down(Victim::Agent(*i)))
+            .map(|(_, a)| a);
+        std::iter::once(&mut self.world)
+            .chain(agents)
+            .find_map(|p| p.poll().is_some().then_some(p))
+            .map(|p| {
+                Err(format!(
+                    "{} ended before the task did:\n{}",
+                    p.name,
+                    p.log_tail(10)
+                ))
+            })
+    }
+
+    /// Stops in order: the coordinator (it tells the agents to go safe), the agents,
+    /// the world; each writes its summary. The watch takes in what comes meanwhile.
+    pub fn stop(&mut self, watch: &mut Watch) {
+        self.coordinator.terminate();
+        self.coordinator.wait(Duration::from_secs(5));
+        for a in &mut self.agents {
+            a.terminate();
+        }
+        for a in &mut self.agents {
+            a.wait(Duration::from_secs(5));
+        }
+        let t_end = Instant::now();
+        while t_end.elapsed() < Duration::from_millis(50) {
+            watch.poll();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        self.world.terminate();
+        self.world.wait(Duration::from_secs(5));
+        watch.poll();
+    }
+}
+
+/// The live status line, when asked for: redrawn on a terminal, a line a second
+/// otherwise.
+struct LiveLine {
+    on: bool,
+    tty: bool,
+    last: Instant,
+}
+
+impl LiveLine {
+    fn show(&mut self, watch: &Watch, duration: f64) {
+        let every = Duration::from_millis(if self.tty { 200 } else { 1000 });
+        if !self.on || self.last.elapsed() < every {
+            return;
+        }
+        self.last = Instant::now();
+        let line = watch.status_line(duration);
+        if self.tty {
+            eprint!("\r\x1b[2K{line}");
+        } else {
+            eprintln!("{line}");
+        }
+    }
+}
+
+/// Watches the running cell until it ends; returns how, and the chaos (if any) for
+/// its report.
+pub fn supervise(
+    cell: &mut Cell,
+    plan: &Plan,
+    watch: &mut Watch,
+    options: &LaunchOptions,
+    scenario: &Scenario,
+) -> anyhow::Result<(Ending, Option<Chaos>)> {
+    let started = Instant::now();
+    let mut give_up = started + Duration::from_secs_f64(scenario.duration + 90.0);
+    let mut chaos = match &options.chaos {
+        Some(o) => {
+            let keys = coop_protocol::keys::CellKeys::new("coop", &scenario.name)?;
+            let modes = chaos::ModeWatch::open(watch.session(), &keys, scenario.arms.len())?;
+            let kills = chaos::plan(o, scenario.arms.len(), scenario.duration);
+            let out = plan.out().to_path_buf();
+            let records: Option<Box<dyn Fn(u32) -> PathBuf>> = options
+                .record
+                .then(|| Box::new(move |life| super::plan::record_in(&out, life)) as _);
+            Some(Chaos::new(kills, o, started, modes, records))
+        }
+        None => None,
+    };
+    let tty = options.live && std::io::stderr().is_terminal();
+    let mut line = LiveLine {
+        on: options.live,
+        tty,
+        last: Instant::now() - Duration::from_secs(10),
+    };
+    let mut tripped_since: Option<Instant> = None;
+    let ending = loop {
+        watch.poll();
+        let tripped = watch
+            .last_status
+            .as_ref()
+            .is_some_and(|s| s.mode == coop_protocol::CellMode::Tripped);
+        // A tripped cell stays stopped until its coordinator restarts: show a second
+        // of the agents' safe hold, then end the run (and report it).
+        if tripped
+            && tripped_since.get_or_insert_with(Instant::now).elapsed() > Duration::from_secs(1)
+        {
+            break Ending::Tripped;
+        }
+        line.show(watch, scenario.duration);
+        if coop_nodes::shutdown::requested() {
+            break Ending::Interrupted;
+        }
+        if let Some(c) = chaos.as_mut() {
+            let kills = c.coordinator_kills();
+            let Cell {
+                coordinator,
+                agents,
+                spawner,
+                ..
+            } = &mut *cell;
+            c.tick(coordinator, agents, &mut |v, life| {
+                spawner.respawn(plan, v, life)
+            })?;
+            if c.coordinator_kills() > kills {
+                // A restarted coordinator runs the task again from its start.
+                give_up += Duration::from_secs_f64(scenario.duration + 5.0);
+            }
+        }
+        match cell.failure(chaos.as_ref()) {
+            Some(Ok(())) => break Ending::Finished,
+            Some(Err(why)) => break Ending::Failed(why),
+            None => {}
+        }
+        if Instant::now() > give_up {
+            break Ending::Failed("the task did not finish in time".into());
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    if tty {
+        eprintln!();
+    }
+    Ok((ending, chaos))
+}
