@@ -69,5 +69,5 @@ pub use recorded::{CoordinatorInput, InputRecord};
 pub use state_input::StateInputs;
 pub use supervisor::{Supervisor, SupervisorConfig};
 pub use timing::{StepClock, TimingConfig};
-pub use trajectory::{InternalChange, InternalSchedule, Timing, Trajectory, Waypoint};
+pub use trajectory::{InternalChange, InternalSchedule, TaskError, Timing, Trajectory, Waypoint};
 pub use trip::{TripConfig, TripMonitor, TripReason};

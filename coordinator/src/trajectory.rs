@@ -31,6 +31,36 @@ pub struct Waypoint {
 
 pub(crate) use arm_dynamics::min_jerk;
 
+/// Why a task's trajectory or internal schedule was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TaskError {
+    /// A trajectory needs a waypoint.
+    #[error("needs at least one waypoint")]
+    NoWaypoint,
+    /// Waypoint times must increase.
+    #[error("waypoint {waypoint} is not later than waypoint {}", waypoint - 1)]
+    NotLater {
+        /// The offending waypoint.
+        waypoint: usize,
+    },
+    /// A change names a pair the cell does not have.
+    #[error("change {change} names pair {pair}, but there are {pairs} pairs")]
+    NoSuchPair {
+        /// The change.
+        change: usize,
+        /// The pair it names.
+        pair: usize,
+        /// Pairs in the cell (K − 1).
+        pairs: usize,
+    },
+    /// Times and ramps must be finite, ramps ≥ 0.
+    #[error("change {change}: time and ramp must be finite, ramp ≥ 0")]
+    BadRamp {
+        /// The change.
+        change: usize,
+    },
+}
+
 /// Waypoints in time order; before the first and after the last, the reference holds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory {
@@ -40,15 +70,15 @@ pub struct Trajectory {
 
 impl Trajectory {
     /// A trajectory through `waypoints` (at least one, strictly increasing times).
-    pub fn new(waypoints: Vec<Waypoint>, timing: Timing) -> Result<Self, String> {
+    pub fn new(waypoints: Vec<Waypoint>, timing: Timing) -> Result<Self, TaskError> {
         if waypoints.is_empty() {
-            return Err("needs at least one waypoint".into());
+            return Err(TaskError::NoWaypoint);
         }
         if let Some(i) = (1..waypoints.len()).find(|&i| {
             waypoints[i].time.partial_cmp(&waypoints[i - 1].time)
                 != Some(std::cmp::Ordering::Greater)
         }) {
-            return Err(format!("waypoint {i} is not later than waypoint {}", i - 1));
+            return Err(TaskError::NotLater { waypoint: i });
         }
         Ok(Self { waypoints, timing })
     }
@@ -123,24 +153,23 @@ pub struct InternalSchedule {
 
 impl InternalSchedule {
     /// A schedule for `pairs` pairs; changes are applied in time order.
-    pub fn new(pairs: usize, mut changes: Vec<InternalChange>) -> Result<Self, String> {
+    pub fn new(pairs: usize, mut changes: Vec<InternalChange>) -> Result<Self, TaskError> {
         if let Some((i, c)) = changes
             .iter()
             .enumerate()
             .find(|(_, c)| c.pair.is_some_and(|p| p >= pairs))
         {
-            return Err(format!(
-                "change {i} names pair {}, but there are {pairs} pairs",
-                c.pair.unwrap_or(0)
-            ));
+            return Err(TaskError::NoSuchPair {
+                change: i,
+                pair: c.pair.unwrap_or(0),
+                pairs,
+            });
         }
         if let Some(i) = changes
             .iter()
             .position(|c| !(c.ramp >= 0.0 && c.ramp.is_finite() && c.time.is_finite()))
         {
-            return Err(format!(
-                "change {i}: time and ramp must be finite, ramp ≥ 0"
-            ));
+            return Err(TaskError::BadRamp { change: i });
         }
         changes.sort_by(|a, b| a.time.total_cmp(&b.time));
         Ok(Self { pairs, changes })

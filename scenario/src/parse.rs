@@ -139,7 +139,7 @@ impl Checker<'_> {
             })
             .collect();
         let trajectory = Trajectory::new(waypoints, f.task.timing)
-            .map_err(|e| self.err(Some("task.waypoints"), e))?;
+            .map_err(|e| self.err(Some("task.waypoints"), e.to_string()))?;
         let changes = f
             .task
             .internal
@@ -152,7 +152,7 @@ impl Checker<'_> {
             })
             .collect();
         let internal = InternalSchedule::new(k - 1, changes)
-            .map_err(|e| self.err(Some("task.internal"), e))?;
+            .map_err(|e| self.err(Some("task.internal"), e.to_string()))?;
         Ok((trajectory, internal))
     }
 

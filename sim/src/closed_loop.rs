@@ -22,7 +22,7 @@ use crate::sensors::Sensors;
 use crate::world::World;
 
 /// Something in the loop failed; the run stops (a real cell would hold).
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RunError {
     /// Set-up failed.
     #[error("set-up: {0}")]

@@ -32,7 +32,7 @@ pub struct Cell {
     /// Latency compensation on.
     pub compensation: bool,
     /// The metrics, or why the run stopped.
-    pub result: Result<Metrics, String>,
+    pub result: Result<Metrics, crate::RunError>,
 }
 
 impl Cell {
@@ -89,9 +89,7 @@ pub fn run_grid(scenario: &Scenario, o: &SweepOptions) -> Vec<Cell> {
                     // The map measures the control loop's own margins: a trip
                     // would stop an unstable run before it showed.
                     sc.trip.enabled = false;
-                    let result = crate::run(&sc, &mut NoObserver)
-                        .map(|(_, m)| m)
-                        .map_err(|e| e.to_string());
+                    let result = crate::run(&sc, &mut NoObserver).map(|(_, m)| m);
                     results.lock().expect("no worker panicked")[j] = Some(Cell {
                         delay_ms: d,
                         loss_pct: l,
@@ -162,7 +160,12 @@ pub fn write(
                 m.internal_force_max_n,
                 String::new(),
             ),
-            Err(e) => (f64::NAN, f64::NAN, f64::NAN, e.replace(',', ";")),
+            Err(e) => (
+                f64::NAN,
+                f64::NAN,
+                f64::NAN,
+                e.to_string().replace(',', ";"),
+            ),
         };
         writeln!(
             csv,

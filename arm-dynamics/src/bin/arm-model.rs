@@ -81,7 +81,29 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cli: &Cli) -> Result<String, String> {
+/// Why the tool could not report (all bad input: exit code 2).
+#[derive(Debug, thiserror::Error)]
+enum ToolError {
+    /// Options that do not go together.
+    #[error("{0}")]
+    Usage(&'static str),
+    /// A joint list that does not parse or does not fit the arm.
+    #[error("{flag}: {reason}")]
+    List {
+        /// `--q` or `--qd`.
+        flag: &'static str,
+        /// Why.
+        reason: String,
+    },
+    /// The model file.
+    #[error(transparent)]
+    Load(#[from] arm_dynamics::LoadError),
+    /// The joint state.
+    #[error(transparent)]
+    State(#[from] arm_dynamics::StateError),
+}
+
+fn run(cli: &Cli) -> Result<String, ToolError> {
     let model: ArmModel = match (&cli.urdf, &cli.arm) {
         (Some(f), _) => load_urdf_file(
             f,
@@ -90,13 +112,12 @@ fn run(cli: &Cli) -> Result<String, String> {
         ),
         (None, Some(f)) => {
             if cli.tip.is_some() || cli.base.is_some() {
-                return Err("--tip and --base apply to --urdf only".into());
+                return Err(ToolError::Usage("--tip and --base apply to --urdf only"));
             }
             load_dh_file(f)
         }
         (None, None) => unreachable!("clap requires one source"),
-    }
-    .map_err(|e| e.to_string())?;
+    }?;
     let n = model.dof();
     let q = parse_list("--q", &cli.q, n, &model.name)?;
     let qd = match &cli.qd {
@@ -104,7 +125,7 @@ fn run(cli: &Cli) -> Result<String, String> {
         None => vec![0.0; n],
     };
     let mut arm = ArmDynamics::new(model);
-    arm.update(&q, &qd).map_err(|e| e.to_string())?;
+    arm.update(&q, &qd)?;
     Ok(if cli.json {
         report_json(&arm).to_string()
     } else {
@@ -112,7 +133,8 @@ fn run(cli: &Cli) -> Result<String, String> {
     })
 }
 
-fn parse_list(flag: &str, s: &str, n: usize, name: &str) -> Result<Vec<f64>, String> {
+fn parse_list(flag: &'static str, s: &str, n: usize, name: &str) -> Result<Vec<f64>, ToolError> {
+    let list = |reason: String| ToolError::List { flag, reason };
     let values = s
         .split(',')
         .map(|t| {
@@ -120,14 +142,14 @@ fn parse_list(flag: &str, s: &str, n: usize, name: &str) -> Result<Vec<f64>, Str
             t.parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| format!("{flag}: `{t}` is not a finite number"))
+                .ok_or_else(|| list(format!("`{t}` is not a finite number")))
         })
         .collect::<Result<Vec<_>, _>>()?;
     if values.len() != n {
-        return Err(format!(
-            "{flag}: {name} has {n} joints, got {} values",
+        return Err(list(format!(
+            "{name} has {n} joints, got {} values",
             values.len()
-        ));
+        )));
     }
     Ok(values)
 }

@@ -113,16 +113,17 @@ impl Cell {
         })
     }
 
-    /// A process that ended before it should have (not one chaos killed), with why.
-    fn failure(&mut self, chaos: Option<&Chaos>) -> Option<Result<(), String>> {
+    /// The coordinator's end (the run's), or a process that ended before it should
+    /// have (not one chaos killed), with why.
+    fn ended(&mut self, chaos: Option<&Chaos>) -> Option<Ending> {
         let down = |v: Victim| chaos.is_some_and(|c| c.is_down(v));
         if !down(Victim::Coordinator) {
             if let Some(s) = self.coordinator.poll() {
                 return Some(if s.success() {
-                    Ok(())
+                    Ending::Finished
                 } else {
                     let tail = self.coordinator.log_tail(10);
-                    Err(format!("the coordinator failed ({s}):\n{tail}"))
+                    Ending::Failed(format!("the coordinator failed ({s}):\n{tail}"))
                 });
             }
         }
@@ -136,11 +137,8 @@ impl Cell {
             .chain(agents)
             .find_map(|p| p.poll().is_some().then_some(p))
             .map(|p| {
-                Err(format!(
-                    "{} ended before the task did:\n{}",
-                    p.name,
-                    p.log_tail(10)
-                ))
+                let why = format!("{} ended before the task did:\n{}", p.name, p.log_tail(10));
+                Ending::Failed(why)
             })
     }
 
@@ -254,10 +252,8 @@ pub fn supervise(
                 give_up += Duration::from_secs_f64(scenario.duration + 5.0);
             }
         }
-        match cell.failure(chaos.as_ref()) {
-            Some(Ok(())) => break Ending::Finished,
-            Some(Err(why)) => break Ending::Failed(why),
-            None => {}
+        if let Some(ending) = cell.ended(chaos.as_ref()) {
+            break ending;
         }
         if Instant::now() > give_up {
             break Ending::Failed("the task did not finish in time".into());

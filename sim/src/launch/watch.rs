@@ -9,7 +9,7 @@ use std::time::Instant;
 use coop_protocol::keys::CellKeys;
 use coop_protocol::wire::{decode_any, decode_status};
 use coop_protocol::{CellMode, CoordinatorStatus, Pose};
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Isometry3, Translation3, Vector3, Vector6};
 use zenoh::Wait;
 
 use crate::metrics::{CycleValues, Recorder, torque_ratio};
@@ -103,11 +103,7 @@ impl Align {
 }
 
 fn pose(p: &Pose) -> Isometry3<f64> {
-    let [w, x, y, z] = p.orientation;
-    Isometry3::from_parts(
-        Translation3::from(Vector3::from(p.position)),
-        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
-    )
+    p.to_isometry()
 }
 
 impl Watch {
