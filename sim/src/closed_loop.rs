@@ -221,7 +221,7 @@ impl ClosedLoop {
             })?;
         if let Some(state) = agent.poll_state(now) {
             let cut = self.network.out(i, t);
-            self.network.up[i].send(t, state.clone(), cut);
+            self.network.up[i].send(t, state, cut);
         }
         if let Some(tau) = agent.poll_torques() {
             self.world.set_torque(i, tau);
@@ -281,6 +281,7 @@ impl ClosedLoop {
                 observer.on_state(t, s);
                 let _ = self.coordinator.handle_state(t, s);
             }
+            self.network.up[i].recycle(&mut self.inbox_states);
             self.drain_coordinator(t, observer);
         }
         if self.coordinator.poll_timeout().is_some_and(|d| d <= t) {
@@ -312,7 +313,7 @@ impl ClosedLoop {
             observer.on_command(t, &c);
             let i = c.arm as usize;
             let cut = self.network.out(i, t);
-            self.network.down[i].send(t, c, cut);
+            self.network.down[i].send(t, &c, cut);
         }
         while let Some(e) = self.coordinator.poll_event() {
             match e {

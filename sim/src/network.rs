@@ -23,6 +23,31 @@ pub struct LinkCounts {
     pub reordered: u64,
 }
 
+/// A message the links can copy into storage they recycle (no allocation per
+/// message once the link has carried a few).
+pub trait Recycle: Clone {
+    /// Makes `self` a copy of `other`, reusing `self`'s storage.
+    fn copy_from(&mut self, other: &Self);
+}
+
+impl Recycle for coop_protocol::ArmState {
+    fn copy_from(&mut self, other: &Self) {
+        self.assign(other);
+    }
+}
+
+impl Recycle for coop_protocol::ArmCommand {
+    fn copy_from(&mut self, other: &Self) {
+        *self = *other;
+    }
+}
+
+impl Recycle for u64 {
+    fn copy_from(&mut self, other: &Self) {
+        *self = *other;
+    }
+}
+
 /// One direction of one arm's link.
 #[derive(Debug, Clone)]
 pub struct Link<T> {
@@ -31,12 +56,13 @@ pub struct Link<T> {
     bad: bool,
     period_ns: u64,
     queue: Vec<(u64, u64, T)>,
+    spare: Vec<T>,
     order: u64,
     /// What happened so far.
     pub counts: LinkCounts,
 }
 
-impl<T: Clone> Link<T> {
+impl<T: Recycle> Link<T> {
     /// A link with `config`, seeded.
     pub fn new(config: LinkToml, period_ns: u64, seed: u64) -> Self {
         Self {
@@ -45,13 +71,14 @@ impl<T: Clone> Link<T> {
             bad: false,
             period_ns,
             queue: Vec::new(),
+            spare: Vec::new(),
             order: 0,
             counts: LinkCounts::default(),
         }
     }
 
     /// Offers `msg` at `now_ns`; `cut` drops it (outage).
-    pub fn send(&mut self, now_ns: u64, msg: T, cut: bool) {
+    pub fn send(&mut self, now_ns: u64, msg: &T, cut: bool) {
         let c = self.config;
         self.counts.sent += 1;
         if cut {
@@ -88,8 +115,20 @@ impl<T: Clone> Link<T> {
                 delay += self.period_ns;
             }
             self.order += 1;
-            self.queue.push((now_ns + delay, self.order, msg.clone()));
+            let copy = match self.spare.pop() {
+                Some(mut m) => {
+                    m.copy_from(msg);
+                    m
+                }
+                None => msg.clone(),
+            };
+            self.queue.push((now_ns + delay, self.order, copy));
         }
+    }
+
+    /// Takes back delivered messages' storage (emptying `done`) for the next sends.
+    pub fn recycle(&mut self, done: &mut Vec<T>) {
+        self.spare.append(done);
     }
 
     /// When the next message arrives (None: nothing in flight).
@@ -131,6 +170,9 @@ impl HostClock {
     /// The first true time at which the host's clock reads `reading` or later (when
     /// a core on that host asked to be woken).
     pub fn first_at_or_after(&self, reading: u64) -> u64 {
+        if self.offset_ns == 0 && self.drift == 0.0 {
+            return reading;
+        }
         let guess = (reading as f64 - self.offset_ns as f64) / (1.0 + self.drift);
         let mut t = guess.max(0.0) as u64;
         // The guess is within a few ns; walk to the exact first instant.
@@ -156,7 +198,7 @@ pub struct Network<S, C> {
     outages: Vec<(u16, u64, u64)>,
 }
 
-impl<S: Clone, C: Clone> Network<S, C> {
+impl<S: Recycle, C: Recycle> Network<S, C> {
     /// The network `config` describes for `k` arms.
     pub fn new(config: &NetworkToml, k: usize, period_ns: u64, seed: u64) -> Self {
         let seed = seed ^ 0x6e65_7477_6f72_6b00;
@@ -211,7 +253,7 @@ mod tests {
         };
         let mut l = Link::new(cfg, 1_000_000, 3);
         for i in 0..10_000u64 {
-            l.send(i * 1_000_000, i, false);
+            l.send(i * 1_000_000, &i, false);
         }
         let mut got = Vec::new();
         l.deliver(9_999_000_000 + 2_000_000, &mut got);
@@ -228,7 +270,7 @@ mod tests {
         // Same seed, same story.
         let mut m = Link::new(cfg, 1_000_000, 3);
         for i in 0..10_000u64 {
-            m.send(i * 1_000_000, i, false);
+            m.send(i * 1_000_000, &i, false);
         }
         assert_eq!(m.counts, l.counts);
     }
@@ -246,7 +288,7 @@ mod tests {
         let mut l = Link::new(cfg, 1_000_000, 9);
         let mut arrived = vec![false; 20_000];
         for i in 0..20_000u64 {
-            l.send(i, i, false);
+            l.send(i, &i, false);
         }
         let mut got = Vec::new();
         l.deliver(u64::MAX, &mut got);

@@ -1,0 +1,105 @@
+//! One control cycle of each core, as a shell drives it, two-arm-carry's arms:
+//! - agent: `handle_sample` (model update, state) → `poll_state` → `handle_command`
+//!   (the answer) → `poll_torques` (τ = Jᵀ d, bounded);
+//! - coordinator: two `handle_state` → `handle_timeout` (the step: inputs, supervision,
+//!   control law, trip) → `poll_command` ×2.
+//!
+//! Run: `cargo bench -p sim --bench core_cycle`.
+
+use std::hint::black_box;
+
+use arm_agent::AgentCore;
+use coop_protocol::ArmState;
+use coordinator::CoordinatorCore;
+use criterion::{Criterion, criterion_group, criterion_main};
+use sim::Scenario;
+
+const MS: u64 = 1_000_000;
+
+fn scenario() -> Scenario {
+    Scenario::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../config/scenarios/two-arm-carry.toml"
+    ))
+    .unwrap()
+}
+
+fn agents(s: &Scenario) -> Vec<AgentCore> {
+    (0..2)
+        .map(|i| AgentCore::new(s.arms[i].model.clone(), s.agent_config(i)).unwrap())
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let s = scenario();
+    let wrench = [0.0, 12.0, -20.0, 0.0, 0.1, 0.0];
+    let qd = [0.01; 6];
+    // States and commands of a running cell, to replay against each core.
+    let mut a = agents(&s);
+    let mut coordinator =
+        CoordinatorCore::new(s.coordinator_config(), s.trajectory.clone(), s.internal.clone())
+            .unwrap();
+    let mut last: Vec<ArmState> = Vec::new();
+    for n in 1..=200u64 {
+        last.clear();
+        for (i, ag) in a.iter_mut().enumerate() {
+            ag.handle_sample(n * MS, &s.arms[i].q0, &qd, &wrench).unwrap();
+            let st = ag.poll_state(n * MS).unwrap().clone();
+            coordinator.handle_state(n * MS, &st).unwrap();
+            last.push(st);
+        }
+        coordinator.handle_timeout(n * MS);
+        while let Some(cmd) = coordinator.poll_command() {
+            a[cmd.arm as usize].handle_command(n * MS, &cmd).unwrap();
+        }
+        a.iter_mut().for_each(|ag| while ag.poll_event().is_some() {});
+        while coordinator.poll_event().is_some() {}
+    }
+    let command = *coordinator.commands().first().unwrap();
+    let mut g = c.benchmark_group("core cycle");
+    let mut agent = a.remove(0);
+    let mut n = 1_000u64;
+    g.bench_function("agent", |b| {
+        b.iter(|| {
+            n += 1;
+            let now = n * MS;
+            agent
+                .handle_sample(now, &s.arms[0].q0, &qd, &wrench)
+                .unwrap();
+            let seq = agent.poll_state(now).unwrap().seq;
+            let cmd = coop_protocol::ArmCommand {
+                seq: n,
+                state_seq: seq,
+                state_sample_time_ns: now,
+                deadline_ns: now + 3 * MS,
+                ..command
+            };
+            agent.handle_command(now + MS / 4, &cmd).unwrap();
+            black_box(agent.poll_torques().unwrap()[0]);
+            while agent.poll_event().is_some() {}
+        })
+    });
+    let mut states = last.clone();
+    let mut t = 1_000u64;
+    g.bench_function("coordinator", |b| {
+        b.iter(|| {
+            t += 1;
+            let now = t * MS;
+            for st in &mut states {
+                st.seq = t;
+                st.sample_time_ns = now;
+                st.send_time_ns = now;
+                coordinator.handle_state(now, st).unwrap();
+            }
+            coordinator.handle_timeout(now);
+            while let Some(cmd) = coordinator.poll_command() {
+                black_box(cmd.d[0]);
+            }
+            while coordinator.poll_event().is_some() {}
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
