@@ -36,14 +36,18 @@ fn bench(c: &mut Criterion) {
     let qd = [0.01; 6];
     // States and commands of a running cell, to replay against each core.
     let mut a = agents(&s);
-    let mut coordinator =
-        CoordinatorCore::new(s.coordinator_config(), s.trajectory.clone(), s.internal.clone())
-            .unwrap();
+    let mut coordinator = CoordinatorCore::new(
+        s.coordinator_config(),
+        s.trajectory.clone(),
+        s.internal.clone(),
+    )
+    .unwrap();
     let mut last: Vec<ArmState> = Vec::new();
     for n in 1..=200u64 {
         last.clear();
         for (i, ag) in a.iter_mut().enumerate() {
-            ag.handle_sample(n * MS, &s.arms[i].q0, &qd, &wrench).unwrap();
+            ag.handle_sample(n * MS, &s.arms[i].q0, &qd, &wrench)
+                .unwrap();
             let st = ag.poll_state(n * MS).unwrap().clone();
             coordinator.handle_state(n * MS, &st).unwrap();
             last.push(st);
@@ -52,7 +56,8 @@ fn bench(c: &mut Criterion) {
         while let Some(cmd) = coordinator.poll_command() {
             a[cmd.arm as usize].handle_command(n * MS, &cmd).unwrap();
         }
-        a.iter_mut().for_each(|ag| while ag.poll_event().is_some() {});
+        a.iter_mut()
+            .for_each(|ag| while ag.poll_event().is_some() {});
         while coordinator.poll_event().is_some() {}
     }
     let command = *coordinator.commands().first().unwrap();
