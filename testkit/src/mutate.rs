@@ -1,5 +1,6 @@
 //! Mutations for tests that must survive bad input: text files (scenarios, arm
-//! models) changed line by line, and MCAP records with one message altered.
+//! models) changed line by line, and MCAP records with one message altered (and what
+//! a record holds, per topic).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -56,6 +57,18 @@ fn replace_number(line: &str, choice: usize) -> String {
         .map_or(line.len(), |e| start + e);
     let bad = BAD_NUMBERS[choice % BAD_NUMBERS.len()];
     format!("{}{bad}{}", &line[..start], &line[end..])
+}
+
+/// Messages per topic in an MCAP file; every one must read, to the end, as JSON.
+pub fn mcap_topics(path: &Path) -> BTreeMap<String, u64> {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    let mut counts = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).expect("a readable record") {
+        let m = m.expect("a readable message");
+        serde_json::from_slice::<serde_json::Value>(&m.data).expect("JSON messages");
+        *counts.entry(m.channel.topic.clone()).or_insert(0) += 1;
+    }
+    counts
 }
 
 /// Copies the MCAP record `src` to `dst` with the `nth` message (0-based) on `topic`

@@ -56,25 +56,17 @@ fn listen(s: &zenoh::Session, cell: &str) -> (Arc<AtomicU64>, impl Drop) {
 
 /// Starts `exe` with its output in `log`.
 fn spawn(exe: &str, config: &Path, args: &[String], log: &Path) -> Child {
-    let file = std::fs::File::create(log).unwrap();
-    coop_nodes::child::die_with_parent(&mut Command::new(exe))
-        .arg("--zenoh-config")
-        .arg(config)
-        .args(args)
-        .stdout(file.try_clone().unwrap())
-        .stderr(file)
-        .spawn()
-        .unwrap()
+    let mut all = vec!["--zenoh-config".to_string(), config.display().to_string()];
+    all.extend(args.iter().cloned());
+    coop_testkit::children::Spawned::start(exe, &all, log).child
 }
 
 fn tail(log: &Path) -> String {
-    let text = std::fs::read_to_string(log).unwrap_or_default();
-    let lines: Vec<&str> = text.lines().collect();
-    lines[lines.len().saturating_sub(15)..].join("\n")
+    coop_testkit::children::log_tail(log, 15)
 }
 
 fn summary(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+    coop_testkit::json::read(path)
 }
 
 #[test]

@@ -112,17 +112,7 @@ pub fn launch(name: &str, out: &std::path::Path, extra: &[&str]) -> Launched {
     Launched { m, canary }
 }
 
-/// Messages per topic in an MCAP file (it must read to the end without error).
-pub fn mcap_topics(path: &std::path::Path) -> std::collections::BTreeMap<String, u64> {
-    let bytes = std::fs::read(path).unwrap();
-    let mut counts = std::collections::BTreeMap::new();
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
-        let m = m.unwrap();
-        serde_json::from_slice::<serde_json::Value>(&m.data).expect("JSON messages");
-        *counts.entry(m.channel.topic.clone()).or_insert(0) += 1;
-    }
-    counts
-}
+pub use coop_testkit::mutate::mcap_topics;
 
 /// What a launch of `two-arm-carry` must have done, whatever else its test checks:
 /// the bounds are each test's own (and say what was measured there).

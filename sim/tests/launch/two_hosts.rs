@@ -252,7 +252,7 @@ fn coordinator_on_another_host_over_a_lossy_udp_link_carries_the_object() {
     world.0.wait().unwrap();
     assert!(status.success(), "{status}");
     let read = |name: &str| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(summary(name)).unwrap()).unwrap()
+        coop_testkit::json::read(std::path::Path::new(&summary(name)))
     };
     let c = read("coordinator");
     let w = read("world");
