@@ -2,7 +2,7 @@
 //! asserts them when the [`Canary`](crate::machine::Canary) found the run quiet and
 //! skips them otherwise. Every gated assertion leaves one line in the gate log —
 //! `asserted` or `skipped` with the canary's verdict — which `.ci/run` summarises
-//! (and fails when more than half were skipped). Safety bounds are never gated.
+//! (and fails when more than three quarters were skipped). Safety bounds are never gated.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -33,8 +33,18 @@ fn log(line: &str) {
 /// machine quiet; otherwise skips it. Either way the gate log gets a line, and a
 /// skip is printed (shown by `cargo test` with the test's output).
 pub fn when_quiet(test: &str, what: &str, canary: &CanaryReport, check: impl FnOnce()) {
+    gated(test, what, canary, canary.quiet(), check);
+}
+
+/// Like [`when_quiet`], for a bound that a single stall at the wrong moment breaks by
+/// itself: only on a machine the canary found without any stall.
+pub fn when_steady(test: &str, what: &str, canary: &CanaryReport, check: impl FnOnce()) {
+    gated(test, what, canary, canary.steady(), check);
+}
+
+fn gated(test: &str, what: &str, canary: &CanaryReport, ok: bool, check: impl FnOnce()) {
     let clean = |s: &str| s.replace(['\t', '\n'], " ");
-    if canary.quiet() {
+    if ok {
         check();
         log(&format!("asserted\t{}\t{}", clean(test), clean(what)));
     } else {

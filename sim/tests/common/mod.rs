@@ -101,6 +101,7 @@ pub fn launch(name: &str, out: &std::path::Path, extra: &[&str]) -> Launched {
         .output()
         .unwrap();
     let canary = canary.stop();
+    println!("{}", canary.verdict());
     assert!(
         output.status.success(),
         "sim launch failed:\n{}\n{}",

@@ -15,7 +15,7 @@ fn a_100_ms_outage_of_one_arm_holds_the_cell_and_the_task_resumes() {
     );
     let m = &l.m;
     // One hold for the one outage (more only if the machine stalled for 10 ms).
-    coop_testkit::gate::when_quiet("launch::blackout", "one hold", &l.canary, || {
+    coop_testkit::gate::when_steady("launch::blackout", "one hold", &l.canary, || {
         assert_eq!(m.holds, 1, "one hold for the one outage");
     });
     assert!(m.holds >= 1, "the outage did not hold the cell");

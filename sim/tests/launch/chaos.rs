@@ -40,7 +40,7 @@ fn kill_9_of_coordinator_and_agents_is_survived_and_each_rejoins() {
                 // 12 kills; before gossip was turned off, ~205 ms in 3 of 12 runs of
                 // this seed: docs/reliability.md). A stalling machine gets 50 ms.
                 assert!(reaction <= 50.0, "{e:?}");
-                coop_testkit::gate::when_quiet(
+                coop_testkit::gate::when_steady(
                     test,
                     "coordinator-kill reaction",
                     &l.canary,

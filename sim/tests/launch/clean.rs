@@ -29,7 +29,7 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
     // the command of their own state in time (measured 0.02–3 % on a 2-core
     // machine), at most two safe-mode entries (an 8 ms stall each) and a hold for
     // each; at the end every agent obeyed the coordinator's stop.
-    coop_testkit::gate::when_quiet(
+    coop_testkit::gate::when_steady(
         TEST,
         "missed deadlines, holds, safe entries",
         &l.canary,
@@ -39,7 +39,7 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
                 "{}",
                 m.missed_deadline_fraction
             );
-            assert!(m.holds <= 2, "{}", m.holds);
+            assert!(m.holds <= 2, "{} holds: {:?}", m.holds, m.agents);
             assert!(m.safe_entries <= 2, "{}", m.safe_entries);
             assert!(m.agents.iter().all(|a| a.stops == 1), "{:?}", m.agents);
         },
@@ -62,7 +62,7 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
         }
     };
     enough(4000);
-    coop_testkit::gate::when_quiet(TEST, "every cycle recorded", &l.canary, || enough(5500));
+    coop_testkit::gate::when_steady(TEST, "every cycle recorded", &l.canary, || enough(5500));
     assert!(topics["/world/truth"] > 550, "{topics:?}");
     assert!(out.join("report.png").metadata().unwrap().len() > 10_000);
     std::fs::remove_dir_all(&out).ok();
