@@ -68,6 +68,8 @@ struct File {
     network: NetworkToml,
     #[serde(default)]
     trip: TripToml,
+    #[serde(default)]
+    supports: Vec<SupportToml>,
 }
 
 fn default_control_period() -> f64 {
@@ -86,6 +88,9 @@ struct ObjectToml {
     mass: f64,
     inertia: [f64; 3],
     pose: PoseToml,
+    /// Box edges along the object's x, y, z, m (needed for supports).
+    #[serde(default)]
+    size: Option<[f64; 3]>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -93,6 +98,61 @@ struct ObjectToml {
 struct GraspToml {
     stiffness: [f64; 6],
     damping: [f64; 6],
+    #[serde(default)]
+    capture: CaptureToml,
+}
+
+/// How far from its grasp frame a gripper may close and still capture the object.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CaptureToml {
+    /// Position, m.
+    pub position: f64,
+    /// Angle, rad.
+    pub angle: f64,
+}
+
+impl Default for CaptureToml {
+    fn default() -> Self {
+        Self {
+            position: 0.005,
+            angle: 0.05,
+        }
+    }
+}
+
+/// `[[supports]]`: a horizontal surface (a table) the object can rest on.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupportToml {
+    /// Its name.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Height of its top, world z, m.
+    pub top: f64,
+    /// Extent along world x, m: [low, high].
+    pub x: [f64; 2],
+    /// Extent along world y, m.
+    pub y: [f64; 2],
+    /// Normal stiffness per contact corner, N/m.
+    #[serde(default = "default_support_stiffness")]
+    pub stiffness: f64,
+    /// Normal damping per contact corner, N·s/m.
+    #[serde(default = "default_support_damping")]
+    pub damping: f64,
+    /// Coulomb friction coefficient.
+    #[serde(default = "default_friction")]
+    pub friction: f64,
+}
+
+fn default_support_stiffness() -> f64 {
+    2e5
+}
+fn default_support_damping() -> f64 {
+    2e3
+}
+fn default_friction() -> f64 {
+    0.5
 }
 
 #[derive(Debug, Deserialize)]
@@ -326,6 +386,12 @@ pub struct Scenario {
     pub grasp_stiffness: [f64; 6],
     /// Grasp damping.
     pub grasp_damping: [f64; 6],
+    /// How far from its grasp frame a gripper may close and still capture the object.
+    pub capture: CaptureToml,
+    /// Box edges of the object, object axes, m (None: no contact geometry).
+    pub object_size: Option<Vector3<f64>>,
+    /// The surfaces the object can rest on.
+    pub supports: Vec<SupportToml>,
     /// The arms.
     pub arms: Vec<ArmSpec>,
     /// The control law.

@@ -221,6 +221,42 @@ impl Checker<'_> {
     }
 }
 
+impl Checker<'_> {
+    /// `[object] size`, `[grasp] capture` and `[[supports]]`.
+    fn supports(&self, f: &File) -> Result<(), ScenarioError> {
+        if let Some(size) = f.object.size {
+            for (i, v) in size.iter().enumerate() {
+                self.positive(&format!("object.size[{i}]"), *v)?;
+            }
+        }
+        self.positive("grasp.capture.position", f.grasp.capture.position)?;
+        self.positive("grasp.capture.angle", f.grasp.capture.angle)?;
+        if !f.supports.is_empty() && f.object.size.is_none() {
+            let reason = "supports need the object's size (`[object] size`)".into();
+            return Err(self.err(Some("object.size"), reason));
+        }
+        for (i, s) in f.supports.iter().enumerate() {
+            let field = |name: &str| format!("supports[{i}].{name}");
+            if !s.top.is_finite() {
+                return Err(self.err(Some(&field("top")), format!("{} is not finite", s.top)));
+            }
+            for (name, [lo, hi]) in [("x", s.x), ("y", s.y)] {
+                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                    let reason = format!("[{lo}, {hi}] must be finite, low < high");
+                    return Err(self.err(Some(&field(name)), reason));
+                }
+            }
+            self.positive(&field("stiffness"), s.stiffness)?;
+            self.positive(&field("friction"), s.friction)?;
+            if !(s.damping.is_finite() && s.damping >= 0.0) {
+                let reason = format!("{} must be ≥ 0", s.damping);
+                return Err(self.err(Some(&field("damping")), reason));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Scenario {
     /// Parses scenario text; relative model paths are resolved against `path`'s folder.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
@@ -244,6 +280,7 @@ impl Scenario {
         let (trajectory, internal) = c.task(&f, k)?;
         c.agent(&f)?;
         c.network_trip_sensors_plant(&f)?;
+        c.supports(&f)?;
         Ok(Self {
             name: f.name,
             file: path.to_path_buf(),
@@ -259,6 +296,9 @@ impl Scenario {
             object_pose,
             grasp_stiffness: f.grasp.stiffness,
             grasp_damping: f.grasp.damping,
+            capture: f.grasp.capture,
+            object_size: f.object.size.map(Vector3::from),
+            supports: f.supports,
             arms,
             controller: f.controller,
             deflection_correction: f.estimation.deflection_correction,

@@ -3,7 +3,10 @@
 //!
 //! # Layout
 //! - [`scenario`]: scenario files (re-export of the `coop-scenario` crate).
-//! - [`world`]: arms (plant dynamics), the object, compliant grasps; semi-implicit Euler.
+//! - [`world`]: arms (plant dynamics), the object, compliant grasps held by grippers;
+//!   semi-implicit Euler.
+//! - [`contact`]: the object on support surfaces (tables): penalty contact, sticking
+//!   Coulomb friction.
 //! - [`sensors`]: encoders and wrist force/torque sensors with noise, bias, low-pass.
 //! - [`closed_loop`]: agents, coordinator and world in one deterministic loop.
 //! - [`metrics`]: `metrics.json` and the per-cycle trace.
@@ -19,6 +22,7 @@
 
 pub mod cli;
 pub mod closed_loop;
+pub mod contact;
 pub mod launch;
 pub mod metrics;
 pub mod network;

@@ -2,7 +2,10 @@
 //! one free rigid object, and one 6-D spring–damper grasp per arm, stepped with
 //! semi-implicit (symplectic) Euler at a fixed physics step.
 //!
-//! Grasp i connects end-effector frame e_i to the object's grasp frame g_i = o · ᵒT_gᵢ.
+//! Grasp i connects end-effector frame e_i to the object's grasp frame g_i = o · ᵒT_gᵢ
+//! while its gripper holds the object ([`World::set_gripper`]: closed within the capture
+//! tolerance of g_i). An object with a size rests on the scenario's supports
+//! ([`crate::contact`]).
 //! With K, C diagonal in grasp-frame axes (world form R_g K R_gᵀ):
 //!   f = K_t (p_g − p_e) + C_t (v_g − v_e),   m = K_r log(R_g R_eᵀ) + C_r (ω_g − ω_e),
 //! the wrench on the end-effector about its origin; the object receives −f and
@@ -12,6 +15,7 @@
 use arm_dynamics::{ArmDynamics, ArmModel, RigidInertia};
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3, Vector6};
 
+use crate::contact::{Contact, Support};
 use crate::scenario::Scenario;
 
 /// One simulated arm (its true dynamics and joint state).
@@ -57,12 +61,23 @@ pub struct World {
     /// The carried object.
     pub object: Body,
     grasp_offsets: Vec<Isometry3<f64>>,
+    /// The scenario's grasp frames ᵒT_gᵢ, where a gripper must close to capture.
+    nominal_grasps: Vec<Isometry3<f64>>,
     stiffness: Vector6<f64>,
     damping: Vector6<f64>,
-    gravity: Vector3<f64>,
+    /// Gravity, world frame, m/s².
+    pub gravity: Vector3<f64>,
     dt: f64,
     /// Spring wrench on each end-effector (world frame, about its origin), last step.
     pub grasp_wrench: Vec<Vector6<f64>>,
+    /// Per arm, whether its gripper holds the object (closed within the capture
+    /// tolerance of its grasp frame): only then does its grasp spring act.
+    pub engaged: Vec<bool>,
+    /// How far from its grasp frame a gripper may close and still capture the
+    /// object: position, m, and angle, rad.
+    capture: (f64, f64),
+    /// The supports (tables) the object may rest on, when it has a size.
+    contact: Option<Contact>,
     time_ns: u64,
     step_ns: u64,
 }
@@ -126,11 +141,29 @@ impl World {
                 angular_velocity: Vector3::zeros(),
             },
             grasp_offsets: scenario.arms.iter().map(|a| a.grasp).collect(),
+            nominal_grasps: scenario.arms.iter().map(|a| a.grasp).collect(),
             stiffness: Vector6::from(scenario.grasp_stiffness),
             damping: Vector6::from(scenario.grasp_damping),
             gravity: scenario.gravity,
             dt: scenario.physics_step_ns as f64 * 1e-9,
             grasp_wrench: vec![Vector6::zeros(); k],
+            engaged: vec![true; k],
+            capture: (scenario.capture.position, scenario.capture.angle),
+            contact: scenario.object_size.map(|size| {
+                let supports = scenario
+                    .supports
+                    .iter()
+                    .map(|s| Support {
+                        top: s.top,
+                        x: (s.x[0], s.x[1]),
+                        y: (s.y[0], s.y[1]),
+                        stiffness: s.stiffness,
+                        damping: s.damping,
+                        friction: s.friction,
+                    })
+                    .collect();
+                Contact::new(size, supports)
+            }),
             time_ns: 0,
             step_ns: scenario.physics_step_ns,
         };
@@ -138,13 +171,49 @@ impl World {
         world
     }
 
-    /// Net wrench on the object (gravity and grasp springs) at its current pose, with
-    /// the arms where they are: [force; moment about the centre of mass]. Refreshes
-    /// the grasp wrenches.
-    fn object_net_wrench(&mut self) -> Vector6<f64> {
+    /// Opens (`closed` false) or closes arm `i`'s gripper. Closing captures the
+    /// object only when the end-effector is within the capture tolerance of its grasp
+    /// frame (a gripper closed elsewhere holds nothing: no wrench), and holds it where
+    /// it closed (the offset from the nominal grasp frame stays, as with real
+    /// fingers); opening lets go.
+    /// Returns whether the gripper now holds the object.
+    pub fn set_gripper(&mut self, i: usize, closed: bool) -> bool {
+        if !closed {
+            self.engaged[i] = false;
+        } else if !self.engaged[i] {
+            let g = self.object.pose * self.nominal_grasps[i];
+            let e = self.arms[i].dynamics.tip_pose();
+            let dp = (g.translation.vector - e.translation.vector).norm();
+            let da = (g.rotation * e.rotation.inverse()).angle();
+            self.engaged[i] = dp <= self.capture.0 && da <= self.capture.1;
+            if self.engaged[i] {
+                // The fingers take the object where they close: the grasp's rest
+                // pose is the end-effector's pose relative to the object now.
+                self.grasp_offsets[i] = self.object.pose.inverse() * e;
+            }
+        }
+        self.compute_grasp_wrenches();
+        self.engaged[i]
+    }
+
+    /// The total force the supports carry, N (0 without supports).
+    pub fn support_force(&self) -> f64 {
+        self.contact.as_ref().map_or(0.0, Contact::normal_force)
+    }
+
+    /// Net wrench on the object (gravity, grasp springs, supports) at its current
+    /// pose, with the arms where they are: [force; moment about the centre of mass].
+    /// Refreshes the grasp wrenches; with `advance`, the supports' friction anchors
+    /// follow (a physics step).
+    fn object_net_wrench(&mut self, advance: bool) -> Vector6<f64> {
         self.compute_grasp_wrenches();
         let mut force = self.gravity * self.object.mass;
         let mut moment = Vector3::zeros();
+        if let Some(c) = self.contact.as_mut() {
+            let w = c.wrench(&self.object, advance);
+            force += w.fixed_rows::<3>(0);
+            moment += w.fixed_rows::<3>(3);
+        }
         let p_o = self.object.pose.translation.vector;
         for (arm, h) in self.arms.iter().zip(&self.grasp_wrench) {
             let f = h.fixed_rows::<3>(0).into_owned();
@@ -168,7 +237,7 @@ impl World {
         };
         for _ in 0..20 {
             let base = self.object.pose;
-            let f0 = self.object_net_wrench();
+            let f0 = self.object_net_wrench(false);
             if f0.norm() < 1e-9 {
                 break;
             }
@@ -176,7 +245,7 @@ impl World {
             let mut jac = nalgebra::Matrix6::zeros();
             for c in 0..6 {
                 self.object.pose = perturb(&base, &Vector6::ith(c, h));
-                jac.set_column(c, &((self.object_net_wrench() - f0) / h));
+                jac.set_column(c, &((self.object_net_wrench(false) - f0) / h));
             }
             let Some(step) = jac.lu().solve(&f0) else {
                 break;
@@ -189,6 +258,11 @@ impl World {
     /// Simulated time, ns.
     pub fn time_ns(&self) -> u64 {
         self.time_ns
+    }
+
+    /// The physics step, ns.
+    pub fn step_ns(&self) -> u64 {
+        self.step_ns
     }
 
     /// The plant model workspace of arm `i` (state of the last step).
@@ -211,6 +285,10 @@ impl World {
         let o = &self.object;
         let p_o = o.pose.translation.vector;
         for i in 0..self.arms.len() {
+            if !self.engaged[i] {
+                self.grasp_wrench[i] = Vector6::zeros();
+                continue;
+            }
             let g = o.pose * self.grasp_offsets[i];
             let e = self.arms[i].dynamics.tip_pose();
             let ve = self.arms[i].dynamics.tip_twist();
@@ -230,7 +308,7 @@ impl World {
 
     /// One physics step with the held torques.
     pub fn step(&mut self) {
-        let net = self.object_net_wrench();
+        let net = self.object_net_wrench(true);
         let (force, moment) = (
             net.fixed_rows::<3>(0).into_owned(),
             net.fixed_rows::<3>(3).into_owned(),

@@ -143,6 +143,22 @@ fn bad_scenarios_name_file_field_and_reason() {
     );
     let e = error_of(|t| t + "\n[agent]\ncarried_wrench_filter = -0.1\n");
     assert!(e.contains("agent.carried_wrench_filter"), "{e}");
+    let table = "\n[[supports]]\ntop = 0.25\nx = [0.0, 1.0]\ny = [-0.5, 0.5]\n";
+    let e = error_of(|t| t + table);
+    assert!(
+        e.contains("object.size") && e.contains("supports need"),
+        "{e}"
+    );
+    let sized = |t: String| t.replacen("mass = 5.0", "mass = 5.0\nsize = [0.3, 0.4, 0.2]", 1);
+    let e = error_of(|t| sized(t) + &table.replace("[0.0, 1.0]", "[1.0, 0.0]"));
+    assert!(
+        e.contains("supports[0].x") && e.contains("low < high"),
+        "{e}"
+    );
+    let e = error_of(|t| sized(t) + table + "friction = -0.5\n");
+    assert!(e.contains("supports[0].friction"), "{e}");
+    let e = error_of(|t| t.replacen("mass = 5.0", "mass = 5.0\nsize = [0.3, 0.0, 0.2]", 1));
+    assert!(e.contains("object.size[1]"), "{e}");
     let e = Scenario::load("no/such/scenario.toml")
         .unwrap_err()
         .to_string();

@@ -11,5 +11,6 @@ mod internal_step;
 mod network;
 mod scenarios;
 mod sweep_cli;
+mod table_and_grippers;
 mod trip;
 mod world_physics;
