@@ -18,7 +18,8 @@ use std::collections::VecDeque;
 use arm_dynamics::{ArmDynamics, ArmModel, StateError, min_jerk};
 use coop_protocol::convert::{vector6, write_row_major};
 use coop_protocol::{
-    AgentMode, ArmCommand, ArmState, CommandEcho, CommandMode, Health, PROTOCOL_VERSION, Pose,
+    AgentMode, ArmCommand, ArmState, CommandEcho, CommandMode, GripperCommand, Health,
+    PROTOCOL_VERSION, Pose,
 };
 use nalgebra::{Isometry3, Vector3, Vector6};
 
@@ -125,6 +126,10 @@ pub struct AgentCore {
     state_ready: bool,
     tau_ready: bool,
     coordinator_seen: bool,
+    /// The gripper as last asked of the hardware (`Keep`: never asked).
+    gripper: GripperCommand,
+    /// A change of the gripper not yet handed to the driver.
+    gripper_due: Option<GripperCommand>,
     events: VecDeque<AgentEvent>,
     stats: AgentStats,
 }
@@ -180,6 +185,8 @@ impl AgentCore {
             state_ready: false,
             tau_ready: false,
             coordinator_seen: false,
+            gripper: GripperCommand::Keep,
+            gripper_due: None,
             events: VecDeque::with_capacity(EVENT_QUEUE),
             stats: AgentStats::default(),
         })
@@ -255,6 +262,10 @@ impl AgentCore {
             self.set_mode(now_ns, AgentMode::Safe, Some(SafeCause::Stop));
         } else {
             self.command = Some(*cmd);
+            if cmd.gripper != GripperCommand::Keep && cmd.gripper != self.gripper {
+                self.gripper = cmd.gripper;
+                self.gripper_due = Some(cmd.gripper);
+            }
             if self.mode == AgentMode::Safe {
                 self.safe_since_seq = None;
                 if self.config.resume_blend_ns > 0 {
@@ -355,6 +366,13 @@ impl AgentCore {
         }
         self.tau_ready = false;
         Some(&self.tau)
+    }
+
+    /// A change of the gripper to hand to the hardware, once: what an accepted command
+    /// asked that differs from what was asked last. Nothing else moves the gripper
+    /// (hold, safe mode and the emergency stop leave it as it is).
+    pub fn poll_gripper(&mut self) -> Option<GripperCommand> {
+        self.gripper_due.take()
     }
 
     /// The next instant the core must be woken without an input.

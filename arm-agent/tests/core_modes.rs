@@ -57,6 +57,7 @@ fn command(seq: u64, state_seq: u64, sample: u64, valid_for: u64) -> ArmCommand 
         deadline_ns: sample + valid_for,
         d: [1.0, 2.0, 3.0, 0.1, 0.2, 0.3],
         mode: CommandMode::Run,
+        gripper: Default::default(),
     }
 }
 
@@ -528,4 +529,50 @@ fn the_state_echoes_nothing_before_a_command_and_then_the_last_accepted_one() {
     // The peak torque ratio of the state is that of the last torques before it.
     assert!(s.health.peak_torque_ratio > 0.0);
     assert_eq!(s.health.peak_torque_ratio, a.saturation().peak_ratio);
+}
+
+/// The gripper moves only on an accepted command that asks for a change: once per
+/// change, never on a repeat, a refused command, a hold, safe mode or a stop.
+#[test]
+fn the_gripper_moves_only_on_an_accepted_change() {
+    use coop_protocol::GripperCommand::{Close, Keep, Open};
+    let mut a = agent();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
+    let mut c = command(1, 1, 0, 2 * MS);
+    c.gripper = Close;
+    a.handle_command(MS / 2, &c).unwrap();
+    assert_eq!(a.poll_gripper(), Some(Close));
+    assert_eq!(a.poll_gripper(), None, "handed over once");
+    sample(&mut a, MS, &Q, &[0.0; 6]);
+    let mut c = command(2, 2, MS, 2 * MS);
+    c.gripper = Close;
+    a.handle_command(MS + MS / 2, &c).unwrap();
+    assert_eq!(a.poll_gripper(), None, "a repeated close is no change");
+    c.gripper = Keep;
+    c.seq = 3;
+    a.handle_command(MS + MS / 2, &c).unwrap();
+    assert_eq!(a.poll_gripper(), None, "keep is no change");
+    // A refused command (out of order) asks nothing.
+    c.gripper = Open;
+    c.seq = 2;
+    assert!(a.handle_command(MS + MS / 2, &c).is_err());
+    assert_eq!(a.poll_gripper(), None);
+    // Past the deadline and the hold: safe mode; the gripper stays closed.
+    sample(&mut a, 20 * MS, &Q, &[0.0; 6]);
+    torques(&mut a);
+    assert_eq!(a.mode(), AgentMode::Safe);
+    assert_eq!(a.poll_gripper(), None, "safe mode never opens the gripper");
+    // A stop does not open it either, even when it says so.
+    let s = sample(&mut a, 21 * MS, &Q, &[0.0; 6]);
+    let mut stop = command(4, s.seq, 21 * MS, 2 * MS);
+    stop.mode = CommandMode::Stop;
+    stop.gripper = Open;
+    a.handle_command(21 * MS, &stop).unwrap();
+    assert_eq!(a.poll_gripper(), None, "a stop leaves the gripper");
+    // The coordinator's word, answering a state that reported safe: open.
+    let s = sample(&mut a, 22 * MS, &Q, &[0.0; 6]);
+    let mut c = command(5, s.seq, 22 * MS, 2 * MS);
+    c.gripper = Open;
+    a.handle_command(22 * MS, &c).unwrap();
+    assert_eq!(a.poll_gripper(), Some(Open));
 }

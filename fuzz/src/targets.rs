@@ -215,6 +215,7 @@ impl Harness {
                     arm: 0,
                     seq: self.command_seq,
                     tau: vec![1.0; self.scenario.arms[0].q0.len()],
+                    gripper: coop_protocol::GripperCommand::Keep,
                 };
                 push(&|b| encode(&t, b));
             }

@@ -323,6 +323,9 @@ impl Shell<'_> {
 
     /// Applies the core's torques and takes in its events.
     fn drain(&mut self) -> anyhow::Result<()> {
+        if let Some(g) = self.core.poll_gripper() {
+            self.driver.set_gripper(g)?;
+        }
         if let Some(tau) = self.core.poll_torques() {
             let t = Instant::now();
             self.driver.apply(tau)?;

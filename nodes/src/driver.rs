@@ -4,6 +4,7 @@
 
 use std::sync::{Arc, Mutex};
 
+use coop_protocol::GripperCommand;
 use coop_protocol::sim_io::{SimSensors, SimTorque};
 use coop_protocol::wire::{decode_any, encode};
 use zenoh::Wait;
@@ -33,6 +34,8 @@ pub trait Driver {
     fn take_sample(&mut self) -> Option<ArmSample>;
     /// Applies joint torques until the next call.
     fn apply(&mut self, tau: &[f64]) -> anyhow::Result<()>;
+    /// Opens or closes the gripper (with the next torques at the latest).
+    fn set_gripper(&mut self, command: GripperCommand) -> anyhow::Result<()>;
 }
 
 /// The simulated arm, served by `sim world` over Zenoh.
@@ -45,6 +48,8 @@ pub struct SimDriver<'a> {
     torque: zenoh::pubsub::Publisher<'a>,
     seq: u64,
     buf: Vec<u8>,
+    /// The gripper change to send with the next torques.
+    gripper: GripperCommand,
 }
 
 impl<'a> SimDriver<'a> {
@@ -64,6 +69,7 @@ impl<'a> SimDriver<'a> {
             torque: coop_link::control_publisher(session, torque_key)?,
             seq: 0,
             buf: Vec::new(),
+            gripper: GripperCommand::Keep,
         })
     }
 }
@@ -98,6 +104,12 @@ impl Driver for SimDriver<'_> {
         self.newest.lock().unwrap_or_else(|p| p.into_inner()).take()
     }
 
+    fn set_gripper(&mut self, command: GripperCommand) -> anyhow::Result<()> {
+        // The simulated world takes the gripper with the torques.
+        self.gripper = command;
+        Ok(())
+    }
+
     fn apply(&mut self, tau: &[f64]) -> anyhow::Result<()> {
         self.seq += 1;
         encode(
@@ -105,6 +117,7 @@ impl Driver for SimDriver<'_> {
                 arm: self.arm,
                 seq: self.seq,
                 tau: tau.to_vec(),
+                gripper: std::mem::take(&mut self.gripper),
             },
             &mut self.buf,
         );

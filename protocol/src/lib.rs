@@ -3,7 +3,8 @@
 //! # Layout
 //! - [`ArmState`]: agent → coordinator, one per arm per cycle.
 //! - [`ArmCommand`]: coordinator → agent, one per arm per cycle.
-//! - [`Pose`], [`AgentMode`], [`CommandMode`], [`Health`]: their parts.
+//! - [`Pose`], [`AgentMode`], [`CommandMode`], [`GripperCommand`], [`Health`]: their
+//!   parts.
 //! - [`MessageError`] and the `validate` methods: what a receiver checks before it
 //!   uses a message (version, sizes, finite numbers).
 //! - [`wire`]: the CBOR encoding and checked decoding.
@@ -68,6 +69,20 @@ pub enum CommandMode {
     /// local safe mode now, without waiting for the deadline. `d` is not used. An
     /// orderly stop, not a fault; resuming works as after any safe mode.
     Stop,
+}
+
+/// What the coordinator asks of an arm's gripper. A gripper never opens on its own:
+/// an agent in hold or safe mode, or without commands, leaves it as it is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum GripperCommand {
+    /// Leave the gripper as it is (messages without the field mean this).
+    #[default]
+    Keep,
+    /// Open: let go of the object.
+    Open,
+    /// Close: grasp (the object is held only if the fingers close on it).
+    Close,
 }
 
 /// Agent-side health flags of one cycle.
@@ -159,6 +174,9 @@ pub struct ArmCommand {
     pub d: [f64; 6],
     /// Run or hold.
     pub mode: CommandMode,
+    /// The gripper: keep, open or close (absent: keep).
+    #[serde(default)]
+    pub gripper: GripperCommand,
 }
 
 /// The coordinator's view of one arm's link.
@@ -433,6 +451,7 @@ impl ArmCommand {
             deadline_ns: 0,
             d: [0.0; 6],
             mode: CommandMode::Run,
+            gripper: GripperCommand::Keep,
         }
     }
 

@@ -31,6 +31,9 @@ pub struct SimTorque {
     pub seq: u64,
     /// Joint torques, N·m.
     pub tau: Vec<f64>,
+    /// The gripper: keep, open or close (absent: keep).
+    #[serde(default)]
+    pub gripper: crate::GripperCommand,
 }
 
 impl SimTorque {

@@ -41,6 +41,7 @@ fn payload_sizes() -> (usize, usize) {
             deadline_ns: 123_456_789_012,
             d: [0.123456789; 6],
             mode: CommandMode::Run,
+            gripper: Default::default(),
         },
         &mut buf,
     );

@@ -12,7 +12,7 @@
 //! first physics step after it arrives, as on hardware.
 
 use arm_agent::AgentCore;
-use coop_protocol::{ArmCommand, ArmState};
+use coop_protocol::{ArmCommand, ArmState, GripperCommand};
 use coordinator::{CoordinatorCore, Event, StepError};
 
 use crate::metrics::{Metrics, Recorder};
@@ -226,6 +226,7 @@ impl ClosedLoop {
         if let Some(tau) = agent.poll_torques() {
             self.world.set_torque(i, tau);
         }
+        apply_gripper(&mut self.world, i, agent.poll_gripper());
         while agent.poll_event().is_some() {}
         Ok(())
     }
@@ -303,6 +304,7 @@ impl ClosedLoop {
             if let Some(tau) = agent.poll_torques() {
                 self.world.set_torque(i, tau);
             }
+            apply_gripper(&mut self.world, i, agent.poll_gripper());
             while agent.poll_event().is_some() {}
         }
     }
@@ -365,4 +367,17 @@ pub fn run(
     }
     let metrics = cl.metrics(started.elapsed().as_secs_f64());
     Ok((cl, metrics))
+}
+
+/// Hands an agent's gripper change to the world.
+fn apply_gripper(world: &mut World, arm: usize, g: Option<GripperCommand>) {
+    match g {
+        Some(GripperCommand::Open) => {
+            world.set_gripper(arm, false);
+        }
+        Some(GripperCommand::Close) => {
+            world.set_gripper(arm, true);
+        }
+        Some(GripperCommand::Keep) | None => {}
+    }
 }

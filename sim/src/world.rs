@@ -73,6 +73,8 @@ pub struct World {
     /// Per arm, whether its gripper holds the object (closed within the capture
     /// tolerance of its grasp frame): only then does its grasp spring act.
     pub engaged: Vec<bool>,
+    /// Per arm, whether its gripper is closed (on the object or on nothing).
+    gripper_closed: Vec<bool>,
     /// How far from its grasp frame a gripper may close and still capture the
     /// object: position, m, and angle, rad.
     capture: (f64, f64),
@@ -148,6 +150,7 @@ impl World {
             dt: scenario.physics_step_ns as f64 * 1e-9,
             grasp_wrench: vec![Vector6::zeros(); k],
             engaged: vec![true; k],
+            gripper_closed: vec![true; k],
             capture: (scenario.capture.position, scenario.capture.angle),
             contact: scenario.object_size.map(|size| {
                 let supports = scenario
@@ -171,16 +174,18 @@ impl World {
         world
     }
 
-    /// Opens (`closed` false) or closes arm `i`'s gripper. Closing captures the
+    /// Opens (`closed` false) or closes arm `i`'s gripper. Closing an open gripper
+    /// captures the
     /// object only when the end-effector is within the capture tolerance of its grasp
-    /// frame (a gripper closed elsewhere holds nothing: no wrench), and holds it where
-    /// it closed (the offset from the nominal grasp frame stays, as with real
+    /// frame (a gripper closed elsewhere holds nothing, no wrench, until it is opened
+    /// and closed again), and holds it where it closed (the offset from the nominal grasp frame stays, as with real
     /// fingers); opening lets go.
     /// Returns whether the gripper now holds the object.
     pub fn set_gripper(&mut self, i: usize, closed: bool) -> bool {
+        let was_closed = std::mem::replace(&mut self.gripper_closed[i], closed);
         if !closed {
             self.engaged[i] = false;
-        } else if !self.engaged[i] {
+        } else if !was_closed {
             let g = self.object.pose * self.nominal_grasps[i];
             let e = self.arms[i].dynamics.tip_pose();
             let dp = (g.translation.vector - e.translation.vector).norm();

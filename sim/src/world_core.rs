@@ -11,6 +11,7 @@
 //! physics' CPU time falls after the agents' and the coordinator's race to answer the
 //! sensors, not during it.
 
+use coop_protocol::GripperCommand;
 use coop_protocol::sim_io::{SimSensors, SimTorque};
 
 use crate::record::{WorldTruth, world_truth};
@@ -150,6 +151,12 @@ impl RealTimeWorld {
             self.summary.max_torque_step_ratio = self.summary.max_torque_step_ratio.max(step);
         }
         self.world.set_torque(i, &t.tau);
+        match t.gripper {
+            GripperCommand::Keep => {}
+            g => {
+                self.world.set_gripper(i, g == GripperCommand::Close);
+            }
+        }
         self.last_torque_ns[i] = Some(now_ns);
         self.answered[i] = true;
         let all = (0..self.answered.len()).all(|i| self.answered[i] || !self.expecting[i]);

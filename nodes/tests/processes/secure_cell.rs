@@ -230,6 +230,7 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
                 deadline_ns: u64::MAX / 2,
                 d: [0.0, 0.0, 500.0, 0.0, 0.0, 0.0],
                 mode: CommandMode::Run,
+                gripper: Default::default(),
             };
             encode(&c, &mut buf);
             thief.put(keys.command(arm), buf.clone()).wait().unwrap();
@@ -238,6 +239,7 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
             arm: 1,
             seq: u64::MAX - round,
             tau: vec![150.0; 6],
+            gripper: Default::default(),
         };
         encode(&t, &mut buf);
         thief.put(keys.sim_torque(1), buf.clone()).wait().unwrap();
