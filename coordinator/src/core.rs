@@ -9,6 +9,7 @@ use std::collections::VecDeque;
 use coop_protocol::{ArmCommand, ArmState, CellMode, CommandMode, CoordinatorStatus, MessageError};
 use nalgebra::Isometry3;
 
+use crate::arm_law::arm_command;
 use crate::config::{ConfigError, ControllerConfig};
 use crate::control_law::{ControlError, Controller, Reference};
 use crate::events::{CoordinatorStats, Event};
@@ -16,9 +17,13 @@ use crate::links::Arm;
 use crate::recorded::CoordinatorInput;
 use crate::state_input::StateInputs;
 use crate::supervisor::{Supervisor, SupervisorConfig};
+use crate::task::runner::TaskNews;
+use crate::task::{Law, TaskConfig, TaskRecord, TaskRunner};
 use crate::timing::{StepClock, TimingConfig};
 use crate::trajectory::{InternalSchedule, Trajectory};
 use crate::trip::{TripConfig, TripReason};
+use coop_protocol::task::{Phase, ReplyOutcome, TaskProgress, TaskReply, TaskRequest};
+use coop_protocol::{GripperCommand, PROTOCOL_VERSION};
 
 /// Static set-up of a coordinator.
 #[derive(Debug, Clone)]
@@ -43,6 +48,9 @@ pub struct CoordinatorConfig {
     pub hold_internal_fraction: f64,
     /// The envelope past which the cell trips (stops every arm); None: never.
     pub trip: Option<TripConfig>,
+    /// The cell as a service: tasks at run time (None: the one scripted task of
+    /// `new`'s trajectory, with the object grasped from the start).
+    pub service: Option<TaskConfig>,
 }
 
 /// Why a state message was refused.
@@ -153,6 +161,10 @@ pub struct CoordinatorCore {
     last_failure: Option<StepError>,
     /// Since when every live arm is fresh: the step is due.
     ready_since: Option<u64>,
+    /// The service's task runner (None: the scripted task).
+    runner: Option<TaskRunner>,
+    /// Per-arm commands of the per-arm law (no allocation per step).
+    per_arm: Vec<nalgebra::Vector6<f64>>,
 }
 
 /// Stamps `c` as command `seq`, sent at `now_ns`, answering state `s`: valid until
@@ -196,7 +208,22 @@ impl CoordinatorCore {
             trajectory,
             internal,
         );
+        let gains = config.controller.gains;
+        let runner = config.service.clone().map(|t| {
+            TaskRunner::new(
+                t,
+                config.grasp_offsets.clone(),
+                nalgebra::Vector6::from(gains.kp),
+                nalgebra::Vector6::from(gains.kv),
+            )
+        });
+        let mut supervisor = supervisor;
+        if runner.is_some() {
+            supervisor.set_watching(false);
+        }
         Ok(Self {
+            runner,
+            per_arm: vec![nalgebra::Vector6::zeros(); k],
             config,
             controller,
             supervisor,
@@ -471,7 +498,39 @@ impl CoordinatorCore {
         let reference =
             self.supervisor
                 .begin_step(now_ns, all_fit, &mut self.controller, self.inputs.inputs());
-        self.controller.step(self.inputs.inputs(), reference)?;
+        if let Some(r) = self.runner.as_mut() {
+            r.prepare(self.inputs.inputs());
+        }
+        let law = self
+            .runner
+            .as_ref()
+            .map_or(Law::Cooperative, TaskRunner::law);
+        match (law, &self.runner) {
+            (Law::PerArm, Some(r)) => {
+                // Each arm on its own; the cooperative state is still kept (status).
+                let t = self.supervisor.task_time();
+                self.controller.state_mut().update(self.inputs.inputs());
+                let (kp, kv) = r.gains();
+                for (i, (d, input)) in self
+                    .per_arm
+                    .iter_mut()
+                    .zip(self.inputs.inputs())
+                    .enumerate()
+                {
+                    *d = arm_command(input, &r.arm_reference(i, t), kp, kv);
+                }
+                if let Some(arm) = self
+                    .per_arm
+                    .iter()
+                    .position(|d| d.iter().any(|v| !v.is_finite()))
+                {
+                    return Err(ControlError::NonFiniteCommand { arm }.into());
+                }
+            }
+            _ => {
+                self.controller.step(self.inputs.inputs(), reference)?;
+            }
+        }
         let arms = &self.arms;
         self.supervisor.end_step(now_ns, &self.controller, |i| {
             arms[i]
@@ -481,7 +540,14 @@ impl CoordinatorCore {
         });
         self.seq += 1;
         let mode = self.supervisor.command_mode();
-        let d = self.controller.commands();
+        let d = match law {
+            Law::PerArm => &self.per_arm[..],
+            Law::Cooperative => self.controller.commands(),
+        };
+        let gripper = self
+            .runner
+            .as_ref()
+            .map_or(GripperCommand::Keep, TaskRunner::gripper);
         for (c, a) in self.commands.iter_mut().zip(&self.arms) {
             let Some(s) = a.latest.as_ref() else {
                 continue;
@@ -493,13 +559,92 @@ impl CoordinatorCore {
                 d[c.arm as usize].into()
             };
             c.mode = mode;
+            c.gripper = gripper;
         }
         if mode != CommandMode::Stop {
             let arms = &self.arms;
             self.supervisor
                 .blend_commands(now_ns, &mut self.commands, |i| arms[i].latest.is_some());
         }
+        self.run_tasks(now_ns);
         Ok(())
+    }
+
+    /// After a step: the task runner checks its phase and moves on; its news become
+    /// events.
+    fn run_tasks(&mut self, now_ns: u64) {
+        let Some(r) = self.runner.as_mut() else {
+            return;
+        };
+        let running = self.supervisor.mode() == CellMode::Running;
+        let t = self.supervisor.task_time();
+        r.after_step(
+            now_ns,
+            t,
+            running,
+            &mut self.supervisor,
+            &mut self.controller,
+            self.inputs.inputs(),
+        );
+        while let Some(news) = r.poll_news() {
+            let e = match news {
+                TaskNews::Phase { id, phase } => Event::TaskPhase {
+                    at_ns: now_ns,
+                    id,
+                    phase,
+                },
+                TaskNews::Ended(record) => Event::TaskEnded { record },
+            };
+            if self.events.len() >= EVENT_QUEUE {
+                self.events.pop_front();
+                self.stats.events_left_out += 1;
+            }
+            self.events.push_back(e);
+        }
+    }
+
+    /// A task submitted at `now_ns` (the service; a scripted coordinator refuses
+    /// every task): accepted into the queue with its id, or refused with the check
+    /// that failed. A refused task is recorded (`tasks_ended`) and moves nothing.
+    pub fn submit_task(&mut self, now_ns: u64, request: TaskRequest) -> TaskReply {
+        let mode = self.supervisor.mode();
+        let pairs = self.arms.len() - 1;
+        let result = match self.runner.as_mut() {
+            Some(r) => r.submit(request, mode, pairs),
+            None => Err(coop_protocol::task::Refusal {
+                check: "not_a_service".into(),
+                phase: None,
+                waypoint: None,
+                arm: None,
+                detail: "this coordinator runs its scenario's scripted task".into(),
+            }),
+        };
+        match result {
+            Ok((id, queue_position)) => TaskReply {
+                version: PROTOCOL_VERSION,
+                outcome: ReplyOutcome::Accepted,
+                id: Some(id),
+                refusal: None,
+                queue_position,
+            },
+            Err(refusal) => {
+                if let Some(r) = self.runner.as_mut() {
+                    r.note_refused(now_ns, refusal.clone());
+                    while let Some(news) = r.poll_news() {
+                        if let TaskNews::Ended(record) = news {
+                            self.events.push_back(Event::TaskEnded { record });
+                        }
+                    }
+                }
+                TaskReply {
+                    version: PROTOCOL_VERSION,
+                    outcome: ReplyOutcome::Refused,
+                    id: None,
+                    refusal: Some(refusal),
+                    queue_position: 0,
+                }
+            }
+        }
     }
 
     /// One round of the orderly stop: a stop for every arm that reported, answering
@@ -584,10 +729,31 @@ impl CoordinatorCore {
     }
     /// The cell's status at `now_ns` (for publishing and recording; it allocates).
     pub fn status(&self, now_ns: u64) -> CoordinatorStatus {
-        crate::status::status(now_ns, &self.supervisor, &self.controller, &self.arms)
+        let mut s = crate::status::status(now_ns, &self.supervisor, &self.controller, &self.arms);
+        s.phase = self.phase();
+        s.task = self.task_progress();
+        s
     }
     /// The configuration.
     pub fn config(&self) -> &CoordinatorConfig {
         &self.config
+    }
+    /// What the cell is doing (a scripted coordinator: `carry`).
+    pub fn phase(&self) -> Phase {
+        self.runner.as_ref().map_or(Phase::Carry, TaskRunner::phase)
+    }
+    /// The running task's progress.
+    pub fn task_progress(&self) -> Option<TaskProgress> {
+        self.runner
+            .as_ref()
+            .and_then(|r| r.progress(self.supervisor.task_time()))
+    }
+    /// Every task that ended (done, refused, cancelled, aborted), in order.
+    pub fn tasks_ended(&self) -> &[TaskRecord] {
+        self.runner.as_ref().map_or(&[], |r| r.ended())
+    }
+    /// Where the service last knew the object to lie or be held.
+    pub fn object_estimate(&self) -> Option<Isometry3<f64>> {
+        self.runner.as_ref().and_then(TaskRunner::object)
     }
 }

@@ -58,6 +58,20 @@ pub enum Event {
         /// The arm.
         arm: u16,
     },
+    /// The running task entered a phase.
+    TaskPhase {
+        /// When.
+        at_ns: u64,
+        /// The task.
+        id: u64,
+        /// The phase.
+        phase: coop_protocol::task::Phase,
+    },
+    /// A task ended (done, refused, cancelled or aborted).
+    TaskEnded {
+        /// Its record (when, how, why).
+        record: crate::task::TaskRecord,
+    },
     /// The orderly stop has been sent its last time: the core is done.
     Closed {
         /// When.

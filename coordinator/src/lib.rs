@@ -33,10 +33,17 @@
 //! - [`events`]: the events the core reports and the counters it keeps.
 //! - [`recorded`]: the core's inputs as data, for records and `sim replay`.
 //!
+//! The service (tasks at run time, see [`task`]):
+//! - [`task`]: the queue of tasks and their phases — approach, grasp, carry, place,
+//!   release — each with its law and the checks that end it.
+//! - [`arm_law`]: every arm on its own (single-arm task-space computed torque), for
+//!   the phases in which the arms do not hold the object together.
+//!
 //! Data flow per cycle: `ArmState` × K → [`StateInputs`] → `ArmInput` × K →
 //! [`CooperativeState::update`] → α → [`Controller::step`] → d_i × K →
 //! `ArmCommand` × K, which the arm agents turn into τ_i = J_iᵀ d_i.
 
+pub mod arm_law;
 pub mod config;
 pub mod control_law;
 pub mod cooperative_state;
@@ -51,6 +58,7 @@ pub mod rpy;
 pub mod state_input;
 pub mod status;
 pub mod supervisor;
+pub mod task;
 pub mod timing;
 pub mod trajectory;
 pub mod trip;

@@ -23,6 +23,8 @@ pub fn status(
         task_time: supervisor.task_time(),
         mode: supervisor.mode(),
         trip: supervisor.trip().map(|(_, r)| r.to_string()),
+        phase: coop_protocol::task::Phase::Carry,
+        task: None,
         holds: supervisor.holds(),
         links: arms
             .iter()

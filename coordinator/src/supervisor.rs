@@ -80,6 +80,8 @@ pub struct Supervisor {
     force_errors: Vec<f64>,
     /// Per arm, whether its latest state reports saturated torques.
     saturated: Vec<bool>,
+    /// The trip monitor watches (see [`Supervisor::set_watching`]).
+    watching: bool,
 }
 
 impl Supervisor {
@@ -107,6 +109,7 @@ impl Supervisor {
             holds: 0,
             force_errors: vec![0.0; k - 1],
             saturated: vec![false; k],
+            watching: true,
         }
     }
 
@@ -133,6 +136,33 @@ impl Supervisor {
     /// Why the cell tripped and when (ns), if it did.
     pub fn trip(&self) -> Option<(u64, TripReason)> {
         self.trip.as_ref().and_then(TripMonitor::tripped)
+    }
+
+    /// A new program (a task phase): the reference follows `trajectory` and
+    /// `internal` from task time 0. With `blend_s` > 0 the desired internal wrench
+    /// starts at the measured one and blends into the program's (bumpless).
+    pub fn set_program(
+        &mut self,
+        now_ns: u64,
+        program: (Trajectory, InternalSchedule),
+        blend_s: f64,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        (self.trajectory, self.internal) = program;
+        self.task_time_ns = 0;
+        self.blend = None;
+        if blend_s > 0.0 {
+            self.start_blend(now_ns, blend_s, false, controller, inputs);
+        }
+        self.fill_reference(now_ns);
+    }
+
+    /// Whether the trip monitor watches the cooperative envelope (only while the arms
+    /// hold the object together: the absolute and internal errors of arms that move
+    /// on their own mean nothing).
+    pub fn set_watching(&mut self, watching: bool) {
+        self.watching = watching;
     }
 
     /// The arm's agent restarted: it has no hold command to blend from.
@@ -201,7 +231,7 @@ impl Supervisor {
         let Some(monitor) = self.trip.as_mut() else {
             return;
         };
-        if self.mode != CellMode::Running {
+        if self.mode != CellMode::Running || !self.watching {
             monitor.pause();
             return;
         }

@@ -333,6 +333,14 @@ impl Shell<'_> {
                 Event::ArmRestarted { arm, .. } => {
                     eprintln!("coordinator: arm {arm}'s agent came back (new process)")
                 }
+                Event::TaskPhase { id, phase, .. } => {
+                    self.mode_changed = true;
+                    eprintln!("coordinator: task {id}: {}", phase.name());
+                }
+                Event::TaskEnded { record } => {
+                    let why = record.reason.map(|r| format!(": {r}")).unwrap_or_default();
+                    eprintln!("coordinator: task {} {:?}{why}", record.id, record.outcome);
+                }
                 Event::Closed { .. } => {}
             }
         }

@@ -12,6 +12,7 @@
 //! - [`convert`]: poses, 6-vectors and row-major matrices ↔ nalgebra.
 //! - [`keys`]: the key expressions of a cell (one place defines them).
 //! - [`sim_io`]: the simulated hardware's sensor and torque messages.
+//! - [`task`]: the task interface (requests, replies, progress, phases).
 //!
 //! Plain data only (arrays and vectors of `f64`, integers, enums), serde-serialisable,
 //! so the same structs are the simulator's in-memory messages, the MCAP record's JSON
@@ -22,6 +23,7 @@ pub mod convert;
 pub mod counts;
 pub mod keys;
 pub mod sim_io;
+pub mod task;
 pub mod wire;
 
 use schemars::JsonSchema;
@@ -244,6 +246,12 @@ pub struct CoordinatorStatus {
     /// Why the cell tripped (mode `tripped`), in words; absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trip: Option<String>,
+    /// What the cell is doing (`idle` with no task; a scripted scenario: `carry`).
+    #[serde(default)]
+    pub phase: task::Phase,
+    /// The running task, if one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<task::TaskProgress>,
 }
 
 /// Operator → every agent of a cell, on `<prefix>/<cell>/estop`: the emergency stop.

@@ -7,6 +7,7 @@
 
 pub mod network;
 mod parse;
+pub mod service;
 mod setup;
 
 use std::path::{Path, PathBuf};
@@ -22,6 +23,7 @@ use nalgebra::{Isometry3, Matrix3, Vector3};
 use serde::Deserialize;
 
 pub use network::{BurstToml, LinkToml, NetworkToml, OutageToml};
+pub use service::{ScheduledTask, ServiceToml, TaskEntryToml};
 pub use setup::SETUP_METADATA;
 
 /// A scenario that cannot be used: `file: field `x`: reason`.
@@ -59,7 +61,12 @@ struct File {
     estimation: EstimationToml,
     #[serde(default)]
     agent: AgentToml,
-    task: TaskToml,
+    #[serde(default)]
+    task: Option<TaskToml>,
+    #[serde(default)]
+    service: Option<ServiceToml>,
+    #[serde(default)]
+    tasks: Vec<TaskEntryToml>,
     #[serde(default)]
     sensors: SensorToml,
     #[serde(default)]
@@ -349,8 +356,11 @@ pub struct ArmSpec {
     pub name: String,
     /// The controller's (nominal) model, mounted at its base.
     pub model: ArmModel,
-    /// Initial joint positions: the tip exactly at the grasp frame.
+    /// Joint positions with the tip exactly at the grasp frame.
     pub q0: Vec<f64>,
+    /// Joint positions at the start: `q0`, or with `[service]` the tip
+    /// `start_clearance` back along its z axis from the grasp frame.
+    pub q_start: Vec<f64>,
     /// ᵒT_g: grasp frame in the object frame.
     pub grasp: Isometry3<f64>,
 }
@@ -392,6 +402,11 @@ pub struct Scenario {
     pub object_size: Option<Vector3<f64>>,
     /// The surfaces the object can rest on.
     pub supports: Vec<SupportToml>,
+    /// The cell as a service (the object starts on its support, the arms away from
+    /// it, grippers open; tasks at run time). None: the scripted `[task]`, grasped.
+    pub service: Option<ServiceToml>,
+    /// The tasks a simulated run submits, in time order.
+    pub tasks: Vec<ScheduledTask>,
     /// The arms.
     pub arms: Vec<ArmSpec>,
     /// The control law.
@@ -470,6 +485,10 @@ impl Scenario {
             internal_blend_s: self.agent.internal_blend,
             timing: self.timing(),
             hold_internal_fraction: 0.5,
+            service: self
+                .service
+                .as_ref()
+                .map(|s| s.task_config(self.object_pose)),
             trip: self.trip.enabled.then_some(TripConfig {
                 internal_force_error_n: self.trip.internal_force_error,
                 position_error_m: self.trip.position_error,

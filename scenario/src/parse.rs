@@ -8,7 +8,7 @@ use arm_dynamics::{ArmDynamics, RigidInertia, inverse_kinematics, load_arm};
 use coordinator::{InternalChange, InternalSchedule, Trajectory, Waypoint};
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3, Vector6};
 
-use crate::{ArmSpec, ArmToml, File, Scenario, ScenarioError};
+use crate::{ArmSpec, ArmToml, File, Scenario, ScenarioError, ScheduledTask, ServiceToml};
 
 /// Errors about one file.
 struct Checker<'a> {
@@ -74,6 +74,7 @@ impl Checker<'_> {
         a: &ArmToml,
         dir: &Path,
         object_pose: &Isometry3<f64>,
+        service: Option<&ServiceToml>,
     ) -> Result<ArmSpec, ScenarioError> {
         let field = |s: &str| format!("arms[{i}].{s}");
         let mut model = load_arm(dir.join(&a.model), a.base_link.as_deref(), a.tip.as_deref())
@@ -118,18 +119,44 @@ impl Checker<'_> {
                 format!("the arm reaches its grasp only at a singular configuration ({e})");
             return Err(self.err(Some(&field("grasp")), reason));
         }
+        let q_start = match service {
+            None => q0.clone(),
+            Some(s) => {
+                let back = nalgebra::Translation3::new(0.0, 0.0, -s.start_clearance);
+                let start = object_pose * grasp * back;
+                inverse_kinematics(&mut dynamics, &start, &q0).map_err(|e| {
+                    let reason = format!(
+                        "the arm cannot reach its start, {} m back from its grasp: {e}",
+                        s.start_clearance
+                    );
+                    self.err(Some("service.start_clearance"), reason)
+                })?
+            }
+        };
         Ok(ArmSpec {
             name: a.name.clone().unwrap_or_else(|| format!("arm{i}")),
             model,
             q0,
+            q_start,
             grasp,
         })
     }
 
     /// The task: the absolute motion and the internal wrench schedule of `k` arms.
     fn task(&self, f: &File, k: usize) -> Result<(Trajectory, InternalSchedule), ScenarioError> {
-        let waypoints = f
-            .task
+        let Some(task) = &f.task else {
+            if f.service.is_none() {
+                let reason = "a scenario needs a scripted [task] or a [service]".into();
+                return Err(self.err(Some("task"), reason));
+            }
+            // A service runs its tasks; until the first, the object lies where it is.
+            let p = f.object.pose.to_isometry();
+            let hold = Trajectory::hold(p.translation.vector, p.rotation);
+            let none = InternalSchedule::new(k - 1, Vec::new())
+                .map_err(|e| self.err(Some("task"), e.to_string()))?;
+            return Ok((hold, none));
+        };
+        let waypoints = task
             .waypoints
             .iter()
             .map(|w| Waypoint {
@@ -138,10 +165,9 @@ impl Checker<'_> {
                 orientation: UnitQuaternion::from_euler_angles(w.rpy[0], w.rpy[1], w.rpy[2]),
             })
             .collect();
-        let trajectory = Trajectory::new(waypoints, f.task.timing)
+        let trajectory = Trajectory::new(waypoints, task.timing)
             .map_err(|e| self.err(Some("task.waypoints"), e.to_string()))?;
-        let changes = f
-            .task
+        let changes = task
             .internal
             .iter()
             .map(|c| InternalChange {
@@ -257,6 +283,40 @@ impl Checker<'_> {
     }
 }
 
+impl Checker<'_> {
+    /// `[service]` and `[[tasks]]`: numbers, squeeze sizes, the requests themselves.
+    fn service(&self, f: &File, k: usize) -> Result<Vec<ScheduledTask>, ScenarioError> {
+        let Some(s) = &f.service else {
+            if !f.tasks.is_empty() {
+                let reason = "tasks need a [service]".into();
+                return Err(self.err(Some("tasks"), reason));
+            }
+            return Ok(Vec::new());
+        };
+        for (field, v) in s.numbers() {
+            self.positive(field, v)?;
+        }
+        if s.squeeze.len() != k - 1 || s.squeeze.iter().flatten().any(|v| !v.is_finite()) {
+            let reason = format!("needs {} finite wrenches (one per pair)", k - 1);
+            return Err(self.err(Some("service.squeeze"), reason));
+        }
+        let mut tasks = Vec::new();
+        for (i, t) in f.tasks.iter().enumerate() {
+            let request = t.request();
+            if !(t.at.is_finite() && t.at >= 0.0) {
+                let reason = format!("{} s: must be ≥ 0", t.at);
+                return Err(self.err(Some(&format!("tasks[{i}].at")), reason));
+            }
+            request
+                .validate(k - 1)
+                .map_err(|e| self.err(Some(&format!("tasks[{i}]")), e.to_string()))?;
+            tasks.push(ScheduledTask { at: t.at, request });
+        }
+        tasks.sort_by(|a, b| a.at.total_cmp(&b.at));
+        Ok(tasks)
+    }
+}
+
 impl Scenario {
     /// Parses scenario text; relative model paths are resolved against `path`'s folder.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
@@ -275,12 +335,13 @@ impl Scenario {
         let object_pose = f.object.pose.to_isometry();
         let dir = path.parent().unwrap_or(Path::new("."));
         let arms = (f.arms.iter().enumerate())
-            .map(|(i, a)| c.arm(i, a, dir, &object_pose))
+            .map(|(i, a)| c.arm(i, a, dir, &object_pose, f.service.as_ref()))
             .collect::<Result<Vec<_>, _>>()?;
         let (trajectory, internal) = c.task(&f, k)?;
         c.agent(&f)?;
         c.network_trip_sensors_plant(&f)?;
         c.supports(&f)?;
+        let tasks = c.service(&f, k)?;
         Ok(Self {
             name: f.name,
             file: path.to_path_buf(),
@@ -299,6 +360,8 @@ impl Scenario {
             capture: f.grasp.capture,
             object_size: f.object.size.map(Vector3::from),
             supports: f.supports,
+            service: f.service,
+            tasks,
             arms,
             controller: f.controller,
             deflection_correction: f.estimation.deflection_correction,

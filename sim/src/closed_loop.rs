@@ -15,11 +15,14 @@ use arm_agent::AgentCore;
 use coop_protocol::{ArmCommand, ArmState, GripperCommand};
 use coordinator::{CoordinatorCore, Event, StepError};
 
-use crate::metrics::{Metrics, Recorder};
+use crate::metrics::{Metrics, Recorder, TaskMetrics};
 use crate::network::Network;
 use crate::scenario::Scenario;
 use crate::sensors::Sensors;
 use crate::world::World;
+use coop_protocol::task::TaskOutcome;
+use coop_scenario::ScheduledTask;
+use coordinator::task::TaskRecord;
 
 /// Something in the loop failed; the run stops (a real cell would hold).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -108,6 +111,10 @@ pub struct ClosedLoop {
     failure: Option<RunError>,
     inbox_states: Vec<ArmState>,
     inbox_commands: Vec<ArmCommand>,
+    /// Tasks still to submit (a service scenario's `[[tasks]]`), in time order.
+    to_submit: std::collections::VecDeque<ScheduledTask>,
+    /// How the tasks ended.
+    pub tasks: Vec<TaskMetrics>,
 }
 
 impl ClosedLoop {
@@ -153,6 +160,8 @@ impl ClosedLoop {
             failure: None,
             inbox_states: Vec::new(),
             inbox_commands: Vec::new(),
+            to_submit: scenario.tasks.iter().cloned().collect(),
+            tasks: Vec::new(),
         })
     }
 
@@ -168,6 +177,7 @@ impl ClosedLoop {
             .coordinator
             .trip()
             .map(|(t, r)| format!("{r} at {:.3} s", t as f64 * 1e-9));
+        m.tasks = self.tasks.clone();
         m
     }
 
@@ -190,6 +200,7 @@ impl ClosedLoop {
     /// the events of the period run at their instants between the physics steps.
     pub fn cycle(&mut self, observer: &mut dyn Observer) -> Result<(), RunError> {
         let t0 = self.t_ns;
+        self.submit_due(t0);
         self.world.refresh();
         for i in 0..self.agents.len() {
             self.sample(i, t0)?;
@@ -205,6 +216,39 @@ impl ClosedLoop {
         self.check_finite(t0)?;
         self.t_ns += self.period_ns;
         Ok(())
+    }
+
+    /// Submits the scheduled tasks due by `t` (on the coordinator's clock: true time).
+    fn submit_due(&mut self, t: u64) {
+        while let Some(task) = self.to_submit.front() {
+            if task.at * 1e9 > t as f64 {
+                break;
+            }
+            let task = self.to_submit.pop_front().expect("just seen");
+            self.coordinator.submit_task(t, task.request);
+        }
+    }
+
+    /// A task ended: its record, with the placement error from the world's truth.
+    fn task_ended(&mut self, r: &TaskRecord) {
+        let o = &self.world.object.pose;
+        let errors = r.place.map(|p| {
+            let dp = (o.translation.vector - p.translation.vector).norm();
+            let da = (o.rotation * p.rotation.inverse()).angle();
+            (dp, da)
+        });
+        self.tasks.push(TaskMetrics {
+            id: r.id,
+            outcome: r.outcome,
+            reason: r.reason.as_ref().map(ToString::to_string),
+            ended_s: r.at_ns as f64 * 1e-9,
+            place_position_error_m: errors
+                .filter(|_| r.outcome == TaskOutcome::Done)
+                .map(|e| e.0),
+            place_orientation_error_rad: errors
+                .filter(|_| r.outcome == TaskOutcome::Done)
+                .map(|e| e.1),
+        });
     }
 
     /// Agent `i` samples its arm at true time `t` and sends its state.
@@ -320,6 +364,7 @@ impl ClosedLoop {
         while let Some(e) = self.coordinator.poll_event() {
             match e {
                 Event::Stepped { at_ns, .. } => self.stepped_at = Some(at_ns),
+                Event::TaskEnded { record } => self.task_ended(&record),
                 Event::StepFailed { error, .. } if !matches!(error, StepError::Waiting(_)) => {
                     self.failure = Some(RunError::Coordinator {
                         t: t as f64 * 1e-9,

@@ -45,6 +45,30 @@ pub struct Metrics {
     /// Why the coordinator tripped the cell (every arm stopped), if it did.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trip: Option<String>,
+    /// The tasks of a service run, in the order they ended.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tasks: Vec<TaskMetrics>,
+}
+
+/// How one task of a service run ended.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct TaskMetrics {
+    /// Its id.
+    pub id: u64,
+    /// `done`, `refused`, `cancelled` or `aborted`.
+    pub outcome: coop_protocol::task::TaskOutcome,
+    /// Why, when not done.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// When it ended, s.
+    pub ended_s: f64,
+    /// A task that placed the object: |p − p_place| of the object's true pose after
+    /// the release against the commanded place pose, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub place_position_error_m: Option<f64>,
+    /// The angle between its true attitude and the commanded one, rad.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub place_orientation_error_rad: Option<f64>,
 }
 
 /// One control cycle's numbers for plots.
@@ -132,6 +156,11 @@ impl Recorder {
 
     /// Observes the cycle that just ran at time `t` s.
     pub fn observe(&mut self, t: f64, coordinator: &CoordinatorCore, world: &World) {
+        use coop_protocol::task::Phase;
+        // A service's errors count while the object is carried together.
+        if !matches!(coordinator.phase(), Phase::Carry | Phase::Holding) {
+            return;
+        }
         let ctl = coordinator.controller();
         let reference = coordinator.reference();
         let e = ctl.absolute_error();
@@ -225,6 +254,7 @@ impl Recorder {
             sim_time_s,
             wall_time_s,
             trip: None,
+            tasks: Vec::new(),
             absolute_position_p50_m: median(
                 self.settled()
                     .map(|t| nalgebra::Vector3::from(t.position_error).norm()),

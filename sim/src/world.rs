@@ -104,7 +104,8 @@ fn world_diag(r: &UnitQuaternion<f64>, d: &Vector3<f64>) -> Matrix3<f64> {
 
 impl World {
     /// The world of `scenario` at t = 0: arms at their (unloaded) grasp frames, the
-    /// object at rest where its weight and the grasp springs balance.
+    /// object at rest where its weight and the grasp springs balance; with
+    /// `[service]`, the arms away from it, grippers open, the object on its support.
     pub fn new(scenario: &Scenario) -> Self {
         let plant = &scenario.plant;
         let arms = scenario
@@ -117,11 +118,11 @@ impl World {
                 let mut dynamics = ArmDynamics::new(model);
                 dynamics.set_gravity(scenario.gravity);
                 dynamics
-                    .update_joint_space(&a.q0, &vec![0.0; n])
+                    .update_joint_space(&a.q_start, &vec![0.0; n])
                     .expect("scenario q0 is valid");
                 PlantArm {
                     dynamics,
-                    q: a.q0.clone(),
+                    q: a.q_start.clone(),
                     qd: vec![0.0; n],
                     tau_command: vec![0.0; n],
                     tau_applied: vec![0.0; n],
@@ -149,8 +150,9 @@ impl World {
             gravity: scenario.gravity,
             dt: scenario.physics_step_ns as f64 * 1e-9,
             grasp_wrench: vec![Vector6::zeros(); k],
-            engaged: vec![true; k],
-            gripper_closed: vec![true; k],
+            // A scripted scenario starts grasped; a service with open grippers.
+            engaged: vec![scenario.service.is_none(); k],
+            gripper_closed: vec![scenario.service.is_none(); k],
             capture: (scenario.capture.position, scenario.capture.angle),
             contact: scenario.object_size.map(|size| {
                 let supports = scenario

@@ -23,6 +23,7 @@ pub fn two_arm_config() -> CoordinatorConfig {
         timing: TimingConfig::default(),
         hold_internal_fraction: 0.5,
         trip: None,
+        service: None,
     }
 }
 

@@ -10,6 +10,7 @@ mod designed_response;
 mod internal_step;
 mod network;
 mod scenarios;
+mod service;
 mod sweep_cli;
 mod table_and_grippers;
 mod trip;

@@ -1,0 +1,62 @@
+//! The task runner's parameters (scenario section `[service]`, `docs/tasks.md`).
+
+use coop_protocol::task::MotionLimits;
+use nalgebra::{Isometry3, Vector6};
+
+/// How the runner takes a task through its phases.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskConfig {
+    /// Pre-grasp distance back along each tool's z axis from its grasp pose, m (also
+    /// how far each arm retreats after letting go).
+    pub approach: f64,
+    /// Limits of each arm's own moves (approach, onto the grasp, retreat).
+    pub arm_limits: MotionLimits,
+    /// Time the grippers take to close or open, s.
+    pub gripper_time_s: f64,
+    /// Duration of the squeeze's ramp up after the grasp and down before the release, s.
+    pub squeeze_ramp_s: f64,
+    /// The squeeze of a task that names none: ᵃh_rd per pair, object frame.
+    pub default_squeeze: Vec<Vector6<f64>>,
+    /// Contact is confirmed when every arm measures at least this fraction of the
+    /// force the squeeze puts on it.
+    pub contact_fraction: f64,
+    /// The support has the object once the arms carry less than this fraction of the
+    /// weight they carried when the lowering began.
+    pub support_fraction: f64,
+    /// How far below the place pose the lowering searches for the support, m.
+    pub press: f64,
+    /// The lowering's speed and acceleration are the carry's divided by this.
+    pub place_slowdown: f64,
+    /// Time to settle after each move before its end is checked, s.
+    pub settle_s: f64,
+    /// An arm has arrived when within this distance of its pose, m.
+    pub reach_tolerance: f64,
+    /// Extra time an arm may take to arrive before the task is aborted, s.
+    pub arrive_timeout_s: f64,
+    /// Tasks that may wait behind the running one.
+    pub queue: usize,
+    /// Where the object lies at start-up, if known.
+    pub initial_object: Option<Isometry3<f64>>,
+}
+
+impl TaskConfig {
+    /// Defaults for `pairs` = K − 1 pairs, squeezing with `default_squeeze`.
+    pub fn new(default_squeeze: Vec<Vector6<f64>>) -> Self {
+        Self {
+            approach: 0.08,
+            arm_limits: MotionLimits::default(),
+            gripper_time_s: 0.3,
+            squeeze_ramp_s: 0.5,
+            default_squeeze,
+            contact_fraction: 0.5,
+            support_fraction: 0.3,
+            press: 0.01,
+            place_slowdown: 3.0,
+            settle_s: 0.3,
+            reach_tolerance: 0.003,
+            arrive_timeout_s: 2.0,
+            queue: 8,
+            initial_object: None,
+        }
+    }
+}

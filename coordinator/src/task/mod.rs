@@ -1,0 +1,17 @@
+//! The cell as a service: tasks submitted at run time, each taken through its phases —
+//! approach, grasp, carry, place, release — with the law each phase needs (every arm
+//! on its own, or the paper's cooperative law) and a bumpless hand-over between them.
+//!
+//! - [`plan`]: the poses and timing of a task (pre-grasp and grasp poses, the object's
+//!   path, the lowering), from the request, the grasp frames and the limits.
+//! - [`runner`]: the state machine that runs the queue of tasks, phase by phase, with
+//!   the checks that end a phase (arrival, contact, support) or abort the task.
+//! - [`config`]: its parameters.
+
+pub mod config;
+pub mod plan;
+pub mod runner;
+
+pub use config::TaskConfig;
+pub use plan::{Plan, leg_duration};
+pub use runner::{Law, TaskRecord, TaskRunner};

@@ -1,0 +1,862 @@
+//! The task runner: a queue of tasks, each taken through its phases. Each step the
+//! core asks it which law drives the arms ([`TaskRunner::law`]: every arm on its own
+//! toward [`TaskRunner::arm_reference`], or the cooperative law on the supervisor's
+//! reference) and what the grippers do; after the step it checks the phase's end
+//! ([`TaskRunner::after_step`]) and moves on, giving the supervisor the next phase's
+//! program. Its clock is the supervisor's task time, which stops during holds, so a
+//! hold freezes every phase where it is.
+//!
+//! Stages, in order (phase on the wire in brackets):
+//! idle → onto pre-grasp (approach) → onto grasp → close → squeeze (grasp) → carry
+//! (carry) → lower until supported → settle (place) → unsqueeze → open → retreat
+//! (release) → idle. A task with `place = false` ends holding the object (holding).
+
+use std::collections::VecDeque;
+
+use coop_protocol::task::{Phase, Refusal, TaskOutcome, TaskRequest};
+use coop_protocol::{CellMode, GripperCommand};
+use nalgebra::{Isometry3, Translation3, Vector6};
+
+use crate::arm_law::ArmReference;
+use crate::control_law::{Controller, Reference};
+use crate::cooperative_state::rotate6;
+use crate::input::ArmInput;
+use crate::supervisor::Supervisor;
+use crate::task::config::TaskConfig;
+use crate::task::plan::{Plan, end_time, timed_path};
+use crate::trajectory::{InternalChange, InternalSchedule, Trajectory};
+
+/// Which law drives the arms this step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Law {
+    /// Every arm on its own (`arm_law`), toward [`TaskRunner::arm_reference`].
+    PerArm,
+    /// The paper's cooperative law on the supervisor's reference.
+    Cooperative,
+}
+
+/// A task that ended, for the record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskRecord {
+    /// Its id.
+    pub id: u64,
+    /// How it ended.
+    pub outcome: TaskOutcome,
+    /// Why, when it did not end `done`.
+    pub reason: Option<Refusal>,
+    /// The pose it was to place the object at (tasks that place).
+    pub place: Option<Isometry3<f64>>,
+    /// When it ended (coordinator clock, ns).
+    pub at_ns: u64,
+}
+
+/// Where a task is.
+#[derive(Debug, Clone)]
+enum Stage {
+    Idle,
+    Approach { paths: Vec<Trajectory> },
+    OntoGrasp { paths: Vec<Trajectory> },
+    Close,
+    Squeeze,
+    Carry { end: f64 },
+    Lower { end: f64, weight: f64 },
+    Settle,
+    Unsqueeze,
+    Open,
+    Retreat { paths: Vec<Trajectory> },
+    HoldObject,
+}
+
+impl Stage {
+    fn phase(&self) -> Phase {
+        match self {
+            Stage::Idle => Phase::Idle,
+            Stage::Approach { .. } => Phase::Approach,
+            Stage::OntoGrasp { .. } | Stage::Close | Stage::Squeeze => Phase::Grasp,
+            Stage::Carry { .. } => Phase::Carry,
+            Stage::Lower { .. } | Stage::Settle => Phase::Place,
+            Stage::Unsqueeze | Stage::Open | Stage::Retreat { .. } => Phase::Release,
+            Stage::HoldObject => Phase::Holding,
+        }
+    }
+
+    fn law(&self) -> Law {
+        match self {
+            Stage::Idle
+            | Stage::Approach { .. }
+            | Stage::OntoGrasp { .. }
+            | Stage::Close
+            | Stage::Open
+            | Stage::Retreat { .. } => Law::PerArm,
+            _ => Law::Cooperative,
+        }
+    }
+}
+
+/// The task being run.
+#[derive(Debug, Clone)]
+struct Current {
+    id: u64,
+    request: TaskRequest,
+    plan: Plan,
+    squeeze: Vec<Vector6<f64>>,
+    /// How the task ends when its release is over (an abort releases too).
+    outcome: TaskOutcome,
+    reason: Option<Refusal>,
+    /// Task time spent in earlier stages, s.
+    elapsed_before: f64,
+    /// Planned duration of the whole task, s.
+    planned: f64,
+}
+
+/// What the runner tells the core about a task that started, changed phase or ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TaskNews {
+    /// A phase began.
+    Phase {
+        /// The task.
+        id: u64,
+        /// Its new phase.
+        phase: Phase,
+    },
+    /// A task ended.
+    Ended(TaskRecord),
+}
+
+/// The queue of tasks and the one running.
+#[derive(Debug, Clone)]
+pub struct TaskRunner {
+    config: TaskConfig,
+    grasp_offsets: Vec<Isometry3<f64>>,
+    kp: Vector6<f64>,
+    kv: Vector6<f64>,
+    stage: Stage,
+    current: Option<Current>,
+    queue: VecDeque<(u64, TaskRequest)>,
+    next_id: u64,
+    /// Per arm, the pose each arm holds while its stage holds still.
+    holds: Vec<ArmReference>,
+    /// Where the object lies (or is held), as last known.
+    object: Option<Isometry3<f64>>,
+    /// The holds are set (the first step sets them where the arms are).
+    holding_set: bool,
+    news: VecDeque<TaskNews>,
+    ended: Vec<TaskRecord>,
+    /// Scratch for per-arm wrenches of the squeeze.
+    scratch: Vec<Vector6<f64>>,
+    internal: Vec<Vector6<f64>>,
+}
+
+/// The refusal of check `check`, with details.
+fn refusal(check: &str, detail: String) -> Refusal {
+    Refusal {
+        check: check.into(),
+        phase: None,
+        waypoint: None,
+        arm: None,
+        detail,
+    }
+}
+
+impl TaskRunner {
+    /// A runner for arms grasping at `grasp_offsets`, moving on their own with the
+    /// absolute loop's gains `kp`, `kv`.
+    pub fn new(
+        config: TaskConfig,
+        grasp_offsets: Vec<Isometry3<f64>>,
+        kp: Vector6<f64>,
+        kv: Vector6<f64>,
+    ) -> Self {
+        let k = grasp_offsets.len();
+        Self {
+            object: config.initial_object,
+            holding_set: false,
+            config,
+            grasp_offsets,
+            kp,
+            kv,
+            stage: Stage::Idle,
+            current: None,
+            queue: VecDeque::new(),
+            next_id: 1,
+            holds: vec![ArmReference::at(Isometry3::identity()); k],
+            news: VecDeque::new(),
+            ended: Vec::new(),
+            scratch: vec![Vector6::zeros(); k],
+            internal: vec![Vector6::zeros(); k.saturating_sub(1)],
+        }
+    }
+
+    // ---- what the core asks each step ----
+
+    /// Before the first step's commands: the arms hold where they are.
+    pub fn prepare(&mut self, inputs: &[ArmInput]) {
+        if !self.holding_set {
+            self.hold_here(inputs);
+            self.holding_set = true;
+        }
+    }
+
+    /// The law of this step.
+    pub fn law(&self) -> Law {
+        self.stage.law()
+    }
+
+    /// The phase the cell is in.
+    pub fn phase(&self) -> Phase {
+        self.stage.phase()
+    }
+
+    /// Gains of the per-arm law.
+    pub fn gains(&self) -> (&Vector6<f64>, &Vector6<f64>) {
+        (&self.kp, &self.kv)
+    }
+
+    /// Arm `i`'s reference at stage time `t` (per-arm stages).
+    pub fn arm_reference(&self, i: usize, t: f64) -> ArmReference {
+        let paths = match &self.stage {
+            Stage::Approach { paths } | Stage::OntoGrasp { paths } | Stage::Retreat { paths } => {
+                paths
+            }
+            _ => return self.holds[i],
+        };
+        let mut r = Reference::hold(&Isometry3::identity(), Vec::new());
+        paths[i].sample_into(t, &mut r);
+        ArmReference {
+            pose: Isometry3::from_parts(Translation3::from(r.position), r.orientation),
+            twist: r.twist,
+            acceleration: r.acceleration,
+        }
+    }
+
+    /// What the grippers are asked this step.
+    pub fn gripper(&self) -> GripperCommand {
+        match self.stage {
+            Stage::Close
+            | Stage::Squeeze
+            | Stage::Carry { .. }
+            | Stage::Lower { .. }
+            | Stage::Settle
+            | Stage::Unsqueeze
+            | Stage::HoldObject => GripperCommand::Close,
+            Stage::Open | Stage::Retreat { .. } => GripperCommand::Open,
+            Stage::Idle | Stage::Approach { .. } | Stage::OntoGrasp { .. } => GripperCommand::Keep,
+        }
+    }
+
+    /// The running task's id, phase, fraction done and time left at stage time `t`.
+    pub fn progress(&self, t: f64) -> Option<coop_protocol::task::TaskProgress> {
+        let c = self.current.as_ref()?;
+        let done = (c.elapsed_before + t).min(c.planned);
+        Some(coop_protocol::task::TaskProgress {
+            id: c.id,
+            phase: self.phase(),
+            fraction: if c.planned > 0.0 {
+                done / c.planned
+            } else {
+                0.0
+            },
+            time_left: c.planned - done,
+            queued: self.queue.len() as u32,
+        })
+    }
+
+    /// Where the object lies, as last known.
+    pub fn object(&self) -> Option<Isometry3<f64>> {
+        self.object
+    }
+
+    /// What happened since the last call, oldest first.
+    pub fn poll_news(&mut self) -> Option<TaskNews> {
+        self.news.pop_front()
+    }
+
+    /// Every task that ended, in order.
+    pub fn ended(&self) -> &[TaskRecord] {
+        &self.ended
+    }
+
+    // ---- submission ----
+
+    /// Takes `request` into the queue (it runs when the cell is idle and the tasks
+    /// before it are done): its id and the number of tasks before it, or why it was
+    /// refused (nothing moves then). `mode` is the cell's mode now, `pairs` K − 1.
+    pub fn submit(
+        &mut self,
+        request: TaskRequest,
+        mode: CellMode,
+        pairs: usize,
+    ) -> Result<(u64, u32), Refusal> {
+        if let Err(e) = request.validate(pairs) {
+            return Err(refusal("malformed", e.to_string()));
+        }
+        match mode {
+            CellMode::Tripped => {
+                return Err(refusal(
+                    "cell_tripped",
+                    "the cell tripped; restart the coordinator".into(),
+                ));
+            }
+            CellMode::Holding => {
+                return Err(refusal(
+                    "cell_holding",
+                    "an arm is stale or gone; the cell holds".into(),
+                ));
+            }
+            CellMode::Starting => {
+                return Err(refusal(
+                    "cell_starting",
+                    "not every arm has reported yet".into(),
+                ));
+            }
+            CellMode::Running => {}
+        }
+        if request.pick.is_none() && self.object.is_none() {
+            return Err(refusal(
+                "pick_unknown",
+                "the request names no pick pose and the cell does not know where the object lies"
+                    .into(),
+            ));
+        }
+        if self.queue.len() >= self.config.queue {
+            return Err(refusal(
+                "queue_full",
+                format!("{} tasks are waiting already", self.queue.len()),
+            ));
+        }
+        let id = self.next_id;
+        self.next_id += 1;
+        let position = self.queue.len() as u32 + self.current.is_some() as u32;
+        self.queue.push_back((id, request));
+        Ok((id, position))
+    }
+
+    /// Records a task that never ran (refused at submission).
+    pub fn note_refused(&mut self, at_ns: u64, reason: Refusal) {
+        let id = self.next_id;
+        self.next_id += 1;
+        self.end_record(TaskRecord {
+            id,
+            outcome: TaskOutcome::Refused,
+            reason: Some(reason),
+            place: None,
+            at_ns,
+        });
+    }
+
+    // ---- the phases ----
+
+    /// After the step at `now_ns` (stage time `t`, s; `running`: the cell runs, not
+    /// holds): checks the stage's end and enters the next one.
+    pub fn after_step(
+        &mut self,
+        now_ns: u64,
+        t: f64,
+        running: bool,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        if !running {
+            return;
+        }
+        let next = match &self.stage {
+            Stage::Idle | Stage::HoldObject => (!self.queue.is_empty()).then_some(Ok(())),
+            Stage::Approach { paths } | Stage::OntoGrasp { paths } | Stage::Retreat { paths } => {
+                self.arrived(paths, t, inputs)
+            }
+            Stage::Close => (t >= self.config.gripper_time_s).then_some(Ok(())),
+            Stage::Squeeze => (t >= self.config.squeeze_ramp_s + self.config.settle_s)
+                .then(|| self.contact(controller, inputs)),
+            Stage::Carry { end } => (t >= end + self.config.settle_s).then_some(Ok(())),
+            Stage::Lower { end, weight } => {
+                let load = carried_weight(inputs);
+                if load < self.config.support_fraction * weight {
+                    Some(Ok(()))
+                } else if t >= end + self.config.settle_s {
+                    Some(Err(Refusal {
+                        phase: Some(Phase::Place),
+                        ..refusal(
+                            "no_support",
+                            format!(
+                                "the arms still carry {load:.1} N of {weight:.1} N {:.0} mm below the place pose",
+                                self.config.press * 1e3
+                            ),
+                        )
+                    }))
+                } else {
+                    None
+                }
+            }
+            Stage::Settle => (t >= self.config.settle_s).then_some(Ok(())),
+            Stage::Unsqueeze => (t >= self.config.squeeze_ramp_s).then_some(Ok(())),
+            Stage::Open => (t >= self.config.gripper_time_s).then_some(Ok(())),
+        };
+        match next {
+            None => {}
+            Some(Ok(())) => self.advance(now_ns, t, supervisor, controller, inputs),
+            Some(Err(reason)) => self.abort(now_ns, t, reason, supervisor, controller, inputs),
+        }
+    }
+
+    /// Whether every arm reached its path's end (after the path's time and the
+    /// settling); past the arrival timeout, the arm that did not.
+    fn arrived(
+        &self,
+        paths: &[Trajectory],
+        t: f64,
+        inputs: &[ArmInput],
+    ) -> Option<Result<(), Refusal>> {
+        let end = paths.iter().map(end_time).fold(0.0, f64::max);
+        if t < end + self.config.settle_s {
+            return None;
+        }
+        let off = |i: usize| {
+            let w = paths[i].waypoints().last().expect("a waypoint");
+            (w.position - inputs[i].pose.translation.vector).norm()
+        };
+        let worst = (0..paths.len()).max_by(|&a, &b| off(a).total_cmp(&off(b)))?;
+        if off(worst) <= self.config.reach_tolerance {
+            return Some(Ok(()));
+        }
+        if t < end + self.config.arrive_timeout_s {
+            return None;
+        }
+        Some(Err(Refusal {
+            phase: Some(self.phase()),
+            arm: Some(worst as u16),
+            ..refusal(
+                "not_reached",
+                format!(
+                    "arm {worst} is {:.1} mm from its pose {:.1} s after its move",
+                    off(worst) * 1e3,
+                    t - end
+                ),
+            )
+        }))
+    }
+
+    /// The squeeze is up: every arm must feel its share of it, else the grasp missed.
+    fn contact(&mut self, controller: &Controller, inputs: &[ArmInput]) -> Result<(), Refusal> {
+        let Some(c) = &self.current else {
+            return Ok(());
+        };
+        let r = controller
+            .state()
+            .absolute_pose()
+            .rotation
+            .to_rotation_matrix();
+        for (w, s) in self.internal.iter_mut().zip(&c.squeeze) {
+            *w = rotate6(r.matrix(), s);
+        }
+        controller
+            .state()
+            .grasp()
+            .from_internal(&self.internal, &mut self.scratch);
+        for (i, (share, input)) in self.scratch.iter().zip(inputs).enumerate() {
+            let expected = share.fixed_rows::<3>(0).norm();
+            let measured = input.wrench.fixed_rows::<3>(0).norm();
+            if measured < self.config.contact_fraction * expected {
+                return Err(Refusal {
+                    phase: Some(Phase::Grasp),
+                    arm: Some(i as u16),
+                    ..refusal(
+                        "missed_grasp",
+                        format!(
+                            "arm {i} feels {measured:.1} N of the {expected:.1} N the squeeze puts on it"
+                        ),
+                    )
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The current stage is done: enter the next.
+    fn advance(
+        &mut self,
+        now_ns: u64,
+        t: f64,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        if let Some(c) = self.current.as_mut() {
+            c.elapsed_before += t;
+        }
+        let stage = std::mem::replace(&mut self.stage, Stage::Idle);
+        let next = match stage {
+            Stage::Idle => return self.begin(now_ns, false, supervisor, controller, inputs),
+            Stage::HoldObject => return self.begin(now_ns, true, supervisor, controller, inputs),
+            Stage::Approach { .. } => {
+                let c = self.current.as_ref().expect("a task");
+                Stage::OntoGrasp {
+                    paths: self.arm_paths(inputs, &c.plan.grasp),
+                }
+            }
+            Stage::OntoGrasp { .. } => {
+                self.hold_here(inputs);
+                Stage::Close
+            }
+            Stage::Close => {
+                let c = self.current.as_ref().expect("a task");
+                let pose = absolute(controller, inputs);
+                let program = (
+                    Trajectory::hold(pose.translation.vector, pose.rotation),
+                    squeeze_up(&c.squeeze, self.config.squeeze_ramp_s),
+                );
+                supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                Stage::Squeeze
+            }
+            Stage::Squeeze => self.carry_stage(now_ns, supervisor, controller, inputs),
+            Stage::Carry { .. } => {
+                let c = self.current.as_ref().expect("a task");
+                if !c.request.place {
+                    self.object = Some(absolute(controller, inputs));
+                    self.finish(now_ns, TaskOutcome::Done, None);
+                    Stage::HoldObject
+                } else {
+                    let from = reference_pose(supervisor.reference());
+                    let lower = c.plan.lowering(&from);
+                    let end = end_time(&lower);
+                    let program = (lower, steady(&c.squeeze));
+                    supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                    Stage::Lower {
+                        end,
+                        weight: carried_weight(inputs),
+                    }
+                }
+            }
+            Stage::Lower { .. } => {
+                let c = self.current.as_ref().expect("a task");
+                let pose = absolute(controller, inputs);
+                let program = (
+                    Trajectory::hold(pose.translation.vector, pose.rotation),
+                    steady(&c.squeeze),
+                );
+                supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                Stage::Settle
+            }
+            Stage::Settle => {
+                let c = self.current.as_ref().expect("a task");
+                let pose = reference_pose(supervisor.reference());
+                let program = (
+                    Trajectory::hold(pose.translation.vector, pose.rotation),
+                    squeeze_down(&c.squeeze, self.config.squeeze_ramp_s),
+                );
+                supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                Stage::Unsqueeze
+            }
+            Stage::Unsqueeze => {
+                self.object = Some(absolute(controller, inputs));
+                self.hold_here(inputs);
+                Stage::Open
+            }
+            Stage::Open => {
+                let back = Translation3::new(0.0, 0.0, -self.config.approach);
+                let targets: Vec<_> = inputs.iter().map(|i| i.pose * back).collect();
+                Stage::Retreat {
+                    paths: self.arm_paths(inputs, &targets),
+                }
+            }
+            Stage::Retreat { .. } => {
+                let (outcome, reason) = self
+                    .current
+                    .as_ref()
+                    .map_or((TaskOutcome::Done, None), |c| (c.outcome, c.reason.clone()));
+                self.finish(now_ns, outcome, reason);
+                self.hold_here(inputs);
+                Stage::Idle
+            }
+        };
+        self.enter(next, now_ns, supervisor, controller, inputs);
+    }
+
+    /// The carry: from the reference where the grasp left it, up, through the carry
+    /// poses lifted, to above the place pose.
+    fn carry_stage(
+        &mut self,
+        now_ns: u64,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) -> Stage {
+        let c = self.current.as_ref().expect("a task");
+        let from = reference_pose(supervisor.reference());
+        let lift = c.request.lift;
+        let mut legs = vec![lifted(&from, lift)];
+        legs.extend(
+            c.request
+                .carry
+                .iter()
+                .map(|p| lifted(&p.to_isometry(), lift)),
+        );
+        let path = timed_path(&from, &legs, &c.request.limits);
+        let end = end_time(&path);
+        supervisor.set_program(now_ns, (path, steady(&c.squeeze)), 0.0, controller, inputs);
+        Stage::Carry { end }
+    }
+
+    /// Starts the next queued task from idle, or from holding the object (`holding`:
+    /// it is carried on from where it is held).
+    fn begin(
+        &mut self,
+        now_ns: u64,
+        holding: bool,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        let Some((id, request)) = self.queue.pop_front() else {
+            return;
+        };
+        let pick = if holding {
+            absolute(controller, inputs)
+        } else {
+            request
+                .pick
+                .map(|p| p.to_isometry())
+                .or(self.object)
+                .expect("checked at submission")
+        };
+        let plan = Plan::new(
+            &request,
+            pick,
+            &self.grasp_offsets,
+            self.config.approach,
+            self.config.press,
+            self.config.place_slowdown,
+        );
+        let squeeze = if request.squeeze.is_empty() {
+            self.config.default_squeeze.clone()
+        } else {
+            request.squeeze.iter().map(|s| Vector6::from(*s)).collect()
+        };
+        let approach = self.arm_paths(inputs, &plan.pre_grasp);
+        let onto = timed_path(
+            &plan.pre_grasp[0],
+            &[plan.grasp[0]],
+            &self.config.arm_limits,
+        );
+        let cfg = &self.config;
+        let lower_t = end_time(&plan.lower);
+        let planned = paths_end(&approach)
+            + end_time(&onto)
+            + 2.0 * cfg.settle_s
+            + 2.0 * cfg.gripper_time_s
+            + 2.0 * cfg.squeeze_ramp_s
+            + cfg.settle_s
+            + end_time(&plan.carry)
+            + cfg.settle_s
+            + if request.place {
+                lower_t + cfg.settle_s + end_time(&onto) + cfg.settle_s
+            } else {
+                0.0
+            };
+        self.current = Some(Current {
+            id,
+            request,
+            plan,
+            squeeze,
+            outcome: TaskOutcome::Done,
+            reason: None,
+            elapsed_before: 0.0,
+            planned,
+        });
+        if holding {
+            let carry = self.carry_stage(now_ns, supervisor, controller, inputs);
+            self.enter(carry, now_ns, supervisor, controller, inputs);
+        } else {
+            let approach = Stage::Approach { paths: approach };
+            self.enter(approach, now_ns, supervisor, controller, inputs);
+        }
+    }
+
+    /// Aborts the running task safely: an object held together is kept held where it
+    /// is (the cell then holds it); a grasp that missed lets go and retreats.
+    fn abort(
+        &mut self,
+        now_ns: u64,
+        t: f64,
+        reason: Refusal,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        if let Some(c) = self.current.as_mut() {
+            c.elapsed_before += t;
+            c.outcome = TaskOutcome::Aborted;
+            c.reason = Some(reason.clone());
+        }
+        match self.stage.law() {
+            Law::Cooperative if reason.check != "missed_grasp" => {
+                let pose = absolute(controller, inputs);
+                let squeeze = self
+                    .current
+                    .as_ref()
+                    .map_or_else(Vec::new, |c| c.squeeze.clone());
+                let program = (
+                    Trajectory::hold(pose.translation.vector, pose.rotation),
+                    steady(&squeeze),
+                );
+                supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                self.finish(now_ns, TaskOutcome::Aborted, Some(reason));
+                self.enter(Stage::HoldObject, now_ns, supervisor, controller, inputs);
+            }
+            Law::Cooperative => {
+                // Nothing is held together: open and back off.
+                self.hold_here(inputs);
+                self.enter(Stage::Open, now_ns, supervisor, controller, inputs);
+            }
+            Law::PerArm => {
+                self.finish(now_ns, TaskOutcome::Aborted, Some(reason));
+                self.hold_here(inputs);
+                self.enter(Stage::Idle, now_ns, supervisor, controller, inputs);
+            }
+        }
+    }
+
+    fn enter(
+        &mut self,
+        stage: Stage,
+        now_ns: u64,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        let law = stage.law();
+        if law == Law::PerArm {
+            // The supervisor's clock restarts for the stage; its reference is unused.
+            let pose = absolute(controller, inputs);
+            let program = (
+                Trajectory::hold(pose.translation.vector, pose.rotation),
+                steady(&vec![Vector6::zeros(); self.internal.len()]),
+            );
+            supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+        }
+        supervisor.set_watching(law == Law::Cooperative);
+        self.stage = stage;
+        if let Some(c) = &self.current {
+            self.news.push_back(TaskNews::Phase {
+                id: c.id,
+                phase: self.stage.phase(),
+            });
+        }
+    }
+
+    fn finish(&mut self, now_ns: u64, outcome: TaskOutcome, reason: Option<Refusal>) {
+        let Some(c) = self.current.take() else {
+            return;
+        };
+        let place = c.request.place.then_some(c.plan.place);
+        self.end_record(TaskRecord {
+            id: c.id,
+            outcome,
+            reason,
+            place,
+            at_ns: now_ns,
+        });
+    }
+
+    fn end_record(&mut self, r: TaskRecord) {
+        self.news.push_back(TaskNews::Ended(r.clone()));
+        self.ended.push(r);
+    }
+
+    /// Every arm holds where it is now.
+    fn hold_here(&mut self, inputs: &[ArmInput]) {
+        for (h, i) in self.holds.iter_mut().zip(inputs) {
+            *h = ArmReference::at(i.pose);
+        }
+    }
+
+    /// Per arm, a path from where it is to `targets[i]`, all lasting as long as the
+    /// longest (the arms arrive together).
+    fn arm_paths(&self, inputs: &[ArmInput], targets: &[Isometry3<f64>]) -> Vec<Trajectory> {
+        let paths: Vec<_> = inputs
+            .iter()
+            .zip(targets)
+            .map(|(i, g)| timed_path(&i.pose, &[*g], &self.config.arm_limits))
+            .collect();
+        let end = paths_end(&paths);
+        inputs
+            .iter()
+            .zip(targets)
+            .map(|(i, g)| {
+                let mut w = timed_path(&i.pose, &[*g], &self.config.arm_limits)
+                    .waypoints()
+                    .to_vec();
+                if let Some(last) = w.last_mut().filter(|_| end > 0.0) {
+                    last.time = end;
+                }
+                if w.len() == 1 {
+                    w[0].time = 0.0;
+                }
+                Trajectory::new(w, crate::trajectory::Timing::MinimumJerk).expect("times increase")
+            })
+            .collect()
+    }
+}
+
+/// The longest of `paths`, s.
+fn paths_end(paths: &[Trajectory]) -> f64 {
+    paths.iter().map(end_time).fold(0.0, f64::max)
+}
+
+/// The absolute pose the arms' tips give now.
+fn absolute(controller: &mut Controller, inputs: &[ArmInput]) -> Isometry3<f64> {
+    controller.state_mut().update(inputs);
+    *controller.state().absolute_pose()
+}
+
+fn reference_pose(r: &Reference) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::from(r.position), r.orientation)
+}
+
+fn lifted(p: &Isometry3<f64>, dz: f64) -> Isometry3<f64> {
+    Translation3::new(0.0, 0.0, dz) * p
+}
+
+/// The weight the arms carry: the downward pull of the object on them, N.
+fn carried_weight(inputs: &[ArmInput]) -> f64 {
+    -inputs.iter().map(|i| i.wrench[2]).sum::<f64>()
+}
+
+/// The squeeze held constant.
+fn steady(squeeze: &[Vector6<f64>]) -> InternalSchedule {
+    let changes = (0..squeeze.len())
+        .map(|p| change(p, 0.0, squeeze[p]))
+        .collect();
+    InternalSchedule::new(squeeze.len(), changes).expect("pairs in range")
+}
+
+/// From zero up to the squeeze over `ramp_s`.
+fn squeeze_up(squeeze: &[Vector6<f64>], ramp_s: f64) -> InternalSchedule {
+    let changes = (0..squeeze.len())
+        .map(|p| change(p, ramp_s, squeeze[p]))
+        .collect();
+    InternalSchedule::new(squeeze.len(), changes).expect("pairs in range")
+}
+
+/// From the squeeze down to zero over `ramp_s`.
+fn squeeze_down(squeeze: &[Vector6<f64>], ramp_s: f64) -> InternalSchedule {
+    let changes = (0..squeeze.len())
+        .flat_map(|p| {
+            [
+                change(p, 0.0, squeeze[p]),
+                change(p, ramp_s, Vector6::zeros()),
+            ]
+        })
+        .collect();
+    InternalSchedule::new(squeeze.len(), changes).expect("pairs in range")
+}
+
+/// Pair `pair`'s internal wrench to `wrench` over `ramp` from stage time 0.
+fn change(pair: usize, ramp: f64, wrench: Vector6<f64>) -> InternalChange {
+    InternalChange {
+        time: 0.0,
+        ramp,
+        pair: Some(pair),
+        wrench,
+    }
+}

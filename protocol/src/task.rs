@@ -1,0 +1,263 @@
+//! The task interface: what a user's program asks of a cell (a [`TaskRequest`]: take
+//! the object from where it lies, carry it through poses, place it, let go) and what
+//! the coordinator answers ([`TaskReply`]: accepted with an id, or refused with the
+//! check that failed), and the progress it reports in its status ([`TaskProgress`]).
+//! CBOR maps with the field names as keys, like every other message (`docs/tasks.md`).
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use crate::{MessageError, PROTOCOL_VERSION, Pose};
+
+/// Speed and acceleration limits of a carry (and of each arm's approach and retreat),
+/// from which the coordinator times its minimum-jerk paths.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(default)]
+pub struct MotionLimits {
+    /// Largest linear speed, m/s.
+    pub speed: f64,
+    /// Largest linear acceleration, m/s².
+    pub acceleration: f64,
+    /// Largest angular speed, rad/s.
+    pub angular_speed: f64,
+    /// Largest angular acceleration, rad/s².
+    pub angular_acceleration: f64,
+}
+
+impl Default for MotionLimits {
+    fn default() -> Self {
+        Self {
+            speed: 0.15,
+            acceleration: 0.3,
+            angular_speed: 0.5,
+            angular_acceleration: 1.0,
+        }
+    }
+}
+
+/// User → coordinator: one task (`<prefix>/<cell>/task`, a query whose payload is this).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct TaskRequest {
+    /// [`PROTOCOL_VERSION`].
+    pub version: u16,
+    /// Where the object lies, world frame (absent: where the cell last put it down).
+    #[serde(default)]
+    pub pick: Option<Pose>,
+    /// Object poses to pass through, world frame, in order; the last is where the
+    /// object is placed. At least one.
+    pub carry: Vec<Pose>,
+    /// Lower the object onto a support at the last pose, let go and retreat (true),
+    /// or keep holding it there (false).
+    #[serde(default = "yes")]
+    pub place: bool,
+    /// The squeeze: desired internal wrench ᵃh_rd per pair of arms, object frame
+    /// (K − 1 entries; empty: the cell's configured squeeze).
+    #[serde(default)]
+    pub squeeze: Vec<[f64; 6]>,
+    /// Limits of the carry.
+    #[serde(default)]
+    pub limits: MotionLimits,
+    /// How high to lift the object above the pick and place poses before moving
+    /// across, m.
+    #[serde(default = "default_lift")]
+    pub lift: f64,
+}
+
+fn yes() -> bool {
+    true
+}
+fn default_lift() -> f64 {
+    0.05
+}
+
+impl TaskRequest {
+    /// A request to carry the object from where it lies to `place` and put it down.
+    pub fn carry_to(place: Pose) -> Self {
+        Self {
+            version: PROTOCOL_VERSION,
+            pick: None,
+            carry: vec![place],
+            place: true,
+            squeeze: Vec::new(),
+            limits: MotionLimits::default(),
+            lift: default_lift(),
+        }
+    }
+
+    /// Checks version, sizes (`pairs` = K − 1), finite numbers, unit quaternions and
+    /// positive limits.
+    pub fn validate(&self, pairs: usize) -> Result<(), MessageError> {
+        if self.version != PROTOCOL_VERSION {
+            return Err(MessageError::Version { got: self.version });
+        }
+        if self.carry.is_empty() {
+            return Err(MessageError::Size {
+                field: "carry",
+                expected: 1,
+                got: 0,
+            });
+        }
+        if !self.squeeze.is_empty() && self.squeeze.len() != pairs {
+            return Err(MessageError::Size {
+                field: "squeeze",
+                expected: pairs,
+                got: self.squeeze.len(),
+            });
+        }
+        for pose in self.pick.iter().chain(&self.carry) {
+            pose.validate()?;
+        }
+        let l = &self.limits;
+        let numbers = self.squeeze.iter().flatten().chain([
+            &l.speed,
+            &l.acceleration,
+            &l.angular_speed,
+            &l.angular_acceleration,
+            &self.lift,
+        ]);
+        if numbers.into_iter().any(|v| !v.is_finite()) {
+            return Err(MessageError::NotFinite { field: "task" });
+        }
+        if [
+            l.speed,
+            l.acceleration,
+            l.angular_speed,
+            l.angular_acceleration,
+        ]
+        .iter()
+        .any(|&v| v <= 0.0)
+            || self.lift < 0.0
+        {
+            return Err(MessageError::NotFinite { field: "limits" });
+        }
+        Ok(())
+    }
+}
+
+/// Coordinator → user: the answer to a [`TaskRequest`] (the query's reply).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct TaskReply {
+    /// [`PROTOCOL_VERSION`].
+    pub version: u16,
+    /// `accepted` or `refused`.
+    pub outcome: ReplyOutcome,
+    /// The task's id (accepted), unique for the coordinator's run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub id: Option<u64>,
+    /// Why it was refused.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refusal: Option<Refusal>,
+    /// Where an accepted task is: 0 = runs now, n = n tasks before it.
+    #[serde(default)]
+    pub queue_position: u32,
+}
+
+/// Accepted or refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ReplyOutcome {
+    /// Queued or running.
+    Accepted,
+    /// Not taken; nothing moved.
+    Refused,
+}
+
+/// Why a task was refused or aborted: the check, and where it failed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Refusal {
+    /// The check that failed, a stable name (`docs/tasks.md` lists them).
+    pub check: String,
+    /// The phase it concerns (`approach`, `grasp`, `carry`, `place`, `release`), if one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase: Option<Phase>,
+    /// The waypoint (index into `carry`), if one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub waypoint: Option<u32>,
+    /// The arm, if one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm: Option<u16>,
+    /// In words, with the numbers.
+    pub detail: String,
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.check)?;
+        if let Some(p) = self.phase {
+            write!(f, " in {}", p.name())?;
+        }
+        if let Some(w) = self.waypoint {
+            write!(f, " at waypoint {w}")?;
+        }
+        if let Some(a) = self.arm {
+            write!(f, " for arm {a}")?;
+        }
+        write!(f, ": {}", self.detail)
+    }
+}
+
+/// What the cell is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// No task: every arm holds itself where it is.
+    #[default]
+    Idle,
+    /// Each arm moves on its own to its pre-grasp pose.
+    Approach,
+    /// Onto the grasp frames, close, confirm contact, ramp the squeeze.
+    Grasp,
+    /// The object along its path (lift, across).
+    Carry,
+    /// Lowering onto the support until it takes the weight.
+    Place,
+    /// Squeeze to zero, open, retreat.
+    Release,
+    /// The task is done and the object held where it was carried (`place = false`).
+    Holding,
+}
+
+impl Phase {
+    /// Its name on the wire.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Idle => "idle",
+            Phase::Approach => "approach",
+            Phase::Grasp => "grasp",
+            Phase::Carry => "carry",
+            Phase::Place => "place",
+            Phase::Release => "release",
+            Phase::Holding => "holding",
+        }
+    }
+}
+
+/// How a task ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskOutcome {
+    /// Every phase done.
+    Done,
+    /// Refused at submission.
+    Refused,
+    /// Cancelled by the user.
+    Cancelled,
+    /// Stopped by a check that failed while it ran (a missed grasp, no support, …),
+    /// or by a coordinator restart.
+    Aborted,
+}
+
+/// The running task, in the coordinator's status.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct TaskProgress {
+    /// Its id.
+    pub id: u64,
+    /// Its phase.
+    pub phase: Phase,
+    /// Fraction of its planned time done, 0–1.
+    pub fraction: f64,
+    /// Planned time left, s (the place phase's search counts as planned).
+    pub time_left: f64,
+    /// Tasks waiting after it.
+    pub queued: u32,
+}
