@@ -603,15 +603,61 @@ impl CoordinatorCore {
         }
     }
 
-    /// A task submitted at `now_ns` (the service; a scripted coordinator refuses
-    /// every task): accepted into the queue with its id, or refused with the check
-    /// that failed. A refused task is recorded (`tasks_ended`) and moves nothing.
-    pub fn submit_task(&mut self, now_ns: u64, request: TaskRequest) -> TaskReply {
+    /// What validating `request` needs: where it picks the object, every arm's latest
+    /// joint positions (the seeds of the inverse kinematics) and whether it starts
+    /// with the object held; or why there is nothing to validate against.
+    pub fn validation_input(
+        &self,
+        request: &TaskRequest,
+    ) -> Result<crate::task::ValidationInput, coop_protocol::task::Refusal> {
+        let refusal = |check: &str, detail: &str| coop_protocol::task::Refusal {
+            check: check.into(),
+            phase: None,
+            waypoint: None,
+            arm: None,
+            detail: detail.into(),
+        };
+        let Some(r) = &self.runner else {
+            return Err(refusal(
+                "not_a_service",
+                "this coordinator runs its scenario's scripted task",
+            ));
+        };
+        let q: Option<Vec<Vec<f64>>> = self
+            .arms
+            .iter()
+            .map(|a| a.latest.as_ref().map(|s| s.q.clone()))
+            .collect();
+        let Some(q) = q else {
+            return Err(refusal("cell_starting", "not every arm has reported yet"));
+        };
+        let pick = r.pick_for(request).ok_or_else(|| {
+            refusal(
+                "pick_unknown",
+                "the request names no pick pose and the cell does not know where the object lies",
+            )
+        })?;
+        Ok(crate::task::ValidationInput {
+            pick,
+            q,
+            holding: r.starts_holding(),
+        })
+    }
+
+    /// A task submitted at `now_ns`, as its validation ended (see
+    /// [`Validator::check`](crate::task::Validator::check), run off the loop's
+    /// thread): accepted into the queue with its id, or refused with the check that
+    /// failed. A refused task is recorded (`tasks_ended`) and moves nothing.
+    pub fn submit_task(
+        &mut self,
+        now_ns: u64,
+        task: Result<crate::task::Validated, coop_protocol::task::Refusal>,
+    ) -> TaskReply {
         let mode = self.supervisor.mode();
-        let pairs = self.arms.len() - 1;
-        let result = match self.runner.as_mut() {
-            Some(r) => r.submit(request, mode, pairs),
-            None => Err(coop_protocol::task::Refusal {
+        let result = match (self.runner.as_mut(), task) {
+            (Some(r), Ok(t)) => r.submit(t, mode),
+            (_, Err(refusal)) => Err(refusal),
+            (None, Ok(_)) => Err(coop_protocol::task::Refusal {
                 check: "not_a_service".into(),
                 phase: None,
                 waypoint: None,

@@ -61,6 +61,13 @@ pub struct TaskRequest {
     /// across, m.
     #[serde(default = "default_lift")]
     pub lift: f64,
+    /// The phases to run, by name, in order (empty: all five; `approach`, `grasp`,
+    /// `carry` alone with `place = false`).
+    #[serde(default)]
+    pub phases: Vec<String>,
+    /// The payload's mass, kg, for the torque check (absent: the cell's object).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass: Option<f64>,
 }
 
 fn yes() -> bool {
@@ -81,6 +88,8 @@ impl TaskRequest {
             squeeze: Vec::new(),
             limits: MotionLimits::default(),
             lift: default_lift(),
+            phases: Vec::new(),
+            mass: None,
         }
     }
 

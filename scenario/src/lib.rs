@@ -499,6 +499,23 @@ impl Scenario {
         }
     }
 
+    /// The checker of tasks for this cell (a service), on the controller's models.
+    pub fn task_validator(&self) -> Option<coordinator::task::Validator> {
+        let service = self.service.as_ref()?;
+        let k = self.arms.len();
+        let inverse = self.controller.right_inverse(k).ok()?;
+        let grasp = coordinator::Grasp::new(k, self.controller.topology, inverse).ok()?;
+        Some(coordinator::task::Validator::new(
+            self.arms.iter().map(|a| a.model.clone()).collect(),
+            self.arms.iter().map(|a| a.grasp).collect(),
+            grasp,
+            self.object_mass,
+            self.gravity,
+            service.approach,
+            service.cell_limits.clone(),
+        ))
+    }
+
     /// The simulated network's worst one-way delays (up, down), ns: delay + jitter +
     /// one period if it reorders.
     fn worst_delays_ns(&self) -> (u64, u64) {

@@ -39,7 +39,13 @@ pub struct ServiceToml {
     /// Limits of the arms' own moves.
     #[serde(default)]
     pub arm_limits: MotionLimits,
+    /// The cell's bounds on tasks (speeds, manipulability, torque margin).
+    #[serde(default, rename = "limits")]
+    pub cell_limits: CellLimitsToml,
 }
+
+/// `[service.limits]`: what a task may ask of the cell.
+pub type CellLimitsToml = coordinator::task::CellLimits;
 
 fn default_start_clearance() -> f64 {
     0.12
@@ -153,6 +159,8 @@ impl TaskEntryToml {
             squeeze: self.squeeze.clone(),
             limits: self.limits,
             lift: self.lift,
+            phases: Vec::new(),
+            mass: None,
         }
     }
 }

@@ -20,9 +20,10 @@ use crate::network::Network;
 use crate::scenario::Scenario;
 use crate::sensors::Sensors;
 use crate::world::World;
-use coop_protocol::task::TaskOutcome;
+use coop_protocol::task::{Refusal, TaskOutcome, TaskReply, TaskRequest};
 use coop_scenario::ScheduledTask;
 use coordinator::task::TaskRecord;
+use coordinator::task::Validator;
 
 /// Something in the loop failed; the run stops (a real cell would hold).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -115,6 +116,8 @@ pub struct ClosedLoop {
     to_submit: std::collections::VecDeque<ScheduledTask>,
     /// How the tasks ended.
     pub tasks: Vec<TaskMetrics>,
+    /// The checker of submitted tasks (a service).
+    validator: Option<Validator>,
 }
 
 impl ClosedLoop {
@@ -161,6 +164,7 @@ impl ClosedLoop {
             inbox_states: Vec::new(),
             inbox_commands: Vec::new(),
             to_submit: scenario.tasks.iter().cloned().collect(),
+            validator: scenario.task_validator(),
             tasks: Vec::new(),
         })
     }
@@ -225,8 +229,27 @@ impl ClosedLoop {
                 break;
             }
             let task = self.to_submit.pop_front().expect("just seen");
-            self.coordinator.submit_task(t, task.request);
+            self.submit(task.request);
         }
+    }
+
+    /// Validates `request` and submits it now (in simulated time validation takes
+    /// no time; a real shell runs it off the loop's thread).
+    pub fn submit(&mut self, request: TaskRequest) -> TaskReply {
+        let checked = self
+            .coordinator
+            .validation_input(&request)
+            .and_then(|input| match self.validator.as_mut() {
+                Some(v) => v.check(request, input),
+                None => Err(Refusal {
+                    check: "not_a_service".into(),
+                    phase: None,
+                    waypoint: None,
+                    arm: None,
+                    detail: "this scenario has no [service]".into(),
+                }),
+            });
+        self.coordinator.submit_task(self.t_ns, checked)
     }
 
     /// A task ended: its record, with the placement error from the world's truth.

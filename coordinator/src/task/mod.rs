@@ -6,12 +6,16 @@
 //!   path, the lowering), from the request, the grasp frames and the limits.
 //! - [`runner`]: the state machine that runs the queue of tasks, phase by phase, with
 //!   the checks that end a phase (arrival, contact, support) or abort the task.
+//! - [`validate`]: the checks before acceptance (reachability, joint limits,
+//!   singularities, speeds, static torques along the whole path).
 //! - [`config`]: its parameters.
 
 pub mod config;
 pub mod plan;
 pub mod runner;
+pub mod validate;
 
 pub use config::TaskConfig;
 pub use plan::{Plan, leg_duration};
 pub use runner::{Law, TaskRecord, TaskRunner};
+pub use validate::{CellLimits, Validated, ValidationInput, Validator};

@@ -24,6 +24,7 @@ use crate::input::ArmInput;
 use crate::supervisor::Supervisor;
 use crate::task::config::TaskConfig;
 use crate::task::plan::{Plan, end_time, timed_path};
+use crate::task::validate::Validated;
 use crate::trajectory::{InternalChange, InternalSchedule, Trajectory};
 
 /// Which law drives the arms this step.
@@ -132,7 +133,7 @@ pub struct TaskRunner {
     kv: Vector6<f64>,
     stage: Stage,
     current: Option<Current>,
-    queue: VecDeque<(u64, TaskRequest)>,
+    queue: VecDeque<(u64, Validated)>,
     next_id: u64,
     /// Per arm, the pose each arm holds while its stage holds still.
     holds: Vec<ArmReference>,
@@ -278,18 +279,10 @@ impl TaskRunner {
 
     // ---- submission ----
 
-    /// Takes `request` into the queue (it runs when the cell is idle and the tasks
-    /// before it are done): its id and the number of tasks before it, or why it was
-    /// refused (nothing moves then). `mode` is the cell's mode now, `pairs` K − 1.
-    pub fn submit(
-        &mut self,
-        request: TaskRequest,
-        mode: CellMode,
-        pairs: usize,
-    ) -> Result<(u64, u32), Refusal> {
-        if let Err(e) = request.validate(pairs) {
-            return Err(refusal("malformed", e.to_string()));
-        }
+    /// Takes a validated task into the queue (it runs when the cell is idle and the
+    /// tasks before it are done): its id and the number of tasks before it, or why
+    /// it was refused (nothing moves then). `mode` is the cell's mode now.
+    pub fn submit(&mut self, task: Validated, mode: CellMode) -> Result<(u64, u32), Refusal> {
         match mode {
             CellMode::Tripped => {
                 return Err(refusal(
@@ -311,13 +304,6 @@ impl TaskRunner {
             }
             CellMode::Running => {}
         }
-        if request.pick.is_none() && self.object.is_none() {
-            return Err(refusal(
-                "pick_unknown",
-                "the request names no pick pose and the cell does not know where the object lies"
-                    .into(),
-            ));
-        }
         if self.queue.len() >= self.config.queue {
             return Err(refusal(
                 "queue_full",
@@ -327,8 +313,42 @@ impl TaskRunner {
         let id = self.next_id;
         self.next_id += 1;
         let position = self.queue.len() as u32 + self.current.is_some() as u32;
-        self.queue.push_back((id, request));
+        self.queue.push_back((id, task));
         Ok((id, position))
+    }
+
+    /// Where a new task would pick the object: the request's pose, or where the cell
+    /// holds it, or where it last put it down.
+    /// A task queued behind others picks it where the last of them places it.
+    pub fn pick_for(&self, request: &TaskRequest) -> Option<Isometry3<f64>> {
+        if let Some(p) = request.pick {
+            return Some(p.to_isometry());
+        }
+        let ahead = self
+            .queue
+            .iter()
+            .map(|(_, t)| &t.request)
+            .chain(self.current.as_ref().map(|c| &c.request))
+            .last();
+        match ahead {
+            Some(r) => r.carry.last().map(|p| p.to_isometry()),
+            None => self.object,
+        }
+    }
+
+    /// Whether a task submitted now will start with the object already held (the
+    /// task ahead of it, or the cell now, holds it where it was carried).
+    pub fn starts_holding(&self) -> bool {
+        let ahead = self
+            .queue
+            .iter()
+            .map(|(_, t)| &t.request)
+            .chain(self.current.as_ref().map(|c| &c.request))
+            .last();
+        match ahead {
+            Some(r) => !r.place,
+            None => matches!(self.stage, Stage::HoldObject),
+        }
     }
 
     /// Records a task that never ran (refused at submission).
@@ -607,17 +627,19 @@ impl TaskRunner {
         controller: &mut Controller,
         inputs: &[ArmInput],
     ) {
-        let Some((id, request)) = self.queue.pop_front() else {
+        let Some((id, task)) = self.queue.pop_front() else {
             return;
         };
+        let request = task.request;
         let pick = if holding {
             absolute(controller, inputs)
         } else {
-            request
-                .pick
-                .map(|p| p.to_isometry())
-                .or(self.object)
-                .expect("checked at submission")
+            // Without a pick pose of its own, where the cell measured it last (the
+            // task before may have placed it a little off its commanded pose).
+            match request.pick {
+                Some(_) => task.pick,
+                None => self.object.unwrap_or(task.pick),
+            }
         };
         let plan = Plan::new(
             &request,

@@ -124,46 +124,28 @@ fn refusals_name_their_check_and_move_nothing() {
     let mut no_tasks = s.clone();
     no_tasks.tasks.clear();
     let goal = pose(0.5, 0.0, 0.35, 0.0);
-    let r = cl.coordinator.submit_task(0, TaskRequest::carry_to(goal));
+    let r = cl.submit(TaskRequest::carry_to(goal));
     assert_eq!(r.outcome, ReplyOutcome::Refused);
     assert_eq!(r.refusal.unwrap().check, "cell_starting");
     let mut cl = ClosedLoop::new(&no_tasks).unwrap();
     run(&mut cl, 0.1, |_| {});
     let mut bad = TaskRequest::carry_to(goal);
     bad.carry[0].position[0] = f64::NAN;
-    let r = cl.coordinator.submit_task(cl.time_ns(), bad);
+    let r = cl.submit(bad);
     let why = r.refusal.unwrap();
     assert_eq!(why.check, "malformed", "{why}");
     let mut bad = TaskRequest::carry_to(goal);
     bad.squeeze = vec![[0.0; 6]; 3];
-    assert_eq!(
-        cl.coordinator
-            .submit_task(cl.time_ns(), bad)
-            .refusal
-            .unwrap()
-            .check,
-        "malformed"
-    );
+    assert_eq!(cl.submit(bad).refusal.unwrap().check, "malformed");
     let mut bad = TaskRequest::carry_to(goal);
     bad.version = 99;
-    assert_eq!(
-        cl.coordinator
-            .submit_task(cl.time_ns(), bad)
-            .refusal
-            .unwrap()
-            .check,
-        "malformed"
-    );
+    assert_eq!(cl.submit(bad).refusal.unwrap().check, "malformed");
     for n in 0..8 {
-        let r = cl
-            .coordinator
-            .submit_task(cl.time_ns(), TaskRequest::carry_to(goal));
+        let r = cl.submit(TaskRequest::carry_to(goal));
         assert_eq!(r.outcome, ReplyOutcome::Accepted, "task {n}");
         assert_eq!(r.queue_position, n);
     }
-    let r = cl
-        .coordinator
-        .submit_task(cl.time_ns(), TaskRequest::carry_to(goal));
+    let r = cl.submit(TaskRequest::carry_to(goal));
     assert_eq!(r.refusal.unwrap().check, "queue_full");
     let refused = cl
         .coordinator
@@ -174,33 +156,110 @@ fn refusals_name_their_check_and_move_nothing() {
     // A scripted coordinator is not a service.
     let mut scripted = ClosedLoop::new(&common::scenario("two-arm-carry")).unwrap();
     run(&mut scripted, 0.01, |_| {});
-    let r = scripted
-        .coordinator
-        .submit_task(scripted.time_ns(), TaskRequest::carry_to(goal));
+    let r = scripted.submit(TaskRequest::carry_to(goal));
     assert_eq!(r.refusal.unwrap().check, "not_a_service");
 }
 
-/// A refused task moves nothing: the arms keep holding where they are.
-#[test]
-fn a_refused_task_moves_nothing() {
-    let mut s = service();
+/// Submits `request` to a fresh idle cell of `s`: it must be refused; the arms must
+/// not move and the cell stays idle. The refusal.
+fn refused(s: &Scenario, request: TaskRequest) -> coop_protocol::task::Refusal {
+    let mut s = s.clone();
     s.tasks.clear();
     let mut cl = ClosedLoop::new(&s).unwrap();
-    run(&mut cl, 0.3, |_| {});
+    run(&mut cl, 0.05, |_| {});
     let tips: Vec<_> = (0..2)
         .map(|i| *cl.world.arm_dynamics(i).tip_pose())
         .collect();
-    let mut bad = TaskRequest::carry_to(pose(0.5, 0.0, 0.35, 0.0));
-    bad.lift = -1.0;
-    let r = cl.coordinator.submit_task(cl.time_ns(), bad);
-    assert_eq!(r.outcome, ReplyOutcome::Refused);
-    run(&mut cl, 1.0, |_| {});
+    let r = cl.submit(request);
+    assert_eq!(r.outcome, ReplyOutcome::Refused, "{r:?}");
+    run(&mut cl, 0.5, |_| {});
     assert_eq!(cl.coordinator.phase(), Phase::Idle);
     for (i, t) in tips.iter().enumerate() {
         let now = cl.world.arm_dynamics(i).tip_pose();
         let moved = (now.translation.vector - t.translation.vector).norm();
-        assert!(moved < 1e-4, "arm {i} moved {moved:.2e} m");
+        assert!(moved < 1e-4, "arm {i} moved {moved:.2e} m after a refusal");
     }
+    let ended = cl.coordinator.tasks_ended();
+    assert_eq!(ended.len(), 1);
+    assert_eq!(ended[0].outcome, TaskOutcome::Refused);
+    r.refusal.unwrap()
+}
+
+fn carry(p: Pose) -> TaskRequest {
+    let mut r = TaskRequest::carry_to(p);
+    r.place = false;
+    r
+}
+
+/// Each check of the validation refuses its own kind of task, naming the check, the
+/// phase, the waypoint and the arm, and nothing moves.
+#[test]
+fn every_check_refuses_its_task_and_nothing_moves() {
+    let s = service();
+    let why = refused(&s, carry(pose(0.30, 0.0, 0.9, 0.0)));
+    assert_eq!(
+        (why.check.as_str(), why.phase, why.waypoint, why.arm),
+        ("unreachable", Some(Phase::Carry), Some(0), Some(0)),
+        "{why}"
+    );
+    // Turning the box 1 rad about z takes the right arm through a near-singular wrist.
+    let why = refused(&s, carry(pose(0.45, 0.0, 0.35, 1.0)));
+    assert_eq!(
+        (why.check.as_str(), why.arm),
+        ("singular", Some(1)),
+        "{why}"
+    );
+    assert!(why.detail.contains("manipulability"), "{why}");
+    // The left arm's base joint held to ±0.1 rad of where it starts: moving the box
+    // 0.3 m along x leaves that range.
+    let mut tight = s.clone();
+    let q0 = tight.arms[0].q_start[0];
+    tight.arms[0].model.joints[0].limits.lower = q0 - 0.1;
+    tight.arms[0].model.joints[0].limits.upper = q0 + 0.1;
+    let why = refused(&tight, carry(pose(0.60, 0.0, 0.35, 0.0)));
+    assert_eq!(
+        (why.check.as_str(), why.arm),
+        ("joint_limits", Some(0)),
+        "{why}"
+    );
+    assert!(why.detail.contains("joint 0"), "{why}");
+    let mut fast = carry(pose(0.60, 0.0, 0.35, 0.0));
+    fast.limits.speed = 0.8;
+    let why = refused(&s, fast);
+    assert_eq!(why.check, "too_fast", "{why}");
+    assert!(why.detail.contains("limits.speed 0.8"), "{why}");
+    let mut heavy = carry(pose(0.45, 0.0, 0.35, 0.0));
+    heavy.mass = Some(60.0);
+    let why = refused(&s, heavy);
+    assert_eq!(why.check, "torque", "{why}");
+    assert!(why.detail.contains("holding 60 kg"), "{why}");
+    let mut bad = carry(pose(0.45, 0.0, 0.35, 0.0));
+    bad.carry[0].orientation = [0.5, 0.0, 0.0, 0.0];
+    assert_eq!(refused(&s, bad).check, "malformed");
+    let mut dance = TaskRequest::carry_to(pose(0.45, 0.0, 0.35, 0.0));
+    dance.phases = vec!["approach".into(), "dance".into()];
+    let why = refused(&s, dance);
+    assert_eq!(why.check, "unknown_phase", "{why}");
+    assert!(why.detail.contains("`dance`"), "{why}");
+    let mut backwards = TaskRequest::carry_to(pose(0.45, 0.0, 0.35, 0.0));
+    backwards.phases = vec!["carry".into(), "grasp".into()];
+    assert_eq!(refused(&s, backwards).check, "phase_order");
+}
+
+/// A tripped cell takes no task: the first task trips it (a position bound no loop
+/// meets), the next is refused naming the trip.
+#[test]
+fn a_tripped_cell_refuses_tasks() {
+    let mut s = service();
+    s.tasks.truncate(1);
+    s.trip.enabled = true;
+    s.trip.position_error = 1e-9;
+    s.trip.after = 0.005;
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    run(&mut cl, 6.0, |_| {});
+    assert_eq!(cl.coordinator.mode(), CellMode::Tripped);
+    let r = cl.submit(TaskRequest::carry_to(pose(0.45, 0.0, 0.35, 0.0)));
+    assert_eq!(r.refusal.unwrap().check, "cell_tripped");
 }
 
 /// The box is not where the task says (1 cm off): the grippers close beside their
@@ -239,9 +298,7 @@ fn no_support_aborts_holding_the_box_and_a_new_task_carries_on() {
     let mut cl = ClosedLoop::new(&s).unwrap();
     run(&mut cl, 0.2, |_| {});
     let high = pose(0.45, 0.0, 0.55, 0.0);
-    let r = cl
-        .coordinator
-        .submit_task(cl.time_ns(), TaskRequest::carry_to(high));
+    let r = cl.submit(TaskRequest::carry_to(high));
     assert_eq!(r.outcome, ReplyOutcome::Accepted);
     run(&mut cl, 16.0, |_| {});
     let t = &cl.metrics(0.0).tasks[0];
@@ -259,9 +316,7 @@ fn no_support_aborts_holding_the_box_and_a_new_task_carries_on() {
     assert!(z > 0.5, "the box fell to z = {z:.3}");
     assert!(cl.world.engaged.iter().all(|&e| e));
     let table = pose(0.40, 0.0, 0.35, 0.2);
-    let r = cl
-        .coordinator
-        .submit_task(cl.time_ns(), TaskRequest::carry_to(table));
+    let r = cl.submit(TaskRequest::carry_to(table));
     assert_eq!(r.outcome, ReplyOutcome::Accepted);
     run(&mut cl, 14.0, |_| {});
     let t = &cl.metrics(0.0).tasks[1];
