@@ -603,6 +603,43 @@ impl CoordinatorCore {
         }
     }
 
+    /// Cancel, pause or resume task `id` (None: the running one), asked at `now_ns`:
+    /// accepted (it acts at the next step) or refused with why.
+    pub fn control_task(
+        &mut self,
+        _now_ns: u64,
+        control: crate::task::Control,
+        id: Option<u64>,
+    ) -> TaskReply {
+        let result = match self.runner.as_mut() {
+            Some(r) => r.control(control, id),
+            None => Err(coop_protocol::task::Refusal {
+                check: "not_a_service".into(),
+                phase: None,
+                waypoint: None,
+                arm: None,
+                detail: "this coordinator runs its scenario's scripted task".into(),
+            }),
+        };
+        let running = self.task_progress().map(|p| p.id);
+        match result {
+            Ok(()) => TaskReply {
+                version: PROTOCOL_VERSION,
+                outcome: ReplyOutcome::Accepted,
+                id: id.or(running),
+                refusal: None,
+                queue_position: 0,
+            },
+            Err(refusal) => TaskReply {
+                version: PROTOCOL_VERSION,
+                outcome: ReplyOutcome::Refused,
+                id,
+                refusal: Some(refusal),
+                queue_position: 0,
+            },
+        }
+    }
+
     /// What validating `request` needs: where it picks the object, every arm's latest
     /// joint positions (the seeds of the inverse kinematics) and whether it starts
     /// with the object held; or why there is nothing to validate against.

@@ -66,6 +66,9 @@ pub enum TaskError {
 pub struct Trajectory {
     waypoints: Vec<Waypoint>,
     timing: Timing,
+    /// A braking curve from a moving start instead of waypoints (see
+    /// [`Trajectory::braking`]): the start's twist.
+    brake: Option<Vector6<f64>>,
 }
 
 impl Trajectory {
@@ -80,7 +83,48 @@ impl Trajectory {
         }) {
             return Err(TaskError::NotLater { waypoint: i });
         }
-        Ok(Self { waypoints, timing })
+        Ok(Self {
+            waypoints,
+            timing,
+            brake: None,
+        })
+    }
+
+    /// Braking to a stop from `position`, `orientation` moving at `twist`, with
+    /// decelerations within `deceleration` (m/s²) and `angular_deceleration`
+    /// (rad/s²): p(t) = p₀ + v₀ T h(t/T) with h(s) = s − s³ + s⁴/2 (h' = 1 at the
+    /// start; h' = h'' = 0 at the end), so the stop takes T = 1.5 |v₀| / a (peak
+    /// deceleration 1.5 |v₀| / T = a) and travels v₀ T / 2 = 0.75 |v₀|² / a.
+    pub fn braking(
+        position: Vector3<f64>,
+        orientation: UnitQuaternion<f64>,
+        twist: Vector6<f64>,
+        deceleration: f64,
+        angular_deceleration: f64,
+    ) -> Self {
+        let v = twist.fixed_rows::<3>(0).norm();
+        let w = twist.fixed_rows::<3>(3).norm();
+        let duration = (1.5 * v / deceleration).max(1.5 * w / angular_deceleration);
+        let start = Waypoint {
+            time: 0.0,
+            position,
+            orientation,
+        };
+        if duration <= 1e-9 {
+            return Self::hold(position, orientation);
+        }
+        let dp = twist.fixed_rows::<3>(0) * (0.5 * duration);
+        let dr = twist.fixed_rows::<3>(3) * (0.5 * duration);
+        let stop = Waypoint {
+            time: duration,
+            position: position + dp,
+            orientation: UnitQuaternion::from_scaled_axis(dr) * orientation,
+        };
+        Self {
+            waypoints: vec![start, stop],
+            timing: Timing::MinimumJerk,
+            brake: Some(twist),
+        }
     }
 
     /// Holding one pose forever.
@@ -92,6 +136,7 @@ impl Trajectory {
                 orientation,
             }],
             timing: Timing::MinimumJerk,
+            brake: None,
         }
     }
 
@@ -102,6 +147,20 @@ impl Trajectory {
 
     /// Writes p_d, R_d, v_d and v̇_d at task time `t` into `r` (internal wrenches untouched).
     pub fn sample_into(&self, t: f64, r: &mut Reference) {
+        if let Some(v0) = self.brake {
+            let (a, b) = (self.waypoints[0], self.waypoints[1]);
+            let duration = b.time;
+            let x = (t / duration).clamp(0.0, 1.0);
+            let h = x - x.powi(3) + 0.5 * x.powi(4);
+            let hd = 1.0 - 3.0 * x * x + 2.0 * x.powi(3);
+            let hdd = (-6.0 * x + 6.0 * x * x) / duration;
+            let rot = v0.fixed_rows::<3>(3) * (duration * h);
+            r.position = a.position + v0.fixed_rows::<3>(0) * (duration * h);
+            r.orientation = UnitQuaternion::from_scaled_axis(rot) * a.orientation;
+            r.twist = v0 * hd;
+            r.acceleration = v0 * hdd;
+            return;
+        }
         let w = &self.waypoints;
         let seg = w.iter().rposition(|p| p.time <= t);
         let (a, b) = match seg {
@@ -200,6 +259,27 @@ mod tests {
 
     fn reference() -> Reference {
         Reference::hold(&nalgebra::Isometry3::identity(), vec![Vector6::zeros(); 1])
+    }
+
+    /// The braking curve starts at the given twist, stops at rest within the stated
+    /// deceleration, after 0.75 v²/a.
+    #[test]
+    fn braking_starts_moving_and_stops_within_the_deceleration() {
+        let v0 = Vector6::new(0.2, 0.0, 0.0, 0.0, 0.0, 0.1);
+        let b = Trajectory::braking(Vector3::zeros(), UnitQuaternion::identity(), v0, 0.5, 1.0);
+        let mut r = reference();
+        b.sample_into(0.0, &mut r);
+        assert!((r.twist - v0).norm() < 1e-12);
+        let end = b.waypoints()[1].time;
+        let mut peak = 0.0_f64;
+        for k in 0..=1000 {
+            b.sample_into(end * k as f64 / 1000.0, &mut r);
+            peak = peak.max(r.acceleration.fixed_rows::<3>(0).norm());
+        }
+        assert!(peak <= 0.5 * (1.0 + 1e-3), "peak deceleration {peak}");
+        b.sample_into(end + 1.0, &mut r);
+        assert!(r.twist.norm() < 1e-12 && r.acceleration.norm() < 1e-12);
+        assert!((r.position.x - 0.75 * 0.2 * 0.2 / 0.5).abs() < 1e-12);
     }
 
     #[test]

@@ -269,4 +269,7 @@ pub struct TaskProgress {
     pub time_left: f64,
     /// Tasks waiting after it.
     pub queued: u32,
+    /// It is paused (or pauses at its next move).
+    #[serde(default)]
+    pub paused: bool,
 }

@@ -17,5 +17,5 @@ pub mod validate;
 
 pub use config::TaskConfig;
 pub use plan::{Plan, leg_duration};
-pub use runner::{Law, TaskRecord, TaskRunner};
+pub use runner::{Control, Law, TaskRecord, TaskRunner};
 pub use validate::{CellLimits, Validated, ValidationInput, Validator};

@@ -11,6 +11,8 @@
 //! (carry) → lower until supported → settle (place) → unsqueeze → open → retreat
 //! (release) → idle. A task with `place = false` ends holding the object (holding).
 
+mod control;
+
 use std::collections::VecDeque;
 
 use coop_protocol::task::{Phase, Refusal, TaskOutcome, TaskRequest};
@@ -26,6 +28,8 @@ use crate::task::config::TaskConfig;
 use crate::task::plan::{Plan, end_time, timed_path};
 use crate::task::validate::Validated;
 use crate::trajectory::{InternalChange, InternalSchedule, Trajectory};
+
+pub use control::{Control, Resume, Stop};
 
 /// Which law drives the arms this step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -55,17 +59,40 @@ pub struct TaskRecord {
 #[derive(Debug, Clone)]
 enum Stage {
     Idle,
-    Approach { paths: Vec<Trajectory> },
-    OntoGrasp { paths: Vec<Trajectory> },
+    Approach {
+        paths: Vec<Trajectory>,
+    },
+    OntoGrasp {
+        paths: Vec<Trajectory>,
+    },
     Close,
     Squeeze,
-    Carry { end: f64 },
-    Lower { end: f64, weight: f64 },
+    Carry {
+        end: f64,
+        path: Trajectory,
+    },
+    Lower {
+        end: f64,
+        weight: f64,
+    },
     Settle,
     Unsqueeze,
     Open,
-    Retreat { paths: Vec<Trajectory> },
+    Retreat {
+        paths: Vec<Trajectory>,
+    },
     HoldObject,
+    /// Decelerating to a stop (pause or cancel); per-arm moves brake along `paths`.
+    Braking {
+        why: control::Stop,
+        resume: control::Resume,
+        paths: Vec<Trajectory>,
+        end: f64,
+    },
+    /// Stopped by a pause; `resume` continues from here.
+    Paused {
+        resume: control::Resume,
+    },
 }
 
 impl Stage {
@@ -78,6 +105,7 @@ impl Stage {
             Stage::Lower { .. } | Stage::Settle => Phase::Place,
             Stage::Unsqueeze | Stage::Open | Stage::Retreat { .. } => Phase::Release,
             Stage::HoldObject => Phase::Holding,
+            Stage::Braking { resume, .. } | Stage::Paused { resume } => resume.phase(),
         }
     }
 
@@ -89,6 +117,7 @@ impl Stage {
             | Stage::Close
             | Stage::Open
             | Stage::Retreat { .. } => Law::PerArm,
+            Stage::Braking { resume, .. } | Stage::Paused { resume } => resume.law(),
             _ => Law::Cooperative,
         }
     }
@@ -146,6 +175,12 @@ pub struct TaskRunner {
     /// Scratch for per-arm wrenches of the squeeze.
     scratch: Vec<Vector6<f64>>,
     internal: Vec<Vector6<f64>>,
+    /// A cancel, pause or resume to act on at the next step.
+    pending_control: Option<Control>,
+    /// Pause when the next move would start.
+    pause_pending: bool,
+    /// Queued tasks cancelled since the last step (recorded then).
+    cancelled_queued: Vec<u64>,
 }
 
 /// The refusal of check `check`, with details.
@@ -185,6 +220,9 @@ impl TaskRunner {
             ended: Vec::new(),
             scratch: vec![Vector6::zeros(); k],
             internal: vec![Vector6::zeros(); k.saturating_sub(1)],
+            pending_control: None,
+            pause_pending: false,
+            cancelled_queued: Vec::new(),
         }
     }
 
@@ -216,7 +254,12 @@ impl TaskRunner {
     /// Arm `i`'s reference at stage time `t` (per-arm stages).
     pub fn arm_reference(&self, i: usize, t: f64) -> ArmReference {
         let paths = match &self.stage {
-            Stage::Approach { paths } | Stage::OntoGrasp { paths } | Stage::Retreat { paths } => {
+            Stage::Approach { paths }
+            | Stage::OntoGrasp { paths }
+            | Stage::Retreat { paths }
+            | Stage::Braking { paths, .. }
+                if !paths.is_empty() =>
+            {
                 paths
             }
             _ => return self.holds[i],
@@ -232,7 +275,7 @@ impl TaskRunner {
 
     /// What the grippers are asked this step.
     pub fn gripper(&self) -> GripperCommand {
-        match self.stage {
+        match &self.stage {
             Stage::Close
             | Stage::Squeeze
             | Stage::Carry { .. }
@@ -242,6 +285,7 @@ impl TaskRunner {
             | Stage::HoldObject => GripperCommand::Close,
             Stage::Open | Stage::Retreat { .. } => GripperCommand::Open,
             Stage::Idle | Stage::Approach { .. } | Stage::OntoGrasp { .. } => GripperCommand::Keep,
+            Stage::Braking { resume, .. } | Stage::Paused { resume } => resume.gripper(),
         }
     }
 
@@ -259,6 +303,7 @@ impl TaskRunner {
             },
             time_left: c.planned - done,
             queued: self.queue.len() as u32,
+            paused: self.paused(),
         })
     }
 
@@ -377,8 +422,22 @@ impl TaskRunner {
         controller: &mut Controller,
         inputs: &[ArmInput],
     ) {
+        for id in std::mem::take(&mut self.cancelled_queued) {
+            self.end_record(TaskRecord {
+                id,
+                outcome: TaskOutcome::Cancelled,
+                reason: None,
+                place: None,
+                at_ns: now_ns,
+            });
+        }
         if !running {
             return;
+        }
+        if let Some(c) = self.pending_control.take() {
+            if self.apply_control(c, now_ns, t, supervisor, controller, inputs) {
+                return;
+            }
         }
         let next = match &self.stage {
             Stage::Idle | Stage::HoldObject => (!self.queue.is_empty()).then_some(Ok(())),
@@ -388,7 +447,9 @@ impl TaskRunner {
             Stage::Close => (t >= self.config.gripper_time_s).then_some(Ok(())),
             Stage::Squeeze => (t >= self.config.squeeze_ramp_s + self.config.settle_s)
                 .then(|| self.contact(controller, inputs)),
-            Stage::Carry { end } => (t >= end + self.config.settle_s).then_some(Ok(())),
+            Stage::Carry { end, .. } => (t >= end + self.config.settle_s).then_some(Ok(())),
+            Stage::Braking { end, .. } => (t >= *end).then_some(Ok(())),
+            Stage::Paused { .. } => None,
             Stage::Lower { end, weight } => {
                 let load = carried_weight(inputs);
                 if load < self.config.support_fraction * weight {
@@ -506,6 +567,21 @@ impl TaskRunner {
         }
         let stage = std::mem::replace(&mut self.stage, Stage::Idle);
         let next = match stage {
+            Stage::Braking {
+                why,
+                resume,
+                end,
+                paths,
+            } => {
+                self.stage = Stage::Braking {
+                    why,
+                    resume: resume.clone(),
+                    end,
+                    paths,
+                };
+                return self.stopped(why, resume, now_ns, supervisor, controller, inputs);
+            }
+            Stage::Paused { resume } => Stage::Paused { resume },
             Stage::Idle => return self.begin(now_ns, false, supervisor, controller, inputs),
             Stage::HoldObject => return self.begin(now_ns, true, supervisor, controller, inputs),
             Stage::Approach { .. } => {
@@ -613,8 +689,9 @@ impl TaskRunner {
         );
         let path = timed_path(&from, &legs, &c.request.limits);
         let end = end_time(&path);
-        supervisor.set_program(now_ns, (path, steady(&c.squeeze)), 0.0, controller, inputs);
-        Stage::Carry { end }
+        let program = (path.clone(), steady(&c.squeeze));
+        supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+        Stage::Carry { end, path }
     }
 
     /// Starts the next queued task from idle, or from holding the object (`holding`:
@@ -757,6 +834,12 @@ impl TaskRunner {
             supervisor.set_program(now_ns, program, 0.0, controller, inputs);
         }
         supervisor.set_watching(law == Law::Cooperative);
+        let stage = match stage {
+            s if self.pause_pending => {
+                self.pause_at_start(s, now_ns, supervisor, controller, inputs)
+            }
+            s => s,
+        };
         self.stage = stage;
         if let Some(c) = &self.current {
             self.news.push_back(TaskNews::Phase {
@@ -764,6 +847,65 @@ impl TaskRunner {
                 phase: self.stage.phase(),
             });
         }
+    }
+
+    /// A pause asked while nothing moved: a move about to start is paused at its
+    /// start instead (at rest: nothing to brake).
+    fn pause_at_start(
+        &mut self,
+        stage: Stage,
+        now_ns: u64,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) -> Stage {
+        let ends = |paths: &[Trajectory]| -> Vec<Isometry3<f64>> {
+            paths
+                .iter()
+                .map(|p| {
+                    let w = p.waypoints().last().expect("a waypoint");
+                    Isometry3::from_parts(Translation3::from(w.position), w.orientation)
+                })
+                .collect()
+        };
+        let resume = match &stage {
+            Stage::Approach { paths } => Resume::Arms {
+                phase: Phase::Approach,
+                targets: ends(paths),
+                onto_grasp: false,
+            },
+            Stage::OntoGrasp { paths } => Resume::Arms {
+                phase: Phase::Grasp,
+                targets: ends(paths),
+                onto_grasp: true,
+            },
+            Stage::Carry { path, .. } => Resume::Carry {
+                legs: path
+                    .waypoints()
+                    .iter()
+                    .skip(1)
+                    .map(|w| Isometry3::from_parts(Translation3::from(w.position), w.orientation))
+                    .collect(),
+            },
+            Stage::Lower { weight, .. } => Resume::Lower { weight: *weight },
+            _ => return stage,
+        };
+        self.pause_pending = false;
+        if resume.law() == Law::Cooperative {
+            let here = reference_pose(supervisor.reference());
+            let squeeze = self
+                .current
+                .as_ref()
+                .map_or_else(Vec::new, |c| c.squeeze.clone());
+            let program = (
+                Trajectory::hold(here.translation.vector, here.rotation),
+                steady(&squeeze),
+            );
+            supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+        } else {
+            self.hold_here(inputs);
+        }
+        Stage::Paused { resume }
     }
 
     fn finish(&mut self, now_ns: u64, outcome: TaskOutcome, reason: Option<Refusal>) {
@@ -795,19 +937,26 @@ impl TaskRunner {
     /// Per arm, a path from where it is to `targets[i]`, all lasting as long as the
     /// longest (the arms arrive together).
     fn arm_paths(&self, inputs: &[ArmInput], targets: &[Isometry3<f64>]) -> Vec<Trajectory> {
-        let paths: Vec<_> = inputs
+        let from: Vec<_> = inputs.iter().map(|i| i.pose).collect();
+        self.paths_between(&from, targets)
+    }
+
+    /// Per arm, a path from `from[i]` to `targets[i]`, all as long as the longest.
+    fn paths_between(
+        &self,
+        from: &[Isometry3<f64>],
+        targets: &[Isometry3<f64>],
+    ) -> Vec<Trajectory> {
+        let paths: Vec<_> = from
             .iter()
             .zip(targets)
-            .map(|(i, g)| timed_path(&i.pose, &[*g], &self.config.arm_limits))
+            .map(|(f, g)| timed_path(f, &[*g], &self.config.arm_limits))
             .collect();
         let end = paths_end(&paths);
-        inputs
-            .iter()
-            .zip(targets)
-            .map(|(i, g)| {
-                let mut w = timed_path(&i.pose, &[*g], &self.config.arm_limits)
-                    .waypoints()
-                    .to_vec();
+        paths
+            .into_iter()
+            .map(|p| {
+                let mut w = p.waypoints().to_vec();
                 if let Some(last) = w.last_mut().filter(|_| end > 0.0) {
                     last.time = end;
                 }

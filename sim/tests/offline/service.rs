@@ -324,3 +324,126 @@ fn no_support_aborts_holding_the_box_and_a_new_task_carries_on() {
     assert!(t.place_position_error_m.unwrap() < 1e-3, "{t:?}");
     assert_eq!(cl.coordinator.phase(), Phase::Idle);
 }
+
+/// The first task of the service scenario alone, run until its carry is under way and
+/// moving at speed (3 s into the carry: mid-way across).
+fn mid_carry() -> ClosedLoop {
+    let mut s = service();
+    s.tasks.truncate(1);
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    let mut carry_since = None;
+    for k in 0..20_000 {
+        cl.cycle(&mut NoObserver).unwrap();
+        if cl.coordinator.phase() == Phase::Carry {
+            let since = *carry_since.get_or_insert(k);
+            if k - since >= 3000 {
+                return cl;
+            }
+        }
+    }
+    panic!("no carry");
+}
+
+/// Cancel mid-carry: the box decelerates within the carry's limit and stops within
+/// the braking distance 0.75 v²/a, held (neither dropped nor crushed, the squeeze
+/// kept); the task is recorded cancelled and the cell holds the box where it stopped.
+#[test]
+fn cancel_mid_carry_stops_within_the_braking_distance_and_holds() {
+    let mut cl = mid_carry();
+    let v = cl.coordinator.reference().twist.fixed_rows::<3>(0).norm();
+    assert!(v > 0.05, "not moving at speed: {v} m/s");
+    let a = coop_protocol::task::MotionLimits::default().acceleration;
+    let from = cl.world.object.pose.translation.vector;
+    let r = cl
+        .coordinator
+        .control_task(cl.time_ns(), coordinator::task::Control::Cancel, None);
+    assert_eq!(r.outcome, ReplyOutcome::Accepted, "{r:?}");
+    let (mut peak_force, mut lowest) = (0.0_f64, f64::INFINITY);
+    run(&mut cl, 3.0, |cl| {
+        let f = cl
+            .world
+            .grasp_wrench
+            .iter()
+            .map(|h| h.fixed_rows::<3>(0).norm());
+        peak_force = peak_force.max(f.fold(0.0, f64::max));
+        lowest = lowest.min(cl.world.object.pose.translation.vector.z);
+    });
+    let travelled = (cl.world.object.pose.translation.vector - from).norm();
+    let bound = 0.75 * v * v / a;
+    eprintln!(
+        "cancel at {v:.3} m/s: stopped after {:.1} mm (braking distance {:.1} mm), peak grasp force {peak_force:.1} N",
+        travelled * 1e3,
+        bound * 1e3
+    );
+    assert!(
+        travelled <= bound + 2e-3,
+        "stopped after {travelled:.4} m, braking distance {bound:.4} m"
+    );
+    assert!(cl.world.object.velocity.norm() < 1e-3, "still moving");
+    assert_eq!(cl.coordinator.phase(), Phase::Holding);
+    let t = &cl.metrics(0.0).tasks[0];
+    assert_eq!(t.outcome, TaskOutcome::Cancelled, "{t:?}");
+    assert!(cl.world.engaged.iter().all(|&e| e), "dropped");
+    assert!(lowest > 0.38, "the box sank to z = {lowest:.3}");
+    assert!(
+        peak_force < common::CRUSHED_N,
+        "a grasp force reached {peak_force:.1} N"
+    );
+    let errs = cl.coordinator.internal_force_errors();
+    assert!(errs.iter().all(|&e| e < 1.0), "squeeze lost: {errs:?}");
+}
+
+/// Pause mid-carry, then resume: the box brakes, waits, and goes on to finish the
+/// task; the commands do not jump at the resume (bumpless) and the box is placed as
+/// well as without the pause.
+#[test]
+fn a_paused_carry_resumes_bumplessly_and_finishes() {
+    let mut cl = mid_carry();
+    let pause = coordinator::task::Control::Pause;
+    assert_eq!(
+        cl.coordinator
+            .control_task(cl.time_ns(), pause, None)
+            .outcome,
+        ReplyOutcome::Accepted
+    );
+    run(&mut cl, 2.0, |_| {});
+    assert!(cl.coordinator.task_progress().unwrap().paused);
+    assert_eq!(cl.coordinator.phase(), Phase::Carry);
+    let held = cl.world.object.pose.translation.vector;
+    run(&mut cl, 0.5, |_| {});
+    let drift = (cl.world.object.pose.translation.vector - held).norm();
+    assert!(drift < 1e-4, "moved {drift:.2e} m while paused");
+    let again = cl.coordinator.control_task(cl.time_ns(), pause, None);
+    assert_eq!(again.refusal.unwrap().check, "already_paused");
+    let resume = coordinator::task::Control::Resume;
+    assert_eq!(
+        cl.coordinator
+            .control_task(cl.time_ns(), resume, None)
+            .outcome,
+        ReplyOutcome::Accepted
+    );
+    let mut last: Option<Vec<[f64; 6]>> = None;
+    let mut jump = 0.0_f64;
+    let mut k = 0;
+    run(&mut cl, 12.0, |cl| {
+        let d: Vec<[f64; 6]> = cl.coordinator.commands().iter().map(|c| c.d).collect();
+        if k < 200 {
+            if let Some(l) = &last {
+                for (a, b) in l.iter().zip(&d) {
+                    let step = (0..3).map(|j| (a[j] - b[j]).abs()).fold(0.0, f64::max);
+                    jump = jump.max(step);
+                }
+            }
+        }
+        last = Some(d);
+        k += 1;
+    });
+    eprintln!("resume: largest one-cycle change of a command force {jump:.3} N");
+    assert!(
+        jump < 2.0,
+        "a command force jumped {jump:.2} N in one cycle at the resume"
+    );
+    let t = &cl.metrics(0.0).tasks[0];
+    assert_eq!(t.outcome, TaskOutcome::Done, "{t:?}");
+    assert!(t.place_position_error_m.unwrap() < 1e-3, "{t:?}");
+}

@@ -1,0 +1,466 @@
+//! Cancel, pause and resume. A request is taken at once (accepted or refused with a
+//! reason) and acted on at the next step, in the runner's order: a moving phase
+//! brakes to a stop within its deceleration limit (the carry's for the object, the
+//! arms' own for their moves), keeping the squeeze; then a pause holds there until
+//! resumed (the rest of the move re-planned from where it stopped), and a cancel
+//! holds the object where it stopped (or, before the grasp, every arm where it is).
+//! A pause asked while nothing moves (closing, squeezing, settling, opening) takes
+//! effect when the next move would start.
+
+use coop_protocol::GripperCommand;
+use coop_protocol::task::{Phase, Refusal, TaskOutcome};
+use nalgebra::{Isometry3, Translation3};
+
+use super::{Law, Stage, TaskRunner, reference_pose, refusal, steady};
+use crate::control_law::{Controller, Reference};
+use crate::input::ArmInput;
+use crate::supervisor::Supervisor;
+use crate::task::plan::{end_time, timed_path};
+use crate::trajectory::Trajectory;
+
+/// What a user asks of the running task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Control {
+    /// Stop it for good (a queued task: take it off the queue).
+    Cancel,
+    /// Stop, and wait for a resume.
+    Pause,
+    /// Go on after a pause.
+    Resume,
+}
+
+/// Why a move is braking.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// To pause.
+    Pause,
+    /// To cancel.
+    Cancel,
+}
+
+/// The move a brake interrupted, and how to go on with it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Resume {
+    /// Each arm to its target (approach, onto the grasp).
+    Arms {
+        /// The interrupted phase.
+        phase: Phase,
+        /// Per arm, where its move ends.
+        targets: Vec<Isometry3<f64>>,
+        /// Onto the grasp (it closes after), or to the pre-grasp.
+        onto_grasp: bool,
+    },
+    /// The object along the rest of its carry.
+    Carry {
+        /// The carry's remaining poses.
+        legs: Vec<Isometry3<f64>>,
+    },
+    /// The object down onto its support.
+    Lower {
+        /// The weight the arms carried when the lowering began, N.
+        weight: f64,
+    },
+}
+
+impl Resume {
+    pub(super) fn phase(&self) -> Phase {
+        match self {
+            Resume::Arms { phase, .. } => *phase,
+            Resume::Carry { .. } => Phase::Carry,
+            Resume::Lower { .. } => Phase::Place,
+        }
+    }
+
+    pub(super) fn law(&self) -> Law {
+        match self {
+            Resume::Arms { .. } => Law::PerArm,
+            _ => Law::Cooperative,
+        }
+    }
+
+    pub(super) fn gripper(&self) -> GripperCommand {
+        match self {
+            Resume::Arms { .. } => GripperCommand::Keep,
+            _ => GripperCommand::Close,
+        }
+    }
+}
+
+fn pose_of(r: &Reference) -> Isometry3<f64> {
+    reference_pose(r)
+}
+
+impl TaskRunner {
+    /// Asks `control` of task `id` (None: the running one). Accepted: it acts at the
+    /// next step; refused: why (nothing changes).
+    pub fn control(&mut self, control: Control, id: Option<u64>) -> Result<(), Refusal> {
+        let running = self.current.as_ref().map(|c| c.id);
+        let id = id.or(running);
+        let Some(id) = id else {
+            return Err(refusal("nothing_running", "no task is running".into()));
+        };
+        if Some(id) != running {
+            if control == Control::Cancel {
+                if let Some(k) = self.queue.iter().position(|(q, _)| *q == id) {
+                    self.queue.remove(k);
+                    self.cancelled_queued.push(id);
+                    return Ok(());
+                }
+            }
+            return Err(refusal(
+                "unknown_task",
+                format!("task {id} is neither running nor queued"),
+            ));
+        }
+        let paused = matches!(self.stage, Stage::Paused { .. }) || self.pause_pending;
+        match control {
+            Control::Pause if paused => {
+                return Err(refusal("already_paused", format!("task {id} is paused")));
+            }
+            Control::Resume if !paused => {
+                return Err(refusal("not_paused", format!("task {id} is not paused")));
+            }
+            Control::Cancel
+                if self
+                    .current
+                    .as_ref()
+                    .is_some_and(|c| c.outcome == TaskOutcome::Cancelled) =>
+            {
+                return Err(refusal(
+                    "already_cancelled",
+                    format!("task {id} is being cancelled"),
+                ));
+            }
+            _ => {}
+        }
+        self.pending_control = Some(control);
+        Ok(())
+    }
+
+    /// Whether the running task is paused (or will pause at its next move).
+    pub fn paused(&self) -> bool {
+        matches!(
+            self.stage,
+            Stage::Paused { .. }
+                | Stage::Braking {
+                    why: Stop::Pause,
+                    ..
+                }
+        ) || self.pause_pending
+    }
+
+    /// Acts on a pending control at stage time `t`. True: it changed the stage.
+    pub(super) fn apply_control(
+        &mut self,
+        control: Control,
+        now_ns: u64,
+        t: f64,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) -> bool {
+        match control {
+            Control::Resume => {
+                self.pause_pending = false;
+                let Stage::Paused { resume } = std::mem::replace(&mut self.stage, Stage::Idle)
+                else {
+                    return false;
+                };
+                self.go_on(resume, now_ns, supervisor, controller, inputs);
+                true
+            }
+            Control::Pause => match self.interrupt(Stop::Pause, t, supervisor) {
+                Some((resume, paths, end)) => {
+                    self.brake(
+                        Stop::Pause,
+                        resume,
+                        paths,
+                        end,
+                        now_ns,
+                        supervisor,
+                        controller,
+                        inputs,
+                    );
+                    true
+                }
+                None => {
+                    self.pause_pending = true;
+                    false
+                }
+            },
+            Control::Cancel => {
+                self.pause_pending = false;
+                if let Some(c) = self.current.as_mut() {
+                    c.outcome = TaskOutcome::Cancelled;
+                }
+                if let Some((resume, paths, end)) = self.interrupt(Stop::Cancel, t, supervisor) {
+                    self.brake(
+                        Stop::Cancel,
+                        resume,
+                        paths,
+                        end,
+                        now_ns,
+                        supervisor,
+                        controller,
+                        inputs,
+                    );
+                    return true;
+                }
+                match std::mem::replace(&mut self.stage, Stage::Idle) {
+                    Stage::Paused { resume } => {
+                        self.stage = Stage::Paused {
+                            resume: resume.clone(),
+                        };
+                        self.stopped(Stop::Cancel, resume, now_ns, supervisor, controller, inputs);
+                        true
+                    }
+                    Stage::Close | Stage::Squeeze => {
+                        // Not holding yet: let go and back off.
+                        self.hold_here(inputs);
+                        self.enter(Stage::Open, now_ns, supervisor, controller, inputs);
+                        true
+                    }
+                    // Placing or releasing: finish putting it down (the safe end).
+                    other => {
+                        self.stage = other;
+                        false
+                    }
+                }
+            }
+        }
+    }
+
+    /// The braking of the moving stage at `t`: what to resume, the per-arm braking
+    /// paths (empty: the object brakes), and the brake's end. None if nothing moves.
+    fn interrupt(
+        &self,
+        why: Stop,
+        t: f64,
+        supervisor: &Supervisor,
+    ) -> Option<(Resume, Vec<Trajectory>, f64)> {
+        let arm_brakes = |paths: &[Trajectory]| -> Vec<Trajectory> {
+            (0..paths.len())
+                .map(|i| {
+                    let r = self.arm_reference(i, t);
+                    let l = &self.config.arm_limits;
+                    Trajectory::braking(
+                        r.pose.translation.vector,
+                        r.pose.rotation,
+                        r.twist,
+                        l.acceleration,
+                        l.angular_acceleration,
+                    )
+                })
+                .collect()
+        };
+        let ends = |paths: &[Trajectory]| -> Vec<Isometry3<f64>> {
+            paths
+                .iter()
+                .map(|p| {
+                    let w = p.waypoints().last().expect("a waypoint");
+                    Isometry3::from_parts(Translation3::from(w.position), w.orientation)
+                })
+                .collect()
+        };
+        match &self.stage {
+            Stage::Approach { paths } | Stage::OntoGrasp { paths } => {
+                let onto_grasp = matches!(self.stage, Stage::OntoGrasp { .. });
+                let resume = Resume::Arms {
+                    phase: if onto_grasp {
+                        Phase::Grasp
+                    } else {
+                        Phase::Approach
+                    },
+                    targets: ends(paths),
+                    onto_grasp,
+                };
+                let brakes = arm_brakes(paths);
+                let end = super::paths_end(&brakes);
+                Some((resume, brakes, end))
+            }
+            Stage::Carry { path, .. } => {
+                let legs = path
+                    .waypoints()
+                    .iter()
+                    .filter(|w| w.time > t)
+                    .map(|w| Isometry3::from_parts(Translation3::from(w.position), w.orientation))
+                    .collect();
+                Some((
+                    Resume::Carry { legs },
+                    Vec::new(),
+                    self.object_brake_end(supervisor),
+                ))
+            }
+            Stage::Lower { weight, .. } => Some((
+                Resume::Lower { weight: *weight },
+                Vec::new(),
+                self.object_brake_end(supervisor),
+            )),
+            // A cancel while braking to pause turns into a cancel of the same stop.
+            Stage::Braking {
+                resume, paths, end, ..
+            } if why == Stop::Cancel => Some((resume.clone(), paths.clone(), *end - t.min(*end))),
+            _ => None,
+        }
+    }
+
+    /// How long the object's brake from the reference now takes.
+    fn object_brake_end(&self, supervisor: &Supervisor) -> f64 {
+        end_time(&self.object_brake(supervisor))
+    }
+
+    fn object_brake(&self, supervisor: &Supervisor) -> Trajectory {
+        let r = supervisor.reference();
+        let l = self
+            .current
+            .as_ref()
+            .map_or(self.config.arm_limits, |c| c.request.limits);
+        Trajectory::braking(
+            r.position,
+            r.orientation,
+            r.twist,
+            l.acceleration,
+            l.angular_acceleration,
+        )
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn brake(
+        &mut self,
+        why: Stop,
+        resume: Resume,
+        paths: Vec<Trajectory>,
+        end: f64,
+        now_ns: u64,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        if paths.is_empty() {
+            let squeeze = self
+                .current
+                .as_ref()
+                .map_or_else(Vec::new, |c| c.squeeze.clone());
+            let program = (self.object_brake(supervisor), steady(&squeeze));
+            supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+        }
+        let stage = Stage::Braking {
+            why,
+            resume,
+            paths,
+            end,
+        };
+        self.enter(stage, now_ns, supervisor, controller, inputs);
+    }
+
+    /// A brake has stopped: pause there, or end the cancelled task holding.
+    pub(super) fn stopped(
+        &mut self,
+        why: Stop,
+        resume: Resume,
+        now_ns: u64,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        let law = resume.law();
+        if law == Law::PerArm {
+            self.hold_here_on_reference(inputs);
+        } else {
+            let stop = pose_of(supervisor.reference());
+            let squeeze = self
+                .current
+                .as_ref()
+                .map_or_else(Vec::new, |c| c.squeeze.clone());
+            let program = (
+                Trajectory::hold(stop.translation.vector, stop.rotation),
+                steady(&squeeze),
+            );
+            supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+        }
+        match why {
+            Stop::Pause => self.enter(
+                Stage::Paused { resume },
+                now_ns,
+                supervisor,
+                controller,
+                inputs,
+            ),
+            Stop::Cancel => {
+                self.finish(now_ns, TaskOutcome::Cancelled, None);
+                let next = if law == Law::Cooperative {
+                    Stage::HoldObject
+                } else {
+                    Stage::Idle
+                };
+                self.enter(next, now_ns, supervisor, controller, inputs);
+            }
+        }
+    }
+
+    /// The arms hold where their braking ended (their references, not the measured
+    /// poses: no jump).
+    fn hold_here_on_reference(&mut self, inputs: &[ArmInput]) {
+        let t_end = match &self.stage {
+            Stage::Braking { end, .. } => *end,
+            _ => 0.0,
+        };
+        let refs: Vec<_> = (0..inputs.len())
+            .map(|i| self.arm_reference(i, t_end + 1.0))
+            .collect();
+        for (h, r) in self.holds.iter_mut().zip(refs) {
+            *h = crate::arm_law::ArmReference::at(r.pose);
+        }
+    }
+
+    /// Resumes a paused move from where it stopped.
+    fn go_on(
+        &mut self,
+        resume: Resume,
+        now_ns: u64,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        let next = match resume {
+            Resume::Arms {
+                targets,
+                onto_grasp,
+                ..
+            } => {
+                let paths = self.arm_paths_from_holds(&targets);
+                if onto_grasp {
+                    Stage::OntoGrasp { paths }
+                } else {
+                    Stage::Approach { paths }
+                }
+            }
+            Resume::Carry { legs } => {
+                let c = self.current.as_ref().expect("a task");
+                let from = pose_of(supervisor.reference());
+                let path = timed_path(&from, &legs, &c.request.limits);
+                let end = end_time(&path);
+                let program = (path.clone(), steady(&c.squeeze));
+                supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                Stage::Carry { end, path }
+            }
+            Resume::Lower { weight } => {
+                let c = self.current.as_ref().expect("a task");
+                let from = pose_of(supervisor.reference());
+                let lower = c.plan.lowering(&from);
+                let end = end_time(&lower);
+                let program = (lower, steady(&c.squeeze));
+                supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                Stage::Lower { end, weight }
+            }
+        };
+        self.enter(next, now_ns, supervisor, controller, inputs);
+    }
+
+    /// Per arm, a path from its hold to `targets[i]`, all lasting as long as the
+    /// longest.
+    fn arm_paths_from_holds(&self, targets: &[Isometry3<f64>]) -> Vec<Trajectory> {
+        let from: Vec<_> = self.holds.iter().map(|h| h.pose).collect();
+        self.paths_between(&from, targets)
+    }
+}
