@@ -329,6 +329,20 @@ impl CoordinatorCore {
             }
             CoordinatorInput::Timeout => self.handle_timeout(now_ns),
             CoordinatorInput::Close => self.handle_close(now_ns),
+            CoordinatorInput::TaskSubmitted { task, refusal } => {
+                let result = match (task, refusal) {
+                    (Some((request, pick)), _) => Ok(crate::task::Validated::trusted(
+                        request.clone(),
+                        pick.to_isometry(),
+                    )),
+                    (None, Some(r)) => Err(r.clone()),
+                    (None, None) => return,
+                };
+                self.submit_task(now_ns, result);
+            }
+            CoordinatorInput::TaskControl { action, id } => {
+                self.control_task(now_ns, *action, *id);
+            }
         }
     }
 

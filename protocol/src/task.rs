@@ -143,7 +143,33 @@ impl TaskRequest {
     }
 }
 
-/// Coordinator → user: the answer to a [`TaskRequest`] (the query's reply).
+/// What a user asks of a task that runs or waits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskAction {
+    /// Stop it for good (brake, keep the squeeze, hold); a queued task leaves the queue.
+    Cancel,
+    /// Stop (brake, hold) until a resume.
+    Pause,
+    /// Go on after a pause.
+    Resume,
+}
+
+/// User → coordinator: a cancel, pause or resume (`<prefix>/<cell>/task/control`, a
+/// query whose payload is this; the reply is a [`TaskReply`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct TaskControl {
+    /// [`PROTOCOL_VERSION`].
+    pub version: u16,
+    /// What to do.
+    pub action: TaskAction,
+    /// The task (absent: the running one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub id: Option<u64>,
+}
+
+/// Coordinator → user: the answer to a [`TaskRequest`] or a [`TaskControl`] (the
+/// query's reply).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TaskReply {
     /// [`PROTOCOL_VERSION`].

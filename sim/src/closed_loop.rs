@@ -20,8 +20,9 @@ use crate::network::Network;
 use crate::scenario::Scenario;
 use crate::sensors::Sensors;
 use crate::world::World;
-use coop_protocol::task::{Refusal, TaskOutcome, TaskReply, TaskRequest};
+use coop_protocol::task::{Refusal, TaskAction, TaskOutcome, TaskReply, TaskRequest};
 use coop_scenario::ScheduledTask;
+use coordinator::CoordinatorInput;
 use coordinator::task::TaskRecord;
 use coordinator::task::Validator;
 
@@ -65,6 +66,8 @@ pub trait Observer {
     fn on_state(&mut self, _t_ns: u64, _state: &ArmState) {}
     /// The coordinator's timeout was handled at `t_ns`.
     fn on_timeout(&mut self, _t_ns: u64) {}
+    /// The coordinator was given another input at `t_ns` (a task, a task control).
+    fn on_input(&mut self, _t_ns: u64, _input: &CoordinatorInput) {}
     /// The coordinator sent `command` at `t_ns`.
     fn on_command(&mut self, _t_ns: u64, _command: &ArmCommand) {}
     /// The coordinator stepped at `t_ns`; called once every event of that instant has
@@ -204,7 +207,7 @@ impl ClosedLoop {
     /// the events of the period run at their instants between the physics steps.
     pub fn cycle(&mut self, observer: &mut dyn Observer) -> Result<(), RunError> {
         let t0 = self.t_ns;
-        self.submit_due(t0);
+        self.submit_due(t0, observer);
         self.world.refresh();
         for i in 0..self.agents.len() {
             self.sample(i, t0)?;
@@ -223,19 +226,33 @@ impl ClosedLoop {
     }
 
     /// Submits the scheduled tasks due by `t` (on the coordinator's clock: true time).
-    fn submit_due(&mut self, t: u64) {
+    fn submit_due(&mut self, t: u64, observer: &mut dyn Observer) {
         while let Some(task) = self.to_submit.front() {
             if task.at * 1e9 > t as f64 {
                 break;
             }
             let task = self.to_submit.pop_front().expect("just seen");
-            self.submit(task.request);
+            self.submit_observed(task.request, observer);
         }
     }
 
     /// Validates `request` and submits it now (in simulated time validation takes
     /// no time; a real shell runs it off the loop's thread).
     pub fn submit(&mut self, request: TaskRequest) -> TaskReply {
+        self.submit_observed(request, &mut crate::closed_loop::NoObserver)
+    }
+
+    /// A cancel, pause or resume of task `id` (None: the running one), now.
+    pub fn control(&mut self, action: TaskAction, id: Option<u64>) -> TaskReply {
+        self.coordinator.control_task(self.t_ns, action, id)
+    }
+
+    /// [`Self::submit`], telling `observer` (a record keeps the input).
+    pub fn submit_observed(
+        &mut self,
+        request: TaskRequest,
+        observer: &mut dyn Observer,
+    ) -> TaskReply {
         let checked = self
             .coordinator
             .validation_input(&request)
@@ -249,6 +266,14 @@ impl ClosedLoop {
                     detail: "this scenario has no [service]".into(),
                 }),
             });
+        let input = match &checked {
+            Ok(v) => v.to_input(),
+            Err(r) => CoordinatorInput::TaskSubmitted {
+                task: None,
+                refusal: Some(r.clone()),
+            },
+        };
+        observer.on_input(self.t_ns, &input);
         self.coordinator.submit_task(self.t_ns, checked)
     }
 

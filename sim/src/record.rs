@@ -129,6 +129,9 @@ impl Observer for McapRecorder {
     fn on_timeout(&mut self, t_ns: u64) {
         self.coordinator.input(t_ns, CoordinatorInput::Timeout);
     }
+    fn on_input(&mut self, t_ns: u64, input: &CoordinatorInput) {
+        self.coordinator.input(t_ns, input.clone());
+    }
     fn on_command(&mut self, t_ns: u64, command: &ArmCommand) {
         self.coordinator.command(t_ns, command);
     }

@@ -71,6 +71,27 @@ pub struct Validated {
 }
 
 impl Validated {
+    /// A task validated before, as a record holds it (`sim replay`): trusted as such.
+    pub fn trusted(request: TaskRequest, pick: Isometry3<f64>) -> Self {
+        Self { request, pick }
+    }
+
+    /// Where it picks the object.
+    pub fn pick(&self) -> Isometry3<f64> {
+        self.pick
+    }
+
+    /// As a record stores it.
+    pub fn to_input(&self) -> crate::recorded::CoordinatorInput {
+        crate::recorded::CoordinatorInput::TaskSubmitted {
+            task: Some((
+                self.request.clone(),
+                coop_protocol::Pose::from_isometry(&self.pick),
+            )),
+            refusal: None,
+        }
+    }
+
     /// The request.
     pub fn request(&self) -> &TaskRequest {
         &self.request

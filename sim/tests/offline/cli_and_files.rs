@@ -311,3 +311,45 @@ fn sim_replay_reproduces_a_run_and_names_the_first_difference_of_an_altered_one(
     assert_eq!(not_a_record.status.code(), Some(2));
     std::fs::remove_dir_all(&out).ok();
 }
+
+/// A service run records its task submissions with the other inputs: `sim replay`
+/// reproduces every command of a pick-and-place through a lossy network.
+#[test]
+fn sim_replay_reproduces_a_service_run_with_its_tasks() {
+    let out = common::temp_out("replay-service");
+    let sim = env!("CARGO_BIN_EXE_sim");
+    let run = std::process::Command::new(sim)
+        .arg("run")
+        .arg(common::scenario_path("two-arm-pick-place"))
+        .args([
+            "--duration",
+            "14",
+            "--delay",
+            "0.5ms",
+            "--loss",
+            "2%",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["tasks"][0]["outcome"], "done", "{m}");
+    let replay = std::process::Command::new(sim)
+        .arg("replay")
+        .arg(out.join("run.mcap"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&replay.stdout);
+    assert!(
+        replay.status.success() && text.contains(" commands, 0 differ"),
+        "{text}"
+    );
+    std::fs::remove_dir_all(&out).ok();
+}

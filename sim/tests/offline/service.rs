@@ -354,9 +354,7 @@ fn cancel_mid_carry_stops_within_the_braking_distance_and_holds() {
     assert!(v > 0.05, "not moving at speed: {v} m/s");
     let a = coop_protocol::task::MotionLimits::default().acceleration;
     let from = cl.world.object.pose.translation.vector;
-    let r = cl
-        .coordinator
-        .control_task(cl.time_ns(), coordinator::task::Control::Cancel, None);
+    let r = cl.control(coordinator::task::Control::Cancel, None);
     assert_eq!(r.outcome, ReplyOutcome::Accepted, "{r:?}");
     let (mut peak_force, mut lowest) = (0.0_f64, f64::INFINITY);
     run(&mut cl, 3.0, |cl| {
@@ -400,12 +398,7 @@ fn cancel_mid_carry_stops_within_the_braking_distance_and_holds() {
 fn a_paused_carry_resumes_bumplessly_and_finishes() {
     let mut cl = mid_carry();
     let pause = coordinator::task::Control::Pause;
-    assert_eq!(
-        cl.coordinator
-            .control_task(cl.time_ns(), pause, None)
-            .outcome,
-        ReplyOutcome::Accepted
-    );
+    assert_eq!(cl.control(pause, None).outcome, ReplyOutcome::Accepted);
     run(&mut cl, 2.0, |_| {});
     assert!(cl.coordinator.task_progress().unwrap().paused);
     assert_eq!(cl.coordinator.phase(), Phase::Carry);
@@ -413,15 +406,10 @@ fn a_paused_carry_resumes_bumplessly_and_finishes() {
     run(&mut cl, 0.5, |_| {});
     let drift = (cl.world.object.pose.translation.vector - held).norm();
     assert!(drift < 1e-4, "moved {drift:.2e} m while paused");
-    let again = cl.coordinator.control_task(cl.time_ns(), pause, None);
+    let again = cl.control(pause, None);
     assert_eq!(again.refusal.unwrap().check, "already_paused");
     let resume = coordinator::task::Control::Resume;
-    assert_eq!(
-        cl.coordinator
-            .control_task(cl.time_ns(), resume, None)
-            .outcome,
-        ReplyOutcome::Accepted
-    );
+    assert_eq!(cl.control(resume, None).outcome, ReplyOutcome::Accepted);
     let mut last: Option<Vec<[f64; 6]>> = None;
     let mut jump = 0.0_f64;
     let mut k = 0;

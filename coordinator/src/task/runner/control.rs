@@ -18,16 +18,8 @@ use crate::supervisor::Supervisor;
 use crate::task::plan::{end_time, timed_path};
 use crate::trajectory::Trajectory;
 
-/// What a user asks of the running task.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Control {
-    /// Stop it for good (a queued task: take it off the queue).
-    Cancel,
-    /// Stop, and wait for a resume.
-    Pause,
-    /// Go on after a pause.
-    Resume,
-}
+/// What a user asks of the running task (the wire's [`TaskAction`]).
+pub use coop_protocol::task::TaskAction as Control;
 
 /// Why a move is braking.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
