@@ -331,9 +331,9 @@ impl CoordinatorCore {
             CoordinatorInput::Close => self.handle_close(now_ns),
             CoordinatorInput::TaskSubmitted { task, refusal } => {
                 let result = match (task, refusal) {
-                    (Some((request, pick)), _) => Ok(crate::task::Validated::trusted(
-                        request.clone(),
-                        pick.to_isometry(),
+                    (Some(t), _) => Ok(crate::task::Validated::trusted(
+                        t.0.clone(),
+                        t.1.to_isometry(),
                     )),
                     (None, Some(r)) => Err(r.clone()),
                     (None, None) => return,

@@ -29,7 +29,7 @@ pub enum CoordinatorInput {
     TaskSubmitted {
         /// Accepted by validation: the request and the pick pose.
         #[serde(default, skip_serializing_if = "Option::is_none")]
-        task: Option<(TaskRequest, Pose)>,
+        task: Option<Box<(TaskRequest, Pose)>>,
         /// Refused by validation.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         refusal: Option<Refusal>,

@@ -84,10 +84,10 @@ impl Validated {
     /// As a record stores it.
     pub fn to_input(&self) -> crate::recorded::CoordinatorInput {
         crate::recorded::CoordinatorInput::TaskSubmitted {
-            task: Some((
+            task: Some(Box::new((
                 self.request.clone(),
                 coop_protocol::Pose::from_isometry(&self.pick),
-            )),
+            ))),
             refusal: None,
         }
     }
