@@ -23,6 +23,9 @@ use zenoh::Wait;
 use crate::latency::{Histogram, LatencySummary};
 use crate::record::CoordinatorRecorder;
 use crate::refusals::Refusals;
+use crate::task_service::{
+    Job, TaskIncoming, TaskService, answer, decode_control, decode_request, malformed, refused,
+};
 use crate::{clock, shutdown};
 
 /// `coordinator` options.
@@ -31,7 +34,8 @@ pub struct CoordinatorArgs {
     #[command(flatten)]
     /// Cell and scenario.
     pub cell: CellArgs,
-    /// Stop after this many seconds of task time (default: the scenario's duration).
+    /// Stop after this many seconds (a scripted task: of task time, default its
+    /// scenario's duration; a service runs until stopped unless given this).
     #[arg(long)]
     pub duration: Option<f64>,
     /// Publish the status every N cycles (and at every change of mode).
@@ -115,6 +119,8 @@ enum Incoming {
     UnknownKey(String),
     /// Arm `arm`'s liveliness token appeared (true) or vanished.
     Alive { arm: u16, alive: bool },
+    /// A task query, or a validation's result (boxed: rare and large).
+    Task(Box<TaskIncoming>),
 }
 
 /// States are the coordinator's incoming control traffic; tokens pass untouched.
@@ -190,16 +196,19 @@ struct Shell<'a> {
     accuracy: Accuracy,
     last_print: Instant,
     mode_changed: bool,
+    /// The task interface (a service).
+    tasks: Option<TaskService>,
+    /// Where ended tasks are told.
+    task_events: zenoh::pubsub::Publisher<'a>,
 }
 
 impl Shell<'_> {
     /// Waits for an input or the core's timeout, feeds the core, drains its outputs;
     /// closes at the duration's end or on a stop request, until the core is closed.
-    fn run(&mut self, duration: f64) -> anyhow::Result<()> {
+    fn run(&mut self, duration: Option<f64>) -> anyhow::Result<()> {
         while !self.core.is_closed() {
-            if !self.core.is_closing()
-                && (shutdown::requested() || self.core.task_time() >= duration)
-            {
+            let over = duration.is_some_and(|d| self.elapsed_task_time() >= d);
+            if !self.core.is_closing() && (shutdown::requested() || over) {
                 let now = clock::now_ns();
                 self.record_input(now, CoordinatorInput::Close);
                 self.core.handle_close(now);
@@ -209,6 +218,16 @@ impl Shell<'_> {
             self.drain()?;
         }
         Ok(())
+    }
+
+    /// Time the cell has run: the scripted task's time, or a service's time since it
+    /// started (its tasks' clocks restart with every phase).
+    fn elapsed_task_time(&self) -> f64 {
+        if self.tasks.is_some() {
+            self.started.elapsed().as_secs_f64()
+        } else {
+            self.core.task_time()
+        }
     }
 
     /// The next input, or the core's timeout (woken at least every 100 ms to see a
@@ -272,7 +291,63 @@ impl Shell<'_> {
                 self.record_input(now, CoordinatorInput::Liveliness { arm, alive });
                 self.core.handle_liveliness(now, arm, alive);
             }
+            Incoming::Task(t) => self.handle_task(now, *t),
         }
+    }
+
+    /// A task query: decoded, validated off this thread, submitted, answered.
+    fn handle_task(&mut self, now: u64, t: TaskIncoming) {
+        match t {
+            TaskIncoming::Submit { query, bytes } => {
+                let checked = decode_request(&bytes).and_then(|request| {
+                    let input = self.core.validation_input(&request)?;
+                    Ok((request, input))
+                });
+                match (checked, &self.tasks) {
+                    (Ok((request, input)), Some(service)) => service.validate(Job {
+                        query,
+                        request,
+                        input,
+                    }),
+                    (Ok(_), None) => answer(&query, &refused(malformed("not a service".into()))),
+                    (Err(refusal), _) => self.submit(now, &query, Err(refusal)),
+                }
+            }
+            TaskIncoming::Checked { query, result } => self.submit(now, &query, *result),
+            TaskIncoming::Control { query, bytes } => {
+                let reply = match decode_control(&bytes) {
+                    Ok(c) => {
+                        let input = CoordinatorInput::TaskControl {
+                            action: c.action,
+                            id: c.id,
+                        };
+                        self.record_input(now, input);
+                        self.core.control_task(now, c.action, c.id)
+                    }
+                    Err(refusal) => refused(refusal),
+                };
+                answer(&query, &reply);
+            }
+        }
+    }
+
+    /// Submits a validated (or refused) task to the core, records it, answers.
+    fn submit(
+        &mut self,
+        now: u64,
+        query: &zenoh::query::Query,
+        result: Result<coordinator::task::Validated, coop_protocol::task::Refusal>,
+    ) {
+        let input = match &result {
+            Ok(v) => v.to_input(),
+            Err(r) => CoordinatorInput::TaskSubmitted {
+                task: None,
+                refusal: Some(r.clone()),
+            },
+        };
+        self.record_input(now, input);
+        let reply = self.core.submit_task(now, result);
+        answer(query, &reply);
     }
 
     /// One round-trip sample per echoed command.
@@ -338,6 +413,21 @@ impl Shell<'_> {
                     eprintln!("coordinator: task {id}: {}", phase.name());
                 }
                 Event::TaskEnded { record } => {
+                    let ended = coop_protocol::task::TaskEnded {
+                        version: coop_protocol::PROTOCOL_VERSION,
+                        id: record.id,
+                        outcome: record.outcome,
+                        reason: record.reason.clone(),
+                        place: record.place.map(|p| coop_protocol::Pose::from_isometry(&p)),
+                        time_ns: record.at_ns,
+                    };
+                    encode(&ended, &mut self.buf);
+                    if let Err(e) = self.task_events.put(self.buf.clone()).wait() {
+                        eprintln!(
+                            "coordinator: could not tell that task {} ended: {e}",
+                            record.id
+                        );
+                    }
                     let why = record.reason.map(|r| format!(": {r}")).unwrap_or_default();
                     eprintln!("coordinator: task {} {:?}{why}", record.id, record.outcome);
                 }
@@ -413,7 +503,7 @@ impl Shell<'_> {
             holds: core.holds(),
             final_mode: format!("{:?}", core.mode()),
             trip: core.trip().map(|(_, r)| r.to_string()),
-            task_time_s: core.task_time(),
+            task_time_s: self.elapsed_task_time(),
             states_refused: s.states_refused.total(),
             refused_by_reason: self.refusals.counts(),
             traffic: self.traffic(),
@@ -517,8 +607,25 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         accuracy: Accuracy::default(),
         last_print: Instant::now(),
         mode_changed: false,
+        tasks: None,
+        task_events: session
+            .declare_publisher(keys.task_events())
+            .wait()
+            .map_err(|e| anyhow::anyhow!("{e}"))?,
     };
-    shell.run(args.duration.unwrap_or(scenario.duration))?;
+    if let Some(validator) = scenario.task_validator() {
+        let tx = shell.inbox.sender();
+        shell.tasks = Some(TaskService::start(&session, &keys, validator, tx, |t| {
+            Incoming::Task(Box::new(t))
+        })?);
+        eprintln!("coordinator: a service: tasks on {}", keys.task());
+    }
+    // A service runs until it is stopped; a scripted task for its duration.
+    let duration = match scenario.service {
+        Some(_) => args.duration,
+        None => Some(args.duration.unwrap_or(scenario.duration)),
+    };
+    shell.run(duration)?;
     let left_out = match shell.recording.take() {
         Some(r) => r.record.finish()?.left_out,
         None => 0,

@@ -10,6 +10,7 @@
 //! - [`driver`]: the hardware interface of an arm, and the shipped simulated one.
 //! - [`latency`]: fixed-size latency histograms (percentiles without growth).
 //! - [`refusals`]: refused messages counted per reason, logged without flooding.
+//! - `task_service`: the coordinator's task queryables and its validation thread.
 //! - [`record`]: the coordinator's record (its core's inputs and outputs, and its
 //!   set-up), shared with `sim run` and `sim launch`; `sim replay` reads it.
 //! - [`clock`], [`shutdown`]: the process's clock and its Ctrl-C/SIGTERM flag.
@@ -22,6 +23,7 @@ pub mod driver;
 pub mod latency;
 pub mod record;
 pub mod refusals;
+mod task_service;
 
 /// The process's own monotonic clock.
 pub mod clock {

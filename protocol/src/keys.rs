@@ -5,6 +5,9 @@
 //! | `<prefix>/<cell>/arm/<id>/state` | arm agent `<id>` | `ArmState` (CBOR) |
 //! | `<prefix>/<cell>/arm/<id>/command` | coordinator | `ArmCommand` (CBOR) |
 //! | `<prefix>/<cell>/coordinator/status` | coordinator | status (CBOR) |
+//! | `<prefix>/<cell>/task` | coordinator (queryable) | `TaskRequest` → `TaskReply` |
+//! | `<prefix>/<cell>/task/control` | coordinator (queryable) | `TaskControl` → `TaskReply` |
+//! | `<prefix>/<cell>/task/events` | coordinator | `TaskEnded` (CBOR), one per task |
 //! | `<prefix>/<cell>/alive/arm/<id>` | arm agent `<id>` | liveliness token |
 //! | `<prefix>/<cell>/alive/coordinator` | coordinator | liveliness token |
 //! | `<prefix>/<cell>/sim/arm/<id>/sensors` | simulated world | `SimSensors` (CBOR) |
@@ -68,6 +71,18 @@ impl CellKeys {
     pub fn status(&self) -> String {
         format!("{}/coordinator/status", self.base)
     }
+    /// Where the coordinator takes tasks (a queryable: `TaskRequest` → `TaskReply`).
+    pub fn task(&self) -> String {
+        format!("{}/task", self.base)
+    }
+    /// Where the coordinator takes cancel, pause and resume (`TaskControl`).
+    pub fn task_control(&self) -> String {
+        format!("{}/task/control", self.base)
+    }
+    /// Where the coordinator tells that a task ended (`TaskEnded`).
+    pub fn task_events(&self) -> String {
+        format!("{}/task/events", self.base)
+    }
     /// Liveliness token of arm `id`'s agent.
     pub fn agent_alive(&self, id: u16) -> String {
         format!("{}/alive/arm/{id}", self.base)
@@ -127,6 +142,8 @@ mod tests {
         assert_eq!(k.state(3), "coop/lab-1/arm/3/state");
         assert_eq!(k.command(0), "coop/lab-1/arm/0/command");
         assert_eq!(k.status(), "coop/lab-1/coordinator/status");
+        assert_eq!(k.task(), "coop/lab-1/task");
+        assert_eq!(k.task_control(), "coop/lab-1/task/control");
         assert_eq!(k.agent_alive(2), "coop/lab-1/alive/arm/2");
         assert_eq!(k.arm_of(&k.state(12)), Some(12));
         assert_eq!(k.arm_of(&k.agent_alive(5)), Some(5));

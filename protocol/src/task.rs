@@ -299,3 +299,23 @@ pub struct TaskProgress {
     #[serde(default)]
     pub paused: bool,
 }
+
+/// Coordinator → anyone: a task ended (`<prefix>/<cell>/task/events`, published once
+/// per task, refused ones included).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct TaskEnded {
+    /// [`PROTOCOL_VERSION`].
+    pub version: u16,
+    /// The task's id.
+    pub id: u64,
+    /// How it ended.
+    pub outcome: TaskOutcome,
+    /// Why, when not done.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<Refusal>,
+    /// The pose it was to place the object at (tasks that place).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub place: Option<Pose>,
+    /// When, coordinator clock, ns.
+    pub time_ns: u64,
+}

@@ -19,6 +19,7 @@ mod children;
 mod plan;
 mod summary;
 mod supervise;
+mod tasks;
 mod watch;
 
 use std::path::PathBuf;
@@ -146,6 +147,14 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         plan.config_of("operator"),
         options.record.then(|| out.join("run.mcap")).as_deref(),
     )?;
+    if scenario.service.is_some() {
+        eprintln!(
+            "sim launch: a service; its tasks on coop/{}/task: coop task status --scenario {} --connect {}",
+            scenario.name,
+            scenario.file.display(),
+            plan.coordinator_endpoint
+        );
+    }
     let mut cell = Cell::start(&plan, &exe, &logs)?;
     let started = Instant::now();
     let (ending, chaos) = supervise::supervise(&mut cell, &plan, &mut watch, options, &scenario)?;
@@ -156,6 +165,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     // The last life's record is the one that ran to the end: merged into run.mcap.
     let coordinator_record = plan.record_of(chaos.as_ref().map_or(0, |c| c.coordinator_life()));
     drop(chaos);
+    let tasks = watch.tasks.clone();
     let (recorder, _) = watch.finish(options.record.then_some(coordinator_record.as_path()))?;
     if options.record {
         std::fs::remove_file(&coordinator_record).ok();
@@ -164,7 +174,14 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         anyhow::bail!("{f}\n(logs in {})", logs.display());
     }
     let interrupted = ending == Ending::Interrupted;
-    let metrics = summary::collect(&plan, arms, (&recorder, wall), interrupted, chaos_report)?;
+    let metrics = summary::collect(
+        &plan,
+        arms,
+        (&recorder, wall),
+        interrupted,
+        chaos_report,
+        tasks,
+    )?;
     std::fs::write(
         out.join("metrics.json"),
         serde_json::to_string_pretty(&metrics)? + "\n",

@@ -219,8 +219,15 @@ pub fn supervise(
         last: Instant::now() - Duration::from_secs(10),
     };
     let mut tripped_since: Option<Instant> = None;
+    let keys = coop_protocol::keys::CellKeys::new("coop", &scenario.name)?;
+    let mut feeder = super::tasks::TaskFeeder::new(&scenario.tasks, &keys);
     let ending = loop {
         watch.poll();
+        let running = watch
+            .last_status
+            .as_ref()
+            .is_some_and(|s| s.mode == coop_protocol::CellMode::Running);
+        feeder.tick(watch.session(), running);
         let tripped = watch
             .last_status
             .as_ref()

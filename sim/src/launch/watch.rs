@@ -7,6 +7,7 @@
 use std::time::Instant;
 
 use coop_protocol::keys::CellKeys;
+use coop_protocol::task::{Phase, TaskEnded};
 use coop_protocol::wire::{decode_any, decode_status};
 use coop_protocol::{CellMode, CoordinatorStatus, Pose};
 use nalgebra::{Isometry3, Translation3, Vector3, Vector6};
@@ -22,6 +23,7 @@ pub struct Watch {
     timed: std::sync::mpsc::Receiver<Timed>,
     _status: zenoh::pubsub::Subscriber<()>,
     _truth: zenoh::pubsub::Subscriber<()>,
+    _task_events: zenoh::pubsub::Subscriber<()>,
     keys: CellKeys,
     limits: Vec<Vec<f64>>,
     record: Option<(coop_record::Record, Channels)>,
@@ -36,6 +38,8 @@ pub struct Watch {
     pub seen: [u64; 4],
     /// Messages that did not decode.
     pub undecodable: u64,
+    /// The tasks that ended, with their placement against the true pose.
+    pub tasks: Vec<crate::metrics::TaskMetrics>,
     align: Align,
 }
 
@@ -44,6 +48,7 @@ pub struct Watch {
 enum Timed {
     Status(Instant, Vec<u8>),
     Truth(Instant, Vec<u8>),
+    TaskEnded(Vec<u8>),
 }
 
 /// Pairs each status with the object's true pose at the same moment. The world and
@@ -151,10 +156,19 @@ impl Watch {
         };
         let status_sub = timed_sub(keys.status(), false)?;
         let truth_sub = timed_sub(keys.sim_truth(), true)?;
+        let tx_tasks = tx.clone();
+        let task_sub = session
+            .declare_subscriber(keys.task_events())
+            .callback(move |s| {
+                let _ = tx_tasks.send(Timed::TaskEnded(s.payload().to_bytes().to_vec()));
+            })
+            .wait()
+            .map_err(|e| anyhow::anyhow!("subscribing to task events: {e}"))?;
         Ok(Self {
             timed,
             _status: status_sub,
             _truth: truth_sub,
+            _task_events: task_sub,
             session,
             keys,
             limits: scenario
@@ -169,6 +183,7 @@ impl Watch {
             last_truth: None,
             seen: [0; 4],
             undecodable: 0,
+            tasks: Vec::new(),
             align: Align::default(),
         })
     }
@@ -198,6 +213,10 @@ impl Watch {
                     }
                     Err(_) => self.undecodable += 1,
                 },
+                Timed::TaskEnded(bytes) => match decode_any::<TaskEnded>(&bytes) {
+                    Ok(t) => self.task_ended(&t),
+                    Err(_) => self.undecodable += 1,
+                },
                 Timed::Status(at, bytes) => match decode_status(&bytes) {
                     Ok(m) => {
                         self.seen[2] += 1;
@@ -221,6 +240,28 @@ impl Watch {
         self.observe_aligned(false);
     }
 
+    /// A task ended: its placement against the object's true pose now (a task
+    /// ends after its arms let go and retreated: the box is at rest).
+    fn task_ended(&mut self, t: &TaskEnded) {
+        let done = t.outcome == coop_protocol::task::TaskOutcome::Done;
+        let errors = match (&self.last_truth, t.place) {
+            (Some(truth), Some(place)) if done => {
+                let (o, p) = (pose(&truth.object_pose), pose(&place));
+                let dp = (o.translation.vector - p.translation.vector).norm();
+                Some((dp, (o.rotation * p.rotation.inverse()).angle()))
+            }
+            _ => None,
+        };
+        self.tasks.push(crate::metrics::TaskMetrics {
+            id: t.id,
+            outcome: t.outcome,
+            reason: t.reason.as_ref().map(ToString::to_string),
+            ended_s: self.started.elapsed().as_secs_f64(),
+            place_position_error_m: errors.map(|e| e.0),
+            place_orientation_error_rad: errors.map(|e| e.1),
+        });
+    }
+
     fn ns_at(&self, at: Instant) -> u64 {
         at.saturating_duration_since(self.started).as_nanos() as u64
     }
@@ -235,7 +276,9 @@ impl Watch {
 
     /// One metrics sample from a status message and the truth at its moment.
     fn observe(&mut self, s: &CoordinatorStatus, object: &Isometry3<f64>, truth: &WorldTruth) {
-        if s.mode == CellMode::Starting {
+        // A service's errors count while the object is carried together.
+        let carried = matches!(s.phase, Phase::Carry | Phase::Holding);
+        if s.mode == CellMode::Starting || !carried {
             return;
         }
         let absolute = pose(&s.absolute_pose);
@@ -281,11 +324,26 @@ impl Watch {
             .iter()
             .map(|l| format!("{:.0}", l.rtt_ns * 1e-3))
             .collect();
+        let task = match &s.task {
+            Some(t) => format!(
+                " task {} {:>3.0} %{}",
+                t.id,
+                t.fraction * 100.0,
+                if t.paused { " paused" } else { "" }
+            ),
+            None => String::new(),
+        };
         format!(
-            "t {:5.2}/{:.2} s  {:<8} |e_p| {:7.3} mm  |Δf_r| {:6.2} N  rtt [{}] µs  holds {}  dropped {}/{}",
-            s.task_time,
+            "t {:5.2}/{:.2} s  {:<8} {:<8}{task} |e_p| {:7.3} mm  |Δf_r| {:6.2} N  rtt [{}] µs  holds {}  dropped {}/{}",
+            // A scripted task's time, or how long a service has run.
+            if s.phase == Phase::Carry && s.task.is_none() {
+                s.task_time
+            } else {
+                self.started.elapsed().as_secs_f64()
+            },
             duration,
             format!("{:?}", s.mode).to_lowercase(),
+            s.phase.name(),
             e_p * 1e3,
             df,
             rtt.join(" "),

@@ -15,4 +15,5 @@ mod interrupt;
 mod lossy;
 mod replay;
 mod secure;
+mod service;
 mod two_hosts;

@@ -129,6 +129,14 @@ impl TaskRunner {
         Ok(())
     }
 
+    /// The stage's `t` seconds count as done (its time restarts with the brake; a
+    /// pause's waiting never counts).
+    fn count_done(&mut self, t: f64) {
+        if let Some(c) = self.current.as_mut() {
+            c.elapsed_before += t;
+        }
+    }
+
     /// Whether the running task is paused (or will pause at its next move).
     pub fn paused(&self) -> bool {
         matches!(
@@ -163,6 +171,7 @@ impl TaskRunner {
             }
             Control::Pause => match self.interrupt(Stop::Pause, t, supervisor) {
                 Some((resume, paths, end)) => {
+                    self.count_done(t);
                     self.brake(
                         Stop::Pause,
                         resume,
@@ -186,6 +195,7 @@ impl TaskRunner {
                     c.outcome = TaskOutcome::Cancelled;
                 }
                 if let Some((resume, paths, end)) = self.interrupt(Stop::Cancel, t, supervisor) {
+                    self.count_done(t);
                     self.brake(
                         Stop::Cancel,
                         resume,

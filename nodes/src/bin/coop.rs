@@ -1,0 +1,266 @@
+//! `coop task …`: the cell's task client. Submits a task (`submit FILE` with the
+//! fields of a scenario's `[[tasks]]` entry, or `submit --carry-to x,y,z[,roll,pitch,yaw]`),
+//! shows the running one (`status`), and cancels, pauses or resumes it — over the
+//! coordinator's queryables (`docs/tasks.md`). Exit code 0: accepted; 1: refused
+//! (the reason printed); 2: no answer or bad arguments.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::{Parser, Subcommand};
+use coop_protocol::task::{ReplyOutcome, TaskAction, TaskControl, TaskReply, TaskRequest};
+use coop_protocol::wire::{decode_any, encode};
+use coop_protocol::{CoordinatorStatus, PROTOCOL_VERSION, Pose};
+use zenoh::Wait;
+
+#[derive(Parser)]
+#[command(name = "coop", about = "coop: the cell's task client")]
+struct Cli {
+    #[command(subcommand)]
+    command: Top,
+}
+
+#[derive(Subcommand)]
+enum Top {
+    /// Tasks: submit, status, cancel, pause, resume.
+    Task {
+        #[command(subcommand)]
+        action: TaskCmd,
+    },
+}
+
+/// Which cell, how to reach it.
+#[derive(clap::Args)]
+struct Conn {
+    #[command(flatten)]
+    cell: coop_link::CellArgs,
+    #[command(flatten)]
+    zenoh: coop_link::ZenohArgs,
+    /// Give up waiting for the coordinator after this many seconds.
+    #[arg(long, default_value_t = 5.0)]
+    timeout: f64,
+}
+
+#[derive(Subcommand)]
+enum TaskCmd {
+    /// Submit a task: a TOML file with the fields of a `[[tasks]]` entry, or
+    /// `--carry-to`.
+    Submit {
+        /// The task file.
+        file: Option<PathBuf>,
+        /// Carry the object to this pose and place it: x,y,z[,roll,pitch,yaw] (m, rad).
+        #[arg(long, value_name = "X,Y,Z[,R,P,Y]", conflicts_with = "file")]
+        carry_to: Option<String>,
+        /// Keep holding it there instead of placing it.
+        #[arg(long)]
+        no_place: bool,
+        /// Carry speed limit, m/s.
+        #[arg(long)]
+        speed: Option<f64>,
+        #[command(flatten)]
+        conn: Conn,
+    },
+    /// The coordinator's mode, phase and the running task's progress.
+    Status {
+        #[command(flatten)]
+        conn: Conn,
+    },
+    /// Cancel the running task (or the queued task ID).
+    Cancel {
+        /// A task id (default: the running one).
+        id: Option<u64>,
+        #[command(flatten)]
+        conn: Conn,
+    },
+    /// Pause the running task.
+    Pause {
+        #[command(flatten)]
+        conn: Conn,
+    },
+    /// Resume the paused task.
+    Resume {
+        #[command(flatten)]
+        conn: Conn,
+    },
+}
+
+impl TaskCmd {
+    fn conn(&self) -> &Conn {
+        match self {
+            TaskCmd::Submit { conn, .. }
+            | TaskCmd::Status { conn }
+            | TaskCmd::Cancel { conn, .. }
+            | TaskCmd::Pause { conn }
+            | TaskCmd::Resume { conn } => conn,
+        }
+    }
+}
+
+/// `x,y,z[,roll,pitch,yaw]` as a pose.
+fn parse_pose(text: &str) -> anyhow::Result<Pose> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| anyhow::anyhow!("--carry-to {text}: {e}"))?;
+    if !(v.len() == 3 || v.len() == 6) || v.iter().any(|x| !x.is_finite()) {
+        anyhow::bail!("--carry-to {text}: needs 3 or 6 finite numbers: x,y,z[,roll,pitch,yaw]");
+    }
+    let rpy = if v.len() == 6 {
+        [v[3], v[4], v[5]]
+    } else {
+        [0.0; 3]
+    };
+    let iso = arm_dynamics::dh::pose_from_xyz_rpy([v[0], v[1], v[2]], rpy);
+    Ok(Pose::from_isometry(&iso))
+}
+
+/// A task file: the fields of a `[[tasks]]` entry (`at` is ignored).
+fn read_task(path: &PathBuf) -> anyhow::Result<TaskRequest> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
+    let mut value: toml::Table =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    value.entry("at").or_insert(toml::Value::Float(0.0));
+    let entry: coop_scenario::TaskEntryToml = value
+        .try_into()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(entry.request())
+}
+
+/// Sends `payload` to `key` and waits for the reply.
+fn ask(
+    session: &zenoh::Session,
+    key: &str,
+    payload: Vec<u8>,
+    timeout: f64,
+) -> anyhow::Result<TaskReply> {
+    let replies = session
+        .get(key)
+        .payload(payload)
+        .timeout(Duration::from_secs_f64(timeout))
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let reply = replies
+        .recv()
+        .map_err(|_| anyhow::anyhow!("no coordinator answered on {key} within {timeout} s"))?;
+    let sample = reply
+        .result()
+        .map_err(|e| anyhow::anyhow!("the coordinator answered an error: {e:?}"))?;
+    decode_any::<TaskReply>(&sample.payload().to_bytes()).map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+fn print_reply(what: &str, r: &TaskReply) -> i32 {
+    match r.outcome {
+        ReplyOutcome::Accepted => {
+            let id = r.id.map_or("-".into(), |i| i.to_string());
+            println!(
+                "{what}: accepted, task {id}, {} before it",
+                r.queue_position
+            );
+            0
+        }
+        ReplyOutcome::Refused => {
+            let why = r.refusal.as_ref().map_or("?".into(), ToString::to_string);
+            println!("{what}: refused: {why}");
+            1
+        }
+    }
+}
+
+fn status(session: &zenoh::Session, key: &str, timeout: f64) -> anyhow::Result<i32> {
+    let sub = session
+        .declare_subscriber(key)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let Ok(Some(sample)) = sub.recv_timeout(Duration::from_secs_f64(timeout)) else {
+        anyhow::bail!("no status on {key} within {timeout} s");
+    };
+    let s: CoordinatorStatus =
+        decode_any(&sample.payload().to_bytes()).map_err(|e| anyhow::anyhow!("{e}"))?;
+    print!("mode {:?}, phase {}", s.mode, s.phase.name());
+    match &s.task {
+        Some(t) => println!(
+            ", task {} {:.0} % done, {:.1} s left{}, {} queued",
+            t.id,
+            t.fraction * 100.0,
+            t.time_left,
+            if t.paused { ", paused" } else { "" },
+            t.queued
+        ),
+        None => println!(", no task"),
+    }
+    Ok(0)
+}
+
+fn run(cli: Cli) -> anyhow::Result<i32> {
+    let Top::Task { action } = cli.command;
+    let Conn {
+        cell,
+        zenoh,
+        timeout,
+    } = action.conn();
+    let timeout = *timeout;
+    let scenario = coop_scenario::Scenario::load(&cell.scenario)?;
+    let keys = cell.keys(&scenario.name)?;
+    let session = zenoh
+        .clone()
+        .or_local_defaults(&[], &[coop_link::LOCAL_COORDINATOR])
+        .open()?;
+    let mut buf = Vec::new();
+    let control = |action: TaskAction, id: Option<u64>, buf: &mut Vec<u8>| {
+        encode(
+            &TaskControl {
+                version: PROTOCOL_VERSION,
+                action,
+                id,
+            },
+            buf,
+        );
+        ask(&session, &keys.task_control(), buf.clone(), timeout)
+    };
+    let code = match action {
+        TaskCmd::Submit {
+            file,
+            carry_to,
+            no_place,
+            speed,
+            ..
+        } => {
+            let mut request = match (file, carry_to) {
+                (Some(f), _) => read_task(&f)?,
+                (None, Some(p)) => TaskRequest::carry_to(parse_pose(&p)?),
+                (None, None) => anyhow::bail!("submit needs a task file or --carry-to"),
+            };
+            if no_place {
+                request.place = false;
+            }
+            if let Some(v) = speed {
+                request.limits.speed = v;
+            }
+            encode(&request, &mut buf);
+            print_reply("submit", &ask(&session, &keys.task(), buf, timeout)?)
+        }
+        TaskCmd::Status { .. } => status(&session, &keys.status(), timeout)?,
+        TaskCmd::Cancel { id, .. } => {
+            print_reply("cancel", &control(TaskAction::Cancel, id, &mut buf)?)
+        }
+        TaskCmd::Pause { .. } => print_reply("pause", &control(TaskAction::Pause, None, &mut buf)?),
+        TaskCmd::Resume { .. } => {
+            print_reply("resume", &control(TaskAction::Resume, None, &mut buf)?)
+        }
+    };
+    session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(code)
+}
+
+fn main() {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => std::process::exit(code),
+        Err(e) => {
+            eprintln!("coop: {e}");
+            std::process::exit(2);
+        }
+    }
+}

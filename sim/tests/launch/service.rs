@@ -1,0 +1,115 @@
+//! `sim launch two-arm-pick-place`: the cell as a service over Zenoh. The launcher
+//! submits the scenario's two tasks through the coordinator's task queryable (the
+//! second while the first runs: it waits in the queue), and this test talks to the
+//! running cell with the `coop task` client as a user would: the status shows the
+//! phase, a task the cell cannot do is refused with its check.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+
+use coop_protocol::task::TaskOutcome;
+
+use crate::common;
+
+/// The `coop` client built beside `sim`.
+fn coop() -> std::path::PathBuf {
+    let p = std::path::Path::new(env!("CARGO_BIN_EXE_sim")).with_file_name("coop");
+    assert!(
+        p.exists(),
+        "{} is not built (cargo build --workspace)",
+        p.display()
+    );
+    p
+}
+
+#[test]
+fn two_tasks_through_the_zenoh_interface_of_a_launched_cell() {
+    let _machine = common::one_cell_at_a_time();
+    let out = common::temp_out("launch-service");
+    let scenario = common::scenario_path("two-arm-pick-place");
+    let canary = common::Canary::start();
+    let mut launch = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .arg("launch")
+        .arg(&scenario)
+        .args(["--quiet", "--out"])
+        .arg(&out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stderr = BufReader::new(launch.stderr.take().unwrap());
+    let mut endpoint = None;
+    let mut line = String::new();
+    while endpoint.is_none() && stderr.read_line(&mut line).unwrap() > 0 {
+        endpoint = line
+            .split("--connect ")
+            .nth(1)
+            .map(|e| e.trim().to_string());
+        line.clear();
+    }
+    let endpoint = endpoint.expect("sim launch names the coordinator's endpoint");
+    // The rest of its output, drained meanwhile so it never blocks.
+    let log = std::thread::spawn(move || {
+        let mut rest = String::new();
+        for l in stderr.lines() {
+            rest.push_str(&l.unwrap());
+            rest.push('\n');
+        }
+        rest
+    });
+    let task = |args: &[&str]| {
+        let o = Command::new(coop())
+            .arg("task")
+            .args(args)
+            .arg("--scenario")
+            .arg(&scenario)
+            .args(["--connect", &endpoint])
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stdout).to_string(),
+        )
+    };
+    std::thread::sleep(std::time::Duration::from_secs(6));
+    let (code, text) = task(&["status"]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("phase ") && text.contains("task 1"), "{text}");
+    let (code, text) = task(&["submit", "--carry-to", "0.3,0,0.9"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("refused: ") && text.contains("waypoint 0"),
+        "{text}"
+    );
+    let status = launch.wait().unwrap();
+    let canary = canary.stop();
+    println!("{}", canary.verdict());
+    let log = log.join().unwrap();
+    assert!(status.success(), "sim launch failed:\n{log}");
+    assert_eq!(log.matches("accepted as task").count(), 2, "{log}");
+    let m: sim::launch::LaunchMetrics =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let tasks = &m.run.tasks;
+    let done: Vec<_> = tasks
+        .iter()
+        .filter(|t| t.outcome == TaskOutcome::Done)
+        .collect();
+    assert_eq!(done.len(), 2, "{tasks:?}");
+    let refused = tasks
+        .iter()
+        .filter(|t| t.outcome == TaskOutcome::Refused)
+        .count();
+    assert_eq!(refused, 1, "{tasks:?}");
+    for t in done {
+        let (dp, da) = (
+            t.place_position_error_m.unwrap(),
+            t.place_orientation_error_rad.unwrap(),
+        );
+        assert!(
+            dp < 1e-3 && da < 1e-3,
+            "task {}: placed {dp:.2e} m / {da:.2e} rad off",
+            t.id
+        );
+    }
+    common::assert_every_agent_ended_safe(&m);
+    std::fs::remove_dir_all(&out).ok();
+}
