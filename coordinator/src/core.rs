@@ -340,6 +340,7 @@ impl CoordinatorCore {
                 };
                 self.submit_task(now_ns, result);
             }
+            CoordinatorInput::Recovered { snapshot } => self.recover(snapshot, now_ns),
             CoordinatorInput::TaskControl { action, id } => {
                 self.control_task(now_ns, *action, *id);
             }
@@ -509,12 +510,13 @@ impl CoordinatorCore {
             let commanded = (!starting).then(|| &self.controller.accelerations()[i]);
             self.inputs.refresh(i, s, a.link.age_ns, commanded, &t);
         }
+        if let Some(r) = self.runner.as_mut() {
+            let inputs = self.inputs.inputs();
+            r.prepare(now_ns, &mut self.supervisor, &mut self.controller, inputs);
+        }
         let reference =
             self.supervisor
                 .begin_step(now_ns, all_fit, &mut self.controller, self.inputs.inputs());
-        if let Some(r) = self.runner.as_mut() {
-            r.prepare(self.inputs.inputs());
-        }
         let law = self
             .runner
             .as_ref()
@@ -839,6 +841,26 @@ impl CoordinatorCore {
     pub fn phase(&self) -> Phase {
         self.runner.as_ref().map_or(Phase::Carry, TaskRunner::phase)
     }
+    /// What a restarted coordinator must know of this one's tasks (None: scripted).
+    pub fn task_snapshot(&self) -> Option<crate::task::TaskSnapshot> {
+        self.runner.as_ref().map(TaskRunner::snapshot)
+    }
+
+    /// Takes over from a coordinator that died, as its last snapshot says (call
+    /// before the first input): its running task is reported aborted, and the cell
+    /// starts holding the object together if the grippers had it, else idle.
+    pub fn recover(&mut self, saved: &crate::task::TaskSnapshot, now_ns: u64) {
+        let Some(r) = self.runner.as_mut() else {
+            return;
+        };
+        r.recover(saved, now_ns);
+        while let Some(news) = r.poll_news() {
+            if let TaskNews::Ended(record) = news {
+                self.events.push_back(Event::TaskEnded { record });
+            }
+        }
+    }
+
     /// The running task's progress.
     pub fn task_progress(&self) -> Option<TaskProgress> {
         self.runner

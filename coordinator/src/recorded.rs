@@ -34,6 +34,11 @@ pub enum CoordinatorInput {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         refusal: Option<Refusal>,
     },
+    /// The coordinator took over from a predecessor that died (`recover`).
+    Recovered {
+        /// What the predecessor left.
+        snapshot: crate::task::TaskSnapshot,
+    },
     /// A cancel, pause or resume (`control_task`).
     TaskControl {
         /// What.

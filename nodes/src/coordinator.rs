@@ -50,6 +50,12 @@ pub struct CoordinatorArgs {
     /// privilege, else a warning).
     #[arg(long, value_name = "PRIORITY")]
     pub rt_priority: Option<i32>,
+    /// A service keeps its tasks' state here (the running task, the last id, where
+    /// the object is), rewritten at every change; started with the file present, the
+    /// coordinator takes over from the one that wrote it (its running task reported
+    /// aborted, the object held if the grippers had it). Delete it to start afresh.
+    #[arg(long, value_name = "FILE")]
+    pub task_state: Option<PathBuf>,
     /// Write a JSON summary (counters, round trips) here on exit.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
@@ -200,6 +206,8 @@ struct Shell<'a> {
     tasks: Option<TaskService>,
     /// Where ended tasks are told.
     task_events: zenoh::pubsub::Publisher<'a>,
+    /// The tasks' state file, and what it holds now.
+    task_state: Option<(PathBuf, Option<coordinator::task::TaskSnapshot>)>,
 }
 
 impl Shell<'_> {
@@ -216,7 +224,25 @@ impl Shell<'_> {
                 self.wait_and_handle();
             }
             self.drain()?;
+            self.save_task_state()?;
         }
+        Ok(())
+    }
+
+    /// Rewrites the tasks' state file when the state changed (write, then rename: a
+    /// crash leaves the old file or the new one, never half of one).
+    fn save_task_state(&mut self) -> anyhow::Result<()> {
+        let Some((path, saved)) = self.task_state.as_mut() else {
+            return Ok(());
+        };
+        let now = self.core.task_snapshot();
+        if now == *saved {
+            return Ok(());
+        }
+        let tmp = path.with_extension("tmp");
+        std::fs::write(&tmp, serde_json::to_string_pretty(&now)? + "\n")?;
+        std::fs::rename(&tmp, &*path)?;
+        *saved = now;
         Ok(())
     }
 
@@ -608,11 +634,42 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         last_print: Instant::now(),
         mode_changed: false,
         tasks: None,
+        task_state: None,
         task_events: session
             .declare_publisher(keys.task_events())
             .wait()
             .map_err(|e| anyhow::anyhow!("{e}"))?,
     };
+    if let (Some(path), Some(_)) = (&args.task_state, &scenario.service) {
+        let saved = match std::fs::read_to_string(path) {
+            Ok(text) => Some(
+                serde_json::from_str::<coordinator::task::TaskSnapshot>(&text)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
+            ),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+            Err(e) => anyhow::bail!("{}: {e}", path.display()),
+        };
+        if let Some(snapshot) = saved.clone() {
+            let now = clock::now_ns();
+            shell.record_input(
+                now,
+                CoordinatorInput::Recovered {
+                    snapshot: snapshot.clone(),
+                },
+            );
+            shell.core.recover(&snapshot, now);
+            eprintln!(
+                "coordinator: taking over from {} (last task {}{})",
+                path.display(),
+                snapshot.last_id,
+                snapshot
+                    .running
+                    .map(|r| format!(", task {} was in {}", r.id, r.phase.name()))
+                    .unwrap_or_default()
+            );
+        }
+        shell.task_state = Some((path.clone(), saved.clone()));
+    }
     if let Some(validator) = scenario.task_validator() {
         let tx = shell.inbox.sender();
         shell.tasks = Some(TaskService::start(&session, &keys, validator, tx, |t| {

@@ -144,7 +144,7 @@ pub fn checked_duration(d: f64, scenario: &Scenario) -> Result<f64, BadOption> {
 
 pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool) {
     println!(
-        "{} — {} arms, {:.1} s simulated in {:.2} s ({:.1}× real time)",
+        "{} — {} arms, {:.1} s in {:.2} s ({:.1}× real time)",
         s.name,
         s.arms.len(),
         m.sim_time_s,
@@ -195,6 +195,20 @@ pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool)
     }
     if let Some(trip) = &m.trip {
         println!("  {:<32} {trip}: every arm stopped", "TRIPPED");
+    }
+    for t in &m.tasks {
+        let how = format!("{:?}", t.outcome).to_lowercase();
+        let placed = match (t.place_position_error_m, t.place_orientation_error_rad) {
+            (Some(p), Some(a)) => format!(", placed {:.3} mm / {:.3} mrad off", p * 1e3, a * 1e3),
+            _ => String::new(),
+        };
+        let why = t
+            .reason
+            .as_deref()
+            .map(|r| format!(": {r}"))
+            .unwrap_or_default();
+        let name = format!("task {}", t.id);
+        println!("  {name:<32} {how} at {:.2} s{placed}{why}", t.ended_s);
     }
     println!(
         "  wrote {}/metrics.json, report.png{}",

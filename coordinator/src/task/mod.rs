@@ -8,14 +8,18 @@
 //!   the checks that end a phase (arrival, contact, support) or abort the task.
 //! - [`validate`]: the checks before acceptance (reachability, joint limits,
 //!   singularities, speeds, static torques along the whole path).
+//! - [`snapshot`]: what a restarted coordinator needs to know of its predecessor's
+//!   tasks.
 //! - [`config`]: its parameters.
 
 pub mod config;
 pub mod plan;
 pub mod runner;
+pub mod snapshot;
 pub mod validate;
 
 pub use config::TaskConfig;
 pub use plan::{Plan, leg_duration};
 pub use runner::{Control, Law, TaskRecord, TaskRunner};
+pub use snapshot::{RunningTask, TaskSnapshot};
 pub use validate::{CellLimits, Validated, ValidationInput, Validator};

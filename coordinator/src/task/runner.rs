@@ -170,6 +170,9 @@ pub struct TaskRunner {
     object: Option<Isometry3<f64>>,
     /// The holds are set (the first step sets them where the arms are).
     holding_set: bool,
+    /// A restarted coordinator whose predecessor held the object: the first step
+    /// holds it together where the arms have it.
+    hold_object_on_start: bool,
     news: VecDeque<TaskNews>,
     ended: Vec<TaskRecord>,
     /// Scratch for per-arm wrenches of the squeeze.
@@ -207,6 +210,7 @@ impl TaskRunner {
         Self {
             object: config.initial_object,
             holding_set: false,
+            hold_object_on_start: false,
             config,
             grasp_offsets,
             kp,
@@ -228,12 +232,99 @@ impl TaskRunner {
 
     // ---- what the core asks each step ----
 
-    /// Before the first step's commands: the arms hold where they are.
-    pub fn prepare(&mut self, inputs: &[ArmInput]) {
-        if !self.holding_set {
-            self.hold_here(inputs);
-            self.holding_set = true;
+    /// Before the first step (call before the supervisor's step): the arms hold
+    /// where they are, or — after a restart with the object held — the object is held
+    /// together where the arms have it, the squeeze blending in from the measured one.
+    pub fn prepare(
+        &mut self,
+        now_ns: u64,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        if self.holding_set {
+            return;
         }
+        self.holding_set = true;
+        self.hold_here(inputs);
+        if self.hold_object_on_start {
+            let pose = absolute(controller, inputs);
+            self.object = Some(pose);
+            let program = (
+                Trajectory::hold(pose.translation.vector, pose.rotation),
+                steady(&self.config.default_squeeze),
+            );
+            let blend = self.config.squeeze_ramp_s;
+            supervisor.set_program(now_ns, program, blend, controller, inputs);
+            supervisor.set_watching(true);
+        }
+    }
+
+    /// What a successor must know if this coordinator dies now.
+    pub fn snapshot(&self) -> super::TaskSnapshot {
+        super::TaskSnapshot {
+            last_id: self.next_id - 1,
+            running: self.current.as_ref().map(|c| super::RunningTask {
+                id: c.id,
+                phase: self.phase(),
+                holding: self.gripper() == GripperCommand::Close,
+            }),
+            holding_object: matches!(self.stage, Stage::HoldObject),
+            object: self.object.map(|o| coop_protocol::Pose::from_isometry(&o)),
+            queued: self.queue.iter().map(|(id, _)| *id).collect(),
+        }
+    }
+
+    /// Takes over from a coordinator that died (before the first step): its running
+    /// task is recorded aborted; the cell starts holding the object together if the
+    /// grippers had it, else idle.
+    pub fn recover(&mut self, saved: &super::TaskSnapshot, now_ns: u64) {
+        self.next_id = self.next_id.max(saved.last_id + 1);
+        self.object = saved.object.map(|p| p.to_isometry()).or(self.object);
+        let mut holding = saved.holding_object;
+        if let Some(t) = saved.running {
+            holding |= t.holding;
+            self.end_record(TaskRecord {
+                id: t.id,
+                outcome: TaskOutcome::Aborted,
+                reason: Some(Refusal {
+                    phase: Some(t.phase),
+                    ..refusal(
+                        "coordinator_restarted",
+                        format!(
+                            "the coordinator restarted during {}; the cell {}",
+                            t.phase.name(),
+                            if holding {
+                                "holds the object where the arms have it"
+                            } else {
+                                "is idle"
+                            }
+                        ),
+                    )
+                }),
+                place: None,
+                at_ns: now_ns,
+            });
+        }
+        for &id in &saved.queued {
+            self.end_record(TaskRecord {
+                id,
+                outcome: TaskOutcome::Aborted,
+                reason: Some(refusal(
+                    "coordinator_restarted",
+                    "the coordinator restarted while the task waited in its queue; submit it again"
+                        .into(),
+                )),
+                place: None,
+                at_ns: now_ns,
+            });
+        }
+        self.hold_object_on_start = holding;
+        self.stage = if holding {
+            Stage::HoldObject
+        } else {
+            Stage::Idle
+        };
     }
 
     /// The law of this step.

@@ -147,6 +147,8 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         plan.config_of("operator"),
         options.record.then(|| out.join("run.mcap")).as_deref(),
     )?;
+    // A fresh cell: no predecessor to take over from.
+    std::fs::remove_file(out.join("coordinator-tasks.json")).ok();
     if scenario.service.is_some() {
         eprintln!(
             "sim launch: a service; its tasks on coop/{}/task: coop task status --scenario {} --connect {}",

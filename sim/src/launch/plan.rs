@@ -198,6 +198,11 @@ impl Plan {
             "--duration".into(),
             scenario.duration.to_string(),
         ]);
+        if scenario.service.is_some() {
+            // A restarted coordinator (chaos) takes over from this file.
+            let state = self.out.join("coordinator-tasks.json");
+            a.extend(["--task-state".into(), state.display().to_string()]);
+        }
         // Outages are the coordinator's to apply (it cuts the arm's traffic both ways).
         a.extend(fault_args(&options.faults, 1, true));
         a

@@ -113,3 +113,47 @@ fn two_tasks_through_the_zenoh_interface_of_a_launched_cell() {
     common::assert_every_agent_ended_safe(&m);
     std::fs::remove_dir_all(&out).ok();
 }
+
+/// kill -9 of an agent and, mid-task, of the coordinator (`--chaos 2 --chaos-seed 2`:
+/// agent 1 at about 11.5 s, the coordinator at about 18.3 s, while it carries the
+/// second task): the restarted coordinator takes over from the task-state file and
+/// reports the interrupted task aborted, naming the restart; the box is not dropped
+/// and the cell does not trip.
+#[test]
+fn a_coordinator_killed_mid_task_reports_it_aborted_after_its_restart() {
+    let _machine = common::one_cell_at_a_time();
+    let out = common::temp_out("launch-service-chaos");
+    let l = common::launch(
+        "two-arm-pick-place",
+        &out,
+        &["--chaos", "2", "--chaos-seed", "2"],
+    );
+    let m = &l.m;
+    println!("{:#?}\n{:#?}", m.chaos, m.run.tasks);
+    assert!(m.trip.is_none(), "{:?}", m.trip);
+    let restarted: Vec<_> = m
+        .run
+        .tasks
+        .iter()
+        .filter(|t| {
+            t.reason
+                .as_deref()
+                .is_some_and(|r| r.starts_with("coordinator_restarted"))
+        })
+        .collect();
+    assert_eq!(restarted.len(), 1, "{:#?}", m.run.tasks);
+    assert_eq!(restarted[0].outcome, TaskOutcome::Aborted);
+    assert!(
+        m.run
+            .tasks
+            .iter()
+            .any(|t| t.id == 1 && t.outcome == TaskOutcome::Done),
+        "{:#?}",
+        m.run.tasks
+    );
+    // Held through both kills: the box stayed within its sag of where it was carried.
+    let drop = m.world.object_drop_max_m;
+    assert!(drop < 3e-3, "dropped {:.2} mm", drop * 1e3);
+    common::assert_every_agent_ended_safe(m);
+    std::fs::remove_dir_all(&out).ok();
+}

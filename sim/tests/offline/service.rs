@@ -435,3 +435,85 @@ fn a_paused_carry_resumes_bumplessly_and_finishes() {
     assert_eq!(t.outcome, TaskOutcome::Done, "{t:?}");
     assert!(t.place_position_error_m.unwrap() < 1e-3, "{t:?}");
 }
+
+/// The coordinator dies mid-carry (both links cut for 0.2 s: the agents' commands
+/// expire, they hold the box in their safe mode), and a new coordinator takes over
+/// from its predecessor's snapshot: it reports the interrupted task aborted, holds
+/// the box together where the arms have it (idle-holding), and a new task carries it
+/// from the measured pose to the table.
+#[test]
+fn a_restarted_coordinator_reports_the_task_aborted_holds_the_box_and_takes_a_new_task() {
+    let mut s = service();
+    s.tasks.truncate(1);
+    let (kill, gap) = (7.0, 0.2);
+    for arm in 0..2 {
+        s.network.outages.push(sim::scenario::OutageToml {
+            arm,
+            at: kill,
+            duration: gap,
+        });
+    }
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    run(&mut cl, kill, |_| {});
+    assert_eq!(cl.coordinator.phase(), Phase::Carry);
+    let saved = cl.coordinator.task_snapshot().unwrap();
+    assert!(
+        saved
+            .running
+            .is_some_and(|r| r.holding && r.phase == Phase::Carry),
+        "{saved:?}"
+    );
+    let mut lowest = f64::INFINITY;
+    run(&mut cl, gap, |cl| {
+        lowest = lowest.min(cl.world.object.pose.translation.vector.z)
+    });
+    assert!(
+        cl.agents
+            .iter()
+            .all(|a| a.mode() == coop_protocol::AgentMode::Safe)
+    );
+    // The successor: a new core from the same configuration, told what its
+    // predecessor left; the agents see the old token go and a new one come (the
+    // simulated loop has no tokens: told here as the Zenoh shell would).
+    let now = cl.time_ns();
+    let mut next = coordinator::CoordinatorCore::new(
+        s.coordinator_config(),
+        s.trajectory.clone(),
+        s.internal.clone(),
+    )
+    .unwrap();
+    next.recover(&saved, now);
+    cl.coordinator = next;
+    for a in &mut cl.agents {
+        for alive in [true, false, true] {
+            a.handle_coordinator_liveliness(now, alive);
+        }
+    }
+    let held = cl.world.object.pose.translation.vector;
+    run(&mut cl, 2.0, |cl| {
+        lowest = lowest.min(cl.world.object.pose.translation.vector.z)
+    });
+    let t = &cl.coordinator.tasks_ended()[0];
+    assert_eq!((t.id, t.outcome), (1, TaskOutcome::Aborted), "{t:?}");
+    assert_eq!(t.reason.as_ref().unwrap().check, "coordinator_restarted");
+    assert_eq!(cl.coordinator.phase(), Phase::Holding);
+    assert_eq!(cl.coordinator.mode(), CellMode::Running);
+    let moved = (cl.world.object.pose.translation.vector - held).norm();
+    assert!(
+        moved < 3e-3,
+        "the held box moved {moved:.2e} m after the takeover"
+    );
+    assert!(
+        lowest > 0.39,
+        "the box sank to z = {lowest:.3} during the gap"
+    );
+    assert!(cl.world.engaged.iter().all(|&e| e), "dropped");
+    // A new task, from where the box is held, to the table.
+    let r = cl.submit(TaskRequest::carry_to(pose(0.45, 0.0, 0.35, 0.0)));
+    assert_eq!(r.outcome, ReplyOutcome::Accepted, "{r:?}");
+    assert_eq!(r.id, Some(2), "ids continue after the predecessor's");
+    run(&mut cl, 10.0, |_| {});
+    let t = cl.coordinator.tasks_ended().last().unwrap().clone();
+    assert_eq!((t.id, t.outcome), (2, TaskOutcome::Done), "{t:?}");
+    assert_eq!(cl.coordinator.phase(), Phase::Idle);
+}
