@@ -210,12 +210,11 @@ impl CoordinatorCore {
         );
         let gains = config.controller.gains;
         let runner = config.service.clone().map(|t| {
-            TaskRunner::new(
-                t,
-                config.grasp_offsets.clone(),
+            let gains = (
                 nalgebra::Vector6::from(gains.kp),
                 nalgebra::Vector6::from(gains.kv),
-            )
+            );
+            TaskRunner::new(t, config.grasp_offsets.clone(), gains, controller.state())
         });
         let mut supervisor = supervisor;
         if runner.is_some() {
@@ -867,9 +866,11 @@ impl CoordinatorCore {
             .as_ref()
             .and_then(|r| r.progress(self.supervisor.task_time()))
     }
-    /// Every task that ended (done, refused, cancelled, aborted), in order.
-    pub fn tasks_ended(&self) -> &[TaskRecord] {
-        self.runner.as_ref().map_or(&[], |r| r.ended())
+    /// The tasks that ended (done, refused, cancelled, aborted), oldest first: the
+    /// last `task::runner::ENDED_KEPT` (events report every one as it ends).
+    pub fn tasks_ended(&self) -> &VecDeque<TaskRecord> {
+        static NONE: VecDeque<TaskRecord> = VecDeque::new();
+        self.runner.as_ref().map_or(&NONE, |r| r.ended())
     }
     /// Where the service last knew the object to lie or be held.
     pub fn object_estimate(&self) -> Option<Isometry3<f64>> {

@@ -485,10 +485,13 @@ impl Scenario {
             internal_blend_s: self.agent.internal_blend,
             timing: self.timing(),
             hold_internal_fraction: 0.5,
-            service: self
-                .service
-                .as_ref()
-                .map(|s| s.task_config(self.object_pose)),
+            service: self.service.as_ref().map(|s| {
+                let mut c = s.task_config(self.object_pose);
+                c.grasp_stiffness = Some(vec![self.grasp_stiffness; self.arms.len()]);
+                c.supports = self.supports.iter().map(|t| (t.top, t.x, t.y)).collect();
+                c.object_size = self.object_size;
+                c
+            }),
             trip: self.trip.enabled.then_some(TripConfig {
                 internal_force_error_n: self.trip.internal_force_error,
                 position_error_m: self.trip.position_error,

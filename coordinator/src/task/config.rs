@@ -37,6 +37,20 @@ pub struct TaskConfig {
     pub queue: usize,
     /// Where the object lies at start-up, if known.
     pub initial_object: Option<Isometry3<f64>>,
+    /// Each grasp's stiffness [N/m ×3, N·m/rad ×3] (grasp-frame axes), from the
+    /// gripper's calibration: where the object is left is estimated from the tools
+    /// corrected for the grasps' deflection under the measured wrenches, so that the
+    /// next grasp closes on the object, not on the last grasp's sag (which would add
+    /// up task after task).
+    pub grasp_stiffness: Option<Vec<[f64; 6]>>,
+    /// The cell's support surfaces, as (top height, x range, y range), world frame, m,
+    /// and the object's box edges: an object put down on a support rests with its
+    /// lowest face on the top, which fixes the height of the estimate (the tools'
+    /// kinematics alone would carry each grasp's small error into the next, task after
+    /// task).
+    pub supports: Vec<(f64, [f64; 2], [f64; 2])>,
+    /// The object's box edges along its x, y, z, m.
+    pub object_size: Option<nalgebra::Vector3<f64>>,
 }
 
 impl TaskConfig {
@@ -57,6 +71,9 @@ impl TaskConfig {
             arrive_timeout_s: 2.0,
             queue: 8,
             initial_object: None,
+            grasp_stiffness: None,
+            supports: Vec::new(),
+            object_size: None,
         }
     }
 }

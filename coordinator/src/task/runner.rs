@@ -31,6 +31,9 @@ use crate::trajectory::{InternalChange, InternalSchedule, Trajectory};
 
 pub use control::{Control, Resume, Stop};
 
+/// How many ended tasks the runner remembers (the shell reports each as it ends).
+pub const ENDED_KEPT: usize = 1024;
+
 /// Which law drives the arms this step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Law {
@@ -168,13 +171,17 @@ pub struct TaskRunner {
     holds: Vec<ArmReference>,
     /// Where the object lies (or is held), as last known.
     object: Option<Isometry3<f64>>,
+    /// The cooperative state with the grasps' deflection corrected: the object's
+    /// pose estimate where it is left.
+    estimator: crate::cooperative_state::CooperativeState,
     /// The holds are set (the first step sets them where the arms are).
     holding_set: bool,
     /// A restarted coordinator whose predecessor held the object: the first step
     /// holds it together where the arms have it.
     hold_object_on_start: bool,
     news: VecDeque<TaskNews>,
-    ended: Vec<TaskRecord>,
+    /// The last [`ENDED_KEPT`] tasks that ended (a service runs for days).
+    ended: VecDeque<TaskRecord>,
     /// Scratch for per-arm wrenches of the squeeze.
     scratch: Vec<Vector6<f64>>,
     internal: Vec<Vector6<f64>>,
@@ -199,15 +206,19 @@ fn refusal(check: &str, detail: String) -> Refusal {
 
 impl TaskRunner {
     /// A runner for arms grasping at `grasp_offsets`, moving on their own with the
-    /// absolute loop's gains `kp`, `kv`.
+    /// absolute loop's gains `kp`, `kv`; `state` is the control law's cooperative
+    /// state (its grasp geometry, for the object's estimate).
     pub fn new(
         config: TaskConfig,
         grasp_offsets: Vec<Isometry3<f64>>,
-        kp: Vector6<f64>,
-        kv: Vector6<f64>,
+        (kp, kv): (Vector6<f64>, Vector6<f64>),
+        state: &crate::cooperative_state::CooperativeState,
     ) -> Self {
         let k = grasp_offsets.len();
+        let mut estimator = state.clone();
+        estimator.set_grasp_stiffness(config.grasp_stiffness.as_deref());
         Self {
+            estimator,
             object: config.initial_object,
             holding_set: false,
             hold_object_on_start: false,
@@ -221,7 +232,7 @@ impl TaskRunner {
             next_id: 1,
             holds: vec![ArmReference::at(Isometry3::identity()); k],
             news: VecDeque::new(),
-            ended: Vec::new(),
+            ended: VecDeque::new(),
             scratch: vec![Vector6::zeros(); k],
             internal: vec![Vector6::zeros(); k.saturating_sub(1)],
             pending_control: None,
@@ -249,7 +260,7 @@ impl TaskRunner {
         self.hold_here(inputs);
         if self.hold_object_on_start {
             let pose = absolute(controller, inputs);
-            self.object = Some(pose);
+            self.object = Some(self.estimate(inputs));
             let program = (
                 Trajectory::hold(pose.translation.vector, pose.rotation),
                 steady(&self.config.default_squeeze),
@@ -258,6 +269,32 @@ impl TaskRunner {
             supervisor.set_program(now_ns, program, blend, controller, inputs);
             supervisor.set_watching(true);
         }
+    }
+
+    /// Where the object is, from the arms' tools corrected for the grasps' deflection.
+    fn estimate(&mut self, inputs: &[ArmInput]) -> Isometry3<f64> {
+        self.estimator.update(inputs);
+        *self.estimator.absolute_pose()
+    }
+
+    /// An object just put down on a support rests on it: its height is the support's
+    /// top plus the box's half extent along world z in the estimated attitude.
+    fn on_support(&self, mut e: Isometry3<f64>) -> Isometry3<f64> {
+        let Some(size) = self.config.object_size else {
+            return e;
+        };
+        let p = e.translation.vector;
+        let under = self
+            .config
+            .supports
+            .iter()
+            .find(|(_, x, y)| (x[0]..=x[1]).contains(&p.x) && (y[0]..=y[1]).contains(&p.y));
+        if let Some((top, _, _)) = under {
+            let r = e.rotation.to_rotation_matrix();
+            let half: f64 = (0..3).map(|j| r[(2, j)].abs() * size[j] / 2.0).sum();
+            e.translation.vector.z = top + half;
+        }
+        e
     }
 
     /// What a successor must know if this coordinator dies now.
@@ -408,8 +445,8 @@ impl TaskRunner {
         self.news.pop_front()
     }
 
-    /// Every task that ended, in order.
-    pub fn ended(&self) -> &[TaskRecord] {
+    /// The tasks that ended, oldest first (the last [`ENDED_KEPT`]).
+    pub fn ended(&self) -> &VecDeque<TaskRecord> {
         &self.ended
     }
 
@@ -699,7 +736,7 @@ impl TaskRunner {
             Stage::Carry { .. } => {
                 let c = self.current.as_ref().expect("a task");
                 if !c.request.place {
-                    self.object = Some(absolute(controller, inputs));
+                    self.object = Some(self.estimate(inputs));
                     self.finish(now_ns, TaskOutcome::Done, None);
                     Stage::HoldObject
                 } else {
@@ -735,7 +772,8 @@ impl TaskRunner {
                 Stage::Unsqueeze
             }
             Stage::Unsqueeze => {
-                self.object = Some(absolute(controller, inputs));
+                let e = self.estimate(inputs);
+                self.object = Some(self.on_support(e));
                 self.hold_here(inputs);
                 Stage::Open
             }
@@ -1015,7 +1053,10 @@ impl TaskRunner {
 
     fn end_record(&mut self, r: TaskRecord) {
         self.news.push_back(TaskNews::Ended(r.clone()));
-        self.ended.push(r);
+        if self.ended.len() >= ENDED_KEPT {
+            self.ended.pop_front();
+        }
+        self.ended.push_back(r);
     }
 
     /// Every arm holds where it is now.

@@ -513,7 +513,7 @@ fn a_restarted_coordinator_reports_the_task_aborted_holds_the_box_and_takes_a_ne
     assert_eq!(r.outcome, ReplyOutcome::Accepted, "{r:?}");
     assert_eq!(r.id, Some(2), "ids continue after the predecessor's");
     run(&mut cl, 10.0, |_| {});
-    let t = cl.coordinator.tasks_ended().last().unwrap().clone();
+    let t = cl.coordinator.tasks_ended().back().unwrap().clone();
     assert_eq!((t.id, t.outcome), (2, TaskOutcome::Done), "{t:?}");
     assert_eq!(cl.coordinator.phase(), Phase::Idle);
 }
