@@ -105,6 +105,17 @@ pub mod realtime {
             );
         }
     }
+
+    /// Puts the calling thread back on the normal policy (SCHED_OTHER), for the
+    /// background work of a real-time process (the coordinator's task validation)
+    /// that must never preempt its control loop. Failing (it cannot, for a thread
+    /// lowering itself) leaves the thread as it was.
+    pub fn lower_this_thread() {
+        let param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: sched_setscheduler on the calling thread (tid 0) with a valid
+        // parameter for SCHED_OTHER.
+        let _ = unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) };
+    }
 }
 
 /// Child processes that do not outlive their parent.

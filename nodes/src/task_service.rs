@@ -156,6 +156,8 @@ fn validate_jobs<T>(
     to_loop: Sender<T>,
     wrap: fn(TaskIncoming) -> T,
 ) {
+    // Inherited from a real-time coordinator: validation must not preempt the loop.
+    crate::realtime::lower_this_thread();
     while let Ok(job) = queue.recv() {
         let result = validator.check(job.request, job.input);
         let checked = TaskIncoming::Checked {
