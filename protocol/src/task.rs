@@ -68,6 +68,10 @@ pub struct TaskRequest {
     /// The payload's mass, kg, for the torque check (absent: the cell's object).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mass: Option<f64>,
+    /// When the object reaches each carry pose, s after the lift (empty: each leg
+    /// timed by `limits`); increasing, one per carry pose, every leg within `limits`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub times: Vec<f64>,
 }
 
 fn yes() -> bool {
@@ -90,6 +94,7 @@ impl TaskRequest {
             lift: default_lift(),
             phases: Vec::new(),
             mass: None,
+            times: Vec::new(),
         }
     }
 
@@ -106,6 +111,13 @@ impl TaskRequest {
                 got: 0,
             });
         }
+        if !self.times.is_empty() && self.times.len() != self.carry.len() {
+            return Err(MessageError::Size {
+                field: "times",
+                expected: self.carry.len(),
+                got: self.times.len(),
+            });
+        }
         if !self.squeeze.is_empty() && self.squeeze.len() != pairs {
             return Err(MessageError::Size {
                 field: "squeeze",
@@ -117,7 +129,7 @@ impl TaskRequest {
             pose.validate()?;
         }
         let l = &self.limits;
-        let numbers = self.squeeze.iter().flatten().chain([
+        let numbers = self.squeeze.iter().flatten().chain(&self.times).chain([
             &l.speed,
             &l.acceleration,
             &l.angular_speed,

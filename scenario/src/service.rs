@@ -129,6 +129,9 @@ pub struct TaskEntryToml {
     /// Carry limits.
     #[serde(default)]
     pub limits: MotionLimits,
+    /// When each carry pose is reached, s after the lift (absent: by the limits).
+    #[serde(default)]
+    pub times: Vec<f64>,
 }
 
 fn yes() -> bool {
@@ -161,6 +164,7 @@ impl TaskEntryToml {
             lift: self.lift,
             phases: Vec::new(),
             mass: None,
+            times: self.times.clone(),
         }
     }
 }

@@ -46,6 +46,27 @@ pub fn timed_path(
     Trajectory::new(waypoints, Timing::MinimumJerk).expect("increasing times")
 }
 
+/// The carry: from `from` up to `legs[0]` (the lift, timed by `limits`), then through
+/// the rest of `legs`, at `times` after the lift when given (one per remaining leg),
+/// else each leg timed by `limits`.
+pub fn carry_path(
+    from: &Isometry3<f64>,
+    legs: &[Isometry3<f64>],
+    limits: &MotionLimits,
+    times: &[f64],
+) -> Trajectory {
+    if times.is_empty() || times.len() + 1 != legs.len() {
+        return timed_path(from, legs, limits);
+    }
+    let lift = timed_path(from, &legs[..1], limits);
+    let t_lift = end_time(&lift);
+    let mut waypoints = lift.waypoints().to_vec();
+    for (t, p) in times.iter().zip(&legs[1..]) {
+        waypoints.push(waypoint(t_lift + t, p));
+    }
+    Trajectory::new(waypoints, Timing::MinimumJerk).expect("validated: times increase")
+}
+
 fn waypoint(time: f64, p: &Isometry3<f64>) -> Waypoint {
     Waypoint {
         time,

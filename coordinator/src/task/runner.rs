@@ -25,7 +25,7 @@ use crate::cooperative_state::rotate6;
 use crate::input::ArmInput;
 use crate::supervisor::Supervisor;
 use crate::task::config::TaskConfig;
-use crate::task::plan::{Plan, end_time, timed_path};
+use crate::task::plan::{Plan, carry_path, end_time, timed_path};
 use crate::task::validate::Validated;
 use crate::trajectory::{InternalChange, InternalSchedule, Trajectory};
 
@@ -816,7 +816,7 @@ impl TaskRunner {
                 .iter()
                 .map(|p| lifted(&p.to_isometry(), lift)),
         );
-        let path = timed_path(&from, &legs, &c.request.limits);
+        let path = carry_path(&from, &legs, &c.request.limits, &c.request.times);
         let end = end_time(&path);
         let program = (path.clone(), steady(&c.squeeze));
         supervisor.set_program(now_ns, program, 0.0, controller, inputs);

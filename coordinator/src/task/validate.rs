@@ -183,6 +183,7 @@ impl Validator {
             .map_err(|e| refused("malformed", e.to_string()))?;
         self.phases(&request)?;
         self.speeds(&request)?;
+        self.times(&request, &pick)?;
         let mut seeds = q;
         // Each arm's own moves: onto its pre-grasp and grasp poses.
         for (i, seed) in seeds.iter_mut().enumerate().filter(|_| !holding) {
@@ -273,6 +274,46 @@ impl Validator {
         Ok(())
     }
 
+    /// Given times: increasing, and every timed leg within the task's limits.
+    fn times(&self, request: &TaskRequest, pick: &Isometry3<f64>) -> Result<(), Refusal> {
+        let t = &request.times;
+        if t.is_empty() {
+            return Ok(());
+        }
+        let up = |p: &Isometry3<f64>| Translation3::new(0.0, 0.0, request.lift) * p;
+        let mut from = up(pick);
+        let mut t0 = 0.0;
+        for (k, (p, &tk)) in request.carry.iter().zip(t).enumerate() {
+            let at = |check: &str, detail: String| Refusal {
+                phase: Some(Phase::Carry),
+                waypoint: Some(k as u32),
+                ..refused(check, detail)
+            };
+            if tk <= t0 {
+                return Err(at(
+                    "malformed",
+                    format!("times[{k}] = {tk} s is not after {t0} s"),
+                ));
+            }
+            let to = up(&p.to_isometry());
+            let d = (to.translation.vector - from.translation.vector).norm();
+            let a = (to.rotation * from.rotation.inverse()).angle();
+            let need = leg_duration(d, a, &request.limits).max(0.0);
+            if tk - t0 < need - 1e-9 && need > 0.2 + 1e-9 {
+                return Err(at(
+                    "too_fast",
+                    format!(
+                        "reaching waypoint {k} {:.3} s after the last needs {need:.3} s within the limits",
+                        tk - t0
+                    ),
+                ));
+            }
+            from = to;
+            t0 = tk;
+        }
+        Ok(())
+    }
+
     /// The object's path as the runner will drive it (lift, legs, lowering to the
     /// place pose), sampled every `sample_step`.
     fn path(&self, request: &TaskRequest, pick: &Isometry3<f64>) -> Vec<PathPoint> {
@@ -289,9 +330,17 @@ impl Validator {
         let mut out = Vec::new();
         let mut from = *pick;
         let mut t0 = 0.0;
-        for (to, phase, waypoint) in legs {
+        for (k, (to, phase, waypoint)) in legs.into_iter().enumerate() {
             let d = (to.translation.vector - from.translation.vector).norm();
             let a = (to.rotation * from.rotation.inverse()).angle();
+            // A timed carry leg lasts what its times say (checked against the limits).
+            let given = match (k, &request.times[..]) {
+                (1.., t) if !t.is_empty() && k <= t.len() => {
+                    Some(t[k - 1] - if k >= 2 { t[k - 2] } else { 0.0 })
+                }
+                _ => None,
+            };
+            let duration = given.unwrap_or_else(|| leg_duration(d, a, &request.limits));
             let leg = Trajectory::new(
                 vec![
                     crate::trajectory::Waypoint {
@@ -300,7 +349,7 @@ impl Validator {
                         orientation: from.rotation,
                     },
                     crate::trajectory::Waypoint {
-                        time: leg_duration(d, a, &request.limits),
+                        time: duration.max(1e-6),
                         position: to.translation.vector,
                         orientation: to.rotation,
                     },

@@ -517,3 +517,44 @@ fn a_restarted_coordinator_reports_the_task_aborted_holds_the_box_and_takes_a_ne
     assert_eq!((t.id, t.outcome), (2, TaskOutcome::Done), "{t:?}");
     assert_eq!(cl.coordinator.phase(), Phase::Idle);
 }
+
+/// A carry with waypoint times: the object reaches its carry pose when the task says
+/// (6 s after the lift, slower than the limits would), and times the limits cannot
+/// meet are refused naming the waypoint.
+#[test]
+fn a_timed_carry_keeps_its_times_and_too_short_times_are_refused() {
+    let mut s = service();
+    s.tasks.clear();
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    run(&mut cl, 0.1, |_| {});
+    let mut hurried = TaskRequest::carry_to(pose(0.60, 0.0, 0.35, 0.0));
+    hurried.times = vec![0.5];
+    let r = cl.submit(hurried);
+    let why = r.refusal.unwrap();
+    assert_eq!(
+        (why.check.as_str(), why.waypoint),
+        ("too_fast", Some(0)),
+        "{why}"
+    );
+    let mut timed = TaskRequest::carry_to(pose(0.60, 0.0, 0.35, 0.0));
+    timed.times = vec![6.0];
+    assert_eq!(cl.submit(timed).outcome, ReplyOutcome::Accepted);
+    let (mut carry_start, mut carry_end) = (None, None);
+    run(&mut cl, 20.0, |cl| {
+        let t = cl.time_ns() as f64 * 1e-9;
+        match cl.coordinator.phase() {
+            Phase::Carry => {
+                carry_start.get_or_insert(t);
+            }
+            Phase::Place => {
+                carry_end.get_or_insert(t);
+            }
+            _ => {}
+        }
+    });
+    let carry = carry_end.unwrap() - carry_start.unwrap();
+    // The lift (0.05 m within the limits: about 0.9 s), 6 s, and the settling (0.3 s).
+    assert!((carry - 7.2).abs() < 0.3, "the carry lasted {carry:.2} s");
+    let t = &cl.metrics(0.0).tasks[1];
+    assert_eq!(t.outcome, TaskOutcome::Done, "{t:?}");
+}
