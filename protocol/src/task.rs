@@ -72,6 +72,23 @@ pub struct TaskRequest {
     /// timed by `limits`); increasing, one per carry pose, every leg within `limits`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub times: Vec<f64>,
+    /// Changes of the squeeze while the object is carried, in time order (the last
+    /// value is kept through the place).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub squeeze_changes: Vec<SqueezeChange>,
+}
+
+/// From `at` seconds after the carry starts, ramp (minimum-jerk, `ramp` s; 0: a step)
+/// the squeeze to `squeeze` (ᵃh_rd per pair, object frame).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct SqueezeChange {
+    /// Start, s after the carry starts.
+    pub at: f64,
+    /// Ramp, s.
+    #[serde(default)]
+    pub ramp: f64,
+    /// The new squeeze, one wrench per pair.
+    pub squeeze: Vec<[f64; 6]>,
 }
 
 fn yes() -> bool {
@@ -95,6 +112,7 @@ impl TaskRequest {
             phases: Vec::new(),
             mass: None,
             times: Vec::new(),
+            squeeze_changes: Vec::new(),
         }
     }
 
@@ -124,6 +142,21 @@ impl TaskRequest {
                 expected: pairs,
                 got: self.squeeze.len(),
             });
+        }
+        for c in &self.squeeze_changes {
+            if c.squeeze.len() != pairs {
+                return Err(MessageError::Size {
+                    field: "squeeze_changes.squeeze",
+                    expected: pairs,
+                    got: c.squeeze.len(),
+                });
+            }
+            let numbers = c.squeeze.iter().flatten().chain([&c.at, &c.ramp]);
+            if numbers.into_iter().any(|v| !v.is_finite()) || c.at < 0.0 || c.ramp < 0.0 {
+                return Err(MessageError::NotFinite {
+                    field: "squeeze_changes",
+                });
+            }
         }
         for pose in self.pick.iter().chain(&self.carry) {
             pose.validate()?;

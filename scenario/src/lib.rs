@@ -516,6 +516,11 @@ impl Scenario {
             self.gravity,
             service.approach,
             service.cell_limits.clone(),
+            service
+                .squeeze
+                .iter()
+                .map(|s| nalgebra::Vector6::from(*s))
+                .collect(),
         ))
     }
 

@@ -132,6 +132,9 @@ pub struct TaskEntryToml {
     /// When each carry pose is reached, s after the lift (absent: by the limits).
     #[serde(default)]
     pub times: Vec<f64>,
+    /// Changes of the squeeze during the carry.
+    #[serde(default)]
+    pub squeeze_changes: Vec<coop_protocol::task::SqueezeChange>,
 }
 
 fn yes() -> bool {
@@ -165,6 +168,7 @@ impl TaskEntryToml {
             phases: Vec::new(),
             mass: None,
             times: self.times.clone(),
+            squeeze_changes: self.squeeze_changes.clone(),
         }
     }
 }

@@ -133,6 +133,8 @@ struct Current {
     request: TaskRequest,
     plan: Plan,
     squeeze: Vec<Vector6<f64>>,
+    /// The squeeze the carry's schedule ends with (kept through the place).
+    squeeze_after_carry: Option<Vec<Vector6<f64>>>,
     /// How the task ends when its release is over (an abort releases too).
     outcome: TaskOutcome,
     reason: Option<Refusal>,
@@ -734,6 +736,11 @@ impl TaskRunner {
             }
             Stage::Squeeze => self.carry_stage(now_ns, supervisor, controller, inputs),
             Stage::Carry { .. } => {
+                if let Some(c) = self.current.as_mut() {
+                    if let Some(s) = c.squeeze_after_carry.take() {
+                        c.squeeze = s;
+                    }
+                }
                 let c = self.current.as_ref().expect("a task");
                 if !c.request.place {
                     self.object = Some(self.estimate(inputs));
@@ -818,8 +825,14 @@ impl TaskRunner {
         );
         let path = carry_path(&from, &legs, &c.request.limits, &c.request.times);
         let end = end_time(&path);
-        let program = (path.clone(), steady(&c.squeeze));
+        let schedule = carry_schedule(&c.squeeze, &c.request.squeeze_changes);
+        let mut after = c.squeeze.clone();
+        schedule.sample_into(end + 1e3, &mut after);
+        let program = (path.clone(), schedule);
         supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+        if let Some(c) = self.current.as_mut() {
+            c.squeeze_after_carry = Some(after);
+        }
         Stage::Carry { end, path }
     }
 
@@ -886,6 +899,7 @@ impl TaskRunner {
             request,
             plan,
             squeeze,
+            squeeze_after_carry: None,
             outcome: TaskOutcome::Done,
             reason: None,
             elapsed_before: 0.0,
@@ -1131,6 +1145,27 @@ fn steady(squeeze: &[Vector6<f64>]) -> InternalSchedule {
         .map(|p| change(p, 0.0, squeeze[p]))
         .collect();
     InternalSchedule::new(squeeze.len(), changes).expect("pairs in range")
+}
+
+/// The carry's internal schedule: the squeeze, then the task's changes.
+fn carry_schedule(
+    squeeze: &[Vector6<f64>],
+    changes: &[coop_protocol::task::SqueezeChange],
+) -> InternalSchedule {
+    let mut all: Vec<InternalChange> = (0..squeeze.len())
+        .map(|p| change(p, 0.0, squeeze[p]))
+        .collect();
+    for c in changes {
+        for (p, w) in c.squeeze.iter().enumerate() {
+            all.push(InternalChange {
+                time: c.at,
+                ramp: c.ramp,
+                pair: Some(p),
+                wrench: Vector6::from(*w),
+            });
+        }
+    }
+    InternalSchedule::new(squeeze.len(), all).expect("validated: pairs in range")
 }
 
 /// From zero up to the squeeze over `ramp_s`.

@@ -108,6 +108,8 @@ pub struct Validator {
     gravity: Vector3<f64>,
     approach: f64,
     limits: CellLimits,
+    /// The cell's squeeze, for tasks that name none.
+    default_squeeze: Vec<Vector6<f64>>,
 }
 
 fn refused(check: &str, detail: String) -> Refusal {
@@ -140,7 +142,9 @@ struct PathPoint {
 
 impl Validator {
     /// The validator of arms `models` grasping at `grasp_offsets` a payload of
-    /// `object_mass` under `gravity`; `approach` as the runner's.
+    /// `object_mass` under `gravity`; `approach` and the default squeeze (per pair,
+    /// object frame) as the runner's.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         models: Vec<ArmModel>,
         grasp_offsets: Vec<Isometry3<f64>>,
@@ -149,6 +153,7 @@ impl Validator {
         gravity: Vector3<f64>,
         approach: f64,
         limits: CellLimits,
+        default_squeeze: Vec<Vector6<f64>>,
     ) -> Self {
         let arms = models
             .into_iter()
@@ -166,6 +171,7 @@ impl Validator {
             gravity,
             approach,
             limits,
+            default_squeeze,
         }
     }
 
@@ -480,15 +486,23 @@ impl Validator {
         let mut share = vec![Vector6::zeros(); k];
         self.grasp.distribute(&h_a, &mut share);
         let rot = object.rotation.to_rotation_matrix();
-        let squeeze: Vec<Vector6<f64>> = if request.squeeze.is_empty() {
-            vec![Vector6::zeros(); k - 1]
+        // The squeeze in effect at this point of the carry (its changes included).
+        let mut now: Vec<Vector6<f64>> = if request.squeeze.is_empty() {
+            self.default_squeeze.clone()
         } else {
-            request
-                .squeeze
-                .iter()
-                .map(|s| rotate6(rot.matrix(), &Vector6::from(*s)))
-                .collect()
+            request.squeeze.iter().map(|s| Vector6::from(*s)).collect()
         };
+        for c in request.squeeze_changes.iter().filter(|c| c.at <= p.t) {
+            let x = if c.ramp > 0.0 {
+                ((p.t - c.at) / c.ramp).min(1.0)
+            } else {
+                1.0
+            };
+            for (n, w) in now.iter_mut().zip(&c.squeeze) {
+                *n += (Vector6::from(*w) - *n) * x;
+            }
+        }
+        let squeeze: Vec<Vector6<f64>> = now.iter().map(|s| rotate6(rot.matrix(), s)).collect();
         let mut internal = vec![Vector6::zeros(); k];
         self.grasp.from_internal(&squeeze, &mut internal);
         let arm = &mut self.arms[i];

@@ -558,3 +558,50 @@ fn a_timed_carry_keeps_its_times_and_too_short_times_are_refused() {
     let t = &cl.metrics(0.0).tasks[1];
     assert_eq!(t.outcome, TaskOutcome::Done, "{t:?}");
 }
+
+/// A squeeze schedule along the carry: 20 N, then from 1.5 s into the carry a 0.5 s
+/// ramp to 35 N. The desired internal force follows it, the measured one follows the
+/// desired within 1 N, and 35 N is kept through the place; the task ends done.
+#[test]
+fn the_squeeze_follows_its_schedule_during_the_carry() {
+    let mut s = service();
+    s.tasks.clear();
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    run(&mut cl, 0.1, |_| {});
+    let mut task = TaskRequest::carry_to(pose(0.60, 0.0, 0.35, 0.0));
+    task.squeeze_changes = vec![coop_protocol::task::SqueezeChange {
+        at: 1.5,
+        ramp: 0.5,
+        squeeze: vec![[0.0, -35.0, 0.0, 0.0, 0.0, 0.0]],
+    }];
+    assert_eq!(cl.submit(task).outcome, ReplyOutcome::Accepted);
+    let (mut before, mut after, mut placing, mut worst) = (None, None, None, 0.0_f64);
+    let mut carry_t = 0.0;
+    run(&mut cl, 15.0, |cl| {
+        let c = &cl.coordinator;
+        let desired = -c.reference().internal[0][1];
+        match c.phase() {
+            Phase::Carry => {
+                carry_t += 1e-3;
+                worst = worst.max(c.internal_force_errors()[0]);
+                if (1.0..1.4).contains(&carry_t) {
+                    before = Some(desired);
+                }
+                if carry_t > 2.2 {
+                    after = Some(desired);
+                }
+            }
+            Phase::Place => placing = Some(desired),
+            _ => {}
+        }
+    });
+    assert!((before.unwrap() - 20.0).abs() < 1e-9, "{before:?}");
+    assert!((after.unwrap() - 35.0).abs() < 1e-9, "{after:?}");
+    assert!((placing.unwrap() - 35.0).abs() < 1e-9, "{placing:?}");
+    assert!(
+        worst < 1.0,
+        "the internal force left its schedule by {worst:.2} N"
+    );
+    let t = &cl.metrics(0.0).tasks[0];
+    assert_eq!(t.outcome, TaskOutcome::Done, "{t:?}");
+}

@@ -339,10 +339,12 @@ impl TaskRunner {
         inputs: &[ArmInput],
     ) {
         if paths.is_empty() {
-            let squeeze = self
-                .current
-                .as_ref()
-                .map_or_else(Vec::new, |c| c.squeeze.clone());
+            // The squeeze in effect now is kept (a schedule's later changes dropped).
+            let squeeze = supervisor.reference().internal.clone();
+            if let Some(c) = self.current.as_mut() {
+                c.squeeze = squeeze.clone();
+                c.squeeze_after_carry = None;
+            }
             let program = (self.object_brake(supervisor), steady(&squeeze));
             supervisor.set_program(now_ns, program, 0.0, controller, inputs);
         }
