@@ -100,7 +100,11 @@ impl Cell {
                 "coordinator-puts",
                 "ingress",
                 &["put"],
-                vec![self.key("arm/*/command"), self.key("coordinator/status")],
+                vec![
+                    self.key("arm/*/command"),
+                    self.key("coordinator/status"),
+                    self.key("task/events"),
+                ],
             ),
             rule(
                 "coordinator-token",

@@ -502,9 +502,10 @@ impl Shell<'_> {
             self.last_print = Instant::now();
             let e = self.core.controller().absolute_error();
             eprintln!(
-                "coordinator: t {:.1} s {:?} |e_p| {:.3} mm",
-                self.core.task_time(),
+                "coordinator: t {:.1} s {:?} {} |e_p| {:.3} mm",
+                self.elapsed_task_time(),
                 self.core.mode(),
+                self.core.phase().name(),
                 e.fixed_rows::<3>(0).norm() * 1e3,
             );
         }

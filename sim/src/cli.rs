@@ -199,7 +199,7 @@ pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool)
     for t in &m.tasks {
         let how = format!("{:?}", t.outcome).to_lowercase();
         let placed = match (t.place_position_error_m, t.place_orientation_error_rad) {
-            (Some(p), Some(a)) => format!(", placed {:.3} mm / {:.3} mrad off", p * 1e3, a * 1e3),
+            (Some(p), Some(a)) => format!(", placed {:.3} mm / {:.1} µrad off", p * 1e3, a * 1e6),
             _ => String::new(),
         };
         let why = t
