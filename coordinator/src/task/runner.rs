@@ -263,10 +263,7 @@ impl TaskRunner {
         if self.hold_object_on_start {
             let pose = absolute(controller, inputs);
             self.object = Some(self.estimate(inputs));
-            let program = (
-                Trajectory::hold(pose.translation.vector, pose.rotation),
-                steady(&self.config.default_squeeze),
-            );
+            let program = hold_program(&pose, steady(&self.config.default_squeeze));
             let blend = self.config.squeeze_ramp_s;
             supervisor.set_program(now_ns, program, blend, controller, inputs);
             supervisor.set_watching(true);
@@ -297,6 +294,13 @@ impl TaskRunner {
             e.translation.vector.z = top + half;
         }
         e
+    }
+
+    /// The running task's squeeze now (none without a task).
+    fn squeeze_now(&self) -> Vec<Vector6<f64>> {
+        self.current
+            .as_ref()
+            .map_or_else(Vec::new, |c| c.squeeze.clone())
     }
 
     /// What a successor must know if this coordinator dies now.
@@ -727,10 +731,8 @@ impl TaskRunner {
             Stage::Close => {
                 let c = self.current.as_ref().expect("a task");
                 let pose = absolute(controller, inputs);
-                let program = (
-                    Trajectory::hold(pose.translation.vector, pose.rotation),
-                    squeeze_up(&c.squeeze, self.config.squeeze_ramp_s),
-                );
+                let program =
+                    hold_program(&pose, squeeze_up(&c.squeeze, self.config.squeeze_ramp_s));
                 supervisor.set_program(now_ns, program, 0.0, controller, inputs);
                 Stage::Squeeze
             }
@@ -761,20 +763,15 @@ impl TaskRunner {
             Stage::Lower { .. } => {
                 let c = self.current.as_ref().expect("a task");
                 let pose = absolute(controller, inputs);
-                let program = (
-                    Trajectory::hold(pose.translation.vector, pose.rotation),
-                    steady(&c.squeeze),
-                );
+                let program = hold_program(&pose, steady(&c.squeeze));
                 supervisor.set_program(now_ns, program, 0.0, controller, inputs);
                 Stage::Settle
             }
             Stage::Settle => {
                 let c = self.current.as_ref().expect("a task");
                 let pose = reference_pose(supervisor.reference());
-                let program = (
-                    Trajectory::hold(pose.translation.vector, pose.rotation),
-                    squeeze_down(&c.squeeze, self.config.squeeze_ramp_s),
-                );
+                let program =
+                    hold_program(&pose, squeeze_down(&c.squeeze, self.config.squeeze_ramp_s));
                 supervisor.set_program(now_ns, program, 0.0, controller, inputs);
                 Stage::Unsqueeze
             }
@@ -933,14 +930,7 @@ impl TaskRunner {
         match self.stage.law() {
             Law::Cooperative if reason.check != "missed_grasp" => {
                 let pose = absolute(controller, inputs);
-                let squeeze = self
-                    .current
-                    .as_ref()
-                    .map_or_else(Vec::new, |c| c.squeeze.clone());
-                let program = (
-                    Trajectory::hold(pose.translation.vector, pose.rotation),
-                    steady(&squeeze),
-                );
+                let program = hold_program(&pose, steady(&self.squeeze_now()));
                 supervisor.set_program(now_ns, program, 0.0, controller, inputs);
                 self.finish(now_ns, TaskOutcome::Aborted, Some(reason));
                 self.enter(Stage::HoldObject, now_ns, supervisor, controller, inputs);
@@ -970,10 +960,7 @@ impl TaskRunner {
         if law == Law::PerArm {
             // The supervisor's clock restarts for the stage; its reference is unused.
             let pose = absolute(controller, inputs);
-            let program = (
-                Trajectory::hold(pose.translation.vector, pose.rotation),
-                steady(&vec![Vector6::zeros(); self.internal.len()]),
-            );
+            let program = hold_program(&pose, steady(&vec![Vector6::zeros(); self.internal.len()]));
             supervisor.set_program(now_ns, program, 0.0, controller, inputs);
         }
         supervisor.set_watching(law == Law::Cooperative);
@@ -1002,48 +989,14 @@ impl TaskRunner {
         controller: &mut Controller,
         inputs: &[ArmInput],
     ) -> Stage {
-        let ends = |paths: &[Trajectory]| -> Vec<Isometry3<f64>> {
-            paths
-                .iter()
-                .map(|p| {
-                    let w = p.waypoints().last().expect("a waypoint");
-                    Isometry3::from_parts(Translation3::from(w.position), w.orientation)
-                })
-                .collect()
-        };
-        let resume = match &stage {
-            Stage::Approach { paths } => Resume::Arms {
-                phase: Phase::Approach,
-                targets: ends(paths),
-                onto_grasp: false,
-            },
-            Stage::OntoGrasp { paths } => Resume::Arms {
-                phase: Phase::Grasp,
-                targets: ends(paths),
-                onto_grasp: true,
-            },
-            Stage::Carry { path, .. } => Resume::Carry {
-                legs: path
-                    .waypoints()
-                    .iter()
-                    .skip(1)
-                    .map(|w| Isometry3::from_parts(Translation3::from(w.position), w.orientation))
-                    .collect(),
-            },
-            Stage::Lower { weight, .. } => Resume::Lower { weight: *weight },
-            _ => return stage,
+        // At a move's start nothing of it is behind (t = 0).
+        let Some(resume) = control::resume_of(&stage, 0.0) else {
+            return stage;
         };
         self.pause_pending = false;
         if resume.law() == Law::Cooperative {
             let here = reference_pose(supervisor.reference());
-            let squeeze = self
-                .current
-                .as_ref()
-                .map_or_else(Vec::new, |c| c.squeeze.clone());
-            let program = (
-                Trajectory::hold(here.translation.vector, here.rotation),
-                steady(&squeeze),
-            );
+            let program = hold_program(&here, steady(&self.squeeze_now()));
             supervisor.set_program(now_ns, program, 0.0, controller, inputs);
         } else {
             self.hold_here(inputs);
@@ -1124,6 +1077,30 @@ fn paths_end(paths: &[Trajectory]) -> f64 {
 fn absolute(controller: &mut Controller, inputs: &[ArmInput]) -> Isometry3<f64> {
     controller.state_mut().update(inputs);
     *controller.state().absolute_pose()
+}
+
+/// Holding `pose` while the internal wrench follows `internal`: a supervisor program.
+fn hold_program(
+    pose: &Isometry3<f64>,
+    internal: InternalSchedule,
+) -> (Trajectory, InternalSchedule) {
+    (
+        Trajectory::hold(pose.translation.vector, pose.rotation),
+        internal,
+    )
+}
+
+/// A waypoint's pose.
+fn waypoint_pose(w: &crate::trajectory::Waypoint) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::from(w.position), w.orientation)
+}
+
+/// Where each of `paths` ends.
+fn path_ends(paths: &[Trajectory]) -> Vec<Isometry3<f64>> {
+    paths
+        .iter()
+        .map(|p| waypoint_pose(p.waypoints().last().expect("a waypoint")))
+        .collect()
 }
 
 fn reference_pose(r: &Reference) -> Isometry3<f64> {

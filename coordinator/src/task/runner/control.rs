@@ -9,10 +9,12 @@
 
 use coop_protocol::GripperCommand;
 use coop_protocol::task::{Phase, Refusal, TaskOutcome};
-use nalgebra::{Isometry3, Translation3};
+use nalgebra::Isometry3;
 
-use super::{Law, Stage, TaskRunner, reference_pose, refusal, steady};
-use crate::control_law::{Controller, Reference};
+use super::{
+    Law, Stage, TaskRunner, hold_program, path_ends, reference_pose, refusal, steady, waypoint_pose,
+};
+use crate::control_law::Controller;
 use crate::input::ArmInput;
 use crate::supervisor::Supervisor;
 use crate::task::plan::{end_time, timed_path};
@@ -78,8 +80,31 @@ impl Resume {
     }
 }
 
-fn pose_of(r: &Reference) -> Isometry3<f64> {
-    reference_pose(r)
+/// What a moving stage resumes with, if stopped at stage time `t` (the carry's poses
+/// still ahead of `t`); None for a stage that does not move.
+pub(super) fn resume_of(stage: &Stage, t: f64) -> Option<Resume> {
+    Some(match stage {
+        Stage::Approach { paths } => Resume::Arms {
+            phase: Phase::Approach,
+            targets: path_ends(paths),
+            onto_grasp: false,
+        },
+        Stage::OntoGrasp { paths } => Resume::Arms {
+            phase: Phase::Grasp,
+            targets: path_ends(paths),
+            onto_grasp: true,
+        },
+        Stage::Carry { path, .. } => Resume::Carry {
+            legs: path
+                .waypoints()
+                .iter()
+                .filter(|w| w.time > t)
+                .map(waypoint_pose)
+                .collect(),
+        },
+        Stage::Lower { weight, .. } => Resume::Lower { weight: *weight },
+        _ => return None,
+    })
 }
 
 impl TaskRunner {
@@ -255,57 +280,26 @@ impl TaskRunner {
                 })
                 .collect()
         };
-        let ends = |paths: &[Trajectory]| -> Vec<Isometry3<f64>> {
-            paths
-                .iter()
-                .map(|p| {
-                    let w = p.waypoints().last().expect("a waypoint");
-                    Isometry3::from_parts(Translation3::from(w.position), w.orientation)
-                })
-                .collect()
-        };
+        if let (
+            Stage::Braking {
+                resume, paths, end, ..
+            },
+            Stop::Cancel,
+        ) = (&self.stage, why)
+        {
+            // A cancel while braking to pause turns into a cancel of the same stop.
+            return Some((resume.clone(), paths.clone(), *end - t.min(*end)));
+        }
+        let resume = resume_of(&self.stage, t)?;
         match &self.stage {
             Stage::Approach { paths } | Stage::OntoGrasp { paths } => {
-                let onto_grasp = matches!(self.stage, Stage::OntoGrasp { .. });
-                let resume = Resume::Arms {
-                    phase: if onto_grasp {
-                        Phase::Grasp
-                    } else {
-                        Phase::Approach
-                    },
-                    targets: ends(paths),
-                    onto_grasp,
-                };
                 let brakes = arm_brakes(paths);
                 let end = super::paths_end(&brakes);
                 Some((resume, brakes, end))
             }
-            Stage::Carry { path, .. } => {
-                let legs = path
-                    .waypoints()
-                    .iter()
-                    .filter(|w| w.time > t)
-                    .map(|w| Isometry3::from_parts(Translation3::from(w.position), w.orientation))
-                    .collect();
-                Some((
-                    Resume::Carry { legs },
-                    Vec::new(),
-                    self.object_brake_end(supervisor),
-                ))
-            }
-            Stage::Lower { weight, .. } => Some((
-                Resume::Lower { weight: *weight },
-                Vec::new(),
-                self.object_brake_end(supervisor),
-            )),
-            // A cancel while braking to pause turns into a cancel of the same stop.
-            Stage::Braking {
-                resume, paths, end, ..
-            } if why == Stop::Cancel => Some((resume.clone(), paths.clone(), *end - t.min(*end))),
-            _ => None,
+            _ => Some((resume, Vec::new(), self.object_brake_end(supervisor))),
         }
     }
-
     /// How long the object's brake from the reference now takes.
     fn object_brake_end(&self, supervisor: &Supervisor) -> f64 {
         end_time(&self.object_brake(supervisor))
@@ -371,15 +365,8 @@ impl TaskRunner {
         if law == Law::PerArm {
             self.hold_here_on_reference(inputs);
         } else {
-            let stop = pose_of(supervisor.reference());
-            let squeeze = self
-                .current
-                .as_ref()
-                .map_or_else(Vec::new, |c| c.squeeze.clone());
-            let program = (
-                Trajectory::hold(stop.translation.vector, stop.rotation),
-                steady(&squeeze),
-            );
+            let stop = reference_pose(supervisor.reference());
+            let program = hold_program(&stop, steady(&self.squeeze_now()));
             supervisor.set_program(now_ns, program, 0.0, controller, inputs);
         }
         match why {
@@ -441,7 +428,7 @@ impl TaskRunner {
             }
             Resume::Carry { legs } => {
                 let c = self.current.as_ref().expect("a task");
-                let from = pose_of(supervisor.reference());
+                let from = reference_pose(supervisor.reference());
                 let path = timed_path(&from, &legs, &c.request.limits);
                 let end = end_time(&path);
                 let program = (path.clone(), steady(&c.squeeze));
@@ -450,7 +437,7 @@ impl TaskRunner {
             }
             Resume::Lower { weight } => {
                 let c = self.current.as_ref().expect("a task");
-                let from = pose_of(supervisor.reference());
+                let from = reference_pose(supervisor.reference());
                 let lower = c.plan.lowering(&from);
                 let end = end_time(&lower);
                 let program = (lower, steady(&c.squeeze));
