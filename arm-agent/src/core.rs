@@ -23,6 +23,7 @@ use coop_protocol::{
 };
 use nalgebra::{Isometry3, Vector3, Vector6};
 
+use crate::cancellation::{WrenchHistory, bounded_cancellation};
 use crate::command_check::{CommandRejected, Receiver, check};
 use crate::estimation::{
     AppliedTorque, EstimationConfig, MomentumObserver, SensorLead, VelocityEstimator, WrenchSource,
@@ -120,6 +121,8 @@ pub struct AgentCore {
     safe_since_seq: Option<u64>,
     hold_anchor: Option<(Isometry3<f64>, Vector6<f64>)>,
     wrench: Vector6<f64>,
+    /// Recent wrenches, for a cancellation of bounded age (`cancellation.rs`).
+    wrench_history: WrenchHistory,
     /// The wrench, low-passed (`carried_wrench_filter_ns`): what safe mode carries.
     carried: Vector6<f64>,
     last_sample_ns: Option<u64>,
@@ -218,6 +221,7 @@ impl AgentCore {
             safe_since_seq: None,
             hold_anchor: None,
             wrench: Vector6::zeros(),
+            wrench_history: Default::default(),
             carried: Vector6::zeros(),
             last_sample_ns: None,
             tau: vec![0.0; n],
@@ -576,6 +580,7 @@ impl AgentCore {
             }
         }
         self.wrench = wrench;
+        self.wrench_history.push(now_ns, wrench);
         self.filter_contact();
         self.update_joint_bias();
         // First-order low-pass, exact for any sample interval; the first sample
@@ -736,7 +741,8 @@ impl AgentCore {
         self.last_torque_time_ns = Some(now_ns);
         let result = match (&self.command, &self.hold_anchor) {
             (Some(c), _) if matches!(self.mode, AgentMode::Following | AgentMode::HoldingLast) => {
-                let d = vector6(&c.d);
+                let (d, local) = bounded_cancellation(c, now_ns, &self.wrench_history);
+                self.stats.local_cancellations += u64::from(local);
                 let bias = Some(self.joint_bias.as_slice());
                 self.torque
                     .compute_with_bias(&self.dynamics, &d, bias, dt, &mut self.tau)

@@ -95,4 +95,7 @@ pub struct AgentStats {
     pub peak_torque_ratio: f64,
     /// Events left out because nobody drained them (the queue holds 64).
     pub events_left_out: u64,
+    /// Torques computed with the agent's own wrench cancelled instead of the
+    /// command's, which was older than the command allowed (`cancellation.rs`).
+    pub local_cancellations: u64,
 }

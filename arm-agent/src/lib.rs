@@ -8,6 +8,8 @@
 //!   `handle_timeout` in; `poll_state`, `poll_torques`, `poll_timeout`,
 //!   `poll_event`, `stats` out. Modes: following, holding the last command, local
 //!   safe mode.
+//! - [`cancellation`]: the wrench cancellation of eq. (32) at a bounded age — the
+//!   agent's own wrench instead of a command's that a slow link made too old.
 //! - [`command_check`]: which commands are accepted (agent rule 2) and why others
 //!   are refused ([`CommandRejected`]).
 //! - [`estimation`]: what a real arm does not tell the agent — q̇ from encoders, the
@@ -17,6 +19,7 @@
 //! - [`torque`]: τ = J_iᵀ d_i (eq. 38), null-space damping for redundant arms, torque
 //!   and torque-rate bounds, refusal of non-finite commands.
 
+pub mod cancellation;
 pub mod command_check;
 pub mod core;
 pub mod estimation;

@@ -57,6 +57,8 @@ fn command(seq: u64, state_seq: u64, sample: u64, valid_for: u64) -> ArmCommand 
         send_time_ns: 0,
         deadline_ns: sample + valid_for,
         d: [1.0, 2.0, 3.0, 0.1, 0.2, 0.3],
+        cancelled: [0.0; 6],
+        cancel_age_ns: 0,
         mode: CommandMode::Run,
         gripper: Default::default(),
     }

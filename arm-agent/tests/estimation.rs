@@ -68,6 +68,8 @@ fn command(seq: u64, state_seq: u64, sample: u64, gripper: GripperCommand) -> Ar
         send_time_ns: 0,
         deadline_ns: sample + 3 * MS,
         d: [0.0; 6],
+        cancelled: [0.0; 6],
+        cancel_age_ns: 0,
         mode: CommandMode::Run,
         gripper,
     }

@@ -20,7 +20,7 @@ use crate::cycle::Cycle;
 use crate::events::{CoordinatorStats, Event};
 use crate::links::Arm;
 use crate::recorded::CoordinatorInput;
-use crate::schedule::{GainSchedule, ScheduleConfig};
+use crate::schedule::{GainSchedule, ScheduleConfig, internal_stiffness};
 use crate::state_input::StateInputs;
 use crate::supervisor::{Supervisor, SupervisorConfig};
 use crate::task::runner::TaskNews;
@@ -250,9 +250,11 @@ impl CoordinatorCore {
             runner,
             per_arm: vec![nalgebra::Vector6::zeros(); k],
             integral_ns: None,
-            schedule: config
-                .schedule
-                .map(|c| GainSchedule::new(c, &config.controller.gains)),
+            schedule: config.schedule.map(|c| {
+                let mut grasp = controller.state().grasp().clone();
+                let k = internal_stiffness(&mut grasp, &config.grasp_offsets, &c.grasp_stiffness);
+                GainSchedule::new(c, &config.controller.gains, &k)
+            }),
             reported_scale: 1.0,
             config,
             controller,

@@ -4,7 +4,8 @@
 //! network recovers.
 //!
 //! The rule. Per axis of the internal-force loop, L(s) = (D s + k) e^{−sτ} / (M s²)
-//! (the decoupled relative motion on a grasp of stiffness k), and of the absolute loop,
+//! (the decoupled relative motion on grasps the loop sees as stiffness k,
+//! [`internal_stiffness`]), and of the absolute loop,
 //! L(s) = (K_v s + K_p) e^{−sτ} / s², loses stability when the loop's delay τ reaches
 //! τ_max = PM / ω_c ([`delay_margin`]). Scaling an axis's bandwidth by σ —
 //! M → M/σ², D → D/σ (same damping ratio), K_p → σ² K_p, K_v → σ K_v — scales its
@@ -19,11 +20,16 @@
 //! times the measured jitter, plus the loop's own sampling delay. σ moves smoothly:
 //! down with the time constant `lower_time`, up with `raise_time` (slower: a link that
 //! just recovered is not trusted at once), so the change is bumpless.
+//!
+//! The rigid analysis does not see the object's vibration on its grasps; what keeps
+//! that mode damped on a slow link is the wrench cancellation of bounded age the
+//! commands ask for (`cancellation_age`, `arm_agent::cancellation`).
 
-use nalgebra::Vector6;
+use nalgebra::{DMatrix, Isometry3, Matrix6, Vector6};
 use serde::Deserialize;
 
 use crate::config::{ConfigError, Gains};
+use crate::grasp::{Grasp, w_apply, wt_apply};
 
 /// `[schedule]`: off by default (the shipped scenarios keep their gains, and trip
 /// where they always did).
@@ -46,6 +52,11 @@ pub struct ScheduleConfig {
     pub raise_time: f64,
     /// Even the minimum does not fit for this long: trip, s.
     pub trip_after: f64,
+    /// The oldest wrench cancellation the agents may apply, s (`ArmCommand::
+    /// cancel_age_ns`): beyond it an agent cancels its own wrench of this age. A
+    /// lag of the cancellation damps the grasp mode while it is short against the
+    /// mode's period and excites it when long (docs/robustness.md); 0: off.
+    pub cancellation_age: f64,
     /// The grasps' stiffness per axis (from `[grasp]`, not read from `[schedule]`).
     #[serde(skip)]
     pub grasp_stiffness: [f64; 6],
@@ -62,6 +73,7 @@ impl Default for ScheduleConfig {
             lower_time: 0.05,
             raise_time: 1.0,
             trip_after: 0.2,
+            cancellation_age: 0.004,
             grasp_stiffness: [1e5, 1e5, 1e5, 1e3, 1e3, 1e3],
         }
     }
@@ -103,8 +115,86 @@ impl ScheduleConfig {
                 return Err(err(name, format!("{v} must be a positive number")));
             }
         }
+        if !(self.cancellation_age.is_finite() && (0.0..=0.1).contains(&self.cancellation_age)) {
+            return Err(err(
+                "cancellation_age",
+                format!("{} must lie in [0, 0.1] s", self.cancellation_age),
+            ));
+        }
         Ok(())
     }
+
+    /// `cancellation_age` for the commands, ns (0: off).
+    pub fn cancellation_age_ns(&self) -> u64 {
+        (self.cancellation_age * 1e9).round() as u64
+    }
+}
+
+/// The stiffness the internal-force loop sees per axis of ᵃh_r: for a unit relative
+/// displacement of one pair along one axis (the arms moved by U⁻ᵀ [0; x_r], eq. 17),
+/// the rigid object settles where the grasp springs (`stiffness` per axis, every
+/// arm alike) balance, and the springs' internal wrench is h_r = −G x_r. Per axis the
+/// largest singular value of G's pairs × pairs block: K/2 for two arms along their
+/// line (a pair's two springs in series), less across it (the object turns on its
+/// rotational springs); for three or more, pairs share arms and the coupled loop is
+/// stiffer (three in a line: K along it, twice a pair's).
+/// `offsets` are the grasp frames in the object frame; the geometry is the object's
+/// at rest, with its frame as the loop's.
+pub fn internal_stiffness(
+    grasp: &mut Grasp,
+    offsets: &[Isometry3<f64>],
+    stiffness: &[f64; 6],
+) -> Vector6<f64> {
+    let k_arms = offsets.len();
+    let r: Vec<_> = offsets.iter().map(|o| o.translation.vector).collect();
+    grasp.set_vectors(&r);
+    let kg = Vector6::from_column_slice(stiffness);
+    // A = Σ W_i K W_iᵀ: the object's stiffness on its grasps.
+    let mut a = Matrix6::zeros();
+    for j in 0..6 {
+        let e = Vector6::ith(j, 1.0);
+        let col: Vector6<f64> = r
+            .iter()
+            .map(|ri| w_apply(ri, &kg.component_mul(&wt_apply(ri, &e))))
+            .sum();
+        a.set_column(j, &col);
+    }
+    let Some(a_inv) = a.try_inverse() else {
+        return kg / 2.0;
+    };
+    let pairs = k_arms - 1;
+    let mut g = DMatrix::zeros(6 * pairs, 6 * pairs);
+    let (mut x, mut h, mut h_r) = (
+        vec![Vector6::zeros(); k_arms],
+        vec![Vector6::zeros(); k_arms],
+        vec![Vector6::zeros(); pairs],
+    );
+    for p in 0..pairs {
+        for c in 0..6 {
+            let mut x_r = vec![Vector6::zeros(); pairs];
+            x_r[p][c] = 1.0;
+            grasp.twists_from(&Vector6::zeros(), &x_r, &mut x);
+            let b: Vector6<f64> = r
+                .iter()
+                .zip(&x)
+                .map(|(ri, xi)| w_apply(ri, &kg.component_mul(xi)))
+                .sum();
+            let x_o = a_inv * b;
+            for ((hi, ri), xi) in h.iter_mut().zip(&r).zip(&x) {
+                *hi = kg.component_mul(&(wt_apply(ri, &x_o) - xi));
+            }
+            grasp.internal_wrench(&h, &mut h_r);
+            for (q, hq) in h_r.iter().enumerate() {
+                for d in 0..6 {
+                    g[(6 * q + d, 6 * p + c)] = -hq[d];
+                }
+            }
+        }
+    }
+    Vector6::from_fn(|c, _| {
+        let block = DMatrix::from_fn(pairs, pairs, |q, p| g[(6 * q + c, 6 * p + c)]);
+        block.singular_values().max()
+    })
 }
 
 /// Delay margin of one loop axis with L(s) = (D s + k) e^{−sτ} / (M s²): crossover
@@ -138,13 +228,12 @@ pub struct GainSchedule {
 }
 
 impl GainSchedule {
-    /// The schedule for `gains` on grasps of `config.grasp_stiffness` (per axis; a
-    /// pair's two springs in series give the internal loop k = stiffness / 2).
-    pub fn new(config: ScheduleConfig, gains: &Gains) -> Self {
-        let grasp_stiffness = &config.grasp_stiffness;
+    /// The schedule for `gains` with the internal loop seeing `stiffness` per axis
+    /// ([`internal_stiffness`]; two arms: half the grasps' stiffness).
+    pub fn new(config: ScheduleConfig, gains: &Gains, stiffness: &Vector6<f64>) -> Self {
         let mut margins = [Vector6::zeros(); 2];
         for i in 0..6 {
-            margins[0][i] = delay_margin(gains.m[i], gains.d[i], grasp_stiffness[i] / 2.0).2;
+            margins[0][i] = delay_margin(gains.m[i], gains.d[i], stiffness[i]).2;
             margins[1][i] = delay_margin(1.0, gains.kv[i], gains.kp[i]).2;
         }
         Self {
@@ -247,13 +336,45 @@ mod tests {
             m: [8.0, 2.0, 8.0, 0.2, 0.2, 0.2],
             d: [396.0, 443.0, 396.0, 14.0, 14.0, 14.0],
         };
-        GainSchedule::new(
-            ScheduleConfig {
-                enabled: true,
-                ..ScheduleConfig::default()
-            },
-            &g,
-        )
+        let config = ScheduleConfig {
+            enabled: true,
+            ..ScheduleConfig::default()
+        };
+        let stiffness = Vector6::from_column_slice(&config.grasp_stiffness) / 2.0;
+        GainSchedule::new(config, &g, &stiffness)
+    }
+
+    fn offsets(points: &[[f64; 3]]) -> Vec<Isometry3<f64>> {
+        points
+            .iter()
+            .map(|p| Isometry3::translation(p[0], p[1], p[2]))
+            .collect()
+    }
+
+    /// Two arms: a pair's springs in series, K/2 on every axis of the pair's line
+    /// (the margins of docs/robustness.md). Three in a chain: pairs share the middle
+    /// arm, and the coupled loop is stiffer.
+    #[test]
+    fn the_internal_loop_sees_half_the_grasps_for_two_arms_and_more_for_three() {
+        use crate::grasp::{Grasp, Topology};
+        let kg = [1e5, 1e5, 1e5, 1e3, 1e3, 1e3];
+        let mut two = Grasp::new(2, Topology::Chain, Grasp::equal_weights(2)).unwrap();
+        let k2 = internal_stiffness(
+            &mut two,
+            &offsets(&[[0.0, -0.2, 0.0], [0.0, 0.2, 0.0]]),
+            &kg,
+        );
+        println!("two: {k2:?}");
+        assert!((k2[1] - 5e4).abs() < 1.0, "along the pair: {}", k2[1]);
+        let mut three = Grasp::new(3, Topology::Chain, Grasp::equal_weights(3)).unwrap();
+        let points = [[0.0, -0.3, 0.0], [0.0, 0.0, 0.0], [0.0, 0.3, 0.0]];
+        let k3 = internal_stiffness(&mut three, &offsets(&points), &kg);
+        println!("three in a chain: {k3:?}");
+        assert!(
+            (k3[1] - 1e5).abs() < 1.0,
+            "along the chain, twice a pair's: {k3:?}"
+        );
+        assert!(k3[0] > k2[0] && k3[3] > k2[3], "{k3:?}");
     }
 
     #[test]

@@ -174,6 +174,16 @@ pub struct ArmCommand {
     pub deadline_ns: u64,
     /// Task-space command d_i = [f; m] (eq. 32), world frame, at the end-effector.
     pub d: [f64; 6],
+    /// The measured wrench h̃_i that `d` cancels (`d = Λa + μ − h̃`), world frame: an
+    /// agent with local cancellation applies `d + cancelled − h̃_fresh` instead
+    /// (absent: zeros, for a coordinator that does not say).
+    #[serde(default)]
+    pub cancelled: [f64; 6],
+    /// The oldest cancellation allowed, ns: when the state this command answers is
+    /// older than this on the agent's clock, the agent cancels its own wrench sampled
+    /// this long ago instead of `cancelled` (0, or absent: `d` as it is).
+    #[serde(default)]
+    pub cancel_age_ns: u64,
     /// Run or hold.
     pub mode: CommandMode,
     /// The gripper: keep, open or close (absent: keep).
@@ -343,6 +353,14 @@ pub enum MessageError {
         /// The limit, bytes.
         max: usize,
     },
+    /// A number outside its allowed range.
+    #[error("field `{field}`: {reason}")]
+    OutOfRange {
+        /// Field name.
+        field: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
 }
 
 impl MessageError {
@@ -355,6 +373,7 @@ impl MessageError {
             MessageError::NotUnit { .. } => "not_unit",
             MessageError::UnknownArm(_) => "unknown_arm",
             MessageError::TooLong { .. } => "too_long",
+            MessageError::OutOfRange { .. } => "out_of_range",
         }
     }
 }
@@ -461,6 +480,9 @@ impl ArmState {
 }
 
 impl ArmCommand {
+    /// Largest accepted `cancel_age_ns`: 1 s.
+    pub const MAX_CANCEL_AGE_NS: u64 = 1_000_000_000;
+
     /// A zero command for `arm` (`run`, every number 0): what a coordinator holds for
     /// an arm before its first step.
     pub fn zero(arm: u16) -> Self {
@@ -473,17 +495,27 @@ impl ArmCommand {
             send_time_ns: 0,
             deadline_ns: 0,
             d: [0.0; 6],
+            cancelled: [0.0; 6],
+            cancel_age_ns: 0,
             mode: CommandMode::Run,
             gripper: GripperCommand::Keep,
         }
     }
 
-    /// Checks version and that `d` is finite.
+    /// Checks version and that `d` and `cancelled` are finite.
     pub fn validate(&self) -> Result<(), MessageError> {
         if self.version != PROTOCOL_VERSION {
             return Err(MessageError::Version { got: self.version });
         }
-        finite("d", &self.d)
+        finite("d", &self.d)?;
+        finite("cancelled", &self.cancelled)?;
+        if self.cancel_age_ns > Self::MAX_CANCEL_AGE_NS {
+            return Err(MessageError::OutOfRange {
+                field: "cancel_age_ns",
+                reason: format!("{} ns is over 1 s", self.cancel_age_ns),
+            });
+        }
+        Ok(())
     }
 }
 

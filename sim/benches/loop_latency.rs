@@ -42,6 +42,8 @@ fn payload_sizes() -> (usize, usize) {
             send_time_ns: 123_456_789_012,
             deadline_ns: 123_456_789_012,
             d: [0.123456789; 6],
+            cancelled: [0.0; 6],
+            cancel_age_ns: 0,
             mode: CommandMode::Run,
             gripper: Default::default(),
         },

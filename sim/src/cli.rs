@@ -91,12 +91,13 @@ fn print_network(cl: &ClosedLoop) {
     }
     let n = cl.counts();
     println!(
-        "  network: {sent} messages, {lost} lost, {outage} in outages; {} late agent cycles, {} coordinator steps at the deadline, {} states and {} commands refused, {} holds",
+        "  network: {sent} messages, {lost} lost, {outage} in outages; {} late agent cycles, {} coordinator steps at the deadline, {} states and {} commands refused, {} holds, {} local cancellations",
         n.late_cycles,
         n.deadline_steps,
         n.states_refused,
         n.commands_refused,
-        cl.coordinator.holds()
+        cl.coordinator.holds(),
+        n.local_cancellations
     );
 }
 

@@ -90,6 +90,9 @@ pub struct LoopCounts {
     pub late_cycles: u64,
     /// Coordinator steps taken at the deadline without every arm's fresh state.
     pub deadline_steps: u64,
+    /// Agent torques with the agent's own wrench cancelled instead of a command's
+    /// that was older than it allowed (`arm_agent::cancellation`).
+    pub local_cancellations: u64,
 }
 
 /// The cores, the world and the network of one run.
@@ -200,6 +203,11 @@ impl ClosedLoop {
                 .sum(),
             late_cycles: self.agents.iter().map(|a| a.stats().late_cycles).sum(),
             deadline_steps: c.deadline_steps,
+            local_cancellations: self
+                .agents
+                .iter()
+                .map(|a| a.stats().local_cancellations)
+                .sum(),
         }
     }
 

@@ -220,14 +220,14 @@ fn markdown(scenario: &Scenario, o: &SweepOptions, cells: &[Cell]) -> String {
             s.push('\n');
         }
     }
-    let k_f = scenario.grasp_stiffness[0] / 2.0;
-    let k_m = scenario.grasp_stiffness[3] / 2.0;
+    let stiffness = loop_stiffness(scenario);
     let g = &scenario.controller.gains;
     let _ = write!(
         s,
         "\n## Predicted delay margins of the internal-force loop\n\n\
-         Per axis, L(s) = (D s + k) e^(−sτ) / (M s²) with k half the grasp stiffness (the two \
-         grasp springs of a pair in series); the loop loses stability when its total delay \
+         Per axis, L(s) = (D s + k) e^(−sτ) / (M s²) with k the stiffness the loop sees \
+         (`coordinator::internal_stiffness`: two arms, half the grasp stiffness along their line, \
+         the two springs of a pair in series); the loop loses stability when its total delay \
          (both links plus about one control period of sampling and hold) reaches PM / ω_c.\n\n\
          | axis | M | D | k | ω_c | phase margin | delay margin |\n|---|---|---|---|---|---|---|\n"
     );
@@ -235,11 +235,11 @@ fn markdown(scenario: &Scenario, o: &SweepOptions, cells: &[Cell]) -> String {
         .iter()
         .enumerate()
     {
-        let k = if i < 3 { k_f } else { k_m };
+        let k = stiffness[i];
         let (w, pm, tau) = delay_margin(g.m[i], g.d[i], k);
         let _ = writeln!(
             s,
-            "| {axis} | {} | {} | {k} | {w:.0} rad/s | {:.1}° | {:.2} ms |",
+            "| {axis} | {} | {} | {k:.0} | {w:.0} rad/s | {:.1}° | {:.2} ms |",
             g.m[i],
             g.d[i],
             pm.to_degrees(),
@@ -341,6 +341,20 @@ fn heat_maps(
 /// Default output folder of a sweep.
 pub fn default_out(scenario: &Scenario) -> PathBuf {
     PathBuf::from("runs").join(format!("{}-sweep", scenario.name))
+}
+
+/// The stiffness the scenario's internal-force loop sees per axis, as the schedule
+/// computes it (half the grasp stiffness where the geometry cannot be built).
+fn loop_stiffness(scenario: &Scenario) -> nalgebra::Vector6<f64> {
+    let c = scenario.coordinator_config();
+    let half = nalgebra::Vector6::from_column_slice(&scenario.grasp_stiffness) / 2.0;
+    match coordinator::Controller::new(c.controller.clone(), c.grasp_offsets.clone()) {
+        Ok(controller) => {
+            let mut grasp = controller.state().grasp().clone();
+            coordinator::internal_stiffness(&mut grasp, &c.grasp_offsets, &scenario.grasp_stiffness)
+        }
+        Err(_) => half,
+    }
 }
 
 #[cfg(test)]

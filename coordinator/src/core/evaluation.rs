@@ -113,16 +113,26 @@ impl CoordinatorCore {
             .runner
             .as_ref()
             .map_or(GripperCommand::Keep, TaskRunner::gripper);
+        // With the gains scheduled on a slow link, a bounded cancellation age too.
+        let cancel_age_ns = self
+            .schedule
+            .as_ref()
+            .map_or(0, |g| g.config().cancellation_age_ns());
         for (i, (c, a)) in self.commands.iter_mut().zip(&self.arms).enumerate() {
             let Some(s) = a.latest.as_ref().filter(|_| self.recipients[i]) else {
                 continue;
             };
             answer(c, s, self.seq, now_ns, self.config.command_validity_ns);
-            c.d = if mode == CommandMode::Stop {
+            let stop = mode == CommandMode::Stop;
+            c.d = if stop { [0.0; 6] } else { d[i].into() };
+            // Both laws cancel the input's wrench (eqs. 32, 33): said, so an agent
+            // can cancel its own fresher one instead.
+            c.cancelled = if stop {
                 [0.0; 6]
             } else {
-                d[i].into()
+                self.inputs.inputs()[i].wrench.into()
             };
+            c.cancel_age_ns = cancel_age_ns;
             c.mode = mode;
             c.gripper = gripper;
             self.commanded[i] = self.controller.accelerations()[i];

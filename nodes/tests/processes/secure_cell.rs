@@ -229,6 +229,8 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
                 send_time_ns: 0,
                 deadline_ns: u64::MAX / 2,
                 d: [0.0, 0.0, 500.0, 0.0, 0.0, 0.0],
+                cancelled: [0.0; 6],
+                cancel_age_ns: 0,
                 mode: CommandMode::Run,
                 gripper: Default::default(),
             };

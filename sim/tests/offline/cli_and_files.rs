@@ -144,6 +144,11 @@ fn bad_scenarios_name_file_field_and_reason() {
         e.contains("trip.internal_force_error") && e.contains("positive"),
         "{e}"
     );
+    let e = error_of(|t| t + "\n[schedule]\nenabled = true\ncancellation_age = 0.5\n");
+    assert!(
+        e.contains("schedule.cancellation_age") && e.contains("[0, 0.1]"),
+        "{e}"
+    );
     let e = error_of(|t| t + "\n[agent]\ncarried_wrench_filter = -0.1\n");
     assert!(e.contains("agent.carried_wrench_filter"), "{e}");
     let table = "\n[[supports]]\ntop = 0.25\nx = [0.0, 1.0]\ny = [-0.5, 0.5]\n";
