@@ -4,8 +4,10 @@
 //! the same payloads (state out, command back), both at 1 kHz.
 //!
 //! `cargo bench -p sim --bench loop_latency [-- --samples N --arms 2,4,8 --duration S
-//! --low-latency --no-rt --gathered --breakdown]` prints p50 / p99 / p99.9 of each and their ratio
-//! to the bare ping-pong (`--gathered`: the coordinator answers every arm at once, as
+//! --low-latency --no-rt --gathered --breakdown --hub]` prints p50 / p99 / p99.9 of each and their
+//! ratio to the bare ping-pong (`--hub`: also the bare ping-pong with K clients on one
+//! pong, each at 1 kHz — the cell's traffic without coop — and coop's ratio to it;
+//! `--gathered`: the coordinator answers every arm at once, as
 //! before it answered each on arrival; `--breakdown`: where each launch's loop
 //! latency went, from the processes' own path timing). Both sides use the same transport (`--low-latency`: Zenoh's low-latency
 //! one for both); the cell runs on SCHED_FIFO 20 unless `--no-rt`.
@@ -73,15 +75,98 @@ fn session(listen: Option<&str>, connect: Option<&str>) -> zenoh::Session {
     .unwrap()
 }
 
-/// The pong process: answers every ping with a command-sized payload.
+/// The pong process: listens on `endpoint` and answers every ping on
+/// `bench/ping/<i>` with a command-sized payload on `bench/pong/<i>`.
 fn pong(endpoint: &str, reply_len: usize) {
-    let s = session(None, Some(endpoint));
-    let sub = s.declare_subscriber("bench/ping").wait().unwrap();
-    let p = coop_link::control_publisher(&s, "bench/pong").unwrap();
+    let s = session(Some(endpoint), None);
+    let sub = s.declare_subscriber("bench/ping/*").wait().unwrap();
+    let mut publishers = std::collections::HashMap::new();
     let reply = vec![0x5au8; reply_len];
-    while let Ok(Some(_)) = sub.recv_timeout(Duration::from_secs(5)) {
+    while let Ok(Some(ping)) = sub.recv_timeout(Duration::from_secs(5)) {
+        let id = ping
+            .key_expr()
+            .as_str()
+            .rsplit('/')
+            .next()
+            .unwrap()
+            .to_string();
+        // As `coop_link::control_publisher` declares them (its key is borrowed).
+        let p = publishers.entry(id).or_insert_with_key(|id| {
+            s.declare_publisher(format!("bench/pong/{id}"))
+                .express(true)
+                .priority(zenoh::qos::Priority::RealTime)
+                .congestion_control(zenoh::qos::CongestionControl::Drop)
+                .wait()
+                .unwrap()
+        });
         p.put(reply.clone()).wait().unwrap();
     }
+}
+
+/// A ping-pong client `id` at 1 kHz against the pong at `endpoint`: until `samples`
+/// round trips are measured, or for `for_ms` when it only loads the pong (`None`).
+fn ping(
+    endpoint: &str,
+    id: usize,
+    ping_len: usize,
+    samples: Option<usize>,
+    for_ms: u64,
+) -> Vec<f64> {
+    let s = session(None, Some(endpoint));
+    let sub = s
+        .declare_subscriber(format!("bench/pong/{id}"))
+        .wait()
+        .unwrap();
+    let key = format!("bench/ping/{id}");
+    let p = coop_link::control_publisher(&s, &key).unwrap();
+    let ping = vec![0xa5u8; ping_len];
+    // Warm up until the pong answers.
+    let until = Instant::now() + Duration::from_secs(20);
+    loop {
+        p.put(ping.clone()).wait().unwrap();
+        if sub
+            .recv_timeout(Duration::from_millis(50))
+            .unwrap()
+            .is_some()
+        {
+            break;
+        }
+        assert!(Instant::now() < until, "the pong process did not answer");
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    while let Ok(Some(_)) = sub.try_recv() {}
+    let mut rtt = Vec::with_capacity(samples.unwrap_or(0));
+    // Every client pings on the same 1 ms grid of the wall clock, as the world
+    // samples every arm at once: the pong gets the cell's bursts, not a spread.
+    let since_epoch = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap();
+    let to_grid = Duration::from_nanos(1_000_000 - (since_epoch.as_nanos() % 1_000_000) as u64);
+    let started = Instant::now() + to_grid;
+    let mut next = started - Duration::from_millis(1);
+    let done = |rtt: &Vec<f64>| match samples {
+        Some(n) => rtt.len() >= n,
+        None => started.elapsed() >= Duration::from_millis(for_ms),
+    };
+    while !done(&rtt) {
+        next += Duration::from_millis(1);
+        if let Some(d) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+        let t0 = Instant::now();
+        p.put(ping.clone()).wait().unwrap();
+        if sub
+            .recv_timeout(Duration::from_millis(100))
+            .unwrap()
+            .is_some()
+            && samples.is_some()
+        {
+            rtt.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    drop(p);
+    s.close().wait().unwrap();
+    rtt
 }
 
 struct Dist {
@@ -100,53 +185,40 @@ fn dist(mut v: Vec<f64>) -> Dist {
     }
 }
 
-fn bare(samples: usize, ping_len: usize, pong_len: usize) -> Dist {
+/// The bare ping-pong: one pong process and `clients` pinging processes at 1 kHz each
+/// (this one measures; the others load the pong as the cell's other arms load the
+/// coordinator), every client connected to the pong, as agents to the coordinator.
+fn bare(clients: usize, samples: usize, ping_len: usize, pong_len: usize) -> Dist {
     let endpoint = sim::launch::free_endpoint().unwrap();
-    let s = session(Some(&endpoint), None);
-    let sub = s.declare_subscriber("bench/pong").wait().unwrap();
-    let p = coop_link::control_publisher(&s, "bench/ping").unwrap();
-    let mut child = Command::new(std::env::current_exe().unwrap())
-        .env("COOP_BENCH_PONG", &endpoint)
-        .env("COOP_BENCH_PONG_LEN", pong_len.to_string())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    let ping = vec![0xa5u8; ping_len];
-    // Warm up until the pong answers.
-    let until = Instant::now() + Duration::from_secs(20);
-    loop {
-        p.put(ping.clone()).wait().unwrap();
-        if sub
-            .recv_timeout(Duration::from_millis(50))
-            .unwrap()
-            .is_some()
-        {
-            break;
+    let spawn = |vars: &[(&str, String)]| {
+        let mut c = Command::new(std::env::current_exe().unwrap());
+        for (k, v) in vars {
+            c.env(k, v);
         }
-        assert!(Instant::now() < until, "the pong process did not answer");
+        c.stdout(Stdio::null()).spawn().unwrap()
+    };
+    let mut pong = spawn(&[
+        ("COOP_BENCH_PONG", endpoint.clone()),
+        ("COOP_BENCH_PONG_LEN", pong_len.to_string()),
+    ]);
+    std::thread::sleep(Duration::from_millis(300));
+    // The loaders run a little longer than the measurement (warm-up included).
+    let for_ms = samples as u64 + 2_000;
+    let mut loaders: Vec<_> = (1..clients)
+        .map(|id| {
+            spawn(&[
+                ("COOP_BENCH_PING", endpoint.clone()),
+                ("COOP_BENCH_PING_ID", id.to_string()),
+                ("COOP_BENCH_PING_LEN", ping_len.to_string()),
+                ("COOP_BENCH_PING_MS", for_ms.to_string()),
+            ])
+        })
+        .collect();
+    let rtt = ping(&endpoint, 0, ping_len, Some(samples), 0);
+    for l in &mut loaders {
+        let _ = l.wait();
     }
-    std::thread::sleep(Duration::from_millis(200));
-    while let Ok(Some(_)) = sub.try_recv() {}
-    let mut rtt = Vec::with_capacity(samples);
-    let mut next = Instant::now();
-    while rtt.len() < samples {
-        next += Duration::from_millis(1);
-        if let Some(d) = next.checked_duration_since(Instant::now()) {
-            std::thread::sleep(d);
-        }
-        let t0 = Instant::now();
-        p.put(ping.clone()).wait().unwrap();
-        if sub
-            .recv_timeout(Duration::from_millis(100))
-            .unwrap()
-            .is_some()
-        {
-            rtt.push(t0.elapsed().as_secs_f64() * 1e6);
-        }
-    }
-    drop(p);
-    s.close().wait().unwrap();
-    let _ = child.wait();
+    let _ = pong.wait();
     dist(rtt)
 }
 
@@ -239,12 +311,21 @@ fn print_breakdown(m: &serde_json::Value) {
 }
 
 fn main() {
+    let var = |k: &str| std::env::var(k).unwrap();
     if let Ok(endpoint) = std::env::var("COOP_BENCH_PONG") {
-        let len = std::env::var("COOP_BENCH_PONG_LEN")
-            .unwrap()
-            .parse()
-            .unwrap();
-        pong(&endpoint, len);
+        pong(&endpoint, var("COOP_BENCH_PONG_LEN").parse().unwrap());
+        return;
+    }
+    if let Ok(endpoint) = std::env::var("COOP_BENCH_PING") {
+        let n = |k: &str| var(k).parse::<usize>().unwrap();
+        let ms = n("COOP_BENCH_PING_MS") as u64;
+        ping(
+            &endpoint,
+            n("COOP_BENCH_PING_ID"),
+            n("COOP_BENCH_PING_LEN"),
+            None,
+            ms,
+        );
         return;
     }
     let args: Vec<String> = std::env::args().collect();
@@ -275,32 +356,38 @@ fn main() {
         },
         if gathered() { "gathered" } else { "on arrival" }
     );
-    let b = bare(samples, state_len, command_len);
+    let hub = args.iter().any(|a| a == "--hub");
+    let b = bare(1, samples, state_len, command_len);
     println!(
         "{:<28} {:>9} {:>9} {:>9} {:>8} {:>8} {:>9}",
         "", "p50 µs", "p99 µs", "p99.9 µs", "×p50", "×p99", "missed"
     );
-    println!(
-        "{:<28} {:>9.0} {:>9.0} {:>9.0} {:>8} {:>8} {:>9}",
-        format!("bare ping-pong ({samples})"),
-        b.p50,
-        b.p99,
-        b.p999,
-        "1.00",
-        "1.00",
-        "-"
-    );
+    let row = |name: String, d: &Dist, to: &Dist, missed: String| {
+        println!(
+            "{name:<28} {:>9.0} {:>9.0} {:>9.0} {:>8.2} {:>8.2} {missed:>9}",
+            d.p50,
+            d.p99,
+            d.p999,
+            d.p50 / to.p50,
+            d.p99 / to.p99
+        );
+    };
+    row(format!("bare ping-pong ({samples})"), &b, &b, "-".into());
     for k in arms {
         let l = coop(k, duration);
-        println!(
-            "{:<28} {:>9.0} {:>9.0} {:>9.0} {:>8.2} {:>8.2} {:>8.2}%",
+        let missed = format!("{:.2}%", l.missed * 100.0);
+        row(
             format!("coop K={k} ({} cycles)", l.cycles),
-            l.d.p50,
-            l.d.p99,
-            l.d.p999,
-            l.d.p50 / b.p50,
-            l.d.p99 / b.p99,
-            l.missed * 100.0
+            &l.d,
+            &b,
+            missed.clone(),
         );
+        if hub {
+            // The same traffic through bare Zenoh: K clients on one pong, each
+            // at 1 kHz, on the same two cores.
+            let h = bare(k, samples, state_len, command_len);
+            row(format!("  bare, {k} clients on one"), &h, &b, "-".into());
+            row(format!("  coop K={k} against it"), &l.d, &h, missed);
+        }
     }
 }
