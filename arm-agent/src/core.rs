@@ -338,8 +338,8 @@ impl AgentCore {
             self.set_mode(now_ns, AgentMode::Following, None);
             self.hold_anchor = None;
         }
-        if let Some(c) = self.cycle.as_mut() {
-            if !c.applied && c.seq == Some(cmd.state_seq) {
+        if let Some(c) = self.cycle.as_mut()
+            && !c.applied && c.seq == Some(cmd.state_seq) {
                 c.answered = true;
                 let latency_ns = now_ns.saturating_sub(c.sent_ns.unwrap_or(c.sample_ns));
                 self.push_event(AgentEvent::Answered {
@@ -348,7 +348,6 @@ impl AgentCore {
                 });
                 self.apply(now_ns);
             }
-        }
         Ok(())
     }
 

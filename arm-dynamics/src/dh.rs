@@ -297,6 +297,7 @@ fn build(file: DhFile, path: &Path) -> Result<ArmModel, LoadError> {
         bodies,
         tip: previous_fixed * tool,
         base: Isometry3::identity(),
+        visuals: Vec::new(),
     })
 }
 

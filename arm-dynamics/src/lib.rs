@@ -6,6 +6,7 @@
 //!   produces it.
 //! - [`dh`]: loads a Denavit–Hartenberg table (standard or modified) from TOML.
 //! - [`urdf`]: loads a base→tip chain from URDF, lumping fixed and off-chain links.
+//! - [`visual`]: shapes attached to the bodies, for viewers (never read by dynamics).
 //! - [`inertia`]: one body's inertial parameters, transforming and lumping them.
 //! - [`ArmDynamics`] (in `dynamics`): the per-cycle workspace. Its `update(q, q̇)`
 //!   runs forward kinematics and the Jacobian (`kinematics`), CRBA for M and g
@@ -34,6 +35,7 @@ pub mod model;
 mod rnea;
 mod task_space;
 pub mod urdf;
+pub mod visual;
 
 pub use dh::{load_dh_file, parse_dh};
 pub use dynamics::{ArmDynamics, SINGULAR_CONDITION, STANDARD_GRAVITY, TaskSpace};
@@ -44,6 +46,7 @@ pub use inertia::RigidInertia;
 pub use min_jerk::min_jerk;
 pub use model::{ArmModel, Joint, JointKind, JointLimits};
 pub use urdf::{load_urdf_file, parse_urdf};
+pub use visual::{Shape, Visual};
 
 use nalgebra::{Matrix3, Vector3};
 

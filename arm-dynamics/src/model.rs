@@ -7,6 +7,7 @@
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use crate::inertia::RigidInertia;
+use crate::visual::Visual;
 
 /// How a joint moves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -94,6 +95,8 @@ pub struct ArmModel {
     /// Mounting of the base frame in the world frame. Identity unless the arm is
     /// placed in a cell; all outputs of [`crate::ArmDynamics`] are in the world frame.
     pub base: Isometry3<f64>,
+    /// Shapes to draw (a URDF's visual or collision geometry; none from a DH table).
+    pub visuals: Vec<Visual>,
 }
 
 impl ArmModel {

@@ -16,6 +16,7 @@ use crate::dh::pose_from_xyz_rpy;
 use crate::error::LoadError;
 use crate::inertia::RigidInertia;
 use crate::model::{ArmModel, Joint, JointKind, JointLimits};
+use crate::visual::{Shape, Visual};
 
 /// Reads a URDF file and extracts the chain `base` → `tip`. Without `base`, the
 /// tree's root link is the base.
@@ -175,11 +176,13 @@ pub fn parse_urdf(
 
     // Every other link below the base rides on the body of its nearest placed ancestor.
     let mut bodies = vec![RigidInertia::zero(); joints.len()];
+    let mut visuals = Vec::new();
     for l in &robot.links {
         let Some((body, pose)) = place(l.name.as_str(), &robot, &parent_joint, &mut placement)
         else {
             continue; // not below the base
         };
+        visuals.extend(link_visuals(l, body, &pose));
         let Some(body) = body else { continue }; // fixed to the base
         let i = &l.inertial;
         let local = RigidInertia {
@@ -213,7 +216,50 @@ pub fn parse_urdf(
         bodies,
         tip: tip_pose,
         base: Isometry3::identity(),
+        visuals,
     })
+}
+
+/// A link's shapes placed on the body it rides on: its visual geometry, or its
+/// collision geometry when it has no visual. Meshes are left out (coop draws
+/// primitives only); a capsule is drawn as its cylinder.
+fn link_visuals(link: &urdf_rs::Link, body: Option<usize>, pose: &Isometry3<f64>) -> Vec<Visual> {
+    let shapes: Vec<(&urdf_rs::Pose, &urdf_rs::Geometry, Option<[f64; 4]>)> =
+        if link.visual.is_empty() {
+            link.collision
+                .iter()
+                .map(|c| (&c.origin, &c.geometry, None))
+                .collect()
+        } else {
+            link.visual
+                .iter()
+                .map(|v| {
+                    let rgba = v.material.as_ref().and_then(|m| m.color.as_ref());
+                    (&v.origin, &v.geometry, rgba.map(|c| c.rgba.0))
+                })
+                .collect()
+        };
+    shapes
+        .into_iter()
+        .filter_map(|(origin, geometry, rgba)| {
+            let shape = match geometry {
+                urdf_rs::Geometry::Box { size } => Shape::Box { size: size.0 },
+                urdf_rs::Geometry::Cylinder { radius, length }
+                | urdf_rs::Geometry::Capsule { radius, length } => Shape::Cylinder {
+                    radius: *radius,
+                    length: *length,
+                },
+                urdf_rs::Geometry::Sphere { radius } => Shape::Sphere { radius: *radius },
+                urdf_rs::Geometry::Mesh { .. } => return None,
+            };
+            Some(Visual {
+                body,
+                origin: pose * pose_from_xyz_rpy(origin.xyz.0, origin.rpy.0),
+                shape,
+                rgba,
+            })
+        })
+        .collect()
 }
 
 /// Finds (and memoises) where `link` rides, walking up to a placed ancestor; off-chain

@@ -164,3 +164,70 @@ fn unknown_links_broken_files_and_non_chains_are_named() {
     .to_string();
     assert!(e.contains("axis"), "{e}");
 }
+
+#[test]
+fn ur5_visuals_ride_their_bodies_and_tubes_end_at_the_next_joint() {
+    use arm_dynamics::Shape;
+    let m = ur5_urdf();
+    // base disc, a housing and a tube per link, the gripper palm on tool0.
+    assert_eq!(m.visuals.len(), 1 + 2 * 6 + 1);
+    assert_eq!(
+        m.visuals[0].body, None,
+        "base_link's disc is fixed to the base"
+    );
+    for body in 0..6 {
+        let on: Vec<_> = m.visuals.iter().filter(|v| v.body == Some(body)).collect();
+        let tube = on
+            .iter()
+            .find(|v| {
+                matches!(v.shape, Shape::Cylinder { .. })
+                    && v.origin.translation.vector.norm() > 1e-9
+            })
+            .expect("a tube");
+        // The tube is centred halfway to the next joint (or the tip, after the last).
+        let next = match m.joints.get(body + 1) {
+            Some(j) => j.origin.translation.vector,
+            None => m.tip.translation.vector,
+        };
+        let Shape::Cylinder { length, .. } = tube.shape else {
+            unreachable!()
+        };
+        assert!(
+            (tube.origin.translation.vector * 2.0 - next).norm() < 1e-12,
+            "body {body}"
+        );
+        assert!((length - next.norm()).abs() < 1e-12, "body {body}");
+        // Its axis (z) points along the link.
+        let axis = tube.origin.rotation * Vector3::z();
+        assert!(
+            axis.cross(&next).norm() < 1e-9 * next.norm().max(1.0),
+            "body {body}"
+        );
+        assert!(tube.rgba.is_some(), "the file's material colour is kept");
+    }
+    let palm = m.visuals.last().unwrap();
+    assert_eq!(palm.body, Some(5), "tool0's palm rides the last body");
+    assert!(matches!(palm.shape, Shape::Box { .. }));
+}
+
+#[test]
+fn collision_geometry_stands_in_for_missing_visuals_and_meshes_are_left_out() {
+    let text = r#"<robot name="r">
+      <link name="base"/>
+      <joint name="j" type="revolute"><parent link="base"/><child link="l"/>
+        <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+      <link name="l">
+        <inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+        <collision><origin xyz="0 0 0.1"/><geometry><sphere radius="0.05"/></geometry></collision>
+      </link>
+      <joint name="f" type="fixed"><parent link="l"/><child link="tip"/><origin xyz="0 0 0.2"/></joint>
+      <link name="tip"><visual><geometry><mesh filename="hand.stl"/></geometry></visual></link>
+    </robot>"#;
+    let m = parse_urdf(text, Path::new("r.urdf"), None, "tip").unwrap();
+    assert_eq!(m.visuals.len(), 1, "the mesh is left out: {:?}", m.visuals);
+    let v = &m.visuals[0];
+    assert_eq!(v.body, Some(0));
+    assert_eq!(v.shape, arm_dynamics::Shape::Sphere { radius: 0.05 });
+    assert!((v.origin.translation.vector - Vector3::new(0.0, 0.0, 0.1)).norm() < 1e-12);
+    assert_eq!(v.rgba, None);
+}

@@ -1,7 +1,7 @@
 //! The coordinator's status message: what it publishes for people and recorders (mode,
 //! task time, links, errors, the cooperative state), built from the core's parts.
 
-use coop_protocol::{CoordinatorStatus, LinkStatus, PROTOCOL_VERSION, Pose};
+use coop_protocol::{ArmStatus, CoordinatorStatus, LinkStatus, PROTOCOL_VERSION, Pose};
 use nalgebra::{Isometry3, Vector6};
 
 use crate::control_law::Controller;
@@ -47,5 +47,15 @@ pub fn status(
         alpha: blocks(controller.alpha()),
         traffic: Default::default(),
         gains: None,
+        arms: arms
+            .iter()
+            .map(|a| {
+                a.latest.as_ref().map(|s| ArmStatus {
+                    q: s.q.clone(),
+                    wrench: s.wrench,
+                    mode: s.mode,
+                })
+            })
+            .collect(),
     }
 }

@@ -431,8 +431,8 @@ impl Shell<'_> {
             let i = c.arm as usize;
             let put_ns = clock::now_ns();
             self.outbox.put(&self.commands[i], c.arm, &self.buf)?;
-            if let Some((seq, received_ns, handled_ns)) = self.unanswered[i] {
-                if seq == c.state_seq {
+            if let Some((seq, received_ns, handled_ns)) = self.unanswered[i]
+                && seq == c.state_seq {
                     self.unanswered[i] = None;
                     self.state_path.record(PathInstants {
                         received_ns,
@@ -441,7 +441,6 @@ impl Shell<'_> {
                         done_ns: clock::now_ns(),
                     });
                 }
-            }
             if let Some(r) = self.recording.as_mut() {
                 r.command(now, &c);
             }
@@ -530,7 +529,7 @@ impl Shell<'_> {
                 .map(|e| e * e)
                 .sum::<f64>();
         }
-        let publish = mode_changed || core.stats().steps % self.status_every.max(1) == 0;
+        let publish = mode_changed || core.stats().steps.is_multiple_of(self.status_every.max(1));
         if publish || self.recording.is_some() {
             let mut status = core.status(at_ns);
             status.traffic = self.traffic();
@@ -601,7 +600,7 @@ fn warn_if_validity_short(
     period_ns: u64,
     warned: &mut bool,
 ) {
-    if *warned || rtt.count() < 1000 || rtt.count() % 500 != 0 {
+    if *warned || rtt.count() < 1000 || !rtt.count().is_multiple_of(500) {
         return;
     }
     let p99_ms = rtt.quantile_us(0.99) * 1e-3;

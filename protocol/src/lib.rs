@@ -57,6 +57,18 @@ pub enum AgentMode {
     Safe,
 }
 
+impl AgentMode {
+    /// Its name on the wire.
+    pub fn name(self) -> &'static str {
+        match self {
+            AgentMode::Idle => "idle",
+            AgentMode::Following => "following",
+            AgentMode::HoldingLast => "holding_last",
+            AgentMode::Safe => "safe",
+        }
+    }
+}
+
 /// What the coordinator asks of an arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, Default)]
 #[serde(rename_all = "snake_case")]
@@ -218,6 +230,18 @@ pub enum CellMode {
     Tripped,
 }
 
+impl CellMode {
+    /// Its name on the wire.
+    pub fn name(self) -> &'static str {
+        match self {
+            CellMode::Starting => "starting",
+            CellMode::Running => "running",
+            CellMode::Holding => "holding",
+            CellMode::Tripped => "tripped",
+        }
+    }
+}
+
 /// Coordinator → anyone: the state of the cell, published by the coordinator and
 /// recorded in `run.mcap`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -265,6 +289,22 @@ pub struct CoordinatorStatus {
     /// The gains scheduled on the measured round trip, when the schedule is on.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gains: Option<GainScale>,
+    /// Every arm as its latest accepted state has it, in arm order (`None` before its
+    /// first state): for viewers, the status alone draws the cell. Absent from
+    /// coordinators before this field.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub arms: Vec<Option<ArmStatus>>,
+}
+
+/// One arm in the status: what its latest accepted state said.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ArmStatus {
+    /// Joint positions.
+    pub q: Vec<f64>,
+    /// The measured wrench on its end-effector, world frame, about the tip.
+    pub wrench: [f64; 6],
+    /// Its agent's mode.
+    pub mode: AgentMode,
 }
 
 /// The bandwidth the gain schedule leaves each loop, per axis (x, y, z, rx, ry, rz):

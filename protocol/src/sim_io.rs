@@ -5,7 +5,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::MessageError;
+use crate::{MessageError, Pose};
 
 /// World → agent: one arm's sensors, sampled at `time_ns` (world clock).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -53,4 +53,34 @@ impl SimTorque {
         }
         Ok(())
     }
+}
+
+/// Ground truth of one arm.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+pub struct ArmTruth {
+    /// True joint positions.
+    pub q: Vec<f64>,
+    /// True joint velocities.
+    pub qd: Vec<f64>,
+    /// Torques commanded by the agent.
+    pub tau_command: Vec<f64>,
+    /// Torques applied after saturation and friction.
+    pub tau_applied: Vec<f64>,
+    /// True grasp-spring wrench on the end-effector, world frame.
+    pub grasp_wrench: [f64; 6],
+}
+
+/// World → recorders and viewers, on `<prefix>/<cell>/sim/truth` (every 10 periods),
+/// and `/world/truth` in a record: the simulator's ground truth.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+pub struct WorldTruth {
+    /// World time, ns (simulated time in `sim run`, the world's clock in `sim world`).
+    #[serde(default)]
+    pub time_ns: u64,
+    /// True object pose (centre of mass).
+    pub object_pose: Pose,
+    /// True object twist [v; ω], world frame.
+    pub object_twist: [f64; 6],
+    /// Every arm.
+    pub arms: Vec<ArmTruth>,
 }

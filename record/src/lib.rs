@@ -2,6 +2,8 @@
 //! `coordinator --record`) writes the same kind of file: JSON messages with a
 //! JSON-Schema per message type, one channel per topic, zstd-compressed chunks, so
 //! Foxglove and the Python `mcap` reader open it directly (`docs/recording.md`).
+//! Channels of already-encoded messages (the 3D view's protobuf ones, with their
+//! descriptors as schemas) sit beside them: [`RecordBuilder::encoded_channel`].
 //!
 //! Serialisation and compression run on a writer thread; the control loop only hands
 //! over owned messages. [`Record::write`] waits when the writer falls behind (for
@@ -49,12 +51,18 @@ enum Item {
     Metadata(mcap::records::Metadata),
 }
 
+/// A message to write: serialised to JSON on the writer thread, or already encoded.
+enum Body {
+    Json(Box<dyn Json>),
+    Encoded(Vec<u8>),
+}
+
 struct Entry {
     channel: u16,
     log_ns: u64,
     publish_ns: u64,
     sequence: u32,
-    message: Box<dyn Json>,
+    message: Body,
 }
 
 impl Entry {
@@ -69,7 +77,7 @@ impl Entry {
             log_ns,
             publish_ns,
             sequence,
-            message: Box::new(message),
+            message: Body::Json(Box::new(message)),
         }
     }
 }
@@ -136,6 +144,32 @@ impl RecordBuilder {
         Ok(Channel(id))
     }
 
+    /// Adds topic `topic` whose messages arrive encoded already (e.g. protobuf, with
+    /// its FileDescriptorSet as the schema): [`Record::write_encoded`].
+    pub fn encoded_channel(
+        &mut self,
+        schema_name: &str,
+        schema_encoding: &str,
+        schema: &[u8],
+        message_encoding: &str,
+        topic: &str,
+    ) -> anyhow::Result<Channel> {
+        let id = match self.schemas.get(schema_name) {
+            Some(&id) => id,
+            None => {
+                let id = self
+                    .writer
+                    .add_schema(schema_name, schema_encoding, schema)?;
+                self.schemas.insert(schema_name.to_string(), id);
+                id
+            }
+        };
+        let id = self
+            .writer
+            .add_channel(id, topic, message_encoding, &BTreeMap::new())?;
+        Ok(Channel(id))
+    }
+
     /// Starts the writer thread.
     pub fn start(self) -> anyhow::Result<Record> {
         let (sender, receiver) = std::sync::mpsc::sync_channel(8192);
@@ -185,7 +219,10 @@ fn write_entries(mut writer: Writer, entries: Receiver<Item>) -> anyhow::Result<
             }
         };
         buf.clear();
-        e.message.write_json(&mut buf)?;
+        match e.message {
+            Body::Json(m) => m.write_json(&mut buf)?,
+            Body::Encoded(bytes) => buf = bytes,
+        }
         let header = mcap::records::MessageHeader {
             channel_id: e.channel,
             sequence: e.sequence,
@@ -255,6 +292,19 @@ impl Record {
     ) -> bool {
         let (publish_ns, sequence) = original;
         self.send(Entry::new(channel, (log_ns, publish_ns), sequence, message))
+    }
+
+    /// Hands an encoded message (for a channel of [`RecordBuilder::encoded_channel`])
+    /// at `t_ns` to the writer, waiting like [`Record::write`].
+    pub fn write_encoded(&mut self, channel: Channel, t_ns: u64, bytes: Vec<u8>) -> bool {
+        let sequence = self.next_sequence(channel);
+        self.send(Entry {
+            channel: channel.0,
+            log_ns: t_ns,
+            publish_ns: t_ns,
+            sequence,
+            message: Body::Encoded(bytes),
+        })
     }
 
     /// Adds a metadata record named `name` (e.g. one copied from another record).

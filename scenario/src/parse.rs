@@ -49,7 +49,7 @@ impl Checker<'_> {
             let reason = format!("{} s is shorter than 1 ns", f.control_period);
             return Err(self.err(Some("control_period"), reason));
         }
-        if physics_step_ns == 0 || control_period_ns % physics_step_ns != 0 {
+        if physics_step_ns == 0 || !control_period_ns.is_multiple_of(physics_step_ns) {
             let reason = format!(
                 "{} s must divide control_period {} s",
                 f.physics_step, f.control_period
@@ -212,12 +212,11 @@ impl Checker<'_> {
             );
             return Err(self.err(Some("agent.max_command_validity"), reason));
         }
-        if let Some(w) = a.command_wait {
-            if !(w.is_finite() && w >= 0.0 && w < f.control_period) {
+        if let Some(w) = a.command_wait
+            && !(w.is_finite() && w >= 0.0 && w < f.control_period) {
                 let reason = format!("{w} s: must be ≥ 0 and shorter than the control period");
                 return Err(self.err(Some("agent.command_wait"), reason));
             }
-        }
         if !(a.hold_time >= 0.0 && a.null_space_damping >= 0.0) {
             let reason = "hold_time and null_space_damping must be ≥ 0".into();
             return Err(self.err(Some("agent"), reason));

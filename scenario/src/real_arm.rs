@@ -231,12 +231,11 @@ impl AgentEstimationToml {
                 return bad(field, format!("{v} must be ≥ 0"));
             }
         }
-        if self.tool_weight {
-            if let Some(i) = arms.iter().position(|a| a.tool.is_none()) {
+        if self.tool_weight
+            && let Some(i) = arms.iter().position(|a| a.tool.is_none()) {
                 let reason = "agent.estimation.tool_weight needs the arm's tool".into();
                 return Err((format!("arms[{i}].tool"), reason));
             }
-        }
         let observer = self.observer_gain > 0.0;
         if self.observer_compensation && !observer {
             return bad("observer_compensation", "needs observer_gain > 0".into());
@@ -250,14 +249,13 @@ impl AgentEstimationToml {
                 .into();
             return bad("observer_compensation", reason);
         }
-        if self.friction_feedforward {
-            if let Some(i) = arms.iter().position(|a| a.friction.is_none()) {
+        if self.friction_feedforward
+            && let Some(i) = arms.iter().position(|a| a.friction.is_none()) {
                 return Err((
                     format!("arms[{i}].friction"),
                     "agent.estimation.friction_feedforward needs every arm's friction model".into(),
                 ));
             }
-        }
         Ok(())
     }
 

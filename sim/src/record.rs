@@ -7,42 +7,12 @@ use std::path::Path;
 use coop_nodes::record::{CoordinatorChannels, CoordinatorRecorder};
 use coop_protocol::{ArmCommand, ArmState, Pose};
 use coordinator::{CoordinatorCore, CoordinatorInput};
-use schemars::JsonSchema;
-use serde::{Deserialize, Serialize};
 
 use crate::closed_loop::Observer;
 use crate::scenario::Scenario;
 use crate::world::World;
 
-/// Ground truth of one arm.
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
-pub struct ArmTruth {
-    /// True joint positions.
-    pub q: Vec<f64>,
-    /// True joint velocities.
-    pub qd: Vec<f64>,
-    /// Torques commanded by the agent.
-    pub tau_command: Vec<f64>,
-    /// Torques applied after saturation and friction.
-    pub tau_applied: Vec<f64>,
-    /// True grasp-spring wrench on the end-effector, world frame.
-    pub grasp_wrench: [f64; 6],
-}
-
-/// `/world/truth`: the simulator's ground truth (also published by `sim world` on
-/// `coop/<cell>/sim/truth`).
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
-pub struct WorldTruth {
-    /// World time, ns (simulated time in `sim run`, the world's clock in `sim world`).
-    #[serde(default)]
-    pub time_ns: u64,
-    /// True object pose (centre of mass).
-    pub object_pose: Pose,
-    /// True object twist [v; ω], world frame.
-    pub object_twist: [f64; 6],
-    /// Every arm.
-    pub arms: Vec<ArmTruth>,
-}
+pub use coop_protocol::sim_io::{ArmTruth, WorldTruth};
 
 /// Writes the record while the loop runs (on `coop-record`'s writer thread, the
 /// machine's second core, so recording costs the loop little): the coordinator's

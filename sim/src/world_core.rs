@@ -217,7 +217,7 @@ impl RealTimeWorld {
                 wrench: r.wrench,
             });
         }
-        if self.summary.cycles % 10 == 0 {
+        if self.summary.cycles.is_multiple_of(10) {
             self.truth_out = Some(world_truth(now_ns, &self.world));
         }
         self.done = 0;

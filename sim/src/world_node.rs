@@ -123,7 +123,7 @@ pub fn run_world(scenario: &Scenario, options: &WorldOptions) -> anyhow::Result<
                 .put(buf.clone())
                 .wait()
                 .map_err(|e| anyhow::anyhow!("{e}"))?;
-            if options.verbose && world.summary().cycles % 1000 == 0 {
+            if options.verbose && world.summary().cycles.is_multiple_of(1000) {
                 let p = t.object_pose.position;
                 eprintln!(
                     "world: t {:.1} s object at [{:.4}, {:.4}, {:.4}] m",

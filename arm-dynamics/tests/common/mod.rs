@@ -85,6 +85,7 @@ pub fn random_arm(rng: &mut ChaCha8Rng, n: usize, prismatic: bool) -> ArmModel {
         bodies: (0..n).map(|_| body(rng)).collect(),
         tip: Isometry3::from_parts(Translation3::from(vec3(rng, 0.2)), rotation(rng)),
         base: Isometry3::from_parts(Translation3::from(vec3(rng, 1.0)), rotation(rng)),
+        visuals: Vec::new(),
     }
 }
 

@@ -117,8 +117,8 @@ impl Cell {
     /// have (not one chaos killed), with why.
     fn ended(&mut self, chaos: Option<&Chaos>) -> Option<Ending> {
         let down = |v: Victim| chaos.is_some_and(|c| c.is_down(v));
-        if !down(Victim::Coordinator) {
-            if let Some(s) = self.coordinator.poll() {
+        if !down(Victim::Coordinator)
+            && let Some(s) = self.coordinator.poll() {
                 return Some(if s.success() {
                     Ending::Finished
                 } else {
@@ -126,7 +126,6 @@ impl Cell {
                     Ending::Failed(format!("the coordinator failed ({s}):\n{tail}"))
                 });
             }
-        }
         let agents = self
             .agents
             .iter_mut()

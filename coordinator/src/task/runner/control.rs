@@ -117,13 +117,12 @@ impl TaskRunner {
             return Err(Refusal::new("nothing_running", "no task is running"));
         };
         if Some(id) != running {
-            if control == Control::Cancel {
-                if let Some(k) = self.queue.iter().position(|(q, _)| *q == id) {
+            if control == Control::Cancel
+                && let Some(k) = self.queue.iter().position(|(q, _)| *q == id) {
                     self.queue.remove(k);
                     self.cancelled_queued.push(id);
                     return Ok(());
                 }
-            }
             return Err(Refusal::new(
                 "unknown_task",
                 format!("task {id} is neither running nor queued"),
