@@ -339,15 +339,17 @@ impl AgentCore {
             self.hold_anchor = None;
         }
         if let Some(c) = self.cycle.as_mut()
-            && !c.applied && c.seq == Some(cmd.state_seq) {
-                c.answered = true;
-                let latency_ns = now_ns.saturating_sub(c.sent_ns.unwrap_or(c.sample_ns));
-                self.push_event(AgentEvent::Answered {
-                    at_ns: now_ns,
-                    latency_ns,
-                });
-                self.apply(now_ns);
-            }
+            && !c.applied
+            && c.seq == Some(cmd.state_seq)
+        {
+            c.answered = true;
+            let latency_ns = now_ns.saturating_sub(c.sent_ns.unwrap_or(c.sample_ns));
+            self.push_event(AgentEvent::Answered {
+                at_ns: now_ns,
+                latency_ns,
+            });
+            self.apply(now_ns);
+        }
         Ok(())
     }
 

@@ -451,13 +451,14 @@ impl CoordinatorCore {
             .validate(dof)
             .map_err(|error| StateRejected::Malformed { arm, error })?;
         if let Some(held) = &self.arms[arm as usize].latest
-            && state.seq <= held.seq {
-                return Err(StateRejected::OutOfOrder {
-                    arm,
-                    last: held.seq,
-                    got: state.seq,
-                });
-            }
+            && state.seq <= held.seq
+        {
+            return Err(StateRejected::OutOfOrder {
+                arm,
+                last: held.seq,
+                got: state.seq,
+            });
+        }
         Ok(())
     }
 

@@ -264,10 +264,12 @@ impl Supervisor {
     /// the task (the gain schedule's verdict that no gains fit the measured delay).
     pub fn trip_now(&mut self, now_ns: u64, reason: TripReason) {
         if let Some(monitor) = self.trip.as_mut()
-            && self.mode == CellMode::Running && self.watching {
-                monitor.trip_now(now_ns, reason);
-                self.mode = CellMode::Tripped;
-            }
+            && self.mode == CellMode::Running
+            && self.watching
+        {
+            monitor.trip_now(now_ns, reason);
+            self.mode = CellMode::Tripped;
+        }
     }
 
     /// Bumpless transfer out of a hold: the arm that came back reports a pose and a

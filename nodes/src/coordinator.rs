@@ -432,15 +432,16 @@ impl Shell<'_> {
             let put_ns = clock::now_ns();
             self.outbox.put(&self.commands[i], c.arm, &self.buf)?;
             if let Some((seq, received_ns, handled_ns)) = self.unanswered[i]
-                && seq == c.state_seq {
-                    self.unanswered[i] = None;
-                    self.state_path.record(PathInstants {
-                        received_ns,
-                        handled_ns,
-                        put_ns,
-                        done_ns: clock::now_ns(),
-                    });
-                }
+                && seq == c.state_seq
+            {
+                self.unanswered[i] = None;
+                self.state_path.record(PathInstants {
+                    received_ns,
+                    handled_ns,
+                    put_ns,
+                    done_ns: clock::now_ns(),
+                });
+            }
             if let Some(r) = self.recording.as_mut() {
                 r.command(now, &c);
             }

@@ -102,12 +102,13 @@ impl NetworkToml {
                 }
             }
             if let Some(b) = l.burst
-                && !(prob(b.enter) && prob(b.leave) && prob(b.loss)) {
-                    return Err((
-                        format!("network.{dir}.burst"),
-                        "enter, leave and loss must be probabilities in [0, 1]".into(),
-                    ));
-                }
+                && !(prob(b.enter) && prob(b.leave) && prob(b.loss))
+            {
+                return Err((
+                    format!("network.{dir}.burst"),
+                    "enter, leave and loss must be probabilities in [0, 1]".into(),
+                ));
+            }
         }
         if !(self.clock_offset.is_finite() && self.clock_offset >= 0.0) {
             return Err((

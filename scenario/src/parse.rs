@@ -213,10 +213,11 @@ impl Checker<'_> {
             return Err(self.err(Some("agent.max_command_validity"), reason));
         }
         if let Some(w) = a.command_wait
-            && !(w.is_finite() && w >= 0.0 && w < f.control_period) {
-                let reason = format!("{w} s: must be ≥ 0 and shorter than the control period");
-                return Err(self.err(Some("agent.command_wait"), reason));
-            }
+            && !(w.is_finite() && w >= 0.0 && w < f.control_period)
+        {
+            let reason = format!("{w} s: must be ≥ 0 and shorter than the control period");
+            return Err(self.err(Some("agent.command_wait"), reason));
+        }
         if !(a.hold_time >= 0.0 && a.null_space_damping >= 0.0) {
             let reason = "hold_time and null_space_damping must be ≥ 0".into();
             return Err(self.err(Some("agent"), reason));

@@ -232,10 +232,11 @@ impl AgentEstimationToml {
             }
         }
         if self.tool_weight
-            && let Some(i) = arms.iter().position(|a| a.tool.is_none()) {
-                let reason = "agent.estimation.tool_weight needs the arm's tool".into();
-                return Err((format!("arms[{i}].tool"), reason));
-            }
+            && let Some(i) = arms.iter().position(|a| a.tool.is_none())
+        {
+            let reason = "agent.estimation.tool_weight needs the arm's tool".into();
+            return Err((format!("arms[{i}].tool"), reason));
+        }
         let observer = self.observer_gain > 0.0;
         if self.observer_compensation && !observer {
             return bad("observer_compensation", "needs observer_gain > 0".into());
@@ -250,12 +251,13 @@ impl AgentEstimationToml {
             return bad("observer_compensation", reason);
         }
         if self.friction_feedforward
-            && let Some(i) = arms.iter().position(|a| a.friction.is_none()) {
-                return Err((
-                    format!("arms[{i}].friction"),
-                    "agent.estimation.friction_feedforward needs every arm's friction model".into(),
-                ));
-            }
+            && let Some(i) = arms.iter().position(|a| a.friction.is_none())
+        {
+            return Err((
+                format!("arms[{i}].friction"),
+                "agent.estimation.friction_feedforward needs every arm's friction model".into(),
+            ));
+        }
         Ok(())
     }
 

@@ -562,9 +562,10 @@ impl TaskRunner {
             return;
         }
         if let Some(c) = self.pending_control.take()
-            && self.apply_control(c, now_ns, t, supervisor, controller, inputs) {
-                return;
-            }
+            && self.apply_control(c, now_ns, t, supervisor, controller, inputs)
+        {
+            return;
+        }
         let next = match &self.stage {
             Stage::Idle | Stage::HoldObject => (!self.queue.is_empty()).then_some(Ok(())),
             Stage::Approach { paths } | Stage::OntoGrasp { paths } | Stage::Retreat { paths } => {
@@ -731,9 +732,10 @@ impl TaskRunner {
             Stage::Squeeze => self.carry_stage(now_ns, supervisor, controller, inputs),
             Stage::Carry { .. } => {
                 if let Some(c) = self.current.as_mut()
-                    && let Some(s) = c.squeeze_after_carry.take() {
-                        c.squeeze = s;
-                    }
+                    && let Some(s) = c.squeeze_after_carry.take()
+                {
+                    c.squeeze = s;
+                }
                 let c = self.current.as_ref().expect("a task");
                 if !c.request.place {
                     self.object = Some(self.estimate(inputs));

@@ -118,14 +118,15 @@ impl Cell {
     fn ended(&mut self, chaos: Option<&Chaos>) -> Option<Ending> {
         let down = |v: Victim| chaos.is_some_and(|c| c.is_down(v));
         if !down(Victim::Coordinator)
-            && let Some(s) = self.coordinator.poll() {
-                return Some(if s.success() {
-                    Ending::Finished
-                } else {
-                    let tail = self.coordinator.log_tail(10);
-                    Ending::Failed(format!("the coordinator failed ({s}):\n{tail}"))
-                });
-            }
+            && let Some(s) = self.coordinator.poll()
+        {
+            return Some(if s.success() {
+                Ending::Finished
+            } else {
+                let tail = self.coordinator.log_tail(10);
+                Ending::Failed(format!("the coordinator failed ({s}):\n{tail}"))
+            });
+        }
         let agents = self
             .agents
             .iter_mut()

@@ -416,12 +416,13 @@ fn a_paused_carry_resumes_bumplessly_and_finishes() {
     run(&mut cl, 12.0, |cl| {
         let d: Vec<[f64; 6]> = cl.coordinator.commands().iter().map(|c| c.d).collect();
         if k < 200
-            && let Some(l) = &last {
-                for (a, b) in l.iter().zip(&d) {
-                    let step = (0..3).map(|j| (a[j] - b[j]).abs()).fold(0.0, f64::max);
-                    jump = jump.max(step);
-                }
+            && let Some(l) = &last
+        {
+            for (a, b) in l.iter().zip(&d) {
+                let step = (0..3).map(|j| (a[j] - b[j]).abs()).fold(0.0, f64::max);
+                jump = jump.max(step);
             }
+        }
         last = Some(d);
         k += 1;
     });

@@ -118,11 +118,12 @@ impl TaskRunner {
         };
         if Some(id) != running {
             if control == Control::Cancel
-                && let Some(k) = self.queue.iter().position(|(q, _)| *q == id) {
-                    self.queue.remove(k);
-                    self.cancelled_queued.push(id);
-                    return Ok(());
-                }
+                && let Some(k) = self.queue.iter().position(|(q, _)| *q == id)
+            {
+                self.queue.remove(k);
+                self.cancelled_queued.push(id);
+                return Ok(());
+            }
             return Err(Refusal::new(
                 "unknown_task",
                 format!("task {id} is neither running nor queued"),
