@@ -20,9 +20,18 @@ use nalgebra::Vector6;
 const CAPACITY: usize = 128;
 
 /// The agent's recent wrench samples (world frame), newest first.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct WrenchHistory {
     samples: VecDeque<(u64, Vector6<f64>)>,
+}
+
+impl Default for WrenchHistory {
+    /// Empty, with room for every sample it keeps (the cycle never allocates).
+    fn default() -> Self {
+        Self {
+            samples: VecDeque::with_capacity(CAPACITY),
+        }
+    }
 }
 
 impl WrenchHistory {

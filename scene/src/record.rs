@@ -13,6 +13,7 @@ use crate::view_frame::Scene;
 pub const RECORD_RATE_HZ: f64 = 25.0;
 
 /// The view's channels of one record, and the scene that feeds them.
+#[derive(Debug, Clone)]
 pub struct SceneChannels {
     channels: Vec<Channel>,
     scene: Scene,

@@ -16,9 +16,9 @@ pub const SCENE: &str = "/scene";
 /// The errors of the report, for plots.
 pub const ERRORS: &str = "/errors";
 
-/// Arm `i`'s joint states.
+/// Arm `i`'s joint states (its joint names, positions; efforts in simulation).
 pub fn joints_topic(i: usize) -> String {
-    format!("/arm/{i}/joints")
+    format!("/joints/{i}")
 }
 
 /// One topic and how its messages are written.

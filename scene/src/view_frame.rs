@@ -42,7 +42,7 @@ pub struct ViewFrame {
     pub transforms: FrameTransforms,
     /// `/scene`.
     pub scene: SceneUpdate,
-    /// `/arm/<i>/joints`, per arm (`None`: not heard from).
+    /// `/joints/<i>`, per arm (`None`: not heard from).
     pub joints: Vec<Option<JointStates>>,
     /// `/errors`.
     pub errors: ViewErrors,

@@ -9,7 +9,10 @@
 //! pong, each at 1 kHz — the cell's traffic without coop — and coop's ratio to it;
 //! `--gathered`: the coordinator answers every arm at once, as
 //! before it answered each on arrival; `--breakdown`: where each launch's loop
-//! latency went, from the processes' own path timing). Both sides use the same transport (`--low-latency`: Zenoh's low-latency
+//! latency went, from the processes' own path timing; `--view`: each cell also run with
+//! the live 3D view attached — `sim launch --view` and a WebSocket client subscribed
+//! to every topic, as the Foxglove app would be; needs `cargo build --release -p
+//! coop-view`). Both sides use the same transport (`--low-latency`: Zenoh's low-latency
 //! one for both); the cell runs on SCHED_FIFO 20 unless `--no-rt`.
 
 use std::process::{Command, Stdio};
@@ -228,7 +231,60 @@ struct Loop {
     cycles: u64,
 }
 
-fn coop(k: usize, duration: f64) -> Loop {
+/// A Foxglove client of the view on `port` until `stop`: subscribes to every topic
+/// advertised and counts the messages that arrive.
+fn view_client(port: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> u64 {
+    use tungstenite::Message;
+    use tungstenite::client::IntoClientRequest;
+    let until = Instant::now() + Duration::from_secs(20);
+    let mut ws = loop {
+        let mut req = format!("ws://127.0.0.1:{port}")
+            .into_client_request()
+            .unwrap();
+        req.headers_mut()
+            .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+        match tungstenite::connect(req) {
+            Ok((ws, _)) => break ws,
+            Err(_) if Instant::now() < until => std::thread::sleep(Duration::from_millis(50)),
+            Err(e) => panic!("the view did not accept a client: {e}"),
+        }
+    };
+    if let tungstenite::stream::MaybeTlsStream::Plain(s) = ws.get_mut() {
+        s.set_read_timeout(Some(Duration::from_millis(200)))
+            .unwrap();
+    }
+    let (mut next_id, mut messages) = (1, 0);
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        match ws.read() {
+            Ok(Message::Text(t)) => {
+                let v: serde_json::Value = serde_json::from_str(&t).unwrap();
+                if v["op"] == "advertise" {
+                    let subscriptions: Vec<_> = v["channels"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|c| {
+                            next_id += 1;
+                            serde_json::json!({"id": next_id, "channelId": c["id"]})
+                        })
+                        .collect();
+                    let sub =
+                        serde_json::json!({"op": "subscribe", "subscriptions": subscriptions});
+                    ws.send(Message::Text(sub.to_string().into())).unwrap();
+                }
+            }
+            Ok(Message::Binary(_)) => messages += 1,
+            Ok(_) => {}
+            // The read timeout (nothing sent meanwhile), or the view ending.
+            Err(tungstenite::Error::Io(e)) if e.kind() == std::io::ErrorKind::WouldBlock => {}
+            Err(tungstenite::Error::Io(e)) if e.kind() == std::io::ErrorKind::TimedOut => {}
+            Err(_) => break,
+        }
+    }
+    messages
+}
+
+fn coop(k: usize, duration: f64, view: Option<u16>) -> (Loop, Option<u64>) {
     let scenario = match k {
         2 => "two-arm-carry.toml",
         3 => "three-arm-carry.toml",
@@ -252,11 +308,21 @@ fn coop(k: usize, duration: f64) -> Loop {
                 .then_some("--no-rt"),
         )
         .args(gathered().then_some("--gathered"))
+        .args(view.map(|p| format!("--view={p}")))
         .arg("--out")
         .arg(&out)
         .stdout(Stdio::null())
-        .status()
+        .spawn()
         .unwrap();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let client = view.map(|port| {
+        let stop = stop.clone();
+        std::thread::spawn(move || view_client(port, stop))
+    });
+    let mut status = status;
+    let status = status.wait().unwrap();
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let received = client.map(|c| c.join().unwrap());
     assert!(status.success(), "sim launch {scenario} failed");
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
@@ -274,7 +340,7 @@ fn coop(k: usize, duration: f64) -> Loop {
         print_breakdown(&m);
     }
     std::fs::remove_dir_all(&out).ok();
-    r
+    (r, received)
 }
 
 /// Where a state's loop latency went (medians, µs): in the agent (the sample's
@@ -373,8 +439,9 @@ fn main() {
         );
     };
     row(format!("bare ping-pong ({samples})"), &b, &b, "-".into());
+    let view = args.iter().any(|a| a == "--view");
     for k in arms {
-        let l = coop(k, duration);
+        let (l, _) = coop(k, duration, None);
         let missed = format!("{:.2}%", l.missed * 100.0);
         row(
             format!("coop K={k} ({} cycles)", l.cycles),
@@ -382,6 +449,18 @@ fn main() {
             &b,
             missed.clone(),
         );
+        if view {
+            let (v, received) = coop(k, duration, Some(18765));
+            let received = received.unwrap_or(0);
+            assert!(received > 0, "the view's client received nothing");
+            row(
+                format!("  with the view ({received} msgs)"),
+                &v.d,
+                &b,
+                format!("{:.2}%", v.missed * 100.0),
+            );
+            row("  with the view ÷ without".into(), &v.d, &l.d, "-".into());
+        }
         if hub {
             // The same traffic through bare Zenoh: K clients on one pong, each
             // at 1 kHz, on the same two cores.

@@ -107,6 +107,11 @@ enum Command {
         /// of each on its arrival (docs/protocol.md, rule 0).
         #[arg(long)]
         gathered: bool,
+        /// Serve the live 3D view on this port (ws://127.0.0.1:PORT, for the Foxglove
+        /// app): runs `coop-view` (built beside `sim`: cargo build --release -p
+        /// coop-view), which reads only the status and the truth.
+        #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "8765")]
+        view: Option<u16>,
         /// Applied by every process to its own traffic; outages by the coordinator.
         #[command(flatten)]
         faults: coop_link::FaultArgs,
@@ -298,6 +303,7 @@ fn main() -> ExitCode {
             chaos_seed,
             faults,
             gathered,
+            view,
         } => sim::launch::launch(&sim::launch::LaunchOptions {
             scenario,
             out,
@@ -314,6 +320,7 @@ fn main() -> ExitCode {
                 restart_after: std::time::Duration::from_millis(300),
             }),
             gathered,
+            view,
         })
         .map(|_| ()),
         Command::Run {

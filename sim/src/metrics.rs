@@ -92,6 +92,10 @@ pub struct Sample {
     pub orientation_error: [f64; 3],
     /// p_ad − p_object (truth), m.
     pub object_error: [f64; 3],
+    /// p_ad, m (the path plot's reference).
+    pub reference: [f64; 3],
+    /// p_object (truth), m (the path plot's travelled path).
+    pub object: [f64; 3],
     /// ᵃh_r per pair.
     pub internal: Vec<[f64; 6]>,
     /// ᵃh_rd per pair.
@@ -270,6 +274,8 @@ impl Recorder {
             position_error: e_p.into(),
             orientation_error: v.e_o,
             object_error: obj.into(),
+            reference: (*v.reference_position).into(),
+            object: v.object.translation.vector.into(),
             internal: v.internal.iter().map(|h| (*h).into()).collect(),
             internal_desired: v.internal_desired.iter().map(|h| (*h).into()).collect(),
             torque_ratio: v.torque_ratio.clone(),

@@ -8,6 +8,9 @@ use coop_nodes::record::{CoordinatorChannels, CoordinatorRecorder};
 use coop_protocol::{ArmCommand, ArmState, Pose};
 use coordinator::{CoordinatorCore, CoordinatorInput};
 
+use coop_scene::CellGeometry;
+use coop_scene::record::SceneChannels;
+
 use crate::closed_loop::Observer;
 use crate::scenario::Scenario;
 use crate::world::World;
@@ -21,6 +24,7 @@ pub use coop_protocol::sim_io::{ArmTruth, WorldTruth};
 pub struct McapRecorder {
     coordinator: CoordinatorRecorder,
     truth: coop_record::Channel,
+    scene: SceneChannels,
 }
 
 /// The channels of a cell's record (`docs/recording.md`).
@@ -30,6 +34,9 @@ pub struct Channels {
     pub coordinator: CoordinatorChannels,
     /// `/world/truth`.
     pub truth: coop_record::Channel,
+    /// The 3D view's (`/tf`, `/scene`, `/errors`, `/joints/<i>`), written at
+    /// `coop_scene::record::RECORD_RATE_HZ`.
+    pub scene: SceneChannels,
 }
 
 /// Creates `path` with the channels of the scenario's cell, its metadata and (with
@@ -42,7 +49,15 @@ pub fn create_record(
 ) -> anyhow::Result<(coop_record::RecordBuilder, Channels)> {
     let (mut b, coordinator) = coop_nodes::record::create(path, scenario, recorded_by, setup)?;
     let truth = b.channel::<WorldTruth>("coop.WorldTruth", "/world/truth")?;
-    Ok((b, Channels { coordinator, truth }))
+    let scene = SceneChannels::declare(&mut b, CellGeometry::from_scenario(scenario))?;
+    Ok((
+        b,
+        Channels {
+            coordinator,
+            truth,
+            scene,
+        },
+    ))
 }
 
 /// The world's ground truth now.
@@ -81,6 +96,7 @@ impl McapRecorder {
         Ok(Self {
             coordinator: CoordinatorRecorder::new(b.start()?, channels.coordinator, true),
             truth: channels.truth,
+            scene: channels.scene,
         })
     }
 
@@ -106,9 +122,10 @@ impl Observer for McapRecorder {
         self.coordinator.command(t_ns, command);
     }
     fn on_step(&mut self, t_ns: u64, c: &CoordinatorCore, w: &World) {
-        self.coordinator.status(t_ns, c.status(t_ns));
-        self.coordinator
-            .record
-            .write(self.truth, t_ns, world_truth(t_ns, w));
+        let (status, truth) = (c.status(t_ns), world_truth(t_ns, w));
+        let record = &mut self.coordinator.record;
+        self.scene.offer(record, t_ns, &status, Some(&truth));
+        self.coordinator.status(t_ns, status);
+        self.coordinator.record.write(self.truth, t_ns, truth);
     }
 }

@@ -1,6 +1,8 @@
 //! `report.png`: the plots a person looks at after a run — absolute position and
 //! orientation error, internal force and moment against desired, torques against
-//! their limits.
+//! their limits — and beside them the object's path from above and from the side,
+//! reference against truth. Desired curves are dashed and darker than the measured
+//! ones of the same axis, so the two never look alike.
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -39,7 +41,63 @@ pub(crate) fn register_font() -> anyhow::Result<()> {
     }
 }
 
-type Series<'a> = (String, Vec<(f64, f64)>, RGBColor, bool);
+/// How a curve is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Style {
+    /// Measured: solid, the axis's colour.
+    Measured,
+    /// Desired or reference: dashed, a darker shade of the axis's colour.
+    Desired,
+    /// A second measurement (the object's truth): dotted.
+    Truth,
+}
+
+type Series<'a> = (String, Vec<(f64, f64)>, RGBColor, Style);
+
+fn darker(c: RGBColor) -> RGBColor {
+    RGBColor(
+        (c.0 as f64 * 0.45) as u8,
+        (c.1 as f64 * 0.45) as u8,
+        (c.2 as f64 * 0.45) as u8,
+    )
+}
+
+fn draw<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    (name, pts, color, style): &Series<'_>,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (c, shape) = match style {
+        Style::Measured => (*color, color.stroke_width(2)),
+        Style::Desired => (darker(*color), darker(*color).stroke_width(2)),
+        Style::Truth => (*color, color.stroke_width(1)),
+    };
+    let drawn = match style {
+        Style::Measured => chart.draw_series(LineSeries::new(pts.iter().copied(), shape))?,
+        Style::Desired => {
+            chart.draw_series(DashedLineSeries::new(pts.iter().copied(), 8, 5, shape))?
+        }
+        Style::Truth => {
+            chart.draw_series(DashedLineSeries::new(pts.iter().copied(), 2, 3, shape))?
+        }
+    };
+    let dashed = *style != Style::Measured;
+    drawn.label(name.as_str()).legend(move |(x, y)| {
+        let s = c.stroke_width(2);
+        if dashed {
+            PathElement::new(vec![(x, y), (x + 6, y)], s)
+        } else {
+            PathElement::new(vec![(x, y), (x + 18, y)], s)
+        }
+    });
+    Ok(())
+}
 
 fn panel(
     area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
@@ -71,13 +129,8 @@ fn panel(
         .y_desc(unit)
         .label_style(("sans-serif", 13))
         .draw()?;
-    for (name, pts, color, dashed) in series {
-        let style = color.stroke_width(if *dashed { 1 } else { 2 });
-        let drawn = chart.draw_series(LineSeries::new(pts.iter().copied(), style))?;
-        let c = *color;
-        drawn
-            .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+    for s in series {
+        draw(&mut chart, s)?;
     }
     chart
         .configure_series_labels()
@@ -101,10 +154,14 @@ const COLORS: [RGBColor; 6] = [
 /// Draws the report of a run from its trace.
 pub fn write_png(path: &Path, scenario: &Scenario, trace: &[Sample]) -> anyhow::Result<()> {
     register_font()?;
-    let root = BitMapBackend::new(path, (1400, 1800)).into_drawing_area();
+    let root = BitMapBackend::new(path, (2100, 1800)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(&format!("coop — {}", scenario.name), ("sans-serif", 26))?;
-    let areas = root.split_evenly((5, 1));
+    let (left, right) = root.split_horizontally(1400);
+    let areas = left.split_evenly((5, 1));
+    let views = right.split_evenly((2, 1));
+    path_view(&views[0], "object path from above (x–y)", trace, [0, 1])?;
+    path_view(&views[1], "object path from the side (x–z)", trace, [0, 2])?;
     let t_end = trace.last().map_or(1.0, |s| s.t).max(1e-3);
     let line = |f: &dyn Fn(&Sample) -> f64| trace.iter().map(|s| (s.t, f(s))).collect::<Vec<_>>();
     let mut pos = Vec::new();
@@ -114,19 +171,19 @@ pub fn write_png(path: &Path, scenario: &Scenario, trace: &[Sample]) -> anyhow::
             format!("p_ad − p_a, {}", AXES[c]),
             line(&|s| s.position_error[c] * 1e3),
             COLORS[c],
-            false,
+            Style::Measured,
         ));
         pos.push((
             format!("object (truth), {}", AXES[c]),
             line(&|s| s.object_error[c] * 1e3),
             COLORS[c + 3],
-            true,
+            Style::Truth,
         ));
         ori.push((
             format!("e_O, {}", AXES[c]),
             line(&|s| s.orientation_error[c] * 1e3),
             COLORS[c],
-            false,
+            Style::Measured,
         ));
     }
     panel(
@@ -147,25 +204,25 @@ pub fn write_png(path: &Path, scenario: &Scenario, trace: &[Sample]) -> anyhow::
                 format!("pair {p} f{}", AXES[c]),
                 line(&|s| s.internal[p][c]),
                 color,
-                false,
+                Style::Measured,
             ));
             force.push((
                 format!("pair {p} f{} desired", AXES[c]),
                 line(&|s| s.internal_desired[p][c]),
                 color,
-                true,
+                Style::Desired,
             ));
             moment.push((
                 format!("pair {p} m{}", AXES[c]),
                 line(&|s| s.internal[p][c + 3]),
                 color,
-                false,
+                Style::Measured,
             ));
             moment.push((
                 format!("pair {p} m{} desired", AXES[c]),
                 line(&|s| s.internal_desired[p][c + 3]),
                 color,
-                true,
+                Style::Desired,
             ));
         }
     }
@@ -190,11 +247,16 @@ pub fn write_png(path: &Path, scenario: &Scenario, trace: &[Sample]) -> anyhow::
                 format!("{}: max |τ|/limit", scenario.arms[a].name),
                 line(&|s| s.torque_ratio[a]),
                 COLORS[a % 6],
-                false,
+                Style::Measured,
             )
         })
         .collect();
-    torque.push(("limit".into(), vec![(0.0, 1.0), (t_end, 1.0)], BLACK, true));
+    torque.push((
+        "limit".into(),
+        vec![(0.0, 1.0), (t_end, 1.0)],
+        RGBColor(90, 90, 90),
+        Style::Desired,
+    ));
     panel(
         &areas[4],
         "joint torques against limits",
@@ -204,5 +266,74 @@ pub fn write_png(path: &Path, scenario: &Scenario, trace: &[Sample]) -> anyhow::
     )?;
     root.present()
         .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// The object's reference path (dashed green) and true path (red) projected on the
+/// world axes `[a, b]`, on equal scales.
+fn path_view(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    title: &str,
+    trace: &[Sample],
+    [a, b]: [usize; 2],
+) -> anyhow::Result<()> {
+    let reference: Vec<(f64, f64)> = trace
+        .iter()
+        .map(|s| (s.reference[a], s.reference[b]))
+        .collect();
+    let object: Vec<(f64, f64)> = trace.iter().map(|s| (s.object[a], s.object[b])).collect();
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for &(x, y) in reference.iter().chain(&object) {
+        for (k, v) in [x, y].into_iter().enumerate() {
+            if v.is_finite() {
+                lo[k] = lo[k].min(v);
+                hi[k] = hi[k].max(v);
+            }
+        }
+    }
+    if !lo[0].is_finite() {
+        (lo, hi) = ([-0.5; 2], [0.5; 2]);
+    }
+    // Equal scales: both axes span the larger extent (the panels are near square).
+    let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(0.02) * 1.15;
+    let mid = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+    let axis = |k: usize| (mid[k] - span / 2.0)..(mid[k] + span / 2.0);
+    const NAMES: [&str; 3] = ["x [m]", "y [m]", "z [m]"];
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(20)
+        .x_label_area_size(35)
+        .y_label_area_size(70)
+        .build_cartesian_2d(axis(0), axis(1))?;
+    chart
+        .configure_mesh()
+        .x_desc(NAMES[a])
+        .y_desc(NAMES[b])
+        .label_style(("sans-serif", 13))
+        .draw()?;
+    draw(
+        &mut chart,
+        &(
+            "reference p_ad".into(),
+            reference,
+            RGBColor(40, 170, 70),
+            Style::Desired,
+        ),
+    )?;
+    draw(
+        &mut chart,
+        &(
+            "object (truth)".into(),
+            object,
+            RGBColor(220, 50, 47),
+            Style::Measured,
+        ),
+    )?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .draw()?;
     Ok(())
 }

@@ -158,7 +158,7 @@ fn a_websocket_client_sees_every_link_where_forward_kinematics_puts_it() {
             )
         });
         let mut ws = connect(port);
-        let ids = advertised(&mut ws, &["/tf", "/scene", "/errors", "/arm/0/joints"]);
+        let ids = advertised(&mut ws, &["/tf", "/scene", "/errors", "/joints/0"]);
         let sub = serde_json::json!({"op": "subscribe", "subscriptions": [
             {"id": 1, "channelId": ids["/tf"]}, {"id": 2, "channelId": ids["/scene"]}]});
         ws.send(Message::Text(sub.to_string().into())).unwrap();

@@ -66,6 +66,8 @@ pub struct LaunchOptions {
     /// The coordinator answers every arm at once when all states are in (rule 0,
     /// gathered) instead of each on its arrival.
     pub gathered: bool,
+    /// Serve the live 3D view (`coop-view`) on this port.
+    pub view: Option<u16>,
 }
 
 /// `metrics.json` of a launched run: the metrics of `sim run` (from the coordinator's
@@ -164,6 +166,11 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         );
     }
     let mut cell = Cell::start(&plan, &exe, &logs)?;
+    if let Some(port) = options.view {
+        eprintln!(
+            "sim launch: the live 3D view on ws://127.0.0.1:{port} (Foxglove: Open connection → Foxglove WebSocket; layout docs/foxglove-layout.json)"
+        );
+    }
     let started = Instant::now();
     let (ending, chaos) = supervise::supervise(&mut cell, &plan, &mut watch, options, &scenario)?;
     cell.stop(&mut watch);

@@ -24,6 +24,8 @@ pub struct Plan {
     coordinator: Vec<String>,
     /// `sim agent …` per arm.
     pub agents: Vec<Vec<String>>,
+    /// `coop-view …`, with `--view`.
+    pub view: Option<Vec<String>>,
     /// Per-role Zenoh configurations with mutual TLS (`--secure`).
     secure: Option<Vec<(String, PathBuf)>>,
     out: PathBuf,
@@ -96,6 +98,7 @@ impl Plan {
             world: vec![],
             coordinator: vec![],
             agents: vec![],
+            view: None,
             secure,
             out: out.to_path_buf(),
             record: options.record,
@@ -105,6 +108,9 @@ impl Plan {
         plan.agents = (0..scenario.arms.len() as u16)
             .map(|i| plan.agent_args(options, scenario, i))
             .collect();
+        plan.view = options
+            .view
+            .map(|port| plan.view_args(options, scenario, port));
         Ok(plan)
     }
 
@@ -208,6 +214,30 @@ impl Plan {
         }
         // Outages are the coordinator's to apply (it cuts the arm's traffic both ways).
         a.extend(fault_args(&options.faults, 1, true));
+        a
+    }
+
+    /// The viewer reads the coordinator's status and the world's truth: it connects
+    /// to both, never to the agents.
+    fn view_args(&self, options: &LaunchOptions, scenario: &Scenario, port: u16) -> Vec<String> {
+        let mut a = vec![
+            "--scenario".into(),
+            options.scenario.display().to_string(),
+            "--cell".into(),
+            scenario.name.clone(),
+            "--port".into(),
+            port.to_string(),
+            "--connect".into(),
+            self.coordinator_endpoint.clone(),
+            "--connect".into(),
+            self.world_endpoint.clone(),
+        ];
+        if let Some(p) = self.config_of("operator") {
+            a.extend(["--zenoh-config".into(), p.display().to_string()]);
+        }
+        if options.low_latency {
+            a.push("--low-latency".into());
+        }
         a
     }
 

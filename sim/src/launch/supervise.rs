@@ -19,6 +19,8 @@ pub struct Cell {
     pub coordinator: Process,
     /// One agent per arm.
     pub agents: Vec<Process>,
+    /// The live 3D view, with `--view` (not part of the loop: its end ends nothing).
+    pub view: Option<Process>,
     spawner: Spawner,
 }
 
@@ -85,6 +87,19 @@ fn wait_listening(endpoint: &str, child: &mut Process, timeout: Duration) -> any
     )
 }
 
+/// `coop-view`, beside the `sim` executable (the same cargo target folder).
+fn view_executable(sim: &Path) -> anyhow::Result<std::path::PathBuf> {
+    let exe = sim.with_file_name(format!("coop-view{}", std::env::consts::EXE_SUFFIX));
+    if exe.is_file() {
+        Ok(exe)
+    } else {
+        anyhow::bail!(
+            "--view runs {}, which is not built: cargo build --release -p coop-view (or without --release for a debug sim)",
+            exe.display()
+        )
+    }
+}
+
 impl Cell {
     /// Starts the world and the coordinator, waits until both listen, then the agents.
     pub fn start(plan: &Plan, exe: &Path, logs: &Path) -> anyhow::Result<Self> {
@@ -102,10 +117,15 @@ impl Cell {
             .enumerate()
             .map(|(i, a)| Process::spawn(&format!("agent-{i}"), exe, a, logs))
             .collect::<anyhow::Result<_>>()?;
+        let view = match &plan.view {
+            Some(args) => Some(Process::spawn("view", &view_executable(exe)?, args, logs)?),
+            None => None,
+        };
         Ok(Self {
             world,
             coordinator,
             agents,
+            view,
             spawner: Spawner {
                 exe: exe.to_path_buf(),
                 logs: logs.to_path_buf(),
@@ -160,6 +180,10 @@ impl Cell {
         }
         self.world.terminate();
         self.world.wait(Duration::from_secs(5));
+        if let Some(v) = self.view.as_mut() {
+            v.terminate();
+            v.wait(Duration::from_secs(5));
+        }
         watch.poll();
     }
 }

@@ -50,7 +50,8 @@ fn sim_run_writes_metrics_record_and_report() {
     assert_eq!(metrics["cycles"], 1200);
     let png = std::fs::read(out.join("report.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
-    // The MCAP record: every channel has one JSON message per cycle, with a schema.
+    // The MCAP record: every channel has a schema; the coordinator's and the world's
+    // have one JSON message per cycle (the 3D view's protobuf ones: record_3d.rs).
     let bytes = std::fs::read(out.join("run.mcap")).unwrap();
     let mut counts: BTreeMap<String, usize> = BTreeMap::new();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
@@ -60,6 +61,9 @@ fn sim_run_writes_metrics_record_and_report() {
             .schema
             .as_ref()
             .expect("every channel has a schema");
+        if schema.encoding == "protobuf" {
+            continue;
+        }
         assert_eq!(schema.encoding, "jsonschema");
         assert_eq!(message.channel.message_encoding, "json");
         let v: serde_json::Value = serde_json::from_slice(&message.data).unwrap();

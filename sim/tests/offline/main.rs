@@ -11,6 +11,7 @@ mod designed_response;
 mod internal_step;
 mod network;
 mod real_arm;
+mod record_3d;
 mod scenarios;
 mod schedule;
 mod service;
