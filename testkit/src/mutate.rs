@@ -59,13 +59,32 @@ fn replace_number(line: &str, choice: usize) -> String {
     format!("{}{bad}{}", &line[..start], &line[end..])
 }
 
-/// Messages per topic in an MCAP file; every one must read, to the end, as JSON.
+/// Messages per topic in an MCAP file; every one must read, to the end: as JSON on a
+/// JSON channel, as a non-empty message with a protobuf schema on the 3D view's.
 pub fn mcap_topics(path: &Path) -> BTreeMap<String, u64> {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
     let mut counts = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).expect("a readable record") {
         let m = m.expect("a readable message");
-        serde_json::from_slice::<serde_json::Value>(&m.data).expect("JSON messages");
+        match m.channel.message_encoding.as_str() {
+            "json" => {
+                drop(serde_json::from_slice::<serde_json::Value>(&m.data).expect("JSON messages"))
+            }
+            "protobuf" => {
+                let schema = m
+                    .channel
+                    .schema
+                    .as_ref()
+                    .expect("a protobuf channel has a schema");
+                assert_eq!(schema.encoding, "protobuf", "{}", m.channel.topic);
+                assert!(
+                    !m.data.is_empty(),
+                    "an empty message on {}",
+                    m.channel.topic
+                );
+            }
+            other => panic!("{}: unexpected encoding {other}", m.channel.topic),
+        }
         *counts.entry(m.channel.topic.clone()).or_insert(0) += 1;
     }
     counts

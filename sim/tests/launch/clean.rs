@@ -64,6 +64,12 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
     enough(4000);
     coop_testkit::gate::when_steady(TEST, "every cycle recorded", &l.canary, || enough(5500));
     assert!(topics["/world/truth"] > 550, "{topics:?}");
+    // The 3D view at 25 Hz of the run (6 s), from the statuses paired with the truth.
+    let frames = topics.get("/tf").copied().unwrap_or(0);
+    assert!(frames > 100, "{topics:?}");
+    for t in ["/scene", "/errors", "/joints/0", "/joints/1"] {
+        assert_eq!(topics.get(t), Some(&frames), "{t}: {topics:?}");
+    }
     assert!(out.join("report.png").metadata().unwrap().len() > 10_000);
     std::fs::remove_dir_all(&out).ok();
 }
