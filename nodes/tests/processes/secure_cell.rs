@@ -70,7 +70,6 @@ fn summary(path: &Path) -> serde_json::Value {
 }
 
 #[test]
-#[ignore = "Zenoh's TLS link is unsound (eclipse-zenoh/zenoh#2557) and aborts a process in about 1 of 8 runs; run by hand: cargo test -- --ignored"]
 fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
     let _machine = common::one_cell_at_a_time();
     let canary = common::Canary::start();

@@ -5,7 +5,6 @@
 use crate::common;
 
 #[test]
-#[ignore = "Zenoh's TLS link is unsound (eclipse-zenoh/zenoh#2557) and aborts a process in about 1 of 8 runs; run by hand: cargo test -- --ignored"]
 fn the_cell_over_mutual_tls_with_access_control_tracks_as_without() {
     let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-secure");
