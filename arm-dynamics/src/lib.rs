@@ -44,7 +44,7 @@ pub use friction::{FrictionError, JointFriction};
 pub use ik::{IkError, inverse_kinematics};
 pub use inertia::RigidInertia;
 pub use min_jerk::min_jerk;
-pub use model::{ArmModel, Joint, JointKind, JointLimits};
+pub use model::{ArmModel, Joint, JointKind, JointLimits, torque_ratio};
 pub use urdf::{load_urdf_file, parse_urdf};
 pub use visual::{Shape, Visual};
 

@@ -131,3 +131,11 @@ impl ArmModel {
         self.bodies.iter().map(|b| b.mass).sum()
     }
 }
+
+/// max_k |τ_k| / limit_k: how near torques `tau` come to their `limits` (1: at one).
+pub fn torque_ratio(tau: &[f64], limits: &[f64]) -> f64 {
+    tau.iter()
+        .zip(limits)
+        .map(|(t, l)| t.abs() / l)
+        .fold(0.0, f64::max)
+}

@@ -122,6 +122,21 @@ impl RecordBuilder {
         Ok(())
     }
 
+    /// The id of schema `name`, written once (its data made by `data` the first time).
+    fn schema(
+        &mut self,
+        name: &str,
+        encoding: &str,
+        data: impl FnOnce() -> anyhow::Result<Vec<u8>>,
+    ) -> anyhow::Result<u16> {
+        if let Some(&id) = self.schemas.get(name) {
+            return Ok(id);
+        }
+        let id = self.writer.add_schema(name, encoding, &data()?)?;
+        self.schemas.insert(name.to_string(), id);
+        Ok(id)
+    }
+
     /// Adds topic `topic` carrying messages of type `T`, whose JSON-Schema is stored once
     /// under `schema_name`.
     pub fn channel<T: JsonSchema>(
@@ -129,15 +144,9 @@ impl RecordBuilder {
         schema_name: &str,
         topic: &str,
     ) -> anyhow::Result<Channel> {
-        let schema = match self.schemas.get(schema_name) {
-            Some(&id) => id,
-            None => {
-                let text = serde_json::to_vec(&schemars::schema_for!(T))?;
-                let id = self.writer.add_schema(schema_name, "jsonschema", &text)?;
-                self.schemas.insert(schema_name.to_string(), id);
-                id
-            }
-        };
+        let schema = self.schema(schema_name, "jsonschema", || {
+            Ok(serde_json::to_vec(&schemars::schema_for!(T))?)
+        })?;
         let id = self
             .writer
             .add_channel(schema, topic, "json", &BTreeMap::new())?;
@@ -154,16 +163,7 @@ impl RecordBuilder {
         message_encoding: &str,
         topic: &str,
     ) -> anyhow::Result<Channel> {
-        let id = match self.schemas.get(schema_name) {
-            Some(&id) => id,
-            None => {
-                let id = self
-                    .writer
-                    .add_schema(schema_name, schema_encoding, schema)?;
-                self.schemas.insert(schema_name.to_string(), id);
-                id
-            }
-        };
+        let id = self.schema(schema_name, schema_encoding, || Ok(schema.to_vec()))?;
         let id = self
             .writer
             .add_channel(id, topic, message_encoding, &BTreeMap::new())?;

@@ -2,7 +2,7 @@
 
 use coop_protocol::Pose;
 use foxglove::messages::{Color, Pose as FxPose, Quaternion, Timestamp, Vector3 as FxVector3};
-use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Unit, UnitQuaternion, Vector3};
 
 /// A Foxglove timestamp from nanoseconds.
 pub fn timestamp(ns: u64) -> Timestamp {
@@ -44,4 +44,15 @@ pub fn isometry(p: &Pose) -> Isometry3<f64> {
 /// A colour from red, green, blue, alpha in 0–1.
 pub fn color([r, g, b, a]: [f64; 4]) -> Color {
     Color { r, g, b, a }
+}
+
+/// The rotation taking axis `from` onto the direction of `to`; when they are opposite,
+/// a half turn about `perpendicular` (an axis at right angles to `from`).
+pub fn aligning(
+    from: &Unit<Vector3<f64>>,
+    to: &Vector3<f64>,
+    perpendicular: &Unit<Vector3<f64>>,
+) -> UnitQuaternion<f64> {
+    UnitQuaternion::rotation_between(from, to)
+        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(perpendicular, std::f64::consts::PI))
 }

@@ -9,7 +9,7 @@ use foxglove::messages::{
 };
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 
-use crate::convert::{color, pose, timestamp, vector};
+use crate::convert::{aligning, color, pose, timestamp, vector};
 use crate::frames::{self, WORLD};
 use crate::geometry::CellGeometry;
 
@@ -95,9 +95,7 @@ fn arrow(
     }
     let length = n * ARROW_M_PER_N;
     // Foxglove's arrow points along its pose's +x.
-    let rotation = UnitQuaternion::rotation_between(&Vector3::x(), v).unwrap_or_else(|| {
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
-    });
+    let rotation = aligning(&Vector3::x_axis(), v, &Vector3::z_axis());
     let head = (0.25 * length).min(0.03);
     Some(ArrowPrimitive {
         pose: Some(pose(&Isometry3::from_parts((*tail).into(), rotation))),

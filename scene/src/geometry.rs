@@ -3,7 +3,9 @@
 
 use arm_dynamics::{ArmModel, Shape, Visual};
 use coop_scenario::Scenario;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, Vector3};
+
+use crate::convert::aligning;
 
 /// One arm: its model (mounted at its base), its grasp and what to draw of it.
 #[derive(Debug, Clone)]
@@ -109,9 +111,7 @@ pub fn primitive_visuals(model: &ArmModel) -> Vec<Visual> {
             // The joint frame's axis, which body i's frame shares.
             origin: Isometry3::from_parts(
                 Translation3::identity(),
-                UnitQuaternion::rotation_between(&Vector3::z(), &joint.axis).unwrap_or_else(|| {
-                    UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
-                }),
+                aligning(&Vector3::z_axis(), &joint.axis, &Vector3::x_axis()),
             ),
             shape: Shape::Cylinder {
                 radius: PRIMITIVE_RADIUS,
@@ -137,9 +137,7 @@ fn tube(body: Option<usize>, end: &Vector3<f64>, radius: f64) -> Option<Visual> 
         body,
         origin: Isometry3::from_parts(
             Translation3::from(end / 2.0),
-            UnitQuaternion::rotation_between(&Vector3::z(), end).unwrap_or_else(|| {
-                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
-            }),
+            aligning(&Vector3::z_axis(), end, &Vector3::x_axis()),
         ),
         shape: Shape::Cylinder { radius, length },
         rgba: None,

@@ -199,12 +199,7 @@ impl Scene {
                 .iter()
                 .zip(&t.arms)
                 .map(|(arm, a)| {
-                    arm.model
-                        .joints
-                        .iter()
-                        .zip(&a.tau_applied)
-                        .map(|(j, tau)| (tau / j.limits.effort).abs())
-                        .fold(0.0, f64::max)
+                    arm_dynamics::torque_ratio(&a.tau_applied, &arm.model.effort_limits())
                 })
                 .collect()
         });

@@ -133,13 +133,7 @@ pub struct Recorder {
     pub trace: Vec<Sample>,
 }
 
-/// max_k |τ_k| / limit_k.
-pub fn torque_ratio(tau: &[f64], limits: &[f64]) -> f64 {
-    tau.iter()
-        .zip(limits)
-        .map(|(t, l)| t.abs() / l)
-        .fold(0.0, f64::max)
-}
+pub use arm_dynamics::torque_ratio;
 
 /// One cycle's numbers, as [`Recorder::observe_values`] takes them.
 #[derive(Debug, Clone)]

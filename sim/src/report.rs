@@ -52,6 +52,24 @@ enum Style {
     Truth,
 }
 
+/// A panel's chart: time or a world axis against a value.
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The chart's legend, in one style for every panel.
+fn legend<'a>(chart: &mut Chart<'a, 'a>) -> anyhow::Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .draw()?;
+    Ok(())
+}
+
 type Series<'a> = (String, Vec<(f64, f64)>, RGBColor, Style);
 
 fn darker(c: RGBColor) -> RGBColor {
@@ -62,17 +80,7 @@ fn darker(c: RGBColor) -> RGBColor {
     )
 }
 
-fn draw<DB: DrawingBackend>(
-    chart: &mut ChartContext<
-        '_,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-    (name, pts, color, style): &Series<'_>,
-) -> anyhow::Result<()>
-where
-    DB::ErrorType: 'static,
-{
+fn draw(chart: &mut Chart<'_, '_>, (name, pts, color, style): &Series<'_>) -> anyhow::Result<()> {
     let (c, shape) = match style {
         Style::Measured => (*color, color.stroke_width(2)),
         Style::Desired => (darker(*color), darker(*color).stroke_width(2)),
@@ -132,13 +140,7 @@ fn panel(
     for s in series {
         draw(&mut chart, s)?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .draw()?;
-    Ok(())
+    legend(&mut chart)
 }
 
 const AXES: [&str; 3] = ["x", "y", "z"];
@@ -329,11 +331,5 @@ fn path_view(
             Style::Measured,
         ),
     )?;
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .draw()?;
-    Ok(())
+    legend(&mut chart)
 }

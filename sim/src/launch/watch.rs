@@ -269,14 +269,14 @@ impl Watch {
     /// Metrics samples for every status whose moment the truth has covered.
     fn observe_aligned(&mut self, flush: bool) {
         while let Some((s, object, nearest)) = self.align.next(flush) {
+            // The nearest truth, its object moved to the status's moment (the metrics
+            // read its torques; the 3D view, its object pose).
             let mut truth = self.align.truths[nearest].clone();
+            truth.object_pose = Pose::from_isometry(&object);
             if let Some((r, ch)) = self.record.as_mut() {
                 // The 3D view at the status's moment, on the launcher's clock.
                 let at = s.time_ns as i128 + self.align.coordinator_offset.unwrap_or(0);
-                let true_pose =
-                    std::mem::replace(&mut truth.object_pose, Pose::from_isometry(&object));
                 ch.scene.offer(r, at.max(0) as u64, &s, Some(&truth));
-                truth.object_pose = true_pose;
             }
             self.observe(&s, &object, &truth);
         }

@@ -16,6 +16,25 @@ pub fn scenario_path(name: &str) -> PathBuf {
     coop_testkit::paths::scenario(name)
 }
 
+/// `sim run` of shipped scenario `name` with `args`, writing into `out`; it must
+/// succeed (its stderr is the failure's message). Returns its output.
+pub fn sim_run(name: &str, args: &[&str], out: &std::path::Path) -> std::process::Output {
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_sim"))
+        .arg("run")
+        .arg(scenario_path(name))
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    run
+}
+
 /// A shipped scenario, loaded.
 pub fn scenario(name: &str) -> Scenario {
     Scenario::load(scenario_path(name)).unwrap()

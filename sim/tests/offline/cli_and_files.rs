@@ -11,22 +11,7 @@ use sim::Scenario;
 #[test]
 fn sim_run_writes_metrics_record_and_report() {
     let out = std::env::temp_dir().join(format!("coop-sim-run-{}", std::process::id()));
-    let status = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .args([
-            "run",
-            scenario_path("two-arm-carry").to_str().unwrap(),
-            "--duration",
-            "1.2",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        status.status.success(),
-        "{}",
-        String::from_utf8_lossy(&status.stderr)
-    );
+    let status = common::sim_run("two-arm-carry", &["--duration", "1.2"], &out);
     let stdout = String::from_utf8_lossy(&status.stdout);
     assert!(stdout.contains("internal force RMS"), "{stdout}");
     let metrics: serde_json::Value =
@@ -268,28 +253,18 @@ fn a_grasp_reached_only_at_a_singularity_is_refused_with_the_field_named() {
 fn sim_replay_reproduces_a_run_and_names_the_first_difference_of_an_altered_one() {
     let out = common::temp_out("replay");
     let sim = env!("CARGO_BIN_EXE_sim");
-    let run = std::process::Command::new(sim)
-        .arg("run")
-        .arg(common::scenario_path("two-arm-carry"))
-        .args([
-            "--duration",
-            "2",
-            "--delay",
-            "1ms",
-            "--jitter",
-            "0.5ms",
-            "--loss",
-            "5%",
-        ])
-        .args(["--outage", "arm=1,at=1.2s,for=40ms", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let args = [
+        "--duration",
+        "2",
+        "--delay",
+        "1ms",
+        "--jitter",
+        "0.5ms",
+        "--loss",
+        "5%",
+    ];
+    let outage = ["--outage", "arm=1,at=1.2s,for=40ms"];
+    common::sim_run("two-arm-carry", &[&args[..], &outage].concat(), &out);
     let replay = |file: &std::path::Path| {
         std::process::Command::new(sim)
             .arg("replay")
@@ -330,26 +305,8 @@ fn sim_replay_reproduces_a_run_and_names_the_first_difference_of_an_altered_one(
 fn sim_replay_reproduces_a_service_run_with_its_tasks() {
     let out = common::temp_out("replay-service");
     let sim = env!("CARGO_BIN_EXE_sim");
-    let run = std::process::Command::new(sim)
-        .arg("run")
-        .arg(common::scenario_path("two-arm-pick-place"))
-        .args([
-            "--duration",
-            "14",
-            "--delay",
-            "0.5ms",
-            "--loss",
-            "2%",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let args = ["--duration", "14", "--delay", "0.5ms", "--loss", "2%"];
+    common::sim_run("two-arm-pick-place", &args, &out);
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert_eq!(m["tasks"][0]["outcome"], "done", "{m}");

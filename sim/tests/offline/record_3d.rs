@@ -4,7 +4,6 @@
 //! grasp of the estimated object.
 
 use std::collections::{BTreeMap, HashMap};
-use std::process::Command;
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use prost_reflect::{DescriptorPool, DynamicMessage, ReflectMessage, Value};
@@ -40,16 +39,7 @@ fn isometry(t: &DynamicMessage) -> Isometry3<f64> {
 #[test]
 fn the_record_carries_the_3d_view_decodable_with_its_own_schemas() {
     let out = temp_out("record-3d");
-    let run = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .args(["run", scenario_path("two-arm-carry").to_str().unwrap()])
-        .args(["--duration", "2", "--out", out.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    sim_run("two-arm-carry", &["--duration", "2"], &out);
     let bytes = std::fs::read(out.join("run.mcap")).unwrap();
     let mut frames: BTreeMap<String, Vec<(u64, DynamicMessage)>> = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {

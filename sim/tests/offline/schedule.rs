@@ -9,7 +9,11 @@ use sim::{ClosedLoop, Metrics, NoObserver, Scenario};
 use crate::common;
 
 fn carry(delay_s: f64, loss: f64, schedule: bool) -> Scenario {
-    let mut s = common::scenario("two-arm-carry");
+    over_link(common::scenario("two-arm-carry"), delay_s, loss, schedule)
+}
+
+/// `s` over a link of `delay_s` each way and `loss`, compensated, scheduled or not.
+fn over_link(mut s: Scenario, delay_s: f64, loss: f64, schedule: bool) -> Scenario {
     let link = LinkToml {
         delay: delay_s,
         loss,
@@ -95,18 +99,7 @@ fn ten_milliseconds_need_the_bounded_cancellation() {
 /// grasp stiffness assumed, as for two arms, it diverged at 4 ms).
 #[test]
 fn three_arms_are_scheduled_on_their_own_stiffness() {
-    let mut s = common::scenario("three-arm-carry");
-    let link = LinkToml {
-        delay: 0.008,
-        ..LinkToml::default()
-    };
-    s.network = NetworkToml {
-        up: link,
-        down: link,
-        compensation: true,
-        ..NetworkToml::default()
-    };
-    s.schedule.enabled = true;
+    let s = over_link(common::scenario("three-arm-carry"), 0.008, 0.0, true);
     let m = run(&s);
     println!(
         "three arms, 8 ms: {:.4} mm, {:.3} N RMS, {:.3} N max",
