@@ -30,7 +30,8 @@ pub struct ViewErrors {
     pub internal: Vec<[f64; 6]>,
     /// ᵃh_rd per pair.
     pub internal_desired: Vec<[f64; 6]>,
-    /// max_k |τ_k| / limit_k per arm, from the applied torques (simulation only).
+    /// max_k |τ_k| / limit_k per arm, from the commanded torques as `report.png` has it
+    /// (simulation only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub torque_ratio: Option<Vec<f64>>,
 }
@@ -199,7 +200,7 @@ impl Scene {
                 .iter()
                 .zip(&t.arms)
                 .map(|(arm, a)| {
-                    arm_dynamics::torque_ratio(&a.tau_applied, &arm.model.effort_limits())
+                    arm_dynamics::torque_ratio(&a.tau_command, &arm.model.effort_limits())
                 })
                 .collect()
         });
