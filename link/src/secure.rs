@@ -14,11 +14,15 @@
 //! | `arm/<i>/state`, `sim/arm/<i>/torque`, liveliness `alive/arm/<i>` | `arm-<i>` |
 //! | `arm/*/command`, `coordinator/status`, liveliness `alive/coordinator` | `coordinator` |
 //! | `sim/arm/*/sensors`, `sim/truth` | `world` |
-//! | `estop` | the operators |
+//! | `estop`, queries on `task`, `task/control` | the operators |
+//! | queryables and replies on `task`, `task/control` | `coordinator` |
 //!
-//! Declarations, queries and replies (subscribing, liveliness queries) are accepted
-//! from every member of the cell; anything else, and anything from a certificate
-//! whose common name is not a member, is denied.
+//! Subscriptions and liveliness queries are accepted from every member of the cell;
+//! anything else, and anything from a certificate whose common name is not a member,
+//! is denied. A liveliness query is answered with the matching tokens (Zenoh sends
+//! each as a token declaration), so only the owner of `alive/arm/<i>` can answer one
+//! for arm i; a task submission reaches only the coordinator, and only the
+//! coordinator's answer reaches the operator.
 
 use std::path::{Path, PathBuf};
 
@@ -66,6 +70,12 @@ impl Cell {
         format!("{}/{}/{rest}", self.prefix, self.cell)
     }
 
+    /// The coordinator's task service: its queryables (`coop task`'s submissions,
+    /// and cancel, pause, resume).
+    fn service_keys(&self) -> Vec<String> {
+        vec![self.key("task"), self.key("task/control")]
+    }
+
     /// Every role's common name: coordinator, world, arms, operators.
     pub fn roles(&self) -> Vec<String> {
         let mut r = vec![COORDINATOR.to_string(), WORLD.to_string()];
@@ -88,13 +98,16 @@ impl Cell {
                 "ingress",
                 &[
                     "declare_subscriber",
-                    "declare_queryable",
                     "declare_liveliness_subscriber",
                     "liveliness_query",
-                    "query",
-                    "reply",
                 ],
                 vec![all.clone()],
+            ),
+            rule(
+                "coordinator-service",
+                "ingress",
+                &["declare_queryable", "reply"],
+                self.service_keys(),
             ),
             rule(
                 "coordinator-puts",
@@ -124,6 +137,12 @@ impl Cell {
                 &["put"],
                 vec![self.key("estop")],
             ),
+            rule(
+                "operator-queries",
+                "ingress",
+                &["query"],
+                self.service_keys(),
+            ),
         ];
         let mut subjects = vec![
             json!({ "id": COORDINATOR, "cert_common_names": [COORDINATOR] }),
@@ -134,7 +153,7 @@ impl Cell {
             common.iter().chain(extra).map(|s| s.to_string()).collect()
         };
         let mut policies = vec![
-            json!({ "rules": with(&["coordinator-puts", "coordinator-token"]),
+            json!({ "rules": with(&["coordinator-puts", "coordinator-token", "coordinator-service"]),
                     "subjects": [COORDINATOR] }),
             json!({ "rules": with(&["world-puts"]), "subjects": [WORLD] }),
         ];
@@ -162,7 +181,10 @@ impl Cell {
         }
         if !self.operators.is_empty() {
             subjects.push(json!({ "id": "operators", "cert_common_names": self.operators }));
-            policies.push(json!({ "rules": with(&["operator-puts"]), "subjects": ["operators"] }));
+            policies.push(
+                json!({ "rules": with(&["operator-puts", "operator-queries"]),
+                                  "subjects": ["operators"] }),
+            );
         }
         json!({
             "enabled": true,
@@ -297,6 +319,35 @@ mod tests {
             granted,
             ["egress", "declarations", "arm-0-puts", "arm-0-token"]
         );
+        // Answers on the task service only from the coordinator, submissions only
+        // from the operators; subscribing and liveliness queries from anyone.
+        assert_eq!(
+            keys_of("coordinator-service"),
+            ["coop/c/task", "coop/c/task/control"]
+        );
+        let messages_of = |id: &str| -> Vec<String> {
+            let r = rules.iter().find(|r| r["id"] == id).unwrap();
+            serde_json::from_value(r["messages"].clone()).unwrap()
+        };
+        assert_eq!(
+            messages_of("coordinator-service"),
+            ["declare_queryable", "reply"]
+        );
+        assert_eq!(messages_of("operator-queries"), ["query"]);
+        assert!(
+            !messages_of("declarations")
+                .iter()
+                .any(|m| m == "reply" || m == "query")
+        );
+        let rules_of = |subject: &str| -> Vec<String> {
+            let p = policies
+                .iter()
+                .find(|p| p["subjects"][0] == subject)
+                .unwrap();
+            serde_json::from_value(p["rules"].clone()).unwrap()
+        };
+        assert!(rules_of("coordinator").contains(&"coordinator-service".to_string()));
+        assert!(rules_of("operators").contains(&"operator-queries".to_string()));
     }
 
     #[test]

@@ -104,7 +104,7 @@ pub struct AgentSummary {
 /// alive — of the peers it is connected to, and of the coordinator, whose status says
 /// which arms' tokens it sees (peers do not pass on each other's tokens, so a second
 /// agent that only talks to the world and the coordinator cannot see the first's).
-fn refuse_if_taken(
+pub fn refuse_if_taken(
     session: &zenoh::Session,
     keys: &coop_protocol::keys::CellKeys,
     arm: u16,

@@ -13,3 +13,4 @@ mod coordinator_kill;
 mod duplicate_arm;
 mod estop;
 mod secure_cell;
+mod secure_claims;
