@@ -16,6 +16,7 @@
 //! - [`mutate`]: mutations of text files (scenarios, arm models) for fuzzing loaders,
 //!   and of MCAP records (one message altered) for the replay tool.
 //! - [`json`]: reading a process's JSON summary.
+//! - [`python`]: the Python of test-time helpers (ROS 2 tools that are not ours).
 
 pub mod bounds;
 pub mod children;
@@ -25,4 +26,5 @@ pub mod machine;
 pub mod mutate;
 pub mod paths;
 pub mod ports;
+pub mod python;
 pub mod states;
