@@ -13,11 +13,13 @@
 //! - [`control_publisher`]: publishers for latest-value control messages (express,
 //!   real-time priority, dropped rather than queued under congestion).
 //! - [`CellArgs`]: `--scenario`, `--prefix`, `--cell`, shared by every process.
+//! - [`follow`]: the latest status and truth of a cell, for viewers and bridges.
 //! - [`secure`]: mutual TLS and access control: a cell's certificates and each
 //!   process's Zenoh configuration.
 
 pub mod faults;
 pub mod faulty;
+pub mod follow;
 pub mod secure;
 
 pub use faults::{Blackout, FaultArgs, FaultCounts, Faults};

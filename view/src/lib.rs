@@ -3,13 +3,13 @@
 //! and, in simulation, the world's truth. It reads only those two low-rate streams.
 //!
 //! # Map
-//! - [`follow`]: the Zenoh subscriptions (latest status, latest truth).
+//! - [`follow`] (coop-link's): the Zenoh subscriptions (latest status, latest truth).
 //! - [`server`]: the Foxglove WebSocket server, one channel per topic.
 //! - [`run`]: the loop: a frame at the view's rate whenever a new status came.
 //!
 //! `docs/recording.md` ("Watching a cell") says what each panel shows.
 
-pub mod follow;
+pub use coop_link::follow;
 pub mod server;
 
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};

@@ -14,6 +14,7 @@ mod clean;
 mod interrupt;
 mod lossy;
 mod replay;
+mod ros2;
 mod secure;
 mod service;
 mod two_hosts;

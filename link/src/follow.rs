@@ -1,6 +1,7 @@
-//! What the view reads of a cell: the coordinator's status and, in simulation, the
-//! world's truth — both low-rate streams (every 10 periods), never the states or
-//! commands, so the control loop does not carry the view.
+//! What a viewer or a bridge reads of a cell (`coop-view`, `coop-ros`): the
+//! coordinator's status and, in simulation, the world's truth — both low-rate streams
+//! (every 10 periods), never the states or commands, so the control loop does not
+//! carry them.
 
 use std::sync::{Arc, Mutex};
 

@@ -1,0 +1,139 @@
+//! `coop-ros --scenario FILE`: a running cell seen and commanded from ROS 2 over
+//! rmw_zenoh (`docs/ros2.md`): joint states, `/tf`, wrenches, diagnostics and robot
+//! descriptions out; goal poses and cancels in.
+
+use std::time::Duration;
+
+use clap::Parser;
+use coop_link::ZenohArgs;
+use coop_protocol::keys::CellKeys;
+use coop_ros::bridge::{BridgeOptions, run};
+use coop_ros::graph::{Node, ros_token};
+use coop_ros::types::HashConvention;
+use coop_scene::CellGeometry;
+use zenoh::Wait;
+
+/// coop's ROS 2 bridge (rmw_zenoh's keys and encoding).
+#[derive(Parser)]
+#[command(version)]
+struct Args {
+    /// The cell's scenario (its arms, for joint names and robot descriptions).
+    #[arg(long)]
+    scenario: std::path::PathBuf,
+    /// The cell's name (default: the scenario's).
+    #[arg(long)]
+    cell: Option<String>,
+    /// Key prefix.
+    #[arg(long, default_value = "coop")]
+    prefix: String,
+    /// ROS domain id (default: $ROS_DOMAIN_ID, else 0).
+    #[arg(long)]
+    domain: Option<u32>,
+    /// The node's namespace (default: `/` and the cell's name made a ROS name).
+    #[arg(long)]
+    namespace: Option<String>,
+    /// Speak ROS 2 Humble's convention (no type hashes: `TypeHashNotSupported`)
+    /// instead of Jazzy's REP-2016 hashes.
+    #[arg(long)]
+    humble: bool,
+    /// Publications per second (at most 100; the status comes at 100 Hz).
+    #[arg(long, default_value_t = 25.0)]
+    rate: f64,
+    /// Zenoh endpoints of the ROS side (e.g. `tcp/127.0.0.1:7447`, the ROS 2 router);
+    /// none: one session for the cell and ROS.
+    #[arg(long = "ros-connect")]
+    ros_connect: Vec<String>,
+    /// Zenoh endpoints the ROS side listens on, for ROS nodes to connect to (e.g.
+    /// `tcp/0.0.0.0:7448`); with `--ros-connect` or alone, a session of its own.
+    #[arg(long = "ros-listen")]
+    ros_listen: Vec<String>,
+    /// Stop after this many seconds (default: until Ctrl-C).
+    #[arg(long)]
+    duration: Option<f64>,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    coop_nodes::shutdown::install();
+    let scenario = coop_scenario::Scenario::load(&args.scenario)?;
+    let cell = args.cell.clone().unwrap_or_else(|| scenario.name.clone());
+    let keys = CellKeys::new(&args.prefix, &cell)?;
+    let geometry = CellGeometry::from_scenario(&scenario);
+    let domain = match args.domain {
+        Some(d) => d,
+        None => match std::env::var("ROS_DOMAIN_ID") {
+            Ok(v) => v
+                .parse()
+                .map_err(|_| anyhow::anyhow!("ROS_DOMAIN_ID={v:?} is not a domain id (0–232)"))?,
+            Err(_) => 0,
+        },
+    };
+    if domain > 232 {
+        anyhow::bail!("--domain {domain}: ROS 2 domain ids are 0–232");
+    }
+    let cell_session = args.zenoh.open()?;
+    let separate = !(args.ros_connect.is_empty() && args.ros_listen.is_empty());
+    let ros_session = if separate {
+        ZenohArgs {
+            connect: args.ros_connect.clone(),
+            listen: args.ros_listen.clone(),
+            mode: Some("peer".into()),
+            ..Default::default()
+        }
+        .open()?
+    } else {
+        cell_session.clone()
+    };
+    let namespace = args
+        .namespace
+        .clone()
+        .unwrap_or_else(|| format!("/{}", ros_token(&cell)));
+    let node = Node {
+        domain,
+        zid: ros_session.zid().to_string(),
+        id: 0,
+        namespace,
+        name: "coop_bridge".into(),
+        hashes: if args.humble {
+            HashConvention::Humble
+        } else {
+            HashConvention::Rihs01
+        },
+    };
+    println!(
+        "coop-ros: cell {cell} as node {}/{} on ROS domain {domain} ({})",
+        node.namespace,
+        node.name,
+        if args.humble {
+            "Humble"
+        } else {
+            "Jazzy, RIHS01"
+        }
+    );
+    let summary = run(
+        &geometry,
+        &cell_session,
+        ros_session.clone(),
+        &BridgeOptions {
+            keys,
+            node,
+            rate_hz: args.rate,
+            duration: args.duration.map(Duration::from_secs_f64),
+        },
+        coop_nodes::shutdown::requested,
+    )?;
+    println!("coop-ros: {}", serde_json::to_string(&summary)?);
+    if separate {
+        ros_session
+            .close()
+            .wait()
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
+    cell_session
+        .close()
+        .wait()
+        .map_err(|e| anyhow::anyhow!("closing the session: {e}"))?;
+    Ok(())
+}
