@@ -108,8 +108,8 @@ pub fn frame(
         .transforms
         .iter()
         .map(|t| {
-            let tr = t.translation.clone().unwrap_or_default();
-            let r = t.rotation.clone().unwrap_or_default();
+            let tr = t.translation.unwrap_or_default();
+            let r = t.rotation.unwrap_or_default();
             TransformStamped {
                 header: header(stamp_ns, &t.parent_frame_id),
                 child_frame_id: t.child_frame_id.clone(),
