@@ -112,6 +112,11 @@ enum Command {
         /// coop-view), which reads only the status and the truth.
         #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "8765")]
         view: Option<u16>,
+        /// Run the ROS 2 bridge, its ROS side listening on tcp/127.0.0.1:PORT (ROS 2
+        /// nodes on rmw_zenoh connect there; docs/ros2.md): runs `coop-ros` (built
+        /// beside `sim`), which reads only the status and the truth.
+        #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "7448")]
+        ros: Option<u16>,
         /// Applied by every process to its own traffic; outages by the coordinator.
         #[command(flatten)]
         faults: coop_link::FaultArgs,
@@ -304,6 +309,7 @@ fn main() -> ExitCode {
             faults,
             gathered,
             view,
+            ros,
         } => sim::launch::launch(&sim::launch::LaunchOptions {
             scenario,
             out,
@@ -321,6 +327,7 @@ fn main() -> ExitCode {
             }),
             gathered,
             view,
+            ros,
         })
         .map(|_| ()),
         Command::Run {

@@ -68,6 +68,8 @@ pub struct LaunchOptions {
     pub gathered: bool,
     /// Serve the live 3D view (`coop-view`) on this port.
     pub view: Option<u16>,
+    /// Run the ROS 2 bridge (`coop-ros`) with its ROS side listening on this port.
+    pub ros: Option<u16>,
 }
 
 /// `metrics.json` of a launched run: the metrics of `sim run` (from the coordinator's
@@ -169,6 +171,12 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     if let Some(port) = options.view {
         eprintln!(
             "sim launch: the live 3D view on ws://127.0.0.1:{port} (Foxglove: Open connection → Foxglove WebSocket; layout docs/foxglove-layout.json)"
+        );
+    }
+    if let Some(port) = options.ros {
+        eprintln!(
+            "sim launch: the ROS 2 bridge on tcp/127.0.0.1:{port} (ROS 2 over rmw_zenoh: connect there; docs/ros2.md), node /{}/coop_bridge",
+            coop_ros::graph::ros_token(&scenario.name)
         );
     }
     let started = Instant::now();

@@ -26,6 +26,8 @@ pub struct Plan {
     pub agents: Vec<Vec<String>>,
     /// `coop-view …`, with `--view`.
     pub view: Option<Vec<String>>,
+    /// `coop-ros …`, with `--ros`.
+    pub ros: Option<Vec<String>>,
     /// Per-role Zenoh configurations with mutual TLS (`--secure`).
     secure: Option<Vec<(String, PathBuf)>>,
     out: PathBuf,
@@ -99,6 +101,7 @@ impl Plan {
             coordinator: vec![],
             agents: vec![],
             view: None,
+            ros: None,
             secure,
             out: out.to_path_buf(),
             record: options.record,
@@ -111,6 +114,9 @@ impl Plan {
         plan.view = options
             .view
             .map(|port| plan.view_args(options, scenario, port));
+        plan.ros = options
+            .ros
+            .map(|port| plan.ros_args(options, scenario, port));
         Ok(plan)
     }
 
@@ -238,6 +244,20 @@ impl Plan {
         if options.low_latency {
             a.push("--low-latency".into());
         }
+        a
+    }
+
+    /// The ROS 2 bridge reads what the viewer reads (and sends the coordinator the
+    /// goals ROS gives it); its ROS side is a session of its own on `port`.
+    fn ros_args(&self, options: &LaunchOptions, scenario: &Scenario, port: u16) -> Vec<String> {
+        let mut a = self.view_args(options, scenario, port);
+        // The viewer's arguments but `--port`: the bridge listens for ROS instead.
+        let at = a
+            .iter()
+            .position(|x| x == "--port")
+            .expect("view_args has --port");
+        a.drain(at..at + 2);
+        a.extend(["--ros-listen".into(), format!("tcp/127.0.0.1:{port}")]);
         a
     }
 

@@ -21,6 +21,8 @@ pub struct Cell {
     pub agents: Vec<Process>,
     /// The live 3D view, with `--view` (not part of the loop: its end ends nothing).
     pub view: Option<Process>,
+    /// The ROS 2 bridge, with `--ros`.
+    pub ros: Option<Process>,
     spawner: Spawner,
 }
 
@@ -87,14 +89,15 @@ fn wait_listening(endpoint: &str, child: &mut Process, timeout: Duration) -> any
     )
 }
 
-/// `coop-view`, beside the `sim` executable (the same cargo target folder).
-fn view_executable(sim: &Path) -> anyhow::Result<std::path::PathBuf> {
-    let exe = sim.with_file_name(format!("coop-view{}", std::env::consts::EXE_SUFFIX));
+/// `name` (`coop-view`, `coop-ros`), beside the `sim` executable (the same cargo
+/// target folder), run by `option`.
+fn beside(sim: &Path, name: &str, option: &str) -> anyhow::Result<std::path::PathBuf> {
+    let exe = sim.with_file_name(format!("{name}{}", std::env::consts::EXE_SUFFIX));
     if exe.is_file() {
         Ok(exe)
     } else {
         anyhow::bail!(
-            "--view runs {}, which is not built: cargo build --release -p coop-view (or without --release for a debug sim)",
+            "{option} runs {}, which is not built: cargo build --release -p {name} (or without --release for a debug sim)",
             exe.display()
         )
     }
@@ -118,7 +121,21 @@ impl Cell {
             .map(|(i, a)| Process::spawn(&format!("agent-{i}"), exe, a, logs))
             .collect::<anyhow::Result<_>>()?;
         let view = match &plan.view {
-            Some(args) => Some(Process::spawn("view", &view_executable(exe)?, args, logs)?),
+            Some(args) => Some(Process::spawn(
+                "view",
+                &beside(exe, "coop-view", "--view")?,
+                args,
+                logs,
+            )?),
+            None => None,
+        };
+        let ros = match &plan.ros {
+            Some(args) => Some(Process::spawn(
+                "ros",
+                &beside(exe, "coop-ros", "--ros")?,
+                args,
+                logs,
+            )?),
             None => None,
         };
         Ok(Self {
@@ -126,6 +143,7 @@ impl Cell {
             coordinator,
             agents,
             view,
+            ros,
             spawner: Spawner {
                 exe: exe.to_path_buf(),
                 logs: logs.to_path_buf(),
@@ -180,7 +198,10 @@ impl Cell {
         }
         self.world.terminate();
         self.world.wait(Duration::from_secs(5));
-        if let Some(v) = self.view.as_mut() {
+        for v in [self.view.as_mut(), self.ros.as_mut()]
+            .into_iter()
+            .flatten()
+        {
             v.terminate();
             v.wait(Duration::from_secs(5));
         }
