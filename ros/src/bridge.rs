@@ -19,7 +19,7 @@ use zenoh::Wait;
 
 use crate::cdr;
 use crate::description::urdf;
-use crate::graph::{self, Endpoint, EntityKind, Node, Qos};
+use crate::graph::{self, Durability, Endpoint, EntityKind, Node, Qos};
 use crate::msgs::{PoseStamped, StringMsg};
 use crate::translate::{self, goal_task};
 use crate::types::{self, Definition};
@@ -51,11 +51,21 @@ pub struct BridgeSummary {
     pub statuses: u64,
 }
 
+/// Where a ROS publisher's samples go.
+enum Sink {
+    /// Volatile: a put on the session.
+    Volatile,
+    /// Transient local, as rmw_zenoh does it: Zenoh's advanced publisher, whose cache
+    /// late advanced subscribers query (and which they detect by its token).
+    Cached(zenoh_ext::AdvancedPublisher<'static>),
+}
+
 /// One ROS publisher: its key, its GID and its sequence.
 struct RosPublisher {
     key: String,
     gid: [u8; 16],
     seq: AtomicU64,
+    sink: Sink,
     _token: zenoh::liveliness::LivelinessToken,
 }
 
@@ -65,10 +75,14 @@ impl RosPublisher {
         let now = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos() as i64);
-        let _ = session
-            .put(&self.key, cdr::encode(msg))
-            .attachment(graph::attachment(seq, now, &self.gid).to_vec())
-            .wait();
+        let attachment = graph::attachment(seq, now, &self.gid).to_vec();
+        let _ = match &self.sink {
+            Sink::Volatile => session
+                .put(&self.key, cdr::encode(msg))
+                .attachment(attachment)
+                .wait(),
+            Sink::Cached(p) => p.put(cdr::encode(msg)).attachment(attachment).wait(),
+        };
     }
 }
 
@@ -120,12 +134,26 @@ impl Graph {
     }
 
     fn publisher(&mut self, topic: &str, d: Definition, qos: Qos) -> anyhow::Result<RosPublisher> {
+        use zenoh_ext::{AdvancedPublisherBuilderExt, CacheConfig};
         let e = self.endpoint(EntityKind::Publisher, topic, d, qos);
         let (token_key, token) = self.token(&e)?;
+        let key = self.node.data_key(topic, &d);
+        let sink = match qos.durability {
+            Durability::Volatile => Sink::Volatile,
+            Durability::TransientLocal => Sink::Cached(
+                self.session
+                    .declare_publisher(key.clone())
+                    .cache(CacheConfig::default().max_samples(qos.depth))
+                    .publisher_detection()
+                    .wait()
+                    .map_err(|e| anyhow::anyhow!("declaring the cached publisher {key}: {e}"))?,
+            ),
+        };
         Ok(RosPublisher {
-            key: self.node.data_key(topic, &d),
+            key,
             gid: graph::gid(&token_key),
             seq: AtomicU64::new(0),
+            sink,
             _token: token,
         })
     }
@@ -253,7 +281,10 @@ pub fn run(
     let period = Duration::from_secs_f64(1.0 / options.rate_hz.clamp(0.1, 100.0));
     let start = Instant::now();
     let mut summary = BridgeSummary::default();
-    let mut last_description = None::<Instant>;
+    // Transient local: told once, kept in the publishers' caches for late subscribers.
+    for (p, m) in &descriptions {
+        p.put(&ros_session, m);
+    }
     let mut next = Instant::now();
     while options.duration.is_none_or(|d| start.elapsed() < d) && !stop() {
         next += period;
@@ -279,13 +310,6 @@ pub fn run(
                 pd.put(&ros_session, d);
             }
             summary.rounds += 1;
-        }
-        // "Latched": told again every second (see docs/ros2.md).
-        if last_description.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
-            for (p, m) in &descriptions {
-                p.put(&ros_session, m);
-            }
-            last_description = Some(Instant::now());
         }
         for ask in std::mem::take(&mut *asks.lock().expect("not poisoned")) {
             let told = match ask {

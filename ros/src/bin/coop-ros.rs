@@ -73,16 +73,19 @@ fn main() -> anyhow::Result<()> {
     if domain > 232 {
         anyhow::bail!("--domain {domain}: ROS 2 domain ids are 0–232");
     }
-    let cell_session = args.zenoh.open()?;
     let separate = !(args.ros_connect.is_empty() && args.ros_listen.is_empty());
+    let cell_session = if separate {
+        args.zenoh.open()?
+    } else {
+        open_timestamped(&args.zenoh)?
+    };
     let ros_session = if separate {
-        ZenohArgs {
+        open_timestamped(&ZenohArgs {
             connect: args.ros_connect.clone(),
             listen: args.ros_listen.clone(),
             mode: Some("peer".into()),
             ..Default::default()
-        }
-        .open()?
+        })?
     } else {
         cell_session.clone()
     };
@@ -136,4 +139,16 @@ fn main() -> anyhow::Result<()> {
         .wait()
         .map_err(|e| anyhow::anyhow!("closing the session: {e}"))?;
     Ok(())
+}
+
+/// A session whose samples carry timestamps, as rmw_zenoh's sessions do: its
+/// transient-local publishers (Zenoh's advanced publisher with a cache) need them.
+fn open_timestamped(args: &ZenohArgs) -> anyhow::Result<zenoh::Session> {
+    let mut config = args.config()?;
+    config
+        .insert_json5("timestamping/enabled", "true")
+        .map_err(|e| anyhow::anyhow!("enabling timestamps: {e}"))?;
+    zenoh::open(config)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("opening the ROS side's Zenoh session: {e}"))
 }

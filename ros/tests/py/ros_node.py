@@ -133,8 +133,37 @@ while time.time() - start < seconds:
     if mine is not None and any(o.get("ended", {}).get("id") == mine for o in heard["outcomes"]):
         break
 
+
+def late_description(arm):
+    """A transient-local subscriber joining late, as rmw_zenoh's is: Zenoh's advanced
+    subscriber detecting late publishers and querying their caches (zenoh-python's
+    own implementation), on the data key of the arm's robot description."""
+    import zenoh
+    import zenoh.ext
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("connect/endpoints", f'["tcp/127.0.0.1:{port}"]')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    key = (f"0/{namespace.strip('/')}/{arm}/robot_description/std_msgs::msg::dds_::String_/"
+           + store.hash_rihs01("std_msgs/msg/String"))
+    got = []
+    with zenoh.open(conf) as s:
+        sub = zenoh.ext.declare_advanced_subscriber(
+            s, key, lambda sample: got.append(sample.payload.to_bytes()),
+            history=zenoh.ext.HistoryConfig(detect_late_publishers=True, max_samples=1))
+        deadline = time.time() + 5
+        while not got and time.time() < deadline:
+            time.sleep(0.05)
+        sub.undeclare()
+    if not got:
+        return None
+    text = store.deserialize_cdr(got[0], "std_msgs/msg/String").data
+    return {"chars": len(text), "head": text[:60]}
+
+
 with lock:
     out = dict(heard)
+    out["late_description"] = late_description(arms[0])
     out["joint_states"] = {
         a: {"count": len(v), "names": v[0]["name"] if v else [],
             "moved_rad": max((max(abs(p - q) for p, q in zip(s["position"], v[0]["position"]))

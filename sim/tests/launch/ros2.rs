@@ -3,7 +3,8 @@
 //! bridge's ROS side. The node hears each arm's joint states (named as the robot
 //! descriptions name them) and `/tf`, sees the arms move, publishes a goal pose for
 //! the object, and the cell carries the box there: the task is accepted, ends done,
-//! and the estimated object ends at the goal. Needs the Python of
+//! and the estimated object ends at the goal; a transient-local subscriber joining
+//! late still gets an arm's robot description. Needs the Python of
 //! `scripts/py-ros.sh`; without it the test is skipped and counted in the gate log.
 
 use std::io::{BufRead, BufReader};
@@ -131,6 +132,16 @@ fn a_ros2_node_sees_the_cell_and_sends_it_a_goal() {
         .find(|o| o["ended"]["id"] == id)
         .unwrap_or_else(|| panic!("task {id} did not end in time: {outcomes:?}"));
     assert_eq!(ended["ended"]["outcome"], "done", "{ended}");
+    // Joining long after the bridge told it once, a transient-local subscriber still
+    // gets the left arm's robot description (from the publisher's cache).
+    let d = &heard["late_description"];
+    assert!(
+        d["head"]
+            .as_str()
+            .is_some_and(|h| h.contains("<robot name=\"left\">")),
+        "{d}"
+    );
+    assert!(d["chars"].as_u64().unwrap() > 1000, "{d}");
     let at: Vec<f64> = serde_json::from_value(heard["object"].clone()).unwrap();
     let miss = ((at[0] - 0.45).powi(2) + at[1].powi(2) + (at[2] - 0.35).powi(2)).sqrt();
     assert!(
