@@ -57,7 +57,7 @@ enum Sink {
     Volatile,
     /// Transient local, as rmw_zenoh does it: Zenoh's advanced publisher, whose cache
     /// late advanced subscribers query (and which they detect by its token).
-    Cached(zenoh_ext::AdvancedPublisher<'static>),
+    Cached(Box<zenoh_ext::AdvancedPublisher<'static>>),
 }
 
 /// One ROS publisher: its key, its GID and its sequence.
@@ -140,14 +140,14 @@ impl Graph {
         let key = self.node.data_key(topic, &d);
         let sink = match qos.durability {
             Durability::Volatile => Sink::Volatile,
-            Durability::TransientLocal => Sink::Cached(
+            Durability::TransientLocal => Sink::Cached(Box::new(
                 self.session
                     .declare_publisher(key.clone())
                     .cache(CacheConfig::default().max_samples(qos.depth))
                     .publisher_detection()
                     .wait()
                     .map_err(|e| anyhow::anyhow!("declaring the cached publisher {key}: {e}"))?,
-            ),
+            )),
         };
         Ok(RosPublisher {
             key,
