@@ -12,7 +12,9 @@
 //! latency went, from the processes' own path timing; `--view`: each cell also run with
 //! the live 3D view attached — `sim launch --view` and a WebSocket client subscribed
 //! to every topic, as the Foxglove app would be; needs `cargo build --release -p
-//! coop-view`). Both sides use the same transport (`--low-latency`: Zenoh's low-latency
+//! coop-view`; `--ros`: likewise with the ROS 2 bridge attached — `sim launch --ros` and
+//! a Zenoh subscriber on its ROS side taking every topic, as a ROS 2 graph would; needs
+//! `cargo build --release -p coop-ros`). Both sides use the same transport (`--low-latency`: Zenoh's low-latency
 //! one for both); the cell runs on SCHED_FIFO 20 unless `--no-rt`.
 
 use std::process::{Command, Stdio};
@@ -284,7 +286,41 @@ fn view_client(port: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -
     messages
 }
 
-fn coop(k: usize, duration: f64, view: Option<u16>) -> (Loop, Option<u64>) {
+/// What is attached to a launched cell besides its own processes.
+#[derive(Clone, Copy, PartialEq)]
+enum Attached {
+    Nothing,
+    /// The live 3D view on this port, with a Foxglove client.
+    View(u16),
+    /// The ROS 2 bridge with its ROS side on this port, with a subscriber to it all.
+    Ros(u16),
+}
+
+/// A subscriber to every ROS topic on the bridge's ROS side at `port`, until `stop`:
+/// the samples it took.
+fn ros_client(port: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> u64 {
+    let session = coop_link::ZenohArgs {
+        connect: vec![format!("tcp/127.0.0.1:{port}")],
+        ..Default::default()
+    }
+    .open()
+    .unwrap();
+    let n = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let count = n.clone();
+    let _sub = session
+        .declare_subscriber("*/**")
+        .callback(move |_| {
+            count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        })
+        .wait()
+        .unwrap();
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    n.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+fn coop(k: usize, duration: f64, attached: Attached) -> (Loop, Option<u64>) {
     let scenario = match k {
         2 => "two-arm-carry.toml",
         3 => "three-arm-carry.toml",
@@ -308,17 +344,28 @@ fn coop(k: usize, duration: f64, view: Option<u16>) -> (Loop, Option<u64>) {
                 .then_some("--no-rt"),
         )
         .args(gathered().then_some("--gathered"))
-        .args(view.map(|p| format!("--view={p}")))
+        .args(match attached {
+            Attached::Nothing => None,
+            Attached::View(p) => Some(format!("--view={p}")),
+            Attached::Ros(p) => Some(format!("--ros={p}")),
+        })
         .arg("--out")
         .arg(&out)
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let client = view.map(|port| {
-        let stop = stop.clone();
-        std::thread::spawn(move || view_client(port, stop))
-    });
+    let client = match attached {
+        Attached::Nothing => None,
+        Attached::View(port) => {
+            let stop = stop.clone();
+            Some(std::thread::spawn(move || view_client(port, stop)))
+        }
+        Attached::Ros(port) => {
+            let stop = stop.clone();
+            Some(std::thread::spawn(move || ros_client(port, stop)))
+        }
+    };
     let mut status = status;
     let status = status.wait().unwrap();
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
@@ -440,8 +487,9 @@ fn main() {
     };
     row(format!("bare ping-pong ({samples})"), &b, &b, "-".into());
     let view = args.iter().any(|a| a == "--view");
+    let ros = args.iter().any(|a| a == "--ros");
     for k in arms {
-        let (l, _) = coop(k, duration, None);
+        let (l, _) = coop(k, duration, Attached::Nothing);
         let missed = format!("{:.2}%", l.missed * 100.0);
         row(
             format!("coop K={k} ({} cycles)", l.cycles),
@@ -450,7 +498,7 @@ fn main() {
             missed.clone(),
         );
         if view {
-            let (v, received) = coop(k, duration, Some(18765));
+            let (v, received) = coop(k, duration, Attached::View(18765));
             let received = received.unwrap_or(0);
             assert!(received > 0, "the view's client received nothing");
             row(
@@ -460,6 +508,18 @@ fn main() {
                 format!("{:.2}%", v.missed * 100.0),
             );
             row("  with the view ÷ without".into(), &v.d, &l.d, "-".into());
+        }
+        if ros {
+            let (r, received) = coop(k, duration, Attached::Ros(18748));
+            let received = received.unwrap_or(0);
+            assert!(received > 0, "the ROS side's subscriber received nothing");
+            row(
+                format!("  with the bridge ({received} msgs)"),
+                &r.d,
+                &b,
+                format!("{:.2}%", r.missed * 100.0),
+            );
+            row("  with the bridge ÷ without".into(), &r.d, &l.d, "-".into());
         }
         if hub {
             // The same traffic through bare Zenoh: K clients on one pong, each

@@ -105,6 +105,7 @@ subs.append(ROS2Subscriber("/tf", "tf2_msgs/msg/TFMessage", on_tf, **common))
 subs.append(ROS2Subscriber(f"{namespace}/task_outcome", "std_msgs/msg/String", on_outcome,
                            **common))
 goal_pub = ROS2Publisher(f"{namespace}/goal_pose", "geometry_msgs/msg/PoseStamped", **common)
+cancel_pub = ROS2Publisher(f"{namespace}/cancel", "std_msgs/msg/String", **common)
 
 Header = get_message_class("std_msgs/msg/Header")
 Time = get_message_class("builtin_interfaces/msg/Time")
@@ -112,25 +113,43 @@ Pose = get_message_class("geometry_msgs/msg/Pose")
 Point = get_message_class("geometry_msgs/msg/Point")
 Quaternion = get_message_class("geometry_msgs/msg/Quaternion")
 
+def send_goal(x, y, z):
+    now = time.time()
+    goal_pub.publish(
+        header=Header(stamp=Time(sec=int(now), nanosec=int((now % 1) * 1e9)), frame_id="world"),
+        pose=Pose(position=Point(x=x, y=y, z=z),
+                  orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+
+
+def accepted_ids():
+    return [o["goal"]["id"] for o in heard["outcomes"]
+            if isinstance(o.get("goal"), dict) and o["goal"].get("outcome") == "accepted"]
+
+
 start = time.time()
 sent = False
+second = None  # the second goal: queued behind the first, then cancelled
 while time.time() - start < seconds:
     time.sleep(0.1)
     with lock:
         ready = all(heard["joint_states"][a] for a in arms) and heard["object"] is not None
         ended = any("ended" in o for o in heard["outcomes"] if sent)
     if ready and not sent:
-        now = time.time()
-        goal_pub.publish(
-            header=Header(stamp=Time(sec=int(now), nanosec=int((now % 1) * 1e9)),
-                          frame_id="world"),
-            pose=Pose(position=Point(x=goal[0], y=goal[1], z=goal[2]),
-                      orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+        send_goal(*goal)
         sent = True
-        heard["goal_sent_after_s"] = now - start
-    accepted = [o for o in heard["outcomes"] if isinstance(o.get("goal"), dict)]
-    mine = accepted[0]["goal"].get("id") if accepted else None
-    if mine is not None and any(o.get("ended", {}).get("id") == mine for o in heard["outcomes"]):
+        heard["goal_sent_after_s"] = time.time() - start
+    with lock:
+        ids = accepted_ids()
+    if len(ids) == 1 and second is None:
+        send_goal(0.30, 0.0, 0.35)
+        second = "sent"
+    if len(ids) == 2 and second == "sent":
+        cancel_pub.publish(data=str(ids[1]))
+        second = ids[1]
+    mine = ids[0] if ids else None
+    with lock:
+        ends = {o["ended"]["id"] for o in heard["outcomes"] if "ended" in o}
+    if mine is not None and mine in ends and second in ends:
         break
 
 

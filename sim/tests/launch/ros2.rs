@@ -3,7 +3,8 @@
 //! bridge's ROS side. The node hears each arm's joint states (named as the robot
 //! descriptions name them) and `/tf`, sees the arms move, publishes a goal pose for
 //! the object, and the cell carries the box there: the task is accepted, ends done,
-//! and the estimated object ends at the goal; a transient-local subscriber joining
+//! and the estimated object ends at the goal; a second goal, queued, is cancelled from
+//! ROS by its id; a transient-local subscriber joining
 //! late still gets an arm's robot description. Needs the Python of
 //! `scripts/py-ros.sh`; without it the test is skipped and counted in the gate log.
 
@@ -132,6 +133,24 @@ fn a_ros2_node_sees_the_cell_and_sends_it_a_goal() {
         .find(|o| o["ended"]["id"] == id)
         .unwrap_or_else(|| panic!("task {id} did not end in time: {outcomes:?}"));
     assert_eq!(ended["ended"]["outcome"], "done", "{ended}");
+    // A second goal, queued behind the first, cancelled from ROS by its id.
+    let second = outcomes
+        .iter()
+        .filter(|o| o["goal"]["outcome"] == "accepted")
+        .map(|o| o["goal"]["id"].as_u64().unwrap())
+        .nth(1)
+        .unwrap_or_else(|| panic!("the second goal was not accepted: {outcomes:?}"));
+    assert!(
+        outcomes
+            .iter()
+            .any(|o| o["cancel"]["outcome"] == "accepted"),
+        "{outcomes:?}"
+    );
+    let cancelled = outcomes
+        .iter()
+        .find(|o| o["ended"]["id"] == second)
+        .unwrap_or_else(|| panic!("task {second} did not end: {outcomes:?}"));
+    assert_eq!(cancelled["ended"]["outcome"], "cancelled", "{cancelled}");
     // Joining long after the bridge told it once, a transient-local subscriber still
     // gets the left arm's robot description (from the publisher's cache).
     let d = &heard["late_description"];
