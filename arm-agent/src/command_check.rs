@@ -53,6 +53,9 @@ pub enum CommandRejected {
     /// The emergency stop is engaged: no command is applied until it is released.
     #[error("emergency stop engaged")]
     EmergencyStop,
+    /// The robot stopped itself and has not recovered: no command is applied.
+    #[error("the robot reports a fault and takes no torques")]
+    RobotFault,
     /// In safe mode, only a command computed after the coordinator saw `Safe` counts.
     #[error("safe mode: command answers state {got}, safe mode was reported from state {since}")]
     NotAcknowledgingSafe {
@@ -74,6 +77,7 @@ impl CommandRejected {
             CommandRejected::Expired { .. } => "expired",
             CommandRejected::DeadlineTooFar { .. } => "deadline_too_far",
             CommandRejected::EmergencyStop => "emergency_stop",
+            CommandRejected::RobotFault => "robot_fault",
             CommandRejected::NotAcknowledgingSafe { .. } => "not_acknowledging_safe",
         }
     }
@@ -95,6 +99,8 @@ pub struct Receiver {
     pub safe_since_seq: Option<u64>,
     /// The emergency stop is engaged.
     pub estopped: bool,
+    /// The robot reports a fault.
+    pub robot_fault: bool,
     /// A command may be valid for at most this long ahead, ns.
     pub max_validity_ns: u64,
 }
@@ -103,6 +109,9 @@ pub struct Receiver {
 pub fn check(r: &Receiver, now_ns: u64, cmd: &ArmCommand) -> Result<(), CommandRejected> {
     if r.estopped {
         return Err(CommandRejected::EmergencyStop);
+    }
+    if r.robot_fault {
+        return Err(CommandRejected::RobotFault);
     }
     cmd.validate()?;
     if cmd.arm != r.arm {

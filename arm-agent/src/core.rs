@@ -132,6 +132,8 @@ pub struct AgentCore {
     resume_from: Vec<f64>,
     resume_since: Option<u64>,
     estopped: bool,
+    /// The robot's own fault, until it is cleared.
+    robot_fault: Option<String>,
     cycle: Option<Cycle>,
     state_ready: bool,
     tau_ready: bool,
@@ -230,6 +232,7 @@ impl AgentCore {
             resume_from: vec![0.0; n],
             resume_since: None,
             estopped: false,
+            robot_fault: None,
             cycle: None,
             state_ready: false,
             tau_ready: false,
@@ -377,6 +380,38 @@ impl AgentCore {
         });
     }
 
+    /// The robot stopped itself at `now_ns` (`Some`: the driver's words for its error
+    /// or reflex) or recovered (`None`). A fault: safe mode at once, holding the pose
+    /// and the carried wrench for when the robot takes torques again, every command
+    /// refused, and the fault in the state's health, so the coordinator holds the
+    /// cell (rule 4). Cleared: still safe, until a command answers a state that
+    /// reported it.
+    pub fn handle_robot_fault(&mut self, now_ns: u64, fault: Option<String>) {
+        if fault == self.robot_fault {
+            return;
+        }
+        if fault.is_some() && self.robot_fault.is_none() {
+            self.stats.robot_faults += 1;
+            if self.mode != AgentMode::Safe {
+                self.hold_anchor = Some((*self.dynamics.tip_pose(), self.carried));
+                self.safe_since_seq = None;
+                self.command = None;
+                self.set_mode(now_ns, AgentMode::Safe, Some(SafeCause::RobotFault));
+            }
+        }
+        self.state.health.robot_fault = fault.clone();
+        self.robot_fault = fault.clone();
+        self.push_event(AgentEvent::RobotFault {
+            at_ns: now_ns,
+            detail: fault,
+        });
+    }
+
+    /// The robot's fault, if it reports one.
+    pub fn robot_fault(&self) -> Option<&str> {
+        self.robot_fault.as_deref()
+    }
+
     /// The coordinator's liveliness token appeared (`alive`) or vanished at `now_ns`.
     /// A token that appears after the first one is a new coordinator process: its
     /// sequence numbers start over, so the last accepted one is forgotten. Every other
@@ -475,6 +510,7 @@ impl AgentCore {
             mode: self.mode,
             safe_since_seq: self.safe_since_seq,
             estopped: self.estopped,
+            robot_fault: self.robot_fault.is_some(),
             max_validity_ns: self.config.max_validity_ns,
         }
     }

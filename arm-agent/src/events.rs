@@ -17,6 +17,8 @@ pub enum SafeCause {
     Stop,
     /// The emergency stop.
     EmergencyStop,
+    /// The robot stopped itself (an error or reflex of its own, `handle_robot_fault`).
+    RobotFault,
 }
 
 /// Something the agent core did or saw, at `at_ns` (agent clock).
@@ -66,6 +68,13 @@ pub enum AgentEvent {
         /// Engaged.
         engaged: bool,
     },
+    /// The robot reported a fault of its own (`Some`: its words) or cleared it.
+    RobotFault {
+        /// When.
+        at_ns: u64,
+        /// The fault, or `None` once cleared.
+        detail: Option<String>,
+    },
 }
 
 /// The agent core's own counters.
@@ -85,6 +94,8 @@ pub struct AgentStats {
     pub stops: u64,
     /// Emergency stops engaged.
     pub estops: u64,
+    /// Robot-side faults reported by the driver (errors, reflexes).
+    pub robot_faults: u64,
     /// Commands accepted.
     pub commands_accepted: u64,
     /// Commands refused, per reason (`CommandRejected::kind`).

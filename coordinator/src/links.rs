@@ -192,7 +192,11 @@ impl Arm {
     /// mode holds its pose: if the others went on with the task they would fight it
     /// (a soak without this rule crushed the object with 1 kN).
     pub fn fit(&self, now_ns: u64, t: &TimingConfig) -> bool {
-        let estopped = self.latest.as_ref().is_some_and(|s| s.health.estopped);
+        // A robot-side fault holds the cell as an emergency stop does.
+        let estopped = self
+            .latest
+            .as_ref()
+            .is_some_and(|s| s.health.estopped || s.health.robot_fault.is_some());
         let safe_too_long = self
             .safe_since_ns
             .is_some_and(|since| estopped || now_ns.saturating_sub(since) > t.safe_grace_ns);

@@ -207,6 +207,7 @@ impl Harness {
                     qd: vec![0.01; q0.len()],
                     q: q0,
                     wrench: [0.0, 10.0, 0.0, 0.0, 0.0, 0.0],
+                    fault: None,
                 };
                 push(&|b| encode(&s, b));
             }
@@ -216,6 +217,7 @@ impl Harness {
                     seq: self.command_seq,
                     tau: vec![1.0; self.scenario.arms[0].q0.len()],
                     gripper: coop_protocol::GripperCommand::Keep,
+                    recover: false,
                 };
                 push(&|b| encode(&t, b));
             }

@@ -14,11 +14,13 @@ use coop_link::control_publisher;
 use coop_link::{CellArgs, Exposure, FaultArgs, Faults, FaultyInbox, FaultyOutbox, ZenohArgs};
 use coop_protocol::wire::{decode_command, decode_estop, encode};
 use coop_protocol::{AgentMode, TrafficCounters};
-use coop_scenario::Scenario;
+use coop_scenario::{DriverSpec, Scenario};
 use serde::{Deserialize, Serialize};
 use zenoh::Wait;
 
-use crate::driver::{Driver, SimDriver};
+use coop_hardware::Driver;
+
+use crate::driver::ZenohDriver;
 use crate::latency::{Histogram, LatencySummary};
 use crate::path_timing::{PathInstants, PathSummary, PathTiming};
 use crate::refusals::Refusals;
@@ -242,7 +244,7 @@ fn subscribe(
 struct Shell<'a> {
     arm: u16,
     core: AgentCore,
-    driver: SimDriver<'a>,
+    driver: Box<dyn Driver + 'a>,
     inbox: FaultyInbox<Incoming>,
     outbox: FaultyOutbox,
     state_pub: zenoh::pubsub::Publisher<'a>,
@@ -297,6 +299,11 @@ impl Shell<'_> {
                     let gap = (at - l).as_secs_f64() * 1e3;
                     self.longest_sample_gap_ms = self.longest_sample_gap_ms.max(gap);
                 }
+                // The robot's own fault, told before the sample it came with.
+                let fault = self.driver.fault().map(|f| f.to_string());
+                if fault.as_deref() != self.core.robot_fault() {
+                    self.core.handle_robot_fault(now, fault);
+                }
                 // A refused sample is reported as an event.
                 let _ = self.core.handle_sample(now, &s.q, &s.qd, &s.wrench);
                 if let Some(state) = self.core.poll_state(clock::now_ns()) {
@@ -332,6 +339,14 @@ impl Shell<'_> {
                         );
                     }
                     self.core.handle_estop(now, e.engaged);
+                    // Releasing the stop is the operator's word that the robot may be
+                    // asked to clear its own fault too.
+                    if !e.engaged && self.core.robot_fault().is_some() {
+                        eprintln!("arm-agent {}: asking the robot to recover", self.arm);
+                        if let Err(e) = self.driver.recover() {
+                            eprintln!("arm-agent {}: the robot did not recover: {e:#}", self.arm);
+                        }
+                    }
                 }
                 Err(e) => drop(
                     self.refusals
@@ -376,6 +391,10 @@ impl Shell<'_> {
                     eprintln!("arm-agent {}: a new coordinator joined", self.arm)
                 }
                 AgentEvent::EmergencyStop { .. } => {}
+                AgentEvent::RobotFault { detail, .. } => match detail {
+                    Some(d) => eprintln!("arm-agent {}: the robot stopped itself: {d}", self.arm),
+                    None => eprintln!("arm-agent {}: the robot recovered", self.arm),
+                },
             }
         }
         Ok(())
@@ -423,7 +442,6 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         .arms
         .get(arm as usize)
         .with_context(|| format!("--arm {arm}: the scenario has {} arms", scenario.arms.len()))?;
-    let core = AgentCore::new(spec.model.clone(), scenario.agent_config(arm as usize))?;
     let keys = args.cell.keys(&scenario.name)?;
     let faults = Faults::new(args.faults.clone())?;
     // No options: the world and the coordinator on this machine.
@@ -442,14 +460,30 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let state_key = keys.state(arm);
     let torque_key = keys.sim_torque(arm);
-    let mut driver = SimDriver::new(&session, arm, &keys.sim_sensors(arm), &torque_key)?;
+    let rate_hz = 1e9 / scenario.control_period_ns as f64;
+    let config = scenario.agent_config(arm as usize);
+    let (mut driver, model) = match &spec.driver {
+        DriverSpec::Sim => {
+            let d = ZenohDriver::new(&session, arm, &keys.sim_sensors(arm), &torque_key, rate_hz)?;
+            (Box::new(d) as Box<dyn Driver>, spec.model.clone())
+        }
+        DriverSpec::Franka { address, realtime } => {
+            crate::hardware::franka(spec, arm, address, *realtime, rate_hz)?
+        }
+    };
+    crate::hardware::check_wrench(driver.info(), &config, arm)?;
+    let core = AgentCore::new(model, config)?;
     let tx = inbox.sender();
     driver.start(Box::new(move || {
         drop(tx.send(Incoming::Sample {
             at_ns: clock::now_ns(),
         }))
     }))?;
-    eprintln!("arm-agent {arm}: {} on {state_key}", spec.model.name);
+    eprintln!(
+        "arm-agent {arm}: {} on {state_key}, driven by {}",
+        spec.model.name,
+        driver.info().name
+    );
     let mut shell = Shell {
         arm,
         core,

@@ -1,96 +1,117 @@
-//! The hardware interface of one arm as an agent sees it, and the shipped
-//! implementation: the simulated arm served by `sim world` over Zenoh. A driver for a
-//! real robot implements [`Driver`] over the vendor's interface.
+//! The out-of-process hardware boundary: a driver in another process (`sim world`,
+//! the Python example in `examples/python-driver/`, a vendor bridge in any language)
+//! publishes an arm's [`SimSensors`] on `<prefix>/<cell>/sim/arm/<i>/sensors` and
+//! takes its [`SimTorque`] from `…/torque`. [`ZenohDriver`] is the agent's side of
+//! it, one [`Driver`] among the others (`docs/hardware.md`).
 
 use std::sync::{Arc, Mutex};
 
-use coop_protocol::GripperCommand;
-use coop_protocol::sim_io::{SimSensors, SimTorque};
+use coop_hardware::{
+    ArmSample, Driver, DriverInfo, FaultKind, Gravity, GripperCommand, RobotFault, Wake, WrenchFrom,
+};
+use coop_protocol::sim_io::{SimFault, SimSensors, SimTorque};
 use coop_protocol::wire::{decode_any, encode};
 use zenoh::Wait;
 
-/// One sample of an arm: joint positions, joint velocities, and the wrist wrench
-/// `[f; m]` on the end-effector in the end-effector frame.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ArmSample {
-    /// Joint positions.
-    pub q: Vec<f64>,
-    /// Joint velocities.
-    pub qd: Vec<f64>,
-    /// Wrist wrench, end-effector frame.
-    pub wrench: [f64; 6],
+/// What the sensor subscription hands the agent: the newest sample, and the fault
+/// the newest message reported.
+#[derive(Default)]
+struct Inbox {
+    sample: Option<ArmSample>,
+    fault: Option<SimFault>,
 }
 
-/// Called by a driver whenever a new sample is ready (from any thread).
-pub type Wake = Box<dyn Fn() + Send + Sync>;
-
-/// The hardware interface of one arm. The arm paces its agent: the agent takes each
-/// sample as soon as the driver says it is ready.
-pub trait Driver {
-    /// Starts the arm's samples; `wake` is called each time a new one is ready.
-    fn start(&mut self, wake: Wake) -> anyhow::Result<()>;
-    /// The newest sample not taken yet (older ones are dropped: only the newest
-    /// matters to a control loop).
-    fn take_sample(&mut self) -> Option<ArmSample>;
-    /// Applies joint torques until the next call.
-    fn apply(&mut self, tau: &[f64]) -> anyhow::Result<()>;
-    /// Opens or closes the gripper (with the next torques at the latest).
-    fn set_gripper(&mut self, command: GripperCommand) -> anyhow::Result<()>;
-}
-
-/// The simulated arm, served by `sim world` over Zenoh.
-pub struct SimDriver<'a> {
+/// An arm served over Zenoh by another process.
+pub struct ZenohDriver<'a> {
     arm: u16,
+    info: DriverInfo,
     session: &'a zenoh::Session,
     sensor_key: String,
     sensors: Option<zenoh::pubsub::Subscriber<()>>,
-    newest: Arc<Mutex<Option<ArmSample>>>,
+    inbox: Arc<Mutex<Inbox>>,
     torque: zenoh::pubsub::Publisher<'a>,
     seq: u64,
     buf: Vec<u8>,
     /// The gripper change to send with the next torques.
     gripper: GripperCommand,
+    /// A recovery to ask for with the next torques.
+    recover: bool,
 }
 
-impl<'a> SimDriver<'a> {
-    /// Arm `arm`'s sensors on `sensor_key`, its torques on `torque_key`.
+impl<'a> ZenohDriver<'a> {
+    /// Arm `arm`'s sensors on `sensor_key`, its torques on `torque_key`; `rate_hz` is
+    /// the scenario's control rate (the other process paces it).
     pub fn new(
         session: &'a zenoh::Session,
         arm: u16,
         sensor_key: &str,
         torque_key: &'a str,
+        rate_hz: f64,
     ) -> anyhow::Result<Self> {
         Ok(Self {
             arm,
+            info: DriverInfo {
+                name: format!("Zenoh driver on {sensor_key}"),
+                rate_hz,
+                wrench: WrenchFrom::WristSensor,
+                gravity: Gravity::InTorques,
+                description: None,
+            },
             session,
             sensor_key: sensor_key.into(),
             sensors: None,
-            newest: Arc::new(Mutex::new(None)),
+            inbox: Arc::new(Mutex::new(Inbox::default())),
             torque: coop_link::control_publisher(session, torque_key)?,
             seq: 0,
             buf: Vec::new(),
             gripper: GripperCommand::Keep,
+            recover: false,
         })
     }
 }
 
-impl Driver for SimDriver<'_> {
+/// The kind a driver names in [`SimFault::kind`].
+fn fault_kind(name: &str) -> FaultKind {
+    match name {
+        "communication" => FaultKind::Communication,
+        "limit" => FaultKind::Limit,
+        "collision" => FaultKind::Collision,
+        "discontinuity" => FaultKind::Discontinuity,
+        "user_stop" => FaultKind::UserStop,
+        _ => FaultKind::Other,
+    }
+}
+
+fn robot_fault(f: &SimFault) -> RobotFault {
+    RobotFault {
+        kind: fault_kind(&f.kind),
+        detail: f.detail.clone(),
+    }
+}
+
+impl Driver for ZenohDriver<'_> {
+    fn info(&self) -> &DriverInfo {
+        &self.info
+    }
+
     fn start(&mut self, wake: Wake) -> anyhow::Result<()> {
-        let newest = self.newest.clone();
+        let inbox = self.inbox.clone();
         let key = self.sensor_key.clone();
         let sub = self
             .session
             .declare_subscriber(&key)
             .callback(move |sample| {
-                // The world's own messages; one that does not decode is dropped here
+                // The driver's own messages; one that does not decode is dropped here
                 // (the agent would refuse its wrench anyway).
                 if let Ok(s) = decode_any::<SimSensors>(&sample.payload().to_bytes()) {
-                    let s = ArmSample {
+                    let mut inbox = inbox.lock().unwrap_or_else(|p| p.into_inner());
+                    inbox.fault = s.fault;
+                    inbox.sample = Some(ArmSample {
                         q: s.q,
                         qd: s.qd,
                         wrench: s.wrench,
-                    };
-                    *newest.lock().unwrap_or_else(|p| p.into_inner()) = Some(s);
+                    });
+                    drop(inbox);
                     wake();
                 }
             })
@@ -101,11 +122,25 @@ impl Driver for SimDriver<'_> {
     }
 
     fn take_sample(&mut self) -> Option<ArmSample> {
-        self.newest.lock().unwrap_or_else(|p| p.into_inner()).take()
+        self.inbox
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .sample
+            .take()
+    }
+
+    fn fault(&mut self) -> Option<RobotFault> {
+        let inbox = self.inbox.lock().unwrap_or_else(|p| p.into_inner());
+        inbox.fault.as_ref().map(robot_fault)
+    }
+
+    fn recover(&mut self) -> anyhow::Result<()> {
+        self.recover = true;
+        Ok(())
     }
 
     fn set_gripper(&mut self, command: GripperCommand) -> anyhow::Result<()> {
-        // The simulated world takes the gripper with the torques.
+        // The other process takes the gripper with the torques.
         self.gripper = command;
         Ok(())
     }
@@ -118,6 +153,7 @@ impl Driver for SimDriver<'_> {
                 seq: self.seq,
                 tau: tau.to_vec(),
                 gripper: std::mem::take(&mut self.gripper),
+                recover: std::mem::take(&mut self.recover),
             },
             &mut self.buf,
         );

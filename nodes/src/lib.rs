@@ -4,10 +4,12 @@
 //!
 //! # Layout
 //! - [`agent`]: one arm's agent process ([`agent::run`]), driving the arm through a
-//!   [`driver::Driver`]; the `arm-agent` binary and `sim agent` call it.
+//!   `coop_hardware::Driver`; the `arm-agent` binary and `sim agent` call it.
 //! - [`coordinator`]: the cell's coordinator process ([`coordinator::run`]); the
 //!   `coordinator` binary and `sim coordinator` call it.
-//! - [`driver`]: the hardware interface of an arm, and the shipped simulated one.
+//! - [`driver`]: the out-of-process hardware boundary over Zenoh (`sim world` serves it).
+//! - [`hardware`]: the driver a scenario names per arm, and the checks that it fits
+//!   (the FR3's with the `franka` feature).
 //! - [`latency`]: fixed-size latency histograms (percentiles without growth).
 //! - [`refusals`]: refused messages counted per reason, logged without flooding.
 //! - `task_service`: the coordinator's task queryables and its validation thread.
@@ -20,6 +22,7 @@
 pub mod agent;
 pub mod coordinator;
 pub mod driver;
+pub mod hardware;
 pub mod latency;
 pub mod path_timing;
 pub mod record;

@@ -100,7 +100,7 @@ pub enum GripperCommand {
 }
 
 /// Agent-side health flags of one cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema, Default)]
 pub struct Health {
     /// The arm's Jacobian is singular here: `lambda` and `mu` are zero and unusable.
     pub singular: bool,
@@ -114,6 +114,10 @@ pub struct Health {
     /// Absent in messages of agents that predate it: false.
     #[serde(default)]
     pub estopped: bool,
+    /// The robot stopped itself: its driver's words for the error or reflex (the arm
+    /// is in safe mode and takes no torques until it recovers). Absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot_fault: Option<String>,
 }
 
 /// Agent → coordinator: one arm's state and model terms at one sample. All vectors
@@ -489,7 +493,7 @@ impl ArmState {
         self.mu = *mu;
         self.wrench = *wrench;
         self.mode = *mode;
-        self.health = *health;
+        self.health.clone_from(health);
         self.echo = *echo;
     }
 

@@ -20,6 +20,20 @@ pub struct SimSensors {
     pub qd: Vec<f64>,
     /// Wrist wrench on the end-effector, end-effector frame.
     pub wrench: [f64; 6],
+    /// A robot-side fault that stopped the arm (absent: none). A driver in another
+    /// process reports its robot's errors and reflexes here (`docs/hardware.md`); the
+    /// simulated world has none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fault: Option<SimFault>,
+}
+
+/// A robot-side fault, as an out-of-process driver reports it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct SimFault {
+    /// `communication`, `limit`, `collision`, `discontinuity`, `user_stop` or `other`.
+    pub kind: String,
+    /// The robot's own words.
+    pub detail: String,
 }
 
 /// Agent → world: the torques to apply until the next ones.
@@ -34,6 +48,10 @@ pub struct SimTorque {
     /// The gripper: keep, open or close (absent: keep).
     #[serde(default)]
     pub gripper: crate::GripperCommand,
+    /// Asks the driver to clear its robot's fault and take torques again (absent:
+    /// false). Sent once, when the operator releases the emergency stop.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub recover: bool,
 }
 
 impl SimTorque {

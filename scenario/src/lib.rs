@@ -189,6 +189,40 @@ struct ArmToml {
     /// `[agent.estimation] friction_feedforward`).
     #[serde(default)]
     friction: Option<FrictionToml>,
+    /// The hardware: `"sim"` (default: an out-of-process driver over Zenoh, which
+    /// `sim world` is) or `"franka"` (an FR3 at `address`).
+    #[serde(default)]
+    driver: DriverKind,
+    /// The robot's address, for `driver = "franka"`: `host` or `host:port`.
+    #[serde(default)]
+    address: Option<String>,
+    /// For `driver = "franka"`: require a real-time kernel as libfranka does
+    /// (default true; false against a simulator).
+    #[serde(default)]
+    realtime: Option<bool>,
+}
+
+/// `[[arms]] driver`.
+#[derive(Debug, Clone, Copy, Deserialize, Default, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+enum DriverKind {
+    #[default]
+    Sim,
+    Franka,
+}
+
+/// The hardware that drives an arm (`[[arms]] driver`, `docs/hardware.md`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DriverSpec {
+    /// A driver in another process over Zenoh (`sim world`, or any of the kind).
+    Sim,
+    /// A Franka FR3 through its Control Interface.
+    Franka {
+        /// `host` or `host:port`.
+        address: String,
+        /// Require a real-time kernel.
+        realtime: bool,
+    },
 }
 
 /// A gripper or tool rigidly mounted at the tip, lumped into the last link of both
@@ -347,6 +381,57 @@ pub struct ArmSpec {
     pub tool: Option<arm_dynamics::RigidInertia>,
     /// The controller's friction model of this arm, if one is configured.
     pub friction: Option<arm_dynamics::JointFriction>,
+    /// What drives it.
+    pub driver: DriverSpec,
+    /// How its model file was read and fitted: a robot that serves its own URDF has
+    /// it read and fitted the same way ([`ArmSpec::fit_urdf`]).
+    pub fit: ModelFit,
+}
+
+/// How an arm's model file becomes the controller's model.
+#[derive(Debug, Clone)]
+pub struct ModelFit {
+    /// The URDF's tip link.
+    pub tip: Option<String>,
+    /// The URDF's base link.
+    pub base_link: Option<String>,
+    /// The mounting in the world.
+    pub base: Isometry3<f64>,
+    /// Reflected rotor inertia added per joint.
+    pub armature: Option<Vec<f64>>,
+}
+
+impl ArmSpec {
+    /// The arm's model from URDF text (`source` names it in errors), read and fitted
+    /// as the scenario's model file was: the same links, mounting, tool and armature.
+    pub fn fit_urdf(&self, text: &str, source: &str) -> Result<ArmModel, String> {
+        let tip = self
+            .fit
+            .tip
+            .as_deref()
+            .ok_or("the scenario names no tip link")?;
+        let mut model =
+            arm_dynamics::parse_urdf(text, source.as_ref(), self.fit.base_link.as_deref(), tip)
+                .map_err(|e| e.to_string())?
+                .with_base(self.fit.base);
+        if let Some(tool) = &self.tool {
+            let last = model.bodies.len() - 1;
+            model.bodies[last] = model.bodies[last].combined(&tool.transformed(&model.tip));
+        }
+        if let Some(arm) = &self.fit.armature {
+            if arm.len() != model.dof() {
+                return Err(format!(
+                    "{} armature values for {} joints",
+                    arm.len(),
+                    model.dof()
+                ));
+            }
+            for (j, x) in model.joints.iter_mut().zip(arm) {
+                j.armature += x;
+            }
+        }
+        Ok(model)
+    }
 }
 
 /// A loaded, validated scenario. Fields are public so tests and tools can vary them.

@@ -8,7 +8,10 @@ use arm_dynamics::{ArmDynamics, RigidInertia, inverse_kinematics, load_arm};
 use coordinator::{InternalChange, InternalSchedule, Trajectory, Waypoint};
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3, Vector6};
 
-use crate::{ArmSpec, ArmToml, File, Scenario, ScenarioError, ScheduledTask, ServiceToml};
+use crate::{
+    ArmSpec, ArmToml, DriverKind, DriverSpec, File, ModelFit, Scenario, ScenarioError,
+    ScheduledTask, ServiceToml,
+};
 
 /// Errors about one file.
 struct Checker<'a> {
@@ -145,6 +148,27 @@ impl Checker<'_> {
                 })?
             }
         };
+        let driver = match (a.driver, &a.address) {
+            (DriverKind::Sim, None) if a.realtime.is_none() => DriverSpec::Sim,
+            (DriverKind::Sim, _) => {
+                let reason = "address and realtime are for driver = \"franka\"".into();
+                return Err(self.err(Some(&field("driver")), reason));
+            }
+            (DriverKind::Franka, None) => {
+                let reason = "driver = \"franka\" needs the robot's address".into();
+                return Err(self.err(Some(&field("address")), reason));
+            }
+            (DriverKind::Franka, Some(address)) => {
+                if model.dof() != 7 {
+                    let reason = format!("an FR3 has 7 joints, the model has {}", model.dof());
+                    return Err(self.err(Some(&field("model")), reason));
+                }
+                DriverSpec::Franka {
+                    address: address.clone(),
+                    realtime: a.realtime.unwrap_or(true),
+                }
+            }
+        };
         Ok(ArmSpec {
             name: a.name.clone().unwrap_or_else(|| format!("arm{i}")),
             model,
@@ -153,6 +177,13 @@ impl Checker<'_> {
             grasp,
             tool,
             friction,
+            driver,
+            fit: ModelFit {
+                tip: a.tip.clone(),
+                base_link: a.base_link.clone(),
+                base: a.base.to_isometry(),
+                armature: a.armature.clone(),
+            },
         })
     }
 

@@ -215,6 +215,7 @@ impl RealTimeWorld {
                 q: r.q.clone(),
                 qd: r.qd.clone(),
                 wrench: r.wrench,
+                fault: None,
             });
         }
         if self.summary.cycles.is_multiple_of(10) {

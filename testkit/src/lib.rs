@@ -20,6 +20,7 @@
 
 pub mod bounds;
 pub mod children;
+pub mod franka_sim;
 pub mod gate;
 pub mod json;
 pub mod machine;

@@ -12,5 +12,6 @@ mod cell_over_zenoh;
 mod coordinator_kill;
 mod duplicate_arm;
 mod estop;
+mod fr3;
 mod secure_cell;
 mod secure_claims;

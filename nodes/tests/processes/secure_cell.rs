@@ -241,6 +241,7 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
             seq: u64::MAX - round,
             tau: vec![150.0; 6],
             gripper: Default::default(),
+            recover: false,
         };
         encode(&t, &mut buf);
         thief.put(keys.sim_torque(1), buf.clone()).wait().unwrap();

@@ -1,0 +1,187 @@
+//! One FR3 under `arm-agent` on franka-sim, a server that speaks the robot's own
+//! protocol (FCI v10) over a MuJoCo FR3: the agent builds its model from the URDF the
+//! robot serves, holds the arm idle (drift over 10 s), goes to safe mode at once on
+//! an emergency stop and comes back to the coordinator's word on release. Needs
+//! franka-sim's Python (`scripts/franka-sim-test.sh`) and an agent built with the
+//! `franka` feature (every test build has it); without the Python the test is
+//! skipped and counted in the gate log.
+
+use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use crate::common::free_endpoint;
+use coop_protocol::keys::CellKeys;
+use coop_protocol::{AgentMode, ArmState};
+use coop_testkit::franka_sim::FrankaSim;
+use zenoh::Wait;
+
+/// two-fr3-carry with arm 0 on the FR3 at `address`, written to a temporary file.
+fn scenario(address: &str) -> std::path::PathBuf {
+    let root = coop_testkit::paths::root();
+    let text = std::fs::read_to_string(root.join("config/scenarios/two-fr3-carry.toml")).unwrap();
+    let urdf = root.join("config/arms/fr3.urdf");
+    let text = text
+        .replace("\"../arms/fr3.urdf\"", &format!("{:?}", urdf.display().to_string()))
+        .replacen(
+            "base_link = \"base\"",
+            &format!("base_link = \"base\"\ndriver = \"franka\"\naddress = \"{address}\"\nrealtime = false"),
+            1,
+        )
+        .replace("[agent]\n", "[agent.estimation]\nwrench_source = \"observer\"\nobserver_gain = 300.0\n\n[agent]\n");
+    let path = std::env::temp_dir().join(format!("coop-fr3-{}.toml", std::process::id()));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+type States = Arc<Mutex<Vec<(Instant, ArmState)>>>;
+
+#[test]
+fn an_fr3_on_franka_sim_holds_idle_and_obeys_the_emergency_stop() {
+    let test = "an_fr3_on_franka_sim_holds_idle_and_obeys_the_emergency_stop";
+    let Some(python) = coop_testkit::python::franka_sim() else {
+        coop_testkit::gate::skip(
+            test,
+            "FR3 agent on franka-sim",
+            "no franka-sim Python (run scripts/franka-sim-test.sh)",
+        );
+        return;
+    };
+    let _machine = crate::common::one_cell_at_a_time();
+    let sim = FrankaSim::start(&python, &[]);
+    let path = scenario(&sim.address());
+    let cell = format!("fr3{}", std::process::id());
+    let (watch_ep, agent_ep) = (free_endpoint(), free_endpoint());
+    let watcher = coop_link::ZenohArgs {
+        listen: vec![watch_ep.clone()],
+        mode: Some("peer".into()),
+        ..Default::default()
+    }
+    .open()
+    .unwrap();
+    let states: States = States::default();
+    let sink = states.clone();
+    let keys = CellKeys::new("coop", &cell).unwrap();
+    let _sub = watcher
+        .declare_subscriber(keys.all_states())
+        .callback(move |s| {
+            let st: ArmState = coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
+            sink.lock().unwrap().push((Instant::now(), st));
+        })
+        .wait()
+        .unwrap();
+    let summary = std::env::temp_dir().join(format!("coop-fr3-{}.json", std::process::id()));
+    let mut agent =
+        coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
+            .args([
+                "--scenario",
+                path.to_str().unwrap(),
+                "--arm",
+                "0",
+                "--cell",
+                &cell,
+            ])
+            .args(["--duration", "16", "--summary", summary.to_str().unwrap()])
+            .args(["--listen", &agent_ep, "--connect", &watch_ep])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+    let started = Instant::now();
+    let wait_states = |n: usize, within: Duration| {
+        let until = Instant::now() + within;
+        while states.lock().unwrap().len() < n {
+            assert!(
+                Instant::now() < until,
+                "fewer than {n} states from the FR3's agent"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    wait_states(1000, Duration::from_secs(20));
+    // Idle hold: the tip over 10 s, from 1 s after the first state.
+    std::thread::sleep(Duration::from_secs(1));
+    let first = states.lock().unwrap().last().unwrap().1.clone();
+    std::thread::sleep(Duration::from_secs(10));
+    let last = states.lock().unwrap().last().unwrap().1.clone();
+    let drift = ((0..3)
+        .map(|k| (last.pose.position[k] - first.pose.position[k]).powi(2))
+        .sum::<f64>())
+    .sqrt();
+    let joints = first
+        .q
+        .iter()
+        .zip(&last.q)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "idle hold over 10 s: tip drift {:.3} mm, joints {:.2e} rad",
+        drift * 1e3,
+        joints
+    );
+    assert_eq!(
+        last.mode,
+        AgentMode::Idle,
+        "no coordinator: the agent idles"
+    );
+    assert!(
+        last.health.robot_fault.is_none(),
+        "{:?}",
+        last.health.robot_fault
+    );
+    assert!(drift < 1e-3, "the idle FR3 drifted {drift} m in 10 s");
+    // The emergency stop: safe at once, and still holding.
+    let sent = Instant::now();
+    let out = Command::new(env!("CARGO_BIN_EXE_coop-estop"))
+        .args([
+            "--scenario",
+            path.to_str().unwrap(),
+            "--cell",
+            &cell,
+            "--operator",
+            "test",
+        ])
+        .args(["--connect", &agent_ep])
+        .output()
+        .unwrap();
+    // Arm 1 has no agent here: the stop is confirmed by the FR3's alone.
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("arms [1] did not report"), "{err}");
+    std::thread::sleep(Duration::from_millis(500));
+    let safe_after = states
+        .lock()
+        .unwrap()
+        .iter()
+        .find(|(at, s)| *at >= sent && s.mode == AgentMode::Safe && s.health.estopped)
+        .map(|(at, _)| *at - sent)
+        .expect("the FR3's agent went safe on the stop");
+    let held = states.lock().unwrap().last().unwrap().1.clone();
+    let moved = ((0..3)
+        .map(|k| (held.pose.position[k] - last.pose.position[k]).powi(2))
+        .sum::<f64>())
+    .sqrt();
+    println!(
+        "safe {:.1} ms after coop-estop started; tip moved {:.3} mm",
+        safe_after.as_secs_f64() * 1e3,
+        moved * 1e3
+    );
+    assert!(moved < 1e-3, "the stopped FR3 moved {moved} m");
+    let status = agent.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(agent.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(status.success(), "{err}");
+    assert!(err.contains("Franka FR3 at"), "{err}");
+    assert!(err.contains("model from the URDF the FR3"), "{err}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let cycles = s["cycles"].as_u64().unwrap();
+    let seconds = started.elapsed().as_secs_f64();
+    println!(
+        "{cycles} agent cycles in {seconds:.1} s; late {}",
+        s["late_cycles"]
+    );
+    assert!(
+        cycles as f64 > 0.8 * 1000.0 * 14.0,
+        "{cycles} cycles: the robot did not pace the agent at 1 kHz"
+    );
+}
