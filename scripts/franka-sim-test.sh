@@ -7,13 +7,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv=target/franka-sim
-if ! "$venv/bin/python" -c "import franka_sim" 2>/dev/null; then
+if ! "$venv/bin/python" -c "import franka_sim, zenoh, cbor2" 2>/dev/null; then
   python3 -m venv "$venv"
-  "$venv/bin/pip" install -q --disable-pip-version-check franka-sim==1.1.7 || exit 2
+  "$venv/bin/pip" install -q --disable-pip-version-check franka-sim==1.1.7 eclipse-zenoh==1.10.2 cbor2==5.7.1 || exit 2
 fi
-"$venv/bin/python" -c "import franka_sim" || exit 2
+"$venv/bin/python" -c "import franka_sim, zenoh, cbor2" || exit 2
 if [ "${1:-}" = "--install-only" ]; then
   exit 0
 fi
 cargo test -p coop-franka --test against_franka_sim -- --test-threads 1
-cargo test -p coop-nodes --test processes fr3
+cargo test -p coop-nodes --test processes -- fr3 python_driver

@@ -26,11 +26,22 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--host", default="127.0.0.1")
     parser.add_argument("--port", type=int, default=1337)
+    parser.add_argument("--q0", default=None,
+                        help="the arm's joint positions at start, comma-separated (default: "
+                             "franka-sim's [0, 0, 0, -1.57, 0, 1.57, 0.785])")
     parser.add_argument("--lenient", action="store_true",
                         help="report broken limits and lost commands without aborting")
     args = parser.parse_args()
 
     from franka_sim import FrankaSimServer
+
+    if args.q0:
+        import franka_sim.mujoco_franka_sim as arm
+
+        q0 = [float(x) for x in args.q0.split(",")]
+        if len(q0) != 7:
+            parser.error(f"--q0: 7 joint positions, got {len(q0)}")
+        arm.ARM_INITIAL_Q[:] = q0
 
     server = FrankaSimServer(host=args.host, port=args.port, enable_vis=False,
                              enable_gripper=False,

@@ -283,6 +283,49 @@ fn the_emergency_stop_latches_safe_mode_until_released_and_acknowledged() {
 }
 
 #[test]
+fn a_robot_fault_means_safe_mode_reported_until_cleared_and_acknowledged() {
+    let mut a = agent();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
+    a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
+    a.poll_torques().unwrap();
+    events(&mut a);
+    let reflex = "Discontinuity: controller_torque_discontinuity".to_string();
+    a.handle_robot_fault(MS / 2, Some(reflex.clone()));
+    a.handle_robot_fault(MS / 2, Some(reflex.clone()));
+    assert_eq!(a.mode(), AgentMode::Safe);
+    assert_eq!(
+        a.stats().robot_faults,
+        1,
+        "one fault, however often it is told"
+    );
+    assert!(events(&mut a).iter().any(|e| matches!(
+        e,
+        AgentEvent::ModeChanged {
+            cause: Some(SafeCause::RobotFault),
+            ..
+        }
+    )));
+    // Reported in every state, and no command is applied while it lasts.
+    let s = sample(&mut a, MS, &Q, &[0.0; 6]);
+    assert_eq!(s.health.robot_fault.as_deref(), Some(reflex.as_str()));
+    assert!(!s.health.estopped);
+    assert_eq!(
+        a.handle_command(MS, &command(2, 2, MS, 3 * MS)),
+        Err(CommandRejected::RobotFault)
+    );
+    assert!(torques(&mut a).iter().all(|t| t.is_finite()));
+    // Cleared (the robot recovered): out of the health, still safe until the
+    // coordinator answers a state that reported safe mode.
+    a.handle_robot_fault(2 * MS, None);
+    let s = sample(&mut a, 2 * MS, &Q, &[0.0; 6]);
+    assert!(s.health.robot_fault.is_none());
+    assert_eq!(a.mode(), AgentMode::Safe);
+    a.handle_command(2 * MS, &command(3, 3, 2 * MS, 3 * MS))
+        .unwrap();
+    assert_eq!(a.mode(), AgentMode::Following);
+}
+
+#[test]
 fn bad_commands_are_refused_and_counted() {
     let mut a = agent();
     sample(&mut a, 0, &Q, &[0.0; 6]);

@@ -225,13 +225,14 @@ fn a_restarted_agent_rejoins_with_fresh_sequence_numbers() {
 }
 
 #[test]
-fn a_safe_mode_blip_does_not_hold_the_cell_but_a_long_one_or_an_emergency_stop_does() {
+fn a_safe_mode_blip_does_not_hold_the_cell_but_a_long_one_an_emergency_stop_or_a_robot_fault_does()
+{
     let mut c = core();
     let grace = TimingConfig::default().safe_grace_ns;
     let mut now = 0;
     let mut seq = 0;
     // Arm 1 reports safe mode (or an emergency stop) from `safe_from` on.
-    let mut run = |c: &mut CoordinatorCore, ms: u64, safe: bool, estop: bool| {
+    let mut run = |c: &mut CoordinatorCore, ms: u64, safe: bool, estop: bool, fault: bool| {
         for _ in 0..ms {
             seq += 1;
             for a in [0u16, 1] {
@@ -239,6 +240,7 @@ fn a_safe_mode_blip_does_not_hold_the_cell_but_a_long_one_or_an_emergency_stop_d
                 if a == 1 && safe {
                     s.mode = AgentMode::Safe;
                     s.health.estopped = estop;
+                    s.health.robot_fault = fault.then(|| "Collision: joint_reflex".into());
                 }
                 c.handle_state(now, &s).unwrap();
             }
@@ -246,20 +248,25 @@ fn a_safe_mode_blip_does_not_hold_the_cell_but_a_long_one_or_an_emergency_stop_d
             now += MS;
         }
     };
-    run(&mut c, 100, false, false);
+    run(&mut c, 100, false, false, false);
     assert_eq!(c.mode(), CellMode::Running);
     // Safe for less than the grace, then following again: the task goes on.
-    run(&mut c, grace / MS - 1, true, false);
-    run(&mut c, 5, false, false);
+    run(&mut c, grace / MS - 1, true, false, false);
+    run(&mut c, 5, false, false, false);
     assert_eq!((c.mode(), c.holds()), (CellMode::Running, 0));
     // Safe past the grace: the cell holds, and resumes when the arm follows again.
-    run(&mut c, grace / MS + 2, true, false);
+    run(&mut c, grace / MS + 2, true, false, false);
     assert_eq!((c.mode(), c.holds()), (CellMode::Holding, 1));
-    run(&mut c, 1, false, false);
+    run(&mut c, 1, false, false, false);
     assert_eq!(c.mode(), CellMode::Running);
     // An emergency stop holds the cell on its first report.
-    run(&mut c, 1, true, true);
+    run(&mut c, 1, true, true, false);
     assert_eq!((c.mode(), c.holds()), (CellMode::Holding, 2));
+    // So does the robot's own fault (its reflex stopped it), on its first report.
+    run(&mut c, 1, false, false, false);
+    assert_eq!(c.mode(), CellMode::Running);
+    run(&mut c, 1, true, false, true);
+    assert_eq!((c.mode(), c.holds()), (CellMode::Holding, 3));
 }
 
 #[test]

@@ -46,6 +46,11 @@ pub struct Fr3Options {
     pub answer_within: Duration,
     /// Report the robot's estimated external wrench as the wrist wrench.
     pub robot_wrench: bool,
+    /// The largest change of the torques sent between two cycles, N·m: the robot
+    /// aborts a motion whose commanded torque changes faster than 1000 N·m/s
+    /// (`controller_torque_discontinuity`). The agent limits the rate of τ, but what is
+    /// sent is τ − g(q), and g moves too; libfranka limits what it sends the same way.
+    pub max_step: f64,
 }
 
 impl Fr3Options {
@@ -57,6 +62,7 @@ impl Fr3Options {
             realtime: true,
             answer_within: Duration::from_micros(850),
             robot_wrench: false,
+            max_step: 0.95,
         }
     }
 }
@@ -68,6 +74,8 @@ pub struct Fr3Counters {
     pub cycles: AtomicU64,
     /// Cycles whose torques were the previous ones (the agent answered too late).
     pub late: AtomicU64,
+    /// Cycles whose torques were limited to [`Fr3Options::max_step`].
+    pub rate_limited: AtomicU64,
     /// Torque control (re)starts.
     pub starts: AtomicU64,
 }
@@ -277,6 +285,8 @@ fn control(
     let mut control = robot.start_torque_control()?;
     shared.counters.starts.fetch_add(1, Ordering::Relaxed);
     let mut answered = lock(&shared.torques).0;
+    // The robot compensates gravity itself: zero is its own hold.
+    let mut sent = [0.0; JOINTS];
     loop {
         let (state, _period) = control.read_once()?;
         let read_at = Instant::now();
@@ -300,11 +310,22 @@ fn control(
         let tau = t.1;
         drop(t);
         let g = model.gravity_q(&state.q, state.m_total, &state.F_x_Ctotal, &earth(&state));
-        let mut out = Torques::new(std::array::from_fn(|k| tau[k] - g[k]));
         // Before the agent's first answer, gravity alone: the robot holds itself.
-        if answered == 0 {
-            out = Torques::new([0.0; JOINTS]);
+        let want: [f64; JOINTS] = if answered == 0 {
+            [0.0; JOINTS]
+        } else {
+            std::array::from_fn(|k| tau[k] - g[k])
+        };
+        let mut limited = false;
+        for k in 0..JOINTS {
+            let step = (want[k] - sent[k]).clamp(-options.max_step, options.max_step);
+            limited |= step != want[k] - sent[k];
+            sent[k] += step;
         }
+        if limited {
+            shared.counters.rate_limited.fetch_add(1, Ordering::Relaxed);
+        }
+        let mut out = Torques::new(sent);
         let stopping = shared.stop.load(Ordering::Relaxed);
         if stopping {
             out.motion_finished = true;

@@ -36,8 +36,13 @@ fn simulator(test: &str) -> Option<(std::sync::MutexGuard<'static, ()>, FrankaSi
 }
 
 fn connect(sim: &FrankaSim) -> Fr3Driver {
+    connect_with(sim, |_| {})
+}
+
+fn connect_with(sim: &FrankaSim, set: impl FnOnce(&mut Fr3Options)) -> Fr3Driver {
     let mut options = Fr3Options::new(sim.address());
     options.realtime = false;
+    set(&mut options);
     Fr3Driver::connect(options).expect("connecting to franka-sim")
 }
 
@@ -164,7 +169,8 @@ fn a_robot_reflex_is_reported_and_recovered() {
     let Some((_turn, sim)) = simulator("a_robot_reflex_is_reported_and_recovered") else {
         return;
     };
-    let mut driver = connect(&sim);
+    // The driver's own torque-rate limit off: the step reaches the robot.
+    let mut driver = connect_with(&sim, |o| o.max_step = f64::INFINITY);
     let mut coop = coop_model(&driver);
     let q0 = driver.read_once().unwrap().q;
     let (tx, rx) = mpsc::channel();
@@ -220,4 +226,34 @@ fn a_robot_reflex_is_reported_and_recovered() {
         "torque control restarted once"
     );
     assert!(driver.fault().is_none());
+}
+
+#[test]
+fn the_drivers_torque_rate_limit_keeps_a_step_from_drawing_the_reflex() {
+    let Some((_turn, sim)) =
+        simulator("the_drivers_torque_rate_limit_keeps_a_step_from_drawing_the_reflex")
+    else {
+        return;
+    };
+    let mut driver = connect(&sim);
+    let mut coop = coop_model(&driver);
+    let q0 = driver.read_once().unwrap().q;
+    // The same 60 N·m step as above, for 50 ms: the driver ramps it at 0.95 N·m a cycle.
+    drive(&mut driver, 1.5, |s, t| {
+        coop.update(&s.q, &s.qd).unwrap();
+        let g = coop.gravity_torques();
+        let mut tau: [f64; JOINTS] =
+            std::array::from_fn(|j| g[j] + 300.0 * (q0[j] - s.q[j]) - 30.0 * s.qd[j]);
+        if (0.5..0.55).contains(&t) {
+            tau[0] += 60.0;
+        }
+        tau
+    });
+    let limited = driver
+        .counters()
+        .rate_limited
+        .load(std::sync::atomic::Ordering::Relaxed);
+    println!("{limited} cycles rate-limited by the driver");
+    assert!(driver.fault().is_none(), "{:?}", driver.fault());
+    assert!(limited >= 50, "{limited}");
 }

@@ -13,5 +13,8 @@ mod coordinator_kill;
 mod duplicate_arm;
 mod estop;
 mod fr3;
+mod fr3_cell;
+mod python_driver;
 mod secure_cell;
 mod secure_claims;
+mod zenoh_driver;

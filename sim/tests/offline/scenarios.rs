@@ -37,6 +37,31 @@ fn two_arm_carry_is_accurate() {
     assert_eq!(assert_accurate("two-arm-carry").cycles, 6000);
 }
 
+/// The cooperative law on a redundant arm: two FR3s (7 joints, null-space damping,
+/// the FR3's torque and torque-rate limits) carry the box. Measured 0.016 mm,
+/// 0.86 mrad, 0.066 N: the orientation bound is 1.5 mrad (the UR5 cells': 0.1; the
+/// FR3's 12 N·m wrists turn the box 15° with more lag).
+#[test]
+fn two_fr3_carry_is_accurate_on_seven_joints() {
+    let s = scenario("two-fr3-carry");
+    assert!(s.arms.iter().all(|a| a.model.dof() == 7));
+    let m = metrics(&s);
+    println!("two-fr3-carry: {m:#?}");
+    assert!(m.trip.is_none(), "{:?}", m.trip);
+    assert!(
+        m.absolute_position_rms_m < 1e-4,
+        "{}",
+        m.absolute_position_rms_m
+    );
+    assert!(
+        m.absolute_orientation_rms_rad < 1.5e-3,
+        "{}",
+        m.absolute_orientation_rms_rad
+    );
+    assert!(m.internal_force_rms_n < 0.1, "{}", m.internal_force_rms_n);
+    assert!(m.peak_torque_ratio < 1.0, "torque saturates");
+}
+
 #[test]
 fn three_arm_carry_is_accurate() {
     assert_accurate("three-arm-carry");
