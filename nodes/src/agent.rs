@@ -467,9 +467,11 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
             let d = ZenohDriver::new(&session, arm, &keys.sim_sensors(arm), &torque_key, rate_hz)?;
             (Box::new(d) as Box<dyn Driver>, spec.model.clone())
         }
-        DriverSpec::Franka { address, realtime } => {
-            crate::hardware::franka(spec, arm, address, *realtime, rate_hz)?
-        }
+        DriverSpec::Franka {
+            address,
+            realtime,
+            robot_wrench,
+        } => crate::hardware::franka(spec, arm, address, *realtime, *robot_wrench)?,
     };
     crate::hardware::check_wrench(driver.info(), &config, arm)?;
     let core = AgentCore::new(model, config)?;

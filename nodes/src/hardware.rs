@@ -42,11 +42,12 @@ pub fn franka(
     arm: u16,
     address: &str,
     realtime: bool,
-    _rate_hz: f64,
+    robot_wrench: bool,
 ) -> anyhow::Result<(Box<dyn Driver>, ArmModel)> {
     use anyhow::Context;
     let mut options = coop_franka::Fr3Options::new(address);
     options.realtime = realtime;
+    options.robot_wrench = robot_wrench;
     let driver = coop_franka::Fr3Driver::connect(options)?;
     let urdf = driver
         .info()
@@ -80,7 +81,7 @@ pub fn franka(
     arm: u16,
     _address: &str,
     _realtime: bool,
-    _rate_hz: f64,
+    _robot_wrench: bool,
 ) -> anyhow::Result<(Box<dyn Driver>, ArmModel)> {
     anyhow::bail!(
         "arms[{arm}].driver = \"franka\", but this agent was built without the `franka` \

@@ -200,6 +200,10 @@ struct ArmToml {
     /// (default true; false against a simulator).
     #[serde(default)]
     realtime: Option<bool>,
+    /// For `driver = "franka"`: report the robot's estimated external wrench
+    /// (`K_F_ext_hat_K`) as the wrist wrench (default false: the agent's observer).
+    #[serde(default)]
+    robot_wrench: Option<bool>,
 }
 
 /// `[[arms]] driver`.
@@ -222,6 +226,8 @@ pub enum DriverSpec {
         address: String,
         /// Require a real-time kernel.
         realtime: bool,
+        /// The robot's estimated external wrench as the wrist wrench.
+        robot_wrench: bool,
     },
 }
 

@@ -149,9 +149,12 @@ impl Checker<'_> {
             }
         };
         let driver = match (a.driver, &a.address) {
-            (DriverKind::Sim, None) if a.realtime.is_none() => DriverSpec::Sim,
+            (DriverKind::Sim, None) if a.realtime.is_none() && a.robot_wrench.is_none() => {
+                DriverSpec::Sim
+            }
             (DriverKind::Sim, _) => {
-                let reason = "address and realtime are for driver = \"franka\"".into();
+                let reason =
+                    "address, realtime and robot_wrench are for driver = \"franka\"".into();
                 return Err(self.err(Some(&field("driver")), reason));
             }
             (DriverKind::Franka, None) => {
@@ -166,6 +169,7 @@ impl Checker<'_> {
                 DriverSpec::Franka {
                     address: address.clone(),
                     realtime: a.realtime.unwrap_or(true),
+                    robot_wrench: a.robot_wrench.unwrap_or(false),
                 }
             }
         };

@@ -147,31 +147,32 @@ fn two_fr3_on_franka_sim_approach_their_grasps_hold_when_commands_stop_and_rejoi
         .wait()
         .unwrap();
     let mut coord = coordinator(&path, &cell, &coord_ep, &watch_ep);
-    let mut agents: Vec<Child> = (0..2u16)
-        .map(|arm| {
-            coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
-                .args([
-                    "--scenario",
-                    &path,
-                    "--arm",
-                    &arm.to_string(),
-                    "--cell",
-                    &cell,
-                ])
-                .args([
-                    "--duration",
-                    "40",
-                    "--connect",
-                    &coord_ep,
-                    "--connect",
-                    &watch_ep,
-                ])
-                .stdout(Stdio::null())
-                .stderr(log(&format!("agent{arm}")))
-                .spawn()
-                .unwrap()
-        })
-        .collect();
+    let restarts = std::cell::Cell::new(0);
+    let spawn_agent = |arm: u16| -> Child {
+        restarts.set(restarts.get() + 1);
+        coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
+            .args([
+                "--scenario",
+                &path,
+                "--arm",
+                &arm.to_string(),
+                "--cell",
+                &cell,
+            ])
+            .args([
+                "--duration",
+                "40",
+                "--connect",
+                &coord_ep,
+                "--connect",
+                &watch_ep,
+            ])
+            .stdout(Stdio::null())
+            .stderr(log(&format!("agent{arm}-{}", restarts.get())))
+            .spawn()
+            .unwrap()
+    };
+    let mut agents: Vec<Child> = (0..2u16).map(spawn_agent).collect();
     let following = |states: &States| {
         newest(states)
             .iter()
@@ -261,6 +262,29 @@ fn two_fr3_on_franka_sim_approach_their_grasps_hold_when_commands_stop_and_rejoi
     println!(
         "rejoined {:.1} s after the new coordinator started",
         back.elapsed().as_secs_f64()
+    );
+    // An agent dies and restarts: it connects to its robot again, builds its model
+    // from the URDF the robot serves, and the cell takes it back.
+    agents[0].kill().unwrap();
+    agents[0].wait().unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    states.lock().unwrap().clear();
+    agents[0] = spawn_agent(0);
+    let restarted = Instant::now();
+    wait_for(
+        "the restarted agent following again",
+        Duration::from_secs(20),
+        || following(&states),
+    );
+    let faults: Vec<_> = states
+        .lock()
+        .unwrap()
+        .iter()
+        .filter_map(|(_, s)| s.health.robot_fault.clone())
+        .collect();
+    println!(
+        "agent 0 restarted: following again {:.1} s later; robot faults {faults:?}",
+        restarted.elapsed().as_secs_f64()
     );
     coord.kill().unwrap();
     coord.wait().unwrap();

@@ -162,6 +162,55 @@ fn bad_scenarios_name_file_field_and_reason() {
     assert!(e.starts_with("no/such/scenario.toml: cannot read"), "{e}");
 }
 
+/// `[[arms]] driver`: what an FR3 needs, and what only an FR3 takes, named.
+#[test]
+fn bad_driver_settings_name_the_field() {
+    let tip = "tip = \"tool0\"\n";
+    let e = error_of(|t| t.replacen(tip, "tip = \"tool0\"\ndriver = \"franka\"\n", 1));
+    assert!(
+        e.contains("arms[0].address") && e.contains("needs the robot's address"),
+        "{e}"
+    );
+    let e = error_of(|t| t.replacen(tip, "tip = \"tool0\"\naddress = \"172.16.0.2\"\n", 1));
+    assert!(
+        e.contains("arms[0].driver") && e.contains("for driver = \"franka\""),
+        "{e}"
+    );
+    let e = error_of(|t| {
+        t.replacen(
+            tip,
+            "tip = \"tool0\"\ndriver = \"franka\"\naddress = \"172.16.0.2\"\n",
+            1,
+        )
+    });
+    assert!(
+        e.contains("arms[0].model") && e.contains("7 joints, the model has 6"),
+        "{e}"
+    );
+    let e = error_of(|t| t.replacen(tip, "tip = \"tool0\"\ndriver = \"ur\"\n", 1));
+    assert!(
+        e.contains("two-arm-carry.toml") && e.contains("driver"),
+        "{e}"
+    );
+    // Accepted: an FR3 cell with its robots' addresses.
+    let path = scenario_path("two-fr3-service");
+    let text = std::fs::read_to_string(&path).unwrap().replacen(
+        "tip = \"link8\"\n",
+        "tip = \"link8\"\ndriver = \"franka\"\naddress = \"172.16.0.2\"\nrobot_wrench = true\n",
+        1,
+    );
+    let s = Scenario::parse(&text, &path).unwrap();
+    assert_eq!(
+        s.arms[0].driver,
+        coop_scenario::DriverSpec::Franka {
+            address: "172.16.0.2".into(),
+            realtime: true,
+            robot_wrench: true
+        }
+    );
+    assert_eq!(s.arms[1].driver, coop_scenario::DriverSpec::Sim);
+}
+
 #[test]
 fn sim_exits_with_code_2_on_a_bad_scenario() {
     let dir = std::env::temp_dir().join(format!("coop-bad-{}", std::process::id()));
