@@ -185,3 +185,105 @@ fn an_fr3_on_franka_sim_holds_idle_and_obeys_the_emergency_stop() {
         "{cycles} cycles: the robot did not pace the agent at 1 kHz"
     );
 }
+
+/// The robot's own communication reflex: the agent's process is frozen (SIGSTOP) for
+/// 100 ms, so the robot misses its torque commands and aborts the motion
+/// (`communication_constraints_violation`, enforced by the simulator as by the
+/// robot). Thawed, the agent reports the fault in its state's health, in safe mode;
+/// the operator's release of the stop has the robot recover, and the fault clears.
+#[test]
+fn the_robots_communication_reflex_is_reported_and_recovered_on_release() {
+    let test = "the_robots_communication_reflex_is_reported_and_recovered_on_release";
+    let Some(python) = coop_testkit::python::franka_sim() else {
+        coop_testkit::gate::skip(
+            test,
+            "FR3 agent on franka-sim",
+            "no franka-sim Python (run scripts/franka-sim-test.sh)",
+        );
+        return;
+    };
+    let _machine = crate::common::one_cell_at_a_time();
+    let sim = FrankaSim::start(&python, &[]);
+    let path = scenario(&sim.address());
+    let cell = format!("fr3c{}", std::process::id());
+    let (watch_ep, agent_ep) = (free_endpoint(), free_endpoint());
+    let watcher = coop_link::ZenohArgs {
+        listen: vec![watch_ep.clone()],
+        mode: Some("peer".into()),
+        ..Default::default()
+    }
+    .open()
+    .unwrap();
+    let states: States = States::default();
+    let sink = states.clone();
+    let keys = CellKeys::new("coop", &cell).unwrap();
+    let _sub = watcher
+        .declare_subscriber(keys.all_states())
+        .callback(move |s| {
+            let st: ArmState = coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
+            sink.lock().unwrap().push((Instant::now(), st));
+        })
+        .wait()
+        .unwrap();
+    let mut agent =
+        coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
+            .args([
+                "--scenario",
+                path.to_str().unwrap(),
+                "--arm",
+                "0",
+                "--cell",
+                &cell,
+            ])
+            .args([
+                "--duration",
+                "12",
+                "--listen",
+                &agent_ep,
+                "--connect",
+                &watch_ep,
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+    let wait = |what: &str, ok: &dyn Fn(&ArmState) -> bool| {
+        let until = Instant::now() + Duration::from_secs(10);
+        loop {
+            if states.lock().unwrap().last().is_some_and(|(_, s)| ok(s)) {
+                return;
+            }
+            assert!(Instant::now() < until, "{what} within 10 s");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    wait("the FR3's agent idling", &|s| s.mode == AgentMode::Idle);
+    std::thread::sleep(Duration::from_secs(1));
+    let pid = agent.id() as i32;
+    unsafe { libc::kill(pid, libc::SIGSTOP) };
+    std::thread::sleep(Duration::from_millis(100));
+    unsafe { libc::kill(pid, libc::SIGCONT) };
+    wait("the fault in the state's health", &|s| {
+        s.health.robot_fault.is_some()
+    });
+    let faulted = states.lock().unwrap().last().unwrap().1.clone();
+    let fault = faulted.health.robot_fault.clone().unwrap();
+    println!("reported: {fault} (mode {:?})", faulted.mode);
+    assert!(fault.starts_with("Communication"), "{fault}");
+    assert_eq!(faulted.mode, AgentMode::Safe);
+    // The operator's release: the robot recovers and the fault clears.
+    let out = Command::new(env!("CARGO_BIN_EXE_coop-estop"))
+        .args(["--scenario", path.to_str().unwrap(), "--cell", &cell])
+        .args(["--operator", "test", "--release", "--connect", &agent_ep])
+        .output()
+        .unwrap();
+    drop(out); // arm 1 has no agent here: coop-estop says so and exits 1
+    wait("the fault cleared", &|s| s.health.robot_fault.is_none());
+    let err = {
+        agent.kill().unwrap();
+        let out = agent.wait_with_output().unwrap();
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    assert!(err.contains("asking the robot to recover"), "{err}");
+    assert!(err.contains("the robot recovered"), "{err}");
+}
