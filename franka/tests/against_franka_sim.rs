@@ -19,20 +19,9 @@ static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// The simulator (held with the lock), or `None` after logging the skip.
 fn simulator(test: &str) -> Option<(std::sync::MutexGuard<'static, ()>, FrankaSim)> {
-    match coop_testkit::python::franka_sim() {
-        Some(python) => {
-            let turn = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
-            Some((turn, FrankaSim::start(&python, &[])))
-        }
-        None => {
-            coop_testkit::gate::skip(
-                test,
-                "FR3 driver against franka-sim",
-                "no franka-sim Python (run scripts/franka-sim-test.sh)",
-            );
-            None
-        }
-    }
+    let python = coop_testkit::franka_sim::python_or_skip(test, "FR3 driver against franka-sim")?;
+    let turn = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    Some((turn, FrankaSim::start(&python, &[])))
 }
 
 fn connect(sim: &FrankaSim) -> Fr3Driver {

@@ -416,15 +416,27 @@ impl ArmSpec {
             .tip
             .as_deref()
             .ok_or("the scenario names no tip link")?;
-        let mut model =
+        let model =
             arm_dynamics::parse_urdf(text, source.as_ref(), self.fit.base_link.as_deref(), tip)
-                .map_err(|e| e.to_string())?
-                .with_base(self.fit.base);
-        if let Some(tool) = &self.tool {
+                .map_err(|e| e.to_string())?;
+        self.fit.apply(model, self.tool.as_ref())
+    }
+}
+
+impl ModelFit {
+    /// `model` as its file describes it, mounted at [`Self::base`], with `tool` lumped
+    /// into its last body and the armature added to its joints.
+    pub fn apply(
+        &self,
+        model: ArmModel,
+        tool: Option<&arm_dynamics::RigidInertia>,
+    ) -> Result<ArmModel, String> {
+        let mut model = model.with_base(self.base);
+        if let Some(tool) = tool {
             let last = model.bodies.len() - 1;
             model.bodies[last] = model.bodies[last].combined(&tool.transformed(&model.tip));
         }
-        if let Some(arm) = &self.fit.armature {
+        if let Some(arm) = &self.armature {
             if arm.len() != model.dof() {
                 return Err(format!(
                     "{} armature values for {} joints",

@@ -85,37 +85,38 @@ impl Checker<'_> {
         service: Option<&ServiceToml>,
     ) -> Result<ArmSpec, ScenarioError> {
         let field = |s: &str| format!("arms[{i}].{s}");
-        let mut model = load_arm(dir.join(&a.model), a.base_link.as_deref(), a.tip.as_deref())
-            .map_err(|e| self.err(Some(&field("model")), e.to_string()))?
-            .with_base(a.base.to_isometry());
+        let loaded = load_arm(dir.join(&a.model), a.base_link.as_deref(), a.tip.as_deref())
+            .map_err(|e| self.err(Some(&field("model")), e.to_string()))?;
         let tool = a.tool.map(|t| RigidInertia {
             mass: t.mass,
             com: Vector3::from(t.com),
             inertia: Matrix3::from_diagonal(&Vector3::from(t.inertia)),
         });
-        if let Some(tool) = &tool {
-            if let Some(reason) = tool.physical_error() {
-                return Err(self.err(Some(&field("tool")), reason));
-            }
-            let last = model.bodies.len() - 1;
-            model.bodies[last] = model.bodies[last].combined(&tool.transformed(&model.tip));
+        if let Some(reason) = tool.as_ref().and_then(|t| t.physical_error()) {
+            return Err(self.err(Some(&field("tool")), reason));
         }
         let friction = a.friction.as_ref().map(|f| f.model());
         if let Some(f) = &friction {
-            f.check(model.dof()).map_err(|e| {
+            f.check(loaded.dof()).map_err(|e| {
                 let name = field(&format!("friction.{}", e.field));
                 self.err(Some(&name), e.reason)
             })?;
         }
-        if let Some(arm) = &a.armature {
-            if arm.len() != model.dof() || arm.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
-                let reason = format!("needs {} values ≥ 0", model.dof());
-                return Err(self.err(Some(&field("armature")), reason));
-            }
-            for (j, x) in model.joints.iter_mut().zip(arm) {
-                j.armature += x;
-            }
+        if let Some(arm) = &a.armature
+            && (arm.len() != loaded.dof() || arm.iter().any(|x| !(x.is_finite() && *x >= 0.0)))
+        {
+            let reason = format!("needs {} values ≥ 0", loaded.dof());
+            return Err(self.err(Some(&field("armature")), reason));
         }
+        let fit = ModelFit {
+            tip: a.tip.clone(),
+            base_link: a.base_link.clone(),
+            base: a.base.to_isometry(),
+            armature: a.armature.clone(),
+        };
+        let model = fit
+            .apply(loaded, tool.as_ref())
+            .map_err(|e| self.err(Some(&field("armature")), e))?;
         if a.q0.len() != model.dof() {
             let reason = format!("{} values for a {}-joint arm", a.q0.len(), model.dof());
             return Err(self.err(Some(&field("q0")), reason));
@@ -182,12 +183,7 @@ impl Checker<'_> {
             tool,
             friction,
             driver,
-            fit: ModelFit {
-                tip: a.tip.clone(),
-                base_link: a.base_link.clone(),
-                base: a.base.to_isometry(),
-                armature: a.armature.clone(),
-            },
+            fit,
         })
     }
 

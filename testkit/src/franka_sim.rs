@@ -5,6 +5,20 @@ use std::net::TcpListener;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// franka-sim's Python (see [`crate::python::franka_sim`]), or `None` after logging
+/// `test`'s skip of `what` in the gate log, as CI's summary lists it.
+pub fn python_or_skip(test: &str, what: &str) -> Option<std::path::PathBuf> {
+    let python = crate::python::franka_sim();
+    if python.is_none() {
+        crate::gate::skip(
+            test,
+            what,
+            "no franka-sim Python (run scripts/franka-sim-test.sh)",
+        );
+    }
+    python
+}
+
 /// A running franka-sim server.
 pub struct FrankaSim {
     child: Child,

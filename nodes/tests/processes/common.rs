@@ -114,6 +114,76 @@ pub fn watch_status(
     (session, status)
 }
 
+/// Every state an arm sends, with when it was heard.
+pub type States =
+    std::sync::Arc<std::sync::Mutex<Vec<(std::time::Instant, coop_protocol::ArmState)>>>;
+
+/// A session listening on `endpoint` that the agents also talk to: it keeps each
+/// state whole (for what [`watch_states`] leaves out: poses, health). Keep the
+/// subscriber while watching.
+pub fn record_states(
+    cell: &str,
+    endpoint: &str,
+) -> (zenoh::Session, zenoh::pubsub::Subscriber<()>, States) {
+    let watcher = coop_link::ZenohArgs {
+        listen: vec![endpoint.to_string()],
+        mode: Some("peer".into()),
+        ..Default::default()
+    }
+    .open()
+    .unwrap();
+    let states = States::default();
+    let sink = states.clone();
+    let sub = watcher
+        .declare_subscriber(CellKeys::new("coop", cell).unwrap().all_states())
+        .callback(move |s| {
+            let st: coop_protocol::ArmState =
+                coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
+            sink.lock().unwrap().push((std::time::Instant::now(), st));
+        })
+        .wait()
+        .unwrap();
+    (watcher, sub, states)
+}
+
+/// Shipped FR3 scenario `name` (`two-fr3-*`) for a test, written to a temporary file
+/// named after `cell`: its model path made absolute, its first `franka.len()` arms on
+/// the FR3s at those addresses (franka-sim: no real-time kernel) with the agent's
+/// momentum observer as their wrench (an FR3 has no wrist sensor), then `edit`.
+pub fn fr3_scenario(
+    name: &str,
+    cell: &str,
+    franka: &[String],
+    edit: impl FnOnce(String) -> String,
+) -> std::path::PathBuf {
+    let root = coop_testkit::paths::root();
+    let mut text = std::fs::read_to_string(coop_testkit::paths::scenario(name)).unwrap();
+    let urdf = root.join("config/arms/fr3.urdf");
+    text = text.replace(
+        "\"../arms/fr3.urdf\"",
+        &format!("{:?}", urdf.display().to_string()),
+    );
+    for a in franka {
+        // One arm at a time: the first `base_link` line not yet followed by a driver.
+        text = text.replacen(
+            "base_link = \"base\"\ntip",
+            &format!(
+                "base_link = \"base\"\ndriver = \"franka\"\naddress = \"{a}\"\nrealtime = false\ntip"
+            ),
+            1,
+        );
+    }
+    if !franka.is_empty() {
+        text = text.replace(
+            "[agent]\n",
+            "[agent.estimation]\nwrench_source = \"observer\"\nobserver_gain = 300.0\n\n[agent]\n",
+        );
+    }
+    let path = std::env::temp_dir().join(format!("coop-{cell}.toml"));
+    std::fs::write(&path, edit(text)).unwrap();
+    path
+}
+
 /// The box was neither dropped (sagged under 5 mm) nor crushed ([`CRUSHED_N`]):
 /// asserted whatever the machine.
 pub fn assert_box_safe(w: &WorldSummary) {
@@ -151,4 +221,48 @@ pub fn watch_states(
         .wait()
         .unwrap();
     (watcher, states, seen)
+}
+
+/// A free loopback endpoint on TLS (certificates name `localhost`).
+pub fn tls_endpoint() -> String {
+    free_endpoint().replace("tcp/127.0.0.1", "tls/localhost")
+}
+
+/// A Zenoh session on a secured cell's configuration file.
+pub fn secure_session<S: AsRef<str>>(
+    config: &std::path::Path,
+    listen: Option<&str>,
+    connect: &[S],
+) -> zenoh::Session {
+    coop_link::ZenohArgs {
+        listen: listen.into_iter().map(String::from).collect(),
+        connect: connect.iter().map(|s| s.as_ref().to_string()).collect(),
+        zenoh_config: Some(config.to_path_buf()),
+        ..Default::default()
+    }
+    .open()
+    .unwrap()
+}
+
+/// A two-arm cell's certificates (one operator) from a fresh authority under `dir`,
+/// with each role's Zenoh configuration.
+pub struct Certificates(Vec<(String, std::path::PathBuf)>);
+
+impl Certificates {
+    /// Issues the authority and a certificate per role of `cell` under `dir`.
+    pub fn issue(cell: &str, dir: &std::path::Path) -> Self {
+        let members = coop_link::secure::Cell {
+            prefix: "coop".into(),
+            cell: cell.to_string(),
+            arms: 2,
+            operators: vec!["operator".into()],
+        };
+        Self(members.generate(dir, &[]).unwrap())
+    }
+
+    /// The Zenoh configuration of `role` ("coordinator", "world", "arm-0", …).
+    pub fn config(&self, role: &str) -> std::path::PathBuf {
+        let found = self.0.iter().find(|(r, _)| r == role);
+        found.unwrap_or_else(|| panic!("no role {role}")).1.clone()
+    }
 }

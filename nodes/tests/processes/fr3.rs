@@ -7,69 +7,25 @@
 //! skipped and counted in the gate log.
 
 use std::process::{Command, Stdio};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use crate::common::free_endpoint;
-use coop_protocol::keys::CellKeys;
+use crate::common::{fr3_scenario, free_endpoint, record_states};
 use coop_protocol::{AgentMode, ArmState};
 use coop_testkit::franka_sim::FrankaSim;
-use zenoh::Wait;
-
-/// two-fr3-carry with arm 0 on the FR3 at `address`, written to a temporary file.
-fn scenario(address: &str) -> std::path::PathBuf {
-    let root = coop_testkit::paths::root();
-    let text = std::fs::read_to_string(root.join("config/scenarios/two-fr3-carry.toml")).unwrap();
-    let urdf = root.join("config/arms/fr3.urdf");
-    let text = text
-        .replace("\"../arms/fr3.urdf\"", &format!("{:?}", urdf.display().to_string()))
-        .replacen(
-            "base_link = \"base\"",
-            &format!("base_link = \"base\"\ndriver = \"franka\"\naddress = \"{address}\"\nrealtime = false"),
-            1,
-        )
-        .replace("[agent]\n", "[agent.estimation]\nwrench_source = \"observer\"\nobserver_gain = 300.0\n\n[agent]\n");
-    let path = std::env::temp_dir().join(format!("coop-fr3-{}.toml", std::process::id()));
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
-type States = Arc<Mutex<Vec<(Instant, ArmState)>>>;
 
 #[test]
 fn an_fr3_on_franka_sim_holds_idle_and_obeys_the_emergency_stop() {
     let test = "an_fr3_on_franka_sim_holds_idle_and_obeys_the_emergency_stop";
-    let Some(python) = coop_testkit::python::franka_sim() else {
-        coop_testkit::gate::skip(
-            test,
-            "FR3 agent on franka-sim",
-            "no franka-sim Python (run scripts/franka-sim-test.sh)",
-        );
+    let Some(python) = coop_testkit::franka_sim::python_or_skip(test, "FR3 agent on franka-sim")
+    else {
         return;
     };
     let _machine = crate::common::one_cell_at_a_time();
     let sim = FrankaSim::start(&python, &[]);
-    let path = scenario(&sim.address());
     let cell = format!("fr3{}", std::process::id());
+    let path = fr3_scenario("two-fr3-carry", &cell, &[sim.address()], |t| t);
     let (watch_ep, agent_ep) = (free_endpoint(), free_endpoint());
-    let watcher = coop_link::ZenohArgs {
-        listen: vec![watch_ep.clone()],
-        mode: Some("peer".into()),
-        ..Default::default()
-    }
-    .open()
-    .unwrap();
-    let states: States = States::default();
-    let sink = states.clone();
-    let keys = CellKeys::new("coop", &cell).unwrap();
-    let _sub = watcher
-        .declare_subscriber(keys.all_states())
-        .callback(move |s| {
-            let st: ArmState = coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
-            sink.lock().unwrap().push((Instant::now(), st));
-        })
-        .wait()
-        .unwrap();
+    let (_watcher, _sub, states) = record_states(&cell, &watch_ep);
     let summary = std::env::temp_dir().join(format!("coop-fr3-{}.json", std::process::id()));
     let mut agent =
         coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
@@ -194,37 +150,16 @@ fn an_fr3_on_franka_sim_holds_idle_and_obeys_the_emergency_stop() {
 #[test]
 fn the_robots_communication_reflex_is_reported_and_recovered_on_release() {
     let test = "the_robots_communication_reflex_is_reported_and_recovered_on_release";
-    let Some(python) = coop_testkit::python::franka_sim() else {
-        coop_testkit::gate::skip(
-            test,
-            "FR3 agent on franka-sim",
-            "no franka-sim Python (run scripts/franka-sim-test.sh)",
-        );
+    let Some(python) = coop_testkit::franka_sim::python_or_skip(test, "FR3 agent on franka-sim")
+    else {
         return;
     };
     let _machine = crate::common::one_cell_at_a_time();
     let sim = FrankaSim::start(&python, &[]);
-    let path = scenario(&sim.address());
     let cell = format!("fr3c{}", std::process::id());
+    let path = fr3_scenario("two-fr3-carry", &cell, &[sim.address()], |t| t);
     let (watch_ep, agent_ep) = (free_endpoint(), free_endpoint());
-    let watcher = coop_link::ZenohArgs {
-        listen: vec![watch_ep.clone()],
-        mode: Some("peer".into()),
-        ..Default::default()
-    }
-    .open()
-    .unwrap();
-    let states: States = States::default();
-    let sink = states.clone();
-    let keys = CellKeys::new("coop", &cell).unwrap();
-    let _sub = watcher
-        .declare_subscriber(keys.all_states())
-        .callback(move |s| {
-            let st: ArmState = coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
-            sink.lock().unwrap().push((Instant::now(), st));
-        })
-        .wait()
-        .unwrap();
+    let (_watcher, _sub, states) = record_states(&cell, &watch_ep);
     let mut agent =
         coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
             .args([

@@ -7,55 +7,17 @@
 //! (`scripts/franka-sim-test.sh`); skipped and counted without it.
 
 use std::process::{Child, Command, Stdio};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use crate::common::free_endpoint;
-use coop_protocol::keys::CellKeys;
+use crate::common::{States, fr3_scenario, free_endpoint, record_states};
 use coop_protocol::{AgentMode, ArmState};
 use coop_testkit::franka_sim::FrankaSim;
 use sim::Scenario;
-use zenoh::Wait;
-
-type States = Arc<Mutex<Vec<(Instant, ArmState)>>>;
 
 /// A process's log, kept in the temporary directory for a failure's post-mortem.
 fn log(name: &str) -> Stdio {
     let path = std::env::temp_dir().join(format!("coop-fr3-cell-{name}.log"));
     std::fs::File::create(path).unwrap().into()
-}
-
-/// two-fr3-service with both arms on the FR3s at `addresses`, in a temporary file.
-fn scenario(addresses: &[String]) -> std::path::PathBuf {
-    let root = coop_testkit::paths::root();
-    let mut text =
-        std::fs::read_to_string(root.join("config/scenarios/two-fr3-service.toml")).unwrap();
-    let urdf = root.join("config/arms/fr3.urdf");
-    text = text.replace(
-        "\"../arms/fr3.urdf\"",
-        &format!("{:?}", urdf.display().to_string()),
-    );
-    for a in addresses {
-        // One arm at a time: the first `base_link` line not yet followed by a driver.
-        text = text.replacen(
-            "base_link = \"base\"\ntip",
-            &format!("base_link = \"base\"\ndriver = \"franka\"\naddress = \"{a}\"\nrealtime = false\ntip"),
-            1,
-        );
-    }
-    text = text.replace(
-        "[agent]\n",
-        "[agent.estimation]\nwrench_source = \"observer\"\nobserver_gain = 300.0\n\n[agent]\n",
-    );
-    // franka-sim's arm has Menagerie's 0.195 kg·m² of armature on every joint (the
-    // motors' reflected inertia), which the URDF the robot serves does not carry.
-    text = text.replace(
-        "tip = \"link8\"\n",
-        "tip = \"link8\"\narmature = [0.195, 0.195, 0.195, 0.195, 0.195, 0.195, 0.195]\n",
-    );
-    let path = std::env::temp_dir().join(format!("coop-fr3-cell-{}.toml", std::process::id()));
-    std::fs::write(&path, text).unwrap();
-    path
 }
 
 fn coordinator(path: &str, cell: &str, listen: &str, watch: &str) -> Child {
@@ -90,12 +52,8 @@ fn wait_for(what: &str, within: Duration, mut ok: impl FnMut() -> bool) {
 #[test]
 fn two_fr3_on_franka_sim_approach_their_grasps_hold_when_commands_stop_and_rejoin() {
     let test = "two_fr3_on_franka_sim_approach_their_grasps_hold_when_commands_stop_and_rejoin";
-    let Some(python) = coop_testkit::python::franka_sim() else {
-        coop_testkit::gate::skip(
-            test,
-            "two FR3s on franka-sim",
-            "no franka-sim Python (run scripts/franka-sim-test.sh)",
-        );
+    let Some(python) = coop_testkit::franka_sim::python_or_skip(test, "two FR3s on franka-sim")
+    else {
         return;
     };
     let _machine = crate::common::one_cell_at_a_time();
@@ -120,32 +78,24 @@ fn two_fr3_on_franka_sim_approach_their_grasps_hold_when_commands_stop_and_rejoi
             FrankaSim::start(&python, &[&format!("--q0={q0}")])
         })
         .collect();
-    let path = scenario(&sims.iter().map(|s| s.address()).collect::<Vec<_>>());
-    let path = path.to_str().unwrap().to_string();
     let grasps: Vec<_> = shipped
         .arms
         .iter()
         .map(|a| (shipped.object_pose * a.grasp).translation.vector)
         .collect();
     let cell = format!("fr3cell{}", std::process::id());
+    let addresses: Vec<String> = sims.iter().map(|s| s.address()).collect();
+    // franka-sim's arm has Menagerie's 0.195 kg·m² of armature on every joint (the
+    // motors' reflected inertia), which the URDF the robot serves does not carry.
+    let path = fr3_scenario("two-fr3-service", &cell, &addresses, |t| {
+        t.replace(
+            "tip = \"link8\"\n",
+            "tip = \"link8\"\narmature = [0.195, 0.195, 0.195, 0.195, 0.195, 0.195, 0.195]\n",
+        )
+    });
+    let path = path.to_str().unwrap().to_string();
     let (watch_ep, coord_ep) = (free_endpoint(), free_endpoint());
-    let watcher = coop_link::ZenohArgs {
-        listen: vec![watch_ep.clone()],
-        mode: Some("peer".into()),
-        ..Default::default()
-    }
-    .open()
-    .unwrap();
-    let states: States = States::default();
-    let sink = states.clone();
-    let _sub = watcher
-        .declare_subscriber(CellKeys::new("coop", &cell).unwrap().all_states())
-        .callback(move |s| {
-            let st: ArmState = coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
-            sink.lock().unwrap().push((Instant::now(), st));
-        })
-        .wait()
-        .unwrap();
+    let (_watcher, _sub, states) = record_states(&cell, &watch_ep);
     let mut coord = coordinator(&path, &cell, &coord_ep, &watch_ep);
     let restarts = std::cell::Cell::new(0);
     let spawn_agent = |arm: u16| -> Child {

@@ -27,15 +27,8 @@ fn a_python_driver_written_from_the_doc_serves_an_arm_to_its_agent() {
     };
     let _machine = crate::common::one_cell_at_a_time();
     let root = coop_testkit::paths::root();
-    let text = std::fs::read_to_string(root.join("config/scenarios/two-fr3-carry.toml")).unwrap();
-    let urdf = root.join("config/arms/fr3.urdf");
-    let text = text.replace(
-        "\"../arms/fr3.urdf\"",
-        &format!("{:?}", urdf.display().to_string()),
-    );
-    let scenario = std::env::temp_dir().join(format!("coop-pydriver-{}.toml", std::process::id()));
-    std::fs::write(&scenario, text).unwrap();
     let cell = format!("py{}", std::process::id());
+    let scenario = crate::common::fr3_scenario("two-fr3-carry", &cell, &[], |t| t);
     let endpoint = free_endpoint();
     let q0 = [0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785];
     let q0_arg = q0.map(|x| x.to_string()).join(",");

@@ -18,7 +18,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use common::SCENARIO;
-use coop_link::secure::Cell;
 use coop_protocol::keys::CellKeys;
 use coop_protocol::sim_io::SimTorque;
 use coop_protocol::wire::encode;
@@ -26,18 +25,8 @@ use coop_protocol::{ArmCommand, CommandMode, EmergencyStop, PROTOCOL_VERSION};
 use sim::Scenario;
 use zenoh::Wait;
 
-fn tls_endpoint() -> String {
-    common::free_endpoint().replace("tcp/127.0.0.1", "tls/localhost")
-}
-
 fn session(config: &Path, connect: &[String]) -> zenoh::Session {
-    coop_link::ZenohArgs {
-        connect: connect.to_vec(),
-        zenoh_config: Some(config.to_path_buf()),
-        ..Default::default()
-    }
-    .open()
-    .unwrap()
+    common::secure_session(config, None, connect)
 }
 
 /// Counts every sample under the cell's keys.
@@ -76,20 +65,13 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
     let scenario = Scenario::load(SCENARIO).unwrap();
     let cell = format!("secure{}", std::process::id());
     let dir = std::env::temp_dir().join(format!("coop-test-{cell}"));
-    let members = Cell {
-        prefix: "coop".into(),
-        cell: cell.clone(),
-        arms: 2,
-        operators: vec!["operator".into()],
-    };
-    let configs = members.generate(&dir.join("certs"), &[]).unwrap();
-    let config =
-        |role: &str| -> PathBuf { configs.iter().find(|(r, _)| r == role).unwrap().1.clone() };
+    let certificates = common::Certificates::issue(&cell, &dir.join("certs"));
+    let config = |role: &str| -> PathBuf { certificates.config(role) };
     // The stranger's authority is another one; its certificate says "coordinator".
-    let strangers = members.generate(&dir.join("stranger"), &[]).unwrap();
+    let strangers = common::Certificates::issue(&cell, &dir.join("stranger"));
     let keys = CellKeys::new("coop", &cell).unwrap();
-    let (world_ep, coord_ep) = (tls_endpoint(), tls_endpoint());
-    let agent_eps = [tls_endpoint(), tls_endpoint()];
+    let (world_ep, coord_ep) = (common::tls_endpoint(), common::tls_endpoint());
+    let agent_eps = [common::tls_endpoint(), common::tls_endpoint()];
     let options = sim::world_node::WorldOptions {
         keys: keys.clone(),
         zenoh: coop_link::ZenohArgs {
@@ -169,13 +151,7 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
     std::thread::sleep(Duration::from_secs(2));
 
     // Outsiders: another authority's "coordinator", and TLS without a certificate.
-    let stranger_config = strangers
-        .iter()
-        .find(|(r, _)| r == "coordinator")
-        .unwrap()
-        .1
-        .clone();
-    let stranger = session(&stranger_config, &everyone);
+    let stranger = session(&strangers.config("coordinator"), &everyone);
     let (heard_by_stranger, s1) = listen(&stranger, &cell);
     let anonymous_config = dir.join("anonymous.json5");
     std::fs::write(

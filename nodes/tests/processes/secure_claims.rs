@@ -12,23 +12,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use coop_link::secure::Cell;
 use coop_protocol::keys::CellKeys;
 use zenoh::Wait;
 
-fn tls_endpoint() -> String {
-    common::free_endpoint().replace("tcp/127.0.0.1", "tls/localhost")
-}
-
 fn session(config: &Path, listen: Option<&str>, connect: &[&str]) -> zenoh::Session {
-    coop_link::ZenohArgs {
-        listen: listen.into_iter().map(String::from).collect(),
-        connect: connect.iter().map(|s| s.to_string()).collect(),
-        zenoh_config: Some(config.to_path_buf()),
-        ..Default::default()
-    }
-    .open()
-    .unwrap()
+    common::secure_session(config, listen, connect)
 }
 
 /// A queryable on `key` that answers `answer` and counts the queries it was given.
@@ -107,17 +95,14 @@ fn a_stolen_arm_certificate_claims_no_other_arm_nor_the_coordinators_service() {
     let _machine = common::one_cell_at_a_time();
     let cell = format!("claims{}", std::process::id());
     let dir = std::env::temp_dir().join(format!("coop-test-{cell}"));
-    let members = Cell {
-        prefix: "coop".into(),
-        cell: cell.clone(),
-        arms: 2,
-        operators: vec!["operator".into()],
-    };
-    let configs = members.generate(&dir.join("certs"), &[]).unwrap();
-    let config =
-        |role: &str| -> PathBuf { configs.iter().find(|(r, _)| r == role).unwrap().1.clone() };
+    let certificates = common::Certificates::issue(&cell, &dir.join("certs"));
+    let config = |role: &str| -> PathBuf { certificates.config(role) };
     let keys = CellKeys::new("coop", &cell).unwrap();
-    let (coord_ep, thief_ep, owner_ep) = (tls_endpoint(), tls_endpoint(), tls_endpoint());
+    let (coord_ep, thief_ep, owner_ep) = (
+        common::tls_endpoint(),
+        common::tls_endpoint(),
+        common::tls_endpoint(),
+    );
 
     // The coordinator's task service, and a thief with arm 0's certificate that
     // claims arm 1 and the coordinator and offers the task service too.

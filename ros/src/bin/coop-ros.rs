@@ -5,8 +5,7 @@
 use std::time::Duration;
 
 use clap::Parser;
-use coop_link::ZenohArgs;
-use coop_protocol::keys::CellKeys;
+use coop_link::{CellArgs, ZenohArgs};
 use coop_ros::bridge::{BridgeOptions, run};
 use coop_ros::graph::{Node, ros_token};
 use coop_ros::types::HashConvention;
@@ -17,15 +16,9 @@ use zenoh::Wait;
 #[derive(Parser)]
 #[command(version)]
 struct Args {
-    /// The cell's scenario (its arms, for joint names and robot descriptions).
-    #[arg(long)]
-    scenario: std::path::PathBuf,
-    /// The cell's name (default: the scenario's).
-    #[arg(long)]
-    cell: Option<String>,
-    /// Key prefix.
-    #[arg(long, default_value = "coop")]
-    prefix: String,
+    /// The cell (its scenario: its arms, for joint names and robot descriptions).
+    #[command(flatten)]
+    cell: CellArgs,
     /// ROS domain id (default: $ROS_DOMAIN_ID, else 0).
     #[arg(long)]
     domain: Option<u32>,
@@ -57,9 +50,13 @@ struct Args {
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     coop_nodes::shutdown::install();
-    let scenario = coop_scenario::Scenario::load(&args.scenario)?;
-    let cell = args.cell.clone().unwrap_or_else(|| scenario.name.clone());
-    let keys = CellKeys::new(&args.prefix, &cell)?;
+    let scenario = coop_scenario::Scenario::load(&args.cell.scenario)?;
+    let cell = args
+        .cell
+        .cell
+        .clone()
+        .unwrap_or_else(|| scenario.name.clone());
+    let keys = args.cell.keys(&scenario.name)?;
     let geometry = CellGeometry::from_scenario(&scenario);
     let domain = match args.domain {
         Some(d) => d,

@@ -16,6 +16,35 @@ pub fn scenario_path(name: &str) -> PathBuf {
     coop_testkit::paths::scenario(name)
 }
 
+/// A running `sim launch`'s coordinator endpoint, read from the launcher's stderr
+/// (the line that says where to `--connect`), and the rest of its stderr, drained on a
+/// thread meanwhile so the launcher never blocks on it.
+pub fn coordinator_endpoint(
+    launch: &mut std::process::Child,
+) -> (String, std::thread::JoinHandle<String>) {
+    use std::io::{BufRead, BufReader};
+    let mut stderr = BufReader::new(launch.stderr.take().expect("sim launch's stderr piped"));
+    let mut endpoint = None;
+    let mut line = String::new();
+    while endpoint.is_none() && stderr.read_line(&mut line).unwrap() > 0 {
+        endpoint = line
+            .split("--connect ")
+            .nth(1)
+            .map(|e| e.trim().to_string());
+        line.clear();
+    }
+    let endpoint = endpoint.expect("sim launch names the coordinator's endpoint");
+    let rest = std::thread::spawn(move || {
+        let mut rest = String::new();
+        for l in stderr.lines() {
+            rest.push_str(&l.unwrap());
+            rest.push('\n');
+        }
+        rest
+    });
+    (endpoint, rest)
+}
+
 /// `sim run` of shipped scenario `name` with `args`, writing into `out`; it must
 /// succeed (its stderr is the failure's message). Returns its output.
 pub fn sim_run(name: &str, args: &[&str], out: &std::path::Path) -> std::process::Output {

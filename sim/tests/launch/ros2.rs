@@ -8,7 +8,6 @@
 //! late still gets an arm's robot description. Needs the Python of
 //! `scripts/py-ros.sh`; without it the test is skipped and counted in the gate log.
 
-use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 
 use crate::common;
@@ -45,25 +44,7 @@ fn a_ros2_node_sees_the_cell_and_sends_it_a_goal() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut stderr = BufReader::new(launch.stderr.take().unwrap());
-    let mut endpoint = None;
-    let mut line = String::new();
-    while endpoint.is_none() && stderr.read_line(&mut line).unwrap() > 0 {
-        endpoint = line
-            .split("--connect ")
-            .nth(1)
-            .map(|e| e.trim().to_string());
-        line.clear();
-    }
-    let endpoint = endpoint.expect("sim launch names the coordinator's endpoint");
-    let log = std::thread::spawn(move || {
-        let mut rest = String::new();
-        for l in stderr.lines() {
-            rest.push_str(&l.unwrap());
-            rest.push('\n');
-        }
-        rest
-    });
+    let (endpoint, log) = common::coordinator_endpoint(&mut launch);
     let ros_side = coop_testkit::ports::free_endpoint();
     let port = ros_side.rsplit(':').next().unwrap().to_string();
     let bridge_log = out.join("coop-ros.log");

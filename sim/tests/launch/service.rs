@@ -4,7 +4,6 @@
 //! running cell with the `coop task` client as a user would: the status shows the
 //! phase, a task the cell cannot do is refused with its check.
 
-use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 
 use coop_protocol::task::TaskOutcome;
@@ -36,26 +35,7 @@ fn two_tasks_through_the_zenoh_interface_of_a_launched_cell() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut stderr = BufReader::new(launch.stderr.take().unwrap());
-    let mut endpoint = None;
-    let mut line = String::new();
-    while endpoint.is_none() && stderr.read_line(&mut line).unwrap() > 0 {
-        endpoint = line
-            .split("--connect ")
-            .nth(1)
-            .map(|e| e.trim().to_string());
-        line.clear();
-    }
-    let endpoint = endpoint.expect("sim launch names the coordinator's endpoint");
-    // The rest of its output, drained meanwhile so it never blocks.
-    let log = std::thread::spawn(move || {
-        let mut rest = String::new();
-        for l in stderr.lines() {
-            rest.push_str(&l.unwrap());
-            rest.push('\n');
-        }
-        rest
-    });
+    let (endpoint, log) = common::coordinator_endpoint(&mut launch);
     let task = |args: &[&str]| {
         let o = Command::new(coop())
             .arg("task")

@@ -11,15 +11,21 @@ fn metrics(s: &Scenario) -> Metrics {
 
 /// The accuracy the carry scenarios must reach (absolute 0.1 mm / 0.1 mrad, 0.1 N).
 fn assert_accurate(name: &str) -> Metrics {
+    assert_accurate_within(name, 1e-4)
+}
+
+/// [`assert_accurate`] with another bound on the orientation's RMS error, rad.
+fn assert_accurate_within(name: &str, orientation_rad: f64) -> Metrics {
     let m = metrics(&scenario(name));
     println!("{name}: {m:#?}");
+    assert!(m.trip.is_none(), "{name}: {:?}", m.trip);
     assert!(
         m.absolute_position_rms_m < 1e-4,
         "{name}: {}",
         m.absolute_position_rms_m
     );
     assert!(
-        m.absolute_orientation_rms_rad < 1e-4,
+        m.absolute_orientation_rms_rad < orientation_rad,
         "{name}: {}",
         m.absolute_orientation_rms_rad
     );
@@ -45,21 +51,7 @@ fn two_arm_carry_is_accurate() {
 fn two_fr3_carry_is_accurate_on_seven_joints() {
     let s = scenario("two-fr3-carry");
     assert!(s.arms.iter().all(|a| a.model.dof() == 7));
-    let m = metrics(&s);
-    println!("two-fr3-carry: {m:#?}");
-    assert!(m.trip.is_none(), "{:?}", m.trip);
-    assert!(
-        m.absolute_position_rms_m < 1e-4,
-        "{}",
-        m.absolute_position_rms_m
-    );
-    assert!(
-        m.absolute_orientation_rms_rad < 1.5e-3,
-        "{}",
-        m.absolute_orientation_rms_rad
-    );
-    assert!(m.internal_force_rms_n < 0.1, "{}", m.internal_force_rms_n);
-    assert!(m.peak_torque_ratio < 1.0, "torque saturates");
+    assert_accurate_within("two-fr3-carry", 1.5e-3);
 }
 
 #[test]

@@ -4,8 +4,7 @@
 use std::time::Duration;
 
 use clap::Parser;
-use coop_link::ZenohArgs;
-use coop_protocol::keys::CellKeys;
+use coop_link::{CellArgs, ZenohArgs};
 use coop_scene::CellGeometry;
 use zenoh::Wait;
 
@@ -13,15 +12,9 @@ use zenoh::Wait;
 #[derive(Parser)]
 #[command(version)]
 struct Args {
-    /// The cell's scenario (its arms, object, grasps and tables are drawn).
-    #[arg(long)]
-    scenario: std::path::PathBuf,
-    /// The cell's name (default: the scenario's).
-    #[arg(long)]
-    cell: Option<String>,
-    /// Key prefix.
-    #[arg(long, default_value = "coop")]
-    prefix: String,
+    /// The cell (its scenario: its arms, object, grasps and tables are drawn).
+    #[command(flatten)]
+    cell: CellArgs,
     /// Address the WebSocket server binds (0.0.0.0 to be seen from other hosts).
     #[arg(long, default_value = "127.0.0.1")]
     host: String,
@@ -41,9 +34,13 @@ struct Args {
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     coop_nodes::shutdown::install();
-    let scenario = coop_scenario::Scenario::load(&args.scenario)?;
-    let cell = args.cell.clone().unwrap_or_else(|| scenario.name.clone());
-    let keys = CellKeys::new(&args.prefix, &cell)?;
+    let scenario = coop_scenario::Scenario::load(&args.cell.scenario)?;
+    let cell = args
+        .cell
+        .cell
+        .clone()
+        .unwrap_or_else(|| scenario.name.clone());
+    let keys = args.cell.keys(&scenario.name)?;
     let geometry = CellGeometry::from_scenario(&scenario);
     let server = coop_view::ViewServer::start(&geometry, &args.host, args.port)?;
     println!(
