@@ -132,8 +132,6 @@ pub struct AgentCore {
     resume_from: Vec<f64>,
     resume_since: Option<u64>,
     estopped: bool,
-    /// The robot's own fault, until it is cleared.
-    robot_fault: Option<String>,
     cycle: Option<Cycle>,
     state_ready: bool,
     tau_ready: bool,
@@ -232,7 +230,6 @@ impl AgentCore {
             resume_from: vec![0.0; n],
             resume_since: None,
             estopped: false,
-            robot_fault: None,
             cycle: None,
             state_ready: false,
             tau_ready: false,
@@ -366,12 +363,7 @@ impl AgentCore {
         }
         if engaged {
             self.stats.estops += 1;
-            if self.mode != AgentMode::Safe {
-                self.hold_anchor = Some((*self.dynamics.tip_pose(), self.carried));
-                self.safe_since_seq = None;
-                self.command = None;
-                self.set_mode(now_ns, AgentMode::Safe, Some(SafeCause::EmergencyStop));
-            }
+            self.go_safe_here(now_ns, SafeCause::EmergencyStop);
         }
         self.estopped = engaged;
         self.push_event(AgentEvent::EmergencyStop {
@@ -387,20 +379,15 @@ impl AgentCore {
     /// cell (rule 4). Cleared: still safe, until a command answers a state that
     /// reported it.
     pub fn handle_robot_fault(&mut self, now_ns: u64, fault: Option<String>) {
-        if fault == self.robot_fault {
+        if fault == self.state.health.robot_fault {
             return;
         }
-        if fault.is_some() && self.robot_fault.is_none() {
+        if fault.is_some() && self.state.health.robot_fault.is_none() {
             self.stats.robot_faults += 1;
-            if self.mode != AgentMode::Safe {
-                self.hold_anchor = Some((*self.dynamics.tip_pose(), self.carried));
-                self.safe_since_seq = None;
-                self.command = None;
-                self.set_mode(now_ns, AgentMode::Safe, Some(SafeCause::RobotFault));
-            }
+            self.go_safe_here(now_ns, SafeCause::RobotFault);
         }
+        // The state's health is where the fault is kept: reported with every state.
         self.state.health.robot_fault = fault.clone();
-        self.robot_fault = fault.clone();
         self.push_event(AgentEvent::RobotFault {
             at_ns: now_ns,
             detail: fault,
@@ -409,7 +396,18 @@ impl AgentCore {
 
     /// The robot's fault, if it reports one.
     pub fn robot_fault(&self) -> Option<&str> {
-        self.robot_fault.as_deref()
+        self.state.health.robot_fault.as_deref()
+    }
+
+    /// Safe mode at once for `cause` (unless safe already), holding the tip where it
+    /// is with the wrench it carries, the last command dropped.
+    fn go_safe_here(&mut self, now_ns: u64, cause: SafeCause) {
+        if self.mode != AgentMode::Safe {
+            self.hold_anchor = Some((*self.dynamics.tip_pose(), self.carried));
+            self.safe_since_seq = None;
+            self.command = None;
+            self.set_mode(now_ns, AgentMode::Safe, Some(cause));
+        }
     }
 
     /// The coordinator's liveliness token appeared (`alive`) or vanished at `now_ns`.
@@ -510,7 +508,7 @@ impl AgentCore {
             mode: self.mode,
             safe_since_seq: self.safe_since_seq,
             estopped: self.estopped,
-            robot_fault: self.robot_fault.is_some(),
+            robot_fault: self.state.health.robot_fault.is_some(),
             max_validity_ns: self.config.max_validity_ns,
         }
     }

@@ -298,54 +298,44 @@ mod tests {
     fn each_key_is_accepted_from_its_one_role() {
         let acl = cell().access_control();
         let rules = acl["rules"].as_array().unwrap();
-        let keys_of = |id: &str| -> Vec<String> {
-            let r = rules.iter().find(|r| r["id"] == id).unwrap();
-            serde_json::from_value(r["key_exprs"].clone()).unwrap()
+        // A rule's list `field` ("key_exprs", "messages"), and a subject's rules.
+        let list =
+            |v: &serde_json::Value| -> Vec<String> { serde_json::from_value(v.clone()).unwrap() };
+        let rule = |id: &str, field: &str| -> Vec<String> {
+            list(&rules.iter().find(|r| r["id"] == id).unwrap()[field])
+        };
+        let policies = acl["policies"].as_array().unwrap();
+        let rules_of = |subject: &str| -> Vec<String> {
+            let p = policies.iter().find(|p| p["subjects"][0] == subject);
+            list(&p.unwrap()["rules"])
         };
         assert_eq!(
-            keys_of("arm-1-puts"),
+            rule("arm-1-puts", "key_exprs"),
             ["coop/c/arm/1/state", "coop/c/sim/arm/1/torque"]
         );
-        assert_eq!(keys_of("operator-puts"), ["coop/c/estop"]);
+        assert_eq!(rule("operator-puts", "key_exprs"), ["coop/c/estop"]);
         assert_eq!(acl["default_permission"], "deny");
         // arm-0's policy grants its own puts, never arm 1's nor the coordinator's.
-        let policies = acl["policies"].as_array().unwrap();
-        let p0 = policies
-            .iter()
-            .find(|p| p["subjects"][0] == "arm-0")
-            .unwrap();
-        let granted: Vec<String> = serde_json::from_value(p0["rules"].clone()).unwrap();
         assert_eq!(
-            granted,
+            rules_of("arm-0"),
             ["egress", "declarations", "arm-0-puts", "arm-0-token"]
         );
         // Answers on the task service only from the coordinator, submissions only
         // from the operators; subscribing and liveliness queries from anyone.
         assert_eq!(
-            keys_of("coordinator-service"),
+            rule("coordinator-service", "key_exprs"),
             ["coop/c/task", "coop/c/task/control"]
         );
-        let messages_of = |id: &str| -> Vec<String> {
-            let r = rules.iter().find(|r| r["id"] == id).unwrap();
-            serde_json::from_value(r["messages"].clone()).unwrap()
-        };
         assert_eq!(
-            messages_of("coordinator-service"),
+            rule("coordinator-service", "messages"),
             ["declare_queryable", "reply"]
         );
-        assert_eq!(messages_of("operator-queries"), ["query"]);
+        assert_eq!(rule("operator-queries", "messages"), ["query"]);
         assert!(
-            !messages_of("declarations")
+            !rule("declarations", "messages")
                 .iter()
                 .any(|m| m == "reply" || m == "query")
         );
-        let rules_of = |subject: &str| -> Vec<String> {
-            let p = policies
-                .iter()
-                .find(|p| p["subjects"][0] == subject)
-                .unwrap();
-            serde_json::from_value(p["rules"].clone()).unwrap()
-        };
         assert!(rules_of("coordinator").contains(&"coordinator-service".to_string()));
         assert!(rules_of("operators").contains(&"operator-queries".to_string()));
     }

@@ -497,29 +497,27 @@ fn main() {
             &b,
             missed.clone(),
         );
-        if view {
-            let (v, received) = coop(k, duration, Attached::View(18765));
+        // Each attachment asked for, in its own run beside the plain one.
+        let attachments = [
+            (view, Attached::View(18765), "the view", "the view's client"),
+            (
+                ros,
+                Attached::Ros(18748),
+                "the bridge",
+                "the ROS side's subscriber",
+            ),
+        ];
+        for (_, attached, name, client) in attachments.into_iter().filter(|a| a.0) {
+            let (a, received) = coop(k, duration, attached);
             let received = received.unwrap_or(0);
-            assert!(received > 0, "the view's client received nothing");
+            assert!(received > 0, "{client} received nothing");
             row(
-                format!("  with the view ({received} msgs)"),
-                &v.d,
+                format!("  with {name} ({received} msgs)"),
+                &a.d,
                 &b,
-                format!("{:.2}%", v.missed * 100.0),
+                format!("{:.2}%", a.missed * 100.0),
             );
-            row("  with the view ÷ without".into(), &v.d, &l.d, "-".into());
-        }
-        if ros {
-            let (r, received) = coop(k, duration, Attached::Ros(18748));
-            let received = received.unwrap_or(0);
-            assert!(received > 0, "the ROS side's subscriber received nothing");
-            row(
-                format!("  with the bridge ({received} msgs)"),
-                &r.d,
-                &b,
-                format!("{:.2}%", r.missed * 100.0),
-            );
-            row("  with the bridge ÷ without".into(), &r.d, &l.d, "-".into());
+            row(format!("  with {name} ÷ without"), &a.d, &l.d, "-".into());
         }
         if hub {
             // The same traffic through bare Zenoh: K clients on one pong, each

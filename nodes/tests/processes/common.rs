@@ -72,22 +72,27 @@ pub fn spawn_coordinator(cell: &str, world: &str, listen: &str, stdout: Stdio) -
 
 /// Starts arm `arm`'s agent for `duration` s, connected to `endpoints`.
 pub fn spawn_agent(arm: u16, cell: &str, endpoints: &[&str], duration: f64) -> Child {
+    let duration = duration.to_string();
+    let mut args = vec!["--duration", &duration, "--rt-priority", "20"];
+    args.extend(endpoints.iter().flat_map(|e| ["--connect", e]));
+    spawn_agent_of(SCENARIO, arm, cell, &args, Stdio::null())
+}
+
+/// Starts arm `arm`'s agent of the scenario file `scenario` in `cell`, with `args`
+/// after those; its standard output discarded, its standard error to `stderr`.
+pub fn spawn_agent_of(scenario: &str, arm: u16, cell: &str, args: &[&str], stderr: Stdio) -> Child {
     coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
         .args([
             "--scenario",
-            SCENARIO,
+            scenario,
             "--arm",
             &arm.to_string(),
             "--cell",
             cell,
-            "--duration",
-            &duration.to_string(),
-            "--rt-priority",
-            "20",
         ])
-        .args(endpoints.iter().flat_map(|e| ["--connect", e]))
+        .args(args)
         .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(stderr)
         .spawn()
         .unwrap()
 }
@@ -100,13 +105,7 @@ pub fn watch_status(
     zenoh::Session,
     zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
 ) {
-    let session = coop_link::ZenohArgs {
-        connect: vec![coordinator.to_string()],
-        mode: Some("peer".into()),
-        ..Default::default()
-    }
-    .open()
-    .unwrap();
+    let session = peer_session(None, &[coordinator]);
     let status = session
         .declare_subscriber(CellKeys::new("coop", cell).unwrap().status())
         .wait()
@@ -125,24 +124,11 @@ pub fn record_states(
     cell: &str,
     endpoint: &str,
 ) -> (zenoh::Session, zenoh::pubsub::Subscriber<()>, States) {
-    let watcher = coop_link::ZenohArgs {
-        listen: vec![endpoint.to_string()],
-        mode: Some("peer".into()),
-        ..Default::default()
-    }
-    .open()
-    .unwrap();
     let states = States::default();
     let sink = states.clone();
-    let sub = watcher
-        .declare_subscriber(CellKeys::new("coop", cell).unwrap().all_states())
-        .callback(move |s| {
-            let st: coop_protocol::ArmState =
-                coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
-            sink.lock().unwrap().push((std::time::Instant::now(), st));
-        })
-        .wait()
-        .unwrap();
+    let (watcher, sub) = on_states(cell, endpoint, move |at, st| {
+        sink.lock().unwrap().push((at, st));
+    });
     (watcher, sub, states)
 }
 
@@ -201,26 +187,45 @@ pub fn watch_states(
     cell: &str,
     endpoint: &str,
 ) -> (zenoh::Session, zenoh::pubsub::Subscriber<()>, Seen) {
-    let watcher = coop_link::ZenohArgs {
-        listen: vec![endpoint.to_string()],
-        mode: Some("peer".into()),
-        ..Default::default()
-    }
-    .open()
-    .unwrap();
     let seen: Seen = Seen::default();
     let sink = seen.clone();
-    let states = watcher
+    let (watcher, states) = on_states(cell, endpoint, move |at, st| {
+        sink.lock().unwrap().push((at, st.arm, st.mode));
+    });
+    (watcher, states, seen)
+}
+
+/// A session listening on `endpoint` that hands `keep` every state of `cell`'s arms
+/// with the instant it was heard. Keep the subscriber while watching.
+fn on_states(
+    cell: &str,
+    endpoint: &str,
+    keep: impl Fn(std::time::Instant, coop_protocol::ArmState) + Send + Sync + 'static,
+) -> (zenoh::Session, zenoh::pubsub::Subscriber<()>) {
+    let watcher = peer_session(Some(endpoint), &[]);
+    let sub = watcher
         .declare_subscriber(CellKeys::new("coop", cell).unwrap().all_states())
         .callback(move |s| {
             let at = std::time::Instant::now();
             let st: coop_protocol::ArmState =
                 coop_protocol::wire::decode_any(&s.payload().to_bytes()).unwrap();
-            sink.lock().unwrap().push((at, st.arm, st.mode));
+            keep(at, st);
         })
         .wait()
         .unwrap();
-    (watcher, states, seen)
+    (watcher, sub)
+}
+
+/// A peer session on loopback, listening on `listen` (if any), connected to `connect`.
+pub fn peer_session(listen: Option<&str>, connect: &[&str]) -> zenoh::Session {
+    coop_link::ZenohArgs {
+        listen: listen.into_iter().map(String::from).collect(),
+        connect: connect.iter().map(|s| s.to_string()).collect(),
+        mode: Some("peer".into()),
+        ..Default::default()
+    }
+    .open()
+    .unwrap()
 }
 
 /// A free loopback endpoint on TLS (certificates name `localhost`).

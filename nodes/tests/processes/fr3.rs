@@ -6,43 +6,77 @@
 //! `franka` feature (every test build has it); without the Python the test is
 //! skipped and counted in the gate log.
 
-use std::process::{Command, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::{fr3_scenario, free_endpoint, record_states};
+use crate::common::{States, fr3_scenario, free_endpoint, record_states, spawn_agent_of};
 use coop_protocol::{AgentMode, ArmState};
 use coop_testkit::franka_sim::FrankaSim;
+
+/// One FR3 on its own franka-sim, the agent's scenario written for it, and a
+/// watcher recording every state; `None` (the skip logged) without franka-sim.
+struct OneFr3 {
+    path: std::path::PathBuf,
+    cell: String,
+    /// Where the agent listens.
+    agent_ep: String,
+    /// Where the watcher listens (the agent connects to it).
+    watch_ep: String,
+    states: States,
+    _watcher: (zenoh::Session, zenoh::pubsub::Subscriber<()>),
+    _sim: FrankaSim,
+    _machine: std::sync::MutexGuard<'static, ()>,
+}
+
+impl OneFr3 {
+    fn start(test: &str, cell: &str) -> Option<Self> {
+        let python = coop_testkit::franka_sim::python_or_skip(test, "FR3 agent on franka-sim")?;
+        let machine = crate::common::one_cell_at_a_time();
+        let sim = FrankaSim::start(&python, &[]);
+        let cell = format!("{cell}{}", std::process::id());
+        let path = fr3_scenario("two-fr3-carry", &cell, &[sim.address()], |t| t);
+        let (watch_ep, agent_ep) = (free_endpoint(), free_endpoint());
+        let (watcher, sub, states) = record_states(&cell, &watch_ep);
+        Some(Self {
+            path,
+            cell,
+            agent_ep,
+            watch_ep,
+            states,
+            _watcher: (watcher, sub),
+            _sim: sim,
+            _machine: machine,
+        })
+    }
+}
 
 #[test]
 fn an_fr3_on_franka_sim_holds_idle_and_obeys_the_emergency_stop() {
     let test = "an_fr3_on_franka_sim_holds_idle_and_obeys_the_emergency_stop";
-    let Some(python) = coop_testkit::franka_sim::python_or_skip(test, "FR3 agent on franka-sim")
-    else {
+    let Some(fr3) = OneFr3::start(test, "fr3") else {
         return;
     };
-    let _machine = crate::common::one_cell_at_a_time();
-    let sim = FrankaSim::start(&python, &[]);
-    let cell = format!("fr3{}", std::process::id());
-    let path = fr3_scenario("two-fr3-carry", &cell, &[sim.address()], |t| t);
-    let (watch_ep, agent_ep) = (free_endpoint(), free_endpoint());
-    let (_watcher, _sub, states) = record_states(&cell, &watch_ep);
+    let OneFr3 {
+        path,
+        cell,
+        agent_ep,
+        watch_ep,
+        states,
+        ..
+    } = &fr3;
     let summary = std::env::temp_dir().join(format!("coop-fr3-{}.json", std::process::id()));
-    let mut agent =
-        coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
-            .args([
-                "--scenario",
-                path.to_str().unwrap(),
-                "--arm",
-                "0",
-                "--cell",
-                &cell,
-            ])
-            .args(["--duration", "16", "--summary", summary.to_str().unwrap()])
-            .args(["--listen", &agent_ep, "--connect", &watch_ep])
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+    let summary_path = summary.to_str().unwrap();
+    let args = [
+        "--duration",
+        "16",
+        "--summary",
+        summary_path,
+        "--listen",
+        agent_ep,
+        "--connect",
+        watch_ep,
+    ];
+    let mut agent = spawn_agent_of(path.to_str().unwrap(), 0, cell, &args, Stdio::piped());
     let started = Instant::now();
     let wait_states = |n: usize, within: Duration| {
         let until = Instant::now() + within;
@@ -88,18 +122,7 @@ fn an_fr3_on_franka_sim_holds_idle_and_obeys_the_emergency_stop() {
     assert!(drift < 1e-3, "the idle FR3 drifted {drift} m in 10 s");
     // The emergency stop: safe at once, and still holding.
     let sent = Instant::now();
-    let out = Command::new(env!("CARGO_BIN_EXE_coop-estop"))
-        .args([
-            "--scenario",
-            path.to_str().unwrap(),
-            "--cell",
-            &cell,
-            "--operator",
-            "test",
-        ])
-        .args(["--connect", &agent_ep])
-        .output()
-        .unwrap();
+    let out = estop(path, cell, agent_ep, false);
     // Arm 1 has no agent here: the stop is confirmed by the FR3's alone.
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("arms [1] did not report"), "{err}");
@@ -150,38 +173,26 @@ fn an_fr3_on_franka_sim_holds_idle_and_obeys_the_emergency_stop() {
 #[test]
 fn the_robots_communication_reflex_is_reported_and_recovered_on_release() {
     let test = "the_robots_communication_reflex_is_reported_and_recovered_on_release";
-    let Some(python) = coop_testkit::franka_sim::python_or_skip(test, "FR3 agent on franka-sim")
-    else {
+    let Some(fr3) = OneFr3::start(test, "fr3c") else {
         return;
     };
-    let _machine = crate::common::one_cell_at_a_time();
-    let sim = FrankaSim::start(&python, &[]);
-    let cell = format!("fr3c{}", std::process::id());
-    let path = fr3_scenario("two-fr3-carry", &cell, &[sim.address()], |t| t);
-    let (watch_ep, agent_ep) = (free_endpoint(), free_endpoint());
-    let (_watcher, _sub, states) = record_states(&cell, &watch_ep);
-    let mut agent =
-        coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
-            .args([
-                "--scenario",
-                path.to_str().unwrap(),
-                "--arm",
-                "0",
-                "--cell",
-                &cell,
-            ])
-            .args([
-                "--duration",
-                "12",
-                "--listen",
-                &agent_ep,
-                "--connect",
-                &watch_ep,
-            ])
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+    let OneFr3 {
+        path,
+        cell,
+        agent_ep,
+        watch_ep,
+        states,
+        ..
+    } = &fr3;
+    let args = [
+        "--duration",
+        "12",
+        "--listen",
+        agent_ep,
+        "--connect",
+        watch_ep,
+    ];
+    let mut agent = spawn_agent_of(path.to_str().unwrap(), 0, cell, &args, Stdio::piped());
     let wait = |what: &str, ok: &dyn Fn(&ArmState) -> bool| {
         let until = Instant::now() + Duration::from_secs(10);
         loop {
@@ -207,11 +218,7 @@ fn the_robots_communication_reflex_is_reported_and_recovered_on_release() {
     assert!(fault.starts_with("Communication"), "{fault}");
     assert_eq!(faulted.mode, AgentMode::Safe);
     // The operator's release: the robot recovers and the fault clears.
-    let out = Command::new(env!("CARGO_BIN_EXE_coop-estop"))
-        .args(["--scenario", path.to_str().unwrap(), "--cell", &cell])
-        .args(["--operator", "test", "--release", "--connect", &agent_ep])
-        .output()
-        .unwrap();
+    let out = estop(path, cell, agent_ep, true);
     drop(out); // arm 1 has no agent here: coop-estop says so and exits 1
     wait("the fault cleared", &|s| s.health.robot_fault.is_none());
     let err = {
@@ -221,4 +228,14 @@ fn the_robots_communication_reflex_is_reported_and_recovered_on_release() {
     };
     assert!(err.contains("asking the robot to recover"), "{err}");
     assert!(err.contains("the robot recovered"), "{err}");
+}
+
+/// `coop-estop` engaged (or released) by operator "test" on the agent at `endpoint`.
+fn estop(scenario: &std::path::Path, cell: &str, endpoint: &str, release: bool) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_coop-estop"))
+        .args(["--scenario", scenario.to_str().unwrap(), "--cell", cell])
+        .args(["--operator", "test", "--connect", endpoint])
+        .args(release.then_some("--release"))
+        .output()
+        .unwrap()
 }

@@ -9,7 +9,7 @@
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::{States, fr3_scenario, free_endpoint, record_states};
+use crate::common::{States, fr3_scenario, free_endpoint, record_states, spawn_agent_of};
 use coop_protocol::{AgentMode, ArmState};
 use coop_testkit::franka_sim::FrankaSim;
 use sim::Scenario;
@@ -100,27 +100,16 @@ fn two_fr3_on_franka_sim_approach_their_grasps_hold_when_commands_stop_and_rejoi
     let restarts = std::cell::Cell::new(0);
     let spawn_agent = |arm: u16| -> Child {
         restarts.set(restarts.get() + 1);
-        coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
-            .args([
-                "--scenario",
-                &path,
-                "--arm",
-                &arm.to_string(),
-                "--cell",
-                &cell,
-            ])
-            .args([
-                "--duration",
-                "40",
-                "--connect",
-                &coord_ep,
-                "--connect",
-                &watch_ep,
-            ])
-            .stdout(Stdio::null())
-            .stderr(log(&format!("agent{arm}-{}", restarts.get())))
-            .spawn()
-            .unwrap()
+        let args = [
+            "--duration",
+            "40",
+            "--connect",
+            &coord_ep,
+            "--connect",
+            &watch_ep,
+        ];
+        let stderr = log(&format!("agent{arm}-{}", restarts.get()));
+        spawn_agent_of(&path, arm, &cell, &args, stderr)
     };
     let mut agents: Vec<Child> = (0..2u16).map(spawn_agent).collect();
     let following = |states: &States| {

@@ -8,7 +8,7 @@
 
 use std::process::{Command, Stdio};
 
-use crate::common::free_endpoint;
+use crate::common::{free_endpoint, spawn_agent_of};
 
 #[test]
 fn a_python_driver_written_from_the_doc_serves_an_arm_to_its_agent() {
@@ -42,23 +42,10 @@ fn a_python_driver_written_from_the_doc_serves_an_arm_to_its_agent() {
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    let agent =
-        coop_nodes::child::die_with_parent(&mut Command::new(env!("CARGO_BIN_EXE_arm-agent")))
-            .args([
-                "--scenario",
-                scenario.to_str().unwrap(),
-                "--arm",
-                "0",
-                "--cell",
-                &cell,
-            ])
-            .args(["--duration", "5", "--connect", &endpoint])
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap()
-            .wait_with_output()
-            .unwrap();
+    let args = ["--duration", "5", "--connect", &endpoint];
+    let agent = spawn_agent_of(scenario.to_str().unwrap(), 0, &cell, &args, Stdio::piped())
+        .wait_with_output()
+        .unwrap();
     let err = String::from_utf8_lossy(&agent.stderr);
     assert!(agent.status.success(), "{err}");
     assert!(err.contains("driven by Zenoh driver"), "{err}");

@@ -11,25 +11,13 @@ use coop_protocol::sim_io::{SimFault, SimSensors, SimTorque};
 use coop_protocol::wire::{decode_any, encode};
 use zenoh::Wait;
 
-use crate::common::free_endpoint;
+use crate::common::{free_endpoint, peer_session};
 
 #[test]
 fn the_zenoh_driver_passes_samples_faults_and_recoveries() {
     let endpoint = free_endpoint();
-    let robot = coop_link::ZenohArgs {
-        listen: vec![endpoint.clone()],
-        mode: Some("peer".into()),
-        ..Default::default()
-    }
-    .open()
-    .unwrap();
-    let agent = coop_link::ZenohArgs {
-        connect: vec![endpoint],
-        mode: Some("peer".into()),
-        ..Default::default()
-    }
-    .open()
-    .unwrap();
+    let robot = peer_session(Some(&endpoint), &[]);
+    let agent = peer_session(None, &[&endpoint]);
     let (sensors, torque) = ("coop/zd/sim/arm/0/sensors", "coop/zd/sim/arm/0/torque");
     let taken: Arc<Mutex<Vec<SimTorque>>> = Arc::default();
     let sink = taken.clone();
