@@ -292,6 +292,8 @@ fn control(
         let read_at = Instant::now();
         shared.counters.cycles.fetch_add(1, Ordering::Relaxed);
         publish(&state);
+        // g(q) while the agent computes its torques, not after they come.
+        let g = model.gravity_q(&state.q, state.m_total, &state.F_x_Ctotal, &earth(&state));
         let deadline = read_at + options.answer_within;
         let mut t = lock(&shared.torques);
         while t.0 == answered && !shared.stop.load(Ordering::Relaxed) {
@@ -309,7 +311,6 @@ fn control(
         answered = t.0;
         let tau = t.1;
         drop(t);
-        let g = model.gravity_q(&state.q, state.m_total, &state.F_x_Ctotal, &earth(&state));
         // Before the agent's first answer, gravity alone: the robot holds itself.
         let want: [f64; JOINTS] = if answered == 0 {
             [0.0; JOINTS]
