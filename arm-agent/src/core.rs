@@ -377,7 +377,7 @@ impl AgentCore {
     /// and the carried wrench for when the robot takes torques again, every command
     /// refused, and the fault in the state's health, so the coordinator holds the
     /// cell (rule 4). Cleared: still safe, until a command answers a state that
-    /// reported it.
+    /// reported it. Told each cycle: the same fault again changes nothing.
     pub fn handle_robot_fault(&mut self, now_ns: u64, fault: Option<String>) {
         if fault == self.state.health.robot_fault {
             return;

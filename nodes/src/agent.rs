@@ -299,11 +299,10 @@ impl Shell<'_> {
                     let gap = (at - l).as_secs_f64() * 1e3;
                     self.longest_sample_gap_ms = self.longest_sample_gap_ms.max(gap);
                 }
-                // The robot's own fault, told before the sample it came with.
+                // The robot's own fault, told before the sample it came with (the
+                // core notes only a change).
                 let fault = self.driver.fault().map(|f| f.to_string());
-                if fault.as_deref() != self.core.robot_fault() {
-                    self.core.handle_robot_fault(now, fault);
-                }
+                self.core.handle_robot_fault(now, fault);
                 // A refused sample is reported as an event.
                 let _ = self.core.handle_sample(now, &s.q, &s.qd, &s.wrench);
                 if let Some(state) = self.core.poll_state(clock::now_ns()) {
