@@ -188,18 +188,17 @@ impl Arm {
 
     /// Whether the arm lets the cell run at `now_ns` (coordinator rule 4): alive, its
     /// state no older than the stale limit, and not in its local safe mode for
-    /// longer than the grace (or at all, under an emergency stop). An arm in safe
-    /// mode holds its pose: if the others went on with the task they would fight it
-    /// (a soak without this rule crushed the object with 1 kN).
+    /// longer than the grace (or at all, under an emergency stop or a robot-side
+    /// fault). An arm in safe mode holds its pose: if the others went on with the task
+    /// they would fight it (a soak without this rule crushed the object with 1 kN).
     pub fn fit(&self, now_ns: u64, t: &TimingConfig) -> bool {
-        // A robot-side fault holds the cell as an emergency stop does.
-        let estopped = self
+        let stopped = self
             .latest
             .as_ref()
             .is_some_and(|s| s.health.estopped || s.health.robot_fault.is_some());
         let safe_too_long = self
             .safe_since_ns
-            .is_some_and(|since| estopped || now_ns.saturating_sub(since) > t.safe_grace_ns);
+            .is_some_and(|since| stopped || now_ns.saturating_sub(since) > t.safe_grace_ns);
         self.link.alive && self.link.age_ns <= t.stale_after_ns && !safe_too_long
     }
 }
