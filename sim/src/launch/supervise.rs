@@ -120,24 +120,14 @@ impl Cell {
             .enumerate()
             .map(|(i, a)| Process::spawn(&format!("agent-{i}"), exe, a, logs))
             .collect::<anyhow::Result<_>>()?;
-        let view = match &plan.view {
-            Some(args) => Some(Process::spawn(
-                "view",
-                &beside(exe, "coop-view", "--view")?,
-                args,
-                logs,
-            )?),
-            None => None,
+        // A program beside sim (`name`, asked for by `option`), when the plan has it.
+        let beside_sim = |name: &str, bin: &str, option: &str, args: &Option<Vec<String>>| {
+            args.as_ref()
+                .map(|a| Process::spawn(name, &beside(exe, bin, option)?, a, logs))
+                .transpose()
         };
-        let ros = match &plan.ros {
-            Some(args) => Some(Process::spawn(
-                "ros",
-                &beside(exe, "coop-ros", "--ros")?,
-                args,
-                logs,
-            )?),
-            None => None,
-        };
+        let view = beside_sim("view", "coop-view", "--view", &plan.view)?;
+        let ros = beside_sim("ros", "coop-ros", "--ros", &plan.ros)?;
         Ok(Self {
             world,
             coordinator,
