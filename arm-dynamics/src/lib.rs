@@ -15,7 +15,8 @@
 //! - [`friction`]: joint friction (viscous, Coulomb, breakaway), the plant's and a
 //!   feed-forward model's.
 //! - [`min_jerk()`]: the minimum-jerk timing law every blend in coop uses.
-//! - [`ik`]: damped-least-squares inverse kinematics (scenario set-up only).
+//! - [`ik`]: damped-least-squares inverse kinematics (scenario set-up, task checks).
+//! - [`min_norm_joint_rates`]: q̇ = J⁺ v, the joint speeds a tip twist asks.
 //! - [`error`]: load errors that name file and field; per-cycle input errors.
 //!
 //! Conventions (see `docs/conventions.md`): SI units; twists [v; ω] and wrenches
@@ -29,6 +30,7 @@ pub mod error;
 pub mod friction;
 pub mod ik;
 pub mod inertia;
+mod joint_rates;
 mod kinematics;
 mod min_jerk;
 pub mod model;
@@ -43,6 +45,7 @@ pub use error::{LoadError, SingularJacobian, StateError};
 pub use friction::{FrictionError, JointFriction};
 pub use ik::{IkError, inverse_kinematics};
 pub use inertia::RigidInertia;
+pub use joint_rates::min_norm_joint_rates;
 pub use min_jerk::min_jerk;
 pub use model::{ArmModel, Joint, JointKind, JointLimits, torque_ratio};
 pub use urdf::{load_urdf_file, parse_urdf};

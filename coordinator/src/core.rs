@@ -382,14 +382,19 @@ impl CoordinatorCore {
             CoordinatorInput::Close => self.handle_close(now_ns),
             CoordinatorInput::TaskSubmitted { task, refusal } => {
                 let result = match (task, refusal) {
-                    (Some(t), _) => Ok(crate::task::Validated::trusted(
-                        t.0.clone(),
-                        t.1.to_isometry(),
-                    )),
+                    (Some(t), _) => Ok(crate::task::Validated::trusted((**t).clone())),
                     (None, Some(r)) => Err(r.clone()),
                     (None, None) => return,
                 };
                 self.submit_task(now_ns, result);
+            }
+            CoordinatorInput::TaskRevalidated { id, task, refusal } => {
+                let result = match (task, refusal) {
+                    (Some(t), _) => Ok(crate::task::Validated::trusted((**t).clone())),
+                    (None, Some(r)) => Err(r.clone()),
+                    (None, None) => return,
+                };
+                self.revalidated(now_ns, *id, result);
             }
             CoordinatorInput::Recovered { snapshot } => self.recover(snapshot, now_ns),
             CoordinatorInput::TaskControl { action, id } => {
@@ -698,7 +703,7 @@ impl CoordinatorCore {
         r.recover(saved, now_ns);
         while let Some(news) = r.poll_news() {
             if let TaskNews::Ended(record) = news {
-                self.events.push_back(Event::TaskEnded { record });
+                self.events.push_back(Event::TaskEnded { record: *record });
             }
         }
     }

@@ -83,7 +83,7 @@ pub use input::ArmInput;
 pub use integral::{IntegralAction, IntegralGains, IntegralMode};
 pub use links::{Arm, ArmLink};
 pub use orientation::{OrientationErrorKind, orientation_error, paper_error, quaternion_error};
-pub use recorded::{CoordinatorInput, InputRecord};
+pub use recorded::{CoordinatorInput, InputRecord, ValidatedTask};
 pub use schedule::{GainSchedule, ScheduleConfig, delay_margin, internal_stiffness};
 pub use state_input::StateInputs;
 pub use supervisor::{Supervisor, SupervisorConfig};

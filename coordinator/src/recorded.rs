@@ -24,13 +24,25 @@ pub enum CoordinatorInput {
     Timeout,
     /// The coordinator began leaving (`handle_close`).
     Close,
-    /// A task's submission as its validation ended (`submit_task`): the request and
-    /// where it picks the object, or why it was refused.
+    /// A task's submission as its validation ended (`submit_task`): the task as
+    /// validated, or why it was refused.
     TaskSubmitted {
-        /// Accepted by validation: the request and the pick pose.
+        /// Accepted by validation.
         #[serde(default, skip_serializing_if = "Option::is_none")]
-        task: Option<Box<(TaskRequest, Pose)>>,
+        task: Option<Box<ValidatedTask>>,
         /// Refused by validation.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        refusal: Option<Refusal>,
+    },
+    /// A queued task validated again from where the tasks ahead really left the
+    /// object (`revalidated`): the task as validated now, or why it is refused.
+    TaskRevalidated {
+        /// The task's id.
+        id: u64,
+        /// Accepted again.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        task: Option<Box<ValidatedTask>>,
+        /// Refused from the new start.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         refusal: Option<Refusal>,
     },
@@ -46,6 +58,25 @@ pub enum CoordinatorInput {
         /// Of which task (None: the running one).
         id: Option<u64>,
     },
+}
+
+/// A task as its validation left it (`coordinator::task::Validated`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ValidatedTask {
+    /// The request.
+    pub request: TaskRequest,
+    /// Where it picks the object (or holds it when it starts).
+    pub pick: Pose,
+    /// It starts with the object held.
+    #[serde(default)]
+    pub holding: bool,
+    /// Per leg of the object's path (the lift, each carry pose, the lowering), how
+    /// much longer than its limits' timing the joints' speed limits need it.
+    #[serde(default)]
+    pub slowdown: Vec<f64>,
+    /// Per arm, the joints where its path ends.
+    #[serde(default)]
+    pub end_q: Vec<Vec<f64>>,
 }
 
 /// A non-state input with the time it was handled (coordinator clock), as recorded

@@ -145,6 +145,37 @@ impl Trajectory {
         &self.waypoints
     }
 
+    /// The largest linear speed, linear acceleration, angular speed and angular
+    /// acceleration its reference reaches, exactly: each minimum-jerk leg of length d
+    /// (angle θ) in T peaks at 15/8 · d/T and 10/√3 · d/T²; a braking curve from v₀
+    /// at |v₀| and 1.5 |v₀|/T; a step (set-point jumps) has no finite rate (∞ where
+    /// it jumps).
+    pub fn peak_rates(&self) -> [f64; 4] {
+        if let Some(v0) = self.brake {
+            let t = self.waypoints[1].time;
+            let (v, w) = (v0.fixed_rows::<3>(0).norm(), v0.fixed_rows::<3>(3).norm());
+            return [v, 1.5 * v / t, w, 1.5 * w / t];
+        }
+        let mut peak = [0.0_f64; 4];
+        for p in self.waypoints.windows(2) {
+            let (a, b) = (&p[0], &p[1]);
+            let d = (b.position - a.position).norm();
+            let th = (b.orientation * a.orientation.inverse()).angle();
+            let t = b.time - a.time;
+            let rates = if self.timing == Timing::Step {
+                let jump = |x: f64| if x > 0.0 { f64::INFINITY } else { 0.0 };
+                [jump(d), jump(d), jump(th), jump(th)]
+            } else {
+                let (v, acc) = (1.875 / t, 5.773_502_691_896_258 / (t * t));
+                [d * v, d * acc, th * v, th * acc]
+            };
+            for (p, r) in peak.iter_mut().zip(rates) {
+                *p = p.max(r);
+            }
+        }
+        peak
+    }
+
     /// Writes p_d, R_d, v_d and v̇_d at task time `t` into `r` (internal wrenches untouched).
     pub fn sample_into(&self, t: f64, r: &mut Reference) {
         if let Some(v0) = self.brake {
@@ -280,6 +311,49 @@ mod tests {
         b.sample_into(end + 1.0, &mut r);
         assert!(r.twist.norm() < 1e-12 && r.acceleration.norm() < 1e-12);
         assert!((r.position.x - 0.75 * 0.2 * 0.2 / 0.5).abs() < 1e-12);
+    }
+
+    /// The analytic peaks are what dense sampling of the reference finds, for a
+    /// multi-leg minimum-jerk path and a braking curve.
+    #[test]
+    fn peak_rates_are_the_sampled_peaks() {
+        let q = |yaw: f64| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
+        let wp = |time, x: f64, yaw| Waypoint {
+            time,
+            position: Vector3::new(x, 0.1 * x, 0.0),
+            orientation: q(yaw),
+        };
+        let path = Trajectory::new(
+            vec![wp(0.0, 0.0, 0.0), wp(1.5, 0.3, 0.4), wp(2.0, 0.25, -0.2)],
+            Timing::MinimumJerk,
+        )
+        .unwrap();
+        let v0 = Vector6::new(0.2, -0.1, 0.0, 0.0, 0.3, 0.1);
+        let brake = Trajectory::braking(Vector3::zeros(), q(0.0), v0, 0.5, 1.0);
+        for t in [path, brake] {
+            let end = t.waypoints().last().unwrap().time;
+            let mut sampled = [0.0_f64; 4];
+            let mut r = reference();
+            for k in 0..=20_000 {
+                t.sample_into(end * k as f64 / 20_000.0, &mut r);
+                let parts = [
+                    r.twist.fixed_rows::<3>(0).norm(),
+                    r.acceleration.fixed_rows::<3>(0).norm(),
+                    r.twist.fixed_rows::<3>(3).norm(),
+                    r.acceleration.fixed_rows::<3>(3).norm(),
+                ];
+                for (s, p) in sampled.iter_mut().zip(parts) {
+                    *s = s.max(p);
+                }
+            }
+            let peak = t.peak_rates();
+            for (s, p) in sampled.iter().zip(peak) {
+                assert!(
+                    *s <= p * (1.0 + 1e-9) && *s >= p * (1.0 - 1e-4),
+                    "{sampled:?} {peak:?}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -15,6 +15,7 @@ use coop_link::{
 use coop_protocol::ArmState;
 use coop_protocol::TrafficCounters;
 use coop_protocol::keys::CellKeys;
+use coop_protocol::task::TaskRequest;
 use coop_protocol::wire::{DecodeError, decode_state, encode};
 use coop_scenario::Scenario;
 use coordinator::{CoordinatorCore, CoordinatorInput, Event};
@@ -26,7 +27,8 @@ use crate::path_timing::{PathInstants, PathSummary, PathTiming};
 use crate::record::CoordinatorRecorder;
 use crate::refusals::Refusals;
 use crate::task_service::{
-    Job, TaskIncoming, TaskService, answer, decode_control, decode_request, malformed, refused,
+    Job, Origin, TaskIncoming, TaskService, answer, decode_control, decode_request, malformed,
+    refused,
 };
 use crate::{clock, shutdown};
 
@@ -227,6 +229,12 @@ struct Shell<'a> {
     mode_changed: bool,
     /// The task interface (a service).
     tasks: Option<TaskService>,
+    /// Submissions waiting for the validation thread, oldest first: one validation
+    /// at a time, its start computed when it is handed over (a task validated behind
+    /// one still being checked would start from the wrong place).
+    to_validate: std::collections::VecDeque<(zenoh::query::Query, TaskRequest)>,
+    /// A validation is with the thread.
+    validating: bool,
     /// Where ended tasks are told.
     task_events: zenoh::pubsub::Publisher<'a>,
     /// The tasks' state file, and what it holds now.
@@ -247,6 +255,7 @@ impl Shell<'_> {
                 self.wait_and_handle();
             }
             self.drain()?;
+            self.dispatch_validation(clock::now_ns());
             self.save_task_state()?;
         }
         Ok(())
@@ -348,22 +357,34 @@ impl Shell<'_> {
     /// A task query: decoded, validated off this thread, submitted, answered.
     fn handle_task(&mut self, now: u64, t: TaskIncoming) {
         match t {
-            TaskIncoming::Submit { query, bytes } => {
-                let checked = decode_request(&bytes).and_then(|request| {
-                    let input = self.core.validation_input(&request)?;
-                    Ok((request, input))
-                });
-                match (checked, &self.tasks) {
-                    (Ok((request, input)), Some(service)) => service.validate(Job {
-                        query,
-                        request,
-                        input,
-                    }),
-                    (Ok(_), None) => answer(&query, &refused(malformed("not a service".into()))),
-                    (Err(refusal), _) => self.submit(now, &query, Err(refusal)),
+            TaskIncoming::Submit { query, bytes } => match decode_request(&bytes) {
+                Ok(request) if self.tasks.is_some() => {
+                    self.to_validate.push_back((query, request));
+                    self.dispatch_validation(now);
                 }
+                Ok(_) => answer(&query, &refused(malformed("not a service".into()))),
+                Err(refusal) => self.submit(now, &query, Err(refusal)),
+            },
+            TaskIncoming::Checked { origin, result } => {
+                self.validating = false;
+                match origin {
+                    Origin::Submit(query) => self.submit(now, &query, *result),
+                    Origin::Revalidate(id) => {
+                        let input = CoordinatorInput::TaskRevalidated {
+                            id,
+                            task: result
+                                .as_ref()
+                                .as_ref()
+                                .ok()
+                                .map(|v| Box::new(v.to_record())),
+                            refusal: result.as_ref().as_ref().err().cloned(),
+                        };
+                        self.record_input(now, input);
+                        self.core.revalidated(now, id, *result);
+                    }
+                }
+                self.dispatch_validation(now);
             }
-            TaskIncoming::Checked { query, result } => self.submit(now, &query, *result),
             TaskIncoming::Control { query, bytes } => {
                 let reply = match decode_control(&bytes) {
                     Ok(c) => {
@@ -378,6 +399,41 @@ impl Shell<'_> {
                 };
                 answer(&query, &reply);
             }
+        }
+    }
+
+    /// Hands the next validation to the thread when none is there: a queued task the
+    /// core wants checked again first (it holds the cell's next move), else the
+    /// oldest submission, its start computed now (after every task before it was
+    /// submitted).
+    fn dispatch_validation(&mut self, now: u64) {
+        while !self.validating {
+            let Some(service) = &self.tasks else {
+                return;
+            };
+            let job = if let Some((id, request, input)) = self.core.poll_revalidation() {
+                Job {
+                    origin: Origin::Revalidate(id),
+                    request,
+                    input,
+                }
+            } else {
+                let Some((query, request)) = self.to_validate.pop_front() else {
+                    return;
+                };
+                match self.core.validation_input(&request) {
+                    Ok(input) => Job {
+                        origin: Origin::Submit(query),
+                        request,
+                        input,
+                    },
+                    Err(refusal) => {
+                        self.submit(now, &query, Err(refusal));
+                        continue;
+                    }
+                }
+            };
+            self.validating = service.validate(job);
         }
     }
 
@@ -481,7 +537,17 @@ impl Shell<'_> {
                         outcome: record.outcome,
                         reason: record.reason.clone(),
                         place: record.place.map(|p| coop_protocol::Pose::from_isometry(&p)),
+                        rest: record.rest.map(|p| coop_protocol::Pose::from_isometry(&p)),
+                        place_error: None,
                         time_ns: record.at_ns,
+                    };
+                    let ended = coop_protocol::task::TaskEnded {
+                        place_error: ended
+                            .place
+                            .as_ref()
+                            .zip(ended.rest.as_ref())
+                            .map(|(p, r)| coop_protocol::task::PlaceError::between(p, r)),
+                        ..ended
                     };
                     encode(&ended, &mut self.buf);
                     if let Err(e) = self.task_events.put(self.buf.clone()).wait() {
@@ -690,6 +756,8 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         last_print: Instant::now(),
         mode_changed: false,
         tasks: None,
+        to_validate: std::collections::VecDeque::new(),
+        validating: false,
         task_state: None,
         task_events: session
             .declare_publisher(keys.task_events())

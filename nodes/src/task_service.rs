@@ -23,16 +23,24 @@ pub(crate) enum TaskIncoming {
     Submit { query: Query, bytes: Vec<u8> },
     /// A cancel, pause or resume, undecoded.
     Control { query: Query, bytes: Vec<u8> },
-    /// A submission whose validation ended.
+    /// A validation that ended.
     Checked {
-        query: Query,
+        origin: Origin,
         result: Box<Result<Validated, Refusal>>,
     },
 }
 
+/// What a validation was for.
+pub(crate) enum Origin {
+    /// A submission, answered on its query.
+    Submit(Query),
+    /// A queued task checked again before it runs (its id).
+    Revalidate(u64),
+}
+
 /// A request for the validation thread.
 pub(crate) struct Job {
-    pub query: Query,
+    pub origin: Origin,
     pub request: TaskRequest,
     pub input: ValidationInput,
 }
@@ -126,13 +134,20 @@ impl TaskService {
         })
     }
 
-    /// Hands a submission to the validation thread.
-    pub(crate) fn validate(&self, job: Job) {
-        if let Err(std::sync::mpsc::SendError(job)) = self.jobs.send(job) {
-            answer(
-                &job.query,
-                &refused(malformed("the validation thread ended".into())),
-            );
+    /// Hands a validation to the validation thread; false if the thread ended (a
+    /// submission is answered so).
+    pub(crate) fn validate(&self, job: Job) -> bool {
+        match self.jobs.send(job) {
+            Ok(()) => true,
+            Err(std::sync::mpsc::SendError(job)) => {
+                if let Origin::Submit(query) = &job.origin {
+                    answer(
+                        query,
+                        &refused(malformed("the validation thread ended".into())),
+                    );
+                }
+                false
+            }
         }
     }
 }
@@ -149,7 +164,7 @@ fn validate_jobs<T>(
     while let Ok(job) = queue.recv() {
         let result = validator.check(job.request, job.input);
         let checked = TaskIncoming::Checked {
-            query: job.query,
+            origin: job.origin,
             result: Box::new(result),
         };
         if to_loop.send(wrap(checked)).is_err() {

@@ -22,6 +22,7 @@
 pub mod convert;
 pub mod counts;
 pub mod keys;
+mod plain_errors;
 pub mod sim_io;
 pub mod task;
 pub mod wire;
@@ -34,6 +35,7 @@ pub const PROTOCOL_VERSION: u16 = 1;
 
 /// A rigid pose: position (m) and unit quaternion (w, x, y, z), world frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct Pose {
     /// Position, m.
     pub position: [f64; 3],
@@ -397,6 +399,15 @@ pub enum MessageError {
         /// The limit, bytes.
         max: usize,
     },
+    /// A field named at run time (an element of a list: `carry[1].orientation`)
+    /// whose value is wrong, and why.
+    #[error("field `{field}` {reason}")]
+    Invalid {
+        /// Field name, with its index.
+        field: String,
+        /// What is wrong with it, with the value.
+        reason: String,
+    },
     /// A number outside its allowed range.
     #[error("field `{field}`: {reason}")]
     OutOfRange {
@@ -418,6 +429,7 @@ impl MessageError {
             MessageError::UnknownArm(_) => "unknown_arm",
             MessageError::TooLong { .. } => "too_long",
             MessageError::OutOfRange { .. } => "out_of_range",
+            MessageError::Invalid { .. } => "invalid",
         }
     }
 }

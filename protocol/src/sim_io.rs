@@ -86,6 +86,15 @@ pub struct ArmTruth {
     pub tau_applied: Vec<f64>,
     /// True grasp-spring wrench on the end-effector, world frame.
     pub grasp_wrench: [f64; 6],
+    /// Distance of the tool from its grasp frame on the object, m.
+    #[serde(default)]
+    pub grasp_gap: f64,
+    /// Its gripper is closed (on the object or on nothing).
+    #[serde(default)]
+    pub gripper_closed: bool,
+    /// Its gripper holds the object (closed within the capture tolerance).
+    #[serde(default)]
+    pub holding: bool,
 }
 
 /// World → recorders and viewers, on `<prefix>/<cell>/sim/truth` (every 10 periods),

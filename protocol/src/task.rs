@@ -12,6 +12,7 @@ use crate::{MessageError, PROTOCOL_VERSION, Pose};
 /// Speed and acceleration limits of a carry (and of each arm's approach and retreat),
 /// from which the coordinator times its minimum-jerk paths.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 #[serde(default)]
 pub struct MotionLimits {
     /// Largest linear speed, m/s.
@@ -37,6 +38,7 @@ impl Default for MotionLimits {
 
 /// User → coordinator: one task (`<prefix>/<cell>/task`, a query whose payload is this).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct TaskRequest {
     /// [`PROTOCOL_VERSION`].
     pub version: u16,
@@ -81,6 +83,7 @@ pub struct TaskRequest {
 /// From `at` seconds after the carry starts, ramp (minimum-jerk, `ramp` s; 0: a step)
 /// the squeeze to `squeeze` (ᵃh_rd per pair, object frame).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct SqueezeChange {
     /// Start, s after the carry starts.
     pub at: f64,
@@ -116,8 +119,11 @@ impl TaskRequest {
         }
     }
 
-    /// Checks version, sizes (`pairs` = K − 1), finite numbers, unit quaternions and
-    /// positive limits.
+    /// Checks version, sizes (`pairs` = K − 1), every number (finite; limits and
+    /// mass positive; lift, times and squeeze changes' instants not negative; times
+    /// increasing) and unit quaternions. The first wrong field is named, with its
+    /// index in a list and why (`field \`limits.speed\` is zero; it must be
+    /// positive`).
     pub fn validate(&self, pairs: usize) -> Result<(), MessageError> {
         if self.version != PROTOCOL_VERSION {
             return Err(MessageError::Version { got: self.version });
@@ -143,49 +149,122 @@ impl TaskRequest {
                 got: self.squeeze.len(),
             });
         }
-        for c in &self.squeeze_changes {
-            if c.squeeze.len() != pairs {
-                return Err(MessageError::Size {
-                    field: "squeeze_changes.squeeze",
-                    expected: pairs,
-                    got: c.squeeze.len(),
-                });
-            }
-            let numbers = c.squeeze.iter().flatten().chain([&c.at, &c.ramp]);
-            if numbers.into_iter().any(|v| !v.is_finite()) || c.at < 0.0 || c.ramp < 0.0 {
-                return Err(MessageError::NotFinite {
-                    field: "squeeze_changes",
-                });
-            }
+        if let Some(p) = &self.pick {
+            pose_in("pick", p)?;
         }
-        for pose in self.pick.iter().chain(&self.carry) {
-            pose.validate()?;
+        for (k, p) in self.carry.iter().enumerate() {
+            pose_in(&format!("carry[{k}]"), p)?;
         }
         let l = &self.limits;
-        let numbers = self.squeeze.iter().flatten().chain(&self.times).chain([
-            &l.speed,
-            &l.acceleration,
-            &l.angular_speed,
-            &l.angular_acceleration,
-            &self.lift,
-        ]);
-        if numbers.into_iter().any(|v| !v.is_finite()) {
-            return Err(MessageError::NotFinite { field: "task" });
+        for (name, v) in [
+            ("limits.speed", l.speed),
+            ("limits.acceleration", l.acceleration),
+            ("limits.angular_speed", l.angular_speed),
+            ("limits.angular_acceleration", l.angular_acceleration),
+        ] {
+            number(name, v, Sign::Positive)?;
         }
-        if [
-            l.speed,
-            l.acceleration,
-            l.angular_speed,
-            l.angular_acceleration,
-        ]
-        .iter()
-        .any(|&v| v <= 0.0)
-            || self.lift < 0.0
-        {
-            return Err(MessageError::NotFinite { field: "limits" });
+        number("lift", self.lift, Sign::NotNegative)?;
+        if let Some(m) = self.mass {
+            number("mass", m, Sign::Positive)?;
+        }
+        let mut last = 0.0;
+        for (k, &t) in self.times.iter().enumerate() {
+            let field = format!("times[{k}]");
+            number(&field, t, Sign::Positive)?;
+            if k > 0 && t <= last {
+                return Err(MessageError::Invalid {
+                    field,
+                    reason: format!("is {t} s, not after times[{}] = {last} s", k - 1),
+                });
+            }
+            last = t;
+        }
+        for (p, w) in self.squeeze.iter().enumerate() {
+            for (j, &v) in w.iter().enumerate() {
+                number(&format!("squeeze[{p}][{j}]"), v, Sign::Any)?;
+            }
+        }
+        for (c, change) in self.squeeze_changes.iter().enumerate() {
+            if change.squeeze.len() != pairs {
+                return Err(MessageError::Invalid {
+                    field: format!("squeeze_changes[{c}].squeeze"),
+                    reason: format!("has {} values, expected {pairs}", change.squeeze.len()),
+                });
+            }
+            number(
+                &format!("squeeze_changes[{c}].at"),
+                change.at,
+                Sign::NotNegative,
+            )?;
+            number(
+                &format!("squeeze_changes[{c}].ramp"),
+                change.ramp,
+                Sign::NotNegative,
+            )?;
+            for (p, w) in change.squeeze.iter().enumerate() {
+                for (j, &v) in w.iter().enumerate() {
+                    number(
+                        &format!("squeeze_changes[{c}].squeeze[{p}][{j}]"),
+                        v,
+                        Sign::Any,
+                    )?;
+                }
+            }
         }
         Ok(())
     }
+}
+
+/// What a number may be besides finite.
+#[derive(Clone, Copy)]
+enum Sign {
+    Any,
+    Positive,
+    NotNegative,
+}
+
+/// `v` of field `field`: finite, and of the sign asked; else why not, in words.
+fn number(field: &str, v: f64, sign: Sign) -> Result<(), MessageError> {
+    let reason = if v.is_nan() {
+        Some("is NaN; it must be a finite number".to_string())
+    } else if v.is_infinite() {
+        Some(format!("is {v}; it must be a finite number"))
+    } else {
+        match sign {
+            Sign::Positive if v == 0.0 => Some("is zero; it must be positive".to_string()),
+            Sign::Positive if v < 0.0 => Some(format!("is negative ({v}); it must be positive")),
+            Sign::NotNegative if v < 0.0 => {
+                Some(format!("is negative ({v}); it must be zero or more"))
+            }
+            _ => None,
+        }
+    };
+    match reason {
+        Some(reason) => Err(MessageError::Invalid {
+            field: field.into(),
+            reason,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// A pose of field `field`: finite, with a unit quaternion.
+fn pose_in(field: &str, p: &Pose) -> Result<(), MessageError> {
+    for (k, &v) in p.position.iter().enumerate() {
+        number(&format!("{field}.position[{k}]"), v, Sign::Any)?;
+    }
+    for (k, &v) in p.orientation.iter().enumerate() {
+        number(&format!("{field}.orientation[{k}]"), v, Sign::Any)?;
+    }
+    let norm = p.orientation.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if (norm - 1.0).abs() > 1e-6 {
+        return Err(MessageError::Invalid {
+            field: format!("{field}.orientation"),
+            reason: format!("is not a unit quaternion (norm {norm:.6})"),
+        });
+    }
+    Ok(())
 }
 
 /// What a user asks of a task that runs or waits.
@@ -203,6 +282,7 @@ pub enum TaskAction {
 /// User → coordinator: a cancel, pause or resume (`<prefix>/<cell>/task/control`, a
 /// query whose payload is this; the reply is a [`TaskReply`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct TaskControl {
     /// [`PROTOCOL_VERSION`].
     pub version: u16,
@@ -227,9 +307,10 @@ pub struct TaskReply {
     /// Why it was refused.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub refusal: Option<Refusal>,
-    /// Where an accepted task is: 0 = runs now, n = n tasks before it.
-    #[serde(default)]
-    pub queue_position: u32,
+    /// Where an accepted task is: 0 = runs now, n = n tasks before it (absent from
+    /// a refusal and from a control's reply).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub queue_position: Option<u32>,
 }
 
 /// Accepted or refused.
@@ -276,7 +357,7 @@ impl Refusal {
 
 impl TaskReply {
     /// Accepted: task `id`, `queue_position` tasks before it.
-    pub fn accepted(id: Option<u64>, queue_position: u32) -> Self {
+    pub fn accepted(id: Option<u64>, queue_position: Option<u32>) -> Self {
         Self {
             version: PROTOCOL_VERSION,
             outcome: ReplyOutcome::Accepted,
@@ -293,7 +374,7 @@ impl TaskReply {
             outcome: ReplyOutcome::Refused,
             id,
             refusal: Some(refusal),
-            queue_position: 0,
+            queue_position: None,
         }
     }
 }
@@ -399,6 +480,36 @@ pub struct TaskEnded {
     /// The pose it was to place the object at (tasks that place).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub place: Option<Pose>,
+    /// The coordinator's estimate of where it left the object (tasks that end
+    /// `done`): after a place, at rest on its support, from the tools just before the
+    /// grippers open; after a carry, where the arms hold it. It cannot see the object
+    /// once the grippers are open: a simulation's truth is in its metrics.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rest: Option<Pose>,
+    /// How far `rest` is from `place` (placing tasks that end `done`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub place_error: Option<PlaceError>,
     /// When, coordinator clock, ns.
     pub time_ns: u64,
+}
+
+/// How far the object was left from where a task was to place it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PlaceError {
+    /// Distance between the positions, m.
+    pub position: f64,
+    /// Angle of the rotation between the orientations, rad.
+    pub angle: f64,
+}
+
+impl PlaceError {
+    /// The error of `rest` from `place`.
+    pub fn between(place: &Pose, rest: &Pose) -> Self {
+        let (p, r) = (place.to_isometry(), rest.to_isometry());
+        Self {
+            position: (r.translation.vector - p.translation.vector).norm(),
+            angle: p.rotation.angle_to(&r.rotation),
+        }
+    }
 }

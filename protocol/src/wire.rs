@@ -56,7 +56,8 @@ pub fn decode_any<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
     if bytes.len() > MAX_PAYLOAD {
         return Err(DecodeError::TooLarge(bytes.len()));
     }
-    ciborium::from_reader(bytes).map_err(|e| DecodeError::Malformed(e.to_string()))
+    ciborium::from_reader(bytes)
+        .map_err(|e| DecodeError::Malformed(crate::plain_errors::explain::<T>(bytes, &e)))
 }
 
 /// A message with a protocol version field.
@@ -89,7 +90,9 @@ fn decode<T: DeserializeOwned + Versioned>(bytes: &[u8]) -> Result<T, DecodeErro
         Ok(m) => Ok(m),
         Err(e) => match ciborium::from_reader::<VersionOnly, _>(bytes) {
             Ok(v) if v.version != PROTOCOL_VERSION => version_error(v.version),
-            _ => Err(DecodeError::Malformed(e.to_string())),
+            _ => Err(DecodeError::Malformed(crate::plain_errors::explain::<T>(
+                bytes, &e,
+            ))),
         },
     }
 }
@@ -181,6 +184,101 @@ mod tests {
                 field: "twist"
             }))
         );
+    }
+
+    /// `bytes` re-encoded with every whole real written as a CBOR integer, as Python's
+    /// `cbor2` does for a client's `0` or `2`.
+    fn whole_reals_as_integers(bytes: &[u8]) -> Vec<u8> {
+        fn walk(v: ciborium::Value) -> ciborium::Value {
+            use ciborium::Value as C;
+            match v {
+                C::Float(f) if f.is_finite() && f.fract() == 0.0 && f.abs() < 1e15 => {
+                    C::Integer((f as i64).into())
+                }
+                C::Array(a) => C::Array(a.into_iter().map(walk).collect()),
+                C::Map(m) => C::Map(m.into_iter().map(|(k, v)| (k, walk(v))).collect()),
+                other => other,
+            }
+        }
+        let tree: ciborium::Value = ciborium::from_reader(bytes).unwrap();
+        let mut out = Vec::new();
+        ciborium::into_writer(&walk(tree), &mut out).unwrap();
+        out
+    }
+
+    /// `message` with its whole reals sent as integers decodes to the same message
+    /// (compared by its encoding: not every message type has `PartialEq`).
+    fn integers_decode_as_reals<T: Serialize + DeserializeOwned>(message: &T) {
+        let mut plain = Vec::new();
+        encode(message, &mut plain);
+        let ints = whole_reals_as_integers(&plain);
+        assert_ne!(ints, plain, "the sample has whole reals to rewrite");
+        let back: T = decode_any(&ints).unwrap_or_else(|e| panic!("{e}"));
+        let mut again = Vec::new();
+        encode(&back, &mut again);
+        assert_eq!(again, plain);
+    }
+
+    #[test]
+    fn integers_are_accepted_for_reals_in_every_message() {
+        let mut s = state();
+        s.q = vec![0.0, -1.0, 2.0, 0.5, -3.0, 1.0];
+        integers_decode_as_reals(&s);
+        let mut buf = Vec::new();
+        encode(&s, &mut buf);
+        assert_eq!(
+            decode_state(&whole_reals_as_integers(&buf), |_| Some(6)),
+            Ok(s)
+        );
+        let command = ArmCommand {
+            version: PROTOCOL_VERSION,
+            arm: 1,
+            seq: 2,
+            state_seq: 1,
+            state_sample_time_ns: 5,
+            send_time_ns: 6,
+            deadline_ns: 7,
+            d: [0.0, 1.0, -2.0, 0.25, 0.0, 3.0],
+            cancelled: [0.0; 6],
+            cancel_age_ns: 0,
+            mode: crate::CommandMode::Run,
+            gripper: crate::GripperCommand::Keep,
+        };
+        integers_decode_as_reals(&command);
+        encode(&command, &mut buf);
+        assert_eq!(decode_command(&whole_reals_as_integers(&buf)), Ok(command));
+        let mut task = crate::task::TaskRequest::carry_to(crate::Pose {
+            position: [0.5, 0.0, 1.0],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+        });
+        task.lift = 0.0;
+        integers_decode_as_reals(&task);
+        integers_decode_as_reals(&crate::sim_io::SimSensors {
+            arm: 0,
+            time_ns: 1,
+            q: vec![0.0, 1.0, -1.0, 0.5, 0.0, 0.0],
+            qd: vec![0.0; 6],
+            wrench: [0.0, 0.0, -10.0, 0.0, 0.0, 0.0],
+            fault: None,
+        });
+        integers_decode_as_reals(&crate::sim_io::WorldTruth {
+            time_ns: 3,
+            object_pose: crate::Pose {
+                position: [0.45, 0.0, 1.0],
+                orientation: [1.0, 0.0, 0.0, 0.0],
+            },
+            object_twist: [0.0; 6],
+            arms: vec![crate::sim_io::ArmTruth {
+                q: vec![0.0, 2.0],
+                qd: vec![0.0; 2],
+                tau_command: vec![1.0, -5.0],
+                tau_applied: vec![1.0, -5.0],
+                grasp_wrench: [0.0; 6],
+                grasp_gap: 0.0,
+                gripper_closed: true,
+                holding: true,
+            }],
+        });
     }
 
     proptest! {

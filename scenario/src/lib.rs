@@ -580,6 +580,12 @@ impl Scenario {
                 c.grasp_stiffness = Some(vec![self.grasp_stiffness; self.arms.len()]);
                 c.supports = self.supports.iter().map(|t| (t.top, t.x, t.y)).collect();
                 c.object_size = self.object_size;
+                c.cell_limits = s.cell_limits.motion();
+                c.joint_speed_limits = self
+                    .arms
+                    .iter()
+                    .map(|a| a.model.joints.iter().map(|j| j.limits.velocity).collect())
+                    .collect();
                 c
             }),
             schedule: self
@@ -605,7 +611,7 @@ impl Scenario {
         let k = self.arms.len();
         let inverse = self.controller.right_inverse(k).ok()?;
         let grasp = coordinator::Grasp::new(k, self.controller.topology, inverse).ok()?;
-        Some(coordinator::task::Validator::new(
+        let mut v = coordinator::task::Validator::new(
             self.arms.iter().map(|a| a.model.clone()).collect(),
             self.arms.iter().map(|a| a.grasp).collect(),
             grasp,
@@ -618,7 +624,25 @@ impl Scenario {
                 .iter()
                 .map(|s| nalgebra::Vector6::from(*s))
                 .collect(),
-        ))
+        );
+        let runner = service.task_config(self.object_pose);
+        v.set_lowering(runner.press, runner.place_slowdown);
+        if let Some(size) = self.object_size {
+            v.set_supports(self.support_tops(), size);
+        }
+        Some(v)
+    }
+
+    /// The supports by name (`support <i>` when unnamed) with their tops.
+    pub fn support_tops(&self) -> Vec<(String, coordinator::task::support::SupportTop)> {
+        self.supports
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let name = t.name.clone().unwrap_or_else(|| format!("support {i}"));
+                (name, (t.top, t.x, t.y))
+            })
+            .collect()
     }
 
     /// The simulated network's worst one-way delays (up, down), ns: delay + jitter +

@@ -317,6 +317,10 @@ impl Checker<'_> {
     }
 }
 
+/// How far from a support's top a service's object may start, m (the world settles
+/// it onto the support).
+const START_REST: f64 = 0.005;
+
 impl Checker<'_> {
     /// `[object] size`, `[grasp] capture` and `[[supports]]`.
     fn supports(&self, f: &File) -> Result<(), ScenarioError> {
@@ -348,6 +352,24 @@ impl Checker<'_> {
                 let reason = format!("{} must be ≥ 0", s.damping);
                 return Err(self.err(Some(&field("damping")), reason));
             }
+        }
+        // A service starts with open grippers: its object must lie on a support, or it
+        // falls the moment the run starts.
+        if let (Some(_), Some(size)) = (&f.service, f.object.size) {
+            let tops: Vec<_> = f.supports.iter().map(|t| (t.top, t.x, t.y)).collect();
+            let name = |i: usize| match &f.supports[i].name {
+                Some(n) => format!("`{n}` (supports[{i}])"),
+                None => format!("supports[{i}]"),
+            };
+            let pose = f.object.pose.to_isometry();
+            coordinator::task::support::rests_on(&pose, &Vector3::from(size), &tops, START_REST)
+                .map_err(|e| {
+                    let reason = format!(
+                        "the object rests on no support (a service starts with open grippers): {}",
+                        e.describe(&name, &tops)
+                    );
+                    self.err(Some("object.pose"), reason)
+                })?;
         }
         Ok(())
     }

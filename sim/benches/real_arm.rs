@@ -32,19 +32,14 @@ fn run(s: &Scenario) -> Outcome {
                 .iter()
                 .all(|t| t.outcome == coop_protocol::task::TaskOutcome::Done);
             if !done || m.cycles == 0 {
-                let why = m
+                // The phase that failed ("approach"), or the check.
+                let short = m
                     .tasks
                     .iter()
-                    .find_map(|t| t.reason.clone())
-                    .unwrap_or_else(|| "no carry".into());
-                // "not_reached in approach for arm 1: …" → "approach".
-                let short = why
-                    .split(':')
-                    .next()
-                    .and_then(|w| w.split(" in ").nth(1))
-                    .and_then(|w| w.split(' ').next())
-                    .unwrap_or(&why)
-                    .to_string();
+                    .find_map(|t| t.reason.as_ref())
+                    .map_or("no carry".into(), |r| {
+                        r.phase.map_or(r.check.clone(), |p| p.name().to_string())
+                    });
                 return Outcome::Failed(short);
             }
             Outcome::Carried {

@@ -215,7 +215,7 @@ pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool)
         };
         let why = t
             .reason
-            .as_deref()
+            .as_ref()
             .map(|r| format!(": {r}"))
             .unwrap_or_default();
         let name = format!("task {}", t.id);

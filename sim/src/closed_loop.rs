@@ -20,7 +20,7 @@ use crate::network::Network;
 use crate::scenario::Scenario;
 use crate::sensors::Sensors;
 use crate::world::World;
-use coop_protocol::task::{Refusal, TaskAction, TaskOutcome, TaskReply, TaskRequest};
+use coop_protocol::task::{Refusal, ReplyOutcome, TaskAction, TaskOutcome, TaskReply, TaskRequest};
 use coop_scenario::ScheduledTask;
 use coordinator::CoordinatorInput;
 use coordinator::task::TaskRecord;
@@ -122,6 +122,8 @@ pub struct ClosedLoop {
     to_submit: std::collections::VecDeque<ScheduledTask>,
     /// How the tasks ended.
     pub tasks: Vec<TaskMetrics>,
+    /// The ids of the tasks accepted so far.
+    accepted: Vec<u64>,
     /// The checker of submitted tasks (a service).
     validator: Option<Validator>,
 }
@@ -172,6 +174,7 @@ impl ClosedLoop {
             to_submit: scenario.tasks.iter().cloned().collect(),
             validator: scenario.task_validator(),
             tasks: Vec::new(),
+            accepted: Vec::new(),
         })
     }
 
@@ -188,6 +191,12 @@ impl ClosedLoop {
             .trip()
             .map(|(t, r)| format!("{r} at {:.3} s", t as f64 * 1e-9));
         m.tasks = self.tasks.clone();
+        m.interrupted = self
+            .accepted
+            .iter()
+            .copied()
+            .filter(|id| !self.tasks.iter().any(|t| t.id == *id))
+            .collect();
         m
     }
 
@@ -216,6 +225,7 @@ impl ClosedLoop {
     pub fn cycle(&mut self, observer: &mut dyn Observer) -> Result<(), RunError> {
         let t0 = self.t_ns;
         self.submit_due(t0, observer);
+        self.revalidate_due(observer);
         self.world.refresh();
         for i in 0..self.agents.len() {
             self.sample(i, t0)?;
@@ -241,6 +251,27 @@ impl ClosedLoop {
             }
             let task = self.to_submit.pop_front().expect("just seen");
             self.submit_observed(task.request, observer);
+        }
+    }
+
+    /// Checks again, now, a queued task whose start the tasks ahead moved (the core
+    /// asks; in simulated time the check takes no time).
+    fn revalidate_due(&mut self, observer: &mut dyn Observer) {
+        while let Some((id, request, input)) = self.coordinator.poll_revalidation() {
+            let checked = match self.validator.as_mut() {
+                Some(v) => v.check(request, input),
+                None => Err(Refusal::new(
+                    "not_a_service",
+                    "this scenario has no [service]",
+                )),
+            };
+            let record = CoordinatorInput::TaskRevalidated {
+                id,
+                task: checked.as_ref().ok().map(|v| Box::new(v.to_record())),
+                refusal: checked.as_ref().err().cloned(),
+            };
+            observer.on_input(self.t_ns, &record);
+            self.coordinator.revalidated(self.t_ns, id, checked);
         }
     }
 
@@ -282,7 +313,11 @@ impl ClosedLoop {
             },
         };
         observer.on_input(self.t_ns, &input);
-        self.coordinator.submit_task(self.t_ns, checked)
+        let reply = self.coordinator.submit_task(self.t_ns, checked);
+        if reply.outcome == ReplyOutcome::Accepted {
+            self.accepted.extend(reply.id);
+        }
+        reply
     }
 
     /// A task ended: its record, with the placement error from the world's truth.
@@ -296,7 +331,7 @@ impl ClosedLoop {
         self.tasks.push(TaskMetrics {
             id: r.id,
             outcome: r.outcome,
-            reason: r.reason.as_ref().map(ToString::to_string),
+            reason: r.reason.clone(),
             ended_s: r.at_ns as f64 * 1e-9,
             place_position_error_m: errors
                 .filter(|_| r.outcome == TaskOutcome::Done)
@@ -304,6 +339,12 @@ impl ClosedLoop {
             place_orientation_error_rad: errors
                 .filter(|_| r.outcome == TaskOutcome::Done)
                 .map(|e| e.1),
+            estimated_place_error: r.place.zip(r.rest).map(|(p, e)| {
+                coop_protocol::task::PlaceError::between(
+                    &coop_protocol::Pose::from_isometry(&p),
+                    &coop_protocol::Pose::from_isometry(&e),
+                )
+            }),
         });
     }
 

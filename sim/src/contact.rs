@@ -7,6 +7,13 @@
 //! |f_t| ≤ μ f_n (it sticks: no creep under any load below the limit); beyond, the
 //! corner slides with |f_t| = μ f_n and its anchor is dragged along. The wrench acts
 //! on the object about its centre of mass.
+//!
+//! A support is a surface, not a solid: a corner touches it only by coming down onto
+//! it. A corner that is below a support's top without touching it — it went over the
+//! edge, or the box tipped beside the table — and then moves in under the surface
+//! from the side gets no force: a penalty there would push it up by its whole depth
+//! at once, adding energy the box never had (a released box tipping over an edge was
+//! flung a metre high that way).
 
 use nalgebra::{Vector2, Vector3, Vector6};
 
@@ -46,6 +53,9 @@ pub struct Contact {
     anchors: [Option<Vector2<f64>>; 8],
     /// Per corner, the normal force of the last step, N.
     normal: [f64; 8],
+    /// Per corner, its height at the last step (+∞ before the first): a corner meets
+    /// a support only coming from above its top, or already touching it.
+    last_z: [f64; 8],
 }
 
 impl Contact {
@@ -63,6 +73,7 @@ impl Contact {
             corners,
             anchors: [None; 8],
             normal: [0.0; 8],
+            last_z: [f64::INFINITY; 8],
         }
     }
 
@@ -76,7 +87,14 @@ impl Contact {
             let r = o.pose.rotation * self.corners[k];
             let p = p_o + r;
             let v = o.velocity + o.angular_velocity.cross(&r);
-            let on = self.supports.iter().find(|s| s.covers(&p) && p.z < s.top);
+            let touching = self.anchors[k].is_some();
+            let from_above = |s: &&Support| touching || self.last_z[k] >= s.top;
+            let on = (self.supports.iter())
+                .find(|s| s.covers(&p) && p.z < s.top)
+                .filter(from_above);
+            if advance {
+                self.last_z[k] = p.z;
+            }
             let Some(s) = on else {
                 if advance {
                     self.anchors[k] = None;
@@ -120,5 +138,50 @@ impl Contact {
     /// Whether any corner touches a support.
     pub fn touching(&self) -> bool {
         self.normal.iter().any(|&f| f > 0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Isometry3, Matrix3};
+
+    fn body_at(x: f64, z: f64) -> Body {
+        Body {
+            mass: 5.0,
+            inertia: Matrix3::identity() * 0.1,
+            pose: Isometry3::translation(x, 0.0, z),
+            velocity: Vector3::zeros(),
+            angular_velocity: Vector3::zeros(),
+        }
+    }
+
+    fn table() -> Support {
+        Support {
+            top: 0.25,
+            x: (0.0, 1.0),
+            y: (-0.5, 0.5),
+            stiffness: 2e5,
+            damping: 2e3,
+            friction: 0.5,
+        }
+    }
+
+    #[test]
+    fn a_corner_meets_a_support_only_from_above() {
+        let size = Vector3::new(0.2, 0.2, 0.2);
+        // Beside the table, its bottom 50 mm below the top, then moved in under it.
+        let mut c = Contact::new(size, vec![table()]);
+        assert_eq!(c.wrench(&body_at(1.2, 0.30), true), Vector6::zeros());
+        assert_eq!(c.wrench(&body_at(0.9, 0.30), true), Vector6::zeros());
+        assert!(!c.touching());
+        // Lowered onto it from above: pushed up by its penetration.
+        let mut c = Contact::new(size, vec![table()]);
+        assert_eq!(c.wrench(&body_at(0.5, 0.36), true), Vector6::zeros());
+        let w = c.wrench(&body_at(0.5, 0.349), true);
+        assert!((w[2] - 4.0 * 2e5 * 0.001).abs() < 1e-6, "{w}");
+        // Once touching, it keeps touching as it sinks further.
+        let w = c.wrench(&body_at(0.5, 0.345), true);
+        assert!((w[2] - 4.0 * 2e5 * 0.005).abs() < 1e-6, "{w}");
     }
 }

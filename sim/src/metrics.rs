@@ -58,6 +58,10 @@ pub struct Metrics {
     /// The tasks of a service run, in the order they ended.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub tasks: Vec<TaskMetrics>,
+    /// Tasks accepted that had not ended when the run stopped (its duration ran out,
+    /// or Ctrl-C), running or queued, by id.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub interrupted: Vec<u64>,
 }
 
 /// How one task of a service run ended.
@@ -67,9 +71,10 @@ pub struct TaskMetrics {
     pub id: u64,
     /// `done`, `refused`, `cancelled` or `aborted`.
     pub outcome: coop_protocol::task::TaskOutcome,
-    /// Why, when not done.
+    /// Why, when not done: the same map as `TaskEnded`'s `reason` (`check`, `phase`,
+    /// `waypoint`, `arm`, `detail`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub reason: Option<String>,
+    pub reason: Option<coop_protocol::task::Refusal>,
     /// When it ended, s.
     pub ended_s: f64,
     /// A task that placed the object: |p − p_place| of the object's true pose after
@@ -79,13 +84,30 @@ pub struct TaskMetrics {
     /// The angle between its true attitude and the commanded one, rad.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub place_orientation_error_rad: Option<f64>,
+    /// The coordinator's own estimate of that error (`TaskEnded`'s `place_error`),
+    /// from the tools before they opened: what a client without the truth learns.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimated_place_error: Option<coop_protocol::task::PlaceError>,
 }
 
-/// One control cycle's numbers for plots.
+/// One control cycle's numbers for plots. The errors and internal wrenches are NaN
+/// outside the cooperative phases (the object is not carried together: they mean
+/// nothing); the object's truth, the tools and the grippers are always there.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
-    /// Simulated time, s.
+    /// The run's time, s (simulated time in `sim run`, the launcher's clock in
+    /// `sim launch`), increasing through every task.
     pub t: f64,
+    /// The service's phase then (`idle` between tasks; `carry` in a scripted run).
+    pub phase: coop_protocol::task::Phase,
+    /// The running task, if any.
+    pub task: Option<u64>,
+    /// The object was carried together (the errors are defined).
+    pub carried: bool,
+    /// Per arm, its tool's distance from its grasp frame on the object (truth), m.
+    pub grasp_gap: Vec<f64>,
+    /// Per arm, its gripper is closed.
+    pub gripper_closed: Vec<bool>,
     /// p_ad − p_a, m.
     pub position_error: [f64; 3],
     /// Orientation error vector e_O (rad).
@@ -138,8 +160,18 @@ pub use arm_dynamics::torque_ratio;
 /// One cycle's numbers, as [`Recorder::observe_values`] takes them.
 #[derive(Debug, Clone)]
 pub struct CycleValues<'a> {
-    /// Time, s.
+    /// The run's time, s.
     pub t: f64,
+    /// The service's phase.
+    pub phase: coop_protocol::task::Phase,
+    /// The running task.
+    pub task: Option<u64>,
+    /// The object is carried together (the errors and internal wrenches count).
+    pub carried: bool,
+    /// Per arm, tool to grasp frame (truth), m.
+    pub grasp_gap: Vec<f64>,
+    /// Per arm, gripper closed.
+    pub gripper_closed: Vec<bool>,
     /// The absolute frame as the coordinator estimates it.
     pub absolute: &'a nalgebra::Isometry3<f64>,
     /// p_ad.
@@ -177,9 +209,9 @@ impl Recorder {
     pub fn observe(&mut self, t: f64, coordinator: &CoordinatorCore, world: &World) {
         use coop_protocol::task::Phase;
         // A service's errors count while the object is carried together.
-        if !matches!(coordinator.phase(), Phase::Carry | Phase::Holding) {
-            return;
-        }
+        let phase = coordinator.phase();
+        let carried = matches!(phase, Phase::Carry | Phase::Holding);
+        let k = world.arms.len();
         let ctl = coordinator.controller();
         let reference = coordinator.reference();
         let e = ctl.absolute_error();
@@ -197,14 +229,21 @@ impl Recorder {
         // spring wrenches in place of the sensors'.
         let mut truth = self.truth.take().unwrap_or_else(|| ctl.state().clone());
         let mut inputs = std::mem::take(&mut self.truth_inputs);
-        inputs.clear();
-        inputs.extend_from_slice(coordinator.arm_inputs());
-        for (input, h) in inputs.iter_mut().zip(&world.grasp_wrench) {
-            input.wrench = *h;
+        if carried {
+            inputs.clear();
+            inputs.extend_from_slice(coordinator.arm_inputs());
+            for (input, h) in inputs.iter_mut().zip(&world.grasp_wrench) {
+                input.wrench = *h;
+            }
+            truth.update(&inputs);
         }
-        truth.update(&inputs);
         self.observe_values(&CycleValues {
             t,
+            phase,
+            task: coordinator.task_progress().map(|p| p.id),
+            carried,
+            grasp_gap: (0..k).map(|i| world.grasp_gap(i)).collect(),
+            gripper_closed: (0..k).map(|i| world.gripper_closed(i)).collect(),
             absolute: abs,
             reference_position: &reference.position,
             reference_orientation: &reference.orientation,
@@ -222,6 +261,32 @@ impl Recorder {
     /// Observes one cycle's numbers, however they were obtained (the in-process loop,
     /// or status and truth messages in `sim launch`).
     pub fn observe_values(&mut self, v: &CycleValues<'_>) {
+        if !v.carried {
+            let nan3 = [f64::NAN; 3];
+            let nan6 = [f64::NAN; 6];
+            self.trace.push(Sample {
+                t: v.t,
+                phase: v.phase,
+                task: v.task,
+                carried: false,
+                grasp_gap: v.grasp_gap.clone(),
+                gripper_closed: v.gripper_closed.clone(),
+                position_error: nan3,
+                orientation_error: nan3,
+                object_error: nan3,
+                reference: nan3,
+                object: v.object.translation.vector.into(),
+                internal: vec![nan6; v.internal_desired.len()],
+                internal_desired: vec![nan6; v.internal_desired.len()],
+                torque_ratio: v.torque_ratio.clone(),
+            });
+            self.peak_torque = v
+                .torque_ratio
+                .iter()
+                .copied()
+                .fold(self.peak_torque, f64::max);
+            return;
+        }
         self.cycles += 1;
         let e_p = v.reference_position - v.absolute.translation.vector;
         let ori = angle_between(&v.absolute.rotation, v.reference_orientation);
@@ -265,6 +330,11 @@ impl Recorder {
         }
         self.trace.push(Sample {
             t: v.t,
+            phase: v.phase,
+            task: v.task,
+            carried: true,
+            grasp_gap: v.grasp_gap.clone(),
+            gripper_closed: v.gripper_closed.clone(),
             position_error: e_p.into(),
             orientation_error: v.e_o,
             object_error: obj.into(),
@@ -278,7 +348,9 @@ impl Recorder {
 
     /// The trace's samples after the settle time.
     fn settled(&self) -> impl Iterator<Item = &Sample> {
-        self.trace.iter().filter(|t| t.t >= self.settle)
+        self.trace
+            .iter()
+            .filter(|t| t.carried && t.t >= self.settle)
     }
 
     /// The metrics so far.
@@ -305,6 +377,7 @@ impl Recorder {
             wall_time_s,
             trip: None,
             tasks: Vec::new(),
+            interrupted: Vec::new(),
             absolute_position_p50_m: median(
                 self.settled()
                     .map(|t| nalgebra::Vector3::from(t.position_error).norm()),

@@ -78,12 +78,16 @@ pub fn world_truth(time_ns: u64, w: &World) -> WorldTruth {
             .arms
             .iter()
             .zip(&w.grasp_wrench)
-            .map(|(a, h)| ArmTruth {
+            .enumerate()
+            .map(|(i, (a, h))| ArmTruth {
                 q: a.q.clone(),
                 qd: a.qd.clone(),
                 tau_command: a.tau_command.clone(),
                 tau_applied: a.tau_applied.clone(),
                 grasp_wrench: (*h).into(),
+                grasp_gap: w.grasp_gap(i),
+                gripper_closed: w.gripper_closed(i),
+                holding: w.engaged[i],
             })
             .collect(),
     }

@@ -1,6 +1,8 @@
-//! `report.png`: the plots a person looks at after a run — absolute position and
-//! orientation error, internal force and moment against desired, torques against
-//! their limits — and beside them the object's path from above and from the side,
+//! `report.png`: the plots a person looks at after a run, over the whole run on its
+//! own time with the service's phases shaded and each task's start and end marked —
+//! the object's true position, absolute position and orientation error, internal
+//! force and moment against desired, the tools' distance to their grasps, the
+//! grippers, torques against their limits — and beside them the object's path from above and from the side,
 //! reference against truth. Desired curves are dashed and darker than the measured
 //! ones of the same axis, so the two never look alike.
 
@@ -9,6 +11,8 @@ use std::sync::OnceLock;
 
 use anyhow::{Context, bail};
 use plotters::prelude::*;
+
+use coop_protocol::task::Phase;
 
 use crate::metrics::Sample;
 use crate::scenario::Scenario;
@@ -80,7 +84,13 @@ fn darker(c: RGBColor) -> RGBColor {
     )
 }
 
-fn draw(chart: &mut Chart<'_, '_>, (name, pts, color, style): &Series<'_>) -> anyhow::Result<()> {
+/// Draws one series; `labelled`: it carries the legend entry (a series cut into runs
+/// is named once).
+fn draw(
+    chart: &mut Chart<'_, '_>,
+    (name, pts, color, style): &Series<'_>,
+    labelled: bool,
+) -> anyhow::Result<()> {
     let (c, shape) = match style {
         Style::Measured => (*color, color.stroke_width(2)),
         Style::Desired => (darker(*color), darker(*color).stroke_width(2)),
@@ -95,6 +105,9 @@ fn draw(chart: &mut Chart<'_, '_>, (name, pts, color, style): &Series<'_>) -> an
             chart.draw_series(DashedLineSeries::new(pts.iter().copied(), 2, 3, shape))?
         }
     };
+    if !labelled {
+        return Ok(());
+    }
     let dashed = *style != Style::Measured;
     drawn.label(name.as_str()).legend(move |(x, y)| {
         let s = c.stroke_width(2);
@@ -107,16 +120,138 @@ fn draw(chart: &mut Chart<'_, '_>, (name, pts, color, style): &Series<'_>) -> an
     Ok(())
 }
 
+/// The run's phases and tasks, drawn behind every time panel: each phase a band of
+/// its colour, each task's start a dashed and its end a solid vertical line.
+struct Timeline {
+    /// (from, to, phase) spans, s.
+    phases: Vec<(f64, f64, Phase)>,
+    /// (start, end, id) of each task seen.
+    tasks: Vec<(f64, f64, u64)>,
+}
+
+impl Timeline {
+    fn of(trace: &[Sample]) -> Self {
+        let mut phases: Vec<(f64, f64, Phase)> = Vec::new();
+        let mut tasks: Vec<(f64, f64, u64)> = Vec::new();
+        for s in trace {
+            match phases.last_mut() {
+                Some(last) if last.2 == s.phase => last.1 = s.t,
+                _ => phases.push((s.t, s.t, s.phase)),
+            }
+            if let Some(id) = s.task {
+                match tasks.last_mut() {
+                    Some(last) if last.2 == id => last.1 = s.t,
+                    _ => tasks.push((s.t, s.t, id)),
+                }
+            }
+        }
+        // Each band reaches the next one's start: no white slivers between them.
+        for k in 1..phases.len() {
+            phases[k - 1].1 = phases[k].0;
+        }
+        Self { phases, tasks }
+    }
+
+    /// Draws the bands and task lines over `times` × `(lo, hi)`; `named`: with the
+    /// phases' and tasks' names (the top panel), each only where it fits before the
+    /// panel's right edge.
+    fn draw(
+        &self,
+        chart: &mut Chart<'_, '_>,
+        times: (f64, f64),
+        (lo, hi): (f64, f64),
+        named: bool,
+    ) -> anyhow::Result<()> {
+        let fits = |a: f64| a <= times.1 - 0.06 * (times.1 - times.0);
+        for &(a, b, phase) in &self.phases {
+            if let Some(c) = phase_colour(phase) {
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [(a, lo), (b, hi)],
+                    c.filled(),
+                )))?;
+            }
+        }
+        let grey = RGBColor(60, 60, 60);
+        for &(a, b, id) in &self.tasks {
+            chart.draw_series(DashedLineSeries::new(
+                [(a, lo), (a, hi)],
+                6,
+                4,
+                grey.stroke_width(1),
+            ))?;
+            chart.draw_series(LineSeries::new([(b, lo), (b, hi)], grey.stroke_width(1)))?;
+            if named && fits(a) {
+                let label = format!("task {id}");
+                chart.draw_series(std::iter::once(Text::new(
+                    label,
+                    (a, hi),
+                    ("sans-serif", 13).into_font().color(&grey),
+                )))?;
+            }
+        }
+        if named {
+            for &(a, b, phase) in &self.phases {
+                if phase_colour(phase).is_some() && b > a && fits(a) {
+                    let y = lo + 0.04 * (hi - lo);
+                    chart.draw_series(std::iter::once(Text::new(
+                        phase.name(),
+                        (a, y),
+                        ("sans-serif", 11).into_font().color(&RGBColor(90, 90, 90)),
+                    )))?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A phase's band colour (none for idle).
+fn phase_colour(p: Phase) -> Option<RGBColor> {
+    match p {
+        Phase::Idle => None,
+        Phase::Approach => Some(RGBColor(235, 240, 250)),
+        Phase::Grasp => Some(RGBColor(250, 240, 225)),
+        Phase::Carry => Some(RGBColor(232, 246, 232)),
+        Phase::Place => Some(RGBColor(246, 234, 246)),
+        Phase::Release => Some(RGBColor(240, 240, 240)),
+        Phase::Holding => Some(RGBColor(226, 242, 242)),
+    }
+}
+
+/// `pts` cut into the runs of points inside `x` × `y` (non-finite values, outside
+/// the cooperative phases, and anything beyond the panel end a run): a line never
+/// leaves its chart.
+fn clipped(pts: &[(f64, f64)], x: (f64, f64), y: (f64, f64)) -> Vec<Vec<(f64, f64)>> {
+    let inside = |&(a, b): &(f64, f64)| {
+        a.is_finite() && b.is_finite() && (x.0..=x.1).contains(&a) && (y.0..=y.1).contains(&b)
+    };
+    let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut open = false;
+    for p in pts {
+        if inside(p) {
+            if !open {
+                runs.push(Vec::new());
+                open = true;
+            }
+            runs.last_mut().expect("just pushed").push(*p);
+        } else {
+            open = false;
+        }
+    }
+    runs
+}
+
 fn panel(
     area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
-    title: &str,
-    unit: &str,
-    t_end: f64,
+    (title, unit): (&str, &str),
+    times: (f64, f64),
+    timeline: &Timeline,
     series: &[Series<'_>],
+    named: bool,
 ) -> anyhow::Result<()> {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for (_, pts, _, _) in series {
-        for &(_, y) in pts {
+        for &(_, y) in pts.iter().filter(|(_, y)| y.is_finite()) {
             lo = lo.min(y);
             hi = hi.max(y);
         }
@@ -125,23 +260,39 @@ fn panel(
         (lo, hi) = (-1.0, 1.0);
     }
     let pad = ((hi - lo) * 0.08).max(1e-9);
+    let y = (lo - pad, hi + pad);
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 20))
-        .margin(10)
+        .margin(MARGIN)
         .x_label_area_size(30)
         .y_label_area_size(70)
-        .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))?;
+        .build_cartesian_2d(times.0..times.1, y.0..y.1)?;
     chart
         .configure_mesh()
-        .x_desc("t [s]")
+        .x_desc("t [s] (run time)")
         .y_desc(unit)
         .label_style(("sans-serif", 13))
         .draw()?;
-    for s in series {
-        draw(&mut chart, s)?;
+    timeline.draw(&mut chart, times, y, named)?;
+    for (name, pts, colour, style) in series {
+        for (k, run) in clipped(pts, times, y).into_iter().enumerate() {
+            draw(&mut chart, &(name.clone(), run, *colour, *style), k == 0)?;
+        }
     }
     legend(&mut chart)
 }
+
+/// Blank margin around every panel, px: the gutters between panels, where nothing is
+/// drawn (a test checks).
+pub const MARGIN: u32 = 10;
+/// The report's size, px, and the width of its time panels' column.
+pub const SIZE: (u32, u32) = (2100, 2400);
+/// The width of the time panels' column, px.
+pub const LEFT: u32 = 1400;
+/// The time panels, top to bottom.
+pub const PANELS: usize = 8;
+/// Height of the title band above the panels, px (as plotters' `titled` leaves it).
+const TITLE: u32 = 26;
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 const COLORS: [RGBColor; 6] = [
@@ -153,22 +304,63 @@ const COLORS: [RGBColor; 6] = [
     RGBColor(181, 137, 0),
 ];
 
-/// Draws the report of a run from its trace.
+/// The time span of a trace: its first to its last sample.
+fn span(trace: &[Sample]) -> (f64, f64) {
+    let a = trace.first().map_or(0.0, |s| s.t);
+    let b = trace.last().map_or(1.0, |s| s.t);
+    (a, if b > a { b } else { a + 1e-3 })
+}
+
+/// Draws the report of a run from its trace: the whole run on the run's time, its
+/// phases shaded and its tasks marked.
 pub fn write_png(path: &Path, scenario: &Scenario, trace: &[Sample]) -> anyhow::Result<()> {
     register_font()?;
-    let root = BitMapBackend::new(path, (2100, 1800)).into_drawing_area();
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    let names: Vec<String> = scenario.arms.iter().map(|a| a.name.clone()).collect();
+    render(&root, &scenario.name, &names, trace)?;
+    root.present()
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// The pixel rectangles (x range, y range) of the time panels, top to bottom.
+pub type PanelRects = Vec<(std::ops::Range<i32>, std::ops::Range<i32>)>;
+
+/// Draws the report on `root` (any bitmap: a file, or memory in tests); returns where
+/// the time panels are.
+pub fn render(
+    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    title: &str,
+    arm_names: &[String],
+    trace: &[Sample],
+) -> anyhow::Result<PanelRects> {
     root.fill(&WHITE)?;
-    let root = root.titled(&format!("coop — {}", scenario.name), ("sans-serif", 26))?;
-    let (left, right) = root.split_horizontally(1400);
-    let areas = left.split_evenly((5, 1));
+    let root = root.titled(&format!("coop — {title}"), ("sans-serif", TITLE))?;
+    let (left, right) = root.split_horizontally(LEFT);
+    let areas = left.split_evenly((PANELS, 1));
+    let rects = areas.iter().map(|a| a.get_pixel_range()).collect();
     let views = right.split_evenly((2, 1));
     path_view(&views[0], "object path from above (x–y)", trace, [0, 1])?;
     path_view(&views[1], "object path from the side (x–z)", trace, [0, 2])?;
-    let t_end = trace.last().map_or(1.0, |s| s.t).max(1e-3);
+    let times = span(trace);
+    let timeline = Timeline::of(trace);
     let line = |f: &dyn Fn(&Sample) -> f64| trace.iter().map(|s| (s.t, f(s))).collect::<Vec<_>>();
+    let mut truth = Vec::new();
     let mut pos = Vec::new();
     let mut ori = Vec::new();
     for c in 0..3 {
+        truth.push((
+            format!("object (truth), {}", AXES[c]),
+            line(&|s| s.object[c]),
+            COLORS[c],
+            Style::Measured,
+        ));
+        truth.push((
+            format!("p_ad, {}", AXES[c]),
+            line(&|s| s.reference[c]),
+            COLORS[c],
+            Style::Desired,
+        ));
         pos.push((
             format!("p_ad − p_a, {}", AXES[c]),
             line(&|s| s.position_error[c] * 1e3),
@@ -188,14 +380,27 @@ pub fn write_png(path: &Path, scenario: &Scenario, trace: &[Sample]) -> anyhow::
             Style::Measured,
         ));
     }
-    panel(
-        &areas[0],
-        "absolute position error (controlled, and object truth)",
-        "mm",
-        t_end,
+    let draw_panel = |i: usize, label: (&str, &str), series: &[Series<'_>]| {
+        panel(&areas[i], label, times, &timeline, series, i == 0)
+    };
+    draw_panel(
+        0,
+        ("object position (truth) and reference, whole run", "m"),
+        &truth,
+    )?;
+    draw_panel(
+        1,
+        (
+            "absolute position error (controlled, and object truth), while carried",
+            "mm",
+        ),
         &pos,
     )?;
-    panel(&areas[1], "absolute orientation error", "mrad", t_end, &ori)?;
+    draw_panel(
+        2,
+        ("absolute orientation error, while carried", "mrad"),
+        &ori,
+    )?;
     let pairs = trace.first().map_or(0, |s| s.internal.len());
     let mut force = Vec::new();
     let mut moment = Vec::new();
@@ -228,25 +433,53 @@ pub fn write_png(path: &Path, scenario: &Scenario, trace: &[Sample]) -> anyhow::
             ));
         }
     }
-    panel(
-        &areas[2],
-        "internal force ᵃf_r (object frame) against desired",
-        "N",
-        t_end,
+    draw_panel(
+        3,
+        ("internal force ᵃf_r (object frame) against desired", "N"),
         &force,
     )?;
-    panel(
-        &areas[3],
-        "internal moment ᵃm_r (object frame) against desired",
-        "N·m",
-        t_end,
+    draw_panel(
+        4,
+        ("internal moment ᵃm_r (object frame) against desired", "N·m"),
         &moment,
     )?;
     let arms = trace.first().map_or(0, |s| s.torque_ratio.len());
+    let name = |a: usize| arm_names.get(a).cloned().unwrap_or(format!("arm {a}"));
+    let gaps: Vec<Series<'_>> = (0..arms)
+        .map(|a| {
+            (
+                format!("{}: tool to grasp frame", name(a)),
+                line(&|s| s.grasp_gap.get(a).map_or(f64::NAN, |g| g * 1e3)),
+                COLORS[a % 6],
+                Style::Measured,
+            )
+        })
+        .collect();
+    draw_panel(
+        5,
+        ("tools' distance to their grasp frames (truth)", "mm"),
+        &gaps,
+    )?;
+    let grippers: Vec<Series<'_>> = (0..arms)
+        .map(|a| {
+            let closed = |s: &Sample| s.gripper_closed.get(a).copied().unwrap_or(false);
+            (
+                format!("{} (raised: closed)", name(a)),
+                line(&|s| a as f64 + if closed(s) { 0.7 } else { 0.0 }),
+                COLORS[a % 6],
+                Style::Measured,
+            )
+        })
+        .collect();
+    draw_panel(
+        6,
+        ("grippers: arm i at i (open) or i + 0.7 (closed)", "arm"),
+        &grippers,
+    )?;
     let mut torque: Vec<Series<'_>> = (0..arms)
         .map(|a| {
             (
-                format!("{}: max |τ|/limit", scenario.arms[a].name),
+                format!("{}: max |τ|/limit", name(a)),
                 line(&|s| s.torque_ratio[a]),
                 COLORS[a % 6],
                 Style::Measured,
@@ -255,20 +488,12 @@ pub fn write_png(path: &Path, scenario: &Scenario, trace: &[Sample]) -> anyhow::
         .collect();
     torque.push((
         "limit".into(),
-        vec![(0.0, 1.0), (t_end, 1.0)],
+        vec![(times.0, 1.0), (times.1, 1.0)],
         RGBColor(90, 90, 90),
         Style::Desired,
     ));
-    panel(
-        &areas[4],
-        "joint torques against limits",
-        "ratio",
-        t_end,
-        &torque,
-    )?;
-    root.present()
-        .with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
+    draw_panel(7, ("joint torques against limits", "ratio"), &torque)?;
+    Ok(rects)
 }
 
 /// The object's reference path (dashed green) and true path (red) projected on the
@@ -313,23 +538,155 @@ fn path_view(
         .y_desc(NAMES[b])
         .label_style(("sans-serif", 13))
         .draw()?;
-    draw(
-        &mut chart,
-        &(
-            "reference p_ad".into(),
+    let range = |k: usize| (axis(k).start, axis(k).end);
+    for (name, pts, colour, style) in [
+        (
+            "reference p_ad",
             reference,
             RGBColor(40, 170, 70),
             Style::Desired,
         ),
-    )?;
-    draw(
-        &mut chart,
-        &(
-            "object (truth)".into(),
+        (
+            "object (truth)",
             object,
             RGBColor(220, 50, 47),
             Style::Measured,
         ),
-    )?;
+    ] {
+        for (k, run) in clipped(&pts, range(0), range(1)).into_iter().enumerate() {
+            draw(&mut chart, &(name.into(), run, colour, style), k == 0)?;
+        }
+    }
     legend(&mut chart)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two tasks of a service run: approach, carry, place, release, with NaN errors
+    /// outside the carry and a burst far beyond the others in one panel.
+    fn two_tasks() -> Vec<Sample> {
+        let mut trace = Vec::new();
+        for k in 0..4000 {
+            let t = k as f64 * 0.0025;
+            let (task, local) = if t < 5.0 {
+                (Some(1), t)
+            } else {
+                (Some(2), t - 5.0)
+            };
+            let phase = match local {
+                l if l < 1.0 => Phase::Approach,
+                l if l < 3.0 => Phase::Carry,
+                l if l < 4.0 => Phase::Place,
+                l if l < 4.6 => Phase::Release,
+                _ => Phase::Idle,
+            };
+            let carried = phase == Phase::Carry;
+            let e = if carried {
+                1e-3 * (t * 3.0).sin()
+            } else {
+                f64::NAN
+            };
+            // One cycle of a huge orientation error: its panel's range takes it in.
+            let burst = if k == 900 { 5.0 } else { e };
+            trace.push(Sample {
+                t,
+                phase,
+                task: task.filter(|_| phase != Phase::Idle),
+                carried,
+                grasp_gap: vec![0.1 * (1.0 - local / 5.0); 2],
+                gripper_closed: vec![(1.0..4.0).contains(&local); 2],
+                position_error: [e; 3],
+                orientation_error: [burst, e, e],
+                object_error: [e; 3],
+                reference: if carried {
+                    [0.3 + 0.01 * local, 0.0, 0.4]
+                } else {
+                    [f64::NAN; 3]
+                },
+                object: [0.3 + 0.01 * local, 0.0, 0.35 + 0.01 * local.min(2.0)],
+                internal: vec![[if carried { 20.0 } else { f64::NAN }; 6]],
+                internal_desired: vec![[if carried { 20.0 } else { f64::NAN }; 6]],
+                torque_ratio: vec![0.3, 0.4],
+            });
+        }
+        trace
+    }
+
+    #[test]
+    fn the_trace_spans_both_tasks_and_nothing_is_drawn_in_the_gutters() {
+        if let Err(e) = register_font() {
+            let test = "report::the_trace_spans_both_tasks_and_nothing_is_drawn_in_the_gutters";
+            coop_testkit::gate::skip(test, "the whole test", &e.to_string());
+            return;
+        }
+        let trace = two_tasks();
+        assert!(trace.windows(2).all(|w| w[1].t > w[0].t));
+        let timeline = Timeline::of(&trace);
+        let ids: Vec<u64> = timeline.tasks.iter().map(|t| t.2).collect();
+        assert_eq!(ids, [1, 2]);
+        assert!(
+            timeline.tasks[0].1 < timeline.tasks[1].0,
+            "{:?}",
+            timeline.tasks
+        );
+        let (w, h) = SIZE;
+        let mut buf = vec![0u8; (w * h * 3) as usize];
+        let rects = {
+            let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
+            let rects = render(&root, "test", &["a".into(), "b".into()], &trace).unwrap();
+            root.present().unwrap();
+            rects
+        };
+        assert_eq!(rects.len(), PANELS);
+        let white = |x: i32, y: i32| {
+            let i = ((y as u32 * w + x as u32) * 3) as usize;
+            buf[i..i + 3] == [255, 255, 255]
+        };
+        let m = MARGIN as i32;
+        // Between two time panels: the lower margin of one and the upper of the next.
+        for pair in rects.windows(2) {
+            let seam = pair[0].1.end;
+            for y in seam - m + 1..seam + m - 1 {
+                for x in pair[0].0.clone() {
+                    assert!(white(x, y), "drawn at ({x}, {y}), between two panels");
+                }
+            }
+        }
+        // Between the time panels and the path views, below the title.
+        let top = rects[0].1.start;
+        let bottom = rects[PANELS - 1].1.end;
+        for x in LEFT as i32 - m + 1..LEFT as i32 + m - 1 {
+            for y in top..bottom {
+                assert!(white(x, y), "drawn at ({x}, {y}), between the columns");
+            }
+        }
+        // Something was drawn inside each panel (the test can fail the other way).
+        for (xs, ys) in &rects {
+            let inked = ys.clone().any(|y| xs.clone().any(|x| !white(x, y)));
+            assert!(inked, "an empty panel at {xs:?} × {ys:?}");
+        }
+    }
+
+    #[test]
+    fn clipping_cuts_lines_at_gaps_and_at_the_panel_edge() {
+        let pts = [
+            (0.0, 0.0),
+            (1.0, f64::NAN),
+            (2.0, 1.0),
+            (3.0, 1.5),
+            (4.0, 9.0),
+            (5.0, 1.0),
+        ];
+        let runs = clipped(&pts, (0.0, 5.0), (-1.0, 2.0));
+        assert_eq!(
+            runs,
+            vec![
+                vec![(0.0, 0.0)],
+                vec![(2.0, 1.0), (3.0, 1.5)],
+                vec![(5.0, 1.0)]
+            ]
+        );
+    }
 }

@@ -196,6 +196,19 @@ impl World {
         self.engaged[i]
     }
 
+    /// Whether arm `i`'s gripper is closed (on the object or on nothing).
+    pub fn gripper_closed(&self, i: usize) -> bool {
+        self.gripper_closed[i]
+    }
+
+    /// How far arm `i`'s tool is from its grasp frame on the object, m (the
+    /// scenario's grasp frame, where its gripper must close to capture).
+    pub fn grasp_gap(&self, i: usize) -> f64 {
+        let g = self.object.pose * self.nominal_grasps[i];
+        let e = self.arms[i].dynamics.tip_pose();
+        (g.translation.vector - e.translation.vector).norm()
+    }
+
     /// The total force the supports carry, N (0 without supports).
     pub fn support_force(&self) -> f64 {
         self.contact.as_ref().map_or(0.0, Contact::normal_force)

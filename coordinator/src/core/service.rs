@@ -25,6 +25,12 @@ impl CoordinatorCore {
         };
         let running = self.supervisor.mode() == CellMode::Running;
         let t = self.supervisor.task_time();
+        if running {
+            let arms = &self.arms;
+            r.guard_joints(t, &self.supervisor, arms.len(), |i| {
+                arms[i].latest.as_ref().map(|s| s.jacobian.as_slice())
+            });
+        }
         r.after_step(
             now_ns,
             t,
@@ -33,21 +39,7 @@ impl CoordinatorCore {
             &mut self.controller,
             self.inputs.inputs(),
         );
-        while let Some(news) = r.poll_news() {
-            let e = match news {
-                TaskNews::Phase { id, phase } => Event::TaskPhase {
-                    at_ns: now_ns,
-                    id,
-                    phase,
-                },
-                TaskNews::Ended(record) => Event::TaskEnded { record },
-            };
-            if self.events.len() >= EVENT_QUEUE {
-                self.events.pop_front();
-                self.stats.events_left_out += 1;
-            }
-            self.events.push_back(e);
-        }
+        self.drain_task_news(now_ns);
     }
 
     /// Cancel, pause or resume task `id` (None: the running one), asked at `now_ns`:
@@ -64,7 +56,7 @@ impl CoordinatorCore {
         };
         let running = self.task_progress().map(|p| p.id);
         match result {
-            Ok(()) => TaskReply::accepted(id.or(running), 0),
+            Ok(()) => TaskReply::accepted(id.or(running), None),
             Err(refusal) => TaskReply::refused(id, refusal),
         }
     }
@@ -79,17 +71,15 @@ impl CoordinatorCore {
         let Some(r) = &self.runner else {
             return Err(not_a_service());
         };
-        let q: Option<Vec<Vec<f64>>> = self
-            .arms
-            .iter()
-            .map(|a| a.latest.as_ref().map(|s| s.q.clone()))
-            .collect();
-        let Some(q) = q else {
+        let Some(q) = self.arm_joints() else {
             return Err(Refusal::new(
                 "cell_starting",
                 "not every arm has reported yet",
             ));
         };
+        // Seeded where the tasks ahead leave the arms (their inverse kinematics'
+        // branch), else where the arms are.
+        let q = r.seeds().unwrap_or(q);
         let pick = r.pick_for(request).ok_or_else(|| {
             Refusal::new(
                 "pick_unknown",
@@ -101,6 +91,71 @@ impl CoordinatorCore {
             q,
             holding: r.starts_holding(),
         })
+    }
+
+    /// Every arm's latest joint positions (None until every arm reported).
+    fn arm_joints(&self) -> Option<Vec<Vec<f64>>> {
+        self.arms
+            .iter()
+            .map(|a| a.latest.as_ref().map(|s| s.q.clone()))
+            .collect()
+    }
+
+    /// A queued task to validate again before it runs, because the tasks ahead left
+    /// the object elsewhere than it was checked from (take it once; answer with
+    /// [`revalidated`](Self::revalidated)): its id, request and what to check it from
+    /// (the object where it is, the arms' joints now).
+    pub fn poll_revalidation(
+        &mut self,
+    ) -> Option<(u64, TaskRequest, crate::task::ValidationInput)> {
+        let q = self.arm_joints()?;
+        let r = self.runner.as_mut()?.poll_revalidation()?;
+        Some((
+            r.id,
+            r.request,
+            crate::task::ValidationInput {
+                pick: r.pick,
+                q,
+                holding: r.holding,
+            },
+        ))
+    }
+
+    /// The new check of queued task `id` at `now_ns` (see
+    /// [`poll_revalidation`](Self::poll_revalidation)): accepted, it runs from where
+    /// the object is; refused, it ends `refused` (`start_changed`) and the next runs.
+    pub fn revalidated(
+        &mut self,
+        now_ns: u64,
+        id: u64,
+        task: Result<crate::task::Validated, Refusal>,
+    ) {
+        if let Some(r) = self.runner.as_mut() {
+            r.revalidated(now_ns, id, task);
+            self.drain_task_news(now_ns);
+        }
+    }
+
+    /// The runner's news as events.
+    fn drain_task_news(&mut self, now_ns: u64) {
+        let Some(r) = self.runner.as_mut() else {
+            return;
+        };
+        while let Some(news) = r.poll_news() {
+            let e = match news {
+                TaskNews::Phase { id, phase } => Event::TaskPhase {
+                    at_ns: now_ns,
+                    id,
+                    phase,
+                },
+                TaskNews::Ended(record) => Event::TaskEnded { record: *record },
+            };
+            if self.events.len() >= EVENT_QUEUE {
+                self.events.pop_front();
+                self.stats.events_left_out += 1;
+            }
+            self.events.push_back(e);
+        }
     }
 
     /// A task submitted at `now_ns`, as its validation ended (see
@@ -119,17 +174,16 @@ impl CoordinatorCore {
             (None, Ok(_)) => Err(not_a_service()),
         };
         match result {
-            Ok((id, queue_position)) => TaskReply::accepted(Some(id), queue_position),
+            Ok((id, queue_position)) => TaskReply::accepted(Some(id), Some(queue_position)),
             Err(refusal) => {
-                if let Some(r) = self.runner.as_mut() {
-                    r.note_refused(now_ns, refusal.clone());
-                    while let Some(news) = r.poll_news() {
-                        if let TaskNews::Ended(record) = news {
-                            self.events.push_back(Event::TaskEnded { record });
-                        }
-                    }
-                }
-                TaskReply::refused(None, refusal)
+                // The refusal uses up an id, announced in its `TaskEnded` and given
+                // in the reply.
+                let id = self
+                    .runner
+                    .as_mut()
+                    .map(|r| r.note_refused(now_ns, refusal.clone()));
+                self.drain_task_news(now_ns);
+                TaskReply::refused(id, refusal)
             }
         }
     }

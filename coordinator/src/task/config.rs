@@ -11,6 +11,12 @@ pub struct TaskConfig {
     pub approach: f64,
     /// Limits of each arm's own moves (approach, onto the grasp, retreat).
     pub arm_limits: MotionLimits,
+    /// The cell's bounds on the object's motion (`[service.cell_limits]`): the
+    /// runner's guard never commands more, whatever a task's own limits say.
+    pub cell_limits: MotionLimits,
+    /// Per arm, each joint's speed limit, rad/s or m/s (the arm models'): the guard
+    /// brakes a task whose reference would turn a joint faster (empty: unchecked).
+    pub joint_speed_limits: Vec<Vec<f64>>,
     /// Time the grippers take to close or open, s.
     pub gripper_time_s: f64,
     /// Duration of the squeeze's ramp up after the grasp and down before the release, s.
@@ -59,6 +65,8 @@ impl TaskConfig {
         Self {
             approach: 0.08,
             arm_limits: MotionLimits::default(),
+            cell_limits: crate::task::CellLimits::default().motion(),
+            joint_speed_limits: Vec::new(),
             gripper_time_s: 0.3,
             squeeze_ramp_s: 0.5,
             default_squeeze,

@@ -10,12 +10,15 @@
 //!   singularities, speeds, static torques along the whole path).
 //! - [`snapshot`]: what a restarted coordinator needs to know of its predecessor's
 //!   tasks.
+//! - [`support`]: whether the object rests on the cell's supports at a pose (a place
+//!   pose, or where a scenario puts it).
 //! - [`config`]: its parameters.
 
 pub mod config;
 pub mod plan;
 pub mod runner;
 pub mod snapshot;
+pub mod support;
 pub mod validate;
 
 pub use config::TaskConfig;

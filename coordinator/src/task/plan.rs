@@ -1,15 +1,16 @@
 //! The geometry and timing of a task, planned when it starts: where each arm goes
 //! before and after the grasp, and the object's path (lift, through the carry poses,
-//! down onto the support), each leg timed as a minimum-jerk move within the limits.
+//! down onto the support), each leg a rest-to-rest minimum-jerk move timed within the
+//! limits — as long as the task's `times` say, or as validation found the joints need.
 
 use coop_protocol::task::{MotionLimits, TaskRequest};
 use nalgebra::{Isometry3, Translation3, Vector3};
 
 use crate::trajectory::{Timing, Trajectory, Waypoint};
 
-/// A minimum-jerk move of `distance` m and `angle` rad within `limits` lasts at least
-/// this long: its peak speed is 15/8 · d/T and its peak acceleration 10/√3 · d/T².
-pub fn leg_duration(distance: f64, angle: f64, limits: &MotionLimits) -> f64 {
+/// The shortest minimum-jerk move of `distance` m and `angle` rad within `limits`:
+/// its peak speed is 15/8 · d/T and its peak acceleration 10/√3 · d/T².
+pub fn limits_duration(distance: f64, angle: f64, limits: &MotionLimits) -> f64 {
     let v = |d: f64, vmax: f64| 1.875 * d / vmax;
     let a = |d: f64, amax: f64| (5.773_502_691_896_258 * d / amax).sqrt();
     [
@@ -17,11 +18,61 @@ pub fn leg_duration(distance: f64, angle: f64, limits: &MotionLimits) -> f64 {
         a(distance, limits.acceleration),
         v(angle, limits.angular_speed),
         a(angle, limits.angular_acceleration),
-        // Never shorter than a few control periods' worth of a move.
-        0.2,
     ]
     .into_iter()
     .fold(0.0, f64::max)
+}
+
+/// How long a leg timed by `limits` lasts: [`limits_duration`], never shorter than a
+/// few control periods' worth of a move (0.2 s).
+pub fn leg_duration(distance: f64, angle: f64, limits: &MotionLimits) -> f64 {
+    limits_duration(distance, angle, limits).max(0.2)
+}
+
+/// One leg of the object's path, as validation timed it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Leg {
+    /// Where it ends.
+    pub to: Isometry3<f64>,
+    /// Its duration as the task's `times` give it, s (None: timed by the limits).
+    pub given: Option<f64>,
+    /// How much longer than [`leg_duration`] the joints' speed limits need it (≥ 1;
+    /// validation finds it, `validate.rs`).
+    pub slowdown: f64,
+}
+
+/// A trajectory from `from` through `legs`, each rest-to-rest: a given duration
+/// when it has one, else [`leg_duration`] × its slowdown; never shorter than its
+/// limits allow (a start a little off the validated one cannot make it faster).
+/// Legs that do not move are left out. Also each waypoint's slowdown (the start's
+/// is 1), so that a leg cut short by a brake resumes as slowly.
+pub fn legs_path(
+    from: &Isometry3<f64>,
+    legs: &[Leg],
+    limits: &MotionLimits,
+) -> (Trajectory, Vec<f64>) {
+    let mut t = 0.0;
+    let mut waypoints = vec![waypoint(0.0, from)];
+    let mut slowdown = vec![1.0];
+    let mut last = *from;
+    for leg in legs {
+        let p = &leg.to;
+        let d = (p.translation.vector - last.translation.vector).norm();
+        let a = (p.rotation * last.rotation.inverse()).angle();
+        if d < 1e-9 && a < 1e-9 {
+            continue;
+        }
+        let duration = match leg.given {
+            Some(given) => given.max(limits_duration(d, a, limits)),
+            None => leg_duration(d, a, limits) * leg.slowdown.max(1.0),
+        };
+        t += duration;
+        waypoints.push(waypoint(t, p));
+        slowdown.push(leg.slowdown.max(1.0));
+        last = *p;
+    }
+    let path = Trajectory::new(waypoints, Timing::MinimumJerk).expect("increasing times");
+    (path, slowdown)
 }
 
 /// A trajectory from `from` through `poses`, each leg timed by [`leg_duration`].
@@ -30,41 +81,38 @@ pub fn timed_path(
     poses: &[Isometry3<f64>],
     limits: &MotionLimits,
 ) -> Trajectory {
-    let mut t = 0.0;
-    let mut waypoints = vec![waypoint(0.0, from)];
-    let mut last = *from;
-    for p in poses {
-        let d = (p.translation.vector - last.translation.vector).norm();
-        let a = (p.rotation * last.rotation.inverse()).angle();
-        if d < 1e-9 && a < 1e-9 {
-            continue;
-        }
-        t += leg_duration(d, a, limits);
-        waypoints.push(waypoint(t, p));
-        last = *p;
-    }
-    Trajectory::new(waypoints, Timing::MinimumJerk).expect("increasing times")
+    let legs: Vec<Leg> = poses
+        .iter()
+        .map(|&to| Leg {
+            to,
+            given: None,
+            slowdown: 1.0,
+        })
+        .collect();
+    legs_path(from, &legs, limits).0
 }
 
-/// The carry: from `from` up to `legs[0]` (the lift, timed by `limits`), then through
-/// the rest of `legs`, at `times` after the lift when given (one per remaining leg),
-/// else each leg timed by `limits`.
-pub fn carry_path(
-    from: &Isometry3<f64>,
-    legs: &[Isometry3<f64>],
-    limits: &MotionLimits,
-    times: &[f64],
-) -> Trajectory {
-    if times.is_empty() || times.len() + 1 != legs.len() {
-        return timed_path(from, legs, limits);
+/// The carry's legs from `pick`: up by the lift (timed by the limits), then through
+/// the carry poses lifted, at the request's `times` when given; each with its
+/// slowdown (`slowdown[0]` the lift's, then one per carry pose; missing: 1).
+pub fn carry_legs(request: &TaskRequest, pick: &Isometry3<f64>, slowdown: &[f64]) -> Vec<Leg> {
+    let s = |k: usize| slowdown.get(k).copied().unwrap_or(1.0);
+    let mut legs = vec![Leg {
+        to: up(pick, request.lift),
+        given: None,
+        slowdown: s(0),
+    }];
+    let timed = request.times.len() == request.carry.len();
+    for (k, p) in request.carry.iter().enumerate() {
+        let given =
+            timed.then(|| request.times[k] - if k > 0 { request.times[k - 1] } else { 0.0 });
+        legs.push(Leg {
+            to: up(&p.to_isometry(), request.lift),
+            given,
+            slowdown: s(k + 1),
+        });
     }
-    let lift = timed_path(from, &legs[..1], limits);
-    let t_lift = end_time(&lift);
-    let mut waypoints = lift.waypoints().to_vec();
-    for (t, p) in times.iter().zip(&legs[1..]) {
-        waypoints.push(waypoint(t_lift + t, p));
-    }
-    Trajectory::new(waypoints, Timing::MinimumJerk).expect("validated: times increase")
+    legs
 }
 
 fn waypoint(time: f64, p: &Isometry3<f64>) -> Waypoint {
@@ -92,6 +140,8 @@ pub struct Plan {
     /// The object's path from `pick`: up by the lift, through the carry poses lifted,
     /// to above the place pose.
     pub carry: Trajectory,
+    /// Per leg of the carry (the lift, then one per carry pose), its slowdown.
+    pub carry_slowdown: Vec<f64>,
     /// Where the object is to be placed (the last carry pose).
     pub place: Isometry3<f64>,
     /// Down from above the place pose to `press` m below it (the search for the
@@ -101,24 +151,27 @@ pub struct Plan {
     pub press_to: Isometry3<f64>,
     /// The lowering's limits.
     pub slow: MotionLimits,
+    /// The lowering's slowdown (the joints' speed limits, as validation found).
+    pub lower_slowdown: f64,
 }
 
 /// A world-frame vertical offset.
-fn up(p: &Isometry3<f64>, dz: f64) -> Isometry3<f64> {
+pub(crate) fn up(p: &Isometry3<f64>, dz: f64) -> Isometry3<f64> {
     Translation3::from(Vector3::new(0.0, 0.0, dz)) * p
 }
 
 impl Plan {
     /// The plan of `request` for arms grasping at `grasp_offsets` (ᵒT_gᵢ), the object
     /// lying at `pick`; pre-grasp poses `approach` m back, the lowering slower than the
-    /// carry by `place_slowdown` and ending `press` m below the place pose.
+    /// carry by `place_slowdown` and ending `press` m below the place pose; `slowdown`
+    /// per leg of the object's path (the lift, each carry pose, the lowering) as
+    /// validation found the joints need.
     pub fn new(
         request: &TaskRequest,
         pick: Isometry3<f64>,
         grasp_offsets: &[Isometry3<f64>],
-        approach: f64,
-        press: f64,
-        place_slowdown: f64,
+        (approach, press, place_slowdown): (f64, f64, f64),
+        slowdown: &[f64],
     ) -> Self {
         let grasp: Vec<_> = grasp_offsets.iter().map(|g| pick * g).collect();
         let back = Translation3::new(0.0, 0.0, -approach);
@@ -128,36 +181,51 @@ impl Plan {
             .last()
             .expect("validated: one pose at least")
             .to_isometry();
-        let mut legs = vec![up(&pick, request.lift)];
-        legs.extend(
-            request
-                .carry
-                .iter()
-                .map(|p| up(&p.to_isometry(), request.lift)),
-        );
-        let carry = timed_path(&pick, &legs, &request.limits);
+        let legs = carry_legs(request, &pick, slowdown);
+        let carry_slowdown: Vec<f64> = legs.iter().map(|l| l.slowdown).collect();
+        let (carry, _) = legs_path(&pick, &legs, &request.limits);
         let slow = MotionLimits {
             speed: request.limits.speed / place_slowdown,
             acceleration: request.limits.acceleration / place_slowdown,
             ..request.limits
         };
+        let lower_slowdown = slowdown.get(legs.len()).copied().unwrap_or(1.0);
         let press_to = up(&place, -press);
-        let lower = timed_path(&up(&place, request.lift), &[press_to], &slow);
-        Self {
+        let mut plan = Self {
             pick,
             grasp,
             pre_grasp,
             carry,
+            carry_slowdown,
             place,
-            lower,
+            lower: Trajectory::hold(place.translation.vector, place.rotation),
             press_to,
             slow,
-        }
+            lower_slowdown,
+        };
+        plan.lower = plan.lowering(&up(&place, request.lift));
+        plan
     }
 
     /// The lowering from `from` (where the carry ended) to below the place pose.
     pub fn lowering(&self, from: &Isometry3<f64>) -> Trajectory {
-        timed_path(from, &[self.press_to], &self.slow)
+        let leg = Leg {
+            to: self.press_to,
+            given: None,
+            slowdown: self.lower_slowdown,
+        };
+        legs_path(from, &[leg], &self.slow).0
+    }
+
+    /// The carry from `from` (where the grasp left the reference): the request's legs
+    /// with this plan's slowdowns, and each waypoint's slowdown.
+    pub fn carry_from(
+        &self,
+        request: &TaskRequest,
+        from: &Isometry3<f64>,
+    ) -> (Trajectory, Vec<f64>) {
+        let legs = carry_legs(request, from, &self.carry_slowdown);
+        legs_path(from, &legs, &request.limits)
     }
 }
 
@@ -177,5 +245,40 @@ mod tests {
             assert!(v <= l.speed * (1.0 + 1e-12) && a <= l.acceleration * (1.0 + 1e-12));
             assert!(t == 0.2 || (v - l.speed).abs() < 1e-9 || (a - l.acceleration).abs() < 1e-9);
         }
+    }
+
+    /// A given duration shorter than the limits allow is lengthened to fit them; a
+    /// slowdown lengthens a leg timed by the limits by that factor; legs that do not
+    /// move are left out with their slowdowns.
+    #[test]
+    fn legs_are_never_faster_than_their_limits() {
+        let l = MotionLimits::default();
+        let at = |x: f64| Isometry3::translation(x, 0.0, 0.0);
+        let legs = [
+            Leg {
+                to: at(0.3),
+                given: Some(0.4),
+                slowdown: 1.0,
+            },
+            Leg {
+                to: at(0.3),
+                given: None,
+                slowdown: 7.0,
+            },
+            Leg {
+                to: at(0.4),
+                given: None,
+                slowdown: 2.0,
+            },
+        ];
+        let (path, slowdown) = legs_path(&at(0.0), &legs, &l);
+        let w = path.waypoints();
+        assert_eq!(w.len(), 3);
+        assert_eq!(slowdown, vec![1.0, 1.0, 2.0]);
+        assert!((w[1].time - limits_duration(0.3, 0.0, &l)).abs() < 1e-12);
+        let second = w[2].time - w[1].time;
+        assert!((second - 2.0 * leg_duration(0.1, 0.0, &l)).abs() < 1e-12);
+        let [v, a, _, _] = path.peak_rates();
+        assert!(v <= l.speed * (1.0 + 1e-12) && a <= l.acceleration * (1.0 + 1e-12));
     }
 }

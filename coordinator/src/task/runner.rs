@@ -15,7 +15,7 @@ mod control;
 
 use std::collections::VecDeque;
 
-use coop_protocol::task::{Phase, Refusal, TaskOutcome, TaskRequest};
+use coop_protocol::task::{MotionLimits, Phase, Refusal, TaskOutcome, TaskRequest};
 use coop_protocol::{CellMode, GripperCommand};
 use nalgebra::{Isometry3, Translation3, Vector6};
 
@@ -25,7 +25,7 @@ use crate::cooperative_state::rotate6;
 use crate::input::ArmInput;
 use crate::supervisor::Supervisor;
 use crate::task::config::TaskConfig;
-use crate::task::plan::{Plan, carry_path, end_time, timed_path};
+use crate::task::plan::{Plan, end_time, timed_path};
 use crate::task::validate::Validated;
 use crate::trajectory::{InternalChange, InternalSchedule, Trajectory};
 
@@ -54,6 +54,11 @@ pub struct TaskRecord {
     pub reason: Option<Refusal>,
     /// The pose it was to place the object at (tasks that place).
     pub place: Option<Isometry3<f64>>,
+    /// The coordinator's estimate of where the object was left (tasks that end
+    /// `done`): at rest on its support after a place (from the tools before they
+    /// open, corrected for the grasps' deflection and put on the support's top),
+    /// or where the arms hold it after a carry.
+    pub rest: Option<Isometry3<f64>>,
     /// When it ended (coordinator clock, ns).
     pub at_ns: u64,
 }
@@ -73,10 +78,13 @@ enum Stage {
     Carry {
         end: f64,
         path: Trajectory,
+        /// Per waypoint of `path`, the slowdown its leg was validated with.
+        slowdown: Vec<f64>,
     },
     Lower {
         end: f64,
         weight: f64,
+        path: Trajectory,
     },
     Settle,
     Unsqueeze,
@@ -142,7 +150,14 @@ struct Current {
     elapsed_before: f64,
     /// Planned duration of the whole task, s.
     planned: f64,
+    /// Where validation found it leaves the object and each arm's joints.
+    end_pose: Isometry3<f64>,
+    end_q: Vec<Vec<f64>>,
 }
+
+/// Where the last task ahead leaves the object, whether it still holds it then, and
+/// every arm's joints there.
+type Ahead<'a> = (Isometry3<f64>, bool, &'a [Vec<f64>]);
 
 /// What the runner tells the core about a task that started, changed phase or ended.
 #[derive(Debug, Clone, PartialEq)]
@@ -155,7 +170,7 @@ pub enum TaskNews {
         phase: Phase,
     },
     /// A task ended.
-    Ended(TaskRecord),
+    Ended(Box<TaskRecord>),
 }
 
 /// The queue of tasks and the one running.
@@ -193,7 +208,42 @@ pub struct TaskRunner {
     pause_pending: bool,
     /// Queued tasks cancelled since the last step (recorded then).
     cancelled_queued: Vec<u64>,
+    /// The next task, taken off the queue because the tasks ahead left the object
+    /// elsewhere than it was validated from: it waits for its check from here.
+    awaiting: Option<(u64, Validated)>,
+    /// The check the shell is to run for `awaiting`, until it takes it.
+    revalidation: Option<Revalidation>,
+    /// The task just checked again: it starts from where it was checked.
+    fresh: Option<u64>,
+    /// How far the awaiting task's start moved, m and rad.
+    moved: (f64, f64),
+    /// The guard found a joint over its speed limit: brake and abort at the step.
+    guard_trip: Option<Refusal>,
+    /// The cell held (an arm stale or gone) since the last running step: a move it
+    /// interrupted goes on re-planned from rest, not at its old speed.
+    held: bool,
+    /// Scratch for one arm's joint rates.
+    rates: Vec<f64>,
 }
+
+/// A queued task to validate again from where the object really is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Revalidation {
+    /// Its id.
+    pub id: u64,
+    /// Its request.
+    pub request: TaskRequest,
+    /// Where it now starts.
+    pub pick: Isometry3<f64>,
+    /// It now starts with the object held.
+    pub holding: bool,
+    /// How far that is from where it was validated, m and rad.
+    pub moved: (f64, f64),
+}
+
+/// A start this close to the validated one runs as validated (m, rad): it changes the
+/// joints' speeds by a fraction of a percent, which the guard's margin covers.
+const START_TOLERANCE: (f64, f64) = (0.003, 0.01);
 
 /// The refusal of check `check`, with details.
 impl TaskRunner {
@@ -230,6 +280,13 @@ impl TaskRunner {
             pending_control: None,
             pause_pending: false,
             cancelled_queued: Vec::new(),
+            awaiting: None,
+            revalidation: None,
+            fresh: None,
+            moved: (0.0, 0.0),
+            guard_trip: None,
+            held: false,
+            rates: Vec::new(),
         }
     }
 
@@ -304,7 +361,7 @@ impl TaskRunner {
             }),
             holding_object: matches!(self.stage, Stage::HoldObject),
             object: self.object.map(|o| coop_protocol::Pose::from_isometry(&o)),
-            queued: self.queue.iter().map(|(id, _)| *id).collect(),
+            queued: self.waiting().map(|(id, _)| *id).collect(),
         }
     }
 
@@ -336,6 +393,7 @@ impl TaskRunner {
                     )
                 }),
                 place: None,
+                rest: None,
                 at_ns: now_ns,
             });
         }
@@ -348,6 +406,7 @@ impl TaskRunner {
                     "the coordinator restarted while the task waited in its queue; submit it again",
                 )),
                 place: None,
+                rest: None,
                 at_ns: now_ns,
             });
         }
@@ -419,7 +478,12 @@ impl TaskRunner {
     /// The running task's id, phase, fraction done and time left at stage time `t`.
     pub fn progress(&self, t: f64) -> Option<coop_protocol::task::TaskProgress> {
         let c = self.current.as_ref()?;
-        let done = (c.elapsed_before + t).min(c.planned);
+        // Only the planned work counts: not a pause's wait, nor a brake.
+        let now = match self.stage {
+            Stage::Paused { .. } | Stage::Braking { .. } => 0.0,
+            _ => t,
+        };
+        let done = (c.elapsed_before + now).min(c.planned);
         Some(coop_protocol::task::TaskProgress {
             id: c.id,
             phase: self.phase(),
@@ -429,7 +493,7 @@ impl TaskRunner {
                 0.0
             },
             time_left: c.planned - done,
-            queued: self.queue.len() as u32,
+            queued: self.waiting().count() as u32,
             paused: self.paused(),
         })
     }
@@ -476,55 +540,118 @@ impl TaskRunner {
             }
             CellMode::Running => {}
         }
-        if self.queue.len() >= self.config.queue {
+        let waiting = self.waiting().count();
+        if waiting >= self.config.queue {
             return Err(Refusal::new(
                 "queue_full",
-                format!("{} tasks are waiting already", self.queue.len()),
+                format!("{waiting} tasks are waiting already"),
             ));
         }
         let id = self.next_id;
         self.next_id += 1;
-        let position = self.queue.len() as u32 + self.current.is_some() as u32;
+        let position = waiting as u32 + self.current.is_some() as u32;
         self.queue.push_back((id, task));
         Ok((id, position))
     }
 
-    /// Where a new task would pick the object: the request's pose, or where the cell
-    /// holds it, or where it last put it down.
-    /// A task queued behind others picks it where the last of them places it.
+    /// The tasks waiting, in the order they will run (one awaiting its new check
+    /// first).
+    fn waiting(&self) -> impl Iterator<Item = &(u64, Validated)> {
+        self.awaiting.iter().chain(self.queue.iter())
+    }
+
+    /// Where the last task ahead of a new one leaves the object (its validated end),
+    /// whether it is still held then, and the arms' joints there; None with no task
+    /// ahead.
+    fn ahead(&self) -> Option<Ahead<'_>> {
+        if let Some((_, t)) = self.waiting().last() {
+            return Some((t.end_pose(), !t.request.place, &t.end_q));
+        }
+        self.current
+            .as_ref()
+            .map(|c| (c.end_pose, !c.request.place, c.end_q.as_slice()))
+    }
+
+    /// Where a new task would pick the object: the request's pose, or where the last
+    /// task ahead of it leaves it (a place pose, or held lifted over its last carry
+    /// pose), or with nothing ahead where the cell holds it or last put it down.
     pub fn pick_for(&self, request: &TaskRequest) -> Option<Isometry3<f64>> {
         if let Some(p) = request.pick {
             return Some(p.to_isometry());
         }
-        let ahead = self
-            .queue
-            .iter()
-            .map(|(_, t)| &t.request)
-            .chain(self.current.as_ref().map(|c| &c.request))
-            .last();
-        match ahead {
-            Some(r) => r.carry.last().map(|p| p.to_isometry()),
+        match self.ahead() {
+            Some((end, _, _)) => Some(end),
             None => self.object,
         }
     }
 
     /// Whether a task submitted now will start with the object already held (the
-    /// task ahead of it, or the cell now, holds it where it was carried).
+    /// last task ahead of it keeps holding, or with none ahead the cell holds it).
     pub fn starts_holding(&self) -> bool {
-        let ahead = self
-            .queue
-            .iter()
-            .map(|(_, t)| &t.request)
-            .chain(self.current.as_ref().map(|c| &c.request))
-            .last();
-        match ahead {
-            Some(r) => !r.place,
+        match self.ahead() {
+            Some((_, held, _)) => held,
             None => matches!(self.stage, Stage::HoldObject),
         }
     }
 
-    /// Records a task that never ran (refused at submission).
-    pub fn note_refused(&mut self, at_ns: u64, reason: Refusal) {
+    /// Every arm's joints where the tasks ahead leave them (None: nothing ahead, or
+    /// not known; the arms' joints now are the seeds then).
+    pub fn seeds(&self) -> Option<Vec<Vec<f64>>> {
+        let (_, _, q) = self.ahead()?;
+        (q.len() == self.grasp_offsets.len()).then(|| q.to_vec())
+    }
+
+    /// The check the shell is to run again for the next task (take it once).
+    pub fn poll_revalidation(&mut self) -> Option<Revalidation> {
+        self.revalidation.take()
+    }
+
+    /// The next task's check from where the object now is: accepted, it runs from
+    /// there; refused, it ends `refused` with check `start_changed`, its detail naming
+    /// the check that failed. An answer for a task no longer waiting (cancelled) is
+    /// dropped.
+    pub fn revalidated(&mut self, now_ns: u64, id: u64, result: Result<Validated, Refusal>) {
+        if self.awaiting.as_ref().is_none_or(|(a, _)| *a != id) {
+            return;
+        }
+        self.awaiting = None;
+        self.revalidation = None;
+        let (d, a) = self.moved;
+        match result {
+            Ok(task) => {
+                self.fresh = Some(id);
+                self.queue.push_front((id, task));
+            }
+            Err(r) => {
+                let reason = Refusal {
+                    phase: r.phase,
+                    waypoint: r.waypoint,
+                    arm: r.arm,
+                    ..Refusal::new(
+                        "start_changed",
+                        format!(
+                            "the tasks ahead left the object {:.1} mm and {:.3} rad from where this task was checked from; from where it is now, check `{}` fails: {}",
+                            d * 1e3,
+                            a,
+                            r.check,
+                            r.detail
+                        ),
+                    )
+                };
+                self.end_record(TaskRecord {
+                    id,
+                    outcome: TaskOutcome::Refused,
+                    reason: Some(reason),
+                    place: None,
+                    rest: None,
+                    at_ns: now_ns,
+                });
+            }
+        }
+    }
+
+    /// Records a task that never ran (refused at submission): the id it used up.
+    pub fn note_refused(&mut self, at_ns: u64, reason: Refusal) -> u64 {
         let id = self.next_id;
         self.next_id += 1;
         self.end_record(TaskRecord {
@@ -532,8 +659,10 @@ impl TaskRunner {
             outcome: TaskOutcome::Refused,
             reason: Some(reason),
             place: None,
+            rest: None,
             at_ns,
         });
+        id
     }
 
     // ---- the phases ----
@@ -555,11 +684,28 @@ impl TaskRunner {
                 outcome: TaskOutcome::Cancelled,
                 reason: None,
                 place: None,
+                rest: None,
                 at_ns: now_ns,
             });
         }
         if !running {
+            self.held = true;
             return;
+        }
+        if std::mem::take(&mut self.held)
+            && matches!(self.stage, Stage::Carry { .. } | Stage::Lower { .. })
+            && let Some(resume) = control::resume_of(&self.stage, t)
+        {
+            // The hold stopped the reference where the object was; the move's rest
+            // goes on from there, from rest and within its limits (the plan's
+            // timing would restart it at the speed it had).
+            if let Some(c) = self.current.as_mut() {
+                c.elapsed_before += t;
+            }
+            return self.go_on(resume, now_ns, supervisor, controller, inputs);
+        }
+        if let Some(reason) = self.guard_trip.take() {
+            return self.abort_braking(reason, now_ns, t, supervisor, controller, inputs);
         }
         if let Some(c) = self.pending_control.take()
             && self.apply_control(c, now_ns, t, supervisor, controller, inputs)
@@ -577,7 +723,7 @@ impl TaskRunner {
             Stage::Carry { end, .. } => (t >= end + self.config.settle_s).then_some(Ok(())),
             Stage::Braking { end, .. } => (t >= *end).then_some(Ok(())),
             Stage::Paused { .. } => None,
-            Stage::Lower { end, weight } => {
+            Stage::Lower { end, weight, .. } => {
                 let load = carried_weight(inputs);
                 if load < self.config.support_fraction * weight {
                     Some(Ok(()))
@@ -689,7 +835,9 @@ impl TaskRunner {
         controller: &mut Controller,
         inputs: &[ArmInput],
     ) {
-        if let Some(c) = self.current.as_mut() {
+        if let Some(c) = self.current.as_mut()
+            && !matches!(self.stage, Stage::Braking { .. } | Stage::Paused { .. })
+        {
             c.elapsed_before += t;
         }
         let stage = std::mem::replace(&mut self.stage, Stage::Idle);
@@ -745,11 +893,12 @@ impl TaskRunner {
                     let from = reference_pose(supervisor.reference());
                     let lower = c.plan.lowering(&from);
                     let end = end_time(&lower);
-                    let program = (lower, steady(&c.squeeze));
+                    let program = (lower.clone(), steady(&c.squeeze));
                     supervisor.set_program(now_ns, program, 0.0, controller, inputs);
                     Stage::Lower {
                         end,
                         weight: carried_weight(inputs),
+                        path: lower,
                     }
                 }
             }
@@ -805,15 +954,7 @@ impl TaskRunner {
     ) -> Stage {
         let c = self.current.as_ref().expect("a task");
         let from = reference_pose(supervisor.reference());
-        let lift = c.request.lift;
-        let mut legs = vec![lifted(&from, lift)];
-        legs.extend(
-            c.request
-                .carry
-                .iter()
-                .map(|p| lifted(&p.to_isometry(), lift)),
-        );
-        let path = carry_path(&from, &legs, &c.request.limits, &c.request.times);
+        let (path, slowdown) = c.plan.carry_from(&c.request, &from);
         let end = end_time(&path);
         let schedule = carry_schedule(&c.squeeze, &c.request.squeeze_changes);
         let mut after = c.squeeze.clone();
@@ -823,7 +964,11 @@ impl TaskRunner {
         if let Some(c) = self.current.as_mut() {
             c.squeeze_after_carry = Some(after);
         }
-        Stage::Carry { end, path }
+        Stage::Carry {
+            end,
+            path,
+            slowdown,
+        }
     }
 
     /// Starts the next queued task from idle, or from holding the object (`holding`:
@@ -836,27 +981,61 @@ impl TaskRunner {
         controller: &mut Controller,
         inputs: &[ArmInput],
     ) {
+        // Until a task starts, the cell stays as it was: idle, or holding the object.
+        let waiting = if holding {
+            Stage::HoldObject
+        } else {
+            Stage::Idle
+        };
         let Some((id, task)) = self.queue.pop_front() else {
+            self.stage = waiting;
             return;
         };
-        let request = task.request;
         let pick = if holding {
             absolute(controller, inputs)
         } else {
             // Without a pick pose of its own, where the cell measured it last (the
             // task before may have placed it a little off its commanded pose).
-            match request.pick {
+            match task.request.pick {
                 Some(_) => task.pick,
                 None => self.object.unwrap_or(task.pick),
             }
         };
+        // Checked from elsewhere (the tasks ahead ended off their plan): checked again
+        // from here before anything moves.
+        let moved = start_offset(&task.pick, &pick);
+        let fresh = self.fresh.take() == Some(id);
+        if !fresh
+            && (holding != task.holding
+                || moved.0 > START_TOLERANCE.0
+                || moved.1 > START_TOLERANCE.1)
+        {
+            self.moved = moved;
+            self.revalidation = Some(Revalidation {
+                id,
+                request: task.request.clone(),
+                pick,
+                holding,
+                moved,
+            });
+            self.awaiting = Some((id, task));
+            self.stage = waiting;
+            return;
+        }
+        let end_pose = task.end_pose();
+        let Validated {
+            request,
+            slowdown,
+            end_q,
+            ..
+        } = task;
+        let cfg = &self.config;
         let plan = Plan::new(
             &request,
             pick,
             &self.grasp_offsets,
-            self.config.approach,
-            self.config.press,
-            self.config.place_slowdown,
+            (cfg.approach, cfg.press, cfg.place_slowdown),
+            &slowdown,
         );
         let squeeze = if request.squeeze.is_empty() {
             self.config.default_squeeze.clone()
@@ -869,21 +1048,25 @@ impl TaskRunner {
             &[plan.grasp[0]],
             &self.config.arm_limits,
         );
+        // The phases it runs, each move with its settling: onto the pre-grasp and the
+        // grasp, close, squeeze (not when it starts holding); the carry; the lowering,
+        // the settling, the unsqueeze, the opening and the retreat (when it places).
         let cfg = &self.config;
-        let lower_t = end_time(&plan.lower);
-        let planned = paths_end(&approach)
+        let grasp = paths_end(&approach)
             + end_time(&onto)
             + 2.0 * cfg.settle_s
-            + 2.0 * cfg.gripper_time_s
-            + 2.0 * cfg.squeeze_ramp_s
+            + cfg.gripper_time_s
+            + cfg.squeeze_ramp_s
+            + cfg.settle_s;
+        let carry = end_time(&plan.carry) + cfg.settle_s;
+        let place = end_time(&plan.lower)
             + cfg.settle_s
-            + end_time(&plan.carry)
-            + cfg.settle_s
-            + if request.place {
-                lower_t + cfg.settle_s + end_time(&onto) + cfg.settle_s
-            } else {
-                0.0
-            };
+            + cfg.squeeze_ramp_s
+            + cfg.gripper_time_s
+            + end_time(&onto)
+            + cfg.settle_s;
+        let planned =
+            if holding { 0.0 } else { grasp } + carry + if request.place { place } else { 0.0 };
         self.current = Some(Current {
             id,
             request,
@@ -894,6 +1077,8 @@ impl TaskRunner {
             reason: None,
             elapsed_before: 0.0,
             planned,
+            end_pose,
+            end_q,
         });
         if holding {
             let carry = self.carry_stage(now_ns, supervisor, controller, inputs);
@@ -957,13 +1142,18 @@ impl TaskRunner {
             supervisor.set_program(now_ns, program, 0.0, controller, inputs);
         }
         supervisor.set_watching(law == Law::Cooperative);
+        let over = self.over_limits(&stage);
         let stage = match stage {
-            s if self.pause_pending => {
+            s if self.pause_pending && over.is_none() => {
                 self.pause_at_start(s, now_ns, supervisor, controller, inputs)
             }
             s => s,
         };
         self.stage = stage;
+        if let Some(reason) = over {
+            // Before the first step of the move: nothing has moved along it.
+            return self.abort(now_ns, 0.0, reason, supervisor, controller, inputs);
+        }
         if let Some(c) = &self.current {
             self.news.push_back(TaskNews::Phase {
                 id: c.id,
@@ -1002,21 +1192,142 @@ impl TaskRunner {
             return;
         };
         let place = c.request.place.then_some(c.plan.place);
+        let rest = self.object.filter(|_| outcome == TaskOutcome::Done);
         self.end_record(TaskRecord {
             id: c.id,
             outcome,
             reason,
             place,
+            rest,
             at_ns: now_ns,
         });
     }
 
     fn end_record(&mut self, r: TaskRecord) {
-        self.news.push_back(TaskNews::Ended(r.clone()));
+        self.news.push_back(TaskNews::Ended(Box::new(r.clone())));
         if self.ended.len() >= ENDED_KEPT {
             self.ended.pop_front();
         }
         self.ended.push_back(r);
+    }
+
+    /// The guard of a moving stage about to start, independent of validation: its
+    /// reference within the task's and the cell's bounds (the object), or the arms'
+    /// own (each arm's move); the reason to abort if not.
+    fn over_limits(&self, stage: &Stage) -> Option<Refusal> {
+        let c = self.current.as_ref()?;
+        let cell = &self.config.cell_limits;
+        let (paths, limits, arm) = match stage {
+            Stage::Carry { path, .. } => (
+                std::slice::from_ref(path),
+                tighter(&c.request.limits, cell),
+                false,
+            ),
+            Stage::Lower { path, .. } => (
+                std::slice::from_ref(path),
+                tighter(&c.plan.slow, cell),
+                false,
+            ),
+            Stage::Approach { paths } | Stage::OntoGrasp { paths } | Stage::Retreat { paths } => {
+                (paths.as_slice(), self.config.arm_limits, true)
+            }
+            _ => return None,
+        };
+        paths.iter().enumerate().find_map(|(i, p)| {
+            let why = broken_bound(p, &limits)?;
+            Some(Refusal {
+                phase: Some(stage.phase()),
+                arm: arm.then_some(i as u16),
+                ..Refusal::new(
+                    "over_limit",
+                    if arm {
+                        format!("arm {i}'s planned move: {why}")
+                    } else {
+                        format!("the object's planned path: {why}")
+                    },
+                )
+            })
+        })
+    }
+
+    /// The guard each step, before [`after_step`](Self::after_step): the joint
+    /// speeds this step's reference asks of every arm — q̇ = J⁺ v for its tool's
+    /// reference twist v (the object's reference moved to the grasp, or the arm's
+    /// own), J its latest Jacobian (`jacobians(i)`: 6 × n, row-major) — within each
+    /// joint's limit (`TaskConfig::joint_speed_limits`). Over one, the task brakes to
+    /// a stop and is aborted `over_limit`, naming the arm and joint. A brake, a hold
+    /// or a singular J (the supervisor's business) is not checked.
+    pub fn guard_joints<'a>(
+        &mut self,
+        t: f64,
+        supervisor: &Supervisor,
+        arms: usize,
+        jacobians: impl Fn(usize) -> Option<&'a [f64]>,
+    ) {
+        if self.guard_trip.is_some()
+            || self.current.is_none()
+            || self.config.joint_speed_limits.len() != arms
+        {
+            return;
+        }
+        let moving = matches!(
+            self.stage,
+            Stage::Approach { .. }
+                | Stage::OntoGrasp { .. }
+                | Stage::Retreat { .. }
+                | Stage::Carry { .. }
+                | Stage::Lower { .. }
+        );
+        if !moving {
+            return;
+        }
+        let r = supervisor.reference();
+        let rot = r.orientation;
+        for i in 0..arms {
+            let Some(jac) = jacobians(i) else {
+                continue;
+            };
+            let twist = if self.stage.law() == Law::PerArm {
+                self.arm_reference(i, t).twist
+            } else {
+                let w = r.twist.fixed_rows::<3>(3).into_owned();
+                let arm = rot * self.grasp_offsets[i].translation.vector;
+                let v = r.twist.fixed_rows::<3>(0) + w.cross(&arm);
+                Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z)
+            };
+            let limits = &self.config.joint_speed_limits[i];
+            let n = limits.len();
+            if jac.len() != 6 * n {
+                continue;
+            }
+            self.rates.resize(n, 0.0);
+            if arm_dynamics::min_norm_joint_rates(
+                n,
+                |row, k| jac[row * n + k],
+                &twist,
+                &mut self.rates,
+            )
+            .is_none()
+            {
+                continue;
+            }
+            let over = (0..n).find(|&k| self.rates[k].abs() > limits[k] * (1.0 + 1e-9));
+            if let Some(k) = over {
+                self.guard_trip = Some(Refusal {
+                    phase: Some(self.phase()),
+                    arm: Some(i as u16),
+                    ..Refusal::new(
+                        "over_limit",
+                        format!(
+                            "the reference would turn arm {i}'s joint {k} at {:.3}, above its limit {:.3}",
+                            self.rates[k].abs(),
+                            limits[k]
+                        ),
+                    )
+                });
+                return;
+            }
+        }
     }
 
     /// Every arm holds where it is now.
@@ -1061,6 +1372,51 @@ impl TaskRunner {
     }
 }
 
+/// How far `b` is from `a`: distance, m, and angle, rad.
+fn start_offset(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
+    (
+        (a.translation.vector - b.translation.vector).norm(),
+        a.rotation.angle_to(&b.rotation),
+    )
+}
+
+/// The smaller of two limits, bound by bound.
+fn tighter(a: &MotionLimits, b: &MotionLimits) -> MotionLimits {
+    MotionLimits {
+        speed: a.speed.min(b.speed),
+        acceleration: a.acceleration.min(b.acceleration),
+        angular_speed: a.angular_speed.min(b.angular_speed),
+        angular_acceleration: a.angular_acceleration.min(b.angular_acceleration),
+    }
+}
+
+/// The first bound `path`'s reference would break, in words (a relative margin of
+/// 1e-9 absorbs rounding).
+fn broken_bound(path: &Trajectory, limits: &MotionLimits) -> Option<String> {
+    let peaks = path.peak_rates();
+    let bounds = [
+        ("speed", limits.speed, "m/s"),
+        ("acceleration", limits.acceleration, "m/s²"),
+        ("angular speed", limits.angular_speed, "rad/s"),
+        (
+            "angular acceleration",
+            limits.angular_acceleration,
+            "rad/s²",
+        ),
+    ];
+    peaks
+        .iter()
+        .zip(bounds)
+        // NaN is over every bound.
+        .find(|(p, (_, b, _))| {
+            !matches!(
+                (**p).partial_cmp(&(b * (1.0 + 1e-9))),
+                Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+            )
+        })
+        .map(|(p, (name, b, unit))| format!("its {name} would reach {p:.3} {unit}, above {b:.3}"))
+}
+
 /// The longest of `paths`, s.
 fn paths_end(paths: &[Trajectory]) -> f64 {
     paths.iter().map(end_time).fold(0.0, f64::max)
@@ -1098,10 +1454,6 @@ fn path_ends(paths: &[Trajectory]) -> Vec<Isometry3<f64>> {
 
 fn reference_pose(r: &Reference) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::from(r.position), r.orientation)
-}
-
-fn lifted(p: &Isometry3<f64>, dz: f64) -> Isometry3<f64> {
-    Translation3::new(0.0, 0.0, dz) * p
 }
 
 /// The weight the arms carry: the downward pull of the object on them, N.

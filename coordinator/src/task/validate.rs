@@ -1,22 +1,28 @@
 //! The checks a task passes before it is accepted: the phases it names exist and are
-//! in order, its limits are within the cell's, and along the whole path — pre-grasp,
-//! grasp, lift, every carry leg, down to the place pose, sampled every centimetre —
-//! every arm has an inverse-kinematics solution continuous with the last, inside its
-//! joint limits, away from singular configurations (manipulability √det(J Jᵀ) above
-//! a stated bound), with joint speeds within their limits, and the static torques of
-//! holding the payload and the squeeze within a stated fraction of each joint's
-//! effort. Pure computation on the arm models: a shell runs it off the control
-//! loop's thread and hands the result to the core.
+//! in order, its limits are within the cell's, every waypoint is reachable, and along
+//! the whole path — pre-grasp, grasp, lift, every carry leg, down below the place
+//! pose, sampled every 5 mm and 0.02 rad — every arm has an inverse-kinematics
+//! solution continuous with the last, inside its joint limits, away from singular
+//! configurations (manipulability √det(J Jᵀ) above a stated bound), with the joint
+//! speeds the path asks (q̇ = J⁺ v, `arm_dynamics::min_norm_joint_rates`) within a
+//! stated fraction of each joint's limit — a leg timed by the limits is slowed until
+//! they are, a leg the task times is refused if they are not —, and the static
+//! torques of holding the payload and the squeeze within a stated fraction of each
+//! joint's effort. The result says where the task starts (so that the runner can
+//! tell when the tasks ahead left the object elsewhere), how each leg is timed, and
+//! where the arms end. Pure computation on the arm models: a shell runs it off the
+//! control loop's thread and hands the result to the core.
 
-use arm_dynamics::{ArmDynamics, ArmModel, IkError, inverse_kinematics};
-use coop_protocol::task::{Phase, Refusal, TaskRequest};
-use nalgebra::{Isometry3, Translation3, Vector3, Vector6};
+use super::support::{self, SupportTop};
+use arm_dynamics::{
+    ArmDynamics, ArmModel, IkError, inverse_kinematics, min_jerk, min_norm_joint_rates,
+};
+use coop_protocol::task::{MotionLimits, Phase, Refusal, TaskRequest};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3, Vector6};
 
-use crate::control_law::Reference;
 use crate::cooperative_state::rotate6;
 use crate::grasp::Grasp;
-use crate::task::plan::{end_time, leg_duration};
-use crate::trajectory::Trajectory;
+use crate::task::plan::{leg_duration, limits_duration, up};
 
 /// The cell's bounds on tasks.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
@@ -34,6 +40,9 @@ pub struct CellLimits {
     pub min_manipulability: f64,
     /// Static torques must stay within this fraction of each joint's effort.
     pub torque_fraction: f64,
+    /// Planned joint speeds must stay within this fraction of each joint's velocity
+    /// limit (the coordinator's guard stops a task at the limit itself).
+    pub joint_speed_fraction: f64,
     /// The path is checked at least every this many metres (and 0.02 rad).
     pub sample_step: f64,
 }
@@ -47,7 +56,20 @@ impl Default for CellLimits {
             angular_acceleration: 3.0,
             min_manipulability: 0.002,
             torque_fraction: 0.8,
+            joint_speed_fraction: 0.9,
             sample_step: 0.005,
+        }
+    }
+}
+
+impl CellLimits {
+    /// The motion limits alone.
+    pub fn motion(&self) -> MotionLimits {
+        MotionLimits {
+            speed: self.speed,
+            acceleration: self.acceleration,
+            angular_speed: self.angular_speed,
+            angular_acceleration: self.angular_acceleration,
         }
     }
 }
@@ -55,39 +77,90 @@ impl Default for CellLimits {
 /// What a check starts from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ValidationInput {
-    /// Where the task picks the object.
+    /// Where the task picks the object (or, holding it, where it is held).
     pub pick: Isometry3<f64>,
-    /// Every arm's joint positions now (the inverse kinematics' seeds).
+    /// Every arm's joint positions where the task starts (the inverse kinematics'
+    /// seeds: the arms now, or where the tasks ahead leave them).
     pub q: Vec<Vec<f64>>,
     /// The task starts with the object held (no approach or grasp).
     pub holding: bool,
 }
 
-/// A task that passed every check (only [`Validator::check`] makes one).
+/// A task that passed every check (only [`Validator::check`] makes one, and a
+/// record's [`Validated::trusted`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Validated {
     pub(crate) request: TaskRequest,
     pub(crate) pick: Isometry3<f64>,
+    pub(crate) holding: bool,
+    pub(crate) slowdown: Vec<f64>,
+    pub(crate) end_q: Vec<Vec<f64>>,
 }
 
 impl Validated {
     /// A task validated before, as a record holds it (`sim replay`): trusted as such.
-    pub fn trusted(request: TaskRequest, pick: Isometry3<f64>) -> Self {
-        Self { request, pick }
+    pub fn trusted(record: crate::recorded::ValidatedTask) -> Self {
+        Self {
+            pick: record.pick.to_isometry(),
+            request: record.request,
+            holding: record.holding,
+            slowdown: record.slowdown,
+            end_q: record.end_q,
+        }
     }
 
-    /// Where it picks the object.
+    /// Where it picks the object (or holds it when it starts).
     pub fn pick(&self) -> Isometry3<f64> {
         self.pick
     }
 
+    /// Whether it was validated to start with the object held.
+    pub fn holding(&self) -> bool {
+        self.holding
+    }
+
+    /// Per leg of the object's path (the lift, each carry pose, the lowering of a
+    /// task that places), how much longer than its limits' timing the joints need it.
+    pub fn slowdown(&self) -> &[f64] {
+        &self.slowdown
+    }
+
+    /// Per arm, the joints where its path ends (the next task's seeds).
+    pub fn end_q(&self) -> &[Vec<f64>] {
+        &self.end_q
+    }
+
+    /// Where the task leaves the object if it runs as planned: on the place pose, or
+    /// held lifted above the last carry pose.
+    pub fn end_pose(&self) -> Isometry3<f64> {
+        let last = self
+            .request
+            .carry
+            .last()
+            .expect("validated: one pose at least")
+            .to_isometry();
+        if self.request.place {
+            last
+        } else {
+            up(&last, self.request.lift)
+        }
+    }
+
     /// As a record stores it.
+    pub fn to_record(&self) -> crate::recorded::ValidatedTask {
+        crate::recorded::ValidatedTask {
+            request: self.request.clone(),
+            pick: coop_protocol::Pose::from_isometry(&self.pick),
+            holding: self.holding,
+            slowdown: self.slowdown.clone(),
+            end_q: self.end_q.clone(),
+        }
+    }
+
+    /// As a record stores its submission.
     pub fn to_input(&self) -> crate::recorded::CoordinatorInput {
         crate::recorded::CoordinatorInput::TaskSubmitted {
-            task: Some(Box::new((
-                self.request.clone(),
-                coop_protocol::Pose::from_isometry(&self.pick),
-            ))),
+            task: Some(Box::new(self.to_record())),
             refusal: None,
         }
     }
@@ -110,6 +183,23 @@ pub struct Validator {
     limits: CellLimits,
     /// The cell's squeeze, for tasks that name none.
     default_squeeze: Vec<Vector6<f64>>,
+    /// The lowering: how far below the place pose it searches, and how much slower
+    /// than the carry it moves (the runner's `press`, `place_slowdown`).
+    press: f64,
+    place_slowdown: f64,
+    /// The supports a placed object must rest on, their names, and the object's box
+    /// (none: place poses are not checked against supports).
+    supports: Option<Supports>,
+    /// Scratch: one arm's joint rates.
+    rates: Vec<f64>,
+}
+
+/// The cell's supports as validation knows them.
+#[derive(Debug, Clone)]
+struct Supports {
+    tops: Vec<SupportTop>,
+    names: Vec<String>,
+    size: Vector3<f64>,
 }
 
 /// The phases a full task runs, in order.
@@ -121,13 +211,57 @@ const PHASES: [Phase; 5] = [
     Phase::Release,
 ];
 
-/// A point of the path to check: the object's pose, the leg it belongs to and the
-/// phase, the time along the leg's trajectory.
-struct PathPoint {
-    pose: Isometry3<f64>,
+/// One leg of the object's path: straight from `from` to `to` about a fixed axis,
+/// rest-to-rest.
+struct PathLeg {
+    from: Isometry3<f64>,
+    to: Isometry3<f64>,
     phase: Phase,
     waypoint: Option<u32>,
-    t: f64,
+    /// The task's duration for it (`times`), s.
+    given: Option<f64>,
+    limits: MotionLimits,
+    /// Its squeeze is the one after every change (the lowering).
+    after_carry: bool,
+}
+
+impl PathLeg {
+    fn distance(&self) -> f64 {
+        (self.to.translation.vector - self.from.translation.vector).norm()
+    }
+    fn rotation(&self) -> Vector3<f64> {
+        (self.to.rotation * self.from.rotation.inverse()).scaled_axis()
+    }
+    /// The object's pose at path parameter `s` ∈ [0, 1] (as `Trajectory` moves it).
+    fn at(&self, s: f64) -> Isometry3<f64> {
+        let p = self.from.translation.vector
+            + (self.to.translation.vector - self.from.translation.vector) * s;
+        let r = UnitQuaternion::from_scaled_axis(self.rotation() * s) * self.from.rotation;
+        Isometry3::from_parts(Translation3::from(p), r)
+    }
+}
+
+/// One checked point of a leg: the object there, its path parameter, each arm's
+/// joints.
+struct Sample {
+    pose: Isometry3<f64>,
+    s: f64,
+    q: Vec<Vec<f64>>,
+}
+
+/// The time along a rest-to-rest minimum-jerk leg of `duration` at which it has gone
+/// the fraction `s` of its way.
+fn time_at(s: f64, duration: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if min_jerk(mid, 1.0).0 < s {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi) * duration
 }
 
 impl Validator {
@@ -145,6 +279,7 @@ impl Validator {
         limits: CellLimits,
         default_squeeze: Vec<Vector6<f64>>,
     ) -> Self {
+        let dof = models.iter().map(ArmModel::dof).max().unwrap_or(0);
         let arms = models
             .into_iter()
             .map(|m| {
@@ -153,6 +288,7 @@ impl Validator {
                 d
             })
             .collect();
+        let defaults = crate::task::TaskConfig::new(Vec::new());
         Self {
             arms,
             grasp_offsets,
@@ -162,11 +298,39 @@ impl Validator {
             approach,
             limits,
             default_squeeze,
+            press: defaults.press,
+            place_slowdown: defaults.place_slowdown,
+            supports: None,
+            rates: vec![0.0; dof],
         }
     }
 
-    /// Checks `request` from `input` (where it picks, the arms' joints now, whether
-    /// it starts holding). The first failed check is the refusal.
+    /// The lowering as the runner plans it: down to `press` m below the place pose,
+    /// `place_slowdown` times slower than the carry.
+    pub fn set_lowering(&mut self, press: f64, place_slowdown: f64) {
+        self.press = press;
+        self.place_slowdown = place_slowdown;
+    }
+
+    /// The supports (`(name, top)`) a placing task must put the object on, a box of
+    /// edges `size`: a place pose whose bottom corners do not all lie on a support
+    /// (within the lowering's `press`) is refused `no_support`.
+    pub fn set_supports(&mut self, supports: Vec<(String, SupportTop)>, size: Vector3<f64>) {
+        let (names, tops) = supports.into_iter().unzip();
+        self.supports = Some(Supports { tops, names, size });
+    }
+
+    /// The cell's limits.
+    pub fn limits(&self) -> &CellLimits {
+        &self.limits
+    }
+
+    /// Checks `request` from `input` (where it picks, the arms' joints where it
+    /// starts, whether it starts holding). The first failed check is the refusal:
+    /// the request's form, its phases, its limits, its times; every waypoint's
+    /// reachability; then along the path in order, at each point and for each arm,
+    /// reachable, inside the joint limits, away from singularities, the joint speeds;
+    /// then the static torques along it.
     pub fn check(
         &mut self,
         request: TaskRequest,
@@ -180,6 +344,9 @@ impl Validator {
         self.phases(&request)?;
         self.speeds(&request)?;
         self.times(&request, &pick)?;
+        self.place_on_support(&request)?;
+        let legs = self.legs(&request, &pick);
+        self.waypoints_reachable(&legs, &q)?;
         let mut seeds = q;
         // Each arm's own moves: onto its pre-grasp and grasp poses.
         for (i, seed) in seeds.iter_mut().enumerate().filter(|_| !holding) {
@@ -189,22 +356,66 @@ impl Validator {
                 *seed = self.arm_at(i, &pose, seed, phase, None)?;
             }
         }
-        // The object's path, every arm along it, with the payload.
-        let path = self.path(&request, &pick);
-        let mut last_t = vec![None::<(f64, Vec<f64>)>; self.arms.len()];
-        for p in &path {
-            for i in 0..self.arms.len() {
-                let tool = p.pose * self.grasp_offsets[i];
-                let q = self.arm_at(i, &tool, &seeds[i], p.phase, p.waypoint)?;
-                if let Some((t0, q0)) = &last_t[i] {
-                    self.joint_speeds(i, q0, &q, p.t - t0, p)?;
-                }
-                self.static_torques(i, &q, &request, &p.pose, p)?;
-                last_t[i] = Some((p.t, q.clone()));
-                seeds[i] = q;
-            }
+        // Where the path starts: the grasp (already solved), or the held object.
+        for (i, seed) in seeds.iter_mut().enumerate().filter(|_| holding) {
+            *seed = self.arm_at(i, &(pick * self.grasp_offsets[i]), seed, Phase::Carry, None)?;
         }
-        Ok(Validated { request, pick })
+        // The object's path, every arm along it: reachable, singular, joint speeds.
+        let mut samples = Vec::with_capacity(legs.len());
+        let mut slowdown = Vec::with_capacity(legs.len());
+        let mut durations = Vec::with_capacity(legs.len());
+        for leg in &legs {
+            let (points, duration, factor) = self.walk(leg, &mut seeds)?;
+            samples.push(points);
+            durations.push(duration);
+            slowdown.push(factor);
+        }
+        // The static torques along it, with the squeeze in effect at each point.
+        let mut t0 = 0.0;
+        for ((leg, points), duration) in legs.iter().zip(&samples).zip(&durations) {
+            for p in points {
+                let t = if leg.after_carry {
+                    f64::INFINITY
+                } else {
+                    t0 + time_at(p.s, *duration)
+                };
+                for (i, q) in p.q.iter().enumerate() {
+                    self.static_torques(i, q, &request, &p.pose, t, leg)?;
+                }
+            }
+            t0 += duration;
+        }
+        Ok(Validated {
+            request,
+            pick,
+            holding,
+            slowdown,
+            end_q: seeds,
+        })
+    }
+
+    /// A task that places puts the object on a support: its place pose rests there
+    /// (the lowering searches `press` below it, so within that depth).
+    fn place_on_support(&self, request: &TaskRequest) -> Result<(), Refusal> {
+        let (Some(s), true) = (&self.supports, request.place) else {
+            return Ok(());
+        };
+        let last = request.carry.len() - 1;
+        let place = request.carry[last].to_isometry();
+        support::rests_on(&place, &s.size, &s.tops, self.press).map_err(|e| {
+            let name = |i: usize| format!("`{}`", s.names[i]);
+            Refusal {
+                phase: Some(Phase::Place),
+                waypoint: Some(last as u32),
+                ..Refusal::new(
+                    "no_support",
+                    format!(
+                        "the place pose does not put the object on a support: {}",
+                        e.describe(&name, &s.tops)
+                    ),
+                )
+            }
+        })
     }
 
     /// `phases`, when given, must name known phases in order.
@@ -294,8 +505,8 @@ impl Validator {
             let to = up(&p.to_isometry());
             let d = (to.translation.vector - from.translation.vector).norm();
             let a = (to.rotation * from.rotation.inverse()).angle();
-            let need = leg_duration(d, a, &request.limits).max(0.0);
-            if tk - t0 < need - 1e-9 && need > 0.2 + 1e-9 {
+            let need = limits_duration(d, a, &request.limits);
+            if tk - t0 < need - 1e-9 {
                 return Err(at(
                     "too_fast",
                     format!(
@@ -310,70 +521,201 @@ impl Validator {
         Ok(())
     }
 
-    /// The object's path as the runner will drive it (lift, legs, lowering to the
-    /// place pose), sampled every `sample_step`.
-    fn path(&self, request: &TaskRequest, pick: &Isometry3<f64>) -> Vec<PathPoint> {
-        let up = |p: &Isometry3<f64>| Translation3::new(0.0, 0.0, request.lift) * p;
-        let mut legs = vec![(up(pick), Phase::Carry, None)];
+    /// The object's path as the runner drives it: up by the lift, through the carry
+    /// poses lifted (at the task's times, when given), and for a task that places, down
+    /// from above the place pose to `press` below it at the lowering's limits.
+    fn legs(&self, request: &TaskRequest, pick: &Isometry3<f64>) -> Vec<PathLeg> {
+        let mut from = *pick;
+        let mut legs = Vec::with_capacity(request.carry.len() + 2);
+        let mut push = |to: Isometry3<f64>, phase, waypoint, given, limits, after_carry| {
+            legs.push(PathLeg {
+                from,
+                to,
+                phase,
+                waypoint,
+                given,
+                limits,
+                after_carry,
+            });
+            from = to;
+        };
+        push(
+            up(pick, request.lift),
+            Phase::Carry,
+            None,
+            None,
+            request.limits,
+            false,
+        );
+        let timed = request.times.len() == request.carry.len();
         for (w, p) in request.carry.iter().enumerate() {
-            legs.push((up(&p.to_isometry()), Phase::Carry, Some(w as u32)));
+            let given =
+                timed.then(|| request.times[w] - if w > 0 { request.times[w - 1] } else { 0.0 });
+            let to = up(&p.to_isometry(), request.lift);
+            push(
+                to,
+                Phase::Carry,
+                Some(w as u32),
+                given,
+                request.limits,
+                false,
+            );
         }
         if request.place {
             let last = request.carry.len() - 1;
-            let place = request.carry[last].to_isometry();
-            legs.push((place, Phase::Place, Some(last as u32)));
-        }
-        let mut out = Vec::new();
-        let mut from = *pick;
-        let mut t0 = 0.0;
-        for (k, (to, phase, waypoint)) in legs.into_iter().enumerate() {
-            let d = (to.translation.vector - from.translation.vector).norm();
-            let a = (to.rotation * from.rotation.inverse()).angle();
-            // A timed carry leg lasts what its times say (checked against the limits).
-            let given = match (k, &request.times[..]) {
-                (1.., t) if !t.is_empty() && k <= t.len() => {
-                    Some(t[k - 1] - if k >= 2 { t[k - 2] } else { 0.0 })
-                }
-                _ => None,
+            let to = up(&request.carry[last].to_isometry(), -self.press);
+            let slow = MotionLimits {
+                speed: request.limits.speed / self.place_slowdown,
+                acceleration: request.limits.acceleration / self.place_slowdown,
+                ..request.limits
             };
-            let duration = given.unwrap_or_else(|| leg_duration(d, a, &request.limits));
-            let leg = Trajectory::new(
-                vec![
-                    crate::trajectory::Waypoint {
-                        time: 0.0,
-                        position: from.translation.vector,
-                        orientation: from.rotation,
-                    },
-                    crate::trajectory::Waypoint {
-                        time: duration.max(1e-6),
-                        position: to.translation.vector,
-                        orientation: to.rotation,
-                    },
-                ],
-                crate::trajectory::Timing::MinimumJerk,
-            )
-            .expect("positive duration");
-            let duration = end_time(&leg);
-            let n = ((d / self.limits.sample_step).max(a / 0.02).ceil() as usize).max(1);
-            let mut r = Reference::hold(&Isometry3::identity(), Vec::new());
-            for k in 1..=n {
-                let t = duration * k as f64 / n as f64;
-                leg.sample_into(t, &mut r);
-                out.push(PathPoint {
-                    pose: Isometry3::from_parts(Translation3::from(r.position), r.orientation),
-                    phase,
-                    waypoint,
-                    t: t0 + t,
-                });
-            }
-            t0 += duration;
-            from = to;
+            push(to, Phase::Place, Some(last as u32), None, slow, true);
         }
-        out
+        legs
+    }
+
+    /// Every carry pose and the lowering's end, before the path: reachable by every
+    /// arm (the inverse kinematics from the last waypoint's solution converges), so a
+    /// target out of reach is `unreachable` at its waypoint, not the first singular
+    /// point on the way there. Joint ranges are the path's check.
+    fn waypoints_reachable(&mut self, legs: &[PathLeg], q: &[Vec<f64>]) -> Result<(), Refusal> {
+        let mut seeds = q.to_vec();
+        for leg in legs.iter().filter(|l| l.waypoint.is_some()) {
+            for (i, seed) in seeds.iter_mut().enumerate() {
+                let tool = leg.to * self.grasp_offsets[i];
+                match inverse_kinematics(&mut self.arms[i], &tool, seed) {
+                    Ok(q) => *seed = q,
+                    Err(IkError::OutOfRange { .. }) => {}
+                    Err(e) => {
+                        let p = tool.translation.vector;
+                        return Err(Refusal {
+                            phase: Some(leg.phase),
+                            waypoint: leg.waypoint,
+                            arm: Some(i as u16),
+                            ..Refusal::new(
+                                "unreachable",
+                                format!(
+                                    "no joint solution puts the tool at ({:.3}, {:.3}, {:.3}): {e}",
+                                    p.x, p.y, p.z
+                                ),
+                            )
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Walks `leg` every `sample_step` and 0.02 rad from `seeds` (each arm's joints
+    /// at its start; left at its end): each point reachable, in range, not singular,
+    /// and the joint speeds. Returns the points, the leg's duration and its slowdown
+    /// (duration over its limits' timing).
+    ///
+    /// At path parameter s the tool of arm i moves along v = [Δp + θ × Rr_i; θ] per
+    /// unit of s, so its joints along q' = J⁺ v; on a minimum-jerk leg of duration T,
+    /// ṡ ≤ 15/(8T), so a joint's speed is at most |q'| · 15/(8T) — bounded by its
+    /// largest |q'| over the leg, which fixes the shortest T the joints allow.
+    fn walk(
+        &mut self,
+        leg: &PathLeg,
+        seeds: &mut [Vec<f64>],
+    ) -> Result<(Vec<Sample>, f64, f64), Refusal> {
+        let d = leg.distance();
+        let rot = leg.rotation();
+        let angle = rot.norm();
+        if d < 1e-9 && angle < 1e-9 {
+            return Ok((Vec::new(), 0.0, 1.0));
+        }
+        let dp = leg.to.translation.vector - leg.from.translation.vector;
+        let n = ((d / self.limits.sample_step).max(angle / 0.02).ceil() as usize).max(1);
+        let frac = self.limits.joint_speed_fraction;
+        // The shortest duration the joints allow, and which joint sets it.
+        let mut need = 0.0_f64;
+        let mut worst = (0usize, 0usize, 0.0_f64, 0.0_f64);
+        let mut points = Vec::with_capacity(n);
+        for k in 0..=n {
+            let s = k as f64 / n as f64;
+            let pose = leg.at(s);
+            let mut qs = Vec::with_capacity(seeds.len());
+            for (i, seed) in seeds.iter_mut().enumerate() {
+                let q = if k == 0 {
+                    let zeros = vec![0.0; seed.len()];
+                    self.arms[i]
+                        .update(seed, &zeros)
+                        .map_err(|e| Refusal::new("unreachable", e.to_string()))?;
+                    seed.clone()
+                } else {
+                    let tool = pose * self.grasp_offsets[i];
+                    self.arm_at(i, &tool, seed, leg.phase, leg.waypoint)?
+                };
+                let arm = pose.rotation * self.grasp_offsets[i].translation.vector;
+                let v = dp + rot.cross(&arm);
+                let dir = Vector6::new(v.x, v.y, v.z, rot.x, rot.y, rot.z);
+                let dof = q.len();
+                let j = self.arms[i].jacobian();
+                let rates = &mut self.rates[..dof];
+                if min_norm_joint_rates(dof, |r, c| j[(r, c)], &dir, rates).is_none() {
+                    return Err(self.at(
+                        leg,
+                        i,
+                        "singular",
+                        "the arm's Jacobian is singular".into(),
+                    ));
+                }
+                for (jk, rate) in rates.iter().enumerate() {
+                    let limit = self.arms[i].model().joints[jk].limits.velocity;
+                    let t = rate.abs() * 1.875 / (frac * limit);
+                    if t > need {
+                        need = t;
+                        worst = (i, jk, rate.abs(), limit);
+                    }
+                }
+                if k > 0 {
+                    *seed = q.clone();
+                }
+                qs.push(q);
+            }
+            if k > 0 {
+                points.push(Sample { pose, s, q: qs });
+            }
+        }
+        let timed = leg_duration(d, angle, &leg.limits);
+        match leg.given {
+            Some(given) if need > given + 1e-9 => {
+                let (i, jk, rate, limit) = worst;
+                Err(self.at(
+                    leg,
+                    i,
+                    "too_fast",
+                    format!(
+                        "joint {jk} would turn at {:.2} rad/s, above {:.2} ({:.0} % of its {limit:.2}); the leg needs {need:.3} s, not {given:.3}",
+                        rate * 1.875 / given,
+                        frac * limit,
+                        frac * 100.0
+                    ),
+                ))
+            }
+            Some(given) => Ok((points, given, 1.0)),
+            None => {
+                let t = timed.max(need);
+                Ok((points, t, t / timed))
+            }
+        }
+    }
+
+    /// A refusal of `check` at `leg` for arm `i`.
+    fn at(&self, leg: &PathLeg, i: usize, check: &str, detail: String) -> Refusal {
+        Refusal {
+            phase: Some(leg.phase),
+            waypoint: leg.waypoint,
+            arm: Some(i as u16),
+            ..Refusal::new(check, detail)
+        }
     }
 
     /// Arm `i`'s joints with its tool at `pose`, from `seed`: reachable, inside its
-    /// limits, away from singularities.
+    /// limits, away from singularities (the arm's model is left at them).
     fn arm_at(
         &mut self,
         i: usize,
@@ -421,45 +763,17 @@ impl Validator {
         Ok(q)
     }
 
-    /// Joint speeds between two samples `dt` apart within each joint's limit.
-    fn joint_speeds(
-        &self,
-        i: usize,
-        q0: &[f64],
-        q1: &[f64],
-        dt: f64,
-        p: &PathPoint,
-    ) -> Result<(), Refusal> {
-        if dt <= 0.0 {
-            return Ok(());
-        }
-        for (k, (a, b)) in q0.iter().zip(q1).enumerate() {
-            let v = (b - a).abs() / dt;
-            let limit = self.arms[i].model().joints[k].limits.velocity;
-            if v > limit {
-                return Err(Refusal {
-                    phase: Some(p.phase),
-                    waypoint: p.waypoint,
-                    arm: Some(i as u16),
-                    ..Refusal::new(
-                        "too_fast",
-                        format!("joint {k} would turn at {v:.2} rad/s, above its {limit:.2}"),
-                    )
-                });
-            }
-        }
-        Ok(())
-    }
-
     /// Holding the payload (its weight shared as the controller shares it) and the
-    /// squeeze: τ = g(q) − Jᵀ h_i within the fraction of each joint's effort.
+    /// squeeze in effect `t` s after the carry began: τ = g(q) − Jᵀ h_i within the
+    /// fraction of each joint's effort.
     fn static_torques(
         &mut self,
         i: usize,
         q: &[f64],
         request: &TaskRequest,
         object: &Isometry3<f64>,
-        p: &PathPoint,
+        t: f64,
+        leg: &PathLeg,
     ) -> Result<(), Refusal> {
         let k = self.arms.len();
         let mass = request.mass.unwrap_or(self.object_mass);
@@ -482,9 +796,9 @@ impl Validator {
         } else {
             request.squeeze.iter().map(|s| Vector6::from(*s)).collect()
         };
-        for c in request.squeeze_changes.iter().filter(|c| c.at <= p.t) {
+        for c in request.squeeze_changes.iter().filter(|c| c.at <= t) {
             let x = if c.ramp > 0.0 {
-                ((p.t - c.at) / c.ramp).min(1.0)
+                ((t - c.at) / c.ramp).min(1.0)
             } else {
                 1.0
             };
@@ -504,8 +818,8 @@ impl Validator {
             let limit = self.limits.torque_fraction * joint.limits.effort;
             if t.abs() > limit {
                 return Err(Refusal {
-                    phase: Some(p.phase),
-                    waypoint: p.waypoint,
+                    phase: Some(leg.phase),
+                    waypoint: leg.waypoint,
                     arm: Some(i as u16),
                     ..Refusal::new(
                         "torque",

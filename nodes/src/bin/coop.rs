@@ -154,10 +154,10 @@ fn print_reply(what: &str, r: &TaskReply) -> i32 {
     match r.outcome {
         ReplyOutcome::Accepted => {
             let id = r.id.map_or("-".into(), |i| i.to_string());
-            println!(
-                "{what}: accepted, task {id}, {} before it",
-                r.queue_position
-            );
+            match r.queue_position {
+                Some(n) => println!("{what}: accepted, task {id}, {n} before it"),
+                None => println!("{what}: accepted, task {id}"),
+            }
             0
         }
         ReplyOutcome::Refused => {

@@ -189,6 +189,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     let coordinator_record = plan.record_of(chaos.as_ref().map_or(0, |c| c.coordinator_life()));
     drop(chaos);
     let tasks = watch.tasks.clone();
+    let unfinished = watch.unfinished();
     let (recorder, _) = watch.finish(options.record.then_some(coordinator_record.as_path()))?;
     if options.record {
         std::fs::remove_file(&coordinator_record).ok();
@@ -203,7 +204,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         (&recorder, wall),
         interrupted,
         chaos_report,
-        tasks,
+        (tasks, unfinished),
     )?;
     std::fs::write(
         out.join("metrics.json"),

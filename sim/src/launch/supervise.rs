@@ -255,7 +255,7 @@ pub fn supervise(
     };
     let mut tripped_since: Option<Instant> = None;
     let keys = coop_protocol::keys::CellKeys::new("coop", &scenario.name)?;
-    let mut feeder = super::tasks::TaskFeeder::new(&scenario.tasks, &keys);
+    let mut feeder = super::tasks::TaskFeeder::new(&scenario.tasks, &keys, watch.accepted.clone());
     let ending = loop {
         watch.poll();
         let running = watch

@@ -3,6 +3,7 @@
 //! from the moment the cell first runs; the coordinator's replies are logged.
 
 use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use coop_protocol::keys::CellKeys;
@@ -17,15 +18,18 @@ pub struct TaskFeeder {
     due: VecDeque<ScheduledTask>,
     key: String,
     origin: Option<Instant>,
+    accepted: Arc<Mutex<Vec<u64>>>,
 }
 
 impl TaskFeeder {
-    /// The tasks of a scenario, for the cell of `keys`.
-    pub fn new(tasks: &[ScheduledTask], keys: &CellKeys) -> Self {
+    /// The tasks of a scenario, for the cell of `keys`; the ids of those accepted go
+    /// to `accepted`.
+    pub fn new(tasks: &[ScheduledTask], keys: &CellKeys, accepted: Arc<Mutex<Vec<u64>>>) -> Self {
         Self {
             due: tasks.iter().cloned().collect(),
             key: keys.task(),
             origin: None,
+            accepted,
         }
     }
 
@@ -48,16 +52,22 @@ impl TaskFeeder {
             let mut buf = Vec::new();
             encode(&task.request, &mut buf);
             let at = task.at;
+            let accepted = self.accepted.clone();
             let sent = session
                 .get(&self.key)
                 .payload(buf)
                 .timeout(Duration::from_secs(10))
                 .callback(move |reply| match reply.result() {
                     Ok(sample) => match decode_any::<TaskReply>(&sample.payload().to_bytes()) {
-                        Ok(r) if r.outcome == ReplyOutcome::Accepted => eprintln!(
-                            "sim launch: task of t = {at} s accepted as task {}",
-                            r.id.unwrap_or(0)
-                        ),
+                        Ok(r) if r.outcome == ReplyOutcome::Accepted => {
+                            if let (Some(id), Ok(mut a)) = (r.id, accepted.lock()) {
+                                a.push(id);
+                            }
+                            eprintln!(
+                                "sim launch: task of t = {at} s accepted as task {}",
+                                r.id.unwrap_or(0)
+                            )
+                        }
                         Ok(r) => eprintln!(
                             "sim launch: task of t = {at} s refused: {}",
                             r.refusal.map_or("?".into(), |f| f.to_string())

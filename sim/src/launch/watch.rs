@@ -40,6 +40,9 @@ pub struct Watch {
     pub undecodable: u64,
     /// The tasks that ended, with their placement against the true pose.
     pub tasks: Vec<crate::metrics::TaskMetrics>,
+    /// The ids of the tasks the coordinator accepted (the task feeder fills it from
+    /// its replies, which arrive on Zenoh's threads).
+    pub accepted: std::sync::Arc<std::sync::Mutex<Vec<u64>>>,
     align: Align,
 }
 
@@ -184,6 +187,7 @@ impl Watch {
             seen: [0; 4],
             undecodable: 0,
             tasks: Vec::new(),
+            accepted: Default::default(),
             align: Align::default(),
         })
     }
@@ -255,11 +259,21 @@ impl Watch {
         self.tasks.push(crate::metrics::TaskMetrics {
             id: t.id,
             outcome: t.outcome,
-            reason: t.reason.as_ref().map(ToString::to_string),
+            reason: t.reason.clone(),
             ended_s: self.started.elapsed().as_secs_f64(),
             place_position_error_m: errors.map(|e| e.0),
             place_orientation_error_rad: errors.map(|e| e.1),
+            estimated_place_error: t.place_error,
         });
+    }
+
+    /// The accepted tasks that have not ended (yet), by id.
+    pub fn unfinished(&self) -> Vec<u64> {
+        let accepted = self.accepted.lock().map(|a| a.clone()).unwrap_or_default();
+        accepted
+            .into_iter()
+            .filter(|id| !self.tasks.iter().any(|t| t.id == *id))
+            .collect()
     }
 
     fn ns_at(&self, at: Instant) -> u64 {
@@ -282,11 +296,20 @@ impl Watch {
         }
     }
 
-    /// One metrics sample from a status message and the truth at its moment.
+    /// One metrics sample from a status message and the truth at its moment, at the
+    /// status's time on the launcher's clock (the run's time: it increases through
+    /// every task and across coordinator restarts).
     fn observe(&mut self, s: &CoordinatorStatus, object: &Isometry3<f64>, truth: &WorldTruth) {
+        if s.mode == CellMode::Starting {
+            return;
+        }
         // A service's errors count while the object is carried together.
         let carried = matches!(s.phase, Phase::Carry | Phase::Holding);
-        if s.mode == CellMode::Starting || !carried {
+        let at = s.time_ns as i128 + self.align.coordinator_offset.unwrap_or(0);
+        let t = at.max(0) as f64 * 1e-9;
+        if self.recorder.trace.last().is_some_and(|l| t < l.t) {
+            // A restarted coordinator's first status may come from before the last
+            // one seen: the trace stays in order.
             return;
         }
         let absolute = pose(&s.absolute_pose);
@@ -301,7 +324,12 @@ impl Watch {
             .collect();
         self.recorder.observe_values(&CycleValues {
             internal_true: None,
-            t: s.task_time,
+            t,
+            phase: s.phase,
+            task: s.task.as_ref().map(|p| p.id),
+            carried,
+            grasp_gap: truth.arms.iter().map(|a| a.grasp_gap).collect(),
+            gripper_closed: truth.arms.iter().map(|a| a.gripper_closed).collect(),
             absolute: &absolute,
             reference_position: &reference.translation.vector,
             reference_orientation: &reference.rotation,

@@ -17,4 +17,5 @@ mod replay;
 mod ros2;
 mod secure;
 mod service;
+mod task_contract;
 mod two_hosts;

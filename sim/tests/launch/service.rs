@@ -117,8 +117,8 @@ fn a_coordinator_killed_mid_task_reports_it_aborted_after_its_restart() {
         .iter()
         .filter(|t| {
             t.reason
-                .as_deref()
-                .is_some_and(|r| r.starts_with("coordinator_restarted"))
+                .as_ref()
+                .is_some_and(|r| r.check == "coordinator_restarted")
         })
         .collect();
     assert_eq!(restarted.len(), 1, "{:#?}", m.run.tasks);

@@ -15,6 +15,7 @@ mod record_3d;
 mod scenarios;
 mod schedule;
 mod service;
+mod service_limits;
 mod sweep_cli;
 mod table_and_grippers;
 mod trip;

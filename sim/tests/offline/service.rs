@@ -143,7 +143,7 @@ fn refusals_name_their_check_and_move_nothing() {
     for n in 0..8 {
         let r = cl.submit(TaskRequest::carry_to(goal));
         assert_eq!(r.outcome, ReplyOutcome::Accepted, "task {n}");
-        assert_eq!(r.queue_position, n);
+        assert_eq!(r.queue_position, Some(n));
     }
     let r = cl.submit(TaskRequest::carry_to(goal));
     assert_eq!(r.refusal.unwrap().check, "queue_full");
@@ -281,14 +281,16 @@ fn a_missed_grasp_is_detected_and_the_task_aborted_safely() {
     assert_eq!(m.tasks.len(), 1);
     let t = &m.tasks[0];
     assert_eq!(t.outcome, TaskOutcome::Aborted, "{t:?}");
-    let why = t.reason.as_deref().unwrap();
+    let why = t.reason.as_ref().unwrap().to_string();
     assert!(why.starts_with("missed_grasp in grasp for arm"), "{why}");
     assert!(lifted < 1e-3, "the box was lifted {lifted:.2e} m");
     assert_eq!(cl.coordinator.phase(), Phase::Idle);
     assert!(cl.world.engaged.iter().all(|&e| !e));
 }
 
-/// A place pose in mid-air: the lowering finds no support within its search, the task
+/// A place pose in mid-air is refused at submission, naming the gap to the table.
+/// When the table is not where the cell believes (here, lower than its `[[supports]]`
+/// say beyond x = 0.46 m), the lowering finds no support within its search: the task
 /// is aborted naming the check, and the cell keeps holding the box there (not
 /// dropped). A new task carries it on from where it is held, to the table.
 #[test]
@@ -296,30 +298,48 @@ fn no_support_aborts_holding_the_box_and_a_new_task_carries_on() {
     let mut s = service();
     s.tasks.clear();
     let mut cl = ClosedLoop::new(&s).unwrap();
+    // The world's table steps down 10 cm beyond x = 0.46 m; the cell does not know.
+    let mut world = s.clone();
+    let mut low = world.supports[0].clone();
+    world.supports[0].x = [0.0, 0.46];
+    low.x = [0.46, 0.9];
+    low.top -= 0.1;
+    world.supports.push(low);
+    cl.world = sim::world::World::new(&world);
     run(&mut cl, 0.2, |_| {});
-    let high = pose(0.45, 0.0, 0.55, 0.0);
-    let r = cl.submit(TaskRequest::carry_to(high));
-    assert_eq!(r.outcome, ReplyOutcome::Accepted);
+    let r = cl.submit(TaskRequest::carry_to(pose(0.45, 0.0, 0.55, 0.0)));
+    let refusal = r.refusal.expect("refused");
+    assert_eq!(
+        (refusal.check.as_str(), refusal.phase),
+        ("no_support", Some(Phase::Place))
+    );
+    assert!(
+        refusal.detail.contains("200.0 mm above the top of `table`"),
+        "{}",
+        refusal.detail
+    );
+    assert!(r.id.is_some(), "the refusal names the id it used up");
+    let r = cl.submit(TaskRequest::carry_to(pose(0.65, 0.0, 0.35, 0.0)));
+    assert_eq!(r.outcome, ReplyOutcome::Accepted, "{r:?}");
     run(&mut cl, 16.0, |_| {});
-    let t = &cl.metrics(0.0).tasks[0];
+    let t = cl.metrics(0.0).tasks.last().cloned().unwrap();
     assert_eq!(t.outcome, TaskOutcome::Aborted, "{t:?}");
     assert!(
         t.reason
-            .as_deref()
-            .unwrap()
-            .starts_with("no_support in place"),
+            .as_ref()
+            .is_some_and(|r| r.check == "no_support" && r.phase == Some(Phase::Place)),
         "{t:?}"
     );
     assert_eq!(cl.coordinator.phase(), Phase::Holding);
     assert_eq!(cl.coordinator.mode(), CellMode::Running);
     let z = cl.world.object.pose.translation.vector.z;
-    assert!(z > 0.5, "the box fell to z = {z:.3}");
+    assert!(z > 0.3, "the box fell to z = {z:.3}");
     assert!(cl.world.engaged.iter().all(|&e| e));
-    let table = pose(0.40, 0.0, 0.35, 0.2);
+    let table = pose(0.30, 0.0, 0.35, 0.0);
     let r = cl.submit(TaskRequest::carry_to(table));
     assert_eq!(r.outcome, ReplyOutcome::Accepted);
     run(&mut cl, 14.0, |_| {});
-    let t = &cl.metrics(0.0).tasks[1];
+    let t = cl.metrics(0.0).tasks.last().cloned().unwrap();
     assert_eq!(t.outcome, TaskOutcome::Done, "{t:?}");
     assert!(t.place_position_error_m.unwrap() < 1e-3, "{t:?}");
     assert_eq!(cl.coordinator.phase(), Phase::Idle);

@@ -17,7 +17,7 @@ use super::{
 use crate::control_law::Controller;
 use crate::input::ArmInput;
 use crate::supervisor::Supervisor;
-use crate::task::plan::{end_time, timed_path};
+use crate::task::plan::{Leg, end_time, legs_path};
 use crate::trajectory::Trajectory;
 
 /// What a user asks of the running task (the wire's [`TaskAction`]).
@@ -46,8 +46,8 @@ pub enum Resume {
     },
     /// The object along the rest of its carry.
     Carry {
-        /// The carry's remaining poses.
-        legs: Vec<Isometry3<f64>>,
+        /// The carry's remaining legs, each as slow as validated.
+        legs: Vec<Leg>,
     },
     /// The object down onto its support.
     Lower {
@@ -94,12 +94,17 @@ pub(super) fn resume_of(stage: &Stage, t: f64) -> Option<Resume> {
             targets: path_ends(paths),
             onto_grasp: true,
         },
-        Stage::Carry { path, .. } => Resume::Carry {
+        Stage::Carry { path, slowdown, .. } => Resume::Carry {
             legs: path
                 .waypoints()
                 .iter()
-                .filter(|w| w.time > t)
-                .map(waypoint_pose)
+                .zip(slowdown)
+                .filter(|(w, _)| w.time > t)
+                .map(|(w, &slowdown)| Leg {
+                    to: waypoint_pose(w),
+                    given: None,
+                    slowdown,
+                })
                 .collect(),
         },
         Stage::Lower { weight, .. } => Resume::Lower { weight: *weight },
@@ -117,6 +122,12 @@ impl TaskRunner {
             return Err(Refusal::new("nothing_running", "no task is running"));
         };
         if Some(id) != running {
+            if control == Control::Cancel && self.awaiting.as_ref().is_some_and(|(a, _)| *a == id) {
+                self.awaiting = None;
+                self.revalidation = None;
+                self.cancelled_queued.push(id);
+                return Ok(());
+            }
             if control == Control::Cancel
                 && let Some(k) = self.queue.iter().position(|(q, _)| *q == id)
             {
@@ -129,13 +140,19 @@ impl TaskRunner {
                 format!("task {id} is neither running nor queued"),
             ));
         }
-        let paused = matches!(self.stage, Stage::Paused { .. }) || self.pause_pending;
+        // Paused, braking to pause, or a pause not yet acted on: one pause.
+        let paused = self.paused() || self.pending_control == Some(Control::Pause);
         match control {
             Control::Pause if paused => {
                 return Err(Refusal::new(
                     "already_paused",
                     format!("task {id} is paused"),
                 ));
+            }
+            Control::Resume if self.pending_control == Some(Control::Pause) => {
+                // The pause was not acted on yet: the two cancel out.
+                self.pending_control = None;
+                return Ok(());
             }
             Control::Resume if !paused => {
                 return Err(Refusal::new(
@@ -193,6 +210,14 @@ impl TaskRunner {
         match control {
             Control::Resume => {
                 self.pause_pending = false;
+                if let Stage::Braking {
+                    why: Stop::Pause, ..
+                } = self.stage
+                {
+                    // Still braking to the pause: resume once stopped.
+                    self.pending_control = Some(Control::Resume);
+                    return false;
+                }
                 let Stage::Paused { resume } = std::mem::replace(&mut self.stage, Stage::Idle)
                 else {
                     return false;
@@ -260,6 +285,42 @@ impl TaskRunner {
                     }
                 }
             }
+        }
+    }
+
+    /// The guard found the reference over a limit at stage time `t`: the task brakes
+    /// to a stop as a cancel would (the object held where it stops) and ends
+    /// `aborted` with `reason`.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn abort_braking(
+        &mut self,
+        reason: Refusal,
+        now_ns: u64,
+        t: f64,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) {
+        self.pause_pending = false;
+        if let Some(c) = self.current.as_mut() {
+            c.outcome = TaskOutcome::Aborted;
+            c.reason = Some(reason.clone());
+        }
+        match self.interrupt(Stop::Cancel, t, supervisor) {
+            Some((resume, paths, end)) => {
+                self.count_done(t);
+                self.brake(
+                    Stop::Cancel,
+                    resume,
+                    paths,
+                    end,
+                    now_ns,
+                    supervisor,
+                    controller,
+                    inputs,
+                );
+            }
+            None => self.abort(now_ns, t, reason, supervisor, controller, inputs),
         }
     }
 
@@ -384,7 +445,14 @@ impl TaskRunner {
                 inputs,
             ),
             Stop::Cancel => {
-                self.finish(now_ns, TaskOutcome::Cancelled, None);
+                // A cancel, or an abort by the guard (which brakes like one).
+                let (outcome, reason) = self
+                    .current
+                    .as_ref()
+                    .map_or((TaskOutcome::Cancelled, None), |c| {
+                        (c.outcome, c.reason.clone())
+                    });
+                self.finish(now_ns, outcome, reason);
                 let next = if law == Law::Cooperative {
                     Stage::HoldObject
                 } else {
@@ -411,7 +479,7 @@ impl TaskRunner {
     }
 
     /// Resumes a paused move from where it stopped.
-    fn go_on(
+    pub(super) fn go_on(
         &mut self,
         resume: Resume,
         now_ns: u64,
@@ -435,20 +503,28 @@ impl TaskRunner {
             Resume::Carry { legs } => {
                 let c = self.current.as_ref().expect("a task");
                 let from = reference_pose(supervisor.reference());
-                let path = timed_path(&from, &legs, &c.request.limits);
+                let (path, slowdown) = legs_path(&from, &legs, &c.request.limits);
                 let end = end_time(&path);
                 let program = (path.clone(), steady(&c.squeeze));
                 supervisor.set_program(now_ns, program, 0.0, controller, inputs);
-                Stage::Carry { end, path }
+                Stage::Carry {
+                    end,
+                    path,
+                    slowdown,
+                }
             }
             Resume::Lower { weight } => {
                 let c = self.current.as_ref().expect("a task");
                 let from = reference_pose(supervisor.reference());
                 let lower = c.plan.lowering(&from);
                 let end = end_time(&lower);
-                let program = (lower, steady(&c.squeeze));
+                let program = (lower.clone(), steady(&c.squeeze));
                 supervisor.set_program(now_ns, program, 0.0, controller, inputs);
-                Stage::Lower { end, weight }
+                Stage::Lower {
+                    end,
+                    weight,
+                    path: lower,
+                }
             }
         };
         self.enter(next, now_ns, supervisor, controller, inputs);
