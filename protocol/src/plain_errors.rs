@@ -22,13 +22,47 @@ pub(crate) fn explain<T: DeserializeOwned>(
             format!("not CBOR: the item at byte {offset} is not well-formed")
         }
         Error::RecursionLimitExceeded => "nested too deeply".into(),
-        Error::Semantic(offset, message) => match field_error::<T>(bytes) {
-            Some(why) => why,
-            None => match offset {
-                Some(at) => format!("at byte {at}: {message}"),
-                None => message.clone(),
-            },
-        },
+        Error::Semantic(offset, message) => {
+            match shape(bytes).or_else(|| field_error::<T>(bytes)) {
+                Some(why) => why,
+                None => format!("at byte {}: {message}", offset.unwrap_or(0)),
+            }
+        }
+    }
+}
+
+/// What is wrong with the bytes as CBOR, when they are not one well-formed map: where
+/// the first bad item is, or what the top-level item is instead.
+fn shape(bytes: &[u8]) -> Option<String> {
+    use ciborium::de::Error;
+    match ciborium::from_reader::<ciborium::Value, _>(bytes) {
+        Ok(ciborium::Value::Map(_)) => None,
+        Ok(other) => Some(format!(
+            "the message is a CBOR {}, not a map of fields",
+            kind(&other)
+        )),
+        Err(Error::Syntax(at)) => Some(format!(
+            "not CBOR: the item at byte {at} is not well-formed"
+        )),
+        Err(Error::Semantic(Some(at), m)) => Some(format!("not CBOR: at byte {at}: {m}")),
+        Err(Error::Semantic(None, m)) => Some(format!("not CBOR: the item at byte 0: {m}")),
+        Err(_) => None,
+    }
+}
+
+fn kind(v: &ciborium::Value) -> &'static str {
+    use ciborium::Value as C;
+    match v {
+        C::Integer(_) => "integer",
+        C::Float(_) => "float",
+        C::Bytes(_) => "byte string",
+        C::Text(_) => "text string",
+        C::Bool(_) => "bool",
+        C::Null => "null",
+        C::Tag(..) => "tagged item",
+        C::Array(_) => "array",
+        C::Map(_) => "map",
+        _ => "item",
     }
 }
 
@@ -87,5 +121,58 @@ fn to_json(v: &ciborium::Value) -> serde_json::Value {
                 .collect(),
         ),
         _ => J::Null,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::task::TaskRequest;
+    use crate::wire::decode_any;
+
+    fn why(bytes: &[u8]) -> String {
+        decode_any::<TaskRequest>(bytes).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn decoding_refusals_say_what_and_where_in_plain_words() {
+        let mut task = Vec::new();
+        crate::wire::encode(
+            &TaskRequest::carry_to(crate::Pose {
+                position: [0.5, 0.0, 0.35],
+                orientation: [1.0, 0.0, 0.0, 0.0],
+            }),
+            &mut task,
+        );
+        let cut = why(&task[..20]);
+        assert!(
+            cut.contains("ends early") && cut.contains("20 bytes"),
+            "{cut}"
+        );
+        let garbage = why(&[0xff, 0x00, 0x13]);
+        assert!(
+            garbage.contains("not CBOR") && garbage.contains("byte 0"),
+            "{garbage}"
+        );
+        let list = why(&[0x82, 0x01, 0x02]);
+        assert!(list.contains("a CBOR array, not a map"), "{list}");
+        // A bool sent as an integer: the field, and what it should have been.
+        let mut tree: ciborium::Value = ciborium::from_reader(task.as_slice()).unwrap();
+        if let ciborium::Value::Map(m) = &mut tree {
+            for (k, v) in m.iter_mut() {
+                if *k == ciborium::Value::Text("place".into()) {
+                    *v = ciborium::Value::Integer(3.into());
+                }
+            }
+        }
+        let mut bytes = Vec::new();
+        ciborium::into_writer(&tree, &mut bytes).unwrap();
+        let bad = why(&bytes);
+        assert!(
+            bad.contains("field `place`") && bad.contains("bool"),
+            "{bad}"
+        );
+        for leak in ["Io(", "Semantic(", "Error {"] {
+            assert!(!bad.contains(leak), "{bad}");
+        }
     }
 }

@@ -210,7 +210,17 @@ pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool)
     for t in &m.tasks {
         let how = format!("{:?}", t.outcome).to_lowercase();
         let placed = match (t.place_position_error_m, t.place_orientation_error_rad) {
-            (Some(p), Some(a)) => format!(", placed {:.3} mm / {:.1} µrad off", p * 1e3, a * 1e6),
+            (Some(p), Some(a)) => {
+                let after = t
+                    .moved_after_m
+                    .map(|m| format!(", then moved {:.3} mm", m * 1e3))
+                    .unwrap_or_default();
+                format!(
+                    ", placed {:.3} mm / {:.1} µrad off{after}",
+                    p * 1e3,
+                    a * 1e6
+                )
+            }
             _ => String::new(),
         };
         let why = t

@@ -124,6 +124,9 @@ pub struct ClosedLoop {
     pub tasks: Vec<TaskMetrics>,
     /// The ids of the tasks accepted so far.
     accepted: Vec<u64>,
+    /// The last placed task (index into `tasks`) and the object's true pose as it
+    /// ended, while the object is left alone.
+    resting: Option<(usize, nalgebra::Isometry3<f64>)>,
     /// The checker of submitted tasks (a service).
     validator: Option<Validator>,
 }
@@ -175,6 +178,7 @@ impl ClosedLoop {
             validator: scenario.task_validator(),
             tasks: Vec::new(),
             accepted: Vec::new(),
+            resting: None,
         })
     }
 
@@ -191,7 +195,7 @@ impl ClosedLoop {
             .trip()
             .map(|(t, r)| format!("{r} at {:.3} s", t as f64 * 1e-9));
         m.tasks = self.tasks.clone();
-        m.interrupted = self
+        m.interrupted_tasks = self
             .accepted
             .iter()
             .copied()
@@ -239,8 +243,24 @@ impl ClosedLoop {
         // What arrives after the last physics step and before the next sample.
         self.run_events(t0 + self.period_ns - 1, observer)?;
         self.check_finite(t0)?;
+        self.watch_rest();
         self.t_ns += self.period_ns;
         Ok(())
+    }
+
+    /// After a place: how far the released object moves (truth) until the next task
+    /// starts or the run ends — a box that does not stay where it was put shows here.
+    fn watch_rest(&mut self) {
+        let Some((k, rest)) = self.resting else {
+            return;
+        };
+        if self.coordinator.task_progress().is_some() {
+            self.resting = None;
+            return;
+        }
+        let moved = (self.world.object.pose.translation.vector - rest.translation.vector).norm();
+        let m = self.tasks[k].moved_after_m.get_or_insert(0.0);
+        *m = m.max(moved);
     }
 
     /// Submits the scheduled tasks due by `t` (on the coordinator's clock: true time).
@@ -323,6 +343,9 @@ impl ClosedLoop {
     /// A task ended: its record, with the placement error from the world's truth.
     fn task_ended(&mut self, r: &TaskRecord) {
         let o = &self.world.object.pose;
+        if r.place.is_some() && r.outcome == TaskOutcome::Done {
+            self.resting = Some((self.tasks.len(), *o));
+        }
         let errors = r.place.map(|p| {
             let dp = (o.translation.vector - p.translation.vector).norm();
             let da = (o.rotation * p.rotation.inverse()).angle();
@@ -339,6 +362,7 @@ impl ClosedLoop {
             place_orientation_error_rad: errors
                 .filter(|_| r.outcome == TaskOutcome::Done)
                 .map(|e| e.1),
+            moved_after_m: (r.place.is_some() && r.outcome == TaskOutcome::Done).then_some(0.0),
             estimated_place_error: r.place.zip(r.rest).map(|(p, e)| {
                 coop_protocol::task::PlaceError::between(
                     &coop_protocol::Pose::from_isometry(&p),

@@ -61,7 +61,7 @@ pub struct Metrics {
     /// Tasks accepted that had not ended when the run stopped (its duration ran out,
     /// or Ctrl-C), running or queued, by id.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub interrupted: Vec<u64>,
+    pub interrupted_tasks: Vec<u64>,
 }
 
 /// How one task of a service run ended.
@@ -84,6 +84,10 @@ pub struct TaskMetrics {
     /// The angle between its true attitude and the commanded one, rad.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub place_orientation_error_rad: Option<f64>,
+    /// How far the released object moved (truth) after the task ended, until the next
+    /// task started or the run ended, m: 0 for a box that stays where it was put.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub moved_after_m: Option<f64>,
     /// The coordinator's own estimate of that error (`TaskEnded`'s `place_error`),
     /// from the tools before they opened: what a client without the truth learns.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -377,7 +381,7 @@ impl Recorder {
             wall_time_s,
             trip: None,
             tasks: Vec::new(),
-            interrupted: Vec::new(),
+            interrupted_tasks: Vec::new(),
             absolute_position_p50_m: median(
                 self.settled()
                     .map(|t| nalgebra::Vector3::from(t.position_error).norm()),

@@ -344,9 +344,9 @@ impl Validator {
         self.phases(&request)?;
         self.speeds(&request)?;
         self.times(&request, &pick)?;
-        self.place_on_support(&request)?;
         let legs = self.legs(&request, &pick);
         self.waypoints_reachable(&legs, &q)?;
+        self.place_on_support(&request)?;
         let mut seeds = q;
         // Each arm's own moves: onto its pre-grasp and grasp poses.
         for (i, seed) in seeds.iter_mut().enumerate().filter(|_| !holding) {

@@ -33,7 +33,7 @@ pub fn collect(
     let coord: CoordinatorSummary = read_json(&plan.summary_of("coordinator"))?;
     let mut run = recorder.metrics(coord.task_time_s, wall_s);
     run.tasks = tasks;
-    run.interrupted = unfinished;
+    run.interrupted_tasks = unfinished;
     let agents: Vec<AgentSummary> = (0..arms)
         .map(|i| read_json(&plan.summary_of(&format!("agent-{i}"))))
         .collect::<anyhow::Result<_>>()?;

@@ -43,6 +43,9 @@ pub struct Watch {
     /// The ids of the tasks the coordinator accepted (the task feeder fills it from
     /// its replies, which arrive on Zenoh's threads).
     pub accepted: std::sync::Arc<std::sync::Mutex<Vec<u64>>>,
+    /// The last placed task (index into `tasks`) and the object's true pose as it
+    /// ended, while the object is left alone.
+    resting: Option<(usize, Isometry3<f64>)>,
     align: Align,
 }
 
@@ -188,6 +191,7 @@ impl Watch {
             undecodable: 0,
             tasks: Vec::new(),
             accepted: Default::default(),
+            resting: None,
             align: Align::default(),
         })
     }
@@ -213,6 +217,7 @@ impl Watch {
                         if self.align.truths.len() > 8 {
                             self.align.truths.pop_front();
                         }
+                        self.watch_rest(&t);
                         self.last_truth = Some(t);
                     }
                     Err(_) => self.undecodable += 1,
@@ -244,6 +249,22 @@ impl Watch {
         self.observe_aligned(false);
     }
 
+    /// After a place: how far the released object moves (truth) until the next task
+    /// starts or the run ends.
+    fn watch_rest(&mut self, truth: &WorldTruth) {
+        let Some((k, rest)) = self.resting else {
+            return;
+        };
+        if self.last_status.as_ref().is_some_and(|s| s.task.is_some()) {
+            self.resting = None;
+            return;
+        }
+        let p = pose(&truth.object_pose).translation.vector;
+        let moved = (p - rest.translation.vector).norm();
+        let m = self.tasks[k].moved_after_m.get_or_insert(0.0);
+        *m = m.max(moved);
+    }
+
     /// A task ended: its placement against the object's true pose now (a task
     /// ends after its arms let go and retreated: the box is at rest).
     fn task_ended(&mut self, t: &TaskEnded) {
@@ -256,6 +277,9 @@ impl Watch {
             }
             _ => None,
         };
+        if let (Some(truth), Some(_), true) = (&self.last_truth, t.place, done) {
+            self.resting = Some((self.tasks.len(), pose(&truth.object_pose)));
+        }
         self.tasks.push(crate::metrics::TaskMetrics {
             id: t.id,
             outcome: t.outcome,
@@ -264,6 +288,7 @@ impl Watch {
             place_position_error_m: errors.map(|e| e.0),
             place_orientation_error_rad: errors.map(|e| e.1),
             estimated_place_error: t.place_error,
+            moved_after_m: (t.place.is_some() && done).then_some(0.0),
         });
     }
 

@@ -158,3 +158,36 @@ fn the_real_arm_cell_picks_and_places_over_zenoh() {
     common::assert_every_agent_ended_safe(m);
     std::fs::remove_dir_all(&out).ok();
 }
+
+/// The three-arm service through real processes (three agents, the world, the
+/// coordinator): its task is done, the box placed within 1 mm of the commanded pose,
+/// and it stays there after the release until the run ends.
+#[test]
+fn the_three_arm_service_places_the_box_over_zenoh_and_it_stays() {
+    let _machine = common::one_cell_at_a_time();
+    let out = common::temp_out("launch-three");
+    let l = common::launch("three-arm-pick-place", &out, &[]);
+    let m = &l.m;
+    println!("{:#?}", m.run.tasks);
+    assert!(m.trip.is_none(), "{:?}", m.trip);
+    assert_eq!(m.run.tasks.len(), 1, "{:#?}", m.run.tasks);
+    let t = &m.run.tasks[0];
+    assert_eq!(t.outcome, TaskOutcome::Done, "{t:?}");
+    let placed = t.place_position_error_m.unwrap();
+    assert!(placed < 1e-3, "placed {:.3} mm off", placed * 1e3);
+    let estimated = t.estimated_place_error.expect("TaskEnded's place_error");
+    assert!(estimated.position < 1e-3, "{estimated:?}");
+    let moved = t.moved_after_m.expect("the box watched after the release");
+    assert!(
+        moved < 1e-4,
+        "the box moved {:.3} mm after the release",
+        moved * 1e3
+    );
+    assert!(
+        m.run.interrupted_tasks.is_empty(),
+        "{:?}",
+        m.run.interrupted_tasks
+    );
+    common::assert_every_agent_ended_safe(m);
+    std::fs::remove_dir_all(&out).ok();
+}

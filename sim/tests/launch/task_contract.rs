@@ -117,13 +117,21 @@ fn a_client_written_from_the_docs_gets_what_they_say() {
         .spawn()
         .unwrap();
     let (endpoint, log) = common::coordinator_endpoint(&mut launch);
-    let z = coop_link::ZenohArgs {
+    // The launcher names the endpoint as it starts the coordinator: retry until it
+    // listens.
+    let args = coop_link::ZenohArgs {
         connect: vec![endpoint],
         mode: Some("client".into()),
         ..Default::default()
-    }
-    .open()
-    .unwrap();
+    };
+    let started = Instant::now();
+    let z = loop {
+        match args.open() {
+            Ok(z) => break z,
+            Err(e) if started.elapsed() > Duration::from_secs(30) => panic!("{e}"),
+            Err(_) => std::thread::sleep(Duration::from_millis(200)),
+        }
+    };
     let keys = CellKeys::new("coop", "two-arm-pick-place").unwrap();
     let events = z.declare_subscriber(keys.task_events()).wait().unwrap();
     let status = z
@@ -317,7 +325,7 @@ fn a_client_written_from_the_docs_gets_what_they_say() {
     // metrics.json: `reason` is the events' map.
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
-    let tasks = json["run"]["tasks"].as_array().unwrap();
+    let tasks = json["tasks"].as_array().unwrap();
     let refused = tasks.iter().find(|t| t["outcome"] == "refused").unwrap();
     assert!(refused["reason"]["check"].is_string(), "{refused}");
     std::fs::remove_dir_all(&out).ok();

@@ -162,6 +162,28 @@ fn bad_scenarios_name_file_field_and_reason() {
     assert!(e.starts_with("no/such/scenario.toml: cannot read"), "{e}");
 }
 
+/// A service whose object lies on no support is refused at load, naming the corner
+/// and the supports (the box fell through the table as the run started, z = −95 m).
+#[test]
+fn a_service_object_on_no_support_is_refused_at_load() {
+    let path = scenario_path("three-arm-pick-place");
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(Scenario::parse(&text, &path).is_ok());
+    let small = text.replacen("x = [0.15, 0.8]", "x = [0.3, 0.6]", 1);
+    let e = Scenario::parse(&small, &path).unwrap_err().to_string();
+    assert!(
+        e.contains("three-arm-pick-place.toml")
+            && e.contains("object.pose")
+            && e.contains("rests on no support")
+            && e.contains("(0.250, -0.200)")
+            && e.contains("`table` (supports[0]) x [0.300, 0.600]"),
+        "{e}"
+    );
+    let above = text.replacen("xyz = [0.45, 0.0, 0.325]", "xyz = [0.45, 0.0, 0.345]", 1);
+    let e = Scenario::parse(&above, &path).unwrap_err().to_string();
+    assert!(e.contains("20.0 mm above the top of `table`"), "{e}");
+}
+
 /// `[[arms]] driver`: what an FR3 needs, and what only an FR3 takes, named.
 #[test]
 fn bad_driver_settings_name_the_field() {

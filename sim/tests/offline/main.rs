@@ -12,6 +12,7 @@ mod internal_step;
 mod network;
 mod real_arm;
 mod record_3d;
+mod released_at_rest;
 mod scenarios;
 mod schedule;
 mod service;

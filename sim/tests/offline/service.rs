@@ -625,3 +625,98 @@ fn the_squeeze_follows_its_schedule_during_the_carry() {
     let t = &cl.metrics(0.0).tasks[0];
     assert_eq!(t.outcome, TaskOutcome::Done, "{t:?}");
 }
+
+/// The 7-joint arm turning the box in place (0.1 rad, and 0.3 rad with a 0.1 m move)
+/// was refused `too_fast` (joint 0 at 2.75 rad/s of 2.62): the minimum-norm joint
+/// speeds the turn asks at the task's 0.5 rad/s are well within the FR3's, and a leg
+/// the joints cannot follow is timed slower instead of refused. Both are done, and
+/// no joint of the world's arms ever turns faster than its limit.
+#[test]
+fn the_fr3_cell_turns_the_box_in_place() {
+    let mut s = common::scenario("two-fr3-service");
+    s.tasks.clear();
+    let limits: Vec<Vec<f64>> = s
+        .arms
+        .iter()
+        .map(|a| a.model.joints.iter().map(|j| j.limits.velocity).collect())
+        .collect();
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    run(&mut cl, 0.2, |_| {});
+    let mut fastest = 0.0_f64;
+    for (x, yaw) in [(0.45, 0.1), (0.55, 0.3)] {
+        let r = cl.submit(TaskRequest::carry_to(pose(x, 0.0, 0.70, yaw)));
+        assert_eq!(r.outcome, ReplyOutcome::Accepted, "{x}, {yaw}: {r:?}");
+        run(&mut cl, 20.0, |c| {
+            for (a, l) in c.world.arms.iter().zip(&limits) {
+                for (v, lim) in a.qd.iter().zip(l) {
+                    fastest = fastest.max(v.abs() / lim);
+                }
+            }
+        });
+    }
+    let tasks = cl.metrics(0.0).tasks;
+    assert_eq!(tasks.len(), 2, "{tasks:?}");
+    for t in &tasks {
+        assert_eq!(t.outcome, TaskOutcome::Done, "{t:?}");
+        assert!(t.place_position_error_m.unwrap() < 1e-3, "{t:?}");
+    }
+    println!("fastest joint: {fastest:.3} of its limit");
+    assert!(
+        fastest < 1.0,
+        "a joint turned at {:.2} of its limit",
+        fastest
+    );
+}
+
+/// A run that stops while a task runs and another waits lists both in
+/// `interrupted_tasks` (metrics.json), by id.
+#[test]
+fn tasks_running_or_queued_when_the_run_stops_are_listed() {
+    let mut s = service();
+    s.tasks.clear();
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    run(&mut cl, 0.2, |_| {});
+    let a = cl.submit(TaskRequest::carry_to(pose(0.6, 0.0, 0.35, 0.0)));
+    let b = cl.submit(TaskRequest::carry_to(pose(0.3, 0.0, 0.35, 0.0)));
+    run(&mut cl, 2.0, |_| {});
+    let m = cl.metrics(0.0);
+    assert!(m.tasks.is_empty(), "{:?}", m.tasks);
+    assert_eq!(m.interrupted_tasks, vec![a.id.unwrap(), b.id.unwrap()]);
+    let json = serde_json::to_value(&m).unwrap();
+    assert_eq!(json["interrupted_tasks"], serde_json::json!([a.id, b.id]));
+}
+
+/// The refusals docs/tasks.md shows are the cell's, word for word where it quotes
+/// them: reachability is checked before anything else along the path (a target 3 m
+/// away is `unreachable`, not the first singular point on the way; so is 0.95 m up),
+/// a place pose in mid-air is `no_support`, and 60 kg is too heavy for the UR5s'
+/// shoulders.
+#[test]
+fn the_refusals_the_docs_show_are_the_cells() {
+    let mut s = service();
+    s.tasks.clear();
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    run(&mut cl, 0.2, |_| {});
+    let why = |cl: &mut ClosedLoop, r: TaskRequest| cl.submit(r).refusal.expect("refused");
+    let far = why(&mut cl, TaskRequest::carry_to(pose(3.3, 0.0, 0.35, 0.0)));
+    assert_eq!(far.check, "unreachable", "{far}");
+    let high = why(&mut cl, TaskRequest::carry_to(pose(0.3, 0.0, 0.9, 0.0)));
+    assert!(
+        high.to_string().starts_with(
+            "unreachable in carry at waypoint 0 for arm 0: no joint solution puts the tool at (0.300, -0.200, 0.950)"
+        ),
+        "{high}"
+    );
+    let air = why(&mut cl, TaskRequest::carry_to(pose(0.45, 0.0, 0.55, 0.0)));
+    assert_eq!(
+        air.to_string(),
+        "no_support in place at waypoint 0: the place pose does not put the object on a support: its corner at (0.300, -0.200, 0.450) is 200.0 mm above the top of `table` (z = 0.250)"
+    );
+    let mut heavy = TaskRequest::carry_to(pose(0.6, 0.0, 0.35, 0.0));
+    heavy.mass = Some(60.0);
+    let heavy = why(&mut cl, heavy);
+    assert_eq!(
+        heavy.to_string(),
+        "torque in carry for arm 0: holding 60 kg, joint 1 needs 210.0 N·m, above 80 % of its 150 N·m"
+    );
+}
