@@ -839,6 +839,11 @@ impl TaskRunner {
             && !matches!(self.stage, Stage::Braking { .. } | Stage::Paused { .. })
         {
             c.elapsed_before += t;
+            // The lowering found the support before the end of its search: the rest
+            // of the search was planned and will not run.
+            if let Stage::Lower { end, .. } = &self.stage {
+                c.planned -= (end + self.config.settle_s - t).max(0.0);
+            }
         }
         let stage = std::mem::replace(&mut self.stage, Stage::Idle);
         let next = match stage {

@@ -720,3 +720,47 @@ fn the_refusals_the_docs_show_are_the_cells() {
         "torque in carry for arm 0: holding 60 kg, joint 1 needs 210.0 N·m, above 80 % of its 150 N·m"
     );
 }
+
+/// A task carried on from the hold counts only the phases it runs: its first
+/// `time_left` is the time it then takes (within the lowering's search, which may end
+/// early), and its `fraction` reaches 1 as it ends (it reported 11.9 s for 7.0 s of
+/// work and ended at 0.59).
+#[test]
+fn progress_counts_only_the_phases_a_task_runs() {
+    let mut s = service();
+    s.tasks.clear();
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    run(&mut cl, 0.2, |_| {});
+    let mut hold = TaskRequest::carry_to(pose(0.45, 0.0, 0.35, 0.0));
+    hold.place = false;
+    assert_eq!(cl.submit(hold).outcome, ReplyOutcome::Accepted);
+    run(&mut cl, 14.0, |_| {});
+    assert_eq!(cl.coordinator.phase(), Phase::Holding);
+    let r = cl.submit(TaskRequest::carry_to(pose(0.6, 0.0, 0.35, 0.3)));
+    let id = r.id.unwrap();
+    let (mut first, mut last, mut took) = (None, 0.0_f64, 0.0);
+    for _ in 0..20_000 {
+        cl.cycle(&mut NoObserver).unwrap();
+        match cl.coordinator.task_progress() {
+            Some(p) if p.id == id => {
+                first.get_or_insert(p.time_left);
+                last = p.fraction;
+                took += 1e-3;
+            }
+            _ if first.is_some() => break,
+            _ => {}
+        }
+    }
+    let first = first.expect("the task ran");
+    let tasks = cl.metrics(0.0).tasks;
+    assert_eq!(
+        tasks.last().unwrap().outcome,
+        TaskOutcome::Done,
+        "{tasks:?}"
+    );
+    assert!(
+        (first - took).abs() < 0.1 * took,
+        "it said {first:.2} s left and took {took:.2} s"
+    );
+    assert!(last > 0.95, "it ended at fraction {last:.2}");
+}
