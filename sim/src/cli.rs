@@ -208,7 +208,11 @@ pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool)
         println!("  {:<32} {trip}: every arm stopped", "TRIPPED");
     }
     for t in &m.tasks {
-        let how = format!("{:?}", t.outcome).to_lowercase();
+        let mut how = format!("{:?}", t.outcome).to_lowercase();
+        if !t.succeeded() && t.outcome == coop_protocol::task::TaskOutcome::Done {
+            how +=
+                " by the coordinator, but the truth says the box did not stay where it was placed";
+        }
         let placed = match (t.place_position_error_m, t.place_orientation_error_rad) {
             (Some(p), Some(a)) => {
                 let after = t

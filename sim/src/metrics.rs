@@ -94,6 +94,20 @@ pub struct TaskMetrics {
     pub estimated_place_error: Option<coop_protocol::task::PlaceError>,
 }
 
+/// How far a released object may move after its task ended and still count as left
+/// where it was placed, m (the truth's; the box settling into the table's contact is
+/// a few µm).
+pub const LEFT_AT_REST_M: f64 = 1e-3;
+
+impl TaskMetrics {
+    /// The task did its work: `done`, and a placed object stayed where it was put
+    /// (the truth says so; the coordinator cannot see the object once it let go).
+    pub fn succeeded(&self) -> bool {
+        self.outcome == coop_protocol::task::TaskOutcome::Done
+            && self.moved_after_m.is_none_or(|m| m <= LEFT_AT_REST_M)
+    }
+}
+
 /// One control cycle's numbers for plots. The errors and internal wrenches are NaN
 /// outside the cooperative phases (the object is not carried together: they mean
 /// nothing); the object's truth, the tools and the grippers are always there.

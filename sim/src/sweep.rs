@@ -37,11 +37,12 @@ pub struct Cell {
 
 impl Cell {
     /// Whether the run stayed stable (see [`UNSTABLE_FORCE_N`]); a service run also
-    /// needs every task done (an aborted task carried nothing to measure).
+    /// needs every task done and its object left at rest (an aborted task carried
+    /// nothing to measure).
     pub fn stable(&self) -> bool {
         matches!(&self.result, Ok(m) if m.internal_force_rms_n < UNSTABLE_FORCE_N
             && m.absolute_position_rms_m < UNSTABLE_POSITION_M
-            && m.tasks.iter().all(|t| t.outcome == coop_protocol::task::TaskOutcome::Done))
+            && m.tasks.iter().all(crate::metrics::TaskMetrics::succeeded))
     }
 }
 

@@ -764,3 +764,40 @@ fn progress_counts_only_the_phases_a_task_runs() {
     );
     assert!(last > 0.95, "it ended at fraction {last:.2}");
 }
+
+/// The trace behind report.png runs on the run's time through both tasks of the
+/// shipped service: its times increase, it covers the whole run (idle, approach,
+/// carry, place, release), and it names both tasks.
+#[test]
+fn the_report_trace_runs_on_the_runs_time_through_both_tasks() {
+    let s = service();
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    run(&mut cl, s.duration, |_| {});
+    let trace = &cl.recorder.trace;
+    assert!(
+        trace.windows(2).all(|w| w[1].t > w[0].t),
+        "the trace's times go back"
+    );
+    assert!(trace[0].t < 0.01 && trace.last().unwrap().t > s.duration - 0.01);
+    let mut tasks: Vec<u64> = trace.iter().filter_map(|x| x.task).collect();
+    tasks.dedup();
+    assert_eq!(tasks, [1, 2]);
+    for phase in [
+        Phase::Idle,
+        Phase::Approach,
+        Phase::Carry,
+        Phase::Place,
+        Phase::Release,
+    ] {
+        assert!(
+            trace.iter().any(|x| x.phase == phase),
+            "no {phase:?} in the trace"
+        );
+    }
+    // The errors are defined exactly while the box is carried together.
+    assert!(
+        trace
+            .iter()
+            .all(|x| x.carried == x.position_error[0].is_finite())
+    );
+}
