@@ -261,6 +261,13 @@ mod tests {
             wrench: [0.0, 0.0, -10.0, 0.0, 0.0, 0.0],
             fault: None,
         });
+        integers_decode_as_reals(&crate::sim_io::SimTorque {
+            arm: 1,
+            seq: 4,
+            tau: vec![0.0, 12.0, -3.0, 0.5, 0.0, 1.0],
+            gripper: crate::GripperCommand::Close,
+            recover: false,
+        });
         integers_decode_as_reals(&crate::sim_io::WorldTruth {
             time_ns: 3,
             object_pose: crate::Pose {

@@ -51,12 +51,18 @@ fn validation() {
         cl.cycle(&mut NoObserver).unwrap();
     }
     let mut v = s.task_validator().unwrap();
-    // A tour of ten waypoints over the table, turning up to ±0.4 rad, then placed.
+    // A tour of ten waypoints over the table, turning up to ±0.4 rad, the last on
+    // the table, square to it (the place pose must rest the box on it).
     let mut request = TaskRequest::carry_to(pose(0.45, 0.0, 0.35, 0.0));
     request.carry = (0..10)
         .map(|k| {
             let a = k as f64 * 0.6;
-            pose(0.45 + 0.12 * a.cos(), 0.05 * a.sin(), 0.40, 0.4 * a.sin())
+            let (z, yaw) = if k == 9 {
+                (0.35, 0.0)
+            } else {
+                (0.40, 0.4 * a.sin())
+            };
+            pose(0.45 + 0.12 * a.cos(), 0.05 * a.sin(), z, yaw)
         })
         .collect();
     let mut times = Vec::new();
