@@ -638,22 +638,13 @@ impl TaskRunner {
                         ),
                     )
                 };
-                self.end_record(TaskRecord {
-                    id,
-                    outcome: TaskOutcome::Refused,
-                    reason: Some(reason),
-                    place: None,
-                    rest: None,
-                    at_ns: now_ns,
-                });
+                self.end_refused(id, reason, now_ns);
             }
         }
     }
 
-    /// Records a task that never ran (refused at submission): the id it used up.
-    pub fn note_refused(&mut self, at_ns: u64, reason: Refusal) -> u64 {
-        let id = self.next_id;
-        self.next_id += 1;
+    /// Task `id` ends refused, for `reason`.
+    fn end_refused(&mut self, id: u64, reason: Refusal, at_ns: u64) {
         self.end_record(TaskRecord {
             id,
             outcome: TaskOutcome::Refused,
@@ -662,6 +653,13 @@ impl TaskRunner {
             rest: None,
             at_ns,
         });
+    }
+
+    /// Records a task that never ran (refused at submission): the id it used up.
+    pub fn note_refused(&mut self, at_ns: u64, reason: Refusal) -> u64 {
+        let id = self.next_id;
+        self.next_id += 1;
+        self.end_refused(id, reason, at_ns);
         id
     }
 

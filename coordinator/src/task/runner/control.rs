@@ -250,18 +250,7 @@ impl TaskRunner {
                 if let Some(c) = self.current.as_mut() {
                     c.outcome = TaskOutcome::Cancelled;
                 }
-                if let Some((resume, paths, end)) = self.interrupt(Stop::Cancel, t, supervisor) {
-                    self.count_done(t);
-                    self.brake(
-                        Stop::Cancel,
-                        resume,
-                        paths,
-                        end,
-                        now_ns,
-                        supervisor,
-                        controller,
-                        inputs,
-                    );
+                if self.brake_as_cancel(now_ns, t, supervisor, controller, inputs) {
                     return true;
                 }
                 match std::mem::replace(&mut self.stage, Stage::Idle) {
@@ -306,22 +295,36 @@ impl TaskRunner {
             c.outcome = TaskOutcome::Aborted;
             c.reason = Some(reason.clone());
         }
-        match self.interrupt(Stop::Cancel, t, supervisor) {
-            Some((resume, paths, end)) => {
-                self.count_done(t);
-                self.brake(
-                    Stop::Cancel,
-                    resume,
-                    paths,
-                    end,
-                    now_ns,
-                    supervisor,
-                    controller,
-                    inputs,
-                );
-            }
-            None => self.abort(now_ns, t, reason, supervisor, controller, inputs),
+        if !self.brake_as_cancel(now_ns, t, supervisor, controller, inputs) {
+            self.abort(now_ns, t, reason, supervisor, controller, inputs);
         }
+    }
+
+    /// Brakes the moving stage at stage time `t` to a stop, as a cancel does (the
+    /// object held where it stops); false when nothing moves.
+    fn brake_as_cancel(
+        &mut self,
+        now_ns: u64,
+        t: f64,
+        supervisor: &mut Supervisor,
+        controller: &mut Controller,
+        inputs: &[ArmInput],
+    ) -> bool {
+        let Some((resume, paths, end)) = self.interrupt(Stop::Cancel, t, supervisor) else {
+            return false;
+        };
+        self.count_done(t);
+        self.brake(
+            Stop::Cancel,
+            resume,
+            paths,
+            end,
+            now_ns,
+            supervisor,
+            controller,
+            inputs,
+        );
+        true
     }
 
     /// The braking of the moving stage at `t`: what to resume, the per-arm braking
