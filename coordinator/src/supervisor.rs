@@ -125,6 +125,10 @@ impl Supervisor {
     pub fn task_time(&self) -> f64 {
         self.task_time_ns as f64 * 1e-9
     }
+    /// How long the reference blends back onto the task after a hold, s.
+    pub fn resync_blend_s(&self) -> f64 {
+        self.config.timing.resync_blend_s
+    }
     /// Holds entered so far.
     pub fn holds(&self) -> u64 {
         self.holds

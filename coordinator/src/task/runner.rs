@@ -696,11 +696,13 @@ impl TaskRunner {
         {
             // The hold stopped the reference where the object was; the move's rest
             // goes on from there, from rest and within its limits (the plan's
-            // timing would restart it at the speed it had).
+            // timing would restart it at the speed it had), the internal wrench
+            // blending back from the measured one as after any hold.
             if let Some(c) = self.current.as_mut() {
                 c.elapsed_before += t;
             }
-            return self.go_on(resume, now_ns, supervisor, controller, inputs);
+            let blend = supervisor.resync_blend_s();
+            return self.go_on(resume, blend, now_ns, supervisor, controller, inputs);
         }
         if let Some(reason) = self.guard_trip.take() {
             return self.abort_braking(reason, now_ns, t, supervisor, controller, inputs);

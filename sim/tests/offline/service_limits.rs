@@ -355,3 +355,43 @@ fn a_carry_held_by_an_outage_goes_on_within_its_limits() {
         w.what
     );
 }
+
+/// On the real-arm cell (friction, observer, integral action) a carry held twice in
+/// quick succession by a stale link goes on without a trip and is done: the rest of
+/// the move re-planned from rest at each rejoin, the internal wrench blending back
+/// from the measured one. (In a launch, without that blend, the cell tripped at
+/// 109.5 N after two such holds; simulated time, without the delays, does not show
+/// the difference: this test guards the behaviour, not that cause.)
+#[test]
+fn a_real_arm_carry_held_twice_goes_on_without_a_trip() {
+    let mut s = common::scenario("two-arm-real");
+    let carry_at = {
+        let mut cl = ClosedLoop::new(&s).unwrap();
+        let mut k = 0;
+        while cl.coordinator.phase() != Phase::Carry {
+            cl.cycle(&mut NoObserver).unwrap();
+            k += 1;
+            assert!(k < 20_000, "no carry");
+        }
+        k as f64 * 1e-3
+    };
+    for (arm, at, duration) in [(1, carry_at + 1.5, 0.05), (0, carry_at + 1.6, 0.05)] {
+        s.network.outages.push(OutageToml { arm, at, duration });
+    }
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    let mut holds_seen = false;
+    for _ in 0..(s.duration * 1e3) as usize {
+        cl.cycle(&mut NoObserver).unwrap();
+        holds_seen |= cl.coordinator.mode() == coop_protocol::CellMode::Holding;
+    }
+    assert!(holds_seen, "the outages did not hold the cell");
+    let m = cl.metrics(0.0);
+    assert!(m.trip.is_none(), "{:?}", m.trip);
+    assert!(
+        m.tasks
+            .iter()
+            .all(|t| t.outcome == coop_protocol::task::TaskOutcome::Done),
+        "{:?}",
+        m.tasks
+    );
+}

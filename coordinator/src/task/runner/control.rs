@@ -222,7 +222,7 @@ impl TaskRunner {
                 else {
                     return false;
                 };
-                self.go_on(resume, now_ns, supervisor, controller, inputs);
+                self.go_on(resume, 0.0, now_ns, supervisor, controller, inputs);
                 true
             }
             Control::Pause => match self.interrupt(Stop::Pause, t, supervisor) {
@@ -482,9 +482,13 @@ impl TaskRunner {
     }
 
     /// Resumes a paused move from where it stopped.
+    /// `blend_s` > 0 (coming back from a hold): the desired internal wrench starts at
+    /// the measured one and blends into the squeeze over that time, as the hold's own
+    /// rejoin would.
     pub(super) fn go_on(
         &mut self,
         resume: Resume,
+        blend_s: f64,
         now_ns: u64,
         supervisor: &mut Supervisor,
         controller: &mut Controller,
@@ -509,7 +513,7 @@ impl TaskRunner {
                 let (path, slowdown) = legs_path(&from, &legs, &c.request.limits);
                 let end = end_time(&path);
                 let program = (path.clone(), steady(&c.squeeze));
-                supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                supervisor.set_program(now_ns, program, blend_s, controller, inputs);
                 Stage::Carry {
                     end,
                     path,
@@ -522,7 +526,7 @@ impl TaskRunner {
                 let lower = c.plan.lowering(&from);
                 let end = end_time(&lower);
                 let program = (lower.clone(), steady(&c.squeeze));
-                supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                supervisor.set_program(now_ns, program, blend_s, controller, inputs);
                 Stage::Lower {
                     end,
                     weight,
