@@ -225,32 +225,21 @@ impl TaskRunner {
                 self.go_on(resume, 0.0, now_ns, supervisor, controller, inputs);
                 true
             }
-            Control::Pause => match self.interrupt(Stop::Pause, t, supervisor) {
-                Some((resume, paths, end)) => {
-                    self.count_done(t);
-                    self.brake(
-                        Stop::Pause,
-                        resume,
-                        paths,
-                        end,
-                        now_ns,
-                        supervisor,
-                        controller,
-                        inputs,
-                    );
-                    true
-                }
-                None => {
+            Control::Pause => {
+                let braking =
+                    self.brake_to_stop(Stop::Pause, now_ns, t, supervisor, controller, inputs);
+                if !braking {
+                    // Nothing moves now: it takes effect when the next move starts.
                     self.pause_pending = true;
-                    false
                 }
-            },
+                braking
+            }
             Control::Cancel => {
                 self.pause_pending = false;
                 if let Some(c) = self.current.as_mut() {
                     c.outcome = TaskOutcome::Cancelled;
                 }
-                if self.brake_as_cancel(now_ns, t, supervisor, controller, inputs) {
+                if self.brake_to_stop(Stop::Cancel, now_ns, t, supervisor, controller, inputs) {
                     return true;
                 }
                 match std::mem::replace(&mut self.stage, Stage::Idle) {
@@ -295,34 +284,28 @@ impl TaskRunner {
             c.outcome = TaskOutcome::Aborted;
             c.reason = Some(reason.clone());
         }
-        if !self.brake_as_cancel(now_ns, t, supervisor, controller, inputs) {
+        if !self.brake_to_stop(Stop::Cancel, now_ns, t, supervisor, controller, inputs) {
             self.abort(now_ns, t, reason, supervisor, controller, inputs);
         }
     }
 
-    /// Brakes the moving stage at stage time `t` to a stop, as a cancel does (the
-    /// object held where it stops); false when nothing moves.
-    fn brake_as_cancel(
+    /// Brakes the moving stage at stage time `t` to a stop for `why` (the object
+    /// held where it stops); false when nothing moves.
+    fn brake_to_stop(
         &mut self,
+        why: Stop,
         now_ns: u64,
         t: f64,
         supervisor: &mut Supervisor,
         controller: &mut Controller,
         inputs: &[ArmInput],
     ) -> bool {
-        let Some((resume, paths, end)) = self.interrupt(Stop::Cancel, t, supervisor) else {
+        let Some((resume, paths, end)) = self.interrupt(why, t, supervisor) else {
             return false;
         };
         self.count_done(t);
         self.brake(
-            Stop::Cancel,
-            resume,
-            paths,
-            end,
-            now_ns,
-            supervisor,
-            controller,
-            inputs,
+            why, resume, paths, end, now_ns, supervisor, controller, inputs,
         );
         true
     }
