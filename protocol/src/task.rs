@@ -506,10 +506,14 @@ pub struct PlaceError {
 impl PlaceError {
     /// The error of `rest` from `place`.
     pub fn between(place: &Pose, rest: &Pose) -> Self {
-        let (p, r) = (place.to_isometry(), rest.to_isometry());
+        Self::of(&place.to_isometry(), &rest.to_isometry())
+    }
+
+    /// The same, of two nalgebra poses.
+    pub fn of(place: &nalgebra::Isometry3<f64>, rest: &nalgebra::Isometry3<f64>) -> Self {
         Self {
-            position: (r.translation.vector - p.translation.vector).norm(),
-            angle: p.rotation.angle_to(&r.rotation),
+            position: (rest.translation.vector - place.translation.vector).norm(),
+            angle: place.rotation.angle_to(&rest.rotation),
         }
     }
 }

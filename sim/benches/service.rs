@@ -89,9 +89,9 @@ fn many_tasks(n: usize) {
     let started = Instant::now();
     let mut memory = vec![(0, rss_kb())];
     let mut submitted = 0;
-    while cl.tasks.len() < n {
+    while cl.tasks.ended.len() < n {
         cl.cycle(&mut NoObserver).unwrap();
-        let ended = cl.tasks.len();
+        let ended = cl.tasks.ended.len();
         if cl.coordinator.phase() == Phase::Idle && submitted == ended && submitted < n {
             let to = if submitted % 2 == 0 { far } else { home };
             cl.submit(TaskRequest::carry_to(to));
@@ -106,7 +106,7 @@ fn many_tasks(n: usize) {
         }
     }
     memory.push((n, rss_kb()));
-    let tasks = &cl.tasks;
+    let tasks = &cl.tasks.ended;
     let done: Vec<_> = tasks
         .iter()
         .filter(|t| t.outcome == TaskOutcome::Done)

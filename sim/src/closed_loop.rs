@@ -15,12 +15,12 @@ use arm_agent::AgentCore;
 use coop_protocol::{ArmCommand, ArmState, GripperCommand};
 use coordinator::{CoordinatorCore, Event, StepError};
 
-use crate::metrics::{Metrics, Recorder, TaskMetrics};
+use crate::metrics::{Ended, Metrics, Recorder, TaskLog};
 use crate::network::Network;
 use crate::scenario::Scenario;
 use crate::sensors::Sensors;
 use crate::world::World;
-use coop_protocol::task::{Refusal, ReplyOutcome, TaskAction, TaskOutcome, TaskReply, TaskRequest};
+use coop_protocol::task::{PlaceError, Refusal, ReplyOutcome, TaskAction, TaskReply, TaskRequest};
 use coop_scenario::ScheduledTask;
 use coordinator::CoordinatorInput;
 use coordinator::task::TaskRecord;
@@ -120,13 +120,10 @@ pub struct ClosedLoop {
     inbox_commands: Vec<ArmCommand>,
     /// Tasks still to submit (a service scenario's `[[tasks]]`), in time order.
     to_submit: std::collections::VecDeque<ScheduledTask>,
-    /// How the tasks ended.
-    pub tasks: Vec<TaskMetrics>,
+    /// How the tasks ended, against the truth.
+    pub tasks: TaskLog,
     /// The ids of the tasks accepted so far.
     accepted: Vec<u64>,
-    /// The last placed task (index into `tasks`) and the object's true pose as it
-    /// ended, while the object is left alone.
-    resting: Option<(usize, nalgebra::Isometry3<f64>)>,
     /// The checker of submitted tasks (a service).
     validator: Option<Validator>,
 }
@@ -176,9 +173,8 @@ impl ClosedLoop {
             inbox_commands: Vec::new(),
             to_submit: scenario.tasks.iter().cloned().collect(),
             validator: scenario.task_validator(),
-            tasks: Vec::new(),
+            tasks: TaskLog::default(),
             accepted: Vec::new(),
-            resting: None,
         })
     }
 
@@ -194,13 +190,8 @@ impl ClosedLoop {
             .coordinator
             .trip()
             .map(|(t, r)| format!("{r} at {:.3} s", t as f64 * 1e-9));
-        m.tasks = self.tasks.clone();
-        m.interrupted_tasks = self
-            .accepted
-            .iter()
-            .copied()
-            .filter(|id| !self.tasks.iter().any(|t| t.id == *id))
-            .collect();
+        m.tasks = self.tasks.ended.clone();
+        m.interrupted_tasks = self.tasks.unfinished(&self.accepted);
         m
     }
 
@@ -243,24 +234,10 @@ impl ClosedLoop {
         // What arrives after the last physics step and before the next sample.
         self.run_events(t0 + self.period_ns - 1, observer)?;
         self.check_finite(t0)?;
-        self.watch_rest();
+        let busy = self.coordinator.task_progress().is_some();
+        self.tasks.observe(&self.world.object.pose, busy);
         self.t_ns += self.period_ns;
         Ok(())
-    }
-
-    /// After a place: how far the released object moves (truth) until the next task
-    /// starts or the run ends — a box that does not stay where it was put shows here.
-    fn watch_rest(&mut self) {
-        let Some((k, rest)) = self.resting else {
-            return;
-        };
-        if self.coordinator.task_progress().is_some() {
-            self.resting = None;
-            return;
-        }
-        let moved = (self.world.object.pose.translation.vector - rest.translation.vector).norm();
-        let m = self.tasks[k].moved_after_m.get_or_insert(0.0);
-        *m = m.max(moved);
     }
 
     /// Submits the scheduled tasks due by `t` (on the coordinator's clock: true time).
@@ -342,34 +319,16 @@ impl ClosedLoop {
 
     /// A task ended: its record, with the placement error from the world's truth.
     fn task_ended(&mut self, r: &TaskRecord) {
-        let o = &self.world.object.pose;
-        if r.place.is_some() && r.outcome == TaskOutcome::Done {
-            self.resting = Some((self.tasks.len(), *o));
-        }
-        let errors = r.place.map(|p| {
-            let dp = (o.translation.vector - p.translation.vector).norm();
-            let da = (o.rotation * p.rotation.inverse()).angle();
-            (dp, da)
-        });
-        self.tasks.push(TaskMetrics {
+        let estimate = r.place.zip(r.rest).map(|(p, e)| PlaceError::of(&p, &e));
+        let ended = Ended {
             id: r.id,
             outcome: r.outcome,
-            reason: r.reason.clone(),
-            ended_s: r.at_ns as f64 * 1e-9,
-            place_position_error_m: errors
-                .filter(|_| r.outcome == TaskOutcome::Done)
-                .map(|e| e.0),
-            place_orientation_error_rad: errors
-                .filter(|_| r.outcome == TaskOutcome::Done)
-                .map(|e| e.1),
-            moved_after_m: (r.place.is_some() && r.outcome == TaskOutcome::Done).then_some(0.0),
-            estimated_place_error: r.place.zip(r.rest).map(|(p, e)| {
-                coop_protocol::task::PlaceError::between(
-                    &coop_protocol::Pose::from_isometry(&p),
-                    &coop_protocol::Pose::from_isometry(&e),
-                )
-            }),
-        });
+            reason: r.reason.as_ref(),
+            at_s: r.at_ns as f64 * 1e-9,
+            place: r.place,
+            estimate,
+        };
+        self.tasks.ended(ended, Some(&self.world.object.pose));
     }
 
     /// Agent `i` samples its arm at true time `t` and sends its state.

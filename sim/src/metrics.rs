@@ -108,6 +108,79 @@ impl TaskMetrics {
     }
 }
 
+/// The tasks of a service run as the simulator sees them, for `sim run` and
+/// `sim launch` alike: how each ended against the world's truth, which were
+/// accepted, and how far a placed object moves after its release.
+#[derive(Debug, Clone, Default)]
+pub struct TaskLog {
+    /// The tasks that ended, in order.
+    pub ended: Vec<TaskMetrics>,
+    /// The last placed task (index into `ended`) and the object's true pose as it
+    /// ended, while the object is left alone.
+    resting: Option<(usize, nalgebra::Isometry3<f64>)>,
+}
+
+/// A task that ended, as its record or its `TaskEnded` tells it.
+pub struct Ended<'a> {
+    /// Its id.
+    pub id: u64,
+    /// How it ended.
+    pub outcome: coop_protocol::task::TaskOutcome,
+    /// Why, when not done.
+    pub reason: Option<&'a coop_protocol::task::Refusal>,
+    /// When, s.
+    pub at_s: f64,
+    /// The pose it was to place the object at.
+    pub place: Option<nalgebra::Isometry3<f64>>,
+    /// The coordinator's estimate of the placement error.
+    pub estimate: Option<coop_protocol::task::PlaceError>,
+}
+
+impl TaskLog {
+    /// Task `e` ended with the object truly at `truth` (None: not known yet).
+    pub fn ended(&mut self, e: Ended<'_>, truth: Option<&nalgebra::Isometry3<f64>>) {
+        let done = e.outcome == coop_protocol::task::TaskOutcome::Done;
+        let placed = e.place.filter(|_| done);
+        let errors = placed
+            .zip(truth)
+            .map(|(p, o)| coop_protocol::task::PlaceError::of(&p, o));
+        if let (Some(_), Some(o)) = (placed, truth) {
+            self.resting = Some((self.ended.len(), *o));
+        }
+        self.ended.push(TaskMetrics {
+            id: e.id,
+            outcome: e.outcome,
+            reason: e.reason.cloned(),
+            ended_s: e.at_s,
+            place_position_error_m: errors.map(|x| x.position),
+            place_orientation_error_rad: errors.map(|x| x.angle),
+            moved_after_m: placed.map(|_| 0.0),
+            estimated_place_error: e.estimate,
+        });
+    }
+
+    /// The object truly at `truth` now; `busy`: a task runs (the object is no longer
+    /// left alone).
+    pub fn observe(&mut self, truth: &nalgebra::Isometry3<f64>, busy: bool) {
+        let Some((k, rest)) = self.resting else {
+            return;
+        };
+        if busy {
+            self.resting = None;
+            return;
+        }
+        let moved = (truth.translation.vector - rest.translation.vector).norm();
+        let m = self.ended[k].moved_after_m.get_or_insert(0.0);
+        *m = m.max(moved);
+    }
+
+    /// Of `accepted`, the tasks that have not ended.
+    pub fn unfinished(&self, accepted: &[u64]) -> Vec<u64> {
+        let ended = |id: &u64| self.ended.iter().any(|t| t.id == *id);
+        accepted.iter().copied().filter(|id| !ended(id)).collect()
+    }
+}
+
 /// One control cycle's numbers for plots. The errors and internal wrenches are NaN
 /// outside the cooperative phases (the object is not carried together: they mean
 /// nothing); the object's truth, the tools and the grippers are always there.

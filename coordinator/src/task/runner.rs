@@ -1379,10 +1379,8 @@ impl TaskRunner {
 
 /// How far `b` is from `a`: distance, m, and angle, rad.
 fn start_offset(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
-    (
-        (a.translation.vector - b.translation.vector).norm(),
-        a.rotation.angle_to(&b.rotation),
-    )
+    let d = coop_protocol::task::PlaceError::of(a, b);
+    (d.position, d.angle)
 }
 
 /// The smaller of two limits, bound by bound.

@@ -188,7 +188,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     // The last life's record is the one that ran to the end: merged into run.mcap.
     let coordinator_record = plan.record_of(chaos.as_ref().map_or(0, |c| c.coordinator_life()));
     drop(chaos);
-    let tasks = watch.tasks.clone();
+    let tasks = watch.tasks.ended.clone();
     let unfinished = watch.unfinished();
     let (recorder, _) = watch.finish(options.record.then_some(coordinator_record.as_path()))?;
     if options.record {

@@ -39,13 +39,10 @@ pub struct Watch {
     /// Messages that did not decode.
     pub undecodable: u64,
     /// The tasks that ended, with their placement against the true pose.
-    pub tasks: Vec<crate::metrics::TaskMetrics>,
+    pub tasks: crate::metrics::TaskLog,
     /// The ids of the tasks the coordinator accepted (the task feeder fills it from
     /// its replies, which arrive on Zenoh's threads).
     pub accepted: std::sync::Arc<std::sync::Mutex<Vec<u64>>>,
-    /// The last placed task (index into `tasks`) and the object's true pose as it
-    /// ended, while the object is left alone.
-    resting: Option<(usize, Isometry3<f64>)>,
     align: Align,
 }
 
@@ -189,9 +186,8 @@ impl Watch {
             last_truth: None,
             seen: [0; 4],
             undecodable: 0,
-            tasks: Vec::new(),
+            tasks: Default::default(),
             accepted: Default::default(),
-            resting: None,
             align: Align::default(),
         })
     }
@@ -217,7 +213,8 @@ impl Watch {
                         if self.align.truths.len() > 8 {
                             self.align.truths.pop_front();
                         }
-                        self.watch_rest(&t);
+                        let busy = self.last_status.as_ref().is_some_and(|s| s.task.is_some());
+                        self.tasks.observe(&pose(&t.object_pose), busy);
                         self.last_truth = Some(t);
                     }
                     Err(_) => self.undecodable += 1,
@@ -249,56 +246,25 @@ impl Watch {
         self.observe_aligned(false);
     }
 
-    /// After a place: how far the released object moves (truth) until the next task
-    /// starts or the run ends.
-    fn watch_rest(&mut self, truth: &WorldTruth) {
-        let Some((k, rest)) = self.resting else {
-            return;
-        };
-        if self.last_status.as_ref().is_some_and(|s| s.task.is_some()) {
-            self.resting = None;
-            return;
-        }
-        let p = pose(&truth.object_pose).translation.vector;
-        let moved = (p - rest.translation.vector).norm();
-        let m = self.tasks[k].moved_after_m.get_or_insert(0.0);
-        *m = m.max(moved);
-    }
-
     /// A task ended: its placement against the object's true pose now (a task
     /// ends after its arms let go and retreated: the box is at rest).
     fn task_ended(&mut self, t: &TaskEnded) {
-        let done = t.outcome == coop_protocol::task::TaskOutcome::Done;
-        let errors = match (&self.last_truth, t.place) {
-            (Some(truth), Some(place)) if done => {
-                let (o, p) = (pose(&truth.object_pose), pose(&place));
-                let dp = (o.translation.vector - p.translation.vector).norm();
-                Some((dp, (o.rotation * p.rotation.inverse()).angle()))
-            }
-            _ => None,
-        };
-        if let (Some(truth), Some(_), true) = (&self.last_truth, t.place, done) {
-            self.resting = Some((self.tasks.len(), pose(&truth.object_pose)));
-        }
-        self.tasks.push(crate::metrics::TaskMetrics {
+        let ended = crate::metrics::Ended {
             id: t.id,
             outcome: t.outcome,
-            reason: t.reason.clone(),
-            ended_s: self.started.elapsed().as_secs_f64(),
-            place_position_error_m: errors.map(|e| e.0),
-            place_orientation_error_rad: errors.map(|e| e.1),
-            estimated_place_error: t.place_error,
-            moved_after_m: (t.place.is_some() && done).then_some(0.0),
-        });
+            reason: t.reason.as_ref(),
+            at_s: self.started.elapsed().as_secs_f64(),
+            place: t.place.as_ref().map(pose),
+            estimate: t.place_error,
+        };
+        let truth = self.last_truth.as_ref().map(|w| pose(&w.object_pose));
+        self.tasks.ended(ended, truth.as_ref());
     }
 
     /// The accepted tasks that have not ended (yet), by id.
     pub fn unfinished(&self) -> Vec<u64> {
         let accepted = self.accepted.lock().map(|a| a.clone()).unwrap_or_default();
-        accepted
-            .into_iter()
-            .filter(|id| !self.tasks.iter().any(|t| t.id == *id))
-            .collect()
+        self.tasks.unfinished(&accepted)
     }
 
     fn ns_at(&self, at: Instant) -> u64 {
