@@ -83,6 +83,25 @@ impl CommandRejected {
     }
 }
 
+impl CommandRejected {
+    /// The reason as the states echo it; None for a command meant for another arm
+    /// (nothing of it is this agent's to echo).
+    pub fn echoed_kind(&self) -> Option<coop_protocol::RefusalKind> {
+        use coop_protocol::RefusalKind as K;
+        Some(match self {
+            CommandRejected::Malformed(_) => K::Malformed,
+            CommandRejected::WrongArm { .. } => return None,
+            CommandRejected::OutOfOrder { .. } => K::OutOfOrder,
+            CommandRejected::FromTheFuture { .. } => K::FromTheFuture,
+            CommandRejected::Expired { .. } => K::Expired,
+            CommandRejected::DeadlineTooFar { .. } => K::DeadlineTooFar,
+            CommandRejected::EmergencyStop => K::EmergencyStop,
+            CommandRejected::RobotFault => K::RobotFault,
+            CommandRejected::NotAcknowledgingSafe { .. } => K::NotAcknowledgingSafe,
+        })
+    }
+}
+
 /// What the check needs to know of the agent.
 #[derive(Debug, Clone, Copy)]
 pub struct Receiver {

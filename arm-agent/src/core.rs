@@ -7,7 +7,8 @@
 //!
 //! Modes (`AgentMode`): `Idle` until the first command, `Following` while the last
 //! command is valid (its deadline, on this agent's clock, is not past), `HoldingLast`
-//! for `hold_time` after the deadline, then `Safe`: gravity compensation plus a
+//! for `hold_time` after the deadline (or half the command's validity, when that is
+//! longer: `ArmCommand::hold_after_deadline_ns`), then `Safe`: gravity compensation plus a
 //! Cartesian impedance hold at the pose where safe mode began, with the wrench
 //! carried then fed forward so a shared object is neither dropped nor squeezed.
 //! `Safe` is left only for a command computed from a state that already reported
@@ -19,7 +20,7 @@ use arm_dynamics::{ArmDynamics, ArmModel, StateError, min_jerk};
 use coop_protocol::convert::{vector6, write_row_major};
 use coop_protocol::{
     AgentMode, ArmCommand, ArmState, CommandEcho, CommandMode, GripperCommand, Health,
-    PROTOCOL_VERSION, Pose,
+    PROTOCOL_VERSION, Pose, RefusalEcho,
 };
 use nalgebra::{Isometry3, Vector3, Vector6};
 
@@ -209,6 +210,7 @@ impl AgentCore {
             mode: AgentMode::Idle,
             health: Health::default(),
             echo: CommandEcho::default(),
+            refused: None,
         };
         Ok(Self {
             config,
@@ -298,6 +300,20 @@ impl AgentCore {
     pub fn handle_command(&mut self, now_ns: u64, cmd: &ArmCommand) -> Result<(), CommandRejected> {
         if let Err(error) = check(&self.receiver(), now_ns, cmd) {
             self.stats.commands_refused.add(error.kind());
+            if let Some(kind) = error.echoed_kind() {
+                // Echoed, so the coordinator sees its commands are not applied and
+                // still measures the round trip they made.
+                self.state.refused = Some(RefusalEcho {
+                    seq: cmd.seq,
+                    send_time_ns: cmd.send_time_ns,
+                    receive_time_ns: now_ns,
+                    kind,
+                    late_ns: match error {
+                        CommandRejected::Expired { late_ns } => late_ns,
+                        _ => 0,
+                    },
+                });
+            }
             self.push_event(AgentEvent::CommandRefused {
                 at_ns: now_ns,
                 error: error.clone(),
@@ -481,7 +497,7 @@ impl AgentCore {
             AgentMode::Following => Some(c.deadline_ns.saturating_add(1)),
             AgentMode::HoldingLast => Some(
                 c.deadline_ns
-                    .saturating_add(self.config.hold_time_ns)
+                    .saturating_add(c.hold_after_deadline_ns(self.config.hold_time_ns))
                     .saturating_add(1),
             ),
             _ => None,
@@ -735,7 +751,11 @@ impl AgentCore {
             (None, _) => AgentMode::Idle,
             (Some(_), AgentMode::Safe) => AgentMode::Safe,
             (Some(c), _) if now_ns <= c.deadline_ns => AgentMode::Following,
-            (Some(c), _) if now_ns <= c.deadline_ns.saturating_add(self.config.hold_time_ns) => {
+            (Some(c), _)
+                if now_ns
+                    <= c.deadline_ns
+                        .saturating_add(c.hold_after_deadline_ns(self.config.hold_time_ns)) =>
+            {
                 AgentMode::HoldingLast
             }
             (Some(_), _) => AgentMode::Safe,

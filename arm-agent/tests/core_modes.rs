@@ -7,7 +7,7 @@ use arm_agent::{
     AgentConfig, AgentCore, AgentEvent, CommandRejected, HoldGains, SafeCause, TorqueConfig,
 };
 use arm_dynamics::load_dh_file;
-use coop_protocol::{AgentMode, ArmCommand, ArmState, CommandMode, PROTOCOL_VERSION};
+use coop_protocol::{AgentMode, ArmCommand, ArmState, CommandMode, PROTOCOL_VERSION, RefusalKind};
 
 const MS: u64 = 1_000_000;
 /// The command wait of these agents.
@@ -141,6 +141,31 @@ fn follows_then_holds_then_goes_safe_and_resumes_only_when_acknowledged() {
     a.handle_command(9 * MS + MS / 2, &command(3, safe_seq, 9 * MS, 5 * MS))
         .unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
+}
+
+#[test]
+fn a_long_validity_brings_a_hold_in_proportion_before_safe_mode() {
+    let mut a = agent();
+    sample(&mut a, 0, &Q, &[0.0; 6]);
+    // Valid 20 ms: the hold after its deadline is 10 ms, not the configured 5.
+    let c = command(1, 1, 0, 20 * MS);
+    assert_eq!(c.hold_after_deadline_ns(5 * MS), 10 * MS);
+    a.handle_command(MS / 2, &c).unwrap();
+    sample(&mut a, 21 * MS, &Q, &[0.0; 6]);
+    assert_eq!(a.mode(), AgentMode::HoldingLast);
+    sample(&mut a, 29 * MS, &Q, &[0.0; 6]);
+    assert_eq!(
+        a.mode(),
+        AgentMode::HoldingLast,
+        "5 ms of hold are over, 10 are not"
+    );
+    sample(&mut a, 31 * MS, &Q, &[0.0; 6]);
+    assert_eq!(a.mode(), AgentMode::Safe);
+    // A short validity keeps the configured hold.
+    assert_eq!(
+        command(2, 1, 0, 3 * MS).hold_after_deadline_ns(5 * MS),
+        5 * MS
+    );
 }
 
 #[test]
@@ -564,7 +589,7 @@ fn the_state_echoes_nothing_before_a_command_and_then_the_last_accepted_one() {
     let mut c = command(7, 1, 0, 3 * MS);
     c.send_time_ns = 42;
     a.handle_command(MS / 2, &c).unwrap();
-    // A refused one is not echoed.
+    // A refused one is not echoed as accepted...
     assert!(a.handle_command(MS / 2, &command(3, 1, 0, 3 * MS)).is_err());
     let s = sample(&mut a, MS, &Q, &[0.0; 6]);
     assert_eq!(
@@ -572,6 +597,21 @@ fn the_state_echoes_nothing_before_a_command_and_then_the_last_accepted_one() {
         (7, 42, MS / 2)
     );
     assert_eq!(s.health.rejected_commands, 1);
+    // ...but as refused, with why: the coordinator learns its commands are not
+    // applied, and measures the trip they made.
+    let r = s.refused.expect("the refusal echoed");
+    assert_eq!((r.seq, r.kind, r.late_ns), (3, RefusalKind::OutOfOrder, 0));
+    let mut late = command(8, 2, MS, MS);
+    late.send_time_ns = 77;
+    assert!(a.handle_command(2 * MS + MS / 4, &late).is_err());
+    let s = sample(&mut a, 3 * MS, &Q, &[0.0; 6]);
+    let r = s.refused.unwrap();
+    assert_eq!(
+        (r.seq, r.send_time_ns, r.receive_time_ns, r.kind, r.late_ns),
+        (8, 77, 2 * MS + MS / 4, RefusalKind::Expired, MS / 4)
+    );
+    // The accepted echo is still the last accepted command.
+    assert_eq!(s.echo.seq, 7);
     // The peak torque ratio of the state is that of the last torques before it.
     assert!(s.health.peak_torque_ratio > 0.0);
     assert_eq!(s.health.peak_torque_ratio, a.saturation().peak_ratio);

@@ -18,7 +18,7 @@ use crate::config::{ConfigError, ControllerConfig};
 use crate::control_law::{ControlError, Controller, Reference};
 use crate::cycle::Cycle;
 use crate::events::{CoordinatorStats, Event};
-use crate::links::Arm;
+use crate::links::{Arm, Unfit};
 use crate::recorded::CoordinatorInput;
 use crate::schedule::{GainSchedule, ScheduleConfig, internal_stiffness};
 use crate::state_input::StateInputs;
@@ -28,6 +28,7 @@ use crate::task::{TaskConfig, TaskRecord, TaskRunner};
 use crate::timing::{StepClock, TimingConfig};
 use crate::trajectory::{InternalSchedule, Trajectory};
 use crate::trip::{TripConfig, TripReason};
+use crate::validity::Validity;
 use coop_protocol::task::{Phase, TaskProgress};
 
 /// Static set-up of a coordinator.
@@ -39,8 +40,9 @@ pub struct CoordinatorConfig {
     pub grasp_offsets: Vec<Isometry3<f64>>,
     /// Joints of every arm (to validate states).
     pub dofs: Vec<usize>,
-    /// A command is valid until its state's sample time plus this, ns (agent clock).
-    pub command_validity_ns: u64,
+    /// A command is valid until its state's sample time plus this (agent clock):
+    /// fixed, or from each arm's measured link (`validity.rs`).
+    pub validity: Validity,
     /// Grasp stiffness per arm, when the absolute pose is corrected for deflection.
     pub deflection_correction: Option<Vec<[f64; 6]>>,
     /// Bumpless start: the desired internal wrench begins at the measured one and
@@ -190,6 +192,9 @@ pub struct CoordinatorCore {
     /// The gain schedule, and the smallest internal scale last reported.
     schedule: Option<GainSchedule>,
     reported_scale: f64,
+    /// The first arm that does not let the cell run, and why, at the last
+    /// evaluation (None: every arm does).
+    unfit: Option<(u16, Unfit)>,
 }
 
 /// Stamps `c` as command `seq`, sent at `now_ns`, answering state `s`: valid until
@@ -256,6 +261,7 @@ impl CoordinatorCore {
                 GainSchedule::new(c, &config.controller.gains, &k)
             }),
             reported_scale: 1.0,
+            unfit: None,
             config,
             controller,
             supervisor,
@@ -300,7 +306,7 @@ impl CoordinatorCore {
         }
         let i = state.arm as usize;
         self.inputs.on_state(i, self.arms[i].latest.as_ref(), state);
-        self.arms[i].accept(now_ns, state);
+        self.arms[i].accept(now_ns, state, self.seq);
         self.stats.states_accepted += 1;
         self.note_ready(now_ns);
         Ok(())
@@ -517,6 +523,14 @@ impl CoordinatorCore {
                 from: before,
                 to: after,
             });
+            if let (CellMode::Holding, Some((arm, cause))) = (after, self.unfit) {
+                self.stats.holds_by_cause.add(cause.code());
+                self.push_event(Event::Held {
+                    at_ns: now_ns,
+                    arm,
+                    cause,
+                });
+            }
             if let (CellMode::Tripped, Some((_, reason))) = (after, self.supervisor.trip()) {
                 self.push_event(Event::Tripped {
                     at_ns: now_ns,
@@ -590,10 +604,12 @@ impl CoordinatorCore {
         self.seq += 1;
         self.outbox.clear();
         self.next_out = 0;
-        for (c, a) in self.commands.iter().zip(&self.arms) {
+        let period = self.config.timing.period_ns;
+        for (c, a) in self.commands.iter().zip(&mut self.arms) {
             let Some(s) = &a.latest else { continue };
             let mut c = *c;
-            answer(&mut c, s, self.seq, now_ns, self.config.command_validity_ns);
+            a.validity_ns = self.config.validity.for_link(&a.link, period);
+            answer(&mut c, s, self.seq, now_ns, a.validity_ns);
             c.d = [0.0; 6];
             c.mode = CommandMode::Stop;
             self.outbox.push(c);
@@ -673,6 +689,7 @@ impl CoordinatorCore {
         let mut s = crate::status::status(now_ns, &self.supervisor, &self.controller, &self.arms);
         s.phase = self.phase();
         s.task = self.task_progress();
+        s.hold = self.hold_reason();
         s.gains = self.schedule.as_ref().map(|g| coop_protocol::GainScale {
             absolute: (*g.absolute()).into(),
             internal: (*g.internal()).into(),
@@ -680,6 +697,16 @@ impl CoordinatorCore {
         });
         s
     }
+    /// Why the cell holds, in words (`Unfit::describe`), while it holds; None
+    /// otherwise (also in a hold whose arms are all fit again: it ends at the next
+    /// step).
+    pub fn hold_reason(&self) -> Option<String> {
+        (self.supervisor.mode() == CellMode::Holding)
+            .then_some(self.unfit)
+            .flatten()
+            .map(|(arm, why)| why.describe(arm))
+    }
+
     /// The configuration.
     pub fn config(&self) -> &CoordinatorConfig {
         &self.config

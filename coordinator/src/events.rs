@@ -82,6 +82,15 @@ pub enum Event {
         /// The loop delay it was scheduled for, ns.
         loop_delay_ns: u64,
     },
+    /// The cell began to hold because an arm does not let it run.
+    Held {
+        /// When.
+        at_ns: u64,
+        /// The first such arm.
+        arm: u16,
+        /// Why.
+        cause: crate::links::Unfit,
+    },
     /// The orderly stop has been sent its last time: the core is done.
     Closed {
         /// When.
@@ -107,6 +116,9 @@ pub struct CoordinatorStats {
     pub failed_steps: u64,
     /// Holds entered.
     pub holds: u64,
+    /// Holds entered, per cause (`Unfit::code`: `arm_stale`, `arm_safe`,
+    /// `commands_refused`, …).
+    pub holds_by_cause: ReasonCounts,
     /// Commands produced (stops included).
     pub commands: u64,
     /// Of those, orderly stops (`mode = stop`: leaving, or tripped).

@@ -10,7 +10,7 @@
 //! with rtt = (received − command sent) − (state sent − command received), the first
 //! difference on the coordinator's clock, the second on the agent's.
 
-use coop_protocol::{AgentMode, ArmState};
+use coop_protocol::{AgentMode, ArmState, RefusalEcho, RefusalKind};
 
 use crate::timing::TimingConfig;
 
@@ -38,6 +38,10 @@ pub struct ArmLink {
     pub clock_offset_ns: Option<f64>,
     /// Sample time of the latest state, agent clock, ns.
     pub sample_time_ns: u64,
+    /// Filtered fraction of the states that echo a command newer than the state
+    /// before them did (~100 states): how often a round trip completes, each period
+    /// (1 until commands flow).
+    pub delivery: f64,
     last_echo_seq: u64,
 }
 
@@ -46,28 +50,50 @@ impl ArmLink {
     pub fn new() -> Self {
         Self {
             alive: true,
+            delivery: 1.0,
             ..Self::default()
         }
     }
 
-    /// Records the arrival of `state` at coordinator time `now_ns`; returns the new
+    /// Records the arrival of `state` at coordinator time `now_ns` (`sent_up_to`: the
+    /// newest command sequence number this coordinator has sent); returns the new
     /// round-trip sample when the state echoes a command not echoed before.
-    pub fn on_state(&mut self, now_ns: u64, state: &ArmState) -> Option<f64> {
+    pub fn on_state(&mut self, now_ns: u64, state: &ArmState, sent_up_to: u64) -> Option<f64> {
         self.received_ns = Some(now_ns);
         self.processing_ns = state.send_time_ns.saturating_sub(state.sample_time_ns);
-        let rtt = self.on_echo(now_ns, state);
+        let flowing = self.last_echo_seq > 0;
+        let rtt = self.on_echo(now_ns, state, sent_up_to);
+        if flowing {
+            let fresh = if rtt.is_some() { 1.0 } else { 0.0 };
+            self.delivery += 0.01 * (fresh - self.delivery);
+        }
         self.note_sample(now_ns, state);
         rtt
     }
 
     /// The round-trip sample of `state`'s echo, if it echoes a command not echoed
-    /// before; filtered into `rtt_ns` and its jitter.
-    fn on_echo(&mut self, now_ns: u64, state: &ArmState) -> Option<f64> {
-        let e = &state.echo;
-        if e.seq > self.last_echo_seq && e.seq > 0 {
-            self.last_echo_seq = e.seq;
-            let out_and_back = now_ns.saturating_sub(e.send_time_ns) as f64;
-            let at_agent = state.send_time_ns.saturating_sub(e.receive_time_ns) as f64;
+    /// before; filtered into `rtt_ns` and its jitter. The newer of the two echoes
+    /// counts: the last accepted command's, or the last refused one's (an expired
+    /// command made the trip too, and a link whose every command expires must still
+    /// have its round trip measured to set a validity that fits it). A malformed
+    /// command's times are not trusted.
+    fn on_echo(&mut self, now_ns: u64, state: &ArmState, sent_up_to: u64) -> Option<f64> {
+        let accepted = (
+            state.echo.seq,
+            state.echo.send_time_ns,
+            state.echo.receive_time_ns,
+        );
+        let e = match ours(state, sent_up_to) {
+            Some(r) if r.seq > accepted.0 && r.kind != RefusalKind::Malformed => {
+                (r.seq, r.send_time_ns, r.receive_time_ns)
+            }
+            _ => accepted,
+        };
+        let (seq, send_time_ns, receive_time_ns) = e;
+        if seq > self.last_echo_seq && seq > 0 {
+            self.last_echo_seq = seq;
+            let out_and_back = now_ns.saturating_sub(send_time_ns) as f64;
+            let at_agent = state.send_time_ns.saturating_sub(receive_time_ns) as f64;
             let sample = (out_and_back - at_agent).max(0.0);
             self.last_rtt_ns = Some(sample);
             // Light filtering: jitter averages out, a changed link shows within ~10 samples.
@@ -131,6 +157,107 @@ impl ArmLink {
     }
 }
 
+/// The refusal `state` echoes, if it is of a command this coordinator sent (its
+/// sequence number no newer than `sent_up_to`): a forged or garbled command with a
+/// sequence number from the future, refused by the agent, must neither hold the cell
+/// nor stop the round trip being measured.
+fn ours(state: &ArmState, sent_up_to: u64) -> Option<RefusalEcho> {
+    state.refused.filter(|r| r.seq > 0 && r.seq <= sent_up_to)
+}
+
+/// Why an arm does not let the cell run (coordinator rule 4): the hold's reason.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Unfit {
+    /// Its agent's liveliness token is gone.
+    Gone,
+    /// Its agent came back and has not reported since.
+    NotReported,
+    /// Its latest state is older than the stale limit.
+    Stale {
+        /// The state's age, ns.
+        age_ns: u64,
+    },
+    /// It reports its local safe mode for longer than the grace, or at all under an
+    /// emergency stop or a robot fault.
+    Safe {
+        /// For how long, ns.
+        for_ns: u64,
+        /// The emergency stop is engaged.
+        estopped: bool,
+        /// The robot reports a fault.
+        robot_fault: bool,
+    },
+    /// Its agent refuses the coordinator's commands, for a reason of the link.
+    CommandsRefused {
+        /// The newest refusal's reason.
+        kind: RefusalKind,
+        /// `expired`: how long after its deadline the newest arrived, ns.
+        late_ns: u64,
+        /// For how long the newest commands have been refused, ns.
+        for_ns: u64,
+    },
+}
+
+impl Unfit {
+    /// A short, stable name, for counters and a task's outcome.
+    pub fn code(&self) -> &'static str {
+        match self {
+            Unfit::Gone => "arm_gone",
+            Unfit::NotReported => "arm_restarted",
+            Unfit::Stale { .. } => "arm_stale",
+            Unfit::Safe { .. } => "arm_safe",
+            Unfit::CommandsRefused { .. } => "commands_refused",
+        }
+    }
+
+    /// The reason in words, for arm `arm`: what the status line shows.
+    pub fn describe(&self, arm: u16) -> String {
+        match *self {
+            Unfit::Gone => format!("arm_gone: arm {arm}, its agent's liveliness token vanished"),
+            Unfit::NotReported => {
+                format!("arm_restarted: arm {arm}, its agent came back and has not reported yet")
+            }
+            Unfit::Stale { age_ns } => format!(
+                "arm_stale: arm {arm}, its latest state is {:.1} ms old",
+                age_ns as f64 * 1e-6
+            ),
+            Unfit::Safe {
+                for_ns,
+                estopped,
+                robot_fault,
+            } => {
+                let why = if estopped {
+                    "the emergency stop is engaged"
+                } else if robot_fault {
+                    "the robot reports a fault"
+                } else {
+                    "its local safe mode"
+                };
+                format!(
+                    "arm_safe: arm {arm}, {why}, for {:.1} ms",
+                    for_ns as f64 * 1e-6
+                )
+            }
+            Unfit::CommandsRefused {
+                kind,
+                late_ns,
+                for_ns,
+            } => {
+                let lateness = if kind == RefusalKind::Expired {
+                    format!(", {:.1} ms after their validity", late_ns as f64 * 1e-6)
+                } else {
+                    String::new()
+                };
+                format!(
+                    "commands_refused: arm {arm}, {}{lateness}, for {:.0} ms",
+                    kind.name(),
+                    for_ns as f64 * 1e-6
+                )
+            }
+        }
+    }
+}
+
 /// One arm as the coordinator tracks it.
 #[derive(Debug, Clone)]
 pub struct Arm {
@@ -143,6 +270,13 @@ pub struct Arm {
     pub safe_since_ns: Option<u64>,
     /// It delivered a state not answered yet (pending, coordinator rule 0).
     pub fresh: bool,
+    /// Since when (coordinator clock) its agent refuses the newest commands for a
+    /// reason of the link, and the newest such refusal.
+    pub refused_since_ns: Option<u64>,
+    /// The newest refusal its states echo.
+    pub refusal: Option<RefusalEcho>,
+    /// The validity of the last command sent to it, ns (0: none sent yet).
+    pub validity_ns: u64,
 }
 
 impl Arm {
@@ -153,16 +287,30 @@ impl Arm {
             link: ArmLink::new(),
             safe_since_ns: None,
             fresh: false,
+            refused_since_ns: None,
+            refusal: None,
+            validity_ns: 0,
         }
     }
 
-    /// Takes an accepted state that arrived at `now_ns`; returns a new round-trip
-    /// sample, if the state carries one.
-    pub fn accept(&mut self, now_ns: u64, state: &ArmState) -> Option<f64> {
-        let rtt = self.link.on_state(now_ns, state);
+    /// Takes an accepted state that arrived at `now_ns` (`sent_up_to`: the newest
+    /// command sequence number sent); returns a new round-trip sample, if the state
+    /// carries one.
+    pub fn accept(&mut self, now_ns: u64, state: &ArmState, sent_up_to: u64) -> Option<f64> {
+        let rtt = self.link.on_state(now_ns, state, sent_up_to);
         self.safe_since_ns = match (state.mode, self.safe_since_ns) {
             (AgentMode::Safe, None) => Some(now_ns),
             (AgentMode::Safe, since) => since,
+            _ => None,
+        };
+        // The newest command that arrived was refused (its seq is past the last
+        // accepted one) for a reason of the link: since when.
+        let refused = ours(state, sent_up_to);
+        self.refusal = refused;
+        self.refused_since_ns = match refused {
+            Some(r) if r.seq > state.echo.seq && r.kind.is_link_trouble() => {
+                Some(self.refused_since_ns.unwrap_or(now_ns))
+            }
             _ => None,
         };
         match &mut self.latest {
@@ -191,15 +339,51 @@ impl Arm {
     /// longer than the grace (or at all, under an emergency stop or a robot-side
     /// fault). An arm in safe mode holds its pose: if the others went on with the task
     /// they would fight it (a soak without this rule crushed the object with 1 kN).
+    /// The stale limit and the safe grace follow the validity of its commands; its
+    /// agent refusing the newest commands for a reason of the link for longer than
+    /// `refused_after_ns` makes it unfit too.
     pub fn fit(&self, now_ns: u64, t: &TimingConfig) -> bool {
-        let stopped = self
-            .latest
-            .as_ref()
-            .is_some_and(|s| s.health.estopped || s.health.robot_fault.is_some());
-        let safe_too_long = self
-            .safe_since_ns
-            .is_some_and(|since| stopped || now_ns.saturating_sub(since) > t.safe_grace_ns);
-        self.link.alive && self.link.age_ns <= t.stale_after_ns && !safe_too_long
+        self.unfit(now_ns, t).is_none()
+    }
+
+    /// Why the arm does not let the cell run at `now_ns`, if it does not (the
+    /// first reason of: gone, not reported, stale, safe, commands refused).
+    pub fn unfit(&self, now_ns: u64, t: &TimingConfig) -> Option<Unfit> {
+        if !self.link.alive {
+            return Some(Unfit::Gone);
+        }
+        let Some(latest) = &self.latest else {
+            return Some(Unfit::NotReported);
+        };
+        let validity = self.validity_ns;
+        if self.link.age_ns > t.stale_after_for(validity) {
+            return Some(Unfit::Stale {
+                age_ns: self.link.age_ns,
+            });
+        }
+        let estopped = latest.health.estopped;
+        let robot_fault = latest.health.robot_fault.is_some();
+        if let Some(since) = self.safe_since_ns {
+            let for_ns = now_ns.saturating_sub(since);
+            if estopped || robot_fault || for_ns > t.safe_grace_for(validity) {
+                return Some(Unfit::Safe {
+                    for_ns,
+                    estopped,
+                    robot_fault,
+                });
+            }
+        }
+        if let (Some(since), Some(r)) = (self.refused_since_ns, self.refusal) {
+            let for_ns = now_ns.saturating_sub(since);
+            if for_ns > t.refused_after_ns {
+                return Some(Unfit::CommandsRefused {
+                    kind: r.kind,
+                    late_ns: r.late_ns,
+                    for_ns,
+                });
+            }
+        }
+        None
     }
 }
 

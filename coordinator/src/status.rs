@@ -23,6 +23,7 @@ pub fn status(
         task_time: supervisor.task_time(),
         mode: supervisor.mode(),
         trip: supervisor.trip().map(|(_, r)| r.to_string()),
+        hold: None,
         phase: coop_protocol::task::Phase::Carry,
         task: None,
         holds: supervisor.holds(),
@@ -32,6 +33,7 @@ pub fn status(
                 age_ns: a.link.age_at(now_ns),
                 rtt_ns: a.link.rtt_ns.unwrap_or(-1.0),
                 alive: a.link.alive,
+                validity_ns: a.validity_ns,
             })
             .collect(),
         absolute_pose: Pose::from_isometry(controller.state().absolute_pose()),

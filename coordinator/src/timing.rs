@@ -46,6 +46,13 @@ pub struct TimingConfig {
     pub stop_repeats: u32,
     /// When an arm's command is computed and sent (rule 0).
     pub answer: Answering,
+    /// The agents' configured hold time after a command's deadline, ns (their own
+    /// hold grows with a long validity, `ArmCommand::hold_after_deadline_ns`: the
+    /// stale limit of an arm follows its commands' validity).
+    pub agent_hold_ns: u64,
+    /// An arm whose newest commands its agent refuses for a reason of the link
+    /// (expired, out of order, …) for longer than this makes the cell hold, ns.
+    pub refused_after_ns: u64,
 }
 
 /// When the coordinator answers an arm's state (coordinator rule 0).
@@ -78,7 +85,26 @@ impl Default for TimingConfig {
             predict: false,
             stop_repeats: 3,
             answer: Answering::OnArrival,
+            agent_hold_ns: 5_000_000,
+            refused_after_ns: 20_000_000,
         }
+    }
+}
+
+impl TimingConfig {
+    /// The stale limit of an arm whose commands are valid `validity_ns`: where its
+    /// agent must have gone safe (validity and hold over), plus two periods; never
+    /// below `stale_after_ns`.
+    pub fn stale_after_for(&self, validity_ns: u64) -> u64 {
+        let hold = self.agent_hold_ns.max(validity_ns / 2);
+        self.stale_after_ns
+            .max(validity_ns + hold + 2 * self.period_ns)
+    }
+
+    /// The safe-mode grace of an arm whose commands are valid `validity_ns`: a
+    /// missed deadline is left on the next command, within a validity.
+    pub fn safe_grace_for(&self, validity_ns: u64) -> u64 {
+        self.safe_grace_ns.max(validity_ns + 2 * self.period_ns)
     }
 }
 

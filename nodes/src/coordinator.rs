@@ -63,15 +63,25 @@ pub struct CoordinatorArgs {
     /// Write a JSON summary (counters, round trips) here on exit.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
-    /// Commands stay valid this long after their state's sample time, ms, instead of
-    /// the scenario's `agent.command_validity` (the stale limit and safe-mode grace
-    /// follow). A link's round trip p99 must fit in it with a period to spare.
+    /// Every command valid exactly this long after its state's sample time, ms,
+    /// instead of the validity measured from each arm's round trip (the stale limit
+    /// and safe-mode grace follow). A link's round trip p99 must fit in it with a
+    /// period to spare, or the agents refuse the commands and the cell holds
+    /// (`commands_refused`).
     #[arg(long, value_name = "MS", value_parser = positive_ms)]
     pub command_validity: Option<f64>,
     /// Answer every arm at once when all live arms' states are in, instead of each
     /// on its arrival (the scenario's `[network] answer = "gathered"`).
     #[arg(long)]
     pub gathered: bool,
+    /// Latency compensation: predict every arm's state over its measured age (the
+    /// scenario's `[network] compensation = true`; as `sim run --compensation`).
+    #[arg(long)]
+    pub compensation: bool,
+    /// Gains scheduled on the measured round trip (the scenario's `[schedule]
+    /// enabled = true`; as `sim run --schedule`).
+    #[arg(long)]
+    pub schedule: bool,
     #[command(flatten)]
     /// Zenoh options.
     pub zenoh: ZenohArgs,
@@ -117,6 +127,16 @@ pub struct CoordinatorSummary {
     /// (`path_timing.rs`; docs/performance.md).
     #[serde(default)]
     pub state_path: Option<PathSummary>,
+    /// Holds entered, per cause (`arm_stale`, `arm_safe`, `arm_gone`,
+    /// `arm_restarted`, `commands_refused`).
+    #[serde(default)]
+    pub holds_by_cause: std::collections::BTreeMap<String, u64>,
+    /// Why the last hold began, in words (as the status's `hold` said it).
+    #[serde(default)]
+    pub last_hold: Option<String>,
+    /// Per arm, the validity of the last command sent, ms.
+    #[serde(default)]
+    pub validity_ms: Vec<f64>,
 }
 
 /// `--command-validity`: a positive, finite number of milliseconds.
@@ -224,6 +244,8 @@ struct Shell<'a> {
     state_path: PathTiming,
     unanswered: Vec<Option<(u64, u64, u64)>>,
     validity_warned: Vec<bool>,
+    /// Why the last hold began.
+    last_hold: Option<String>,
     accuracy: Accuracy,
     last_print: Instant,
     mode_changed: bool,
@@ -466,12 +488,13 @@ impl Shell<'_> {
         }
         self.rtt_echo[i] = link.last_echo_seq();
         if let Some(v) = link.last_rtt_ns {
+            // Also from refused commands' echoes: an expired command made the trip.
             self.rtt[i].record(v.max(0.0) as u64);
-            let validity = self.core.config().command_validity_ns;
+            let arm = &self.core.arms()[i];
             warn_if_validity_short(
                 i,
                 &self.rtt[i],
-                validity,
+                (arm.validity_ns, self.core.config().validity),
                 self.period_ns,
                 &mut self.validity_warned[i],
             );
@@ -571,6 +594,11 @@ impl Shell<'_> {
                         loop_delay_ns as f64 * 1e-6
                     );
                 }
+                Event::Held { arm, cause, .. } => {
+                    let why = cause.describe(arm);
+                    eprintln!("coordinator: holds: {why}");
+                    self.last_hold = Some(why);
+                }
                 Event::Closed { .. } => {}
             }
         }
@@ -653,17 +681,29 @@ impl Shell<'_> {
             absolute_position_rms_m: (a.pos_sq / a.n.max(1) as f64).sqrt(),
             internal_force_rms_n: (a.force_sq / a.n.max(1) as f64).sqrt(),
             state_path: Some(self.state_path.summary()),
+            holds_by_cause: s
+                .holds_by_cause
+                .iter()
+                .map(|(k, n)| (k.to_string(), n))
+                .collect(),
+            last_hold: self.last_hold.clone(),
+            validity_ms: core
+                .arms()
+                .iter()
+                .map(|a| a.validity_ns as f64 * 1e-6)
+                .collect(),
         }
     }
 }
 
-/// Says once per arm when its round trip p99 (over at least a second of samples)
-/// leaves less than a period of a command's validity: its agent will keep missing
-/// deadlines and blipping into safe mode.
+/// Says once per arm when its round trip p99 (over at least a second of samples,
+/// refused commands' trips included) leaves less than a period of its commands'
+/// validity: its agent will keep refusing them as expired. A measured validity only
+/// falls short at its ceiling.
 fn warn_if_validity_short(
     arm: usize,
     rtt: &Histogram,
-    validity_ns: u64,
+    (validity_ns, rule): (u64, coordinator::Validity),
     period_ns: u64,
     warned: &mut bool,
 ) {
@@ -675,10 +715,19 @@ fn warn_if_validity_short(
     let period_ms = period_ns as f64 * 1e-6;
     if p99_ms + period_ms > validity_ms {
         *warned = true;
+        let remedy = match rule {
+            coordinator::Validity::Fixed(_) => {
+                "the validity is fixed (--command-validity, agent.fixed_validity): raise it \
+                 above the round trip p99 plus a period, or leave it to the coordinator to measure"
+            }
+            coordinator::Validity::Measured { .. } => {
+                "the measured validity is at its ceiling: raise agent.max_command_validity, \
+                 or mend the link"
+            }
+        };
         eprintln!(
             "coordinator: WARNING arm {arm}: round trip p99 {p99_ms:.1} ms leaves less than \
-             a period ({period_ms:.1} ms) of the {validity_ms:.1} ms command validity; raise agent.command_validity \
-             (or --command-validity) above the round trip p99 plus a period"
+             a period ({period_ms:.1} ms) of the {validity_ms:.1} ms command validity; {remedy}"
         );
     }
 }
@@ -702,10 +751,14 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
     let mut scenario = Scenario::load(&args.cell.scenario)?;
     if let Some(ms) = args.command_validity {
         scenario.agent.command_validity = ms * 1e-3;
+        scenario.agent.fixed_validity = true;
+        scenario.agent.max_command_validity = scenario.agent.max_command_validity.max(ms * 1e-3);
     }
     if args.gathered {
         scenario.network.answer = coordinator::Answering::Gathered;
     }
+    scenario.network.compensation |= args.compensation;
+    scenario.schedule.enabled |= args.schedule;
     let k = scenario.arms.len();
     let core = CoordinatorCore::new(
         scenario.coordinator_config(),
@@ -752,6 +805,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         state_path: PathTiming::default(),
         unanswered: vec![None; k],
         validity_warned: vec![false; k],
+        last_hold: None,
         accuracy: Accuracy::default(),
         last_print: Instant::now(),
         mode_changed: false,

@@ -47,7 +47,7 @@ pub struct LatencySummary {
 
 /// Reads back what JSON made of a NaN (null): a summary without samples, e.g. the
 /// round trip of an arm that never accepted a command.
-fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+pub fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 

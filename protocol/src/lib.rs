@@ -158,6 +158,85 @@ pub struct ArmState {
     pub health: Health,
     /// Timing echo for the coordinator's round-trip measurement (no clock sync needed).
     pub echo: CommandEcho,
+    /// The last command this agent refused, and why (absent: none since it started,
+    /// or an agent that predates the field). Newer than `echo` (its `seq` is higher):
+    /// the newest command that arrived was not applied.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refused: Option<RefusalEcho>,
+}
+
+/// Why an agent refused a command, as its states echo it (the agent's counter
+/// names; `docs/protocol.md`, agent rule 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RefusalKind {
+    /// Malformed (version, NaN, sizes).
+    Malformed,
+    /// Not newer than the last accepted (replay, reordering, duplicate).
+    OutOfOrder,
+    /// Answers a state the agent has not sent.
+    FromTheFuture,
+    /// Arrived after its deadline.
+    Expired,
+    /// Its deadline lies further ahead than any command may be valid.
+    DeadlineTooFar,
+    /// The emergency stop is engaged.
+    EmergencyStop,
+    /// The robot reports a fault.
+    RobotFault,
+    /// In safe mode, it does not answer a state that reported `safe`.
+    NotAcknowledgingSafe,
+    /// A reason this build does not know (a newer agent).
+    #[serde(other)]
+    Other,
+}
+
+impl RefusalKind {
+    /// The agent's counter name of this reason.
+    pub fn name(self) -> &'static str {
+        match self {
+            RefusalKind::Malformed => "malformed",
+            RefusalKind::OutOfOrder => "out_of_order",
+            RefusalKind::FromTheFuture => "from_the_future",
+            RefusalKind::Expired => "expired",
+            RefusalKind::DeadlineTooFar => "deadline_too_far",
+            RefusalKind::EmergencyStop => "emergency_stop",
+            RefusalKind::RobotFault => "robot_fault",
+            RefusalKind::NotAcknowledgingSafe => "not_acknowledging_safe",
+            RefusalKind::Other => "other",
+        }
+    }
+
+    /// Whether it says the link does not deliver commands in time or in order
+    /// (rather than the agent's own state: safe mode, emergency stop, robot fault,
+    /// which have their own rules).
+    pub fn is_link_trouble(self) -> bool {
+        matches!(
+            self,
+            RefusalKind::Malformed
+                | RefusalKind::OutOfOrder
+                | RefusalKind::FromTheFuture
+                | RefusalKind::Expired
+                | RefusalKind::DeadlineTooFar
+        )
+    }
+}
+
+/// The last command an agent refused, echoed in its states: the coordinator measures
+/// the round trip from it as from [`CommandEcho`] (an expired command still made the
+/// trip), and learns that its commands are not applied, and why.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+pub struct RefusalEcho {
+    /// `seq` of that command.
+    pub seq: u64,
+    /// Its `send_time_ns` (coordinator clock).
+    pub send_time_ns: u64,
+    /// When the agent received it (agent clock).
+    pub receive_time_ns: u64,
+    /// Why it was refused.
+    pub kind: RefusalKind,
+    /// `expired`: how long after its deadline it arrived, ns; 0 otherwise.
+    pub late_ns: u64,
 }
 
 /// The last command an agent accepted, echoed in every state: with it the coordinator
@@ -218,6 +297,11 @@ pub struct LinkStatus {
     pub rtt_ns: f64,
     /// The agent's liveliness token is present.
     pub alive: bool,
+    /// The validity of the last command sent to the arm, ns: its deadline is the
+    /// answered state's sample time plus this (0: none sent yet, or a coordinator
+    /// that predates the field).
+    #[serde(default)]
+    pub validity_ns: u64,
 }
 
 /// Mode of the whole cell.
@@ -286,6 +370,11 @@ pub struct CoordinatorStatus {
     /// Why the cell tripped (mode `tripped`), in words; absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trip: Option<String>,
+    /// Why the cell holds (mode `holding`): the first arm that does not let it run,
+    /// as `code: arm i, …` (`arm_stale`, `arm_safe`, `arm_gone`, `arm_restarted`,
+    /// `commands_refused`); absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold: Option<String>,
     /// What the cell is doing (`idle` with no task; a scripted scenario: `carry`).
     #[serde(default)]
     pub phase: task::Phase,
@@ -490,6 +579,7 @@ impl ArmState {
             mode,
             health,
             echo,
+            refused,
         } = other;
         self.version = *version;
         self.arm = *arm;
@@ -507,6 +597,7 @@ impl ArmState {
         self.mode = *mode;
         self.health.clone_from(health);
         self.echo = *echo;
+        self.refused = *refused;
     }
 
     /// Checks version, sizes against `dof` and that every number is finite.
@@ -538,6 +629,17 @@ impl ArmState {
 impl ArmCommand {
     /// Largest accepted `cancel_age_ns`: 1 s.
     pub const MAX_CANCEL_AGE_NS: u64 = 1_000_000_000;
+
+    /// How long an agent goes on applying this command after its deadline before it
+    /// goes to its local safe mode (agent rule 4): its configured hold time, or half
+    /// the command's validity (deadline − the sample time of the state it answers)
+    /// when that is longer. A coordinator that gives a slow or lossy link's commands a
+    /// long validity gets a hold in proportion: the tail of the link's gaps grows
+    /// with the gaps.
+    pub fn hold_after_deadline_ns(&self, configured_ns: u64) -> u64 {
+        let validity = self.deadline_ns.saturating_sub(self.state_sample_time_ns);
+        configured_ns.max(validity / 2)
+    }
 
     /// A zero command for `arm` (`run`, every number 0): what a coordinator holds for
     /// an arm before its first step.
@@ -609,9 +711,36 @@ pub(crate) mod tests {
         other.mode = AgentMode::Safe;
         other.health.estopped = true;
         other.echo.seq = 9;
+        other.refused = Some(RefusalEcho {
+            seq: 10,
+            send_time_ns: 5,
+            receive_time_ns: 7,
+            kind: RefusalKind::Expired,
+            late_ns: 1_200_000,
+        });
         let mut s = state();
         s.assign(&other);
         assert_eq!(s, other);
+    }
+
+    #[test]
+    fn a_refusal_echo_round_trips_and_an_unknown_reason_reads_as_other() {
+        let mut s = state();
+        s.refused = Some(RefusalEcho {
+            seq: 3,
+            send_time_ns: 1,
+            receive_time_ns: 2,
+            kind: RefusalKind::DeadlineTooFar,
+            late_ns: 0,
+        });
+        let back: ArmState = serde_json::from_value(serde_json::to_value(&s).unwrap()).unwrap();
+        assert_eq!(back, s);
+        let kind: RefusalKind = serde_json::from_str("\"a_reason_of_tomorrow\"").unwrap();
+        assert_eq!(kind, RefusalKind::Other);
+        // Absent (an older agent): none.
+        let mut v = serde_json::to_value(state()).unwrap();
+        v.as_object_mut().unwrap().remove("refused");
+        assert_eq!(serde_json::from_value::<ArmState>(v).unwrap().refused, None);
     }
 
     pub(crate) fn state() -> ArmState {
@@ -635,6 +764,7 @@ pub(crate) mod tests {
             mode: AgentMode::Following,
             health: Health::default(),
             echo: CommandEcho::default(),
+            refused: None,
         }
     }
 

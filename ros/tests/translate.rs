@@ -35,6 +35,7 @@ fn status(cell: &CellGeometry, right_alive: bool) -> CoordinatorStatus {
                 alive: i == 0 || right_alive,
                 age_ns: 1_000_000,
                 rtt_ns: 212_000.0,
+                validity_ns: 3_000_000,
             })
             .collect(),
         absolute_pose: pose,
@@ -47,6 +48,7 @@ fn status(cell: &CellGeometry, right_alive: bool) -> CoordinatorStatus {
         alpha: Vec::new(),
         traffic: Default::default(),
         trip: None,
+        hold: None,
         phase: Phase::Carry,
         task: None,
         gains: None,

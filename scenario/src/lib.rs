@@ -18,7 +18,7 @@ use arm_dynamics::ArmModel;
 use arm_dynamics::dh::PoseToml;
 use coordinator::{
     ControllerConfig, CoordinatorConfig, InternalSchedule, Timing, TimingConfig, Trajectory,
-    TripConfig,
+    TripConfig, Validity,
 };
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use serde::Deserialize;
@@ -261,8 +261,13 @@ pub struct AgentToml {
     pub max_torque_rate: f64,
     /// How long the last command is applied after its deadline, s.
     pub hold_time: f64,
-    /// A command is valid until its state's sample time plus this, s.
+    /// A command is valid until its state's sample time plus at least this, s: the
+    /// floor of the validity the coordinator measures from each arm's link, or every
+    /// command's validity with `fixed_validity`.
     pub command_validity: f64,
+    /// Every command valid exactly `command_validity`, whatever the link measures
+    /// (the coordinator's `--command-validity` sets it).
+    pub fixed_validity: bool,
     /// Safe-mode Cartesian stiffness.
     pub hold_stiffness: [f64; 6],
     /// Safe-mode Cartesian damping.
@@ -294,6 +299,7 @@ impl Default for AgentToml {
             max_torque_rate: 1.0e5,
             hold_time: 0.005,
             command_validity: 0.003,
+            fixed_validity: false,
             hold_stiffness: [2000.0, 2000.0, 2000.0, 50.0, 50.0, 50.0],
             hold_damping: [100.0, 100.0, 100.0, 2.0, 2.0, 2.0],
             internal_blend: 0.3,
@@ -568,7 +574,7 @@ impl Scenario {
             controller: self.controller.clone(),
             grasp_offsets: self.arms.iter().map(|a| a.grasp).collect(),
             dofs: self.arms.iter().map(|a| a.model.dof()).collect(),
-            command_validity_ns: self.command_validity_ns(),
+            validity: self.validity(),
             deflection_correction: self
                 .deflection_correction
                 .then(|| vec![self.grasp_stiffness; self.arms.len()]),
@@ -668,6 +674,21 @@ impl Scenario {
         ((self.agent.command_validity * 1e9) as u64).max(up + down + 2 * self.control_period_ns)
     }
 
+    /// How the coordinator sets its commands' validity: measured from each arm's link
+    /// between `command_validity` (raised for the simulated network) and what the
+    /// agents accept, or fixed.
+    pub fn validity(&self) -> Validity {
+        let floor = self.command_validity_ns();
+        if self.agent.fixed_validity {
+            Validity::Fixed(floor)
+        } else {
+            Validity::Measured {
+                min_ns: floor,
+                max_ns: ((self.agent.max_command_validity * 1e9) as u64).max(floor),
+            }
+        }
+    }
+
     /// The coordinator's timing: the defaults, with latency compensation as the
     /// network section asks, the prediction horizon raised to cover the simulated
     /// network's worst delay, and the stale limit where the arm's agent must have gone
@@ -692,6 +713,7 @@ impl Scenario {
                 + 2 * self.control_period_ns,
             // A missed deadline is left on the next command: within a validity.
             safe_grace_ns: self.command_validity_ns() + 2 * self.control_period_ns,
+            agent_hold_ns: (self.agent.hold_time * 1e9) as u64,
             ..d
         }
     }

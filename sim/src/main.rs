@@ -107,6 +107,18 @@ enum Command {
         /// of each on its arrival (docs/protocol.md, rule 0).
         #[arg(long)]
         gathered: bool,
+        /// Latency compensation: the coordinator predicts every arm's state over its
+        /// measured age (as `sim run --compensation`).
+        #[arg(long)]
+        compensation: bool,
+        /// Gains scheduled on the measured round trip (as `sim run --schedule`).
+        #[arg(long)]
+        schedule: bool,
+        /// Every command valid exactly this long, ms, instead of the validity the
+        /// coordinator measures from each arm's round trip (`coordinator
+        /// --command-validity`).
+        #[arg(long, value_name = "MS")]
+        command_validity: Option<f64>,
         /// Serve the live 3D view on this port (ws://127.0.0.1:PORT, for the Foxglove
         /// app): runs `coop-view` (built beside `sim`: cargo build --release -p
         /// coop-view), which reads only the status and the truth.
@@ -308,6 +320,9 @@ fn main() -> ExitCode {
             chaos_seed,
             faults,
             gathered,
+            compensation,
+            schedule,
+            command_validity,
             view,
             ros,
         } => sim::launch::launch(&sim::launch::LaunchOptions {
@@ -326,6 +341,11 @@ fn main() -> ExitCode {
                 restart_after: std::time::Duration::from_millis(300),
             }),
             gathered,
+            remedies: sim::launch::Remedies {
+                compensation,
+                schedule,
+                command_validity_ms: command_validity,
+            },
             view,
             ros,
         })

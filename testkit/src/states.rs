@@ -30,6 +30,7 @@ pub fn arm_state(arm: u16, seq: u64, sample_ns: u64, dof: usize, position: [f64;
         mode: AgentMode::Following,
         health: Health::default(),
         echo: CommandEcho::default(),
+        refused: None,
     }
 }
 

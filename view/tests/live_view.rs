@@ -41,6 +41,7 @@ fn status_with(q: &[Vec<f64>]) -> CoordinatorStatus {
         alpha: Vec::new(),
         traffic: Default::default(),
         trip: None,
+        hold: None,
         phase: coop_protocol::task::Phase::Carry,
         task: None,
         gains: None,

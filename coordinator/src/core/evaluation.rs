@@ -10,6 +10,7 @@ use crate::arm_law::arm_command;
 use crate::control_law::ControlError;
 use crate::events::Event;
 use crate::integral::IntegralMode;
+use crate::links::Unfit;
 use crate::state_input::StateInputs;
 use crate::task::{Law, TaskRunner};
 use crate::trip::TripReason;
@@ -47,15 +48,20 @@ impl CoordinatorCore {
     fn refresh_inputs(&mut self, now_ns: u64) -> Result<bool, StepError> {
         let t = self.config.timing;
         let starting = self.supervisor.mode() == CellMode::Starting;
-        let mut all_fit = true;
         let mut freshest = u64::MAX;
+        self.unfit = None;
         for (i, a) in self.arms.iter_mut().enumerate() {
             let Some(s) = &a.latest else {
                 if starting {
                     return Err(StepError::Waiting(i as u16));
                 }
                 // A restarted agent has not reported yet: hold on its last input.
-                all_fit = false;
+                let why = if a.link.alive {
+                    Unfit::NotReported
+                } else {
+                    Unfit::Gone
+                };
+                self.unfit = self.unfit.or(Some((i as u16, why)));
                 continue;
             };
             if s.health.singular {
@@ -63,8 +69,11 @@ impl CoordinatorCore {
             }
             a.link.age_ns = a.link.age_at(now_ns);
             freshest = freshest.min(a.link.sample_age_at(now_ns));
-            all_fit &= a.fit(now_ns, &t);
+            if let Some(why) = a.unfit(now_ns, &t) {
+                self.unfit = self.unfit.or(Some((i as u16, why)));
+            }
         }
+        let all_fit = self.unfit.is_none();
         for (i, a) in self.arms.iter().enumerate() {
             let Some(s) = &a.latest else { continue };
             let horizon =
@@ -118,11 +127,13 @@ impl CoordinatorCore {
             .schedule
             .as_ref()
             .map_or(0, |g| g.config().cancellation_age_ns());
-        for (i, (c, a)) in self.commands.iter_mut().zip(&self.arms).enumerate() {
+        let period = self.config.timing.period_ns;
+        for (i, (c, a)) in self.commands.iter_mut().zip(&mut self.arms).enumerate() {
             let Some(s) = a.latest.as_ref().filter(|_| self.recipients[i]) else {
                 continue;
             };
-            answer(c, s, self.seq, now_ns, self.config.command_validity_ns);
+            a.validity_ns = self.config.validity.for_link(&a.link, period);
+            answer(c, s, self.seq, now_ns, a.validity_ns);
             let stop = mode == CommandMode::Stop;
             c.d = if stop { [0.0; 6] } else { d[i].into() };
             // Both laws cancel the input's wrench (eqs. 32, 33): said, so an agent

@@ -6,6 +6,7 @@ use coop_protocol::task::{Refusal, TaskReply, TaskRequest};
 
 use super::{CoordinatorCore, EVENT_QUEUE};
 use crate::events::Event;
+use crate::links::Unfit;
 use crate::task::runner::TaskNews;
 
 /// Why a coordinator running its scenario's scripted task takes no task requests.
@@ -25,6 +26,14 @@ impl CoordinatorCore {
         };
         let running = self.supervisor.mode() == CellMode::Running;
         let t = self.supervisor.task_time();
+        if let Some((arm, why @ Unfit::CommandsRefused { for_ns, .. })) = self.unfit
+            && !running
+        {
+            let after = self.config.timing.refused_after_ns as f64 * 1e-9;
+            if for_ns as f64 * 1e-9 >= after + r.refused_abort_s() {
+                r.abort_all(now_ns, Refusal::new("commands_refused", why.describe(arm)));
+            }
+        }
         if running {
             let arms = &self.arms;
             r.guard_joints(t, &self.supervisor, arms.len(), |i| {
@@ -168,8 +177,9 @@ impl CoordinatorCore {
         task: Result<crate::task::Validated, Refusal>,
     ) -> TaskReply {
         let mode = self.supervisor.mode();
+        let hold = self.hold_reason();
         let result = match (self.runner.as_mut(), task) {
-            (Some(r), Ok(t)) => r.submit(t, mode),
+            (Some(r), Ok(t)) => r.submit(t, mode, hold),
             (_, Err(refusal)) => Err(refusal),
             (None, Ok(_)) => Err(not_a_service()),
         };

@@ -41,6 +41,10 @@ pub struct TaskConfig {
     pub arrive_timeout_s: f64,
     /// Tasks that may wait behind the running one.
     pub queue: usize,
+    /// A hold because the agents refuse the commands (`commands_refused`) that lasts
+    /// this long ends the running task and the queued ones with that reason, s: a
+    /// link that needs another validity does not heal by waiting.
+    pub refused_abort_s: f64,
     /// Where the object lies at start-up, if known.
     pub initial_object: Option<Isometry3<f64>>,
     /// Each grasp's stiffness [N/m ×3, N·m/rad ×3] (grasp-frame axes), from the
@@ -78,6 +82,7 @@ impl TaskConfig {
             reach_tolerance: 0.003,
             arrive_timeout_s: 2.0,
             queue: 8,
+            refused_abort_s: 1.0,
             initial_object: None,
             grasp_stiffness: None,
             supports: Vec::new(),

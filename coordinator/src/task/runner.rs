@@ -418,6 +418,11 @@ impl TaskRunner {
         };
     }
 
+    /// How long a `commands_refused` hold lasts before it ends the tasks, s.
+    pub fn refused_abort_s(&self) -> f64 {
+        self.config.refused_abort_s
+    }
+
     /// The law of this step.
     pub fn law(&self) -> Law {
         self.stage.law()
@@ -517,8 +522,14 @@ impl TaskRunner {
 
     /// Takes a validated task into the queue (it runs when the cell is idle and the
     /// tasks before it are done): its id and the number of tasks before it, or why
-    /// it was refused (nothing moves then). `mode` is the cell's mode now.
-    pub fn submit(&mut self, task: Validated, mode: CellMode) -> Result<(u64, u32), Refusal> {
+    /// it was refused (nothing moves then). `mode` is the cell's mode now, `hold`
+    /// why it holds (the status's words), if it does.
+    pub fn submit(
+        &mut self,
+        task: Validated,
+        mode: CellMode,
+        hold: Option<String>,
+    ) -> Result<(u64, u32), Refusal> {
         match mode {
             CellMode::Tripped => {
                 return Err(Refusal::new(
@@ -527,9 +538,10 @@ impl TaskRunner {
                 ));
             }
             CellMode::Holding => {
+                let why = hold.unwrap_or_else(|| "an arm is stale or gone".into());
                 return Err(Refusal::new(
                     "cell_holding",
-                    "an arm is stale or gone; the cell holds",
+                    format!("the cell holds ({why})"),
                 ));
             }
             CellMode::Starting => {
@@ -552,6 +564,47 @@ impl TaskRunner {
         let position = waiting as u32 + self.current.is_some() as u32;
         self.queue.push_back((id, task));
         Ok((id, position))
+    }
+
+    /// The cell cannot move its arms and will not by waiting (the agents refuse its
+    /// commands): the running task and every queued one end aborted with `reason`;
+    /// the cell then holds the object where the arms have it if the grippers had it,
+    /// else stays idle, once it runs again.
+    pub fn abort_all(&mut self, now_ns: u64, reason: Refusal) {
+        if self.current.is_none() && self.awaiting.is_none() && self.queue.is_empty() {
+            return;
+        }
+        let holding = self.gripper() == GripperCommand::Close;
+        let phase = self.phase();
+        if self.current.is_some() {
+            let why = Refusal {
+                phase: Some(phase),
+                ..reason.clone()
+            };
+            self.finish(now_ns, TaskOutcome::Aborted, Some(why));
+        }
+        let queued: Vec<u64> = self.waiting().map(|(id, _)| *id).collect();
+        self.awaiting = None;
+        self.revalidation = None;
+        self.queue.clear();
+        for id in queued {
+            self.end_record(TaskRecord {
+                id,
+                outcome: TaskOutcome::Aborted,
+                reason: Some(reason.clone()),
+                place: None,
+                rest: None,
+                at_ns: now_ns,
+            });
+        }
+        self.stage = if holding {
+            Stage::HoldObject
+        } else {
+            Stage::Idle
+        };
+        // Where the arms are when the cell runs again.
+        self.holding_set = false;
+        self.hold_object_on_start = holding;
     }
 
     /// The tasks waiting, in the order they will run (one awaiting its new check

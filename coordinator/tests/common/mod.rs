@@ -17,7 +17,7 @@ pub fn two_arm_config() -> CoordinatorConfig {
             Isometry3::translation(0.0, 0.2, 0.0),
         ],
         dofs: vec![6, 6],
-        command_validity_ns: 3_000_000,
+        validity: coordinator::Validity::Fixed(3_000_000),
         deflection_correction: None,
         internal_blend_s: 0.0,
         timing: TimingConfig::default(),

@@ -38,6 +38,18 @@ use crate::metrics::Metrics;
 use crate::scenario::Scenario;
 use crate::world_node::WorldSummary;
 
+/// The coordinator's latency remedies a launch turns on (`coordinator
+/// --compensation --schedule --command-validity`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Remedies {
+    /// Latency compensation (`[network] compensation`).
+    pub compensation: bool,
+    /// Gains scheduled on the round trip (`[schedule] enabled`).
+    pub schedule: bool,
+    /// Every command valid exactly this long, ms, instead of the measured validity.
+    pub command_validity_ms: Option<f64>,
+}
+
 /// What `sim launch` is asked to do.
 #[derive(Debug, Clone)]
 pub struct LaunchOptions {
@@ -66,6 +78,9 @@ pub struct LaunchOptions {
     /// The coordinator answers every arm at once when all states are in (rule 0,
     /// gathered) instead of each on its arrival.
     pub gathered: bool,
+    /// The coordinator's latency remedies, as `sim run` has them: prediction over
+    /// each state's age, and gains scheduled on the round trip.
+    pub remedies: Remedies,
     /// Serve the live 3D view (`coop-view`) on this port.
     pub view: Option<u16>,
     /// Run the ROS 2 bridge (`coop-ros`) with its ROS side listening on this port.
@@ -81,10 +96,13 @@ pub struct LaunchMetrics {
     pub run: Metrics,
     /// State sent → command for that state received, agent clock, median over the
     /// run (worst arm), µs.
+    #[serde(deserialize_with = "coop_nodes::latency::nan_if_null")]
     pub loop_latency_p50_us: f64,
     /// Same, 99th percentile (worst arm), µs.
+    #[serde(deserialize_with = "coop_nodes::latency::nan_if_null")]
     pub loop_latency_p99_us: f64,
     /// Same, 99.9th percentile (worst arm), µs.
+    #[serde(deserialize_with = "coop_nodes::latency::nan_if_null")]
     pub loop_latency_p999_us: f64,
     /// Agent cycles whose command did not arrive within the command wait while
     /// following (τ came from the previous command), all arms.
@@ -101,12 +119,23 @@ pub struct LaunchMetrics {
     pub safe_entries: u64,
     /// Holds of the cell.
     pub holds: u64,
+    /// The same per cause (`arm_stale`, `arm_safe`, `commands_refused`, …).
+    #[serde(default)]
+    pub holds_by_cause: std::collections::BTreeMap<String, u64>,
+    /// Why the last hold began, in the status's words.
+    #[serde(default)]
+    pub last_hold: Option<String>,
+    /// Per arm, the validity of the coordinator's last command, ms.
+    #[serde(default)]
+    pub validity_ms: Vec<f64>,
     /// Why the coordinator tripped the cell, if it did.
     #[serde(default)]
     pub trip: Option<String>,
     /// Round trip measured by the coordinator from the echoes, p50 (worst arm), µs.
+    #[serde(deserialize_with = "coop_nodes::latency::nan_if_null")]
     pub round_trip_p50_us: f64,
     /// Same, p99 (worst arm), µs.
+    #[serde(deserialize_with = "coop_nodes::latency::nan_if_null")]
     pub round_trip_p99_us: f64,
     /// Messages dropped by `--drop-in`, all processes.
     pub dropped_in: u64,

@@ -193,7 +193,10 @@ impl Plan {
             "--summary".into(),
             self.summary_of("world").display().to_string(),
         ]);
-        a.extend(fault_args(&options.faults, 0, false));
+        // No faults on the world's traffic: it stands for each arm's own link to its
+        // robot (the FCI, EtherCAT), which does not cross the network between hosts.
+        // The faults are those of that network, the agents' and the coordinator's, as
+        // `sim run`'s simulated network has them.
         a
     }
 
@@ -217,6 +220,16 @@ impl Plan {
         }
         if options.gathered {
             a.push("--gathered".into());
+        }
+        let r = options.remedies;
+        if r.compensation {
+            a.push("--compensation".into());
+        }
+        if r.schedule {
+            a.push("--schedule".into());
+        }
+        if let Some(ms) = r.command_validity_ms {
+            a.extend(["--command-validity".into(), ms.to_string()]);
         }
         // Outages are the coordinator's to apply (it cuts the arm's traffic both ways).
         a.extend(fault_args(&options.faults, 1, true));

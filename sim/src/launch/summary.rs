@@ -70,6 +70,9 @@ pub fn collect(
         expired_commands: agents.iter().map(|a| a.expired).sum(),
         safe_entries: agents.iter().map(|a| a.safe_entries).sum(),
         holds: coord.holds,
+        holds_by_cause: coord.holds_by_cause.clone(),
+        last_hold: coord.last_hold.clone(),
+        validity_ms: coord.validity_ms.clone(),
         trip: coord.trip.clone(),
         round_trip_p50_us: coord.rtt.iter().map(|r| r.p50_us).fold(f64::NAN, f64::max),
         round_trip_p99_us: coord.rtt.iter().map(|r| r.p99_us).fold(f64::NAN, f64::max),
@@ -91,9 +94,30 @@ pub fn print_launch_rows(m: &LaunchMetrics) {
     let rows = [
         (
             "loop latency p50 / p99 / p99.9",
+            if m.loop_latency_p50_us.is_finite() {
+                format!(
+                    "{:.0} / {:.0} / {:.0} µs",
+                    m.loop_latency_p50_us, m.loop_latency_p99_us, m.loop_latency_p999_us
+                )
+            } else {
+                // Counted on commands that answer the agent's newest state within
+                // its wait: a round trip longer than the period leaves none.
+                "— (no command arrived within its cycle)".into()
+            },
+        ),
+        (
+            "round trip p50 / p99",
+            format!("{:.0} / {:.0} µs", m.round_trip_p50_us, m.round_trip_p99_us),
+        ),
+        (
+            "command validity",
             format!(
-                "{:.0} / {:.0} / {:.0} µs",
-                m.loop_latency_p50_us, m.loop_latency_p99_us, m.loop_latency_p999_us
+                "[{}] ms",
+                m.validity_ms
+                    .iter()
+                    .map(|v| format!("{v:.1}"))
+                    .collect::<Vec<_>>()
+                    .join(" ")
             ),
         ),
         (
@@ -108,6 +132,18 @@ pub fn print_launch_rows(m: &LaunchMetrics) {
         (
             "holds / safe entries / expired",
             format!("{} / {} / {}", m.holds, m.safe_entries, m.expired_commands),
+        ),
+        (
+            "holds by cause",
+            if m.holds_by_cause.is_empty() {
+                "—".to_string()
+            } else {
+                m.holds_by_cause
+                    .iter()
+                    .map(|(k, n)| format!("{k} {n}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            },
         ),
         ("tripped", m.trip.clone().unwrap_or_else(|| "no".into())),
         (
@@ -131,7 +167,7 @@ pub fn print_launch_rows(m: &LaunchMetrics) {
     let expired = m.refused_by_reason.get("expired").copied().unwrap_or(0);
     if expired * 10 > m.agent_cycles {
         println!(
-            "  {:<32} {expired} commands arrived past their deadline: the round trip does not fit the command validity (raise agent.command_validity, or --command-validity on the coordinator)",
+            "  {:<32} {expired} commands arrived past their deadline: the round trip does not fit the command validity (a fixed --command-validity too short, or the measured one at agent.max_command_validity)",
             "WARNING"
         );
     }

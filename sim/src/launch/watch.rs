@@ -347,11 +347,26 @@ impl Watch {
             .zip(&s.h_r_desired)
             .map(|(h, d)| Vector3::new(h[0] - d[0], h[1] - d[1], h[2] - d[2]).norm())
             .fold(0.0, f64::max);
+        // Negative: not measured yet.
         let rtt: Vec<String> = s
             .links
             .iter()
-            .map(|l| format!("{:.0}", l.rtt_ns * 1e-3))
+            .map(|l| match l.rtt_ns {
+                r if r < 0.0 => "—".to_string(),
+                r => format!("{:.0}", r * 1e-3),
+            })
             .collect();
+        let validity: Vec<String> = s
+            .links
+            .iter()
+            .map(|l| format!("{:.1}", l.validity_ns as f64 * 1e-6))
+            .collect();
+        // Why the cell does not move, when it holds.
+        let hold = s
+            .hold
+            .as_ref()
+            .map(|h| format!("  HOLD {h}"))
+            .unwrap_or_default();
         let task = match &s.task {
             Some(t) => format!(
                 " task {} {:>3.0} %{}",
@@ -362,7 +377,7 @@ impl Watch {
             None => String::new(),
         };
         format!(
-            "t {:5.2}/{:.2} s  {:<8} {:<8}{task} |e_p| {:7.3} mm  |Δf_r| {:6.2} N  rtt [{}] µs  holds {}  dropped {}/{}",
+            "t {:5.2}/{:.2} s  {:<8} {:<8}{task} |e_p| {:7.3} mm  |Δf_r| {:6.2} N  rtt [{}] µs  valid [{}] ms  holds {}  dropped {}/{}{hold}",
             // A scripted task's time, or how long a service has run.
             if s.phase == Phase::Carry && s.task.is_none() {
                 s.task_time
@@ -375,6 +390,7 @@ impl Watch {
             e_p * 1e3,
             df,
             rtt.join(" "),
+            validity.join(" "),
             s.holds,
             s.traffic.dropped_in,
             s.traffic.dropped_out
