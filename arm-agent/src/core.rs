@@ -322,6 +322,8 @@ impl AgentCore {
         }
         self.stats.commands_accepted += 1;
         self.last_command_seq = Some(cmd.seq);
+        // Only a refusal newer than the last accepted command is news.
+        self.state.refused = None;
         self.state.echo = CommandEcho {
             seq: cmd.seq,
             send_time_ns: cmd.send_time_ns,
@@ -437,6 +439,10 @@ impl AgentCore {
         }
         if self.coordinator_seen {
             self.last_command_seq = None;
+            // The old coordinator's refusal is not the new one's (its sequence
+            // numbers and clock were another process's).
+            self.state.refused = None;
+            self.state.echo = CommandEcho::default();
             self.push_event(AgentEvent::CoordinatorRestarted { at_ns: now_ns });
         }
         self.coordinator_seen = true;

@@ -615,6 +615,11 @@ fn the_state_echoes_nothing_before_a_command_and_then_the_last_accepted_one() {
     // The peak torque ratio of the state is that of the last torques before it.
     assert!(s.health.peak_torque_ratio > 0.0);
     assert_eq!(s.health.peak_torque_ratio, a.saturation().peak_ratio);
+    // A command accepted after it makes the refusal old news: no longer echoed.
+    a.handle_command(3 * MS + MS / 4, &command(9, s.seq, 3 * MS, 3 * MS))
+        .unwrap();
+    let s = sample(&mut a, 4 * MS, &Q, &[0.0; 6]);
+    assert_eq!((s.echo.seq, s.refused), (9, None));
 }
 
 /// The gripper moves only on an accepted command that asks for a change: once per

@@ -78,11 +78,18 @@ impl ArmLink {
     /// have its round trip measured to set a validity that fits it). A malformed
     /// command's times are not trusted.
     fn on_echo(&mut self, now_ns: u64, state: &ArmState, sent_up_to: u64) -> Option<f64> {
-        let accepted = (
-            state.echo.seq,
-            state.echo.send_time_ns,
-            state.echo.receive_time_ns,
-        );
+        // An echo of a command this coordinator never sent (a predecessor's, whose
+        // sequence numbers ran higher, or a forged one) is no round trip of its own:
+        // taken, it would stop every later echo from counting.
+        let accepted = if state.echo.seq <= sent_up_to {
+            (
+                state.echo.seq,
+                state.echo.send_time_ns,
+                state.echo.receive_time_ns,
+            )
+        } else {
+            (0, 0, 0)
+        };
         let e = match ours(state, sent_up_to) {
             Some(r) if r.seq > accepted.0 && r.kind != RefusalKind::Malformed => {
                 (r.seq, r.send_time_ns, r.receive_time_ns)
