@@ -35,6 +35,9 @@ pub struct TaskConfig {
     pub place_slowdown: f64,
     /// Time to settle after each move before its end is checked, s.
     pub settle_s: f64,
+    /// The grasp's contact is judged over this last part of the squeeze's settle, s
+    /// (`contact.rs`); at most `settle_s`.
+    pub contact_window_s: f64,
     /// An arm has arrived when within this distance of its pose, m.
     pub reach_tolerance: f64,
     /// Extra time an arm may take to arrive before the task is aborted, s.
@@ -79,6 +82,7 @@ impl TaskConfig {
             press: 0.01,
             place_slowdown: 3.0,
             settle_s: 0.3,
+            contact_window_s: 0.1,
             reach_tolerance: 0.003,
             arrive_timeout_s: 2.0,
             queue: 8,

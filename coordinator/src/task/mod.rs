@@ -15,6 +15,7 @@
 //! - [`config`]: its parameters.
 
 pub mod config;
+pub mod contact;
 pub mod plan;
 pub mod runner;
 pub mod snapshot;

@@ -25,6 +25,7 @@ use crate::cooperative_state::rotate6;
 use crate::input::ArmInput;
 use crate::supervisor::Supervisor;
 use crate::task::config::TaskConfig;
+use crate::task::contact::ContactWindow;
 use crate::task::plan::{Plan, end_time, timed_path};
 use crate::task::validate::Validated;
 use crate::trajectory::{InternalChange, InternalSchedule, Trajectory};
@@ -224,6 +225,8 @@ pub struct TaskRunner {
     held: bool,
     /// Scratch for one arm's joint rates.
     rates: Vec<f64>,
+    /// The squeeze's contact, over the end of its settle.
+    contact: ContactWindow,
 }
 
 /// A queued task to validate again from where the object really is.
@@ -286,6 +289,7 @@ impl TaskRunner {
             moved: (0.0, 0.0),
             guard_trip: None,
             held: false,
+            contact: ContactWindow::new(k),
             rates: Vec::new(),
         }
     }
@@ -771,8 +775,7 @@ impl TaskRunner {
                 self.arrived(paths, t, inputs)
             }
             Stage::Close => (t >= self.config.gripper_time_s).then_some(Ok(())),
-            Stage::Squeeze => (t >= self.config.squeeze_ramp_s + self.config.settle_s)
-                .then(|| self.contact(controller, inputs)),
+            Stage::Squeeze => self.contact(t, controller, inputs),
             Stage::Carry { end, .. } => (t >= end + self.config.settle_s).then_some(Ok(())),
             Stage::Braking { end, .. } => (t >= *end).then_some(Ok(())),
             Stage::Paused { .. } => None,
@@ -843,11 +846,21 @@ impl TaskRunner {
         }))
     }
 
-    /// The squeeze is up: every arm must feel its share of it, else the grasp missed.
-    fn contact(&mut self, controller: &Controller, inputs: &[ArmInput]) -> Result<(), Refusal> {
-        let Some(c) = &self.current else {
-            return Ok(());
-        };
+    /// The squeeze is up: over the end of its settle, every arm must feel its share
+    /// of it, else the grasp missed (`contact.rs`). None until the settle is over.
+    fn contact(
+        &mut self,
+        t: f64,
+        controller: &Controller,
+        inputs: &[ArmInput],
+    ) -> Option<Result<(), Refusal>> {
+        let end = self.config.squeeze_ramp_s + self.config.settle_s;
+        let window = self.config.contact_window_s.min(self.config.settle_s);
+        let c = self.current.as_ref()?;
+        if t < end - window {
+            self.contact.clear();
+            return None;
+        }
         let r = controller
             .state()
             .absolute_pose()
@@ -863,20 +876,29 @@ impl TaskRunner {
         for (i, (share, input)) in self.scratch.iter().zip(inputs).enumerate() {
             let expected = share.fixed_rows::<3>(0).norm();
             let measured = input.wrench.fixed_rows::<3>(0).norm();
-            if measured < self.config.contact_fraction * expected {
-                return Err(Refusal {
-                    phase: Some(Phase::Grasp),
-                    arm: Some(i as u16),
-                    ..Refusal::new(
-                        "missed_grasp",
-                        format!(
-                            "arm {i} feels {measured:.1} N of the {expected:.1} N the squeeze puts on it"
-                        ),
-                    )
-                });
-            }
+            self.contact
+                .note(i, measured, expected, self.config.contact_fraction);
         }
-        Ok(())
+        if t < end {
+            return None;
+        }
+        let missing = self.contact.missing();
+        self.contact.clear();
+        Some(match missing {
+            None => Ok(()),
+            Some((i, measured, expected)) => Err(Refusal {
+                phase: Some(Phase::Grasp),
+                arm: Some(i as u16),
+                ..Refusal::new(
+                    "missed_grasp",
+                    format!(
+                        "arm {i} feels {measured:.1} N of the {expected:.1} N the squeeze puts on it \
+                         (mean over the last {:.0} ms of the settle)",
+                        window * 1e3
+                    ),
+                )
+            }),
+        })
     }
 
     /// The current stage is done: enter the next.
