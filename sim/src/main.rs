@@ -66,6 +66,11 @@ enum Command {
         /// Gains scheduled on the measured round trip (`[schedule] enabled`).
         #[arg(long)]
         schedule: bool,
+        /// The map as deployed: one `sim launch` per cell (real processes, real
+        /// time, one after the other), `--loss` read as the drop at each end
+        /// (`--drop-in P --drop-out P`); writes launch-sweep.csv and launch-sweep.md.
+        #[arg(long)]
+        launch: bool,
     },
     /// Start the world, one agent per arm and the coordinator as separate processes
     /// over Zenoh on loopback, in real time; write metrics, record and report.
@@ -258,6 +263,40 @@ fn sweep(
     Ok(())
 }
 
+/// `sim sweep --launch`: the map over real processes.
+fn launch_sweep(
+    path: &std::path::Path,
+    delays_ms: &[f64],
+    drops_pct: &[f64],
+    duration: Option<f64>,
+    out: Option<PathBuf>,
+    schedule: bool,
+) -> anyhow::Result<()> {
+    let s = sim::Scenario::load(path)?;
+    if let Some(v) = delays_ms
+        .iter()
+        .find(|v| !(v.is_finite() && (0.0..10_000.0).contains(*v)))
+    {
+        return Err(BadOption::new("--delay", v, "must be milliseconds in [0, 10000)").into());
+    }
+    if let Some(v) = drops_pct.iter().find(|v| !(0.0..=100.0).contains(*v)) {
+        return Err(BadOption::new("--loss", v, "must be a percentage in [0, 100]").into());
+    }
+    let out = out.unwrap_or_else(|| sim::launch::sweep::default_out(&s.name));
+    let started = std::time::Instant::now();
+    let extra: &[&str] = if schedule { &["--schedule"] } else { &[] };
+    let cells = sim::launch::sweep::run(path, delays_ms, drops_pct, duration, extra, &out)?;
+    sim::launch::sweep::write(&out, &s.name, &cells)?;
+    println!(
+        "{}: {} launches in {:.0} s; wrote {}/launch-sweep.csv, launch-sweep.md",
+        s.name,
+        cells.len(),
+        started.elapsed().as_secs_f64(),
+        out.display()
+    );
+    Ok(())
+}
+
 /// Bad input (a scenario file, an option, a record that cannot be replayed) is exit
 /// code 2; a failed run (or a replay that differs) 1.
 fn exit_code(e: &anyhow::Error) -> i32 {
@@ -365,6 +404,17 @@ fn main() -> ExitCode {
             duration,
             out,
             schedule,
+            launch: true,
+        } => launch_sweep(&scenario, &delay, &loss, duration, out, schedule),
+        Command::Sweep {
+            scenario,
+            delay,
+            loss,
+            jitter,
+            duration,
+            out,
+            schedule,
+            launch: false,
         } => sweep(&scenario, delay, loss, jitter, duration, out, schedule),
     };
     let code = match result {

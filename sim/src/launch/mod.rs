@@ -19,6 +19,7 @@ mod children;
 mod plan;
 mod summary;
 mod supervise;
+pub mod sweep;
 mod tasks;
 mod watch;
 
