@@ -268,6 +268,7 @@ fn launch_sweep(
     path: &std::path::Path,
     delays_ms: &[f64],
     drops_pct: &[f64],
+    jitter_ms: f64,
     duration: Option<f64>,
     out: Option<PathBuf>,
     schedule: bool,
@@ -284,8 +285,15 @@ fn launch_sweep(
     }
     let out = out.unwrap_or_else(|| sim::launch::sweep::default_out(&s.name));
     let started = std::time::Instant::now();
-    let extra: &[&str] = if schedule { &["--schedule"] } else { &[] };
-    let cells = sim::launch::sweep::run(path, delays_ms, drops_pct, duration, extra, &out)?;
+    if !(jitter_ms.is_finite() && jitter_ms >= 0.0) {
+        return Err(BadOption::new("--jitter", jitter_ms, "must be milliseconds ≥ 0").into());
+    }
+    let jitter = jitter_ms.to_string();
+    let mut extra = vec!["--jitter", jitter.as_str()];
+    if schedule {
+        extra.push("--schedule");
+    }
+    let cells = sim::launch::sweep::run(path, delays_ms, drops_pct, duration, &extra, &out)?;
     sim::launch::sweep::write(&out, &s.name, &cells)?;
     println!(
         "{}: {} launches in {:.0} s; wrote {}/launch-sweep.csv, launch-sweep.md",
@@ -405,7 +413,7 @@ fn main() -> ExitCode {
             out,
             schedule,
             launch: true,
-        } => launch_sweep(&scenario, &delay, &loss, duration, out, schedule),
+        } => launch_sweep(&scenario, &delay, &loss, jitter, duration, out, schedule),
         Command::Sweep {
             scenario,
             delay,

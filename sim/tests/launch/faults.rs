@@ -113,3 +113,49 @@ fn a_validity_shorter_than_the_round_trip_holds_the_cell_saying_why() {
     assert!(m.round_trip_p50_us > 3_900.0, "{}", m.round_trip_p50_us);
     std::fs::remove_dir_all(&out).ok();
 }
+
+/// The map as deployed: one launch per cell, the outcome of each in its table. Without
+/// a remedy two-arm-carry is carried at 0 ms and trips at 2 ms one way, as in
+/// simulated time (docs/robustness.md, "The map as deployed").
+#[test]
+fn the_launch_sweep_maps_each_cell_through_real_processes() {
+    let _machine = common::one_cell_at_a_time();
+    let out = common::temp_out("launch-sweep");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args([
+            "sweep",
+            "--launch",
+            "--delay",
+            "0,2",
+            "--loss",
+            "20",
+            "--duration",
+            "3",
+        ])
+        .arg(common::scenario_path("two-arm-carry"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let csv = std::fs::read_to_string(out.join("launch-sweep.csv")).unwrap();
+    println!("{csv}");
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    // 20 % at each end: 36 % of the messages.
+    assert_eq!((rows[0][0], rows[0][1], rows[0][2]), ("0", "20", "36.00"));
+    assert_eq!(rows[0][3], "carried", "{csv}");
+    assert!(rows[1][3].starts_with("tripped"), "{csv}");
+    let md = std::fs::read_to_string(out.join("launch-sweep.md")).unwrap();
+    assert!(md.contains("| 2 ms | tripped"), "{md}");
+    std::fs::remove_dir_all(&out).ok();
+}
