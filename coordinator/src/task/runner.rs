@@ -12,6 +12,8 @@
 //! (release) → idle. A task with `place = false` ends holding the object (holding).
 
 mod control;
+#[cfg(test)]
+mod tests;
 
 use std::collections::VecDeque;
 

@@ -24,6 +24,8 @@ fn killed_coordinator_sends_every_agent_to_safe_mode_within_its_deadline() {
     // A watcher that every agent also talks to: it sees each state as it is sent.
     let (watcher, _states, seen) = watch_states(&cell, &watch_ep);
     let mut coordinator = spawn_coordinator(&cell, &world_ep, &coord_ep, Stdio::null());
+    // The status says each arm's command validity (measured from its link).
+    let (_status_session, status) = watch_status(&cell, &coord_ep);
     let eps = [world_ep.as_str(), coord_ep.as_str(), watch_ep.as_str()];
     let agents: Vec<_> = (0..2).map(|i| spawn_agent(i, &cell, &eps, 7.0)).collect();
     // Let the task run, then kill the coordinator.
@@ -41,13 +43,34 @@ fn killed_coordinator_sends_every_agent_to_safe_mode_within_its_deadline() {
         assert!(Instant::now() < until, "the agents never followed");
         std::thread::sleep(Duration::from_millis(20));
     }
+    // The longest validity the coordinator gave lately (its last status is at most
+    // ten periods old at the kill).
+    let mut validity_ns = 0u64;
+    while let Ok(Some(m)) = status.try_recv() {
+        let st: coop_protocol::CoordinatorStatus =
+            coop_protocol::wire::decode_any(&m.payload().to_bytes()).unwrap();
+        validity_ns = st
+            .links
+            .iter()
+            .map(|l| l.validity_ns)
+            .fold(validity_ns, u64::max);
+    }
+    assert!(validity_ns > 0, "the status states the validity");
     coordinator.kill().unwrap();
     let killed = Instant::now();
     coordinator.wait().unwrap();
     std::thread::sleep(Duration::from_millis(500));
-    let validity = scenario.agent.command_validity;
-    let hold = scenario.agent.hold_time;
+    // The validity the coordinator measured for the link (at least the scenario's
+    // `command_validity`), and the hold that goes with it (agent rule 4).
+    let validity = validity_ns as f64 * 1e-9;
+    assert!(validity >= scenario.agent.command_validity - 1e-9);
+    let hold = scenario.agent.hold_time.max(validity / 2.0);
     let period = scenario.control_period_ns as f64 * 1e-9;
+    println!(
+        "validity {:.1} ms, hold {:.1} ms",
+        validity * 1e3,
+        hold * 1e3
+    );
     // Deadline plus one cycle, plus 4 ms for the state to reach the watcher, for
     // the last command's age at the kill and for a VM's scheduling (stated).
     let bound = validity + hold + period + 4e-3;
@@ -86,8 +109,9 @@ fn killed_coordinator_sends_every_agent_to_safe_mode_within_its_deadline() {
         let held = (all[s].0 - all[h].0).as_secs_f64();
         println!("arm {arm}: held its last command {:.1} ms", held * 1e3);
         assert!(
-            held >= hold - period - 1e-3,
-            "arm {arm}: held its last command {held} s, not {hold} s"
+            held >= scenario.agent.hold_time - period - 1e-3,
+            "arm {arm}: held its last command {held} s, not {} s",
+            scenario.agent.hold_time
         );
         // And stays safe: nobody commands it any more.
         let last = after.last().unwrap();

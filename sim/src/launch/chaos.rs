@@ -89,6 +89,11 @@ pub struct ChaosEvent {
     pub rejoined_ms: Option<f64>,
     /// For the coordinator: its record of the life that was cut short.
     pub record: Option<RecordCheck>,
+    /// The largest command validity the coordinator's last status stated before
+    /// the kill, ms: an agent goes safe that long after its last command's sample,
+    /// plus its hold (None: not seen).
+    #[serde(default)]
+    pub validity_ms: Option<f64>,
 }
 
 /// A killed coordinator's record, read after the run.
@@ -133,6 +138,8 @@ pub struct ModeWatch {
     _status: zenoh::pubsub::Subscriber<()>,
     agents: Changes<(u16, AgentMode)>,
     cell: Changes<CellMode>,
+    /// The largest command validity of the last status, ns.
+    validity_ns: Arc<std::sync::atomic::AtomicU64>,
 }
 
 impl ModeWatch {
@@ -168,6 +175,8 @@ impl ModeWatch {
         // A status clock that goes back is a restarted coordinator: its first mode
         // counts as a change.
         let last_time = std::sync::atomic::AtomicU64::new(0);
+        let validity_ns: Arc<std::sync::atomic::AtomicU64> = Arc::default();
+        let validity = validity_ns.clone();
         let status = session
             .declare_subscriber(keys.status())
             .callback(move |s| {
@@ -176,6 +185,8 @@ impl ModeWatch {
                 else {
                     return;
                 };
+                let longest = st.links.iter().map(|l| l.validity_ns).max().unwrap_or(0);
+                validity.store(longest, std::sync::atomic::Ordering::Relaxed);
                 let mut v = sink.lock().unwrap();
                 let before = last_time.swap(st.time_ns, std::sync::atomic::Ordering::Relaxed);
                 let restarted = st.time_ns < before;
@@ -190,7 +201,14 @@ impl ModeWatch {
             _status: status,
             agents,
             cell,
+            validity_ns,
         })
+    }
+
+    /// The largest command validity the last status stated, ms (None before one).
+    pub fn validity_ms(&self) -> Option<f64> {
+        let v = self.validity_ns.load(std::sync::atomic::Ordering::Relaxed);
+        (v > 0).then_some(v as f64 * 1e-6)
     }
 
     /// The cell runs: the status says running and every arm's latest state follows.
@@ -276,6 +294,7 @@ struct Happened {
     killed: Instant,
     restarted: Option<Instant>,
     record: Option<(std::path::PathBuf, f64)>,
+    validity_ms: Option<f64>,
 }
 
 impl Chaos {
@@ -360,6 +379,7 @@ impl Chaos {
                 killed: now,
                 restarted: None,
                 record,
+                validity_ms: self.modes.validity_ms(),
             });
             self.down
                 .push((k.victim, now + self.restart_after, self.events.len() - 1));
@@ -399,6 +419,7 @@ impl Chaos {
                         .record
                         .as_ref()
                         .map(|(p, life)| RecordCheck::read(p, *life)),
+                    validity_ms: h.validity_ms,
                 }
             })
             .collect()

@@ -35,17 +35,22 @@ fn kill_9_of_coordinator_and_agents_is_survived_and_each_rejoins() {
         let rejoined = e.rejoined_ms.unwrap_or_else(|| panic!("no rejoin: {e:?}"));
         match e.victim {
             Victim::Coordinator => {
-                // Every agent in safe mode within its deadline (validity 3 ms + hold
-                // 5 ms) and a cycle, as seen by the launcher (measured 7.3–8.9 ms in
-                // 12 kills; before gossip was turned off, ~205 ms in 3 of 12 runs of
-                // this seed: docs/reliability.md). A stalling machine gets 50 ms.
+                // Every agent in safe mode within its deadline (the validity the
+                // coordinator measured for the link, 3–4 ms on loopback, + the hold,
+                // 5 ms or half the validity) and two cycles, as seen by the launcher
+                // (measured 7.3–8.9 ms in 12 kills at a fixed 3 ms validity; before
+                // gossip was turned off, ~205 ms in 3 of 12 runs of this seed:
+                // docs/reliability.md). A stalling machine gets 50 ms.
                 assert!(reaction <= 50.0, "{e:?}");
+                let v = e.validity_ms.expect("the validity at the kill");
+                assert!((3.0..20.0).contains(&v), "{e:?}");
+                let bound = v + v.max(10.0) / 2.0 + 2.0;
                 coop_testkit::gate::when_steady(
                     test,
                     "coordinator-kill reaction",
                     &l.canary,
                     || {
-                        assert!(reaction <= 10.0, "{e:?}");
+                        assert!(reaction <= bound, "{e:?}: bound {bound:.1} ms");
                     },
                 );
                 // Its record reads, in order, up to within the writer's flush

@@ -1,0 +1,73 @@
+//! The runner's bookkeeping when the cell cannot move its arms (`abort_all`).
+
+use coop_protocol::task::{Refusal, TaskOutcome, TaskRequest};
+use coop_protocol::{CellMode, Pose};
+use nalgebra::{Isometry3, Vector6};
+
+use super::{TaskNews, TaskRunner};
+use crate::config::{ControllerConfig, Gains};
+use crate::control_law::Controller;
+use crate::recorded::ValidatedTask;
+use crate::task::{TaskConfig, Validated};
+
+fn runner() -> TaskRunner {
+    let grasps = vec![
+        Isometry3::translation(0.0, -0.2, 0.0),
+        Isometry3::translation(0.0, 0.2, 0.0),
+    ];
+    let gains = Gains::critically_damped(10.0, [1.0; 6], [20.0; 6]);
+    let controller = Controller::new(ControllerConfig::with_gains(gains), grasps.clone()).unwrap();
+    let config = TaskConfig::new(vec![Vector6::new(0.0, -20.0, 0.0, 0.0, 0.0, 0.0)]);
+    let g = (Vector6::repeat(100.0), Vector6::repeat(20.0));
+    TaskRunner::new(config, grasps, g, controller.state())
+}
+
+fn task() -> Validated {
+    let pose = Pose::from_isometry(&Isometry3::translation(0.5, 0.0, 0.3));
+    Validated::trusted(ValidatedTask {
+        request: TaskRequest::carry_to(pose),
+        pick: pose,
+        holding: false,
+        slowdown: Vec::new(),
+        end_q: Vec::new(),
+    })
+}
+
+#[test]
+fn a_cell_that_cannot_move_ends_every_waiting_task_with_the_reason() {
+    let mut r = runner();
+    let (a, _) = r.submit(task(), CellMode::Running, None).unwrap();
+    let (b, behind) = r.submit(task(), CellMode::Running, None).unwrap();
+    assert_eq!(behind, 1);
+    let why = Refusal::new("commands_refused", "commands_refused: arm 1, expired");
+    r.abort_all(7, why.clone());
+    let ended: Vec<_> = std::iter::from_fn(|| r.poll_news())
+        .filter_map(|n| match n {
+            TaskNews::Ended(rec) => Some(*rec),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(ended.iter().map(|e| e.id).collect::<Vec<_>>(), [a, b]);
+    for e in &ended {
+        assert_eq!(e.outcome, TaskOutcome::Aborted);
+        assert_eq!(e.reason.as_ref().unwrap().check, "commands_refused");
+        assert_eq!(e.at_ns, 7);
+    }
+    // Nothing waits any more; a second call has nothing to end.
+    assert!(r.progress(0.0).is_none());
+    r.abort_all(8, why);
+    assert!(r.poll_news().is_none());
+    // A hold refuses new work with its words.
+    let refused = r
+        .submit(
+            task(),
+            CellMode::Holding,
+            Some("commands_refused: arm 1".into()),
+        )
+        .unwrap_err();
+    assert_eq!(refused.check, "cell_holding");
+    assert!(
+        refused.detail.contains("commands_refused: arm 1"),
+        "{refused:?}"
+    );
+}
