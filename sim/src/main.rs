@@ -230,18 +230,7 @@ fn sweep(
     if let Some(d) = duration {
         s.duration = d;
     }
-    if let Some(v) = delays_ms
-        .iter()
-        .find(|v| !(v.is_finite() && (0.0..10_000.0).contains(*v)))
-    {
-        return Err(BadOption::new("--delay", v, "must be milliseconds in [0, 10000)").into());
-    }
-    if let Some(v) = losses_pct.iter().find(|v| !(0.0..=100.0).contains(*v)) {
-        return Err(BadOption::new("--loss", v, "must be a percentage in [0, 100]").into());
-    }
-    if !(jitter_ms.is_finite() && jitter_ms >= 0.0) {
-        return Err(BadOption::new("--jitter", jitter_ms, "must be milliseconds ≥ 0").into());
-    }
+    check_grid(&delays_ms, &losses_pct, jitter_ms)?;
     let o = sim::sweep::SweepOptions {
         delays_ms,
         losses_pct,
@@ -263,6 +252,35 @@ fn sweep(
     Ok(())
 }
 
+/// The grid of `sim sweep`: delays in [0, 10 s) ms, losses in [0, 100] %, a jitter ≥ 0.
+fn check_grid(delays_ms: &[f64], losses_pct: &[f64], jitter_ms: f64) -> Result<(), BadOption> {
+    if let Some(v) = delays_ms
+        .iter()
+        .find(|v| !(v.is_finite() && (0.0..10_000.0).contains(*v)))
+    {
+        return Err(BadOption::new(
+            "--delay",
+            v,
+            "must be milliseconds in [0, 10000)",
+        ));
+    }
+    if let Some(v) = losses_pct.iter().find(|v| !(0.0..=100.0).contains(*v)) {
+        return Err(BadOption::new(
+            "--loss",
+            v,
+            "must be a percentage in [0, 100]",
+        ));
+    }
+    if !(jitter_ms.is_finite() && jitter_ms >= 0.0) {
+        return Err(BadOption::new(
+            "--jitter",
+            jitter_ms,
+            "must be milliseconds ≥ 0",
+        ));
+    }
+    Ok(())
+}
+
 /// `sim sweep --launch`: the map over real processes.
 fn launch_sweep(
     path: &std::path::Path,
@@ -274,20 +292,9 @@ fn launch_sweep(
     schedule: bool,
 ) -> anyhow::Result<()> {
     let s = sim::Scenario::load(path)?;
-    if let Some(v) = delays_ms
-        .iter()
-        .find(|v| !(v.is_finite() && (0.0..10_000.0).contains(*v)))
-    {
-        return Err(BadOption::new("--delay", v, "must be milliseconds in [0, 10000)").into());
-    }
-    if let Some(v) = drops_pct.iter().find(|v| !(0.0..=100.0).contains(*v)) {
-        return Err(BadOption::new("--loss", v, "must be a percentage in [0, 100]").into());
-    }
+    check_grid(delays_ms, drops_pct, jitter_ms)?;
     let out = out.unwrap_or_else(|| sim::launch::sweep::default_out(&s.name));
     let started = std::time::Instant::now();
-    if !(jitter_ms.is_finite() && jitter_ms >= 0.0) {
-        return Err(BadOption::new("--jitter", jitter_ms, "must be milliseconds ≥ 0").into());
-    }
     let jitter = jitter_ms.to_string();
     let mut extra = vec!["--jitter", jitter.as_str()];
     if schedule {
