@@ -33,6 +33,19 @@ use crate::estimation::{
 use crate::events::{AgentEvent, AgentStats, SafeCause};
 use crate::torque::{Saturation, TorqueConfig, TorqueError, TorqueOutput};
 
+/// What the agent core is woken for: the entries of its timer table
+/// ([`AgentCore::next_timer`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Timer {
+    /// The cycle's wait for the command answering its sample is over: τ from the
+    /// last valid command.
+    CommandWait,
+    /// The last command's deadline has passed: hold it (`holding_last`).
+    Deadline,
+    /// Its hold is over: safe mode.
+    Hold,
+}
+
 /// Gains of the local Cartesian impedance hold (safe and idle modes).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HoldGains {
@@ -451,13 +464,10 @@ impl AgentCore {
     /// The instant of [`poll_timeout`](Self::poll_timeout) has come: the command wait
     /// ended (τ from the last valid command, a missed deadline), or the mode changes.
     pub fn handle_timeout(&mut self, now_ns: u64) {
-        let wait_over = self
-            .cycle
-            .is_some_and(|c| !c.applied && now_ns >= c.sample_ns + self.config.command_wait_ns);
-        if wait_over {
-            self.apply(now_ns);
-        } else {
-            self.update_mode(now_ns);
+        match self.next_timer() {
+            Some((Timer::CommandWait, at)) if now_ns >= at => self.apply(now_ns),
+            // A deadline or the end of a hold: the mode follows the clock.
+            _ => self.update_mode(now_ns),
         }
     }
 
@@ -493,19 +503,32 @@ impl AgentCore {
         self.gripper_due.take()
     }
 
-    /// The next instant the core must be woken without an input.
+    /// The next instant the core must be woken without an input: its timer table's
+    /// armed entry ([`next_timer`](Self::next_timer)).
     pub fn poll_timeout(&self) -> Option<u64> {
+        self.next_timer().map(|(_, at)| at)
+    }
+
+    /// The timer table's armed entry and its instant: the end of this cycle's wait for
+    /// its command ([`Timer::CommandWait`]); else, following, just past the last
+    /// command's deadline ([`Timer::Deadline`]); holding it, just past its hold
+    /// ([`Timer::Hold`]).
+    pub fn next_timer(&self) -> Option<(Timer, u64)> {
         if let Some(c) = self.cycle.filter(|c| !c.applied) {
-            return Some(c.sample_ns + self.config.command_wait_ns);
+            return Some((
+                Timer::CommandWait,
+                c.sample_ns + self.config.command_wait_ns,
+            ));
         }
         let c = self.command.as_ref()?;
         match self.mode {
-            AgentMode::Following => Some(c.deadline_ns.saturating_add(1)),
-            AgentMode::HoldingLast => Some(
+            AgentMode::Following => Some((Timer::Deadline, c.deadline_ns.saturating_add(1))),
+            AgentMode::HoldingLast => Some((
+                Timer::Hold,
                 c.deadline_ns
                     .saturating_add(c.hold_after_deadline_ns(self.config.hold_time_ns))
                     .saturating_add(1),
-            ),
+            )),
             _ => None,
         }
     }

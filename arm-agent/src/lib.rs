@@ -27,7 +27,7 @@ pub mod events;
 pub mod torque;
 
 pub use command_check::CommandRejected;
-pub use core::{AgentConfig, AgentCore, HoldGains};
+pub use core::{AgentConfig, AgentCore, HoldGains, Timer};
 pub use estimation::{
     AppliedTorque, EstimationConfig, MomentumObserver, SensorLead, VelocityEstimator, WrenchSource,
 };

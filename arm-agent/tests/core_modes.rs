@@ -144,6 +144,24 @@ fn follows_then_holds_then_goes_safe_and_resumes_only_when_acknowledged() {
 }
 
 #[test]
+fn the_timer_table_names_what_the_agent_waits_for() {
+    use arm_agent::Timer;
+    let mut a = agent();
+    assert_eq!(a.next_timer(), None, "nothing before a sample");
+    sample(&mut a, 0, &Q, &[0.0; 6]);
+    assert_eq!(a.next_timer(), Some((Timer::CommandWait, WAIT)));
+    a.handle_command(MS / 2, &command(1, 1, 0, 3 * MS)).unwrap();
+    assert!(a.poll_torques().is_some());
+    assert_eq!(a.next_timer(), Some((Timer::Deadline, 3 * MS + 1)));
+    a.handle_timeout(3 * MS + 1);
+    assert_eq!(a.mode(), AgentMode::HoldingLast);
+    assert_eq!(a.next_timer(), Some((Timer::Hold, 8 * MS + 1)));
+    a.handle_timeout(8 * MS + 1);
+    assert_eq!(a.mode(), AgentMode::Safe);
+    assert_eq!(a.next_timer(), None);
+}
+
+#[test]
 fn a_long_validity_brings_a_hold_in_proportion_before_safe_mode() {
     let mut a = agent();
     sample(&mut a, 0, &Q, &[0.0; 6]);

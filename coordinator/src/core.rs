@@ -114,6 +114,18 @@ pub enum StepError {
     Control(#[from] ControlError),
 }
 
+/// What the coordinator core is woken for: the entries of its timer table
+/// ([`CoordinatorCore::next_timer`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Timer {
+    /// Arms are pending (rule 0): answer them.
+    Answer,
+    /// Without every state, the step (or an arm's answer) is due (rule 0).
+    Deadline,
+    /// Leaving: the next orderly stop.
+    Stop,
+}
+
 /// The orderly stop in progress: stops still to send, and when the next is due.
 #[derive(Debug, Clone, Copy)]
 struct Closing {
@@ -334,31 +346,29 @@ impl CoordinatorCore {
     }
 
     /// The instant of [`poll_timeout`](Self::poll_timeout) has come (`now_ns` at or
-    /// after it; earlier calls do nothing): the pending arms answered — by a step
-    /// that begins a cycle, or by an answer within it (`cycle.rs`) —, the deadline
-    /// step on the latest states, or the next orderly stop.
+    /// after it; earlier calls do nothing): the timer that fired ([`Timer`]) — the
+    /// pending arms answered, by a step that begins a cycle or by an answer within it
+    /// (`cycle.rs`); the deadline step on the latest states; or the next orderly stop.
     pub fn handle_timeout(&mut self, now_ns: u64) {
-        if let Some(c) = self.closing {
-            if c.left > 0 && now_ns >= c.next_ns {
-                self.send_stops(now_ns);
+        match self.next_timer() {
+            Some((Timer::Stop, at)) if now_ns >= at => self.send_stops(now_ns),
+            // Due the instant the arms became pending (never later than now).
+            Some((Timer::Answer, _)) => {
+                if self.cycle.wants_step(&self.arms) {
+                    self.step(now_ns, false);
+                } else {
+                    self.answer_pending(now_ns, false);
+                }
             }
-            return;
-        }
-        if self.pending_since.is_some() {
-            if self.cycle.wants_step(&self.arms) {
-                self.step(now_ns, false);
-            } else {
-                self.answer_pending(now_ns, false);
+            Some((Timer::Deadline, at)) if now_ns >= at => {
+                let after = self.config.timing.step_after_ns;
+                if self.cycle.deadline_wants_step(&self.arms, now_ns, after) {
+                    self.step(now_ns, true);
+                } else {
+                    self.answer_pending(now_ns, true);
+                }
             }
-            return;
-        }
-        if self.deadline().is_some_and(|d| now_ns >= d) {
-            let after = self.config.timing.step_after_ns;
-            if self.cycle.deadline_wants_step(&self.arms, now_ns, after) {
-                self.step(now_ns, true);
-            } else {
-                self.answer_pending(now_ns, true);
-            }
+            _ => {}
         }
     }
 
@@ -411,15 +421,25 @@ impl CoordinatorCore {
 
     // ---- outputs ----
 
-    /// The next instant the core must be woken without an input: now (the instant it
-    /// became due) when pending arms are to be answered (rule 0), else the next
-    /// deadline (`cycle.rs`: on arrival the earliest arm's, `timing.step_after` past
-    /// its last command; gathered, past the last step); the next orderly stop when
-    /// leaving. None before any input, and once closed.
+    /// The next instant the core must be woken without an input: its timer table's
+    /// armed entry ([`next_timer`](Self::next_timer)). None before any input, and once
+    /// closed.
     pub fn poll_timeout(&self) -> Option<u64> {
+        self.next_timer().map(|(_, at)| at)
+    }
+
+    /// The timer table's armed entry and its instant: leaving, the next orderly stop
+    /// ([`Timer::Stop`]); else, with arms pending, the instant they became due
+    /// ([`Timer::Answer`], rule 0); else the next deadline ([`Timer::Deadline`],
+    /// `cycle.rs`: on arrival the earliest arm's, `timing.step_after` past its last
+    /// command; gathered, past the last step).
+    pub fn next_timer(&self) -> Option<(Timer, u64)> {
         match self.closing {
-            Some(c) => (c.left > 0).then_some(c.next_ns),
-            None => self.pending_since.or_else(|| self.deadline()),
+            Some(c) => (c.left > 0).then_some((Timer::Stop, c.next_ns)),
+            None => self
+                .pending_since
+                .map(|t| (Timer::Answer, t))
+                .or_else(|| self.deadline().map(|t| (Timer::Deadline, t))),
         }
     }
 

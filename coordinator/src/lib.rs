@@ -77,7 +77,7 @@ pub use config::{ConfigError, ControllerConfig, Formulation, Gains, InverseKind}
 pub use control_law::{ControlError, Controller, Reference};
 pub use coop_protocol::CellMode;
 pub use cooperative_state::CooperativeState;
-pub use core::{CoordinatorConfig, CoordinatorCore, StateRejected, StepError};
+pub use core::{CoordinatorConfig, CoordinatorCore, StateRejected, StepError, Timer};
 pub use events::{CoordinatorStats, Event, ReasonCounts};
 pub use grasp::{Grasp, GraspError, RightInverse, Topology};
 pub use input::ArmInput;

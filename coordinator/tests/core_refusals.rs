@@ -173,3 +173,22 @@ fn refusals_that_are_not_the_links_do_not_hold_the_cell() {
     assert!(c.arms()[0].refusal.is_some(), "{:?}", c.arms()[0]);
     assert_eq!(c.mode(), CellMode::Running);
 }
+
+#[test]
+fn the_timer_table_names_what_the_coordinator_waits_for() {
+    use coordinator::Timer;
+    let mut c = core(MEASURED);
+    assert_eq!(c.next_timer(), None, "nothing before an input");
+    run(&mut c, 3, 0);
+    // Every arm answered: the next deadline, 1.5 periods past the last command.
+    let (timer, at) = c.next_timer().unwrap();
+    assert_eq!(timer, Timer::Deadline);
+    assert!(at > 3 * MS, "{at}");
+    // A state arrives: its arm is pending, due at once.
+    let _ = c.handle_state(3 * MS + MS / 2, &state(0, 4, 3 * MS + MS / 2));
+    assert_eq!(c.next_timer(), Some((Timer::Answer, 3 * MS + MS / 2)));
+    c.handle_timeout(3 * MS + MS / 2);
+    // Leaving: the orderly stops, one period apart.
+    c.handle_close(4 * MS);
+    assert_eq!(c.next_timer(), Some((Timer::Stop, 5 * MS)));
+}
