@@ -15,7 +15,7 @@ use crate::model::ArmModel;
 pub const STANDARD_GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
 
 /// Task-space dynamics of the tip: Λ v̇ + μ = d + h, with τ = Jᵀ d
-/// (`paper-notes.md`, formulation choices; the paper's eq. 18 with E = I).
+/// (`docs/paper.md`, choices the paper leaves open; the paper's eq. 18 with E = I).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TaskSpace {
     /// Λ = (J M⁻¹ Jᵀ)⁻¹, the tip's operational-space inertia.

@@ -53,7 +53,7 @@ pub use visual::{Shape, Visual};
 
 use nalgebra::{Matrix3, Vector3};
 
-/// The skew-symmetric matrix S(r) with S(r) f = r × f (`paper-notes.md` erratum 2:
+/// The skew-symmetric matrix S(r) with S(r) f = r × f (`docs/paper.md` erratum 2:
 /// the paper's eq. (7) prints x and z swapped).
 pub fn skew(r: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -r.z, r.y, r.z, 0.0, -r.x, -r.y, r.x, 0.0)
@@ -88,7 +88,7 @@ mod tests {
 
     #[test]
     fn skew_matrix_is_the_cross_product() {
-        // paper-notes erratum 2: the printed eq. (7) swaps x and z and fails this.
+        // Erratum 2 (docs/paper.md): the printed eq. (7) swaps x and z and fails this.
         let (r, f) = (Vector3::new(0.3, -1.2, 2.0), Vector3::new(-0.7, 0.4, 1.1));
         assert!((skew(&r) * f - r.cross(&f)).norm() < 1e-15);
         assert_eq!(skew(&r).transpose(), -skew(&r));

@@ -1,5 +1,5 @@
 //! Task-space terms Λ = (J M⁻¹ Jᵀ)⁻¹ and μ = Λ (J M⁻¹ (c + g) − J̇q̇)
-//! (`paper-notes.md`, "Task-space dynamics per arm"), without allocating.
+//! (`docs/paper.md`, "Task-space dynamics per arm"), without allocating.
 
 use nalgebra::{Cholesky, DMatrix, Matrix6, Vector6};
 

@@ -37,7 +37,7 @@ impl Gains {
     }
 }
 
-/// Which right inverse of W (`paper-notes.md`, choice of W†).
+/// Which right inverse of W (`docs/paper.md`, choices the paper leaves open: W†).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum InverseKind {

@@ -4,7 +4,7 @@
 //!
 //! Frames: each arm's estimate of the object frame is its end-effector pose composed
 //! with the inverse grasp offset; the absolute frame (p_a, R_a) is their weighted mean
-//! (`paper-notes.md`, sign conventions). ᵃR_o = R_aᵀ.
+//! (`docs/paper.md`, signs coop fixed). ᵃR_o = R_aᵀ.
 
 use nalgebra::{
     Isometry3, Matrix3, Matrix6, Quaternion, Translation3, UnitQuaternion, Vector3, Vector6,

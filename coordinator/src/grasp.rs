@@ -1,5 +1,5 @@
 //! Grasp geometry of K arms holding one object (paper eqs. 4–12, 17, with the errata
-//! of `paper-notes.md`): the grasp matrix W, the internal-force basis V, a right
+//! of `docs/paper.md`): the grasp matrix W, the internal-force basis V, a right
 //! inverse W† of W, and U = [W† V] with its inverse applied by block structure.
 //!
 //! All maps work on slices of 6-vectors (one per arm or per pair) in O(K); nothing
@@ -29,7 +29,7 @@ pub enum RightInverse {
     /// Moore–Penrose W† = Wᵀ (W Wᵀ)⁻¹.
     MoorePenrose,
     /// Non-squeezing W‡ = [λ₁V₁; …; λ_K V_K], λ_i ≥ 0, Σλ_i = 1: arm i carries exactly
-    /// λ_i of the object wrench and no internal load (`paper-notes.md`).
+    /// λ_i of the object wrench and no internal load (`docs/paper.md`, W†).
     NonSqueezing {
         /// Load-sharing weights λ_i.
         weights: Vec<f64>,

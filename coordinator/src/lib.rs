@@ -1,6 +1,6 @@
 //! coop's coordinator: the cooperative kineto-statics and the dynamic force/motion
 //! control law of "Dynamic force/motion control of cooperative robot systems"
-//! (`shared/seed-paper.txt`, corrected by `shared/paper-notes.md`), and the
+//! (`docs/paper.md`: the equations as coop uses them, the errata, the signs), and the
 //! coordinator's sans-IO core, as plain, I/O-free code.
 //!
 //! # Layout

@@ -15,7 +15,7 @@ pub enum OrientationErrorKind {
     Paper,
 }
 
-/// Eq. (35), corrected (`paper-notes.md` erratum 3): e_O = ½ (n × n_d + s × s_d + a × a_d),
+/// Eq. (35), corrected (`docs/paper.md` erratum 3): e_O = ½ (n × n_d + s × s_d + a × a_d),
 /// with n, s, a the columns of R. For R = I, R_d = Rot_z(θ): e_O = sin θ ẑ.
 pub fn paper_error(r: &Rotation3<f64>, r_d: &Rotation3<f64>) -> Vector3<f64> {
     let (m, md) = (r.matrix(), r_d.matrix());
@@ -54,7 +54,7 @@ mod tests {
 
     #[test]
     fn both_errors_point_toward_the_desired_attitude() {
-        // Sign pinned by paper-notes erratum 3: R = I, R_d = Rot_z(θ) gives +sin θ ẑ.
+        // Sign pinned by erratum 3 (docs/paper.md): R = I, R_d = Rot_z(θ) gives +sin θ ẑ.
         for theta in [0.1_f64, 0.5, 1.2, -0.7] {
             let rd = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta);
             let e = paper_error(&Rotation3::identity(), &rd.to_rotation_matrix());

@@ -350,7 +350,7 @@ fn squeeze_run(h_rd: f64, stiffness: f64, m: f64, d: f64, seconds: f64) -> Vec<f
 
 #[test]
 fn internal_force_loop_converges_with_the_predicted_frequency() {
-    // paper-notes: M ë + D ė + (k_g / 2) e = 0 along the grasp axis.
+    // docs/paper.md (signs): M ë + D ė + (k_g / 2) e = 0 along the grasp axis.
     let (k_g, m, d) = (2.0e4, 1.0, 20.0);
     let h = squeeze_run(-20.0, k_g, m, d, 2.0);
     let settled = &h[h.len() - 1000..];

@@ -1,6 +1,6 @@
 //! Kineto-statics for random geometries, K ∈ {2, 3, 4}, both right inverses and both
 //! pair topologies: W V = 0, W W† = I, U U⁻¹ = I, power identity, rigid motion, the
-//! 10 N lift example of paper-notes.md, the sign of h_r, and Ṫ against finite
+//! 10 N lift example of docs/paper.md, the sign of h_r, and Ṫ against finite
 //! differences.
 
 use coordinator::{ArmInput, CooperativeState, Grasp, RightInverse, Topology};
