@@ -278,7 +278,7 @@ pub struct Arm {
     /// It delivered a state not answered yet (pending, coordinator rule 0).
     pub fresh: bool,
     /// Since when (coordinator clock) its agent refuses the newest commands for a
-    /// reason of the link, and the newest such refusal.
+    /// reason of the link.
     pub refused_since_ns: Option<u64>,
     /// The newest refusal its states echo.
     pub refusal: Option<RefusalEcho>,
@@ -341,20 +341,15 @@ impl Arm {
         returned
     }
 
-    /// Whether the arm lets the cell run at `now_ns` (coordinator rule 4): alive, its
-    /// state no older than the stale limit, and not in its local safe mode for
-    /// longer than the grace (or at all, under an emergency stop or a robot-side
-    /// fault). An arm in safe mode holds its pose: if the others went on with the task
-    /// they would fight it (a soak without this rule crushed the object with 1 kN).
-    /// The stale limit and the safe grace follow the validity of its commands; its
-    /// agent refusing the newest commands for a reason of the link for longer than
-    /// `refused_after_ns` makes it unfit too.
-    pub fn fit(&self, now_ns: u64, t: &TimingConfig) -> bool {
-        self.unfit(now_ns, t).is_none()
-    }
-
-    /// Why the arm does not let the cell run at `now_ns`, if it does not (the
-    /// first reason of: gone, not reported, stale, safe, commands refused).
+    /// Why the arm does not let the cell run at `now_ns` (coordinator rule 4), if it
+    /// does not; the first reason of: its liveliness token gone, not reported since
+    /// it came back, its state older than the stale limit, in its local safe mode
+    /// for longer than the grace (or at all, under an emergency stop or a robot-side
+    /// fault), its agent refusing the newest commands for a reason of the link for
+    /// longer than `refused_after_ns`. An arm in safe mode holds its pose: if the
+    /// others went on with the task they would fight it (a soak without this rule
+    /// crushed the object with 1 kN). The stale limit and the safe grace follow the
+    /// validity of its commands.
     pub fn unfit(&self, now_ns: u64, t: &TimingConfig) -> Option<Unfit> {
         if !self.link.alive {
             return Some(Unfit::Gone);

@@ -96,7 +96,7 @@ impl TimingConfig {
     /// agent must have gone safe (validity and hold over), plus two periods; never
     /// below `stale_after_ns`.
     pub fn stale_after_for(&self, validity_ns: u64) -> u64 {
-        let hold = self.agent_hold_ns.max(validity_ns / 2);
+        let hold = coop_protocol::ArmCommand::hold_for_validity_ns(self.agent_hold_ns, validity_ns);
         self.stale_after_ns
             .max(validity_ns + hold + 2 * self.period_ns)
     }

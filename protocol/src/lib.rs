@@ -638,7 +638,14 @@ impl ArmCommand {
     /// with the gaps.
     pub fn hold_after_deadline_ns(&self, configured_ns: u64) -> u64 {
         let validity = self.deadline_ns.saturating_sub(self.state_sample_time_ns);
-        configured_ns.max(validity / 2)
+        Self::hold_for_validity_ns(configured_ns, validity)
+    }
+
+    /// The rule of [`hold_after_deadline_ns`](Self::hold_after_deadline_ns) for a
+    /// command valid `validity_ns` (what a coordinator needs to know when its arm's
+    /// agent must have gone safe).
+    pub fn hold_for_validity_ns(configured_ns: u64, validity_ns: u64) -> u64 {
+        configured_ns.max(validity_ns / 2)
     }
 
     /// A zero command for `arm` (`run`, every number 0): what a coordinator holds for

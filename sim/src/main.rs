@@ -419,18 +419,14 @@ fn main() -> ExitCode {
             duration,
             out,
             schedule,
-            launch: true,
-        } => launch_sweep(&scenario, &delay, &loss, jitter, duration, out, schedule),
-        Command::Sweep {
-            scenario,
-            delay,
-            loss,
-            jitter,
-            duration,
-            out,
-            schedule,
-            launch: false,
-        } => sweep(&scenario, delay, loss, jitter, duration, out, schedule),
+            launch,
+        } => {
+            if launch {
+                launch_sweep(&scenario, &delay, &loss, jitter, duration, out, schedule)
+            } else {
+                sweep(&scenario, delay, loss, jitter, duration, out, schedule)
+            }
+        }
     };
     let code = match result {
         Ok(()) => 0,

@@ -10,7 +10,6 @@ use crate::arm_law::arm_command;
 use crate::control_law::ControlError;
 use crate::events::Event;
 use crate::integral::IntegralMode;
-use crate::links::Unfit;
 use crate::state_input::StateInputs;
 use crate::task::{Law, TaskRunner};
 use crate::trip::TripReason;
@@ -56,12 +55,9 @@ impl CoordinatorCore {
                     return Err(StepError::Waiting(i as u16));
                 }
                 // A restarted agent has not reported yet: hold on its last input.
-                let why = if a.link.alive {
-                    Unfit::NotReported
-                } else {
-                    Unfit::Gone
-                };
-                self.unfit = self.unfit.or(Some((i as u16, why)));
+                self.unfit = self
+                    .unfit
+                    .or(a.unfit(now_ns, &t).map(|why| (i as u16, why)));
                 continue;
             };
             if s.health.singular {
@@ -69,9 +65,9 @@ impl CoordinatorCore {
             }
             a.link.age_ns = a.link.age_at(now_ns);
             freshest = freshest.min(a.link.sample_age_at(now_ns));
-            if let Some(why) = a.unfit(now_ns, &t) {
-                self.unfit = self.unfit.or(Some((i as u16, why)));
-            }
+            self.unfit = self
+                .unfit
+                .or(a.unfit(now_ns, &t).map(|why| (i as u16, why)));
         }
         let all_fit = self.unfit.is_none();
         for (i, a) in self.arms.iter().enumerate() {

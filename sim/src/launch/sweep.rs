@@ -25,11 +25,16 @@ pub struct LaunchCell {
     pub result: Result<LaunchMetrics, String>,
 }
 
+/// The probability that one message is lost, %, when each end drops `drop_pct` %.
+pub fn per_message_loss_pct(drop_pct: f64) -> f64 {
+    let p = drop_pct / 100.0;
+    (1.0 - (1.0 - p) * (1.0 - p)) * 100.0
+}
+
 impl LaunchCell {
-    /// The probability that one message is lost, %.
+    /// The probability that one of its messages is lost, %.
     pub fn per_message_loss_pct(&self) -> f64 {
-        let p = self.drop_pct / 100.0;
-        (1.0 - (1.0 - p) * (1.0 - p)) * 100.0
+        per_message_loss_pct(self.drop_pct)
     }
 
     /// What the cell did: a service's tasks done of those run, or a scripted carry
@@ -151,7 +156,6 @@ pub fn write(out: &Path, name: &str, cells: &[LaunchCell]) -> anyhow::Result<()>
 
 fn markdown(name: &str, cells: &[LaunchCell]) -> String {
     let mut drops: Vec<f64> = cells.iter().map(|c| c.drop_pct).collect();
-    drops.dedup();
     drops.sort_by(f64::total_cmp);
     drops.dedup();
     let mut delays: Vec<f64> = cells.iter().map(|c| c.delay_ms).collect();
@@ -165,13 +169,7 @@ fn markdown(name: &str, cells: &[LaunchCell]) -> String {
          validity, ms.\n\n| delay \\ drop each end (per message) |"
     );
     for d in &drops {
-        let loss = LaunchCell {
-            delay_ms: 0.0,
-            drop_pct: *d,
-            result: Err(String::new()),
-        }
-        .per_message_loss_pct();
-        write!(s, " {d} % ({loss:.1} %) |").ok();
+        write!(s, " {d} % ({:.1} %) |", per_message_loss_pct(*d)).ok();
     }
     s.push_str("\n|---|");
     s.push_str(&"---|".repeat(drops.len()));
