@@ -1,8 +1,9 @@
 //! The agent core: one arm's I/O-free state machine, in the shape of a sans-IO
-//! protocol implementation. It is fed sensor samples, commands, emergency stops and
-//! the coordinator's liveliness with the time (`handle_*`), and polled for the state
-//! message to send, the torques to apply, its next wake-up and its events
-//! (`poll_*`). It never reads a clock or a socket: the Zenoh process, the simulator
+//! protocol implementation. It is fed sensor samples, commands, emergency stops,
+//! robot faults, the coordinator's liveliness and its timeouts with the time, as one
+//! input type ([`AgentInput`] to [`AgentCore::handle`]), and polled for the state
+//! message to send, the torques to apply, the gripper, its next wake-up and its
+//! events (`poll_*`). It never reads a clock or a socket: the Zenoh process, the simulator
 //! and the tests drive this same struct.
 //!
 //! Modes (`AgentMode`): `Idle` until the first command, `Following` while the last
@@ -31,6 +32,7 @@ use crate::estimation::{
     WristZero, tip_wrench_of,
 };
 use crate::events::{AgentEvent, AgentStats, SafeCause};
+use crate::input::{AgentHandled, AgentInput};
 use crate::torque::{Saturation, TorqueConfig, TorqueError, TorqueOutput};
 
 /// What the agent core is woken for: the entries of its timer table
@@ -269,13 +271,46 @@ impl AgentCore {
 
     // ---- inputs ----
 
+    /// Takes in `input` at `now_ns`: the core's one entry point (the Zenoh shell, the
+    /// simulated cell and the tests all come through here).
+    pub fn handle(&mut self, now_ns: u64, input: AgentInput<'_>) -> AgentHandled {
+        match input {
+            AgentInput::Sample { q, qd, wrench } => {
+                match self.handle_sample(now_ns, q, qd, wrench) {
+                    Ok(()) => AgentHandled::Taken,
+                    Err(e) => AgentHandled::SampleRefused(e),
+                }
+            }
+            AgentInput::Command(c) => match self.handle_command(now_ns, c) {
+                Ok(()) => AgentHandled::Taken,
+                Err(e) => AgentHandled::CommandRefused(e),
+            },
+            AgentInput::EmergencyStop(engaged) => {
+                self.handle_estop(now_ns, engaged);
+                AgentHandled::Taken
+            }
+            AgentInput::RobotFault(fault) => {
+                self.handle_robot_fault(now_ns, fault);
+                AgentHandled::Taken
+            }
+            AgentInput::CoordinatorLiveliness(alive) => {
+                self.handle_coordinator_liveliness(now_ns, alive);
+                AgentHandled::Taken
+            }
+            AgentInput::Timeout => {
+                self.handle_timeout(now_ns);
+                AgentHandled::Taken
+            }
+        }
+    }
+
     /// A sensor sample at `now_ns`: joint positions and velocities and the wrist
     /// wrench `[f; m]` exerted by the object on the end-effector, in the
     /// *end-effector* frame (as a wrist sensor reports it). It starts a cycle: its
     /// state is ready for [`poll_state`](Self::poll_state). A refused sample (non-finite,
     /// or absurd enough to overflow the model) sends nothing; its cycle's τ comes from
     /// the last good sample at the end of the command wait.
-    pub fn handle_sample(
+    fn handle_sample(
         &mut self,
         now_ns: u64,
         q: &[f64],
@@ -310,7 +345,7 @@ impl AgentCore {
     /// A command received at `now_ns`. An accepted one replaces the previous one; if it
     /// answers this cycle's state, τ is due now. A refused one changes nothing (and is
     /// counted and reported).
-    pub fn handle_command(&mut self, now_ns: u64, cmd: &ArmCommand) -> Result<(), CommandRejected> {
+    fn handle_command(&mut self, now_ns: u64, cmd: &ArmCommand) -> Result<(), CommandRejected> {
         if let Err(error) = check(&self.receiver(), now_ns, cmd) {
             self.stats.commands_refused.add(error.kind());
             if let Some(kind) = error.echoed_kind() {
@@ -388,7 +423,7 @@ impl AgentCore {
     /// mode at once (the next τ computed is the safe one), holding the pose and the
     /// carried wrench, and every command refused. Released: still safe, until a
     /// command answers a state that reported it.
-    pub fn handle_estop(&mut self, now_ns: u64, engaged: bool) {
+    fn handle_estop(&mut self, now_ns: u64, engaged: bool) {
         if engaged == self.estopped {
             return;
         }
@@ -409,10 +444,11 @@ impl AgentCore {
     /// refused, and the fault in the state's health, so the coordinator holds the
     /// cell (rule 4). Cleared: still safe, until a command answers a state that
     /// reported it. Told each cycle: the same fault again changes nothing.
-    pub fn handle_robot_fault(&mut self, now_ns: u64, fault: Option<String>) {
-        if fault == self.state.health.robot_fault {
+    fn handle_robot_fault(&mut self, now_ns: u64, fault: Option<&str>) {
+        if fault == self.state.health.robot_fault.as_deref() {
             return;
         }
+        let fault = fault.map(str::to_string);
         if fault.is_some() && self.state.health.robot_fault.is_none() {
             self.stats.robot_faults += 1;
             self.go_safe_here(now_ns, SafeCause::RobotFault);
@@ -446,7 +482,7 @@ impl AgentCore {
     /// sequence numbers start over, so the last accepted one is forgotten. Every other
     /// check stays — its first commands must still answer a state that reported safe
     /// mode, within their deadlines.
-    pub fn handle_coordinator_liveliness(&mut self, now_ns: u64, alive: bool) {
+    fn handle_coordinator_liveliness(&mut self, now_ns: u64, alive: bool) {
         if !alive {
             return;
         }
@@ -463,7 +499,7 @@ impl AgentCore {
 
     /// The instant of [`poll_timeout`](Self::poll_timeout) has come: the command wait
     /// ended (τ from the last valid command, a missed deadline), or the mode changes.
-    pub fn handle_timeout(&mut self, now_ns: u64) {
+    fn handle_timeout(&mut self, now_ns: u64) {
         match self.next_timer() {
             Some((Timer::CommandWait, at)) if now_ns >= at => self.apply(now_ns),
             // A deadline or the end of a hold: the mode follows the clock.

@@ -3,11 +3,13 @@
 //! task-space command d_i into bounded joint torques.
 //!
 //! # Layout
-//! - [`core`]: the agent's sans-IO state machine ([`AgentCore`]): `handle_sample`,
-//!   `handle_command`, `handle_estop`, `handle_coordinator_liveliness`,
-//!   `handle_timeout` in; `poll_state`, `poll_torques`, `poll_timeout`,
+//! - [`core`]: the agent's sans-IO state machine ([`AgentCore`]): one input type in
+//!   (`handle`); `poll_state`, `poll_torques`, `poll_gripper`, `poll_timeout`,
 //!   `poll_event`, `stats` out. Modes: following, holding the last command, local
 //!   safe mode.
+//! - [`input`]: that input type ([`AgentInput`]: a sample, a command, the e-stop, a
+//!   robot fault, the coordinator's liveliness, the timeout) and what the core made
+//!   of one ([`AgentHandled`]).
 //! - [`cancellation`]: the wrench cancellation of eq. (32) at a bounded age — the
 //!   agent's own wrench instead of a command's that a slow link made too old.
 //! - [`command_check`]: which commands are accepted (agent rule 2) and why others
@@ -24,6 +26,7 @@ pub mod command_check;
 pub mod core;
 pub mod estimation;
 pub mod events;
+pub mod input;
 pub mod torque;
 
 pub use command_check::CommandRejected;
@@ -32,4 +35,5 @@ pub use estimation::{
     AppliedTorque, EstimationConfig, MomentumObserver, SensorLead, VelocityEstimator, WrenchSource,
 };
 pub use events::{AgentEvent, AgentStats, SafeCause};
+pub use input::{AgentHandled, AgentInput};
 pub use torque::{Saturation, TorqueConfig, TorqueError, TorqueOutput};

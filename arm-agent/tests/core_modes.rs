@@ -3,10 +3,12 @@
 //! deadline, local safe mode, resuming only on the coordinator's word, the refusal of
 //! bad commands, and the counters it keeps.
 
+mod common;
 use arm_agent::{
     AgentConfig, AgentCore, AgentEvent, CommandRejected, HoldGains, SafeCause, TorqueConfig,
 };
 use arm_dynamics::load_dh_file;
+use common::Feed;
 use coop_protocol::{AgentMode, ArmCommand, ArmState, CommandMode, PROTOCOL_VERSION, RefusalKind};
 
 const MS: u64 = 1_000_000;
@@ -66,7 +68,7 @@ fn command(seq: u64, state_seq: u64, sample: u64, valid_for: u64) -> ArmCommand 
 
 /// A sample at `t`: its state message (sent at once).
 fn sample(a: &mut AgentCore, t: u64, q: &[f64; 6], wrench: &[f64; 6]) -> ArmState {
-    a.handle_sample(t, q, &[0.0; 6], wrench).unwrap();
+    a.feed_sample(t, q, &[0.0; 6], wrench).unwrap();
     a.poll_state(t).unwrap().clone()
 }
 
@@ -76,7 +78,7 @@ fn torques(a: &mut AgentCore) -> Vec<f64> {
         return t.to_vec();
     }
     let end = a.poll_timeout().expect("a cycle waiting for its command");
-    a.handle_timeout(end);
+    a.feed_timeout(end);
     a.poll_torques().expect("τ at the end of the wait").to_vec()
 }
 
@@ -102,7 +104,7 @@ fn follows_then_holds_then_goes_safe_and_resumes_only_when_acknowledged() {
     );
     // The command answering the next state: τ = Jᵀ d at once, following.
     sample(&mut a, MS, &Q, &[0.0; 6]);
-    a.handle_command(MS + MS / 2, &command(1, 2, MS, 2 * MS))
+    a.feed_command(MS + MS / 2, &command(1, 2, MS, 2 * MS))
         .unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
     let expect = a.dynamics().jacobian().transpose()
@@ -130,7 +132,7 @@ fn follows_then_holds_then_goes_safe_and_resumes_only_when_acknowledged() {
     let safe_seq = s.seq;
     // A command computed before the coordinator saw Safe does not end it...
     let e = a
-        .handle_command(9 * MS, &command(2, safe_seq - 1, 8 * MS, 5 * MS))
+        .feed_command(9 * MS, &command(2, safe_seq - 1, 8 * MS, 5 * MS))
         .unwrap_err();
     assert!(
         matches!(e, CommandRejected::NotAcknowledgingSafe { .. }),
@@ -138,7 +140,7 @@ fn follows_then_holds_then_goes_safe_and_resumes_only_when_acknowledged() {
     );
     assert_eq!(a.mode(), AgentMode::Safe);
     // ...one computed from the Safe state does.
-    a.handle_command(9 * MS + MS / 2, &command(3, safe_seq, 9 * MS, 5 * MS))
+    a.feed_command(9 * MS + MS / 2, &command(3, safe_seq, 9 * MS, 5 * MS))
         .unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
 }
@@ -150,13 +152,13 @@ fn the_timer_table_names_what_the_agent_waits_for() {
     assert_eq!(a.next_timer(), None, "nothing before a sample");
     sample(&mut a, 0, &Q, &[0.0; 6]);
     assert_eq!(a.next_timer(), Some((Timer::CommandWait, WAIT)));
-    a.handle_command(MS / 2, &command(1, 1, 0, 3 * MS)).unwrap();
+    a.feed_command(MS / 2, &command(1, 1, 0, 3 * MS)).unwrap();
     assert!(a.poll_torques().is_some());
     assert_eq!(a.next_timer(), Some((Timer::Deadline, 3 * MS + 1)));
-    a.handle_timeout(3 * MS + 1);
+    a.feed_timeout(3 * MS + 1);
     assert_eq!(a.mode(), AgentMode::HoldingLast);
     assert_eq!(a.next_timer(), Some((Timer::Hold, 8 * MS + 1)));
-    a.handle_timeout(8 * MS + 1);
+    a.feed_timeout(8 * MS + 1);
     assert_eq!(a.mode(), AgentMode::Safe);
     assert_eq!(a.next_timer(), None);
 }
@@ -168,7 +170,7 @@ fn a_long_validity_brings_a_hold_in_proportion_before_safe_mode() {
     // Valid 20 ms: the hold after its deadline is 10 ms, not the configured 5.
     let c = command(1, 1, 0, 20 * MS);
     assert_eq!(c.hold_after_deadline_ns(5 * MS), 10 * MS);
-    a.handle_command(MS / 2, &c).unwrap();
+    a.feed_command(MS / 2, &c).unwrap();
     sample(&mut a, 21 * MS, &Q, &[0.0; 6]);
     assert_eq!(a.mode(), AgentMode::HoldingLast);
     sample(&mut a, 29 * MS, &Q, &[0.0; 6]);
@@ -190,18 +192,18 @@ fn a_long_validity_brings_a_hold_in_proportion_before_safe_mode() {
 fn the_mode_changes_at_its_deadline_even_between_samples() {
     let mut a = agent();
     sample(&mut a, 0, &Q, &[0.0; 6]);
-    a.handle_command(MS / 2, &command(1, 1, 0, 2 * MS)).unwrap();
+    a.feed_command(MS / 2, &command(1, 1, 0, 2 * MS)).unwrap();
     a.poll_torques().unwrap();
     // τ applied: the next wake-up is the instant the command expires.
     assert_eq!(a.poll_timeout(), Some(2 * MS + 1));
-    a.handle_timeout(2 * MS + 1);
+    a.feed_timeout(2 * MS + 1);
     assert_eq!(a.mode(), AgentMode::HoldingLast);
     assert_eq!(
         a.poll_timeout(),
         Some(7 * MS + 1),
         "then the end of the hold time"
     );
-    a.handle_timeout(7 * MS + 1);
+    a.feed_timeout(7 * MS + 1);
     assert_eq!(a.mode(), AgentMode::Safe);
     assert_eq!(
         a.poll_timeout(),
@@ -215,21 +217,21 @@ fn the_mode_changes_at_its_deadline_even_between_samples() {
 fn a_cycle_applies_torques_once_on_the_answer_or_at_the_end_of_the_wait() {
     let mut a = agent();
     sample(&mut a, 0, &Q, &[0.0; 6]);
-    a.handle_command(MS / 4, &command(1, 1, 0, 3 * MS)).unwrap();
+    a.feed_command(MS / 4, &command(1, 1, 0, 3 * MS)).unwrap();
     assert!(a.poll_torques().is_some());
     assert!(a.poll_torques().is_none(), "once per cycle");
     // A second command for the same state is taken but computes no second τ.
-    a.handle_command(MS / 2, &command(2, 1, 0, 3 * MS)).unwrap();
+    a.feed_command(MS / 2, &command(2, 1, 0, 3 * MS)).unwrap();
     assert!(a.poll_torques().is_none());
     // The next cycle's command is late: τ at the end of the wait, counted late.
     sample(&mut a, MS, &Q, &[0.0; 6]);
-    a.handle_timeout(MS + WAIT - 1);
+    a.feed_timeout(MS + WAIT - 1);
     assert!(a.poll_torques().is_none(), "not before the wait ends");
-    a.handle_timeout(MS + WAIT);
+    a.feed_timeout(MS + WAIT);
     assert!(a.poll_torques().is_some());
     assert_eq!((a.stats().late_cycles, a.stats().cycles), (1, 2));
     // Its command arriving afterwards is accepted, computes nothing.
-    a.handle_command(MS + WAIT + 1, &command(3, 2, MS, 3 * MS))
+    a.feed_command(MS + WAIT + 1, &command(3, 2, MS, 3 * MS))
         .unwrap();
     assert!(a.poll_torques().is_none());
     // Answered cycles report their latency (state sent → command received).
@@ -264,13 +266,13 @@ fn safe_mode_holds_pose_and_carried_wrench() {
 fn a_stop_command_means_safe_mode_at_once_and_resume_needs_a_fresh_answer() {
     let mut a = agent();
     sample(&mut a, 0, &Q, &[0.0; 6]);
-    a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
+    a.feed_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
     a.poll_torques().unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
     let s = sample(&mut a, MS, &Q, &[0.0; 6]);
     let mut stop = command(2, s.seq, MS, 3 * MS);
     stop.mode = CommandMode::Stop;
-    a.handle_command(MS + MS / 2, &stop).unwrap();
+    a.feed_command(MS + MS / 2, &stop).unwrap();
     // Safe before the deadline: gravity compensation plus the impedance hold, at once.
     assert_eq!(a.mode(), AgentMode::Safe);
     assert_eq!(a.stats().stops, 1);
@@ -285,10 +287,10 @@ fn a_stop_command_means_safe_mode_at_once_and_resume_needs_a_fresh_answer() {
     assert_eq!(s.mode, AgentMode::Safe);
     // A run command computed before the coordinator saw Safe does not resume.
     assert!(matches!(
-        a.handle_command(2 * MS, &command(3, 2, MS, 3 * MS)),
+        a.feed_command(2 * MS, &command(3, 2, MS, 3 * MS)),
         Err(CommandRejected::NotAcknowledgingSafe { .. })
     ));
-    a.handle_command(2 * MS, &command(4, 3, 2 * MS, 3 * MS))
+    a.feed_command(2 * MS, &command(4, 3, 2 * MS, 3 * MS))
         .unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
 }
@@ -297,10 +299,10 @@ fn a_stop_command_means_safe_mode_at_once_and_resume_needs_a_fresh_answer() {
 fn the_emergency_stop_latches_safe_mode_until_released_and_acknowledged() {
     let mut a = agent();
     sample(&mut a, 0, &Q, &[0.0; 6]);
-    a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
+    a.feed_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
     a.poll_torques().unwrap();
-    a.handle_estop(MS / 2, true);
-    a.handle_estop(MS / 2, true);
+    a.feed_estop(MS / 2, true);
+    a.feed_estop(MS / 2, true);
     assert_eq!(a.mode(), AgentMode::Safe);
     assert_eq!(
         a.stats().estops,
@@ -311,15 +313,15 @@ fn the_emergency_stop_latches_safe_mode_until_released_and_acknowledged() {
     let s = sample(&mut a, MS, &Q, &[0.0; 6]);
     assert!(s.health.estopped);
     assert_eq!(
-        a.handle_command(MS, &command(2, 2, MS, 3 * MS)),
+        a.feed_command(MS, &command(2, 2, MS, 3 * MS)),
         Err(CommandRejected::EmergencyStop)
     );
     assert_eq!(a.mode(), AgentMode::Safe);
     assert!(torques(&mut a).iter().all(|t| t.is_finite()));
     // Released: resume only on the coordinator's word, as after any safe mode.
-    a.handle_estop(2 * MS, false);
+    a.feed_estop(2 * MS, false);
     sample(&mut a, 2 * MS, &Q, &[0.0; 6]);
-    a.handle_command(2 * MS, &command(3, 3, 2 * MS, 3 * MS))
+    a.feed_command(2 * MS, &command(3, 3, 2 * MS, 3 * MS))
         .unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
     assert_eq!(a.stats().safe_entries, 0);
@@ -329,12 +331,12 @@ fn the_emergency_stop_latches_safe_mode_until_released_and_acknowledged() {
 fn a_robot_fault_means_safe_mode_reported_until_cleared_and_acknowledged() {
     let mut a = agent();
     sample(&mut a, 0, &Q, &[0.0; 6]);
-    a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
+    a.feed_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
     a.poll_torques().unwrap();
     events(&mut a);
     let reflex = "Discontinuity: controller_torque_discontinuity".to_string();
-    a.handle_robot_fault(MS / 2, Some(reflex.clone()));
-    a.handle_robot_fault(MS / 2, Some(reflex.clone()));
+    a.feed_fault(MS / 2, Some(reflex.as_str()));
+    a.feed_fault(MS / 2, Some(reflex.as_str()));
     assert_eq!(a.mode(), AgentMode::Safe);
     assert_eq!(
         a.stats().robot_faults,
@@ -353,17 +355,17 @@ fn a_robot_fault_means_safe_mode_reported_until_cleared_and_acknowledged() {
     assert_eq!(s.health.robot_fault.as_deref(), Some(reflex.as_str()));
     assert!(!s.health.estopped);
     assert_eq!(
-        a.handle_command(MS, &command(2, 2, MS, 3 * MS)),
+        a.feed_command(MS, &command(2, 2, MS, 3 * MS)),
         Err(CommandRejected::RobotFault)
     );
     assert!(torques(&mut a).iter().all(|t| t.is_finite()));
     // Cleared (the robot recovered): out of the health, still safe until the
     // coordinator answers a state that reported safe mode.
-    a.handle_robot_fault(2 * MS, None);
+    a.feed_fault(2 * MS, None);
     let s = sample(&mut a, 2 * MS, &Q, &[0.0; 6]);
     assert!(s.health.robot_fault.is_none());
     assert_eq!(a.mode(), AgentMode::Safe);
-    a.handle_command(2 * MS, &command(3, 3, 2 * MS, 3 * MS))
+    a.feed_command(2 * MS, &command(3, 3, 2 * MS, 3 * MS))
         .unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
 }
@@ -372,7 +374,7 @@ fn a_robot_fault_means_safe_mode_reported_until_cleared_and_acknowledged() {
 fn bad_commands_are_refused_and_counted() {
     let mut a = agent();
     sample(&mut a, 0, &Q, &[0.0; 6]);
-    a.handle_command(0, &command(5, 1, 0, 2 * MS)).unwrap();
+    a.feed_command(0, &command(5, 1, 0, 2 * MS)).unwrap();
     let cases: Vec<(ArmCommand, &str)> = vec![
         (command(5, 1, 0, 2 * MS), "not newer"),
         (command(4, 1, 0, 2 * MS), "not newer"),
@@ -400,11 +402,11 @@ fn bad_commands_are_refused_and_counted() {
         ),
     ];
     for (c, needle) in &cases {
-        let e = a.handle_command(MS, c).unwrap_err().to_string();
+        let e = a.feed_command(MS, c).unwrap_err().to_string();
         assert!(e.contains(needle), "{e} lacks {needle}");
     }
     let e = a
-        .handle_command(5 * MS, &command(10, 1, 0, 2 * MS))
+        .feed_command(5 * MS, &command(10, 1, 0, 2 * MS))
         .unwrap_err();
     assert!(matches!(e, CommandRejected::Expired { .. }));
     let refused = &a.stats().commands_refused;
@@ -419,7 +421,7 @@ fn bad_commands_are_refused_and_counted() {
     );
     // A NaN sensor value is refused before it can reach the model or a torque.
     let nan = [0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0];
-    assert!(a.handle_sample(7 * MS, &Q, &[0.0; 6], &nan).is_err());
+    assert!(a.feed_sample(7 * MS, &Q, &[0.0; 6], &nan).is_err());
     assert!(
         a.poll_state(7 * MS).is_none(),
         "no state for a refused sample"
@@ -434,7 +436,7 @@ fn bad_commands_are_refused_and_counted() {
 fn a_non_finite_command_is_refused_and_never_reaches_a_torque() {
     let mut a = agent();
     sample(&mut a, 0, &Q, &[0.0; 6]);
-    a.handle_command(0, &command(1, 1, 0, 30 * MS)).unwrap();
+    a.feed_command(0, &command(1, 1, 0, 30 * MS)).unwrap();
     let good = a.poll_torques().unwrap().to_vec();
     let mut seq = 2;
     for i in 0..6 {
@@ -444,7 +446,7 @@ fn a_non_finite_command_is_refused_and_never_reaches_a_torque() {
             let mut c = command(seq, seq, t, 3 * MS);
             c.d[i] = bad;
             assert!(matches!(
-                a.handle_command(t + MS / 10, &c),
+                a.feed_command(t + MS / 10, &c),
                 Err(CommandRejected::Malformed(_))
             ));
             seq += 1;
@@ -462,23 +464,22 @@ fn a_command_valid_for_longer_than_allowed_is_refused_and_absurd_samples_leave_n
     sample(&mut a, 0, &Q, &[0.0; 6]);
     // A forged or broken deadline far ahead (100 ms is the bound here).
     let e = a
-        .handle_command(MS / 2, &command(1, 1, 0, u64::MAX / 2))
+        .feed_command(MS / 2, &command(1, 1, 0, u64::MAX / 2))
         .unwrap_err();
     assert!(matches!(e, CommandRejected::DeadlineTooFar { .. }), "{e}");
     assert_eq!(e.kind(), "deadline_too_far");
-    a.handle_command(MS / 2, &command(2, 1, 0, 100 * MS))
-        .unwrap();
+    a.feed_command(MS / 2, &command(2, 1, 0, 100 * MS)).unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
     let before = a.poll_torques().unwrap().to_vec();
     // A finite but absurd sample (velocity 1e308 rad/s, wrench at f64::MAX) is
     // refused; the torque stays the one of the last good sample.
-    let e = a.handle_sample(MS, &Q, &[1e308; 6], &[0.0; 6]).unwrap_err();
+    let e = a.feed_sample(MS, &Q, &[1e308; 6], &[0.0; 6]).unwrap_err();
     assert!(e.to_string().contains("model terms"), "{e}");
     assert_eq!(torques(&mut a), before);
     let mut wrench = [0.0; 6];
     wrench[2] = f64::MAX;
     wrench[1] = f64::MAX;
-    assert!(a.handle_sample(2 * MS, &Q, &[0.0; 6], &wrench).is_err());
+    assert!(a.feed_sample(2 * MS, &Q, &[0.0; 6], &wrench).is_err());
     let after = torques(&mut a);
     assert_eq!(before, after);
     assert!(after.iter().all(|t| t.is_finite()));
@@ -487,32 +488,32 @@ fn a_command_valid_for_longer_than_allowed_is_refused_and_absurd_samples_leave_n
 #[test]
 fn a_restarted_coordinator_is_followed_although_its_sequence_starts_over() {
     let mut a = agent();
-    a.handle_coordinator_liveliness(0, true);
+    a.feed_coordinator(0, true);
     sample(&mut a, 0, &Q, &[0.0; 6]);
-    a.handle_command(MS / 2, &command(5000, 1, 0, 2 * MS))
+    a.feed_command(MS / 2, &command(5000, 1, 0, 2 * MS))
         .unwrap();
     // The coordinator dies: safe mode after deadline + hold.
-    a.handle_coordinator_liveliness(3 * MS, false);
+    a.feed_coordinator(3 * MS, false);
     let s = sample(&mut a, 8 * MS, &Q, &[0.0; 6]);
     assert_eq!(s.mode, AgentMode::Safe);
     // A new coordinator counts from 1: refused as a replay until the agent knows.
     let first = command(1, s.seq, 8 * MS, 3 * MS);
     assert!(matches!(
-        a.handle_command(8 * MS, &first),
+        a.feed_command(8 * MS, &first),
         Err(CommandRejected::OutOfOrder { .. })
     ));
     // Its token appears: the agent forgets the old sequence.
-    a.handle_coordinator_liveliness(8 * MS, true);
+    a.feed_coordinator(8 * MS, true);
     assert!(
         events(&mut a)
             .iter()
             .any(|e| matches!(e, AgentEvent::CoordinatorRestarted { .. }))
     );
-    a.handle_command(8 * MS, &first).unwrap();
+    a.feed_command(8 * MS, &first).unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
     // Replays of its own commands are still refused.
     assert!(matches!(
-        a.handle_command(8 * MS, &first),
+        a.feed_command(8 * MS, &first),
         Err(CommandRejected::OutOfOrder { .. })
     ));
 }
@@ -526,14 +527,14 @@ fn safe_mode_carries_the_low_passed_wrench_not_the_last_vibration() {
     let load = [0.0, 0.0, -20.0, 0.0, 0.0, 0.0];
     for i in 0..500 {
         let s = sample(&mut a, i * MS, &Q, &load).seq;
-        a.handle_command(i * MS, &command(s, s, i * MS, 3 * MS))
+        a.feed_command(i * MS, &command(s, s, i * MS, 3 * MS))
             .unwrap();
     }
     let spike = [0.0, 0.0, -600.0, 0.0, 0.0, 0.0];
     let s = sample(&mut a, 500 * MS, &Q, &spike).seq;
     let mut stop = command(s, s, 500 * MS, 3 * MS);
     stop.mode = CommandMode::Stop;
-    a.handle_command(500 * MS, &stop).unwrap();
+    a.feed_command(500 * MS, &stop).unwrap();
     assert_eq!(a.mode(), AgentMode::Safe);
     let tau = a.poll_torques().unwrap().to_vec();
     // Fed forward: the load plus 1 − e^(−1/50) ≈ 2 % of the spike, about 31.5 N.
@@ -550,16 +551,16 @@ fn safe_mode_carries_the_low_passed_wrench_not_the_last_vibration() {
 fn a_stop_is_obeyed_in_safe_mode_too() {
     let mut a = agent();
     sample(&mut a, 0, &Q, &[0.0; 6]);
-    a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
+    a.feed_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
     let mut stop = command(2, 1, 0, 3 * MS);
     stop.mode = CommandMode::Stop;
-    a.handle_command(MS / 2, &stop).unwrap();
+    a.feed_command(MS / 2, &stop).unwrap();
     assert_eq!(a.mode(), AgentMode::Safe);
     // A tripped coordinator keeps sending stops, some computed from states sent
     // before this agent reported safe mode: accepted (not refused), still safe.
     let mut again = command(3, 1, 0, 3 * MS);
     again.mode = CommandMode::Stop;
-    a.handle_command(MS, &again).unwrap();
+    a.feed_command(MS, &again).unwrap();
     assert_eq!(a.mode(), AgentMode::Safe);
     assert_eq!(
         (a.stats().stops, a.stats().commands_refused.total()),
@@ -571,11 +572,11 @@ fn a_stop_is_obeyed_in_safe_mode_too() {
 fn a_stop_past_its_deadline_is_refused_and_the_arm_goes_safe_on_its_own() {
     let mut a = agent();
     sample(&mut a, 0, &Q, &[0.0; 6]);
-    a.handle_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
+    a.feed_command(0, &command(1, 1, 0, 3 * MS)).unwrap();
     let mut stop = command(2, 1, 0, 3 * MS);
     stop.mode = CommandMode::Stop;
     assert!(matches!(
-        a.handle_command(4 * MS, &stop),
+        a.feed_command(4 * MS, &stop),
         Err(CommandRejected::Expired { .. })
     ));
     assert_eq!(a.stats().stops, 0);
@@ -590,7 +591,7 @@ fn a_hold_command_is_applied_like_a_run_command() {
     sample(&mut a, 0, &Q, &[0.0; 6]);
     let mut hold = command(1, 1, 0, 3 * MS);
     hold.mode = CommandMode::Hold;
-    a.handle_command(MS / 2, &hold).unwrap();
+    a.feed_command(MS / 2, &hold).unwrap();
     assert_eq!(a.mode(), AgentMode::Following);
     let expect = a.dynamics().jacobian().transpose() * nalgebra::Vector6::from(hold.d);
     assert!(close(a.poll_torques().unwrap(), expect.iter().copied()));
@@ -606,9 +607,9 @@ fn the_state_echoes_nothing_before_a_command_and_then_the_last_accepted_one() {
     );
     let mut c = command(7, 1, 0, 3 * MS);
     c.send_time_ns = 42;
-    a.handle_command(MS / 2, &c).unwrap();
+    a.feed_command(MS / 2, &c).unwrap();
     // A refused one is not echoed as accepted...
-    assert!(a.handle_command(MS / 2, &command(3, 1, 0, 3 * MS)).is_err());
+    assert!(a.feed_command(MS / 2, &command(3, 1, 0, 3 * MS)).is_err());
     let s = sample(&mut a, MS, &Q, &[0.0; 6]);
     assert_eq!(
         (s.echo.seq, s.echo.send_time_ns, s.echo.receive_time_ns),
@@ -621,7 +622,7 @@ fn the_state_echoes_nothing_before_a_command_and_then_the_last_accepted_one() {
     assert_eq!((r.seq, r.kind, r.late_ns), (3, RefusalKind::OutOfOrder, 0));
     let mut late = command(8, 2, MS, MS);
     late.send_time_ns = 77;
-    assert!(a.handle_command(2 * MS + MS / 4, &late).is_err());
+    assert!(a.feed_command(2 * MS + MS / 4, &late).is_err());
     let s = sample(&mut a, 3 * MS, &Q, &[0.0; 6]);
     let r = s.refused.unwrap();
     assert_eq!(
@@ -634,7 +635,7 @@ fn the_state_echoes_nothing_before_a_command_and_then_the_last_accepted_one() {
     assert!(s.health.peak_torque_ratio > 0.0);
     assert_eq!(s.health.peak_torque_ratio, a.saturation().peak_ratio);
     // A command accepted after it makes the refusal old news: no longer echoed.
-    a.handle_command(3 * MS + MS / 4, &command(9, s.seq, 3 * MS, 3 * MS))
+    a.feed_command(3 * MS + MS / 4, &command(9, s.seq, 3 * MS, 3 * MS))
         .unwrap();
     let s = sample(&mut a, 4 * MS, &Q, &[0.0; 6]);
     assert_eq!((s.echo.seq, s.refused), (9, None));
@@ -649,22 +650,22 @@ fn the_gripper_moves_only_on_an_accepted_change() {
     sample(&mut a, 0, &Q, &[0.0; 6]);
     let mut c = command(1, 1, 0, 2 * MS);
     c.gripper = Close;
-    a.handle_command(MS / 2, &c).unwrap();
+    a.feed_command(MS / 2, &c).unwrap();
     assert_eq!(a.poll_gripper(), Some(Close));
     assert_eq!(a.poll_gripper(), None, "handed over once");
     sample(&mut a, MS, &Q, &[0.0; 6]);
     let mut c = command(2, 2, MS, 2 * MS);
     c.gripper = Close;
-    a.handle_command(MS + MS / 2, &c).unwrap();
+    a.feed_command(MS + MS / 2, &c).unwrap();
     assert_eq!(a.poll_gripper(), None, "a repeated close is no change");
     c.gripper = Keep;
     c.seq = 3;
-    a.handle_command(MS + MS / 2, &c).unwrap();
+    a.feed_command(MS + MS / 2, &c).unwrap();
     assert_eq!(a.poll_gripper(), None, "keep is no change");
     // A refused command (out of order) asks nothing.
     c.gripper = Open;
     c.seq = 2;
-    assert!(a.handle_command(MS + MS / 2, &c).is_err());
+    assert!(a.feed_command(MS + MS / 2, &c).is_err());
     assert_eq!(a.poll_gripper(), None);
     // Past the deadline and the hold: safe mode; the gripper stays closed.
     sample(&mut a, 20 * MS, &Q, &[0.0; 6]);
@@ -676,12 +677,12 @@ fn the_gripper_moves_only_on_an_accepted_change() {
     let mut stop = command(4, s.seq, 21 * MS, 2 * MS);
     stop.mode = CommandMode::Stop;
     stop.gripper = Open;
-    a.handle_command(21 * MS, &stop).unwrap();
+    a.feed_command(21 * MS, &stop).unwrap();
     assert_eq!(a.poll_gripper(), None, "a stop leaves the gripper");
     // The coordinator's word, answering a state that reported safe: open.
     let s = sample(&mut a, 22 * MS, &Q, &[0.0; 6]);
     let mut c = command(5, s.seq, 22 * MS, 2 * MS);
     c.gripper = Open;
-    a.handle_command(22 * MS, &c).unwrap();
+    a.feed_command(22 * MS, &c).unwrap();
     assert_eq!(a.poll_gripper(), Some(Open));
 }

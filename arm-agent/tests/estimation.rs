@@ -2,9 +2,11 @@
 //! tool's weight), the momentum observer against a plant that disobeys the model,
 //! its compensation, and velocities from encoder positions.
 
+mod common;
 use arm_agent::estimation::tool_weight;
 use arm_agent::{AgentConfig, AgentCore, EstimationConfig, HoldGains, TorqueConfig};
 use arm_dynamics::{ArmDynamics, RigidInertia, load_dh_file};
+use common::Feed;
 use coop_protocol::{ArmCommand, CommandMode, GripperCommand, PROTOCOL_VERSION};
 use nalgebra::{Matrix3, Vector3, Vector6};
 
@@ -101,10 +103,10 @@ fn the_tare_zeroes_bias_and_tool_weight_while_open_and_freezes_on_close() {
     let raw: [f64; 6] = raw.into();
     let mut seq = 0;
     let mut cycle = |a: &mut AgentCore, k: u64, wrench: &[f64; 6], gripper| {
-        a.handle_sample(k * MS, &Q, &[0.0; 6], wrench).unwrap();
+        a.feed_sample(k * MS, &Q, &[0.0; 6], wrench).unwrap();
         let s = a.poll_state(k * MS).unwrap().seq;
         seq += 1;
-        a.handle_command(k * MS + MS / 4, &command(seq, s, k * MS, gripper))
+        a.feed_command(k * MS + MS / 4, &command(seq, s, k * MS, gripper))
             .unwrap();
     };
     // Not open yet: the tool's weight is subtracted, the bias is still there.
@@ -158,14 +160,14 @@ fn the_observer_finds_an_unmodelled_torque_and_its_compensation_cancels_it() {
         };
         for k in 0..2000u64 {
             // The agent at 1 kHz, idle (no command): gravity compensation and its hold.
-            a.handle_sample(k * MS, &q, &qd, &[0.0; 6]).unwrap();
+            a.feed_sample(k * MS, &q, &qd, &[0.0; 6]).unwrap();
             let _ = a.poll_state(k * MS);
             // Its τ takes effect at the end of the command wait, 0.6 ms on.
             let wait_end = a.poll_timeout().unwrap();
             assert_eq!(wait_end, k * MS + 600_000);
             for step in 0..10 {
                 if step == 6 {
-                    a.handle_timeout(wait_end);
+                    a.feed_timeout(wait_end);
                     tau.copy_from_slice(a.poll_torques().unwrap());
                 }
                 plant.update(&q, &qd).unwrap();
@@ -214,7 +216,7 @@ fn velocities_are_estimated_from_positions_and_a_bad_sample_loses_nothing() {
             .collect()
     };
     for k in 0..100 {
-        a.handle_sample(k * MS, &at(k), &[], &[0.0; 6]).unwrap();
+        a.feed_sample(k * MS, &at(k), &[], &[0.0; 6]).unwrap();
     }
     let qd = a.state().qd.clone();
     assert!(
@@ -223,8 +225,8 @@ fn velocities_are_estimated_from_positions_and_a_bad_sample_loses_nothing() {
     );
     let mut bad = at(100);
     bad[2] = f64::NAN;
-    assert!(a.handle_sample(100 * MS, &bad, &[], &[0.0; 6]).is_err());
-    a.handle_sample(101 * MS, &at(101), &[], &[0.0; 6]).unwrap();
+    assert!(a.feed_sample(100 * MS, &bad, &[], &[0.0; 6]).is_err());
+    a.feed_sample(101 * MS, &at(101), &[], &[0.0; 6]).unwrap();
     let qd = a.state().qd.clone();
     assert!(
         qd.iter().zip(&rate).all(|(e, v)| (e - v).abs() < 1e-3),

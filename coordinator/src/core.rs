@@ -6,6 +6,8 @@
 
 // One evaluation of the law — a step's or an answer's — and its commands.
 mod evaluation;
+// The one input type, and the core that logs each input before handling it.
+pub mod input;
 // Tasks at run time: the runner after each step, requests and controls.
 mod service;
 
@@ -19,7 +21,6 @@ use crate::control_law::{ControlError, Controller, Reference};
 use crate::cycle::Cycle;
 use crate::events::{CoordinatorStats, Event};
 use crate::links::{Arm, Unfit};
-use crate::recorded::CoordinatorInput;
 use crate::schedule::{GainSchedule, ScheduleConfig, internal_stiffness};
 use crate::state_input::StateInputs;
 use crate::supervisor::{Supervisor, SupervisorConfig};
@@ -30,6 +31,7 @@ use crate::trajectory::{InternalSchedule, Trajectory};
 use crate::trip::{TripConfig, TripReason};
 use crate::validity::Validity;
 use coop_protocol::task::{Phase, TaskProgress};
+use input::{CoordinatorInput, Handled};
 
 /// Static set-up of a coordinator.
 #[derive(Debug, Clone)]
@@ -138,13 +140,18 @@ const EVENT_QUEUE: usize = 256;
 
 /// The coordinator core for K arms.
 ///
-/// Inputs, each with the time `now_ns` on the coordinator's own monotonic clock:
-/// - [`handle_state`](Self::handle_state): an arm's state message arrived;
-/// - [`handle_liveliness`](Self::handle_liveliness): an agent's liveliness token
-///   appeared or vanished;
-/// - [`handle_timeout`](Self::handle_timeout): the instant [`poll_timeout`] gave has
-///   passed;
-/// - [`handle_close`](Self::handle_close): the coordinator is leaving.
+/// Inputs: one type, [`CoordinatorInput`], given with the time `now_ns` on the
+/// coordinator's own monotonic clock to [`handle`](Self::handle) (a shell that
+/// records holds the core in an [`input::Recorded`], which writes each input first):
+/// - `State`: an arm's state message arrived;
+/// - `Liveliness`: an agent's liveliness token appeared or vanished;
+/// - `Timeout`: the instant [`poll_timeout`](Self::poll_timeout) gave has passed;
+/// - `Close`: the coordinator is leaving;
+/// - `TaskSubmitted`, `TaskRevalidated`, `TaskControl`: the task service's
+///   submissions (as their validation ended), new checks of queued tasks, cancels,
+///   pauses and resumes (`core/service.rs`);
+/// - `Recovered`: the coordinator takes over from a predecessor that died (before
+///   any other input).
 ///
 /// Outputs:
 /// - [`poll_timeout`](Self::poll_timeout): the next instant the core must be woken
@@ -157,12 +164,12 @@ const EVENT_QUEUE: usize = 256;
 ///   the control law and the arms.
 ///
 /// A driver loops: wait for an input until `poll_timeout()` (any time if `None`) and
-/// feed it with `handle_*`; when none is waiting any more and `poll_timeout()` has
-/// come, call `handle_timeout(now)`; then drain `poll_command()` (send each) and
+/// feed it to `handle`; when none is waiting any more and `poll_timeout()` has
+/// come, hand it `Timeout`; then drain `poll_command()` (send each) and
 /// `poll_event()`. Every step runs in `handle_timeout`: inputs that arrived together
 /// are all taken in before it (a state overtaken by its successor in the same
 /// instant does not trigger a step of its own).
-/// To leave, call `handle_close(now)` and keep looping until
+/// To leave, hand it `Close` and keep looping until
 /// [`is_closed`](Self::is_closed).
 #[derive(Debug, Clone)]
 pub struct CoordinatorCore {
@@ -306,7 +313,7 @@ impl CoordinatorCore {
     /// is counted and reported as an event). An accepted one makes its arm pending:
     /// on arrival (rule 0) the core is due at once, `poll_timeout()` says now;
     /// gathered, once every live arm is pending.
-    pub fn handle_state(&mut self, now_ns: u64, state: &ArmState) -> Result<(), StateRejected> {
+    fn handle_state(&mut self, now_ns: u64, state: &ArmState) -> Result<(), StateRejected> {
         self.clock.touch(now_ns);
         if let Err(error) = self.check_state(state) {
             self.stats.states_refused.add(error.kind());
@@ -329,7 +336,7 @@ impl CoordinatorCore {
     /// over, so the arm's held state and link are forgotten and it rejoins on its
     /// first state. A vanished token may leave every remaining arm fresh: the step is
     /// then due. Unknown arms are ignored.
-    pub fn handle_liveliness(&mut self, now_ns: u64, arm: u16, alive: bool) {
+    fn handle_liveliness(&mut self, now_ns: u64, arm: u16, alive: bool) {
         self.clock.touch(now_ns);
         let i = arm as usize;
         let Some(a) = self.arms.get_mut(i) else {
@@ -349,7 +356,7 @@ impl CoordinatorCore {
     /// after it; earlier calls do nothing): the timer that fired ([`Timer`]) — the
     /// pending arms answered, by a step that begins a cycle or by an answer within it
     /// (`cycle.rs`); the deadline step on the latest states; or the next orderly stop.
-    pub fn handle_timeout(&mut self, now_ns: u64) {
+    fn handle_timeout(&mut self, now_ns: u64) {
         match self.next_timer() {
             Some((Timer::Stop, at)) if now_ns >= at => self.send_stops(now_ns),
             // Due the instant the arms became pending (never later than now).
@@ -377,7 +384,7 @@ impl CoordinatorCore {
     /// one and two periods later (`timing.stop_repeats` in all) in case one is lost.
     /// States are still taken in meanwhile, so each stop answers the newest. No step
     /// runs any more.
-    pub fn handle_close(&mut self, now_ns: u64) {
+    fn handle_close(&mut self, now_ns: u64) {
         if self.closing.is_some() {
             return;
         }
@@ -388,33 +395,44 @@ impl CoordinatorCore {
         self.send_stops(now_ns);
     }
 
-    /// A non-state input as a record stores it (the replay's entry point).
-    pub fn handle(&mut self, now_ns: u64, input: &CoordinatorInput) {
+    /// Takes in `input` at `now_ns`: the core's one entry point (the shells, `sim
+    /// run` and `sim replay` all come through here).
+    pub fn handle(&mut self, now_ns: u64, input: &CoordinatorInput) -> Handled {
         match input {
+            CoordinatorInput::State(s) => match self.handle_state(now_ns, s) {
+                Ok(()) => Handled::Taken,
+                Err(e) => Handled::Refused(e),
+            },
             CoordinatorInput::Liveliness { arm, alive } => {
-                self.handle_liveliness(now_ns, *arm, *alive)
+                self.handle_liveliness(now_ns, *arm, *alive);
+                Handled::Taken
             }
-            CoordinatorInput::Timeout => self.handle_timeout(now_ns),
-            CoordinatorInput::Close => self.handle_close(now_ns),
+            CoordinatorInput::Timeout => {
+                self.handle_timeout(now_ns);
+                Handled::Taken
+            }
+            CoordinatorInput::Close => {
+                self.handle_close(now_ns);
+                Handled::Taken
+            }
             CoordinatorInput::TaskSubmitted { task, refusal } => {
-                let result = match (task, refusal) {
-                    (Some(t), _) => Ok(crate::task::Validated::trusted((**t).clone())),
-                    (None, Some(r)) => Err(r.clone()),
-                    (None, None) => return,
+                let Some(result) = CoordinatorInput::validation(task, refusal) else {
+                    return Handled::Taken;
                 };
-                self.submit_task(now_ns, result);
+                Handled::Reply(self.submit_task(now_ns, result))
             }
             CoordinatorInput::TaskRevalidated { id, task, refusal } => {
-                let result = match (task, refusal) {
-                    (Some(t), _) => Ok(crate::task::Validated::trusted((**t).clone())),
-                    (None, Some(r)) => Err(r.clone()),
-                    (None, None) => return,
-                };
-                self.revalidated(now_ns, *id, result);
+                if let Some(result) = CoordinatorInput::validation(task, refusal) {
+                    self.revalidated(now_ns, *id, result);
+                }
+                Handled::Taken
             }
-            CoordinatorInput::Recovered { snapshot } => self.recover(snapshot, now_ns),
+            CoordinatorInput::Recovered { snapshot } => {
+                self.recover(snapshot, now_ns);
+                Handled::Taken
+            }
             CoordinatorInput::TaskControl { action, id } => {
-                self.control_task(now_ns, *action, *id);
+                Handled::Reply(self.control_task(now_ns, *action, *id))
             }
         }
     }
@@ -743,14 +761,15 @@ impl CoordinatorCore {
     /// Takes over from a coordinator that died, as its last snapshot says (call
     /// before the first input): its running task is reported aborted, and the cell
     /// starts holding the object together if the grippers had it, else idle.
-    pub fn recover(&mut self, saved: &crate::task::TaskSnapshot, now_ns: u64) {
+    fn recover(&mut self, saved: &crate::task::TaskSnapshot, now_ns: u64) {
         let Some(r) = self.runner.as_mut() else {
             return;
         };
         r.recover(saved, now_ns);
-        while let Some(news) = r.poll_news() {
+        // Through the queue's bound like every event.
+        while let Some(news) = self.runner.as_mut().and_then(TaskRunner::poll_news) {
             if let TaskNews::Ended(record) = news {
-                self.events.push_back(Event::TaskEnded { record: *record });
+                self.push_event(Event::TaskEnded { record: *record });
             }
         }
     }

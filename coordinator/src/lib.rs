@@ -37,7 +37,8 @@
 //!   every arm, latched.
 //! - [`status`]: the status message built from the core's parts.
 //! - [`events`]: the events the core reports and the counters it keeps.
-//! - [`recorded`]: the core's inputs as data, for records and `sim replay`.
+//! - [`core::input`]: the core's one input type ([`CoordinatorInput`]), what it made
+//!   of one ([`Handled`]), and [`Recorded`], the core that logs each input first.
 //!
 //! The service (tasks at run time, see [`task`]):
 //! - [`task`]: the queue of tasks and their phases — approach, grasp, carry, place,
@@ -61,7 +62,6 @@ pub mod input;
 pub mod integral;
 pub mod links;
 pub mod orientation;
-pub mod recorded;
 pub mod rpy;
 pub mod schedule;
 pub mod state_input;
@@ -77,6 +77,7 @@ pub use config::{ConfigError, ControllerConfig, Formulation, Gains, InverseKind}
 pub use control_law::{ControlError, Controller, Reference};
 pub use coop_protocol::CellMode;
 pub use cooperative_state::CooperativeState;
+pub use core::input::{CoordinatorInput, Handled, InputLog, InputRecord, Recorded};
 pub use core::{CoordinatorConfig, CoordinatorCore, StateRejected, StepError, Timer};
 pub use events::{CoordinatorStats, Event, ReasonCounts};
 pub use grasp::{Grasp, GraspError, RightInverse, Topology};
@@ -84,10 +85,10 @@ pub use input::ArmInput;
 pub use integral::{IntegralAction, IntegralGains, IntegralMode};
 pub use links::{Arm, ArmLink, Unfit};
 pub use orientation::{OrientationErrorKind, orientation_error, paper_error, quaternion_error};
-pub use recorded::{CoordinatorInput, InputRecord, ValidatedTask};
 pub use schedule::{GainSchedule, ScheduleConfig, delay_margin, internal_stiffness};
 pub use state_input::StateInputs;
 pub use supervisor::{Supervisor, SupervisorConfig};
+pub use task::ValidatedTask;
 pub use timing::{Answering, StepClock, TimingConfig};
 pub use trajectory::{InternalChange, InternalSchedule, TaskError, Timing, Trajectory, Waypoint};
 pub use trip::{TripConfig, TripMonitor, TripReason};

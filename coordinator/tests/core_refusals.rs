@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{arm_state, tick, two_arm_config};
+use common::{Feed, arm_state, tick, two_arm_config};
 use coop_protocol::{ArmState, CellMode, CommandEcho, RefusalEcho, RefusalKind};
 use coordinator::{CoordinatorCore, Event, InternalSchedule, Trajectory, Validity, Waypoint};
 
@@ -185,10 +185,10 @@ fn the_timer_table_names_what_the_coordinator_waits_for() {
     assert_eq!(timer, Timer::Deadline);
     assert!(at > 3 * MS, "{at}");
     // A state arrives: its arm is pending, due at once.
-    let _ = c.handle_state(3 * MS + MS / 2, &state(0, 4, 3 * MS + MS / 2));
+    let _ = c.feed_state(3 * MS + MS / 2, &state(0, 4, 3 * MS + MS / 2));
     assert_eq!(c.next_timer(), Some((Timer::Answer, 3 * MS + MS / 2)));
-    c.handle_timeout(3 * MS + MS / 2);
+    c.feed_timeout(3 * MS + MS / 2);
     // Leaving: the orderly stops, one period apart.
-    c.handle_close(4 * MS);
+    c.feed_close(4 * MS);
     assert_eq!(c.next_timer(), Some((Timer::Stop, 5 * MS)));
 }

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{arm_state, drain, tick, two_arm_config};
+use common::{Feed, arm_state, drain, tick, two_arm_config};
 use coop_protocol::{ArmState, CommandMode, MessageError};
 use coordinator::{
     Answering, CoordinatorCore, Event, InternalSchedule, StateRejected, StepError, Trajectory,
@@ -40,15 +40,15 @@ fn core_answering(answer: Answering) -> CoordinatorCore {
 #[test]
 fn gathered_waits_for_every_arm_then_answers_each_state() {
     let mut c = core_answering(Answering::Gathered);
-    c.handle_state(0, &state(0, 7, 1_000, -0.2)).unwrap();
+    c.feed_state(0, &state(0, 7, 1_000, -0.2)).unwrap();
     // Arm 1 has not reported: no step, only the deadline to wake at.
     assert!(drain(&mut c).commands.is_empty());
     assert_eq!(c.poll_timeout(), Some(1_500_000));
-    c.handle_state(5_000, &state(1, 3, 2_000, 0.2)).unwrap();
+    c.feed_state(5_000, &state(1, 3, 2_000, 0.2)).unwrap();
     // Every state in: the step is due now, and runs when the shell says so.
     assert_eq!(c.poll_timeout(), Some(5_000));
     assert!(drain(&mut c).commands.is_empty());
-    c.handle_timeout(5_000);
+    c.feed_timeout(5_000);
     let out = drain(&mut c);
     assert_eq!(
         out.stepped(),
@@ -96,7 +96,7 @@ fn gathered_waits_for_every_arm_then_answers_each_state() {
 fn on_arrival_each_arm_is_answered_as_its_state_arrives() {
     let mut c = core();
     // The first state alone: the cell cannot start without arm 1 (a failed step).
-    c.handle_state(0, &state(0, 7, 1_000, -0.2)).unwrap();
+    c.feed_state(0, &state(0, 7, 1_000, -0.2)).unwrap();
     assert_eq!(c.poll_timeout(), Some(0), "due at once");
     let out = tick(&mut c, 0, &[]);
     assert!(out.commands.is_empty());
@@ -162,14 +162,14 @@ fn on_arrival_each_arm_is_answered_as_its_state_arrives() {
 fn without_every_state_the_deadline_step_reports_the_missing_arm() {
     for answer in [Answering::OnArrival, Answering::Gathered] {
         let mut c = core_answering(answer);
-        c.handle_state(0, &state(0, 1, 0, -0.2)).unwrap();
+        c.feed_state(0, &state(0, 1, 0, -0.2)).unwrap();
         // On arrival the state is answered at once — by a step that cannot start the
         // cell without arm 1; gathered, nothing happens before the deadline.
         let attempts = (answer == Answering::OnArrival) as u64;
-        c.handle_timeout(if attempts == 1 { 0 } else { 1_000_000 });
+        c.feed_timeout(if attempts == 1 { 0 } else { 1_000_000 });
         let early = drain(&mut c).events;
         assert_eq!(c.stats().failed_steps, attempts, "{answer:?}");
-        c.handle_timeout(1_500_000);
+        c.feed_timeout(1_500_000);
         let out = drain(&mut c);
         assert!(out.commands.is_empty());
         assert!(
@@ -185,7 +185,7 @@ fn without_every_state_the_deadline_step_reports_the_missing_arm() {
         );
         // The same reason is reported once, not every period.
         assert_eq!(c.stats().failed_steps, attempts + 1);
-        c.handle_timeout(3_000_000);
+        c.feed_timeout(3_000_000);
         assert!(drain(&mut c).events.is_empty());
         assert_eq!(c.stats().failed_steps, attempts + 2);
     }
@@ -194,13 +194,13 @@ fn without_every_state_the_deadline_step_reports_the_missing_arm() {
 #[test]
 fn bad_states_are_refused_counted_and_do_not_replace_good_ones() {
     let mut c = core();
-    c.handle_state(0, &state(0, 5, 0, -0.2)).unwrap();
+    c.feed_state(0, &state(0, 5, 0, -0.2)).unwrap();
     assert_eq!(
-        c.handle_state(0, &state(4, 1, 0, 0.0)),
+        c.feed_state(0, &state(4, 1, 0, 0.0)),
         Err(StateRejected::UnknownArm(4))
     );
     assert_eq!(
-        c.handle_state(0, &state(0, 5, 0, -0.2)),
+        c.feed_state(0, &state(0, 5, 0, -0.2)),
         Err(StateRejected::OutOfOrder {
             arm: 0,
             last: 5,
@@ -208,7 +208,7 @@ fn bad_states_are_refused_counted_and_do_not_replace_good_ones() {
         })
     );
     assert_eq!(
-        c.handle_state(0, &state(0, 4, 0, -0.2)),
+        c.feed_state(0, &state(0, 4, 0, -0.2)),
         Err(StateRejected::OutOfOrder {
             arm: 0,
             last: 5,
@@ -218,7 +218,7 @@ fn bad_states_are_refused_counted_and_do_not_replace_good_ones() {
     let mut nan = state(0, 6, 0, -0.2);
     nan.mu[1] = f64::NAN;
     assert_eq!(
-        c.handle_state(0, &nan),
+        c.feed_state(0, &nan),
         Err(StateRejected::Malformed {
             arm: 0,
             error: MessageError::NotFinite { field: "mu" }
@@ -227,7 +227,7 @@ fn bad_states_are_refused_counted_and_do_not_replace_good_ones() {
     let mut short = state(1, 1, 0, 0.2);
     short.q.pop();
     assert!(matches!(
-        c.handle_state(0, &short),
+        c.feed_state(0, &short),
         Err(StateRejected::Malformed {
             arm: 1,
             error: MessageError::Size { field: "q", .. }
@@ -236,7 +236,7 @@ fn bad_states_are_refused_counted_and_do_not_replace_good_ones() {
     let mut old = state(1, 1, 0, 0.2);
     old.version = 0;
     assert!(matches!(
-        c.handle_state(0, &old),
+        c.feed_state(0, &old),
         Err(StateRejected::Malformed {
             error: MessageError::Version { got: 0 },
             ..
@@ -296,7 +296,7 @@ fn a_non_finite_number_in_any_field_is_refused_and_never_reaches_a_command() {
                 seq += 1;
                 field(&mut s)[i] = bad;
                 now += 2_000_000;
-                match c.handle_state(now, &s) {
+                match c.feed_state(now, &s) {
                     Err(StateRejected::Malformed { arm: 0, error }) => {
                         let text = error.to_string();
                         assert!(text.contains(name), "{name}[{i}] = {bad}: {text}");
@@ -328,7 +328,7 @@ fn a_non_finite_number_in_any_field_is_refused_and_never_reaches_a_command() {
 fn leaving_sends_every_arm_that_reported_a_stop_three_times_one_period_apart() {
     let mut c = core();
     tick(&mut c, 0, &[state(0, 1, 0, -0.2), state(1, 1, 0, 0.2)]);
-    c.handle_close(1_000_000);
+    c.feed_close(1_000_000);
     let first = drain(&mut c).commands;
     assert_eq!(first.len(), 2);
     assert!(
@@ -338,16 +338,16 @@ fn leaving_sends_every_arm_that_reported_a_stop_three_times_one_period_apart() {
     );
     assert_eq!(c.poll_timeout(), Some(2_000_000));
     // States still come in (each stop answers the newest); no step runs.
-    c.handle_state(1_500_000, &state(0, 2, 1_400_000, -0.2))
+    c.feed_state(1_500_000, &state(0, 2, 1_400_000, -0.2))
         .unwrap();
-    c.handle_state(1_500_000, &state(1, 2, 1_400_000, 0.2))
+    c.feed_state(1_500_000, &state(1, 2, 1_400_000, 0.2))
         .unwrap();
     assert!(drain(&mut c).commands.is_empty());
-    c.handle_timeout(2_000_000);
+    c.feed_timeout(2_000_000);
     let second = drain(&mut c).commands;
     assert_eq!(second[0].state_seq, 2);
     assert!(second[0].seq > first[0].seq);
-    c.handle_timeout(3_000_000);
+    c.feed_timeout(3_000_000);
     let out = drain(&mut c);
     assert_eq!(out.commands.len(), 2);
     assert!(out.events.iter().any(|e| matches!(e, Event::Closed { .. })));
@@ -359,7 +359,7 @@ fn leaving_sends_every_arm_that_reported_a_stop_three_times_one_period_apart() {
 #[test]
 fn the_status_reports_unmeasured_links_with_their_sentinels() {
     let mut c = core();
-    c.handle_state(0, &state(0, 1, 0, -0.2)).unwrap();
+    c.feed_state(0, &state(0, 1, 0, -0.2)).unwrap();
     let s = c.status(1_000);
     // Arm 1 never reported: age u64::MAX; no echo yet: round trip −1 (a real).
     assert_eq!(s.links[1].age_ns, u64::MAX);

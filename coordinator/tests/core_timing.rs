@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{arm_state, tick, two_arm_config};
+use common::{Feed, arm_state, tick, two_arm_config};
 use coop_protocol::{AgentMode, ArmState, CommandEcho, CommandMode};
 use coordinator::{
     CellMode, CoordinatorCore, InternalChange, InternalSchedule, TimingConfig, Trajectory, Waypoint,
@@ -83,7 +83,7 @@ fn round_trip_and_age_need_no_synchronised_clocks() {
         receive_time_ns: t2,
     };
     let t4 = s.send_time_ns - offset + MS; // arrival, coordinator clock
-    c.handle_state(t4, &s).unwrap();
+    c.feed_state(t4, &s).unwrap();
     let link = c.arms()[0].link;
     assert!(
         (link.rtt_ns.unwrap() - 2.0 * MS as f64).abs() < 1.0,
@@ -102,7 +102,7 @@ fn a_stale_arm_holds_the_cell_and_the_resync_is_bumpless() {
     let feed = |c: &mut CoordinatorCore, now: u64, arms: &[u16], seq: &mut u64| {
         *seq += 1;
         for &a in arms {
-            c.handle_state(
+            c.feed_state(
                 now,
                 &state(a, *seq, now, if a == 0 { -0.2 } else { 0.2 }, 0.0),
             )
@@ -151,7 +151,7 @@ fn a_stale_arm_holds_the_cell_and_the_resync_is_bumpless() {
     assert!((c.reference().position - abs.translation.vector).norm() < 1e-9);
     assert!((c.reference().internal[0] - c.controller().state().h_r_object()[0]).norm() < 1e-9);
     // A vanished liveliness token holds the cell at the next step.
-    c.handle_liveliness(now, 0, false);
+    c.feed_liveliness(now, 0, false);
     now += MS;
     feed(&mut c, now, &[0, 1], &mut seq);
     assert_eq!(c.mode(), CellMode::Holding);
@@ -163,7 +163,7 @@ fn a_stale_arm_holds_the_cell_and_the_resync_is_bumpless() {
 fn aged_states_are_extrapolated_but_not_too_far() {
     let mut c = core();
     // Arm 0 moves at 0.1 m/s along x; its state is 4 ms old at the step.
-    c.handle_state(0, &state(0, 1, 0, -0.2, 0.1)).unwrap();
+    c.feed_state(0, &state(0, 1, 0, -0.2, 0.1)).unwrap();
     // (Arm 0 alone cannot start the cell: a step that waits for arm 1.)
     tick(&mut c, 2 * MS, &[]);
     // Arm 1's state at 4 ms, arm 0 silent since 0: the step on its arrival, on arm
@@ -175,7 +175,7 @@ fn aged_states_are_extrapolated_but_not_too_far() {
     // Age = 4 ms + 0.1 ms processing; the mean of two estimates moves by half of it.
     assert!((x - 0.5 * 0.1 * 4.1e-3).abs() < 1e-9, "{x}");
     // Much older than the extrapolation bound (5 ms): bounded.
-    c.handle_state(4 * MS, &state(1, 2, 4 * MS, 0.2, 0.0))
+    c.feed_state(4 * MS, &state(1, 2, 4 * MS, 0.2, 0.0))
         .unwrap();
     assert_eq!(tick(&mut c, 15 * MS, &[]).stepped(), Some(false));
     let x = c.controller().state().absolute_pose().translation.x;
@@ -196,13 +196,13 @@ fn a_restarted_agent_rejoins_with_fresh_sequence_numbers() {
     }
     // Arm 1's process dies (token gone): arm 0's state alone makes the cell ready,
     // and it holds at once (no wait for the missing arm).
-    c.handle_liveliness(now, 1, false);
+    c.feed_liveliness(now, 1, false);
     let out = tick(&mut c, now, &[state(0, 51, now, -0.2, 0.0)]);
     assert_eq!(out.stepped(), Some(false));
     assert_eq!(c.mode(), CellMode::Holding);
     // It restarts: a new token, sequence numbers from 1 again. Until it reports, the
     // cell steps on arm 0's states, still holding, and sends arm 1 nothing.
-    c.handle_liveliness(now, 1, true);
+    c.feed_liveliness(now, 1, true);
     now += 2 * MS;
     let out = tick(&mut c, now, &[state(0, 52, now, -0.2, 0.0)]);
     assert_eq!(out.stepped(), Some(false));
@@ -242,7 +242,7 @@ fn a_safe_mode_blip_does_not_hold_the_cell_but_a_long_one_an_emergency_stop_or_a
                     s.health.estopped = estop;
                     s.health.robot_fault = fault.then(|| "Collision: joint_reflex".into());
                 }
-                c.handle_state(now, &s).unwrap();
+                c.feed_state(now, &s).unwrap();
             }
             tick(c, now, &[]);
             now += MS;
@@ -277,7 +277,7 @@ fn a_coordinator_started_on_a_cell_away_from_the_task_start_starts_from_where_it
     for arm in 0..2u16 {
         let mut s = state(arm, 1, 0, if arm == 0 { -0.2 } else { 0.2 }, 0.0);
         s.pose.position[0] = 0.12;
-        c.handle_state(0, &s).unwrap();
+        c.feed_state(0, &s).unwrap();
     }
     tick(&mut c, 0, &[]);
     let abs = *c.controller().state().absolute_pose();
@@ -292,7 +292,7 @@ fn a_coordinator_started_on_a_cell_away_from_the_task_start_starts_from_where_it
     let mut c = core();
     for arm in 0..2u16 {
         let s = state(arm, 1, 0, if arm == 0 { -0.2 } else { 0.2 }, 0.0);
-        c.handle_state(0, &s).unwrap();
+        c.feed_state(0, &s).unwrap();
     }
     tick(&mut c, 0, &[]);
     assert!((c.reference().position - Vector3::new(0.0, 0.0, 0.3)).norm() < 1e-12);

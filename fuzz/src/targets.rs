@@ -8,14 +8,14 @@
 
 use std::collections::BTreeMap;
 
-use arm_agent::AgentCore;
+use arm_agent::{AgentCore, AgentInput};
 use coop_protocol::sim_io::{SimSensors, SimTorque};
 use coop_protocol::wire::{
     decode_any, decode_command, decode_estop, decode_state, decode_status, encode,
 };
 use coop_protocol::{AgentMode, ArmCommand, ArmState, CellMode, EmergencyStop, PROTOCOL_VERSION};
 use coop_scenario::Scenario;
-use coordinator::CoordinatorCore;
+use coordinator::{CoordinatorCore, CoordinatorInput, Handled};
 
 use crate::mutate::Mutator;
 
@@ -117,24 +117,33 @@ impl Harness {
         let now = self.now_ns;
         for (i, a) in self.agents.iter_mut().enumerate() {
             let q0 = &self.scenario.arms[i].q0;
-            a.handle_sample(now, q0, &vec![0.0; q0.len()], &[0.0; 6])?;
+            a.handle(
+                now,
+                AgentInput::Sample {
+                    q: q0,
+                    qd: &vec![0.0; q0.len()],
+                    wrench: &[0.0; 6],
+                },
+            )
+            .sample_result()?;
             if let Some(state) = a.poll_state(now) {
-                let _ = self.coordinator.handle_state(now, state);
+                let input = CoordinatorInput::State(state.clone());
+                self.coordinator.handle(now, &input);
             }
         }
         // The shell's rule: the timeout when it has come (every state in: now).
         if self.coordinator.poll_timeout().is_some_and(|t| t <= now) {
-            self.coordinator.handle_timeout(now);
+            self.coordinator.handle(now, &CoordinatorInput::Timeout);
         }
         while let Some(c) = self.coordinator.poll_command() {
             if let Some(a) = self.agents.get_mut(c.arm as usize) {
-                let _ = a.handle_command(now, &c);
+                let _ = a.handle(now, AgentInput::Command(&c)).command_result();
             }
         }
         while self.coordinator.poll_event().is_some() {}
         for a in &mut self.agents {
             // An agent whose command did not come applies τ at the end of its wait.
-            a.handle_timeout(now + a.config().command_wait_ns);
+            a.handle(now + a.config().command_wait_ns, AgentInput::Timeout);
             while a.poll_event().is_some() {}
         }
         Ok(())
@@ -284,15 +293,18 @@ impl Harness {
             Target::State => match decode_state(payload, dof) {
                 Ok(s) => {
                     check_state(&s, &dofs)?;
-                    match self.coordinator.handle_state(now, &s) {
-                        Ok(()) => self.report.accepted += 1,
-                        Err(e) => self.refuse(e.kind()),
+                    match self.coordinator.handle(now, &CoordinatorInput::State(s)) {
+                        Handled::Refused(e) => self.refuse(e.kind()),
+                        _ => self.report.accepted += 1,
                     }
                 }
                 Err(e) => self.refuse(e.kind()),
             },
             Target::Command => match decode_command(payload) {
-                Ok(c) => match self.agents[0].handle_command(now, &c) {
+                Ok(c) => match self.agents[0]
+                    .handle(now, AgentInput::Command(&c))
+                    .command_result()
+                {
                     Ok(()) => self.report.accepted += 1,
                     Err(e) => self.refuse(e.kind()),
                 },
@@ -304,13 +316,23 @@ impl Harness {
             },
             Target::Estop => match decode_estop(payload) {
                 Ok(e) => {
-                    self.agents[0].handle_estop(now, e.engaged);
+                    self.agents[0].handle(now, AgentInput::EmergencyStop(e.engaged));
                     self.report.accepted += 1;
                 }
                 Err(e) => self.refuse(e.kind()),
             },
             Target::SimSensors => match decode_any::<SimSensors>(payload) {
-                Ok(s) => match self.agents[0].handle_sample(now, &s.q, &s.qd, &s.wrench) {
+                Ok(s) => match self.agents[0]
+                    .handle(
+                        now,
+                        AgentInput::Sample {
+                            q: &s.q,
+                            qd: &s.qd,
+                            wrench: &s.wrench,
+                        },
+                    )
+                    .sample_result()
+                {
                     Ok(()) => {
                         let state = self.agents[0].poll_state(now).cloned();
                         check_state(&state.ok_or("an accepted sample sent no state")?, &dofs)?;

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use arm_agent::{AgentCore, AgentEvent};
+use arm_agent::{AgentCore, AgentEvent, AgentInput};
 use coop_link::control_publisher;
 use coop_link::{CellArgs, Exposure, FaultArgs, Faults, FaultyInbox, FaultyOutbox, ZenohArgs};
 use coop_protocol::wire::{decode_command, decode_estop, encode};
@@ -278,7 +278,7 @@ impl Shell<'_> {
                 None => {
                     let now = clock::now_ns();
                     if self.core.poll_timeout().is_some_and(|t| t <= now) {
-                        self.core.handle_timeout(now);
+                        self.core.handle(now, AgentInput::Timeout);
                     }
                 }
             }
@@ -302,9 +302,15 @@ impl Shell<'_> {
                 // The robot's own fault, told before the sample it came with (the
                 // core notes only a change).
                 let fault = self.driver.fault().map(|f| f.to_string());
-                self.core.handle_robot_fault(now, fault);
+                self.core
+                    .handle(now, AgentInput::RobotFault(fault.as_deref()));
                 // A refused sample is reported as an event.
-                let _ = self.core.handle_sample(now, &s.q, &s.qd, &s.wrench);
+                let sample = AgentInput::Sample {
+                    q: &s.q,
+                    qd: &s.qd,
+                    wrench: &s.wrench,
+                };
+                self.core.handle(now, sample);
                 if let Some(state) = self.core.poll_state(clock::now_ns()) {
                     encode(state, &mut self.buf);
                     let put_ns = clock::now_ns();
@@ -323,7 +329,7 @@ impl Shell<'_> {
                 self.command_hand_off.record(now.saturating_sub(at_ns));
                 match decode_command(&bytes) {
                     // A refused command is reported as an event.
-                    Ok(c) => drop(self.core.handle_command(now, &c)),
+                    Ok(c) => drop(self.core.handle(now, AgentInput::Command(&c))),
                     Err(e) => drop(self.refusals.refuse(now, e.kind(), &e)),
                 }
             }
@@ -337,7 +343,7 @@ impl Shell<'_> {
                             e.operator
                         );
                     }
-                    self.core.handle_estop(now, e.engaged);
+                    self.core.handle(now, AgentInput::EmergencyStop(e.engaged));
                     // Releasing the stop is the operator's word that the robot may be
                     // asked to clear its own fault too.
                     if !e.engaged && self.core.robot_fault().is_some() {
@@ -352,7 +358,10 @@ impl Shell<'_> {
                         .refuse(now, e.kind(), &format_args!("estop: {e}")),
                 ),
             },
-            Incoming::Coordinator(alive) => self.core.handle_coordinator_liveliness(now, alive),
+            Incoming::Coordinator(alive) => {
+                self.core
+                    .handle(now, AgentInput::CoordinatorLiveliness(alive));
+            }
         }
         Ok(())
     }

@@ -15,10 +15,10 @@ use coop_link::{
 use coop_protocol::ArmState;
 use coop_protocol::TrafficCounters;
 use coop_protocol::keys::CellKeys;
-use coop_protocol::task::TaskRequest;
+use coop_protocol::task::{TaskReply, TaskRequest};
 use coop_protocol::wire::{DecodeError, decode_state, encode};
 use coop_scenario::Scenario;
-use coordinator::{CoordinatorCore, CoordinatorInput, Event};
+use coordinator::{CoordinatorCore, CoordinatorInput, Event, Recorded};
 use serde::{Deserialize, Serialize};
 use zenoh::Wait;
 
@@ -227,13 +227,13 @@ struct Accuracy {
 struct Shell<'a> {
     settle_time: f64,
     period_ns: u64,
-    core: CoordinatorCore,
+    /// The core, writing each input to the record (when there is one) first.
+    core: Recorded<Option<CoordinatorRecorder>>,
     inbox: FaultyInbox<Incoming>,
     outbox: FaultyOutbox,
     commands: Vec<zenoh::pubsub::Publisher<'a>>,
     status_pub: zenoh::pubsub::Publisher<'a>,
     status_every: u64,
-    recording: Option<CoordinatorRecorder>,
     buf: Vec<u8>,
     started: Instant,
     refusals: Refusals,
@@ -270,9 +270,7 @@ impl Shell<'_> {
         while !self.core.is_closed() {
             let over = duration.is_some_and(|d| self.elapsed_task_time() >= d);
             if !self.core.is_closing() && (shutdown::requested() || over) {
-                let now = clock::now_ns();
-                self.record_input(now, CoordinatorInput::Close);
-                self.core.handle_close(now);
+                self.core.handle(clock::now_ns(), &CoordinatorInput::Close);
             } else {
                 self.wait_and_handle();
             }
@@ -323,16 +321,9 @@ impl Shell<'_> {
             None => {
                 let now = clock::now_ns();
                 if self.core.poll_timeout().is_some_and(|t| t <= now) {
-                    self.record_input(now, CoordinatorInput::Timeout);
-                    self.core.handle_timeout(now);
+                    self.core.handle(now, &CoordinatorInput::Timeout);
                 }
             }
-        }
-    }
-
-    fn record_input(&mut self, now: u64, input: CoordinatorInput) {
-        if let Some(r) = self.recording.as_mut() {
-            r.input(now, input);
         }
     }
 
@@ -342,12 +333,11 @@ impl Shell<'_> {
             Incoming::State { arm, state, at_ns } => {
                 match state {
                     Ok(s) if s.arm == arm => {
-                        if let Some(r) = self.recording.as_mut() {
-                            r.state(now, &s);
-                        }
+                        let seq = s.seq;
                         // A refused state is reported as an event.
-                        if self.core.handle_state(now, &s).is_ok() {
-                            self.unanswered[arm as usize] = Some((s.seq, at_ns, now));
+                        let input = CoordinatorInput::State(*s);
+                        if self.core.handle(now, &input).refusal().is_none() {
+                            self.unanswered[arm as usize] = Some((seq, at_ns, now));
                         }
                         self.note_rtt(arm as usize);
                     }
@@ -369,8 +359,8 @@ impl Shell<'_> {
                     .refuse(now, "unknown_key", &format_args!("state on {key}"));
             }
             Incoming::Alive { arm, alive } => {
-                self.record_input(now, CoordinatorInput::Liveliness { arm, alive });
-                self.core.handle_liveliness(now, arm, alive);
+                self.core
+                    .handle(now, &CoordinatorInput::Liveliness { arm, alive });
             }
             Incoming::Task(t) => self.handle_task(now, *t),
         }
@@ -392,17 +382,8 @@ impl Shell<'_> {
                 match origin {
                     Origin::Submit(query) => self.submit(now, &query, *result),
                     Origin::Revalidate(id) => {
-                        let input = CoordinatorInput::TaskRevalidated {
-                            id,
-                            task: result
-                                .as_ref()
-                                .as_ref()
-                                .ok()
-                                .map(|v| Box::new(v.to_record())),
-                            refusal: result.as_ref().as_ref().err().cloned(),
-                        };
-                        self.record_input(now, input);
-                        self.core.revalidated(now, id, *result);
+                        self.core
+                            .handle(now, &CoordinatorInput::revalidated(id, &result));
                     }
                 }
                 self.dispatch_validation(now);
@@ -414,8 +395,7 @@ impl Shell<'_> {
                             action: c.action,
                             id: c.id,
                         };
-                        self.record_input(now, input);
-                        self.core.control_task(now, c.action, c.id)
+                        self.reply_of(now, &input)
                     }
                     Err(refusal) => refused(refusal),
                 };
@@ -466,16 +446,16 @@ impl Shell<'_> {
         query: &zenoh::query::Query,
         result: Result<coordinator::task::Validated, coop_protocol::task::Refusal>,
     ) {
-        let input = match &result {
-            Ok(v) => v.to_input(),
-            Err(r) => CoordinatorInput::TaskSubmitted {
-                task: None,
-                refusal: Some(r.clone()),
-            },
-        };
-        self.record_input(now, input);
-        let reply = self.core.submit_task(now, result);
+        let reply = self.reply_of(now, &CoordinatorInput::submitted(&result));
         answer(query, &reply);
+    }
+
+    /// A submission's or control's answer from the core.
+    fn reply_of(&mut self, now: u64, input: &CoordinatorInput) -> TaskReply {
+        self.core
+            .handle(now, input)
+            .into_reply()
+            .expect("the core answers every submission and control")
     }
 
     /// One round-trip sample per echoed command.
@@ -521,7 +501,7 @@ impl Shell<'_> {
                     done_ns: clock::now_ns(),
                 });
             }
-            if let Some(r) = self.recording.as_mut() {
+            if let Some(r) = self.core.log_mut() {
                 r.command(now, &c);
             }
         }
@@ -625,7 +605,7 @@ impl Shell<'_> {
                 .sum::<f64>();
         }
         let publish = mode_changed || core.stats().steps.is_multiple_of(self.status_every.max(1));
-        if publish || self.recording.is_some() {
+        if publish || self.core.log().is_some() {
             let mut status = core.status(at_ns);
             status.traffic = self.traffic();
             if publish {
@@ -636,7 +616,7 @@ impl Shell<'_> {
                     .wait()
                     .map_err(|e| anyhow::anyhow!("{e}"))?;
             }
-            if let Some(r) = self.recording.as_mut() {
+            if let Some(r) = self.core.log_mut() {
                 r.status(at_ns, status);
             }
         }
@@ -787,7 +767,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
     let mut shell = Shell {
         settle_time: scenario.settle_time,
         period_ns: scenario.control_period_ns,
-        core,
+        core: Recorded::new(core, recording),
         inbox,
         outbox: FaultyOutbox::new(faults.stream(2), started),
         commands: command_keys
@@ -796,7 +776,6 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
             .collect::<anyhow::Result<_>>()?,
         status_pub: control_publisher(&session, &status_key)?,
         status_every: args.status_every,
-        recording,
         buf: Vec::new(),
         started,
         refusals: Refusals::new("coordinator"),
@@ -828,14 +807,10 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
             Err(e) => anyhow::bail!("{}: {e}", path.display()),
         };
         if let Some(snapshot) = saved.clone() {
-            let now = clock::now_ns();
-            shell.record_input(
-                now,
-                CoordinatorInput::Recovered {
-                    snapshot: snapshot.clone(),
-                },
-            );
-            shell.core.recover(&snapshot, now);
+            let input = CoordinatorInput::Recovered {
+                snapshot: snapshot.clone(),
+            };
+            shell.core.handle(clock::now_ns(), &input);
             eprintln!(
                 "coordinator: taking over from {} (last task {}{})",
                 path.display(),
@@ -861,7 +836,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         None => Some(args.duration.unwrap_or(scenario.duration)),
     };
     shell.run(duration)?;
-    let left_out = match shell.recording.take() {
+    let left_out = match shell.core.log_mut().take() {
         Some(r) => r.record.finish()?.left_out,
         None => 0,
     };

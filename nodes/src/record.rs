@@ -11,7 +11,7 @@ use std::path::Path;
 use coop_protocol::{ArmCommand, ArmState, CoordinatorStatus};
 use coop_record::{Channel, Record, RecordBuilder};
 use coop_scenario::{SETUP_METADATA, Scenario};
-use coordinator::{CoordinatorInput, InputRecord};
+use coordinator::{CoordinatorInput, InputLog, InputRecord};
 
 /// The coordinator's channels of a record.
 #[derive(Debug, Clone)]
@@ -114,23 +114,10 @@ impl CoordinatorRecorder {
 
     /// A state offered to the core at `t_ns` (one of an arm the cell does not have is
     /// not recorded: the core refuses it without a trace).
-    pub fn state(&mut self, t_ns: u64, state: &ArmState) {
+    fn state(&mut self, t_ns: u64, state: &ArmState) {
         if let Some(&ch) = self.channels.states.get(state.arm as usize) {
             self.put(ch, t_ns, state.clone());
         }
-    }
-
-    /// Another input handled at `t_ns`.
-    pub fn input(&mut self, t_ns: u64, input: CoordinatorInput) {
-        let ch = self.channels.input;
-        self.put(
-            ch,
-            t_ns,
-            InputRecord {
-                time_ns: t_ns,
-                input,
-            },
-        );
     }
 
     /// A command sent at `t_ns`.
@@ -144,6 +131,24 @@ impl CoordinatorRecorder {
     pub fn status(&mut self, t_ns: u64, status: CoordinatorStatus) {
         let ch = self.channels.status;
         self.put(ch, t_ns, status);
+    }
+}
+
+/// Every input as the core is about to handle it: a state on its arm's topic, any
+/// other on `/coordinator/input`.
+impl InputLog for CoordinatorRecorder {
+    fn input(&mut self, t_ns: u64, input: &CoordinatorInput) {
+        match input {
+            CoordinatorInput::State(s) => self.state(t_ns, s),
+            other => {
+                let record = InputRecord {
+                    time_ns: t_ns,
+                    input: other.clone(),
+                };
+                let ch = self.channels.input;
+                self.put(ch, t_ns, record);
+            }
+        }
     }
 }
 

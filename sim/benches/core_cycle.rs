@@ -1,7 +1,7 @@
 //! One control cycle of each core, as a shell drives it, two-arm-carry's arms:
 //! - agent: `handle_sample` (model update, state) → `poll_state` → `handle_command`
 //!   (the answer) → `poll_torques` (τ = Jᵀ d, bounded);
-//! - coordinator: two `handle_state` → `handle_timeout` (the step: inputs, supervision,
+//! - coordinator: two states → the timeout (`handle`) (the step: inputs, supervision,
 //!   control law, trip) → `poll_command` ×2.
 //!
 //! Each twice: as shipped, and with every real-arm remedy of `two-arm-real` on (the
@@ -16,9 +16,9 @@
 
 use std::hint::black_box;
 
-use arm_agent::AgentCore;
-use coop_protocol::ArmState;
-use coordinator::CoordinatorCore;
+use arm_agent::{AgentCore, AgentInput};
+
+use coordinator::{CoordinatorCore, CoordinatorInput, Handled};
 use criterion::{Criterion, criterion_group, criterion_main};
 use sim::Scenario;
 
@@ -61,7 +61,17 @@ fn bench_wire(c: &mut Criterion, s: &Scenario) {
     use coop_protocol::wire::{decode_command, decode_state, encode};
     let mut agent = agents(s).remove(0);
     let q = s.arms[0].q0.clone();
-    agent.handle_sample(MS, &q, &[0.0; 6], &[0.0; 6]).unwrap();
+    agent
+        .handle(
+            MS,
+            AgentInput::Sample {
+                q: &q,
+                qd: &[0.0; 6],
+                wrench: &[0.0; 6],
+            },
+        )
+        .sample_result()
+        .unwrap();
     let state = agent.poll_state(MS).unwrap().clone();
     let command = coop_protocol::ArmCommand::zero(0);
     let (mut state_bytes, mut command_bytes) = (Vec::new(), Vec::new());
@@ -94,19 +104,30 @@ fn bench_cell(c: &mut Criterion, s: &Scenario, label: &str, encoders_only: bool)
         s.internal.clone(),
     )
     .unwrap();
-    let mut last: Vec<ArmState> = Vec::new();
+    let mut last: Vec<CoordinatorInput> = Vec::new();
     for n in 1..=200u64 {
         last.clear();
         for (i, ag) in a.iter_mut().enumerate() {
-            ag.handle_sample(n * MS, &s.arms[i].q0, qd, &wrench)
-                .unwrap();
-            let st = ag.poll_state(n * MS).unwrap().clone();
-            coordinator.handle_state(n * MS, &st).unwrap();
+            ag.handle(
+                n * MS,
+                AgentInput::Sample {
+                    q: &s.arms[i].q0,
+                    qd,
+                    wrench: &wrench,
+                },
+            )
+            .sample_result()
+            .unwrap();
+            let st = CoordinatorInput::State(ag.poll_state(n * MS).unwrap().clone());
+            assert_eq!(coordinator.handle(n * MS, &st), Handled::Taken);
             last.push(st);
         }
-        coordinator.handle_timeout(n * MS);
+        coordinator.handle(n * MS, &CoordinatorInput::Timeout);
         while let Some(cmd) = coordinator.poll_command() {
-            a[cmd.arm as usize].handle_command(n * MS, &cmd).unwrap();
+            a[cmd.arm as usize]
+                .handle(n * MS, AgentInput::Command(&cmd))
+                .command_result()
+                .unwrap();
         }
         a.iter_mut()
             .for_each(|ag| while ag.poll_event().is_some() {});
@@ -121,7 +142,15 @@ fn bench_cell(c: &mut Criterion, s: &Scenario, label: &str, encoders_only: bool)
             n += 1;
             let now = n * MS;
             agent
-                .handle_sample(now, &s.arms[0].q0, qd, &wrench)
+                .handle(
+                    now,
+                    AgentInput::Sample {
+                        q: &s.arms[0].q0,
+                        qd,
+                        wrench: &wrench,
+                    },
+                )
+                .sample_result()
                 .unwrap();
             let seq = agent.poll_state(now).unwrap().seq;
             let cmd = coop_protocol::ArmCommand {
@@ -131,7 +160,10 @@ fn bench_cell(c: &mut Criterion, s: &Scenario, label: &str, encoders_only: bool)
                 deadline_ns: now + 3 * MS,
                 ..command
             };
-            agent.handle_command(now + MS / 4, &cmd).unwrap();
+            agent
+                .handle(now + MS / 4, AgentInput::Command(&cmd))
+                .command_result()
+                .unwrap();
             black_box(agent.poll_torques().unwrap()[0]);
             while agent.poll_event().is_some() {}
         })
@@ -142,13 +174,15 @@ fn bench_cell(c: &mut Criterion, s: &Scenario, label: &str, encoders_only: bool)
         b.iter(|| {
             t += 1;
             let now = t * MS;
-            for st in &mut states {
-                st.seq = t;
-                st.sample_time_ns = now;
-                st.send_time_ns = now;
-                coordinator.handle_state(now, st).unwrap();
+            for input in &mut states {
+                if let CoordinatorInput::State(st) = input {
+                    st.seq = t;
+                    st.sample_time_ns = now;
+                    st.send_time_ns = now;
+                }
+                black_box(coordinator.handle(now, input));
             }
-            coordinator.handle_timeout(now);
+            coordinator.handle(now, &CoordinatorInput::Timeout);
             while let Some(cmd) = coordinator.poll_command() {
                 black_box(cmd.d[0]);
             }

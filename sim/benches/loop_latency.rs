@@ -20,7 +20,7 @@
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use arm_agent::AgentCore;
+use arm_agent::{AgentCore, AgentInput};
 use coop_protocol::wire::encode;
 use coop_protocol::{ArmCommand, CommandMode, PROTOCOL_VERSION};
 use sim::Scenario;
@@ -34,7 +34,15 @@ fn payload_sizes() -> (usize, usize) {
     let mut agent = AgentCore::new(spec.model.clone(), s.agent_config(0)).unwrap();
     let q = spec.q0.clone();
     agent
-        .handle_sample(0, &q, &vec![0.0; q.len()], &[0.0; 6])
+        .handle(
+            0,
+            AgentInput::Sample {
+                q: &q,
+                qd: &vec![0.0; q.len()],
+                wrench: &[0.0; 6],
+            },
+        )
+        .sample_result()
         .unwrap();
     let mut buf = Vec::new();
     encode(agent.poll_state(0).unwrap(), &mut buf);

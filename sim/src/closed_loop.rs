@@ -2,7 +2,7 @@
 //! coordinator core, joined by the simulated network (an ideal network is the case
 //! with no delay and no loss). Time advances to the earliest of: a message's arrival,
 //! a core's timeout, a physics step, a sample. Each core is driven exactly as its
-//! Zenoh shell drives it — `handle_*` at the instant of the input, then its polls
+//! Zenoh shell drives it — `handle` at the instant of each input, then its polls
 //! drained — so the simulator runs the cores' own timing rules and nothing else.
 //! Deterministic: one thread, seeded noise, integer nanosecond time.
 //!
@@ -11,9 +11,9 @@
 //! then the physics step that starts at that instant. A torque thus acts from the
 //! first physics step after it arrives, as on hardware.
 
-use arm_agent::AgentCore;
+use arm_agent::{AgentCore, AgentHandled, AgentInput};
 use coop_protocol::{ArmCommand, ArmState, GripperCommand};
-use coordinator::{CoordinatorCore, Event, StepError};
+use coordinator::{CoordinatorCore, Event, Handled, StepError};
 
 use crate::metrics::{Ended, Metrics, Recorder, TaskLog};
 use crate::network::Network;
@@ -61,12 +61,8 @@ pub enum RunError {
 /// Something that watches the loop (the MCAP writer, progress display). Every
 /// method has a default that does nothing.
 pub trait Observer {
-    /// A state reached the coordinator at `t_ns` and was offered to it (refused ones
-    /// too: what the coordinator was given, as a record must hold it).
-    fn on_state(&mut self, _t_ns: u64, _state: &ArmState) {}
-    /// The coordinator's timeout was handled at `t_ns`.
-    fn on_timeout(&mut self, _t_ns: u64) {}
-    /// The coordinator was given another input at `t_ns` (a task, a task control).
+    /// The coordinator is about to be given `input` at `t_ns` (every input: states
+    /// as they reach it, refused ones too, timeouts, tasks; what a record must hold).
     fn on_input(&mut self, _t_ns: u64, _input: &CoordinatorInput) {}
     /// The coordinator sent `command` at `t_ns`.
     fn on_command(&mut self, _t_ns: u64, _command: &ArmCommand) {}
@@ -117,6 +113,7 @@ pub struct ClosedLoop {
     stepped_at: Option<u64>,
     failure: Option<RunError>,
     inbox_states: Vec<ArmState>,
+    spare_states: Vec<ArmState>,
     inbox_commands: Vec<ArmCommand>,
     /// Tasks still to submit (a service scenario's `[[tasks]]`), in time order.
     to_submit: std::collections::VecDeque<ScheduledTask>,
@@ -170,6 +167,7 @@ impl ClosedLoop {
             stepped_at: None,
             failure: None,
             inbox_states: Vec::new(),
+            spare_states: Vec::new(),
             inbox_commands: Vec::new(),
             to_submit: scenario.tasks.iter().cloned().collect(),
             validator: scenario.task_validator(),
@@ -262,13 +260,8 @@ impl ClosedLoop {
                     "this scenario has no [service]",
                 )),
             };
-            let record = CoordinatorInput::TaskRevalidated {
-                id,
-                task: checked.as_ref().ok().map(|v| Box::new(v.to_record())),
-                refusal: checked.as_ref().err().cloned(),
-            };
-            observer.on_input(self.t_ns, &record);
-            self.coordinator.revalidated(self.t_ns, id, checked);
+            let input = CoordinatorInput::revalidated(id, &checked);
+            self.feed(self.t_ns, &input, observer);
         }
     }
 
@@ -280,7 +273,22 @@ impl ClosedLoop {
 
     /// A cancel, pause or resume of task `id` (None: the running one), now.
     pub fn control(&mut self, action: TaskAction, id: Option<u64>) -> TaskReply {
-        self.coordinator.control_task(self.t_ns, action, id)
+        let input = CoordinatorInput::TaskControl { action, id };
+        self.reply_of(&input, &mut NoObserver)
+    }
+
+    /// The coordinator's answer to a submission or a control, now.
+    fn reply_of(&mut self, input: &CoordinatorInput, observer: &mut dyn Observer) -> TaskReply {
+        self.feed(self.t_ns, input, observer)
+            .into_reply()
+            .expect("the core answers every submission and control")
+    }
+
+    /// Every input of the coordinator comes through here: told to `observer` (a
+    /// record keeps it), then handled.
+    fn feed(&mut self, t: u64, input: &CoordinatorInput, observer: &mut dyn Observer) -> Handled {
+        observer.on_input(t, input);
+        self.coordinator.handle(t, input)
     }
 
     /// [`Self::submit`], telling `observer` (a record keeps the input).
@@ -302,15 +310,7 @@ impl ClosedLoop {
                     detail: "this scenario has no [service]".into(),
                 }),
             });
-        let input = match &checked {
-            Ok(v) => v.to_input(),
-            Err(r) => CoordinatorInput::TaskSubmitted {
-                task: None,
-                refusal: Some(r.clone()),
-            },
-        };
-        observer.on_input(self.t_ns, &input);
-        let reply = self.coordinator.submit_task(self.t_ns, checked);
+        let reply = self.reply_of(&CoordinatorInput::submitted(&checked), observer);
         if reply.outcome == ReplyOutcome::Accepted {
             self.accepted.extend(reply.id);
         }
@@ -336,13 +336,18 @@ impl ClosedLoop {
         let r = self.sensors.read(i, &self.world);
         let now = self.network.clocks[i].at(t);
         let agent = &mut self.agents[i];
-        agent
-            .handle_sample(now, &r.q, &r.qd, &r.wrench)
-            .map_err(|e| RunError::Sample {
+        let sample = AgentInput::Sample {
+            q: &r.q,
+            qd: &r.qd,
+            wrench: &r.wrench,
+        };
+        if let AgentHandled::SampleRefused(e) = agent.handle(now, sample) {
+            return Err(RunError::Sample {
                 t: t as f64 * 1e-9,
                 arm: i,
                 reason: e.to_string(),
-            })?;
+            });
+        }
         if let Some(state) = agent.poll_state(now) {
             let cut = self.network.out(i, t);
             self.network.up[i].send(t, state, cut);
@@ -402,16 +407,23 @@ impl ClosedLoop {
         for i in 0..self.agents.len() {
             self.inbox_states.clear();
             self.network.up[i].deliver(t, &mut self.inbox_states);
-            for s in &self.inbox_states {
-                observer.on_state(t, s);
-                let _ = self.coordinator.handle_state(t, s);
+            // Each state moved into its input and out again, into the spare buffer
+            // (the two swap: no allocation per state once both have grown).
+            let mut states = std::mem::take(&mut self.inbox_states);
+            let mut handled = std::mem::take(&mut self.spare_states);
+            for s in states.drain(..) {
+                let input = CoordinatorInput::State(s);
+                self.feed(t, &input, observer);
+                if let CoordinatorInput::State(s) = input {
+                    handled.push(s);
+                }
             }
+            (self.inbox_states, self.spare_states) = (handled, states);
             self.network.up[i].recycle(&mut self.inbox_states);
             self.drain_coordinator(t, observer);
         }
         if self.coordinator.poll_timeout().is_some_and(|d| d <= t) {
-            observer.on_timeout(t);
-            self.coordinator.handle_timeout(t);
+            self.feed(t, &CoordinatorInput::Timeout, observer);
             self.drain_coordinator(t, observer);
         }
         for i in 0..self.agents.len() {
@@ -420,10 +432,10 @@ impl ClosedLoop {
             self.inbox_commands.clear();
             self.network.down[i].deliver(t, &mut self.inbox_commands);
             for c in &self.inbox_commands {
-                let _ = agent.handle_command(now, c);
+                agent.handle(now, AgentInput::Command(c));
             }
             if agent.poll_timeout().is_some_and(|d| d <= now) {
-                agent.handle_timeout(now);
+                agent.handle(now, AgentInput::Timeout);
             }
             if let Some(tau) = agent.poll_torques() {
                 self.world.set_torque(i, tau);

@@ -5,8 +5,8 @@
 use std::path::Path;
 
 use coop_nodes::record::{CoordinatorChannels, CoordinatorRecorder};
-use coop_protocol::{ArmCommand, ArmState, Pose};
-use coordinator::{CoordinatorCore, CoordinatorInput};
+use coop_protocol::{ArmCommand, Pose};
+use coordinator::{CoordinatorCore, CoordinatorInput, InputLog};
 
 use coop_scene::CellGeometry;
 use coop_scene::record::SceneChannels;
@@ -113,14 +113,8 @@ impl McapRecorder {
 // A stopped writer (disk full, I/O error) makes these no-ops; the loop keeps running
 // and `finish` reports the writer's error.
 impl Observer for McapRecorder {
-    fn on_state(&mut self, t_ns: u64, state: &ArmState) {
-        self.coordinator.state(t_ns, state);
-    }
-    fn on_timeout(&mut self, t_ns: u64) {
-        self.coordinator.input(t_ns, CoordinatorInput::Timeout);
-    }
     fn on_input(&mut self, t_ns: u64, input: &CoordinatorInput) {
-        self.coordinator.input(t_ns, input.clone());
+        self.coordinator.input(t_ns, input);
     }
     fn on_command(&mut self, t_ns: u64, command: &ArmCommand) {
         self.coordinator.command(t_ns, command);

@@ -9,9 +9,9 @@ use std::collections::VecDeque;
 use std::path::Path;
 
 use anyhow::Context;
-use coop_protocol::{ArmCommand, ArmState};
+use coop_protocol::ArmCommand;
 use coop_scenario::{SETUP_METADATA, Scenario};
-use coordinator::{CoordinatorCore, InputRecord};
+use coordinator::{CoordinatorCore, CoordinatorInput, InputRecord};
 
 /// What a replay found.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,23 +65,24 @@ pub enum ReplayError {
 
 /// One recorded message of the coordinator, in record order.
 enum Item {
-    State(u64, Box<ArmState>),
-    Input(InputRecord),
+    /// An input with its time: a state from its arm's topic, any other from
+    /// `/coordinator/input`.
+    Input(Box<InputRecord>),
     Command(ArmCommand),
 }
 
 fn decode(topic: &str, publish_ns: u64, data: &[u8]) -> anyhow::Result<Option<Item>> {
     if topic == "/coordinator/input" {
-        return Ok(Some(Item::Input(serde_json::from_slice(data)?)));
+        return Ok(Some(Item::Input(Box::new(serde_json::from_slice(data)?))));
     }
     let Some((_, kind)) = topic.strip_prefix("/arm/").and_then(|r| r.split_once('/')) else {
         return Ok(None);
     };
     Ok(match kind {
-        "state" => Some(Item::State(
-            publish_ns,
-            Box::new(serde_json::from_slice(data)?),
-        )),
+        "state" => Some(Item::Input(Box::new(InputRecord {
+            time_ns: publish_ns,
+            input: CoordinatorInput::State(serde_json::from_slice(data)?),
+        }))),
         "command" => Some(Item::Command(serde_json::from_slice(data)?)),
         _ => None,
     })
@@ -181,10 +182,6 @@ pub fn replay(path: &Path) -> Result<ReplayReport, ReplayError> {
     };
     for item in items {
         match item {
-            Item::State(t, s) => {
-                report.inputs += 1;
-                let _ = core.handle_state(t, &s);
-            }
             Item::Input(i) => {
                 report.inputs += 1;
                 core.handle(i.time_ns, &i.input);

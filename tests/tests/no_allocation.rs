@@ -7,10 +7,11 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use arm_agent::{TorqueConfig, TorqueOutput};
+use arm_agent::{AgentInput, TorqueConfig, TorqueOutput};
 use coop_tests::mounted;
 use coordinator::{
-    ArmInput, Controller, ControllerConfig, Formulation, Gains, InverseKind, Reference,
+    ArmInput, Controller, ControllerConfig, CoordinatorInput, Formulation, Gains, Handled,
+    InverseKind, Reference,
 };
 use nalgebra::{Isometry3, Vector6};
 
@@ -197,22 +198,36 @@ impl TwoArmCell {
             for (k, v) in q.iter_mut().enumerate() {
                 *v = self.q0[i][k] + 1e-5 * (now / 1_000_000) as f64;
             }
-            a.handle_sample(now, &q, qd, &wrench).unwrap();
+            a.handle(
+                now,
+                AgentInput::Sample {
+                    q: &q,
+                    qd,
+                    wrench: &wrench,
+                },
+            )
+            .sample_result()
+            .unwrap();
             encode(a.poll_state(now).unwrap(), &mut self.buf);
             let before = allocations();
             let dofs = &self.dofs;
             let s = decode_state(&self.buf, |arm| dofs.get(arm as usize).copied()).unwrap();
             decoding += allocations() - before;
-            self.coordinator.handle_state(now + 100_000, &s).unwrap();
+            let input = CoordinatorInput::State(s);
+            let handled = self.coordinator.handle(now + 100_000, &input);
+            assert_eq!(handled, Handled::Taken);
         }
         // Every state in: the step is due now.
         assert_eq!(self.coordinator.poll_timeout(), Some(now + 100_000));
-        self.coordinator.handle_timeout(now + 100_000);
+        self.coordinator
+            .handle(now + 100_000, &CoordinatorInput::Timeout);
         while let Some(c) = self.coordinator.poll_command() {
             encode(&c, &mut self.buf);
             let c = decode_command(&self.buf).unwrap();
             let a = &mut self.agents[c.arm as usize];
-            a.handle_command(now + 200_000, &c).unwrap();
+            a.handle(now + 200_000, AgentInput::Command(&c))
+                .command_result()
+                .unwrap();
             assert!(a.poll_torques().is_some());
         }
         while self.coordinator.poll_event().is_some() {}

@@ -53,7 +53,7 @@ impl CoordinatorCore {
 
     /// Cancel, pause or resume task `id` (None: the running one), asked at `now_ns`:
     /// accepted (it acts at the next step) or refused with why.
-    pub fn control_task(
+    pub(super) fn control_task(
         &mut self,
         _now_ns: u64,
         control: crate::task::Control,
@@ -133,7 +133,7 @@ impl CoordinatorCore {
     /// The new check of queued task `id` at `now_ns` (see
     /// [`poll_revalidation`](Self::poll_revalidation)): accepted, it runs from where
     /// the object is; refused, it ends `refused` (`start_changed`) and the next runs.
-    pub fn revalidated(
+    pub(super) fn revalidated(
         &mut self,
         now_ns: u64,
         id: u64,
@@ -171,7 +171,7 @@ impl CoordinatorCore {
     /// [`Validator::check`](crate::task::Validator::check), run off the loop's
     /// thread): accepted into the queue with its id, or refused with the check that
     /// failed. A refused task is recorded (`tasks_ended`) and moves nothing.
-    pub fn submit_task(
+    pub(super) fn submit_task(
         &mut self,
         now_ns: u64,
         task: Result<crate::task::Validated, Refusal>,

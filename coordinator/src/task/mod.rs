@@ -8,6 +8,7 @@
 //!   the checks that end a phase (arrival, contact, support) or abort the task.
 //! - [`validate`]: the checks before acceptance (reachability, joint limits,
 //!   singularities, speeds, static torques along the whole path).
+//! - [`validated`]: a task as its validation left it, and its record form.
 //! - [`snapshot`]: what a restarted coordinator needs to know of its predecessor's
 //!   tasks.
 //! - [`support`]: whether the object rests on the cell's supports at a pose (a place
@@ -21,9 +22,11 @@ pub mod runner;
 pub mod snapshot;
 pub mod support;
 pub mod validate;
+pub mod validated;
 
 pub use config::TaskConfig;
 pub use plan::{Plan, leg_duration};
 pub use runner::{Control, Law, TaskRecord, TaskRunner};
 pub use snapshot::{RunningTask, TaskSnapshot};
-pub use validate::{CellLimits, Validated, ValidationInput, Validator};
+pub use validate::{CellLimits, Validator};
+pub use validated::{Validated, ValidatedTask, ValidationInput};

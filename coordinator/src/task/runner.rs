@@ -26,10 +26,10 @@ use crate::control_law::{Controller, Reference};
 use crate::cooperative_state::rotate6;
 use crate::input::ArmInput;
 use crate::supervisor::Supervisor;
+use crate::task::Validated;
 use crate::task::config::TaskConfig;
 use crate::task::contact::ContactWindow;
 use crate::task::plan::{Plan, end_time, timed_path};
-use crate::task::validate::Validated;
 use crate::trajectory::{InternalChange, InternalSchedule, Trajectory};
 
 pub use control::{Control, Resume, Stop};

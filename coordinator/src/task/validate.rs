@@ -23,6 +23,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3, Vector6};
 use crate::cooperative_state::rotate6;
 use crate::grasp::Grasp;
 use crate::task::plan::{leg_duration, limits_duration, up};
+use crate::task::validated::{Validated, ValidationInput};
 
 /// The cell's bounds on tasks.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
@@ -71,103 +72,6 @@ impl CellLimits {
             angular_speed: self.angular_speed,
             angular_acceleration: self.angular_acceleration,
         }
-    }
-}
-
-/// What a check starts from.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ValidationInput {
-    /// Where the task picks the object (or, holding it, where it is held).
-    pub pick: Isometry3<f64>,
-    /// Every arm's joint positions where the task starts (the inverse kinematics'
-    /// seeds: the arms now, or where the tasks ahead leave them).
-    pub q: Vec<Vec<f64>>,
-    /// The task starts with the object held (no approach or grasp).
-    pub holding: bool,
-}
-
-/// A task that passed every check (only [`Validator::check`] makes one, and a
-/// record's [`Validated::trusted`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Validated {
-    pub(crate) request: TaskRequest,
-    pub(crate) pick: Isometry3<f64>,
-    pub(crate) holding: bool,
-    pub(crate) slowdown: Vec<f64>,
-    pub(crate) end_q: Vec<Vec<f64>>,
-}
-
-impl Validated {
-    /// A task validated before, as a record holds it (`sim replay`): trusted as such.
-    pub fn trusted(record: crate::recorded::ValidatedTask) -> Self {
-        Self {
-            pick: record.pick.to_isometry(),
-            request: record.request,
-            holding: record.holding,
-            slowdown: record.slowdown,
-            end_q: record.end_q,
-        }
-    }
-
-    /// Where it picks the object (or holds it when it starts).
-    pub fn pick(&self) -> Isometry3<f64> {
-        self.pick
-    }
-
-    /// Whether it was validated to start with the object held.
-    pub fn holding(&self) -> bool {
-        self.holding
-    }
-
-    /// Per leg of the object's path (the lift, each carry pose, the lowering of a
-    /// task that places), how much longer than its limits' timing the joints need it.
-    pub fn slowdown(&self) -> &[f64] {
-        &self.slowdown
-    }
-
-    /// Per arm, the joints where its path ends (the next task's seeds).
-    pub fn end_q(&self) -> &[Vec<f64>] {
-        &self.end_q
-    }
-
-    /// Where the task leaves the object if it runs as planned: on the place pose, or
-    /// held lifted above the last carry pose.
-    pub fn end_pose(&self) -> Isometry3<f64> {
-        let last = self
-            .request
-            .carry
-            .last()
-            .expect("validated: one pose at least")
-            .to_isometry();
-        if self.request.place {
-            last
-        } else {
-            up(&last, self.request.lift)
-        }
-    }
-
-    /// As a record stores it.
-    pub fn to_record(&self) -> crate::recorded::ValidatedTask {
-        crate::recorded::ValidatedTask {
-            request: self.request.clone(),
-            pick: coop_protocol::Pose::from_isometry(&self.pick),
-            holding: self.holding,
-            slowdown: self.slowdown.clone(),
-            end_q: self.end_q.clone(),
-        }
-    }
-
-    /// As a record stores its submission.
-    pub fn to_input(&self) -> crate::recorded::CoordinatorInput {
-        crate::recorded::CoordinatorInput::TaskSubmitted {
-            task: Some(Box::new(self.to_record())),
-            refusal: None,
-        }
-    }
-
-    /// The request.
-    pub fn request(&self) -> &TaskRequest {
-        &self.request
     }
 }
 

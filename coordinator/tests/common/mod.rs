@@ -46,7 +46,7 @@ pub fn arm_state(
 }
 
 use coop_protocol::ArmCommand;
-use coordinator::{CoordinatorCore, Event};
+use coordinator::{CoordinatorCore, CoordinatorInput, Event, StateRejected};
 
 /// Everything the core has to say after an input: its commands and events.
 #[derive(Debug, Default)]
@@ -83,10 +83,38 @@ pub fn drain(c: &mut CoordinatorCore) -> Out {
 /// due; what came out.
 pub fn tick(c: &mut CoordinatorCore, now: u64, states: &[ArmState]) -> Out {
     for s in states {
-        let _ = c.handle_state(now, s);
+        let _ = c.feed_state(now, s);
     }
     if c.poll_timeout().is_some_and(|t| t <= now) {
-        c.handle_timeout(now);
+        c.feed_timeout(now);
     }
     drain(c)
+}
+
+/// The tests' shorthand for the core's one input, [`CoordinatorCore::handle`].
+pub trait Feed {
+    /// A state (a copy of `s`) arrived at `now`.
+    fn feed_state(&mut self, now: u64, s: &ArmState) -> Result<(), StateRejected>;
+    /// The timeout at `now`.
+    fn feed_timeout(&mut self, now: u64);
+    /// Arm `arm`'s token appeared or vanished at `now`.
+    fn feed_liveliness(&mut self, now: u64, arm: u16, alive: bool);
+    /// The coordinator leaves at `now`.
+    fn feed_close(&mut self, now: u64);
+}
+
+impl Feed for CoordinatorCore {
+    fn feed_state(&mut self, now: u64, s: &ArmState) -> Result<(), StateRejected> {
+        self.handle(now, &CoordinatorInput::State(s.clone()))
+            .state_result()
+    }
+    fn feed_timeout(&mut self, now: u64) {
+        self.handle(now, &CoordinatorInput::Timeout);
+    }
+    fn feed_liveliness(&mut self, now: u64, arm: u16, alive: bool) {
+        self.handle(now, &CoordinatorInput::Liveliness { arm, alive });
+    }
+    fn feed_close(&mut self, now: u64) {
+        self.handle(now, &CoordinatorInput::Close);
+    }
 }

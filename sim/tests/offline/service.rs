@@ -502,11 +502,14 @@ fn a_restarted_coordinator_reports_the_task_aborted_holds_the_box_and_takes_a_ne
         s.internal.clone(),
     )
     .unwrap();
-    next.recover(&saved, now);
+    let recovered = coordinator::CoordinatorInput::Recovered {
+        snapshot: saved.clone(),
+    };
+    next.handle(now, &recovered);
     cl.coordinator = next;
     for a in &mut cl.agents {
         for alive in [true, false, true] {
-            a.handle_coordinator_liveliness(now, alive);
+            a.handle(now, arm_agent::AgentInput::CoordinatorLiveliness(alive));
         }
     }
     let held = cl.world.object.pose.translation.vector;

@@ -7,7 +7,7 @@ use nalgebra::{Isometry3, Vector6};
 use super::{TaskNews, TaskRunner};
 use crate::config::{ControllerConfig, Gains};
 use crate::control_law::Controller;
-use crate::recorded::ValidatedTask;
+use crate::task::ValidatedTask;
 use crate::task::{TaskConfig, Validated};
 
 fn runner() -> TaskRunner {

@@ -1,0 +1,238 @@
+//! The coordinator core's one input type, and the wrapper that writes each input
+//! before the core handles it. An input is data: fed again in the same order with
+//! the same times, the same inputs make the core produce the same commands (`sim
+//! replay`). A record keeps states on their arms' topics and the other inputs on
+//! `/coordinator/input` as [`InputRecord`]s (`docs/recording.md`).
+//!
+//! [`Recorded`] is how a shell that records holds its core: the only way in is
+//! [`Recorded::handle`], which writes the input to its [`InputLog`] first, so an
+//! input that reaches the core without reaching the record cannot be written.
+
+use std::ops::Deref;
+
+use coop_protocol::task::{Refusal, TaskAction, TaskReply, TaskRequest};
+use coop_protocol::{ArmCommand, ArmState};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use super::{CoordinatorCore, StateRejected};
+use crate::events::Event;
+use crate::task::{Validated, ValidatedTask, ValidationInput};
+
+/// One input of the coordinator core, as [`CoordinatorCore::handle`] takes it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+// A state is moved in and out of the input, never copied: boxing it would allocate
+// once per state, which the cycle may not (tests/tests/no_allocation.rs).
+#[allow(clippy::large_enum_variant)]
+pub enum CoordinatorInput {
+    /// An arm's state message arrived (`ArmState`). A record keeps it on its arm's
+    /// topic (`/arm/<i>/state`), never on `/coordinator/input`.
+    #[serde(skip)]
+    State(ArmState),
+    /// An agent's liveliness token appeared (`alive`) or vanished.
+    Liveliness {
+        /// The arm.
+        arm: u16,
+        /// Present.
+        alive: bool,
+    },
+    /// The core's timeout came (`handle_timeout`).
+    Timeout,
+    /// The coordinator began leaving (`handle_close`).
+    Close,
+    /// A task's submission as its validation ended (`submit_task`): the task as
+    /// validated, or why it was refused.
+    TaskSubmitted {
+        /// Accepted by validation.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        task: Option<Box<ValidatedTask>>,
+        /// Refused by validation.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        refusal: Option<Refusal>,
+    },
+    /// A queued task validated again from where the tasks ahead really left the
+    /// object (`revalidated`): the task as validated now, or why it is refused.
+    TaskRevalidated {
+        /// The task's id.
+        id: u64,
+        /// Accepted again.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        task: Option<Box<ValidatedTask>>,
+        /// Refused from the new start.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        refusal: Option<Refusal>,
+    },
+    /// The coordinator took over from a predecessor that died (`recover`).
+    Recovered {
+        /// What the predecessor left.
+        snapshot: crate::task::TaskSnapshot,
+    },
+    /// A cancel, pause or resume (`control_task`).
+    TaskControl {
+        /// What.
+        action: TaskAction,
+        /// Of which task (None: the running one).
+        id: Option<u64>,
+    },
+}
+
+/// A non-state input with the time it was handled (coordinator clock), as recorded
+/// on `/coordinator/input`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct InputRecord {
+    /// When the core was given it, ns (coordinator clock).
+    pub time_ns: u64,
+    /// What it was.
+    pub input: CoordinatorInput,
+}
+
+impl CoordinatorInput {
+    /// A submission as its validation ended: the task as validated, or why not.
+    pub fn submitted(result: &Result<Validated, Refusal>) -> Self {
+        CoordinatorInput::TaskSubmitted {
+            task: result.as_ref().ok().map(|v| Box::new(v.to_record())),
+            refusal: result.as_ref().err().cloned(),
+        }
+    }
+
+    /// Queued task `id` checked again (`CoordinatorCore::poll_revalidation`).
+    pub fn revalidated(id: u64, result: &Result<Validated, Refusal>) -> Self {
+        CoordinatorInput::TaskRevalidated {
+            id,
+            task: result.as_ref().ok().map(|v| Box::new(v.to_record())),
+            refusal: result.as_ref().err().cloned(),
+        }
+    }
+
+    /// The validation an input carries, as the core takes it (None: neither a task
+    /// nor a refusal, which no writer makes).
+    pub(crate) fn validation(
+        task: &Option<Box<ValidatedTask>>,
+        refusal: &Option<Refusal>,
+    ) -> Option<Result<Validated, Refusal>> {
+        match (task, refusal) {
+            (Some(t), _) => Some(Ok(Validated::trusted((**t).clone()))),
+            (None, Some(r)) => Some(Err(r.clone())),
+            (None, None) => None,
+        }
+    }
+}
+
+/// What the core made of an input.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Handled {
+    /// Taken in (a state accepted, a timer handled, a liveliness change, …).
+    Taken,
+    /// A state refused: counted, and reported as an event ([`Event::StateRefused`]).
+    Refused(StateRejected),
+    /// The answer to a task's submission or control, for whoever asked.
+    Reply(TaskReply),
+}
+
+impl Handled {
+    /// The state's refusal, if it was one.
+    pub fn refusal(&self) -> Option<&StateRejected> {
+        match self {
+            Handled::Refused(e) => Some(e),
+            _ => None,
+        }
+    }
+
+    /// The task reply, if the input was a submission or a control.
+    pub fn into_reply(self) -> Option<TaskReply> {
+        match self {
+            Handled::Reply(r) => Some(r),
+            _ => None,
+        }
+    }
+
+    /// A state's outcome as a result (any other input: `Ok`).
+    pub fn state_result(self) -> Result<(), StateRejected> {
+        match self {
+            Handled::Refused(e) => Err(e),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Where a [`Recorded`] core writes each input, with its time (coordinator clock),
+/// before the core handles it.
+pub trait InputLog {
+    /// `input`, about to be handled at `now_ns`.
+    fn input(&mut self, now_ns: u64, input: &CoordinatorInput);
+}
+
+/// No log: a core that records nothing.
+impl InputLog for () {
+    fn input(&mut self, _now_ns: u64, _input: &CoordinatorInput) {}
+}
+
+/// A log that may be absent (a shell recording only when asked).
+impl<L: InputLog> InputLog for Option<L> {
+    fn input(&mut self, now_ns: u64, input: &CoordinatorInput) {
+        if let Some(l) = self {
+            l.input(now_ns, input);
+        }
+    }
+}
+
+/// A coordinator core whose every input is written to `L` as it arrives, before it
+/// is handled. Reading the core goes through `Deref`; its outputs through the
+/// `poll_*` methods here; its inputs only through [`handle`](Self::handle).
+#[derive(Debug)]
+pub struct Recorded<L> {
+    core: CoordinatorCore,
+    log: L,
+}
+
+impl<L: InputLog> Recorded<L> {
+    /// `core`, logging to `log` from now on.
+    pub fn new(core: CoordinatorCore, log: L) -> Self {
+        Self { core, log }
+    }
+
+    /// Writes `input` to the log, then hands it to the core
+    /// ([`CoordinatorCore::handle`]).
+    pub fn handle(&mut self, now_ns: u64, input: &CoordinatorInput) -> Handled {
+        self.log.input(now_ns, input);
+        self.core.handle(now_ns, input)
+    }
+
+    /// [`CoordinatorCore::poll_command`].
+    pub fn poll_command(&mut self) -> Option<ArmCommand> {
+        self.core.poll_command()
+    }
+
+    /// [`CoordinatorCore::poll_event`].
+    pub fn poll_event(&mut self) -> Option<Event> {
+        self.core.poll_event()
+    }
+
+    /// [`CoordinatorCore::poll_revalidation`].
+    pub fn poll_revalidation(&mut self) -> Option<(u64, TaskRequest, ValidationInput)> {
+        self.core.poll_revalidation()
+    }
+
+    /// The log.
+    pub fn log(&self) -> &L {
+        &self.log
+    }
+
+    /// The log (to write the core's outputs beside its inputs).
+    pub fn log_mut(&mut self) -> &mut L {
+        &mut self.log
+    }
+
+    /// The core and the log.
+    pub fn into_parts(self) -> (CoordinatorCore, L) {
+        (self.core, self.log)
+    }
+}
+
+impl<L> Deref for Recorded<L> {
+    type Target = CoordinatorCore;
+    fn deref(&self) -> &CoordinatorCore {
+        &self.core
+    }
+}

@@ -1,0 +1,119 @@
+//! A task as its validation left it: what the core runs ([`Validated`]), its
+//! record form ([`ValidatedTask`], what `/coordinator/input` keeps), and what a
+//! check starts from ([`ValidationInput`]).
+
+use coop_protocol::Pose;
+use coop_protocol::task::TaskRequest;
+use nalgebra::Isometry3;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use super::plan::up;
+
+/// What a check starts from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidationInput {
+    /// Where the task picks the object (or, holding it, where it is held).
+    pub pick: Isometry3<f64>,
+    /// Every arm's joint positions where the task starts (the inverse kinematics'
+    /// seeds: the arms now, or where the tasks ahead leave them).
+    pub q: Vec<Vec<f64>>,
+    /// The task starts with the object held (no approach or grasp).
+    pub holding: bool,
+}
+
+/// A task that passed every check (only [`Validator::check`] makes one, and a
+/// record's [`Validated::trusted`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Validated {
+    pub(crate) request: TaskRequest,
+    pub(crate) pick: Isometry3<f64>,
+    pub(crate) holding: bool,
+    pub(crate) slowdown: Vec<f64>,
+    pub(crate) end_q: Vec<Vec<f64>>,
+}
+
+impl Validated {
+    /// A task validated before, as a record holds it (`sim replay`): trusted as such.
+    pub fn trusted(record: ValidatedTask) -> Self {
+        Self {
+            pick: record.pick.to_isometry(),
+            request: record.request,
+            holding: record.holding,
+            slowdown: record.slowdown,
+            end_q: record.end_q,
+        }
+    }
+
+    /// Where it picks the object (or holds it when it starts).
+    pub fn pick(&self) -> Isometry3<f64> {
+        self.pick
+    }
+
+    /// Whether it was validated to start with the object held.
+    pub fn holding(&self) -> bool {
+        self.holding
+    }
+
+    /// Per leg of the object's path (the lift, each carry pose, the lowering of a
+    /// task that places), how much longer than its limits' timing the joints need it.
+    pub fn slowdown(&self) -> &[f64] {
+        &self.slowdown
+    }
+
+    /// Per arm, the joints where its path ends (the next task's seeds).
+    pub fn end_q(&self) -> &[Vec<f64>] {
+        &self.end_q
+    }
+
+    /// Where the task leaves the object if it runs as planned: on the place pose, or
+    /// held lifted above the last carry pose.
+    pub fn end_pose(&self) -> Isometry3<f64> {
+        let last = self
+            .request
+            .carry
+            .last()
+            .expect("validated: one pose at least")
+            .to_isometry();
+        if self.request.place {
+            last
+        } else {
+            up(&last, self.request.lift)
+        }
+    }
+
+    /// As a record stores it.
+    pub fn to_record(&self) -> ValidatedTask {
+        ValidatedTask {
+            request: self.request.clone(),
+            pick: Pose::from_isometry(&self.pick),
+            holding: self.holding,
+            slowdown: self.slowdown.clone(),
+            end_q: self.end_q.clone(),
+        }
+    }
+
+    /// The request.
+    pub fn request(&self) -> &TaskRequest {
+        &self.request
+    }
+}
+
+/// A task as its validation left it (`coordinator::task::Validated`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ValidatedTask {
+    /// The request.
+    pub request: TaskRequest,
+    /// Where it picks the object (or holds it when it starts).
+    pub pick: Pose,
+    /// It starts with the object held.
+    #[serde(default)]
+    pub holding: bool,
+    /// Per leg of the object's path (the lift, each carry pose, the lowering), how
+    /// much longer than its limits' timing the joints' speed limits need it.
+    #[serde(default)]
+    pub slowdown: Vec<f64>,
+    /// Per arm, the joints where its path ends.
+    #[serde(default)]
+    pub end_q: Vec<Vec<f64>>,
+}
