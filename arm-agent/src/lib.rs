@@ -10,6 +10,9 @@
 //! - [`input`]: that input type ([`AgentInput`]: a sample, a command, the e-stop, a
 //!   robot fault, the coordinator's liveliness, the timeout) and what the core made
 //!   of one ([`AgentHandled`]).
+//! - [`driven`]: the core joined to its arm's `coop_hardware::Driver` ([`DrivenAgent`]):
+//!   the fault report before each sample, the outputs to the driver, the e-stop
+//!   release that asks a faulted robot to recover.
 //! - [`cancellation`]: the wrench cancellation of eq. (32) at a bounded age — the
 //!   agent's own wrench instead of a command's that a slow link made too old.
 //! - [`command_check`]: which commands are accepted (agent rule 2) and why others
@@ -24,6 +27,7 @@
 pub mod cancellation;
 pub mod command_check;
 pub mod core;
+pub mod driven;
 pub mod estimation;
 pub mod events;
 pub mod input;
@@ -31,6 +35,7 @@ pub mod torque;
 
 pub use command_check::CommandRejected;
 pub use core::{AgentConfig, AgentCore, HoldGains, Timer};
+pub use driven::DrivenAgent;
 pub use estimation::{
     AppliedTorque, EstimationConfig, MomentumObserver, SensorLead, VelocityEstimator, WrenchSource,
 };

@@ -119,6 +119,18 @@ pub trait Driver {
     /// The newest sample not taken yet (older ones are dropped: only the newest
     /// matters to a control loop).
     fn take_sample(&mut self) -> Option<ArmSample>;
+    /// [`take_sample`](Self::take_sample) into `out`, whose vectors a driver may
+    /// reuse (no allocation per sample once they are sized); false when there is
+    /// none. The default takes `take_sample`'s.
+    fn take_sample_into(&mut self, out: &mut ArmSample) -> bool {
+        match self.take_sample() {
+            Some(s) => {
+                *out = s;
+                true
+            }
+            None => false,
+        }
+    }
     /// Applies the whole joint torques τ (gravity included, [`Gravity`]) until the
     /// next call.
     fn apply(&mut self, tau: &[f64]) -> anyhow::Result<()>;
@@ -134,5 +146,33 @@ pub trait Driver {
     /// decision: the agent calls it when the emergency stop is released).
     fn recover(&mut self) -> anyhow::Result<()> {
         Ok(())
+    }
+}
+
+/// A boxed driver is a driver (the agent process picks its driver at run time).
+impl<D: Driver + ?Sized> Driver for Box<D> {
+    fn info(&self) -> &DriverInfo {
+        (**self).info()
+    }
+    fn start(&mut self, wake: Wake) -> anyhow::Result<()> {
+        (**self).start(wake)
+    }
+    fn take_sample(&mut self) -> Option<ArmSample> {
+        (**self).take_sample()
+    }
+    fn take_sample_into(&mut self, out: &mut ArmSample) -> bool {
+        (**self).take_sample_into(out)
+    }
+    fn apply(&mut self, tau: &[f64]) -> anyhow::Result<()> {
+        (**self).apply(tau)
+    }
+    fn set_gripper(&mut self, command: GripperCommand) -> anyhow::Result<()> {
+        (**self).set_gripper(command)
+    }
+    fn fault(&mut self) -> Option<RobotFault> {
+        (**self).fault()
+    }
+    fn recover(&mut self) -> anyhow::Result<()> {
+        (**self).recover()
     }
 }

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use arm_agent::{AgentCore, AgentEvent, AgentInput};
+use arm_agent::{AgentCore, AgentEvent, AgentInput, DrivenAgent};
 use coop_link::control_publisher;
 use coop_link::{CellArgs, Exposure, FaultArgs, Faults, FaultyInbox, FaultyOutbox, ZenohArgs};
 use coop_protocol::wire::{decode_command, decode_estop, encode};
@@ -243,8 +243,8 @@ fn subscribe(
 /// The running agent: the core and what moves its inputs and outputs.
 struct Shell<'a> {
     arm: u16,
-    core: AgentCore,
-    driver: Box<dyn Driver + 'a>,
+    /// The core and its arm's driver.
+    core: DrivenAgent<Box<dyn Driver + 'a>>,
     inbox: FaultyInbox<Incoming>,
     outbox: FaultyOutbox,
     state_pub: zenoh::pubsub::Publisher<'a>,
@@ -291,26 +291,16 @@ impl Shell<'_> {
         let now = clock::now_ns();
         match m {
             Incoming::Sample { at_ns } => {
-                let Some(s) = self.driver.take_sample() else {
+                // The robot's fault report, then the sample (a refused one is
+                // reported as an event).
+                if self.core.on_sample(now).is_none() {
                     return Ok(());
-                };
+                }
                 let at = Instant::now();
                 if let Some(l) = self.last_sample.replace(at) {
                     let gap = (at - l).as_secs_f64() * 1e3;
                     self.longest_sample_gap_ms = self.longest_sample_gap_ms.max(gap);
                 }
-                // The robot's own fault, told before the sample it came with (the
-                // core notes only a change).
-                let fault = self.driver.fault().map(|f| f.to_string());
-                self.core
-                    .handle(now, AgentInput::RobotFault(fault.as_deref()));
-                // A refused sample is reported as an event.
-                let sample = AgentInput::Sample {
-                    q: &s.q,
-                    qd: &s.qd,
-                    wrench: &s.wrench,
-                };
-                self.core.handle(now, sample);
                 if let Some(state) = self.core.poll_state(clock::now_ns()) {
                     encode(state, &mut self.buf);
                     let put_ns = clock::now_ns();
@@ -343,12 +333,11 @@ impl Shell<'_> {
                             e.operator
                         );
                     }
+                    // Released with a robot fault: the robot is asked to recover.
                     self.core.handle(now, AgentInput::EmergencyStop(e.engaged));
-                    // Releasing the stop is the operator's word that the robot may be
-                    // asked to clear its own fault too.
-                    if !e.engaged && self.core.robot_fault().is_some() {
+                    if let Some(outcome) = self.core.take_recovery() {
                         eprintln!("arm-agent {}: asking the robot to recover", self.arm);
-                        if let Err(e) = self.driver.recover() {
+                        if let Err(e) = outcome {
                             eprintln!("arm-agent {}: the robot did not recover: {e:#}", self.arm);
                         }
                     }
@@ -373,12 +362,8 @@ impl Shell<'_> {
 
     /// Applies the core's torques and takes in its events.
     fn drain(&mut self) -> anyhow::Result<()> {
-        if let Some(g) = self.core.poll_gripper() {
-            self.driver.set_gripper(g)?;
-        }
-        if let Some(tau) = self.core.poll_torques() {
-            let t = clock::now_ns();
-            self.driver.apply(tau)?;
+        let t = clock::now_ns();
+        if self.core.drive()? {
             self.note_publish(clock::now_ns() - t);
         }
         while let Some(e) = self.core.poll_event() {
@@ -496,8 +481,7 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
     );
     let mut shell = Shell {
         arm,
-        core,
-        driver,
+        core: DrivenAgent::new(core, driver),
         inbox,
         outbox: FaultyOutbox::new(faults.stream(2), started),
         state_pub: control_publisher(&session, &state_key)?,

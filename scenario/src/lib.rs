@@ -24,7 +24,9 @@ use nalgebra::{Isometry3, Matrix3, Vector3};
 use serde::Deserialize;
 
 pub use network::{BurstToml, LinkToml, NetworkToml, OutageToml};
-pub use real_arm::{AgentEstimationToml, FrictionToml, PlantToml, SensorToml};
+pub use real_arm::{
+    AgentEstimationToml, FrictionToml, PlantToml, ROBOT_FAULT_KINDS, RobotFaultToml, SensorToml,
+};
 pub use service::{ScheduledTask, ServiceToml, TaskEntryToml};
 pub use setup::SETUP_METADATA;
 

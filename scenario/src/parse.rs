@@ -313,6 +313,25 @@ impl Checker<'_> {
             let reason = format!("{} must be below 1", p.torque_ripple);
             return Err(self.err(Some("plant.torque_ripple"), reason));
         }
+        for (j, rf) in p.robot_faults.iter().enumerate() {
+            let field = |name: &str| format!("plant.robot_faults[{j}].{name}");
+            if rf.arm as usize >= f.arms.len() {
+                let reason = format!("arm {}: the scenario has {} arms", rf.arm, f.arms.len());
+                return Err(self.err(Some(&field("arm")), reason));
+            }
+            if !(rf.at.is_finite() && rf.at >= 0.0) {
+                let reason = format!("{}: a time must be finite and ≥ 0", rf.at);
+                return Err(self.err(Some(&field("at")), reason));
+            }
+            if !crate::real_arm::ROBOT_FAULT_KINDS.contains(&rf.kind.as_str()) {
+                let reason = format!(
+                    "{:?}: not a kind of robot fault (one of {})",
+                    rf.kind,
+                    crate::real_arm::ROBOT_FAULT_KINDS.join(", ")
+                );
+                return Err(self.err(Some(&field("kind")), reason));
+            }
+        }
         Ok(())
     }
 }

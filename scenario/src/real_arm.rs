@@ -136,7 +136,41 @@ pub struct PlantToml {
     pub torque_ripple: f64,
     /// N, ripple periods per radian of joint motion.
     pub ripple_periods: f64,
+    /// The simulated robots compensate gravity themselves, as an FR3 does
+    /// (`coop_hardware::Gravity::ByRobot`): their drivers send the agent's torques
+    /// less the robot's g(q), and the robot adds its own g(q) at every physics step.
+    pub gravity_by_robot: bool,
+    /// Robot-side faults of the simulated robots (a reflex, a limit, a user stop):
+    /// from its time on the robot reports the fault, takes no torques and holds on
+    /// its brakes, until its agent asks it to recover (an e-stop release).
+    pub robot_faults: Vec<RobotFaultToml>,
 }
+
+/// One robot-side fault of a simulated robot (`[[plant.robot_faults]]`).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RobotFaultToml {
+    /// The arm.
+    pub arm: u16,
+    /// When, s of simulated time.
+    pub at: f64,
+    /// What kind: `communication`, `limit`, `collision`, `discontinuity`,
+    /// `user_stop` or `other`.
+    pub kind: String,
+    /// The robot's own words (what its driver would report).
+    #[serde(default)]
+    pub detail: String,
+}
+
+/// The kinds a [`RobotFaultToml`] may name.
+pub const ROBOT_FAULT_KINDS: [&str; 6] = [
+    "communication",
+    "limit",
+    "collision",
+    "discontinuity",
+    "user_stop",
+    "other",
+];
 
 impl Default for PlantToml {
     fn default() -> Self {
@@ -151,6 +185,8 @@ impl Default for PlantToml {
             actuator_lag: 0.0,
             torque_ripple: 0.0,
             ripple_periods: 200.0,
+            gravity_by_robot: false,
+            robot_faults: Vec::new(),
         }
     }
 }

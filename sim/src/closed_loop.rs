@@ -11,7 +11,9 @@
 //! then the physics step that starts at that instant. A torque thus acts from the
 //! first physics step after it arrives, as on hardware.
 
-use arm_agent::{AgentCore, AgentHandled, AgentInput};
+use arm_agent::{AgentCore, AgentHandled, AgentInput, DrivenAgent};
+
+use crate::sim_arm::SimArm;
 use coop_protocol::{ArmCommand, ArmState, GripperCommand};
 use coordinator::{CoordinatorCore, Event, Handled, StepError};
 
@@ -97,8 +99,8 @@ pub struct ClosedLoop {
     pub world: World,
     /// The sensors.
     pub sensors: Sensors,
-    /// One agent core per arm.
-    pub agents: Vec<AgentCore>,
+    /// One agent core per arm, each driving its simulated robot.
+    pub agents: Vec<DrivenAgent<SimArm>>,
     /// The coordinator core.
     pub coordinator: CoordinatorCore,
     /// Metrics and trace.
@@ -135,9 +137,20 @@ impl ClosedLoop {
             scenario.physics_step_ns as f64 * 1e-9,
             scenario.seed,
         );
+        let rate_hz = 1e9 / scenario.control_period_ns as f64;
+        let plant = &scenario.plant;
         let agents = (0..scenario.arms.len())
             .map(|i| {
-                AgentCore::new(scenario.arms[i].model.clone(), scenario.agent_config(i))
+                let model = scenario.arms[i].model.clone();
+                let robot = SimArm::new(
+                    i as u16,
+                    model.dof(),
+                    rate_hz,
+                    plant.gravity_by_robot,
+                    &plant.robot_faults,
+                );
+                AgentCore::new(model, scenario.agent_config(i))
+                    .map(|core| DrivenAgent::new(core, robot))
                     .map_err(|e| RunError::Setup(e.to_string()))
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -331,17 +344,16 @@ impl ClosedLoop {
         self.tasks.ended(ended, Some(&self.world.object.pose));
     }
 
-    /// Agent `i` samples its arm at true time `t` and sends its state.
+    /// Agent `i` samples its arm at true time `t` and sends its state: the robot
+    /// delivers the sensors' reading (and its own g(q)), the agent takes the fault
+    /// report and the sample from its driver.
     fn sample(&mut self, i: usize, t: u64) -> Result<(), RunError> {
         let r = self.sensors.read(i, &self.world);
+        let g = self.world.arm_dynamics(i).gravity_torques().as_slice();
         let now = self.network.clocks[i].at(t);
         let agent = &mut self.agents[i];
-        let sample = AgentInput::Sample {
-            q: &r.q,
-            qd: &r.qd,
-            wrench: &r.wrench,
-        };
-        if let AgentHandled::SampleRefused(e) = agent.handle(now, sample) {
+        agent.driver_mut().deliver(t, r, g);
+        if let Some(AgentHandled::SampleRefused(e)) = agent.on_sample(now) {
             return Err(RunError::Sample {
                 t: t as f64 * 1e-9,
                 arm: i,
@@ -352,11 +364,36 @@ impl ClosedLoop {
             let cut = self.network.out(i, t);
             self.network.up[i].send(t, state, cut);
         }
-        if let Some(tau) = agent.poll_torques() {
+        self.drive(i, t)
+    }
+
+    /// Agent `i`'s outputs to its robot, and the robot's to the world: the torques it
+    /// was sent, its gripper, its brakes while a fault stops it.
+    fn drive(&mut self, i: usize, t: u64) -> Result<(), RunError> {
+        let agent = &mut self.agents[i];
+        agent.drive().map_err(|e| RunError::Sample {
+            t: t as f64 * 1e-9,
+            arm: i,
+            reason: format!("{e:#}"),
+        })?;
+        while agent.poll_event().is_some() {}
+        let robot = agent.driver_mut();
+        if let Some(tau) = robot.take_torque() {
             self.world.set_torque(i, tau);
         }
-        apply_gripper(&mut self.world, i, agent.poll_gripper());
-        while agent.poll_event().is_some() {}
+        apply_gripper(&mut self.world, i, robot.take_gripper());
+        self.world.arms[i].braked = robot.faulted();
+        Ok(())
+    }
+
+    /// The operator engages (`true`) or releases the emergency stop of every arm now;
+    /// a release asks a faulted robot to recover (`DrivenAgent::handle`).
+    pub fn estop(&mut self, engaged: bool) -> Result<(), RunError> {
+        for i in 0..self.agents.len() {
+            let now = self.network.clocks[i].at(self.t_ns);
+            self.agents[i].handle(now, AgentInput::EmergencyStop(engaged));
+            self.drive(i, self.t_ns)?;
+        }
         Ok(())
     }
 
@@ -437,11 +474,9 @@ impl ClosedLoop {
             if agent.poll_timeout().is_some_and(|d| d <= now) {
                 agent.handle(now, AgentInput::Timeout);
             }
-            if let Some(tau) = agent.poll_torques() {
-                self.world.set_torque(i, tau);
+            if let Err(e) = self.drive(i, t) {
+                self.failure = Some(e);
             }
-            apply_gripper(&mut self.world, i, agent.poll_gripper());
-            while agent.poll_event().is_some() {}
         }
     }
 

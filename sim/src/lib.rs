@@ -13,6 +13,8 @@
 //! - [`sensors`]: encoders (noise, resolution, no velocities) and wrist
 //!   force/torque sensors (noise, bias, drift, tool weight, low-pass).
 //! - [`closed_loop`]: agents, coordinator and world in one deterministic loop.
+//! - [`sim_arm`]: each agent's simulated robot behind the `coop_hardware::Driver`
+//!   trait (gravity compensated by the robot, robot-side faults, recovery).
 //! - [`metrics`]: `metrics.json` and the per-cycle trace.
 //! - [`record`]: the MCAP record of a run (JSON-schema'd JSON channels).
 //! - [`replay`]: `sim replay` — a record's inputs fed to a coordinator core again,
@@ -37,6 +39,7 @@ pub mod record;
 pub mod replay;
 pub mod report;
 pub mod sensors;
+pub mod sim_arm;
 pub mod sweep;
 pub mod world;
 pub mod world_core;

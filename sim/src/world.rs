@@ -27,7 +27,8 @@ pub struct PlantArm {
     pub q: Vec<f64>,
     /// Joint velocities.
     pub qd: Vec<f64>,
-    /// Torque command held since the last control cycle.
+    /// Torque command held since the last control cycle: what the robot is sent (less
+    /// g(q) when it compensates gravity itself, `gravity_by_robot`).
     pub tau_command: Vec<f64>,
     /// Net joint torque of the last step: the command saturated at the arm's limits,
     /// lagged, with ripple, minus friction.
@@ -39,6 +40,11 @@ pub struct PlantArm {
     pub actuation: Actuation,
     /// The tool beyond the wrist sensor, as the plant has it (tip frame).
     pub tool: Option<RigidInertia>,
+    /// The robot adds its own gravity compensation g(q) to the torque it is sent, at
+    /// every physics step (`[plant] gravity_by_robot`, as an FR3 does).
+    pub gravity_by_robot: bool,
+    /// The torque sent plus the robot's g(q) (no allocation per step).
+    tau_robot: Vec<f64>,
     qdd: Vec<f64>,
 }
 
@@ -122,6 +128,8 @@ impl World {
                     braked: false,
                     actuation: Actuation::new(effort, plant),
                     tool: a.tool.as_ref().map(|t| plant_tool(t, plant)),
+                    gravity_by_robot: plant.gravity_by_robot,
+                    tau_robot: vec![0.0; n],
                     qdd: vec![0.0; n],
                 }
             })
@@ -328,8 +336,17 @@ impl World {
         );
         let dt = self.dt;
         for (arm, h) in self.arms.iter_mut().zip(&self.grasp_wrench) {
+            let tau = if arm.gravity_by_robot {
+                let g = arm.dynamics.gravity_torques();
+                for (k, t) in arm.tau_robot.iter_mut().enumerate() {
+                    *t = arm.tau_command[k] + g[k];
+                }
+                &arm.tau_robot
+            } else {
+                &arm.tau_command
+            };
             arm.actuation
-                .applied(&arm.tau_command, &arm.q, &arm.qd, dt, &mut arm.tau_applied);
+                .applied(tau, &arm.q, &arm.qd, dt, &mut arm.tau_applied);
             if arm.braked {
                 arm.qd.iter_mut().for_each(|v| *v = 0.0);
             } else {

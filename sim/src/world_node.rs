@@ -74,6 +74,7 @@ fn exposure(m: &(u16, Vec<u8>)) -> Exposure {
 /// Runs the world until `duration` elapses or a stop is asked for: waits for torques
 /// until the world's next instant, feeds it, publishes its sensors and truth.
 pub fn run_world(scenario: &Scenario, options: &WorldOptions) -> anyhow::Result<WorldSummary> {
+    refuse_simulated_robot_sides(scenario)?;
     let brake_after_ns = options.brake_after.as_nanos() as u64;
     let mut world = RealTimeWorld::new(scenario, brake_after_ns);
     let k = scenario.arms.len();
@@ -145,4 +146,23 @@ pub fn run_world(scenario: &Scenario, options: &WorldOptions) -> anyhow::Result<
     };
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(summary)
+}
+
+/// The robot sides `sim run` simulates behind its drivers (`sim_arm.rs`) are not
+/// simulated by this world: refused with the reason rather than silently ignored.
+pub fn refuse_simulated_robot_sides(scenario: &Scenario) -> anyhow::Result<()> {
+    let p = &scenario.plant;
+    for (set, field) in [
+        (p.gravity_by_robot, "plant.gravity_by_robot"),
+        (!p.robot_faults.is_empty(), "plant.robot_faults"),
+    ] {
+        anyhow::ensure!(
+            !set,
+            "{}: {field}: simulated by `sim run` only; `sim world` (and `sim launch`) \
+             drive the agents over Zenoh, whose driver neither sends τ − g(q) nor \
+             injects robot faults",
+            scenario.file.display()
+        );
+    }
+    Ok(())
 }

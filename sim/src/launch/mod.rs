@@ -166,6 +166,7 @@ pub struct LaunchMetrics {
 pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf)> {
     coop_nodes::shutdown::install();
     let mut scenario = Scenario::load(&options.scenario)?;
+    crate::world_node::refuse_simulated_robot_sides(&scenario)?;
     if let Some(d) = options.duration {
         scenario.duration = crate::cli::checked_duration(d, &scenario)?;
     }

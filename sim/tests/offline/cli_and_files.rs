@@ -396,7 +396,19 @@ fn sim_replay_reproduces_a_service_run_with_its_tasks() {
 
 #[test]
 fn bad_real_arm_settings_name_the_field() {
-    let cases: [(&str, &str); 9] = [
+    let cases: [(&str, &str); 12] = [
+        (
+            "\n[[plant.robot_faults]]\narm = 2\nat = 1.0\nkind = \"collision\"\n",
+            "plant.robot_faults[0].arm",
+        ),
+        (
+            "\n[[plant.robot_faults]]\narm = 0\nat = -1.0\nkind = \"collision\"\n",
+            "plant.robot_faults[0].at",
+        ),
+        (
+            "\n[[plant.robot_faults]]\narm = 0\nat = 1.0\nkind = \"gremlins\"\n",
+            "plant.robot_faults[0].kind",
+        ),
         (
             "\n[agent.estimation]\nfriction_feedforward = true\n",
             "arms[0].friction",

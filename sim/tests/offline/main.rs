@@ -13,6 +13,7 @@ mod network;
 mod real_arm;
 mod record_3d;
 mod released_at_rest;
+mod robot_side;
 mod scenarios;
 mod schedule;
 mod service;
