@@ -8,14 +8,15 @@
 
 use std::collections::BTreeMap;
 
-use arm_agent::{AgentCore, AgentInput};
+use arm_agent::AgentInput;
 use coop_protocol::sim_io::{SimSensors, SimTorque};
 use coop_protocol::wire::{
     decode_any, decode_command, decode_estop, decode_state, decode_status, encode,
 };
 use coop_protocol::{AgentMode, ArmCommand, ArmState, CellMode, EmergencyStop, PROTOCOL_VERSION};
 use coop_scenario::Scenario;
-use coordinator::{CoordinatorCore, CoordinatorInput, Handled};
+use coordinator::{CoordinatorInput, Handled};
+use sim::lockstep::{InMemory, Lockstep, Sample};
 
 use crate::mutate::Mutator;
 
@@ -78,8 +79,8 @@ pub struct Harness {
     target: Target,
     scenario: Scenario,
     mutator: Mutator,
-    agents: Vec<AgentCore>,
-    coordinator: CoordinatorCore,
+    /// The legitimate cell the payloads are thrown at.
+    cell: Lockstep,
     now_ns: u64,
     command_seq: u64,
     report: Report,
@@ -88,16 +89,12 @@ pub struct Harness {
 impl Harness {
     /// A harness for `target` on `scenario`'s first two arms, with its own seed.
     pub fn new(target: Target, scenario: Scenario, seed: u64) -> anyhow::Result<Self> {
-        let agents = (0..scenario.arms.len())
-            .map(|i| AgentCore::new(scenario.arms[i].model.clone(), scenario.agent_config(i)))
-            .collect::<Result<Vec<_>, _>>()?;
-        let coordinator = new_coordinator(&scenario)?;
+        let cell = Lockstep::of(&scenario, 0)?;
         let mut h = Self {
             target,
             scenario,
             mutator: Mutator::new(seed),
-            agents,
-            coordinator,
+            cell,
             now_ns: 0,
             command_seq: 0,
             report: Report::default(),
@@ -109,58 +106,38 @@ impl Harness {
         Ok(h)
     }
 
-    /// One control cycle of the legitimate cell: every agent samples at its initial
-    /// pose and sends its state, the coordinator steps on them, the agents take the
-    /// commands and apply their torques.
+    /// One control cycle of the legitimate cell (`sim::lockstep`): every agent samples
+    /// at its initial pose and sends its state, the coordinator steps on them, the
+    /// agents take the commands and apply their torques; every timer that comes due
+    /// in the period runs at its instant.
     fn cycle(&mut self) -> anyhow::Result<()> {
         self.now_ns += MS;
-        let now = self.now_ns;
-        for (i, a) in self.agents.iter_mut().enumerate() {
-            let q0 = &self.scenario.arms[i].q0;
-            a.handle(
-                now,
-                AgentInput::Sample {
-                    q: q0,
-                    qd: &vec![0.0; q0.len()],
-                    wrench: &[0.0; 6],
-                },
-            )
-            .sample_result()?;
-            if let Some(state) = a.poll_state(now) {
-                let input = CoordinatorInput::State(state.clone());
-                self.coordinator.handle(now, &input);
-            }
-        }
-        // The shell's rule: the timeout when it has come (every state in: now).
-        if self.coordinator.poll_timeout().is_some_and(|t| t <= now) {
-            self.coordinator.handle(now, &CoordinatorInput::Timeout);
-        }
-        while let Some(c) = self.coordinator.poll_command() {
-            if let Some(a) = self.agents.get_mut(c.arm as usize) {
-                let _ = a.handle(now, AgentInput::Command(&c)).command_result();
-            }
-        }
-        while self.coordinator.poll_event().is_some() {}
-        for a in &mut self.agents {
-            // An agent whose command did not come applies τ at the end of its wait.
-            a.handle(now + a.config().command_wait_ns, AgentInput::Timeout);
-            while a.poll_event().is_some() {}
-        }
-        Ok(())
+        let arms = &self.scenario.arms;
+        let still = vec![0.0; arms.iter().map(|a| a.q0.len()).max().unwrap_or(0)];
+        let sample = |i: usize| Sample {
+            q: &arms[i].q0,
+            qd: &still[..arms[i].q0.len()],
+            wrench: [0.0; 6],
+        };
+        self.cell.cycle(self.now_ns, MS, sample, &mut InMemory)
     }
 
     /// Whether the legitimate cell runs: the coordinator running the task and every
     /// agent following its commands.
     fn cell_runs(&self) -> Result<(), String> {
-        if self.coordinator.mode() != CellMode::Running {
-            return Err(format!("the coordinator is {:?}", self.coordinator.mode()));
+        if self.cell.coordinator.mode() != CellMode::Running {
+            return Err(format!(
+                "the coordinator is {:?}",
+                self.cell.coordinator.mode()
+            ));
         }
         match self
+            .cell
             .agents
             .iter()
             .position(|a| a.mode() != AgentMode::Following)
         {
-            Some(i) => Err(format!("agent {i} is {:?}", self.agents[i].mode())),
+            Some(i) => Err(format!("agent {i} is {:?}", self.cell.agents[i].mode())),
             None => Ok(()),
         }
     }
@@ -175,7 +152,7 @@ impl Harness {
         };
         match self.target {
             Target::State => {
-                for a in &self.agents {
+                for a in &self.cell.agents {
                     let mut s = a.state().clone();
                     s.seq += 1;
                     s.sample_time_ns = self.now_ns;
@@ -183,18 +160,18 @@ impl Harness {
                 }
             }
             Target::Command => {
-                let a = &self.agents[0];
+                let a = &self.cell.agents[0];
                 self.command_seq += 1;
                 let c = ArmCommand {
                     seq: 1_000_000 + self.command_seq,
                     state_seq: a.state().seq,
                     deadline_ns: self.now_ns + 3 * MS,
-                    ..self.coordinator.commands()[0]
+                    ..self.cell.coordinator.commands()[0]
                 };
                 push(&|b| encode(&c, b));
             }
             Target::Status => {
-                let s = self.coordinator.status(self.now_ns);
+                let s = self.cell.coordinator.status(self.now_ns);
                 push(&|b| encode(&s, b));
             }
             Target::Estop => {
@@ -277,8 +254,7 @@ impl Harness {
         fresh
             .cell_runs()
             .map_err(|e| anyhow::anyhow!("a fresh cell does not run: {e}"))?;
-        self.agents = fresh.agents;
-        self.coordinator = fresh.coordinator;
+        self.cell = fresh.cell;
         self.now_ns = fresh.now_ns;
         Ok(())
     }
@@ -293,7 +269,11 @@ impl Harness {
             Target::State => match decode_state(payload, dof) {
                 Ok(s) => {
                     check_state(&s, &dofs)?;
-                    match self.coordinator.handle(now, &CoordinatorInput::State(s)) {
+                    match self
+                        .cell
+                        .coordinator
+                        .handle(now, &CoordinatorInput::State(s))
+                    {
                         Handled::Refused(e) => self.refuse(e.kind()),
                         _ => self.report.accepted += 1,
                     }
@@ -301,7 +281,7 @@ impl Harness {
                 Err(e) => self.refuse(e.kind()),
             },
             Target::Command => match decode_command(payload) {
-                Ok(c) => match self.agents[0]
+                Ok(c) => match self.cell.agents[0]
                     .handle(now, AgentInput::Command(&c))
                     .command_result()
                 {
@@ -316,13 +296,13 @@ impl Harness {
             },
             Target::Estop => match decode_estop(payload) {
                 Ok(e) => {
-                    self.agents[0].handle(now, AgentInput::EmergencyStop(e.engaged));
+                    self.cell.agents[0].handle(now, AgentInput::EmergencyStop(e.engaged));
                     self.report.accepted += 1;
                 }
                 Err(e) => self.refuse(e.kind()),
             },
             Target::SimSensors => match decode_any::<SimSensors>(payload) {
-                Ok(s) => match self.agents[0]
+                Ok(s) => match self.cell.agents[0]
                     .handle(
                         now,
                         AgentInput::Sample {
@@ -334,7 +314,7 @@ impl Harness {
                     .sample_result()
                 {
                     Ok(()) => {
-                        let state = self.agents[0].poll_state(now).cloned();
+                        let state = self.cell.agents[0].poll_state(now).cloned();
                         check_state(&state.ok_or("an accepted sample sent no state")?, &dofs)?;
                         self.report.accepted += 1;
                     }
@@ -364,7 +344,7 @@ impl Harness {
     /// Whatever arrived: every agent's torques finite and within the arm's limits,
     /// every command finite.
     fn check_outputs(&mut self) -> Result<(), String> {
-        for (i, a) in self.agents.iter_mut().enumerate() {
+        for (i, a) in self.cell.agents.iter_mut().enumerate() {
             let effort = self.scenario.arms[i].model.effort_limits();
             for (k, (t, lim)) in a.last_torques().iter().zip(&effort).enumerate() {
                 if !t.is_finite() || t.abs() > lim * (1.0 + 1e-9) {
@@ -372,7 +352,7 @@ impl Harness {
                 }
             }
         }
-        for c in self.coordinator.commands() {
+        for c in self.cell.coordinator.commands() {
             if c.d.iter().any(|x| !x.is_finite()) {
                 return Err(format!("command for arm {} has d {:?}", c.arm, c.d));
             }
@@ -388,12 +368,4 @@ fn check_state(s: &ArmState, dofs: &[usize]) -> Result<(), String> {
         .ok_or_else(|| format!("a state of unknown arm {} got through", s.arm))?;
     s.validate(*dof)
         .map_err(|e| format!("a state that does not validate got through: {e}"))
-}
-
-fn new_coordinator(scenario: &Scenario) -> anyhow::Result<CoordinatorCore> {
-    Ok(CoordinatorCore::new(
-        scenario.coordinator_config(),
-        scenario.trajectory.clone(),
-        scenario.internal.clone(),
-    )?)
 }

@@ -18,9 +18,10 @@ use std::hint::black_box;
 
 use arm_agent::{AgentCore, AgentInput};
 
-use coordinator::{CoordinatorCore, CoordinatorInput, Handled};
+use coordinator::CoordinatorInput;
 use criterion::{Criterion, criterion_group, criterion_main};
 use sim::Scenario;
+use sim::lockstep::{InMemory, Lockstep, Sample};
 
 const MS: u64 = 1_000_000;
 
@@ -96,43 +97,27 @@ fn bench_cell(c: &mut Criterion, s: &Scenario, label: &str, encoders_only: bool)
     let s = s.clone();
     let wrench = [0.0, 12.0, -20.0, 0.0, 0.1, 0.0];
     let qd: &[f64] = if encoders_only { &[] } else { &[0.01; 6] };
-    // States and commands of a running cell, to replay against each core.
-    let mut a = agents(&s);
-    let mut coordinator = CoordinatorCore::new(
-        s.coordinator_config(),
-        s.trajectory.clone(),
-        s.internal.clone(),
-    )
-    .unwrap();
-    let mut last: Vec<CoordinatorInput> = Vec::new();
+    // A running cell (`sim::lockstep`), whose states and commands each core's loop
+    // below replays against it.
+    let mut cell = Lockstep::of(&s, 0).unwrap();
+    let q0: Vec<Vec<f64>> = s.arms.iter().map(|a| a.q0.clone()).collect();
     for n in 1..=200u64 {
-        last.clear();
-        for (i, ag) in a.iter_mut().enumerate() {
-            ag.handle(
-                n * MS,
-                AgentInput::Sample {
-                    q: &s.arms[i].q0,
-                    qd,
-                    wrench: &wrench,
-                },
-            )
-            .sample_result()
-            .unwrap();
-            let st = CoordinatorInput::State(ag.poll_state(n * MS).unwrap().clone());
-            assert_eq!(coordinator.handle(n * MS, &st), Handled::Taken);
-            last.push(st);
-        }
-        coordinator.handle(n * MS, &CoordinatorInput::Timeout);
-        while let Some(cmd) = coordinator.poll_command() {
-            a[cmd.arm as usize]
-                .handle(n * MS, AgentInput::Command(&cmd))
-                .command_result()
-                .unwrap();
-        }
-        a.iter_mut()
-            .for_each(|ag| while ag.poll_event().is_some() {});
-        while coordinator.poll_event().is_some() {}
+        let sample = |i: usize| Sample {
+            q: &q0[i],
+            qd,
+            wrench,
+        };
+        cell.cycle(n * MS, MS, sample, &mut InMemory).unwrap();
     }
+    let Lockstep {
+        agents: mut a,
+        mut coordinator,
+        ..
+    } = cell;
+    let last: Vec<CoordinatorInput> = a
+        .iter()
+        .map(|ag| CoordinatorInput::State(ag.state().clone()))
+        .collect();
     let command = *coordinator.commands().first().unwrap();
     let mut g = c.benchmark_group("core cycle");
     let mut agent = a.remove(0);

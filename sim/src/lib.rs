@@ -13,6 +13,8 @@
 //! - [`sensors`]: encoders (noise, resolution, no velocities) and wrist
 //!   force/torque sensors (noise, bias, drift, tool weight, low-pass).
 //! - [`closed_loop`]: agents, coordinator and world in one deterministic loop.
+//! - [`lockstep`]: a cell's cores without a world, stepped together in simulated time
+//!   (the fuzzer, the allocation test, the cycle benches and the coordinator's tests).
 //! - [`sim_arm`]: each agent's simulated robot behind the `coop_hardware::Driver`
 //!   trait (gravity compensated by the robot, robot-side faults, recovery).
 //! - [`metrics`]: `metrics.json` and the per-cycle trace.
@@ -30,6 +32,7 @@ pub mod cli;
 pub mod closed_loop;
 pub mod contact;
 pub mod launch;
+pub mod lockstep;
 pub mod metrics;
 pub mod network;
 pub mod network_args;

@@ -7,13 +7,15 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use arm_agent::{AgentInput, TorqueConfig, TorqueOutput};
+use arm_agent::{TorqueConfig, TorqueOutput};
+use coop_protocol::wire::{decode_command, decode_state, encode};
+use coop_protocol::{ArmCommand, ArmState};
 use coop_tests::mounted;
 use coordinator::{
-    ArmInput, Controller, ControllerConfig, CoordinatorInput, Formulation, Gains, Handled,
-    InverseKind, Reference,
+    ArmInput, Controller, ControllerConfig, Formulation, Gains, InverseKind, Reference,
 };
 use nalgebra::{Isometry3, Vector6};
+use sim::lockstep::{Lockstep, Sample, Wire};
 
 struct Counting;
 
@@ -128,17 +130,38 @@ fn a_control_cycle_allocates_nothing() {
 }
 
 /// A cycle of the two-arm cell through its cores and the wire, as the Zenoh shells run
-/// it: each agent samples and sends its state (encoded), the coordinator takes the
-/// decoded states and steps, its commands go back encoded, the agents take them and
-/// compute their torques.
+/// it (`sim::lockstep`): each agent samples and sends its state (encoded), the
+/// coordinator takes the decoded states 0.1 ms later and steps, its commands go back
+/// encoded, the agents take them 0.1 ms later and compute their torques.
 struct TwoArmCell {
-    agents: Vec<arm_agent::AgentCore>,
-    coordinator: coordinator::CoordinatorCore,
+    cell: Lockstep,
     q0: Vec<Vec<f64>>,
-    dofs: Vec<usize>,
-    buf: Vec<u8>,
+    /// This cycle's joint positions.
+    q: Vec<Vec<f64>>,
+    wire: Encoded,
     /// Samples without velocities (the agents estimate them).
     encoders_only: bool,
+}
+
+/// The wire's encoding both ways, counting the allocations of decoding states.
+struct Encoded {
+    dofs: Vec<usize>,
+    buf: Vec<u8>,
+    decoding: usize,
+}
+
+impl Wire for Encoded {
+    fn state(&mut self, state: &ArmState, into: &mut ArmState) {
+        encode(state, &mut self.buf);
+        let before = allocations();
+        let dofs = &self.dofs;
+        *into = decode_state(&self.buf, |arm| dofs.get(arm as usize).copied()).unwrap();
+        self.decoding += allocations() - before;
+    }
+    fn command(&mut self, command: &ArmCommand) -> ArmCommand {
+        encode(command, &mut self.buf);
+        decode_command(&self.buf).unwrap()
+    }
 }
 
 impl TwoArmCell {
@@ -167,74 +190,44 @@ impl TwoArmCell {
     }
 
     fn of(s: coop_scenario::Scenario, encoders_only: bool) -> Self {
-        let agents = (0..s.arms.len())
-            .map(|i| arm_agent::AgentCore::new(s.arms[i].model.clone(), s.agent_config(i)).unwrap())
-            .collect();
-        let coordinator = coordinator::CoordinatorCore::new(
-            s.coordinator_config(),
-            s.trajectory.clone(),
-            s.internal.clone(),
-        )
-        .unwrap();
+        let q0: Vec<Vec<f64>> = s.arms.iter().map(|a| a.q0.clone()).collect();
         Self {
-            agents,
-            coordinator,
-            q0: s.arms.iter().map(|a| a.q0.clone()).collect(),
-            dofs: s.arms.iter().map(|a| a.model.dof()).collect(),
-            buf: Vec::with_capacity(4096),
+            cell: Lockstep::of(&s, 100_000).unwrap(),
+            q: q0.clone(),
+            q0,
+            wire: Encoded {
+                dofs: s.arms.iter().map(|a| a.model.dof()).collect(),
+                buf: Vec::with_capacity(4096),
+                decoding: 0,
+            },
             encoders_only,
         }
     }
 
     /// One cycle at `now`; returns the allocations made while decoding states.
     fn cycle(&mut self, now: u64) -> usize {
-        use coop_protocol::wire::{decode_command, decode_state, encode};
-        let mut decoding = 0;
-        let qd: &[f64] = if self.encoders_only { &[] } else { &[0.01; 6] };
-        let wrench = [0.0, 12.0, -20.0, 0.0, 0.1, 0.0];
-        for (i, a) in self.agents.iter_mut().enumerate() {
-            // Moving slowly, so the velocity estimate and the friction are not zero.
-            let mut q = [0.0; 6];
-            for (k, v) in q.iter_mut().enumerate() {
-                *v = self.q0[i][k] + 1e-5 * (now / 1_000_000) as f64;
+        // Moving slowly, so the velocity estimate and the friction are not zero.
+        for (q, q0) in self.q.iter_mut().zip(&self.q0) {
+            for (v, v0) in q.iter_mut().zip(q0) {
+                *v = v0 + 1e-5 * (now / 1_000_000) as f64;
             }
-            a.handle(
-                now,
-                AgentInput::Sample {
-                    q: &q,
-                    qd,
-                    wrench: &wrench,
-                },
-            )
-            .sample_result()
+        }
+        let qd: &[f64] = if self.encoders_only { &[] } else { &[0.01; 6] };
+        let q = &self.q;
+        let sample = |i: usize| Sample {
+            q: &q[i],
+            qd,
+            wrench: [0.0, 12.0, -20.0, 0.0, 0.1, 0.0],
+        };
+        let before = self.wire.decoding;
+        let applied: u64 = self.cell.torques_applied().iter().sum();
+        self.cell
+            .cycle(now, 1_000_000, sample, &mut self.wire)
             .unwrap();
-            encode(a.poll_state(now).unwrap(), &mut self.buf);
-            let before = allocations();
-            let dofs = &self.dofs;
-            let s = decode_state(&self.buf, |arm| dofs.get(arm as usize).copied()).unwrap();
-            decoding += allocations() - before;
-            let input = CoordinatorInput::State(s);
-            let handled = self.coordinator.handle(now + 100_000, &input);
-            assert_eq!(handled, Handled::Taken);
-        }
-        // Every state in: the step is due now.
-        assert_eq!(self.coordinator.poll_timeout(), Some(now + 100_000));
-        self.coordinator
-            .handle(now + 100_000, &CoordinatorInput::Timeout);
-        while let Some(c) = self.coordinator.poll_command() {
-            encode(&c, &mut self.buf);
-            let c = decode_command(&self.buf).unwrap();
-            let a = &mut self.agents[c.arm as usize];
-            a.handle(now + 200_000, AgentInput::Command(&c))
-                .command_result()
-                .unwrap();
-            assert!(a.poll_torques().is_some());
-        }
-        while self.coordinator.poll_event().is_some() {}
-        for a in &mut self.agents {
-            while a.poll_event().is_some() {}
-        }
-        decoding
+        // Every agent answered its sample with torques.
+        let now_applied: u64 = self.cell.torques_applied().iter().sum();
+        assert_eq!(now_applied - applied, 2, "torques at {now} ns");
+        self.wire.decoding - before
     }
 }
 
@@ -245,7 +238,7 @@ fn the_cores_and_the_wire_allocate_nothing_per_cycle_but_the_decoded_vectors() {
 
 #[test]
 fn every_real_arm_remedy_on_allocates_nothing_per_cycle_either() {
-    let cell = count_a_cell(TwoArmCell::with_every_remedy());
+    let cell = count_a_cell(TwoArmCell::with_every_remedy()).cell;
     assert!(cell.agents.iter().all(|a| a.observer_residual().is_some()));
     let i = cell
         .coordinator
@@ -266,16 +259,23 @@ fn count_a_cell(mut cell: TwoArmCell) -> TwoArmCell {
         decoding += cell.cycle(i * 1_000_000);
     }
     let allocated = allocations() - before;
-    let modes: Vec<_> = cell.agents.iter().map(|a| a.mode()).collect();
+    let c = &cell.cell;
+    let modes: Vec<_> = c.agents.iter().map(|a| a.mode()).collect();
     assert!(
-        cell.agents
+        c.agents
             .iter()
             .all(|a| a.mode() == coop_protocol::AgentMode::Following),
         "{modes:?}, cell {:?}, trip {:?}",
-        cell.coordinator.mode(),
-        cell.coordinator.trip()
+        c.coordinator.mode(),
+        c.coordinator.trip()
     );
-    assert_eq!(cell.coordinator.stats().steps, 220);
+    assert!(
+        c.agents
+            .iter()
+            .all(|a| a.stats().commands_refused.total() == 0),
+        "commands refused"
+    );
+    assert_eq!(c.coordinator.stats().steps, 220);
     // A decoded state owns its four vectors (q, q̇, J, Λ): one allocation each.
     assert_eq!(decoding, 200 * 2 * 4, "decoding states");
     assert_eq!(

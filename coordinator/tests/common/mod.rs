@@ -82,13 +82,19 @@ pub fn drain(c: &mut CoordinatorCore) -> Out {
 /// One tick of a shell at `now`: the states that arrived, then the timeout if it is
 /// due; what came out.
 pub fn tick(c: &mut CoordinatorCore, now: u64, states: &[ArmState]) -> Out {
-    for s in states {
-        let _ = c.feed_state(now, s);
-    }
-    if c.poll_timeout().is_some_and(|t| t <= now) {
-        c.feed_timeout(now);
-    }
-    drain(c)
+    let inputs: Vec<CoordinatorInput> = states
+        .iter()
+        .map(|s| CoordinatorInput::State(s.clone()))
+        .collect();
+    let mut out = Out::default();
+    sim::lockstep::coordinator_instant(
+        c,
+        now,
+        &inputs,
+        |command| out.commands.push(command),
+        |e| out.events.push(e),
+    );
+    out
 }
 
 /// The tests' shorthand for the core's one input, [`CoordinatorCore::handle`].
