@@ -8,6 +8,7 @@
 //! - [`urdf`]: loads a base→tip chain from URDF, lumping fixed and off-chain links.
 //! - [`visual`]: shapes attached to the bodies, for viewers (never read by dynamics).
 //! - [`inertia`]: one body's inertial parameters, transforming and lumping them.
+//! - [`spatial`]: spatial inertia about a fixed point, what CRBA sums per body.
 //! - [`ArmDynamics`] (in `dynamics`): the per-cycle workspace. Its `update(q, q̇)`
 //!   runs forward kinematics and the Jacobian (`kinematics`), CRBA for M and g
 //!   (`crba`), RNEA for c and J̇q̇ (`rnea`) and the task-space terms Λ, μ
@@ -35,6 +36,7 @@ mod kinematics;
 mod min_jerk;
 pub mod model;
 mod rnea;
+pub mod spatial;
 mod task_space;
 pub mod urdf;
 pub mod visual;

@@ -1,35 +1,73 @@
 //! The coordinator core: the I/O-free state machine of the cell's coordinator, in the
-//! shape of a sans-IO protocol implementation. It is fed inputs with the time
-//! (`handle_*`) and polled for what it decided (`poll_*`); it never reads a clock,
-//! a socket or a file. The Zenoh process, the simulator and the replay tool drive
-//! this same struct, so one set of timing rules runs in all of them.
+//! shape of a sans-IO protocol implementation. It is fed one input type with the time
+//! (`handle`) and polled for what it decided (`poll_*`); it never reads a clock, a
+//! socket or a file. The Zenoh process, the simulator and the replay tool drive this
+//! same struct, so one set of timing rules runs in all of them (`docs/cores.md`).
+//!
+//! # Layout
+//! `impl CoordinatorCore` is split by what each part does: this file (construction,
+//! `handle` and its per-kind handlers, the polls, the timer table, the step and the
+//! orderly stop, the getters), `evaluation.rs` (one evaluation of the law and its
+//! commands), `service.rs` (the task service's inputs and polls). The parts it is
+//! made of:
+//! - [`input`]: the one input type, and what the core made of one.
+//! - [`recorded`]: the core that writes each input to a log first ([`Recorded`](recorded::Recorded)).
+//! - [`timing`]: the timing rules — when to step, staleness, extrapolation, blends.
+//! - [`cycle`]: rule 0 — who is answered when: steps that begin a cycle, answers on
+//!   arrival within it, the deadline step.
+//! - [`arms`]: each arm's latest state, round trip and age from echoed timestamps,
+//!   liveliness, safe-mode spell; whether it lets the cell run ([`Unfit`](arms::Unfit)).
+//! - [`validity`]: how long a command stays valid: fixed, or from each arm's link.
+//! - [`prediction`]: a state message → the control law's input, moved over its age.
+//! - [`supervisor`]: the cell's modes (starting, running, holding, tripped), the task
+//!   clock, the reference of every step, hold, resync and bumpless blends.
+//! - [`schedule`]: the gains scheduled on the measured round trip (the delay-margin
+//!   rule), bounded below, bumpless.
+//! - [`trip`]: the healthy envelope; outside it for long enough, the cell stops
+//!   every arm, latched.
+//! - [`status`]: the status message built from the core's parts.
+//! - [`errors`]: why a state was refused, why a step produced no commands.
+//! - [`events`]: the events the core reports and the counters it keeps.
 
+pub mod arms;
+pub mod cycle;
+pub mod errors;
 // One evaluation of the law — a step's or an answer's — and its commands.
 mod evaluation;
-// The one input type, and the core that logs each input before handling it.
+pub mod events;
 pub mod input;
+pub mod prediction;
+pub mod recorded;
+pub mod schedule;
 // Tasks at run time: the runner after each step, requests and controls.
 mod service;
+pub mod status;
+pub mod supervisor;
+pub mod timing;
+pub mod trip;
+pub mod validity;
+
+pub use errors::{StateRejected, StepError};
 
 use std::collections::VecDeque;
 
-use coop_protocol::{ArmCommand, ArmState, CellMode, CommandMode, CoordinatorStatus, MessageError};
+use coop_protocol::{ArmCommand, ArmState, CellMode, CommandMode, CoordinatorStatus};
 use nalgebra::{Isometry3, Vector6};
 
-use crate::config::{ConfigError, ControllerConfig};
-use crate::control_law::{ControlError, Controller, Reference};
-use crate::cycle::Cycle;
-use crate::events::{CoordinatorStats, Event};
-use crate::links::{Arm, Unfit};
-use crate::schedule::{GainSchedule, ScheduleConfig, internal_stiffness};
-use crate::state_input::StateInputs;
-use crate::supervisor::{Supervisor, SupervisorConfig};
+use crate::core::arms::{Arm, Unfit};
+use crate::core::cycle::Cycle;
+use crate::core::events::{CoordinatorStats, Event};
+use crate::core::prediction::StateInputs;
+use crate::core::schedule::{GainSchedule, ScheduleConfig, internal_stiffness};
+use crate::core::supervisor::{Supervisor, SupervisorConfig};
+use crate::core::timing::{StepClock, TimingConfig};
+use crate::core::trip::{TripConfig, TripReason};
+use crate::core::validity::Validity;
+use crate::law::config::{ConfigError, ControllerConfig};
+use crate::law::control_law::{Controller, Reference};
+use crate::law::trajectory::{InternalSchedule, Trajectory};
 use crate::task::runner::TaskNews;
 use crate::task::{TaskConfig, TaskRecord, TaskRunner};
-use crate::timing::{StepClock, TimingConfig};
-use crate::trajectory::{InternalSchedule, Trajectory};
-use crate::trip::{TripConfig, TripReason};
-use crate::validity::Validity;
 use coop_protocol::task::{Phase, TaskProgress};
 use input::{CoordinatorInput, Handled};
 
@@ -65,57 +103,6 @@ pub struct CoordinatorConfig {
     pub schedule: Option<ScheduleConfig>,
 }
 
-/// Why a state message was refused.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum StateRejected {
-    /// Malformed (version, sizes, NaN).
-    #[error("arm {arm}: malformed state: {error}")]
-    Malformed {
-        /// Arm the message claims.
-        arm: u16,
-        /// The defect.
-        error: MessageError,
-    },
-    /// Not an arm of this cell.
-    #[error("state from unknown arm {0}")]
-    UnknownArm(u16),
-    /// Not newer than the state already held (replay or reordering).
-    #[error("arm {arm}: state seq {got} is not newer than {last}")]
-    OutOfOrder {
-        /// Arm.
-        arm: u16,
-        /// Held sequence.
-        last: u64,
-        /// Received.
-        got: u64,
-    },
-}
-
-impl StateRejected {
-    /// A short, stable name of the reason, for counters.
-    pub fn kind(&self) -> &'static str {
-        match self {
-            StateRejected::Malformed { error, .. } => error.kind(),
-            StateRejected::UnknownArm(_) => "unknown_arm",
-            StateRejected::OutOfOrder { .. } => "out_of_order",
-        }
-    }
-}
-
-/// Why a step produced no commands.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum StepError {
-    /// Some arm has never reported.
-    #[error("no state yet from arm {0}")]
-    Waiting(u16),
-    /// Some arm is at a kinematic singularity (no Λ).
-    #[error("arm {0} reports a singular Jacobian")]
-    Singular(u16),
-    /// The control law refused the inputs.
-    #[error(transparent)]
-    Control(#[from] ControlError),
-}
-
 /// What the coordinator core is woken for: the entries of its timer table
 /// ([`CoordinatorCore::next_timer`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -142,7 +129,7 @@ const EVENT_QUEUE: usize = 256;
 ///
 /// Inputs: one type, [`CoordinatorInput`], given with the time `now_ns` on the
 /// coordinator's own monotonic clock to [`handle`](Self::handle) (a shell that
-/// records holds the core in an [`input::Recorded`], which writes each input first):
+/// records holds the core in a [`recorded::Recorded`], which writes each input first):
 /// - `State`: an arm's state message arrived;
 /// - `Liveliness`: an agent's liveliness token appeared or vanished;
 /// - `Timeout`: the instant [`poll_timeout`](Self::poll_timeout) gave has passed;
@@ -707,7 +694,7 @@ impl CoordinatorCore {
         self.supervisor.reference()
     }
     /// The arms' inputs of the last step (as the control law used them).
-    pub fn arm_inputs(&self) -> &[crate::input::ArmInput] {
+    pub fn arm_inputs(&self) -> &[crate::law::arm_input::ArmInput] {
         self.inputs.inputs()
     }
     /// The control law (its cooperative state, α, e_a).
@@ -724,7 +711,8 @@ impl CoordinatorCore {
     }
     /// The cell's status at `now_ns` (for publishing and recording; it allocates).
     pub fn status(&self, now_ns: u64) -> CoordinatorStatus {
-        let mut s = crate::status::status(now_ns, &self.supervisor, &self.controller, &self.arms);
+        let mut s =
+            crate::core::status::status(now_ns, &self.supervisor, &self.controller, &self.arms);
         s.phase = self.phase();
         s.task = self.task_progress();
         s.hold = self.hold_reason();

@@ -17,7 +17,7 @@
 
 use nalgebra::{Vector2, Vector3, Vector6};
 
-use crate::world::Body;
+use crate::body::Body;
 
 /// A horizontal support surface.
 #[derive(Debug, Clone, Copy, PartialEq)]

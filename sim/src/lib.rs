@@ -5,6 +5,7 @@
 //! - [`scenario`]: scenario files (re-export of the `coop-scenario` crate).
 //! - [`world`]: arms (plant dynamics), the object, compliant grasps held by grippers;
 //!   semi-implicit Euler.
+//! - [`body`]: the rigid object's state.
 //! - [`contact`]: the object on support surfaces (tables): penalty contact, sticking
 //!   Coulomb friction.
 //! - [`plant`]: the plant's arms against the model — masses, centres of mass and
@@ -28,6 +29,7 @@
 //!
 //! The binary `sim` (`src/main.rs`) is the command-line shell: `sim run FILE`.
 
+pub mod body;
 pub mod cli;
 pub mod closed_loop;
 pub mod contact;

@@ -124,7 +124,7 @@ pub fn run_grid(scenario: &Scenario, o: &SweepOptions) -> Vec<Cell> {
     })
 }
 
-pub use coordinator::schedule::delay_margin;
+pub use coordinator::delay_margin;
 
 /// A mapped quantity: its name and how to read it from a run's metrics.
 type Mapped = (&'static str, fn(&Metrics) -> f64);

@@ -15,6 +15,7 @@
 use arm_dynamics::{ArmDynamics, RigidInertia};
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3, Vector6};
 
+pub use crate::body::Body;
 use crate::contact::{Contact, Support};
 use crate::plant::{Actuation, plant_model, plant_tool};
 use crate::scenario::Scenario;
@@ -46,21 +47,6 @@ pub struct PlantArm {
     /// The torque sent plus the robot's g(q) (no allocation per step).
     tau_robot: Vec<f64>,
     qdd: Vec<f64>,
-}
-
-/// The rigid object.
-#[derive(Debug, Clone, Copy)]
-pub struct Body {
-    /// Mass, kg.
-    pub mass: f64,
-    /// Principal inertia about the centre of mass, body axes.
-    pub inertia: Matrix3<f64>,
-    /// Pose of the body frame (origin at the centre of mass).
-    pub pose: Isometry3<f64>,
-    /// Linear velocity of the centre of mass, world frame.
-    pub velocity: Vector3<f64>,
-    /// Angular velocity, world frame.
-    pub angular_velocity: Vector3<f64>,
 }
 
 /// The world's state and parameters.

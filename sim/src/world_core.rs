@@ -11,14 +11,46 @@
 //! physics' CPU time falls after the agents' and the coordinator's race to answer the
 //! sensors, not during it.
 
-use coop_protocol::GripperCommand;
 use coop_protocol::sim_io::{SimSensors, SimTorque};
+use coop_protocol::{GripperCommand, TrafficCounters};
 
 use crate::record::{WorldTruth, world_truth};
 use crate::scenario::Scenario;
 use crate::sensors::Sensors;
 use crate::world::World;
-use crate::world_node::WorldSummary;
+use serde::{Deserialize, Serialize};
+
+/// What the world saw, for the caller's report (`--summary`).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct WorldSummary {
+    /// Control periods stepped.
+    pub cycles: u64,
+    /// Periods whose physics could not keep up with the wall clock.
+    pub late_cycles: u64,
+    /// Longest the world fell behind its schedule, s: the worst stall the machine
+    /// dealt the cell (an agent stalled for validity + hold time, 8 ms by default,
+    /// goes to safe mode).
+    #[serde(default)]
+    pub longest_stall_s: f64,
+    /// Largest distance of the object from its start, m.
+    pub object_travel_max_m: f64,
+    /// Lowest the object's centre went below its start, m (positive: it dropped).
+    pub object_drop_max_m: f64,
+    /// Largest grasp-spring force on any end-effector, N.
+    pub grasp_force_max_n: f64,
+    /// Times an arm's brakes engaged.
+    pub brake_events: u64,
+    /// max |τ commanded| / limit over arms, joints and the run.
+    pub peak_torque_ratio: f64,
+    /// Largest change between consecutive torques applied to an unbraked arm, as a
+    /// fraction of the joint's limit (max over joints, arms and the run).
+    #[serde(default)]
+    pub max_torque_step_ratio: f64,
+    /// Torque messages refused (undecodable, unknown arm, wrong size, not finite).
+    pub torques_refused: u64,
+    /// Injected drops and outages.
+    pub traffic: TrafficCounters,
+}
 
 /// The simulation diverged (a non-finite object position).
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]

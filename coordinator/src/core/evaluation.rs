@@ -6,13 +6,13 @@
 use coop_protocol::{CellMode, CommandMode, GripperCommand};
 
 use super::{CoordinatorCore, StepError, answer};
-use crate::arm_law::arm_command;
-use crate::control_law::ControlError;
-use crate::events::Event;
-use crate::integral::IntegralMode;
-use crate::state_input::StateInputs;
+use crate::core::events::Event;
+use crate::core::prediction::StateInputs;
+use crate::core::trip::TripReason;
+use crate::law::arm_law::arm_command;
+use crate::law::control_law::ControlError;
+use crate::law::integral::IntegralMode;
 use crate::task::{Law, TaskRunner};
-use crate::trip::TripReason;
 use coop_protocol::task::Phase;
 
 impl CoordinatorCore {

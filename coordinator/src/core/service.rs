@@ -5,8 +5,8 @@ use coop_protocol::CellMode;
 use coop_protocol::task::{Refusal, TaskReply, TaskRequest};
 
 use super::{CoordinatorCore, EVENT_QUEUE};
-use crate::events::Event;
-use crate::links::Unfit;
+use crate::core::arms::Unfit;
+use crate::core::events::Event;
 use crate::task::runner::TaskNews;
 
 /// Why a coordinator running its scenario's scripted task takes no task requests.

@@ -72,7 +72,7 @@ impl TaskConfig {
         Self {
             approach: 0.08,
             arm_limits: MotionLimits::default(),
-            cell_limits: crate::task::CellLimits::default().motion(),
+            cell_limits: CellLimits::default().motion(),
             joint_speed_limits: Vec::new(),
             gripper_time_s: 0.3,
             squeeze_ramp_s: 0.5,
@@ -91,6 +91,56 @@ impl TaskConfig {
             grasp_stiffness: None,
             supports: Vec::new(),
             object_size: None,
+        }
+    }
+}
+
+/// The cell's bounds on tasks.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CellLimits {
+    /// Largest carry speed a task may ask for, m/s.
+    pub speed: f64,
+    /// Largest linear acceleration, m/s².
+    pub acceleration: f64,
+    /// Largest angular speed, rad/s.
+    pub angular_speed: f64,
+    /// Largest angular acceleration, rad/s².
+    pub angular_acceleration: f64,
+    /// Smallest manipulability √det(J Jᵀ) any arm may pass through.
+    pub min_manipulability: f64,
+    /// Static torques must stay within this fraction of each joint's effort.
+    pub torque_fraction: f64,
+    /// Planned joint speeds must stay within this fraction of each joint's velocity
+    /// limit (the coordinator's guard stops a task at the limit itself).
+    pub joint_speed_fraction: f64,
+    /// The path is checked at least every this many metres (and 0.02 rad).
+    pub sample_step: f64,
+}
+
+impl Default for CellLimits {
+    fn default() -> Self {
+        Self {
+            speed: 0.5,
+            acceleration: 1.0,
+            angular_speed: 1.5,
+            angular_acceleration: 3.0,
+            min_manipulability: 0.002,
+            torque_fraction: 0.8,
+            joint_speed_fraction: 0.9,
+            sample_step: 0.005,
+        }
+    }
+}
+
+impl CellLimits {
+    /// The motion limits alone.
+    pub fn motion(&self) -> MotionLimits {
+        MotionLimits {
+            speed: self.speed,
+            acceleration: self.acceleration,
+            angular_speed: self.angular_speed,
+            angular_acceleration: self.angular_acceleration,
         }
     }
 }

@@ -24,9 +24,9 @@ pub mod support;
 pub mod validate;
 pub mod validated;
 
-pub use config::TaskConfig;
+pub use config::{CellLimits, TaskConfig};
 pub use plan::{Plan, leg_duration};
 pub use runner::{Control, Law, TaskRecord, TaskRunner};
 pub use snapshot::{RunningTask, TaskSnapshot};
-pub use validate::{CellLimits, Validator};
+pub use validate::Validator;
 pub use validated::{Validated, ValidatedTask, ValidationInput};

@@ -6,7 +6,7 @@
 use coop_protocol::task::{MotionLimits, TaskRequest};
 use nalgebra::{Isometry3, Translation3, Vector3};
 
-use crate::trajectory::{Timing, Trajectory, Waypoint};
+use crate::law::trajectory::{Timing, Trajectory, Waypoint};
 
 /// The shortest minimum-jerk move of `distance` m and `angle` rad within `limits`:
 /// its peak speed is 15/8 · d/T and its peak acceleration 10/√3 · d/T².

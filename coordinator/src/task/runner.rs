@@ -21,16 +21,16 @@ use coop_protocol::task::{MotionLimits, Phase, Refusal, TaskOutcome, TaskRequest
 use coop_protocol::{CellMode, GripperCommand};
 use nalgebra::{Isometry3, Translation3, Vector6};
 
-use crate::arm_law::ArmReference;
-use crate::control_law::{Controller, Reference};
-use crate::cooperative_state::rotate6;
-use crate::input::ArmInput;
-use crate::supervisor::Supervisor;
+use crate::core::supervisor::Supervisor;
+use crate::law::arm_input::ArmInput;
+use crate::law::arm_law::ArmReference;
+use crate::law::control_law::{Controller, Reference};
+use crate::law::cooperative_state::rotate6;
+use crate::law::trajectory::{InternalChange, InternalSchedule, Trajectory};
 use crate::task::Validated;
 use crate::task::config::TaskConfig;
 use crate::task::contact::ContactWindow;
 use crate::task::plan::{Plan, end_time, timed_path};
-use crate::trajectory::{InternalChange, InternalSchedule, Trajectory};
 
 pub use control::{Control, Resume, Stop};
 
@@ -193,7 +193,7 @@ pub struct TaskRunner {
     object: Option<Isometry3<f64>>,
     /// The cooperative state with the grasps' deflection corrected: the object's
     /// pose estimate where it is left.
-    estimator: crate::cooperative_state::CooperativeState,
+    estimator: crate::law::cooperative_state::CooperativeState,
     /// The holds are set (the first step sets them where the arms are).
     holding_set: bool,
     /// A restarted coordinator whose predecessor held the object: the first step
@@ -259,7 +259,7 @@ impl TaskRunner {
         config: TaskConfig,
         grasp_offsets: Vec<Isometry3<f64>>,
         (kp, kv): (Vector6<f64>, Vector6<f64>),
-        state: &crate::cooperative_state::CooperativeState,
+        state: &crate::law::cooperative_state::CooperativeState,
     ) -> Self {
         let k = grasp_offsets.len();
         let mut estimator = state.clone();
@@ -1448,7 +1448,8 @@ impl TaskRunner {
                 if w.len() == 1 {
                     w[0].time = 0.0;
                 }
-                Trajectory::new(w, crate::trajectory::Timing::MinimumJerk).expect("times increase")
+                Trajectory::new(w, crate::law::trajectory::Timing::MinimumJerk)
+                    .expect("times increase")
             })
             .collect()
     }
@@ -1520,7 +1521,7 @@ fn hold_program(
 }
 
 /// A waypoint's pose.
-fn waypoint_pose(w: &crate::trajectory::Waypoint) -> Isometry3<f64> {
+fn waypoint_pose(w: &crate::law::trajectory::Waypoint) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::from(w.position), w.orientation)
 }
 

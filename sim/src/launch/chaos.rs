@@ -343,9 +343,9 @@ impl Chaos {
     /// and restarts what is due (`spawn(victim, life)` starts it again).
     pub fn tick(
         &mut self,
-        coordinator: &mut super::Process,
-        agents: &mut [super::Process],
-        spawn: &mut dyn FnMut(Victim, u32) -> anyhow::Result<super::Process>,
+        coordinator: &mut super::children::Process,
+        agents: &mut [super::children::Process],
+        spawn: &mut dyn FnMut(Victim, u32) -> anyhow::Result<super::children::Process>,
     ) -> anyhow::Result<()> {
         let now = Instant::now();
         while let Some(k) = self.plan.get(self.next).copied() {

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use coop_link::FaultArgs;
 
-use super::LaunchOptions;
+use super::options::LaunchOptions;
 use crate::scenario::Scenario;
 
 /// Every process's arguments and files.
@@ -74,7 +74,7 @@ impl Plan {
     /// The plan of `scenario`'s cell for `options`, writing into `out`.
     pub fn new(options: &LaunchOptions, scenario: &Scenario, out: &Path) -> anyhow::Result<Self> {
         let endpoint = || -> anyhow::Result<String> {
-            let e = super::free_endpoint()?;
+            let e = super::children::free_endpoint()?;
             Ok(if options.secure {
                 e.replace("tcp/127.0.0.1", "tls/localhost")
             } else {

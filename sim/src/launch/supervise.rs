@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use super::chaos::{self, Chaos, Victim};
+use super::children::Process;
+use super::options::LaunchOptions;
 use super::plan::Plan;
 use super::watch::Watch;
-use super::{LaunchOptions, Process};
 use crate::scenario::Scenario;
 
 /// The cell's processes.

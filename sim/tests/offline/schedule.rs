@@ -1,4 +1,4 @@
-//! Gains scheduled on the measured round trip (`[schedule]`, `coordinator/src/schedule.rs`):
+//! Gains scheduled on the measured round trip (`[schedule]`, `coordinator/src/core/schedule.rs`):
 //! a delay beyond today's margin is carried at lower bandwidth instead of tripping,
 //! the gains follow a network that gets slower and recovers, bumplessly, and an
 //! outage still holds the cell.

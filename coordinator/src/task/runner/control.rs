@@ -14,11 +14,11 @@ use nalgebra::Isometry3;
 use super::{
     Law, Stage, TaskRunner, hold_program, path_ends, reference_pose, steady, waypoint_pose,
 };
-use crate::control_law::Controller;
-use crate::input::ArmInput;
-use crate::supervisor::Supervisor;
+use crate::core::supervisor::Supervisor;
+use crate::law::arm_input::ArmInput;
+use crate::law::control_law::Controller;
+use crate::law::trajectory::Trajectory;
 use crate::task::plan::{Leg, end_time, legs_path};
-use crate::trajectory::Trajectory;
 
 /// What a user asks of the running task (the wire's [`TaskAction`]).
 pub use coop_protocol::task::TaskAction as Control;
@@ -460,7 +460,7 @@ impl TaskRunner {
             .map(|i| self.arm_reference(i, t_end + 1.0))
             .collect();
         for (h, r) in self.holds.iter_mut().zip(refs) {
-            *h = crate::arm_law::ArmReference::at(r.pose);
+            *h = crate::law::arm_law::ArmReference::at(r.pose);
         }
     }
 

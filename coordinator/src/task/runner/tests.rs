@@ -5,8 +5,8 @@ use coop_protocol::{CellMode, Pose};
 use nalgebra::{Isometry3, Vector6};
 
 use super::{TaskNews, TaskRunner};
-use crate::config::{ControllerConfig, Gains};
-use crate::control_law::Controller;
+use crate::law::config::{ControllerConfig, Gains};
+use crate::law::control_law::Controller;
 use crate::task::ValidatedTask;
 use crate::task::{TaskConfig, Validated};
 

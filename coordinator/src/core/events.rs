@@ -5,8 +5,8 @@
 use coop_protocol::CellMode;
 pub use coop_protocol::counts::ReasonCounts;
 
-use crate::core::{StateRejected, StepError};
-use crate::trip::TripReason;
+use crate::core::errors::{StateRejected, StepError};
+use crate::core::trip::TripReason;
 
 /// Something the core did or saw, at `at_ns` (coordinator clock).
 #[derive(Debug, Clone, PartialEq)]
@@ -89,7 +89,7 @@ pub enum Event {
         /// The first such arm.
         arm: u16,
         /// Why.
-        cause: crate::links::Unfit,
+        cause: crate::core::arms::Unfit,
     },
     /// The orderly stop has been sent its last time: the core is done.
     Closed {

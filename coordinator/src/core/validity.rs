@@ -14,7 +14,7 @@
 //! answer to sample k + n arrives: the agent stays `following` through the link's
 //! ordinary delay and loss, and a safe entry is the rare gap the rule accepts.
 
-use crate::links::ArmLink;
+use crate::core::arms::ArmLink;
 
 /// The chance per period, at most, that a gap in the commands outlasts the validity.
 pub const GAP_RISK: f64 = 1e-4;

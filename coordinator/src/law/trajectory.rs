@@ -4,7 +4,7 @@
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use serde::Deserialize;
 
-use crate::control_law::Reference;
+use crate::law::control_law::Reference;
 
 /// How the reference moves between two waypoints.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]

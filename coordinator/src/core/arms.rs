@@ -12,7 +12,7 @@
 
 use coop_protocol::{AgentMode, ArmState, RefusalEcho, RefusalKind};
 
-use crate::timing::TimingConfig;
+use crate::core::timing::TimingConfig;
 
 /// What the coordinator knows about one arm's link.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

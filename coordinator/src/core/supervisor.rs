@@ -19,11 +19,11 @@ use arm_dynamics::min_jerk;
 use coop_protocol::{ArmCommand, CellMode, CommandMode};
 use nalgebra::{Isometry3, UnitQuaternion, Vector6};
 
-use crate::control_law::{Controller, Reference};
-use crate::input::ArmInput;
-use crate::timing::TimingConfig;
-use crate::trajectory::{InternalSchedule, Trajectory};
-use crate::trip::{Envelope, TripConfig, TripMonitor, TripReason};
+use crate::core::timing::TimingConfig;
+use crate::core::trip::{Envelope, TripConfig, TripMonitor, TripReason};
+use crate::law::arm_input::ArmInput;
+use crate::law::control_law::{Controller, Reference};
+use crate::law::trajectory::{InternalSchedule, Trajectory};
 
 /// What the supervision is configured with.
 #[derive(Debug, Clone)]

@@ -10,8 +10,8 @@ use nalgebra::{
     Isometry3, Matrix3, Matrix6, Quaternion, Translation3, UnitQuaternion, Vector3, Vector6,
 };
 
-use crate::grasp::{Grasp, RightInverse};
-use crate::input::ArmInput;
+use crate::law::arm_input::ArmInput;
+use crate::law::grasp::{Grasp, RightInverse};
 use arm_dynamics::skew;
 
 /// Everything the coordinator derives from one set of arm states. Outputs are stacked
@@ -218,7 +218,7 @@ impl CooperativeState {
                 let mut wdot_v = Vector6::zeros();
                 let mut gdot = Matrix6::zeros();
                 for (i, (ri, vi)) in r.iter().zip(&self.v).enumerate() {
-                    s += crate::grasp::w_apply(ri, vi);
+                    s += crate::law::grasp::w_apply(ri, vi);
                     let rd = rdot(i);
                     wdot_v += stack(Vector3::zeros(), rd.cross(&lin(vi)));
                     let (si, sdi) = (skew(ri), skew(&rd));

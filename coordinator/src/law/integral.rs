@@ -16,87 +16,8 @@
 //! `reset_time`, never a step — when the cooperative law is not in charge.
 
 use nalgebra::Vector6;
-use serde::Deserialize;
 
-use crate::config::ConfigError;
-
-/// `[controller.integral]`.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct IntegralGains {
-    /// K_I on the absolute pose error, per axis, 1/s³.
-    #[serde(default)]
-    pub absolute: [f64; 6],
-    /// K_H on the internal wrench error, per axis, 1/s.
-    #[serde(default)]
-    pub internal: [f64; 6],
-    /// Bound on |K_I ∫ e_a| per axis, m/s² and rad/s².
-    #[serde(default = "default_absolute_limit")]
-    pub absolute_limit: [f64; 6],
-    /// Bound on |K_H ∫ e_h| per axis, N and N·m.
-    #[serde(default = "default_internal_limit")]
-    pub internal_limit: [f64; 6],
-    /// A reset decays the integral terms with this time constant, s.
-    #[serde(default = "default_reset_time")]
-    pub reset_time: f64,
-}
-
-fn default_absolute_limit() -> [f64; 6] {
-    [2.0; 6]
-}
-fn default_internal_limit() -> [f64; 6] {
-    [10.0, 10.0, 10.0, 1.0, 1.0, 1.0]
-}
-fn default_reset_time() -> f64 {
-    0.1
-}
-
-impl IntegralGains {
-    /// Checks signs and bounds; `kp`, `kv`, `m`, `d` are eq. (34)'s gains.
-    pub fn check(&self, gains: &crate::config::Gains) -> Result<(), ConfigError> {
-        let err = |field: String, reason: String| ConfigError { field, reason };
-        for (name, v) in [
-            ("absolute", self.absolute),
-            ("internal", self.internal),
-            ("absolute_limit", self.absolute_limit),
-            ("internal_limit", self.internal_limit),
-        ] {
-            if let Some((i, x)) = v
-                .iter()
-                .enumerate()
-                .find(|(_, x)| !(x.is_finite() && **x >= 0.0))
-            {
-                return Err(err(
-                    format!("integral.{name}[{i}]"),
-                    format!("{x} must be ≥ 0"),
-                ));
-            }
-        }
-        if !(self.reset_time.is_finite() && self.reset_time > 0.0) {
-            let reason = format!("{} must be a positive number", self.reset_time);
-            return Err(err("integral.reset_time".into(), reason));
-        }
-        for i in 0..6 {
-            if self.absolute[i] >= gains.kv[i] * gains.kp[i] {
-                let reason = format!(
-                    "{} ≥ kv·kp = {}: the absolute loop would be unstable",
-                    self.absolute[i],
-                    gains.kv[i] * gains.kp[i]
-                );
-                return Err(err(format!("integral.absolute[{i}]"), reason));
-            }
-            if self.internal[i] >= gains.d[i] / gains.m[i] {
-                let reason = format!(
-                    "{} ≥ d/m = {}: the internal loop would be unstable",
-                    self.internal[i],
-                    gains.d[i] / gains.m[i]
-                );
-                return Err(err(format!("integral.internal[{i}]"), reason));
-            }
-        }
-        Ok(())
-    }
-}
+pub use crate::law::config::IntegralGains;
 
 /// What the integrators do this step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -250,7 +171,7 @@ mod tests {
 
     #[test]
     fn unstable_gains_are_refused_by_name() {
-        let g = crate::config::Gains::critically_damped(20.0, [8.0; 6], [400.0; 6]);
+        let g = crate::law::config::Gains::critically_damped(20.0, [8.0; 6], [400.0; 6]);
         assert!(gains().check(&g).is_ok());
         let mut bad = gains();
         bad.absolute[2] = 20_000.0;

@@ -4,9 +4,9 @@
 use coop_protocol::{ArmStatus, CoordinatorStatus, LinkStatus, PROTOCOL_VERSION, Pose};
 use nalgebra::{Isometry3, Vector6};
 
-use crate::control_law::Controller;
-use crate::links::Arm;
-use crate::supervisor::Supervisor;
+use crate::core::arms::Arm;
+use crate::core::supervisor::Supervisor;
+use crate::law::control_law::Controller;
 
 /// The status at `now_ns` (it allocates; `traffic` is the shell's to fill).
 pub fn status(

@@ -9,8 +9,8 @@ use coop_protocol::ArmState;
 use coop_protocol::convert::{matrix6_from_row_major, vector6};
 use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector6};
 
-use crate::input::ArmInput;
-use crate::timing::{Answering, TimingConfig};
+use crate::core::timing::{Answering, TimingConfig};
+use crate::law::arm_input::ArmInput;
 
 /// How far, and how, a state is moved to the instant of an evaluation.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

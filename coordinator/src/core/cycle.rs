@@ -22,8 +22,8 @@
 //! pending, each time for a step that answers every arm that reported; with no arm
 //! pending, a step comes `step_after` after the last one (the *deadline step*).
 
-use crate::links::Arm;
-use crate::timing::Answering;
+use crate::core::arms::Arm;
+use crate::core::timing::Answering;
 
 /// Which arms have been answered in the cycle, whether it has begun, and when each
 /// arm last got a command.

@@ -10,9 +10,9 @@
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
-use crate::control_law::ControlError;
-use crate::cooperative_state::CooperativeState;
-use crate::input::ArmInput;
+use crate::law::arm_input::ArmInput;
+use crate::law::control_error::ControlError;
+use crate::law::cooperative_state::CooperativeState;
 
 /// |cos(pitch)| below which E_o is treated as singular.
 const SINGULAR_COS: f64 = 1e-6;

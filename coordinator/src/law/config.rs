@@ -4,8 +4,8 @@
 use nalgebra::Vector6;
 use serde::Deserialize;
 
-use crate::grasp::{RightInverse, Topology};
-use crate::orientation::OrientationErrorKind;
+use crate::law::grasp::{RightInverse, Topology};
+use crate::law::orientation::OrientationErrorKind;
 
 /// Diagonal gains of eq. (34). Each is six numbers: x, y, z, then rx, ry, rz.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -86,7 +86,7 @@ pub struct ControllerConfig {
     /// Integral action on the absolute and internal errors (`[controller.integral]`;
     /// none by default, as in the paper).
     #[serde(default)]
-    pub integral: Option<crate::integral::IntegralGains>,
+    pub integral: Option<IntegralGains>,
 }
 
 fn yes() -> bool {
@@ -148,7 +148,7 @@ impl ControllerConfig {
                 Err(err("weights apply to the non-squeezing inverse only".into()))
             }
             (InverseKind::MoorePenrose, None) => Ok(RightInverse::MoorePenrose),
-            (InverseKind::NonSqueezing, None) => Ok(crate::grasp::Grasp::equal_weights(k)),
+            (InverseKind::NonSqueezing, None) => Ok(crate::law::grasp::Grasp::equal_weights(k)),
             (InverseKind::NonSqueezing, Some(w)) => {
                 if w.len() != k {
                     return Err(err(format!("{} weights for {k} arms", w.len())));
@@ -163,5 +163,83 @@ impl ControllerConfig {
                 Ok(RightInverse::NonSqueezing { weights: w.clone() })
             }
         }
+    }
+}
+
+/// `[controller.integral]`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegralGains {
+    /// K_I on the absolute pose error, per axis, 1/s³.
+    #[serde(default)]
+    pub absolute: [f64; 6],
+    /// K_H on the internal wrench error, per axis, 1/s.
+    #[serde(default)]
+    pub internal: [f64; 6],
+    /// Bound on |K_I ∫ e_a| per axis, m/s² and rad/s².
+    #[serde(default = "default_absolute_limit")]
+    pub absolute_limit: [f64; 6],
+    /// Bound on |K_H ∫ e_h| per axis, N and N·m.
+    #[serde(default = "default_internal_limit")]
+    pub internal_limit: [f64; 6],
+    /// A reset decays the integral terms with this time constant, s.
+    #[serde(default = "default_reset_time")]
+    pub reset_time: f64,
+}
+
+fn default_absolute_limit() -> [f64; 6] {
+    [2.0; 6]
+}
+fn default_internal_limit() -> [f64; 6] {
+    [10.0, 10.0, 10.0, 1.0, 1.0, 1.0]
+}
+fn default_reset_time() -> f64 {
+    0.1
+}
+
+impl IntegralGains {
+    /// Checks signs and bounds; `kp`, `kv`, `m`, `d` are eq. (34)'s gains.
+    pub fn check(&self, gains: &Gains) -> Result<(), ConfigError> {
+        let err = |field: String, reason: String| ConfigError { field, reason };
+        for (name, v) in [
+            ("absolute", self.absolute),
+            ("internal", self.internal),
+            ("absolute_limit", self.absolute_limit),
+            ("internal_limit", self.internal_limit),
+        ] {
+            if let Some((i, x)) = v
+                .iter()
+                .enumerate()
+                .find(|(_, x)| !(x.is_finite() && **x >= 0.0))
+            {
+                return Err(err(
+                    format!("integral.{name}[{i}]"),
+                    format!("{x} must be ≥ 0"),
+                ));
+            }
+        }
+        if !(self.reset_time.is_finite() && self.reset_time > 0.0) {
+            let reason = format!("{} must be a positive number", self.reset_time);
+            return Err(err("integral.reset_time".into(), reason));
+        }
+        for i in 0..6 {
+            if self.absolute[i] >= gains.kv[i] * gains.kp[i] {
+                let reason = format!(
+                    "{} ≥ kv·kp = {}: the absolute loop would be unstable",
+                    self.absolute[i],
+                    gains.kv[i] * gains.kp[i]
+                );
+                return Err(err(format!("integral.absolute[{i}]"), reason));
+            }
+            if self.internal[i] >= gains.d[i] / gains.m[i] {
+                let reason = format!(
+                    "{} ≥ d/m = {}: the internal loop would be unstable",
+                    self.internal[i],
+                    gains.d[i] / gains.m[i]
+                );
+                return Err(err(format!("integral.internal[{i}]"), reason));
+            }
+        }
+        Ok(())
     }
 }

@@ -28,8 +28,8 @@
 use nalgebra::{DMatrix, Isometry3, Matrix6, Vector6};
 use serde::Deserialize;
 
-use crate::config::{ConfigError, Gains};
-use crate::grasp::{Grasp, w_apply, wt_apply};
+use crate::law::config::{ConfigError, Gains};
+use crate::law::grasp::{Grasp, w_apply, wt_apply};
 
 /// `[schedule]`: off by default (the shipped scenarios keep their gains, and trip
 /// where they always did).
@@ -356,7 +356,7 @@ mod tests {
     /// arm, and the coupled loop is stiffer.
     #[test]
     fn the_internal_loop_sees_half_the_grasps_for_two_arms_and_more_for_three() {
-        use crate::grasp::{Grasp, Topology};
+        use crate::law::grasp::{Grasp, Topology};
         let kg = [1e5, 1e5, 1e5, 1e3, 1e3, 1e3];
         let mut two = Grasp::new(2, Topology::Chain, Grasp::equal_weights(2)).unwrap();
         let k2 = internal_stiffness(

@@ -11,8 +11,8 @@
 
 use nalgebra::{Isometry3, Vector6};
 
-use crate::input::ArmInput;
-use crate::orientation::quaternion_error;
+use crate::law::arm_input::ArmInput;
+use crate::law::orientation::quaternion_error;
 
 /// The reference of one end-effector at one instant (world frame).
 #[derive(Debug, Clone, Copy, PartialEq)]

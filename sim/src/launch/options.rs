@@ -1,0 +1,56 @@
+//! What `sim launch` is asked to do.
+
+use std::path::PathBuf;
+
+use coop_link::FaultArgs;
+
+use super::chaos::ChaosOptions;
+
+/// The coordinator's latency remedies a launch turns on (`coordinator
+/// --compensation --schedule --command-validity`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Remedies {
+    /// Latency compensation (`[network] compensation`).
+    pub compensation: bool,
+    /// Gains scheduled on the round trip (`[schedule] enabled`).
+    pub schedule: bool,
+    /// Every command valid exactly this long, ms, instead of the measured validity.
+    pub command_validity_ms: Option<f64>,
+}
+
+/// What `sim launch` is asked to do.
+#[derive(Debug, Clone)]
+pub struct LaunchOptions {
+    /// Scenario file.
+    pub scenario: PathBuf,
+    /// Output folder (default `runs/NAME-launch`).
+    pub out: Option<PathBuf>,
+    /// Override of the scenario's duration, s.
+    pub duration: Option<f64>,
+    /// Write `run.mcap`.
+    pub record: bool,
+    /// Faults applied by every process to its own traffic (each with its own seed);
+    /// outages go to the coordinator.
+    pub faults: FaultArgs,
+    /// Show the live status line.
+    pub live: bool,
+    /// Every session on Zenoh's low-latency transport.
+    pub low_latency: bool,
+    /// SCHED_FIFO priority of the launched processes (None: normal priority).
+    pub rt_priority: Option<i32>,
+    /// Every session on mutual TLS with the cell's access control
+    /// (`coop_link::secure`; certificates made in `OUT/certs`).
+    pub secure: bool,
+    /// kill -9 of the coordinator and agents at random moments, each restarted.
+    pub chaos: Option<ChaosOptions>,
+    /// The coordinator answers every arm at once when all states are in (rule 0,
+    /// gathered) instead of each on its arrival.
+    pub gathered: bool,
+    /// The coordinator's latency remedies, as `sim run` has them: prediction over
+    /// each state's age, and gains scheduled on the round trip.
+    pub remedies: Remedies,
+    /// Serve the live 3D view (`coop-view`) on this port.
+    pub view: Option<u16>,
+    /// Run the ROS 2 bridge (`coop-ros`) with its ROS side listening on this port.
+    pub ros: Option<u16>,
+}
