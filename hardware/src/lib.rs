@@ -90,6 +90,22 @@ pub enum FaultKind {
     Other,
 }
 
+impl FaultKind {
+    /// The kind a name gives (`communication`, `limit`, `collision`,
+    /// `discontinuity`, `user_stop`; anything else: `Other`), as out-of-process
+    /// drivers and scenarios name them.
+    pub fn from_name(name: &str) -> Self {
+        match name {
+            "communication" => FaultKind::Communication,
+            "limit" => FaultKind::Limit,
+            "collision" => FaultKind::Collision,
+            "discontinuity" => FaultKind::Discontinuity,
+            "user_stop" => FaultKind::UserStop,
+            _ => FaultKind::Other,
+        }
+    }
+}
+
 /// A robot-side error or reflex: the robot stopped the motion itself. The agent
 /// reports it in its state's health and goes to safe mode; the cell holds.
 #[derive(Debug, Clone, PartialEq)]

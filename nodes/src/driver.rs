@@ -70,21 +70,9 @@ impl<'a> ZenohDriver<'a> {
     }
 }
 
-/// The kind a driver names in [`SimFault::kind`].
-fn fault_kind(name: &str) -> FaultKind {
-    match name {
-        "communication" => FaultKind::Communication,
-        "limit" => FaultKind::Limit,
-        "collision" => FaultKind::Collision,
-        "discontinuity" => FaultKind::Discontinuity,
-        "user_stop" => FaultKind::UserStop,
-        _ => FaultKind::Other,
-    }
-}
-
 fn robot_fault(f: &SimFault) -> RobotFault {
     RobotFault {
-        kind: fault_kind(&f.kind),
+        kind: FaultKind::from_name(&f.kind),
         detail: f.detail.clone(),
     }
 }

@@ -38,17 +38,6 @@ pub struct SimArm {
     recoveries: u64,
 }
 
-fn kind_of(name: &str) -> FaultKind {
-    match name {
-        "communication" => FaultKind::Communication,
-        "limit" => FaultKind::Limit,
-        "collision" => FaultKind::Collision,
-        "discontinuity" => FaultKind::Discontinuity,
-        "user_stop" => FaultKind::UserStop,
-        _ => FaultKind::Other,
-    }
-}
-
 impl SimArm {
     /// Arm `arm` of a cell with `dof` joints, sampled at `rate_hz`; its robot
     /// compensates gravity itself when `gravity_by_robot`, and has the scenario's
@@ -65,7 +54,7 @@ impl SimArm {
             .filter(|f| f.arm == arm)
             .map(|f| {
                 let fault = RobotFault {
-                    kind: kind_of(&f.kind),
+                    kind: FaultKind::from_name(&f.kind),
                     detail: f.detail.clone(),
                 };
                 ((f.at * 1e9).round() as u64, fault)
