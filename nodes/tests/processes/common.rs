@@ -197,7 +197,7 @@ pub fn watch_states(
 
 /// A session listening on `endpoint` that hands `keep` every state of `cell`'s arms
 /// with the instant it was heard. Keep the subscriber while watching.
-fn on_states(
+pub fn on_states(
     cell: &str,
     endpoint: &str,
     keep: impl Fn(std::time::Instant, coop_protocol::ArmState) + Send + Sync + 'static,

@@ -22,7 +22,19 @@ fn killed_coordinator_sends_every_agent_to_safe_mode_within_its_deadline() {
     let world = start_world(&scenario, &cell, &world_ep, 8.0);
     std::thread::sleep(Duration::from_millis(500));
     // A watcher that every agent also talks to: it sees each state as it is sent.
-    let (watcher, _states, seen) = watch_states(&cell, &watch_ep);
+    // It keeps each as heard (arrival instant, arm, mode) and as the agent stamped it
+    // (arm, sample time on the agent's clock, mode): the hold is measured on the
+    // agent's clock, which the watcher's arrival times would blur.
+    let seen: Seen = Seen::default();
+    let stamped = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let (heard, stamps) = (seen.clone(), stamped.clone());
+    let (watcher, _states) = on_states(&cell, &watch_ep, move |at, st| {
+        heard.lock().unwrap().push((at, st.arm, st.mode));
+        stamps
+            .lock()
+            .unwrap()
+            .push((st.arm, st.sample_time_ns, st.mode));
+    });
     let mut coordinator = spawn_coordinator(&cell, &world_ep, &coord_ep, Stdio::null());
     // The status says each arm's command validity (measured from its link).
     let (_status_session, status) = watch_status(&cell, &coord_ep);
@@ -92,26 +104,36 @@ fn killed_coordinator_sends_every_agent_to_safe_mode_within_its_deadline() {
             after.iter().any(|(_, _, m)| *m == AgentMode::HoldingLast),
             "arm {arm} skipped HoldingLast"
         );
-        // For its hold time, from its own entry into HoldingLast as the watcher saw
-        // both (states go out once a period, so each is seen up to a period late,
-        // and the watcher's link adds its jitter: 1 ms allowed for it).
+        // For its hold time, on its own clock: its entry into HoldingLast lies between
+        // the last state that was not and the first that was, its entry into Safe
+        // likewise, so the hold lies between the two spans those states bracket (the
+        // watcher's arrival times, or one sample arriving late, would blur it).
         // Not from the kill: a host stall just before it can leave the last command
         // already expired at the kill (measured once under load: safe 4.99 ms after).
-        let all: Vec<_> = seen.iter().filter(|(_, a, _)| *a == arm).collect();
-        let s = all
+        let stamps: Vec<(u64, AgentMode)> = stamped
+            .lock()
+            .unwrap()
             .iter()
-            .position(|(t, _, m)| *t >= killed && *m == AgentMode::Safe)
-            .unwrap();
+            .filter(|(a, _, _)| *a == arm)
+            .map(|(_, t, m)| (*t, *m))
+            .collect();
+        let s = stamps
+            .iter()
+            .rposition(|(_, m)| *m != AgentMode::Safe)
+            .map(|i| i + 1)
+            .expect("states before safe mode");
         let mut h = s;
-        while h > 0 && all[h - 1].2 == AgentMode::HoldingLast {
+        while h > 0 && stamps[h - 1].1 == AgentMode::HoldingLast {
             h -= 1;
         }
-        let held = (all[s].0 - all[h].0).as_secs_f64();
-        println!("arm {arm}: held its last command {:.1} ms", held * 1e3);
+        assert!(h < s && h > 0, "arm {arm}: no HoldingLast between states");
+        let ms = |a: usize, b: usize| (stamps[b].0 - stamps[a].0) as f64 * 1e-6;
+        let (at_least, at_most) = (ms(h, s - 1), ms(h - 1, s));
+        println!("arm {arm}: held its last command {at_least:.1}–{at_most:.1} ms");
         assert!(
-            held >= scenario.agent.hold_time - period - 1e-3,
-            "arm {arm}: held its last command {held} s, not {} s",
-            scenario.agent.hold_time
+            at_most >= scenario.agent.hold_time * 1e3 - 1e-3 && at_least < hold * 1e3 + 1e-3,
+            "arm {arm}: held its last command {at_least:.2}–{at_most:.2} ms, not {:.1} ms",
+            hold * 1e3
         );
         // And stays safe: nobody commands it any more.
         let last = after.last().unwrap();
