@@ -14,6 +14,7 @@
 //!   real-time priority, dropped rather than queued under congestion).
 //! - [`CellArgs`]: `--scenario`, `--prefix`, `--cell`, shared by every process.
 //! - [`follow`]: the latest status and truth of a cell, for viewers and bridges.
+//! - [`shutdown`]: Ctrl-C and SIGTERM as a flag the loops poll.
 //! - [`secure`]: mutual TLS and access control: a cell's certificates and each
 //!   process's Zenoh configuration.
 
@@ -21,6 +22,34 @@ pub mod faults;
 pub mod faulty;
 pub mod follow;
 pub mod secure;
+
+/// Ctrl-C and SIGTERM: a flag the loops poll, so a process stops at a cycle boundary,
+/// tells the others (orderly stop, liveliness), writes its summary and closes.
+pub mod shutdown {
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    static STOP: AtomicBool = AtomicBool::new(false);
+
+    /// Installs the handler (once per process; later calls do nothing).
+    pub fn install() {
+        static ONCE: std::sync::Once = std::sync::Once::new();
+        ONCE.call_once(|| {
+            // Failing to install (another handler exists) leaves the default: the
+            // process dies on the signal, which every peer already survives.
+            let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
+        });
+    }
+
+    /// Whether a stop was asked for.
+    pub fn requested() -> bool {
+        STOP.load(Ordering::SeqCst)
+    }
+
+    /// Asks this process to stop (as the signal would).
+    pub fn request() {
+        STOP.store(true, Ordering::SeqCst);
+    }
+}
 
 pub use faults::{Blackout, FaultArgs, FaultCounts, Faults};
 pub use faulty::{Delayed, Exposure, FaultyInbox, FaultyOutbox};

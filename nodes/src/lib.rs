@@ -58,33 +58,7 @@ pub mod clock {
     }
 }
 
-/// Ctrl-C and SIGTERM: a flag the loops poll, so a process stops at a cycle boundary,
-/// tells the others (orderly stop, liveliness), writes its summary and closes.
-pub mod shutdown {
-    use std::sync::atomic::{AtomicBool, Ordering};
-
-    static STOP: AtomicBool = AtomicBool::new(false);
-
-    /// Installs the handler (once per process; later calls do nothing).
-    pub fn install() {
-        static ONCE: std::sync::Once = std::sync::Once::new();
-        ONCE.call_once(|| {
-            // Failing to install (another handler exists) leaves the default: the
-            // process dies on the signal, which every peer already survives.
-            let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
-        });
-    }
-
-    /// Whether a stop was asked for.
-    pub fn requested() -> bool {
-        STOP.load(Ordering::SeqCst)
-    }
-
-    /// Asks this process to stop (as the signal would).
-    pub fn request() {
-        STOP.store(true, Ordering::SeqCst);
-    }
-}
+pub use coop_link::shutdown;
 
 /// Real-time scheduling for a control process.
 pub mod realtime {

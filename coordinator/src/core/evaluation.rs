@@ -2,6 +2,11 @@
 //! `cycle.rs`): every arm's input from its latest state moved to the instant, the
 //! cooperative or per-arm law, the integral mode and the gain schedule of a step,
 //! and the stamped commands to the arms it answers.
+//!
+//! Part of `impl CoordinatorCore`, for `core.rs`: `evaluate_answer` (an answer within
+//! the cycle) and `run_control` (a step's evaluation), with their parts
+//! `refresh_inputs`, `per_arm_law`, `issue` (stamp and queue the commands),
+//! `schedule_gains` and `integral_mode`.
 
 use coop_protocol::{CellMode, CommandMode, GripperCommand};
 

@@ -1,5 +1,10 @@
 //! The core as a service: the task runner after each step, and the task requests
 //! and controls a shell hands it (validated off the loop's thread).
+//!
+//! Part of `impl CoordinatorCore`: for `core.rs`, `run_tasks` (after each step) and
+//! the inputs `submit_task`, `control_task`, `revalidated` (reached through
+//! `handle`); for a shell, `validation_input` and `poll_revalidation`; inside,
+//! `arm_joints` and `drain_task_news`.
 
 use coop_protocol::CellMode;
 use coop_protocol::task::{Refusal, TaskReply, TaskRequest};

@@ -49,7 +49,7 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    coop_nodes::shutdown::install();
+    coop_link::shutdown::install();
     let scenario = coop_scenario::Scenario::load(&args.cell.scenario)?;
     let cell = args
         .cell
@@ -122,7 +122,7 @@ fn main() -> anyhow::Result<()> {
             rate_hz: args.rate,
             duration: args.duration.map(Duration::from_secs_f64),
         },
-        coop_nodes::shutdown::requested,
+        coop_link::shutdown::requested,
     )?;
     println!("coop-ros: {}", serde_json::to_string(&summary)?);
     if separate {

@@ -159,8 +159,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     }
     if let Some(port) = options.ros {
         eprintln!(
-            "sim launch: the ROS 2 bridge on tcp/127.0.0.1:{port} (ROS 2 over rmw_zenoh: connect there; docs/ros2.md), node /{}/coop_bridge",
-            coop_ros::graph::ros_token(&scenario.name)
+            "sim launch: the ROS 2 bridge on tcp/127.0.0.1:{port} (ROS 2 over rmw_zenoh: connect there; docs/ros2.md; its node is named in logs/coop-ros.log)"
         );
     }
     let started = Instant::now();

@@ -33,7 +33,7 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    coop_nodes::shutdown::install();
+    coop_link::shutdown::install();
     let scenario = coop_scenario::Scenario::load(&args.cell.scenario)?;
     let cell = args
         .cell
@@ -56,7 +56,7 @@ fn main() -> anyhow::Result<()> {
         &server,
         args.rate,
         args.duration.map(Duration::from_secs_f64),
-        coop_nodes::shutdown::requested,
+        coop_link::shutdown::requested,
     )?;
     println!(
         "coop-view: {} frames from {} statuses ({} undecodable)",
