@@ -749,7 +749,8 @@ impl TaskRunner {
             self.held = true;
             return;
         }
-        if std::mem::take(&mut self.held)
+        let was_held = std::mem::take(&mut self.held);
+        if was_held
             && matches!(self.stage, Stage::Carry { .. } | Stage::Lower { .. })
             && let Some(resume) = control::resume_of(&self.stage, t)
         {
@@ -779,7 +780,11 @@ impl TaskRunner {
             Stage::Close => (t >= self.config.gripper_time_s).then_some(Ok(())),
             Stage::Squeeze => self.contact(t, controller, inputs),
             Stage::Carry { end, .. } => (t >= end + self.config.settle_s).then_some(Ok(())),
-            Stage::Braking { end, .. } => (t >= *end).then_some(Ok(())),
+            // A hold during a brake of the object stopped it where it was: the brake
+            // is over (its timing would restart it at the speed it had).
+            Stage::Braking { end, resume, .. } => {
+                (t >= *end || (was_held && resume.law() == Law::Cooperative)).then_some(Ok(()))
+            }
             Stage::Paused { .. } => None,
             Stage::Lower { end, weight, .. } => {
                 let load = carried_weight(inputs);

@@ -312,6 +312,34 @@ proptest! {
     }
 }
 
+/// Found by the property test: a cancel brakes the carried object, and a link's 50 ms
+/// outage during the brake holds the cell; at the rejoin the brake went on at the
+/// speed it had, and the blend accelerated the reference at 1.06× the task's limit.
+/// Now a hold ends the brake where it stopped the object.
+#[test]
+fn a_cancel_braking_held_by_an_outage_stops_within_its_limits() {
+    let ops = vec![
+        (0.2, Op::Cancel { queued: false }),
+        (
+            1.702241587176926,
+            Op::Submit {
+                target: 1,
+                place: false,
+                scale: 0.5,
+                times: None,
+            },
+        ),
+        (10.380733865737787, Op::Cancel { queued: false }),
+    ];
+    let w = worst_excess(&ops, Some((0, 10.75684448267164, 0.05)), 30.0);
+    assert!(
+        w.ratio <= 1.0,
+        "a limit broken by {:.2}x: {}",
+        w.ratio,
+        w.what
+    );
+}
+
 /// Found by the property test: a link's 50 ms outage mid-carry holds the cell; at the
 /// rejoin the carry restarted at the speed it had (0 → 0.08 m/s at once) and the
 /// blend back onto the path decelerated at 1.05× the task's limit. Now the rest of
