@@ -452,10 +452,7 @@ impl Shell<'_> {
 
     /// A submission's or control's answer from the core.
     fn reply_of(&mut self, now: u64, input: &CoordinatorInput) -> TaskReply {
-        self.core
-            .handle(now, input)
-            .into_reply()
-            .expect("the core answers every submission and control")
+        self.core.handle(now, input).task_reply()
     }
 
     /// One round-trip sample per echoed command.

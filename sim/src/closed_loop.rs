@@ -292,9 +292,7 @@ impl ClosedLoop {
 
     /// The coordinator's answer to a submission or a control, now.
     fn reply_of(&mut self, input: &CoordinatorInput, observer: &mut dyn Observer) -> TaskReply {
-        self.feed(self.t_ns, input, observer)
-            .into_reply()
-            .expect("the core answers every submission and control")
+        self.feed(self.t_ns, input, observer).task_reply()
     }
 
     /// Every input of the coordinator comes through here: told to `observer` (a

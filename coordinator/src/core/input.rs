@@ -141,6 +141,13 @@ impl Handled {
         }
     }
 
+    /// The answer to a `TaskSubmitted` or `TaskControl` input, which the core gives
+    /// to every one (any other input has none: asking is the caller's error).
+    pub fn task_reply(self) -> TaskReply {
+        self.into_reply()
+            .expect("the core answers every submission and control")
+    }
+
     /// A state's outcome as a result (any other input: `Ok`).
     pub fn state_result(self) -> Result<(), StateRejected> {
         match self {
