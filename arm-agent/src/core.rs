@@ -19,6 +19,7 @@ use std::collections::VecDeque;
 
 use arm_dynamics::{ArmDynamics, ArmModel, StateError, min_jerk};
 use coop_protocol::convert::{vector6, write_row_major};
+use coop_protocol::latency::Histogram;
 use coop_protocol::{
     AgentMode, ArmCommand, ArmState, CommandEcho, CommandMode, GripperCommand, Health,
     PROTOCOL_VERSION, Pose, RefusalEcho,
@@ -157,6 +158,8 @@ pub struct AgentCore {
     /// A change of the gripper not yet handed to the driver.
     gripper_due: Option<GripperCommand>,
     events: VecDeque<AgentEvent>,
+    /// State sent → the command computed from it received, agent clock.
+    loop_latency: Histogram,
     stats: AgentStats,
     velocity: VelocityEstimator,
     observer: Option<MomentumObserver>,
@@ -255,6 +258,7 @@ impl AgentCore {
             gripper_due: None,
             events: VecDeque::with_capacity(EVENT_QUEUE),
             stats: AgentStats::default(),
+            loop_latency: Histogram::default(),
             velocity,
             observer,
             zero,
@@ -410,6 +414,7 @@ impl AgentCore {
         {
             c.answered = true;
             let latency_ns = now_ns.saturating_sub(c.sent_ns.unwrap_or(c.sample_ns));
+            self.loop_latency.record(latency_ns);
             self.push_event(AgentEvent::Answered {
                 at_ns: now_ns,
                 latency_ns,
@@ -577,6 +582,12 @@ impl AgentCore {
     /// The counters the core keeps.
     pub fn stats(&self) -> &AgentStats {
         &self.stats
+    }
+
+    /// Every answered cycle's loop latency: its state sent → the command computed
+    /// from it received (agent clock).
+    pub fn loop_latency(&self) -> &Histogram {
+        &self.loop_latency
     }
 
     // ---- the rules ----

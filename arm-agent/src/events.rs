@@ -77,8 +77,8 @@ pub enum AgentEvent {
     },
 }
 
-/// The agent core's own counters.
-#[derive(Debug, Clone, Default, PartialEq)]
+/// The agent core's own counters (a shell's summary writes them as they are).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AgentStats {
     /// Samples taken in (cycles), refused ones included.
     pub cycles: u64,

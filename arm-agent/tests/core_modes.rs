@@ -243,6 +243,10 @@ fn a_cycle_applies_torques_once_on_the_answer_or_at_the_end_of_the_wait() {
         })
         .collect();
     assert_eq!(latencies, vec![MS / 4]);
+    // The core keeps them: the summary's loop latency is its histogram.
+    let kept = a.loop_latency().summary();
+    assert_eq!(kept.count, 1);
+    assert_eq!(kept.max_us, 250.0);
 }
 
 #[test]

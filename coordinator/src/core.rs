@@ -17,6 +17,10 @@
 //!   arrival within it, the deadline step.
 //! - [`arms`]: each arm's latest state, round trip and age from echoed timestamps,
 //!   liveliness, safe-mode spell; whether it lets the cell run ([`Unfit`](arms::Unfit)).
+//! - [`round_trips`]: every arm's round trips as a histogram, and when they no
+//!   longer fit the commands' validity.
+//! - [`accuracy`]: how well the cell tracked, as the core estimates it (RMS and
+//!   maxima of the absolute and internal errors while carried).
 //! - [`validity`]: how long a command stays valid: fixed, or from each arm's link.
 //! - [`prediction`]: a state message → the control law's input, moved over its age.
 //! - [`supervisor`]: the cell's modes (starting, running, holding, tripped), the task
@@ -29,6 +33,7 @@
 //! - [`errors`]: why a state was refused, why a step produced no commands.
 //! - [`events`]: the events the core reports and the counters it keeps.
 
+pub mod accuracy;
 pub mod arms;
 pub mod cycle;
 pub mod errors;
@@ -38,6 +43,7 @@ pub mod events;
 pub mod input;
 pub mod prediction;
 pub mod recorded;
+pub mod round_trips;
 pub mod schedule;
 // Tasks at run time: the runner after each step, requests and controls.
 mod service;
@@ -54,10 +60,12 @@ use std::collections::VecDeque;
 use coop_protocol::{ArmCommand, ArmState, CellMode, CommandMode, CoordinatorStatus};
 use nalgebra::{Isometry3, Vector6};
 
+use crate::core::accuracy::{Accuracy, internal_errors};
 use crate::core::arms::{Arm, Unfit};
 use crate::core::cycle::Cycle;
 use crate::core::events::{CoordinatorStats, Event};
 use crate::core::prediction::StateInputs;
+use crate::core::round_trips::RoundTrips;
 use crate::core::schedule::{GainSchedule, ScheduleConfig, internal_stiffness};
 use crate::core::supervisor::{Supervisor, SupervisorConfig};
 use crate::core::timing::{StepClock, TimingConfig};
@@ -101,6 +109,8 @@ pub struct CoordinatorConfig {
     /// Gains scheduled on the measured round trip (None: the configured gains
     /// always).
     pub schedule: Option<ScheduleConfig>,
+    /// The accuracy figures count the steps this long after the first, s.
+    pub settle_time: f64,
 }
 
 /// What the coordinator core is woken for: the entries of its timer table
@@ -201,6 +211,12 @@ pub struct CoordinatorCore {
     /// The first arm that does not let the cell run, and why, at the last
     /// evaluation (None: every arm does).
     unfit: Option<(u16, Unfit)>,
+    /// Every arm's round trips.
+    round_trips: RoundTrips,
+    /// The tracking errors while carried, after the settle time.
+    accuracy: Accuracy,
+    /// The first step's instant (the settle time counts from it).
+    first_step_ns: Option<u64>,
 }
 
 /// Stamps `c` as command `seq`, sent at `now_ns`, answering state `s`: valid until
@@ -268,6 +284,9 @@ impl CoordinatorCore {
             }),
             reported_scale: 1.0,
             unfit: None,
+            round_trips: RoundTrips::new(k),
+            accuracy: Accuracy::default(),
+            first_step_ns: None,
             config,
             controller,
             supervisor,
@@ -300,9 +319,14 @@ impl CoordinatorCore {
     /// is counted and reported as an event). An accepted one makes its arm pending:
     /// on arrival (rule 0) the core is due at once, `poll_timeout()` says now;
     /// gathered, once every live arm is pending.
-    fn handle_state(&mut self, now_ns: u64, state: &ArmState) -> Result<(), StateRejected> {
+    fn handle_state(
+        &mut self,
+        now_ns: u64,
+        on: u16,
+        state: &ArmState,
+    ) -> Result<(), StateRejected> {
         self.clock.touch(now_ns);
-        if let Err(error) = self.check_state(state) {
+        if let Err(error) = self.check_state(on, state) {
             self.stats.states_refused.add(error.kind());
             self.push_event(Event::StateRefused {
                 at_ns: now_ns,
@@ -312,7 +336,16 @@ impl CoordinatorCore {
         }
         let i = state.arm as usize;
         self.inputs.on_state(i, self.arms[i].latest.as_ref(), state);
-        self.arms[i].accept(now_ns, state, self.seq);
+        if let Some(rtt) = self.arms[i].accept(now_ns, state, self.seq) {
+            let judged = (self.arms[i].validity_ns, self.config.validity);
+            let period = self.config.timing.period_ns;
+            if let Some(short) = self.round_trips.record(i, rtt, judged, period) {
+                self.push_event(Event::ValidityShort {
+                    at_ns: now_ns,
+                    short,
+                });
+            }
+        }
         self.stats.states_accepted += 1;
         self.note_ready(now_ns);
         Ok(())
@@ -386,7 +419,7 @@ impl CoordinatorCore {
     /// run` and `sim replay` all come through here).
     pub fn handle(&mut self, now_ns: u64, input: &CoordinatorInput) -> Handled {
         match input {
-            CoordinatorInput::State(s) => match self.handle_state(now_ns, s) {
+            CoordinatorInput::State { on, state } => match self.handle_state(now_ns, *on, state) {
                 Ok(()) => Handled::Taken,
                 Err(e) => Handled::Refused(e),
             },
@@ -478,8 +511,11 @@ impl CoordinatorCore {
 
     // ---- the rules ----
 
-    fn check_state(&self, state: &ArmState) -> Result<(), StateRejected> {
+    fn check_state(&self, on: u16, state: &ArmState) -> Result<(), StateRejected> {
         let arm = state.arm;
+        if on != arm {
+            return Err(StateRejected::WrongKey { on, arm });
+        }
         let Some(&dof) = self.config.dofs.get(arm as usize) else {
             return Err(StateRejected::UnknownArm(arm));
         };
@@ -575,6 +611,7 @@ impl CoordinatorCore {
                 });
                 self.cycle.begin(&self.arms);
                 self.cycle_ns = now_ns;
+                self.count_accuracy(now_ns);
             }
             Err(error) => {
                 // The pending states stay pending: the next step answers them.
@@ -584,6 +621,23 @@ impl CoordinatorCore {
             }
         }
         self.arms.iter_mut().for_each(|a| a.fresh = false);
+    }
+
+    /// After a step that produced commands: its errors count while the object is
+    /// carried together, `settle_time` after the first step.
+    fn count_accuracy(&mut self, now_ns: u64) {
+        let first = *self.first_step_ns.get_or_insert(now_ns);
+        let settled = (now_ns - first) as f64 * 1e-9 >= self.config.settle_time;
+        if !settled || !matches!(self.phase(), Phase::Carry | Phase::Holding) {
+            return;
+        }
+        let (reference, estimate) = (self.supervisor.reference(), self.controller.state());
+        let absolute = estimate.absolute_pose();
+        self.accuracy.observe(
+            &(reference.position - absolute.translation.vector),
+            (&absolute.rotation, &reference.orientation),
+            internal_errors(estimate.h_r_object(), &reference.internal),
+        );
     }
 
     /// An evaluation that produced nothing: counted, and an event when the reason is
@@ -616,6 +670,17 @@ impl CoordinatorCore {
             // The pending states stay pending: the next step answers them.
             Err(error) => self.failed(now_ns, error),
         }
+    }
+
+    /// Every arm's round trips (command sent → the state echoing it, less the
+    /// agent's own time; coordinator clock).
+    pub fn round_trips(&self) -> &RoundTrips {
+        &self.round_trips
+    }
+    /// The tracking errors as the core estimates them: while carried, after the
+    /// settle time.
+    pub fn accuracy(&self) -> &Accuracy {
+        &self.accuracy
     }
 
     /// The gain schedule (None: off).

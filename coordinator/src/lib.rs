@@ -39,11 +39,13 @@ pub mod law;
 pub mod task;
 
 pub use coop_protocol::CellMode;
+pub use core::accuracy::{Accuracy, AccuracySummary, internal_errors};
 pub use core::arms::{Arm, ArmLink, Unfit};
 pub use core::events::{CoordinatorStats, Event, ReasonCounts};
 pub use core::input::{CoordinatorInput, Handled, InputRecord};
 pub use core::prediction::StateInputs;
 pub use core::recorded::{InputLog, Recorded};
+pub use core::round_trips::{RoundTrips, ValidityShort};
 pub use core::schedule::{GainSchedule, ScheduleConfig, delay_margin, internal_stiffness};
 pub use core::supervisor::{Supervisor, SupervisorConfig};
 pub use core::timing::{Answering, StepClock, TimingConfig};

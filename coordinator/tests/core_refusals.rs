@@ -192,3 +192,76 @@ fn the_timer_table_names_what_the_coordinator_waits_for() {
     c.feed_close(4 * MS);
     assert_eq!(c.next_timer(), Some((Timer::Stop, 5 * MS)));
 }
+
+#[test]
+fn a_fixed_validity_shorter_than_the_round_trip_is_said_once_per_arm_with_its_remedy() {
+    let mut c = core(Validity::Fixed(3 * MS));
+    // 2 ms each way: a 4 ms round trip against a 3 ms validity.
+    let events = run(&mut c, 1600, 2 * MS);
+    let said: Vec<_> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::ValidityShort { short, .. } => Some(*short),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(said.len(), 2, "{said:?}");
+    for (arm, s) in said.iter().enumerate() {
+        assert_eq!((s.arm, s.fixed, s.validity_ns), (arm as u16, true, 3 * MS));
+        assert!((3.9e6..4.1e6).contains(&(s.p99_ns as f64)), "{s}");
+        assert!(s.to_string().contains("--command-validity"), "{s}");
+    }
+    // Every echoed command's trip is in the core's histograms (refused ones too).
+    let trips = c.round_trips().of(0);
+    assert!(trips.count() > 1500, "{}", trips.count());
+    assert!(
+        (trips.summary().p50_us - 4000.0).abs() < 20.0,
+        "{:?}",
+        trips.summary()
+    );
+}
+
+#[test]
+fn a_measured_validity_that_fits_the_link_is_never_said_short() {
+    let mut c = core(MEASURED);
+    let events = run(&mut c, 1600, 2 * MS);
+    assert!(
+        !events
+            .iter()
+            .any(|e| matches!(e, Event::ValidityShort { .. })),
+        "{events:?}"
+    );
+    assert!(c.round_trips().of(1).count() > 1500);
+}
+
+#[test]
+fn a_state_on_another_arms_key_is_refused_and_changes_nothing() {
+    use coordinator::{CoordinatorInput, StateRejected};
+    let mut c = core(MEASURED);
+    let impostor = CoordinatorInput::State {
+        on: 1,
+        state: state(0, 1, MS),
+    };
+    let handled = c.handle(MS, &impostor);
+    let refusal = handled.refusal().expect("refused");
+    assert_eq!(refusal.kind(), "arm_mismatch");
+    assert!(
+        matches!(refusal, StateRejected::WrongKey { on: 1, arm: 0 }),
+        "{refusal:?}"
+    );
+    assert_eq!(refusal.to_string(), "state of arm 0 on arm 1's key");
+    assert!(c.latest_state(0).is_none() && c.latest_state(1).is_none());
+    assert_eq!(c.stats().states_refused.get("arm_mismatch"), 1);
+    assert_eq!(c.stats().states_accepted, 0);
+    let events = common::drain(&mut c).events;
+    assert!(
+        events.iter().any(|e| matches!(
+            e,
+            Event::StateRefused {
+                error: StateRejected::WrongKey { .. },
+                ..
+            }
+        )),
+        "{events:?}"
+    );
+}

@@ -272,7 +272,7 @@ impl Harness {
                     match self
                         .cell
                         .coordinator
-                        .handle(now, &CoordinatorInput::State(s))
+                        .handle(now, &CoordinatorInput::state(s))
                     {
                         Handled::Refused(e) => self.refuse(e.kind()),
                         _ => self.report.accepted += 1,

@@ -9,9 +9,10 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use arm_agent::{AgentCore, AgentEvent, AgentInput, DrivenAgent};
+use arm_agent::{AgentCore, AgentEvent, AgentInput, AgentStats, DrivenAgent};
 use coop_link::control_publisher;
 use coop_link::{CellArgs, Exposure, FaultArgs, Faults, FaultyInbox, FaultyOutbox, ZenohArgs};
+use coop_protocol::latency::{Histogram, LatencySummary};
 use coop_protocol::wire::{decode_command, decode_estop, encode};
 use coop_protocol::{AgentMode, TrafficCounters};
 use coop_scenario::{DriverSpec, Scenario};
@@ -21,7 +22,6 @@ use zenoh::Wait;
 use coop_hardware::Driver;
 
 use crate::driver::ZenohDriver;
-use crate::latency::{Histogram, LatencySummary};
 use crate::path_timing::{PathInstants, PathSummary, PathTiming};
 use crate::refusals::Refusals;
 use crate::{clock, shutdown};
@@ -53,37 +53,25 @@ pub struct AgentArgs {
     pub faults: FaultArgs,
 }
 
-/// What an agent did, written by `--summary`.
+/// What an agent did, written by `--summary`: the core's counters as they are, and
+/// what the shell measured around it.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct AgentSummary {
     /// Arm index.
     pub arm: u16,
-    /// Samples taken (cycles).
-    pub cycles: u64,
-    /// Cycles whose command did not arrive within `command_wait` while the agent was
-    /// following: τ was computed from the previous command (a missed deadline).
-    pub late_cycles: u64,
-    /// Times a command's validity ran out while following (Following → HoldingLast).
-    pub expired: u64,
-    /// Entries into safe mode for lack of commands (not counting orderly stops).
-    pub safe_entries: u64,
-    /// Orderly stops obeyed.
-    pub stops: u64,
-    /// Commands refused by the core (expired, out of order, not acknowledging safe…).
-    pub commands_refused: u64,
+    /// The core's counters (`cycles`, `late_cycles`, `expired`, `safe_entries`,
+    /// `commands_refused` per reason, `robot_faults`, …; `AgentStats`).
+    #[serde(flatten)]
+    pub stats: AgentStats,
     /// Every refusal (also counted in `traffic.refused`: undecodable or invalid
     /// messages, commands the core refused, unusable sensor samples) per reason.
     pub refused_by_reason: std::collections::BTreeMap<String, u64>,
     /// Traffic counters (decoding refusals, injected drops, outages).
     pub traffic: TrafficCounters,
-    /// State sent → command computed from it received, agent clock.
+    /// State sent → command computed from it received, agent clock (the core's).
     pub loop_latency: LatencySummary,
-    /// Largest |τ|/limit over joints and the run.
-    pub peak_torque_ratio: f64,
     /// The mode the agent ended in.
     pub final_mode: AgentMode,
-    /// Emergency stops obeyed.
-    pub estops: u64,
     /// Longest a single publication (state, or torques to the driver) took, µs: the
     /// loop waits on it.
     #[serde(default)]
@@ -250,7 +238,6 @@ struct Shell<'a> {
     state_pub: zenoh::pubsub::Publisher<'a>,
     buf: Vec<u8>,
     started: Instant,
-    latency: Histogram,
     /// A sample's path to its state's publication, and a command's hand-off.
     sample_path: PathTiming,
     command_hand_off: Histogram,
@@ -368,7 +355,7 @@ impl Shell<'_> {
         }
         while let Some(e) = self.core.poll_event() {
             match e {
-                AgentEvent::Answered { latency_ns, .. } => self.latency.record(latency_ns),
+                AgentEvent::Answered { .. } => {}
                 AgentEvent::ModeChanged { from, to, .. } => eprintln!(
                     "arm-agent {}: t {:.3} s {from:?} → {to:?}",
                     self.arm,
@@ -394,16 +381,10 @@ impl Shell<'_> {
     }
 
     fn summary(&self) -> AgentSummary {
-        let s = self.core.stats();
         let (i, o) = (self.inbox.counts(), self.outbox.counts());
         AgentSummary {
             arm: self.arm,
-            cycles: s.cycles,
-            late_cycles: s.late_cycles,
-            expired: s.expired,
-            safe_entries: s.safe_entries,
-            stops: s.stops,
-            commands_refused: s.commands_refused.total(),
+            stats: self.core.stats().clone(),
             refused_by_reason: self.refusals.counts(),
             traffic: TrafficCounters {
                 refused: self.refusals.total(),
@@ -411,10 +392,8 @@ impl Shell<'_> {
                 dropped_out: o.dropped_out,
                 blacked_out: i.blacked_out + o.blacked_out,
             },
-            loop_latency: self.latency.summary(),
-            peak_torque_ratio: s.peak_torque_ratio,
+            loop_latency: self.core.loop_latency().summary(),
             final_mode: self.core.mode(),
-            estops: s.estops,
             longest_publish_us: self.longest_publish_us,
             longest_sample_gap_ms: self.longest_sample_gap_ms,
             sample_path: Some(self.sample_path.summary()),
@@ -487,7 +466,6 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
         state_pub: control_publisher(&session, &state_key)?,
         buf: Vec::new(),
         started,
-        latency: Histogram::default(),
         sample_path: PathTiming::default(),
         command_hand_off: Histogram::default(),
         refusals: Refusals::new(format!("arm-agent {arm}")),
@@ -500,7 +478,11 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
     let l = &summary.loop_latency;
     eprintln!(
         "arm-agent {arm}: done; {} cycles, {} late, {} commands refused, loop p50 {:.0} µs p99 {:.0} µs",
-        summary.cycles, summary.late_cycles, summary.commands_refused, l.p50_us, l.p99_us
+        summary.stats.cycles,
+        summary.stats.late_cycles,
+        summary.stats.commands_refused.total(),
+        l.p50_us,
+        l.p99_us
     );
     if let Some(p) = &args.summary {
         crate::write_json(p, &summary)?;
@@ -508,4 +490,50 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
     drop(shell);
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The summary is the core's counters as they are, every one of them (the
+    /// robot's faults, local cancellations and lost events included), at the top
+    /// level of the JSON.
+    #[test]
+    fn the_summary_writes_every_counter_of_the_core_flat() {
+        let mut stats = AgentStats {
+            cycles: 10,
+            late_cycles: 1,
+            robot_faults: 2,
+            local_cancellations: 3,
+            events_left_out: 4,
+            ..AgentStats::default()
+        };
+        stats.commands_refused.add("expired");
+        let summary = AgentSummary {
+            arm: 1,
+            stats,
+            refused_by_reason: Default::default(),
+            traffic: TrafficCounters::default(),
+            loop_latency: Histogram::default().summary(),
+            final_mode: AgentMode::Safe,
+            longest_publish_us: 0.0,
+            longest_sample_gap_ms: 0.0,
+            sample_path: None,
+            command_hand_off: None,
+        };
+        let json = serde_json::to_value(&summary).unwrap();
+        for (key, n) in [
+            ("cycles", 10),
+            ("late_cycles", 1),
+            ("robot_faults", 2),
+            ("local_cancellations", 3),
+            ("events_left_out", 4),
+        ] {
+            assert_eq!(json[key], n, "{key}: {json}");
+        }
+        assert_eq!(json["commands_refused"]["expired"], 1);
+        let back: AgentSummary = serde_json::from_value(json).unwrap();
+        assert_eq!(back.stats, summary.stats);
+    }
 }

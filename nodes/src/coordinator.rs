@@ -15,14 +15,16 @@ use coop_link::{
 use coop_protocol::ArmState;
 use coop_protocol::TrafficCounters;
 use coop_protocol::keys::CellKeys;
+use coop_protocol::latency::{Histogram, LatencySummary};
 use coop_protocol::task::{TaskReply, TaskRequest};
 use coop_protocol::wire::{DecodeError, decode_state, encode};
 use coop_scenario::Scenario;
-use coordinator::{CoordinatorCore, CoordinatorInput, Event, Recorded};
+use coordinator::{
+    AccuracySummary, CoordinatorCore, CoordinatorInput, CoordinatorStats, Event, Recorded,
+};
 use serde::{Deserialize, Serialize};
 use zenoh::Wait;
 
-use crate::latency::{Histogram, LatencySummary};
 use crate::path_timing::{PathInstants, PathSummary, PathTiming};
 use crate::record::CoordinatorRecorder;
 use crate::refusals::Refusals;
@@ -90,15 +92,19 @@ pub struct CoordinatorArgs {
     pub faults: FaultArgs,
 }
 
-/// What the coordinator did, written by `--summary`.
+/// What the coordinator did, written by `--summary`: the core's own counters and
+/// figures as they are, and what the shell measured around it.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CoordinatorSummary {
-    /// Steps run.
-    pub cycles: u64,
-    /// Steps taken at the deadline without every live arm's fresh state (missed).
-    pub deadline_steps: u64,
-    /// Holds entered.
-    pub holds: u64,
+    /// The core's counters (`steps`, `deadline_steps`, `holds`, `holds_by_cause`,
+    /// `states_refused` per reason, …; `CoordinatorStats`).
+    #[serde(flatten)]
+    pub stats: CoordinatorStats,
+    /// The core's tracking figures as it estimates them (`absolute_position_rms_m`,
+    /// `internal_force_rms_n`, …; `AccuracySummary`): while the object is carried
+    /// together, after the scenario's settle time.
+    #[serde(flatten)]
+    pub accuracy: AccuracySummary,
     /// Final cell mode.
     pub final_mode: String,
     /// Why the cell tripped, if it did (it then stayed tripped).
@@ -106,8 +112,6 @@ pub struct CoordinatorSummary {
     pub trip: Option<String>,
     /// Task time reached, s.
     pub task_time_s: f64,
-    /// States refused by the core (unknown arm, malformed, out of order).
-    pub states_refused: u64,
     /// Every refused message (also counted in `traffic.refused`) per reason.
     pub refused_by_reason: std::collections::BTreeMap<String, u64>,
     /// Traffic counters (decoding refusals, injected drops, outages).
@@ -117,20 +121,10 @@ pub struct CoordinatorSummary {
     pub rtt: Vec<LatencySummary>,
     /// Record messages left out because the writer was behind.
     pub record_left_out: u64,
-    /// RMS of |p_ad − p_a| after the scenario's settle time (task time), as the
-    /// coordinator estimates it, m.
-    pub absolute_position_rms_m: f64,
-    /// RMS of the internal force error ‖ᵃf_r − ᵃf_rd‖ over pairs after the settle
-    /// time, N.
-    pub internal_force_rms_n: f64,
     /// A state's path through the coordinator to the publication of its command
     /// (`path_timing.rs`; docs/performance.md).
     #[serde(default)]
     pub state_path: Option<PathSummary>,
-    /// Holds entered, per cause (`arm_stale`, `arm_safe`, `arm_gone`,
-    /// `arm_restarted`, `commands_refused`).
-    #[serde(default)]
-    pub holds_by_cause: std::collections::BTreeMap<String, u64>,
     /// Why the last hold began, in words (as the status's `hold` said it).
     #[serde(default)]
     pub last_hold: Option<String>,
@@ -215,18 +209,8 @@ fn subscribe(
     Ok((states, alive))
 }
 
-/// Errors after the settle time, as the coordinator estimates them.
-#[derive(Default)]
-struct Accuracy {
-    n: u64,
-    pos_sq: f64,
-    force_sq: f64,
-}
-
 /// The running coordinator: the core and what moves its inputs and outputs.
 struct Shell<'a> {
-    settle_time: f64,
-    period_ns: u64,
     /// The core, writing each input to the record (when there is one) first.
     core: Recorded<Option<CoordinatorRecorder>>,
     inbox: FaultyInbox<Incoming>,
@@ -237,16 +221,12 @@ struct Shell<'a> {
     buf: Vec<u8>,
     started: Instant,
     refusals: Refusals,
-    rtt: Vec<Histogram>,
-    rtt_echo: Vec<u64>,
     /// A state's path to the publication of the command that answers it, and per
     /// arm the latest accepted state's (seq, received, handled) not yet answered.
     state_path: PathTiming,
     unanswered: Vec<Option<(u64, u64, u64)>>,
-    validity_warned: Vec<bool>,
     /// Why the last hold began.
     last_hold: Option<String>,
-    accuracy: Accuracy,
     last_print: Instant,
     mode_changed: bool,
     /// The task interface (a service).
@@ -332,21 +312,15 @@ impl Shell<'_> {
         match m {
             Incoming::State { arm, state, at_ns } => {
                 match state {
-                    Ok(s) if s.arm == arm => {
+                    Ok(s) => {
                         let seq = s.seq;
-                        // A refused state is reported as an event.
-                        let input = CoordinatorInput::State(*s);
+                        // A refused state (one naming another arm included) is
+                        // reported as an event.
+                        let input = CoordinatorInput::State { on: arm, state: *s };
                         if self.core.handle(now, &input).refusal().is_none() {
                             self.unanswered[arm as usize] = Some((seq, at_ns, now));
                         }
-                        self.note_rtt(arm as usize);
                     }
-                    // A state for arm B on arm A's key: a confused or hostile sender.
-                    Ok(s) => drop(self.refusals.refuse(
-                        now,
-                        "arm_mismatch",
-                        &format_args!("state of arm {} on arm {arm}'s key", s.arm),
-                    )),
                     Err(e) => drop(self.refusals.refuse(
                         now,
                         e.kind(),
@@ -455,29 +429,6 @@ impl Shell<'_> {
         self.core.handle(now, input).task_reply()
     }
 
-    /// One round-trip sample per echoed command.
-    fn note_rtt(&mut self, i: usize) {
-        let Some(link) = self.core.arms().get(i).map(|a| a.link) else {
-            return;
-        };
-        if link.last_echo_seq() == self.rtt_echo[i] {
-            return;
-        }
-        self.rtt_echo[i] = link.last_echo_seq();
-        if let Some(v) = link.last_rtt_ns {
-            // Also from refused commands' echoes: an expired command made the trip.
-            self.rtt[i].record(v.max(0.0) as u64);
-            let arm = &self.core.arms()[i];
-            warn_if_validity_short(
-                i,
-                &self.rtt[i],
-                (arm.validity_ns, self.core.config().validity),
-                self.period_ns,
-                &mut self.validity_warned[i],
-            );
-        }
-    }
-
     /// Publishes the core's commands, and takes in its events (status, logs, the
     /// accuracy figures).
     fn drain(&mut self) -> anyhow::Result<()> {
@@ -576,31 +527,20 @@ impl Shell<'_> {
                     eprintln!("coordinator: holds: {why}");
                     self.last_hold = Some(why);
                 }
+                Event::ValidityShort { short, .. } => {
+                    eprintln!("coordinator: WARNING {short}")
+                }
                 Event::Closed { .. } => {}
             }
         }
         Ok(())
     }
 
-    /// After a step: the accuracy figures, the status (published every
+    /// After a step: the status (published every
     /// `status_every` steps and at a change of mode, recorded every step) and a
     /// progress line a second.
     fn stepped(&mut self, at_ns: u64, mode_changed: bool) -> anyhow::Result<()> {
         let core = &self.core;
-        if core.task_time() >= self.settle_time {
-            let a = &mut self.accuracy;
-            a.n += 1;
-            a.pos_sq += core
-                .controller()
-                .absolute_error()
-                .fixed_rows::<3>(0)
-                .norm_squared();
-            a.force_sq += core
-                .internal_force_errors()
-                .iter()
-                .map(|e| e * e)
-                .sum::<f64>();
-        }
         let publish = mode_changed || core.stats().steps.is_multiple_of(self.status_every.max(1));
         if publish || self.core.log().is_some() {
             let mut status = core.status(at_ns);
@@ -642,27 +582,18 @@ impl Shell<'_> {
     }
 
     fn summary(&self, record_left_out: u64) -> CoordinatorSummary {
-        let (core, s, a) = (&self.core, self.core.stats(), &self.accuracy);
+        let core = &self.core;
         CoordinatorSummary {
-            cycles: s.steps,
-            deadline_steps: s.deadline_steps,
-            holds: core.holds(),
+            stats: core.stats().clone(),
+            accuracy: core.accuracy().summary(),
             final_mode: format!("{:?}", core.mode()),
             trip: core.trip().map(|(_, r)| r.to_string()),
             task_time_s: self.elapsed_task_time(),
-            states_refused: s.states_refused.total(),
             refused_by_reason: self.refusals.counts(),
             traffic: self.traffic(),
-            rtt: self.rtt.iter().map(Histogram::summary).collect(),
+            rtt: core.round_trips().iter().map(Histogram::summary).collect(),
             record_left_out,
-            absolute_position_rms_m: (a.pos_sq / a.n.max(1) as f64).sqrt(),
-            internal_force_rms_n: (a.force_sq / a.n.max(1) as f64).sqrt(),
             state_path: Some(self.state_path.summary()),
-            holds_by_cause: s
-                .holds_by_cause
-                .iter()
-                .map(|(k, n)| (k.to_string(), n))
-                .collect(),
             last_hold: self.last_hold.clone(),
             validity_ms: core
                 .arms()
@@ -670,42 +601,6 @@ impl Shell<'_> {
                 .map(|a| a.validity_ns as f64 * 1e-6)
                 .collect(),
         }
-    }
-}
-
-/// Says once per arm when its round trip p99 (over at least a second of samples,
-/// refused commands' trips included) leaves less than a period of its commands'
-/// validity: its agent will keep refusing them as expired. A measured validity only
-/// falls short at its ceiling.
-fn warn_if_validity_short(
-    arm: usize,
-    rtt: &Histogram,
-    (validity_ns, rule): (u64, coordinator::Validity),
-    period_ns: u64,
-    warned: &mut bool,
-) {
-    if *warned || rtt.count() < 1000 || !rtt.count().is_multiple_of(500) {
-        return;
-    }
-    let p99_ms = rtt.quantile_us(0.99) * 1e-3;
-    let validity_ms = validity_ns as f64 * 1e-6;
-    let period_ms = period_ns as f64 * 1e-6;
-    if p99_ms + period_ms > validity_ms {
-        *warned = true;
-        let remedy = match rule {
-            coordinator::Validity::Fixed(_) => {
-                "the validity is fixed (--command-validity, agent.fixed_validity): raise it \
-                 above the round trip p99 plus a period, or leave it to the coordinator to measure"
-            }
-            coordinator::Validity::Measured { .. } => {
-                "the measured validity is at its ceiling: raise agent.max_command_validity, \
-                 or mend the link"
-            }
-        };
-        eprintln!(
-            "coordinator: WARNING arm {arm}: round trip p99 {p99_ms:.1} ms leaves less than \
-             a period ({period_ms:.1} ms) of the {validity_ms:.1} ms command validity; {remedy}"
-        );
     }
 }
 
@@ -762,8 +657,6 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
     let status_key = keys.status();
     eprintln!("coordinator: {k} arms, status on {status_key}");
     let mut shell = Shell {
-        settle_time: scenario.settle_time,
-        period_ns: scenario.control_period_ns,
         core: Recorded::new(core, recording),
         inbox,
         outbox: FaultyOutbox::new(faults.stream(2), started),
@@ -776,13 +669,9 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         buf: Vec::new(),
         started,
         refusals: Refusals::new("coordinator"),
-        rtt: vec![Histogram::default(); k],
-        rtt_echo: vec![0; k],
         state_path: PathTiming::default(),
         unanswered: vec![None; k],
-        validity_warned: vec![false; k],
         last_hold: None,
-        accuracy: Accuracy::default(),
         last_print: Instant::now(),
         mode_changed: false,
         tasks: None,
@@ -852,13 +741,64 @@ fn print_done(s: &CoordinatorSummary) {
     let t = &s.traffic;
     println!(
         "coordinator: done, {} cycles ({} at the deadline), mode {}, {} holds, {} refused, {} dropped in / {} out, {} blacked out, round trip p99 {worst_p99:.0} µs",
-        s.cycles,
-        s.deadline_steps,
+        s.stats.steps,
+        s.stats.deadline_steps,
         s.final_mode,
-        s.holds,
+        s.stats.holds,
         t.refused,
         t.dropped_in,
         t.dropped_out,
         t.blacked_out,
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The summary is the core's counters and figures as they are: their names at
+    /// the top level of the JSON (scripts and tests read `holds`, `steps`,
+    /// `absolute_position_rms_m`), and read back unchanged.
+    #[test]
+    fn the_summary_writes_the_cores_stats_and_accuracy_flat() {
+        let mut stats = CoordinatorStats {
+            steps: 7,
+            holds: 2,
+            ..CoordinatorStats::default()
+        };
+        stats.states_refused.add("arm_mismatch");
+        stats.holds_by_cause.add("arm_stale");
+        let summary = CoordinatorSummary {
+            stats,
+            accuracy: AccuracySummary {
+                accuracy_steps: 5,
+                absolute_position_rms_m: 1e-4,
+                ..AccuracySummary::default()
+            },
+            final_mode: "Running".into(),
+            trip: None,
+            task_time_s: 1.0,
+            refused_by_reason: Default::default(),
+            traffic: TrafficCounters::default(),
+            rtt: vec![Histogram::default().summary()],
+            record_left_out: 0,
+            state_path: None,
+            last_hold: None,
+            validity_ms: vec![3.0],
+        };
+        let json = serde_json::to_value(&summary).unwrap();
+        assert_eq!(json["steps"], 7);
+        assert_eq!(json["holds"], 2);
+        assert_eq!(json["states_refused"]["arm_mismatch"], 1);
+        assert_eq!(json["holds_by_cause"]["arm_stale"], 1);
+        assert_eq!(json["accuracy_steps"], 5);
+        assert_eq!(json["absolute_position_rms_m"], 1e-4);
+        let back: CoordinatorSummary = serde_json::from_value(json).unwrap();
+        assert_eq!(back.stats, summary.stats);
+        assert_eq!(back.accuracy, summary.accuracy);
+        assert!(
+            back.rtt[0].p50_us.is_nan(),
+            "an empty histogram reads back as NaN"
+        );
+    }
 }

@@ -10,7 +10,6 @@
 //! - [`driver`]: the out-of-process hardware boundary over Zenoh (`sim world` serves it).
 //! - [`hardware`]: the driver a scenario names per arm, and the checks that it fits
 //!   (the FR3's with the `franka` feature).
-//! - [`latency`]: fixed-size latency histograms (percentiles without growth).
 //! - [`refusals`]: refused messages counted per reason, logged without flooding.
 //! - `task_service`: the coordinator's task queryables and its validation thread.
 //! - [`record`]: the coordinator's record (its core's inputs and outputs, and its
@@ -23,7 +22,6 @@ pub mod agent;
 pub mod coordinator;
 pub mod driver;
 pub mod hardware;
-pub mod latency;
 pub mod path_timing;
 pub mod record;
 pub mod refusals;

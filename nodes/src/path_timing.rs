@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::latency::{Histogram, LatencySummary};
+use coop_protocol::latency::{Histogram, LatencySummary};
 
 /// Histograms of the three parts and of their sum.
 #[derive(Debug, Clone, Default)]

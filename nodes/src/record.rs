@@ -139,7 +139,7 @@ impl CoordinatorRecorder {
 impl InputLog for CoordinatorRecorder {
     fn input(&mut self, t_ns: u64, input: &CoordinatorInput) {
         match input {
-            CoordinatorInput::State(s) => self.state(t_ns, s),
+            CoordinatorInput::State { state, .. } => self.state(t_ns, state),
             other => {
                 let record = InputRecord {
                     time_ns: t_ns,

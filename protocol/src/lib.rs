@@ -9,6 +9,8 @@
 //!   uses a message (version, sizes, finite numbers).
 //! - [`wire`]: the CBOR encoding and checked decoding.
 //! - [`counts`]: refusals counted per reason.
+//! - [`latency`]: fixed-size latency histograms (percentiles without growth), kept by
+//!   both cores and summarised by their shells.
 //! - [`convert`]: poses, 6-vectors and row-major matrices ↔ nalgebra.
 //! - [`keys`]: the key expressions of a cell (one place defines them).
 //! - [`sim_io`]: the simulated hardware's sensor and torque messages.
@@ -22,6 +24,7 @@
 pub mod convert;
 pub mod counts;
 pub mod keys;
+pub mod latency;
 mod plain_errors;
 pub mod sim_io;
 pub mod task;

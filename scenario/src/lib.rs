@@ -596,6 +596,7 @@ impl Scenario {
                     .collect();
                 c
             }),
+            settle_time: self.settle_time,
             schedule: self
                 .schedule
                 .enabled

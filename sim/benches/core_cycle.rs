@@ -116,7 +116,7 @@ fn bench_cell(c: &mut Criterion, s: &Scenario, label: &str, encoders_only: bool)
     } = cell;
     let last: Vec<CoordinatorInput> = a
         .iter()
-        .map(|ag| CoordinatorInput::State(ag.state().clone()))
+        .map(|ag| CoordinatorInput::state(ag.state().clone()))
         .collect();
     let command = *coordinator.commands().first().unwrap();
     let mut g = c.benchmark_group("core cycle");
@@ -160,7 +160,7 @@ fn bench_cell(c: &mut Criterion, s: &Scenario, label: &str, encoders_only: bool)
             t += 1;
             let now = t * MS;
             for input in &mut states {
-                if let CoordinatorInput::State(st) = input {
+                if let CoordinatorInput::State { state: st, .. } = input {
                     st.seq = t;
                     st.sample_time_ns = now;
                     st.send_time_ns = now;

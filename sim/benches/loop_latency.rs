@@ -405,7 +405,7 @@ fn coop(k: usize, duration: f64, attached: Attached) -> (Loop, Option<u64>) {
 /// (with its decoding), and the rest (both Zenoh hops) by difference of the medians.
 fn print_breakdown(m: &serde_json::Value) {
     let p50 = |v: &serde_json::Value| v["p50_us"].as_f64().unwrap_or(f64::NAN);
-    let c = &m["coordinator_path"];
+    let c = &m["coordinator"]["state_path"];
     let a = &m["agents"][0];
     let s = &a["sample_path"];
     let loop_p50 = p50(&a["loop_latency"]);

@@ -447,9 +447,12 @@ impl ClosedLoop {
             let mut states = std::mem::take(&mut self.inbox_states);
             let mut handled = std::mem::take(&mut self.spare_states);
             for s in states.drain(..) {
-                let input = CoordinatorInput::State(s);
+                let input = CoordinatorInput::State {
+                    on: i as u16,
+                    state: s,
+                };
                 self.feed(t, &input, observer);
-                if let CoordinatorInput::State(s) = input {
+                if let CoordinatorInput::State { state: s, .. } = input {
                     handled.push(s);
                 }
             }

@@ -64,7 +64,11 @@ impl Lockstep {
         Self {
             states: agents
                 .iter()
-                .map(|a| CoordinatorInput::State(a.state().clone()))
+                .enumerate()
+                .map(|(i, a)| CoordinatorInput::State {
+                    on: i as u16,
+                    state: a.state().clone(),
+                })
                 .collect(),
             state_at: vec![None; k],
             commands: Vec::with_capacity(4 * k),
@@ -123,7 +127,7 @@ impl Lockstep {
 
     /// Agent `i`'s state, if it has one to send at `now`, onto the way.
     fn send_state(&mut self, i: usize, now: u64, wire: &mut impl Wire) {
-        if let (Some(state), CoordinatorInput::State(slot)) =
+        if let (Some(state), CoordinatorInput::State { state: slot, .. }) =
             (self.agents[i].poll_state(now), &mut self.states[i])
         {
             wire.state(state, slot);

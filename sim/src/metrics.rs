@@ -221,25 +221,20 @@ pub struct Sample {
 #[derive(Debug, Clone, Default)]
 pub struct Recorder {
     settle: f64,
-    n: u64,
-    pos_sq: f64,
-    pos_max: f64,
-    ori_sq: f64,
-    ori_max: f64,
+    /// The coordinator's estimates against its reference: the core's own
+    /// arithmetic (`coordinator::Accuracy`), counted on this run's clock.
+    estimate: coordinator::Accuracy,
     obj_sq: f64,
     obj_ori_sq: f64,
     /// Sums of the object-frame error and of its squared norm (the std).
     obj_local_sum: nalgebra::Vector3<f64>,
     obj_local_sq: f64,
-    force_sq: f64,
-    force_max: f64,
     true_force_sq: Option<f64>,
     /// The cooperative state fed the grasps' true wrenches, and its inputs: kept
     /// between cycles (its configuration is the controller's; every update
     /// recomputes it from the inputs).
     truth: Option<coordinator::CooperativeState>,
     truth_inputs: Vec<coordinator::ArmInput>,
-    moment_sq: f64,
     peak_torque: f64,
     cycles: u64,
     /// The trace, one sample per cycle.
@@ -380,35 +375,24 @@ impl Recorder {
         }
         self.cycles += 1;
         let e_p = v.reference_position - v.absolute.translation.vector;
-        let ori = angle_between(&v.absolute.rotation, v.reference_orientation);
         let obj = v.reference_position - v.object.translation.vector;
         let obj_ori = angle_between(&v.object.rotation, v.reference_orientation);
-        let (mut f_sq, mut m_sq, mut f_max) = (0.0, 0.0, 0.0_f64);
-        for (h, hd) in v.internal.iter().zip(v.internal_desired) {
-            let d = h - hd;
-            let f = d.fixed_rows::<3>(0).norm_squared();
-            f_sq += f;
-            f_max = f_max.max(f.sqrt());
-            m_sq += d.fixed_rows::<3>(3).norm_squared();
-        }
         self.peak_torque = v
             .torque_ratio
             .iter()
             .copied()
             .fold(self.peak_torque, f64::max);
         if v.t >= self.settle {
-            self.n += 1;
-            self.pos_sq += e_p.norm_squared();
-            self.pos_max = self.pos_max.max(e_p.norm());
-            self.ori_sq += ori * ori;
-            self.ori_max = self.ori_max.max(ori);
+            self.estimate.observe(
+                &e_p,
+                (&v.absolute.rotation, v.reference_orientation),
+                coordinator::internal_errors(v.internal, v.internal_desired),
+            );
             self.obj_sq += obj.norm_squared();
             let local = v.object.rotation.inverse() * obj;
             self.obj_local_sum += local;
             self.obj_local_sq += local.norm_squared();
             self.obj_ori_sq += obj_ori * obj_ori;
-            self.force_sq += f_sq;
-            self.force_max = self.force_max.max(f_max);
             if let Some(h_true) = v.internal_true {
                 let sq: f64 = h_true
                     .iter()
@@ -417,7 +401,6 @@ impl Recorder {
                     .sum();
                 *self.true_force_sq.get_or_insert(0.0) += sq;
             }
-            self.moment_sq += m_sq;
         }
         self.trace.push(Sample {
             t: v.t,
@@ -446,22 +429,23 @@ impl Recorder {
 
     /// The metrics so far.
     pub fn metrics(&self, sim_time_s: f64, wall_time_s: f64) -> Metrics {
-        let n = self.n.max(1) as f64;
+        let n = self.estimate.steps().max(1) as f64;
+        let e = self.estimate.summary();
         Metrics {
-            absolute_position_rms_m: (self.pos_sq / n).sqrt(),
-            absolute_position_max_m: self.pos_max,
-            absolute_orientation_rms_rad: (self.ori_sq / n).sqrt(),
-            absolute_orientation_max_rad: self.ori_max,
+            absolute_position_rms_m: e.absolute_position_rms_m,
+            absolute_position_max_m: e.absolute_position_max_m,
+            absolute_orientation_rms_rad: e.absolute_orientation_rms_rad,
+            absolute_orientation_max_rad: e.absolute_orientation_max_rad,
             object_position_rms_m: (self.obj_sq / n).sqrt(),
             object_orientation_rms_rad: (self.obj_ori_sq / n).sqrt(),
             object_tracking_std_m: (self.obj_local_sq / n
                 - (self.obj_local_sum / n).norm_squared())
             .max(0.0)
             .sqrt(),
-            internal_force_rms_n: (self.force_sq / n).sqrt(),
-            internal_force_max_n: self.force_max,
+            internal_force_rms_n: e.internal_force_rms_n,
+            internal_force_max_n: e.internal_force_max_n,
             internal_force_true_rms_n: self.true_force_sq.map(|sq| (sq / n).sqrt()),
-            internal_moment_rms_nm: (self.moment_sq / n).sqrt(),
+            internal_moment_rms_nm: e.internal_moment_rms_nm,
             peak_torque_ratio: self.peak_torque,
             cycles: self.cycles,
             sim_time_s,

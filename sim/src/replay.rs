@@ -75,13 +75,16 @@ fn decode(topic: &str, publish_ns: u64, data: &[u8]) -> anyhow::Result<Option<It
     if topic == "/coordinator/input" {
         return Ok(Some(Item::Input(Box::new(serde_json::from_slice(data)?))));
     }
-    let Some((_, kind)) = topic.strip_prefix("/arm/").and_then(|r| r.split_once('/')) else {
+    let Some((arm, kind)) = topic.strip_prefix("/arm/").and_then(|r| r.split_once('/')) else {
         return Ok(None);
     };
     Ok(match kind {
         "state" => Some(Item::Input(Box::new(InputRecord {
             time_ns: publish_ns,
-            input: CoordinatorInput::State(serde_json::from_slice(data)?),
+            input: CoordinatorInput::State {
+                on: arm.parse()?,
+                state: serde_json::from_slice(data)?,
+            },
         }))),
         "command" => Some(Item::Command(serde_json::from_slice(data)?)),
         _ => None,

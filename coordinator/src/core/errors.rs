@@ -29,6 +29,14 @@ pub enum StateRejected {
         /// Received.
         got: u64,
     },
+    /// A state naming arm `arm` on arm `on`'s key.
+    #[error("state of arm {arm} on arm {on}'s key")]
+    WrongKey {
+        /// The arm whose key it came on.
+        on: u16,
+        /// The arm it names.
+        arm: u16,
+    },
 }
 
 impl StateRejected {
@@ -38,6 +46,7 @@ impl StateRejected {
             StateRejected::Malformed { error, .. } => error.kind(),
             StateRejected::UnknownArm(_) => "unknown_arm",
             StateRejected::OutOfOrder { .. } => "out_of_order",
+            StateRejected::WrongKey { .. } => "arm_mismatch",
         }
     }
 }

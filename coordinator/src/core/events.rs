@@ -91,6 +91,15 @@ pub enum Event {
         /// Why.
         cause: crate::core::arms::Unfit,
     },
+    /// An arm's round trip p99 leaves less than a period of its commands' validity:
+    /// its agent will keep refusing them as expired (said once per arm, after a
+    /// second of round trips; `round_trips.rs`).
+    ValidityShort {
+        /// When.
+        at_ns: u64,
+        /// The arm, its round trip, the validity and what to do.
+        short: crate::core::round_trips::ValidityShort,
+    },
     /// The orderly stop has been sent its last time: the core is done.
     Closed {
         /// When.
@@ -98,8 +107,8 @@ pub enum Event {
     },
 }
 
-/// The coordinator core's own counters.
-#[derive(Debug, Clone, Default, PartialEq)]
+/// The coordinator core's own counters (a shell's summary writes them as they are).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CoordinatorStats {
     /// Steps (each begins a cycle) that produced commands.
     pub steps: u64,

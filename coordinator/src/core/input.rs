@@ -20,10 +20,16 @@ use crate::task::{Validated, ValidatedTask};
 // once per state, which the cycle may not (tests/tests/no_allocation.rs).
 #[allow(clippy::large_enum_variant)]
 pub enum CoordinatorInput {
-    /// An arm's state message arrived (`ArmState`). A record keeps it on its arm's
-    /// topic (`/arm/<i>/state`), never on `/coordinator/input`.
+    /// An arm's state message arrived on arm `on`'s key (`/arm/<on>/state`): a state
+    /// that names another arm is refused (`arm_mismatch`: a confused or hostile
+    /// sender). A record keeps it on that topic, never on `/coordinator/input`.
     #[serde(skip)]
-    State(ArmState),
+    State {
+        /// The arm whose key it came on.
+        on: u16,
+        /// The message.
+        state: ArmState,
+    },
     /// An agent's liveliness token appeared (`alive`) or vanished.
     Liveliness {
         /// The arm.
@@ -82,6 +88,14 @@ pub struct InputRecord {
 }
 
 impl CoordinatorInput {
+    /// A state that came on its own arm's key.
+    pub fn state(state: ArmState) -> Self {
+        Self::State {
+            on: state.arm,
+            state,
+        }
+    }
+
     /// A submission as its validation ended: the task as validated, or why not.
     pub fn submitted(result: &Result<Validated, Refusal>) -> Self {
         CoordinatorInput::TaskSubmitted {

@@ -25,6 +25,7 @@ pub fn two_arm_config() -> CoordinatorConfig {
         trip: None,
         service: None,
         schedule: None,
+        settle_time: 0.0,
     }
 }
 
@@ -84,7 +85,7 @@ pub fn drain(c: &mut CoordinatorCore) -> Out {
 pub fn tick(c: &mut CoordinatorCore, now: u64, states: &[ArmState]) -> Out {
     let inputs: Vec<CoordinatorInput> = states
         .iter()
-        .map(|s| CoordinatorInput::State(s.clone()))
+        .map(|s| CoordinatorInput::state(s.clone()))
         .collect();
     let mut out = Out::default();
     sim::lockstep::coordinator_instant(
@@ -111,7 +112,7 @@ pub trait Feed {
 
 impl Feed for CoordinatorCore {
     fn feed_state(&mut self, now: u64, s: &ArmState) -> Result<(), StateRejected> {
-        self.handle(now, &CoordinatorInput::State(s.clone()))
+        self.handle(now, &CoordinatorInput::state(s.clone()))
             .state_result()
     }
     fn feed_timeout(&mut self, now: u64) {

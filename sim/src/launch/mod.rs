@@ -50,13 +50,13 @@ pub struct LaunchMetrics {
     pub run: Metrics,
     /// State sent → command for that state received, agent clock, median over the
     /// run (worst arm), µs.
-    #[serde(deserialize_with = "coop_nodes::latency::nan_if_null")]
+    #[serde(deserialize_with = "coop_protocol::latency::nan_if_null")]
     pub loop_latency_p50_us: f64,
     /// Same, 99th percentile (worst arm), µs.
-    #[serde(deserialize_with = "coop_nodes::latency::nan_if_null")]
+    #[serde(deserialize_with = "coop_protocol::latency::nan_if_null")]
     pub loop_latency_p99_us: f64,
     /// Same, 99.9th percentile (worst arm), µs.
-    #[serde(deserialize_with = "coop_nodes::latency::nan_if_null")]
+    #[serde(deserialize_with = "coop_protocol::latency::nan_if_null")]
     pub loop_latency_p999_us: f64,
     /// Agent cycles whose command did not arrive within the command wait while
     /// following (τ came from the previous command), all arms.
@@ -86,10 +86,10 @@ pub struct LaunchMetrics {
     #[serde(default)]
     pub trip: Option<String>,
     /// Round trip measured by the coordinator from the echoes, p50 (worst arm), µs.
-    #[serde(deserialize_with = "coop_nodes::latency::nan_if_null")]
+    #[serde(deserialize_with = "coop_protocol::latency::nan_if_null")]
     pub round_trip_p50_us: f64,
     /// Same, p99 (worst arm), µs.
-    #[serde(deserialize_with = "coop_nodes::latency::nan_if_null")]
+    #[serde(deserialize_with = "coop_protocol::latency::nan_if_null")]
     pub round_trip_p99_us: f64,
     /// Messages dropped by `--drop-in`, all processes.
     pub dropped_in: u64,
@@ -105,9 +105,9 @@ pub struct LaunchMetrics {
     pub world: WorldSummary,
     /// Per-agent summaries.
     pub agents: Vec<AgentSummary>,
-    /// A state's path through the coordinator (callback → its command published).
-    #[serde(default)]
-    pub coordinator_path: Option<coop_nodes::path_timing::PathSummary>,
+    /// The coordinator's summary (its core's counters and figures; its
+    /// `state_path`: a state's path through it, callback → its command published).
+    pub coordinator: coop_nodes::coordinator::CoordinatorSummary,
     /// The run was stopped by Ctrl-C before the task's end.
     pub interrupted: bool,
     /// With `--chaos`: every kill and what followed it.

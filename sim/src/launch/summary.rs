@@ -40,8 +40,8 @@ pub fn collect(
     // The world sees every cycle's torques; the status stream only every tenth.
     run.peak_torque_ratio = world.peak_torque_ratio;
     let worst = |f: &dyn Fn(&AgentSummary) -> f64| agents.iter().map(f).fold(f64::NAN, f64::max);
-    let agent_cycles: u64 = agents.iter().map(|a| a.cycles).sum();
-    let missed: u64 = agents.iter().map(|a| a.late_cycles).sum();
+    let agent_cycles: u64 = agents.iter().map(|a| a.stats.cycles).sum();
+    let missed: u64 = agents.iter().map(|a| a.stats.late_cycles).sum();
     let traffic = std::iter::once(world.traffic)
         .chain(std::iter::once(coord.traffic))
         .chain(agents.iter().map(|a| a.traffic));
@@ -66,11 +66,16 @@ pub fn collect(
         missed_deadlines: missed,
         missed_deadline_fraction: missed as f64 / agent_cycles.max(1) as f64,
         agent_cycles,
-        coordinator_deadline_steps: coord.deadline_steps,
-        expired_commands: agents.iter().map(|a| a.expired).sum(),
-        safe_entries: agents.iter().map(|a| a.safe_entries).sum(),
-        holds: coord.holds,
-        holds_by_cause: coord.holds_by_cause.clone(),
+        coordinator_deadline_steps: coord.stats.deadline_steps,
+        expired_commands: agents.iter().map(|a| a.stats.expired).sum(),
+        safe_entries: agents.iter().map(|a| a.stats.safe_entries).sum(),
+        holds: coord.stats.holds,
+        holds_by_cause: coord
+            .stats
+            .holds_by_cause
+            .iter()
+            .map(|(k, n)| (k.to_string(), n))
+            .collect(),
         last_hold: coord.last_hold.clone(),
         validity_ms: coord.validity_ms.clone(),
         trip: coord.trip.clone(),
@@ -83,7 +88,7 @@ pub fn collect(
         refused_by_reason,
         world,
         agents,
-        coordinator_path: coord.state_path,
+        coordinator: coord,
         interrupted,
         chaos,
     })

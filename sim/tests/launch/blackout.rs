@@ -20,7 +20,7 @@ fn a_100_ms_outage_of_one_arm_holds_the_cell_and_the_task_resumes() {
     });
     assert!(m.holds >= 1, "the outage did not hold the cell");
     let arm1 = &m.agents[1];
-    assert!(arm1.safe_entries >= 1, "{arm1:?}");
+    assert!(arm1.stats.safe_entries >= 1, "{arm1:?}");
     assert!(m.blacked_out > 50, "{}", m.blacked_out);
     // The task finished (the task clock stopped during the hold), the agents
     // followed to the end (each obeyed the final stop); neither dropped nor

@@ -41,7 +41,11 @@ fn two_arm_carry_as_processes_tracks_and_squeezes_within_bounds() {
             );
             assert!(m.holds <= 2, "{} holds: {:?}", m.holds, m.agents);
             assert!(m.safe_entries <= 2, "{}", m.safe_entries);
-            assert!(m.agents.iter().all(|a| a.stops == 1), "{:?}", m.agents);
+            assert!(
+                m.agents.iter().all(|a| a.stats.stops == 1),
+                "{:?}",
+                m.agents
+            );
         },
     );
     assert!(m.loop_latency_p50_us > 0.0 && m.loop_latency_p99_us >= m.loop_latency_p50_us);

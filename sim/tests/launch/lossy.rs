@@ -41,7 +41,7 @@ fn ten_percent_loss_each_way_on_every_process_stays_stable_and_is_counted() {
     );
     // Every agent dropped about a tenth of its states and of its commands.
     for a in &m.agents {
-        let out_fraction = a.traffic.dropped_out as f64 / a.cycles as f64;
+        let out_fraction = a.traffic.dropped_out as f64 / a.stats.cycles as f64;
         assert!((0.07..0.13).contains(&out_fraction), "{a:?}");
         assert!(a.traffic.dropped_in > 0, "{a:?}");
     }

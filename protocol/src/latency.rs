@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 const BINS: usize = 50_000;
 
 /// A histogram of durations.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Histogram {
     bins: Vec<u32>,
     overflow: u64,
