@@ -13,6 +13,8 @@
 //! - [`driven`]: the core joined to its arm's `coop_hardware::Driver` ([`DrivenAgent`]):
 //!   the fault report before each sample, the outputs to the driver, the e-stop
 //!   release that asks a faulted robot to recover.
+//! - [`driver_fit`]: whether a driver fits the agent before it gets torques — a
+//!   wrench or its estimate, and a robot-served model that is the scenario's arm.
 //! - [`cancellation`]: the wrench cancellation of eq. (32) at a bounded age — the
 //!   agent's own wrench instead of a command's that a slow link made too old.
 //! - [`command_check`]: which commands are accepted (agent rule 2) and why others
@@ -28,6 +30,7 @@ pub mod cancellation;
 pub mod command_check;
 pub mod core;
 pub mod driven;
+pub mod driver_fit;
 pub mod estimation;
 pub mod events;
 pub mod input;

@@ -445,7 +445,7 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
             robot_wrench,
         } => crate::hardware::franka(spec, arm, address, *realtime, *robot_wrench)?,
     };
-    crate::hardware::check_wrench(driver.info(), &config, arm)?;
+    arm_agent::driver_fit::check_wrench(driver.info(), arm, &config.estimation)?;
     let core = AgentCore::new(model, config)?;
     let tx = inbox.sender();
     driver.start(Box::new(move || {
