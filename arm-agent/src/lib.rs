@@ -13,6 +13,8 @@
 //! - [`driven`]: the core joined to its arm's `coop_hardware::Driver` ([`DrivenAgent`]):
 //!   the fault report before each sample, the outputs to the driver, the e-stop
 //!   release that asks a faulted robot to recover.
+//! - [`claim`]: one agent per arm — the claim an agent makes before it declares its
+//!   arm's token (queries, the coordinator's view), as a machine of its own.
 //! - [`driver_fit`]: whether a driver fits the agent before it gets torques — a
 //!   wrench or its estimate, and a robot-served model that is the scenario's arm.
 //! - [`cancellation`]: the wrench cancellation of eq. (32) at a bounded age — the
@@ -27,6 +29,7 @@
 //!   and torque-rate bounds, refusal of non-finite commands.
 
 pub mod cancellation;
+pub mod claim;
 pub mod command_check;
 pub mod core;
 pub mod driven;

@@ -90,64 +90,62 @@ pub struct AgentSummary {
 }
 
 /// A second agent for an arm that already has one is refused, and the first keeps
-/// control: before declaring its token, an agent asks whether the arm's token is
-/// alive — of the peers it is connected to, and of the coordinator, whose status says
-/// which arms' tokens it sees (peers do not pass on each other's tokens, so a second
-/// agent that only talks to the world and the coordinator cannot see the first's).
+/// control: before declaring its token, an agent claims the arm
+/// (`arm_agent::claim`: liveliness queries for the arm's token, and the coordinator's
+/// status, which says whose tokens it sees).
 pub fn refuse_if_taken(
     session: &zenoh::Session,
     keys: &coop_protocol::keys::CellKeys,
     arm: u16,
 ) -> anyhow::Result<()> {
+    use arm_agent::claim::{Claim, ClaimInput, ClaimStep, QUERY_TIMEOUT_NS};
     let key = keys.agent_alive(arm);
-    let taken = || {
-        anyhow::anyhow!(
-            "arm {arm} already has an agent ({key} is alive): refusing to start; the running one keeps control"
-        )
-    };
     let status = session
         .declare_subscriber(keys.status())
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    // The coordinator's statuses so far (it publishes every 10 cycles).
-    let coordinator_sees_it = || {
+    let mut claim = Claim::new(arm);
+    loop {
+        // The coordinator's statuses so far (it publishes every 10 cycles).
         while let Ok(Some(sample)) = status.try_recv() {
-            if let Ok(s) = coop_protocol::wire::decode_status(&sample.payload().to_bytes()) {
-                // Alive and reporting: its token is there and its states are fresh
-                // (under a second old).
-                if s.links
-                    .get(arm as usize)
-                    .is_some_and(|l| l.alive && l.age_ns < 1_000_000_000)
-                {
-                    return true;
+            if let Ok(s) = coop_protocol::wire::decode_status(&sample.payload().to_bytes())
+                && let Some(l) = s.links.get(arm as usize)
+            {
+                let input = ClaimInput::Status {
+                    alive: l.alive,
+                    age_ns: l.age_ns,
+                };
+                claim.handle(clock::now_ns(), input);
+            }
+        }
+        match claim.poll(clock::now_ns()) {
+            ClaimStep::Query => {
+                let replies = session
+                    .liveliness()
+                    .get(&key)
+                    .timeout(Duration::from_nanos(QUERY_TIMEOUT_NS))
+                    .wait()
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+                while let Ok(reply) = replies.recv() {
+                    if reply.result().is_ok() {
+                        claim.handle(clock::now_ns(), ClaimInput::TokenReply);
+                    }
                 }
+                claim.handle(clock::now_ns(), ClaimInput::QueryEnded);
+            }
+            ClaimStep::WaitUntil(t) => {
+                std::thread::sleep(Duration::from_nanos(t.saturating_sub(clock::now_ns())))
+            }
+            ClaimStep::Decided(result) => {
+                return result.map_err(|why| {
+                    anyhow::anyhow!(
+                        "arm {arm} already has an agent ({key} is alive): refusing to start; \
+                         the running one keeps control ({why})"
+                    )
+                });
             }
         }
-        false
-    };
-    // Three queries 0.1 s apart: a query with nobody to answer ends at
-    // once, so asking in a loop would spin (and Zenoh keeps what each query cost).
-    for _ in 0..3 {
-        if coordinator_sees_it() {
-            return Err(taken());
-        }
-        let replies = session
-            .liveliness()
-            .get(&key)
-            .timeout(Duration::from_millis(100))
-            .wait()
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        while let Ok(reply) = replies.recv() {
-            if reply.result().is_ok() {
-                return Err(taken());
-            }
-        }
-        std::thread::sleep(Duration::from_millis(100));
     }
-    if coordinator_sees_it() {
-        return Err(taken());
-    }
-    Ok(())
 }
 
 /// Everything that reaches an agent, in arrival order.
