@@ -23,6 +23,8 @@ use coop_protocol::task::Phase;
 impl CoordinatorCore {
     pub(super) fn evaluate_answer(&mut self, now_ns: u64) -> Result<(), StepError> {
         self.refresh_inputs(now_ns)?;
+        // The answer's object estimate, once.
+        self.controller.state_mut().update(self.inputs.inputs());
         let dt = now_ns.saturating_sub(self.cycle_ns) as f64 * 1e-9;
         self.supervisor
             .reference()
@@ -32,13 +34,14 @@ impl CoordinatorCore {
             .as_ref()
             .map_or(Law::Cooperative, TaskRunner::law);
         if law == Law::PerArm && self.runner.is_some() {
-            self.controller.state_mut().update(self.inputs.inputs());
             let running = self.supervisor.mode() == CellMode::Running;
             let t = self.supervisor.task_time() + if running { dt } else { 0.0 };
             self.per_arm_law(t)?;
         } else {
             self.controller.set_integral(IntegralMode::Freeze, 0.0);
-            let stepped = self.controller.step(self.inputs.inputs(), &self.moved);
+            let stepped = self
+                .controller
+                .step_estimated(self.inputs.inputs(), &self.moved);
             if self.supervisor.mode() != CellMode::Tripped {
                 stepped?;
             }
@@ -172,9 +175,13 @@ impl CoordinatorCore {
     /// supervision's mode and reference, the control law, the trip, the commands.
     pub(super) fn run_control(&mut self, now_ns: u64) -> Result<(), StepError> {
         let all_fit = self.refresh_inputs(now_ns)?;
+        // The step's object estimate, once: the supervision, the task runner and the
+        // law read it.
+        self.controller.state_mut().update(self.inputs.inputs());
         if let Some(r) = self.runner.as_mut() {
             let inputs = self.inputs.inputs();
-            r.prepare(now_ns, &mut self.supervisor, &mut self.controller, inputs);
+            r.prepare(self.controller.state(), inputs);
+            self.apply_decisions(now_ns);
         }
         let law = self
             .runner
@@ -192,19 +199,20 @@ impl CoordinatorCore {
         self.schedule_gains(now_ns);
         // (A trip is latched before the step begins: the step cannot untrip it.)
         let tripped = self.supervisor.mode() == CellMode::Tripped;
-        let reference =
-            self.supervisor
-                .begin_step(now_ns, all_fit, &mut self.controller, self.inputs.inputs());
+        let reference = self
+            .supervisor
+            .begin_step(now_ns, all_fit, self.controller.state());
         match (law, &self.runner) {
             (Law::PerArm, Some(_)) => {
                 // Each arm on its own; the cooperative state is still kept (status),
                 // the integral action decays.
-                self.controller.state_mut().update(self.inputs.inputs());
                 self.controller.advance_integral();
                 self.per_arm_law(self.supervisor.task_time())?;
             }
             _ => {
-                let stepped = self.controller.step(self.inputs.inputs(), reference);
+                let stepped = self
+                    .controller
+                    .step_estimated(self.inputs.inputs(), reference);
                 // Tripped, every command is a stop and the law's output is not used
                 // (it runs for the status): its failure must not stop the stops.
                 if !tripped {

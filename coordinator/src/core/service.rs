@@ -45,15 +45,34 @@ impl CoordinatorCore {
                 arms[i].latest.as_ref().map(|s| s.jacobian.as_slice())
             });
         }
+        let (supervisor, estimate) = (&self.supervisor, self.controller.state());
         r.after_step(
             now_ns,
             t,
             running,
-            &mut self.supervisor,
-            &mut self.controller,
+            supervisor,
+            estimate,
             self.inputs.inputs(),
         );
+        self.apply_decisions(now_ns);
         self.drain_task_news(now_ns);
+    }
+
+    /// Applies what the task runner decided: its program to the supervisor (blended
+    /// from this evaluation's estimate), whether the envelope is watched.
+    pub(super) fn apply_decisions(&mut self, now_ns: u64) {
+        let Some(r) = self.runner.as_mut() else {
+            return;
+        };
+        let decided = r.take_decisions();
+        if let Some((program, blend_s)) = decided.program {
+            let estimate = self.controller.state();
+            self.supervisor
+                .set_program(now_ns, program, blend_s, estimate);
+        }
+        if let Some(watching) = decided.watching {
+            self.supervisor.set_watching(watching);
+        }
     }
 
     /// Cancel, pause or resume task `id` (None: the running one), asked at `now_ns`:

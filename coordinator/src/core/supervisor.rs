@@ -21,8 +21,8 @@ use nalgebra::{Isometry3, UnitQuaternion, Vector6};
 
 use crate::core::timing::TimingConfig;
 use crate::core::trip::{Envelope, TripConfig, TripMonitor, TripReason};
-use crate::law::arm_input::ArmInput;
 use crate::law::control_law::{Controller, Reference};
+use crate::law::cooperative_state::CooperativeState;
 use crate::law::trajectory::{InternalSchedule, Trajectory};
 
 /// What the supervision is configured with.
@@ -144,20 +144,20 @@ impl Supervisor {
 
     /// A new program (a task phase): the reference follows `trajectory` and
     /// `internal` from task time 0. With `blend_s` > 0 the desired internal wrench
-    /// starts at the measured one and blends into the program's (bumpless).
+    /// starts at the measured one (`estimate`: the evaluation's) and blends into the
+    /// program's (bumpless).
     pub fn set_program(
         &mut self,
         now_ns: u64,
         program: (Trajectory, InternalSchedule),
         blend_s: f64,
-        controller: &mut Controller,
-        inputs: &[ArmInput],
+        estimate: &CooperativeState,
     ) {
         (self.trajectory, self.internal) = program;
         self.task_time_ns = 0;
         self.blend = None;
         if blend_s > 0.0 {
-            self.start_blend(now_ns, blend_s, false, controller, inputs);
+            self.start_blend(now_ns, blend_s, false, estimate);
         }
         self.fill_reference(now_ns);
     }
@@ -187,20 +187,20 @@ impl Supervisor {
     }
 
     /// The first half of a step at `now_ns`: the task clock, the mode's transition
-    /// (`all_fit`: every arm lets the cell run) and this step's reference.
+    /// (`all_fit`: every arm lets the cell run) and this step's reference, from the
+    /// step's object estimate (updated by the core from this step's inputs).
     pub fn begin_step(
         &mut self,
         now_ns: u64,
         all_fit: bool,
-        controller: &mut Controller,
-        inputs: &[ArmInput],
+        estimate: &CooperativeState,
     ) -> &Reference {
         let dt = self.last_step_ns.map_or(0, |l| now_ns.saturating_sub(l));
         self.last_step_ns = Some(now_ns);
         if self.mode == CellMode::Running {
             self.task_time_ns += dt;
         }
-        self.transition(now_ns, all_fit, controller, inputs);
+        self.transition(now_ns, all_fit, estimate);
         self.fill_reference(now_ns);
         &self.reference
     }
@@ -333,17 +333,11 @@ impl Supervisor {
     }
 
     /// Mode changes: start, hold when an arm is not fit, resync when all are back.
-    fn transition(
-        &mut self,
-        now_ns: u64,
-        all_fit: bool,
-        controller: &mut Controller,
-        inputs: &[ArmInput],
-    ) {
+    fn transition(&mut self, now_ns: u64, all_fit: bool, estimate: &CooperativeState) {
         match (self.mode, all_fit) {
             (CellMode::Starting, _) => {
                 self.mode = CellMode::Running;
-                if self.away_from_task_start(controller, inputs) {
+                if self.away_from_task_start(estimate) {
                     // A coordinator (re)started on a cell that holds its object away
                     // from where the task begins (after a crash): the reference starts
                     // at the measured pose and blends onto the task, as after a hold.
@@ -351,16 +345,15 @@ impl Supervisor {
                         .config
                         .internal_blend_s
                         .max(self.config.timing.resync_blend_s);
-                    self.start_blend(now_ns, s, true, controller, inputs);
+                    self.start_blend(now_ns, s, true, estimate);
                 } else if self.config.internal_blend_s > 0.0 {
                     let s = self.config.internal_blend_s;
-                    self.start_blend(now_ns, s, false, controller, inputs);
+                    self.start_blend(now_ns, s, false, estimate);
                 }
             }
             (CellMode::Running, false) => {
-                controller.state_mut().update(inputs);
                 self.hold = Some(Hold {
-                    pose: *controller.state().absolute_pose(),
+                    pose: *estimate.absolute_pose(),
                     internal_from: self.reference.internal.clone(),
                     since_ns: now_ns,
                 });
@@ -373,7 +366,7 @@ impl Supervisor {
                 self.hold = None;
                 self.command_blend_since = Some(now_ns);
                 let s = self.config.timing.resync_blend_s;
-                self.start_blend(now_ns, s, true, controller, inputs);
+                self.start_blend(now_ns, s, true, estimate);
             }
             _ => {}
         }
@@ -381,11 +374,10 @@ impl Supervisor {
 
     /// Whether the measured absolute pose is more than 5 mm or 0.05 rad from the
     /// task's pose at its start.
-    fn away_from_task_start(&mut self, controller: &mut Controller, inputs: &[ArmInput]) -> bool {
-        controller.state_mut().update(inputs);
+    fn away_from_task_start(&self, estimate: &CooperativeState) -> bool {
         let mut task = self.reference.clone();
         self.trajectory.sample_into(self.task_time(), &mut task);
-        let abs = controller.state().absolute_pose();
+        let abs = estimate.absolute_pose();
         let dp = (abs.translation.vector - task.position).norm();
         let dr = (abs.rotation * task.orientation.inverse()).angle();
         dp > 5e-3 || dr > 0.05
@@ -397,15 +389,12 @@ impl Supervisor {
         now_ns: u64,
         duration_s: f64,
         pose_too: bool,
-        controller: &mut Controller,
-        inputs: &[ArmInput],
+        state: &CooperativeState,
     ) {
-        controller.state_mut().update(inputs);
         let mut task = self.reference.clone();
         self.trajectory.sample_into(self.task_time(), &mut task);
         self.internal
             .sample_into(self.task_time(), &mut task.internal);
-        let state = controller.state();
         let abs = state.absolute_pose();
         let pose = if pose_too {
             let dp = abs.translation.vector - task.position;

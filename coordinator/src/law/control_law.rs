@@ -123,6 +123,27 @@ impl Controller {
         arms: &[ArmInput],
         reference: &Reference,
     ) -> Result<&[Vector6<f64>], ControlError> {
+        self.step_from(arms, reference, true)
+    }
+
+    /// The same cycle on a cooperative state the caller has already updated from
+    /// `arms` (`state_mut().update(arms)`: the coordinator core's object estimate of
+    /// the evaluation, which its supervision and task runner read too), so the
+    /// estimate is computed once.
+    pub fn step_estimated(
+        &mut self,
+        arms: &[ArmInput],
+        reference: &Reference,
+    ) -> Result<&[Vector6<f64>], ControlError> {
+        self.step_from(arms, reference, false)
+    }
+
+    fn step_from(
+        &mut self,
+        arms: &[ArmInput],
+        reference: &Reference,
+        estimate: bool,
+    ) -> Result<&[Vector6<f64>], ControlError> {
         let k = self.arms();
         if arms.len() != k {
             return Err(ControlError::WrongArmCount {
@@ -158,7 +179,9 @@ impl Controller {
         if self.config.formulation == Formulation::RollPitchYaw {
             self.rpy.check(arms)?;
         }
-        self.state.update(arms);
+        if estimate {
+            self.state.update(arms);
+        }
         self.linear_action(reference);
         // z = α − Ṫ v (eq. 32's bracket).
         for b in 0..k {

@@ -24,8 +24,8 @@ use nalgebra::{Isometry3, Translation3, Vector6};
 use crate::core::supervisor::Supervisor;
 use crate::law::arm_input::ArmInput;
 use crate::law::arm_law::ArmReference;
-use crate::law::control_law::{Controller, Reference};
-use crate::law::cooperative_state::rotate6;
+use crate::law::control_law::Reference;
+use crate::law::cooperative_state::{CooperativeState, rotate6};
 use crate::law::trajectory::{InternalChange, InternalSchedule, Trajectory};
 use crate::task::Validated;
 use crate::task::config::TaskConfig;
@@ -57,7 +57,7 @@ pub struct TaskRecord {
     pub reason: Option<Refusal>,
     /// The pose it was to place the object at (tasks that place).
     pub place: Option<Isometry3<f64>>,
-    /// The coordinator's estimate of where the object was left (tasks that end
+    /// The coordinator's state of where the object was left (tasks that end
     /// `done`): at rest on its support after a place (from the tools before they
     /// open, corrected for the grasps' deflection and put on the support's top),
     /// or where the arms hold it after a carry.
@@ -192,7 +192,7 @@ pub struct TaskRunner {
     /// Where the object lies (or is held), as last known.
     object: Option<Isometry3<f64>>,
     /// The cooperative state with the grasps' deflection corrected: the object's
-    /// pose estimate where it is left.
+    /// pose state where it is left.
     estimator: crate::law::cooperative_state::CooperativeState,
     /// The holds are set (the first step sets them where the arms are).
     holding_set: bool,
@@ -229,6 +229,21 @@ pub struct TaskRunner {
     rates: Vec<f64>,
     /// The squeeze's contact, over the end of its settle.
     contact: ContactWindow,
+    /// What it decided at this step, until the core takes it.
+    decided: Decisions,
+}
+
+/// What the runner decided at a step, for the core to apply to the supervisor
+/// ([`TaskRunner::take_decisions`]): the runner reads the supervisor and the object
+/// state, and changes neither.
+#[derive(Debug, Clone, Default)]
+pub struct Decisions {
+    /// A new program (the reference's trajectory and internal schedule from task time
+    /// 0), with the internal wrench's blend from the measured one, s (0: none). Of
+    /// several in one step the last stands (each replaces the one before whole).
+    pub program: Option<((Trajectory, InternalSchedule), f64)>,
+    /// Whether the trip monitor watches the cooperative envelope from now on.
+    pub watching: Option<bool>,
 }
 
 /// A queued task to validate again from where the object really is.
@@ -254,7 +269,7 @@ const START_TOLERANCE: (f64, f64) = (0.003, 0.01);
 impl TaskRunner {
     /// A runner for arms grasping at `grasp_offsets`, moving on their own with the
     /// absolute loop's gains `kp`, `kv`; `state` is the control law's cooperative
-    /// state (its grasp geometry, for the object's estimate).
+    /// state (its grasp geometry, for the object's state).
     pub fn new(
         config: TaskConfig,
         grasp_offsets: Vec<Isometry3<f64>>,
@@ -292,34 +307,55 @@ impl TaskRunner {
             guard_trip: None,
             held: false,
             contact: ContactWindow::new(k),
+            decided: Decisions::default(),
             rates: Vec::new(),
         }
     }
 
     // ---- what the core asks each step ----
 
+    /// What the runner decided since the core last asked (at `prepare` and
+    /// `after_step`), for the core to apply.
+    pub fn take_decisions(&mut self) -> Decisions {
+        std::mem::take(&mut self.decided)
+    }
+
+    /// Decides a new program (`blend_s`: the internal wrench's blend from the
+    /// measured one).
+    fn decide(&mut self, program: (Trajectory, InternalSchedule), blend_s: f64) {
+        self.decided.program = Some((program, blend_s));
+    }
+
+    /// The reference's pose as the step left it, or as the program decided in this
+    /// step starts (the supervisor will sample it at task time 0: what it sets is
+    /// what a later decision of the same step builds on).
+    fn reference_pose(&self, supervisor: &Supervisor) -> Isometry3<f64> {
+        match &self.decided.program {
+            Some(((trajectory, _), _)) => {
+                let mut r = supervisor.reference().clone();
+                trajectory.sample_into(0.0, &mut r);
+                reference_pose(&r)
+            }
+            None => reference_pose(supervisor.reference()),
+        }
+    }
+
     /// Before the first step (call before the supervisor's step): the arms hold
     /// where they are, or — after a restart with the object held — the object is held
     /// together where the arms have it, the squeeze blending in from the measured one.
-    pub fn prepare(
-        &mut self,
-        now_ns: u64,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
-        inputs: &[ArmInput],
-    ) {
+    pub fn prepare(&mut self, state: &CooperativeState, inputs: &[ArmInput]) {
         if self.holding_set {
             return;
         }
         self.holding_set = true;
         self.hold_here(inputs);
         if self.hold_object_on_start {
-            let pose = absolute(controller, inputs);
+            let pose = *state.absolute_pose();
             self.object = Some(self.estimate(inputs));
             let program = hold_program(&pose, steady(&self.config.default_squeeze));
             let blend = self.config.squeeze_ramp_s;
-            supervisor.set_program(now_ns, program, blend, controller, inputs);
-            supervisor.set_watching(true);
+            self.decide(program, blend);
+            self.decided.watching = Some(true);
         }
     }
 
@@ -731,8 +767,8 @@ impl TaskRunner {
         now_ns: u64,
         t: f64,
         running: bool,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
         inputs: &[ArmInput],
     ) {
         for id in std::mem::take(&mut self.cancelled_queued) {
@@ -762,13 +798,13 @@ impl TaskRunner {
                 c.elapsed_before += t;
             }
             let blend = supervisor.resync_blend_s();
-            return self.go_on(resume, blend, now_ns, supervisor, controller, inputs);
+            return self.go_on(resume, blend, now_ns, supervisor, state, inputs);
         }
         if let Some(reason) = self.guard_trip.take() {
-            return self.abort_braking(reason, now_ns, t, supervisor, controller, inputs);
+            return self.abort_braking(reason, now_ns, t, supervisor, state, inputs);
         }
         if let Some(c) = self.pending_control.take()
-            && self.apply_control(c, now_ns, t, supervisor, controller, inputs)
+            && self.apply_control(c, now_ns, t, supervisor, state, inputs)
         {
             return;
         }
@@ -778,7 +814,7 @@ impl TaskRunner {
                 self.arrived(paths, t, inputs)
             }
             Stage::Close => (t >= self.config.gripper_time_s).then_some(Ok(())),
-            Stage::Squeeze => self.contact(t, controller, inputs),
+            Stage::Squeeze => self.contact(t, state, inputs),
             Stage::Carry { end, .. } => (t >= end + self.config.settle_s).then_some(Ok(())),
             // A hold during a brake of the object stopped it where it was: the brake
             // is over (its timing would restart it at the speed it had).
@@ -811,8 +847,8 @@ impl TaskRunner {
         };
         match next {
             None => {}
-            Some(Ok(())) => self.advance(now_ns, t, supervisor, controller, inputs),
-            Some(Err(reason)) => self.abort(now_ns, t, reason, supervisor, controller, inputs),
+            Some(Ok(())) => self.advance(now_ns, t, supervisor, state, inputs),
+            Some(Err(reason)) => self.abort(now_ns, t, reason, supervisor, state, inputs),
         }
     }
 
@@ -858,7 +894,7 @@ impl TaskRunner {
     fn contact(
         &mut self,
         t: f64,
-        controller: &Controller,
+        state: &CooperativeState,
         inputs: &[ArmInput],
     ) -> Option<Result<(), Refusal>> {
         let end = self.config.squeeze_ramp_s + self.config.settle_s;
@@ -868,16 +904,11 @@ impl TaskRunner {
             self.contact.clear();
             return None;
         }
-        let r = controller
-            .state()
-            .absolute_pose()
-            .rotation
-            .to_rotation_matrix();
+        let r = state.absolute_pose().rotation.to_rotation_matrix();
         for (w, s) in self.internal.iter_mut().zip(&c.squeeze) {
             *w = rotate6(r.matrix(), s);
         }
-        controller
-            .state()
+        state
             .grasp()
             .from_internal(&self.internal, &mut self.scratch);
         for (i, (share, input)) in self.scratch.iter().zip(inputs).enumerate() {
@@ -913,8 +944,8 @@ impl TaskRunner {
         &mut self,
         now_ns: u64,
         t: f64,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
         inputs: &[ArmInput],
     ) {
         if let Some(c) = self.current.as_mut()
@@ -941,11 +972,11 @@ impl TaskRunner {
                     end,
                     paths,
                 };
-                return self.stopped(why, resume, now_ns, supervisor, controller, inputs);
+                return self.stopped(why, resume, now_ns, supervisor, state, inputs);
             }
             Stage::Paused { resume } => Stage::Paused { resume },
-            Stage::Idle => return self.begin(now_ns, false, supervisor, controller, inputs),
-            Stage::HoldObject => return self.begin(now_ns, true, supervisor, controller, inputs),
+            Stage::Idle => return self.begin(now_ns, false, supervisor, state, inputs),
+            Stage::HoldObject => return self.begin(now_ns, true, supervisor, state, inputs),
             Stage::Approach { .. } => {
                 let c = self.current.as_ref().expect("a task");
                 Stage::OntoGrasp {
@@ -958,13 +989,13 @@ impl TaskRunner {
             }
             Stage::Close => {
                 let c = self.current.as_ref().expect("a task");
-                let pose = absolute(controller, inputs);
+                let pose = *state.absolute_pose();
                 let program =
                     hold_program(&pose, squeeze_up(&c.squeeze, self.config.squeeze_ramp_s));
-                supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                self.decide(program, 0.0);
                 Stage::Squeeze
             }
-            Stage::Squeeze => self.carry_stage(now_ns, supervisor, controller, inputs),
+            Stage::Squeeze => self.carry_stage(supervisor),
             Stage::Carry { .. } => {
                 if let Some(c) = self.current.as_mut()
                     && let Some(s) = c.squeeze_after_carry.take()
@@ -977,11 +1008,11 @@ impl TaskRunner {
                     self.finish(now_ns, TaskOutcome::Done, None);
                     Stage::HoldObject
                 } else {
-                    let from = reference_pose(supervisor.reference());
+                    let from = self.reference_pose(supervisor);
                     let lower = c.plan.lowering(&from);
                     let end = end_time(&lower);
                     let program = (lower.clone(), steady(&c.squeeze));
-                    supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                    self.decide(program, 0.0);
                     Stage::Lower {
                         end,
                         weight: carried_weight(inputs),
@@ -991,17 +1022,17 @@ impl TaskRunner {
             }
             Stage::Lower { .. } => {
                 let c = self.current.as_ref().expect("a task");
-                let pose = absolute(controller, inputs);
+                let pose = *state.absolute_pose();
                 let program = hold_program(&pose, steady(&c.squeeze));
-                supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                self.decide(program, 0.0);
                 Stage::Settle
             }
             Stage::Settle => {
                 let c = self.current.as_ref().expect("a task");
-                let pose = reference_pose(supervisor.reference());
+                let pose = self.reference_pose(supervisor);
                 let program =
                     hold_program(&pose, squeeze_down(&c.squeeze, self.config.squeeze_ramp_s));
-                supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                self.decide(program, 0.0);
                 Stage::Unsqueeze
             }
             Stage::Unsqueeze => {
@@ -1027,27 +1058,21 @@ impl TaskRunner {
                 Stage::Idle
             }
         };
-        self.enter(next, now_ns, supervisor, controller, inputs);
+        self.enter(next, now_ns, supervisor, state, inputs);
     }
 
     /// The carry: from the reference where the grasp left it, up, through the carry
     /// poses lifted, to above the place pose.
-    fn carry_stage(
-        &mut self,
-        now_ns: u64,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
-        inputs: &[ArmInput],
-    ) -> Stage {
+    fn carry_stage(&mut self, supervisor: &Supervisor) -> Stage {
         let c = self.current.as_ref().expect("a task");
-        let from = reference_pose(supervisor.reference());
+        let from = self.reference_pose(supervisor);
         let (path, slowdown) = c.plan.carry_from(&c.request, &from);
         let end = end_time(&path);
         let schedule = carry_schedule(&c.squeeze, &c.request.squeeze_changes);
         let mut after = c.squeeze.clone();
         schedule.sample_into(end + 1e3, &mut after);
         let program = (path.clone(), schedule);
-        supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+        self.decide(program, 0.0);
         if let Some(c) = self.current.as_mut() {
             c.squeeze_after_carry = Some(after);
         }
@@ -1064,8 +1089,8 @@ impl TaskRunner {
         &mut self,
         now_ns: u64,
         holding: bool,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
         inputs: &[ArmInput],
     ) {
         // Until a task starts, the cell stays as it was: idle, or holding the object.
@@ -1079,7 +1104,7 @@ impl TaskRunner {
             return;
         };
         let pick = if holding {
-            absolute(controller, inputs)
+            *state.absolute_pose()
         } else {
             // Without a pick pose of its own, where the cell measured it last (the
             // task before may have placed it a little off its commanded pose).
@@ -1168,11 +1193,11 @@ impl TaskRunner {
             end_q,
         });
         if holding {
-            let carry = self.carry_stage(now_ns, supervisor, controller, inputs);
-            self.enter(carry, now_ns, supervisor, controller, inputs);
+            let carry = self.carry_stage(supervisor);
+            self.enter(carry, now_ns, supervisor, state, inputs);
         } else {
             let approach = Stage::Approach { paths: approach };
-            self.enter(approach, now_ns, supervisor, controller, inputs);
+            self.enter(approach, now_ns, supervisor, state, inputs);
         }
     }
 
@@ -1183,8 +1208,8 @@ impl TaskRunner {
         now_ns: u64,
         t: f64,
         reason: Refusal,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
         inputs: &[ArmInput],
     ) {
         if let Some(c) = self.current.as_mut() {
@@ -1194,21 +1219,21 @@ impl TaskRunner {
         }
         match self.stage.law() {
             Law::Cooperative if reason.check != "missed_grasp" => {
-                let pose = absolute(controller, inputs);
+                let pose = *state.absolute_pose();
                 let program = hold_program(&pose, steady(&self.squeeze_now()));
-                supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+                self.decide(program, 0.0);
                 self.finish(now_ns, TaskOutcome::Aborted, Some(reason));
-                self.enter(Stage::HoldObject, now_ns, supervisor, controller, inputs);
+                self.enter(Stage::HoldObject, now_ns, supervisor, state, inputs);
             }
             Law::Cooperative => {
                 // Nothing is held together: open and back off.
                 self.hold_here(inputs);
-                self.enter(Stage::Open, now_ns, supervisor, controller, inputs);
+                self.enter(Stage::Open, now_ns, supervisor, state, inputs);
             }
             Law::PerArm => {
                 self.finish(now_ns, TaskOutcome::Aborted, Some(reason));
                 self.hold_here(inputs);
-                self.enter(Stage::Idle, now_ns, supervisor, controller, inputs);
+                self.enter(Stage::Idle, now_ns, supervisor, state, inputs);
             }
         }
     }
@@ -1217,29 +1242,27 @@ impl TaskRunner {
         &mut self,
         stage: Stage,
         now_ns: u64,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
         inputs: &[ArmInput],
     ) {
         let law = stage.law();
         if law == Law::PerArm {
             // The supervisor's clock restarts for the stage; its reference is unused.
-            let pose = absolute(controller, inputs);
+            let pose = *state.absolute_pose();
             let program = hold_program(&pose, steady(&vec![Vector6::zeros(); self.internal.len()]));
-            supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+            self.decide(program, 0.0);
         }
-        supervisor.set_watching(law == Law::Cooperative);
+        self.decided.watching = Some(law == Law::Cooperative);
         let over = self.over_limits(&stage);
         let stage = match stage {
-            s if self.pause_pending && over.is_none() => {
-                self.pause_at_start(s, now_ns, supervisor, controller, inputs)
-            }
+            s if self.pause_pending && over.is_none() => self.pause_at_start(s, supervisor, inputs),
             s => s,
         };
         self.stage = stage;
         if let Some(reason) = over {
             // Before the first step of the move: nothing has moved along it.
-            return self.abort(now_ns, 0.0, reason, supervisor, controller, inputs);
+            return self.abort(now_ns, 0.0, reason, supervisor, state, inputs);
         }
         if let Some(c) = &self.current {
             self.news.push_back(TaskNews::Phase {
@@ -1254,9 +1277,7 @@ impl TaskRunner {
     fn pause_at_start(
         &mut self,
         stage: Stage,
-        now_ns: u64,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
+        supervisor: &Supervisor,
         inputs: &[ArmInput],
     ) -> Stage {
         // At a move's start nothing of it is behind (t = 0).
@@ -1265,9 +1286,9 @@ impl TaskRunner {
         };
         self.pause_pending = false;
         if resume.law() == Law::Cooperative {
-            let here = reference_pose(supervisor.reference());
+            let here = self.reference_pose(supervisor);
             let program = hold_program(&here, steady(&self.squeeze_now()));
-            supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+            self.decide(program, 0.0);
         } else {
             self.hold_here(inputs);
         }
@@ -1506,12 +1527,6 @@ fn broken_bound(path: &Trajectory, limits: &MotionLimits) -> Option<String> {
 /// The longest of `paths`, s.
 fn paths_end(paths: &[Trajectory]) -> f64 {
     paths.iter().map(end_time).fold(0.0, f64::max)
-}
-
-/// The absolute pose the arms' tips give now.
-fn absolute(controller: &mut Controller, inputs: &[ArmInput]) -> Isometry3<f64> {
-    controller.state_mut().update(inputs);
-    *controller.state().absolute_pose()
 }
 
 /// Holding `pose` while the internal wrench follows `internal`: a supervisor program.

@@ -11,12 +11,10 @@ use coop_protocol::GripperCommand;
 use coop_protocol::task::{Phase, Refusal, TaskOutcome};
 use nalgebra::Isometry3;
 
-use super::{
-    Law, Stage, TaskRunner, hold_program, path_ends, reference_pose, steady, waypoint_pose,
-};
+use super::{Law, Stage, TaskRunner, hold_program, path_ends, steady, waypoint_pose};
 use crate::core::supervisor::Supervisor;
 use crate::law::arm_input::ArmInput;
-use crate::law::control_law::Controller;
+use crate::law::cooperative_state::CooperativeState;
 use crate::law::trajectory::Trajectory;
 use crate::task::plan::{Leg, end_time, legs_path};
 
@@ -203,8 +201,8 @@ impl TaskRunner {
         control: Control,
         now_ns: u64,
         t: f64,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
         inputs: &[ArmInput],
     ) -> bool {
         match control {
@@ -222,12 +220,11 @@ impl TaskRunner {
                 else {
                     return false;
                 };
-                self.go_on(resume, 0.0, now_ns, supervisor, controller, inputs);
+                self.go_on(resume, 0.0, now_ns, supervisor, state, inputs);
                 true
             }
             Control::Pause => {
-                let braking =
-                    self.brake_to_stop(Stop::Pause, now_ns, t, supervisor, controller, inputs);
+                let braking = self.brake_to_stop(Stop::Pause, now_ns, t, supervisor, state, inputs);
                 if !braking {
                     // Nothing moves now: it takes effect when the next move starts.
                     self.pause_pending = true;
@@ -239,7 +236,7 @@ impl TaskRunner {
                 if let Some(c) = self.current.as_mut() {
                     c.outcome = TaskOutcome::Cancelled;
                 }
-                if self.brake_to_stop(Stop::Cancel, now_ns, t, supervisor, controller, inputs) {
+                if self.brake_to_stop(Stop::Cancel, now_ns, t, supervisor, state, inputs) {
                     return true;
                 }
                 match std::mem::replace(&mut self.stage, Stage::Idle) {
@@ -247,13 +244,13 @@ impl TaskRunner {
                         self.stage = Stage::Paused {
                             resume: resume.clone(),
                         };
-                        self.stopped(Stop::Cancel, resume, now_ns, supervisor, controller, inputs);
+                        self.stopped(Stop::Cancel, resume, now_ns, supervisor, state, inputs);
                         true
                     }
                     Stage::Close | Stage::Squeeze => {
                         // Not holding yet: let go and back off.
                         self.hold_here(inputs);
-                        self.enter(Stage::Open, now_ns, supervisor, controller, inputs);
+                        self.enter(Stage::Open, now_ns, supervisor, state, inputs);
                         true
                     }
                     // Placing or releasing: finish putting it down (the safe end).
@@ -275,8 +272,8 @@ impl TaskRunner {
         reason: Refusal,
         now_ns: u64,
         t: f64,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
         inputs: &[ArmInput],
     ) {
         self.pause_pending = false;
@@ -284,8 +281,8 @@ impl TaskRunner {
             c.outcome = TaskOutcome::Aborted;
             c.reason = Some(reason.clone());
         }
-        if !self.brake_to_stop(Stop::Cancel, now_ns, t, supervisor, controller, inputs) {
-            self.abort(now_ns, t, reason, supervisor, controller, inputs);
+        if !self.brake_to_stop(Stop::Cancel, now_ns, t, supervisor, state, inputs) {
+            self.abort(now_ns, t, reason, supervisor, state, inputs);
         }
     }
 
@@ -296,17 +293,15 @@ impl TaskRunner {
         why: Stop,
         now_ns: u64,
         t: f64,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
         inputs: &[ArmInput],
     ) -> bool {
         let Some((resume, paths, end)) = self.interrupt(why, t, supervisor) else {
             return false;
         };
         self.count_done(t);
-        self.brake(
-            why, resume, paths, end, now_ns, supervisor, controller, inputs,
-        );
+        self.brake(why, resume, paths, end, now_ns, supervisor, state, inputs);
         true
     }
 
@@ -359,6 +354,8 @@ impl TaskRunner {
     }
 
     fn object_brake(&self, supervisor: &Supervisor) -> Trajectory {
+        // Braked from the reference of the step (no program decided before it).
+        debug_assert!(self.decided.program.is_none());
         let r = supervisor.reference();
         let l = self
             .current
@@ -381,19 +378,20 @@ impl TaskRunner {
         paths: Vec<Trajectory>,
         end: f64,
         now_ns: u64,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
         inputs: &[ArmInput],
     ) {
         if paths.is_empty() {
             // The squeeze in effect now is kept (a schedule's later changes dropped).
+            debug_assert!(self.decided.program.is_none());
             let squeeze = supervisor.reference().internal.clone();
             if let Some(c) = self.current.as_mut() {
                 c.squeeze = squeeze.clone();
                 c.squeeze_after_carry = None;
             }
             let program = (self.object_brake(supervisor), steady(&squeeze));
-            supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+            self.decide(program, 0.0);
         }
         let stage = Stage::Braking {
             why,
@@ -401,7 +399,7 @@ impl TaskRunner {
             paths,
             end,
         };
-        self.enter(stage, now_ns, supervisor, controller, inputs);
+        self.enter(stage, now_ns, supervisor, state, inputs);
     }
 
     /// A brake has stopped: pause there, or end the cancelled task holding.
@@ -410,26 +408,20 @@ impl TaskRunner {
         why: Stop,
         resume: Resume,
         now_ns: u64,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
         inputs: &[ArmInput],
     ) {
         let law = resume.law();
         if law == Law::PerArm {
             self.hold_here_on_reference(inputs);
         } else {
-            let stop = reference_pose(supervisor.reference());
+            let stop = self.reference_pose(supervisor);
             let program = hold_program(&stop, steady(&self.squeeze_now()));
-            supervisor.set_program(now_ns, program, 0.0, controller, inputs);
+            self.decide(program, 0.0);
         }
         match why {
-            Stop::Pause => self.enter(
-                Stage::Paused { resume },
-                now_ns,
-                supervisor,
-                controller,
-                inputs,
-            ),
+            Stop::Pause => self.enter(Stage::Paused { resume }, now_ns, supervisor, state, inputs),
             Stop::Cancel => {
                 // A cancel, or an abort by the guard (which brakes like one).
                 let (outcome, reason) = self
@@ -444,7 +436,7 @@ impl TaskRunner {
                 } else {
                     Stage::Idle
                 };
-                self.enter(next, now_ns, supervisor, controller, inputs);
+                self.enter(next, now_ns, supervisor, state, inputs);
             }
         }
     }
@@ -473,8 +465,8 @@ impl TaskRunner {
         resume: Resume,
         blend_s: f64,
         now_ns: u64,
-        supervisor: &mut Supervisor,
-        controller: &mut Controller,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
         inputs: &[ArmInput],
     ) {
         let next = match resume {
@@ -492,11 +484,11 @@ impl TaskRunner {
             }
             Resume::Carry { legs } => {
                 let c = self.current.as_ref().expect("a task");
-                let from = reference_pose(supervisor.reference());
+                let from = self.reference_pose(supervisor);
                 let (path, slowdown) = legs_path(&from, &legs, &c.request.limits);
                 let end = end_time(&path);
                 let program = (path.clone(), steady(&c.squeeze));
-                supervisor.set_program(now_ns, program, blend_s, controller, inputs);
+                self.decide(program, blend_s);
                 Stage::Carry {
                     end,
                     path,
@@ -505,11 +497,11 @@ impl TaskRunner {
             }
             Resume::Lower { weight } => {
                 let c = self.current.as_ref().expect("a task");
-                let from = reference_pose(supervisor.reference());
+                let from = self.reference_pose(supervisor);
                 let lower = c.plan.lowering(&from);
                 let end = end_time(&lower);
                 let program = (lower.clone(), steady(&c.squeeze));
-                supervisor.set_program(now_ns, program, blend_s, controller, inputs);
+                self.decide(program, blend_s);
                 Stage::Lower {
                     end,
                     weight,
@@ -517,7 +509,7 @@ impl TaskRunner {
                 }
             }
         };
-        self.enter(next, now_ns, supervisor, controller, inputs);
+        self.enter(next, now_ns, supervisor, state, inputs);
     }
 
     /// Per arm, a path from its hold to `targets[i]`, all lasting as long as the

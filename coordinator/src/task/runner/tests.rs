@@ -71,3 +71,61 @@ fn a_cell_that_cannot_move_ends_every_waiting_task_with_the_reason() {
         "{refused:?}"
     );
 }
+
+/// The runner reads the supervisor and the estimate and changes neither: a task
+/// that starts decides the approach's program (arms on their own: the supervisor
+/// holds where the object is, its envelope unwatched), for the core to apply once.
+#[test]
+fn a_step_that_starts_a_task_returns_its_decisions_and_changes_nothing_else() {
+    use crate::core::supervisor::{Supervisor, SupervisorConfig};
+    use crate::law::arm_input::ArmInput;
+    use crate::law::trajectory::{InternalSchedule, Trajectory};
+    use nalgebra::{Matrix6, UnitQuaternion, Vector3};
+    let mut r = runner();
+    let grasps = [
+        Isometry3::translation(0.0, -0.2, 0.0),
+        Isometry3::translation(0.0, 0.2, 0.0),
+    ];
+    let object = Isometry3::translation(0.5, 0.0, 0.3);
+    let inputs: Vec<ArmInput> = grasps
+        .iter()
+        .map(|g| ArmInput {
+            pose: object * g,
+            twist: Vector6::zeros(),
+            lambda: Matrix6::identity() * 3.0,
+            mu: Vector6::zeros(),
+            wrench: Vector6::zeros(),
+        })
+        .collect();
+    let gains = Gains::critically_damped(10.0, [1.0; 6], [20.0; 6]);
+    let mut controller =
+        Controller::new(ControllerConfig::with_gains(gains), grasps.to_vec()).unwrap();
+    controller.state_mut().update(&inputs);
+    let hold = Trajectory::hold(Vector3::new(0.0, 0.0, 0.3), UnitQuaternion::identity());
+    let supervisor = Supervisor::new(
+        2,
+        SupervisorConfig {
+            timing: Default::default(),
+            internal_blend_s: 0.0,
+            hold_internal_fraction: 0.5,
+            trip: None,
+        },
+        hold,
+        InternalSchedule::new(1, Vec::new()).unwrap(),
+    );
+    r.prepare(controller.state(), &inputs);
+    let first = r.take_decisions();
+    assert!(first.program.is_none() && first.watching.is_none(), "{first:?}");
+    r.submit(task(), CellMode::Running, None).unwrap();
+    let before = supervisor.reference().clone();
+    r.after_step(1_000_000, 0.001, true, &supervisor, controller.state(), &inputs);
+    let decided = r.take_decisions();
+    assert_eq!(decided.watching, Some(false), "arms on their own");
+    let ((trajectory, _), blend) = decided.program.expect("the approach's program");
+    assert_eq!(blend, 0.0);
+    let start = &trajectory.waypoints()[0];
+    assert!((start.position - Vector3::new(0.5, 0.0, 0.3)).norm() < 1e-12);
+    assert_eq!(supervisor.reference().position, before.position);
+    let again = r.take_decisions();
+    assert!(again.program.is_none() && again.watching.is_none(), "taken once");
+}
