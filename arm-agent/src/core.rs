@@ -28,10 +28,8 @@ use nalgebra::{Isometry3, Vector3, Vector6};
 
 use crate::cancellation::{WrenchHistory, bounded_cancellation};
 use crate::command_check::{CommandRejected, Receiver, check};
-use crate::estimation::{
-    AppliedTorque, EstimationConfig, MomentumObserver, SensorLead, VelocityEstimator, WrenchSource,
-    WristZero, tip_wrench_of,
-};
+use crate::estimation::EstimationConfig;
+use crate::estimator::{Estimator, world_wrench};
 use crate::events::{AgentEvent, AgentStats, SafeCause};
 use crate::input::{AgentHandled, AgentInput};
 use crate::torque::{Saturation, TorqueConfig, TorqueError, TorqueOutput};
@@ -161,25 +159,10 @@ pub struct AgentCore {
     /// State sent → the command computed from it received, agent clock.
     loop_latency: Histogram,
     stats: AgentStats,
-    velocity: VelocityEstimator,
-    observer: Option<MomentumObserver>,
-    zero: WristZero,
-    /// Joint torques added to every command this cycle: friction fed forward, the
-    /// observer's unmodelled torque cancelled.
-    joint_bias: Vec<f64>,
-    /// g(q) + `joint_bias`: what the local holds add.
+    /// What the agent estimates each cycle (`estimator.rs`).
+    estimator: Estimator,
+    /// g(q) + the joint bias: what the local holds add.
     hold_bias: Vec<f64>,
-    /// Jᵀh of the measured contact through the observer's low-pass.
-    contact_filtered: Vec<f64>,
-    /// The torque the model believes reaches the links (τ − modelled friction), and
-    /// its integral between samples.
-    observer_tau: Vec<f64>,
-    applied: AppliedTorque,
-    lead: Option<SensorLead>,
-    /// The model's mean torque and joint acceleration over the last interval (for
-    /// the velocity estimate).
-    tau_mean: Vec<f64>,
-    qdd: Vec<f64>,
 }
 
 impl AgentCore {
@@ -202,10 +185,7 @@ impl AgentCore {
                 e.velocity_filter_hz
             )));
         }
-        let velocity = VelocityEstimator::new(n, e.velocity_filter_hz);
-        let observer = e.observer_gain.map(|k| MomentumObserver::new(n, k));
-        let zero = WristZero::new(e.tool, e.tare_filter_ns);
-        let lead = e.wrist_lag_ns.map(SensorLead::new);
+        let estimator = Estimator::new(n, e.clone());
         let mut dynamics = ArmDynamics::new(model);
         dynamics.set_gravity(Vector3::from(config.gravity));
         let state = ArmState {
@@ -259,17 +239,8 @@ impl AgentCore {
             events: VecDeque::with_capacity(EVENT_QUEUE),
             stats: AgentStats::default(),
             loop_latency: Histogram::default(),
-            velocity,
-            observer,
-            zero,
-            joint_bias: vec![0.0; n],
+            estimator,
             hold_bias: vec![0.0; n],
-            contact_filtered: vec![0.0; n],
-            observer_tau: vec![0.0; n],
-            applied: AppliedTorque::new(n),
-            lead,
-            tau_mean: vec![0.0; n],
-            qdd: vec![0.0; n],
         })
     }
 
@@ -395,7 +366,7 @@ impl AgentCore {
             if cmd.gripper != GripperCommand::Keep && cmd.gripper != self.gripper {
                 self.gripper = cmd.gripper;
                 self.gripper_due = Some(cmd.gripper);
-                self.zero
+                self.estimator
                     .set_gripper_open(cmd.gripper == GripperCommand::Open);
             }
             if self.mode == AgentMode::Safe {
@@ -649,67 +620,45 @@ impl AgentCore {
         }
         // No velocities in the sample (encoders only): estimate them.
         let estimated = qd.is_empty();
-        self.applied.sample(now_ns, self.last_sample_ns);
+        let e = &mut self.estimator;
+        e.begin_sample(now_ns, self.last_sample_ns);
         if estimated {
             check_positions(q, self.dynamics.dof())?;
-            let accel = self.model_acceleration();
-            self.velocity
-                .update(now_ns, q, accel.then_some(self.qdd.as_slice()));
-            self.dynamics.update(q, self.velocity.qd())
+            let before = self.last_sample_ns.is_some();
+            let qd = e.velocity(now_ns, q, (&mut self.dynamics, &self.wrench), before);
+            self.dynamics.update(q, qd)
         } else {
             self.dynamics.update(q, qd)
         }
         .inspect_err(|_| {
             if estimated {
-                self.velocity.revert();
+                self.estimator.revert_velocity();
             }
         })?;
         let r = self.dynamics.tip_pose().rotation;
-        let mut raw = Vector6::from_column_slice(wrench_tip);
-        if let Some(lead) = self.lead.as_mut() {
-            raw = lead.apply(now_ns, &raw);
-        }
-        let tip = self
-            .zero
-            .correct(now_ns, &raw, &r, &Vector3::from(self.config.gravity));
-        let f = r * tip.fixed_rows::<3>(0);
-        let m = r * tip.fixed_rows::<3>(3);
-        let mut wrench = Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
-        let finite = wrench
-            .iter()
-            .enumerate()
-            .find(|(_, v)| !v.is_finite())
-            .map_or(Ok(()), |(index, value)| {
-                Err(StateError::NotFinite {
-                    what: "wrench in the world frame",
-                    index,
-                    value: *value,
-                })
-            });
-        if let Err(e) = finite.and_then(|()| self.model_terms_finite()) {
-            // Finite but absurd readings (a velocity of 1e308 rad/s) overflow the
-            // model: refuse the sample, and go on from the last good one so no
-            // torque is computed from it.
-            if estimated {
-                self.velocity.revert();
-            }
-            let (q, qd) = (self.state.q.clone(), self.state.qd.clone());
-            self.dynamics.update(&q, &qd)?;
-            return Err(e);
-        }
-        if let Some(o) = self.observer.as_mut() {
-            o.update(now_ns, &self.dynamics, self.applied.impulse());
-            if self.config.estimation.wrench_source == WrenchSource::Observer {
-                // Arms without a wrist sensor: the residual is the contact.
-                if let Some(h) = tip_wrench_of(&self.dynamics, o.residual()) {
-                    wrench = h;
+        let raw = Vector6::from_column_slice(wrench_tip);
+        let gravity = Vector3::from(self.config.gravity);
+        let tip = self.estimator.wrist_wrench(now_ns, raw, &r, &gravity);
+        let wrench = match world_wrench(&tip, &r).and_then(|w| {
+            self.model_terms_finite()?;
+            Ok(w)
+        }) {
+            Ok(w) => w,
+            Err(e) => {
+                // Finite but absurd readings (a velocity of 1e308 rad/s) overflow the
+                // model: refuse the sample, and go on from the last good one so no
+                // torque is computed from it.
+                if estimated {
+                    self.estimator.revert_velocity();
                 }
+                let (q, qd) = (self.state.q.clone(), self.state.qd.clone());
+                self.dynamics.update(&q, &qd)?;
+                return Err(e);
             }
-        }
+        };
+        let wrench = self.estimator.observe(now_ns, &self.dynamics, wrench);
         self.wrench = wrench;
         self.wrench_history.push(now_ns, wrench);
-        self.filter_contact();
-        self.update_joint_bias();
         // First-order low-pass, exact for any sample interval; the first sample
         // starts it.
         let tau = self.config.carried_wrench_filter_ns as f64;
@@ -725,44 +674,6 @@ impl AgentCore {
         self.update_mode(now_ns);
         self.fill_state(now_ns);
         Ok(())
-    }
-
-    /// This cycle's joint bias: friction fed forward at the (estimated) velocity, and
-    /// the observer's unmodelled torque r − Jᵀh cancelled (the measured contact is
-    /// the coordinator's business, so it is taken out of the residual first).
-    fn update_joint_bias(&mut self) {
-        let e = &self.config.estimation;
-        let qd = self.dynamics.qd();
-        for (k, b) in self.joint_bias.iter_mut().enumerate() {
-            *b = e.friction.as_ref().map_or(0.0, |f| f.torque(k, qd[k]));
-        }
-        let compensate = e.observer_compensation && e.wrench_source == WrenchSource::Sensor;
-        if let (true, Some(o)) = (compensate, self.observer.as_ref()) {
-            for (k, b) in self.joint_bias.iter_mut().enumerate() {
-                *b -= o.residual()[k] - self.contact_filtered[k];
-            }
-        }
-    }
-
-    /// Jᵀh of this sample's contact wrench through the observer's own low-pass, for
-    /// the unmodelled torque r − LPF(Jᵀh): r is τ_ext through that first-order
-    /// low-pass, so the contact must be too, or every change of the contact wrench
-    /// would look unmodelled for a few time constants. Used by the compensation and
-    /// by the velocity tracker's model acceleration.
-    fn filter_contact(&mut self) {
-        let Some(o) = self.observer.as_ref() else {
-            return;
-        };
-        let j = self.dynamics.jacobian();
-        let a = o.filter_weight();
-        for (k, cf) in self.contact_filtered.iter_mut().enumerate() {
-            let contact = j.column(k).dot(&self.wrench);
-            *cf = if o.started_now() {
-                contact
-            } else {
-                *cf + (contact - *cf) * a
-            };
-        }
     }
 
     /// The state message of the sample just taken.
@@ -874,15 +785,16 @@ impl AgentCore {
             (Some(c), _) if matches!(self.mode, AgentMode::Following | AgentMode::HoldingLast) => {
                 let (d, local) = bounded_cancellation(c, now_ns, &self.wrench_history);
                 self.stats.local_cancellations += u64::from(local);
-                let bias = Some(self.joint_bias.as_slice());
+                let bias = Some(self.estimator.joint_bias());
                 self.torque
                     .compute_with_bias(&self.dynamics, &d, bias, dt, &mut self.tau)
             }
             (_, Some((anchor, carried))) => {
                 let d = self.hold_wrench(anchor, carried);
                 let g = self.dynamics.gravity_torques();
+                let joint_bias = self.estimator.joint_bias();
                 for (k, b) in self.hold_bias.iter_mut().enumerate() {
-                    *b = g[k] + self.joint_bias[k];
+                    *b = g[k] + joint_bias[k];
                 }
                 let bias = Some(self.hold_bias.as_slice());
                 self.torque
@@ -907,36 +819,8 @@ impl AgentCore {
             }
         }
         // On error the TorqueOutput left τ as it was: the last good torque.
-        // The model includes the configured friction: the torque it believes reaches
-        // the links is τ minus the modelled friction, so the observer's r is only
-        // what the friction model (and the rest) does not explain.
-        let qd = self.dynamics.qd();
-        let friction = self.config.estimation.friction.as_ref();
-        for (k, t) in self.observer_tau.iter_mut().enumerate() {
-            *t = self.tau[k] - friction.map_or(0.0, |f| f.torque(k, qd[k]));
-        }
-        self.applied.set(now_ns, &self.observer_tau);
-    }
-
-    /// The model's joint acceleration over the interval that just ended, into
-    /// `self.qdd`: q̈ = M⁻¹(τ̄ − F̂ − c − g + Jᵀh + (r − r_h)) at the last sample's state,
-    /// with τ̄ the mean applied torque and r − r_h the observer's unmodelled torque.
-    /// False when it is not asked for or not known yet.
-    fn model_acceleration(&mut self) -> bool {
-        let dt = self.applied.dt();
-        if !self.config.estimation.velocity_model || dt <= 0.0 || self.last_sample_ns.is_none() {
-            return false;
-        }
-        let impulse = self.applied.impulse();
-        for (k, t) in self.tau_mean.iter_mut().enumerate() {
-            *t = impulse[k] / dt;
-            if let Some(o) = &self.observer {
-                *t += o.residual()[k] - self.contact_filtered[k];
-            }
-        }
-        self.dynamics
-            .forward_dynamics(&self.tau_mean, &self.wrench, &mut self.qdd)
-            .is_ok()
+        self.estimator
+            .torque_applied(now_ns, &self.tau, self.dynamics.qd().as_slice());
     }
 
     /// Cartesian impedance toward `anchor`, plus the wrench carried at entry.
@@ -978,16 +862,16 @@ impl AgentCore {
     }
     /// The momentum observer's residual r ≈ τ_ext (None: no observer).
     pub fn observer_residual(&self) -> Option<&[f64]> {
-        self.observer.as_ref().map(MomentumObserver::residual)
+        self.estimator.observer_residual()
     }
     /// The joint torques added to this cycle's command (friction fed forward, the
     /// unmodelled torque cancelled).
     pub fn joint_bias(&self) -> &[f64] {
-        &self.joint_bias
+        self.estimator.joint_bias()
     }
     /// The wrist sensor's tare offset (tip frame), once a tare has run.
     pub fn tare_offset(&self) -> Option<&Vector6<f64>> {
-        self.zero.tared().then(|| self.zero.offset())
+        self.estimator.tare_offset()
     }
     /// The configuration.
     pub fn config(&self) -> &AgentConfig {

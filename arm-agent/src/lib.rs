@@ -24,6 +24,9 @@
 //! - [`estimation`]: what a real arm does not tell the agent — q̇ from encoders, the
 //!   unmodelled joint torques (momentum observer), the wrist sensor's zero (tare,
 //!   tool weight) — and the friction fed forward.
+//! - [`estimator`]: those estimators as the one part the core calls each cycle
+//!   ([`Estimator`]): q̇, the wrist wrench, the observer, the joint bias, the torque
+//!   believed applied.
 //! - [`events`]: the events the core reports and the counters it keeps.
 //! - [`torque`]: τ = J_iᵀ d_i (eq. 38), null-space damping for redundant arms, torque
 //!   and torque-rate bounds, refusal of non-finite commands.
@@ -35,6 +38,7 @@ pub mod core;
 pub mod driven;
 pub mod driver_fit;
 pub mod estimation;
+pub mod estimator;
 pub mod events;
 pub mod input;
 pub mod torque;
@@ -45,6 +49,7 @@ pub use driven::DrivenAgent;
 pub use estimation::{
     AppliedTorque, EstimationConfig, MomentumObserver, SensorLead, VelocityEstimator, WrenchSource,
 };
+pub use estimator::Estimator;
 pub use events::{AgentEvent, AgentStats, SafeCause};
 pub use input::{AgentHandled, AgentInput};
 pub use torque::{Saturation, TorqueConfig, TorqueError, TorqueOutput};

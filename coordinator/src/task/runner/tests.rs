@@ -115,10 +115,20 @@ fn a_step_that_starts_a_task_returns_its_decisions_and_changes_nothing_else() {
     );
     r.prepare(controller.state(), &inputs);
     let first = r.take_decisions();
-    assert!(first.program.is_none() && first.watching.is_none(), "{first:?}");
+    assert!(
+        first.program.is_none() && first.watching.is_none(),
+        "{first:?}"
+    );
     r.submit(task(), CellMode::Running, None).unwrap();
     let before = supervisor.reference().clone();
-    r.after_step(1_000_000, 0.001, true, &supervisor, controller.state(), &inputs);
+    r.after_step(
+        1_000_000,
+        0.001,
+        true,
+        &supervisor,
+        controller.state(),
+        &inputs,
+    );
     let decided = r.take_decisions();
     assert_eq!(decided.watching, Some(false), "arms on their own");
     let ((trajectory, _), blend) = decided.program.expect("the approach's program");
@@ -127,5 +137,8 @@ fn a_step_that_starts_a_task_returns_its_decisions_and_changes_nothing_else() {
     assert!((start.position - Vector3::new(0.5, 0.0, 0.3)).norm() < 1e-12);
     assert_eq!(supervisor.reference().position, before.position);
     let again = r.take_decisions();
-    assert!(again.program.is_none() && again.watching.is_none(), "taken once");
+    assert!(
+        again.program.is_none() && again.watching.is_none(),
+        "taken once"
+    );
 }
