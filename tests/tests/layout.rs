@@ -42,7 +42,9 @@ fn named_paths(text: &str, me: &[String]) -> Vec<Vec<String>> {
         .map(|l| l.split("//").next().unwrap_or(""))
         .collect::<Vec<_>>()
         .join("\n");
-    let code = code.split("#[cfg(test)]").next().unwrap_or("");
+    // An inline test module ends the product code; `#[cfg(test)] mod tests;` (a
+    // file of its own) does not.
+    let code = code.split("#[cfg(test)]\nmod tests {").next().unwrap_or("");
     let ident = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == ':';
     let mut out = Vec::new();
     for (prefix, base) in [

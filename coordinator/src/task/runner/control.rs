@@ -7,76 +7,17 @@
 //! A pause asked while nothing moves (closing, squeezing, settling, opening) takes
 //! effect when the next move would start.
 
-use coop_protocol::GripperCommand;
 use coop_protocol::task::{Phase, Refusal, TaskOutcome};
 use nalgebra::Isometry3;
 
-use super::{Law, Stage, TaskRunner, hold_program, path_ends, steady, waypoint_pose};
+use super::moves::{Control, Law, Resume, Stop};
+use super::programs::{hold_program, path_ends, paths_end, steady, waypoint_pose};
+use super::{Stage, TaskRunner};
 use crate::core::supervisor::Supervisor;
 use crate::law::arm_input::ArmInput;
 use crate::law::cooperative_state::CooperativeState;
 use crate::law::trajectory::Trajectory;
 use crate::task::plan::{Leg, end_time, legs_path};
-
-/// What a user asks of the running task (the wire's [`TaskAction`]).
-pub use coop_protocol::task::TaskAction as Control;
-
-/// Why a move is braking.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Stop {
-    /// To pause.
-    Pause,
-    /// To cancel.
-    Cancel,
-}
-
-/// The move a brake interrupted, and how to go on with it.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Resume {
-    /// Each arm to its target (approach, onto the grasp).
-    Arms {
-        /// The interrupted phase.
-        phase: Phase,
-        /// Per arm, where its move ends.
-        targets: Vec<Isometry3<f64>>,
-        /// Onto the grasp (it closes after), or to the pre-grasp.
-        onto_grasp: bool,
-    },
-    /// The object along the rest of its carry.
-    Carry {
-        /// The carry's remaining legs, each as slow as validated.
-        legs: Vec<Leg>,
-    },
-    /// The object down onto its support.
-    Lower {
-        /// The weight the arms carried when the lowering began, N.
-        weight: f64,
-    },
-}
-
-impl Resume {
-    pub(super) fn phase(&self) -> Phase {
-        match self {
-            Resume::Arms { phase, .. } => *phase,
-            Resume::Carry { .. } => Phase::Carry,
-            Resume::Lower { .. } => Phase::Place,
-        }
-    }
-
-    pub(super) fn law(&self) -> Law {
-        match self {
-            Resume::Arms { .. } => Law::PerArm,
-            _ => Law::Cooperative,
-        }
-    }
-
-    pub(super) fn gripper(&self) -> GripperCommand {
-        match self {
-            Resume::Arms { .. } => GripperCommand::Keep,
-            _ => GripperCommand::Close,
-        }
-    }
-}
 
 /// What a moving stage resumes with, if stopped at stage time `t` (the carry's poses
 /// still ahead of `t`); None for a stage that does not move.
@@ -342,7 +283,7 @@ impl TaskRunner {
         match &self.stage {
             Stage::Approach { paths } | Stage::OntoGrasp { paths } => {
                 let brakes = arm_brakes(paths);
-                let end = super::paths_end(&brakes);
+                let end = paths_end(&brakes);
                 Some((resume, brakes, end))
             }
             _ => Some((resume, Vec::new(), self.object_brake_end(supervisor))),

@@ -1,0 +1,546 @@
+//! The runner's phases: after each step, whether the stage is over, and the next
+//! one entered with its program (decided, for the core to apply).
+//!
+//! Part of `impl TaskRunner`: `after_step`; inside, `arrived`, `contact`,
+//! `advance`, `carry_stage`, `begin`, `abort`, `enter`, `pause_at_start`.
+
+use super::*;
+
+impl TaskRunner {
+    // ---- the phases ----
+
+    /// After the step at `now_ns` (stage time `t`, s; `running`: the cell runs, not
+    /// holds): checks the stage's end and enters the next one.
+    pub fn after_step(
+        &mut self,
+        now_ns: u64,
+        t: f64,
+        running: bool,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
+        inputs: &[ArmInput],
+    ) {
+        for id in std::mem::take(&mut self.cancelled_queued) {
+            self.end_record(TaskRecord {
+                id,
+                outcome: TaskOutcome::Cancelled,
+                reason: None,
+                place: None,
+                rest: None,
+                at_ns: now_ns,
+            });
+        }
+        if !running {
+            self.held = true;
+            return;
+        }
+        let was_held = std::mem::take(&mut self.held);
+        if was_held
+            && matches!(self.stage, Stage::Carry { .. } | Stage::Lower { .. })
+            && let Some(resume) = control::resume_of(&self.stage, t)
+        {
+            // The hold stopped the reference where the object was; the move's rest
+            // goes on from there, from rest and within its limits (the plan's
+            // timing would restart it at the speed it had), the internal wrench
+            // blending back from the measured one as after any hold.
+            if let Some(c) = self.current.as_mut() {
+                c.elapsed_before += t;
+            }
+            let blend = supervisor.resync_blend_s();
+            return self.go_on(resume, blend, now_ns, supervisor, state, inputs);
+        }
+        if let Some(reason) = self.guard_trip.take() {
+            return self.abort_braking(reason, now_ns, t, supervisor, state, inputs);
+        }
+        if let Some(c) = self.pending_control.take()
+            && self.apply_control(c, now_ns, t, supervisor, state, inputs)
+        {
+            return;
+        }
+        let next = match &self.stage {
+            Stage::Idle | Stage::HoldObject => (!self.queue.is_empty()).then_some(Ok(())),
+            Stage::Approach { paths } | Stage::OntoGrasp { paths } | Stage::Retreat { paths } => {
+                self.arrived(paths, t, inputs)
+            }
+            Stage::Close => (t >= self.config.gripper_time_s).then_some(Ok(())),
+            Stage::Squeeze => self.contact(t, state, inputs),
+            Stage::Carry { end, .. } => (t >= end + self.config.settle_s).then_some(Ok(())),
+            // A hold during a brake of the object stopped it where it was: the brake
+            // is over (its timing would restart it at the speed it had).
+            Stage::Braking { end, resume, .. } => {
+                (t >= *end || (was_held && resume.law() == Law::Cooperative)).then_some(Ok(()))
+            }
+            Stage::Paused { .. } => None,
+            Stage::Lower { end, weight, .. } => {
+                let load = carried_weight(inputs);
+                if load < self.config.support_fraction * weight {
+                    Some(Ok(()))
+                } else if t >= end + self.config.settle_s {
+                    Some(Err(Refusal {
+                        phase: Some(Phase::Place),
+                        ..Refusal::new(
+                            "no_support",
+                            format!(
+                                "the arms still carry {load:.1} N of {weight:.1} N {:.0} mm below the place pose",
+                                self.config.press * 1e3
+                            ),
+                        )
+                    }))
+                } else {
+                    None
+                }
+            }
+            Stage::Settle => (t >= self.config.settle_s).then_some(Ok(())),
+            Stage::Unsqueeze => (t >= self.config.squeeze_ramp_s).then_some(Ok(())),
+            Stage::Open => (t >= self.config.gripper_time_s).then_some(Ok(())),
+        };
+        match next {
+            None => {}
+            Some(Ok(())) => self.advance(now_ns, t, supervisor, state, inputs),
+            Some(Err(reason)) => self.abort(now_ns, t, reason, supervisor, state, inputs),
+        }
+    }
+
+    /// Whether every arm reached its path's end (after the path's time and the
+    /// settling); past the arrival timeout, the arm that did not.
+    pub(super) fn arrived(
+        &self,
+        paths: &[Trajectory],
+        t: f64,
+        inputs: &[ArmInput],
+    ) -> Option<Result<(), Refusal>> {
+        let end = paths.iter().map(end_time).fold(0.0, f64::max);
+        if t < end + self.config.settle_s {
+            return None;
+        }
+        let off = |i: usize| {
+            let w = paths[i].waypoints().last().expect("a waypoint");
+            (w.position - inputs[i].pose.translation.vector).norm()
+        };
+        let worst = (0..paths.len()).max_by(|&a, &b| off(a).total_cmp(&off(b)))?;
+        if off(worst) <= self.config.reach_tolerance {
+            return Some(Ok(()));
+        }
+        if t < end + self.config.arrive_timeout_s {
+            return None;
+        }
+        Some(Err(Refusal {
+            phase: Some(self.phase()),
+            arm: Some(worst as u16),
+            ..Refusal::new(
+                "not_reached",
+                format!(
+                    "arm {worst} is {:.1} mm from its pose {:.1} s after its move",
+                    off(worst) * 1e3,
+                    t - end
+                ),
+            )
+        }))
+    }
+
+    /// The squeeze is up: over the end of its settle, every arm must feel its share
+    /// of it, else the grasp missed (`contact.rs`). None until the settle is over.
+    pub(super) fn contact(
+        &mut self,
+        t: f64,
+        state: &CooperativeState,
+        inputs: &[ArmInput],
+    ) -> Option<Result<(), Refusal>> {
+        let end = self.config.squeeze_ramp_s + self.config.settle_s;
+        let window = self.config.contact_window_s.min(self.config.settle_s);
+        let c = self.current.as_ref()?;
+        if t < end - window {
+            self.contact.clear();
+            return None;
+        }
+        let r = state.absolute_pose().rotation.to_rotation_matrix();
+        for (w, s) in self.internal.iter_mut().zip(&c.squeeze) {
+            *w = rotate6(r.matrix(), s);
+        }
+        state
+            .grasp()
+            .from_internal(&self.internal, &mut self.scratch);
+        for (i, (share, input)) in self.scratch.iter().zip(inputs).enumerate() {
+            let expected = share.fixed_rows::<3>(0).norm();
+            let measured = input.wrench.fixed_rows::<3>(0).norm();
+            self.contact
+                .note(i, measured, expected, self.config.contact_fraction);
+        }
+        if t < end {
+            return None;
+        }
+        let missing = self.contact.missing();
+        self.contact.clear();
+        Some(match missing {
+            None => Ok(()),
+            Some((i, measured, expected)) => Err(Refusal {
+                phase: Some(Phase::Grasp),
+                arm: Some(i as u16),
+                ..Refusal::new(
+                    "missed_grasp",
+                    format!(
+                        "arm {i} feels {measured:.1} N of the {expected:.1} N the squeeze puts on it \
+                         (mean over the last {:.0} ms of the settle)",
+                        window * 1e3
+                    ),
+                )
+            }),
+        })
+    }
+
+    /// The current stage is done: enter the next.
+    pub(super) fn advance(
+        &mut self,
+        now_ns: u64,
+        t: f64,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
+        inputs: &[ArmInput],
+    ) {
+        if let Some(c) = self.current.as_mut()
+            && !matches!(self.stage, Stage::Braking { .. } | Stage::Paused { .. })
+        {
+            c.elapsed_before += t;
+            // The lowering found the support before the end of its search: the rest
+            // of the search was planned and will not run.
+            if let Stage::Lower { end, .. } = &self.stage {
+                c.planned -= (end + self.config.settle_s - t).max(0.0);
+            }
+        }
+        let stage = std::mem::replace(&mut self.stage, Stage::Idle);
+        let next = match stage {
+            Stage::Braking {
+                why,
+                resume,
+                end,
+                paths,
+            } => {
+                self.stage = Stage::Braking {
+                    why,
+                    resume: resume.clone(),
+                    end,
+                    paths,
+                };
+                return self.stopped(why, resume, now_ns, supervisor, state, inputs);
+            }
+            Stage::Paused { resume } => Stage::Paused { resume },
+            Stage::Idle => return self.begin(now_ns, false, supervisor, state, inputs),
+            Stage::HoldObject => return self.begin(now_ns, true, supervisor, state, inputs),
+            Stage::Approach { .. } => {
+                let c = self.current.as_ref().expect("a task");
+                Stage::OntoGrasp {
+                    paths: self.arm_paths(inputs, &c.plan.grasp),
+                }
+            }
+            Stage::OntoGrasp { .. } => {
+                self.hold_here(inputs);
+                Stage::Close
+            }
+            Stage::Close => {
+                let c = self.current.as_ref().expect("a task");
+                let pose = *state.absolute_pose();
+                let program =
+                    hold_program(&pose, squeeze_up(&c.squeeze, self.config.squeeze_ramp_s));
+                self.decide(program, 0.0);
+                Stage::Squeeze
+            }
+            Stage::Squeeze => self.carry_stage(supervisor),
+            Stage::Carry { .. } => {
+                if let Some(c) = self.current.as_mut()
+                    && let Some(s) = c.squeeze_after_carry.take()
+                {
+                    c.squeeze = s;
+                }
+                let c = self.current.as_ref().expect("a task");
+                if !c.request.place {
+                    self.object = Some(self.estimate(inputs));
+                    self.finish(now_ns, TaskOutcome::Done, None);
+                    Stage::HoldObject
+                } else {
+                    let from = self.reference_pose(supervisor);
+                    let lower = c.plan.lowering(&from);
+                    let end = end_time(&lower);
+                    let program = (lower.clone(), steady(&c.squeeze));
+                    self.decide(program, 0.0);
+                    Stage::Lower {
+                        end,
+                        weight: carried_weight(inputs),
+                        path: lower,
+                    }
+                }
+            }
+            Stage::Lower { .. } => {
+                let c = self.current.as_ref().expect("a task");
+                let pose = *state.absolute_pose();
+                let program = hold_program(&pose, steady(&c.squeeze));
+                self.decide(program, 0.0);
+                Stage::Settle
+            }
+            Stage::Settle => {
+                let c = self.current.as_ref().expect("a task");
+                let pose = self.reference_pose(supervisor);
+                let program =
+                    hold_program(&pose, squeeze_down(&c.squeeze, self.config.squeeze_ramp_s));
+                self.decide(program, 0.0);
+                Stage::Unsqueeze
+            }
+            Stage::Unsqueeze => {
+                let e = self.estimate(inputs);
+                self.object = Some(self.on_support(e));
+                self.hold_here(inputs);
+                Stage::Open
+            }
+            Stage::Open => {
+                let back = Translation3::new(0.0, 0.0, -self.config.approach);
+                let targets: Vec<_> = inputs.iter().map(|i| i.pose * back).collect();
+                Stage::Retreat {
+                    paths: self.arm_paths(inputs, &targets),
+                }
+            }
+            Stage::Retreat { .. } => {
+                let (outcome, reason) = self
+                    .current
+                    .as_ref()
+                    .map_or((TaskOutcome::Done, None), |c| (c.outcome, c.reason.clone()));
+                self.finish(now_ns, outcome, reason);
+                self.hold_here(inputs);
+                Stage::Idle
+            }
+        };
+        self.enter(next, now_ns, supervisor, state, inputs);
+    }
+
+    /// The carry: from the reference where the grasp left it, up, through the carry
+    /// poses lifted, to above the place pose.
+    pub(super) fn carry_stage(&mut self, supervisor: &Supervisor) -> Stage {
+        let c = self.current.as_ref().expect("a task");
+        let from = self.reference_pose(supervisor);
+        let (path, slowdown) = c.plan.carry_from(&c.request, &from);
+        let end = end_time(&path);
+        let schedule = carry_schedule(&c.squeeze, &c.request.squeeze_changes);
+        let mut after = c.squeeze.clone();
+        schedule.sample_into(end + 1e3, &mut after);
+        let program = (path.clone(), schedule);
+        self.decide(program, 0.0);
+        if let Some(c) = self.current.as_mut() {
+            c.squeeze_after_carry = Some(after);
+        }
+        Stage::Carry {
+            end,
+            path,
+            slowdown,
+        }
+    }
+
+    /// Starts the next queued task from idle, or from holding the object (`holding`:
+    /// it is carried on from where it is held).
+    pub(super) fn begin(
+        &mut self,
+        now_ns: u64,
+        holding: bool,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
+        inputs: &[ArmInput],
+    ) {
+        // Until a task starts, the cell stays as it was: idle, or holding the object.
+        let waiting = if holding {
+            Stage::HoldObject
+        } else {
+            Stage::Idle
+        };
+        let Some((id, task)) = self.queue.pop_front() else {
+            self.stage = waiting;
+            return;
+        };
+        let pick = if holding {
+            *state.absolute_pose()
+        } else {
+            // Without a pick pose of its own, where the cell measured it last (the
+            // task before may have placed it a little off its commanded pose).
+            match task.request.pick {
+                Some(_) => task.pick,
+                None => self.object.unwrap_or(task.pick),
+            }
+        };
+        // Checked from elsewhere (the tasks ahead ended off their plan): checked again
+        // from here before anything moves.
+        let moved = start_offset(&task.pick, &pick);
+        let fresh = self.fresh.take() == Some(id);
+        if !fresh
+            && (holding != task.holding
+                || moved.0 > START_TOLERANCE.0
+                || moved.1 > START_TOLERANCE.1)
+        {
+            self.moved = moved;
+            self.revalidation = Some(Revalidation {
+                id,
+                request: task.request.clone(),
+                pick,
+                holding,
+                moved,
+            });
+            self.awaiting = Some((id, task));
+            self.stage = waiting;
+            return;
+        }
+        let end_pose = task.end_pose();
+        let Validated {
+            request,
+            slowdown,
+            end_q,
+            ..
+        } = task;
+        let cfg = &self.config;
+        let plan = Plan::new(
+            &request,
+            pick,
+            &self.grasp_offsets,
+            (cfg.approach, cfg.press, cfg.place_slowdown),
+            &slowdown,
+        );
+        let squeeze = if request.squeeze.is_empty() {
+            self.config.default_squeeze.clone()
+        } else {
+            request.squeeze.iter().map(|s| Vector6::from(*s)).collect()
+        };
+        let approach = self.arm_paths(inputs, &plan.pre_grasp);
+        let onto = timed_path(
+            &plan.pre_grasp[0],
+            &[plan.grasp[0]],
+            &self.config.arm_limits,
+        );
+        // The phases it runs, each move with its settling: onto the pre-grasp and the
+        // grasp, close, squeeze (not when it starts holding); the carry; the lowering,
+        // the settling, the unsqueeze, the opening and the retreat (when it places).
+        let cfg = &self.config;
+        let grasp = paths_end(&approach)
+            + end_time(&onto)
+            + 2.0 * cfg.settle_s
+            + cfg.gripper_time_s
+            + cfg.squeeze_ramp_s
+            + cfg.settle_s;
+        let carry = end_time(&plan.carry) + cfg.settle_s;
+        let place = end_time(&plan.lower)
+            + cfg.settle_s
+            + cfg.squeeze_ramp_s
+            + cfg.gripper_time_s
+            + end_time(&onto)
+            + cfg.settle_s;
+        let planned =
+            if holding { 0.0 } else { grasp } + carry + if request.place { place } else { 0.0 };
+        self.current = Some(Current {
+            id,
+            request,
+            plan,
+            squeeze,
+            squeeze_after_carry: None,
+            outcome: TaskOutcome::Done,
+            reason: None,
+            elapsed_before: 0.0,
+            planned,
+            end_pose,
+            end_q,
+        });
+        if holding {
+            let carry = self.carry_stage(supervisor);
+            self.enter(carry, now_ns, supervisor, state, inputs);
+        } else {
+            let approach = Stage::Approach { paths: approach };
+            self.enter(approach, now_ns, supervisor, state, inputs);
+        }
+    }
+
+    /// Aborts the running task safely: an object held together is kept held where it
+    /// is (the cell then holds it); a grasp that missed lets go and retreats.
+    pub(super) fn abort(
+        &mut self,
+        now_ns: u64,
+        t: f64,
+        reason: Refusal,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
+        inputs: &[ArmInput],
+    ) {
+        if let Some(c) = self.current.as_mut() {
+            c.elapsed_before += t;
+            c.outcome = TaskOutcome::Aborted;
+            c.reason = Some(reason.clone());
+        }
+        match self.stage.law() {
+            Law::Cooperative if reason.check != "missed_grasp" => {
+                let pose = *state.absolute_pose();
+                let program = hold_program(&pose, steady(&self.squeeze_now()));
+                self.decide(program, 0.0);
+                self.finish(now_ns, TaskOutcome::Aborted, Some(reason));
+                self.enter(Stage::HoldObject, now_ns, supervisor, state, inputs);
+            }
+            Law::Cooperative => {
+                // Nothing is held together: open and back off.
+                self.hold_here(inputs);
+                self.enter(Stage::Open, now_ns, supervisor, state, inputs);
+            }
+            Law::PerArm => {
+                self.finish(now_ns, TaskOutcome::Aborted, Some(reason));
+                self.hold_here(inputs);
+                self.enter(Stage::Idle, now_ns, supervisor, state, inputs);
+            }
+        }
+    }
+
+    pub(super) fn enter(
+        &mut self,
+        stage: Stage,
+        now_ns: u64,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
+        inputs: &[ArmInput],
+    ) {
+        let law = stage.law();
+        if law == Law::PerArm {
+            // The supervisor's clock restarts for the stage; its reference is unused.
+            let pose = *state.absolute_pose();
+            let program = hold_program(&pose, steady(&vec![Vector6::zeros(); self.internal.len()]));
+            self.decide(program, 0.0);
+        }
+        self.decided.watching = Some(law == Law::Cooperative);
+        let over = self.over_limits(&stage);
+        let stage = match stage {
+            s if self.pause_pending && over.is_none() => self.pause_at_start(s, supervisor, inputs),
+            s => s,
+        };
+        self.stage = stage;
+        if let Some(reason) = over {
+            // Before the first step of the move: nothing has moved along it.
+            return self.abort(now_ns, 0.0, reason, supervisor, state, inputs);
+        }
+        if let Some(c) = &self.current {
+            self.news.push_back(TaskNews::Phase {
+                id: c.id,
+                phase: self.stage.phase(),
+            });
+        }
+    }
+
+    /// A pause asked while nothing moved: a move about to start is paused at its
+    /// start instead (at rest: nothing to brake).
+    pub(super) fn pause_at_start(
+        &mut self,
+        stage: Stage,
+        supervisor: &Supervisor,
+        inputs: &[ArmInput],
+    ) -> Stage {
+        // At a move's start nothing of it is behind (t = 0).
+        let Some(resume) = control::resume_of(&stage, 0.0) else {
+            return stage;
+        };
+        self.pause_pending = false;
+        if resume.law() == Law::Cooperative {
+            let here = self.reference_pose(supervisor);
+            let program = hold_program(&here, steady(&self.squeeze_now()));
+            self.decide(program, 0.0);
+        } else {
+            self.hold_here(inputs);
+        }
+        Stage::Paused { resume }
+    }
+}
