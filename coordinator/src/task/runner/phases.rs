@@ -57,7 +57,24 @@ impl TaskRunner {
         {
             return;
         }
-        let next = match &self.stage {
+        let next = self.stage_over(t, was_held, state, inputs);
+        match next {
+            None => {}
+            Some(Ok(())) => self.advance(now_ns, t, supervisor, state, inputs),
+            Some(Err(reason)) => self.abort(now_ns, t, reason, supervisor, state, inputs),
+        }
+    }
+
+    /// Whether the stage is over at stage time `t` (`was_held`: the cell held since
+    /// the last running step): `Ok` to go on, an error to abort with, None to stay.
+    fn stage_over(
+        &mut self,
+        t: f64,
+        was_held: bool,
+        state: &CooperativeState,
+        inputs: &[ArmInput],
+    ) -> Option<Result<(), Refusal>> {
+        match &self.stage {
             Stage::Idle | Stage::HoldObject => (!self.queue.is_empty()).then_some(Ok(())),
             Stage::Approach { paths } | Stage::OntoGrasp { paths } | Stage::Retreat { paths } => {
                 self.arrived(paths, t, inputs)
@@ -93,11 +110,6 @@ impl TaskRunner {
             Stage::Settle => (t >= self.config.settle_s).then_some(Ok(())),
             Stage::Unsqueeze => (t >= self.config.squeeze_ramp_s).then_some(Ok(())),
             Stage::Open => (t >= self.config.gripper_time_s).then_some(Ok(())),
-        };
-        match next {
-            None => {}
-            Some(Ok(())) => self.advance(now_ns, t, supervisor, state, inputs),
-            Some(Err(reason)) => self.abort(now_ns, t, reason, supervisor, state, inputs),
         }
     }
 
@@ -197,16 +209,7 @@ impl TaskRunner {
         state: &CooperativeState,
         inputs: &[ArmInput],
     ) {
-        if let Some(c) = self.current.as_mut()
-            && !matches!(self.stage, Stage::Braking { .. } | Stage::Paused { .. })
-        {
-            c.elapsed_before += t;
-            // The lowering found the support before the end of its search: the rest
-            // of the search was planned and will not run.
-            if let Stage::Lower { end, .. } = &self.stage {
-                c.planned -= (end + self.config.settle_s - t).max(0.0);
-            }
-        }
+        self.count_stage_time(t);
         let stage = std::mem::replace(&mut self.stage, Stage::Idle);
         let next = match stage {
             Stage::Braking {
@@ -223,9 +226,40 @@ impl TaskRunner {
                 };
                 return self.stopped(why, resume, now_ns, supervisor, state, inputs);
             }
-            Stage::Paused { resume } => Stage::Paused { resume },
             Stage::Idle => return self.begin(now_ns, false, supervisor, state, inputs),
             Stage::HoldObject => return self.begin(now_ns, true, supervisor, state, inputs),
+            done => self.after_stage(done, now_ns, supervisor, state, inputs),
+        };
+        self.enter(next, now_ns, supervisor, state, inputs);
+    }
+
+    /// The stage time `t` of the stage that ended counts for the task (a brake's or
+    /// a pause's does not: the move it stopped goes on).
+    fn count_stage_time(&mut self, t: f64) {
+        if let Some(c) = self.current.as_mut()
+            && !matches!(self.stage, Stage::Braking { .. } | Stage::Paused { .. })
+        {
+            c.elapsed_before += t;
+            // The lowering found the support before the end of its search: the rest
+            // of the search was planned and will not run.
+            if let Stage::Lower { end, .. } = &self.stage {
+                c.planned -= (end + self.config.settle_s - t).max(0.0);
+            }
+        }
+    }
+
+    /// The stage after `done`, a stage of the task's own sequence, with its program
+    /// decided (a pause stays paused; the brake's end and the idle's next task are
+    /// `advance`'s).
+    fn after_stage(
+        &mut self,
+        done: Stage,
+        now_ns: u64,
+        supervisor: &Supervisor,
+        state: &CooperativeState,
+        inputs: &[ArmInput],
+    ) -> Stage {
+        match done {
             Stage::Approach { .. } => {
                 let c = self.current.as_ref().expect("a task");
                 Stage::OntoGrasp {
@@ -245,30 +279,7 @@ impl TaskRunner {
                 Stage::Squeeze
             }
             Stage::Squeeze => self.carry_stage(supervisor),
-            Stage::Carry { .. } => {
-                if let Some(c) = self.current.as_mut()
-                    && let Some(s) = c.squeeze_after_carry.take()
-                {
-                    c.squeeze = s;
-                }
-                let c = self.current.as_ref().expect("a task");
-                if !c.request.place {
-                    self.object = Some(self.estimate(inputs));
-                    self.finish(now_ns, TaskOutcome::Done, None);
-                    Stage::HoldObject
-                } else {
-                    let from = self.reference_pose(supervisor);
-                    let lower = c.plan.lowering(&from);
-                    let end = end_time(&lower);
-                    let program = (lower.clone(), steady(&c.squeeze));
-                    self.decide(program, 0.0);
-                    Stage::Lower {
-                        end,
-                        weight: carried_weight(inputs),
-                        path: lower,
-                    }
-                }
-            }
+            Stage::Carry { .. } => self.after_carry(now_ns, supervisor, inputs),
             Stage::Lower { .. } => {
                 let c = self.current.as_ref().expect("a task");
                 let pose = *state.absolute_pose();
@@ -306,8 +317,38 @@ impl TaskRunner {
                 self.hold_here(inputs);
                 Stage::Idle
             }
-        };
-        self.enter(next, now_ns, supervisor, state, inputs);
+            other @ (Stage::Paused { .. }
+            | Stage::Braking { .. }
+            | Stage::Idle
+            | Stage::HoldObject) => other,
+        }
+    }
+
+    /// The carry is over: a task that places lowers the object onto its support;
+    /// one that does not ends holding it.
+    fn after_carry(&mut self, now_ns: u64, supervisor: &Supervisor, inputs: &[ArmInput]) -> Stage {
+        if let Some(c) = self.current.as_mut()
+            && let Some(s) = c.squeeze_after_carry.take()
+        {
+            c.squeeze = s;
+        }
+        let c = self.current.as_ref().expect("a task");
+        if !c.request.place {
+            self.object = Some(self.estimate(inputs));
+            self.finish(now_ns, TaskOutcome::Done, None);
+            Stage::HoldObject
+        } else {
+            let from = self.reference_pose(supervisor);
+            let lower = c.plan.lowering(&from);
+            let end = end_time(&lower);
+            let program = (lower.clone(), steady(&c.squeeze));
+            self.decide(program, 0.0);
+            Stage::Lower {
+                end,
+                weight: carried_weight(inputs),
+                path: lower,
+            }
+        }
     }
 
     /// The carry: from the reference where the grasp left it, up, through the carry
@@ -383,6 +424,27 @@ impl TaskRunner {
             self.stage = waiting;
             return;
         }
+        let (current, approach) = self.plan_task(id, task, pick, holding, inputs);
+        self.current = Some(current);
+        if holding {
+            let carry = self.carry_stage(supervisor);
+            self.enter(carry, now_ns, supervisor, state, inputs);
+        } else {
+            let approach = Stage::Approach { paths: approach };
+            self.enter(approach, now_ns, supervisor, state, inputs);
+        }
+    }
+
+    /// Task `id` planned from `pick` (`holding`: it starts with the object held):
+    /// its plan, squeeze and planned duration, and the arms' approach paths.
+    fn plan_task(
+        &self,
+        id: u64,
+        task: Validated,
+        pick: Isometry3<f64>,
+        holding: bool,
+        inputs: &[ArmInput],
+    ) -> (Current, Vec<Trajectory>) {
         let end_pose = task.end_pose();
         let Validated {
             request,
@@ -428,7 +490,7 @@ impl TaskRunner {
             + cfg.settle_s;
         let planned =
             if holding { 0.0 } else { grasp } + carry + if request.place { place } else { 0.0 };
-        self.current = Some(Current {
+        let current = Current {
             id,
             request,
             plan,
@@ -440,14 +502,8 @@ impl TaskRunner {
             planned,
             end_pose,
             end_q,
-        });
-        if holding {
-            let carry = self.carry_stage(supervisor);
-            self.enter(carry, now_ns, supervisor, state, inputs);
-        } else {
-            let approach = Stage::Approach { paths: approach };
-            self.enter(approach, now_ns, supervisor, state, inputs);
-        }
+        };
+        (current, approach)
     }
 
     /// Aborts the running task safely: an object held together is kept held where it
