@@ -229,6 +229,19 @@ fn answer(c: &mut ArmCommand, s: &ArmState, seq: u64, now_ns: u64, validity_ns: 
     c.deadline_ns = s.sample_time_ns.saturating_add(validity_ns);
 }
 
+/// The service's task runner (None: the scripted task), moving the arms on their own
+/// with the absolute loop's gains.
+fn task_runner(config: &CoordinatorConfig, controller: &Controller) -> Option<TaskRunner> {
+    let gains = config.controller.gains;
+    config.service.clone().map(|t| {
+        let gains = (
+            nalgebra::Vector6::from(gains.kp),
+            nalgebra::Vector6::from(gains.kv),
+        );
+        TaskRunner::new(t, config.grasp_offsets.clone(), gains, controller.state())
+    })
+}
+
 impl CoordinatorCore {
     /// A coordinator running `trajectory` and `internal` (task time 0 = first step).
     pub fn new(
@@ -260,14 +273,7 @@ impl CoordinatorCore {
             trajectory,
             internal,
         );
-        let gains = config.controller.gains;
-        let runner = config.service.clone().map(|t| {
-            let gains = (
-                nalgebra::Vector6::from(gains.kp),
-                nalgebra::Vector6::from(gains.kv),
-            );
-            TaskRunner::new(t, config.grasp_offsets.clone(), gains, controller.state())
-        });
+        let runner = task_runner(&config, &controller);
         let mut supervisor = supervisor;
         let config_answer = config.timing.answer;
         if runner.is_some() {

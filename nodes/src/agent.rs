@@ -473,21 +473,27 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
     };
     shell.run(args.duration)?;
     let summary = shell.summary();
-    let l = &summary.loop_latency;
-    eprintln!(
-        "arm-agent {arm}: done; {} cycles, {} late, {} commands refused, loop p50 {:.0} µs p99 {:.0} µs",
-        summary.stats.cycles,
-        summary.stats.late_cycles,
-        summary.stats.commands_refused.total(),
-        l.p50_us,
-        l.p99_us
-    );
+    print_done(&summary);
     if let Some(p) = &args.summary {
         crate::write_json(p, &summary)?;
     }
     drop(shell);
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(summary)
+}
+
+/// The agent's last line: its cycles, refusals and loop latency.
+fn print_done(summary: &AgentSummary) {
+    let l = &summary.loop_latency;
+    eprintln!(
+        "arm-agent {}: done; {} cycles, {} late, {} commands refused, loop p50 {:.0} µs p99 {:.0} µs",
+        summary.arm,
+        summary.stats.cycles,
+        summary.stats.late_cycles,
+        summary.stats.commands_refused.total(),
+        l.p50_us,
+        l.p99_us
+    );
 }
 
 #[cfg(test)]

@@ -454,86 +454,99 @@ impl Shell<'_> {
             }
         }
         while let Some(e) = self.core.poll_event() {
-            match e {
-                Event::Stepped { at_ns, .. } => {
-                    let changed = std::mem::take(&mut self.mode_changed);
-                    self.stepped(at_ns, changed)?;
-                }
-                Event::ModeChanged { to, .. } => {
-                    self.mode_changed = true;
-                    eprintln!(
-                        "coordinator: t {:.3} s (task {:.3} s) → {to:?}",
-                        self.started.elapsed().as_secs_f64(),
-                        self.core.task_time(),
-                    );
-                }
-                Event::Tripped { reason, .. } => eprintln!(
-                    "coordinator: TRIPPED: {reason}; every arm is told to stop (local safe mode) until this coordinator is restarted"
-                ),
-                Event::StateRefused { at_ns, error } => {
-                    self.refusals.refuse(at_ns, error.kind(), &error);
-                }
-                Event::StepFailed { error, .. } => eprintln!("coordinator: {error}"),
-                Event::ArmRestarted { arm, .. } => {
-                    eprintln!("coordinator: arm {arm}'s agent came back (new process)")
-                }
-                Event::TaskPhase { id, phase, .. } => {
-                    self.mode_changed = true;
-                    eprintln!("coordinator: task {id}: {}", phase.name());
-                }
-                Event::TaskEnded { record } => {
-                    let ended = coop_protocol::task::TaskEnded {
-                        version: coop_protocol::PROTOCOL_VERSION,
-                        id: record.id,
-                        outcome: record.outcome,
-                        reason: record.reason.clone(),
-                        place: record.place.map(|p| coop_protocol::Pose::from_isometry(&p)),
-                        rest: record.rest.map(|p| coop_protocol::Pose::from_isometry(&p)),
-                        place_error: None,
-                        time_ns: record.at_ns,
-                    };
-                    let ended = coop_protocol::task::TaskEnded {
-                        place_error: ended
-                            .place
-                            .as_ref()
-                            .zip(ended.rest.as_ref())
-                            .map(|(p, r)| coop_protocol::task::PlaceError::between(p, r)),
-                        ..ended
-                    };
-                    encode(&ended, &mut self.buf);
-                    if let Err(e) = self.task_events.put(self.buf.clone()).wait() {
-                        eprintln!(
-                            "coordinator: could not tell that task {} ended: {e}",
-                            record.id
-                        );
-                    }
-                    let why = record.reason.map(|r| format!(": {r}")).unwrap_or_default();
-                    eprintln!("coordinator: task {} {:?}{why}", record.id, record.outcome);
-                }
-                Event::GainsScheduled {
-                    scale,
-                    loop_delay_ns,
-                    ..
-                } => {
-                    self.mode_changed = true;
-                    eprintln!(
-                        "coordinator: gains scheduled to {:.0} % of their bandwidth for a {:.1} ms loop delay",
-                        scale * 100.0,
-                        loop_delay_ns as f64 * 1e-6
-                    );
-                }
-                Event::Held { arm, cause, .. } => {
-                    let why = cause.describe(arm);
-                    eprintln!("coordinator: holds: {why}");
-                    self.last_hold = Some(why);
-                }
-                Event::ValidityShort { short, .. } => {
-                    eprintln!("coordinator: WARNING {short}")
-                }
-                Event::Closed { .. } => {}
-            }
+            self.on_event(e)?;
         }
         Ok(())
+    }
+
+    /// One event of the core: logs, the status's mode changes, task ends told.
+    fn on_event(&mut self, e: Event) -> anyhow::Result<()> {
+        match e {
+            Event::Stepped { at_ns, .. } => {
+                let changed = std::mem::take(&mut self.mode_changed);
+                self.stepped(at_ns, changed)?;
+            }
+            Event::ModeChanged { to, .. } => {
+                self.mode_changed = true;
+                eprintln!(
+                    "coordinator: t {:.3} s (task {:.3} s) → {to:?}",
+                    self.started.elapsed().as_secs_f64(),
+                    self.core.task_time(),
+                );
+            }
+            Event::Tripped { reason, .. } => eprintln!(
+                "coordinator: TRIPPED: {reason}; every arm is told to stop (local safe mode) until this coordinator is restarted"
+            ),
+            Event::StateRefused { at_ns, error } => {
+                self.refusals.refuse(at_ns, error.kind(), &error);
+            }
+            Event::StepFailed { error, .. } => eprintln!("coordinator: {error}"),
+            Event::ArmRestarted { arm, .. } => {
+                eprintln!("coordinator: arm {arm}'s agent came back (new process)")
+            }
+            Event::TaskPhase { id, phase, .. } => {
+                self.mode_changed = true;
+                eprintln!("coordinator: task {id}: {}", phase.name());
+            }
+            Event::TaskEnded { record } => self.tell_ended(&record),
+            Event::GainsScheduled {
+                scale,
+                loop_delay_ns,
+                ..
+            } => {
+                self.mode_changed = true;
+                eprintln!(
+                    "coordinator: gains scheduled to {:.0} % of their bandwidth for a {:.1} ms loop delay",
+                    scale * 100.0,
+                    loop_delay_ns as f64 * 1e-6
+                );
+            }
+            Event::Held { arm, cause, .. } => {
+                let why = cause.describe(arm);
+                eprintln!("coordinator: holds: {why}");
+                self.last_hold = Some(why);
+            }
+            Event::ValidityShort { short, .. } => {
+                eprintln!("coordinator: WARNING {short}")
+            }
+            Event::Closed { .. } => {}
+        }
+        Ok(())
+    }
+
+    /// Tells who listens that a task ended, with where it left the object.
+    fn tell_ended(&mut self, record: &coordinator::task::TaskRecord) {
+        let ended = coop_protocol::task::TaskEnded {
+            version: coop_protocol::PROTOCOL_VERSION,
+            id: record.id,
+            outcome: record.outcome,
+            reason: record.reason.clone(),
+            place: record.place.map(|p| coop_protocol::Pose::from_isometry(&p)),
+            rest: record.rest.map(|p| coop_protocol::Pose::from_isometry(&p)),
+            place_error: None,
+            time_ns: record.at_ns,
+        };
+        let ended = coop_protocol::task::TaskEnded {
+            place_error: ended
+                .place
+                .as_ref()
+                .zip(ended.rest.as_ref())
+                .map(|(p, r)| coop_protocol::task::PlaceError::between(p, r)),
+            ..ended
+        };
+        encode(&ended, &mut self.buf);
+        if let Err(e) = self.task_events.put(self.buf.clone()).wait() {
+            eprintln!(
+                "coordinator: could not tell that task {} ended: {e}",
+                record.id
+            );
+        }
+        let why = record
+            .reason
+            .as_ref()
+            .map(|r| format!(": {r}"))
+            .unwrap_or_default();
+        eprintln!("coordinator: task {} {:?}{why}", record.id, record.outcome);
     }
 
     /// After a step: the status (published every
@@ -581,6 +594,50 @@ impl Shell<'_> {
         }
     }
 
+    /// Takes over from a predecessor whose task snapshot is at `path` (none there:
+    /// the first coordinator of the cell); this one's snapshots go there too.
+    fn take_over(&mut self, path: &std::path::Path) -> anyhow::Result<()> {
+        let saved = match std::fs::read_to_string(path) {
+            Ok(text) => Some(
+                serde_json::from_str::<coordinator::task::TaskSnapshot>(&text)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
+            ),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+            Err(e) => anyhow::bail!("{}: {e}", path.display()),
+        };
+        if let Some(snapshot) = saved.clone() {
+            let input = CoordinatorInput::Recovered {
+                snapshot: snapshot.clone(),
+            };
+            self.core.handle(clock::now_ns(), &input);
+            eprintln!(
+                "coordinator: taking over from {} (last task {}{})",
+                path.display(),
+                snapshot.last_id,
+                snapshot
+                    .running
+                    .map(|r| format!(", task {} was in {}", r.id, r.phase.name()))
+                    .unwrap_or_default()
+            );
+        }
+        self.task_state = Some((path.to_path_buf(), saved));
+        Ok(())
+    }
+
+    /// After the run: the record closed, the summary printed and written to `path`.
+    fn finish(&mut self, path: Option<&std::path::Path>) -> anyhow::Result<CoordinatorSummary> {
+        let left_out = match self.core.log_mut().take() {
+            Some(r) => r.record.finish()?.left_out,
+            None => 0,
+        };
+        let summary = self.summary(left_out);
+        print_done(&summary);
+        if let Some(p) = path {
+            crate::write_json(p, &summary)?;
+        }
+        Ok(summary)
+    }
+
     fn summary(&self, record_left_out: u64) -> CoordinatorSummary {
         let core = &self.core;
         CoordinatorSummary {
@@ -614,12 +671,9 @@ fn open_record(
     Ok(Some(CoordinatorRecorder::new(b.start()?, channels, false)))
 }
 
-/// Runs the coordinator until the task's duration or a stop request.
-pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
-    // The process's clock starts now: records and summaries count from its start.
-    clock::now_ns();
-    shutdown::install();
-    crate::realtime::elevate("coordinator", args.rt_priority);
+/// The scenario of `args`, with the command line's overrides (validity, answering,
+/// compensation, schedule).
+fn scenario_of(args: &CoordinatorArgs) -> anyhow::Result<Scenario> {
     let mut scenario = Scenario::load(&args.cell.scenario)?;
     if let Some(ms) = args.command_validity {
         scenario.agent.command_validity = ms * 1e-3;
@@ -631,6 +685,16 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
     }
     scenario.network.compensation |= args.compensation;
     scenario.schedule.enabled |= args.schedule;
+    Ok(scenario)
+}
+
+/// Runs the coordinator until the task's duration or a stop request.
+pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
+    // The process's clock starts now: records and summaries count from its start.
+    clock::now_ns();
+    shutdown::install();
+    crate::realtime::elevate("coordinator", args.rt_priority);
+    let scenario = scenario_of(&args)?;
     let k = scenario.arms.len();
     let core = CoordinatorCore::new(
         scenario.coordinator_config(),
@@ -684,30 +748,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
             .map_err(|e| anyhow::anyhow!("{e}"))?,
     };
     if let (Some(path), Some(_)) = (&args.task_state, &scenario.service) {
-        let saved = match std::fs::read_to_string(path) {
-            Ok(text) => Some(
-                serde_json::from_str::<coordinator::task::TaskSnapshot>(&text)
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
-            ),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
-            Err(e) => anyhow::bail!("{}: {e}", path.display()),
-        };
-        if let Some(snapshot) = saved.clone() {
-            let input = CoordinatorInput::Recovered {
-                snapshot: snapshot.clone(),
-            };
-            shell.core.handle(clock::now_ns(), &input);
-            eprintln!(
-                "coordinator: taking over from {} (last task {}{})",
-                path.display(),
-                snapshot.last_id,
-                snapshot
-                    .running
-                    .map(|r| format!(", task {} was in {}", r.id, r.phase.name()))
-                    .unwrap_or_default()
-            );
-        }
-        shell.task_state = Some((path.clone(), saved.clone()));
+        shell.take_over(path)?;
     }
     if let Some(validator) = scenario.task_validator() {
         let tx = shell.inbox.sender();
@@ -722,15 +763,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         None => Some(args.duration.unwrap_or(scenario.duration)),
     };
     shell.run(duration)?;
-    let left_out = match shell.core.log_mut().take() {
-        Some(r) => r.record.finish()?.left_out,
-        None => 0,
-    };
-    let summary = shell.summary(left_out);
-    print_done(&summary);
-    if let Some(p) = &args.summary {
-        crate::write_json(p, &summary)?;
-    }
+    let summary = shell.finish(args.summary.as_deref())?;
     drop(shell);
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(summary)

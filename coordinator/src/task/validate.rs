@@ -536,6 +536,20 @@ impl Validator {
             }
         }
         let timed = leg_duration(d, angle, &leg.limits);
+        self.timed(leg, points, (timed, need), worst)
+    }
+
+    /// The leg's duration: its given one if the joints allow it (`need`, set by
+    /// `worst`: arm, joint, rate, limit), else the limits' (`timed`) or the joints'
+    /// if longer, with the slowdown that is.
+    fn timed(
+        &self,
+        leg: &PathLeg,
+        points: Vec<Sample>,
+        (timed, need): (f64, f64),
+        worst: (usize, usize, f64, f64),
+    ) -> Result<(Vec<Sample>, f64, f64), Refusal> {
+        let frac = self.limits.joint_speed_fraction;
         match leg.given {
             Some(given) if need > given + 1e-9 => {
                 let (i, jk, rate, limit) = worst;
