@@ -49,12 +49,7 @@ pub fn parse_urdf(
         file: file(),
         reason: format!("not a valid URDF: {e}").replace('\n', " "),
     })?;
-    let link_index: HashMap<&str, usize> = robot
-        .links
-        .iter()
-        .enumerate()
-        .map(|(i, l)| (l.name.as_str(), i))
-        .collect();
+    let known = |link: &str| robot.links.iter().any(|l| l.name == link);
     let unknown = |link: &str| LoadError::UnknownLink {
         file: file(),
         link: link.to_string(),
@@ -65,11 +60,59 @@ pub fn parse_urdf(
             .collect::<Vec<_>>()
             .join(", "),
     };
-    // The joint that has each link as its child.
+    let parent_joint = parent_joints(&robot, path)?;
+    let base = match base {
+        Some(b) if !known(b) => return Err(unknown(b)),
+        Some(b) => b,
+        None => root_link(&robot, &parent_joint, path)?,
+    };
+    if !known(tip) {
+        return Err(unknown(tip));
+    }
+    let path_joints = chain(&robot, &parent_joint, (base, tip), path)?;
+    let (joints, mut placement, tip_pose) = movable_joints(&robot, &path_joints, base, path)?;
+    if joints.is_empty() {
+        return Err(LoadError::Invalid {
+            file: file(),
+            field: format!("chain {base} → {tip}"),
+            reason: "has no movable joint".into(),
+        });
+    }
+    // Every other link below the base rides on the body of its nearest placed ancestor.
+    let mut bodies = vec![RigidInertia::zero(); joints.len()];
+    let mut visuals = Vec::new();
+    for l in &robot.links {
+        let Some((body, pose)) = place(l.name.as_str(), &robot, &parent_joint, &mut placement)
+        else {
+            continue; // not below the base
+        };
+        visuals.extend(link_visuals(l, body, &pose));
+        let Some(body) = body else { continue }; // fixed to the base
+        let (local, origin) = link_inertia(l, path)?;
+        let frame = pose * origin;
+        bodies[body] = bodies[body].combined(&local.transformed(&frame));
+    }
+    Ok(ArmModel {
+        name: robot.name.clone(),
+        joints,
+        bodies,
+        tip: tip_pose,
+        base: Isometry3::identity(),
+        visuals,
+    })
+}
+
+/// For each link, the joint that has it as its child; every joint's links defined,
+/// no link the child of two joints.
+fn parent_joints<'a>(
+    robot: &'a urdf_rs::Robot,
+    path: &Path,
+) -> Result<HashMap<&'a str, usize>, LoadError> {
+    let file = || path.to_path_buf();
     let mut parent_joint: HashMap<&str, usize> = HashMap::new();
     for (j, joint) in robot.joints.iter().enumerate() {
         for name in [&joint.parent.link, &joint.child.link] {
-            if !link_index.contains_key(name.as_str()) {
+            if !robot.links.iter().any(|l| &l.name == name) {
                 return Err(LoadError::Invalid {
                     file: file(),
                     field: format!("joint `{}`", joint.name),
@@ -85,47 +128,48 @@ pub fn parse_urdf(
             });
         }
     }
-    let base = match base {
-        Some(b) => {
-            if !link_index.contains_key(b) {
-                return Err(unknown(b));
-            }
-            b
-        }
-        None => {
-            let roots: Vec<&str> = robot
-                .links
-                .iter()
-                .map(|l| l.name.as_str())
-                .filter(|n| !parent_joint.contains_key(n))
-                .collect();
-            match roots.as_slice() {
-                [one] => *one,
-                _ => {
-                    return Err(LoadError::Invalid {
-                        file: file(),
-                        field: "robot".into(),
-                        reason: format!(
-                            "has {} root links ({}); name the base link",
-                            roots.len(),
-                            roots.join(", ")
-                        ),
-                    });
-                }
-            }
-        }
-    };
-    if !link_index.contains_key(tip) {
-        return Err(unknown(tip));
-    }
+    Ok(parent_joint)
+}
 
-    // Joints from base down to tip.
+/// The one link that is no joint's child (the base, when none is named).
+fn root_link<'a>(
+    robot: &'a urdf_rs::Robot,
+    parent_joint: &HashMap<&str, usize>,
+    path: &Path,
+) -> Result<&'a str, LoadError> {
+    let roots: Vec<&str> = robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|n| !parent_joint.contains_key(n))
+        .collect();
+    match roots.as_slice() {
+        [one] => Ok(*one),
+        _ => Err(LoadError::Invalid {
+            file: path.to_path_buf(),
+            field: "robot".into(),
+            reason: format!(
+                "has {} root links ({}); name the base link",
+                roots.len(),
+                roots.join(", ")
+            ),
+        }),
+    }
+}
+
+/// The joints from `base` down to `tip`, in that order.
+fn chain(
+    robot: &urdf_rs::Robot,
+    parent_joint: &HashMap<&str, usize>,
+    (base, tip): (&str, &str),
+    path: &Path,
+) -> Result<Vec<usize>, LoadError> {
     let mut path_joints = Vec::new();
     let mut link = tip;
     while link != base {
         let Some(&j) = parent_joint.get(link) else {
             return Err(LoadError::NotAChain {
-                file: file(),
+                file: path.to_path_buf(),
                 base: base.to_string(),
                 tip: tip.to_string(),
             });
@@ -134,13 +178,24 @@ pub fn parse_urdf(
         link = robot.joints[j].parent.link.as_str();
     }
     path_joints.reverse();
+    Ok(path_joints)
+}
 
+/// The chain's movable joints (fixed ones folded into the next one's origin), where
+/// each of the chain's links sits, and the tip's pose on the last body.
+#[allow(clippy::type_complexity)]
+fn movable_joints<'a>(
+    robot: &'a urdf_rs::Robot,
+    path_joints: &[usize],
+    base: &'a str,
+    path: &Path,
+) -> Result<(Vec<Joint>, HashMap<&'a str, Placement>, Isometry3<f64>), LoadError> {
     let mut placement: HashMap<&str, Placement> = HashMap::new();
     placement.insert(base, (None, Isometry3::identity()));
     let mut joints = Vec::new();
     let mut owner: Option<usize> = None;
     let mut pending = Isometry3::identity();
-    for &j in &path_joints {
+    for &j in path_joints {
         let uj = &robot.joints[j];
         let origin = pose_from_xyz_rpy(uj.origin.xyz.0, uj.origin.rpy.0);
         let kind = match uj.joint_type {
@@ -149,7 +204,7 @@ pub fn parse_urdf(
             JointType::Prismatic => Some(JointKind::Prismatic),
             ref other => {
                 return Err(LoadError::Invalid {
-                    file: file(),
+                    file: path.to_path_buf(),
                     field: format!("joint `{}`.type", uj.name),
                     reason: format!("{other:?} joints cannot be part of a serial arm"),
                 });
@@ -165,59 +220,39 @@ pub fn parse_urdf(
         }
         placement.insert(uj.child.link.as_str(), (owner, pending));
     }
-    if joints.is_empty() {
+    Ok((joints, placement, pending))
+}
+
+/// A link's inertia about its centre of mass and the centre's frame on the link,
+/// refused when it is not physical.
+fn link_inertia(
+    l: &urdf_rs::Link,
+    path: &Path,
+) -> Result<(RigidInertia, Isometry3<f64>), LoadError> {
+    let i = &l.inertial;
+    let local = RigidInertia {
+        mass: i.mass.value,
+        com: Vector3::zeros(),
+        inertia: Matrix3::new(
+            i.inertia.ixx,
+            i.inertia.ixy,
+            i.inertia.ixz,
+            i.inertia.ixy,
+            i.inertia.iyy,
+            i.inertia.iyz,
+            i.inertia.ixz,
+            i.inertia.iyz,
+            i.inertia.izz,
+        ),
+    };
+    if let Some(reason) = local.physical_error() {
         return Err(LoadError::Invalid {
-            file: file(),
-            field: format!("chain {base} → {tip}"),
-            reason: "has no movable joint".into(),
+            file: path.to_path_buf(),
+            field: format!("link `{}`.inertial", l.name),
+            reason,
         });
     }
-    let tip_pose = pending;
-
-    // Every other link below the base rides on the body of its nearest placed ancestor.
-    let mut bodies = vec![RigidInertia::zero(); joints.len()];
-    let mut visuals = Vec::new();
-    for l in &robot.links {
-        let Some((body, pose)) = place(l.name.as_str(), &robot, &parent_joint, &mut placement)
-        else {
-            continue; // not below the base
-        };
-        visuals.extend(link_visuals(l, body, &pose));
-        let Some(body) = body else { continue }; // fixed to the base
-        let i = &l.inertial;
-        let local = RigidInertia {
-            mass: i.mass.value,
-            com: Vector3::zeros(),
-            inertia: Matrix3::new(
-                i.inertia.ixx,
-                i.inertia.ixy,
-                i.inertia.ixz,
-                i.inertia.ixy,
-                i.inertia.iyy,
-                i.inertia.iyz,
-                i.inertia.ixz,
-                i.inertia.iyz,
-                i.inertia.izz,
-            ),
-        };
-        if let Some(reason) = local.physical_error() {
-            return Err(LoadError::Invalid {
-                file: file(),
-                field: format!("link `{}`.inertial", l.name),
-                reason,
-            });
-        }
-        let frame = pose * pose_from_xyz_rpy(i.origin.xyz.0, i.origin.rpy.0);
-        bodies[body] = bodies[body].combined(&local.transformed(&frame));
-    }
-    Ok(ArmModel {
-        name: robot.name.clone(),
-        joints,
-        bodies,
-        tip: tip_pose,
-        base: Isometry3::identity(),
-        visuals,
-    })
+    Ok((local, pose_from_xyz_rpy(i.origin.xyz.0, i.origin.rpy.0)))
 }
 
 /// A link's shapes placed on the body it rides on: its visual geometry, or its
