@@ -203,51 +203,7 @@ pub fn run(
     let node = options.node.clone();
     let follow = Follow::new(cell_session, &options.keys)?;
     let mut graph = Graph::new(ros_session.clone(), node.clone())?;
-    let q10 = Qos::default_with(10);
-    let tf = graph.publisher("/tf", types::TF_MESSAGE, Qos::default_with(100))?;
-    let diagnostics = graph.publisher("/diagnostics", types::DIAGNOSTIC_ARRAY, q10)?;
-    let mut joints = Vec::new();
-    let mut wrenches = Vec::new();
-    let mut descriptions = Vec::new();
-    for arm in &cell.arms {
-        let a = graph::ros_token(&arm.name);
-        joints.push(graph.publisher(
-            &topic(&node, &format!("{a}/joint_states")),
-            types::JOINT_STATE,
-            q10,
-        )?);
-        wrenches.push(graph.publisher(
-            &topic(&node, &format!("{a}/wrench")),
-            types::WRENCH_STAMPED,
-            q10,
-        )?);
-        descriptions.push((
-            graph.publisher(
-                &topic(&node, &format!("{a}/robot_description")),
-                types::STRING,
-                Qos::latched(),
-            )?,
-            StringMsg { data: urdf(arm) },
-        ));
-    }
-    let pairs = cell.arms.len().saturating_sub(1);
-    let internal: Vec<(RosPublisher, RosPublisher)> = (0..pairs)
-        .map(|i| {
-            Ok((
-                graph.publisher(
-                    &topic(&node, &format!("internal_wrench/pair{i}")),
-                    types::WRENCH_STAMPED,
-                    q10,
-                )?,
-                graph.publisher(
-                    &topic(&node, &format!("internal_wrench_desired/pair{i}")),
-                    types::WRENCH_STAMPED,
-                    q10,
-                )?,
-            ))
-        })
-        .collect::<anyhow::Result<_>>()?;
-    let outcome = graph.publisher(&topic(&node, "task_outcome"), types::STRING, q10)?;
+    let publishers = Publishers::declare(&mut graph, cell, &node)?;
     let asks: Arc<Mutex<Vec<Ask>>> = Arc::default();
     let refused = Arc::new(AtomicU64::new(0));
     let (a, r) = (asks.clone(), refused.clone());
@@ -282,7 +238,7 @@ pub fn run(
     let start = Instant::now();
     let mut summary = BridgeSummary::default();
     // Transient local: told once, kept in the publishers' caches for late subscribers.
-    for (p, m) in &descriptions {
+    for (p, m) in &publishers.descriptions {
         p.put(&ros_session, m);
     }
     let mut next = Instant::now();
@@ -293,55 +249,18 @@ pub fn run(
         summary.statuses = follow.with(|l| l.statuses);
         if let Some(status) = &status {
             let f = translate::frame(cell, status, truth.as_ref(), stamp);
-            tf.put(&ros_session, &f.tf);
-            diagnostics.put(&ros_session, &f.diagnostics);
-            for (p, m) in joints.iter().zip(&f.joints) {
-                if let Some(m) = m {
-                    p.put(&ros_session, m);
-                }
-            }
-            for (p, m) in wrenches.iter().zip(&f.wrenches) {
-                if let Some(m) = m {
-                    p.put(&ros_session, m);
-                }
-            }
-            for ((ph, pd), (h, d)) in internal.iter().zip(&f.internal) {
-                ph.put(&ros_session, h);
-                pd.put(&ros_session, d);
-            }
+            publishers.frame(&ros_session, &f);
             summary.rounds += 1;
         }
         for ask in std::mem::take(&mut *asks.lock().expect("not poisoned")) {
-            let told = match ask {
-                Ask::Goal(g) => match goal_task(&g) {
-                    Ok(request) => {
-                        summary.goals += 1;
-                        let mut buf = Vec::new();
-                        encode(&request, &mut buf);
-                        ask_cell(cell_session, &options.keys.task(), buf, "goal")
-                    }
-                    Err(e) => {
-                        summary.goals_refused += 1;
-                        format!("{{\"goal\": \"refused\", \"reason\": {:?}}}", e.to_string())
-                    }
-                },
-                Ask::Cancel(id) => {
-                    summary.cancels += 1;
-                    let control = TaskControl {
-                        version: PROTOCOL_VERSION,
-                        action: TaskAction::Cancel,
-                        id: id.trim().parse().ok(),
-                    };
-                    let mut buf = Vec::new();
-                    encode(&control, &mut buf);
-                    ask_cell(cell_session, &options.keys.task_control(), buf, "cancel")
-                }
-            };
-            outcome.put(&ros_session, &StringMsg { data: told });
+            let told = answer(ask, cell_session, &options.keys, &mut summary);
+            publishers
+                .outcome
+                .put(&ros_session, &StringMsg { data: told });
         }
         for end in std::mem::take(&mut *ended.lock().expect("not poisoned")) {
             let data = serde_json::json!({ "ended": end }).to_string();
-            outcome.put(&ros_session, &StringMsg { data });
+            publishers.outcome.put(&ros_session, &StringMsg { data });
         }
         summary.goals_refused = summary.goals_refused.max(refused.load(Ordering::Relaxed));
         let now = Instant::now();
@@ -352,6 +271,134 @@ pub fn run(
         }
     }
     Ok(summary)
+}
+
+/// What the bridge publishes to ROS.
+struct Publishers {
+    tf: RosPublisher,
+    diagnostics: RosPublisher,
+    joints: Vec<RosPublisher>,
+    wrenches: Vec<RosPublisher>,
+    /// Each arm's latched description, with its message.
+    descriptions: Vec<(RosPublisher, StringMsg)>,
+    /// Per pair, the internal wrench and its desired value.
+    internal: Vec<(RosPublisher, RosPublisher)>,
+    outcome: RosPublisher,
+}
+
+impl Publishers {
+    /// Every topic of the cell's node `node`.
+    fn declare(graph: &mut Graph, cell: &CellGeometry, node: &Node) -> anyhow::Result<Self> {
+        let q10 = Qos::default_with(10);
+        let tf = graph.publisher("/tf", types::TF_MESSAGE, Qos::default_with(100))?;
+        let diagnostics = graph.publisher("/diagnostics", types::DIAGNOSTIC_ARRAY, q10)?;
+        let mut joints = Vec::new();
+        let mut wrenches = Vec::new();
+        let mut descriptions = Vec::new();
+        for arm in &cell.arms {
+            let a = graph::ros_token(&arm.name);
+            joints.push(graph.publisher(
+                &topic(node, &format!("{a}/joint_states")),
+                types::JOINT_STATE,
+                q10,
+            )?);
+            wrenches.push(graph.publisher(
+                &topic(node, &format!("{a}/wrench")),
+                types::WRENCH_STAMPED,
+                q10,
+            )?);
+            descriptions.push((
+                graph.publisher(
+                    &topic(node, &format!("{a}/robot_description")),
+                    types::STRING,
+                    Qos::latched(),
+                )?,
+                StringMsg { data: urdf(arm) },
+            ));
+        }
+        let pairs = cell.arms.len().saturating_sub(1);
+        let internal: Vec<(RosPublisher, RosPublisher)> = (0..pairs)
+            .map(|i| {
+                Ok((
+                    graph.publisher(
+                        &topic(node, &format!("internal_wrench/pair{i}")),
+                        types::WRENCH_STAMPED,
+                        q10,
+                    )?,
+                    graph.publisher(
+                        &topic(node, &format!("internal_wrench_desired/pair{i}")),
+                        types::WRENCH_STAMPED,
+                        q10,
+                    )?,
+                ))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        let outcome = graph.publisher(&topic(node, "task_outcome"), types::STRING, q10)?;
+        Ok(Self {
+            tf,
+            diagnostics,
+            joints,
+            wrenches,
+            descriptions,
+            internal,
+            outcome,
+        })
+    }
+
+    /// One round of the cell's state: TF, diagnostics, joints, wrenches, internal
+    /// wrenches.
+    fn frame(&self, session: &zenoh::Session, f: &translate::RosFrame) {
+        self.tf.put(session, &f.tf);
+        self.diagnostics.put(session, &f.diagnostics);
+        for (p, m) in self.joints.iter().zip(&f.joints) {
+            if let Some(m) = m {
+                p.put(session, m);
+            }
+        }
+        for (p, m) in self.wrenches.iter().zip(&f.wrenches) {
+            if let Some(m) = m {
+                p.put(session, m);
+            }
+        }
+        for ((ph, pd), (h, d)) in self.internal.iter().zip(&f.internal) {
+            ph.put(session, h);
+            pd.put(session, d);
+        }
+    }
+}
+
+/// A ROS user's goal or cancel, handed to the cell; what to tell them back.
+fn answer(
+    ask: Ask,
+    cell_session: &zenoh::Session,
+    keys: &CellKeys,
+    summary: &mut BridgeSummary,
+) -> String {
+    match ask {
+        Ask::Goal(g) => match goal_task(&g) {
+            Ok(request) => {
+                summary.goals += 1;
+                let mut buf = Vec::new();
+                encode(&request, &mut buf);
+                ask_cell(cell_session, &keys.task(), buf, "goal")
+            }
+            Err(e) => {
+                summary.goals_refused += 1;
+                format!("{{\"goal\": \"refused\", \"reason\": {:?}}}", e.to_string())
+            }
+        },
+        Ask::Cancel(id) => {
+            summary.cancels += 1;
+            let control = TaskControl {
+                version: PROTOCOL_VERSION,
+                action: TaskAction::Cancel,
+                id: id.trim().parse().ok(),
+            };
+            let mut buf = Vec::new();
+            encode(&control, &mut buf);
+            ask_cell(cell_session, &keys.task_control(), buf, "cancel")
+        }
+    }
 }
 
 /// ROS stamps are wall-clock time.

@@ -87,19 +87,7 @@ impl Scene {
         truth: Option<&WorldTruth>,
     ) -> ViewFrame {
         let k = self.cell.arms.len();
-        let q: Vec<Option<&[f64]>> = (0..k)
-            .map(|i| {
-                let from_status = status
-                    .arms
-                    .get(i)
-                    .and_then(|a| a.as_ref())
-                    .map(|a| a.q.as_slice());
-                let from_truth = truth.and_then(|t| t.arms.get(i)).map(|a| a.q.as_slice());
-                from_status
-                    .or(from_truth)
-                    .filter(|q| q.iter().all(|x| x.is_finite()))
-            })
-            .collect();
+        let q = arm_positions(k, status, truth);
         let estimated = finite_pose(&status.absolute_pose);
         let reference = finite_pose(&status.reference_pose);
         let true_pose = truth.map(|t| finite_pose(&t.object_pose));
@@ -122,32 +110,8 @@ impl Scene {
                 truth: true_pose,
             },
         );
-        let grasp_forces = self
-            .cell
-            .arms
-            .iter()
-            .zip(&q)
-            .enumerate()
-            .map(|(i, (arm, q))| {
-                let q = (*q)?;
-                let w = status.arms.get(i)?.as_ref()?.wrench;
-                let force = Vector3::new(w[0], w[1], w[2]);
-                (q.len() >= arm.model.dof() && force.iter().all(|x| x.is_finite()))
-                    .then(|| (arm.model.forward_kinematics(q).translation.vector, force))
-            })
-            .collect();
-        let internal = status
-            .h_r_object
-            .iter()
-            .zip(&status.h_r_desired)
-            .map(|(m, d)| {
-                (
-                    Vector3::new(m[0], m[1], m[2]),
-                    Vector3::new(d[0], d[1], d[2]),
-                )
-            })
-            .filter(|(m, d)| m.iter().chain(d.iter()).all(|x| x.is_finite()))
-            .collect();
+        let grasp_forces = grasp_forces(&self.cell, status, &q);
+        let internal = internal_pairs(status);
         let scene = scene_update(
             stamp_ns,
             &self.cell,
@@ -162,33 +126,7 @@ impl Scene {
                 text: status_text(&self.cell, status),
             },
         );
-        let joints = self
-            .cell
-            .arms
-            .iter()
-            .zip(&q)
-            .enumerate()
-            .map(|(i, (arm, q))| {
-                let q = (*q)?;
-                let effort = truth.and_then(|t| t.arms.get(i)).map(|a| &a.tau_applied);
-                Some(JointStates {
-                    timestamp: Some(timestamp(stamp_ns)),
-                    joints: arm
-                        .model
-                        .joints
-                        .iter()
-                        .zip(q)
-                        .enumerate()
-                        .map(|(j, (joint, &qj))| JointState {
-                            name: joint.name.clone(),
-                            position: Some(qj),
-                            effort: effort.and_then(|e| e.get(j)).copied(),
-                            ..Default::default()
-                        })
-                        .collect(),
-                })
-            })
-            .collect();
+        let joints = joint_states(&self.cell, &q, truth, stamp_ns);
         let e = &status.e_a;
         let object_error_mm = true_pose.map(|t| {
             let d = reference.translation.vector - t.translation.vector;
@@ -219,6 +157,100 @@ impl Scene {
             },
         }
     }
+}
+
+/// Each arm's joint positions: the status's, else the truth's; none that is not
+/// finite.
+fn arm_positions<'a>(
+    k: usize,
+    status: &'a CoordinatorStatus,
+    truth: Option<&'a WorldTruth>,
+) -> Vec<Option<&'a [f64]>> {
+    (0..k)
+        .map(|i| {
+            let from_status = status
+                .arms
+                .get(i)
+                .and_then(|a| a.as_ref())
+                .map(|a| a.q.as_slice());
+            let from_truth = truth.and_then(|t| t.arms.get(i)).map(|a| a.q.as_slice());
+            from_status
+                .or(from_truth)
+                .filter(|q| q.iter().all(|x| x.is_finite()))
+        })
+        .collect()
+}
+
+/// Each arm's grasp force at its tool (where the arm's state and its wrench are known
+/// and finite).
+fn grasp_forces(
+    cell: &CellGeometry,
+    status: &CoordinatorStatus,
+    q: &[Option<&[f64]>],
+) -> Vec<Option<(Vector3<f64>, Vector3<f64>)>> {
+    cell.arms
+        .iter()
+        .zip(q)
+        .enumerate()
+        .map(|(i, (arm, q))| {
+            let q = (*q)?;
+            let w = status.arms.get(i)?.as_ref()?.wrench;
+            let force = Vector3::new(w[0], w[1], w[2]);
+            (q.len() >= arm.model.dof() && force.iter().all(|x| x.is_finite()))
+                .then(|| (arm.model.forward_kinematics(q).translation.vector, force))
+        })
+        .collect()
+}
+
+/// Per pair, the internal force and its desired value (finite ones).
+fn internal_pairs(status: &CoordinatorStatus) -> Vec<(Vector3<f64>, Vector3<f64>)> {
+    status
+        .h_r_object
+        .iter()
+        .zip(&status.h_r_desired)
+        .map(|(m, d)| {
+            (
+                Vector3::new(m[0], m[1], m[2]),
+                Vector3::new(d[0], d[1], d[2]),
+            )
+        })
+        .filter(|(m, d)| m.iter().chain(d.iter()).all(|x| x.is_finite()))
+        .collect()
+}
+
+/// Each arm's joint states at `stamp_ns` (positions; the truth's applied torques
+/// as efforts in simulation).
+fn joint_states(
+    cell: &CellGeometry,
+    q: &[Option<&[f64]>],
+    truth: Option<&WorldTruth>,
+    stamp_ns: u64,
+) -> Vec<Option<JointStates>> {
+    cell.arms
+        .iter()
+        .zip(q)
+        .enumerate()
+        .map(|(i, (arm, q))| {
+            let q = (*q)?;
+            let effort = truth.and_then(|t| t.arms.get(i)).map(|a| &a.tau_applied);
+            Some(JointStates {
+                timestamp: Some(timestamp(stamp_ns)),
+                joints: arm
+                    .model
+                    .joints
+                    .iter()
+                    .zip(q)
+                    .enumerate()
+                    .map(|(j, (joint, &qj))| JointState {
+                        name: joint.name.clone(),
+                        position: Some(qj),
+                        effort: effort.and_then(|e| e.get(j)).copied(),
+                        ..Default::default()
+                    })
+                    .collect(),
+            })
+        })
+        .collect()
 }
 
 fn finite_pose(p: &Pose) -> Option<Isometry3<f64>> {
