@@ -135,21 +135,25 @@ impl Checker<'_> {
                 format!("the arm reaches its grasp only at a singular configuration ({e})");
             return Err(self.err(Some(&field("grasp")), reason));
         }
-        let q_start = match service {
-            None => q0.clone(),
-            Some(s) => {
-                let back = nalgebra::Translation3::new(0.0, 0.0, -s.start_clearance);
-                let start = object_pose * grasp * back;
-                inverse_kinematics(&mut dynamics, &start, &q0).map_err(|e| {
-                    let reason = format!(
-                        "the arm cannot reach its start, {} m back from its grasp: {e}",
-                        s.start_clearance
-                    );
-                    self.err(Some("service.start_clearance"), reason)
-                })?
-            }
-        };
-        let driver = match (a.driver, &a.address) {
+        let q_start = self.start_of(&mut dynamics, (object_pose * grasp, &q0), service)?;
+        let driver = self.driver(i, a, model.dof())?;
+        Ok(ArmSpec {
+            name: a.name.clone().unwrap_or_else(|| format!("arm{i}")),
+            model,
+            q0,
+            q_start,
+            grasp,
+            tool,
+            friction,
+            driver,
+            fit,
+        })
+    }
+
+    /// Arm `i`'s driver (`dof` joints): the simulated arm, or an FR3 at its address.
+    fn driver(&self, i: usize, a: &ArmToml, dof: usize) -> Result<DriverSpec, ScenarioError> {
+        let field = |s: &str| format!("arms[{i}].{s}");
+        Ok(match (a.driver, &a.address) {
             (DriverKind::Sim, None) if a.realtime.is_none() && a.robot_wrench.is_none() => {
                 DriverSpec::Sim
             }
@@ -163,8 +167,8 @@ impl Checker<'_> {
                 return Err(self.err(Some(&field("address")), reason));
             }
             (DriverKind::Franka, Some(address)) => {
-                if model.dof() != 7 {
-                    let reason = format!("an FR3 has 7 joints, the model has {}", model.dof());
+                if dof != 7 {
+                    let reason = format!("an FR3 has 7 joints, the model has {dof}");
                     return Err(self.err(Some(&field("model")), reason));
                 }
                 DriverSpec::Franka {
@@ -173,17 +177,31 @@ impl Checker<'_> {
                     robot_wrench: a.robot_wrench.unwrap_or(false),
                 }
             }
-        };
-        Ok(ArmSpec {
-            name: a.name.clone().unwrap_or_else(|| format!("arm{i}")),
-            model,
-            q0,
-            q_start,
-            grasp,
-            tool,
-            friction,
-            driver,
-            fit,
+        })
+    }
+
+    /// Where a service's arm starts: `start_clearance` back from its grasp at
+    /// `grasp_pose` (solved from `q0`, its joints there); a scripted arm starts at
+    /// its grasp.
+    fn start_of(
+        &self,
+        dynamics: &mut ArmDynamics,
+        (grasp_pose, q0): (Isometry3<f64>, &[f64]),
+        service: Option<&ServiceToml>,
+    ) -> Result<Vec<f64>, ScenarioError> {
+        Ok(match service {
+            None => q0.to_vec(),
+            Some(s) => {
+                let back = nalgebra::Translation3::new(0.0, 0.0, -s.start_clearance);
+                let start = grasp_pose * back;
+                inverse_kinematics(dynamics, &start, q0).map_err(|e| {
+                    let reason = format!(
+                        "the arm cannot reach its start, {} m back from its grasp: {e}",
+                        s.start_clearance
+                    );
+                    self.err(Some("service.start_clearance"), reason)
+                })?
+            }
         })
     }
 
