@@ -191,6 +191,71 @@ pub fn parse_dh(text: &str, path: &Path) -> Result<ArmModel, LoadError> {
     build(file, path)
 }
 
+/// A joint's placement before its motion (after `previous_fixed`, the fixed part of
+/// the link before it) and the fixed part after it, up to DH frame i (where the
+/// link's inertia is given), in `convention`.
+fn dh_placement(
+    convention: DhConvention,
+    kind: JointKind,
+    previous_fixed: &Isometry3<f64>,
+    l: &DhLink,
+    (alpha, theta): (f64, f64),
+) -> (Isometry3<f64>, Isometry3<f64>) {
+    match (convention, kind) {
+        (DhConvention::Standard, JointKind::Revolute) => (
+            *previous_fixed,
+            trans(0.0, 0.0, l.d) * trans(l.a, 0.0, 0.0) * rot_x(alpha),
+        ),
+        (DhConvention::Standard, JointKind::Prismatic) => (
+            previous_fixed * rot_z(theta),
+            trans(l.a, 0.0, 0.0) * rot_x(alpha),
+        ),
+        (DhConvention::Modified, JointKind::Revolute) => (
+            rot_x(alpha) * trans(l.a, 0.0, 0.0) * trans(0.0, 0.0, l.d),
+            Isometry3::identity(),
+        ),
+        (DhConvention::Modified, JointKind::Prismatic) => (
+            rot_x(alpha) * trans(l.a, 0.0, 0.0) * rot_z(theta),
+            Isometry3::identity(),
+        ),
+    }
+}
+
+/// A link's numbers are usable: none NaN, bounds in order, effort and speed
+/// positive, armature not negative. The field at fault and why.
+fn check_link(l: &DhLink) -> Result<(), (&'static str, String)> {
+    let numbers = [
+        ("a", l.a),
+        ("alpha", l.alpha),
+        ("d", l.d),
+        ("theta", l.theta),
+        ("lower", l.lower),
+        ("upper", l.upper),
+        ("effort", l.effort),
+        ("armature", l.armature),
+        ("mass", l.mass),
+    ];
+    if let Some((name, v)) = numbers.iter().find(|(_, v)| v.is_nan()) {
+        return Err((name, format!("{v} is not a number")));
+    }
+    if l.lower > l.upper {
+        return Err((
+            "lower",
+            format!("lower bound {} is above upper bound {}", l.lower, l.upper),
+        ));
+    }
+    if l.effort.is_nan() || l.effort <= 0.0 {
+        return Err(("effort", "must be positive".into()));
+    }
+    if l.velocity.is_nan() || l.velocity <= 0.0 {
+        return Err(("velocity", "must be positive".into()));
+    }
+    if l.armature < 0.0 {
+        return Err(("armature", "must not be negative".into()));
+    }
+    Ok(())
+}
+
 fn build(file: DhFile, path: &Path) -> Result<ArmModel, LoadError> {
     let invalid = |field: String, reason: String| LoadError::Invalid {
         file: path.to_path_buf(),
@@ -210,61 +275,15 @@ fn build(file: DhFile, path: &Path) -> Result<ArmModel, LoadError> {
     let mut previous_fixed = Isometry3::identity();
     for (i, l) in file.links.iter().enumerate() {
         let field = |f: &str| format!("links[{i}].{f}");
-        let numbers = [
-            ("a", l.a),
-            ("alpha", l.alpha),
-            ("d", l.d),
-            ("theta", l.theta),
-            ("lower", l.lower),
-            ("upper", l.upper),
-            ("effort", l.effort),
-            ("armature", l.armature),
-            ("mass", l.mass),
-        ];
-        if let Some((name, v)) = numbers.iter().find(|(_, v)| v.is_nan()) {
-            return Err(invalid(field(name), format!("{v} is not a number")));
-        }
-        if l.lower > l.upper {
-            return Err(invalid(
-                field("lower"),
-                format!("lower bound {} is above upper bound {}", l.lower, l.upper),
-            ));
-        }
-        if l.effort.is_nan() || l.effort <= 0.0 {
-            return Err(invalid(field("effort"), "must be positive".into()));
-        }
-        if l.velocity.is_nan() || l.velocity <= 0.0 {
-            return Err(invalid(field("velocity"), "must be positive".into()));
-        }
-        if l.armature < 0.0 {
-            return Err(invalid(field("armature"), "must not be negative".into()));
-        }
+        check_link(l).map_err(|(name, reason)| invalid(field(name), reason))?;
         let alpha = unit.to_rad(l.alpha);
         let theta = unit.to_rad(l.theta);
         let (kind, offset, scale) = match l.kind {
             DhJointType::Revolute => (JointKind::Revolute, theta, unit.to_rad(1.0)),
             DhJointType::Prismatic => (JointKind::Prismatic, l.d, 1.0),
         };
-        // origin: fixed placement before the joint motion; after: fixed part after it,
-        // up to DH frame i (where the link's inertia is given).
-        let (origin, after) = match (file.convention, kind) {
-            (DhConvention::Standard, JointKind::Revolute) => (
-                previous_fixed,
-                trans(0.0, 0.0, l.d) * trans(l.a, 0.0, 0.0) * rot_x(alpha),
-            ),
-            (DhConvention::Standard, JointKind::Prismatic) => (
-                previous_fixed * rot_z(theta),
-                trans(l.a, 0.0, 0.0) * rot_x(alpha),
-            ),
-            (DhConvention::Modified, JointKind::Revolute) => (
-                rot_x(alpha) * trans(l.a, 0.0, 0.0) * trans(0.0, 0.0, l.d),
-                Isometry3::identity(),
-            ),
-            (DhConvention::Modified, JointKind::Prismatic) => (
-                rot_x(alpha) * trans(l.a, 0.0, 0.0) * rot_z(theta),
-                Isometry3::identity(),
-            ),
-        };
+        let (origin, after) =
+            dh_placement(file.convention, kind, &previous_fixed, l, (alpha, theta));
         let inertia_dh = RigidInertia {
             mass: l.mass,
             com: Vector3::from(l.com),
