@@ -84,16 +84,15 @@ impl Cell {
         r
     }
 
-    /// The access control list (Zenoh's `access_control` section) of every process.
-    pub fn access_control(&self) -> Value {
+    /// The rules every role's policy picks from (the arms' own are added per arm):
+    /// everyone may send and declare; only the coordinator puts commands and status
+    /// and serves tasks, only the world puts sensors and truth, only an operator puts
+    /// the e-stop and asks for tasks.
+    fn role_rules(&self) -> Vec<Value> {
         let all = self.key("**");
-        let rule = |id: &str, flow: &str, messages: &[&str], keys: Vec<String>| {
-            json!({ "id": id, "permission": "allow", "flows": [flow],
-                    "messages": messages, "key_exprs": keys })
-        };
-        let mut rules = vec![
-            rule("egress", "egress", &ALL_MESSAGES, vec![all.clone()]),
-            rule(
+        vec![
+            allow("egress", "egress", &ALL_MESSAGES, vec![all.clone()]),
+            allow(
                 "declarations",
                 "ingress",
                 &[
@@ -103,13 +102,13 @@ impl Cell {
                 ],
                 vec![all.clone()],
             ),
-            rule(
+            allow(
                 "coordinator-service",
                 "ingress",
                 &["declare_queryable", "reply"],
                 self.service_keys(),
             ),
-            rule(
+            allow(
                 "coordinator-puts",
                 "ingress",
                 &["put"],
@@ -119,31 +118,37 @@ impl Cell {
                     self.key("task/events"),
                 ],
             ),
-            rule(
+            allow(
                 "coordinator-token",
                 "ingress",
                 &["liveliness_token"],
                 vec![self.key("alive/coordinator")],
             ),
-            rule(
+            allow(
                 "world-puts",
                 "ingress",
                 &["put"],
                 vec![self.key("sim/arm/*/sensors"), self.key("sim/truth")],
             ),
-            rule(
+            allow(
                 "operator-puts",
                 "ingress",
                 &["put"],
                 vec![self.key("estop")],
             ),
-            rule(
+            allow(
                 "operator-queries",
                 "ingress",
                 &["query"],
                 self.service_keys(),
             ),
-        ];
+        ]
+    }
+
+    /// The access control list (Zenoh's `access_control` section) of every process.
+    pub fn access_control(&self) -> Value {
+        let rule = allow;
+        let mut rules = self.role_rules();
         let mut subjects = vec![
             json!({ "id": COORDINATOR, "cert_common_names": [COORDINATOR] }),
             json!({ "id": WORLD, "cert_common_names": [WORLD] }),
@@ -279,6 +284,12 @@ pub fn tls_config(ca: &Path, cert: &Path, key: &Path, acl: &Value) -> Value {
         } } },
         "access_control": acl,
     })
+}
+
+/// A rule of the access control list: `id` allows `messages` on `keys` in `flow`.
+fn allow(id: &str, flow: &str, messages: &[&str], keys: Vec<String>) -> Value {
+    json!({ "id": id, "permission": "allow", "flows": [flow],
+            "messages": messages, "key_exprs": keys })
 }
 
 #[cfg(test)]
