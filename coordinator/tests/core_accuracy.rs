@@ -4,9 +4,8 @@
 
 mod common;
 
-use common::{arm_state, tick, two_arm_config};
-use coordinator::{CoordinatorCore, InternalSchedule, Trajectory, Waypoint};
-use nalgebra::{UnitQuaternion, Vector3};
+use common::{arm_state, holding_core, tick, two_arm_config};
+use coordinator::CoordinatorCore;
 
 const MS: u64 = 1_000_000;
 
@@ -15,18 +14,7 @@ const MS: u64 = 1_000_000;
 fn core(x: f64, settle: f64) -> CoordinatorCore {
     let mut config = two_arm_config();
     config.settle_time = settle;
-    let hold = Waypoint {
-        time: 0.0,
-        position: Vector3::new(x, 0.0, 0.3),
-        orientation: UnitQuaternion::identity(),
-    };
-    let trajectory = Trajectory::new(vec![hold], coordinator::Timing::MinimumJerk).unwrap();
-    CoordinatorCore::new(
-        config,
-        trajectory,
-        InternalSchedule::new(1, Vec::new()).unwrap(),
-    )
-    .unwrap()
+    holding_core(config, [x, 0.0, 0.3])
 }
 
 /// `periods` steps at 1 kHz, both arms reporting the same pose and `squeeze`.

@@ -5,29 +5,16 @@
 
 mod common;
 
-use common::{Feed, arm_state, tick, two_arm_config};
+use common::{Feed, arm_state, holding_core, tick, two_arm_config};
 use coop_protocol::{ArmState, CellMode, CommandEcho, RefusalEcho, RefusalKind};
-use coordinator::{CoordinatorCore, Event, InternalSchedule, Trajectory, Validity, Waypoint};
-
-use nalgebra::{UnitQuaternion, Vector3};
+use coordinator::{CoordinatorCore, Event, Validity};
 
 const MS: u64 = 1_000_000;
 
 fn core(validity: Validity) -> CoordinatorCore {
     let mut config = two_arm_config();
     config.validity = validity;
-    let hold = Waypoint {
-        time: 0.0,
-        position: Vector3::new(0.0, 0.0, 0.3),
-        orientation: UnitQuaternion::identity(),
-    };
-    let trajectory = Trajectory::new(vec![hold], coordinator::Timing::MinimumJerk).unwrap();
-    CoordinatorCore::new(
-        config,
-        trajectory,
-        InternalSchedule::new(1, Vec::new()).unwrap(),
-    )
-    .unwrap()
+    holding_core(config, [0.0, 0.0, 0.3])
 }
 
 fn state(arm: u16, seq: u64, sample: u64) -> ArmState {

@@ -29,6 +29,20 @@ pub fn two_arm_config() -> CoordinatorConfig {
     }
 }
 
+/// A core on `config` whose task holds the object level at `position`, squeezing
+/// with nothing.
+pub fn holding_core(config: CoordinatorConfig, position: [f64; 3]) -> CoordinatorCore {
+    let hold = coordinator::Waypoint {
+        time: 0.0,
+        position: position.into(),
+        orientation: nalgebra::UnitQuaternion::identity(),
+    };
+    let trajectory =
+        coordinator::Trajectory::new(vec![hold], coordinator::Timing::MinimumJerk).unwrap();
+    let internal = coordinator::InternalSchedule::new(1, Vec::new()).unwrap();
+    CoordinatorCore::new(config, trajectory, internal).unwrap()
+}
+
 /// A valid 6-joint arm state at end-effector height 0.3 m, y = `y`, with Λ = 3 I,
 /// μ = `mu`, moving along x at `twist_x`, feeling `wrench`.
 pub fn arm_state(
