@@ -128,6 +128,33 @@ impl TaskRequest {
         if self.version != PROTOCOL_VERSION {
             return Err(MessageError::Version { got: self.version });
         }
+        self.check_sizes(pairs)?;
+        if let Some(p) = &self.pick {
+            pose_in("pick", p)?;
+        }
+        for (k, p) in self.carry.iter().enumerate() {
+            pose_in(&format!("carry[{k}]"), p)?;
+        }
+        let l = &self.limits;
+        for (name, v) in [
+            ("limits.speed", l.speed),
+            ("limits.acceleration", l.acceleration),
+            ("limits.angular_speed", l.angular_speed),
+            ("limits.angular_acceleration", l.angular_acceleration),
+        ] {
+            number(name, v, Sign::Positive)?;
+        }
+        number("lift", self.lift, Sign::NotNegative)?;
+        if let Some(m) = self.mass {
+            number("mass", m, Sign::Positive)?;
+        }
+        self.check_times()?;
+        self.check_squeezes(pairs)
+    }
+
+    /// The lists' sizes: a carry pose at least, a time per carry pose if any, a
+    /// squeeze per pair if any.
+    fn check_sizes(&self, pairs: usize) -> Result<(), MessageError> {
         if self.carry.is_empty() {
             return Err(MessageError::Size {
                 field: "carry",
@@ -149,25 +176,11 @@ impl TaskRequest {
                 got: self.squeeze.len(),
             });
         }
-        if let Some(p) = &self.pick {
-            pose_in("pick", p)?;
-        }
-        for (k, p) in self.carry.iter().enumerate() {
-            pose_in(&format!("carry[{k}]"), p)?;
-        }
-        let l = &self.limits;
-        for (name, v) in [
-            ("limits.speed", l.speed),
-            ("limits.acceleration", l.acceleration),
-            ("limits.angular_speed", l.angular_speed),
-            ("limits.angular_acceleration", l.angular_acceleration),
-        ] {
-            number(name, v, Sign::Positive)?;
-        }
-        number("lift", self.lift, Sign::NotNegative)?;
-        if let Some(m) = self.mass {
-            number("mass", m, Sign::Positive)?;
-        }
+        Ok(())
+    }
+
+    /// The times: positive and increasing.
+    fn check_times(&self) -> Result<(), MessageError> {
         let mut last = 0.0;
         for (k, &t) in self.times.iter().enumerate() {
             let field = format!("times[{k}]");
@@ -180,6 +193,12 @@ impl TaskRequest {
             }
             last = t;
         }
+        Ok(())
+    }
+
+    /// The squeeze and its changes: a wrench per pair, finite, at instants and
+    /// ramps not negative.
+    fn check_squeezes(&self, pairs: usize) -> Result<(), MessageError> {
         for (p, w) in self.squeeze.iter().enumerate() {
             for (j, &v) in w.iter().enumerate() {
                 number(&format!("squeeze[{p}][{j}]"), v, Sign::Any)?;

@@ -115,6 +115,47 @@ pub struct LaunchMetrics {
     pub chaos: Vec<chaos::ChaosEvent>,
 }
 
+/// Where a user finds what the launch started: a service's task key, the live view,
+/// the ROS 2 bridge.
+fn tell_where(options: &LaunchOptions, scenario: &Scenario, plan: &Plan) {
+    if scenario.service.is_some() {
+        eprintln!(
+            "sim launch: a service; its tasks on coop/{}/task: coop task status --scenario {} --connect {}",
+            scenario.name,
+            scenario.file.display(),
+            plan.coordinator_endpoint
+        );
+    }
+    if let Some(port) = options.view {
+        eprintln!(
+            "sim launch: the live 3D view on ws://127.0.0.1:{port} (Foxglove: Open connection → Foxglove WebSocket; layout docs/foxglove-layout.json)"
+        );
+    }
+    if let Some(port) = options.ros {
+        eprintln!(
+            "sim launch: the ROS 2 bridge on tcp/127.0.0.1:{port} (ROS 2 over rmw_zenoh: connect there; docs/ros2.md; its node is named in logs/coop-ros.log)"
+        );
+    }
+}
+
+/// `metrics.json` and `report.png` into `out`, and the summary table printed.
+fn write_outputs(
+    out: &std::path::Path,
+    scenario: &Scenario,
+    (metrics, recorder): (&LaunchMetrics, &crate::metrics::Recorder),
+    recorded: bool,
+) -> anyhow::Result<()> {
+    std::fs::write(
+        out.join("metrics.json"),
+        serde_json::to_string_pretty(metrics)? + "\n",
+    )?;
+    crate::report::write_png(&out.join("report.png"), scenario, &recorder.trace)
+        .context("writing report.png")?;
+    crate::cli::print_summary(scenario, &metrics.run, out, recorded);
+    summary::print_launch_rows(metrics);
+    Ok(())
+}
+
 /// Runs the launch; returns the metrics written to `metrics.json`.
 pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf)> {
     coop_nodes::shutdown::install();
@@ -143,25 +184,8 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     )?;
     // A fresh cell: no predecessor to take over from.
     std::fs::remove_file(out.join("coordinator-tasks.json")).ok();
-    if scenario.service.is_some() {
-        eprintln!(
-            "sim launch: a service; its tasks on coop/{}/task: coop task status --scenario {} --connect {}",
-            scenario.name,
-            scenario.file.display(),
-            plan.coordinator_endpoint
-        );
-    }
     let mut cell = Cell::start(&plan, &exe, &logs)?;
-    if let Some(port) = options.view {
-        eprintln!(
-            "sim launch: the live 3D view on ws://127.0.0.1:{port} (Foxglove: Open connection → Foxglove WebSocket; layout docs/foxglove-layout.json)"
-        );
-    }
-    if let Some(port) = options.ros {
-        eprintln!(
-            "sim launch: the ROS 2 bridge on tcp/127.0.0.1:{port} (ROS 2 over rmw_zenoh: connect there; docs/ros2.md; its node is named in logs/coop-ros.log)"
-        );
-    }
+    tell_where(options, &scenario, &plan);
     let started = Instant::now();
     let (ending, chaos) = supervise::supervise(&mut cell, &plan, &mut watch, options, &scenario)?;
     cell.stop(&mut watch);
@@ -189,14 +213,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         chaos_report,
         (tasks, unfinished),
     )?;
-    std::fs::write(
-        out.join("metrics.json"),
-        serde_json::to_string_pretty(&metrics)? + "\n",
-    )?;
-    crate::report::write_png(&out.join("report.png"), &scenario, &recorder.trace)
-        .context("writing report.png")?;
-    crate::cli::print_summary(&scenario, &metrics.run, &out, options.record);
-    summary::print_launch_rows(&metrics);
+    write_outputs(&out, &scenario, (&metrics, &recorder), options.record)?;
     if let Some(trip) = &metrics.trip {
         anyhow::bail!(
             "the cell tripped ({trip}): every arm was stopped in its local safe mode; outputs in {}",

@@ -224,6 +224,42 @@ impl LiveLine {
     }
 }
 
+/// With `--chaos`: the kills planned over the run, and what watches their effects.
+fn chaos_of(
+    plan: &Plan,
+    watch: &Watch,
+    options: &LaunchOptions,
+    scenario: &Scenario,
+    started: Instant,
+) -> anyhow::Result<Option<Chaos>> {
+    let Some(o) = &options.chaos else {
+        return Ok(None);
+    };
+    let keys = coop_protocol::keys::CellKeys::new("coop", &scenario.name)?;
+    let modes = chaos::ModeWatch::open(watch.session(), &keys, scenario.arms.len())?;
+    let kills = chaos::plan(o, scenario.arms.len(), scenario.duration);
+    let out = plan.out().to_path_buf();
+    let records: Option<Box<dyn Fn(u32) -> PathBuf>> = options
+        .record
+        .then(|| Box::new(move |life| super::plan::record_in(&out, life)) as _);
+    Ok(Some(Chaos::new(kills, o, started, modes, records)))
+}
+
+/// The chaos's kills and respawns that are due; whether the coordinator was killed.
+fn kill_and_respawn(c: &mut Chaos, cell: &mut Cell, plan: &Plan) -> anyhow::Result<bool> {
+    let kills = c.coordinator_kills();
+    let Cell {
+        coordinator,
+        agents,
+        spawner,
+        ..
+    } = cell;
+    c.tick(coordinator, agents, &mut |v, life| {
+        spawner.respawn(plan, v, life)
+    })?;
+    Ok(c.coordinator_kills() > kills)
+}
+
 /// Watches the running cell until it ends; returns how, and the chaos (if any) for
 /// its report.
 pub fn supervise(
@@ -235,19 +271,7 @@ pub fn supervise(
 ) -> anyhow::Result<(Ending, Option<Chaos>)> {
     let started = Instant::now();
     let mut give_up = started + Duration::from_secs_f64(scenario.duration + 90.0);
-    let mut chaos = match &options.chaos {
-        Some(o) => {
-            let keys = coop_protocol::keys::CellKeys::new("coop", &scenario.name)?;
-            let modes = chaos::ModeWatch::open(watch.session(), &keys, scenario.arms.len())?;
-            let kills = chaos::plan(o, scenario.arms.len(), scenario.duration);
-            let out = plan.out().to_path_buf();
-            let records: Option<Box<dyn Fn(u32) -> PathBuf>> = options
-                .record
-                .then(|| Box::new(move |life| super::plan::record_in(&out, life)) as _);
-            Some(Chaos::new(kills, o, started, modes, records))
-        }
-        None => None,
-    };
+    let mut chaos = chaos_of(plan, watch, options, scenario, started)?;
     let tty = options.live && std::io::stderr().is_terminal();
     let mut line = LiveLine {
         on: options.live,
@@ -279,21 +303,11 @@ pub fn supervise(
         if coop_nodes::shutdown::requested() {
             break Ending::Interrupted;
         }
-        if let Some(c) = chaos.as_mut() {
-            let kills = c.coordinator_kills();
-            let Cell {
-                coordinator,
-                agents,
-                spawner,
-                ..
-            } = &mut *cell;
-            c.tick(coordinator, agents, &mut |v, life| {
-                spawner.respawn(plan, v, life)
-            })?;
-            if c.coordinator_kills() > kills {
-                // A restarted coordinator runs the task again from its start.
-                give_up += Duration::from_secs_f64(scenario.duration + 5.0);
-            }
+        if let Some(c) = chaos.as_mut()
+            && kill_and_respawn(c, cell, plan)?
+        {
+            // A restarted coordinator runs the task again from its start.
+            give_up += Duration::from_secs_f64(scenario.duration + 5.0);
         }
         if let Some(ending) = cell.ended(chaos.as_ref()) {
             break ending;
