@@ -37,23 +37,7 @@ pub fn urdf(arm: &ArmGeometry) -> String {
     for (i, link) in links.iter().enumerate() {
         let _ = writeln!(out, "  <link name=\"{link}\">");
         if i > 0 {
-            let b = &m.bodies[i - 1];
-            let c = b.com;
-            let j = b.inertia;
-            let _ = writeln!(
-                out,
-                "    <inertial><origin xyz=\"{} {} {}\"/><mass value=\"{}\"/><inertia ixx=\"{}\" ixy=\"{}\" ixz=\"{}\" iyy=\"{}\" iyz=\"{}\" izz=\"{}\"/></inertial>",
-                c.x,
-                c.y,
-                c.z,
-                b.mass,
-                j[(0, 0)],
-                j[(0, 1)],
-                j[(0, 2)],
-                j[(1, 1)],
-                j[(1, 2)],
-                j[(2, 2)]
-            );
+            write_inertial(&mut out, &m.bodies[i - 1]);
         }
         let body = i.checked_sub(1);
         for v in arm.visuals.iter().filter(|v| v.body == body) {
@@ -76,22 +60,7 @@ pub fn urdf(arm: &ArmGeometry) -> String {
     }
     let _ = writeln!(out, "  <link name=\"{}\"/>", tool_frame(name));
     for (i, j) in m.joints.iter().enumerate() {
-        // A joint's offset (DH models) folded into its origin: URDF moves by q alone.
-        let folded = j.origin
-            * match j.kind {
-                JointKind::Revolute => Isometry3::from_parts(
-                    Translation3::identity(),
-                    UnitQuaternion::from_axis_angle(&j.axis, j.offset),
-                ),
-                JointKind::Prismatic => Isometry3::from_parts(
-                    Translation3::from(j.axis.into_inner() * j.offset),
-                    UnitQuaternion::identity(),
-                ),
-            };
-        let kind = match j.kind {
-            JointKind::Revolute => "revolute",
-            JointKind::Prismatic => "prismatic",
-        };
+        let (folded, kind) = urdf_joint(j);
         let a = j.axis;
         let l = &j.limits;
         let _ = writeln!(
@@ -120,6 +89,48 @@ pub fn urdf(arm: &ArmGeometry) -> String {
     );
     out.push_str("</robot>\n");
     out
+}
+
+/// A body's `<inertial>` element.
+fn write_inertial(out: &mut String, b: &arm_dynamics::RigidInertia) {
+    let c = b.com;
+    let j = b.inertia;
+    let _ = writeln!(
+        out,
+        "    <inertial><origin xyz=\"{} {} {}\"/><mass value=\"{}\"/><inertia ixx=\"{}\" ixy=\"{}\" ixz=\"{}\" iyy=\"{}\" iyz=\"{}\" izz=\"{}\"/></inertial>",
+        c.x,
+        c.y,
+        c.z,
+        b.mass,
+        j[(0, 0)],
+        j[(0, 1)],
+        j[(0, 2)],
+        j[(1, 1)],
+        j[(1, 2)],
+        j[(2, 2)]
+    );
+}
+
+/// A joint's origin with its offset (DH models) folded in — URDF moves by q alone —
+/// and its URDF type.
+fn urdf_joint(j: &arm_dynamics::Joint) -> (Isometry3<f64>, &'static str) {
+    // A joint's offset (DH models) folded into its origin: URDF moves by q alone.
+    let folded = j.origin
+        * match j.kind {
+            JointKind::Revolute => Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_axis_angle(&j.axis, j.offset),
+            ),
+            JointKind::Prismatic => Isometry3::from_parts(
+                Translation3::from(j.axis.into_inner() * j.offset),
+                UnitQuaternion::identity(),
+            ),
+        };
+    let kind = match j.kind {
+        JointKind::Revolute => "revolute",
+        JointKind::Prismatic => "prismatic",
+    };
+    (folded, kind)
 }
 
 /// URDF has no infinities: an unbounded limit is written as a large one.

@@ -107,27 +107,7 @@ pub fn frame(
     let mut transforms: Vec<TransformStamped> = fx
         .transforms
         .iter()
-        .map(|t| {
-            let tr = t.translation.unwrap_or_default();
-            let r = t.rotation.unwrap_or_default();
-            TransformStamped {
-                header: header(stamp_ns, &t.parent_frame_id),
-                child_frame_id: t.child_frame_id.clone(),
-                transform: Transform {
-                    translation: RosVector3 {
-                        x: tr.x,
-                        y: tr.y,
-                        z: tr.z,
-                    },
-                    rotation: Quaternion {
-                        x: r.x,
-                        y: r.y,
-                        z: r.z,
-                        w: r.w,
-                    },
-                },
-            }
-        })
+        .map(|t| transform_stamped(t, stamp_ns))
         .collect();
     let mut joints = Vec::new();
     let mut wrenches = Vec::new();
@@ -166,7 +146,46 @@ pub fn frame(
             wrench: wrench(&a.wrench),
         }));
     }
-    let internal = status
+    let internal = internal_wrenches(status, stamp_ns);
+    RosFrame {
+        joints,
+        tf: TfMessage { transforms },
+        wrenches,
+        internal,
+        diagnostics: diagnostics(cell, status, stamp_ns),
+    }
+}
+
+/// A Foxglove frame transform as a ROS one, stamped `stamp_ns`.
+fn transform_stamped(t: &foxglove::messages::FrameTransform, stamp_ns: u64) -> TransformStamped {
+    let tr = t.translation.unwrap_or_default();
+    let r = t.rotation.unwrap_or_default();
+    TransformStamped {
+        header: header(stamp_ns, &t.parent_frame_id),
+        child_frame_id: t.child_frame_id.clone(),
+        transform: Transform {
+            translation: RosVector3 {
+                x: tr.x,
+                y: tr.y,
+                z: tr.z,
+            },
+            rotation: Quaternion {
+                x: r.x,
+                y: r.y,
+                z: r.z,
+                w: r.w,
+            },
+        },
+    }
+}
+
+/// Per pair, the internal wrench and its desired value, in the estimated object's
+/// frame.
+fn internal_wrenches(
+    status: &CoordinatorStatus,
+    stamp_ns: u64,
+) -> Vec<(WrenchStamped, WrenchStamped)> {
+    status
         .h_r_object
         .iter()
         .zip(&status.h_r_desired)
@@ -182,14 +201,7 @@ pub fn frame(
                 },
             )
         })
-        .collect();
-    RosFrame {
-        joints,
-        tf: TfMessage { transforms },
-        wrenches,
-        internal,
-        diagnostics: diagnostics(cell, status, stamp_ns),
-    }
+        .collect()
 }
 
 /// The pose of `frame` in the world, composed along `transforms` (parent → child).

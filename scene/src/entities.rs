@@ -196,13 +196,16 @@ fn arm_entities(stamp_ns: u64, cell: &CellGeometry, out: &mut Vec<SceneEntity>) 
     }
 }
 
-/// The whole scene at `stamp_ns`.
-pub fn scene_update(stamp_ns: u64, cell: &CellGeometry, at: &SceneInputs<'_>) -> SceneUpdate {
-    let mut entities = Vec::new();
-    arm_entities(stamp_ns, cell, &mut entities);
-    let size = &cell.object_size;
+/// The object three times: as it truly is (in simulation, `with_truth`), as the
+/// coordinator estimates it (solid without the truth), and where it should be.
+fn object_entities(
+    stamp_ns: u64,
+    size: &Vector3<f64>,
+    with_truth: bool,
+    entities: &mut Vec<SceneEntity>,
+) {
     let here = Isometry3::identity();
-    if at.truth.is_some() {
+    if with_truth {
         let mut e = entity(stamp_ns, frames::OBJECT_TRUE, "object/true".into());
         e.cubes.push(cube(&here, size, palette::OBJECT));
         entities.push(e);
@@ -212,7 +215,7 @@ pub fn scene_update(stamp_ns: u64, cell: &CellGeometry, at: &SceneInputs<'_>) ->
         frames::OBJECT_ESTIMATED,
         "object/estimated".into(),
     );
-    if at.truth.is_none() {
+    if !with_truth {
         // Without the truth the estimate is the best picture of the object.
         e.cubes.push(cube(&here, size, palette::OBJECT));
     }
@@ -225,6 +228,14 @@ pub fn scene_update(stamp_ns: u64, cell: &CellGeometry, at: &SceneInputs<'_>) ->
     );
     e.cubes.push(cube(&here, &(size * 1.02), palette::DESIRED));
     entities.push(e);
+}
+
+/// The whole scene at `stamp_ns`.
+pub fn scene_update(stamp_ns: u64, cell: &CellGeometry, at: &SceneInputs<'_>) -> SceneUpdate {
+    let mut entities = Vec::new();
+    arm_entities(stamp_ns, cell, &mut entities);
+    let size = &cell.object_size;
+    object_entities(stamp_ns, size, at.truth.is_some(), &mut entities);
     let mut e = entity(stamp_ns, WORLD, "tables".into());
     for t in &cell.tables {
         e.cubes.push(cube(
