@@ -144,6 +144,35 @@ pub fn checked_duration(d: f64, scenario: &Scenario) -> Result<f64, BadOption> {
     }
 }
 
+/// One task's line: how it ended, where it placed the object, why.
+fn print_task(t: &crate::metrics::TaskMetrics) {
+    let mut how = format!("{:?}", t.outcome).to_lowercase();
+    if !t.succeeded() && t.outcome == coop_protocol::task::TaskOutcome::Done {
+        how += " by the coordinator, but the truth says the box did not stay where it was placed";
+    }
+    let placed = match (t.place_position_error_m, t.place_orientation_error_rad) {
+        (Some(p), Some(a)) => {
+            let after = t
+                .moved_after_m
+                .map(|m| format!(", then moved {:.3} mm", m * 1e3))
+                .unwrap_or_default();
+            format!(
+                ", placed {:.3} mm / {:.1} µrad off{after}",
+                p * 1e3,
+                a * 1e6
+            )
+        }
+        _ => String::new(),
+    };
+    let why = t
+        .reason
+        .as_ref()
+        .map(|r| format!(": {r}"))
+        .unwrap_or_default();
+    let name = format!("task {}", t.id);
+    println!("  {name:<32} {how} at {:.2} s{placed}{why}", t.ended_s);
+}
+
 pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool) {
     println!(
         "{} — {} arms, {:.1} s in {:.2} s ({:.1}× real time)",
@@ -208,32 +237,7 @@ pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool)
         println!("  {:<32} {trip}: every arm stopped", "TRIPPED");
     }
     for t in &m.tasks {
-        let mut how = format!("{:?}", t.outcome).to_lowercase();
-        if !t.succeeded() && t.outcome == coop_protocol::task::TaskOutcome::Done {
-            how +=
-                " by the coordinator, but the truth says the box did not stay where it was placed";
-        }
-        let placed = match (t.place_position_error_m, t.place_orientation_error_rad) {
-            (Some(p), Some(a)) => {
-                let after = t
-                    .moved_after_m
-                    .map(|m| format!(", then moved {:.3} mm", m * 1e3))
-                    .unwrap_or_default();
-                format!(
-                    ", placed {:.3} mm / {:.1} µrad off{after}",
-                    p * 1e3,
-                    a * 1e6
-                )
-            }
-            _ => String::new(),
-        };
-        let why = t
-            .reason
-            .as_ref()
-            .map(|r| format!(": {r}"))
-            .unwrap_or_default();
-        let name = format!("task {}", t.id);
-        println!("  {name:<32} {how} at {:.2} s{placed}{why}", t.ended_s);
+        print_task(t);
     }
     println!(
         "  wrote {}/metrics.json, report.png{}",

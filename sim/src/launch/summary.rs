@@ -94,9 +94,9 @@ pub fn collect(
     })
 }
 
-/// The distributed loop's rows of the summary table.
-pub fn print_launch_rows(m: &LaunchMetrics) {
-    let rows = [
+/// The rows: name, value.
+fn launch_rows(m: &LaunchMetrics) -> [(&'static str, String); 9] {
+    [
         (
             "loop latency p50 / p99 / p99.9",
             if m.loop_latency_p50_us.is_finite() {
@@ -118,11 +118,7 @@ pub fn print_launch_rows(m: &LaunchMetrics) {
             "command validity",
             format!(
                 "[{}] ms",
-                m.validity_ms
-                    .iter()
-                    .map(|v| format!("{v:.1}"))
-                    .collect::<Vec<_>>()
-                    .join(" ")
+                joined(m.validity_ms.iter().map(|v| format!("{v:.1}")), " ")
             ),
         ),
         (
@@ -143,11 +139,10 @@ pub fn print_launch_rows(m: &LaunchMetrics) {
             if m.holds_by_cause.is_empty() {
                 "—".to_string()
             } else {
-                m.holds_by_cause
-                    .iter()
-                    .map(|(k, n)| format!("{k} {n}"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                joined(
+                    m.holds_by_cause.iter().map(|(k, n)| format!("{k} {n}")),
+                    ", ",
+                )
             },
         ),
         ("tripped", m.trip.clone().unwrap_or_else(|| "no".into())),
@@ -163,8 +158,17 @@ pub fn print_launch_rows(m: &LaunchMetrics) {
                 m.world.grasp_force_max_n
             ),
         ),
-    ];
-    for (k, v) in rows {
+    ]
+}
+
+/// `items` separated by `sep`.
+fn joined(items: impl Iterator<Item = String>, sep: &str) -> String {
+    items.collect::<Vec<_>>().join(sep)
+}
+
+/// The distributed loop's rows of the summary table.
+pub fn print_launch_rows(m: &LaunchMetrics) {
+    for (k, v) in launch_rows(m) {
         println!("  {k:<32} {v}");
     }
     // Missed deadlines count only cycles of an agent that follows: one whose every
