@@ -74,70 +74,7 @@ enum Command {
     },
     /// Start the world, one agent per arm and the coordinator as separate processes
     /// over Zenoh on loopback, in real time; write metrics, record and report.
-    Launch {
-        /// Scenario file (config/scenarios/*.toml).
-        scenario: PathBuf,
-        /// Output folder (default runs/NAME-launch).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Do not write run.mcap.
-        #[arg(long)]
-        no_record: bool,
-        /// Override the scenario's duration, s.
-        #[arg(long)]
-        duration: Option<f64>,
-        /// No live status line.
-        #[arg(long)]
-        quiet: bool,
-        /// Run the launched processes at normal priority (by default they ask for
-        /// SCHED_FIFO priority 20, as control processes on a robot's host do).
-        #[arg(long)]
-        no_rt: bool,
-        /// Use Zenoh's standard transport (QoS, batching) instead of the low-latency
-        /// one that every launched process uses by default.
-        #[arg(long)]
-        standard_transport: bool,
-        /// Every session on mutual TLS with the cell's access control, certificates
-        /// made for the run in OUT/certs (docs/deploy.md, "Who may talk to the cell").
-        #[arg(long)]
-        secure: bool,
-        /// kill -9 this many times, at random moments, the coordinator or an agent,
-        /// each restarted 0.3 s later; metrics.json reports what followed each kill.
-        #[arg(long, value_name = "N")]
-        chaos: Option<u32>,
-        /// Seed of the chaos (moments and victims).
-        #[arg(long, default_value_t = 1)]
-        chaos_seed: u64,
-        /// The coordinator answers every arm at once when all states are in, instead
-        /// of each on its arrival (docs/protocol.md, rule 0).
-        #[arg(long)]
-        gathered: bool,
-        /// Latency compensation: the coordinator predicts every arm's state over its
-        /// measured age (as `sim run --compensation`).
-        #[arg(long)]
-        compensation: bool,
-        /// Gains scheduled on the measured round trip (as `sim run --schedule`).
-        #[arg(long)]
-        schedule: bool,
-        /// Every command valid exactly this long, ms, instead of the validity the
-        /// coordinator measures from each arm's round trip (`coordinator
-        /// --command-validity`).
-        #[arg(long, value_name = "MS")]
-        command_validity: Option<f64>,
-        /// Serve the live 3D view on this port (ws://127.0.0.1:PORT, for the Foxglove
-        /// app): runs `coop-view` (built beside `sim`: cargo build --release -p
-        /// coop-view), which reads only the status and the truth.
-        #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "8765")]
-        view: Option<u16>,
-        /// Run the ROS 2 bridge, its ROS side listening on tcp/127.0.0.1:PORT (ROS 2
-        /// nodes on rmw_zenoh connect there; docs/ros2.md): runs `coop-ros` (built
-        /// beside `sim`), which reads only the status and the truth.
-        #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "7448")]
-        ros: Option<u16>,
-        /// Applied by every process to its own traffic; outages by the coordinator.
-        #[command(flatten)]
-        faults: coop_link::FaultArgs,
-    },
+    Launch(LaunchArgs),
     /// Feed a coordinator core the inputs of a record (`run.mcap` of `sim run` or `sim
     /// launch`, or `coordinator --record`) exactly as they were handled, and compare
     /// its commands with the recorded ones: exit 0 only when every one is equal.
@@ -338,6 +275,121 @@ fn replay(path: &std::path::Path) -> anyhow::Result<()> {
     }
 }
 
+/// `sim launch`'s arguments.
+#[derive(clap::Args)]
+struct LaunchArgs {
+    /// Scenario file (config/scenarios/*.toml).
+    scenario: PathBuf,
+    /// Output folder (default runs/NAME-launch).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Do not write run.mcap.
+    #[arg(long)]
+    no_record: bool,
+    /// Override the scenario's duration, s.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// No live status line.
+    #[arg(long)]
+    quiet: bool,
+    /// Run the launched processes at normal priority (by default they ask for
+    /// SCHED_FIFO priority 20, as control processes on a robot's host do).
+    #[arg(long)]
+    no_rt: bool,
+    /// Use Zenoh's standard transport (QoS, batching) instead of the low-latency
+    /// one that every launched process uses by default.
+    #[arg(long)]
+    standard_transport: bool,
+    /// Every session on mutual TLS with the cell's access control, certificates
+    /// made for the run in OUT/certs (docs/deploy.md, "Who may talk to the cell").
+    #[arg(long)]
+    secure: bool,
+    /// kill -9 this many times, at random moments, the coordinator or an agent,
+    /// each restarted 0.3 s later; metrics.json reports what followed each kill.
+    #[arg(long, value_name = "N")]
+    chaos: Option<u32>,
+    /// Seed of the chaos (moments and victims).
+    #[arg(long, default_value_t = 1)]
+    chaos_seed: u64,
+    /// The coordinator answers every arm at once when all states are in, instead
+    /// of each on its arrival (docs/protocol.md, rule 0).
+    #[arg(long)]
+    gathered: bool,
+    /// Latency compensation: the coordinator predicts every arm's state over its
+    /// measured age (as `sim run --compensation`).
+    #[arg(long)]
+    compensation: bool,
+    /// Gains scheduled on the measured round trip (as `sim run --schedule`).
+    #[arg(long)]
+    schedule: bool,
+    /// Every command valid exactly this long, ms, instead of the validity the
+    /// coordinator measures from each arm's round trip (`coordinator
+    /// --command-validity`).
+    #[arg(long, value_name = "MS")]
+    command_validity: Option<f64>,
+    /// Serve the live 3D view on this port (ws://127.0.0.1:PORT, for the Foxglove
+    /// app): runs `coop-view` (built beside `sim`: cargo build --release -p
+    /// coop-view), which reads only the status and the truth.
+    #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "8765")]
+    view: Option<u16>,
+    /// Run the ROS 2 bridge, its ROS side listening on tcp/127.0.0.1:PORT (ROS 2
+    /// nodes on rmw_zenoh connect there; docs/ros2.md): runs `coop-ros` (built
+    /// beside `sim`), which reads only the status and the truth.
+    #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "7448")]
+    ros: Option<u16>,
+    /// Applied by every process to its own traffic; outages by the coordinator.
+    #[command(flatten)]
+    faults: coop_link::FaultArgs,
+}
+
+/// `sim launch`: the options its arguments give.
+fn launch(args: LaunchArgs) -> anyhow::Result<()> {
+    let LaunchArgs {
+        scenario,
+        out,
+        no_record,
+        duration,
+        quiet,
+        standard_transport,
+        no_rt,
+        secure,
+        chaos,
+        chaos_seed,
+        faults,
+        gathered,
+        compensation,
+        schedule,
+        command_validity,
+        view,
+        ros,
+    } = args;
+    sim::launch::launch(&sim::launch::LaunchOptions {
+        scenario,
+        out,
+        duration,
+        record: !no_record,
+        faults,
+        live: !quiet,
+        low_latency: !standard_transport,
+        rt_priority: (!no_rt).then_some(20),
+        secure,
+        chaos: chaos.map(|kills| sim::launch::chaos::ChaosOptions {
+            kills,
+            seed: chaos_seed,
+            restart_after: std::time::Duration::from_millis(300),
+        }),
+        gathered,
+        remedies: sim::launch::Remedies {
+            compensation,
+            schedule,
+            command_validity_ms: command_validity,
+        },
+        view,
+        ros,
+    })
+    .map(|_| ())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -361,49 +413,7 @@ fn main() -> ExitCode {
         Command::Replay { record } => replay(&record),
         Command::Agent { args } => coop_nodes::agent::run(args).map(|_| ()),
         Command::Coordinator { args } => coop_nodes::coordinator::run(args).map(|_| ()),
-        Command::Launch {
-            scenario,
-            out,
-            no_record,
-            duration,
-            quiet,
-            standard_transport,
-            no_rt,
-            secure,
-            chaos,
-            chaos_seed,
-            faults,
-            gathered,
-            compensation,
-            schedule,
-            command_validity,
-            view,
-            ros,
-        } => sim::launch::launch(&sim::launch::LaunchOptions {
-            scenario,
-            out,
-            duration,
-            record: !no_record,
-            faults,
-            live: !quiet,
-            low_latency: !standard_transport,
-            rt_priority: (!no_rt).then_some(20),
-            secure,
-            chaos: chaos.map(|kills| sim::launch::chaos::ChaosOptions {
-                kills,
-                seed: chaos_seed,
-                restart_after: std::time::Duration::from_millis(300),
-            }),
-            gathered,
-            remedies: sim::launch::Remedies {
-                compensation,
-                schedule,
-                command_validity_ms: command_validity,
-            },
-            view,
-            ros,
-        })
-        .map(|_| ()),
+        Command::Launch(args) => launch(args),
         Command::Run {
             scenario,
             out,
