@@ -58,34 +58,9 @@ fn main() -> anyhow::Result<()> {
         .unwrap_or_else(|| scenario.name.clone());
     let keys = args.cell.keys(&scenario.name)?;
     let geometry = CellGeometry::from_scenario(&scenario);
-    let domain = match args.domain {
-        Some(d) => d,
-        None => match std::env::var("ROS_DOMAIN_ID") {
-            Ok(v) => v
-                .parse()
-                .map_err(|_| anyhow::anyhow!("ROS_DOMAIN_ID={v:?} is not a domain id (0–232)"))?,
-            Err(_) => 0,
-        },
-    };
-    if domain > 232 {
-        anyhow::bail!("--domain {domain}: ROS 2 domain ids are 0–232");
-    }
+    let domain = domain_of(args.domain)?;
     let separate = !(args.ros_connect.is_empty() && args.ros_listen.is_empty());
-    let cell_session = if separate {
-        args.zenoh.open()?
-    } else {
-        open_timestamped(&args.zenoh)?
-    };
-    let ros_session = if separate {
-        open_timestamped(&ZenohArgs {
-            connect: args.ros_connect.clone(),
-            listen: args.ros_listen.clone(),
-            mode: Some("peer".into()),
-            ..Default::default()
-        })?
-    } else {
-        cell_session.clone()
-    };
+    let (cell_session, ros_session) = sessions(&args, separate)?;
     let namespace = args
         .namespace
         .clone()
@@ -136,6 +111,44 @@ fn main() -> anyhow::Result<()> {
         .wait()
         .map_err(|e| anyhow::anyhow!("closing the session: {e}"))?;
     Ok(())
+}
+
+/// The ROS domain: `--domain`, else `ROS_DOMAIN_ID`, else 0; at most 232.
+fn domain_of(given: Option<u32>) -> anyhow::Result<u32> {
+    let domain = match given {
+        Some(d) => d,
+        None => match std::env::var("ROS_DOMAIN_ID") {
+            Ok(v) => v
+                .parse()
+                .map_err(|_| anyhow::anyhow!("ROS_DOMAIN_ID={v:?} is not a domain id (0–232)"))?,
+            Err(_) => 0,
+        },
+    };
+    if domain > 232 {
+        anyhow::bail!("--domain {domain}: ROS 2 domain ids are 0–232");
+    }
+    Ok(domain)
+}
+
+/// The cell's session and the ROS side's: one (with timestamps), or a second one of
+/// its own when the ROS side connects or listens elsewhere (`separate`).
+fn sessions(args: &Args, separate: bool) -> anyhow::Result<(zenoh::Session, zenoh::Session)> {
+    let cell_session = if separate {
+        args.zenoh.open()?
+    } else {
+        open_timestamped(&args.zenoh)?
+    };
+    let ros_session = if separate {
+        open_timestamped(&ZenohArgs {
+            connect: args.ros_connect.clone(),
+            listen: args.ros_listen.clone(),
+            mode: Some("peer".into()),
+            ..Default::default()
+        })?
+    } else {
+        cell_session.clone()
+    };
+    Ok((cell_session, ros_session))
 }
 
 /// A session whose samples carry timestamps, as rmw_zenoh's sessions do: its
