@@ -250,6 +250,41 @@ fn markdown(scenario: &Scenario, o: &SweepOptions, cells: &[Cell]) -> String {
     s
 }
 
+/// The smallest and largest positive value of `f` over the stable cells (at least a
+/// decade apart: the colour scale is logarithmic).
+fn value_range(cells: &[Cell], f: fn(&Metrics) -> f64) -> (f64, f64) {
+    let values: Vec<f64> = cells
+        .iter()
+        .filter_map(|c| c.result.as_ref().ok().filter(|_| c.stable()).map(f))
+        .filter(|v| *v > 0.0)
+        .collect();
+    let lo = values
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+        .max(1e-6);
+    let hi = values.iter().copied().fold(0.0, f64::max).max(lo * 10.0);
+    (lo, hi)
+}
+
+/// A cell's colour and label: blue (small) to red (large) on a log scale between
+/// `lo` and `hi`, grey for an unstable cell.
+fn cell_colour(c: &Cell, f: fn(&Metrics) -> f64, (lo, hi): (f64, f64)) -> (HSLColor, String) {
+    match &c.result {
+        Ok(m) if c.stable() => {
+            let v = f(m).max(lo);
+            let h = ((v / lo).ln() / (hi / lo).ln()).clamp(0.0, 1.0);
+            (
+                HSLColor(0.66 * (1.0 - h), 0.75, 0.55),
+                format!("{:.3}", f(m)),
+            )
+        }
+        _ => (HSLColor(0.0, 0.0, 0.25), "× unstable".to_string()),
+    }
+}
+
+/// The robustness map at `path`: per metric and compensation on or off, a panel of
+/// delay × loss cells coloured by the metric.
 fn heat_maps(
     path: &Path,
     scenario: &Scenario,
@@ -267,17 +302,7 @@ fn heat_maps(
     for (p, panel) in panels.iter().enumerate() {
         let (name, f) = METRICS[p / 2];
         let comp = p % 2 == 1;
-        let values: Vec<f64> = cells
-            .iter()
-            .filter_map(|c| c.result.as_ref().ok().filter(|_| c.stable()).map(f))
-            .filter(|v| *v > 0.0)
-            .collect();
-        let lo = values
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min)
-            .max(1e-6);
-        let hi = values.iter().copied().fold(0.0, f64::max).max(lo * 10.0);
+        let (lo, hi) = value_range(cells, f);
         let (nx, ny) = (o.losses_pct.len(), o.delays_ms.len());
         let mut chart = ChartBuilder::on(panel)
             .caption(
@@ -306,18 +331,7 @@ fn heat_maps(
                     continue;
                 };
                 let (x, y) = (xi as f64, yi as f64);
-                let (color, label) = match &c.result {
-                    Ok(m) if c.stable() => {
-                        let v = f(m).max(lo);
-                        let h = ((v / lo).ln() / (hi / lo).ln()).clamp(0.0, 1.0);
-                        // Blue (small) to red (large), log scale.
-                        (
-                            HSLColor(0.66 * (1.0 - h), 0.75, 0.55),
-                            format!("{:.3}", f(m)),
-                        )
-                    }
-                    _ => (HSLColor(0.0, 0.0, 0.25), "× unstable".to_string()),
-                };
+                let (color, label) = cell_colour(c, f, (lo, hi));
                 chart.draw_series(std::iter::once(Rectangle::new(
                     [(x + 0.02, y + 0.02), (x + 0.98, y + 0.98)],
                     color.filled(),
