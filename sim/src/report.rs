@@ -344,7 +344,63 @@ pub fn render(
     path_view(&views[1], "object path from the side (x–z)", trace, [0, 2])?;
     let times = span(trace);
     let timeline = Timeline::of(trace);
-    let line = |f: &dyn Fn(&Sample) -> f64| trace.iter().map(|s| (s.t, f(s))).collect::<Vec<_>>();
+    let (truth, pos, ori) = motion_series(trace);
+    let draw_panel = |i: usize, label: (&str, &str), series: &[Series<'_>]| {
+        panel(&areas[i], label, times, &timeline, series, i == 0)
+    };
+    draw_panel(
+        0,
+        ("object position (truth) and reference, whole run", "m"),
+        &truth,
+    )?;
+    draw_panel(
+        1,
+        (
+            "absolute position error (controlled, and object truth), while carried",
+            "mm",
+        ),
+        &pos,
+    )?;
+    draw_panel(
+        2,
+        ("absolute orientation error, while carried", "mrad"),
+        &ori,
+    )?;
+    let (force, moment) = internal_series(trace);
+    draw_panel(
+        3,
+        ("internal force ᵃf_r (object frame) against desired", "N"),
+        &force,
+    )?;
+    draw_panel(
+        4,
+        ("internal moment ᵃm_r (object frame) against desired", "N·m"),
+        &moment,
+    )?;
+    let (gaps, grippers, torque) = arm_series(trace, arm_names, times);
+    draw_panel(
+        5,
+        ("tools' distance to their grasp frames (truth)", "mm"),
+        &gaps,
+    )?;
+    draw_panel(
+        6,
+        ("grippers: arm i at i (open) or i + 0.7 (closed)", "arm"),
+        &grippers,
+    )?;
+    draw_panel(7, ("joint torques against limits", "ratio"), &torque)?;
+    Ok(rects)
+}
+
+/// `f` of every sample against its time.
+fn line(trace: &[Sample], f: &dyn Fn(&Sample) -> f64) -> Vec<(f64, f64)> {
+    trace.iter().map(|s| (s.t, f(s))).collect()
+}
+
+/// The object's motion: its true position and the reference, the absolute position
+/// error (controlled and true), the orientation error.
+fn motion_series(trace: &[Sample]) -> (Vec<Series<'_>>, Vec<Series<'_>>, Vec<Series<'_>>) {
+    let line = |f: &dyn Fn(&Sample) -> f64| line(trace, f);
     let mut truth = Vec::new();
     let mut pos = Vec::new();
     let mut ori = Vec::new();
@@ -380,27 +436,12 @@ pub fn render(
             Style::Measured,
         ));
     }
-    let draw_panel = |i: usize, label: (&str, &str), series: &[Series<'_>]| {
-        panel(&areas[i], label, times, &timeline, series, i == 0)
-    };
-    draw_panel(
-        0,
-        ("object position (truth) and reference, whole run", "m"),
-        &truth,
-    )?;
-    draw_panel(
-        1,
-        (
-            "absolute position error (controlled, and object truth), while carried",
-            "mm",
-        ),
-        &pos,
-    )?;
-    draw_panel(
-        2,
-        ("absolute orientation error, while carried", "mrad"),
-        &ori,
-    )?;
+    (truth, pos, ori)
+}
+
+/// Every pair's internal force and moment against their desired values.
+fn internal_series(trace: &[Sample]) -> (Vec<Series<'_>>, Vec<Series<'_>>) {
+    let line = |f: &dyn Fn(&Sample) -> f64| line(trace, f);
     let pairs = trace.first().map_or(0, |s| s.internal.len());
     let mut force = Vec::new();
     let mut moment = Vec::new();
@@ -433,16 +474,18 @@ pub fn render(
             ));
         }
     }
-    draw_panel(
-        3,
-        ("internal force ᵃf_r (object frame) against desired", "N"),
-        &force,
-    )?;
-    draw_panel(
-        4,
-        ("internal moment ᵃm_r (object frame) against desired", "N·m"),
-        &moment,
-    )?;
+    (force, moment)
+}
+
+/// Per arm: its tool's distance to its grasp frame, its gripper, its torques against
+/// their limits (over `times`).
+#[allow(clippy::type_complexity)]
+fn arm_series<'a>(
+    trace: &[Sample],
+    arm_names: &[String],
+    times: (f64, f64),
+) -> (Vec<Series<'a>>, Vec<Series<'a>>, Vec<Series<'a>>) {
+    let line = |f: &dyn Fn(&Sample) -> f64| line(trace, f);
     let arms = trace.first().map_or(0, |s| s.torque_ratio.len());
     let name = |a: usize| arm_names.get(a).cloned().unwrap_or(format!("arm {a}"));
     let gaps: Vec<Series<'_>> = (0..arms)
@@ -455,11 +498,6 @@ pub fn render(
             )
         })
         .collect();
-    draw_panel(
-        5,
-        ("tools' distance to their grasp frames (truth)", "mm"),
-        &gaps,
-    )?;
     let grippers: Vec<Series<'_>> = (0..arms)
         .map(|a| {
             let closed = |s: &Sample| s.gripper_closed.get(a).copied().unwrap_or(false);
@@ -471,11 +509,6 @@ pub fn render(
             )
         })
         .collect();
-    draw_panel(
-        6,
-        ("grippers: arm i at i (open) or i + 0.7 (closed)", "arm"),
-        &grippers,
-    )?;
     let mut torque: Vec<Series<'_>> = (0..arms)
         .map(|a| {
             (
@@ -492,8 +525,7 @@ pub fn render(
         RGBColor(90, 90, 90),
         Style::Desired,
     ));
-    draw_panel(7, ("joint torques against limits", "ratio"), &torque)?;
-    Ok(rects)
+    (gaps, grippers, torque)
 }
 
 /// The object's reference path (dashed green) and true path (red) projected on the
