@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::convert::{isometry, timestamp};
 use crate::entities::{SceneInputs, scene_update};
 use crate::frames::{FrameInputs, frame_transforms};
-use crate::geometry::CellGeometry;
+use crate::geometry::{ArmGeometry, CellGeometry};
 use crate::trails::Trail;
 
 /// `/errors`: the errors `report.png` plots, for Foxglove's plot panels (JSON).
@@ -188,17 +188,25 @@ fn grasp_forces(
     status: &CoordinatorStatus,
     q: &[Option<&[f64]>],
 ) -> Vec<Option<(Vector3<f64>, Vector3<f64>)>> {
+    per_arm(cell, q, |i, arm, q| {
+        let w = status.arms.get(i)?.as_ref()?.wrench;
+        let force = Vector3::new(w[0], w[1], w[2]);
+        (q.len() >= arm.model.dof() && force.iter().all(|x| x.is_finite()))
+            .then(|| (arm.model.forward_kinematics(q).translation.vector, force))
+    })
+}
+
+/// `f` of each arm whose joint positions are known (None for the others).
+fn per_arm<T>(
+    cell: &CellGeometry,
+    q: &[Option<&[f64]>],
+    f: impl Fn(usize, &ArmGeometry, &[f64]) -> Option<T>,
+) -> Vec<Option<T>> {
     cell.arms
         .iter()
         .zip(q)
         .enumerate()
-        .map(|(i, (arm, q))| {
-            let q = (*q)?;
-            let w = status.arms.get(i)?.as_ref()?.wrench;
-            let force = Vector3::new(w[0], w[1], w[2]);
-            (q.len() >= arm.model.dof() && force.iter().all(|x| x.is_finite()))
-                .then(|| (arm.model.forward_kinematics(q).translation.vector, force))
-        })
+        .map(|(i, (arm, q))| f(i, arm, (*q)?))
         .collect()
 }
 
@@ -226,31 +234,25 @@ fn joint_states(
     truth: Option<&WorldTruth>,
     stamp_ns: u64,
 ) -> Vec<Option<JointStates>> {
-    cell.arms
-        .iter()
-        .zip(q)
-        .enumerate()
-        .map(|(i, (arm, q))| {
-            let q = (*q)?;
-            let effort = truth.and_then(|t| t.arms.get(i)).map(|a| &a.tau_applied);
-            Some(JointStates {
-                timestamp: Some(timestamp(stamp_ns)),
-                joints: arm
-                    .model
-                    .joints
-                    .iter()
-                    .zip(q)
-                    .enumerate()
-                    .map(|(j, (joint, &qj))| JointState {
-                        name: joint.name.clone(),
-                        position: Some(qj),
-                        effort: effort.and_then(|e| e.get(j)).copied(),
-                        ..Default::default()
-                    })
-                    .collect(),
-            })
+    per_arm(cell, q, |i, arm, q| {
+        let effort = truth.and_then(|t| t.arms.get(i)).map(|a| &a.tau_applied);
+        Some(JointStates {
+            timestamp: Some(timestamp(stamp_ns)),
+            joints: arm
+                .model
+                .joints
+                .iter()
+                .zip(q)
+                .enumerate()
+                .map(|(j, (joint, &qj))| JointState {
+                    name: joint.name.clone(),
+                    position: Some(qj),
+                    effort: effort.and_then(|e| e.get(j)).copied(),
+                    ..Default::default()
+                })
+                .collect(),
         })
-        .collect()
+    })
 }
 
 fn finite_pose(p: &Pose) -> Option<Isometry3<f64>> {
