@@ -310,6 +310,7 @@ fn build(file: DhFile, path: &Path) -> Result<ArmModel, LoadError> {
         previous_fixed = after;
     }
     let tool = file.tool.map(|t| t.to_isometry()).unwrap_or_default();
+    let joints_len = joints.len();
     Ok(ArmModel {
         name: file.name,
         joints,
@@ -317,6 +318,9 @@ fn build(file: DhFile, path: &Path) -> Result<ArmModel, LoadError> {
         tip: previous_fixed * tool,
         base: Isometry3::identity(),
         visuals: Vec::new(),
+        collision: Vec::new(),
+        body_names: (1..=joints_len).map(|i| format!("link{i}")).collect(),
+        base_name: "base".into(),
     })
 }
 

@@ -7,6 +7,7 @@
 //! - [`dh`]: loads a Denavit–Hartenberg table (standard or modified) from TOML.
 //! - [`urdf`]: loads a base→tip chain from URDF, lumping fixed and off-chain links.
 //! - [`visual`]: shapes attached to the bodies, for viewers (never read by dynamics).
+//! - [`collision`]: the collision geometry attached to the bodies, for clearance checks.
 //! - [`inertia`]: one body's inertial parameters, transforming and lumping them.
 //! - [`spatial`]: spatial inertia about a fixed point, what CRBA sums per body.
 //! - [`ArmDynamics`] (in `dynamics`): the per-cycle workspace. Its `update(q, q̇)`
@@ -24,6 +25,7 @@
 //! [f; m], linear part first; world-frame axes; the tip origin as reference point;
 //! gravity (0, 0, −9.81) m/s² unless set.
 
+pub mod collision;
 pub mod crba;
 pub mod dh;
 mod dynamics;
@@ -41,6 +43,7 @@ mod task_space;
 pub mod urdf;
 pub mod visual;
 
+pub use collision::{CollisionShape, Geometry};
 pub use dh::{load_dh_file, parse_dh};
 pub use dynamics::{ArmDynamics, SINGULAR_CONDITION, STANDARD_GRAVITY, TaskSpace};
 pub use error::{LoadError, SingularJacobian, StateError};

@@ -6,6 +6,7 @@
 
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
+use crate::collision::CollisionShape;
 use crate::inertia::RigidInertia;
 use crate::visual::Visual;
 
@@ -97,6 +98,13 @@ pub struct ArmModel {
     pub base: Isometry3<f64>,
     /// Shapes to draw (a URDF's visual or collision geometry; none from a DH table).
     pub visuals: Vec<Visual>,
+    /// The URDF's collision geometry (none from a DH table).
+    pub collision: Vec<CollisionShape>,
+    /// Each moving body's name: the URDF link a movable joint moves (`link<i>` for a
+    /// DH table).
+    pub body_names: Vec<String>,
+    /// The base link's name (`base` for a DH table).
+    pub base_name: String,
 }
 
 impl ArmModel {

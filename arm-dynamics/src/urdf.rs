@@ -12,6 +12,7 @@ use std::path::Path;
 use nalgebra::{Isometry3, Matrix3, Unit, Vector3};
 use urdf_rs::JointType;
 
+use crate::collision::{CollisionShape, Geometry};
 use crate::dh::pose_from_xyz_rpy;
 use crate::error::LoadError;
 use crate::inertia::RigidInertia;
@@ -81,12 +82,14 @@ pub fn parse_urdf(
     // Every other link below the base rides on the body of its nearest placed ancestor.
     let mut bodies = vec![RigidInertia::zero(); joints.len()];
     let mut visuals = Vec::new();
+    let mut collision = Vec::new();
     for l in &robot.links {
         let Some((body, pose)) = place(l.name.as_str(), &robot, &parent_joint, &mut placement)
         else {
             continue; // not below the base
         };
         visuals.extend(link_visuals(l, body, &pose));
+        collision.extend(link_collisions(l, body, &pose));
         let Some(body) = body else { continue }; // fixed to the base
         let (local, origin) = link_inertia(l, path)?;
         let frame = pose * origin;
@@ -99,6 +102,14 @@ pub fn parse_urdf(
         tip: tip_pose,
         base: Isometry3::identity(),
         visuals,
+        collision,
+        body_names: path_joints
+            .iter()
+            .map(|&j| &robot.joints[j])
+            .filter(|j| j.joint_type != JointType::Fixed)
+            .map(|j| j.child.link.clone())
+            .collect(),
+        base_name: base.to_string(),
     })
 }
 
@@ -293,6 +304,37 @@ fn link_visuals(link: &urdf_rs::Link, body: Option<usize>, pose: &Isometry3<f64>
                 shape,
                 rgba,
             })
+        })
+        .collect()
+}
+
+/// A link's collision geometry placed on the body it rides on.
+fn link_collisions(
+    link: &urdf_rs::Link,
+    body: Option<usize>,
+    pose: &Isometry3<f64>,
+) -> Vec<CollisionShape> {
+    link.collision
+        .iter()
+        .map(|c| CollisionShape {
+            body,
+            link: link.name.clone(),
+            origin: pose * pose_from_xyz_rpy(c.origin.xyz.0, c.origin.rpy.0),
+            geometry: match &c.geometry {
+                urdf_rs::Geometry::Box { size } => Geometry::Box { size: size.0 },
+                urdf_rs::Geometry::Cylinder { radius, length } => Geometry::Cylinder {
+                    radius: *radius,
+                    length: *length,
+                },
+                urdf_rs::Geometry::Capsule { radius, length } => Geometry::Capsule {
+                    radius: *radius,
+                    length: *length,
+                },
+                urdf_rs::Geometry::Sphere { radius } => Geometry::Sphere { radius: *radius },
+                urdf_rs::Geometry::Mesh { filename, .. } => Geometry::Mesh {
+                    filename: filename.clone(),
+                },
+            },
         })
         .collect()
 }

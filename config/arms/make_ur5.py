@@ -38,6 +38,9 @@ EFFORT = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
 VELOCITY = math.pi
 LIMIT = 2 * math.pi
 NAMES = ["shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3"]
+# The links as Universal Robots' own description names them.
+LINKS = ["shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link",
+         "wrist_3_link"]
 
 
 def inertia(i):
@@ -61,9 +64,12 @@ def toml():
 
 
 def cylinder(xyz, rpy, radius, length, rgba, name):
-    return ["    <visual>", f'      <origin xyz="{xyz}" rpy="{rpy}"/>',
-            f'      <geometry><cylinder radius="{radius!r}" length="{length!r}"/></geometry>',
-            f'      <material name="{name}"><color rgba="{rgba}"/></material>', "    </visual>"]
+    """A cylinder drawn and collided with (the same shape as visual and collision)."""
+    origin = f'      <origin xyz="{xyz}" rpy="{rpy}"/>'
+    geometry = f'      <geometry><cylinder radius="{radius!r}" length="{length!r}"/></geometry>'
+    return ["    <visual>", origin, geometry,
+            f'      <material name="{name}"><color rgba="{rgba}"/></material>', "    </visual>",
+            "    <collision>", origin, geometry, "    </collision>"]
 
 
 def link_visuals(i):
@@ -94,7 +100,7 @@ def urdf():
         y = c[1] * math.cos(al) - c[2] * math.sin(al)
         z = d + c[1] * math.sin(al) + c[2] * math.cos(al)
         xx, yy, zz = inertia(i)
-        child = f"link{i + 1}"
+        child = LINKS[i]
         pa, pd, pal = prev
         out += [f'  <joint name="{NAMES[i]}_joint" type="revolute">',
                 f'    <parent link="{parent}"/>', f'    <child link="{child}"/>',
@@ -110,13 +116,15 @@ def urdf():
         parent = child
         prev = (a, d, al)
     pa, pd, pal = prev
-    out += ['  <joint name="tool0_fixed_joint" type="fixed">', '    <parent link="link6"/>',
+    out += ['  <joint name="tool0_fixed_joint" type="fixed">', f'    <parent link="{LINKS[5]}"/>',
             '    <child link="tool0"/>', f'    <origin xyz="{pa!r} 0 {pd!r}" rpy="{pal!r} 0 0"/>',
             '  </joint>', '  <link name="tool0">', "    <visual>",
             '      <origin xyz="0 0 -0.015" rpy="0 0 0"/>',
             '      <geometry><box size="0.06 0.12 0.03"/></geometry>',
             '      <material name="gripper"><color rgba="0.2 0.2 0.22 1"/></material>',
-            "    </visual>", '  </link>', '</robot>', ""]
+            "    </visual>", "    <collision>", '      <origin xyz="0 0 -0.015" rpy="0 0 0"/>',
+            '      <geometry><box size="0.06 0.12 0.03"/></geometry>', "    </collision>",
+            '  </link>', '</robot>', ""]
     return "\n".join(out)
 
 

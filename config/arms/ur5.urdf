@@ -7,15 +7,19 @@
       <geometry><cylinder radius="0.075" length="0.04"/></geometry>
       <material name="ur_grey"><color rgba="0.78 0.78 0.80 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="0 0 -0.02" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.075" length="0.04"/></geometry>
+    </collision>
   </link>
   <joint name="shoulder_pan_joint" type="revolute">
     <parent link="base_link"/>
-    <child link="link1"/>
+    <child link="shoulder_link"/>
     <origin xyz="0.0 0 0.0" rpy="0.0 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-6.283185307179586" upper="6.283185307179586" effort="150.0" velocity="3.141592653589793"/>
   </joint>
-  <link name="link1">
+  <link name="shoulder_link">
     <inertial>
       <origin xyz="0.0 -0.0019300000000000016 0.063549" rpy="1.5707963267948966 0 0"/>
       <mass value="3.7"/>
@@ -26,20 +30,28 @@
       <geometry><cylinder radius="0.06" length="0.132"/></geometry>
       <material name="ur_blue"><color rgba="0.33 0.55 0.75 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.132"/></geometry>
+    </collision>
     <visual>
       <origin xyz="0 0 0.0445795" rpy="0 0 0"/>
       <geometry><cylinder radius="0.048" length="0.089159"/></geometry>
       <material name="ur_grey"><color rgba="0.78 0.78 0.80 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.0445795" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.048" length="0.089159"/></geometry>
+    </collision>
   </link>
   <joint name="shoulder_lift_joint" type="revolute">
-    <parent link="link1"/>
-    <child link="link2"/>
+    <parent link="shoulder_link"/>
+    <child link="upper_arm_link"/>
     <origin xyz="0.0 0 0.089159" rpy="1.5707963267948966 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-6.283185307179586" upper="6.283185307179586" effort="150.0" velocity="3.141592653589793"/>
   </joint>
-  <link name="link2">
+  <link name="upper_arm_link">
     <inertial>
       <origin xyz="-0.2125 0.0 0.11336" rpy="0.0 0 0"/>
       <mass value="8.393"/>
@@ -50,20 +62,28 @@
       <geometry><cylinder radius="0.06" length="0.132"/></geometry>
       <material name="ur_blue"><color rgba="0.33 0.55 0.75 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.132"/></geometry>
+    </collision>
     <visual>
       <origin xyz="-0.2125 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.048" length="0.425"/></geometry>
       <material name="ur_grey"><color rgba="0.78 0.78 0.80 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="-0.2125 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.048" length="0.425"/></geometry>
+    </collision>
   </link>
   <joint name="elbow_joint" type="revolute">
-    <parent link="link2"/>
-    <child link="link3"/>
+    <parent link="upper_arm_link"/>
+    <child link="forearm_link"/>
     <origin xyz="-0.425 0 0.0" rpy="0.0 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-6.283185307179586" upper="6.283185307179586" effort="150.0" velocity="3.141592653589793"/>
   </joint>
-  <link name="link3">
+  <link name="forearm_link">
     <inertial>
       <origin xyz="-0.24225 0.0 0.0265" rpy="0.0 0 0"/>
       <mass value="2.33"/>
@@ -74,20 +94,28 @@
       <geometry><cylinder radius="0.06" length="0.132"/></geometry>
       <material name="ur_blue"><color rgba="0.33 0.55 0.75 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.132"/></geometry>
+    </collision>
     <visual>
       <origin xyz="-0.196125 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.048" length="0.39225"/></geometry>
       <material name="ur_grey"><color rgba="0.78 0.78 0.80 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="-0.196125 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.048" length="0.39225"/></geometry>
+    </collision>
   </link>
   <joint name="wrist_1_joint" type="revolute">
-    <parent link="link3"/>
-    <child link="link4"/>
+    <parent link="forearm_link"/>
+    <child link="wrist_1_link"/>
     <origin xyz="-0.39225 0 0.0" rpy="0.0 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-6.283185307179586" upper="6.283185307179586" effort="28.0" velocity="3.141592653589793"/>
   </joint>
-  <link name="link4">
+  <link name="wrist_1_link">
     <inertial>
       <origin xyz="0.0 -0.01634 0.10735" rpy="1.5707963267948966 0 0"/>
       <mass value="1.219"/>
@@ -98,20 +126,28 @@
       <geometry><cylinder radius="0.045" length="0.099"/></geometry>
       <material name="ur_blue"><color rgba="0.33 0.55 0.75 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.045" length="0.099"/></geometry>
+    </collision>
     <visual>
       <origin xyz="0 0 0.054575" rpy="0 0 0"/>
       <geometry><cylinder radius="0.036" length="0.10915"/></geometry>
       <material name="ur_grey"><color rgba="0.78 0.78 0.80 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.054575" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.036" length="0.10915"/></geometry>
+    </collision>
   </link>
   <joint name="wrist_2_joint" type="revolute">
-    <parent link="link4"/>
-    <child link="link5"/>
+    <parent link="wrist_1_link"/>
+    <child link="wrist_2_link"/>
     <origin xyz="0.0 0 0.10915" rpy="1.5707963267948966 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-6.283185307179586" upper="6.283185307179586" effort="28.0" velocity="3.141592653589793"/>
   </joint>
-  <link name="link5">
+  <link name="wrist_2_link">
     <inertial>
       <origin xyz="0.0 0.01634 0.09285" rpy="-1.5707963267948966 0 0"/>
       <mass value="1.219"/>
@@ -122,20 +158,28 @@
       <geometry><cylinder radius="0.045" length="0.099"/></geometry>
       <material name="ur_blue"><color rgba="0.33 0.55 0.75 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.045" length="0.099"/></geometry>
+    </collision>
     <visual>
       <origin xyz="0 0 0.047325" rpy="0 0 0"/>
       <geometry><cylinder radius="0.036" length="0.09465"/></geometry>
       <material name="ur_grey"><color rgba="0.78 0.78 0.80 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.047325" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.036" length="0.09465"/></geometry>
+    </collision>
   </link>
   <joint name="wrist_3_joint" type="revolute">
-    <parent link="link5"/>
-    <child link="link6"/>
+    <parent link="wrist_2_link"/>
+    <child link="wrist_3_link"/>
     <origin xyz="0.0 0 0.09465" rpy="-1.5707963267948966 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-6.283185307179586" upper="6.283185307179586" effort="28.0" velocity="3.141592653589793"/>
   </joint>
-  <link name="link6">
+  <link name="wrist_3_link">
     <inertial>
       <origin xyz="0.0 0.0 0.081141" rpy="0.0 0 0"/>
       <mass value="0.1879"/>
@@ -146,14 +190,22 @@
       <geometry><cylinder radius="0.0375" length="0.0825"/></geometry>
       <material name="ur_blue"><color rgba="0.33 0.55 0.75 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.0375" length="0.0825"/></geometry>
+    </collision>
     <visual>
       <origin xyz="0 0 0.04115" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.0823"/></geometry>
       <material name="ur_grey"><color rgba="0.78 0.78 0.80 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.04115" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.03" length="0.0823"/></geometry>
+    </collision>
   </link>
   <joint name="tool0_fixed_joint" type="fixed">
-    <parent link="link6"/>
+    <parent link="wrist_3_link"/>
     <child link="tool0"/>
     <origin xyz="0.0 0 0.0823" rpy="0.0 0 0"/>
   </joint>
@@ -163,5 +215,9 @@
       <geometry><box size="0.06 0.12 0.03"/></geometry>
       <material name="gripper"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
+    <collision>
+      <origin xyz="0 0 -0.015" rpy="0 0 0"/>
+      <geometry><box size="0.06 0.12 0.03"/></geometry>
+    </collision>
   </link>
 </robot>

@@ -1,0 +1,114 @@
+//! The allowed-collision matrix: which pairs of bodies are never checked, which only
+//! outside the contacts a task makes on purpose, and the classes their margins and
+//! the status report them by.
+
+use crate::body::BodyKind;
+
+/// The classes of pairs, each with its own margin and its own line in the status.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum PairClass {
+    /// Two bodies of one arm.
+    SelfArm,
+    /// Bodies of two arms.
+    Arms,
+    /// An arm's body and a support or an obstacle.
+    Environment,
+    /// The object and anything else.
+    Object,
+}
+
+impl PairClass {
+    /// Every class, in the order the status lists them.
+    pub const ALL: [PairClass; 4] = [
+        PairClass::SelfArm,
+        PairClass::Arms,
+        PairClass::Environment,
+        PairClass::Object,
+    ];
+
+    /// Its name (in configurations and the status).
+    pub fn name(self) -> &'static str {
+        match self {
+            PairClass::SelfArm => "self",
+            PairClass::Arms => "arms",
+            PairClass::Environment => "environment",
+            PairClass::Object => "object",
+        }
+    }
+
+    /// The class of a pair of bodies; `None` for two fixed bodies (never checked).
+    pub fn of(a: &BodyKind, b: &BodyKind) -> Option<PairClass> {
+        use BodyKind::*;
+        Some(match (a, b) {
+            (Object, _) | (_, Object) => PairClass::Object,
+            (Link { arm: x, .. }, Link { arm: y, .. }) if x == y => PairClass::SelfArm,
+            (Link { .. }, Link { .. }) => PairClass::Arms,
+            (Link { .. }, _) | (_, Link { .. }) => PairClass::Environment,
+            _ => return None,
+        })
+    }
+
+    /// Index into per-class tables.
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// When a pair is checked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rule {
+    /// Always.
+    Checked,
+    /// Never (adjacent links; a scenario's `allow`).
+    Allowed,
+    /// Except while the grippers touch the object (grasped, and during grasp and
+    /// release): a gripper and the object.
+    UnlessGripping,
+    /// Except while the object rests on or leaves a support (placed, lifted): the
+    /// object and a support.
+    UnlessResting,
+}
+
+/// The contacts the task makes on purpose at one moment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Contacts {
+    /// The grippers touch the object (closing, closed, opening).
+    pub gripping: bool,
+    /// The object touches a support (resting, being placed or lifted).
+    pub resting: bool,
+}
+
+impl Contacts {
+    /// Whether a pair under `rule` is checked now.
+    pub fn checks(&self, rule: Rule) -> bool {
+        match rule {
+            Rule::Checked => true,
+            Rule::Allowed => false,
+            Rule::UnlessGripping => !self.gripping,
+            Rule::UnlessResting => !self.resting,
+        }
+    }
+}
+
+/// The default rule of a pair: adjacent bodies of one arm (a joint connects them)
+/// are allowed; a gripper and the object, unless gripping; the object and a
+/// support, unless resting; everything else is checked.
+pub fn default_rule(a: &BodyKind, b: &BodyKind) -> Rule {
+    use BodyKind::*;
+    let link = |l: Option<usize>| l.map_or(0, |l| l + 1);
+    match (a, b) {
+        (
+            Link {
+                arm: x, link: la, ..
+            },
+            Link {
+                arm: y, link: lb, ..
+            },
+        ) if x == y && link(*la).abs_diff(link(*lb)) <= 1 => Rule::Allowed,
+        (Link { gripper: true, .. }, Object) | (Object, Link { gripper: true, .. }) => {
+            Rule::UnlessGripping
+        }
+        (Support(_), Object) | (Object, Support(_)) => Rule::UnlessResting,
+        _ => Rule::Checked,
+    }
+}

@@ -1,0 +1,193 @@
+//! The continuous check of a motion: between two configurations of the cell (every
+//! arm's joints, the object's pose), no checked pair comes closer than its class's
+//! margin — not only at the two ends.
+//!
+//! The motion is taken as linear in each joint (and in the object's position and
+//! rotation angle). A point of body b then moves at most δ_b over the motion
+//! ([`crate::arm::Chain::motion_bound`]), and over any part [0, t] of it at most t·δ_b;
+//! a pair at distances d₀, d₁ at the ends is never closer than (d₀ + d₁ − δ_a − δ_b)/2
+//! in between. Where that bound is not above the margin, the motion is split in two
+//! and each half checked, until it is, or an end is closer than the margin (a hit),
+//! or the halves move less than `tolerance` (a hit at the bound: refused, never
+//! missed).
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+
+use crate::acm::Contacts;
+use crate::cell::{CellModel, Closest, Poses};
+
+/// One configuration of the cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellState {
+    /// Every arm's joints.
+    pub q: Vec<Vec<f64>>,
+    /// The object's pose (none: where the model's poses last had it).
+    pub object: Option<Isometry3<f64>>,
+}
+
+impl CellState {
+    /// The state a fraction `s` of the way from `self` to `to`.
+    pub fn lerp(&self, to: &CellState, s: f64) -> CellState {
+        let q = self
+            .q
+            .iter()
+            .zip(&to.q)
+            .map(|(a, b)| a.iter().zip(b).map(|(x, y)| x + (y - x) * s).collect())
+            .collect();
+        let object = match (self.object, to.object) {
+            (Some(a), Some(b)) => Some(Isometry3::from_parts(
+                Translation3::from(
+                    a.translation.vector + (b.translation.vector - a.translation.vector) * s,
+                ),
+                UnitQuaternion::from_scaled_axis(
+                    (b.rotation * a.rotation.inverse()).scaled_axis() * s,
+                ) * a.rotation,
+            )),
+            (a, _) => a,
+        };
+        CellState { q, object }
+    }
+}
+
+/// A checked pair closer than its margin somewhere along a motion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    /// The pair and its distance there (a lower bound, when the split stopped at the
+    /// tolerance).
+    pub closest: Closest,
+    /// Where along the motion, 0 … 1.
+    pub at: f64,
+}
+
+/// The checker of motions of one cell.
+#[derive(Debug, Clone)]
+pub struct Sweep<'m> {
+    model: &'m CellModel,
+    poses: Poses,
+    /// Per class, the margin, m.
+    margins: [f64; 4],
+    /// The smallest motion split further, m.
+    tolerance: f64,
+    /// Splits made by the last check (for benchmarks).
+    pub splits: usize,
+}
+
+impl<'m> Sweep<'m> {
+    /// A checker of `model`'s motions keeping `margins` (per class, m); a motion is
+    /// split down to `tolerance` m.
+    pub fn new(model: &'m CellModel, margins: [f64; 4], tolerance: f64) -> Self {
+        Self {
+            model,
+            poses: model.poses(),
+            margins,
+            tolerance,
+            splits: 0,
+        }
+    }
+
+    /// Every checked pair's distance at `state` (in [`CellModel::pairs`] order;
+    /// pairs not checked under `contacts` are +∞).
+    pub fn distances(&mut self, state: &CellState, contacts: Contacts) -> Vec<Closest> {
+        let m = self.model;
+        m.place(&mut self.poses, |i| &state.q[i], state.object.as_ref());
+        m.pairs()
+            .iter()
+            .map(|p| {
+                if contacts.checks(p.rule) {
+                    m.body_distance(&self.poses, p.a, p.b, f64::INFINITY)
+                } else {
+                    Closest {
+                        a: p.a,
+                        b: p.b,
+                        distance: f64::INFINITY,
+                        points: Default::default(),
+                    }
+                }
+            })
+            .collect()
+    }
+
+    /// The first point of the motion `from` → `to` where a checked pair is closer
+    /// than its margin, if there is one.
+    pub fn check(&mut self, from: &CellState, to: &CellState, contacts: Contacts) -> Option<Hit> {
+        self.splits = 0;
+        let d0 = self.distances(from, contacts);
+        if let Some(h) = self.first_below(&d0, 0.0) {
+            return Some(h);
+        }
+        let d1 = self.distances(to, contacts);
+        self.interval(from, to, (0.0, 1.0), (d0, d1), contacts)
+    }
+
+    /// A pair of `d` closer than its margin, at `at`.
+    fn first_below(&self, d: &[Closest], at: f64) -> Option<Hit> {
+        d.iter()
+            .zip(self.model.pairs())
+            .filter(|(c, p)| !(c.distance >= self.margins[p.class.index()]))
+            .min_by(|(x, _), (y, _)| x.distance.total_cmp(&y.distance))
+            .map(|(c, _)| Hit { closest: *c, at })
+    }
+
+    /// Checks the piece (s0, s1) of the motion `a` → `b`, its ends' distances known.
+    fn interval(
+        &mut self,
+        a: &CellState,
+        b: &CellState,
+        (s0, s1): (f64, f64),
+        (d0, d1): (Vec<Closest>, Vec<Closest>),
+        contacts: Contacts,
+    ) -> Option<Hit> {
+        let x = a.lerp(b, s0);
+        let y = a.lerp(b, s1);
+        let moved = self.motion_bounds(&x, &y);
+        let longest = moved.iter().fold(0.0_f64, |m, v| m.max(*v));
+        let mut unsure = None;
+        for ((p, c0), c1) in self.model.pairs().iter().zip(&d0).zip(&d1) {
+            let margin = self.margins[p.class.index()];
+            let delta = moved[p.a] + moved[p.b];
+            let low = 0.5 * (c0.distance + c1.distance - delta);
+            if !(low >= margin) && contacts.checks(p.rule) {
+                let closer = if c0.distance < c1.distance { c0 } else { c1 };
+                unsure = Some(Closest {
+                    distance: low,
+                    ..*closer
+                });
+                break;
+            }
+        }
+        let unsure = unsure?;
+        if longest < self.tolerance {
+            let at = 0.5 * (s0 + s1);
+            return Some(Hit {
+                closest: unsure,
+                at,
+            });
+        }
+        self.splits += 1;
+        let mid = 0.5 * (s0 + s1);
+        let dm = self.distances(&a.lerp(b, mid), contacts);
+        if let Some(h) = self.first_below(&dm, mid) {
+            return Some(h);
+        }
+        self.interval(a, b, (s0, mid), (d0, dm.clone()), contacts)
+            .or_else(|| self.interval(a, b, (mid, s1), (dm, d1), contacts))
+    }
+
+    /// Per body, a bound on how far any of its points moves from `x` to `y`.
+    fn motion_bounds(&self, x: &CellState, y: &CellState) -> Vec<f64> {
+        let m = self.model;
+        let mut out = vec![0.0; m.bodies().len()];
+        for (i, arm) in m.arms().iter().enumerate() {
+            for b in 0..arm.chain.dof() {
+                out[arm.first_body + b] = arm.chain.motion_bound(b, &x.q[i], &y.q[i]);
+            }
+        }
+        if let (Some(o), Some(p), Some(q)) = (m.object(), x.object, y.object) {
+            let body = &m.bodies()[o];
+            let reach = body.bound.0.coords.norm() + body.bound.1;
+            out[o] = (q.translation.vector - p.translation.vector).norm()
+                + (q.rotation * p.rotation.inverse()).angle() * reach;
+        }
+        out
+    }
+}
