@@ -90,9 +90,15 @@ impl Contacts {
     }
 }
 
-/// The default rule of a pair: adjacent bodies of one arm (a joint connects them)
-/// are allowed; a gripper and the object, unless gripping; the object and a
-/// support, unless resting; everything else is checked.
+/// Bodies of one arm this many joints apart or fewer are never checked.
+pub const SELF_ALLOWED_JOINTS: usize = 2;
+
+/// The default rule of a pair: bodies of one arm at most [`SELF_ALLOWED_JOINTS`]
+/// joints apart are allowed (a joint's two bodies overlap at the joint by design, and
+/// with one short body between them — a UR's shoulder or wrist — their housings
+/// overlap too: a collision there is the arm's own design, not a plan's); a gripper
+/// and the object, unless gripping; the object and a support, unless resting;
+/// everything else is checked.
 pub fn default_rule(a: &BodyKind, b: &BodyKind) -> Rule {
     use BodyKind::*;
     let link = |l: Option<usize>| l.map_or(0, |l| l + 1);
@@ -104,7 +110,7 @@ pub fn default_rule(a: &BodyKind, b: &BodyKind) -> Rule {
             Link {
                 arm: y, link: lb, ..
             },
-        ) if x == y && link(*la).abs_diff(link(*lb)) <= 1 => Rule::Allowed,
+        ) if x == y && link(*la).abs_diff(link(*lb)) <= SELF_ALLOWED_JOINTS => Rule::Allowed,
         (Link { gripper: true, .. }, Object) | (Object, Link { gripper: true, .. }) => {
             Rule::UnlessGripping
         }

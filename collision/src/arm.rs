@@ -22,7 +22,7 @@ pub struct ArmShapes {
 /// Where an arm's collision shapes came from.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ShapeSource {
-    /// The model's collision primitives (cylinders as the capsules that hold them).
+    /// The model's collision primitives, as they are.
     Primitives,
     /// Capsules of `radius` from each joint to the next (a DH table, or a URDF whose
     /// collision geometry is meshes, which coop does not load: `meshes` counts them).
@@ -98,22 +98,22 @@ impl ArmShapes {
     }
 }
 
-/// A URDF primitive as a convex solid: a cylinder as the capsule that holds it (as
-/// much as its radius longer at each end), the rest as they are.
+/// A URDF primitive as the solid it is (a capsule as a segment with a radius).
 fn solid(g: &Geometry) -> Option<Solid> {
-    let along_z = |radius: f64, length: f64| Solid::Capsule {
-        a: Point3::new(0.0, 0.0, -0.5 * length),
-        b: Point3::new(0.0, 0.0, 0.5 * length),
-        radius,
-    };
     Some(match *g {
         Geometry::Box { size } => Solid::Cuboid {
             half: Vector3::from(size) * 0.5,
         },
         Geometry::Sphere { radius } => Solid::Ball { radius },
-        Geometry::Cylinder { radius, length } | Geometry::Capsule { radius, length } => {
-            along_z(radius, length)
-        }
+        Geometry::Cylinder { radius, length } => Solid::Cylinder {
+            half_length: 0.5 * length,
+            radius,
+        },
+        Geometry::Capsule { radius, length } => Solid::Capsule {
+            a: Point3::new(0.0, 0.0, -0.5 * length),
+            b: Point3::new(0.0, 0.0, 0.5 * length),
+            radius,
+        },
         Geometry::Mesh { .. } => return None,
     })
 }

@@ -11,6 +11,9 @@ use crate::arm::{ArmShapes, Chain, ShapeSource};
 use crate::body::{Body, BodyKind, Part};
 use crate::solid::{Placed, Solid, signed_distance};
 
+/// Part pairs of one body pair ordered on the stack (more: unordered).
+const MAX_PART_PAIRS: usize = 16;
+
 /// A pair of bodies the model knows, its class and its rule.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pair {
@@ -48,6 +51,8 @@ pub struct CellModel {
     part_start: Vec<usize>,
     /// Every part's bounding radius.
     part_radius: Vec<f64>,
+    /// `pair_index[a · n + b]` (a < b): the pair's index in `pairs` (u32::MAX: none).
+    pair_index: Vec<u32>,
 }
 
 /// The closest points of a pair.
@@ -57,8 +62,12 @@ pub struct Closest {
     pub a: usize,
     /// The other.
     pub b: usize,
-    /// Their signed distance, m (negative: penetration depth).
+    /// Their signed distance, m (negative: penetration depth) — or, when not
+    /// [`Self::exact`], a lower bound on it (the pair is beyond the query's horizon).
     pub distance: f64,
+    /// Whether `distance` is exact (else a lower bound, and `points` the parts'
+    /// centres).
+    pub exact: bool,
     /// The closest points, on `a` and on `b`, world.
     pub points: [Point3<f64>; 2],
 }
@@ -94,6 +103,9 @@ pub struct Poses {
     part_centres: Vec<Point3<f64>>,
     /// Scratch: one arm's body frames.
     frames: Vec<Isometry3<f64>>,
+    /// Per class, the closest pair of the last query (it seeds the next: the cell
+    /// moves little between cycles, so the bound is tight from the start).
+    last: [Option<(usize, usize)>; 4],
 }
 
 impl CellModel {
@@ -137,6 +149,7 @@ impl CellModel {
             placed: Vec::with_capacity(parts),
             part_centres: Vec::with_capacity(parts),
             frames: vec![Isometry3::identity(); dof],
+            last: [None; 4],
         };
         self.place_parts(&mut p);
         p
@@ -177,36 +190,56 @@ impl CellModel {
         }
     }
 
-    /// The closest checked pair of each class, at `poses`, under `contacts`.
-    pub fn clearance(&self, poses: &Poses, contacts: Contacts) -> Clearance {
+    /// The closest checked pair of each class, at `poses`, under `contacts`. Each
+    /// class starts from its closest pair of the last query on these poses (when it
+    /// is still checked); a pair whose bounding balls are further apart than the
+    /// class's best is skipped, and within a pair every part pair whose lower bound
+    /// is ([`Placed::lower_bound`]).
+    pub fn clearance(&self, poses: &mut Poses, contacts: Contacts) -> Clearance {
+        self.clearance_within(poses, contacts, f64::INFINITY)
+    }
+
+    /// [`Self::clearance`], exact only within `horizon` m: a class whose pairs are
+    /// all further gets its closest lower bound, not exact (the monitor's query: it
+    /// decides nothing beyond its slow-down distance).
+    pub fn clearance_within(
+        &self,
+        poses: &mut Poses,
+        contacts: Contacts,
+        horizon: f64,
+    ) -> Clearance {
         let mut best: [Option<Closest>; 4] = [None; 4];
-        let checked = || self.pairs.iter().filter(|p| contacts.checks(p.rule));
-        // Seed each class with its pair of the smallest lower bound …
-        let mut seed: [Option<(f64, Pair)>; 4] = [None; 4];
-        for p in checked() {
-            let lb = self.lower_bound(poses, p.a, p.b);
-            let s = &mut seed[p.class.index()];
-            if s.is_none_or(|(l, _)| lb < l) {
-                *s = Some((lb, *p));
+        for (c, last) in poses.last.iter().enumerate() {
+            let Some((a, b)) = *last else { continue };
+            if let Some(p) = self.pair(a, b).filter(|p| contacts.checks(p.rule)) {
+                debug_assert_eq!(p.class.index(), c);
+                best[c] = Some(self.body_distance_within(poses, a, b, f64::INFINITY, horizon));
             }
         }
-        for (b, s) in best.iter_mut().zip(seed) {
-            *b = s.map(|(_, p)| self.body_distance(poses, p.a, p.b, f64::INFINITY));
-        }
-        // … then every pair whose bound could beat the class's best.
-        for p in checked() {
+        for p in self.pairs.iter().filter(|p| contacts.checks(p.rule)) {
             let c = p.class.index();
             let bound = best[c].map_or(f64::INFINITY, |x| x.distance);
-            if self.lower_bound(poses, p.a, p.b) < bound
-                && !best[c].is_some_and(|x| (x.a, x.b) == (p.a, p.b))
+            if self.lower_bound(poses, p.a, p.b) >= bound
+                || best[c].is_some_and(|x| (x.a, x.b) == (p.a, p.b))
             {
-                let d = self.body_distance(poses, p.a, p.b, bound);
-                if d.distance < bound {
-                    best[c] = Some(d);
-                }
+                continue;
+            }
+            let d = self.body_distance_within(poses, p.a, p.b, bound, horizon);
+            if d.distance < bound {
+                best[c] = Some(d);
             }
         }
+        for (last, b) in poses.last.iter_mut().zip(&best) {
+            *last = b.map(|x| (x.a, x.b));
+        }
         Clearance { by_class: best }
+    }
+
+    /// The pair of bodies `a` and `b`, if they can move relative to each other.
+    pub fn pair(&self, a: usize, b: usize) -> Option<&Pair> {
+        let n = self.bodies.len();
+        let i = *self.pair_index.get(a.min(b) * n + a.max(b))?;
+        self.pairs.get(i as usize)
     }
 
     /// The bounding balls' gap: no part of the two bodies is closer.
@@ -217,23 +250,94 @@ impl CellModel {
     }
 
     /// The exact distance of bodies `a` and `b` (their closest parts), skipping
-    /// part pairs whose bounding balls are `cutoff` or further apart.
+    /// part pairs whose lower bound is `cutoff` or more.
     pub fn body_distance(&self, poses: &Poses, a: usize, b: usize, cutoff: f64) -> Closest {
+        self.body_distance_within(poses, a, b, cutoff, f64::INFINITY)
+    }
+
+    /// [`Self::body_distance`], exact only within `horizon`: a pair whose parts'
+    /// lower bounds are all `horizon` or more gets the smallest bound, not exact.
+    pub fn body_distance_within(
+        &self,
+        poses: &Poses,
+        a: usize,
+        b: usize,
+        cutoff: f64,
+        horizon: f64,
+    ) -> Closest {
         let (ra, rb) = (self.part_range(a), self.part_range(b));
         let mut best = Closest {
             a,
             b,
             distance: f64::INFINITY,
+            exact: true,
             points: [Point3::origin(); 2],
         };
-        for i in ra {
+        // Every part pair's lower bound first (bodies have a few parts: on the
+        // stack), then the exact distances in the order of their bounds, until no
+        // bound can beat the best.
+        let mut bounds = [(0.0_f64, 0usize, 0usize); MAX_PART_PAIRS];
+        let mut n = 0;
+        for i in ra.clone() {
             let (ri, ci) = (self.part_radius[i], poses.part_centres[i]);
             for j in rb.clone() {
                 let lb = (ci - poses.part_centres[j]).norm() - ri - self.part_radius[j];
-                if lb >= best.distance.min(cutoff) {
+                if lb >= cutoff {
                     continue;
                 }
-                let (d, points) = signed_distance(&poses.placed[i], &poses.placed[j]);
+                let lb = lb.max(poses.placed[i].lower_bound(&poses.placed[j]).0);
+                if lb >= cutoff {
+                    continue;
+                }
+                if n == MAX_PART_PAIRS {
+                    // A body of many parts: no ordering, every pair exact.
+                    return self.body_distance_unordered(poses, a, b, cutoff);
+                }
+                bounds[n] = (lb, i, j);
+                n += 1;
+            }
+        }
+        let bounds = &mut bounds[..n];
+        bounds.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+        for &(lb, i, j) in bounds.iter() {
+            if lb >= best.distance.min(cutoff) {
+                break;
+            }
+            if lb >= horizon {
+                // Beyond the horizon: what is known is that it is no closer.
+                return Closest {
+                    a,
+                    b,
+                    distance: lb,
+                    exact: false,
+                    points: [poses.part_centres[i], poses.part_centres[j]],
+                };
+            }
+            let (d, points) = signed_distance(&poses.placed[i], &poses.placed[j]);
+            if d < best.distance {
+                best.distance = d;
+                best.points = points;
+            }
+        }
+        best
+    }
+
+    /// [`Self::body_distance`] for bodies with more part pairs than the stack holds.
+    fn body_distance_unordered(&self, poses: &Poses, a: usize, b: usize, cutoff: f64) -> Closest {
+        let mut best = Closest {
+            a,
+            b,
+            distance: f64::INFINITY,
+            exact: true,
+            points: [Point3::origin(); 2],
+        };
+        for i in self.part_range(a) {
+            for j in self.part_range(b) {
+                let (x, y) = (&poses.placed[i], &poses.placed[j]);
+                if x.lower_bound(y).0 >= best.distance.min(cutoff) {
+                    continue;
+                }
+                let (d, points) = signed_distance(x, y);
                 if d < best.distance {
                     best.distance = d;
                     best.points = points;
@@ -347,15 +451,15 @@ impl CellBuilder {
         self
     }
 
-    /// Adds the object: a box of half edges `half` about its frame.
-    pub fn object(mut self, half: nalgebra::Vector3<f64>) -> Self {
+    /// Adds the object: `solid` about its frame.
+    pub fn object(mut self, solid: Solid) -> Self {
         self.object = Some(self.bodies.len());
         self.bodies.push(Body::new(
             "object",
             BodyKind::Object,
             vec![Part {
                 origin: Isometry3::identity(),
-                solid: Solid::Cuboid { half },
+                solid,
             }],
         ));
         self
@@ -407,7 +511,13 @@ impl CellBuilder {
             part_start.push(part_start.last().unwrap() + body.parts.len());
             part_radius.extend(body.parts.iter().map(|p| p.solid.bound_radius()));
         }
+        let n = self.bodies.len();
+        let mut pair_index = vec![u32::MAX; n * n];
+        for (i, p) in pairs.iter().enumerate() {
+            pair_index[p.a * n + p.b] = i as u32;
+        }
         CellModel {
+            pair_index,
             bodies: self.bodies,
             arms: self.arms,
             object: self.object,

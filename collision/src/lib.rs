@@ -10,6 +10,7 @@
 //!   the contacts a task makes on purpose.
 //! - [`cell`]: the model of a whole cell ([`CellModel`], built by [`CellBuilder`])
 //!   and its per-cycle query, [`CellModel::clearance`].
+//! - [`limits`]: the margins per class, the monitor's slow and stop distances.
 //! - [`sweep`]: the continuous check of a motion between two configurations.
 //!
 //! Everything is plain computation: the coordinator's core runs the query every
@@ -20,10 +21,12 @@ pub mod arm;
 pub mod body;
 pub mod cell;
 mod convert;
+pub mod limits;
 pub mod solid;
 pub mod sweep;
 
 pub use acm::{Contacts, PairClass, Rule};
 pub use body::{Body, BodyKind, Part};
 pub use cell::{CellBuilder, CellModel, Clearance, Closest, Pair, Poses, UnknownBody};
+pub use limits::Limits;
 pub use solid::{Placed, Solid, signed_distance};

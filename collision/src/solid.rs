@@ -1,12 +1,13 @@
 //! The primitives of the collision model and the signed distance between two of
 //! them, placed in the world. Distances are parry's: closed form for balls and
-//! capsules (a capsule is a segment with a radius), GJK/EPA (`parry3d::query::contact`)
-//! when a box takes part.
+//! capsules (a capsule is a segment with a radius), GJK/EPA on support maps when a
+//! box or a cylinder takes part. A cheap lower bound ([`Placed::lower_bound`]) lets
+//! the queries skip the exact distance of pairs that cannot be the closest.
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::na as pa;
 use parry3d_f64::query::{self, PointQuery};
-use parry3d_f64::shape::{Ball, Capsule, Cuboid, Segment, SupportMap};
+use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, Segment, SupportMap};
 
 use crate::convert;
 
@@ -32,6 +33,13 @@ pub enum Solid {
         /// Half its edges, m.
         half: Vector3<f64>,
     },
+    /// A cylinder about the frame's origin, along its z axis.
+    Cylinder {
+        /// Half its length, m.
+        half_length: f64,
+        /// Radius, m.
+        radius: f64,
+    },
 }
 
 impl Solid {
@@ -41,6 +49,10 @@ impl Solid {
             Solid::Ball { radius } => radius,
             Solid::Capsule { a, b, radius } => 0.5 * (b - a).norm() + radius,
             Solid::Cuboid { half } => half.norm(),
+            Solid::Cylinder {
+                half_length,
+                radius,
+            } => half_length.hypot(radius),
         }
     }
 
@@ -79,6 +91,15 @@ pub enum Placed {
         /// Half its edges.
         half: Vector3<f64>,
     },
+    /// A cylinder at `pose`, along its z axis.
+    Cylinder {
+        /// Its pose in the world.
+        pose: Isometry3<f64>,
+        /// Half its length.
+        half_length: f64,
+        /// Radius.
+        radius: f64,
+    },
 }
 
 impl Placed {
@@ -95,6 +116,78 @@ impl Placed {
                 radius,
             },
             Solid::Cuboid { half } => Placed::Cuboid { pose: *pose, half },
+            Solid::Cylinder {
+                half_length,
+                radius,
+            } => Placed::Cylinder {
+                pose: *pose,
+                half_length,
+                radius,
+            },
+        }
+    }
+
+    /// A lower bound on the signed distance to `other` and whether it is the exact
+    /// distance: the distance of the capsules that hold them (a ball and a capsule
+    /// are their own; a cylinder's is as long, a box's lies along its longest edge),
+    /// and with a box also the other's bounding ball's distance to the box.
+    pub fn lower_bound(&self, other: &Placed) -> (f64, bool) {
+        let exact = self.as_segment().is_some() && other.as_segment().is_some();
+        let capsules = segments(self.swept(), other.swept()).0;
+        let lb = match (self, other) {
+            (Placed::Cuboid { .. }, Placed::Cuboid { .. }) => capsules,
+            (Placed::Cuboid { .. }, _) => capsules.max(ball_to_box(other.ball(), self)),
+            (_, Placed::Cuboid { .. }) => capsules.max(ball_to_box(self.ball(), other)),
+            _ => capsules,
+        };
+        (lb, exact)
+    }
+
+    /// The segment and radius of a capsule that holds it (a box: along its longest
+    /// edge, as wide as the diagonal of the other two).
+    fn swept(&self) -> (Point3<f64>, Point3<f64>, f64) {
+        match *self {
+            Placed::Cylinder {
+                pose,
+                half_length,
+                radius,
+            } => (
+                pose * Point3::new(0.0, 0.0, -half_length),
+                pose * Point3::new(0.0, 0.0, half_length),
+                radius,
+            ),
+            Placed::Cuboid { pose, half } => {
+                let k = half.imax();
+                let mut end = Vector3::zeros();
+                end[k] = half[k];
+                let mut rest = half;
+                rest[k] = 0.0;
+                (
+                    pose * Point3::from(-end),
+                    pose * Point3::from(end),
+                    rest.norm(),
+                )
+            }
+            _ => self.as_segment().expect("a ball or a capsule"),
+        }
+    }
+
+    /// A ball that holds it.
+    fn ball(&self) -> (Point3<f64>, f64) {
+        match *self {
+            Placed::Ball { centre, radius } => (centre, radius),
+            Placed::Capsule { a, b, radius } => {
+                (nalgebra::center(&a, &b), 0.5 * (b - a).norm() + radius)
+            }
+            Placed::Cuboid { pose, half } => (Point3::from(pose.translation.vector), half.norm()),
+            Placed::Cylinder {
+                pose,
+                half_length,
+                radius,
+            } => (
+                Point3::from(pose.translation.vector),
+                half_length.hypot(radius),
+            ),
         }
     }
 
@@ -103,7 +196,7 @@ impl Placed {
         match *self {
             Placed::Ball { centre, radius } => Some((centre, centre, radius)),
             Placed::Capsule { a, b, radius } => Some((a, b, radius)),
-            Placed::Cuboid { .. } => None,
+            Placed::Cuboid { .. } | Placed::Cylinder { .. } => None,
         }
     }
 }
@@ -116,6 +209,21 @@ pub fn signed_distance(x: &Placed, y: &Placed) -> (f64, [Point3<f64>; 2]) {
         (Some(s), Some(t)) => segments(s, t),
         _ => with_box(x, y),
     }
+}
+
+/// From a ball to a box (`b` must be one): the ball's centre's distance to the box,
+/// less its radius (a lower bound on the distance of anything inside the ball).
+fn ball_to_box((c, r): (Point3<f64>, f64), b: &Placed) -> f64 {
+    let Placed::Cuboid { pose, half } = b else {
+        unreachable!("called with a box")
+    };
+    let local = pose.inverse_transform_point(&c);
+    let outside = Vector3::new(
+        (local.x.abs() - half.x).max(0.0),
+        (local.y.abs() - half.y).max(0.0),
+        (local.z.abs() - half.z).max(0.0),
+    );
+    outside.norm() - r
 }
 
 /// Two swept balls (capsules or balls): the segments' closest points, less the radii.
@@ -156,6 +264,7 @@ enum ParryShape {
     Ball(Ball),
     Capsule(Capsule),
     Cuboid(Cuboid),
+    Cylinder(Cylinder),
 }
 
 impl ParryShape {
@@ -173,6 +282,19 @@ impl ParryShape {
                 convert::iso(&pose),
                 Self::Cuboid(Cuboid::new(pa::Vector3::new(half.x, half.y, half.z))),
             ),
+            // parry's cylinders stand along y: turn z onto y.
+            Placed::Cylinder {
+                pose,
+                half_length,
+                radius,
+            } => (
+                convert::iso(&pose)
+                    * pa::UnitQuaternion::from_axis_angle(
+                        &pa::Vector3::x_axis(),
+                        std::f64::consts::FRAC_PI_2,
+                    ),
+                Self::Cylinder(Cylinder::new(half_length, radius)),
+            ),
         }
     }
 
@@ -181,15 +303,16 @@ impl ParryShape {
             Self::Ball(b) => b,
             Self::Capsule(c) => c,
             Self::Cuboid(c) => c,
+            Self::Cylinder(c) => c,
         }
     }
 }
 
-/// A pair where a box takes part: GJK on the two support maps for their distance
-/// and closest points, EPA for the depth when they penetrate. (Not parry's generic
-/// `query::distance`: its closed form for two boxes, 0.25.3, is wrong for turned
-/// boxes — 1.97 m for a 0.31 m gap — and its `contact` does not take two boxes;
-/// `tests/distances.rs` pins both cases.)
+/// A pair where a box or a cylinder takes part: GJK on the two support maps for
+/// their closest points (their distance), EPA for the depth when they penetrate.
+/// (Not parry's generic `query::distance`: its closed form for two boxes, 0.25.3, is
+/// wrong for turned boxes — 1.97 m for a 0.31 m gap — and its `contact` does not
+/// take two boxes; `tests/distances.rs` pins both cases.)
 fn with_box(x: &Placed, y: &Placed) -> (f64, [Point3<f64>; 2]) {
     let (p1, s1) = ParryShape::of(x);
     let (p2, s2) = ParryShape::of(y);
@@ -201,17 +324,15 @@ fn with_box(x: &Placed, y: &Placed) -> (f64, [Point3<f64>; 2]) {
             convert::from_point(&(p2 * b)),
         ]
     };
-    let d = query::details::distance_support_map_support_map(&pos12, g1, g2);
-    if d > 0.0 {
-        return match query::details::closest_points_support_map_support_map(&pos12, g1, g2, d + 1.0)
-        {
-            query::ClosestPoints::WithinMargin(a, b) => (d, world(&a, &b)),
-            _ => (d, [Point3::origin(); 2]),
-        };
-    }
-    match query::details::contact_support_map_support_map(&pos12, g1, g2, 0.0) {
-        Some(c) => (c.dist.min(0.0), world(&c.point1, &c.point2)),
-        // Touching exactly, or EPA gave up: at least touching.
-        None => (0.0, [Point3::origin(); 2]),
+    match query::details::closest_points_support_map_support_map(&pos12, g1, g2, f64::MAX) {
+        query::ClosestPoints::WithinMargin(a, b) => {
+            let points = world(&a, &b);
+            ((points[1] - points[0]).norm(), points)
+        }
+        _ => match query::details::contact_support_map_support_map(&pos12, g1, g2, 0.0) {
+            Some(c) => (c.dist.min(0.0), world(&c.point1, &c.point2)),
+            // Touching exactly, or EPA gave up: at least touching.
+            None => (0.0, [Point3::origin(); 2]),
+        },
     }
 }

@@ -16,6 +16,10 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use crate::acm::Contacts;
 use crate::cell::{CellModel, Closest, Poses};
 
+/// How far beyond the largest margin distances are computed exactly, m: further,
+/// a lower bound certifies as well (a pair that far needs no split to stay clear).
+const HORIZON: f64 = 0.1;
+
 /// One configuration of the cell.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellState {
@@ -68,6 +72,8 @@ pub struct Sweep<'m> {
     margins: [f64; 4],
     /// The smallest motion split further, m.
     tolerance: f64,
+    /// Pairs further than this need only a lower bound, m.
+    horizon: f64,
     /// Splits made by the last check (for benchmarks).
     pub splits: usize,
 }
@@ -81,12 +87,14 @@ impl<'m> Sweep<'m> {
             poses: model.poses(),
             margins,
             tolerance,
+            horizon: margins.iter().fold(0.0_f64, |m, x| m.max(*x)) + HORIZON,
             splits: 0,
         }
     }
 
     /// Every checked pair's distance at `state` (in [`CellModel::pairs`] order;
-    /// pairs not checked under `contacts` are +∞).
+    /// pairs not checked under `contacts` are +∞; beyond the horizon, lower
+    /// bounds).
     pub fn distances(&mut self, state: &CellState, contacts: Contacts) -> Vec<Closest> {
         let m = self.model;
         m.place(&mut self.poses, |i| &state.q[i], state.object.as_ref());
@@ -94,12 +102,13 @@ impl<'m> Sweep<'m> {
             .iter()
             .map(|p| {
                 if contacts.checks(p.rule) {
-                    m.body_distance(&self.poses, p.a, p.b, f64::INFINITY)
+                    m.body_distance_within(&self.poses, p.a, p.b, f64::INFINITY, self.horizon)
                 } else {
                     Closest {
                         a: p.a,
                         b: p.b,
                         distance: f64::INFINITY,
+                        exact: true,
                         points: Default::default(),
                     }
                 }
@@ -123,7 +132,7 @@ impl<'m> Sweep<'m> {
     fn first_below(&self, d: &[Closest], at: f64) -> Option<Hit> {
         d.iter()
             .zip(self.model.pairs())
-            .filter(|(c, p)| !(c.distance >= self.margins[p.class.index()]))
+            .filter(|(c, p)| closer(c.distance, self.margins[p.class.index()]))
             .min_by(|(x, _), (y, _)| x.distance.total_cmp(&y.distance))
             .map(|(c, _)| Hit { closest: *c, at })
     }
@@ -146,7 +155,7 @@ impl<'m> Sweep<'m> {
             let margin = self.margins[p.class.index()];
             let delta = moved[p.a] + moved[p.b];
             let low = 0.5 * (c0.distance + c1.distance - delta);
-            if !(low >= margin) && contacts.checks(p.rule) {
+            if closer(low, margin) && contacts.checks(p.rule) {
                 let closer = if c0.distance < c1.distance { c0 } else { c1 };
                 unsure = Some(Closest {
                     distance: low,
@@ -190,4 +199,9 @@ impl<'m> Sweep<'m> {
         }
         out
     }
+}
+
+/// `d` is closer than `margin` (a NaN distance is: it proves nothing).
+fn closer(d: f64, margin: f64) -> bool {
+    d.is_nan() || d < margin
 }

@@ -121,7 +121,7 @@ fn a_link_at_a_known_pose_against_a_table() {
     // Pointing straight down (q = π): its far face at 1 − 0.5 = 0.5 m, 0.1 above.
     let q = [std::f64::consts::PI];
     m.place(&mut poses, |_| &q, None);
-    let c = m.clearance(&poses, Contacts::default());
+    let c = m.clearance(&mut poses, Contacts::default());
     let env = c.by_class[PairClass::Environment.index()].unwrap();
     assert!((env.distance - 0.1).abs() < 1e-9, "{}", env.distance);
     assert_eq!(m.bodies()[env.a].name, "arm 0 bar");
@@ -129,11 +129,36 @@ fn a_link_at_a_known_pose_against_a_table() {
     // Turned 60° off vertical: the lowest corner is at 1 − 0.5 cos 60° − 0.05 sin 60°.
     let q = [std::f64::consts::PI - std::f64::consts::FRAC_PI_3];
     m.place(&mut poses, |_| &q, None);
-    let env = m.clearance(&poses, Contacts::default()).by_class[2].unwrap();
+    let env = m.clearance(&mut poses, Contacts::default()).by_class[2].unwrap();
     let low = 1.0 - 0.5 * 0.5 - 0.05 * (3f64).sqrt() / 2.0;
     assert!(
         (env.distance - (low - 0.4)).abs() < 1e-9,
         "{}",
         env.distance
     );
+}
+
+#[test]
+fn a_ball_beside_and_above_a_standing_cylinder() {
+    // GJK between two curved surfaces stops within its tolerance, not at the exact
+    // point: measured 2.2e-8 m here, so these two cases hold to 1e-7.
+    // A post of radius 0.1 from z = 0 to 1 (centre at 0.5, along z).
+    let post = Placed::Cylinder {
+        pose: Isometry3::translation(1.0, 0.0, 0.5),
+        half_length: 0.5,
+        radius: 0.1,
+    };
+    let beside = Placed::Ball {
+        centre: Point3::new(1.5, 0.0, 0.5),
+        radius: 0.1,
+    };
+    let (d, _) = signed_distance(&beside, &post);
+    assert!((d - 0.3).abs() < 1e-7, "{d}");
+    // Above its top face, not its rim: a capsule would say 0.1 closer.
+    let above = Placed::Ball {
+        centre: Point3::new(1.0, 0.0, 1.4),
+        radius: 0.1,
+    };
+    let (d, _) = signed_distance(&above, &post);
+    assert!((d - 0.3).abs() < 1e-7, "{d}");
 }

@@ -35,6 +35,7 @@
 
 pub mod accuracy;
 pub mod arms;
+pub mod clearance;
 pub mod cycle;
 pub mod errors;
 // One evaluation of the law — a step's or an answer's — and its commands.
@@ -111,6 +112,8 @@ pub struct CoordinatorConfig {
     pub schedule: Option<ScheduleConfig>,
     /// The accuracy figures count the steps this long after the first, s.
     pub settle_time: f64,
+    /// The clearance monitor's model and distances (None: no clearance checks).
+    pub clearance: Option<clearance::ClearanceConfig>,
 }
 
 /// What the coordinator core is woken for: the entries of its timer table
@@ -217,6 +220,8 @@ pub struct CoordinatorCore {
     accuracy: Accuracy,
     /// The first step's instant (the settle time counts from it).
     first_step_ns: Option<u64>,
+    /// The clearance monitor (None: no clearance checks).
+    clearance: Option<clearance::ClearanceMonitor>,
 }
 
 /// Stamps `c` as command `seq`, sent at `now_ns`, answering state `s`: valid until
@@ -293,6 +298,10 @@ impl CoordinatorCore {
             round_trips: RoundTrips::new(k),
             accuracy: Accuracy::default(),
             first_step_ns: None,
+            clearance: config
+                .clearance
+                .clone()
+                .map(clearance::ClearanceMonitor::new),
             config,
             controller,
             supervisor,
@@ -787,6 +796,7 @@ impl CoordinatorCore {
         s.phase = self.phase();
         s.task = self.task_progress();
         s.hold = self.hold_reason();
+        s.clearance = self.clearance.as_ref().and_then(|c| c.status());
         s.gains = self.schedule.as_ref().map(|g| coop_protocol::GainScale {
             absolute: (*g.absolute()).into(),
             internal: (*g.internal()).into(),

@@ -41,6 +41,7 @@ pub mod task;
 pub use coop_protocol::CellMode;
 pub use core::accuracy::{Accuracy, AccuracySummary, internal_errors};
 pub use core::arms::{Arm, ArmLink, Unfit};
+pub use core::clearance::ClearanceConfig;
 pub use core::events::{CoordinatorStats, Event, ReasonCounts};
 pub use core::input::{CoordinatorInput, Handled, InputRecord};
 pub use core::prediction::StateInputs;

@@ -7,6 +7,7 @@
 //!   `coop_hardware::Driver`; the `arm-agent` binary and `sim agent` call it.
 //! - [`coordinator`]: the cell's coordinator process ([`coordinator::run`]); the
 //!   `coordinator` binary and `sim coordinator` call it.
+//! - [`cell_clearance`]: `coop cell clearance`'s table of every pair at the start.
 //! - [`driver`]: the out-of-process hardware boundary over Zenoh (`sim world` serves it).
 //! - [`hardware`]: the driver a scenario names per arm, and the checks that it fits
 //!   (the FR3's with the `franka` feature).
@@ -19,6 +20,7 @@
 //!   with their launcher.
 
 pub mod agent;
+pub mod cell_clearance;
 pub mod coordinator;
 pub mod driver;
 pub mod hardware;

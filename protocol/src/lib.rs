@@ -392,6 +392,44 @@ pub struct CoordinatorStatus {
     /// coordinators before this field.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub arms: Vec<Option<ArmStatus>>,
+    /// The clearance monitor's view (`docs/safety.md`): absent when the cell checks
+    /// no clearance, or before every arm reported.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clearance: Option<ClearanceStatus>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// The clearance monitor in the status.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ClearanceStatus {
+    /// The fraction of the reference's speed the monitor allows (1: not slowed).
+    pub speed: f64,
+    /// The closest checked pair of each class (`self`, `arms`, `environment`,
+    /// `object`) that has one.
+    pub pairs: Vec<PairClearance>,
+}
+
+/// The closest checked pair of one class.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct PairClearance {
+    /// The class: `self`, `arms`, `environment` or `object`.
+    pub class: String,
+    /// Their signed distance, m (negative: they penetrate); when not `exact`, a
+    /// lower bound (the pair is beyond the monitor's horizon, twice its largest
+    /// slow-down distance).
+    pub distance: f64,
+    /// Whether `distance` is exact.
+    #[serde(default = "yes")]
+    pub exact: bool,
+    /// One body (`arm 0 forearm_link`, `table`, `object`).
+    pub a: String,
+    /// The other.
+    pub b: String,
+    /// The closest points, on `a` and on `b`, world frame, m.
+    pub points: [[f64; 3]; 2],
 }
 
 /// One arm in the status: what its latest accepted state said.

@@ -110,4 +110,7 @@ pub struct WorldTruth {
     pub object_twist: [f64; 6],
     /// Every arm.
     pub arms: Vec<ArmTruth>,
+    /// The object presses on a support.
+    #[serde(default)]
+    pub object_resting: bool,
 }

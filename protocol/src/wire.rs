@@ -285,6 +285,7 @@ mod tests {
                 gripper_closed: true,
                 holding: true,
             }],
+            object_resting: false,
         });
     }
 

@@ -52,6 +52,7 @@ fn status(cell: &CellGeometry, right_alive: bool) -> CoordinatorStatus {
         phase: Phase::Carry,
         task: None,
         gains: None,
+        clearance: None,
         arms: cell
             .arms
             .iter()

@@ -5,6 +5,7 @@
 //! every arm at its grasp by inverse kinematics and validates every field; errors
 //! name the file, the field and the reason.
 
+mod clearance;
 pub mod network;
 mod parse;
 pub mod real_arm;
@@ -23,6 +24,7 @@ use coordinator::{
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use serde::Deserialize;
 
+pub use clearance::{ClassMargins, ClearanceToml, ObstacleShape, ObstacleToml};
 pub use network::{BurstToml, LinkToml, NetworkToml, OutageToml};
 pub use real_arm::{
     AgentEstimationToml, FrictionToml, PlantToml, ROBOT_FAULT_KINDS, RobotFaultToml, SensorToml,
@@ -83,6 +85,10 @@ struct File {
     schedule: coordinator::ScheduleConfig,
     #[serde(default)]
     supports: Vec<SupportToml>,
+    #[serde(default)]
+    obstacles: Vec<ObstacleToml>,
+    #[serde(default)]
+    clearance: ClearanceToml,
 }
 
 fn default_control_period() -> f64 {
@@ -104,6 +110,21 @@ struct ObjectToml {
     /// Box edges along the object's x, y, z, m (needed for supports).
     #[serde(default)]
     size: Option<[f64; 3]>,
+    /// Its shape in the collision model: `box` (default) or `cylinder` (along its z,
+    /// `size` x = y its diameter).
+    #[serde(default)]
+    shape: ObjectShape,
+}
+
+/// `[object] shape`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectShape {
+    /// A box of its size.
+    #[default]
+    Box,
+    /// A cylinder along its z axis, as wide as its size's x and y.
+    Cylinder,
 }
 
 #[derive(Debug, Deserialize)]
@@ -156,6 +177,10 @@ pub struct SupportToml {
     /// Coulomb friction coefficient.
     #[serde(default = "default_friction")]
     pub friction: f64,
+    /// How far below its top it occupies the cell, m (default: down to the floor,
+    /// z = 0; the collision model's box).
+    #[serde(default)]
+    pub thickness: Option<f64>,
 }
 
 fn default_support_stiffness() -> f64 {
@@ -206,6 +231,10 @@ struct ArmToml {
     /// (`K_F_ext_hat_K`) as the wrist wrench (default false: the agent's observer).
     #[serde(default)]
     robot_wrench: Option<bool>,
+    /// The radius of the capsules between its joints, when its model has no collision
+    /// primitives (a DH table, or meshes), m (default 0.05).
+    #[serde(default)]
+    collision_radius: Option<f64>,
 }
 
 /// `[[arms]] driver`.
@@ -400,6 +429,8 @@ pub struct ArmSpec {
     /// How its model file was read and fitted: a robot that serves its own URDF has
     /// it read and fitted the same way ([`ArmSpec::fit_urdf`]).
     pub fit: ModelFit,
+    /// Its capsules' radius where its model has no collision primitives, m.
+    pub collision_radius: f64,
 }
 
 /// How an arm's model file becomes the controller's model.
@@ -495,8 +526,16 @@ pub struct Scenario {
     pub capture: CaptureToml,
     /// Box edges of the object, object axes, m (None: no contact geometry).
     pub object_size: Option<Vector3<f64>>,
+    /// The object's shape in the collision model.
+    pub object_shape: ObjectShape,
     /// The surfaces the object can rest on.
     pub supports: Vec<SupportToml>,
+    /// The other fixed bodies of the cell.
+    pub obstacles: Vec<ObstacleToml>,
+    /// `[clearance]` as written.
+    pub clearance: ClearanceToml,
+    /// The distances the cell keeps (none: `[clearance] enabled = false`).
+    pub clearance_limits: Option<coop_collision::Limits>,
     /// The cell as a service (the object starts on its support, the arms away from
     /// it, grippers open; tasks at run time). None: the scripted `[task]`, grasped.
     pub service: Option<ServiceToml>,
@@ -536,6 +575,18 @@ impl Scenario {
             reason: format!("cannot read: {e}"),
         })?;
         Self::parse(&text, path)
+    }
+
+    /// Loads a scenario without checking the clearance at its start (for
+    /// `coop cell clearance`, which shows why a cell fails that check).
+    pub fn load_unchecked_start(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: path.to_path_buf(),
+            field: None,
+            reason: format!("cannot read: {e}"),
+        })?;
+        Self::parse_unchecked_start(&text, path)
     }
 
     /// Object inertia tensor about its centre of mass, object axes.
@@ -597,6 +648,7 @@ impl Scenario {
                 c
             }),
             settle_time: self.settle_time,
+            clearance: self.clearance_config(),
             schedule: self
                 .schedule
                 .enabled
@@ -638,6 +690,9 @@ impl Scenario {
         v.set_lowering(runner.press, runner.place_slowdown);
         if let Some(size) = self.object_size {
             v.set_supports(self.support_tops(), size);
+        }
+        if let Some(c) = self.clearance_config() {
+            v.set_clearance(c.model, c.limits);
         }
         Some(v)
     }

@@ -147,7 +147,15 @@ impl Checker<'_> {
             friction,
             driver,
             fit,
+            collision_radius: self.collision_radius(i, a.collision_radius)?,
         })
+    }
+
+    /// Arm `i`'s `collision_radius`: positive, 0.05 m unless given.
+    fn collision_radius(&self, i: usize, r: Option<f64>) -> Result<f64, ScenarioError> {
+        let r = r.unwrap_or(0.05);
+        self.positive(&format!("arms[{i}].collision_radius"), r)?;
+        Ok(r)
     }
 
     /// Arm `i`'s driver (`dof` joints): the simulated arm, or an FR3 at its address.
@@ -365,6 +373,13 @@ impl Checker<'_> {
             for (i, v) in size.iter().enumerate() {
                 self.positive(&format!("object.size[{i}]"), *v)?;
             }
+            if f.object.shape == crate::ObjectShape::Cylinder && size[0] != size[1] {
+                let reason = format!(
+                    "a cylinder is as wide along x as along y, not {} and {}",
+                    size[0], size[1]
+                );
+                return Err(self.err(Some("object.size"), reason));
+            }
         }
         self.positive("grasp.capture.position", f.grasp.capture.position)?;
         self.positive("grasp.capture.angle", f.grasp.capture.angle)?;
@@ -413,6 +428,35 @@ impl Checker<'_> {
 }
 
 impl Checker<'_> {
+    /// `[clearance]` and the obstacles' names: the limits (none when disabled).
+    fn clearance(&self, f: &File) -> Result<Option<coop_collision::Limits>, ScenarioError> {
+        let mut names: Vec<&str> = f
+            .supports
+            .iter()
+            .filter_map(|s| s.name.as_deref())
+            .collect();
+        names.push("object");
+        for (i, o) in f.obstacles.iter().enumerate() {
+            if names.contains(&o.name.as_str()) {
+                let reason = format!("`{}` names another body of the cell", o.name);
+                return Err(self.err(Some(&format!("obstacles[{i}].name")), reason));
+            }
+            names.push(&o.name);
+        }
+        for (i, s) in f.supports.iter().enumerate() {
+            if let Some(t) = s.thickness {
+                self.positive(&format!("supports[{i}].thickness"), t)?;
+            }
+        }
+        let limits = f
+            .clearance
+            .limits()
+            .map_err(|(field, reason)| self.err(Some(&field), reason))?;
+        Ok(f.clearance.enabled.then_some(limits))
+    }
+}
+
+impl Checker<'_> {
     /// `[service]` and `[[tasks]]`: numbers, squeeze sizes, the requests themselves.
     fn service(&self, f: &File, k: usize) -> Result<Vec<ScheduledTask>, ScenarioError> {
         let Some(s) = &f.service else {
@@ -449,6 +493,14 @@ impl Checker<'_> {
 impl Scenario {
     /// Parses scenario text; relative model paths are resolved against `path`'s folder.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        let scenario = Self::parse_unchecked_start(text, path)?;
+        scenario.check_start_clearance()?;
+        Ok(scenario)
+    }
+
+    /// [`Self::parse`] without the start's clearance check, for tools that show why a
+    /// cell fails it (`coop cell clearance`).
+    pub fn parse_unchecked_start(text: &str, path: &Path) -> Result<Self, ScenarioError> {
         let c = Checker { path };
         let f: File = toml::from_str(text)
             .map_err(|e| c.err(None, e.to_string().trim().replace('\n', " ")))?;
@@ -486,7 +538,8 @@ impl Scenario {
             .map_err(|(field, reason)| c.err(Some(&field), reason))?;
         c.supports(&f)?;
         let tasks = c.service(&f, k)?;
-        Ok(Self {
+        let clearance_limits = c.clearance(&f)?;
+        let scenario = Self {
             name: f.name,
             file: path.to_path_buf(),
             source: text.to_string(),
@@ -503,7 +556,11 @@ impl Scenario {
             grasp_damping: f.grasp.damping,
             capture: f.grasp.capture,
             object_size: f.object.size.map(Vector3::from),
+            object_shape: f.object.shape,
             supports: f.supports,
+            obstacles: f.obstacles,
+            clearance: f.clearance,
+            clearance_limits,
             service: f.service,
             tasks,
             arms,
@@ -517,6 +574,9 @@ impl Scenario {
             network: f.network,
             trip: f.trip,
             schedule: f.schedule,
-        })
+        };
+        // The collision model's names and shapes are checked here, once.
+        scenario.collision_model()?;
+        Ok(scenario)
     }
 }

@@ -172,7 +172,8 @@ impl ClosedLoop {
             sensors,
             agents,
             coordinator,
-            recorder: Recorder::new(scenario.settle_time),
+            recorder: Recorder::new(scenario.settle_time)
+                .with_clearance(crate::truth_clearance::TruthClearance::of(scenario)),
             period_ns: scenario.control_period_ns,
             step_ns: scenario.physics_step_ns,
             substeps: scenario.control_period_ns / scenario.physics_step_ns,

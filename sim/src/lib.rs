@@ -46,6 +46,7 @@ pub mod report;
 pub mod sensors;
 pub mod sim_arm;
 pub mod sweep;
+pub mod truth_clearance;
 pub mod world;
 pub mod world_core;
 pub mod world_node;

@@ -62,6 +62,10 @@ pub struct Metrics {
     /// or Ctrl-C), running or queued, by id.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub interrupted_tasks: Vec<u64>,
+    /// The world's clearance (`docs/safety.md`): the smallest distance of any checked
+    /// pair of the collision model and the collisions, from the truth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clearance: Option<crate::truth_clearance::ClearanceMetrics>,
 }
 
 /// How one task of a service run ended.
@@ -215,6 +219,8 @@ pub struct Sample {
     pub internal_desired: Vec<[f64; 6]>,
     /// max_k |τ_k| / limit_k per arm.
     pub torque_ratio: Vec<f64>,
+    /// The smallest distance of any checked pair (truth), m (NaN: not measured).
+    pub clearance: f64,
 }
 
 /// Accumulates metrics and the trace cycle by cycle.
@@ -237,6 +243,8 @@ pub struct Recorder {
     truth_inputs: Vec<coordinator::ArmInput>,
     peak_torque: f64,
     cycles: u64,
+    /// The world's clearance, when the scenario has a collision model.
+    clearance: Option<crate::truth_clearance::TruthClearance>,
     /// The trace, one sample per cycle.
     pub trace: Vec<Sample>,
 }
@@ -276,6 +284,10 @@ pub struct CycleValues<'a> {
     pub internal_true: Option<&'a [nalgebra::Vector6<f64>]>,
     /// max_k |τ_k| / limit_k per arm.
     pub torque_ratio: Vec<f64>,
+    /// Per arm, its true joint positions.
+    pub joints: Vec<&'a [f64]>,
+    /// The object presses on a support (truth).
+    pub resting: bool,
 }
 
 fn angle_between(a: &nalgebra::UnitQuaternion<f64>, b: &nalgebra::UnitQuaternion<f64>) -> f64 {
@@ -289,6 +301,12 @@ impl Recorder {
             settle: settle_time,
             ..Self::default()
         }
+    }
+
+    /// The same recorder, also measuring the world's clearance (`truth`).
+    pub fn with_clearance(mut self, truth: Option<crate::truth_clearance::TruthClearance>) -> Self {
+        self.clearance = truth;
+        self
     }
 
     /// Observes the cycle that just ran at time `t` s.
@@ -339,6 +357,8 @@ impl Recorder {
             internal_desired: &reference.internal,
             internal_true: Some(truth.h_r_object()),
             torque_ratio,
+            joints: world.arms.iter().map(|a| a.q.as_slice()).collect(),
+            resting: world.support_force() > 0.0,
         });
         self.truth = Some(truth);
         self.truth_inputs = inputs;
@@ -347,6 +367,19 @@ impl Recorder {
     /// Observes one cycle's numbers, however they were obtained (the in-process loop,
     /// or status and truth messages in `sim launch`).
     pub fn observe_values(&mut self, v: &CycleValues<'_>) {
+        let clearance = match self.clearance.as_mut() {
+            Some(c) if v.joints.len() == v.grasp_gap.len() => c.observe(
+                v.t,
+                &v.joints,
+                v.object,
+                v.gripper_closed
+                    .iter()
+                    .copied()
+                    .zip(v.grasp_gap.iter().copied()),
+                v.resting,
+            ),
+            _ => f64::NAN,
+        };
         if !v.carried {
             let nan3 = [f64::NAN; 3];
             let nan6 = [f64::NAN; 6];
@@ -365,6 +398,7 @@ impl Recorder {
                 internal: vec![nan6; v.internal_desired.len()],
                 internal_desired: vec![nan6; v.internal_desired.len()],
                 torque_ratio: v.torque_ratio.clone(),
+                clearance,
             });
             self.peak_torque = v
                 .torque_ratio
@@ -417,6 +451,7 @@ impl Recorder {
             internal: v.internal.iter().map(|h| (*h).into()).collect(),
             internal_desired: v.internal_desired.iter().map(|h| (*h).into()).collect(),
             torque_ratio: v.torque_ratio.clone(),
+            clearance,
         });
     }
 
@@ -453,6 +488,7 @@ impl Recorder {
             trip: None,
             tasks: Vec::new(),
             interrupted_tasks: Vec::new(),
+            clearance: self.clearance.as_ref().and_then(|c| c.metrics()),
             absolute_position_p50_m: median(
                 self.settled()
                     .map(|t| nalgebra::Vector3::from(t.position_error).norm()),

@@ -90,6 +90,7 @@ pub fn world_truth(time_ns: u64, w: &World) -> WorldTruth {
                 holding: w.engaged[i],
             })
             .collect(),
+        object_resting: w.support_force() > 0.0,
     }
 }
 

@@ -641,6 +641,7 @@ mod tests {
                 internal: vec![[if carried { 20.0 } else { f64::NAN }; 6]],
                 internal_desired: vec![[if carried { 20.0 } else { f64::NAN }; 6]],
                 torque_ratio: vec![0.3, 0.4],
+                clearance: 0.1 - 0.01 * local,
             });
         }
         trace

@@ -55,6 +55,7 @@ fn status_with(q: &[Vec<f64>]) -> CoordinatorStatus {
                 })
             })
             .collect(),
+        clearance: None,
     }
 }
 

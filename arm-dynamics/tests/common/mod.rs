@@ -86,6 +86,9 @@ pub fn random_arm(rng: &mut ChaCha8Rng, n: usize, prismatic: bool) -> ArmModel {
         tip: Isometry3::from_parts(Translation3::from(vec3(rng, 0.2)), rotation(rng)),
         base: Isometry3::from_parts(Translation3::from(vec3(rng, 1.0)), rotation(rng)),
         visuals: Vec::new(),
+        collision: Vec::new(),
+        body_names: (1..=n).map(|i| format!("link{i}")).collect(),
+        base_name: "base".into(),
     }
 }
 

@@ -35,7 +35,8 @@ impl CoordinatorCore {
             .map_or(Law::Cooperative, TaskRunner::law);
         if law == Law::PerArm && self.runner.is_some() {
             let running = self.supervisor.mode() == CellMode::Running;
-            let t = self.supervisor.task_time() + if running { dt } else { 0.0 };
+            let speed = self.supervisor.speed();
+            let t = self.supervisor.task_time() + if running { dt * speed } else { 0.0 };
             self.per_arm_law(t)?;
         } else {
             self.controller.set_integral(IntegralMode::Freeze, 0.0);
@@ -94,13 +95,18 @@ impl CoordinatorCore {
             return Ok(());
         };
         let (kp, kv) = r.gains();
+        // The clearance monitor's slow-down (task time runs that much slower too).
+        let speed = self.supervisor.speed();
         for (i, (d, input)) in self
             .per_arm
             .iter_mut()
             .zip(self.inputs.inputs())
             .enumerate()
         {
-            *d = arm_command(input, &r.arm_reference(i, t), kp, kv);
+            let mut reference = r.arm_reference(i, t);
+            reference.twist *= speed;
+            reference.acceleration *= speed * speed;
+            *d = arm_command(input, &reference, kp, kv);
         }
         match self
             .per_arm
@@ -197,6 +203,7 @@ impl CoordinatorCore {
         };
         self.controller.set_integral(mode, dt);
         self.schedule_gains(now_ns);
+        self.watch_clearance(now_ns);
         // (A trip is latched before the step begins: the step cannot untrip it.)
         let tripped = self.supervisor.mode() == CellMode::Tripped;
         let reference = self

@@ -59,5 +59,6 @@ pub fn status(
                 })
             })
             .collect(),
+        clearance: None,
     }
 }

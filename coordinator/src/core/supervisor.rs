@@ -82,6 +82,10 @@ pub struct Supervisor {
     saturated: Vec<bool>,
     /// The trip monitor watches (see [`Supervisor::set_watching`]).
     watching: bool,
+    /// A stop that needs no trip envelope (the clearance monitor's), latched.
+    stopped: Option<(u64, TripReason)>,
+    /// The fraction of the reference's speed the clearance monitor allows.
+    speed: f64,
 }
 
 impl Supervisor {
@@ -110,6 +114,8 @@ impl Supervisor {
             force_errors: vec![0.0; k - 1],
             saturated: vec![false; k],
             watching: true,
+            stopped: None,
+            speed: 1.0,
         }
     }
 
@@ -139,7 +145,36 @@ impl Supervisor {
     }
     /// Why the cell tripped and when (ns), if it did.
     pub fn trip(&self) -> Option<(u64, TripReason)> {
-        self.trip.as_ref().and_then(TripMonitor::tripped)
+        self.trip
+            .as_ref()
+            .and_then(TripMonitor::tripped)
+            .or_else(|| self.stopped.clone())
+    }
+
+    /// Stops the cell now for `reason` (latched), whatever its trip envelope: the
+    /// clearance monitor's stop. Every command is a stop from this step on.
+    pub fn stop_now(&mut self, now_ns: u64, reason: TripReason) {
+        if self.mode == CellMode::Tripped {
+            return;
+        }
+        self.stopped = Some((now_ns, reason));
+        self.mode = CellMode::Tripped;
+    }
+
+    /// The fraction `speed` (0–1) of the reference's speed from the next step on:
+    /// task time advances that much slower, the reference's twist and acceleration
+    /// are scaled by `speed` and `speed²` (the clearance monitor's slow-down).
+    pub fn set_speed(&mut self, speed: f64) {
+        self.speed = if speed.is_finite() {
+            speed.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+    }
+
+    /// The fraction of the reference's speed in effect.
+    pub fn speed(&self) -> f64 {
+        self.speed
     }
 
     /// A new program (a task phase): the reference follows `trajectory` and
@@ -198,7 +233,7 @@ impl Supervisor {
         let dt = self.last_step_ns.map_or(0, |l| now_ns.saturating_sub(l));
         self.last_step_ns = Some(now_ns);
         if self.mode == CellMode::Running {
-            self.task_time_ns += dt;
+            self.task_time_ns += (dt as f64 * self.speed).round() as u64;
         }
         self.transition(now_ns, all_fit, estimate);
         self.fill_reference(now_ns);
@@ -442,6 +477,10 @@ impl Supervisor {
             .sample_into(self.task_time(), &mut self.reference);
         self.internal
             .sample_into(self.task_time(), &mut self.reference.internal);
+        if self.speed < 1.0 {
+            self.reference.twist *= self.speed;
+            self.reference.acceleration *= self.speed * self.speed;
+        }
         if let Some(b) = &self.blend {
             let elapsed = now_ns.saturating_sub(b.since_ns) as f64 * 1e-9;
             if elapsed >= b.duration_s {

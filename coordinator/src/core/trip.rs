@@ -44,7 +44,7 @@ impl Default for TripConfig {
 }
 
 /// Why the cell tripped: the first bound that was exceeded for long enough.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum TripReason {
     /// A pair's internal force error.
     InternalForce {
@@ -68,6 +68,15 @@ pub enum TripReason {
         /// The loop delay, s.
         delay_s: f64,
     },
+    /// Two bodies closer than the clearance monitor's stop distance.
+    Clearance {
+        /// One body (`arm 0 forearm_link`).
+        a: String,
+        /// The other.
+        b: String,
+        /// Their distance, m.
+        distance_m: f64,
+    },
 }
 
 impl fmt::Display for TripReason {
@@ -84,6 +93,11 @@ impl fmt::Display for TripReason {
                 f,
                 "a loop delay of {:.1} ms beyond even the lowest scheduled gains' margin",
                 delay_s * 1e3
+            ),
+            TripReason::Clearance { a, b, distance_m } => write!(
+                f,
+                "clearance: `{a}` and `{b}` {:.1} mm apart",
+                distance_m * 1e3
             ),
         }
     }
@@ -125,8 +139,8 @@ impl TripMonitor {
     /// Takes one cycle's measurements at `now_ns`; returns the trip once it happened
     /// (and ever after: a trip is latched).
     pub fn check(&mut self, now_ns: u64, e: Envelope<'_>) -> Option<TripReason> {
-        if let Some((_, r)) = self.tripped {
-            return Some(r);
+        if let Some((_, r)) = &self.tripped {
+            return Some(r.clone());
         }
         let c = self.config;
         // NaN compares false: a non-finite error counts as outside.
@@ -162,7 +176,7 @@ impl TripMonitor {
             saturated,
             c.saturation_after_ns,
         ));
-        if let Some(reason) = trip {
+        if let Some(reason) = trip.clone() {
             self.tripped = Some((now_ns, reason));
         }
         trip
@@ -182,7 +196,7 @@ impl TripMonitor {
 
     /// The trip, and when it happened (ns), once latched.
     pub fn tripped(&self) -> Option<(u64, TripReason)> {
-        self.tripped
+        self.tripped.clone()
     }
 
     /// The bounds.

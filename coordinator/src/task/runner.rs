@@ -20,6 +20,7 @@
 //! `programs.rs` (the supervisor's programs and their geometry). It decides the
 //! supervisor's programs and the core applies them ([`Decisions`]).
 
+mod contacts;
 mod control;
 mod guard;
 mod moves;

@@ -13,6 +13,8 @@
 //! where the arms end. Pure computation on the arm models: a shell runs it off the
 //! control loop's thread and hands the result to the core.
 
+mod clearance;
+
 use super::support::{self, SupportTop};
 use arm_dynamics::{
     ArmDynamics, ArmModel, IkError, inverse_kinematics, min_jerk, min_norm_joint_rates,
@@ -47,6 +49,8 @@ pub struct Validator {
     supports: Option<Supports>,
     /// Scratch: one arm's joint rates.
     rates: Vec<f64>,
+    /// The cell's collision model and margins (none: clearance is not checked).
+    clearance: Option<clearance::ClearanceCheck>,
 }
 
 /// The cell's supports as validation knows them.
@@ -157,6 +161,7 @@ impl Validator {
             place_slowdown: defaults.place_slowdown,
             supports: None,
             rates: vec![0.0; dof],
+            clearance: None,
         }
     }
 
@@ -203,8 +208,14 @@ impl Validator {
         self.waypoints_reachable(&legs, &q)?;
         self.place_on_support(&request)?;
         let mut seeds = q;
+        let mut motions = Vec::new();
+        let swept = self.checks_clearance();
+        if swept && !holding {
+            // Each arm's own moves, sampled for the clearance check.
+            seeds = self.moves_onto_grasp(&pick, seeds, &mut motions)?;
+        }
         // Each arm's own moves: onto its pre-grasp and grasp poses.
-        for (i, seed) in seeds.iter_mut().enumerate().filter(|_| !holding) {
+        for (i, seed) in seeds.iter_mut().enumerate().filter(|_| !holding && !swept) {
             let grasp = pick * self.grasp_offsets[i];
             let pre = grasp * Translation3::new(0.0, 0.0, -self.approach);
             for (pose, phase) in [(pre, Phase::Approach), (grasp, Phase::Grasp)] {
@@ -219,12 +230,20 @@ impl Validator {
         let mut samples = Vec::with_capacity(legs.len());
         let mut slowdown = Vec::with_capacity(legs.len());
         let mut durations = Vec::with_capacity(legs.len());
-        for leg in &legs {
+        for (n, leg) in legs.iter().enumerate() {
+            let start = seeds.clone();
             let (points, duration, factor) = self.walk(leg, &mut seeds)?;
+            if swept {
+                motions.push(self.leg_motion(&request, (leg, n == 0), start, &points, duration));
+            }
             samples.push(points);
             durations.push(duration);
             slowdown.push(factor);
         }
+        if request.place {
+            seeds = self.retreat(&request, seeds, &mut motions)?;
+        }
+        self.check_clearance(&motions)?;
         // The static torques along it, with the squeeze in effect at each point.
         let mut t0 = 0.0;
         for ((leg, points), duration) in legs.iter().zip(&samples).zip(&durations) {

@@ -61,7 +61,8 @@ impl Validated {
         &self.slowdown
     }
 
-    /// Per arm, the joints where its path ends (the next task's seeds).
+    /// Per arm, the joints where its path ends — after the retreat, when it places
+    /// (the next task's seeds).
     pub fn end_q(&self) -> &[Vec<f64>] {
         &self.end_q
     }
@@ -113,7 +114,7 @@ pub struct ValidatedTask {
     /// much longer than its limits' timing the joints' speed limits need it.
     #[serde(default)]
     pub slowdown: Vec<f64>,
-    /// Per arm, the joints where its path ends.
+    /// Per arm, the joints where its path ends (after the retreat, when it places).
     #[serde(default)]
     pub end_q: Vec<Vec<f64>>,
 }

@@ -26,6 +26,7 @@ pub fn two_arm_config() -> CoordinatorConfig {
         service: None,
         schedule: None,
         settle_time: 0.0,
+        clearance: None,
     }
 }
 

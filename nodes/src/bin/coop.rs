@@ -1,3 +1,6 @@
+//! `coop cell clearance FILE`: every pair of the cell's collision model at the
+//! start, checked or ignored and why (`docs/safety.md`).
+//!
 //! `coop task …`: the cell's task client. Submits a task (`submit FILE` with the
 //! fields of a scenario's `[[tasks]]` entry, or `submit --carry-to x,y,z[,roll,pitch,yaw]`),
 //! shows the running one (`status`), and cancels, pauses or resumes it — over the
@@ -25,7 +28,22 @@ enum Top {
     /// Tasks: submit, status, cancel, pause, resume.
     Task {
         #[command(subcommand)]
-        action: TaskCmd,
+        action: Box<TaskCmd>,
+    },
+    /// The cell as a scenario describes it.
+    Cell {
+        #[command(subcommand)]
+        action: CellCmd,
+    },
+}
+
+#[derive(Subcommand)]
+enum CellCmd {
+    /// Every pair of the collision model at the start pose: its distance, its class,
+    /// checked or ignored (and why), closest first.
+    Clearance {
+        /// The scenario file.
+        file: PathBuf,
     },
 }
 
@@ -194,7 +212,16 @@ fn status(session: &zenoh::Session, key: &str, timeout: f64) -> anyhow::Result<i
 }
 
 fn run(cli: Cli) -> anyhow::Result<i32> {
-    let Top::Task { action } = cli.command;
+    let action = match cli.command {
+        Top::Task { action } => *action,
+        Top::Cell {
+            action: CellCmd::Clearance { file },
+        } => {
+            let s = coop_scenario::Scenario::load_unchecked_start(&file)?;
+            print!("{}", coop_nodes::cell_clearance::clearance_table(&s)?);
+            return Ok(0);
+        }
+    };
     let Conn {
         cell,
         zenoh,

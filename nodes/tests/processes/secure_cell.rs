@@ -79,7 +79,7 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
             zenoh_config: Some(config("world")),
             ..Default::default()
         },
-        duration: 9.0,
+        duration: 12.0,
         brake_after: Duration::from_millis(50),
         verbose: false,
         faults: Default::default(),
@@ -110,8 +110,11 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
             &coord_ep,
             "--connect",
             &world_ep,
+            // Long enough that the operator's stop, ~5 s in on a quick machine and
+            // later on a slow one, lands while it runs (with 6 s it once came after
+            // the coordinator had finished, and the cell never held).
             "--duration",
-            "6",
+            "8",
             "--summary",
             coordinator_summary.to_str().unwrap(),
         ]),
@@ -296,7 +299,7 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
     // The task ran to its end over TLS. The operator's stop held it once, in mid
     // motion (measured: 0.1–1.1 mm position RMS, 0.4–1.2 N internal force RMS).
     assert!(
-        (c["task_time_s"].as_f64().unwrap() - 6.0).abs() < 0.01,
+        (c["task_time_s"].as_f64().unwrap() - 8.0).abs() < 0.01,
         "{c}"
     );
     assert!(c["holds"].as_u64().unwrap() >= 1, "{c}");

@@ -181,7 +181,8 @@ impl Watch {
                 .collect(),
             record: recording,
             started: Instant::now(),
-            recorder: Recorder::new(scenario.settle_time),
+            recorder: Recorder::new(scenario.settle_time)
+                .with_clearance(crate::truth_clearance::TruthClearance::of(scenario)),
             last_status: None,
             last_truth: None,
             seen: [0; 4],
@@ -329,6 +330,8 @@ impl Watch {
             internal: &internal,
             internal_desired: &desired,
             torque_ratio: ratios,
+            joints: truth.arms.iter().map(|a| a.q.as_slice()).collect(),
+            resting: truth.object_resting,
         });
     }
 

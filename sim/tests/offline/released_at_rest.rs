@@ -86,7 +86,7 @@ fn four_arm_service() -> Scenario {
     let text = std::fs::read_to_string(&path).unwrap();
     let ring = text.split("[task]").next().unwrap().replace(
         "pose = { xyz = [0.45, 0.0, 0.35] }",
-        "size = [0.4, 0.4, 0.15]\npose = { xyz = [0.45, 0.0, 0.325] }",
+        "size = [0.4, 0.4, 0.15]\nshape = \"cylinder\"\npose = { xyz = [0.45, 0.0, 0.325] }",
     );
     let service = r#"
 [[supports]]
@@ -103,6 +103,12 @@ squeeze = [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0,
 [[tasks]]
 at = 0.5
 carry = [{ xyz = [0.45, 0.0, 0.325], rpy = [0.0, 0.0, 0.2] }]
+
+# As in three-arm-pick-place: the grippers close 1.5 cm above the table.
+[clearance]
+margins = { environment = 0.01 }
+slow_distance = 0.012
+stop_distance = 0.005
 "#;
     let text = format!("{ring}\n[grasp.capture]\nposition = 0.005\nangle = 0.05\n{service}");
     Scenario::parse(&text, Path::new(&path)).unwrap_or_else(|e| panic!("{e}"))

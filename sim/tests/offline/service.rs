@@ -319,7 +319,10 @@ fn no_support_aborts_holding_the_box_and_a_new_task_carries_on() {
         refusal.detail
     );
     assert!(r.id.is_some(), "the refusal names the id it used up");
-    let r = cl.submit(TaskRequest::carry_to(pose(0.65, 0.0, 0.35, 0.0)));
+    // Turned 0.2 rad, not square at 0.65 m: there the UR5's first wrist link would
+    // pass 9.7 mm from the box it holds (refused `collision`). Here the box lies
+    // wholly over the lower table, as there.
+    let r = cl.submit(TaskRequest::carry_to(pose(0.66, 0.0, 0.35, 0.2)));
     assert_eq!(r.outcome, ReplyOutcome::Accepted, "{r:?}");
     run(&mut cl, 16.0, |_| {});
     let t = cl.metrics(0.0).tasks.last().cloned().unwrap();

@@ -26,6 +26,7 @@ fn box_on_table(gap: f64, friction: f64) -> (World, SupportToml) {
         stiffness: 2e5,
         damping: 2e3,
         friction,
+        thickness: None,
     };
     s.supports = vec![table.clone()];
     let mut w = World::new(&s);

@@ -1,0 +1,96 @@
+//! The clearance monitor's query, per cycle: the cell's collision model placed at the
+//! arms' joints (forward kinematics of every body included) and the closest checked
+//! pair of every class — two UR5s with the table and the held box
+//! (`two-arm-pick-place`), and the eight UR5s of `eight-arm-ring` — cycling through
+//! 64 configurations of a carry (the object lifted and turned, the arms at their
+//! grasps), as the monitor sees them from cycle to cycle: the monitor's step (exact
+//! within its horizon, twice its largest slow-down distance; lower bounds beyond),
+//! and the query exact for every class (what `coop cell clearance` and the world's
+//! truth compute).
+//!
+//! Run: `cargo bench -p sim --bench clearance`.
+
+use std::hint::black_box;
+
+use arm_dynamics::{ArmDynamics, inverse_kinematics};
+use coop_collision::Contacts;
+use coordinator::core::clearance::{ClearanceMonitor, Object};
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use sim::Scenario;
+
+fn scenario(name: &str) -> Scenario {
+    Scenario::load(format!(
+        "{}/../config/scenarios/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
+}
+
+/// `k` configurations of the cell carrying its object: lifted 2–12 cm and turned
+/// up to ±0.3 rad about z from where it starts, every arm at its grasp (inverse
+/// kinematics from the scenario's start).
+fn configurations(s: &Scenario, k: usize) -> Vec<(Vec<Vec<f64>>, Isometry3<f64>)> {
+    let mut arms: Vec<ArmDynamics> = s
+        .arms
+        .iter()
+        .map(|a| ArmDynamics::new(a.model.clone()))
+        .collect();
+    let mut seeds: Vec<Vec<f64>> = s.arms.iter().map(|a| a.q0.clone()).collect();
+    (0..k)
+        .map(|n| {
+            let x = n as f64 / k as f64 * std::f64::consts::TAU;
+            let lift = Translation3::new(0.0, 0.0, 0.07 + 0.05 * x.sin());
+            let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3 * x.cos());
+            let mut object = lift * s.object_pose;
+            object.rotation = turn * object.rotation;
+            for (i, a) in s.arms.iter().enumerate() {
+                seeds[i] =
+                    inverse_kinematics(&mut arms[i], &(object * a.grasp), &seeds[i]).unwrap();
+            }
+            (seeds.clone(), object)
+        })
+        .collect()
+}
+
+fn bench_cell(c: &mut Criterion, name: &str, label: &str) {
+    let s = scenario(name);
+    let model = s.collision_model().unwrap();
+    let mut poses = model.poses();
+    let qs = configurations(&s, 64);
+    let held = Contacts {
+        gripping: true,
+        resting: false,
+    };
+    let mut n = 0;
+    c.bench_function(&format!("clearance/{label}, the monitor's step"), |b| {
+        let mut monitor = ClearanceMonitor::new(s.clearance_config().unwrap());
+        b.iter(|| {
+            let (q, object) = &qs[n % qs.len()];
+            n += 1;
+            black_box(monitor.step(n as u64 * 1_000_000, |i| &q[i], Object::At(object), held))
+        })
+    });
+    c.bench_function(&format!("clearance/{label}, every class exact"), |b| {
+        b.iter(|| {
+            let (q, object) = &qs[n % qs.len()];
+            n += 1;
+            model.place(&mut poses, |i| &q[i], Some(object));
+            black_box(model.clearance(&mut poses, held))
+        })
+    });
+    let checked = model.pairs().iter().filter(|p| held.checks(p.rule)).count();
+    println!(
+        "{label}: {} bodies, {} parts, {checked} pairs checked",
+        model.bodies().len(),
+        model.bodies().iter().map(|b| b.parts.len()).sum::<usize>()
+    );
+}
+
+fn bench(c: &mut Criterion) {
+    bench_cell(c, "two-arm-pick-place", "two UR5, table, held box");
+    bench_cell(c, "eight-arm-ring", "eight UR5, held box");
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
