@@ -118,3 +118,95 @@ pub fn default_rule(a: &BodyKind, b: &BodyKind) -> Rule {
         _ => Rule::Checked,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn link(arm: usize, link: Option<usize>, gripper: bool) -> BodyKind {
+        BodyKind::Link { arm, link, gripper }
+    }
+
+    #[test]
+    fn the_default_rules_are_as_stated() {
+        // One arm: its base and bodies up to two joints apart are never checked.
+        let base = link(0, None, false);
+        assert_eq!(default_rule(&base, &link(0, Some(1), false)), Rule::Allowed);
+        assert_eq!(default_rule(&base, &link(0, Some(2), false)), Rule::Checked);
+        assert_eq!(
+            default_rule(&link(0, Some(1), false), &link(0, Some(3), false)),
+            Rule::Allowed
+        );
+        assert_eq!(
+            default_rule(&link(0, Some(1), false), &link(0, Some(4), false)),
+            Rule::Checked
+        );
+        // Two arms: always checked, however close their indices.
+        assert_eq!(
+            default_rule(&link(0, Some(2), false), &link(1, Some(2), false)),
+            Rule::Checked
+        );
+        // The gripper and the object, unless gripping; another link, always.
+        let object = BodyKind::Object;
+        assert_eq!(
+            default_rule(&link(1, Some(5), true), &object),
+            Rule::UnlessGripping
+        );
+        assert_eq!(
+            default_rule(&object, &link(1, Some(4), false)),
+            Rule::Checked
+        );
+        // The object and a support, unless resting; an obstacle, always.
+        assert_eq!(
+            default_rule(&object, &BodyKind::Support(0)),
+            Rule::UnlessResting
+        );
+        assert_eq!(default_rule(&object, &BodyKind::Obstacle(0)), Rule::Checked);
+        assert_eq!(
+            default_rule(&link(0, Some(0), false), &BodyKind::Support(0)),
+            Rule::Checked
+        );
+    }
+
+    #[test]
+    fn contacts_switch_exactly_their_rules() {
+        let none = Contacts::default();
+        let both = Contacts {
+            gripping: true,
+            resting: true,
+        };
+        for rule in [Rule::Checked, Rule::UnlessGripping, Rule::UnlessResting] {
+            assert!(none.checks(rule), "{rule:?}");
+        }
+        assert!(both.checks(Rule::Checked));
+        assert!(!both.checks(Rule::UnlessGripping) && !both.checks(Rule::UnlessResting));
+        assert!(!none.checks(Rule::Allowed));
+    }
+
+    #[test]
+    fn classes_and_their_names() {
+        let (a, b) = (link(0, Some(1), false), link(1, Some(1), false));
+        assert_eq!(
+            PairClass::of(&a, &link(0, Some(4), false)),
+            Some(PairClass::SelfArm)
+        );
+        assert_eq!(PairClass::of(&a, &b), Some(PairClass::Arms));
+        assert_eq!(
+            PairClass::of(&a, &BodyKind::Obstacle(2)),
+            Some(PairClass::Environment)
+        );
+        assert_eq!(
+            PairClass::of(&BodyKind::Support(0), &BodyKind::Object),
+            Some(PairClass::Object)
+        );
+        assert_eq!(
+            PairClass::of(&BodyKind::Support(0), &BodyKind::Obstacle(0)),
+            None
+        );
+        let names: Vec<_> = PairClass::ALL.iter().map(|c| c.name()).collect();
+        assert_eq!(names, ["self", "arms", "environment", "object"]);
+        for (i, c) in PairClass::ALL.iter().enumerate() {
+            assert_eq!(c.index(), i);
+        }
+    }
+}

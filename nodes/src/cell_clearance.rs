@@ -134,3 +134,51 @@ fn allowed_why(a: &BodyKind, b: &BodyKind) -> &'static str {
         _ => "allowed (scenario)",
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_lists_every_pair_closest_first_and_says_why_one_is_ignored() {
+        let s = Scenario::load(coop_testkit::paths::scenario("two-arm-pick-place")).unwrap();
+        let t = clearance_table(&s).unwrap();
+        let lines: Vec<&str> = t.lines().collect();
+        assert!(
+            lines[0].starts_with("two-arm-pick-place: 16 bodies, 120 pairs"),
+            "{t}"
+        );
+        assert!(
+            lines[1].starts_with("arm 0 (left): its URDF's collision primitives"),
+            "{t}"
+        );
+        assert!(t.contains("contacts now: gripping no, resting yes"), "{t}");
+        // One row per pair, their distances in increasing order.
+        let rows: Vec<&str> = lines
+            .iter()
+            .copied()
+            .filter(|l| l.contains(" mm  "))
+            .collect();
+        assert_eq!(rows.len(), 120, "{t}");
+        let d: Vec<f64> = rows
+            .iter()
+            .map(|r| r.split_whitespace().next().unwrap().parse().unwrap())
+            .collect();
+        assert!(d.windows(2).all(|w| w[0] <= w[1]), "{d:?}");
+        // The box on its table: ignored while it rests; a joint's two bodies: never.
+        let row = |pair: &str| rows.iter().find(|r| r.ends_with(pair)).copied().unwrap();
+        assert!(
+            row("table — object").contains("unless resting (ignored now)"),
+            "{t}"
+        );
+        assert!(
+            row("arm 0 base_link — arm 0 shoulder_link").contains("allowed (≤ 2 joints)"),
+            "{t}"
+        );
+        assert!(row("arm 0 wrist_3_link — table").contains("checked"), "{t}");
+        assert!(
+            t.contains("margins: self 20 mm, arms 20 mm, environment 20 mm, object 10 mm"),
+            "{t}"
+        );
+    }
+}

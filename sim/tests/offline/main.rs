@@ -6,6 +6,7 @@
 mod common;
 
 mod answering;
+mod clearance;
 mod cli_and_files;
 mod designed_response;
 mod internal_step;

@@ -1,0 +1,224 @@
+//! Clearance (`docs/safety.md`): a start that collides is refused naming the pair; a
+//! task whose carry rises into an obstacle is refused naming the phase, the pair, the
+//! distance and where along it; a scripted reference pushed at an obstacle is slowed
+//! and then stopped before anything touches, in the world's truth; every shipped
+//! scenario runs without a collision.
+
+use std::path::Path;
+
+use coop_protocol::task::{Phase, ReplyOutcome, TaskOutcome, TaskRequest};
+use coop_protocol::{CellMode, Pose};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use sim::{ClosedLoop, NoObserver, Scenario};
+
+use crate::common;
+
+/// `name`'s text with `edit` applied, parsed as if it were the shipped file.
+fn edited(name: &str, edit: impl Fn(String) -> String) -> Result<Scenario, String> {
+    let path = common::scenario_path(name);
+    let text = edit(std::fs::read_to_string(&path).unwrap());
+    Scenario::parse(&text, Path::new(&path)).map_err(|e| e.to_string())
+}
+
+fn pose(x: f64, y: f64, z: f64, yaw: f64) -> Pose {
+    Pose::from_isometry(&Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+    ))
+}
+
+#[test]
+fn a_start_where_a_link_passes_through_a_body_is_refused_naming_the_pair() {
+    // A box around the left arm's shoulder (its base is at (0.45, −0.65, 0)).
+    let e = edited("two-arm-carry", |t| {
+        format!(
+            "{t}\n[[obstacles]]\nname = \"crate\"\nshape = \"box\"\nsize = [0.2, 0.2, 0.2]\n\
+             pose = {{ xyz = [0.45, -0.65, 0.15] }}\n"
+        )
+    })
+    .unwrap_err();
+    assert!(e.contains("field `arms[0]`"), "{e}");
+    assert!(e.contains("`arm 0 ") && e.contains("`crate`"), "{e}");
+    assert!(e.contains("into each other"), "{e}");
+    assert!(e.contains("coop cell clearance"), "{e}");
+}
+
+#[test]
+fn bad_obstacles_and_rules_are_refused_naming_the_field() {
+    let with = |extra: &str| edited("two-arm-pick-place", |t| format!("{t}\n{extra}\n"));
+    let e =
+        with("[[obstacles]]\nname = \"post\"\nshape = \"cylinder\"\nradius = 0.02").unwrap_err();
+    assert!(
+        e.contains("field `obstacles[0].length`") && e.contains("needs its length"),
+        "{e}"
+    );
+    let e = with("[[obstacles]]\nname = \"table\"\nshape = \"sphere\"\nradius = 0.1\npose = { xyz = [2, 2, 2] }")
+        .unwrap_err();
+    assert!(
+        e.contains("field `obstacles[0].name`") && e.contains("another body"),
+        "{e}"
+    );
+    // The shipped file has a [clearance] table already: a rule goes into it.
+    let e = edited("two-arm-pick-place", |t| {
+        t.replace(
+            "margins = { object = 0.01 }",
+            "margins = { object = 0.01 }\nallow = [[\"arm 0 elbow\", \"table\"]]",
+        )
+    })
+    .unwrap_err();
+    assert!(e.contains("field `clearance.allow[0]`"), "{e}");
+    assert!(
+        e.contains("`arm 0 elbow` is no body") && e.contains("arm 0 forearm_link"),
+        "{e}"
+    );
+    let e = edited("two-arm-pick-place", |t| {
+        t.replace(
+            "margins = { object = 0.01 }",
+            "margins = { object = 0.005 }",
+        )
+    })
+    .unwrap_err();
+    assert!(
+        e.contains("field `clearance.margins.object`") && e.contains("below stop_distance"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_carry_that_rises_into_the_beam_is_refused_and_one_under_it_is_done() {
+    let s = common::scenario("two-arm-obstacle");
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    for _ in 0..200 {
+        cl.cycle(&mut NoObserver).unwrap();
+    }
+    // Lifted 0.15 m (the box's top to 0.60 m) across the middle: into the beam.
+    let mut high = TaskRequest::carry_to(pose(0.60, 0.0, 0.35, 0.0));
+    high.carry.insert(0, pose(0.45, 0.0, 0.50, 0.0));
+    let r = cl.submit(high);
+    assert_eq!(r.outcome, ReplyOutcome::Refused, "{r:?}");
+    let refusal = r.refusal.unwrap();
+    assert_eq!(refusal.check, "collision", "{refusal:?}");
+    assert_eq!(refusal.phase, Some(Phase::Carry), "{refusal:?}");
+    assert_eq!(refusal.waypoint, Some(0), "{refusal:?}");
+    let d = &refusal.detail;
+    println!("refused: {refusal}");
+    assert!(d.contains("`beam`"), "{d}");
+    assert!(d.contains(" s in)") && d.contains("% of the way"), "{d}");
+    assert!(
+        d.contains("the object margin is 10 mm") || d.contains("margin is 20 mm"),
+        "{d}"
+    );
+    // The shipped task passes under it and is done; nothing ever touched.
+    for _ in 0..14_800 {
+        cl.cycle(&mut NoObserver).unwrap();
+    }
+    let m = cl.metrics(0.0);
+    let done: Vec<_> = m
+        .tasks
+        .iter()
+        .filter(|t| t.outcome == TaskOutcome::Done)
+        .collect();
+    assert_eq!(done.len(), 1, "{:?}", m.tasks);
+    let c = m.clearance.unwrap();
+    assert_eq!(c.collisions, 0, "{c:?}");
+}
+
+/// two-arm-carry with its box's size and a post in the way of its carry: the scripted
+/// reference pushes the box at it.
+fn carry_into_a_post() -> Scenario {
+    edited("two-arm-carry", |t| {
+        let t = t.replace(
+            "pose = { xyz = [0.30, 0.0, 0.35] }",
+            "pose = { xyz = [0.30, 0.0, 0.35] }\nsize = [0.3, 0.4, 0.2]",
+        );
+        // The box's front face would reach x = 0.75 at the end of the carry.
+        format!(
+            "{t}\n[[obstacles]]\nname = \"post\"\nshape = \"cylinder\"\nradius = 0.02\nlength = 0.6\n\
+             pose = {{ xyz = [0.74, 0.0, 0.3] }}\n"
+        )
+    })
+    .unwrap()
+}
+
+#[test]
+fn a_reference_pushed_at_a_post_is_slowed_then_stopped_before_it_touches() {
+    let s = carry_into_a_post();
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    // The closest object pair's distance when the monitor first slowed the cell, and
+    // the smallest speed factor before the trip.
+    let mut slowed_at: Option<f64> = None;
+    let mut slowest = 1.0_f64;
+    for _ in 0..s.cycles() {
+        cl.cycle(&mut NoObserver).unwrap();
+        if cl.coordinator.mode() == CellMode::Tripped {
+            break;
+        }
+        if let Some(c) = cl.coordinator.status(cl.time_ns()).clearance {
+            slowest = slowest.min(c.speed);
+            let object = c.pairs.iter().find(|p| p.class == "object").unwrap();
+            if c.speed < 0.99 && slowed_at.is_none() {
+                slowed_at = Some(object.distance);
+            }
+        }
+    }
+    let (_, reason) = cl.coordinator.trip().expect("the monitor stopped the cell");
+    let why = reason.to_string();
+    assert!(
+        why.starts_with("clearance: `post` and `object`") || why.contains("`post`"),
+        "{why}"
+    );
+    let slowed_at = slowed_at.expect("slowed before it stopped");
+    println!(
+        "slowed from {:.1} mm, down to {slowest:.3} of its speed; {why}",
+        slowed_at * 1e3
+    );
+    assert!(slowed_at < 0.05 && slowed_at > 0.01, "{slowed_at}");
+    assert!(slowest < 0.5, "{slowest}");
+    // The world: the arms stopped, nothing touched.
+    for _ in 0..1000 {
+        cl.cycle(&mut NoObserver).unwrap();
+    }
+    let c = cl.metrics(0.0).clearance.unwrap();
+    println!("the world: {c:?}");
+    assert_eq!(c.collisions, 0, "{c:?}");
+    assert!(c.min_clearance_m > 0.0, "{c:?}");
+}
+
+#[test]
+fn every_shipped_scenario_runs_without_a_collision() {
+    let dir = common::scenario_path("two-arm-carry");
+    let dir = dir.parent().unwrap();
+    let mut names: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.unwrap().path();
+            (p.extension()? == "toml")
+                .then(|| p.file_stem().unwrap().to_string_lossy().into_owned())
+        })
+        .collect();
+    names.sort();
+    assert!(names.len() >= 12, "{names:?}");
+    for name in names {
+        let s = common::scenario(&name);
+        let (_, m) = sim::run(&s, &mut NoObserver).unwrap();
+        let c = m
+            .clearance
+            .as_ref()
+            .expect("every shipped cell has a collision model");
+        println!(
+            "{name}: closest {:.1} mm ({} — {}) at {:.2} s, {} collisions",
+            c.min_clearance_m * 1e3,
+            c.min_pair[0],
+            c.min_pair[1],
+            c.min_at_s,
+            c.collisions
+        );
+        assert_eq!(c.collisions, 0, "{name}: {c:?}");
+        assert!(m.trip.is_none(), "{name}: {:?}", m.trip);
+        assert!(
+            m.tasks.iter().all(|t| t.outcome == TaskOutcome::Done),
+            "{name}: {:?}",
+            m.tasks
+        );
+    }
+}
