@@ -6,7 +6,8 @@
 //! grasps), as the monitor sees them from cycle to cycle: the monitor's step (exact
 //! within its horizon, twice its largest slow-down distance; lower bounds beyond),
 //! and the query exact for every class (what `coop cell clearance` and the world's
-//! truth compute).
+//! truth compute). And the validation of a 10-waypoint task, its whole path swept,
+//! against the same validation without the clearance check.
 //!
 //! Run: `cargo bench -p sim --bench clearance`.
 
@@ -87,9 +88,47 @@ fn bench_cell(c: &mut Criterion, name: &str, label: &str) {
     );
 }
 
+/// Validation of a task of 10 carry waypoints (a zig-zag over the table, turning),
+/// with and without the clearance check: its whole path swept.
+fn bench_validation(c: &mut Criterion) {
+    let s = scenario("two-arm-pick-place");
+    let carry: Vec<_> = (0..10)
+        .map(|k| {
+            let x = 0.32 + 0.03 * k as f64;
+            let y = if k % 2 == 0 { 0.03 } else { -0.03 };
+            let yaw = if k == 9 { 0.0 } else { 0.05 * k as f64 };
+            coop_protocol::Pose::from_isometry(&Isometry3::from_parts(
+                Translation3::new(x, y, 0.35),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+            ))
+        })
+        .collect();
+    let request = coop_protocol::task::TaskRequest {
+        carry,
+        ..coop_protocol::task::TaskRequest::carry_to(coop_protocol::Pose::from_isometry(&s.object_pose))
+    };
+    let input = || coordinator::task::ValidationInput {
+        pick: s.object_pose,
+        q: s.arms.iter().map(|a| a.q_start.clone()).collect(),
+        holding: false,
+    };
+    let mut swept = s.task_validator().unwrap();
+    swept.check(request.clone(), input()).expect("the zig-zag is clear");
+    c.bench_function("validation/10 waypoints, swept for clearance", |b| {
+        b.iter(|| black_box(swept.check(request.clone(), input()).unwrap()))
+    });
+    let mut plain = s.clone();
+    plain.clearance_limits = None;
+    let mut unswept = plain.task_validator().unwrap();
+    c.bench_function("validation/10 waypoints, without clearance", |b| {
+        b.iter(|| black_box(unswept.check(request.clone(), input()).unwrap()))
+    });
+}
+
 fn bench(c: &mut Criterion) {
     bench_cell(c, "two-arm-pick-place", "two UR5, table, held box");
     bench_cell(c, "eight-arm-ring", "eight UR5, held box");
+    bench_validation(c);
 }
 
 criterion_group!(benches, bench);

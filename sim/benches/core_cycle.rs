@@ -4,7 +4,8 @@
 //! - coordinator: two states → the timeout (`handle`) (the step: inputs, supervision,
 //!   control law, trip) → `poll_command` ×2.
 //!
-//! Each twice: as shipped, and with every real-arm remedy of `two-arm-real` on (the
+//! Each three times: as shipped (the coordinator's clearance monitor on), without the
+//! clearance monitor, and with every real-arm remedy of `two-arm-real` on (the
 //! agent's wrist zero, momentum observer and its compensation, friction fed forward,
 //! the velocity tracker on samples without velocities; the coordinator's integral
 //! action).
@@ -53,6 +54,9 @@ fn agents(s: &Scenario) -> Vec<AgentCore> {
 
 fn bench(c: &mut Criterion) {
     bench_cell(c, &scenario(), "", false);
+    let mut unwatched = scenario();
+    unwatched.clearance_limits = None;
+    bench_cell(c, &unwatched, ", no clearance monitor", false);
     bench_cell(c, &with_remedies(), ", every remedy", true);
     bench_wire(c, &scenario());
 }
