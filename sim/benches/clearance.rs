@@ -105,7 +105,9 @@ fn bench_validation(c: &mut Criterion) {
         .collect();
     let request = coop_protocol::task::TaskRequest {
         carry,
-        ..coop_protocol::task::TaskRequest::carry_to(coop_protocol::Pose::from_isometry(&s.object_pose))
+        ..coop_protocol::task::TaskRequest::carry_to(coop_protocol::Pose::from_isometry(
+            &s.object_pose,
+        ))
     };
     let input = || coordinator::task::ValidationInput {
         pick: s.object_pose,
@@ -113,7 +115,9 @@ fn bench_validation(c: &mut Criterion) {
         holding: false,
     };
     let mut swept = s.task_validator().unwrap();
-    swept.check(request.clone(), input()).expect("the zig-zag is clear");
+    swept
+        .check(request.clone(), input())
+        .expect("the zig-zag is clear");
     c.bench_function("validation/10 waypoints, swept for clearance", |b| {
         b.iter(|| black_box(swept.check(request.clone(), input()).unwrap()))
     });

@@ -290,7 +290,7 @@ pub const SIZE: (u32, u32) = (2100, 2400);
 /// The width of the time panels' column, px.
 pub const LEFT: u32 = 1400;
 /// The time panels, top to bottom.
-pub const PANELS: usize = 8;
+pub const PANELS: usize = 9;
 /// Height of the title band above the panels, px (as plotters' `titled` leaves it).
 const TITLE: u32 = 26;
 
@@ -389,7 +389,33 @@ pub fn render(
         &grippers,
     )?;
     draw_panel(7, ("joint torques against limits", "ratio"), &torque)?;
+    draw_panel(
+        8,
+        (
+            "smallest clearance of any checked pair (truth, docs/safety.md)",
+            "mm",
+        ),
+        &clearance_series(trace, times),
+    )?;
     Ok(rects)
+}
+
+/// The world's smallest clearance against time, and the line of contact.
+fn clearance_series<'a>(trace: &[Sample], times: (f64, f64)) -> Vec<Series<'a>> {
+    vec![
+        (
+            "closest checked pair".into(),
+            line(trace, &|s| s.clearance * 1e3),
+            COLORS[4],
+            Style::Measured,
+        ),
+        (
+            "contact".into(),
+            vec![(times.0, 0.0), (times.1, 0.0)],
+            RGBColor(90, 90, 90),
+            Style::Desired,
+        ),
+    ]
 }
 
 /// `f` of every sample against its time.
