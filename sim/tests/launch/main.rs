@@ -11,6 +11,7 @@ mod common;
 mod blackout;
 mod chaos;
 mod clean;
+mod clearance;
 mod faults;
 mod interrupt;
 mod lossy;
