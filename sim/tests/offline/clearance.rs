@@ -222,3 +222,70 @@ fn every_shipped_scenario_runs_without_a_collision() {
         );
     }
 }
+
+#[test]
+fn random_tasks_accepted_under_the_beam_never_collide_in_the_world() {
+    use rand::{RngExt, SeedableRng};
+    let s = common::scenario("two-arm-obstacle");
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(24);
+    let (mut accepted, mut refused) = (0, Vec::new());
+    for _ in 0..1000 {
+        cl.cycle(&mut NoObserver).unwrap();
+    }
+    for _ in 0..12 {
+        // Wait for the cell to be idle (the shipped task first).
+        for _ in 0..20_000 {
+            if cl.coordinator.phase() == Phase::Idle && cl.coordinator.task_progress().is_none() {
+                break;
+            }
+            cl.cycle(&mut NoObserver).unwrap();
+        }
+        // A carry over the table, at heights that pass under the beam or rise into it.
+        let via = pose(
+            rng.random_range(0.38..0.52),
+            rng.random_range(-0.04..0.04),
+            rng.random_range(0.35..0.45),
+            rng.random_range(-0.15..0.15),
+        );
+        let back = [0.30, 0.45, 0.60][rng.random_range(0..3)];
+        let mut request = TaskRequest::carry_to(pose(back, 0.0, 0.35, 0.0));
+        request.carry.insert(0, via);
+        let r = cl.submit(request);
+        match r.outcome {
+            ReplyOutcome::Accepted => accepted += 1,
+            _ => {
+                let why = r.refusal.unwrap();
+                println!("refused: {why}");
+                refused.push(why.check);
+            }
+        }
+        for _ in 0..200 {
+            cl.cycle(&mut NoObserver).unwrap();
+        }
+    }
+    for _ in 0..20_000 {
+        if cl.coordinator.task_progress().is_none() {
+            break;
+        }
+        cl.cycle(&mut NoObserver).unwrap();
+    }
+    let m = cl.metrics(0.0);
+    let c = m.clearance.clone().unwrap();
+    println!("{accepted} accepted, refused {refused:?}; the world: {c:?}");
+    assert!(
+        accepted >= 3 && !refused.is_empty(),
+        "{accepted} accepted, {refused:?}"
+    );
+    assert!(m.trip.is_none(), "{:?}", m.trip);
+    assert_eq!(c.collisions, 0, "{c:?}");
+    assert!(
+        m.tasks
+            .iter()
+            .filter(|t| t.outcome == TaskOutcome::Done)
+            .count()
+            == accepted + 1,
+        "{:?}",
+        m.tasks
+    );
+}
