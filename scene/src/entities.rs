@@ -36,6 +36,8 @@ pub mod palette {
     pub const TABLE: [f64; 4] = [0.55, 0.45, 0.35, 1.0];
     /// Text.
     pub const TEXT: [f64; 4] = [1.0, 1.0, 1.0, 1.0];
+    /// The closest checked pair's segment and its label.
+    pub const CLEARANCE: [f64; 4] = [1.0, 0.55, 0.0, 1.0];
 }
 
 /// Arrow length per newton of force, m/N (20 N draws 10 cm).
@@ -62,6 +64,9 @@ pub struct SceneInputs<'a> {
     pub travelled_path: &'a [Vector3<f64>],
     /// Lines of text: the mode, the task, the links.
     pub text: String,
+    /// The closest checked pair (`docs/safety.md`): its closest points, world frame,
+    /// and its label (the pair and the distance).
+    pub clearance: Option<([Vector3<f64>; 2], String)>,
 }
 
 fn entity(stamp_ns: u64, frame: &str, id: String) -> SceneEntity {
@@ -270,6 +275,23 @@ pub fn scene_update(stamp_ns: u64, cell: &CellGeometry, at: &SceneInputs<'_>) ->
             .push(line(at.travelled_path, palette::TRAVELLED, 2.0));
     }
     entities.push(e);
+    if let Some((points, label)) = &at.clearance {
+        let mut e = entity(stamp_ns, WORLD, "clearance".into());
+        e.lines.push(line(points, palette::CLEARANCE, 3.0));
+        let middle = (points[0] + points[1]) * 0.5;
+        e.texts.push(TextPrimitive {
+            pose: Some(pose(&Isometry3::from_parts(
+                middle.into(),
+                UnitQuaternion::identity(),
+            ))),
+            billboard: true,
+            font_size: 12.0,
+            scale_invariant: true,
+            color: Some(color(palette::CLEARANCE)),
+            text: label.clone(),
+        });
+        entities.push(e);
+    }
     let mut e = entity(stamp_ns, WORLD, "status".into());
     let above = at.reference.translation.vector + Vector3::new(0.0, 0.0, 0.25 + size.z);
     e.texts.push(TextPrimitive {

@@ -124,6 +124,7 @@ impl Scene {
                 reference_path: self.reference_path.points(),
                 travelled_path: self.travelled_path.points(),
                 text: status_text(&self.cell, status),
+                clearance: closest_pair(status),
             },
         );
         let joints = joint_states(&self.cell, &q, truth, stamp_ns);
@@ -266,6 +267,24 @@ fn finite_pose(p: &Pose) -> Option<Isometry3<f64>> {
 }
 
 /// The cell's mode, task and links in a few lines.
+/// The status's closest checked pair of all classes: its points and its label.
+fn closest_pair(status: &CoordinatorStatus) -> Option<([Vector3<f64>; 2], String)> {
+    let c = status.clearance.as_ref()?;
+    let p = c
+        .pairs
+        .iter()
+        .filter(|p| p.distance.is_finite() && p.points.iter().flatten().all(|x| x.is_finite()))
+        .min_by(|x, y| x.distance.total_cmp(&y.distance))?;
+    let label = format!(
+        "{} — {}: {}{:.1} mm",
+        p.a,
+        p.b,
+        if p.exact { "" } else { "≥ " },
+        p.distance * 1e3
+    );
+    Some(([p.points[0].into(), p.points[1].into()], label))
+}
+
 pub fn status_text(cell: &CellGeometry, s: &CoordinatorStatus) -> String {
     let mut out = format!("{}: {} · {}", cell.cell, s.mode.name(), s.phase.name());
     if let Some(t) = &s.task {
@@ -284,6 +303,10 @@ pub fn status_text(cell: &CellGeometry, s: &CoordinatorStatus) -> String {
     }
     if let Some(reason) = &s.trip {
         out += &format!("\ntripped: {reason}");
+    }
+    if let Some((_, label)) = closest_pair(s) {
+        let speed = s.clearance.as_ref().map_or(1.0, |c| c.speed);
+        out += &format!("\nclosest: {label}, speed {:.0} %", speed * 100.0);
     }
     if let Some(g) = &s.gains {
         let low = g
