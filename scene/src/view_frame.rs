@@ -266,7 +266,6 @@ fn finite_pose(p: &Pose) -> Option<Isometry3<f64>> {
     (finite && norm > 1e-12).then(|| isometry(p))
 }
 
-/// The cell's mode, task and links in a few lines.
 /// The status's closest checked pair of all classes: its points and its label.
 fn closest_pair(status: &CoordinatorStatus) -> Option<([Vector3<f64>; 2], String)> {
     let c = status.clearance.as_ref()?;
@@ -285,6 +284,7 @@ fn closest_pair(status: &CoordinatorStatus) -> Option<([Vector3<f64>; 2], String
     Some(([p.points[0].into(), p.points[1].into()], label))
 }
 
+/// The cell's mode, task and links in a few lines.
 pub fn status_text(cell: &CellGeometry, s: &CoordinatorStatus) -> String {
     let mut out = format!("{}: {} · {}", cell.cell, s.mode.name(), s.phase.name());
     if let Some(t) = &s.task {
