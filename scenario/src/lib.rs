@@ -565,28 +565,27 @@ pub struct Scenario {
     pub schedule: coordinator::ScheduleConfig,
 }
 
+/// A scenario file's text, or why it cannot be read.
+fn read(path: &Path) -> Result<String, ScenarioError> {
+    std::fs::read_to_string(path).map_err(|e| ScenarioError {
+        file: path.to_path_buf(),
+        field: None,
+        reason: format!("cannot read: {e}"),
+    })
+}
+
 impl Scenario {
     /// Loads and validates a scenario file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-            file: path.to_path_buf(),
-            field: None,
-            reason: format!("cannot read: {e}"),
-        })?;
-        Self::parse(&text, path)
+        Self::parse(&read(path)?, path)
     }
 
     /// Loads a scenario without checking the clearance at its start (for
     /// `coop cell clearance`, which shows why a cell fails that check).
     pub fn load_unchecked_start(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-            file: path.to_path_buf(),
-            field: None,
-            reason: format!("cannot read: {e}"),
-        })?;
-        Self::parse_unchecked_start(&text, path)
+        Self::parse_unchecked_start(&read(path)?, path)
     }
 
     /// Object inertia tensor about its centre of mass, object axes.
