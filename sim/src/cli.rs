@@ -229,6 +229,7 @@ pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool)
             format!("{:.4} N·m", m.internal_moment_rms_nm),
         ),
         ("peak torque / limit", format!("{:.3}", m.peak_torque_ratio)),
+        ("closest approach (truth)", closest_approach(m)),
     ];
     for (k, v) in rows {
         println!("  {k:<32} {v}");
@@ -244,4 +245,18 @@ pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool)
         out.display(),
         if record { ", run.mcap" } else { "" }
     );
+}
+
+/// The world's closest approach of any checked pair and its collisions, in words.
+pub fn closest_approach(m: &Metrics) -> String {
+    m.clearance.as_ref().map_or("—".into(), |c| {
+        format!(
+            "{:.1} mm ({} — {}) at {:.2} s, {} collisions",
+            c.min_clearance_m * 1e3,
+            c.min_pair[0],
+            c.min_pair[1],
+            c.min_at_s,
+            c.collisions
+        )
+    })
 }

@@ -95,7 +95,7 @@ pub fn collect(
 }
 
 /// The rows: name, value.
-fn launch_rows(m: &LaunchMetrics) -> [(&'static str, String); 9] {
+fn launch_rows(m: &LaunchMetrics) -> [(&'static str, String); 10] {
     [
         (
             "loop latency p50 / p99 / p99.9",
@@ -157,6 +157,10 @@ fn launch_rows(m: &LaunchMetrics) -> [(&'static str, String); 9] {
                 m.world.object_drop_max_m * 1e3,
                 m.world.grasp_force_max_n
             ),
+        ),
+        (
+            "closest approach (truth)",
+            crate::cli::closest_approach(&m.run),
         ),
     ]
 }
