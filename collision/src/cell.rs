@@ -72,6 +72,19 @@ pub struct Closest {
     pub points: [Point3<f64>; 2],
 }
 
+impl Closest {
+    /// Bodies `a` and `b` with nothing between them found yet: infinitely apart.
+    pub fn none(a: usize, b: usize) -> Self {
+        Self {
+            a,
+            b,
+            distance: f64::INFINITY,
+            exact: true,
+            points: [Point3::origin(); 2],
+        }
+    }
+}
+
 /// The closest checked pair of each class at one moment.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Clearance {
@@ -266,13 +279,7 @@ impl CellModel {
         horizon: f64,
     ) -> Closest {
         let (ra, rb) = (self.part_range(a), self.part_range(b));
-        let mut best = Closest {
-            a,
-            b,
-            distance: f64::INFINITY,
-            exact: true,
-            points: [Point3::origin(); 2],
-        };
+        let mut best = Closest::none(a, b);
         // Every part pair's lower bound first (bodies have a few parts: on the
         // stack), then the exact distances in the order of their bounds, until no
         // bound can beat the best.
@@ -324,13 +331,7 @@ impl CellModel {
 
     /// [`Self::body_distance`] for bodies with more part pairs than the stack holds.
     fn body_distance_unordered(&self, poses: &Poses, a: usize, b: usize, cutoff: f64) -> Closest {
-        let mut best = Closest {
-            a,
-            b,
-            distance: f64::INFINITY,
-            exact: true,
-            points: [Point3::origin(); 2],
-        };
+        let mut best = Closest::none(a, b);
         for i in self.part_range(a) {
             for j in self.part_range(b) {
                 let (x, y) = (&poses.placed[i], &poses.placed[j]);

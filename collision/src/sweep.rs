@@ -104,13 +104,7 @@ impl<'m> Sweep<'m> {
                 if contacts.checks(p.rule) {
                     m.body_distance_within(&self.poses, p.a, p.b, f64::INFINITY, self.horizon)
                 } else {
-                    Closest {
-                        a: p.a,
-                        b: p.b,
-                        distance: f64::INFINITY,
-                        exact: true,
-                        points: Default::default(),
-                    }
+                    Closest::none(p.a, p.b)
                 }
             })
             .collect()
@@ -119,13 +113,33 @@ impl<'m> Sweep<'m> {
     /// The first point of the motion `from` → `to` where a checked pair is closer
     /// than its margin, if there is one.
     pub fn check(&mut self, from: &CellState, to: &CellState, contacts: Contacts) -> Option<Hit> {
+        self.check_path(&[from.clone(), to.clone()], contacts)
+            .map(|(_, h)| h)
+    }
+
+    /// The first point of the path through `states` — each piece between two of them
+    /// swept as [`Self::check`] sweeps it — where a checked pair is closer than its
+    /// margin: the piece's index and the hit in it. Each state's distances are
+    /// computed once (a piece's end is the next one's start). A path of fewer than
+    /// two states does not move and is not checked.
+    pub fn check_path(&mut self, states: &[CellState], contacts: Contacts) -> Option<(usize, Hit)> {
         self.splits = 0;
-        let d0 = self.distances(from, contacts);
-        if let Some(h) = self.first_below(&d0, 0.0) {
-            return Some(h);
+        if states.len() < 2 {
+            return None;
         }
-        let d1 = self.distances(to, contacts);
-        self.interval(from, to, (0.0, 1.0), (d0, d1), contacts)
+        let mut d0 = self.distances(&states[0], contacts);
+        if let Some(h) = self.first_below(&d0, 0.0) {
+            return Some((0, h));
+        }
+        for (k, piece) in states.windows(2).enumerate() {
+            let d1 = self.distances(&piece[1], contacts);
+            let hit = self.interval(&piece[0], &piece[1], (0.0, 1.0), (d0, d1.clone()), contacts);
+            if let Some(h) = hit {
+                return Some((k, h));
+            }
+            d0 = d1;
+        }
+        None
     }
 
     /// A pair of `d` closer than its margin, at `at`.

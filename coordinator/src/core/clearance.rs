@@ -94,8 +94,8 @@ impl ClearanceMonitor {
     }
 
     /// The step at `now_ns`: arm i at joints `q(i)` (every arm must have some), the
-    /// object at `object` (`None`: where it is relative to the arms is not known —
-    /// its pairs are reported from where it was, and neither slow nor stop the
+    /// object at `object` (`Object::Believed`: where it is relative to the arms is
+    /// not known — its pairs are reported from there, and neither slow nor stop the
     /// cell), the task's `contacts`.
     pub fn step<'q>(
         &mut self,
@@ -106,10 +106,10 @@ impl ClearanceMonitor {
     ) -> Verdict {
         let model = &self.config.model;
         let (pose, watched) = match object {
-            Object::At(p) => (Some(p), true),
-            Object::Believed(p) => (Some(p), false),
+            Object::At(p) => (p, true),
+            Object::Believed(p) => (p, false),
         };
-        model.place(&mut self.poses, q, pose);
+        model.place(&mut self.poses, q, Some(pose));
         // Exact within twice the slow-down distance: beyond, nothing is decided.
         let horizon = 2.0 * self.config.limits.horizon();
         let mut c = model.clearance_within(&mut self.poses, contacts, horizon);

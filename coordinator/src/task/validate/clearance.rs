@@ -207,18 +207,13 @@ impl Validator {
         let mut sweep = Sweep::new(&c.model, c.limits.margins, c.limits.tolerance);
         for m in motions {
             let n = m.states.len().saturating_sub(1).max(1) as f64;
-            for (k, pair) in m.states.windows(2).enumerate() {
-                let Some(hit) = sweep.check(&pair[0], &pair[1], m.contacts) else {
-                    continue;
-                };
+            if let Some((k, hit)) = sweep.check_path(&m.states, m.contacts) {
                 let s = (k as f64 + hit.at) / n;
                 let bodies = c.model.bodies();
                 let (a, b) = (&bodies[hit.closest.a].name, &bodies[hit.closest.b].name);
                 let class = c
                     .model
-                    .pairs()
-                    .iter()
-                    .find(|p| (p.a, p.b) == (hit.closest.a, hit.closest.b))
+                    .pair(hit.closest.a, hit.closest.b)
                     .map(|p| p.class)
                     .expect("a hit is one of the model's pairs");
                 let when = match m.duration {
