@@ -79,7 +79,10 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
             zenoh_config: Some(config("world")),
             ..Default::default()
         },
-        duration: 12.0,
+        // The coordinator's 8 s are task time, which stops while the operator's
+        // stop holds the cell: the world outlives them by a wide margin (with 12 s
+        // it once ended first, and the coordinator waited for states for ever).
+        duration: 20.0,
         brake_after: Duration::from_millis(50),
         verbose: false,
         faults: Default::default(),
