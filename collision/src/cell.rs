@@ -248,6 +248,86 @@ impl CellModel {
         Clearance { by_class: best }
     }
 
+    /// Adds an obstacle declared at run time: `solid` at `pose` (world), its pairs
+    /// under the default rules; its body's index. Refused when the name is taken.
+    /// Poses made before no longer fit: make new ones ([`Self::poses`]).
+    pub fn add_obstacle(
+        &mut self,
+        name: &str,
+        pose: Isometry3<f64>,
+        solid: Solid,
+    ) -> Result<usize, NameTaken> {
+        if self.body_named(name).is_some() {
+            return Err(NameTaken(name.to_string()));
+        }
+        let k = self
+            .bodies
+            .iter()
+            .filter(|b| matches!(b.kind, BodyKind::Obstacle(_)))
+            .count();
+        let kind = BodyKind::Obstacle(k);
+        let b = self.bodies.len();
+        for (a, other) in self.bodies.iter().enumerate() {
+            if let Some(class) = PairClass::of(&other.kind, &kind) {
+                let rule = default_rule(&other.kind, &kind);
+                self.pairs.push(Pair { a, b, class, rule });
+            }
+        }
+        self.bodies.push(Body::new(
+            name,
+            kind,
+            vec![Part {
+                origin: pose,
+                solid,
+            }],
+        ));
+        self.reindex();
+        Ok(b)
+    }
+
+    /// Removes the obstacle named `name` (its pairs with it; the other pairs keep
+    /// their rules); whether there was one. Poses made before no longer fit.
+    pub fn remove_obstacle(&mut self, name: &str) -> bool {
+        let Some(r) = self
+            .body_named(name)
+            .filter(|&i| matches!(self.bodies[i].kind, BodyKind::Obstacle(_)))
+        else {
+            return false;
+        };
+        self.bodies.remove(r);
+        let shift = |i: usize| if i > r { i - 1 } else { i };
+        self.pairs.retain(|p| p.a != r && p.b != r);
+        for p in &mut self.pairs {
+            (p.a, p.b) = (shift(p.a), shift(p.b));
+        }
+        if let Some(o) = self.object.as_mut() {
+            *o = shift(*o);
+        }
+        for arm in &mut self.arms {
+            arm.first_body = shift(arm.first_body);
+            arm.base_body = arm.base_body.map(shift);
+        }
+        self.reindex();
+        true
+    }
+
+    /// The per-part tables and the pair index, from the bodies and pairs.
+    fn reindex(&mut self) {
+        self.part_start = vec![0];
+        self.part_radius.clear();
+        for body in &self.bodies {
+            let next = self.part_start.last().unwrap() + body.parts.len();
+            self.part_start.push(next);
+            self.part_radius
+                .extend(body.parts.iter().map(|p| p.solid.bound_radius()));
+        }
+        let n = self.bodies.len();
+        self.pair_index = vec![u32::MAX; n * n];
+        for (i, p) in self.pairs.iter().enumerate() {
+            self.pair_index[p.a * n + p.b] = i as u32;
+        }
+    }
+
     /// The pair of bodies `a` and `b`, if they can move relative to each other.
     pub fn pair(&self, a: usize, b: usize) -> Option<&Pair> {
         let n = self.bodies.len();
@@ -365,6 +445,11 @@ pub struct CellBuilder {
     obstacles: usize,
     overrides: Vec<(usize, usize, Rule)>,
 }
+
+/// A body of that name is already in the cell.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{0}` is already a body of the cell")]
+pub struct NameTaken(pub String);
 
 /// A name the scenario's rules use that is no body of the cell.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -12,6 +12,8 @@
 //!   and its per-cycle query, [`CellModel::clearance`].
 //! - [`limits`]: the margins per class, the monitor's slow and stop distances.
 //! - [`sweep`]: the continuous check of a motion between two configurations.
+//! - [`plan`]: a path around what is in the way (RRT-Connect and shortcutting),
+//!   every edge swept.
 //!
 //! Everything is plain computation: the coordinator's core runs the query every
 //! cycle, task validation runs the sweep, the simulated world measures its truth.
@@ -22,11 +24,12 @@ pub mod body;
 pub mod cell;
 mod convert;
 pub mod limits;
+pub mod plan;
 pub mod solid;
 pub mod sweep;
 
 pub use acm::{Contacts, PairClass, Rule};
 pub use body::{Body, BodyKind, Part};
-pub use cell::{CellBuilder, CellModel, Clearance, Closest, Pair, Poses, UnknownBody};
+pub use cell::{CellBuilder, CellModel, Clearance, Closest, NameTaken, Pair, Poses, UnknownBody};
 pub use limits::Limits;
 pub use solid::{Placed, Solid, signed_distance};

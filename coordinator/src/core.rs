@@ -42,6 +42,7 @@ pub mod errors;
 mod evaluation;
 pub mod events;
 pub mod input;
+pub mod obstacles;
 pub mod prediction;
 pub mod recorded;
 pub mod round_trips;
@@ -222,6 +223,10 @@ pub struct CoordinatorCore {
     first_step_ns: Option<u64>,
     /// The clearance monitor (None: no clearance checks).
     clearance: Option<clearance::ClearanceMonitor>,
+    /// The obstacles declared at run time.
+    obstacles: Vec<obstacles::DeclaredObstacle>,
+    /// How many times they changed.
+    world: u64,
 }
 
 /// Stamps `c` as command `seq`, sent at `now_ns`, answering state `s`: valid until
@@ -302,6 +307,8 @@ impl CoordinatorCore {
                 .clearance
                 .clone()
                 .map(clearance::ClearanceMonitor::new),
+            obstacles: Vec::new(),
+            world: 0,
             config,
             controller,
             supervisor,
@@ -468,6 +475,9 @@ impl CoordinatorCore {
             }
             CoordinatorInput::TaskControl { action, id } => {
                 Handled::Reply(self.control_task(now_ns, *action, *id))
+            }
+            CoordinatorInput::Obstacle { request } => {
+                Handled::Obstacle(self.declare_obstacle(request))
             }
         }
     }

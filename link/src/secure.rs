@@ -14,8 +14,8 @@
 //! | `arm/<i>/state`, `sim/arm/<i>/torque`, liveliness `alive/arm/<i>` | `arm-<i>` |
 //! | `arm/*/command`, `coordinator/status`, liveliness `alive/coordinator` | `coordinator` |
 //! | `sim/arm/*/sensors`, `sim/truth` | `world` |
-//! | `estop`, queries on `task`, `task/control` | the operators |
-//! | queryables and replies on `task`, `task/control` | `coordinator` |
+//! | `estop`, queries on `task`, `task/control`, `obstacles` | the operators |
+//! | queryables and replies on `task`, `task/control`, `obstacles` | `coordinator` |
 //!
 //! Subscriptions and liveliness queries are accepted from every member of the cell;
 //! anything else, and anything from a certificate whose common name is not a member,
@@ -71,9 +71,13 @@ impl Cell {
     }
 
     /// The coordinator's task service: its queryables (`coop task`'s submissions,
-    /// and cancel, pause, resume).
+    /// and cancel, pause, resume; `coop obstacle`'s declarations).
     fn service_keys(&self) -> Vec<String> {
-        vec![self.key("task"), self.key("task/control")]
+        vec![
+            self.key("task"),
+            self.key("task/control"),
+            self.key("obstacles"),
+        ]
     }
 
     /// Every role's common name: coordinator, world, arms, operators.
@@ -335,7 +339,7 @@ mod tests {
         // from the operators; subscribing and liveliness queries from anyone.
         assert_eq!(
             rule("coordinator-service", "key_exprs"),
-            ["coop/c/task", "coop/c/task/control"]
+            ["coop/c/task", "coop/c/task/control", "coop/c/obstacles"]
         );
         assert_eq!(
             rule("coordinator-service", "messages"),

@@ -29,8 +29,8 @@ use crate::path_timing::{PathInstants, PathSummary, PathTiming};
 use crate::record::CoordinatorRecorder;
 use crate::refusals::Refusals;
 use crate::task_service::{
-    Job, Origin, TaskIncoming, TaskService, answer, decode_control, decode_request, malformed,
-    refused,
+    Job, Origin, TaskIncoming, TaskService, answer, answer_obstacle, decode_control,
+    decode_obstacle, decode_request, malformed, refused,
 };
 use crate::{clock, shutdown};
 
@@ -361,6 +361,17 @@ impl Shell<'_> {
                     }
                 }
                 self.dispatch_validation(now);
+            }
+            TaskIncoming::Obstacle { query, bytes } => {
+                let reply = match decode_obstacle(&bytes) {
+                    Ok(request) => self
+                        .core
+                        .handle(now, &CoordinatorInput::Obstacle { request })
+                        .into_obstacle_reply()
+                        .expect("an obstacle's input has its reply"),
+                    Err(reply) => reply,
+                };
+                answer_obstacle(&query, &reply);
             }
             TaskIncoming::Control { query, bytes } => {
                 let reply = match decode_control(&bytes) {

@@ -1,6 +1,7 @@
-//! The coordinator's task interface over Zenoh: two queryables (`<prefix>/<cell>/task`
+//! The coordinator's task interface over Zenoh: three queryables (`<prefix>/<cell>/task`
 //! takes a [`TaskRequest`], `<prefix>/<cell>/task/control` a [`TaskControl`]; both
-//! answer a [`TaskReply`], CBOR), and a validation thread. Queries arrive on Zenoh's
+//! answer a [`TaskReply`], CBOR; `<prefix>/<cell>/obstacles` takes an
+//! [`ObstacleRequest`] and answers an [`ObstacleReply`]), and a validation thread. Queries arrive on Zenoh's
 //! threads and go to the control loop's inbox like every other input; the loop asks
 //! the core what validation starts from and hands the request to the validation
 //! thread, which runs the (tens of milliseconds of) inverse kinematics off the
@@ -11,6 +12,7 @@ use std::sync::mpsc::{Receiver, Sender, channel};
 
 use coop_protocol::PROTOCOL_VERSION;
 use coop_protocol::keys::CellKeys;
+use coop_protocol::obstacle::{ObstacleReply, ObstacleRequest};
 use coop_protocol::task::{Refusal, TaskControl, TaskReply, TaskRequest};
 use coop_protocol::wire::{decode_any, encode};
 use coordinator::task::{Validated, ValidationInput, Validator};
@@ -23,6 +25,8 @@ pub(crate) enum TaskIncoming {
     Submit { query: Query, bytes: Vec<u8> },
     /// A cancel, pause or resume, undecoded.
     Control { query: Query, bytes: Vec<u8> },
+    /// An obstacle declared or removed at run time, undecoded.
+    Obstacle { query: Query, bytes: Vec<u8> },
     /// A validation that ended.
     Checked {
         origin: Origin,
@@ -50,6 +54,7 @@ pub(crate) struct Job {
 pub(crate) struct TaskService {
     _submit: Queryable<()>,
     _control: Queryable<()>,
+    _obstacles: Queryable<()>,
     jobs: Sender<Job>,
 }
 
@@ -65,6 +70,21 @@ pub(crate) fn answer(query: &Query, reply: &TaskReply) {
     if let Err(e) = query.reply(query.key_expr().clone(), buf).wait() {
         eprintln!("coordinator: could not answer a task query: {e}");
     }
+}
+
+/// Answers `query` with an obstacle's `reply` (CBOR).
+pub(crate) fn answer_obstacle(query: &Query, reply: &ObstacleReply) {
+    let mut buf = Vec::new();
+    encode(reply, &mut buf);
+    if let Err(e) = query.reply(query.key_expr().clone(), buf).wait() {
+        eprintln!("coordinator: could not answer an obstacle query: {e}");
+    }
+}
+
+/// Decodes an obstacle's declaration.
+pub(crate) fn decode_obstacle(bytes: &[u8]) -> Result<ObstacleRequest, ObstacleReply> {
+    decode_any::<ObstacleRequest>(bytes)
+        .map_err(|e| ObstacleReply::refused(format!("malformed: {e}")))
 }
 
 /// A refused reply.
@@ -123,6 +143,15 @@ impl TaskService {
             })
             .wait()
             .map_err(zerr)?;
+        let tx = to_loop.clone();
+        let obstacles = session
+            .declare_queryable(keys.obstacles())
+            .callback(move |query| {
+                let bytes = payload(&query);
+                let _ = tx.send(wrap(TaskIncoming::Obstacle { query, bytes }));
+            })
+            .wait()
+            .map_err(zerr)?;
         let (jobs, queue) = channel::<Job>();
         std::thread::Builder::new()
             .name("task-validation".into())
@@ -130,6 +159,7 @@ impl TaskService {
         Ok(Self {
             _submit: submit,
             _control: control,
+            _obstacles: obstacles,
             jobs,
         })
     }

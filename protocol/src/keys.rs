@@ -8,6 +8,7 @@
 //! | `<prefix>/<cell>/task` | coordinator (queryable) | `TaskRequest` → `TaskReply` |
 //! | `<prefix>/<cell>/task/control` | coordinator (queryable) | `TaskControl` → `TaskReply` |
 //! | `<prefix>/<cell>/task/events` | coordinator | `TaskEnded` (CBOR), one per task |
+//! | `<prefix>/<cell>/obstacles` | coordinator (queryable) | `ObstacleRequest` → `ObstacleReply` |
 //! | `<prefix>/<cell>/alive/arm/<id>` | arm agent `<id>` | liveliness token |
 //! | `<prefix>/<cell>/alive/coordinator` | coordinator | liveliness token |
 //! | `<prefix>/<cell>/sim/arm/<id>/sensors` | simulated world | `SimSensors` (CBOR) |
@@ -78,6 +79,11 @@ impl CellKeys {
     /// Where the coordinator takes cancel, pause and resume (`TaskControl`).
     pub fn task_control(&self) -> String {
         format!("{}/task/control", self.base)
+    }
+    /// Where the coordinator takes obstacles declared at run time (a queryable:
+    /// `ObstacleRequest` → `ObstacleReply`).
+    pub fn obstacles(&self) -> String {
+        format!("{}/obstacles", self.base)
     }
     /// Where the coordinator tells that a task ended (`TaskEnded`).
     pub fn task_events(&self) -> String {

@@ -25,6 +25,7 @@ pub mod convert;
 pub mod counts;
 pub mod keys;
 pub mod latency;
+pub mod obstacle;
 mod plain_errors;
 pub mod sim_io;
 pub mod task;

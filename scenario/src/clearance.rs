@@ -124,6 +124,14 @@ pub struct ClearanceToml {
     /// Pairs always checked, though a default rule would skip them.
     #[serde(default)]
     pub check: Vec<[String; 2]>,
+    /// The planner's budget for a move around what is in the way: samples drawn
+    /// before the task is refused `no_path` (default 2000).
+    #[serde(default = "default_plan_iterations")]
+    pub plan_iterations: usize,
+}
+
+fn default_plan_iterations() -> usize {
+    coop_collision::plan::PlanConfig::default().iterations
 }
 
 /// `[clearance.margins]`.
@@ -172,6 +180,7 @@ impl Default for ClearanceToml {
             closing_speed: default_closing(),
             allow: Vec::new(),
             check: Vec::new(),
+            plan_iterations: default_plan_iterations(),
         }
     }
 }
@@ -219,6 +228,10 @@ impl ClearanceToml {
                 let reason = format!("{v} must be above stop_distance ({})", self.stop_distance);
                 return Err((format!("clearance.{name}"), reason));
             }
+        }
+        if self.plan_iterations == 0 {
+            let reason = "must be at least 1".to_string();
+            return Err(("clearance.plan_iterations".into(), reason));
         }
         if !(self.closing_speed.is_finite() && self.closing_speed > 0.0) {
             let reason = format!("{} must be a positive number", self.closing_speed);

@@ -206,6 +206,10 @@ struct ArmToml {
     base: PoseToml,
     q0: Vec<f64>,
     grasp: PoseToml,
+    /// Where a service's arm starts: its tool at this world pose (solved from its
+    /// grasp's joints); default `[service] start_clearance` back from its grasp.
+    #[serde(default)]
+    start: Option<PoseToml>,
     #[serde(default)]
     tool: Option<ToolToml>,
     /// Reflected rotor inertia per joint (motor inertia × gear ratio²), added to the
@@ -691,7 +695,11 @@ impl Scenario {
             v.set_supports(self.support_tops(), size);
         }
         if let Some(c) = self.clearance_config() {
-            v.set_clearance(c.model, c.limits);
+            let plan = coop_collision::plan::PlanConfig {
+                iterations: self.clearance.plan_iterations,
+                ..Default::default()
+            };
+            v.set_clearance(c.model, c.limits, plan);
         }
         Some(v)
     }

@@ -135,7 +135,8 @@ impl Checker<'_> {
                 format!("the arm reaches its grasp only at a singular configuration ({e})");
             return Err(self.err(Some(&field("grasp")), reason));
         }
-        let q_start = self.start_of(&mut dynamics, (object_pose * grasp, &q0), service)?;
+        let start = a.start.as_ref().map(|p| (p.to_isometry(), field("start")));
+        let q_start = self.start_of(&mut dynamics, (object_pose * grasp, &q0), start, service)?;
         let driver = self.driver(i, a, model.dof())?;
         Ok(ArmSpec {
             name: a.name.clone().unwrap_or_else(|| format!("arm{i}")),
@@ -188,17 +189,23 @@ impl Checker<'_> {
         })
     }
 
-    /// Where a service's arm starts: `start_clearance` back from its grasp at
-    /// `grasp_pose` (solved from `q0`, its joints there); a scripted arm starts at
-    /// its grasp.
+    /// Where a service's arm starts: its tool at `start` when given, else
+    /// `start_clearance` back from its grasp at `grasp_pose` (solved from `q0`, its
+    /// joints there); a scripted arm starts at its grasp.
     fn start_of(
         &self,
         dynamics: &mut ArmDynamics,
         (grasp_pose, q0): (Isometry3<f64>, &[f64]),
+        start: Option<(Isometry3<f64>, String)>,
         service: Option<&ServiceToml>,
     ) -> Result<Vec<f64>, ScenarioError> {
         Ok(match service {
             None => q0.to_vec(),
+            Some(_) if let Some((start, field)) = start => inverse_kinematics(dynamics, &start, q0)
+                .map_err(|e| {
+                    let reason = format!("the arm cannot reach its start from its grasp: {e}");
+                    self.err(Some(&field), reason)
+                })?,
             Some(s) => {
                 let back = nalgebra::Translation3::new(0.0, 0.0, -s.start_clearance);
                 let start = grasp_pose * back;

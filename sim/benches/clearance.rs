@@ -109,10 +109,12 @@ fn bench_validation(c: &mut Criterion) {
             &s.object_pose,
         ))
     };
-    let input = || coordinator::task::ValidationInput {
-        pick: s.object_pose,
-        q: s.arms.iter().map(|a| a.q_start.clone()).collect(),
-        holding: false,
+    let input = || {
+        coordinator::task::ValidationInput::new(
+            s.object_pose,
+            s.arms.iter().map(|a| a.q_start.clone()).collect(),
+            false,
+        )
     };
     let mut swept = s.task_validator().unwrap();
     swept

@@ -291,6 +291,17 @@ impl ClosedLoop {
         self.reply_of(&input, &mut NoObserver)
     }
 
+    /// An obstacle declared or removed now, and the coordinator's answer.
+    pub fn obstacle(
+        &mut self,
+        request: coop_protocol::obstacle::ObstacleRequest,
+    ) -> coop_protocol::obstacle::ObstacleReply {
+        let input = CoordinatorInput::Obstacle { request };
+        self.feed(self.t_ns, &input, &mut NoObserver)
+            .into_obstacle_reply()
+            .expect("an obstacle's input has its reply")
+    }
+
     /// The coordinator's answer to a submission or a control, now.
     fn reply_of(&mut self, input: &CoordinatorInput, observer: &mut dyn Observer) -> TaskReply {
         self.feed(self.t_ns, input, observer).task_reply()

@@ -7,7 +7,9 @@
 //! A collision is a checked pair more than [`PENETRATION`] into each other: the
 //! world's compliant contacts (grasps, supports) sink by tenths of a millimetre.
 
-use coop_collision::{CellModel, Contacts, Poses};
+use std::collections::BTreeMap;
+
+use coop_collision::{CellModel, Contacts, PairClass, Poses};
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 
@@ -29,6 +31,21 @@ pub struct ClearanceMetrics {
     /// The first collision, if one: its pair and time (s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub first_collision: Option<([String; 2], f64)>,
+    /// Per pair class (`self`, `arms`, `environment`, `object`), its closest checked
+    /// pair over the run (a class with no checked pair is left out).
+    #[serde(default)]
+    pub by_class: BTreeMap<String, ClassClearance>,
+}
+
+/// The closest approach of one pair class over a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClassClearance {
+    /// The smallest signed distance, m.
+    pub min_m: f64,
+    /// That pair.
+    pub pair: [String; 2],
+    /// When, s.
+    pub at_s: f64,
 }
 
 /// The accumulator.
@@ -39,6 +56,8 @@ pub struct TruthClearance {
     /// Within this of its grasp frame a gripper touches the object, m.
     touch_gap: f64,
     min: Option<(f64, usize, usize, f64)>,
+    /// Per class, its smallest distance, pair and time.
+    class_min: [Option<(f64, usize, usize, f64)>; 4],
     penetrating: bool,
     collisions: u64,
     first: Option<(usize, usize, f64)>,
@@ -53,6 +72,7 @@ impl TruthClearance {
             model,
             touch_gap: 2.0 * capture_position,
             min: None,
+            class_min: [None; 4],
             penetrating: false,
             collisions: 0,
             first: None,
@@ -83,6 +103,13 @@ impl TruthClearance {
         let contacts = Contacts { gripping, resting };
         self.model.place(&mut self.poses, |i| q[i], Some(object));
         let c = self.model.clearance(&mut self.poses, contacts);
+        for (best, now) in self.class_min.iter_mut().zip(&c.by_class) {
+            if let Some(m) = now
+                && best.is_none_or(|(d, ..)| m.distance < d)
+            {
+                *best = Some((m.distance, m.a, m.b, t));
+            }
+        }
         let Some(m) = c.min().copied() else {
             return f64::INFINITY;
         };
@@ -108,6 +135,19 @@ impl TruthClearance {
             min_at_s: t,
             collisions: self.collisions,
             first_collision: self.first.map(|(a, b, t)| ([name(a), name(b)], t)),
+            by_class: PairClass::ALL
+                .iter()
+                .zip(&self.class_min)
+                .filter_map(|(class, m)| {
+                    let (d, a, b, t) = (*m)?;
+                    let c = ClassClearance {
+                        min_m: d,
+                        pair: [name(a), name(b)],
+                        at_s: t,
+                    };
+                    Some((class.name().to_string(), c))
+                })
+                .collect(),
         })
     }
 }

@@ -161,6 +161,47 @@ impl ClearanceMonitor {
         Verdict::Go(self.factor)
     }
 
+    /// The model it watches.
+    pub fn model(&self) -> &CellModel {
+        &self.config.model
+    }
+
+    /// The model, to change (then [`Self::refresh`]).
+    pub fn model_mut(&mut self) -> &mut CellModel {
+        &mut self.config.model
+    }
+
+    /// After the model changed: its poses made anew, and no closing speed taken
+    /// from a distance to a body that was not there before.
+    pub fn refresh(&mut self) {
+        self.poses = self.config.model.poses();
+        self.latest = None;
+        self.last_distance = [None; 4];
+    }
+
+    /// The body closest to body `b` — over every pair with it, whatever its rule —
+    /// with the arms at `q` and the object at `object`, and how far, m.
+    pub fn closest_to<'q>(
+        &mut self,
+        b: usize,
+        q: impl Fn(usize) -> &'q [f64],
+        object: Object<'_>,
+    ) -> Option<(String, f64)> {
+        let (Object::At(pose) | Object::Believed(pose)) = object;
+        let model = &self.config.model;
+        model.place(&mut self.poses, q, Some(pose));
+        model
+            .pairs()
+            .iter()
+            .filter(|p| p.a == b || p.b == b)
+            .map(|p| model.body_distance(&self.poses, p.a, p.b, f64::INFINITY))
+            .min_by(|x, y| x.distance.total_cmp(&y.distance))
+            .map(|c| {
+                let other = if c.a == b { c.b } else { c.a };
+                (model.bodies()[other].name.clone(), c.distance)
+            })
+    }
+
     /// The last step's closest pairs and speed factor, for the status.
     pub fn status(&self) -> Option<ClearanceStatus> {
         let c = self.latest.as_ref()?;

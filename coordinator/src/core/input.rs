@@ -6,6 +6,7 @@
 //! A shell that records holds its core as a `Recorded` (`recorded.rs`).
 
 use coop_protocol::ArmState;
+use coop_protocol::obstacle::{ObstacleReply, ObstacleRequest};
 use coop_protocol::task::{Refusal, TaskAction, TaskReply};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -75,6 +76,11 @@ pub enum CoordinatorInput {
         /// Of which task (None: the running one).
         id: Option<u64>,
     },
+    /// An obstacle declared or removed at run time (`declare_obstacle`).
+    Obstacle {
+        /// The request as it came.
+        request: ObstacleRequest,
+    },
 }
 
 /// A non-state input with the time it was handled (coordinator clock), as recorded
@@ -136,6 +142,8 @@ pub enum Handled {
     Refused(StateRejected),
     /// The answer to a task's submission or control, for whoever asked.
     Reply(TaskReply),
+    /// The answer to an obstacle's declaration, for whoever asked.
+    Obstacle(ObstacleReply),
 }
 
 impl Handled {
@@ -143,6 +151,14 @@ impl Handled {
     pub fn refusal(&self) -> Option<&StateRejected> {
         match self {
             Handled::Refused(e) => Some(e),
+            _ => None,
+        }
+    }
+
+    /// The obstacle reply, if the input was an obstacle's declaration.
+    pub fn into_obstacle_reply(self) -> Option<ObstacleReply> {
+        match self {
+            Handled::Obstacle(r) => Some(r),
             _ => None,
         }
     }

@@ -123,11 +123,13 @@ impl CoordinatorCore {
             pick,
             q,
             holding: r.starts_holding(),
+            obstacles: self.obstacles.clone(),
+            world: self.world,
         })
     }
 
     /// Every arm's latest joint positions (None until every arm reported).
-    fn arm_joints(&self) -> Option<Vec<Vec<f64>>> {
+    pub(super) fn arm_joints(&self) -> Option<Vec<Vec<f64>>> {
         self.arms
             .iter()
             .map(|a| a.latest.as_ref().map(|s| s.q.clone()))
@@ -150,6 +152,8 @@ impl CoordinatorCore {
                 pick: r.pick,
                 q,
                 holding: r.holding,
+                obstacles: self.obstacles.clone(),
+                world: self.world,
             },
         ))
     }

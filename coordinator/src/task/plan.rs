@@ -137,6 +137,11 @@ pub struct Plan {
     pub grasp: Vec<Isometry3<f64>>,
     /// Per arm, its pre-grasp pose: `approach` m back along its tool z from `grasp`.
     pub pre_grasp: Vec<Isometry3<f64>>,
+    /// Per arm, the tool poses its approach passes through before the pre-grasp, as
+    /// validation planned them around what is in the way (empty: straight).
+    pub approach_via: Vec<Vec<Isometry3<f64>>>,
+    /// Per arm, the tool poses its retreat passes through, likewise.
+    pub retreat_via: Vec<Vec<Isometry3<f64>>>,
     /// The object's path from `pick`: up by the lift, through the carry poses lifted,
     /// to above the place pose.
     pub carry: Trajectory,
@@ -195,6 +200,8 @@ impl Plan {
             pick,
             grasp,
             pre_grasp,
+            approach_via: Vec::new(),
+            retreat_via: Vec::new(),
             carry,
             carry_slowdown,
             place,

@@ -230,6 +230,9 @@ pub struct TaskRunner {
     fresh: Option<u64>,
     /// How far the awaiting task's start moved, m and rad.
     moved: (f64, f64),
+    /// How many changes of the obstacles the cell has seen: a task validated at an
+    /// older count is checked again before it starts.
+    world: u64,
     /// The guard found a joint over its speed limit: brake and abort at the step.
     guard_trip: Option<Refusal>,
     /// The cell held (an arm stale or gone) since the last running step: a move it
@@ -314,6 +317,7 @@ impl TaskRunner {
             revalidation: None,
             fresh: None,
             moved: (0.0, 0.0),
+            world: 0,
             guard_trip: None,
             held: false,
             contact: ContactWindow::new(k),

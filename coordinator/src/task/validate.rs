@@ -14,6 +14,7 @@
 //! control loop's thread and hands the result to the core.
 
 mod clearance;
+mod detour;
 
 use super::support::{self, SupportTop};
 use arm_dynamics::{
@@ -196,7 +197,40 @@ impl Validator {
         request: TaskRequest,
         input: ValidationInput,
     ) -> Result<Validated, Refusal> {
-        let ValidationInput { pick, q, holding } = input;
+        let ValidationInput {
+            pick,
+            q,
+            holding,
+            obstacles,
+            world,
+        } = input;
+        // The obstacles declared at run time join the model for this check only.
+        let scenario = self.clearance.clone();
+        if let Some(c) = self.clearance.as_mut() {
+            for o in &obstacles {
+                if let Err(e) = c
+                    .model
+                    .add_obstacle(&o.name, o.pose.to_isometry(), o.solid())
+                {
+                    self.clearance = scenario;
+                    return Err(Refusal::new("malformed", e.to_string()));
+                }
+            }
+        }
+        let checked = self.check_from(request, pick, q, holding, world);
+        self.clearance = scenario;
+        checked
+    }
+
+    /// [`Self::check`] with the model as it is now.
+    fn check_from(
+        &mut self,
+        request: TaskRequest,
+        pick: Isometry3<f64>,
+        q: Vec<Vec<f64>>,
+        holding: bool,
+        world: u64,
+    ) -> Result<Validated, Refusal> {
         let pairs = self.arms.len() - 1;
         request
             .validate(pairs)
@@ -210,9 +244,12 @@ impl Validator {
         let mut seeds = q;
         let mut motions = Vec::new();
         let swept = self.checks_clearance();
+        let none = vec![Vec::new(); seeds.len()];
+        let (mut approach_via, mut retreat_via) = (none.clone(), none);
         if swept && !holding {
-            // Each arm's own moves, sampled for the clearance check.
-            seeds = self.moves_onto_grasp(&pick, seeds, &mut motions)?;
+            // Each arm's own moves, sampled for the clearance check (and planned
+            // around what is in the way).
+            (seeds, approach_via) = self.moves_onto_grasp(&pick, seeds, &mut motions)?;
         }
         // Each arm's own moves: onto its pre-grasp and grasp poses.
         for (i, seed) in seeds.iter_mut().enumerate().filter(|_| !holding && !swept) {
@@ -241,7 +278,7 @@ impl Validator {
             slowdown.push(factor);
         }
         if request.place {
-            seeds = self.retreat(&request, seeds, &mut motions)?;
+            (seeds, retreat_via) = self.retreat(&request, seeds, &mut motions)?;
         }
         self.check_clearance(&motions)?;
         // The static torques along it, with the squeeze in effect at each point.
@@ -265,6 +302,9 @@ impl Validator {
             holding,
             slowdown,
             end_q: seeds,
+            approach_via,
+            retreat_via,
+            world,
         })
     }
 

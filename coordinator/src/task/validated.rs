@@ -9,6 +9,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::plan::up;
+use crate::core::obstacles::DeclaredObstacle;
 
 /// What a check starts from.
 #[derive(Debug, Clone, PartialEq)]
@@ -20,6 +21,25 @@ pub struct ValidationInput {
     pub q: Vec<Vec<f64>>,
     /// The task starts with the object held (no approach or grasp).
     pub holding: bool,
+    /// The obstacles declared at run time, checked as the scenario's are.
+    pub obstacles: Vec<DeclaredObstacle>,
+    /// How many changes of the obstacles the cell has seen: a task validated at an
+    /// older count is checked again before it starts.
+    pub world: u64,
+}
+
+impl ValidationInput {
+    /// From `pick`, the arms at `q`, `holding` or not; no obstacle declared at run
+    /// time.
+    pub fn new(pick: Isometry3<f64>, q: Vec<Vec<f64>>, holding: bool) -> Self {
+        Self {
+            pick,
+            q,
+            holding,
+            obstacles: Vec::new(),
+            world: 0,
+        }
+    }
 }
 
 /// A task that passed every check (only [`Validator::check`] makes one, and a
@@ -31,6 +51,13 @@ pub struct Validated {
     pub(crate) holding: bool,
     pub(crate) slowdown: Vec<f64>,
     pub(crate) end_q: Vec<Vec<f64>>,
+    /// Per arm, the tool poses its approach passes through before its pre-grasp
+    /// (none: straight; planned around what is in the way otherwise).
+    pub(crate) approach_via: Vec<Vec<Isometry3<f64>>>,
+    /// Per arm, the tool poses its retreat passes through, likewise.
+    pub(crate) retreat_via: Vec<Vec<Isometry3<f64>>>,
+    /// The obstacle changes the cell had seen when it was checked.
+    pub(crate) world: u64,
 }
 
 impl Validated {
@@ -42,6 +69,9 @@ impl Validated {
             holding: record.holding,
             slowdown: record.slowdown,
             end_q: record.end_q,
+            approach_via: poses_of(&record.approach_via),
+            retreat_via: poses_of(&record.retreat_via),
+            world: record.world,
         }
     }
 
@@ -65,6 +95,22 @@ impl Validated {
     /// (the next task's seeds).
     pub fn end_q(&self) -> &[Vec<f64>] {
         &self.end_q
+    }
+
+    /// Per arm, the tool poses its approach passes through before its pre-grasp
+    /// (empty: straight).
+    pub fn approach_via(&self) -> &[Vec<Isometry3<f64>>] {
+        &self.approach_via
+    }
+
+    /// Per arm, the tool poses its retreat passes through (empty: straight).
+    pub fn retreat_via(&self) -> &[Vec<Isometry3<f64>>] {
+        &self.retreat_via
+    }
+
+    /// The obstacle changes the cell had seen when it was checked.
+    pub fn world(&self) -> u64 {
+        self.world
     }
 
     /// Where the task leaves the object if it runs as planned: on the place pose, or
@@ -91,6 +137,9 @@ impl Validated {
             holding: self.holding,
             slowdown: self.slowdown.clone(),
             end_q: self.end_q.clone(),
+            approach_via: records_of(&self.approach_via),
+            retreat_via: records_of(&self.retreat_via),
+            world: self.world,
         }
     }
 
@@ -117,4 +166,38 @@ pub struct ValidatedTask {
     /// Per arm, the joints where its path ends (after the retreat, when it places).
     #[serde(default)]
     pub end_q: Vec<Vec<f64>>,
+    /// Per arm, the tool poses its approach passes through before its pre-grasp,
+    /// planned around what is in the way (left out: every approach straight).
+    #[serde(default, skip_serializing_if = "straight")]
+    pub approach_via: Vec<Vec<Pose>>,
+    /// Per arm, the tool poses its retreat passes through (left out: straight).
+    #[serde(default, skip_serializing_if = "straight")]
+    pub retreat_via: Vec<Vec<Pose>>,
+    /// The obstacle changes the cell had seen when it was checked (left out: none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub world: u64,
+}
+
+fn is_zero(x: &u64) -> bool {
+    *x == 0
+}
+
+/// Every arm's move is straight.
+fn straight(via: &[Vec<Pose>]) -> bool {
+    via.iter().all(Vec::is_empty)
+}
+
+fn records_of(via: &[Vec<Isometry3<f64>>]) -> Vec<Vec<Pose>> {
+    if via.iter().all(Vec::is_empty) {
+        return Vec::new();
+    }
+    via.iter()
+        .map(|arm| arm.iter().map(Pose::from_isometry).collect())
+        .collect()
+}
+
+fn poses_of(via: &[Vec<Pose>]) -> Vec<Vec<Isometry3<f64>>> {
+    via.iter()
+        .map(|arm| arm.iter().map(Pose::to_isometry).collect())
+        .collect()
 }

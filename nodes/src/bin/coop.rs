@@ -1,6 +1,10 @@
 //! `coop cell clearance FILE`: every pair of the cell's collision model at the
 //! start, checked or ignored and why (`docs/safety.md`).
 //!
+//! `coop obstacle declare NAME --box X,Y,Z --at X,Y,Z` (or `--sphere R`, `--cylinder
+//! R,L`), `coop obstacle remove NAME`: obstacles declared at run time, answered by
+//! the coordinator with what is closest to them (`docs/protocol.md`).
+//!
 //! `coop task …`: the cell's task client. Submits a task (`submit FILE` with the
 //! fields of a scenario's `[[tasks]]` entry, or `submit --carry-to x,y,z[,roll,pitch,yaw]`),
 //! shows the running one (`status`), and cancels, pauses or resumes it — over the
@@ -11,6 +15,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::{Parser, Subcommand};
+use coop_protocol::obstacle::{ObstacleReply, ObstacleRequest, ObstacleShape};
 use coop_protocol::task::{ReplyOutcome, TaskAction, TaskControl, TaskReply, TaskRequest};
 use coop_protocol::wire::{decode_any, encode};
 use coop_protocol::{CoordinatorStatus, PROTOCOL_VERSION, Pose};
@@ -34,6 +39,42 @@ enum Top {
     Cell {
         #[command(subcommand)]
         action: CellCmd,
+    },
+    /// Obstacles declared at run time: declare (or move) one, remove one.
+    Obstacle {
+        #[command(subcommand)]
+        action: Box<ObstacleCmd>,
+    },
+}
+
+#[derive(Subcommand)]
+enum ObstacleCmd {
+    /// Declare an obstacle (or move one declared before): one of --box, --sphere,
+    /// --cylinder, at --at.
+    Declare {
+        /// Its name (unique among the cell's bodies).
+        name: String,
+        /// A box of these edges: x,y,z (m).
+        #[arg(long = "box", value_name = "X,Y,Z")]
+        cuboid: Option<String>,
+        /// A ball of this radius (m).
+        #[arg(long, value_name = "R")]
+        sphere: Option<f64>,
+        /// A cylinder along the pose's z: radius,length (m).
+        #[arg(long, value_name = "R,L")]
+        cylinder: Option<String>,
+        /// Its centre: x,y,z[,roll,pitch,yaw] (m, rad).
+        #[arg(long, value_name = "X,Y,Z[,R,P,Y]")]
+        at: String,
+        #[command(flatten)]
+        conn: Conn,
+    },
+    /// Remove an obstacle declared at run time.
+    Remove {
+        /// Its name.
+        name: String,
+        #[command(flatten)]
+        conn: Conn,
     },
 }
 
@@ -147,12 +188,12 @@ fn read_task(path: &PathBuf) -> anyhow::Result<TaskRequest> {
 }
 
 /// Sends `payload` to `key` and waits for the reply.
-fn ask(
+fn ask<R: serde::de::DeserializeOwned>(
     session: &zenoh::Session,
     key: &str,
     payload: Vec<u8>,
     timeout: f64,
-) -> anyhow::Result<TaskReply> {
+) -> anyhow::Result<R> {
     let replies = session
         .get(key)
         .payload(payload)
@@ -165,7 +206,7 @@ fn ask(
     let sample = reply
         .result()
         .map_err(|e| anyhow::anyhow!("the coordinator answered an error: {e:?}"))?;
-    decode_any::<TaskReply>(&sample.payload().to_bytes()).map_err(|e| anyhow::anyhow!("{e}"))
+    decode_any::<R>(&sample.payload().to_bytes()).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 fn print_reply(what: &str, r: &TaskReply) -> i32 {
@@ -211,9 +252,89 @@ fn status(session: &zenoh::Session, key: &str, timeout: f64) -> anyhow::Result<i
     Ok(0)
 }
 
+/// Comma-separated numbers, `n` of them.
+fn numbers(what: &str, text: &str, n: usize) -> anyhow::Result<Vec<f64>> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| anyhow::anyhow!("{what} {text}: {e}"))?;
+    if v.len() != n {
+        anyhow::bail!("{what} {text}: needs {n} numbers");
+    }
+    Ok(v)
+}
+
+/// `coop obstacle …`: the request, sent, its answer printed.
+fn obstacle(action: ObstacleCmd) -> anyhow::Result<i32> {
+    let (request, conn) = match action {
+        ObstacleCmd::Declare {
+            name,
+            cuboid,
+            sphere,
+            cylinder,
+            at,
+            conn,
+        } => {
+            let shape = match (cuboid, sphere, cylinder) {
+                (Some(b), None, None) => {
+                    let v = numbers("--box", &b, 3)?;
+                    ObstacleShape::Box {
+                        size: [v[0], v[1], v[2]],
+                    }
+                }
+                (None, Some(radius), None) => ObstacleShape::Sphere { radius },
+                (None, None, Some(c)) => {
+                    let v = numbers("--cylinder", &c, 2)?;
+                    ObstacleShape::Cylinder {
+                        radius: v[0],
+                        length: v[1],
+                    }
+                }
+                _ => anyhow::bail!("declare needs exactly one of --box, --sphere, --cylinder"),
+            };
+            let pose = parse_pose(&at).map_err(|e| anyhow::anyhow!("--at: {e}"))?;
+            (ObstacleRequest::declare(name, shape, pose), conn)
+        }
+        ObstacleCmd::Remove { name, conn } => (ObstacleRequest::remove(name), conn),
+    };
+    let scenario = coop_scenario::Scenario::load(&conn.cell.scenario)?;
+    let keys = conn.cell.keys(&scenario.name)?;
+    let session = conn
+        .zenoh
+        .clone()
+        .or_local_defaults(&[], &[coop_link::LOCAL_COORDINATOR])
+        .open()?;
+    let mut buf = Vec::new();
+    encode(&request, &mut buf);
+    let r: ObstacleReply = ask(&session, &keys.obstacles(), buf, conn.timeout)?;
+    session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(match r.outcome {
+        ReplyOutcome::Accepted => {
+            let closest = r.closest.map_or(String::new(), |(body, d)| {
+                format!(", closest `{body}` at {:.1} mm", d * 1e3)
+            });
+            println!(
+                "obstacle `{}`: accepted{closest}; {} queued task(s) checked again before they run; declared now: {:?}",
+                request.name, r.rechecked, r.declared
+            );
+            0
+        }
+        ReplyOutcome::Refused => {
+            println!(
+                "obstacle `{}`: refused: {}",
+                request.name,
+                r.reason.unwrap_or_default()
+            );
+            1
+        }
+    })
+}
+
 fn run(cli: Cli) -> anyhow::Result<i32> {
     let action = match cli.command {
         Top::Task { action } => *action,
+        Top::Obstacle { action } => return obstacle(*action),
         Top::Cell {
             action: CellCmd::Clearance { file },
         } => {

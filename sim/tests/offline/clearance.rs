@@ -8,6 +8,7 @@ use std::path::Path;
 
 use coop_protocol::task::{Phase, ReplyOutcome, TaskOutcome, TaskRequest};
 use coop_protocol::{CellMode, Pose};
+use coordinator::task::ValidationInput;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use sim::{ClosedLoop, NoObserver, Scenario};
 
@@ -109,7 +110,7 @@ fn a_carry_that_rises_into_the_beam_is_refused_and_one_under_it_is_done() {
         "{d}"
     );
     // The shipped task passes under it and is done; nothing ever touched.
-    for _ in 0..14_800 {
+    for _ in 0..24_800 {
         cl.cycle(&mut NoObserver).unwrap();
     }
     let m = cl.metrics(0.0);
@@ -121,6 +122,68 @@ fn a_carry_that_rises_into_the_beam_is_refused_and_one_under_it_is_done() {
     assert_eq!(done.len(), 1, "{:?}", m.tasks);
     let c = m.clearance.unwrap();
     assert_eq!(c.collisions, 0, "{c:?}");
+}
+
+#[test]
+fn an_approach_across_the_camera_is_planned_around_and_done_keeping_every_margin() {
+    let s = common::scenario("two-arm-obstacle");
+    let request = s.tasks[0].request.clone();
+    let input = ValidationInput::new(
+        s.object_pose,
+        s.arms.iter().map(|a| a.q_start.clone()).collect(),
+        false,
+    );
+    // With no budget to plan, the straight approach is refused, naming the camera.
+    let unplanned = edited("two-arm-obstacle", |t| {
+        t.replace(
+            "margins = { object = 0.01 }",
+            "margins = { object = 0.01 }\nplan_iterations = 1",
+        )
+    })
+    .unwrap();
+    let r = unplanned
+        .task_validator()
+        .unwrap()
+        .check(request.clone(), input.clone())
+        .unwrap_err();
+    println!("without a plan: {r}");
+    assert_eq!(r.check, "no_path", "{r:?}");
+    assert_eq!((r.phase, r.arm), (Some(Phase::Approach), Some(0)), "{r:?}");
+    assert!(
+        r.detail.contains("the straight move: `arm 0 ")
+            && r.detail.contains("`camera`")
+            && r.detail.contains("within 1 planner iterations"),
+        "{}",
+        r.detail
+    );
+    // With it, the left arm's approach passes through poses around the camera; the
+    // right arm's follows as the left's legs are timed.
+    let task = s
+        .task_validator()
+        .unwrap()
+        .check(request, input)
+        .expect("planned around");
+    let via = task.approach_via();
+    println!("via: {via:?}");
+    assert!(
+        !via[0].is_empty() && via[0].len() == via[1].len(),
+        "{via:?}"
+    );
+    // The run: done, and in the world's truth every class of pairs that the task
+    // never touches on purpose kept its margin (20 mm), the camera's among them.
+    let (_, m) = sim::run(&s, &mut NoObserver).unwrap();
+    assert_eq!(m.tasks.len(), 1, "{:?}", m.tasks);
+    assert_eq!(m.tasks[0].outcome, TaskOutcome::Done, "{:?}", m.tasks);
+    let c = m.clearance.unwrap();
+    println!("the world: {:?}", c.by_class);
+    assert_eq!(c.collisions, 0, "{c:?}");
+    for class in ["self", "arms", "environment"] {
+        let k = &c.by_class[class];
+        assert!(k.min_m >= 0.02, "{class}: {k:?}");
+    }
+    // The closest of them is the camera, which the approach passed near.
+    let near = &c.by_class["environment"];
+    assert!(near.pair[1] == "camera" && near.min_m < 0.05, "{near:?}");
 }
 
 /// two-arm-carry with its box's size and a post in the way of its carry: the scripted
@@ -288,4 +351,116 @@ fn random_tasks_accepted_under_the_beam_never_collide_in_the_world() {
         "{:?}",
         m.tasks
     );
+}
+
+#[test]
+fn an_obstacle_declared_at_run_time_is_watched_checked_and_answered() {
+    use coop_protocol::obstacle::{ObstacleRequest, ObstacleShape};
+    let s = common::scenario("two-arm-pick-place");
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    for _ in 0..200 {
+        cl.cycle(&mut NoObserver).unwrap();
+    }
+    let cube = |edge: f64| ObstacleShape::Box {
+        size: [edge, edge, edge],
+    };
+    // Refused, naming why; nothing changes.
+    let nan = ObstacleShape::Sphere { radius: f64::NAN };
+    for (request, why) in [
+        (
+            ObstacleRequest::declare("ball", nan, pose(0.5, 0.0, 0.8, 0.0)),
+            "malformed: field `radius` is not finite",
+        ),
+        (
+            ObstacleRequest::declare("table", cube(0.1), pose(0.5, 0.0, 0.8, 0.0)),
+            "`table` is a body of the scenario",
+        ),
+        (
+            ObstacleRequest::remove("crate"),
+            "no obstacle `crate` was declared",
+        ),
+    ] {
+        let r = cl.obstacle(request);
+        assert_eq!(r.outcome, ReplyOutcome::Refused, "{r:?}");
+        assert!(r.reason.as_ref().unwrap().contains(why), "{r:?}");
+    }
+    // A post beside the left arm's tool: the monitor's closest environment pair from
+    // the next cycle on, at the distance the reply gave.
+    let tool = s.arms[0].model.forward_kinematics(&s.arms[0].q_start);
+    let p = tool.translation.vector;
+    let near = ObstacleRequest::declare(
+        "post",
+        ObstacleShape::Sphere { radius: 0.01 },
+        pose(p.x - 0.1, p.y, p.z, 0.0),
+    );
+    let r = cl.obstacle(near);
+    assert_eq!(r.outcome, ReplyOutcome::Accepted, "{r:?}");
+    let (body, d) = r.closest.clone().unwrap();
+    println!("post: closest {body} at {:.1} mm", d * 1e3);
+    cl.cycle(&mut NoObserver).unwrap();
+    let status = cl.coordinator.status(cl.time_ns()).clearance.unwrap();
+    let env = status
+        .pairs
+        .iter()
+        .find(|p| p.class == "environment")
+        .unwrap();
+    assert!(env.b == "post" && env.a == body, "{env:?}");
+    assert!((env.distance - d).abs() < 1e-6, "{env:?} against {d}");
+    assert_eq!(
+        cl.obstacle(ObstacleRequest::remove("post")).outcome,
+        ReplyOutcome::Accepted
+    );
+    // The shipped first task runs; one queued behind it rises high in the middle of
+    // its carry. A crate declared there: that task is checked again before it starts
+    // and refused, naming the crate; the shipped second task still runs.
+    for _ in 0..800 {
+        cl.cycle(&mut NoObserver).unwrap();
+    }
+    let mut high = TaskRequest::carry_to(pose(0.60, 0.0, 0.35, 0.0));
+    high.carry.insert(0, pose(0.45, 0.0, 0.55, 0.0));
+    let queued = cl.submit(high.clone());
+    assert_eq!(queued.outcome, ReplyOutcome::Accepted, "{queued:?}");
+    assert_eq!(queued.queue_position, Some(1), "{queued:?}");
+    let r = cl.obstacle(ObstacleRequest::declare(
+        "crate",
+        cube(0.1),
+        pose(0.45, 0.0, 0.68, 0.0),
+    ));
+    println!("crate: {r:?}");
+    assert_eq!(r.outcome, ReplyOutcome::Accepted, "{r:?}");
+    assert_eq!(
+        (r.rechecked, r.declared.clone()),
+        (1, vec!["crate".to_string()])
+    );
+    // Submitted now, the same task is refused at once.
+    let now = cl.submit(high);
+    let refusal = now.refusal.expect("refused");
+    println!("submitted after the crate: {refusal}");
+    assert_eq!(refusal.check, "collision", "{refusal:?}");
+    assert!(refusal.detail.contains("`crate`"), "{refusal:?}");
+    let m = loop {
+        cl.cycle(&mut NoObserver).unwrap();
+        let m = cl.metrics(0.0);
+        if m.tasks.len() >= 4 || cl.time_ns() > 40_000_000_000 {
+            break m;
+        }
+    };
+    let outcomes: Vec<_> = m.tasks.iter().map(|t| (t.id, t.outcome)).collect();
+    println!("{outcomes:?}");
+    let rechecked = m
+        .tasks
+        .iter()
+        .find(|t| Some(t.id) == queued.id)
+        .expect("the queued task ended");
+    assert_eq!(rechecked.outcome, TaskOutcome::Refused, "{rechecked:?}");
+    let why = rechecked.reason.as_ref().unwrap();
+    assert_eq!(why.check, "start_changed", "{why:?}");
+    assert!(why.detail.contains("`crate`"), "{why:?}");
+    let done = m
+        .tasks
+        .iter()
+        .filter(|t| t.outcome == TaskOutcome::Done)
+        .count();
+    assert_eq!(done, 2, "{outcomes:?}");
+    assert_eq!(m.clearance.unwrap().collisions, 0);
 }

@@ -25,12 +25,12 @@ pub(super) fn resume_of(stage: &Stage, t: f64) -> Option<Resume> {
     Some(match stage {
         Stage::Approach { paths } => Resume::Arms {
             phase: Phase::Approach,
-            targets: path_ends(paths),
+            poses: poses_ahead(paths, t),
             onto_grasp: false,
         },
         Stage::OntoGrasp { paths } => Resume::Arms {
             phase: Phase::Grasp,
-            targets: path_ends(paths),
+            poses: poses_ahead(paths, t),
             onto_grasp: true,
         },
         Stage::Carry { path, slowdown, .. } => Resume::Carry {
@@ -49,6 +49,25 @@ pub(super) fn resume_of(stage: &Stage, t: f64) -> Option<Resume> {
         Stage::Lower { weight, .. } => Resume::Lower { weight: *weight },
         _ => return None,
     })
+}
+
+/// Per path, the poses it still passes through after stage time `t` (its end at
+/// least): a move planned around something resumes along its plan, not straight.
+fn poses_ahead(paths: &[Trajectory], t: f64) -> Vec<Vec<Isometry3<f64>>> {
+    paths
+        .iter()
+        .zip(path_ends(paths))
+        .map(|(p, end)| {
+            let w = p.waypoints();
+            let mut ahead: Vec<_> = w[..w.len() - 1]
+                .iter()
+                .filter(|w| w.time > t)
+                .map(waypoint_pose)
+                .collect();
+            ahead.push(end);
+            ahead
+        })
+        .collect()
 }
 
 impl TaskRunner {
@@ -412,11 +431,9 @@ impl TaskRunner {
     ) {
         let next = match resume {
             Resume::Arms {
-                targets,
-                onto_grasp,
-                ..
+                poses, onto_grasp, ..
             } => {
-                let paths = self.arm_paths_from_holds(&targets);
+                let paths = self.arm_paths_from_holds(&poses);
                 if onto_grasp {
                     Stage::OntoGrasp { paths }
                 } else {
@@ -453,10 +470,9 @@ impl TaskRunner {
         self.enter(next, now_ns, supervisor, state, inputs);
     }
 
-    /// Per arm, a path from its hold to `targets[i]`, all lasting as long as the
-    /// longest.
-    fn arm_paths_from_holds(&self, targets: &[Isometry3<f64>]) -> Vec<Trajectory> {
+    /// Per arm, a path from its hold through `poses[i]`, the arms together.
+    fn arm_paths_from_holds(&self, poses: &[Vec<Isometry3<f64>>]) -> Vec<Trajectory> {
         let from: Vec<_> = self.holds.iter().map(|h| h.pose).collect();
-        self.paths_between(&from, targets)
+        self.paths_through(&from, poses)
     }
 }

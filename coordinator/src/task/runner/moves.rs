@@ -36,8 +36,8 @@ pub enum Resume {
     Arms {
         /// The interrupted phase.
         phase: Phase,
-        /// Per arm, where its move ends.
-        targets: Vec<Isometry3<f64>>,
+        /// Per arm, the poses its move still passes through, the last where it ends.
+        poses: Vec<Vec<Isometry3<f64>>>,
         /// Onto the grasp (it closes after), or to the pre-grasp.
         onto_grasp: bool,
     },

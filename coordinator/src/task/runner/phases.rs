@@ -263,7 +263,7 @@ impl TaskRunner {
             Stage::Approach { .. } => {
                 let c = self.current.as_ref().expect("a task");
                 Stage::OntoGrasp {
-                    paths: self.arm_paths(inputs, &c.plan.grasp),
+                    paths: self.arm_paths(inputs, &[], &c.plan.grasp),
                 }
             }
             Stage::OntoGrasp { .. } => {
@@ -304,8 +304,13 @@ impl TaskRunner {
             Stage::Open => {
                 let back = Translation3::new(0.0, 0.0, -self.config.approach);
                 let targets: Vec<_> = inputs.iter().map(|i| i.pose * back).collect();
+                let via = self
+                    .current
+                    .as_ref()
+                    .map(|c| c.plan.retreat_via.clone())
+                    .unwrap_or_default();
                 Stage::Retreat {
-                    paths: self.arm_paths(inputs, &targets),
+                    paths: self.arm_paths(inputs, &via, &targets),
                 }
             }
             Stage::Retreat { .. } => {
@@ -403,14 +408,15 @@ impl TaskRunner {
                 None => self.object.unwrap_or(task.pick),
             }
         };
-        // Checked from elsewhere (the tasks ahead ended off their plan): checked again
-        // from here before anything moves.
+        // Checked from elsewhere (the tasks ahead ended off their plan), or before
+        // the obstacles last changed: checked again from here before anything moves.
         let moved = start_offset(&task.pick, &pick);
         let fresh = self.fresh.take() == Some(id);
-        if !fresh
-            && (holding != task.holding
-                || moved.0 > START_TOLERANCE.0
-                || moved.1 > START_TOLERANCE.1)
+        if task.world != self.world
+            || (!fresh
+                && (holding != task.holding
+                    || moved.0 > START_TOLERANCE.0
+                    || moved.1 > START_TOLERANCE.1))
         {
             self.moved = moved;
             self.revalidation = Some(Revalidation {
@@ -450,22 +456,39 @@ impl TaskRunner {
             request,
             slowdown,
             end_q,
+            approach_via,
+            retreat_via,
             ..
         } = task;
         let cfg = &self.config;
-        let plan = Plan::new(
+        let mut plan = Plan::new(
             &request,
             pick,
             &self.grasp_offsets,
             (cfg.approach, cfg.press, cfg.place_slowdown),
             &slowdown,
         );
+        plan.approach_via = approach_via;
+        plan.retreat_via = retreat_via;
         let squeeze = if request.squeeze.is_empty() {
             self.config.default_squeeze.clone()
         } else {
             request.squeeze.iter().map(|s| Vector6::from(*s)).collect()
         };
-        let approach = self.arm_paths(inputs, &plan.pre_grasp);
+        let approach = self.arm_paths(inputs, &plan.approach_via, &plan.pre_grasp);
+        // The retreat as it will run from the place pose (through its planned poses).
+        let back = Translation3::new(0.0, 0.0, -self.config.approach);
+        let placed: Vec<_> = self.grasp_offsets.iter().map(|g| plan.place * g).collect();
+        let away: Vec<Vec<_>> = placed
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let mut v = plan.retreat_via.get(i).cloned().unwrap_or_default();
+                v.push(p * back);
+                v
+            })
+            .collect();
+        let retreat = paths_end(&self.paths_through(&placed, &away));
         let onto = timed_path(
             &plan.pre_grasp[0],
             &[plan.grasp[0]],
@@ -486,7 +509,7 @@ impl TaskRunner {
             + cfg.settle_s
             + cfg.squeeze_ramp_s
             + cfg.gripper_time_s
-            + end_time(&onto)
+            + retreat
             + cfg.settle_s;
         let planned =
             if holding { 0.0 } else { grasp } + carry + if request.place { place } else { 0.0 };

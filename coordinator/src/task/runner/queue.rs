@@ -145,6 +145,18 @@ impl TaskRunner {
         (q.len() == self.grasp_offsets.len()).then(|| q.to_vec())
     }
 
+    /// The obstacles changed (`world` changes seen): every task validated before is
+    /// checked again before it starts; how many are waiting.
+    pub fn set_world(&mut self, world: u64) -> u32 {
+        self.world = world;
+        (self.queue.len() + usize::from(self.awaiting.is_some())) as u32
+    }
+
+    /// The obstacle changes the cell has seen.
+    pub fn world(&self) -> u64 {
+        self.world
+    }
+
     /// The check the shell is to run again for the next task (take it once).
     pub fn poll_revalidation(&mut self) -> Option<Revalidation> {
         self.revalidation.take()

@@ -30,6 +30,9 @@ fn task() -> Validated {
         holding: false,
         slowdown: Vec::new(),
         end_q: Vec::new(),
+        approach_via: Vec::new(),
+        retreat_via: Vec::new(),
+        world: 0,
     })
 }
 

@@ -4,6 +4,7 @@
 //! `coop_collision::sweep`, so no checked pair comes closer than its class's margin
 //! anywhere along it, not only at the samples.
 
+use coop_collision::plan::PlanConfig;
 use coop_collision::sweep::{CellState, Sweep};
 use coop_collision::{CellModel, Contacts, Limits};
 use coop_protocol::task::{Phase, Refusal, TaskRequest};
@@ -16,7 +17,13 @@ use super::{PathLeg, Sample, Validator};
 pub(super) struct ClearanceCheck {
     pub model: CellModel,
     pub limits: Limits,
+    /// How moves around what is in the way are searched.
+    pub plan: PlanConfig,
 }
+
+/// Where some moves end: every arm's joints, and per arm the tool poses it passed
+/// through on the way (none: straight).
+pub(super) type MovesEnd = (Vec<Vec<f64>>, Vec<Vec<Isometry3<f64>>>);
 
 /// One motion of the task, as checked: its samples in order.
 pub(super) struct Motion {
@@ -30,36 +37,52 @@ pub(super) struct Motion {
 }
 
 impl Validator {
-    /// Each arm's own moves from `seeds` onto its pre-grasp, then its grasp on the
-    /// object at `pick`, sampled into `motions`; the arms' joints at the grasp.
+    /// Each arm's own moves from `seeds` onto its pre-grasp (planned around what is
+    /// in the way when the straight move is not clear), then its grasp on the object
+    /// at `pick`, sampled into `motions`; the arms' joints at the grasp, and per arm
+    /// the tool poses the approach passes through.
     pub(super) fn moves_onto_grasp(
         &mut self,
         pick: &Isometry3<f64>,
-        mut seeds: Vec<Vec<f64>>,
+        seeds: Vec<Vec<f64>>,
         motions: &mut Vec<Motion>,
-    ) -> Result<Vec<Vec<f64>>, Refusal> {
+    ) -> Result<MovesEnd, Refusal> {
         let grasps: Vec<_> = (0..seeds.len())
             .map(|i| pick * self.grasp_offsets[i])
             .collect();
         let back = Translation3::new(0.0, 0.0, -self.approach);
         let pres: Vec<_> = grasps.iter().map(|g| g * back).collect();
-        for (targets, phase, gripping) in
-            [(pres, Phase::Approach, false), (grasps, Phase::Grasp, true)]
-        {
-            let states = self.arm_moves(&seeds, &targets, phase, *pick)?;
-            seeds = states.last().expect("a move has a start").q.clone();
-            motions.push(Motion {
-                phase,
-                waypoint: None,
-                contacts: Contacts {
-                    gripping,
-                    resting: true,
-                },
-                states,
-                duration: None,
-            });
-        }
-        Ok(seeds)
+        let free = Contacts {
+            gripping: false,
+            resting: true,
+        };
+        let approach = self.arm_moves_around(&seeds, &pres, (Phase::Approach, *pick, free))?;
+        let at_pre = approach
+            .states
+            .last()
+            .expect("a move has a start")
+            .q
+            .clone();
+        motions.push(Motion {
+            phase: Phase::Approach,
+            waypoint: None,
+            contacts: free,
+            states: approach.states,
+            duration: None,
+        });
+        let onto = self.arm_moves(&at_pre, &grasps, Phase::Grasp, *pick)?;
+        let at_grasp = onto.last().expect("a move has a start").q.clone();
+        motions.push(Motion {
+            phase: Phase::Grasp,
+            waypoint: None,
+            contacts: Contacts {
+                gripping: true,
+                resting: true,
+            },
+            states: onto,
+            duration: None,
+        });
+        Ok((at_grasp, approach.via))
     }
 
     /// A leg of the object's path as the clearance check takes it: from the arms at
@@ -107,14 +130,15 @@ impl Validator {
 
     /// The retreat after a place: each arm back by `approach` along its tool's z,
     /// from where it let go (the object on the place pose: the last state the
-    /// lowering's motion kept, or `seeds`); sampled into `motions` when clearance is
-    /// checked. The arms' joints at its end (the next task's seeds).
+    /// lowering's motion kept, or `seeds`), planned around what is in the way when
+    /// clearance is checked, and then sampled into `motions`. The arms' joints at
+    /// its end (the next task's seeds) and per arm the tool poses it passes through.
     pub(super) fn retreat(
         &mut self,
         request: &TaskRequest,
         seeds: Vec<Vec<f64>>,
         motions: &mut Vec<Motion>,
-    ) -> Result<Vec<Vec<f64>>, Refusal> {
+    ) -> Result<MovesEnd, Refusal> {
         let from = match motions.last() {
             Some(m) if m.phase == Phase::Place => m.states.last().expect("a start").q.clone(),
             _ => seeds,
@@ -128,29 +152,37 @@ impl Validator {
             for (i, target) in targets.iter().enumerate() {
                 end[i] = self.arm_at(i, target, &end[i], Phase::Release, None)?;
             }
-            return Ok(end);
+            let none = vec![Vec::new(); end.len()];
+            return Ok((end, none));
         }
         let last = request.carry.len() - 1;
         let placed = request.carry[last].to_isometry();
-        let states = self.arm_moves(&from, &targets, Phase::Release, placed)?;
-        let end = states.last().expect("a move has a start").q.clone();
+        let contacts = Contacts {
+            gripping: true,
+            resting: true,
+        };
+        let moved = self.arm_moves_around(&from, &targets, (Phase::Release, placed, contacts))?;
+        let end = moved.states.last().expect("a move has a start").q.clone();
         motions.push(Motion {
             phase: Phase::Release,
             waypoint: None,
-            contacts: Contacts {
-                gripping: true,
-                resting: true,
-            },
-            states,
+            contacts,
+            states: moved.states,
             duration: None,
         });
-        Ok(end)
+        Ok((end, moved.via))
     }
 
     /// Checks clearance along every task's motions: `model`'s pairs keep `limits`'
-    /// margins (a refusal `collision` otherwise).
-    pub fn set_clearance(&mut self, model: CellModel, limits: Limits) {
-        self.clearance = Some(ClearanceCheck { model, limits });
+    /// margins (a refusal `collision` otherwise); an approach or retreat whose
+    /// straight move does not is planned around as `plan` says (`no_path` when that
+    /// fails).
+    pub fn set_clearance(&mut self, model: CellModel, limits: Limits, plan: PlanConfig) {
+        self.clearance = Some(ClearanceCheck {
+            model,
+            limits,
+            plan,
+        });
     }
 
     /// Whether tasks are checked for clearance.
