@@ -160,40 +160,73 @@ impl<'m> Sweep<'m> {
         (d0, d1): (Vec<Closest>, Vec<Closest>),
         contacts: Contacts,
     ) -> Option<Hit> {
+        let pairs: Vec<(usize, Closest, Closest)> = (0..d0.len())
+            .filter(|&k| contacts.checks(self.model.pairs()[k].rule))
+            .map(|k| (k, d0[k], d1[k]))
+            .collect();
+        self.unsure(a, b, (s0, s1), pairs)
+    }
+
+    /// The pairs of `pairs` (each with its distances at s0 and s1) that the motion
+    /// bound cannot prove clear over (s0, s1) are split there, and only they: a pair
+    /// proven clear over a piece is clear over both its halves.
+    fn unsure(
+        &mut self,
+        a: &CellState,
+        b: &CellState,
+        (s0, s1): (f64, f64),
+        pairs: Vec<(usize, Closest, Closest)>,
+    ) -> Option<Hit> {
         let x = a.lerp(b, s0);
         let y = a.lerp(b, s1);
         let moved = self.motion_bounds(&x, &y);
         let longest = moved.iter().fold(0.0_f64, |m, v| m.max(*v));
-        let mut unsure = None;
-        for ((p, c0), c1) in self.model.pairs().iter().zip(&d0).zip(&d1) {
-            let margin = self.margins[p.class.index()];
-            let delta = moved[p.a] + moved[p.b];
-            let low = 0.5 * (c0.distance + c1.distance - delta);
-            if closer(low, margin) && contacts.checks(p.rule) {
-                let closer = if c0.distance < c1.distance { c0 } else { c1 };
-                unsure = Some(Closest {
-                    distance: low,
-                    ..*closer
-                });
-                break;
-            }
-        }
-        let unsure = unsure?;
+        let all = self.model.pairs();
+        let open: Vec<(usize, Closest, Closest)> = pairs
+            .into_iter()
+            .filter(|(k, c0, c1)| {
+                let p = &all[*k];
+                let low = 0.5 * (c0.distance + c1.distance - moved[p.a] - moved[p.b]);
+                closer(low, self.margins[p.class.index()])
+            })
+            .collect();
+        let (k, c0, c1) = *open.first()?;
         if longest < self.tolerance {
-            let at = 0.5 * (s0 + s1);
+            let p = &all[k];
+            let low = 0.5 * (c0.distance + c1.distance - moved[p.a] - moved[p.b]);
+            let near = if c0.distance < c1.distance { c0 } else { c1 };
             return Some(Hit {
-                closest: unsure,
-                at,
+                closest: Closest {
+                    distance: low,
+                    ..near
+                },
+                at: 0.5 * (s0 + s1),
             });
         }
         self.splits += 1;
         let mid = 0.5 * (s0 + s1);
-        let dm = self.distances(&a.lerp(b, mid), contacts);
-        if let Some(h) = self.first_below(&dm, mid) {
-            return Some(h);
+        let m = a.lerp(b, mid);
+        let model = self.model;
+        model.place(&mut self.poses, |i| &m.q[i], m.object.as_ref());
+        let mut left = Vec::with_capacity(open.len());
+        let mut right = Vec::with_capacity(open.len());
+        let mut worst: Option<Closest> = None;
+        for (k, c0, c1) in open {
+            let p = &all[k];
+            let cm = model.body_distance_within(&self.poses, p.a, p.b, f64::INFINITY, self.horizon);
+            if closer(cm.distance, self.margins[p.class.index()])
+                && worst.is_none_or(|w| cm.distance < w.distance)
+            {
+                worst = Some(cm);
+            }
+            left.push((k, c0, cm));
+            right.push((k, cm, c1));
         }
-        self.interval(a, b, (s0, mid), (d0, dm.clone()), contacts)
-            .or_else(|| self.interval(a, b, (mid, s1), (dm, d1), contacts))
+        if let Some(closest) = worst {
+            return Some(Hit { closest, at: mid });
+        }
+        self.unsure(a, b, (s0, mid), left)
+            .or_else(|| self.unsure(a, b, (mid, s1), right))
     }
 
     /// Per body, a bound on how far any of its points moves from `x` to `y`.

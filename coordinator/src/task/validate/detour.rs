@@ -71,7 +71,9 @@ impl Validator {
         let models: Vec<ArmModel> = self.arms.iter().map(|a| a.model().clone()).collect();
         let shape = Shape::of(&models);
         let padded = c.limits.margins.map(|m| m + PADDING);
-        let mut wide = Sweep::new(&c.model, padded, c.limits.tolerance);
+        // Split no finer than half the padding: a piece still unsure there counts as
+        // blocked (the search is the more cautious for it, never the less).
+        let mut wide = Sweep::new(&c.model, padded, c.limits.tolerance.max(0.5 * PADDING));
         let state = |x: &[f64]| CellState {
             q: shape.split(x),
             object: Some(object),
