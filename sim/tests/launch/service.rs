@@ -11,7 +11,7 @@ use coop_protocol::task::TaskOutcome;
 use crate::common;
 
 /// The `coop` client built beside `sim`.
-fn coop() -> std::path::PathBuf {
+pub(crate) fn coop() -> std::path::PathBuf {
     let p = std::path::Path::new(env!("CARGO_BIN_EXE_sim")).with_file_name("coop");
     assert!(
         p.exists(),
