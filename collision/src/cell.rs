@@ -119,6 +119,31 @@ pub struct Poses {
     /// Per class, the closest pair of the last query (it seeds the next: the cell
     /// moves little between cycles, so the bound is tight from the start).
     last: [Option<(usize, usize)>; 4],
+    /// Per body, how far any of its points can have moved since these poses were
+    /// made, m: the sum of every placement's motion bound (an odometer).
+    odometer: Vec<f64>,
+    /// Per arm, its joints at the last placement (none before the first).
+    last_q: Vec<Vec<f64>>,
+    placed_once: bool,
+    /// The object's pose at the last placement.
+    last_object: Option<Isometry3<f64>>,
+    /// Per pair, a lower bound on its distance when it was last looked at, and its
+    /// two bodies' odometers then: now it is no closer than that bound less what
+    /// both moved since (temporal coherence — most pairs need no query at all).
+    bound: Vec<(f64, f64, f64)>,
+}
+
+impl Poses {
+    /// Pair `k` (bodies `a`, `b`) is at least this far apart now.
+    fn cached(&self, k: usize, a: usize, b: usize) -> f64 {
+        let (lb, oa, ob) = self.bound[k];
+        lb - (self.odometer[a] - oa) - (self.odometer[b] - ob)
+    }
+
+    /// Pair `k` (bodies `a`, `b`) is at least `lb` apart now.
+    fn remember(&mut self, k: usize, a: usize, b: usize, lb: f64) {
+        self.bound[k] = (lb, self.odometer[a], self.odometer[b]);
+    }
 }
 
 impl CellModel {
@@ -163,6 +188,11 @@ impl CellModel {
             part_centres: Vec::with_capacity(parts),
             frames: vec![Isometry3::identity(); dof],
             last: [None; 4],
+            odometer: vec![0.0; self.bodies.len()],
+            last_q: self.arms.iter().map(|a| vec![0.0; a.chain.dof()]).collect(),
+            placed_once: false,
+            last_object: None,
+            bound: vec![(f64::NEG_INFINITY, 0.0, 0.0); self.pairs.len()],
         };
         self.place_parts(&mut p);
         p
@@ -177,15 +207,31 @@ impl CellModel {
     ) {
         for (i, arm) in self.arms.iter().enumerate() {
             let n = arm.chain.dof();
-            arm.chain.frames(q(i), &mut poses.frames[..n]);
+            let qi = q(i);
+            if poses.placed_once {
+                for b in 0..n {
+                    poses.odometer[arm.first_body + b] +=
+                        arm.chain.motion_bound(b, &poses.last_q[i], qi);
+                }
+            }
+            poses.last_q[i].copy_from_slice(&qi[..n]);
+            arm.chain.frames(qi, &mut poses.frames[..n]);
             poses.body[arm.first_body..arm.first_body + n].copy_from_slice(&poses.frames[..n]);
             if let Some(b) = arm.base_body {
                 poses.body[b] = arm.chain.base;
             }
         }
         if let (Some(o), Some(pose)) = (self.object, object) {
+            if let Some(last) = poses.last_object {
+                let body = &self.bodies[o];
+                let reach = body.bound.0.coords.norm() + body.bound.1;
+                poses.odometer[o] += (pose.translation.vector - last.translation.vector).norm()
+                    + (pose.rotation * last.rotation.inverse()).angle() * reach;
+            }
+            poses.last_object = Some(*pose);
             poses.body[o] = *pose;
         }
+        poses.placed_once = true;
         self.place_parts(poses);
     }
 
@@ -226,18 +272,28 @@ impl CellModel {
             let Some((a, b)) = *last else { continue };
             if let Some(p) = self.pair(a, b).filter(|p| contacts.checks(p.rule)) {
                 debug_assert_eq!(p.class.index(), c);
-                best[c] = Some(self.body_distance_within(poses, a, b, f64::INFINITY, horizon));
+                let (d, _) = self.body_floor(poses, a, b, f64::INFINITY, horizon);
+                best[c] = Some(d);
             }
         }
-        for p in self.pairs.iter().filter(|p| contacts.checks(p.rule)) {
+        for (k, p) in self.pairs.iter().enumerate() {
+            if !contacts.checks(p.rule) {
+                continue;
+            }
             let c = p.class.index();
             let bound = best[c].map_or(f64::INFINITY, |x| x.distance);
-            if self.lower_bound(poses, p.a, p.b) >= bound
+            if poses.cached(k, p.a, p.b) >= bound
                 || best[c].is_some_and(|x| (x.a, x.b) == (p.a, p.b))
             {
                 continue;
             }
-            let d = self.body_distance_within(poses, p.a, p.b, bound, horizon);
+            let balls = self.lower_bound(poses, p.a, p.b);
+            if balls >= bound {
+                poses.remember(k, p.a, p.b, balls);
+                continue;
+            }
+            let (d, floor) = self.body_floor(poses, p.a, p.b, bound, horizon);
+            poses.remember(k, p.a, p.b, floor.max(balls));
             if d.distance < bound {
                 best[c] = Some(d);
             }
@@ -358,8 +414,23 @@ impl CellModel {
         cutoff: f64,
         horizon: f64,
     ) -> Closest {
+        self.body_floor(poses, a, b, cutoff, horizon).0
+    }
+
+    /// [`Self::body_distance_within`], and a lower bound on the pair's distance
+    /// however it ended: the distance found, or the smallest bound of the part
+    /// pairs it cut off.
+    fn body_floor(
+        &self,
+        poses: &Poses,
+        a: usize,
+        b: usize,
+        cutoff: f64,
+        horizon: f64,
+    ) -> (Closest, f64) {
         let (ra, rb) = (self.part_range(a), self.part_range(b));
         let mut best = Closest::none(a, b);
+        let mut floor = f64::INFINITY;
         // Every part pair's lower bound first (bodies have a few parts: on the
         // stack), then the exact distances in the order of their bounds, until no
         // bound can beat the best.
@@ -370,15 +441,18 @@ impl CellModel {
             for j in rb.clone() {
                 let lb = (ci - poses.part_centres[j]).norm() - ri - self.part_radius[j];
                 if lb >= cutoff {
+                    floor = floor.min(lb);
                     continue;
                 }
                 let lb = lb.max(poses.placed[i].lower_bound(&poses.placed[j]).0);
                 if lb >= cutoff {
+                    floor = floor.min(lb);
                     continue;
                 }
                 if n == MAX_PART_PAIRS {
                     // A body of many parts: no ordering, every pair exact.
-                    return self.body_distance_unordered(poses, a, b, cutoff);
+                    let d = self.body_distance_unordered(poses, a, b, cutoff);
+                    return (d, f64::NEG_INFINITY);
                 }
                 bounds[n] = (lb, i, j);
                 n += 1;
@@ -388,17 +462,19 @@ impl CellModel {
         bounds.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
         for &(lb, i, j) in bounds.iter() {
             if lb >= best.distance.min(cutoff) {
+                floor = floor.min(lb);
                 break;
             }
             if lb >= horizon {
                 // Beyond the horizon: what is known is that it is no closer.
-                return Closest {
+                let c = Closest {
                     a,
                     b,
                     distance: lb,
                     exact: false,
                     points: [poses.part_centres[i], poses.part_centres[j]],
                 };
+                return (c, lb.min(floor));
             }
             let (d, points) = signed_distance(&poses.placed[i], &poses.placed[j]);
             if d < best.distance {
@@ -406,7 +482,8 @@ impl CellModel {
                 best.points = points;
             }
         }
-        best
+        let floor = floor.min(best.distance);
+        (best, floor)
     }
 
     /// [`Self::body_distance`] for bodies with more part pairs than the stack holds.

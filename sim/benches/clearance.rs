@@ -3,7 +3,8 @@
 //! pair of every class — two UR5s with the table and the held box
 //! (`two-arm-pick-place`), and the eight UR5s of `eight-arm-ring` — cycling through
 //! 64 configurations of a carry (the object lifted and turned, the arms at their
-//! grasps), as the monitor sees them from cycle to cycle: the monitor's step (exact
+//! grasps), jumping from one to the next — and along one second of a steady carry at
+//! 1 kHz, as the monitor sees it from cycle to cycle: the monitor's step (exact
 //! within its horizon, twice its largest slow-down distance; lower bounds beyond),
 //! and the query exact for every class (what `coop cell clearance` and the world's
 //! truth compute). And the validation of a 10-waypoint task, its whole path swept,
@@ -54,6 +55,34 @@ fn configurations(s: &Scenario, k: usize) -> Vec<(Vec<Vec<f64>>, Isometry3<f64>)
         .collect()
 }
 
+/// One second of a carry as the monitor sees it at 1 kHz: the object lifted 0.15 m
+/// and turned 0.5 rad about z at a steady pace (the default limits' speeds), every
+/// arm at its grasp; walked forth and back, so no step jumps.
+fn carry_at_1khz(s: &Scenario) -> Vec<(Vec<Vec<f64>>, Isometry3<f64>)> {
+    let mut arms: Vec<ArmDynamics> = s
+        .arms
+        .iter()
+        .map(|a| ArmDynamics::new(a.model.clone()))
+        .collect();
+    let mut seeds: Vec<Vec<f64>> = s.arms.iter().map(|a| a.q0.clone()).collect();
+    let forth: Vec<_> = (0..1000)
+        .map(|n| {
+            let t = n as f64 * 1e-3;
+            let lift = Translation3::new(0.0, 0.0, 0.02 + 0.15 * t);
+            let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.5 * t - 0.25);
+            let mut object = lift * s.object_pose;
+            object.rotation = turn * object.rotation;
+            for (i, a) in s.arms.iter().enumerate() {
+                seeds[i] =
+                    inverse_kinematics(&mut arms[i], &(object * a.grasp), &seeds[i]).unwrap();
+            }
+            (seeds.clone(), object)
+        })
+        .collect();
+    let back = forth.iter().rev().cloned();
+    forth.iter().cloned().chain(back).collect()
+}
+
 fn bench_cell(c: &mut Criterion, name: &str, label: &str) {
     let s = scenario(name);
     let model = s.collision_model().unwrap();
@@ -64,6 +93,18 @@ fn bench_cell(c: &mut Criterion, name: &str, label: &str) {
         resting: false,
     };
     let mut n = 0;
+    let steady = carry_at_1khz(&s);
+    c.bench_function(
+        &format!("clearance/{label}, the monitor's step, a carry at 1 kHz"),
+        |b| {
+            let mut monitor = ClearanceMonitor::new(s.clearance_config().unwrap());
+            b.iter(|| {
+                let (q, object) = &steady[n % steady.len()];
+                n += 1;
+                black_box(monitor.step(n as u64 * 1_000_000, |i| &q[i], Object::At(object), held))
+            })
+        },
+    );
     c.bench_function(&format!("clearance/{label}, the monitor's step"), |b| {
         let mut monitor = ClearanceMonitor::new(s.clearance_config().unwrap());
         b.iter(|| {
