@@ -329,14 +329,7 @@ impl CellModel {
                 self.pairs.push(Pair { a, b, class, rule });
             }
         }
-        self.bodies.push(Body::new(
-            name,
-            kind,
-            vec![Part {
-                origin: pose,
-                solid,
-            }],
-        ));
+        self.bodies.push(obstacle_body(name, kind, pose, solid));
         self.reindex();
         Ok(b)
     }
@@ -523,6 +516,23 @@ pub struct CellBuilder {
     overrides: Vec<(usize, usize, Rule)>,
 }
 
+/// A fixed body of one solid at `pose` (world).
+fn obstacle_body(
+    name: impl Into<String>,
+    kind: BodyKind,
+    pose: Isometry3<f64>,
+    solid: Solid,
+) -> Body {
+    Body::new(
+        name,
+        kind,
+        vec![Part {
+            origin: pose,
+            solid,
+        }],
+    )
+}
+
 /// A body of that name is already in the cell.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("`{0}` is already a body of the cell")]
@@ -603,14 +613,7 @@ impl CellBuilder {
     pub fn obstacle(mut self, name: impl Into<String>, pose: Isometry3<f64>, solid: Solid) -> Self {
         let kind = BodyKind::Obstacle(self.obstacles);
         self.obstacles += 1;
-        self.bodies.push(Body::new(
-            name,
-            kind,
-            vec![Part {
-                origin: pose,
-                solid,
-            }],
-        ));
+        self.bodies.push(obstacle_body(name, kind, pose, solid));
         self
     }
 

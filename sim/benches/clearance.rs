@@ -29,23 +29,20 @@ fn scenario(name: &str) -> Scenario {
     .unwrap()
 }
 
-/// `k` configurations of the cell carrying its object: lifted 2–12 cm and turned
-/// up to ±0.3 rad about z from where it starts, every arm at its grasp (inverse
-/// kinematics from the scenario's start).
-fn configurations(s: &Scenario, k: usize) -> Vec<(Vec<Vec<f64>>, Isometry3<f64>)> {
+/// Every arm at its grasp on the object at each of `objects`, by inverse kinematics
+/// from the last (the first from the scenario's seeds).
+fn at_grasps(
+    s: &Scenario,
+    objects: impl Iterator<Item = Isometry3<f64>>,
+) -> Vec<(Vec<Vec<f64>>, Isometry3<f64>)> {
     let mut arms: Vec<ArmDynamics> = s
         .arms
         .iter()
         .map(|a| ArmDynamics::new(a.model.clone()))
         .collect();
     let mut seeds: Vec<Vec<f64>> = s.arms.iter().map(|a| a.q0.clone()).collect();
-    (0..k)
-        .map(|n| {
-            let x = n as f64 / k as f64 * std::f64::consts::TAU;
-            let lift = Translation3::new(0.0, 0.0, 0.07 + 0.05 * x.sin());
-            let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3 * x.cos());
-            let mut object = lift * s.object_pose;
-            object.rotation = turn * object.rotation;
+    objects
+        .map(|object| {
             for (i, a) in s.arms.iter().enumerate() {
                 seeds[i] =
                     inverse_kinematics(&mut arms[i], &(object * a.grasp), &seeds[i]).unwrap();
@@ -55,30 +52,32 @@ fn configurations(s: &Scenario, k: usize) -> Vec<(Vec<Vec<f64>>, Isometry3<f64>)
         .collect()
 }
 
+/// The object where it starts, lifted `lift` and turned `yaw` about z.
+fn moved(s: &Scenario, lift: f64, yaw: f64) -> Isometry3<f64> {
+    let mut object = Translation3::new(0.0, 0.0, lift) * s.object_pose;
+    object.rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * object.rotation;
+    object
+}
+
+/// `k` configurations of the cell carrying its object: lifted 2–12 cm and turned
+/// up to ±0.3 rad about z from where it starts, every arm at its grasp.
+fn configurations(s: &Scenario, k: usize) -> Vec<(Vec<Vec<f64>>, Isometry3<f64>)> {
+    let x = |n: usize| n as f64 / k as f64 * std::f64::consts::TAU;
+    at_grasps(
+        s,
+        (0..k).map(|n| moved(s, 0.07 + 0.05 * x(n).sin(), 0.3 * x(n).cos())),
+    )
+}
+
 /// One second of a carry as the monitor sees it at 1 kHz: the object lifted 0.15 m
 /// and turned 0.5 rad about z at a steady pace (the default limits' speeds), every
 /// arm at its grasp; walked forth and back, so no step jumps.
 fn carry_at_1khz(s: &Scenario) -> Vec<(Vec<Vec<f64>>, Isometry3<f64>)> {
-    let mut arms: Vec<ArmDynamics> = s
-        .arms
-        .iter()
-        .map(|a| ArmDynamics::new(a.model.clone()))
-        .collect();
-    let mut seeds: Vec<Vec<f64>> = s.arms.iter().map(|a| a.q0.clone()).collect();
-    let forth: Vec<_> = (0..1000)
-        .map(|n| {
-            let t = n as f64 * 1e-3;
-            let lift = Translation3::new(0.0, 0.0, 0.02 + 0.15 * t);
-            let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.5 * t - 0.25);
-            let mut object = lift * s.object_pose;
-            object.rotation = turn * object.rotation;
-            for (i, a) in s.arms.iter().enumerate() {
-                seeds[i] =
-                    inverse_kinematics(&mut arms[i], &(object * a.grasp), &seeds[i]).unwrap();
-            }
-            (seeds.clone(), object)
-        })
-        .collect();
+    let t = |n: usize| n as f64 * 1e-3;
+    let forth = at_grasps(
+        s,
+        (0..1000).map(|n| moved(s, 0.02 + 0.15 * t(n), 0.5 * t(n) - 0.25)),
+    );
     let back = forth.iter().rev().cloned();
     forth.iter().cloned().chain(back).collect()
 }
