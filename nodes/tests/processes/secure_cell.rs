@@ -141,8 +141,11 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
                     &world_ep,
                     "--connect",
                     &coord_ep,
+                    // Like the world, the agents outlive the coordinator's 8 s of task
+                    // time with the stop's hold in it (with 8.5 s they once ended at
+                    // its 7.9 s, and it held for ever without arms).
                     "--duration",
-                    "8.5",
+                    "14",
                     "--summary",
                     agent_summaries[i as usize].to_str().unwrap(),
                 ]),
