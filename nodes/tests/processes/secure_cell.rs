@@ -44,6 +44,23 @@ fn listen(s: &zenoh::Session, cell: &str) -> (Arc<AtomicU64>, impl Drop) {
 }
 
 /// Starts `exe` with its output in `log`.
+/// `child`'s exit status within `limit`; else it is killed and the test fails with
+/// the end of its `log`.
+fn wait_within(child: &mut Child, limit: Duration, log: &Path) -> std::process::ExitStatus {
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if start.elapsed() > limit {
+            child.kill().ok();
+            child.wait().ok();
+            panic!("still running after {limit:?}, killed:\n{}", tail(log));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 fn spawn(exe: &str, config: &Path, args: &[String], log: &Path) -> Child {
     let mut all = vec!["--zenoh-config".to_string(), config.display().to_string()];
     all.extend(args.iter().cloned());
@@ -267,7 +284,13 @@ fn only_the_cell_talks_to_the_cell_and_each_role_only_on_its_keys() {
         );
         assert!(String::from_utf8_lossy(&out.stdout).contains("confirmed by 2 of 2 arms"));
     }
-    let status = coordinator.wait().unwrap();
+    // Bounded: a coordinator left without arms holds for ever (it never ends by
+    // itself), which must fail this test, not hang the run.
+    let status = wait_within(
+        &mut coordinator,
+        Duration::from_secs(60),
+        &dir.join("coordinator.log"),
+    );
     for a in &mut agents {
         a.wait().unwrap();
     }
