@@ -31,10 +31,16 @@ pub enum Geometry {
         /// Radius, m.
         radius: f64,
     },
-    /// A mesh file, as the URDF names it (not loaded here).
+    /// A mesh file, as the URDF names it (not loaded here: `coop-collision` takes
+    /// its vertices' convex hull).
     Mesh {
         /// The file name, as written (`package://…` included).
         filename: String,
+        /// Its scale along x, y, z.
+        scale: [f64; 3],
+        /// The file found: relative to the URDF's folder, or `package://name/rest` as
+        /// `name/rest` in the URDF's folder or any folder above it (None: not found).
+        path: Option<std::path::PathBuf>,
     },
 }
 

@@ -89,7 +89,7 @@ pub fn parse_urdf(
             continue; // not below the base
         };
         visuals.extend(link_visuals(l, body, &pose));
-        collision.extend(link_collisions(l, body, &pose));
+        collision.extend(link_collisions(l, body, &pose, path.parent()));
         let Some(body) = body else { continue }; // fixed to the base
         let (local, origin) = link_inertia(l, path)?;
         let frame = pose * origin;
@@ -313,6 +313,7 @@ fn link_collisions(
     link: &urdf_rs::Link,
     body: Option<usize>,
     pose: &Isometry3<f64>,
+    dir: Option<&Path>,
 ) -> Vec<CollisionShape> {
     link.collision
         .iter()
@@ -331,12 +332,24 @@ fn link_collisions(
                     length: *length,
                 },
                 urdf_rs::Geometry::Sphere { radius } => Geometry::Sphere { radius: *radius },
-                urdf_rs::Geometry::Mesh { filename, .. } => Geometry::Mesh {
+                urdf_rs::Geometry::Mesh { filename, scale } => Geometry::Mesh {
                     filename: filename.clone(),
+                    scale: scale.as_ref().map_or([1.0; 3], |s| s.0),
+                    path: dir.and_then(|d| find_mesh(filename, d)),
                 },
             },
         })
         .collect()
+}
+
+/// Where mesh `filename` is: `file://…` or a path relative to `dir` (the URDF's
+/// folder); `package://name/rest` as `name/rest` in `dir` or any folder above it.
+fn find_mesh(filename: &str, dir: &Path) -> Option<std::path::PathBuf> {
+    if let Some(rest) = filename.strip_prefix("package://") {
+        return dir.ancestors().map(|a| a.join(rest)).find(|p| p.is_file());
+    }
+    let p = dir.join(filename.strip_prefix("file://").unwrap_or(filename));
+    p.is_file().then_some(p)
 }
 
 /// Finds (and memoises) where `link` rides, walking up to a placed ancestor; off-chain

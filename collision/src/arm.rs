@@ -22,36 +22,56 @@ pub struct ArmShapes {
 /// Where an arm's collision shapes came from.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ShapeSource {
-    /// The model's collision primitives, as they are.
-    Primitives,
-    /// Capsules of `radius` from each joint to the next (a DH table, or a URDF whose
-    /// collision geometry is meshes, which coop does not load: `meshes` counts them).
+    /// The model's collision primitives as they are, and its meshes as their
+    /// vertices' convex hulls (`hulls` of them).
+    Primitives {
+        /// Meshes taken as convex hulls.
+        hulls: usize,
+    },
+    /// Capsules of `radius` from each joint to the next (a DH table, or a URDF with a
+    /// collision mesh that could not be read: `meshes` counts them, `why` says the
+    /// first's reason).
     JointCapsules {
         /// The capsules' radius, m.
         radius: f64,
         /// Mesh geometries left out.
         meshes: usize,
+        /// Why the first was left out (none: no mesh).
+        why: Option<String>,
     },
 }
 
 impl ArmShapes {
-    /// The shapes of `model`: its collision primitives when it has some and no mesh,
-    /// else capsules of `radius` between its joints.
+    /// The shapes of `model`: its collision primitives and meshes (as convex hulls)
+    /// when it has some and every mesh reads, else capsules of `radius` between its
+    /// joints.
     pub fn of(model: &ArmModel, radius: f64) -> Self {
-        let meshes = model
-            .collision
-            .iter()
-            .filter(|c| matches!(c.geometry, Geometry::Mesh { .. }))
-            .count();
-        if model.collision.is_empty() || meshes > 0 {
-            return Self::joint_capsules(model, radius, meshes);
+        if model.collision.is_empty() {
+            return Self::joint_capsules(model, radius, 0, None);
+        }
+        let mut solids = Vec::with_capacity(model.collision.len());
+        let (mut hulls, mut unread, mut why) = (0, 0, None);
+        for c in &model.collision {
+            match solid(&c.geometry) {
+                Ok(s) => {
+                    hulls += usize::from(matches!(s, Solid::Hull(_)));
+                    solids.push(s);
+                }
+                Err(reason) => {
+                    unread += 1;
+                    why.get_or_insert(reason);
+                }
+            }
+        }
+        if unread > 0 {
+            return Self::joint_capsules(model, radius, unread, why);
         }
         let mut base = Vec::new();
         let mut bodies = vec![Vec::new(); model.dof()];
-        for c in &model.collision {
+        for (c, solid) in model.collision.iter().zip(solids) {
             let part = Part {
                 origin: c.origin,
-                solid: solid(&c.geometry).expect("meshes are handled above"),
+                solid,
             };
             match c.body {
                 Some(b) => bodies[b].push(part),
@@ -61,12 +81,12 @@ impl ArmShapes {
         Self {
             base,
             bodies,
-            source: ShapeSource::Primitives,
+            source: ShapeSource::Primitives { hulls },
         }
     }
 
     /// One capsule per body, from its joint to the next joint (the tip for the last).
-    fn joint_capsules(model: &ArmModel, radius: f64, meshes: usize) -> Self {
+    fn joint_capsules(model: &ArmModel, radius: f64, meshes: usize, why: Option<String>) -> Self {
         let n = model.dof();
         let bodies = (0..n)
             .map(|i| {
@@ -93,14 +113,19 @@ impl ArmShapes {
         Self {
             base: Vec::new(),
             bodies,
-            source: ShapeSource::JointCapsules { radius, meshes },
+            source: ShapeSource::JointCapsules {
+                radius,
+                meshes,
+                why,
+            },
         }
     }
 }
 
-/// A URDF primitive as the solid it is (a capsule as a segment with a radius).
-fn solid(g: &Geometry) -> Option<Solid> {
-    Some(match *g {
+/// A URDF primitive as the solid it is (a capsule as a segment with a radius, a
+/// mesh as its convex hull); or why a mesh cannot be.
+fn solid(g: &Geometry) -> Result<Solid, String> {
+    Ok(match *g {
         Geometry::Box { size } => Solid::Cuboid {
             half: Vector3::from(size) * 0.5,
         },
@@ -114,7 +139,14 @@ fn solid(g: &Geometry) -> Option<Solid> {
             b: Point3::new(0.0, 0.0, 0.5 * length),
             radius,
         },
-        Geometry::Mesh { .. } => return None,
+        Geometry::Mesh {
+            ref filename,
+            scale,
+            ref path,
+        } => match path {
+            Some(p) => Solid::Hull(std::sync::Arc::new(crate::mesh::hull_of(p, scale)?)),
+            None => return Err(format!("{filename} not found")),
+        },
     })
 }
 

@@ -41,7 +41,7 @@ impl BodyKind {
 }
 
 /// One solid of a body, at its frame in the body's frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Part {
     /// The solid's frame in the body's frame.
     pub origin: Isometry3<f64>,

@@ -6,6 +6,7 @@
 //! - [`body`]: a rigid set of solids with a bounding ball, and what it is.
 //! - [`arm`]: an arm's solids from its model's collision geometry (or capsules
 //!   between its joints), its body frames, and how far a motion moves them.
+//! - [`mesh`]: a collision mesh (STL) as its vertices' convex hull.
 //! - [`acm`]: the allowed-collision matrix — the pair classes, the default rules,
 //!   the contacts a task makes on purpose.
 //! - [`cell`]: the model of a whole cell ([`CellModel`], built by [`CellBuilder`])
@@ -24,6 +25,7 @@ pub mod body;
 pub mod cell;
 mod convert;
 pub mod limits;
+pub mod mesh;
 pub mod plan;
 pub mod solid;
 pub mod sweep;

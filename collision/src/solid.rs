@@ -9,10 +9,57 @@ use parry3d_f64::na as pa;
 use parry3d_f64::query::{self, PointQuery};
 use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, Segment, SupportMap};
 
+use std::sync::Arc;
+
+use parry3d_f64::shape::ConvexPolyhedron;
+
 use crate::convert;
 
+/// The convex hull of a set of points (a mesh's vertices), with the ball that holds
+/// it.
+#[derive(Debug, Clone)]
+pub struct Hull {
+    /// The points it was made from, its frame.
+    pub points: Vec<Point3<f64>>,
+    shape: ConvexPolyhedron,
+    centre: Point3<f64>,
+    radius: f64,
+}
+
+impl PartialEq for Hull {
+    fn eq(&self, other: &Self) -> bool {
+        self.points == other.points
+    }
+}
+
+impl Hull {
+    /// The hull of `points` (None: fewer than four points not all in one plane).
+    pub fn new(points: Vec<Point3<f64>>) -> Option<Self> {
+        let parry: Vec<_> = points.iter().map(convert::point).collect();
+        let shape = ConvexPolyhedron::from_convex_hull(&parry)?;
+        let (lo, hi) = points.iter().fold(
+            (
+                Point3::from(Vector3::repeat(f64::INFINITY)),
+                Point3::from(Vector3::repeat(f64::NEG_INFINITY)),
+            ),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        );
+        let centre = nalgebra::center(&lo, &hi);
+        let radius = points
+            .iter()
+            .map(|p| (p - centre).norm())
+            .fold(0.0, f64::max);
+        Some(Self {
+            points,
+            shape,
+            centre,
+            radius,
+        })
+    }
+}
+
 /// A convex primitive in its own frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Solid {
     /// A sphere about the frame's origin.
     Ball {
@@ -40,6 +87,8 @@ pub enum Solid {
         /// Radius, m.
         radius: f64,
     },
+    /// The convex hull of a mesh's vertices (a URDF's collision mesh).
+    Hull(Arc<Hull>),
 }
 
 impl Solid {
@@ -53,6 +102,7 @@ impl Solid {
                 half_length,
                 radius,
             } => half_length.hypot(radius),
+            Solid::Hull(ref h) => h.radius,
         }
     }
 
@@ -60,13 +110,14 @@ impl Solid {
     pub fn centre(&self) -> Point3<f64> {
         match *self {
             Solid::Capsule { a, b, .. } => nalgebra::center(&a, &b),
+            Solid::Hull(ref h) => h.centre,
             _ => Point3::origin(),
         }
     }
 }
 
 /// A solid placed in the world: a ball's centre, a capsule's ends, a box's pose.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Placed {
     /// A ball at `centre`.
     Ball {
@@ -100,6 +151,13 @@ pub enum Placed {
         /// Radius.
         radius: f64,
     },
+    /// A convex hull at `pose`.
+    Hull {
+        /// Its pose in the world.
+        pose: Isometry3<f64>,
+        /// The hull, in its own frame.
+        hull: Arc<Hull>,
+    },
 }
 
 impl Placed {
@@ -123,6 +181,10 @@ impl Placed {
                 pose: *pose,
                 half_length,
                 radius,
+            },
+            Solid::Hull(ref hull) => Placed::Hull {
+                pose: *pose,
+                hull: hull.clone(),
             },
         }
     }
@@ -168,6 +230,10 @@ impl Placed {
                     rest.norm(),
                 )
             }
+            Placed::Hull { pose, ref hull } => {
+                let c = pose * hull.centre;
+                (c, c, hull.radius)
+            }
             _ => self.as_segment().expect("a ball or a capsule"),
         }
     }
@@ -188,6 +254,7 @@ impl Placed {
                 Point3::from(pose.translation.vector),
                 half_length.hypot(radius),
             ),
+            Placed::Hull { pose, ref hull } => (pose * hull.centre, hull.radius),
         }
     }
 
@@ -196,7 +263,7 @@ impl Placed {
         match *self {
             Placed::Ball { centre, radius } => Some((centre, centre, radius)),
             Placed::Capsule { a, b, radius } => Some((a, b, radius)),
-            Placed::Cuboid { .. } | Placed::Cylinder { .. } => None,
+            Placed::Cuboid { .. } | Placed::Cylinder { .. } | Placed::Hull { .. } => None,
         }
     }
 }
@@ -265,6 +332,7 @@ enum ParryShape {
     Capsule(Capsule),
     Cuboid(Cuboid),
     Cylinder(Cylinder),
+    Hull(Arc<Hull>),
 }
 
 impl ParryShape {
@@ -295,6 +363,7 @@ impl ParryShape {
                     ),
                 Self::Cylinder(Cylinder::new(half_length, radius)),
             ),
+            Placed::Hull { pose, ref hull } => (convert::iso(&pose), Self::Hull(hull.clone())),
         }
     }
 
@@ -304,6 +373,7 @@ impl ParryShape {
             Self::Capsule(c) => c,
             Self::Cuboid(c) => c,
             Self::Cylinder(c) => c,
+            Self::Hull(h) => &h.shape,
         }
     }
 }

@@ -30,17 +30,27 @@ pub fn clearance_table(s: &Scenario) -> Result<String, coop_scenario::ScenarioEr
         model.pairs().len() - checked
     );
     for (i, arm) in model.arms().iter().enumerate() {
-        let how = match arm.source {
-            ShapeSource::Primitives => "its URDF's collision primitives".to_string(),
-            ShapeSource::JointCapsules { radius, meshes: 0 } => {
+        let how = match &arm.source {
+            ShapeSource::Primitives { hulls: 0 } => "its URDF's collision primitives".to_string(),
+            ShapeSource::Primitives { hulls } => {
+                format!("its URDF's collision primitives, {hulls} meshes as their convex hulls")
+            }
+            ShapeSource::JointCapsules {
+                radius, meshes: 0, ..
+            } => {
                 format!(
                     "capsules of {:.0} mm radius between its joints (its model has no collision primitives)",
                     radius * 1e3
                 )
             }
-            ShapeSource::JointCapsules { radius, meshes } => format!(
-                "capsules of {:.0} mm radius between its joints ({meshes} collision meshes left out: coop loads primitives only)",
-                radius * 1e3
+            ShapeSource::JointCapsules {
+                radius,
+                meshes,
+                why,
+            } => format!(
+                "capsules of {:.0} mm radius between its joints ({meshes} collision meshes could not be read; the first: {})",
+                radius * 1e3,
+                why.as_deref().unwrap_or("?")
             ),
         };
         let _ = writeln!(out, "arm {i} ({}): {how}", s.arms[i].name);
