@@ -29,8 +29,8 @@ use crate::path_timing::{PathInstants, PathSummary, PathTiming};
 use crate::record::CoordinatorRecorder;
 use crate::refusals::Refusals;
 use crate::task_service::{
-    Job, Origin, TaskIncoming, TaskService, answer, answer_obstacle, decode_control,
-    decode_obstacle, decode_request, malformed, refused,
+    Job, Origin, TaskIncoming, TaskService, answer, decode_control, decode_obstacle,
+    decode_request, malformed, refused,
 };
 use crate::{clock, shutdown};
 
@@ -367,11 +367,10 @@ impl Shell<'_> {
                     Ok(request) => self
                         .core
                         .handle(now, &CoordinatorInput::Obstacle { request })
-                        .into_obstacle_reply()
-                        .expect("an obstacle's input has its reply"),
+                        .obstacle_reply(),
                     Err(reply) => reply,
                 };
-                answer_obstacle(&query, &reply);
+                answer(&query, &reply);
             }
             TaskIncoming::Control { query, bytes } => {
                 let reply = match decode_control(&bytes) {

@@ -63,21 +63,16 @@ pub(crate) fn malformed(detail: String) -> Refusal {
     Refusal::new("malformed", detail)
 }
 
-/// Answers `query` with `reply` (CBOR). A client that gave up is not an error.
-pub(crate) fn answer(query: &Query, reply: &TaskReply) {
+/// Answers `query` with `reply` (CBOR: a `TaskReply`, an `ObstacleReply`). A client
+/// that gave up is not an error.
+pub(crate) fn answer(query: &Query, reply: &impl serde::Serialize) {
     let mut buf = Vec::new();
     encode(reply, &mut buf);
     if let Err(e) = query.reply(query.key_expr().clone(), buf).wait() {
-        eprintln!("coordinator: could not answer a task query: {e}");
-    }
-}
-
-/// Answers `query` with an obstacle's `reply` (CBOR).
-pub(crate) fn answer_obstacle(query: &Query, reply: &ObstacleReply) {
-    let mut buf = Vec::new();
-    encode(reply, &mut buf);
-    if let Err(e) = query.reply(query.key_expr().clone(), buf).wait() {
-        eprintln!("coordinator: could not answer an obstacle query: {e}");
+        eprintln!(
+            "coordinator: could not answer a query on {}: {e}",
+            query.key_expr()
+        );
     }
 }
 

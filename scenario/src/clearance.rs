@@ -60,7 +60,8 @@ impl ObstacleToml {
                 Ok(())
             }
         };
-        Ok(match self.shape {
+        use coop_protocol::obstacle::ObstacleShape as Shape;
+        let shape = match self.shape {
             ObstacleShape::Box => {
                 unused("radius", self.radius.is_some())?;
                 unused("length", self.length.is_some())?;
@@ -70,25 +71,25 @@ impl ObstacleToml {
                 for v in size {
                     positive("size", Some(v))?;
                 }
-                Solid::Cuboid {
-                    half: Vector3::from(size) * 0.5,
-                }
+                Shape::Box { size }
             }
             ObstacleShape::Cylinder => {
                 unused("size", self.size.is_some())?;
-                Solid::Cylinder {
-                    half_length: 0.5 * positive("length", self.length)?,
+                Shape::Cylinder {
+                    length: positive("length", self.length)?,
                     radius: positive("radius", self.radius)?,
                 }
             }
             ObstacleShape::Sphere => {
                 unused("size", self.size.is_some())?;
                 unused("length", self.length.is_some())?;
-                Solid::Ball {
+                Shape::Sphere {
                     radius: positive("radius", self.radius)?,
                 }
             }
-        })
+        };
+        // The same solid as an obstacle declared at run time.
+        Ok(coordinator::core::obstacles::solid_of(&shape))
     }
 }
 

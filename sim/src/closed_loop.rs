@@ -298,8 +298,7 @@ impl ClosedLoop {
     ) -> coop_protocol::obstacle::ObstacleReply {
         let input = CoordinatorInput::Obstacle { request };
         self.feed(self.t_ns, &input, &mut NoObserver)
-            .into_obstacle_reply()
-            .expect("an obstacle's input has its reply")
+            .obstacle_reply()
     }
 
     /// The coordinator's answer to a submission or a control, now.

@@ -55,8 +55,8 @@ pub struct TruthClearance {
     poses: Poses,
     /// Within this of its grasp frame a gripper touches the object, m.
     touch_gap: f64,
-    min: Option<(f64, usize, usize, f64)>,
-    /// Per class, its smallest distance, pair and time.
+    /// Per class, its smallest distance, pair and time (the run's smallest is the
+    /// least of them).
     class_min: [Option<(f64, usize, usize, f64)>; 4],
     penetrating: bool,
     collisions: u64,
@@ -71,7 +71,6 @@ impl TruthClearance {
             poses: model.poses(),
             model,
             touch_gap: 2.0 * capture_position,
-            min: None,
             class_min: [None; 4],
             penetrating: false,
             collisions: 0,
@@ -113,9 +112,6 @@ impl TruthClearance {
         let Some(m) = c.min().copied() else {
             return f64::INFINITY;
         };
-        if self.min.is_none_or(|(d, ..)| m.distance < d) {
-            self.min = Some((m.distance, m.a, m.b, t));
-        }
         let now = m.distance < -PENETRATION;
         if now && !self.penetrating {
             self.collisions += 1;
@@ -127,7 +123,12 @@ impl TruthClearance {
 
     /// The run's figures (none before the first cycle).
     pub fn metrics(&self) -> Option<ClearanceMetrics> {
-        let (d, a, b, t) = self.min?;
+        let (d, a, b, t) = self
+            .class_min
+            .iter()
+            .flatten()
+            .copied()
+            .min_by(|x, y| x.0.total_cmp(&y.0))?;
         let name = |i: usize| self.model.bodies()[i].name.clone();
         Some(ClearanceMetrics {
             min_clearance_m: d,

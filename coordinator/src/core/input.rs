@@ -155,11 +155,11 @@ impl Handled {
         }
     }
 
-    /// The obstacle reply, if the input was an obstacle's declaration.
-    pub fn into_obstacle_reply(self) -> Option<ObstacleReply> {
+    /// The obstacle reply of an obstacle's declaration (the core answers every one).
+    pub fn obstacle_reply(self) -> ObstacleReply {
         match self {
-            Handled::Obstacle(r) => Some(r),
-            _ => None,
+            Handled::Obstacle(r) => r,
+            _ => panic!("the core answers every obstacle's declaration"),
         }
     }
 

@@ -119,10 +119,4 @@ impl CoordinatorCore {
         let monitor = self.clearance.as_mut()?;
         monitor.closest_to(b, |i| &q[i], Object::At(&object))
     }
-
-    /// The obstacles declared at run time, and how many changes the cell's model has
-    /// seen (what a task's validation is checked against).
-    pub fn declared_obstacles(&self) -> (&[DeclaredObstacle], u64) {
-        (&self.obstacles, self.world)
-    }
 }

@@ -204,6 +204,9 @@ impl Validator {
             obstacles,
             world,
         } = input;
+        if obstacles.is_empty() || self.clearance.is_none() {
+            return self.check_from(request, pick, q, holding, world);
+        }
         // The obstacles declared at run time join the model for this check only.
         let scenario = self.clearance.clone();
         if let Some(c) = self.clearance.as_mut() {

@@ -155,15 +155,11 @@ impl TaskCmd {
     }
 }
 
-/// `x,y,z[,roll,pitch,yaw]` as a pose.
-fn parse_pose(text: &str) -> anyhow::Result<Pose> {
-    let v: Vec<f64> = text
-        .split(',')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|e| anyhow::anyhow!("--carry-to {text}: {e}"))?;
+/// `x,y,z[,roll,pitch,yaw]` of option `flag` as a pose.
+fn parse_pose(flag: &str, text: &str) -> anyhow::Result<Pose> {
+    let v = numbers(flag, text)?;
     if !(v.len() == 3 || v.len() == 6) || v.iter().any(|x| !x.is_finite()) {
-        anyhow::bail!("--carry-to {text}: needs 3 or 6 finite numbers: x,y,z[,roll,pitch,yaw]");
+        anyhow::bail!("{flag} {text}: needs 3 or 6 finite numbers: x,y,z[,roll,pitch,yaw]");
     }
     let rpy = if v.len() == 6 {
         [v[3], v[4], v[5]]
@@ -172,6 +168,23 @@ fn parse_pose(text: &str) -> anyhow::Result<Pose> {
     };
     let iso = arm_dynamics::dh::pose_from_xyz_rpy([v[0], v[1], v[2]], rpy);
     Ok(Pose::from_isometry(&iso))
+}
+
+/// The comma-separated numbers of option `flag`.
+fn numbers(flag: &str, text: &str) -> anyhow::Result<Vec<f64>> {
+    text.split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| anyhow::anyhow!("{flag} {text}: {e}"))
+}
+
+/// `n` comma-separated numbers of option `flag`.
+fn exactly(flag: &str, text: &str, n: usize) -> anyhow::Result<Vec<f64>> {
+    let v = numbers(flag, text)?;
+    if v.len() != n {
+        anyhow::bail!("{flag} {text}: needs {n} numbers");
+    }
+    Ok(v)
 }
 
 /// A task file: the fields of a `[[tasks]]` entry (`at` is ignored).
@@ -252,19 +265,6 @@ fn status(session: &zenoh::Session, key: &str, timeout: f64) -> anyhow::Result<i
     Ok(0)
 }
 
-/// Comma-separated numbers, `n` of them.
-fn numbers(what: &str, text: &str, n: usize) -> anyhow::Result<Vec<f64>> {
-    let v: Vec<f64> = text
-        .split(',')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|e| anyhow::anyhow!("{what} {text}: {e}"))?;
-    if v.len() != n {
-        anyhow::bail!("{what} {text}: needs {n} numbers");
-    }
-    Ok(v)
-}
-
 /// `coop obstacle …`: the request, sent, its answer printed.
 fn obstacle(action: ObstacleCmd) -> anyhow::Result<i32> {
     let (request, conn) = match action {
@@ -278,14 +278,14 @@ fn obstacle(action: ObstacleCmd) -> anyhow::Result<i32> {
         } => {
             let shape = match (cuboid, sphere, cylinder) {
                 (Some(b), None, None) => {
-                    let v = numbers("--box", &b, 3)?;
+                    let v = exactly("--box", &b, 3)?;
                     ObstacleShape::Box {
                         size: [v[0], v[1], v[2]],
                     }
                 }
                 (None, Some(radius), None) => ObstacleShape::Sphere { radius },
                 (None, None, Some(c)) => {
-                    let v = numbers("--cylinder", &c, 2)?;
+                    let v = exactly("--cylinder", &c, 2)?;
                     ObstacleShape::Cylinder {
                         radius: v[0],
                         length: v[1],
@@ -293,7 +293,7 @@ fn obstacle(action: ObstacleCmd) -> anyhow::Result<i32> {
                 }
                 _ => anyhow::bail!("declare needs exactly one of --box, --sphere, --cylinder"),
             };
-            let pose = parse_pose(&at).map_err(|e| anyhow::anyhow!("--at: {e}"))?;
+            let pose = parse_pose("--at", &at)?;
             (ObstacleRequest::declare(name, shape, pose), conn)
         }
         ObstacleCmd::Remove { name, conn } => (ObstacleRequest::remove(name), conn),
@@ -377,7 +377,7 @@ fn run(cli: Cli) -> anyhow::Result<i32> {
         } => {
             let mut request = match (file, carry_to) {
                 (Some(f), _) => read_task(&f)?,
-                (None, Some(p)) => TaskRequest::carry_to(parse_pose(&p)?),
+                (None, Some(p)) => TaskRequest::carry_to(parse_pose("--carry-to", &p)?),
                 (None, None) => anyhow::bail!("submit needs a task file or --carry-to"),
             };
             if no_place {

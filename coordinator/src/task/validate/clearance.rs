@@ -252,11 +252,7 @@ impl Validator {
                     Some(t) => format!("{:.0} % of the way ({:.2} s in)", s * 100.0, s * t),
                     None => format!("{:.0} % of the way", s * 100.0),
                 };
-                let depth = if hit.closest.distance < 0.0 {
-                    format!("pass {:.1} mm into each other", -hit.closest.distance * 1e3)
-                } else {
-                    format!("come within {:.1} mm", hit.closest.distance * 1e3)
-                };
+                let depth = how_close(hit.closest.distance);
                 return Err(Refusal {
                     phase: Some(m.phase),
                     waypoint: m.waypoint,
@@ -273,6 +269,15 @@ impl Validator {
             }
         }
         Ok(())
+    }
+}
+
+/// How close two bodies at signed distance `d` m come, as a refusal says it.
+pub(super) fn how_close(d: f64) -> String {
+    if d < 0.0 {
+        format!("pass {:.1} mm into each other", -d * 1e3)
+    } else {
+        format!("come within {:.1} mm", d * 1e3)
     }
 }
 

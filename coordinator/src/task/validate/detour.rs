@@ -17,6 +17,7 @@ use coop_protocol::task::{Phase, Refusal};
 use nalgebra::Isometry3;
 
 use super::Validator;
+use super::clearance::{ClearanceCheck, how_close};
 
 /// How much wider than the margins the search keeps, m: the tool's straight lines
 /// between vertices stray from the joints' ones, and the followed motion must still
@@ -44,9 +45,24 @@ impl Validator {
         targets: &[Isometry3<f64>],
         (phase, object, contacts): (Phase, Isometry3<f64>, Contacts),
     ) -> Result<Followed, Refusal> {
+        // Taken out while the moves are planned (put back below): not copied.
+        let check = self.clearance.take();
+        let moved = self.moves_around(from, targets, (phase, object, contacts), check.as_ref());
+        self.clearance = check;
+        moved
+    }
+
+    /// [`Self::arm_moves_around`] with the clearance check `c` (none: not checked).
+    fn moves_around(
+        &mut self,
+        from: &[Vec<f64>],
+        targets: &[Isometry3<f64>],
+        (phase, object, contacts): (Phase, Isometry3<f64>, Contacts),
+        c: Option<&ClearanceCheck>,
+    ) -> Result<Followed, Refusal> {
         let straight = self.arm_moves(from, targets, phase, object)?;
         let none = vec![Vec::new(); from.len()];
-        let Some(c) = self.clearance.clone() else {
+        let Some(c) = c else {
             return Ok(Followed {
                 states: straight,
                 via: none,
@@ -99,13 +115,14 @@ impl Validator {
             planned.path.iter().map(|x| shape.split(x)).collect();
         let mut last = String::new();
         for _ in 0..=SPLITS {
-            match self.follow(&vertices, targets, (phase, object, contacts), &c) {
+            match self.follow(&vertices, targets, (phase, object, contacts), c) {
                 Ok(f) => return Ok(f),
                 Err((edge, why)) => {
-                    let mid = shape.split(&lerp(
-                        &shape.join(&vertices[edge]),
-                        &shape.join(&vertices[edge + 1]),
-                    ));
+                    let at = |k: usize| CellState {
+                        q: vertices[k].clone(),
+                        object: None,
+                    };
+                    let mid = at(edge).lerp(&at(edge + 1), 0.5).q;
                     vertices.insert(edge + 1, mid);
                     last = why;
                 }
@@ -130,7 +147,7 @@ impl Validator {
         vertices: &[Vec<Vec<f64>>],
         targets: &[Isometry3<f64>],
         (phase, object, contacts): (Phase, Isometry3<f64>, Contacts),
-        c: &super::clearance::ClearanceCheck,
+        c: &ClearanceCheck,
     ) -> Result<Followed, (usize, String)> {
         let arms = targets.len();
         let mut via = vec![Vec::new(); arms];
@@ -169,10 +186,10 @@ impl Validator {
                 .unwrap_or(ends.len() - 1);
             let bodies = c.model.bodies();
             let why = format!(
-                "`{}` and `{}` come within {:.1} mm",
+                "`{}` and `{}` {}",
                 bodies[hit.closest.a].name,
                 bodies[hit.closest.b].name,
-                hit.closest.distance * 1e3
+                how_close(hit.closest.distance)
             );
             return Err((edge, why));
         }
@@ -188,12 +205,7 @@ impl Validator {
     ) -> String {
         let bodies = model.bodies();
         let s = (piece as f64 + hit.at) / (samples.saturating_sub(1).max(1) as f64);
-        let d = hit.closest.distance;
-        let how = if d < 0.0 {
-            format!("pass {:.1} mm into each other", -d * 1e3)
-        } else {
-            format!("come within {:.1} mm", d * 1e3)
-        };
+        let how = how_close(hit.closest.distance);
         format!(
             "the straight move: `{}` and `{}` {how} at {:.0} % of the way",
             bodies[hit.closest.a].name,
@@ -217,10 +229,6 @@ fn no_path(phase: Phase, arm: Option<u16>, blocked: &str, why: &str) -> Refusal 
             format!("{blocked}; no path around it: {why} (docs/safety.md)"),
         )
     }
-}
-
-fn lerp(a: &[f64], b: &[f64]) -> Vec<f64> {
-    a.iter().zip(b).map(|(x, y)| 0.5 * (x + y)).collect()
 }
 
 /// Every arm's joints as one vector (the planner's space) and back.
