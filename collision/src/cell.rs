@@ -4,12 +4,12 @@
 //! only for the pairs that could beat the best so far.
 
 use arm_dynamics::ArmModel;
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::acm::{Contacts, PairClass, Rule, default_rule};
 use crate::arm::{ArmShapes, Chain, ShapeSource};
 use crate::body::{Body, BodyKind, Part};
-use crate::solid::{Placed, Solid, signed_distance};
+use crate::solid::{Placed, Solid, signed_distance, signed_distance_from};
 
 /// Part pairs of one body pair ordered on the stack (more: unordered).
 const MAX_PART_PAIRS: usize = 16;
@@ -131,6 +131,10 @@ pub struct Poses {
     /// two bodies' odometers then: now it is no closer than that bound less what
     /// both moved since (temporal coherence — most pairs need no query at all).
     bound: Vec<(f64, f64, f64)>,
+    /// Per part pair (`i * parts + j`), the direction GJK found them apart along
+    /// at the last query (zero: none yet), where the next starts. Made at the
+    /// first [`CellModel::clearance_within`]: the per-cycle queries use it.
+    hints: Vec<Vector3<f64>>,
 }
 
 impl Poses {
@@ -193,6 +197,7 @@ impl CellModel {
             placed_once: false,
             last_object: None,
             bound: vec![(f64::NEG_INFINITY, 0.0, 0.0); self.pairs.len()],
+            hints: Vec::new(),
         };
         self.place_parts(&mut p);
         p
@@ -268,11 +273,15 @@ impl CellModel {
         horizon: f64,
     ) -> Clearance {
         let mut best: [Option<Closest>; 4] = [None; 4];
+        let parts = poses.placed.len();
+        let mut store = std::mem::take(&mut poses.hints);
+        store.resize(parts * parts, Vector3::zeros());
+        let hints = &mut store[..];
         for (c, last) in poses.last.iter().enumerate() {
             let Some((a, b)) = *last else { continue };
             if let Some(p) = self.pair(a, b).filter(|p| contacts.checks(p.rule)) {
                 debug_assert_eq!(p.class.index(), c);
-                let (d, _) = self.body_floor(poses, a, b, f64::INFINITY, horizon);
+                let (d, _) = self.body_floor(poses, a, b, f64::INFINITY, horizon, Some(hints));
                 best[c] = Some(d);
             }
         }
@@ -292,7 +301,7 @@ impl CellModel {
                 poses.remember(k, p.a, p.b, balls);
                 continue;
             }
-            let (d, floor) = self.body_floor(poses, p.a, p.b, bound, horizon);
+            let (d, floor) = self.body_floor(poses, p.a, p.b, bound, horizon, Some(hints));
             poses.remember(k, p.a, p.b, floor.max(balls));
             if d.distance < bound {
                 best[c] = Some(d);
@@ -301,6 +310,7 @@ impl CellModel {
         for (last, b) in poses.last.iter_mut().zip(&best) {
             *last = b.map(|x| (x.a, x.b));
         }
+        poses.hints = store;
         Clearance { by_class: best }
     }
 
@@ -407,12 +417,13 @@ impl CellModel {
         cutoff: f64,
         horizon: f64,
     ) -> Closest {
-        self.body_floor(poses, a, b, cutoff, horizon).0
+        self.body_floor(poses, a, b, cutoff, horizon, None).0
     }
 
     /// [`Self::body_distance_within`], and a lower bound on the pair's distance
     /// however it ended: the distance found, or the smallest bound of the part
-    /// pairs it cut off.
+    /// pairs it cut off. With `hints` (per part pair, see [`Poses`]), GJK starts
+    /// where it ended last time.
     fn body_floor(
         &self,
         poses: &Poses,
@@ -420,6 +431,7 @@ impl CellModel {
         b: usize,
         cutoff: f64,
         horizon: f64,
+        mut hints: Option<&mut [Vector3<f64>]>,
     ) -> (Closest, f64) {
         let (ra, rb) = (self.part_range(a), self.part_range(b));
         let mut best = Closest::none(a, b);
@@ -469,7 +481,11 @@ impl CellModel {
                 };
                 return (c, lb.min(floor));
             }
-            let (d, points) = signed_distance(&poses.placed[i], &poses.placed[j]);
+            let (x, y) = (&poses.placed[i], &poses.placed[j]);
+            let (d, points) = match hints.as_deref_mut() {
+                Some(h) => signed_distance_from(x, y, &mut h[i * poses.placed.len() + j]),
+                None => signed_distance(x, y),
+            };
             if d < best.distance {
                 best.distance = d;
                 best.points = points;

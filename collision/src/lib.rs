@@ -2,7 +2,9 @@
 //!
 //! # Layout
 //! - [`solid`]: the primitives (balls, capsules, boxes) and the signed distance of
-//!   two placed in the world (parry's closed forms and GJK/EPA).
+//!   two placed in the world (closed forms, parry's GJK/EPA for the rest).
+//! - `closed` (private): the distances proven exact in closed form — cylinders
+//!   side to side, a solid facing a flat face — that spare GJK most calls.
 //! - [`body`]: a rigid set of solids with a bounding ball, and what it is.
 //! - [`arm`]: an arm's solids from its model's collision geometry (or capsules
 //!   between its joints), its body frames, and how far a motion moves them.
@@ -23,6 +25,7 @@ pub mod acm;
 pub mod arm;
 pub mod body;
 pub mod cell;
+mod closed;
 mod convert;
 pub mod limits;
 pub mod mesh;

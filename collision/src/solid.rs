@@ -1,19 +1,20 @@
 //! The primitives of the collision model and the signed distance between two of
-//! them, placed in the world. Distances are parry's: closed form for balls and
-//! capsules (a capsule is a segment with a radius), GJK/EPA on support maps when a
-//! box or a cylinder takes part. A cheap lower bound ([`Placed::lower_bound`]) lets
+//! them, placed in the world. Distances are closed form for balls and capsules (a
+//! capsule is a segment with a radius) and wherever the `closed` module proves one
+//! (cylinders side to side, anything facing a flat face); parry's GJK/EPA on
+//! support maps for the rest (edges, rims, hulls, penetration). A cheap lower bound ([`Placed::lower_bound`]) lets
 //! the queries skip the exact distance of pairs that cannot be the closest.
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::na as pa;
-use parry3d_f64::query::{self, PointQuery};
-use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, Segment, SupportMap};
+use parry3d_f64::query;
+use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, SupportMap};
 
 use std::sync::Arc;
 
 use parry3d_f64::shape::ConvexPolyhedron;
 
-use crate::convert;
+use crate::{closed, convert};
 
 /// The convex hull of a set of points (a mesh's vertices), with the ball that holds
 /// it.
@@ -272,9 +273,28 @@ impl Placed {
 /// depth) and the closest points (on `x`, on `y`; the deepest ones when they
 /// penetrate).
 pub fn signed_distance(x: &Placed, y: &Placed) -> (f64, [Point3<f64>; 2]) {
+    signed_distance_from(x, y, &mut Vector3::zeros())
+}
+
+/// [`signed_distance`], GJK starting along `hint` (world, from `x` towards `y`;
+/// zero: from their centres) and leaving there the direction it found. A pair
+/// asked again each cycle moves little, and along the last direction GJK's first
+/// support points are the closest already (their error is second order in the
+/// direction's): one or two iterations, not fifteen.
+pub(crate) fn signed_distance_from(
+    x: &Placed,
+    y: &Placed,
+    hint: &mut Vector3<f64>,
+) -> (f64, [Point3<f64>; 2]) {
     match (x.as_segment(), y.as_segment()) {
         (Some(s), Some(t)) => segments(s, t),
-        _ => with_box(x, y),
+        _ => closed::exact(x, y).unwrap_or_else(|| {
+            let (d, points) = with_box(x, y, hint);
+            if d > 0.0 {
+                *hint = points[1] - points[0];
+            }
+            (d, points)
+        }),
     }
 }
 
@@ -298,28 +318,8 @@ fn segments(
     (a1, b1, r1): (Point3<f64>, Point3<f64>, f64),
     (a2, b2, r2): (Point3<f64>, Point3<f64>, f64),
 ) -> (f64, [Point3<f64>; 2]) {
-    let (p, q) = if a1 == b1 && a2 == b2 {
-        (a1, a2)
-    } else if a2 == b2 {
-        let s = Segment::new(convert::point(&a1), convert::point(&b1));
-        let p = s.project_local_point(&convert::point(&a2), true).point;
-        (convert::from_point(&p), a2)
-    } else if a1 == b1 {
-        let s = Segment::new(convert::point(&a2), convert::point(&b2));
-        let q = s.project_local_point(&convert::point(&a1), true).point;
-        (a1, convert::from_point(&q))
-    } else {
-        let s1 = Segment::new(convert::point(&a1), convert::point(&b1));
-        let s2 = Segment::new(convert::point(&a2), convert::point(&b2));
-        let id = parry3d_f64::na::Isometry3::identity();
-        match query::closest_points::closest_points_segment_segment(&id, &s1, &s2, f64::MAX) {
-            query::ClosestPoints::WithinMargin(p, q) => {
-                (convert::from_point(&p), convert::from_point(&q))
-            }
-            // Crossing segments: any common point.
-            _ => (a1, a1),
-        }
-    };
+    let (u, v) = closed::segment_params(&a1, &b1, &a2, &b2);
+    let (p, q) = (a1 + (b1 - a1) * u, a2 + (b2 - a2) * v);
     let axis = q - p;
     let d = axis.norm();
     let dir = if d > 0.0 { axis / d } else { Vector3::z() };
@@ -383,7 +383,7 @@ impl ParryShape {
 /// (Not parry's generic `query::distance`: its closed form for two boxes, 0.25.3, is
 /// wrong for turned boxes — 1.97 m for a 0.31 m gap — and its `contact` does not
 /// take two boxes; `tests/distances.rs` pins both cases.)
-fn with_box(x: &Placed, y: &Placed) -> (f64, [Point3<f64>; 2]) {
+pub(crate) fn with_box(x: &Placed, y: &Placed, hint: &Vector3<f64>) -> (f64, [Point3<f64>; 2]) {
     let (p1, s1) = ParryShape::of(x);
     let (p2, s2) = ParryShape::of(y);
     let (g1, g2) = (s1.support_map(), s2.support_map());
@@ -394,8 +394,13 @@ fn with_box(x: &Placed, y: &Placed) -> (f64, [Point3<f64>; 2]) {
             convert::from_point(&(p2 * b)),
         ]
     };
-    match query::details::closest_points_support_map_support_map(&pos12, g1, g2, f64::MAX) {
-        query::ClosestPoints::WithinMargin(a, b) => {
+    let start = if *hint == Vector3::zeros() {
+        pos12.translation.vector
+    } else {
+        p1.inverse_transform_vector(&convert::vector(hint))
+    };
+    match gjk(&pos12, g1, g2, &start) {
+        Some((a, b)) => {
             let points = world(&a, &b);
             ((points[1] - points[0]).norm(), points)
         }
@@ -405,4 +410,56 @@ fn with_box(x: &Placed, y: &Placed) -> (f64, [Point3<f64>; 2]) {
             None => (0.0, [Point3::origin(); 2]),
         },
     }
+}
+
+/// GJK stops once its bounds on the distance are this close, m: a micrometre
+/// is far below anything the margins decide, and on two curved surfaces
+/// parry's relative 5e-8 takes twice the iterations.
+pub const GJK_TOLERANCE: f64 = 1e-7;
+
+/// The closest points of two separated support maps (each in its own frame), by
+/// GJK (parry's simplex, its loop with [`GJK_TOLERANCE`]) from direction `start`
+/// (the first's frame, towards the second); `None` when they touch or overlap
+/// (EPA then answers).
+fn gjk(
+    pos12: &pa::Isometry3<f64>,
+    g1: &dyn SupportMap,
+    g2: &dyn SupportMap,
+    start: &pa::Vector3<f64>,
+) -> Option<(pa::Point3<f64>, pa::Point3<f64>)> {
+    use parry3d_f64::query::gjk::{CSOPoint, VoronoiSimplex};
+    // The set is the first less the second: its point closest to the origin is
+    // its support point along the direction from the first to the second.
+    let start = pa::Unit::try_new(*start, 1e-12).unwrap_or(pa::Vector3::x_axis());
+    let mut simplex = VoronoiSimplex::new();
+    simplex.reset(CSOPoint::from_shapes(pos12, g1, g2, &start));
+    let mut upper = f64::MAX;
+    for _ in 0..100 {
+        let proj = simplex.project_origin_and_reduce();
+        if simplex.dimension() == 3 {
+            return None;
+        }
+        let (dir, dist) = pa::Unit::try_new_and_get(-proj.coords, 1e-12)?;
+        if dist >= upper {
+            // No progress (rounding): what it has is the answer.
+            break;
+        }
+        upper = dist;
+        let w = CSOPoint::from_shapes(pos12, g1, g2, &dir);
+        let lower = -dir.dot(&w.point.coords);
+        if upper - lower <= GJK_TOLERANCE || !simplex.add_point(w) {
+            break;
+        }
+        if lower <= 0.0 && upper <= GJK_TOLERANCE {
+            return None;
+        }
+    }
+    let mut p = (pa::Point3::origin(), pa::Point3::origin());
+    for i in 0..=simplex.dimension() {
+        let (c, x) = (simplex.proj_coord(i), simplex.point(i));
+        p.0 += x.orig1.coords * c;
+        p.1 += x.orig2.coords * c;
+    }
+    // The second's point in its own frame, as parry's queries give it.
+    Some((p.0, pos12.inverse_transform_point(&p.1)))
 }

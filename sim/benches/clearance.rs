@@ -60,12 +60,14 @@ fn moved(s: &Scenario, lift: f64, yaw: f64) -> Isometry3<f64> {
 }
 
 /// `k` configurations of the cell carrying its object: lifted 2–12 cm and turned
-/// up to ±0.3 rad about z from where it starts, every arm at its grasp.
+/// 0–0.5 rad about z from where it starts, every arm at its grasp (clear: turned
+/// the other way, a UR5's wrist_1 housing passes through the box, which validation
+/// would refuse).
 fn configurations(s: &Scenario, k: usize) -> Vec<(Vec<Vec<f64>>, Isometry3<f64>)> {
     let x = |n: usize| n as f64 / k as f64 * std::f64::consts::TAU;
     at_grasps(
         s,
-        (0..k).map(|n| moved(s, 0.07 + 0.05 * x(n).sin(), 0.3 * x(n).cos())),
+        (0..k).map(|n| moved(s, 0.07 + 0.05 * x(n).sin(), 0.25 + 0.25 * x(n).cos())),
     )
 }
 
@@ -76,7 +78,7 @@ fn carry_at_1khz(s: &Scenario) -> Vec<(Vec<Vec<f64>>, Isometry3<f64>)> {
     let t = |n: usize| n as f64 * 1e-3;
     let forth = at_grasps(
         s,
-        (0..1000).map(|n| moved(s, 0.02 + 0.15 * t(n), 0.5 * t(n) - 0.25)),
+        (0..1000).map(|n| moved(s, 0.02 + 0.15 * t(n), 0.5 * t(n))),
     );
     let back = forth.iter().rev().cloned();
     forth.iter().cloned().chain(back).collect()
