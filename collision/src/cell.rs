@@ -4,12 +4,14 @@
 //! only for the pairs that could beat the best so far.
 
 use arm_dynamics::ArmModel;
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Point3};
 
 use crate::acm::{Contacts, PairClass, Rule, default_rule};
 use crate::arm::{ArmShapes, Chain, ShapeSource};
 use crate::body::{Body, BodyKind, Part};
-use crate::solid::{Placed, Solid, signed_distance, signed_distance_from};
+use crate::solid::{
+    Hint, Placed, Solid, Swept, lower_bound_of, signed_distance, signed_distance_from,
+};
 
 /// Part pairs of one body pair ordered on the stack (more: unordered).
 const MAX_PART_PAIRS: usize = 16;
@@ -114,6 +116,8 @@ pub struct Poses {
     placed: Vec<Placed>,
     /// Per part, its bounding ball's centre, world.
     part_centres: Vec<Point3<f64>>,
+    /// Per part, the capsule that holds it, world (for the part pairs' bounds).
+    swept: Vec<Swept>,
     /// Scratch: one arm's body frames.
     frames: Vec<Isometry3<f64>>,
     /// Per class, the closest pair of the last query (it seeds the next: the cell
@@ -131,10 +135,10 @@ pub struct Poses {
     /// two bodies' odometers then: now it is no closer than that bound less what
     /// both moved since (temporal coherence — most pairs need no query at all).
     bound: Vec<(f64, f64, f64)>,
-    /// Per part pair (`i * parts + j`), the direction GJK found them apart along
-    /// at the last query (zero: none yet), where the next starts. Made at the
+    /// Per part pair (`i * parts + j`), where GJK left off at the last query,
+    /// where the next starts. Made at the
     /// first [`CellModel::clearance_within`]: the per-cycle queries use it.
-    hints: Vec<Vector3<f64>>,
+    hints: Vec<Hint>,
 }
 
 impl Poses {
@@ -190,6 +194,7 @@ impl CellModel {
             centres: vec![Point3::origin(); self.bodies.len()],
             placed: Vec::with_capacity(parts),
             part_centres: Vec::with_capacity(parts),
+            swept: Vec::with_capacity(parts),
             frames: vec![Isometry3::identity(); dof],
             last: [None; 4],
             odometer: vec![0.0; self.bodies.len()],
@@ -243,12 +248,15 @@ impl CellModel {
     fn place_parts(&self, poses: &mut Poses) {
         poses.placed.clear();
         poses.part_centres.clear();
+        poses.swept.clear();
         for (b, body) in self.bodies.iter().enumerate() {
             let pose = poses.body[b];
             poses.centres[b] = pose * body.bound.0;
             for part in &body.parts {
                 let at = pose * part.origin;
-                poses.placed.push(Placed::new(&part.solid, &at));
+                let placed = Placed::new(&part.solid, &at);
+                poses.swept.push(placed.swept());
+                poses.placed.push(placed);
                 poses.part_centres.push(at * part.solid.centre());
             }
         }
@@ -275,7 +283,7 @@ impl CellModel {
         let mut best: [Option<Closest>; 4] = [None; 4];
         let parts = poses.placed.len();
         let mut store = std::mem::take(&mut poses.hints);
-        store.resize(parts * parts, Vector3::zeros());
+        store.resize(parts * parts, Hint::default());
         let hints = &mut store[..];
         for (c, last) in poses.last.iter().enumerate() {
             let Some((a, b)) = *last else { continue };
@@ -431,7 +439,7 @@ impl CellModel {
         b: usize,
         cutoff: f64,
         horizon: f64,
-        mut hints: Option<&mut [Vector3<f64>]>,
+        mut hints: Option<&mut [Hint]>,
     ) -> (Closest, f64) {
         let (ra, rb) = (self.part_range(a), self.part_range(b));
         let mut best = Closest::none(a, b);
@@ -449,7 +457,8 @@ impl CellModel {
                     floor = floor.min(lb);
                     continue;
                 }
-                let lb = lb.max(poses.placed[i].lower_bound(&poses.placed[j]).0);
+                let (x, y) = (&poses.placed[i], &poses.placed[j]);
+                let lb = lb.max(lower_bound_of(x, &poses.swept[i], y, &poses.swept[j]));
                 if lb >= cutoff {
                     floor = floor.min(lb);
                     continue;
@@ -464,7 +473,14 @@ impl CellModel {
             }
         }
         let bounds = &mut bounds[..n];
-        bounds.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+        // A few entries: insertion sort beats the library's general one here.
+        for k in 1..n {
+            let mut m = k;
+            while m > 0 && bounds[m - 1].0 > bounds[m].0 {
+                bounds.swap(m - 1, m);
+                m -= 1;
+            }
+        }
         for &(lb, i, j) in bounds.iter() {
             if lb >= best.distance.min(cutoff) {
                 floor = floor.min(lb);

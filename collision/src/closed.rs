@@ -288,7 +288,7 @@ pub(crate) fn exact(x: &Placed, y: &Placed) -> Option<(f64, [Point3<f64>; 2])> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::solid::with_box;
+    use crate::solid::parry_distance;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 
     /// A small deterministic generator (xorshift): the same cases every run.
@@ -360,9 +360,9 @@ mod tests {
                 // Never asked here: `signed_distance` has their own closed form.
                 continue;
             }
-            // GJK's distance is realised by points of the two: never below the
-            // true one, above it by its tolerance on curved shapes.
-            let (d, _) = with_box(&x, &y, &Vector3::zeros());
+            // parry's GJK, cold: its distance is realised by points of the two,
+            // never below the true one, above it by its tolerance on curved shapes.
+            let d = parry_distance(&x, &y);
             if d <= 0.0 {
                 assert!(exact(&x, &y).is_none(), "touching: {x:?} {y:?}");
                 continue;

@@ -1,7 +1,7 @@
 //! The one place coop's nalgebra (0.35) meets parry's (0.34): poses and points are
 //! copied component by component.
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Point3};
 use parry3d_f64::na as pa;
 
 /// A pose in parry's types.
@@ -19,11 +19,6 @@ pub(crate) fn point(p: &Point3<f64>) -> pa::Point3<f64> {
     pa::Point3::new(p.x, p.y, p.z)
 }
 
-/// A vector in parry's types.
-pub(crate) fn vector(v: &Vector3<f64>) -> pa::Vector3<f64> {
-    pa::Vector3::new(v.x, v.y, v.z)
-}
-
 /// A point back in coop's types.
 pub(crate) fn from_point(p: &pa::Point3<f64>) -> Point3<f64> {
     Point3::new(p.x, p.y, p.z)
@@ -32,7 +27,7 @@ pub(crate) fn from_point(p: &pa::Point3<f64>) -> Point3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Translation3, UnitQuaternion};
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
 
     #[test]
     fn a_pose_maps_a_point_the_same_in_both() {

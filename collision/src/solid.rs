@@ -2,8 +2,11 @@
 //! them, placed in the world. Distances are closed form for balls and capsules (a
 //! capsule is a segment with a radius) and wherever the `closed` module proves one
 //! (cylinders side to side, anything facing a flat face); parry's GJK/EPA on
-//! support maps for the rest (edges, rims, hulls, penetration). A cheap lower bound ([`Placed::lower_bound`]) lets
-//! the queries skip the exact distance of pairs that cannot be the closest.
+//! support maps for the rest (edges, rims, hulls, penetration), GJK to
+//! [`GJK_TOLERANCE`] and, in the per-cycle queries, starting from the simplex it
+//! ended with for the same pair the cycle before. A cheap lower bound
+//! ([`Placed::lower_bound`]) lets the queries skip the exact distance of pairs
+//! that cannot be the closest.
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::na as pa;
@@ -196,19 +199,15 @@ impl Placed {
     /// and with a box also the other's bounding ball's distance to the box.
     pub fn lower_bound(&self, other: &Placed) -> (f64, bool) {
         let exact = self.as_segment().is_some() && other.as_segment().is_some();
-        let capsules = segments(self.swept(), other.swept()).0;
-        let lb = match (self, other) {
-            (Placed::Cuboid { .. }, Placed::Cuboid { .. }) => capsules,
-            (Placed::Cuboid { .. }, _) => capsules.max(ball_to_box(other.ball(), self)),
-            (_, Placed::Cuboid { .. }) => capsules.max(ball_to_box(self.ball(), other)),
-            _ => capsules,
-        };
-        (lb, exact)
+        (
+            lower_bound_of(self, &self.swept(), other, &other.swept()),
+            exact,
+        )
     }
 
     /// The segment and radius of a capsule that holds it (a box: along its longest
     /// edge, as wide as the diagonal of the other two).
-    fn swept(&self) -> (Point3<f64>, Point3<f64>, f64) {
+    pub(crate) fn swept(&self) -> Swept {
         match *self {
             Placed::Cylinder {
                 pose,
@@ -273,28 +272,36 @@ impl Placed {
 /// depth) and the closest points (on `x`, on `y`; the deepest ones when they
 /// penetrate).
 pub fn signed_distance(x: &Placed, y: &Placed) -> (f64, [Point3<f64>; 2]) {
-    signed_distance_from(x, y, &mut Vector3::zeros())
+    signed_distance_from(x, y, &mut Hint::default())
 }
 
-/// [`signed_distance`], GJK starting along `hint` (world, from `x` towards `y`;
-/// zero: from their centres) and leaving there the direction it found. A pair
-/// asked again each cycle moves little, and along the last direction GJK's first
-/// support points are the closest already (their error is second order in the
-/// direction's): one or two iterations, not fifteen.
+/// [`signed_distance`], GJK starting from `hint` (what it left there when it last
+/// measured the pair, if it did) and leaving its result there.
 pub(crate) fn signed_distance_from(
     x: &Placed,
     y: &Placed,
-    hint: &mut Vector3<f64>,
+    hint: &mut Hint,
 ) -> (f64, [Point3<f64>; 2]) {
     match (x.as_segment(), y.as_segment()) {
         (Some(s), Some(t)) => segments(s, t),
-        _ => closed::exact(x, y).unwrap_or_else(|| {
-            let (d, points) = with_box(x, y, hint);
-            if d > 0.0 {
-                *hint = points[1] - points[0];
-            }
-            (d, points)
-        }),
+        _ => closed::exact(x, y).unwrap_or_else(|| with_box(x, y, hint)),
+    }
+}
+
+/// A capsule, as its segment's ends and its radius.
+pub(crate) type Swept = (Point3<f64>, Point3<f64>, f64);
+
+/// [`Placed::lower_bound`]'s bound of `x` and `y`, their capsules ([`Placed::swept`])
+/// given: the queries make them once per placement, not once per pair.
+pub(crate) fn lower_bound_of(x: &Placed, sx: &Swept, y: &Placed, sy: &Swept) -> f64 {
+    let (u, v) = closed::segment_params(&sx.0, &sx.1, &sy.0, &sy.1);
+    let gap = (sx.0 + (sx.1 - sx.0) * u - (sy.0 + (sy.1 - sy.0) * v)).norm();
+    let capsules = gap - sx.2 - sy.2;
+    match (x, y) {
+        (Placed::Cuboid { .. }, Placed::Cuboid { .. }) => capsules,
+        (Placed::Cuboid { .. }, _) => capsules.max(ball_to_box(y.ball(), x)),
+        (_, Placed::Cuboid { .. }) => capsules.max(ball_to_box(x.ball(), y)),
+        _ => capsules,
     }
 }
 
@@ -383,7 +390,7 @@ impl ParryShape {
 /// (Not parry's generic `query::distance`: its closed form for two boxes, 0.25.3, is
 /// wrong for turned boxes — 1.97 m for a 0.31 m gap — and its `contact` does not
 /// take two boxes; `tests/distances.rs` pins both cases.)
-pub(crate) fn with_box(x: &Placed, y: &Placed, hint: &Vector3<f64>) -> (f64, [Point3<f64>; 2]) {
+pub(crate) fn with_box(x: &Placed, y: &Placed, hint: &mut Hint) -> (f64, [Point3<f64>; 2]) {
     let (p1, s1) = ParryShape::of(x);
     let (p2, s2) = ParryShape::of(y);
     let (g1, g2) = (s1.support_map(), s2.support_map());
@@ -394,12 +401,7 @@ pub(crate) fn with_box(x: &Placed, y: &Placed, hint: &Vector3<f64>) -> (f64, [Po
             convert::from_point(&(p2 * b)),
         ]
     };
-    let start = if *hint == Vector3::zeros() {
-        pos12.translation.vector
-    } else {
-        p1.inverse_transform_vector(&convert::vector(hint))
-    };
-    match gjk(&pos12, g1, g2, &start) {
+    match gjk(&pos12, g1, g2, hint) {
         Some((a, b)) => {
             let points = world(&a, &b);
             ((points[1] - points[0]).norm(), points)
@@ -417,49 +419,164 @@ pub(crate) fn with_box(x: &Placed, y: &Placed, hint: &Vector3<f64>) -> (f64, [Po
 /// parry's relative 5e-8 takes twice the iterations.
 pub const GJK_TOLERANCE: f64 = 1e-7;
 
+/// Where GJK starts for one pair of solids: the directions that gave its last
+/// simplex's points, in the first solid's frame (parry's). A pair asked again
+/// each cycle moves little: re-evaluated there, that simplex is nearly the
+/// final one, and one or two iterations confirm it (from one direction alone,
+/// eight or more: the support point of a cylinder's side is an end of a line,
+/// never the middle where the closest point lies).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Hint {
+    dirs: [pa::Vector3<f64>; 4],
+    n: usize,
+}
+
 /// The closest points of two separated support maps (each in its own frame), by
-/// GJK (parry's simplex, its loop with [`GJK_TOLERANCE`]) from direction `start`
-/// (the first's frame, towards the second); `None` when they touch or overlap
-/// (EPA then answers).
+/// GJK (parry's simplex, its loop with [`GJK_TOLERANCE`]) from `hint` (or from
+/// the first's centre towards the second's), leaving there its final simplex;
+/// `None` when they touch or overlap (EPA then answers).
 fn gjk(
     pos12: &pa::Isometry3<f64>,
     g1: &dyn SupportMap,
     g2: &dyn SupportMap,
-    start: &pa::Vector3<f64>,
+    hint: &mut Hint,
 ) -> Option<(pa::Point3<f64>, pa::Point3<f64>)> {
     use parry3d_f64::query::gjk::{CSOPoint, VoronoiSimplex};
+    // The recent support points and the directions that gave them (a ring): the
+    // final simplex's directions are looked up here.
+    const RING: usize = 16;
+    let mut ring = [(pa::Vector3::zeros(), pa::Vector3::zeros()); RING];
+    let mut made = 0usize;
+    let mut support = |dir: &pa::Vector3<f64>| {
+        let w = CSOPoint::from_shapes(pos12, g1, g2, dir);
+        ring[made % RING] = (w.point.coords, *dir);
+        made += 1;
+        w
+    };
+    let mut simplex = VoronoiSimplex::new();
     // The set is the first less the second: its point closest to the origin is
     // its support point along the direction from the first to the second.
-    let start = pa::Unit::try_new(*start, 1e-12).unwrap_or(pa::Vector3::x_axis());
-    let mut simplex = VoronoiSimplex::new();
-    simplex.reset(CSOPoint::from_shapes(pos12, g1, g2, &start));
+    let cold = pa::Unit::try_new(pos12.translation.vector, 1e-12).unwrap_or(pa::Vector3::x_axis());
+    simplex.reset(support(if hint.n > 0 { &hint.dirs[0] } else { &cold }));
+    for d in &hint.dirs[1..hint.n.max(1)] {
+        simplex.add_point(support(d));
+    }
     let mut upper = f64::MAX;
     for _ in 0..100 {
         let proj = simplex.project_origin_and_reduce();
         if simplex.dimension() == 3 {
+            hint.n = 0;
             return None;
         }
-        let (dir, dist) = pa::Unit::try_new_and_get(-proj.coords, 1e-12)?;
+        let Some((dir, dist)) = pa::Unit::try_new_and_get(-proj.coords, 1e-12) else {
+            hint.n = 0;
+            return None;
+        };
         if dist >= upper {
             // No progress (rounding): what it has is the answer.
             break;
         }
         upper = dist;
-        let w = CSOPoint::from_shapes(pos12, g1, g2, &dir);
+        let w = support(&dir);
         let lower = -dir.dot(&w.point.coords);
         if upper - lower <= GJK_TOLERANCE || !simplex.add_point(w) {
             break;
         }
-        if lower <= 0.0 && upper <= GJK_TOLERANCE {
-            return None;
-        }
     }
     let mut p = (pa::Point3::origin(), pa::Point3::origin());
+    hint.n = 0;
     for i in 0..=simplex.dimension() {
         let (c, x) = (simplex.proj_coord(i), simplex.point(i));
         p.0 += x.orig1.coords * c;
         p.1 += x.orig2.coords * c;
+        let recent = made.saturating_sub(RING)..made;
+        if let Some(k) = recent.rev().find(|&k| ring[k % RING].0 == x.point.coords) {
+            hint.dirs[hint.n] = ring[k % RING].1;
+            hint.n += 1;
+        }
     }
     // The second's point in its own frame, as parry's queries give it.
     Some((p.0, pos12.inverse_transform_point(&p.1)))
+}
+
+/// parry's own GJK, cold, to its tight relative tolerance: the tests' reference.
+#[cfg(test)]
+pub(crate) fn parry_distance(x: &Placed, y: &Placed) -> f64 {
+    let (p1, s1) = ParryShape::of(x);
+    let (p2, s2) = ParryShape::of(y);
+    let pos12 = p1.inv_mul(&p2);
+    match query::details::closest_points_support_map_support_map(
+        &pos12,
+        s1.support_map(),
+        s2.support_map(),
+        f64::MAX,
+    ) {
+        query::ClosestPoints::WithinMargin(a, b) => (p1 * a - p2 * b).norm(),
+        _ => 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+    use std::f64::consts::FRAC_PI_2;
+
+    /// A cylinder (a forearm) and a short fat one (a wrist) meeting rim to side,
+    /// the case no closed form proves, moved a little each step as a carry moves
+    /// them, through contact and out again: GJK from the last step's simplex
+    /// agrees with parry's cold GJK within its tolerance at every step, and says
+    /// so when they overlap.
+    #[test]
+    fn warm_started_gjk_agrees_with_parrys_cold_one_along_a_motion() {
+        // The forearm along x; the wrist above it, its axis tilted off vertical so
+        // that its lower rim is nearest, sliding along, turning and dipping into
+        // contact at mid-motion.
+        let forearm = |t: f64| Placed::Cylinder {
+            pose: Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, 0.0),
+                UnitQuaternion::from_axis_angle(&Vector3::y_axis(), FRAC_PI_2 + 0.05 * t),
+            ),
+            half_length: 0.196,
+            radius: 0.048,
+        };
+        let wrist = |t: f64| Placed::Cylinder {
+            pose: Isometry3::from_parts(
+                Translation3::new(
+                    -0.1 + 0.2 * t,
+                    0.01,
+                    0.143 - 0.05 * (std::f64::consts::PI * t).sin(),
+                ),
+                UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.35 + 0.3 * t),
+            ),
+            half_length: 0.0495,
+            radius: 0.045,
+        };
+        let mut hint = Hint::default();
+        let (mut rim, mut overlapping) = (0, 0);
+        for k in 0..=2000 {
+            let t = k as f64 / 2000.0;
+            let (x, y) = (forearm(t), wrist(t));
+            let (d, [p, q]) = signed_distance_from(&x, &y, &mut hint);
+            let cold = parry_distance(&x, &y);
+            if cold <= 0.0 {
+                overlapping += 1;
+                assert!(d <= 0.0, "step {k}: {d} while they overlap");
+                continue;
+            }
+            assert!(
+                d >= cold - 1e-9 && d - cold <= 2.0 * GJK_TOLERANCE,
+                "step {k}: {d} against parry's {cold}"
+            );
+            assert!(((q - p).norm() - d).abs() < 1e-12, "its points realise it");
+            if closed::exact(&x, &y).is_none() {
+                rim += 1;
+                assert!(hint.n > 0, "step {k}: GJK left no simplex to start from");
+            }
+        }
+        // The motion must be the case it claims: rim to side (874 of the steps),
+        // some in contact.
+        assert!(rim > 500, "{rim} steps left to GJK");
+        assert!(overlapping > 0, "never in contact");
+    }
 }
