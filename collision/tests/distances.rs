@@ -139,26 +139,35 @@ fn a_link_at_a_known_pose_against_a_table() {
 }
 
 #[test]
-fn a_ball_beside_and_above_a_standing_cylinder() {
-    // GJK between two curved surfaces stops within its tolerance, not at the exact
-    // point: measured 2.2e-8 m here, so these two cases hold to 1e-7.
+fn a_ball_beside_above_and_off_the_rim_of_a_standing_cylinder() {
     // A post of radius 0.1 from z = 0 to 1 (centre at 0.5, along z).
     let post = Placed::Cylinder {
         pose: Isometry3::translation(1.0, 0.0, 0.5),
         half_length: 0.5,
         radius: 0.1,
     };
+    // Beside its side, and above its top face (not its rim: a capsule would say
+    // 0.1 closer): both in closed form, exact.
     let beside = Placed::Ball {
         centre: Point3::new(1.5, 0.0, 0.5),
         radius: 0.1,
     };
     let (d, _) = signed_distance(&beside, &post);
-    assert!((d - 0.3).abs() < 1e-7, "{d}");
-    // Above its top face, not its rim: a capsule would say 0.1 closer.
+    assert!((d - 0.3).abs() < 1e-12, "{d}");
     let above = Placed::Ball {
         centre: Point3::new(1.0, 0.0, 1.4),
         radius: 0.1,
     };
     let (d, _) = signed_distance(&above, &post);
+    assert!((d - 0.3).abs() < 1e-12, "{d}");
+    // Off its rim at 45°, 0.4 m from the rim's point (1.1, 0, 1): GJK's case, two
+    // curved surfaces, within its tolerance (0.1 µm).
+    let off = Placed::Ball {
+        centre: Point3::new(1.1, 0.0, 1.0) + Vector3::new(1.0, 0.0, 1.0).normalize() * 0.4,
+        radius: 0.1,
+    };
+    let (d, [on_ball, on_post]) = signed_distance(&off, &post);
     assert!((d - 0.3).abs() < 1e-7, "{d}");
+    assert!((on_post - Point3::new(1.1, 0.0, 1.0)).norm() < 1e-3, "{on_post}");
+    assert!(((on_ball - on_post).norm() - d).abs() < 1e-12);
 }
