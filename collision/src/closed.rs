@@ -397,29 +397,23 @@ mod tests {
             half_length: 0.25,
             radius: 0.05,
         };
-        let (d, [on_table, on_post]) = exact(&post, &table).unwrap();
+        let (d, [on_post, on_table]) = exact(&post, &table).unwrap();
         assert!((d - 0.1).abs() < 1e-12, "{d}");
-        assert!((on_table.z - 0.1).abs() < 1e-12 && on_post.z.abs() < 1e-12);
+        assert!((on_post.z - 0.1).abs() < 1e-12 && on_table.z.abs() < 1e-12);
         // Two lying cylinders, parallel, 0.3 m between axes: 0.3 − 0.05 − 0.1.
-        let turn = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2);
-        let a = Placed::Cylinder {
-            pose: Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.0), turn),
+        let lying = |x: f64, y: f64, radius: f64| Placed::Cylinder {
+            pose: Isometry3::from_parts(
+                Translation3::new(x, y, 1.0),
+                UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2),
+            ),
             half_length: 0.4,
-            radius: 0.05,
+            radius,
         };
-        let b = Placed::Cylinder {
-            pose: Isometry3::from_parts(Translation3::new(0.2, 0.3, 1.0), turn),
-            half_length: 0.4,
-            radius: 0.1,
-        };
+        let (a, b) = (lying(0.0, 0.0, 0.05), lying(0.2, 0.3, 0.1));
         let (d, _) = exact(&a, &b).unwrap();
         assert!((d - 0.15).abs() < 1e-12, "{d}");
         // End to end along one axis: their ends' faces, 0.2 m apart.
-        let c = Placed::Cylinder {
-            pose: Isometry3::from_parts(Translation3::new(1.0, 0.0, 1.0), turn),
-            half_length: 0.4,
-            radius: 0.1,
-        };
+        let c = lying(1.0, 0.0, 0.1);
         let (d, _) = exact(&a, &c).unwrap();
         assert!((d - 0.2).abs() < 1e-12, "{d}");
     }

@@ -168,6 +168,9 @@ fn a_ball_beside_above_and_off_the_rim_of_a_standing_cylinder() {
     };
     let (d, [on_ball, on_post]) = signed_distance(&off, &post);
     assert!((d - 0.3).abs() < 1e-7, "{d}");
-    assert!((on_post - Point3::new(1.1, 0.0, 1.0)).norm() < 1e-3, "{on_post}");
+    assert!(
+        (on_post - Point3::new(1.1, 0.0, 1.0)).norm() < 1e-3,
+        "{on_post}"
+    );
     assert!(((on_ball - on_post).norm() - d).abs() < 1e-12);
 }
