@@ -82,7 +82,7 @@ struct DhFile {
 }
 
 /// A pose as `xyz` (m) and fixed-axis roll–pitch–yaw `rpy` (rad), as in URDF.
-#[derive(Debug, Clone, Copy, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, Deserialize, Default, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PoseToml {
     /// Translation, m.

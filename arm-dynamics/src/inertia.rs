@@ -57,6 +57,25 @@ impl RigidInertia {
         }
     }
 
+    /// What is left of this lumped body when `part` (in the same frame) is taken
+    /// out of it: the inverse of [`Self::combined`], so a tool lumped into a link
+    /// can be swapped for another. `None` when the part outweighs the body.
+    pub fn removed(&self, part: &Self) -> Option<Self> {
+        let mass = self.mass - part.mass;
+        if mass <= 0.0 {
+            return None;
+        }
+        let com = (self.com * self.mass - part.com * part.mass) / mass;
+        // I_total = I_rest + m_rest S(c_rest − c) + I_part + m_part S(c_part − c),
+        // S(d) = |d|² 1 − d dᵀ, every tensor about its own centre, c the total's.
+        let s = |d: Vector3<f64>| Matrix3::identity() * d.norm_squared() - d * d.transpose();
+        let inertia = self.inertia
+            - part.inertia
+            - s(part.com - self.com) * part.mass
+            - s(com - self.com) * mass;
+        Some(Self { mass, com, inertia })
+    }
+
     /// Checks the parameters describe a physical body: finite, non-negative mass,
     /// symmetric positive semi-definite inertia. (The triangle inequality is not
     /// required: DH tables often lump a rotor's inertia about one axis, as Corke's
@@ -105,6 +124,32 @@ mod tests {
         assert!(c.com.norm() < 1e-15);
         // I_yy = I_zz = Σ m x² = 2, I_xx = 0.
         assert!((c.inertia - Matrix3::from_diagonal(&Vector3::new(0.0, 2.0, 2.0))).norm() < 1e-12);
+    }
+
+    #[test]
+    fn removing_a_part_undoes_combining_it() {
+        let link = RigidInertia {
+            mass: 2.0,
+            com: Vector3::new(0.1, -0.05, 0.2),
+            inertia: Matrix3::new(0.03, 0.001, 0.0, 0.001, 0.02, 0.002, 0.0, 0.002, 0.01),
+        };
+        let tool = RigidInertia {
+            mass: 0.8,
+            com: Vector3::new(0.0, 0.02, 0.35),
+            inertia: Matrix3::from_diagonal(&Vector3::new(0.004, 0.003, 0.002)),
+        };
+        let back = link.combined(&tool).removed(&tool).unwrap();
+        assert!((back.mass - link.mass).abs() < 1e-12);
+        assert!((back.com - link.com).norm() < 1e-12);
+        assert!(
+            (back.inertia - link.inertia).norm() < 1e-12,
+            "{}",
+            back.inertia
+        );
+        assert!(
+            tool.removed(&link).is_none(),
+            "a part heavier than the body"
+        );
     }
 
     #[test]

@@ -6,6 +6,7 @@
 //! name the file, the field and the reason.
 
 mod clearance;
+pub mod imperfections;
 pub mod network;
 mod parse;
 pub mod real_arm;

@@ -342,6 +342,12 @@ impl Checker<'_> {
                 return Err(self.err(Some(name), format!("{v} must be ≥ 0")));
             }
         }
+        let capture = (f.grasp.capture.position, f.grasp.capture.angle);
+        if let Some((field, reason)) =
+            crate::imperfections::check(&p.arms, &p.object, f.arms.len(), capture)
+        {
+            return Err(self.err(Some(&field), reason));
+        }
         if p.torque_ripple >= 1.0 {
             let reason = format!("{} must be below 1", p.torque_ripple);
             return Err(self.err(Some("plant.torque_ripple"), reason));

@@ -144,6 +144,10 @@ pub struct PlantToml {
     /// from its time on the robot reports the fault, takes no torques and holds on
     /// its brakes, until its agent asks it to recover (an e-stop release).
     pub robot_faults: Vec<RobotFaultToml>,
+    /// Each arm's kinematic errors in the world, in arm order (none by default).
+    pub arms: Vec<crate::imperfections::ArmErrorToml>,
+    /// The object's true start pose off its nominal one (none by default).
+    pub object: crate::imperfections::ObjectErrorToml,
 }
 
 /// One robot-side fault of a simulated robot (`[[plant.robot_faults]]`).
@@ -187,6 +191,8 @@ impl Default for PlantToml {
             ripple_periods: 200.0,
             gravity_by_robot: false,
             robot_faults: Vec::new(),
+            arms: Vec::new(),
+            object: Default::default(),
         }
     }
 }

@@ -10,17 +10,22 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, UnitSphere};
 
 use crate::scenario::PlantToml;
+use crate::scenario::imperfections::ArmErrorToml;
 
-/// The plant's version of an arm model: every body's mass and inertia scaled by
-/// `1 + link_mass_error`, every centre of mass moved by `com_error` in a direction
-/// drawn per body from `seed`, and the tool's mass off by `tool_mass_error` (the tool
-/// sits in the last body, at the tip).
+/// The plant's version of arm `arm`'s model: every body's mass and inertia scaled
+/// by `1 + link_mass_error`, every centre of mass moved by `com_error` in a
+/// direction drawn per body from `seed`, the tool's mass off by `tool_mass_error`
+/// and its centre of mass by the arm's `tool_com` (the tool sits in the last body,
+/// at the tip), and the base where it truly is (`[[plant.arms]] base`: the
+/// nominal mounting composed with the error).
 pub fn plant_model(
     model: &ArmModel,
     plant: &PlantToml,
     tool: Option<&RigidInertia>,
+    arm: usize,
     seed: u64,
 ) -> ArmModel {
+    let errors = plant.arms.get(arm).cloned().unwrap_or_default();
     let mut m = model.clone();
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xc0_e770);
     for b in &mut m.bodies {
@@ -40,14 +45,29 @@ pub fn plant_model(
         let last = m.bodies.len() - 1;
         m.bodies[last] = m.bodies[last].combined(&extra.transformed(&m.tip));
     }
+    if let (Some(t), true) = (tool, errors.tool_com != [0.0; 3]) {
+        // The tool as it is lumped now, swapped for the same at its true centre.
+        let lumped = RigidInertia {
+            com: t.com,
+            ..plant_tool(t, plant, &Default::default())
+        };
+        let true_tool = plant_tool(t, plant, &errors);
+        let last = m.bodies.len() - 1;
+        m.bodies[last] = m.bodies[last]
+            .removed(&lumped.transformed(&m.tip))
+            .expect("the last body holds its tool")
+            .combined(&true_tool.transformed(&m.tip));
+    }
+    m.base *= errors.base_error();
     m
 }
 
-/// The tool as the plant has it (its mass off by `tool_mass_error`).
-pub fn plant_tool(tool: &RigidInertia, plant: &PlantToml) -> RigidInertia {
+/// The tool as the plant has it (its mass off by `tool_mass_error`, its centre of
+/// mass by the arm's `tool_com`).
+pub fn plant_tool(tool: &RigidInertia, plant: &PlantToml, errors: &ArmErrorToml) -> RigidInertia {
     RigidInertia {
         mass: tool.mass * (1.0 + plant.tool_mass_error),
-        com: tool.com,
+        com: tool.com + errors.tool_com_error(),
         inertia: tool.inertia * (1.0 + plant.tool_mass_error),
     }
 }

@@ -18,7 +18,8 @@ use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3, Vector
 pub use crate::body::Body;
 use crate::contact::{Contact, Support};
 use crate::plant::{Actuation, plant_model, plant_tool};
-use crate::scenario::Scenario;
+use crate::scenario::imperfections::ArmErrorToml;
+use crate::scenario::{PlantToml, Scenario};
 
 /// One simulated arm (its true dynamics and joint state).
 #[derive(Debug, Clone)]
@@ -59,6 +60,9 @@ pub struct World {
     grasp_offsets: Vec<Isometry3<f64>>,
     /// The scenario's grasp frames ᵒT_gᵢ, where a gripper must close to capture.
     nominal_grasps: Vec<Isometry3<f64>>,
+    /// Per arm, where its fingers hold relative to its tool frame (identity but in
+    /// an uncalibrated cell, `[[plant.arms]] grasp`).
+    grasp_errors: Vec<Isometry3<f64>>,
     stiffness: Vector6<f64>,
     damping: Vector6<f64>,
     /// Gravity, world frame, m/s².
@@ -85,6 +89,11 @@ fn world_diag(r: &UnitQuaternion<f64>, d: &Vector3<f64>) -> Matrix3<f64> {
     m.matrix() * Matrix3::from_diagonal(d) * m.matrix().transpose()
 }
 
+/// Arm `i`'s imperfections (none when `[[plant.arms]]` does not reach it).
+fn arm_errors(plant: &PlantToml, i: usize) -> ArmErrorToml {
+    plant.arms.get(i).cloned().unwrap_or_default()
+}
+
 impl World {
     /// The world of `scenario` at t = 0: arms at their (unloaded) grasp frames, the
     /// object at rest where its weight and the grasp springs balance; with
@@ -97,7 +106,7 @@ impl World {
             .enumerate()
             .map(|(i, a)| {
                 let seed = scenario.seed.wrapping_add(i as u64);
-                let model = plant_model(&a.model, plant, a.tool.as_ref(), seed);
+                let model = plant_model(&a.model, plant, a.tool.as_ref(), i, seed);
                 let n = model.dof();
                 let effort = model.effort_limits();
                 let mut dynamics = ArmDynamics::new(model);
@@ -113,7 +122,10 @@ impl World {
                     tau_applied: vec![0.0; n],
                     braked: false,
                     actuation: Actuation::new(effort, plant),
-                    tool: a.tool.as_ref().map(|t| plant_tool(t, plant)),
+                    tool: a
+                        .tool
+                        .as_ref()
+                        .map(|t| plant_tool(t, plant, &arm_errors(plant, i))),
                     gravity_by_robot: plant.gravity_by_robot,
                     tau_robot: vec![0.0; n],
                     qdd: vec![0.0; n],
@@ -126,12 +138,18 @@ impl World {
             object: Body {
                 mass: scenario.object_mass * (1.0 + plant.payload_mass_error),
                 inertia: scenario.object_inertia_matrix() * (1.0 + plant.payload_inertia_error),
-                pose: scenario.object_pose,
+                pose: scenario.object_pose * plant.object.pose_error(),
                 velocity: Vector3::zeros(),
                 angular_velocity: Vector3::zeros(),
             },
-            grasp_offsets: scenario.arms.iter().map(|a| a.grasp).collect(),
+            // A scripted scenario starts holding: where its fingers really hold.
+            grasp_offsets: (scenario.arms.iter().enumerate())
+                .map(|(i, a)| a.grasp * arm_errors(plant, i).grasp_error())
+                .collect(),
             nominal_grasps: scenario.arms.iter().map(|a| a.grasp).collect(),
+            grasp_errors: (0..scenario.arms.len())
+                .map(|i| arm_errors(plant, i).grasp_error())
+                .collect(),
             stiffness: Vector6::from(scenario.grasp_stiffness),
             damping: Vector6::from(scenario.grasp_damping),
             gravity: scenario.gravity,
@@ -182,8 +200,9 @@ impl World {
             self.engaged[i] = dp <= self.capture.0 && da <= self.capture.1;
             if self.engaged[i] {
                 // The fingers take the object where they close: the grasp's rest
-                // pose is the end-effector's pose relative to the object now.
-                self.grasp_offsets[i] = self.object.pose.inverse() * e;
+                // pose is the end-effector's pose relative to the object now (and
+                // the fingers' own offset from the tool frame, `[[plant.arms]] grasp`).
+                self.grasp_offsets[i] = self.object.pose.inverse() * e * self.grasp_errors[i];
             }
         }
         self.compute_grasp_wrenches();

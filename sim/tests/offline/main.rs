@@ -9,6 +9,7 @@ mod answering;
 mod clearance;
 mod cli_and_files;
 mod designed_response;
+mod imperfections;
 mod internal_step;
 mod network;
 mod real_arm;
