@@ -24,3 +24,4 @@ mod sweep_cli;
 mod table_and_grippers;
 mod trip;
 mod world_physics;
+mod wrist_calibration;
