@@ -5,10 +5,14 @@
 //! - [`wrist`]: a wrist force/torque sensor's bias and the tool's mass and centre of
 //!   mass beyond it, by linear least squares over static poses; the poses' gravity
 //!   directions checked for conditioning first.
+//! - [`bases`]: every arm's base relative to arm 0's, and the grasp between them,
+//!   from a jointly held object (the closed chain AZ = XB, Gauss–Newton on SE(3)).
 //!
 //! Everything is plain computation on samples a caller gathered: the task service
 //! that moves the arms and averages the readings is an adapter around it.
 
+pub mod bases;
 pub mod wrist;
 
+pub use bases::{BasesEstimate, BasesRefusal, HeldPose, estimate_bases};
 pub use wrist::{StaticSample, WristEstimate, WristRefusal, estimate_wrist};

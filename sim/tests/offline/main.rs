@@ -6,6 +6,7 @@
 mod common;
 
 mod answering;
+mod base_calibration;
 mod clearance;
 mod cli_and_files;
 mod designed_response;
