@@ -215,7 +215,7 @@ pub fn estimate_bases(poses: &[HeldPose]) -> Result<BasesEstimate, BasesRefusal>
                 break;
             }
         }
-        if !(condition <= MAX_CONDITION) {
+        if condition.is_nan() || condition > MAX_CONDITION {
             return Err(BasesRefusal::PoorlyConditioned {
                 condition,
                 limit: MAX_CONDITION,

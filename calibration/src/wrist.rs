@@ -190,7 +190,7 @@ pub fn estimate_wrist(samples: &[StaticSample]) -> Result<WristEstimate, WristRe
     }
     let (a, y) = design(samples);
     let (x, _, condition) = solve(&a, &y);
-    if !(condition <= MAX_CONDITION) {
+    if condition.is_nan() || condition > MAX_CONDITION {
         return Err(WristRefusal::PoorlyConditioned {
             condition,
             limit: MAX_CONDITION,

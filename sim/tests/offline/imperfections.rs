@@ -44,14 +44,14 @@ fn a_base_error_moves_the_true_tool_by_the_error_in_the_nominal_base_frame() {
     let base = s.arms[0].model.base;
     // tip = base · FK(q): the true one is base · error · FK(q).
     let expect = base * err.to_isometry() * base.inverse() * nominal_tip(&s, 0, q);
-    let (dp, da) = close(&w.arm_dynamics(0).tip_pose(), &expect);
+    let (dp, da) = close(w.arm_dynamics(0).tip_pose(), &expect);
     assert!(dp < 1e-12 && da < 1e-12, "{dp} m, {da} rad");
     // The other composition order is a different pose (what the pin catches).
     let flipped = err.to_isometry() * nominal_tip(&s, 0, q);
-    assert!(close(&w.arm_dynamics(0).tip_pose(), &flipped).0 > 1e-3);
+    assert!(close(w.arm_dynamics(0).tip_pose(), &flipped).0 > 1e-3);
     // The second arm has no entry: it is where the scenario says.
     let q1 = &w.arms[1].q;
-    let (dp, da) = close(&w.arm_dynamics(1).tip_pose(), &nominal_tip(&s, 1, q1));
+    let (dp, da) = close(w.arm_dynamics(1).tip_pose(), &nominal_tip(&s, 1, q1));
     assert!(dp < 1e-12 && da < 1e-12);
 }
 
