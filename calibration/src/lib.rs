@@ -7,12 +7,18 @@
 //!   directions checked for conditioning first.
 //! - [`bases`]: every arm's base relative to arm 0's, and the grasp between them,
 //!   from a jointly held object (the closed chain AZ = XB, Gauss–Newton on SE(3)).
+//! - [`payload`]: the object's mass, centre of mass and inertia from the arms'
+//!   summed wrenches and its motion while carried (Newton–Euler, linear in ten
+//!   parameters).
 //!
 //! Everything is plain computation on samples a caller gathered: the task service
 //! that moves the arms and averages the readings is an adapter around it.
 
 pub mod bases;
+mod lsq;
+pub mod payload;
 pub mod wrist;
 
 pub use bases::{BasesEstimate, BasesRefusal, HeldPose, estimate_bases};
+pub use payload::{CarriedSample, PayloadEstimate, PayloadRefusal, estimate_payload};
 pub use wrist::{StaticSample, WristEstimate, WristRefusal, estimate_wrist};

@@ -15,6 +15,7 @@
 //! number is checked first and a poor pose set refused, saying how the directions
 //! lie.
 
+use crate::lsq::{rms_by_kind, scale_rows, skew};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3, Vector6};
 
 /// The largest condition number of the scaled design accepted: beyond, the noise
@@ -92,11 +93,6 @@ pub enum WristRefusal {
     },
 }
 
-/// The cross-product matrix: [u]× v = u × v.
-fn skew(u: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -u.z, u.y, u.z, 0.0, -u.x, -u.y, u.x, 0.0)
-}
-
 /// The design: six rows per sample, columns (m, m c, b_f, b_m).
 fn design(samples: &[StaticSample]) -> (DMatrix<f64>, DVector<f64>) {
     let n = samples.len();
@@ -162,16 +158,6 @@ fn solve(a: &DMatrix<f64>, y: &DVector<f64>) -> (DVector<f64>, DMatrix<f64>, f64
     (x, &d * cov_scaled * &d, condition)
 }
 
-/// The RMS of the force rows and of the moment rows of `r`.
-fn rms_by_kind(r: &DVector<f64>) -> (f64, f64) {
-    let (mut f, mut m) = (0.0, 0.0);
-    for (i, v) in r.iter().enumerate() {
-        if i % 6 < 3 { f += v * v } else { m += v * v }
-    }
-    let n = (r.len() / 2) as f64;
-    ((f / n).sqrt(), (m / n).sqrt())
-}
-
 /// The bias, tool mass and centre of mass from `samples` (static, nothing held,
 /// each averaged over its dwell), or why they cannot be told apart.
 pub fn estimate_wrist(samples: &[StaticSample]) -> Result<WristEstimate, WristRefusal> {
@@ -205,7 +191,7 @@ pub fn estimate_wrist(samples: &[StaticSample]) -> Result<WristEstimate, WristRe
         a.nrows(),
         (0..a.nrows()).map(|i| if i % 6 < 3 { wf } else { wm }),
     );
-    let aw = DMatrix::from_diagonal(&w) * &a;
+    let aw = scale_rows(&a, &w);
     let yw = y.component_mul(&w);
     let (x, cov, _) = solve(&aw, &yw);
     let residual = rms_by_kind(&(&y - &a * &x));
