@@ -10,11 +10,14 @@
 //! - [`payload`]: the object's mass, centre of mass and inertia from the arms'
 //!   summed wrenches and its motion while carried (Newton–Euler, linear in ten
 //!   parameters).
+//! - [`file`]: the calibration file — what was estimated, when, with what residual,
+//!   for which arms and tools — and the check that refuses one made for another cell.
 //!
 //! Everything is plain computation on samples a caller gathered: the task service
 //! that moves the arms and averages the readings is an adapter around it.
 
 pub mod bases;
+pub mod file;
 mod lsq;
 pub mod payload;
 pub mod wrist;
