@@ -330,13 +330,11 @@ mod tests {
                 e.mass
             );
             assert!((e.com - c).norm() < 0.005, "seed {seed}: com {}", e.com);
-            for i in 0..3 {
-                let rel = (e.principal[i] - p[i]) / p[i];
+            for (i, (got, want)) in e.principal.iter().zip(&p).enumerate() {
+                let rel = (got - want) / want;
                 assert!(
                     rel.abs() < 0.10,
-                    "seed {seed}: principal {i}: {} against {}",
-                    e.principal[i],
-                    p[i]
+                    "seed {seed}: principal {i}: {got} against {want}"
                 );
             }
         }
