@@ -18,9 +18,13 @@
 use crate::lsq::{rms_by_kind, scale_rows, skew};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3, Vector6};
 
-/// The largest condition number of the scaled design accepted: beyond, the noise
-/// of a reading is amplified more than a thousandfold into the estimate.
-pub const MAX_CONDITION: f64 = 1.0e3;
+/// The largest condition number of the scaled design accepted. The eight poses
+/// of [`crate::wrist_poses::OFFSETS`] measure 2.0 on a UR5, and about 10 / w with
+/// the wrist's joints limited to ±w rad (a PUMA 560: 14.6 at ±0.5, 52 at ±0.2, 202
+/// at ±0.05). Beyond 50 a reading's noise is amplified fifty-fold into the
+/// estimate, and the tool's centre of mass (a moment's worth of millimetres) is
+/// the first to go.
+pub const MAX_CONDITION: f64 = 50.0;
 
 /// One static pose's averaged reading.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,7 +85,7 @@ pub enum WristRefusal {
     /// The gravity directions do not separate the unknowns.
     #[error(
         "the poses cannot separate bias, mass and centre of mass: condition {condition:.3e} \
-         above {limit:.0e}; {how}"
+         above {limit}; {how}"
     )]
     PoorlyConditioned {
         /// The scaled design's condition number.
@@ -158,6 +162,22 @@ fn solve(a: &DMatrix<f64>, y: &DVector<f64>) -> (DVector<f64>, DMatrix<f64>, f64
     (x, &d * cov_scaled * &d, condition)
 }
 
+/// The scaled design's condition number for poses with these gravity directions
+/// (their readings play no part: a pose set can be checked before it is visited).
+pub fn condition_of(samples: &[StaticSample]) -> f64 {
+    let (a, y) = design(samples);
+    solve(&a, &y).2
+}
+
+/// The refusal a pose set of `condition` earns, if any.
+pub(crate) fn refusal_for(samples: &[StaticSample], condition: f64) -> Option<WristRefusal> {
+    (condition.is_nan() || condition > MAX_CONDITION).then(|| WristRefusal::PoorlyConditioned {
+        condition,
+        limit: MAX_CONDITION,
+        how: spread(samples),
+    })
+}
+
 /// The bias, tool mass and centre of mass from `samples` (static, nothing held,
 /// each averaged over its dwell), or why they cannot be told apart.
 pub fn estimate_wrist(samples: &[StaticSample]) -> Result<WristEstimate, WristRefusal> {
@@ -176,12 +196,8 @@ pub fn estimate_wrist(samples: &[StaticSample]) -> Result<WristEstimate, WristRe
     }
     let (a, y) = design(samples);
     let (x, _, condition) = solve(&a, &y);
-    if condition.is_nan() || condition > MAX_CONDITION {
-        return Err(WristRefusal::PoorlyConditioned {
-            condition,
-            limit: MAX_CONDITION,
-            how: spread(samples),
-        });
+    if let Some(refusal) = refusal_for(samples, condition) {
+        return Err(refusal);
     }
     // Each kind of row weighted by its own residual: a newton and a newton-metre
     // are not the same size of error.

@@ -2,32 +2,20 @@
 //! model: two-arm-real's wrist sensor (bias, random-walk drift, white noise, a
 //! 100 Hz low-pass, the gripper's weight in the reading, 19-bit encoders) under a
 //! gripper 15 % heavier than the scenario says with its centre of mass 5 mm off.
-//! The arm is held still at each of eight wrist orientations (the world's brake: the
-//! controller's part — moving there and settling — is the service task's), the
+//! The arm is held still at each of the eight wrist orientations `wrist_poses`
+//! chooses (the world's brake: the controller's part — moving there and settling —
+//! is the service task's), the
 //! readings averaged after the low-pass settles, gravity in the sensor frame taken
 //! from the controller's own forward kinematics at the encoders' angles.
 
 use arm_dynamics::ArmDynamics;
-use coop_calibration::{StaticSample, estimate_wrist};
+use coop_calibration::{StaticSample, estimate_wrist, wrist_poses};
 use nalgebra::{Vector3, Vector6};
 use sim::scenario::imperfections::ArmErrorToml;
 use sim::sensors::Sensors;
 use sim::world::World;
 
 use crate::common::scenario;
-
-/// The wrist joints' offsets from the start (wrist_1, wrist_2, wrist_3), rad:
-/// the tool turned to eight different directions of gravity.
-const POSES: [[f64; 3]; 8] = [
-    [0.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0],
-    [0.0, -1.0, 0.0],
-    [0.8, 0.0, 1.5],
-    [-0.8, 0.0, -1.5],
-    [0.8, 1.0, 3.0],
-    [-0.8, -1.0, 1.5],
-    [0.0, 1.6, -1.5],
-];
 
 /// Settling after each move (the 100 Hz low-pass: 1.6 ms; the rest for margin), s.
 const SETTLE_S: f64 = 0.2;
@@ -55,12 +43,13 @@ fn measure(seed: u64) -> Run {
     let mut fk = model;
     let steps_per_ms = (1_000_000 / world.step_ns()) as usize;
     let start = world.arms[0].q.clone();
+    // The poses the procedure chooses, checked before anything moves.
+    let poses = wrist_poses(&mut fk, &start, &s.gravity).unwrap();
+    assert_eq!(poses.len(), 8);
     world.arms[0].braked = true;
     let (mut samples, mut zero, mut zeros) = (Vec::new(), Vector6::zeros(), 0.0);
-    for offsets in POSES {
-        for (k, o) in offsets.iter().enumerate() {
-            world.arms[0].q[3 + k] = start[3 + k] + o;
-        }
+    for pose in poses {
+        world.arms[0].q.copy_from_slice(&pose);
         let mut sum = Vector6::zeros();
         let mut q_sum = vec![0.0; start.len()];
         let (settle, dwell) = ((SETTLE_S * 1e3) as usize, (DWELL_S * 1e3) as usize);
