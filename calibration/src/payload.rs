@@ -15,7 +15,7 @@
 //! that does not turn the object about every axis leaves parts of the inertia
 //! unseen: refused, saying so.
 
-use crate::lsq::{rms_by_kind, scale_rows, skew};
+use crate::lsq::{Solved, reweighted_by_kind, rms_by_kind, skew, solve_scaled};
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, SymmetricEigen, Vector3, Vector6};
 
 /// The largest condition number of the scaled design accepted.
@@ -123,29 +123,6 @@ fn design(samples: &[CarriedSample], gravity: &Vector3<f64>) -> (DMatrix<f64>, D
     (a, y)
 }
 
-/// Least squares with scaled columns, by the normal equations (ten unknowns,
-/// thousands of rows): the solution, the condition number of the scaled design (the
-/// square root of its normal matrix's), and the parameter the weakest direction
-/// weighs most.
-fn solve(a: &DMatrix<f64>, y: &DVector<f64>) -> (DVector<f64>, f64, usize) {
-    let scale = DVector::from_iterator(
-        a.ncols(),
-        a.column_iter().map(|c| 1.0 / c.norm().max(1e-300)),
-    );
-    let d = DMatrix::from_diagonal(&scale);
-    let scaled = a * &d;
-    let normal = scaled.transpose() * &scaled;
-    let eig = SymmetricEigen::new(normal.clone());
-    let (lo, hi) = (eig.eigenvalues.min().max(0.0), eig.eigenvalues.max());
-    let condition = (hi / lo.max(1e-300)).sqrt();
-    let weakest = eig.eigenvectors.column(eig.eigenvalues.imin()).iamax();
-    let z = normal.cholesky().map_or_else(
-        || DVector::zeros(a.ncols()),
-        |c| c.solve(&(scaled.transpose() * y)),
-    );
-    (z.component_mul(&scale), condition, weakest)
-}
-
 /// The payload's parameters from `samples` of its carry, under `gravity` (world).
 pub fn estimate_payload(
     samples: &[CarriedSample],
@@ -168,21 +145,16 @@ pub fn estimate_payload(
         return Err(PayloadRefusal::NotFinite { sample });
     }
     let (a, y) = design(samples, gravity);
-    let (x, condition, weakest) = solve(&a, &y);
+    let first = solve_scaled(&a, &y);
+    let condition = first.condition;
     if condition.is_nan() || condition > MAX_CONDITION {
         return Err(PayloadRefusal::PoorlyConditioned {
             condition,
             limit: MAX_CONDITION,
-            weakest: NAMES[weakest],
+            weakest: NAMES[first.weakest],
         });
     }
-    let (rf, rm) = rms_by_kind(&(&y - &a * &x));
-    let (wf, wm) = (1.0 / rf.max(1e-9), 1.0 / rm.max(1e-9));
-    let w = DVector::from_iterator(
-        a.nrows(),
-        (0..a.nrows()).map(|i| if i % 6 < 3 { wf } else { wm }),
-    );
-    let (x, _, _) = solve(&scale_rows(&a, &w), &y.component_mul(&w));
+    let (Solved { x, .. }, _) = reweighted_by_kind(&a, &y, &first);
     let mass = x[0];
     let com = Vector3::new(x[1], x[2], x[3]) / mass;
     let io = Matrix3::new(x[4], x[5], x[6], x[5], x[7], x[8], x[6], x[8], x[9]);

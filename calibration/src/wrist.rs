@@ -15,7 +15,7 @@
 //! number is checked first and a poor pose set refused, saying how the directions
 //! lie.
 
-use crate::lsq::{rms_by_kind, scale_rows, skew};
+use crate::lsq::{Solved, reweighted_by_kind, rms_by_kind, skew, solve_scaled};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3, Vector6};
 
 /// The largest condition number of the scaled design accepted. The eight poses
@@ -142,31 +142,11 @@ fn spread(samples: &[StaticSample]) -> String {
     )
 }
 
-/// Least squares of `a x = y` with its columns scaled to unit norm: the solution,
-/// the covariance factor (AᵀA)⁻¹ (unscaled), and the scaled condition number.
-fn solve(a: &DMatrix<f64>, y: &DVector<f64>) -> (DVector<f64>, DMatrix<f64>, f64) {
-    let scale: DVector<f64> = DVector::from_iterator(
-        a.ncols(),
-        a.column_iter().map(|c| 1.0 / c.norm().max(1e-300)),
-    );
-    let scaled = a * DMatrix::from_diagonal(&scale);
-    let svd = scaled.clone().svd(true, true);
-    let s = &svd.singular_values;
-    let condition = s.max() / s.min().max(1e-300);
-    let z = svd.solve(y, 1e-300).expect("U and V were computed");
-    let x = z.component_mul(&scale);
-    let v = svd.v_t.as_ref().expect("V was computed").transpose();
-    let inv_s2 = DMatrix::from_diagonal(&s.map(|x| 1.0 / (x * x).max(1e-300)));
-    let cov_scaled = &v * inv_s2 * v.transpose();
-    let d = DMatrix::from_diagonal(&scale);
-    (x, &d * cov_scaled * &d, condition)
-}
-
 /// The scaled design's condition number for poses with these gravity directions
 /// (their readings play no part: a pose set can be checked before it is visited).
 pub fn condition_of(samples: &[StaticSample]) -> f64 {
     let (a, y) = design(samples);
-    solve(&a, &y).2
+    solve_scaled(&a, &y).condition
 }
 
 /// The refusal a pose set of `condition` earns, if any.
@@ -195,26 +175,16 @@ pub fn estimate_wrist(samples: &[StaticSample]) -> Result<WristEstimate, WristRe
         return Err(WristRefusal::NotFinite { pose });
     }
     let (a, y) = design(samples);
-    let (x, _, condition) = solve(&a, &y);
+    let first = solve_scaled(&a, &y);
+    let condition = first.condition;
     if let Some(refusal) = refusal_for(samples, condition) {
         return Err(refusal);
     }
-    // Each kind of row weighted by its own residual: a newton and a newton-metre
-    // are not the same size of error.
-    let (rf, rm) = rms_by_kind(&(&y - &a * &x));
-    let (wf, wm) = (1.0 / rf.max(1e-9), 1.0 / rm.max(1e-9));
-    let w = DVector::from_iterator(
-        a.nrows(),
-        (0..a.nrows()).map(|i| if i % 6 < 3 { wf } else { wm }),
-    );
-    let aw = scale_rows(&a, &w);
-    let yw = y.component_mul(&w);
-    let (x, cov, _) = solve(&aw, &yw);
+    let (Solved { x, cov, .. }, weighted) = reweighted_by_kind(&a, &y, &first);
     let residual = rms_by_kind(&(&y - &a * &x));
     // The weighted residual's variance per degree of freedom scales the covariance.
     let dof = (a.nrows() - a.ncols()).max(1) as f64;
-    let rw = &yw - &aw * &x;
-    let sigma2 = rw.norm_squared() / dof;
+    let sigma2 = weighted / dof;
     let var = |i: usize| (cov[(i, i)] * sigma2).max(0.0);
     let mass = x[0];
     let p = Vector3::new(x[1], x[2], x[3]);
