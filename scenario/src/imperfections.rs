@@ -73,7 +73,8 @@ impl ObjectErrorToml {
     }
 }
 
-/// Why a pose error is not an imperfection: its field's suffix and the reason.
+/// Why a pose error is not an imperfection (beyond `max_position` m or
+/// `max_angle` rad, or not finite), if it is not.
 pub(crate) fn check_pose(p: &PoseToml, max_position: f64, max_angle: f64) -> Option<String> {
     if p.xyz.iter().chain(&p.rpy).any(|v| !v.is_finite()) {
         return Some("every component must be finite".into());

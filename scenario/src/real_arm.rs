@@ -176,6 +176,13 @@ pub const ROBOT_FAULT_KINDS: [&str; 6] = [
     "other",
 ];
 
+impl PlantToml {
+    /// Arm `i`'s kinematic errors (none when `[[plant.arms]]` does not reach it).
+    pub fn arm_errors(&self, i: usize) -> crate::imperfections::ArmErrorToml {
+        self.arms.get(i).cloned().unwrap_or_default()
+    }
+}
+
 impl Default for PlantToml {
     fn default() -> Self {
         Self {

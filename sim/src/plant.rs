@@ -25,7 +25,7 @@ pub fn plant_model(
     arm: usize,
     seed: u64,
 ) -> ArmModel {
-    let errors = plant.arms.get(arm).cloned().unwrap_or_default();
+    let errors = plant.arm_errors(arm);
     let mut m = model.clone();
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xc0_e770);
     for b in &mut m.bodies {
@@ -47,10 +47,7 @@ pub fn plant_model(
     }
     if let (Some(t), true) = (tool, errors.tool_com != [0.0; 3]) {
         // The tool as it is lumped now, swapped for the same at its true centre.
-        let lumped = RigidInertia {
-            com: t.com,
-            ..plant_tool(t, plant, &Default::default())
-        };
+        let lumped = plant_tool(t, plant, &ArmErrorToml::default());
         let true_tool = plant_tool(t, plant, &errors);
         let last = m.bodies.len() - 1;
         m.bodies[last] = m.bodies[last]

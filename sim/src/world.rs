@@ -18,8 +18,7 @@ use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3, Vector
 pub use crate::body::Body;
 use crate::contact::{Contact, Support};
 use crate::plant::{Actuation, plant_model, plant_tool};
-use crate::scenario::imperfections::ArmErrorToml;
-use crate::scenario::{PlantToml, Scenario};
+use crate::scenario::Scenario;
 
 /// One simulated arm (its true dynamics and joint state).
 #[derive(Debug, Clone)]
@@ -89,11 +88,6 @@ fn world_diag(r: &UnitQuaternion<f64>, d: &Vector3<f64>) -> Matrix3<f64> {
     m.matrix() * Matrix3::from_diagonal(d) * m.matrix().transpose()
 }
 
-/// Arm `i`'s imperfections (none when `[[plant.arms]]` does not reach it).
-fn arm_errors(plant: &PlantToml, i: usize) -> ArmErrorToml {
-    plant.arms.get(i).cloned().unwrap_or_default()
-}
-
 impl World {
     /// The world of `scenario` at t = 0: arms at their (unloaded) grasp frames, the
     /// object at rest where its weight and the grasp springs balance; with
@@ -125,7 +119,7 @@ impl World {
                     tool: a
                         .tool
                         .as_ref()
-                        .map(|t| plant_tool(t, plant, &arm_errors(plant, i))),
+                        .map(|t| plant_tool(t, plant, &plant.arm_errors(i))),
                     gravity_by_robot: plant.gravity_by_robot,
                     tau_robot: vec![0.0; n],
                     qdd: vec![0.0; n],
@@ -133,6 +127,8 @@ impl World {
             })
             .collect();
         let k = scenario.arms.len();
+        let grasp_errors: Vec<Isometry3<f64>> =
+            (0..k).map(|i| plant.arm_errors(i).grasp_error()).collect();
         let mut world = Self {
             arms,
             object: Body {
@@ -143,13 +139,11 @@ impl World {
                 angular_velocity: Vector3::zeros(),
             },
             // A scripted scenario starts holding: where its fingers really hold.
-            grasp_offsets: (scenario.arms.iter().enumerate())
-                .map(|(i, a)| a.grasp * arm_errors(plant, i).grasp_error())
+            grasp_offsets: (scenario.arms.iter().zip(&grasp_errors))
+                .map(|(a, e)| a.grasp * e)
                 .collect(),
             nominal_grasps: scenario.arms.iter().map(|a| a.grasp).collect(),
-            grasp_errors: (0..scenario.arms.len())
-                .map(|i| arm_errors(plant, i).grasp_error())
-                .collect(),
+            grasp_errors,
             stiffness: Vector6::from(scenario.grasp_stiffness),
             damping: Vector6::from(scenario.grasp_damping),
             gravity: scenario.gravity,

@@ -39,8 +39,7 @@ fn measure(seed: u64) -> Run {
     }];
     let mut world = World::new(&s);
     let mut sensors = Sensors::new(s.sensors.clone(), &world, 2e-4, seed);
-    let model = ArmDynamics::new(s.arms[0].model.clone());
-    let mut fk = model;
+    let mut fk = ArmDynamics::new(s.arms[0].model.clone());
     let steps_per_ms = (1_000_000 / world.step_ns()) as usize;
     let start = world.arms[0].q.clone();
     // The poses the procedure chooses, checked before anything moves.
