@@ -517,7 +517,8 @@ impl CellModel {
         for i in self.part_range(a) {
             for j in self.part_range(b) {
                 let (x, y) = (&poses.placed[i], &poses.placed[j]);
-                if x.lower_bound(y).0 >= best.distance.min(cutoff) {
+                let lb = lower_bound_of(x, &poses.swept[i], y, &poses.swept[j]);
+                if lb >= best.distance.min(cutoff) {
                     continue;
                 }
                 let (d, points) = signed_distance(x, y);

@@ -120,27 +120,6 @@ impl View {
         }
     }
 
-    /// A round solid as its axis: ends, radius, and whether it is a cylinder
-    /// (whose closest point must then be inside its length).
-    fn axis(&self) -> Option<(Point3<f64>, Point3<f64>, f64, bool)> {
-        match *self {
-            View::Ball { centre, radius } => Some((centre, centre, radius, false)),
-            View::Capsule { a, b, radius } => Some((a, b, radius, false)),
-            View::Cylinder {
-                centre,
-                axis,
-                half_length,
-                radius,
-            } => Some((
-                centre - axis * half_length,
-                centre + axis * half_length,
-                radius,
-                true,
-            )),
-            View::Cuboid { .. } => None,
-        }
-    }
-
     /// The point furthest along `dir` (one of them, when several are).
     fn support(&self, dir: &Vector3<f64>) -> Point3<f64> {
         match *self {
@@ -227,10 +206,23 @@ impl View {
     }
 }
 
+/// A round solid as its axis (the capsule [`Placed::swept`] gives, its own for a
+/// ball, a capsule or a cylinder), and whether it is a cylinder (whose closest
+/// point must then be inside its length).
+fn axis(p: &Placed) -> Option<(Point3<f64>, Point3<f64>, f64, bool)> {
+    match p {
+        Placed::Cuboid { .. } | Placed::Hull { .. } => None,
+        _ => {
+            let (a, b, r) = p.swept();
+            Some((a, b, r, matches!(p, Placed::Cylinder { .. })))
+        }
+    }
+}
+
 /// Two round solids, side to side; `None` unless proven exact and apart.
-fn round(x: &View, y: &View) -> Option<(f64, [Point3<f64>; 2])> {
-    let (a1, b1, r1, cyl1) = x.axis()?;
-    let (a2, b2, r2, cyl2) = y.axis()?;
+fn round(x: &Placed, y: &Placed) -> Option<(f64, [Point3<f64>; 2])> {
+    let (a1, b1, r1, cyl1) = axis(x)?;
+    let (a2, b2, r2, cyl2) = axis(y)?;
     let (s, t) = segment_params(&a1, &b1, &a2, &b2);
     let inside = |u: f64| u > 0.0 && u < 1.0;
     if (cyl1 && !inside(s)) || (cyl2 && !inside(t)) {
@@ -271,10 +263,10 @@ fn face_gap(x: &View, y: &View) -> Option<(f64, Point3<f64>, Point3<f64>)> {
 /// The exact signed distance of `x` and `y` and their closest points (on `x`, on
 /// `y`) when a closed form proves it and they are apart; `None` otherwise.
 pub(crate) fn exact(x: &Placed, y: &Placed) -> Option<(f64, [Point3<f64>; 2])> {
-    let (vx, vy) = (View::of(x)?, View::of(y)?);
-    if let Some(r) = round(&vx, &vy) {
+    if let Some(r) = round(x, y) {
         return Some(r);
     }
+    let (vx, vy) = (View::of(x)?, View::of(y)?);
     // A face whose gap is realised gives the distance (every gap is a lower
     // bound on it, the realising points an upper one): take the larger.
     let on_x = face_gap(&vx, &vy).map(|(g, foot, s)| (g, [foot, s]));
