@@ -209,6 +209,7 @@ impl AgentCore {
             health: Health::default(),
             echo: CommandEcho::default(),
             refused: None,
+            wrist: None,
         };
         Ok(Self {
             config,
@@ -637,6 +638,7 @@ impl AgentCore {
         })?;
         let r = self.dynamics.tip_pose().rotation;
         let raw = Vector6::from_column_slice(wrench_tip);
+        self.state.wrist = Some(*wrench_tip);
         let gravity = Vector3::from(self.config.gravity);
         let tip = self.estimator.wrist_wrench(now_ns, raw, &r, &gravity);
         let wrench = match world_wrench(&tip, &r).and_then(|w| {

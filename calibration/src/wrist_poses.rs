@@ -13,24 +13,27 @@ use crate::wrist::{StaticSample, WristRefusal, condition_of, refusal_for};
 /// the world's sensor measured: condition 2.0 on a UR5).
 pub const OFFSETS: [[f64; 3]; 8] = [
     [0.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0],
-    [0.0, -1.0, 0.0],
+    [0.0, 0.7, 0.0],
+    [0.0, -0.7, 0.0],
     [0.8, 0.0, 1.5],
     [-0.8, 0.0, -1.5],
-    [0.8, 1.0, 3.0],
-    [-0.8, -1.0, 1.5],
-    [0.0, 1.6, -1.5],
+    [0.8, 0.7, 3.0],
+    [-0.8, -0.7, 1.5],
+    [0.0, 0.9, -1.5],
 ];
 
 /// Up to [`OFFSETS`]`.len()` joint configurations for a wrist calibration of the
-/// arm of `dynamics` at `q`, under `gravity` (world): each offset applied to the
-/// last three joints, each joint stopping at its limit. Refused when the set would
+/// arm of `dynamics` at `q`, under `gravity` (world): each offset, its three
+/// entries times `gains` (a scale, and a sign that turns the other way where one
+/// way is in the way), applied to the last three joints, each joint stopping at
+/// its limit. Refused when the set would
 /// be poorly conditioned (its gravity directions checked with the model's forward
 /// kinematics before anything moves) or fewer than three poses can be computed.
 pub fn wrist_poses(
     dynamics: &mut ArmDynamics,
     q: &[f64],
     gravity: &Vector3<f64>,
+    gains: [f64; 3],
 ) -> Result<Vec<Vec<f64>>, WristRefusal> {
     let n = dynamics.model().dof();
     if n < 3 || q.len() != n {
@@ -50,7 +53,7 @@ pub fn wrist_poses(
         let mut p = q.to_vec();
         for (k, o) in offsets.iter().enumerate() {
             let (lo, hi) = limits[n - 3 + k];
-            p[n - 3 + k] = (p[n - 3 + k] + o).clamp(lo, hi);
+            p[n - 3 + k] = (p[n - 3 + k] + o * gains[k]).clamp(lo, hi);
         }
         if dynamics.update_joint_space(&p, &vec![0.0; n]).is_err() {
             continue;
@@ -92,7 +95,7 @@ mod tests {
     #[test]
     fn eight_poses_within_the_limits_and_well_conditioned() {
         let mut d = puma(3.0);
-        let poses = wrist_poses(&mut d, &Q, &G).unwrap();
+        let poses = wrist_poses(&mut d, &Q, &G, [1.0; 3]).unwrap();
         assert_eq!(poses.len(), 8);
         let limits: Vec<_> = d.model().joints.iter().map(|j| j.limits).collect();
         for p in &poses {
@@ -110,7 +113,7 @@ mod tests {
     fn a_wrist_that_cannot_turn_is_refused_before_it_moves() {
         let mut d = puma(0.05);
         let q = [0.0, 0.4, -0.6, 0.0, 0.0, 0.0];
-        let e = wrist_poses(&mut d, &q, &G).unwrap_err();
+        let e = wrist_poses(&mut d, &q, &G, [1.0; 3]).unwrap_err();
         assert!(
             matches!(e, WristRefusal::PoorlyConditioned { .. })
                 && e.to_string().contains("another axis"),

@@ -848,7 +848,7 @@ impl CoordinatorCore {
         // Through the queue's bound like every event.
         while let Some(news) = self.runner.as_mut().and_then(TaskRunner::poll_news) {
             if let TaskNews::Ended(record) = news {
-                self.push_event(Event::TaskEnded { record: *record });
+                self.push_event(Event::TaskEnded { record });
             }
         }
     }

@@ -534,6 +534,7 @@ impl Shell<'_> {
             place: record.place.map(|p| coop_protocol::Pose::from_isometry(&p)),
             rest: record.rest.map(|p| coop_protocol::Pose::from_isometry(&p)),
             place_error: None,
+            calibration: record.calibration.clone(),
             time_ns: record.at_ns,
         };
         let ended = coop_protocol::task::TaskEnded {

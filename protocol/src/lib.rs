@@ -21,6 +21,7 @@
 //! and the wire format. Frames and units: `docs/conventions.md`. Times are nanoseconds
 //! on the *sender's* clock; clocks of different hosts are never compared directly.
 
+pub mod calibration;
 pub mod convert;
 pub mod counts;
 pub mod keys;
@@ -167,6 +168,11 @@ pub struct ArmState {
     /// the newest command that arrived was not applied.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub refused: Option<RefusalEcho>,
+    /// The wrist sensor's reading as the robot delivered it, [f; m] about the tip in
+    /// the tip frame, before the agent takes off the tool's weight or a tare: what a
+    /// wrist calibration fits (absent: an agent that predates the field).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wrist: Option<[f64; 6]>,
 }
 
 /// Why an agent refused a command, as its states echo it (the agent's counter
@@ -622,6 +628,7 @@ impl ArmState {
             health,
             echo,
             refused,
+            wrist,
         } = other;
         self.version = *version;
         self.arm = *arm;
@@ -640,6 +647,7 @@ impl ArmState {
         self.health.clone_from(health);
         self.echo = *echo;
         self.refused = *refused;
+        self.wrist = *wrist;
     }
 
     /// Checks version, sizes against `dof` and that every number is finite.
@@ -659,6 +667,9 @@ impl ArmState {
         finite("lambda", &self.lambda)?;
         finite("mu", &self.mu)?;
         finite("wrench", &self.wrench)?;
+        if let Some(w) = &self.wrist {
+            finite("wrist", w)?;
+        }
         if !self.health.peak_torque_ratio.is_finite() {
             return Err(MessageError::NotFinite {
                 field: "health.peak_torque_ratio",
@@ -814,6 +825,7 @@ pub(crate) mod tests {
             health: Health::default(),
             echo: CommandEcho::default(),
             refused: None,
+            wrist: None,
         }
     }
 

@@ -7,6 +7,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use crate::calibration::{Calibrate, CalibrationReport, Procedure};
 use crate::{MessageError, PROTOCOL_VERSION, Pose};
 
 /// Speed and acceleration limits of a carry (and of each arm's approach and retreat),
@@ -46,7 +47,9 @@ pub struct TaskRequest {
     #[serde(default)]
     pub pick: Option<Pose>,
     /// Object poses to pass through, world frame, in order; the last is where the
-    /// object is placed. At least one.
+    /// object is placed. At least one, except in a calibration (none: the cell
+    /// chooses its poses).
+    #[serde(default)]
     pub carry: Vec<Pose>,
     /// Lower the object onto a support at the last pose, let go and retreat (true),
     /// or keep holding it there (false).
@@ -78,6 +81,10 @@ pub struct TaskRequest {
     /// value is kept through the place).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub squeeze_changes: Vec<SqueezeChange>,
+    /// A calibration instead of a carry (`docs/calibration.md`): the cell chooses
+    /// the poses; `carry`, `times`, `phases` and `squeeze_changes` stay empty.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibrate: Option<Calibrate>,
 }
 
 /// From `at` seconds after the carry starts, ramp (minimum-jerk, `ramp` s; 0: a step)
@@ -116,6 +123,26 @@ impl TaskRequest {
             mass: None,
             times: Vec::new(),
             squeeze_changes: Vec::new(),
+            calibrate: None,
+        }
+    }
+
+    /// Whether the cell still holds the object when this task is done: a carry that
+    /// does not place, or a calibration of the held object (bases, payload).
+    pub fn ends_holding(&self) -> bool {
+        match &self.calibrate {
+            Some(c) => c.procedure != Procedure::Wrist,
+            None => !self.place,
+        }
+    }
+
+    /// A request to run calibration `procedure` on `arms` (wrist; empty: every arm).
+    pub fn calibration(procedure: Procedure, arms: Vec<u16>) -> Self {
+        Self {
+            carry: Vec::new(),
+            place: false,
+            calibrate: Some(Calibrate { procedure, arms }),
+            ..Self::carry_to(Pose::from_isometry(&nalgebra::Isometry3::identity()))
         }
     }
 
@@ -128,7 +155,11 @@ impl TaskRequest {
         if self.version != PROTOCOL_VERSION {
             return Err(MessageError::Version { got: self.version });
         }
-        self.check_sizes(pairs)?;
+        if let Some(c) = &self.calibrate {
+            self.check_calibration(c, pairs + 1)?;
+        } else {
+            self.check_sizes(pairs)?;
+        }
         if let Some(p) = &self.pick {
             pose_in("pick", p)?;
         }
@@ -150,6 +181,39 @@ impl TaskRequest {
         }
         self.check_times()?;
         self.check_squeezes(pairs)
+    }
+
+    /// A calibration names its arms rightly and leaves the poses and their timing
+    /// to the cell.
+    fn check_calibration(&self, c: &Calibrate, arms: usize) -> Result<(), MessageError> {
+        c.validate(arms)?;
+        let chosen = |field: &str| MessageError::Invalid {
+            field: field.into(),
+            reason: format!(
+                "is given; a `{}` calibration chooses its own poses and timing",
+                c.procedure.name()
+            ),
+        };
+        if !self.carry.is_empty() {
+            return Err(chosen("carry"));
+        }
+        if !self.times.is_empty() {
+            return Err(chosen("times"));
+        }
+        if !self.phases.is_empty() {
+            return Err(chosen("phases"));
+        }
+        if !self.squeeze_changes.is_empty() {
+            return Err(chosen("squeeze_changes"));
+        }
+        if !self.squeeze.is_empty() && self.squeeze.len() != arms - 1 {
+            return Err(MessageError::Size {
+                field: "squeeze",
+                expected: arms - 1,
+                got: self.squeeze.len(),
+            });
+        }
+        Ok(())
     }
 
     /// The lists' sizes: a carry pose at least, a time per carry pose if any, a
@@ -433,6 +497,9 @@ pub enum Phase {
     Release,
     /// The task is done and the object held where it was carried (`place = false`).
     Holding,
+    /// A calibration: the arms (wrist) or the held object (bases, payload) through
+    /// the poses the cell chose, at rest at each while it measures.
+    Calibrate,
 }
 
 impl Phase {
@@ -446,6 +513,7 @@ impl Phase {
             Phase::Place => "place",
             Phase::Release => "release",
             Phase::Holding => "holding",
+            Phase::Calibrate => "calibrate",
         }
     }
 }
@@ -508,6 +576,9 @@ pub struct TaskEnded {
     /// How far `rest` is from `place` (placing tasks that end `done`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub place_error: Option<PlaceError>,
+    /// What a calibration task found (calibrations that end `done`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<CalibrationReport>,
     /// When, coordinator clock, ns.
     pub time_ns: u64,
 }

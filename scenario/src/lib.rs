@@ -643,6 +643,7 @@ impl Scenario {
                 c.grasp_stiffness = Some(vec![self.grasp_stiffness; self.arms.len()]);
                 c.supports = self.supports.iter().map(|t| (t.top, t.x, t.y)).collect();
                 c.object_size = self.object_size;
+                c.gravity = self.gravity;
                 c.cell_limits = s.cell_limits.motion();
                 c.joint_speed_limits = self
                     .arms

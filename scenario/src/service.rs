@@ -115,7 +115,9 @@ pub struct TaskEntryToml {
     /// Where the object lies (absent: where the cell last put it).
     #[serde(default)]
     pub pick: Option<PoseToml>,
-    /// The poses to carry it through; the last is the place pose.
+    /// The poses to carry it through; the last is the place pose (none in a
+    /// calibration).
+    #[serde(default)]
     pub carry: Vec<PoseToml>,
     /// Place and release at the last pose (default), or keep holding it.
     #[serde(default = "yes")]
@@ -135,6 +137,9 @@ pub struct TaskEntryToml {
     /// Changes of the squeeze during the carry.
     #[serde(default)]
     pub squeeze_changes: Vec<coop_protocol::task::SqueezeChange>,
+    /// A calibration instead of a carry (`calibrate = { procedure = "wrist" }`).
+    #[serde(default)]
+    pub calibrate: Option<coop_protocol::calibration::Calibrate>,
 }
 
 fn yes() -> bool {
@@ -161,7 +166,7 @@ impl TaskEntryToml {
             version: PROTOCOL_VERSION,
             pick: self.pick.as_ref().map(pose),
             carry: self.carry.iter().map(pose).collect(),
-            place: self.place,
+            place: self.place && self.calibrate.is_none(),
             squeeze: self.squeeze.clone(),
             limits: self.limits,
             lift: self.lift,
@@ -169,6 +174,7 @@ impl TaskEntryToml {
             mass: None,
             times: self.times.clone(),
             squeeze_changes: self.squeeze_changes.clone(),
+            calibrate: self.calibrate.clone(),
         }
     }
 }

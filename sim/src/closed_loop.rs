@@ -17,6 +17,7 @@ use crate::sim_arm::SimArm;
 use coop_protocol::{ArmCommand, ArmState, GripperCommand};
 use coordinator::{CoordinatorCore, Event, Handled, StepError};
 
+use crate::calibration_truth::{CalibrationMetrics, CalibrationTruth};
 use crate::metrics::{Ended, Metrics, Recorder, TaskLog};
 use crate::network::Network;
 use crate::scenario::Scenario;
@@ -125,6 +126,9 @@ pub struct ClosedLoop {
     accepted: Vec<u64>,
     /// The checker of submitted tasks (a service).
     validator: Option<Validator>,
+    /// What calibrations are judged against, and how they fared.
+    calibration_truth: CalibrationTruth,
+    calibration: CalibrationMetrics,
 }
 
 impl ClosedLoop {
@@ -187,6 +191,8 @@ impl ClosedLoop {
             validator: scenario.task_validator(),
             tasks: TaskLog::default(),
             accepted: Vec::new(),
+            calibration_truth: CalibrationTruth::of(scenario),
+            calibration: CalibrationMetrics::default(),
         })
     }
 
@@ -204,6 +210,8 @@ impl ClosedLoop {
             .map(|(t, r)| format!("{r} at {:.3} s", t as f64 * 1e-9));
         m.tasks = self.tasks.ended.clone();
         m.interrupted_tasks = self.tasks.unfinished(&self.accepted);
+        m.calibration =
+            (self.calibration != CalibrationMetrics::default()).then(|| self.calibration.clone());
         m
     }
 
@@ -351,6 +359,14 @@ impl ClosedLoop {
             estimate,
         };
         self.tasks.ended(ended, Some(&self.world.object.pose));
+        if let Some(report) = &r.calibration {
+            self.calibration_truth.judge(
+                report,
+                r.rest.as_ref(),
+                (&self.world, &self.sensors),
+                &mut self.calibration,
+            );
+        }
     }
 
     /// Agent `i` samples its arm at true time `t` and sends its state: the robot

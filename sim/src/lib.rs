@@ -30,6 +30,7 @@
 //! The binary `sim` (`src/main.rs`) is the command-line shell: `sim run FILE`.
 
 pub mod body;
+pub mod calibration_truth;
 pub mod cli;
 pub mod closed_loop;
 pub mod contact;

@@ -66,6 +66,10 @@ pub struct Metrics {
     /// pair of the collision model and the collisions, from the truth.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clearance: Option<crate::truth_clearance::ClearanceMetrics>,
+    /// The calibrations the run's tasks made, each against the world's truth
+    /// (`docs/calibration.md`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<crate::calibration_truth::CalibrationMetrics>,
 }
 
 /// How one task of a service run ended.
@@ -488,6 +492,7 @@ impl Recorder {
             trip: None,
             tasks: Vec::new(),
             interrupted_tasks: Vec::new(),
+            calibration: None,
             clearance: self.clearance.as_ref().and_then(|c| c.metrics()),
             absolute_position_p50_m: median(
                 self.settled()

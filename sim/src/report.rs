@@ -215,6 +215,7 @@ fn phase_colour(p: Phase) -> Option<RGBColor> {
         Phase::Place => Some(RGBColor(246, 234, 246)),
         Phase::Release => Some(RGBColor(240, 240, 240)),
         Phase::Holding => Some(RGBColor(226, 242, 242)),
+        Phase::Calibrate => Some(RGBColor(250, 250, 222)),
     }
 }
 

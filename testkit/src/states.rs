@@ -31,6 +31,7 @@ pub fn arm_state(arm: u16, seq: u64, sample_ns: u64, dof: usize, position: [f64;
         health: Health::default(),
         echo: CommandEcho::default(),
         refused: None,
+        wrist: None,
     }
 }
 

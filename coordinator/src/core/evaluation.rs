@@ -298,6 +298,11 @@ impl CoordinatorCore {
             None | Some(Phase::Carry | Phase::Holding) => IntegralMode::Integrate,
             Some(Phase::Place | Phase::Release) => IntegralMode::Freeze,
             Some(Phase::Idle | Phase::Approach | Phase::Grasp) => IntegralMode::Reset,
+            // The object held through a calibration's poses, or the arms alone.
+            Some(Phase::Calibrate) => match self.runner.as_ref().map(TaskRunner::law) {
+                Some(crate::task::Law::Cooperative) => IntegralMode::Integrate,
+                _ => IntegralMode::Reset,
+            },
         }
     }
 }

@@ -70,7 +70,7 @@ pub enum Event {
     /// A task ended (done, refused, cancelled or aborted).
     TaskEnded {
         /// Its record (when, how, why).
-        record: crate::task::TaskRecord,
+        record: Box<crate::task::TaskRecord>,
     },
     /// The gain schedule moved the loops' bandwidth (its smallest scale changed by
     /// more than 5 % since the last such event).

@@ -45,6 +45,8 @@ impl CoordinatorCore {
                 arms[i].latest.as_ref().map(|s| s.jacobian.as_slice())
             });
         }
+        let arms = &self.arms;
+        r.observe_wrists(|i| arms[i].latest.as_ref().and_then(|s| s.wrist));
         let (supervisor, estimate) = (&self.supervisor, self.controller.state());
         r.after_step(
             now_ns,
@@ -185,7 +187,7 @@ impl CoordinatorCore {
                     id,
                     phase,
                 },
-                TaskNews::Ended(record) => Event::TaskEnded { record: *record },
+                TaskNews::Ended(record) => Event::TaskEnded { record },
             };
             if self.events.len() >= EVENT_QUEUE {
                 self.events.pop_front();

@@ -41,7 +41,7 @@ pub struct CooperativeState {
 
 /// The grasp frame implied by the end-effector pose and the spring wrench h̃ it feels:
 /// p_g = p_e + R C_t Rᵀ f, R_g = exp(R C_r Rᵀ m) R_e (C: compliance, R ≈ R_g ≈ R_e).
-fn deflected(
+pub(crate) fn deflected(
     pose: &Isometry3<f64>,
     wrench: &Vector6<f64>,
     compliance: &Vector6<f64>,
@@ -263,6 +263,12 @@ impl CooperativeState {
         }
         self.grasp.twists_from(&z[0], &rel[..self.arms() - 1], out);
         self.scratch = rel;
+    }
+
+    /// The grasps' modelled compliance, per arm (1/stiffness, grasp-frame axes; None:
+    /// the grasps are taken as rigid).
+    pub fn compliance(&self) -> Option<&[Vector6<f64>]> {
+        self.compliance.as_deref()
     }
 
     /// The grasp geometry at the current grasp vectors.

@@ -64,6 +64,14 @@ pub struct TaskConfig {
     pub supports: Vec<(f64, [f64; 2], [f64; 2])>,
     /// The object's box edges along its x, y, z, m.
     pub object_size: Option<nalgebra::Vector3<f64>>,
+    /// Gravity, world frame, m/s² (what a wrist calibration's static poses weigh
+    /// the tool against).
+    pub gravity: nalgebra::Vector3<f64>,
+    /// A calibration's wait at each of its poses before it measures (the arms and
+    /// the grasps settle, the sensor's low-pass forgets the move), s.
+    pub calibration_settle_s: f64,
+    /// How long it averages at each pose, s.
+    pub calibration_dwell_s: f64,
 }
 
 impl TaskConfig {
@@ -91,6 +99,9 @@ impl TaskConfig {
             grasp_stiffness: None,
             supports: Vec::new(),
             object_size: None,
+            gravity: nalgebra::Vector3::new(0.0, 0.0, -9.81),
+            calibration_settle_s: 0.5,
+            calibration_dwell_s: 0.5,
         }
     }
 }

@@ -11,6 +11,9 @@
 //! - [`validated`]: a task as its validation left it, and its record form.
 //! - [`snapshot`]: what a restarted coordinator needs to know of its predecessor's
 //!   tasks.
+//! - [`survey`]: what a calibration gathers at its stops and the estimate it makes
+//!   (`coop_calibration`'s estimators); its stops are chosen by
+//!   [`validate::survey`].
 //! - [`support`]: whether the object rests on the cell's supports at a pose (a place
 //!   pose, or where a scenario puts it).
 //! - [`config`]: its parameters.
@@ -21,6 +24,7 @@ pub mod plan;
 pub mod runner;
 pub mod snapshot;
 pub mod support;
+pub mod survey;
 pub mod validate;
 pub mod validated;
 

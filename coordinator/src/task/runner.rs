@@ -10,16 +10,20 @@
 //! idle → onto pre-grasp (approach) → onto grasp → close → squeeze (grasp) → carry
 //! (carry) → lower until supported → settle (place) → unsqueeze → open → retreat
 //! (release) → idle. A task with `place = false` ends holding the object (holding).
+//! A calibration (calibrate) runs from idle to idle (wrist) or from holding to
+//! holding (bases, payload), through the stops its validation chose.
 
 //! The runner's parts: this file (its types, construction, the core's questions
 //! each step, the snapshot and recovery), `phases.rs` (after each step: the stage's
 //! end and the next one), `control.rs` (cancel, pause, resume and their brakes),
 //! `queue.rs` (submissions, checks run again, ends), `guard.rs` (limits before and
-//! during a move), `paths.rs` (per-arm paths); two leaves every part uses,
+//! during a move), `paths.rs` (per-arm paths), `calibration.rs` (a calibration's
+//! moves through its stops and what it gathers); two leaves every part uses,
 //! `moves.rs` (the words for moves: `Law`, `Stop`, `Resume`, `Control`) and
 //! `programs.rs` (the supervisor's programs and their geometry). It decides the
 //! supervisor's programs and the core applies them ([`Decisions`]).
 
+mod calibration;
 mod contacts;
 mod control;
 mod guard;
@@ -74,6 +78,8 @@ pub struct TaskRecord {
     pub rest: Option<Isometry3<f64>>,
     /// When it ended (coordinator clock, ns).
     pub at_ns: u64,
+    /// What a calibration found (calibrations that end `done`).
+    pub calibration: Option<coop_protocol::calibration::CalibrationReport>,
 }
 
 /// Where a task is.
@@ -106,6 +112,15 @@ enum Stage {
         paths: Vec<Trajectory>,
     },
     HoldObject,
+    /// A calibration through its stops (`calibration.rs`): every arm on its own
+    /// along `paths` (wrist), or the object along `path` (bases, payload).
+    Survey {
+        paths: Vec<Trajectory>,
+        path: Option<Trajectory>,
+        /// Per waypoint of `path`, the slowdown its leg was validated with.
+        slowdown: Vec<f64>,
+        end: f64,
+    },
     /// Decelerating to a stop (pause or cancel); per-arm moves brake along `paths`.
     Braking {
         why: Stop,
@@ -129,6 +144,7 @@ impl Stage {
             Stage::Lower { .. } | Stage::Settle => Phase::Place,
             Stage::Unsqueeze | Stage::Open | Stage::Retreat { .. } => Phase::Release,
             Stage::HoldObject => Phase::Holding,
+            Stage::Survey { .. } => Phase::Calibrate,
             Stage::Braking { resume, .. } | Stage::Paused { resume } => resume.phase(),
         }
     }
@@ -141,6 +157,7 @@ impl Stage {
             | Stage::Close
             | Stage::Open
             | Stage::Retreat { .. } => Law::PerArm,
+            Stage::Survey { path: None, .. } => Law::PerArm,
             Stage::Braking { resume, .. } | Stage::Paused { resume } => resume.law(),
             _ => Law::Cooperative,
         }
@@ -166,6 +183,9 @@ struct Current {
     /// Where validation found it leaves the object and each arm's joints.
     end_pose: Isometry3<f64>,
     end_q: Vec<Vec<f64>>,
+    /// A calibration's gathering, and its report once made.
+    survey: Option<crate::task::survey::Survey>,
+    report: Option<coop_protocol::calibration::CalibrationReport>,
 }
 
 /// Where the last task ahead leaves the object, whether it still holds it then, and
@@ -244,6 +264,10 @@ pub struct TaskRunner {
     contact: ContactWindow,
     /// What it decided at this step, until the core takes it.
     decided: Decisions,
+    /// This step's raw wrist readings (tip frame), per arm.
+    raw_wrists: Vec<Option<Vector6<f64>>>,
+    /// Per arm, what this cell's last wrist calibration found.
+    wrists: Vec<Option<crate::task::survey::WristCorrection>>,
 }
 
 /// What the runner decided at a step, for the core to apply to the supervisor
@@ -323,6 +347,8 @@ impl TaskRunner {
             contact: ContactWindow::new(k),
             decided: Decisions::default(),
             rates: Vec::new(),
+            raw_wrists: vec![None; k],
+            wrists: vec![None; k],
         }
     }
 
@@ -451,6 +477,7 @@ impl TaskRunner {
                 place: None,
                 rest: None,
                 at_ns: now_ns,
+                calibration: None,
             });
         }
         for &id in &saved.queued {
@@ -464,6 +491,7 @@ impl TaskRunner {
                 place: None,
                 rest: None,
                 at_ns: now_ns,
+                calibration: None,
             });
         }
         self.hold_object_on_start = holding;
@@ -500,6 +528,7 @@ impl TaskRunner {
             Stage::Approach { paths }
             | Stage::OntoGrasp { paths }
             | Stage::Retreat { paths }
+            | Stage::Survey { paths, .. }
             | Stage::Braking { paths, .. }
                 if !paths.is_empty() =>
             {
@@ -525,12 +554,14 @@ impl TaskRunner {
             | Stage::Lower { .. }
             | Stage::Settle
             | Stage::Unsqueeze
-            | Stage::HoldObject => GripperCommand::Close,
+            | Stage::HoldObject
+            | Stage::Survey { path: Some(_), .. } => GripperCommand::Close,
             // Open on the way to a grasp: the agents tare their wrist sensors then.
             Stage::Open
             | Stage::Retreat { .. }
             | Stage::Approach { .. }
-            | Stage::OntoGrasp { .. } => GripperCommand::Open,
+            | Stage::OntoGrasp { .. }
+            | Stage::Survey { path: None, .. } => GripperCommand::Open,
             Stage::Idle => GripperCommand::Keep,
             Stage::Braking { resume, .. } | Stage::Paused { resume } => resume.gripper(),
         }

@@ -15,6 +15,7 @@
 
 mod clearance;
 mod detour;
+pub mod survey;
 
 use super::support::{self, SupportTop};
 use arm_dynamics::{
@@ -238,6 +239,9 @@ impl Validator {
         request
             .validate(pairs)
             .map_err(|e| Refusal::new("malformed", e.to_string()))?;
+        if let Some(c) = request.calibrate.clone() {
+            return self.check_calibration(request, &c, (pick, q, holding, world));
+        }
         self.phases(&request)?;
         self.speeds(&request)?;
         self.times(&request, &pick)?;
@@ -308,6 +312,7 @@ impl Validator {
             approach_via,
             retreat_via,
             world,
+            stops: Vec::new(),
         })
     }
 

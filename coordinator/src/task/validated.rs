@@ -58,6 +58,9 @@ pub struct Validated {
     pub(crate) retreat_via: Vec<Vec<Isometry3<f64>>>,
     /// The obstacle changes the cell had seen when it was checked.
     pub(crate) world: u64,
+    /// A calibration's stops, in order: per stop every arm's tool pose (wrist), or
+    /// the object's pose alone (bases, payload). Empty for a carry.
+    pub(crate) stops: Vec<Vec<Isometry3<f64>>>,
 }
 
 impl Validated {
@@ -72,6 +75,7 @@ impl Validated {
             approach_via: poses_of(&record.approach_via),
             retreat_via: poses_of(&record.retreat_via),
             world: record.world,
+            stops: poses_of(&record.stops),
         }
     }
 
@@ -113,9 +117,13 @@ impl Validated {
         self.world
     }
 
-    /// Where the task leaves the object if it runs as planned: on the place pose, or
-    /// held lifted above the last carry pose.
+    /// Where the task leaves the object if it runs as planned: on the place pose,
+    /// held lifted above the last carry pose, or (a calibration) where it started.
     pub fn end_pose(&self) -> Isometry3<f64> {
+        // A calibration ends where it started.
+        if self.request.calibrate.is_some() {
+            return self.pick;
+        }
         let last = self
             .request
             .carry
@@ -140,12 +148,23 @@ impl Validated {
             approach_via: records_of(&self.approach_via),
             retreat_via: records_of(&self.retreat_via),
             world: self.world,
+            stops: self
+                .stops
+                .iter()
+                .map(|s| s.iter().map(Pose::from_isometry).collect())
+                .collect(),
         }
     }
 
     /// The request.
     pub fn request(&self) -> &TaskRequest {
         &self.request
+    }
+
+    /// A calibration's stops (empty for a carry): per stop every arm's tool pose
+    /// (wrist) or the object's pose (bases, payload).
+    pub fn stops(&self) -> &[Vec<Isometry3<f64>>] {
+        &self.stops
     }
 }
 
@@ -176,6 +195,10 @@ pub struct ValidatedTask {
     /// The obstacle changes the cell had seen when it was checked (left out: none).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub world: u64,
+    /// A calibration's stops: per stop every arm's tool pose (wrist) or the
+    /// object's pose (bases, payload); left out for a carry.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stops: Vec<Vec<Pose>>,
 }
 
 fn is_zero(x: &u64) -> bool {

@@ -161,8 +161,8 @@ fn imperfections_that_are_another_cell_are_refused_naming_the_field() {
     }
 }
 
-/// The shipped uncalibrated cell, uncalibrated: both tasks are carried and placed.
-/// Its arms disagree by millimetres about where the box is, which two 1e5 N/m grasps
+/// The shipped uncalibrated cell, uncalibrated (its calibration tasks left out):
+/// both carries are carried and placed. Its arms disagree by millimetres about where the box is, which two 1e5 N/m grasps
 /// would turn into hundreds of newtons; the internal-force loop keeps the true
 /// internal force within a newton of the ideal cell's. What no loop can see — the
 /// box lying 10 mrad off where it was expected — is where it is put down.
@@ -171,7 +171,10 @@ fn an_uncalibrated_cell_carries_and_its_internal_force_loop_absorbs_the_base_err
     let ideal = sim::run(&scenario("two-arm-pick-place"), &mut NoObserver)
         .unwrap()
         .1;
-    let s = scenario("two-arm-uncalibrated");
+    let mut s = scenario("two-arm-uncalibrated");
+    s.tasks
+        .retain(|t| t.request.calibrate.is_none() && t.request.place);
+    s.duration = 30.0;
     let m = sim::run(&s, &mut NoObserver).unwrap().1;
     assert!(m.trip.is_none(), "{:?}", m.trip);
     assert!(

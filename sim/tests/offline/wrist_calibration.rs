@@ -43,7 +43,7 @@ fn measure(seed: u64) -> Run {
     let steps_per_ms = (1_000_000 / world.step_ns()) as usize;
     let start = world.arms[0].q.clone();
     // The poses the procedure chooses, checked before anything moves.
-    let poses = wrist_poses(&mut fk, &start, &s.gravity).unwrap();
+    let poses = wrist_poses(&mut fk, &start, &s.gravity, [1.0; 3]).unwrap();
     assert_eq!(poses.len(), 8);
     world.arms[0].braked = true;
     let (mut samples, mut zero, mut zeros) = (Vec::new(), Vector6::zeros(), 0.0);

@@ -16,15 +16,16 @@ impl TaskRunner {
     /// it there, pressed into where the cell believed one).
     pub fn contacts(&self, t: f64, object: &Isometry3<f64>) -> Contacts {
         let gripping = match &self.stage {
-            Stage::Idle | Stage::Approach { .. } => false,
+            Stage::Idle | Stage::Approach { .. } | Stage::Survey { path: None, .. } => false,
             Stage::Braking { resume, .. } | Stage::Paused { resume } => {
-                resume.phase() != Phase::Approach
+                !matches!(resume.phase(), Phase::Approach | Phase::Calibrate)
             }
             _ => true,
         };
         let resting = match &self.stage {
             Stage::Carry { path, .. } => path.waypoints().get(1).is_some_and(|w| t <= w.time),
             Stage::HoldObject => self.near_support(object),
+            Stage::Survey { path: Some(_), .. } => false,
             Stage::Braking { resume, .. } | Stage::Paused { resume } => {
                 !matches!(resume.phase(), Phase::Carry | Phase::Holding)
             }
@@ -71,7 +72,8 @@ impl TaskRunner {
             | Stage::Lower { .. }
             | Stage::Settle
             | Stage::Unsqueeze
-            | Stage::HoldObject => true,
+            | Stage::HoldObject
+            | Stage::Survey { path: Some(_), .. } => true,
             Stage::Braking { resume, .. } | Stage::Paused { resume } => {
                 matches!(resume.phase(), Phase::Carry | Phase::Place | Phase::Holding)
             }

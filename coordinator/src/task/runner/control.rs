@@ -34,21 +34,40 @@ pub(super) fn resume_of(stage: &Stage, t: f64) -> Option<Resume> {
             onto_grasp: true,
         },
         Stage::Carry { path, slowdown, .. } => Resume::Carry {
-            legs: path
-                .waypoints()
-                .iter()
-                .zip(slowdown)
-                .filter(|(w, _)| w.time > t)
-                .map(|(w, &slowdown)| Leg {
-                    to: waypoint_pose(w),
-                    given: None,
-                    slowdown,
-                })
-                .collect(),
+            legs: legs_ahead(path, slowdown, t),
         },
         Stage::Lower { weight, .. } => Resume::Lower { weight: *weight },
+        // A calibration only brakes to be cancelled (it cannot pause: it measures
+        // on its own timing).
+        Stage::Survey {
+            path: Some(path),
+            slowdown,
+            ..
+        } => Resume::Carry {
+            legs: legs_ahead(path, slowdown, t),
+        },
+        Stage::Survey { paths, .. } => Resume::Arms {
+            phase: Phase::Calibrate,
+            poses: poses_ahead(paths, t),
+            onto_grasp: false,
+        },
         _ => return None,
     })
+}
+
+/// The legs of the object's `path` still ahead of stage time `t`, each as slow as
+/// its `slowdown`.
+fn legs_ahead(path: &Trajectory, slowdown: &[f64], t: f64) -> Vec<Leg> {
+    path.waypoints()
+        .iter()
+        .zip(slowdown)
+        .filter(|(w, _)| w.time > t)
+        .map(|(w, &slowdown)| Leg {
+            to: waypoint_pose(w),
+            given: None,
+            slowdown,
+        })
+        .collect()
 }
 
 /// Per path, the poses it still passes through after stage time `t` (its end at
@@ -101,6 +120,14 @@ impl TaskRunner {
         // Paused, braking to pause, or a pause not yet acted on: one pause.
         let paused = self.paused() || self.pending_control == Some(Control::Pause);
         match control {
+            Control::Pause if self.current.as_ref().is_some_and(|c| c.survey.is_some()) => {
+                return Err(Refusal::new(
+                    "not_pausable",
+                    format!(
+                        "task {id} is a calibration: it measures on its own timing; cancel it and submit it again"
+                    ),
+                ));
+            }
             Control::Pause if paused => {
                 return Err(Refusal::new(
                     "already_paused",
@@ -300,7 +327,11 @@ impl TaskRunner {
         }
         let resume = resume_of(&self.stage, t)?;
         match &self.stage {
-            Stage::Approach { paths } | Stage::OntoGrasp { paths } => {
+            Stage::Approach { paths }
+            | Stage::OntoGrasp { paths }
+            | Stage::Survey {
+                paths, path: None, ..
+            } => {
                 let brakes = arm_brakes(paths);
                 let end = paths_end(&brakes);
                 Some((resume, brakes, end))

@@ -13,7 +13,10 @@ impl TaskRunner {
         let c = self.current.as_ref()?;
         let cell = &self.config.cell_limits;
         let (paths, limits, arm) = match stage {
-            Stage::Carry { path, .. } => (
+            Stage::Carry { path, .. }
+            | Stage::Survey {
+                path: Some(path), ..
+            } => (
                 std::slice::from_ref(path),
                 tighter(&c.request.limits, cell),
                 false,
@@ -23,9 +26,10 @@ impl TaskRunner {
                 tighter(&c.plan.slow, cell),
                 false,
             ),
-            Stage::Approach { paths } | Stage::OntoGrasp { paths } | Stage::Retreat { paths } => {
-                (paths.as_slice(), self.config.arm_limits, true)
-            }
+            Stage::Approach { paths }
+            | Stage::OntoGrasp { paths }
+            | Stage::Retreat { paths }
+            | Stage::Survey { paths, .. } => (paths.as_slice(), self.config.arm_limits, true),
             _ => return None,
         };
         paths.iter().enumerate().find_map(|(i, p)| {
@@ -72,6 +76,7 @@ impl TaskRunner {
                 | Stage::Retreat { .. }
                 | Stage::Carry { .. }
                 | Stage::Lower { .. }
+                | Stage::Survey { .. }
         );
         if !moving {
             return;

@@ -28,6 +28,7 @@ impl TaskRunner {
                 place: None,
                 rest: None,
                 at_ns: now_ns,
+                calibration: None,
             });
         }
         if !running {
@@ -56,6 +57,20 @@ impl TaskRunner {
             && self.apply_control(c, now_ns, t, supervisor, state, inputs)
         {
             return;
+        }
+        if matches!(self.stage, Stage::Survey { .. }) {
+            if was_held {
+                let reason = Refusal {
+                    phase: Some(Phase::Calibrate),
+                    ..Refusal::new(
+                        "calibration_interrupted",
+                        "the cell held during the calibration (an arm stale or gone): its \
+                         measurements at rest are void; submit it again",
+                    )
+                };
+                return self.abort(now_ns, t, reason, supervisor, state, inputs);
+            }
+            self.gather(t, state, inputs);
         }
         let next = self.stage_over(t, was_held, state, inputs);
         match next {
@@ -108,6 +123,13 @@ impl TaskRunner {
                 }
             }
             Stage::Settle => (t >= self.config.settle_s).then_some(Ok(())),
+            Stage::Survey { paths, end, .. } => {
+                if paths.is_empty() {
+                    (t >= end + self.config.settle_s).then_some(Ok(()))
+                } else {
+                    self.arrived(paths, t, inputs)
+                }
+            }
             Stage::Unsqueeze => (t >= self.config.squeeze_ramp_s).then_some(Ok(())),
             Stage::Open => (t >= self.config.gripper_time_s).then_some(Ok(())),
         }
@@ -280,6 +302,7 @@ impl TaskRunner {
             }
             Stage::Squeeze => self.carry_stage(supervisor),
             Stage::Carry { .. } => self.after_carry(now_ns, supervisor, inputs),
+            Stage::Survey { path, .. } => self.after_survey(path.is_some(), now_ns, inputs),
             Stage::Lower { .. } => {
                 let c = self.current.as_ref().expect("a task");
                 let pose = *state.absolute_pose();
@@ -430,6 +453,9 @@ impl TaskRunner {
             self.stage = waiting;
             return;
         }
+        if task.request.calibrate.is_some() {
+            return self.begin_calibration(id, task, pick, now_ns, (supervisor, state, inputs));
+        }
         let (current, approach) = self.plan_task(id, task, pick, holding, inputs);
         self.current = Some(current);
         if holding {
@@ -470,11 +496,7 @@ impl TaskRunner {
         );
         plan.approach_via = approach_via;
         plan.retreat_via = retreat_via;
-        let squeeze = if request.squeeze.is_empty() {
-            self.config.default_squeeze.clone()
-        } else {
-            request.squeeze.iter().map(|s| Vector6::from(*s)).collect()
-        };
+        let squeeze = calibration::squeeze_of(&request, &self.config.default_squeeze);
         let approach = self.arm_paths(inputs, &plan.approach_via, &plan.pre_grasp);
         // The retreat as it will run from the place pose (through its planned poses).
         let back = Translation3::new(0.0, 0.0, -self.config.approach);
@@ -525,6 +547,8 @@ impl TaskRunner {
             planned,
             end_pose,
             end_q,
+            survey: None,
+            report: None,
         };
         (current, approach)
     }

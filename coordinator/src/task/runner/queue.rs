@@ -86,6 +86,7 @@ impl TaskRunner {
                 place: None,
                 rest: None,
                 at_ns: now_ns,
+                calibration: None,
             });
         }
         self.stage = if holding {
@@ -109,11 +110,11 @@ impl TaskRunner {
     /// ahead.
     pub(super) fn ahead(&self) -> Option<Ahead<'_>> {
         if let Some((_, t)) = self.waiting().last() {
-            return Some((t.end_pose(), !t.request.place, &t.end_q));
+            return Some((t.end_pose(), t.request.ends_holding(), &t.end_q));
         }
         self.current
             .as_ref()
-            .map(|c| (c.end_pose, !c.request.place, c.end_q.as_slice()))
+            .map(|c| (c.end_pose, c.request.ends_holding(), c.end_q.as_slice()))
     }
 
     /// Where a new task would pick the object: the request's pose, or where the last
@@ -208,6 +209,7 @@ impl TaskRunner {
             place: None,
             rest: None,
             at_ns,
+            calibration: None,
         });
     }
 
@@ -223,8 +225,10 @@ impl TaskRunner {
         let Some(c) = self.current.take() else {
             return;
         };
-        let place = c.request.place.then_some(c.plan.place);
+        let calibrates = c.request.calibrate.is_some();
+        let place = (c.request.place && !calibrates).then_some(c.plan.place);
         let rest = self.object.filter(|_| outcome == TaskOutcome::Done);
+        let calibration = c.report.filter(|_| outcome == TaskOutcome::Done);
         self.end_record(TaskRecord {
             id: c.id,
             outcome,
@@ -232,6 +236,7 @@ impl TaskRunner {
             place,
             rest,
             at_ns: now_ns,
+            calibration,
         });
     }
 

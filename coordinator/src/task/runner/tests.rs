@@ -33,6 +33,7 @@ fn task() -> Validated {
         approach_via: Vec::new(),
         retreat_via: Vec::new(),
         world: 0,
+        stops: Vec::new(),
     })
 }
 

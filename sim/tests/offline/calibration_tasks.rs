@@ -1,0 +1,151 @@
+//! Calibrations as service tasks (`docs/calibration.md`): two-arm-uncalibrated
+//! runs `calibrate wrist`, picks the box and holds it, `calibrate bases`,
+//! `calibrate payload`, then its two carries — and `metrics.json`'s `calibration`
+//! says how each estimate compares with the world's truth. Several seeds: the
+//! sensor's noise and drift, the encoders' quantisation differ from run to run.
+//! Also what a calibration refuses before anything moves: a wrist set that cannot
+//! separate its unknowns, a procedure started with the object in the wrong state,
+//! poses given by the request, a pause.
+
+use coop_protocol::calibration::{Calibrate, Procedure};
+use coop_protocol::task::{TaskOutcome, TaskRequest};
+use coordinator::task::ValidationInput;
+use sim::NoObserver;
+
+use crate::common::scenario;
+
+/// The goals: bias ≤ 0.1 N and ≤ 0.01 N·m, tool mass within 1 %, centre of
+/// mass within 2 mm; bases within 0.5 mm and 1 mrad; payload mass within 1 %,
+/// centre of mass within 5 mm, principal inertias within 10 %.
+#[test]
+fn the_uncalibrated_cell_calibrates_wrists_bases_and_payload_as_tasks_then_carries() {
+    for seed in [1, 2, 3] {
+        let mut s = scenario("two-arm-uncalibrated");
+        s.seed = seed;
+        let m = sim::run(&s, &mut NoObserver).unwrap().1;
+        assert!(m.trip.is_none(), "seed {seed}: {:?}", m.trip);
+        assert_eq!(m.tasks.len(), 6, "seed {seed}: {:?}", m.tasks);
+        assert!(
+            m.tasks.iter().all(|t| t.outcome == TaskOutcome::Done),
+            "seed {seed}: {:?}",
+            m.tasks
+        );
+        let c = m.calibration.expect("the calibrations are reported");
+        println!("seed {seed}: {}", serde_json::to_string(&c).unwrap());
+        assert_eq!(c.wrist.len(), 2, "both wrists");
+        for w in &c.wrist {
+            assert!(w.bias_force_error_n <= 0.1, "seed {seed}: {w:?}");
+            assert!(w.bias_moment_error_nm <= 0.01, "seed {seed}: {w:?}");
+            assert!(w.tool_mass_error_rel <= 0.01, "seed {seed}: {w:?}");
+            assert!(w.tool_com_error_m <= 0.002, "seed {seed}: {w:?}");
+        }
+        assert_eq!(c.bases.len(), 1, "arm 1 relative to arm 0");
+        for b in &c.bases {
+            assert!(b.position_error_m <= 5e-4, "seed {seed}: {b:?}");
+            assert!(b.rotation_error_rad <= 1e-3, "seed {seed}: {b:?}");
+        }
+        let p = c.payload.expect("the payload");
+        assert!(p.mass_error_rel <= 0.01, "seed {seed}: {p:?}");
+        assert!(p.com_error_m <= 0.005, "seed {seed}: {p:?}");
+        assert!(p.inertia_error_rel <= 0.10, "seed {seed}: {p:?}");
+    }
+}
+
+/// The calibration request as the validator gets it, from the scenario's start.
+fn check(
+    s: &sim::Scenario,
+    procedure: Procedure,
+    holding: bool,
+) -> Result<coordinator::task::Validated, coop_protocol::task::Refusal> {
+    let mut v = s.task_validator().unwrap();
+    let q = s.arms.iter().map(|a| a.q_start.clone()).collect();
+    let mut pick = s.object_pose;
+    if holding {
+        pick.translation.vector.z += 0.05;
+    }
+    let input = ValidationInput::new(pick, q, holding);
+    v.check(TaskRequest::calibration(procedure, Vec::new()), input)
+}
+
+/// Wrist joints limited to ±0.05 rad cannot turn the tool far enough: the pose set
+/// is refused before anything moves, naming the arm and why, after every smaller
+/// and mirrored set was tried.
+#[test]
+fn a_wrist_that_cannot_turn_is_refused_naming_the_arm_before_anything_moves() {
+    let mut s = scenario("two-arm-uncalibrated");
+    for j in &mut s.arms[1].model.joints[3..] {
+        j.limits.lower = -0.05;
+        j.limits.upper = 0.05;
+    }
+    // The start must lie within the limits the validator sees.
+    for q in &mut s.arms[1].q_start[3..] {
+        *q = 0.0;
+    }
+    let e = check(&s, Procedure::Wrist, false).unwrap_err();
+    assert_eq!(e.check, "calibration_poses", "{e}");
+    assert_eq!(e.arm, Some(1), "{e}");
+    assert!(
+        e.detail.contains("cannot separate") && e.detail.contains("down to 50 %"),
+        "{e}"
+    );
+}
+
+/// Each procedure needs the object where it weighs what it measures: the wrist with
+/// the tools free, the bases and the payload with the object held.
+#[test]
+fn a_calibration_in_the_wrong_state_of_the_object_is_refused_saying_what_to_do() {
+    let s = scenario("two-arm-uncalibrated");
+    let e = check(&s, Procedure::Bases, false).unwrap_err();
+    assert_eq!(e.check, "not_holding", "{e}");
+    assert!(e.detail.contains("grasp it first"), "{e}");
+    let e = check(&s, Procedure::Payload, false).unwrap_err();
+    assert_eq!(e.check, "not_holding", "{e}");
+    let e = check(&s, Procedure::Wrist, true).unwrap_err();
+    assert_eq!(e.check, "holding", "{e}");
+    assert!(e.detail.contains("put the object down"), "{e}");
+}
+
+/// The cell chooses a calibration's poses: a request that names some, or times,
+/// is malformed, and so is one naming an arm the cell lacks.
+#[test]
+fn a_calibration_that_names_poses_or_a_missing_arm_is_malformed_naming_the_field() {
+    let s = scenario("two-arm-uncalibrated");
+    let mut v = s.task_validator().unwrap();
+    let q: Vec<Vec<f64>> = s.arms.iter().map(|a| a.q_start.clone()).collect();
+    let input = || ValidationInput::new(s.object_pose, q.clone(), false);
+    let mut r = TaskRequest::calibration(Procedure::Wrist, Vec::new());
+    r.carry = vec![coop_protocol::Pose::from_isometry(&s.object_pose)];
+    let e = v.check(r, input()).unwrap_err();
+    assert!(
+        e.check == "malformed" && e.detail.contains("`carry`"),
+        "{e}"
+    );
+    let mut r = TaskRequest::calibration(Procedure::Wrist, Vec::new());
+    r.calibrate = Some(Calibrate {
+        procedure: Procedure::Wrist,
+        arms: vec![2],
+    });
+    let e = v.check(r, input()).unwrap_err();
+    assert!(e.detail.contains("calibrate.arms[0]"), "{e}");
+}
+
+/// A wrist calibration checked from the shipped cell's start visits eight poses per
+/// arm and comes back to where it started.
+#[test]
+fn a_wrist_calibration_visits_eight_poses_and_ends_where_it_started() {
+    let s = scenario("two-arm-uncalibrated");
+    let v = check(&s, Procedure::Wrist, false).unwrap();
+    assert_eq!(v.stops().len(), 8);
+    assert!(
+        v.stops().iter().all(|stop| stop.len() == 2),
+        "every arm's pose at each stop"
+    );
+    for (end, start) in v.end_q().iter().zip(&s.arms) {
+        let off = end
+            .iter()
+            .zip(&start.q_start)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(off < 1e-6, "{off} rad from the start");
+    }
+}
