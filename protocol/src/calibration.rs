@@ -142,7 +142,8 @@ pub struct PayloadReport {
     pub mass: f64,
     /// Centre of mass, object frame, m.
     pub com: [f64; 3],
-    /// Inertia about the centre of mass, object axes: xx, yy, zz, xy, xz, yz, kg·m².
+    /// Inertia about the centre of mass, object axes, in URDF's order: xx, xy, xz,
+    /// yy, yz, zz, kg·m² (the calibration file's).
     pub inertia: [f64; 6],
     /// The fit's residual RMS: force (N), moment (N·m).
     pub residual: [f64; 2],

@@ -92,6 +92,10 @@ pub struct ArmTruth {
     /// Its gripper is closed (on the object or on nothing).
     #[serde(default)]
     pub gripper_closed: bool,
+    /// Its wrist sensor's true zero now: the bias plus its drift, [f; m], sensor
+    /// frame (absent: a world that predates the field).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor_zero: Option<[f64; 6]>,
     /// Its gripper holds the object (closed within the capture tolerance).
     #[serde(default)]
     pub holding: bool,

@@ -283,6 +283,7 @@ mod tests {
                 grasp_wrench: [0.0; 6],
                 grasp_gap: 0.0,
                 gripper_closed: true,
+                sensor_zero: None,
                 holding: true,
             }],
             object_resting: false,

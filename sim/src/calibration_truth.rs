@@ -1,15 +1,15 @@
 //! A calibration's estimates judged against the world's truth (`metrics.json`'s
-//! `calibration`): what the coordinator reported in a task's `TaskEnded` against
-//! what the world has — the wrist sensor's true zero (bias plus its drift now) and
-//! the tool it truly carries, each arm's true base relative to arm 0's, the
-//! object's true mass, centre and inertia in the frame the controller holds it in.
+//! `calibration`, in `sim run` and in `sim launch` alike): what the coordinator
+//! reported in a task's `TaskEnded` against what the world has — the wrist
+//! sensor's true zero (bias plus its drift now) and the tool it truly carries, each
+//! arm's true base relative to arm 0's, the object's true mass, centre and inertia
+//! in the frame the controller holds it in.
 
 use coop_protocol::calibration::CalibrationReport;
 use nalgebra::{Isometry3, Matrix3, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::scenario::Scenario;
-use crate::sensors::Sensors;
 use crate::world::World;
 
 /// One arm's wrist calibration against the truth.
@@ -63,42 +63,66 @@ pub struct CalibrationMetrics {
     pub payload: Option<PayloadTruth>,
 }
 
-/// What the truth needs from the scenario: the controller's nominal bases and the
-/// sensor's true bias and whether it reads the tool.
+/// What a calibration is judged against: the controller's nominal bases, and what
+/// the world truly has — its bases, the tools its sensors carry, the object's mass
+/// and inertia (from the world the scenario builds: the plant's errors applied).
 #[derive(Debug, Clone)]
 pub struct CalibrationTruth {
     nominal_bases: Vec<Isometry3<f64>>,
-    force_bias: Vector6<f64>,
-    reads_tool: bool,
+    bases: Vec<Isometry3<f64>>,
+    /// Per arm, the tool its sensor reads (mass, centre of mass; none: no tool,
+    /// or a sensor that does not read it).
+    tools: Vec<(f64, Vector3<f64>)>,
+    object: (f64, Matrix3<f64>),
+}
+
+/// What the world has now that a calibration is judged against.
+pub struct Now<'a> {
+    /// Per arm, its wrist sensor's true zero (bias plus drift), sensor frame (empty:
+    /// not known, and wrist calibrations are not judged).
+    pub zeros: &'a [Vector6<f64>],
+    /// The object's true pose (frame at its centre of mass).
+    pub object: &'a Isometry3<f64>,
 }
 
 impl CalibrationTruth {
     /// For `scenario`.
     pub fn of(scenario: &Scenario) -> Self {
+        let world = World::new(scenario);
+        let reads_tool = scenario.sensors.tool_weight;
         Self {
             nominal_bases: scenario.arms.iter().map(|a| a.model.base).collect(),
-            force_bias: Vector6::from(scenario.sensors.force_bias),
-            reads_tool: scenario.sensors.tool_weight,
+            bases: (0..world.arms.len())
+                .map(|i| world.arm_dynamics(i).model().base)
+                .collect(),
+            tools: world
+                .arms
+                .iter()
+                .map(|a| match (&a.tool, reads_tool) {
+                    (Some(t), true) => (t.mass, t.com),
+                    _ => (0.0, Vector3::zeros()),
+                })
+                .collect(),
+            object: (world.object.mass, world.object.inertia),
         }
     }
 
-    /// `report` judged against `world` and `sensors` now; `held`: where the
-    /// controller says it holds the object (its frame for the payload).
+    /// `report` judged against the world `now`; `held`: where the controller says
+    /// it holds the object (its frame for the payload).
     pub fn judge(
         &self,
         report: &CalibrationReport,
         held: Option<&Isometry3<f64>>,
-        (world, sensors): (&World, &Sensors),
+        now: &Now<'_>,
         into: &mut CalibrationMetrics,
     ) {
         match report {
             CalibrationReport::Wrist(arms) => {
                 for r in arms {
                     let i = usize::from(r.arm);
-                    let zero = self.force_bias + sensors.drift(i);
-                    let (mass, com) = match (&world.arms[i].tool, self.reads_tool) {
-                        (Some(t), true) => (t.mass, t.com),
-                        _ => (0.0, Vector3::zeros()),
+                    let (Some(zero), Some(&(mass, com))) = (now.zeros.get(i), self.tools.get(i))
+                    else {
+                        continue;
                     };
                     let b = Vector6::from(r.bias) - zero;
                     let truth = WristTruth {
@@ -114,8 +138,7 @@ impl CalibrationTruth {
             }
             CalibrationReport::Bases(arms) => {
                 // C_i: a true tool is C_i · the nominal one; X = C_0⁻¹ C_i.
-                let c =
-                    |i: usize| world.arm_dynamics(i).model().base * self.nominal_bases[i].inverse();
+                let c = |i: usize| self.bases[i] * self.nominal_bases[i].inverse();
                 for r in arms {
                     let i = usize::from(r.arm);
                     let x = c(0).inverse() * c(i);
@@ -130,15 +153,14 @@ impl CalibrationTruth {
             }
             CalibrationReport::Payload(p) => {
                 let Some(held) = held else { return };
-                let o = &world.object;
-                // The body's frame is at its centre of mass.
-                let com = held.inverse() * nalgebra::Point3::from(o.pose.translation.vector);
-                let r = (held.rotation.inverse() * o.pose.rotation).to_rotation_matrix();
-                let truth = r.matrix() * o.inertia * r.matrix().transpose();
-                let [xx, yy, zz, xy, xz, yz] = p.inertia;
+                let (mass, inertia) = self.object;
+                let com = held.inverse() * nalgebra::Point3::from(now.object.translation.vector);
+                let r = (held.rotation.inverse() * now.object.rotation).to_rotation_matrix();
+                let truth = r.matrix() * inertia * r.matrix().transpose();
+                let [xx, xy, xz, yy, yz, zz] = p.inertia;
                 let est = Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz);
                 into.payload = Some(PayloadTruth {
-                    mass_error_rel: (p.mass - o.mass).abs() / o.mass,
+                    mass_error_rel: (p.mass - mass).abs() / mass,
                     com_error_m: (Vector3::from(p.com) - com.coords).norm(),
                     inertia_error_rel: principal_error(&est, &truth),
                 });

@@ -360,12 +360,15 @@ impl ClosedLoop {
         };
         self.tasks.ended(ended, Some(&self.world.object.pose));
         if let Some(report) = &r.calibration {
-            self.calibration_truth.judge(
-                report,
-                r.rest.as_ref(),
-                (&self.world, &self.sensors),
-                &mut self.calibration,
-            );
+            let zeros: Vec<_> = (0..self.world.arms.len())
+                .map(|i| self.sensors.zero(i))
+                .collect();
+            let now = crate::calibration_truth::Now {
+                zeros: &zeros,
+                object: &self.world.object.pose,
+            };
+            self.calibration_truth
+                .judge(report, r.rest.as_ref(), &now, &mut self.calibration);
         }
     }
 

@@ -87,6 +87,8 @@ pub fn world_truth(time_ns: u64, w: &World) -> WorldTruth {
                 grasp_wrench: (*h).into(),
                 grasp_gap: w.grasp_gap(i),
                 gripper_closed: w.gripper_closed(i),
+                // The sensors are the world node's: it fills this in.
+                sensor_zero: None,
                 holding: w.engaged[i],
             })
             .collect(),

@@ -99,6 +99,11 @@ impl Sensors {
         }
     }
 
+    /// Arm i's wrist sensor's true zero now: its bias plus its drift (tip frame).
+    pub fn zero(&self, i: usize) -> Vector6<f64> {
+        Vector6::from_column_slice(&self.spec.force_bias) + self.drift(i)
+    }
+
     /// The drifting part of arm i's wrist sensor zero (tip frame).
     pub fn drift(&self, i: usize) -> &Vector6<f64> {
         &self.drift[i].0

@@ -251,7 +251,11 @@ impl RealTimeWorld {
             });
         }
         if self.summary.cycles.is_multiple_of(10) {
-            self.truth_out = Some(world_truth(now_ns, &self.world));
+            let mut truth = world_truth(now_ns, &self.world);
+            for (i, a) in truth.arms.iter_mut().enumerate() {
+                a.sensor_zero = Some(self.sensors.zero(i).into());
+            }
+            self.truth_out = Some(truth);
         }
         self.done = 0;
         self.answered.iter_mut().for_each(|a| *a = false);

@@ -343,11 +343,11 @@ impl Survey {
                     com: e.com.into(),
                     inertia: [
                         i[(0, 0)],
-                        i[(1, 1)],
-                        i[(2, 2)],
                         i[(0, 1)],
                         i[(0, 2)],
+                        i[(1, 1)],
                         i[(1, 2)],
+                        i[(2, 2)],
                     ],
                     residual: [e.residual.0, e.residual.1],
                     samples: samples.len() as u32,

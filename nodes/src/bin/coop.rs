@@ -10,13 +10,21 @@
 //! shows the running one (`status`), and cancels, pauses or resumes it — over the
 //! coordinator's queryables (`docs/tasks.md`). Exit code 0: accepted; 1: refused
 //! (the reason printed); 2: no answer or bad arguments.
+//!
+//! `coop calibrate wrist [--arm N]…`, `coop calibrate bases`, `coop calibrate
+//! payload`: a calibration submitted as a task (`docs/calibration.md`); with
+//! `--wait S` it waits up to S seconds for the task to end and prints what it
+//! found (exit 0: done; 1: refused, aborted or cancelled).
 
 use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::{Parser, Subcommand};
+use coop_protocol::calibration::Procedure;
 use coop_protocol::obstacle::{ObstacleReply, ObstacleRequest, ObstacleShape};
-use coop_protocol::task::{ReplyOutcome, TaskAction, TaskControl, TaskReply, TaskRequest};
+use coop_protocol::task::{
+    ReplyOutcome, TaskAction, TaskControl, TaskEnded, TaskOutcome, TaskReply, TaskRequest,
+};
 use coop_protocol::wire::{decode_any, encode};
 use coop_protocol::{CoordinatorStatus, PROTOCOL_VERSION, Pose};
 use zenoh::Wait;
@@ -34,6 +42,21 @@ enum Top {
     Task {
         #[command(subcommand)]
         action: Box<TaskCmd>,
+    },
+    /// Calibrations, each a task: wrist sensors and tools, the arms' bases, the
+    /// payload.
+    Calibrate {
+        /// `wrist`, `bases` or `payload`.
+        #[arg(value_parser = parse_procedure)]
+        procedure: Procedure,
+        /// The arms whose wrists to calibrate (wrist only; none: every arm).
+        #[arg(long = "arm", value_name = "N")]
+        arms: Vec<u16>,
+        /// Wait up to this many seconds for the task to end and print its result.
+        #[arg(long, value_name = "S")]
+        wait: Option<f64>,
+        #[command(flatten)]
+        conn: Conn,
     },
     /// The cell as a scenario describes it.
     Cell {
@@ -152,6 +175,83 @@ impl TaskCmd {
             | TaskCmd::Pause { conn }
             | TaskCmd::Resume { conn } => conn,
         }
+    }
+}
+
+/// A procedure by its wire name.
+fn parse_procedure(name: &str) -> Result<Procedure, String> {
+    match name {
+        "wrist" => Ok(Procedure::Wrist),
+        "bases" => Ok(Procedure::Bases),
+        "payload" => Ok(Procedure::Payload),
+        other => Err(format!("`{other}`: one of wrist, bases, payload")),
+    }
+}
+
+/// `coop calibrate …`: the calibration submitted; with `wait`, its end awaited
+/// and printed.
+fn calibrate(
+    procedure: Procedure,
+    arms: Vec<u16>,
+    wait: Option<f64>,
+    conn: Conn,
+) -> anyhow::Result<i32> {
+    let scenario = coop_scenario::Scenario::load(&conn.cell.scenario)?;
+    let keys = conn.cell.keys(&scenario.name)?;
+    let session = conn
+        .zenoh
+        .clone()
+        .or_local_defaults(&[], &[coop_link::LOCAL_COORDINATOR])
+        .open()?;
+    // Listening before submitting: a short calibration cannot end unseen.
+    let events = session
+        .declare_subscriber(keys.task_events())
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut buf = Vec::new();
+    encode(&TaskRequest::calibration(procedure, arms), &mut buf);
+    let what = format!("calibrate {}", procedure.name());
+    let reply: TaskReply = ask(&session, &keys.task(), buf, conn.timeout)?;
+    let mut code = print_reply(&what, &reply);
+    if let (0, Some(wait), Some(id)) = (code, wait, reply.id) {
+        code = await_end(&events, id, wait)?;
+    }
+    session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(code)
+}
+
+/// Waits up to `wait` s for task `id`'s end on `events`, and prints it.
+fn await_end(
+    events: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    id: u64,
+    wait: f64,
+) -> anyhow::Result<i32> {
+    let until = std::time::Instant::now() + Duration::from_secs_f64(wait);
+    loop {
+        let left = until.saturating_duration_since(std::time::Instant::now());
+        let Ok(Some(sample)) = events.recv_timeout(left) else {
+            anyhow::bail!("task {id} did not end within {wait} s");
+        };
+        let Ok(ended) = decode_any::<TaskEnded>(&sample.payload().to_bytes()) else {
+            continue;
+        };
+        if ended.id != id {
+            continue;
+        }
+        let why = ended
+            .reason
+            .as_ref()
+            .map(|r| format!(": {r}"))
+            .unwrap_or_default();
+        println!("task {id} {}{why}", serde_json::to_string(&ended.outcome)?);
+        if let Some(report) = &ended.calibration {
+            println!("{}", serde_json::to_string_pretty(report)?);
+        }
+        return Ok(if ended.outcome == TaskOutcome::Done {
+            0
+        } else {
+            1
+        });
     }
 }
 
@@ -335,6 +435,12 @@ fn run(cli: Cli) -> anyhow::Result<i32> {
     let action = match cli.command {
         Top::Task { action } => *action,
         Top::Obstacle { action } => return obstacle(*action),
+        Top::Calibrate {
+            procedure,
+            arms,
+            wait,
+            conn,
+        } => return calibrate(procedure, arms, wait, conn),
         Top::Cell {
             action: CellCmd::Clearance { file },
         } => {

@@ -197,6 +197,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     drop(chaos);
     let tasks = watch.tasks.ended.clone();
     let unfinished = watch.unfinished();
+    let calibration = std::mem::take(&mut watch.calibration);
     let (recorder, _) = watch.finish(options.record.then_some(coordinator_record.as_path()))?;
     if options.record {
         std::fs::remove_file(&coordinator_record).ok();
@@ -211,7 +212,7 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
         (&recorder, wall),
         interrupted,
         chaos_report,
-        (tasks, unfinished),
+        (tasks, unfinished, calibration),
     )?;
     write_outputs(&out, &scenario, (&metrics, &recorder), options.record)?;
     if let Some(trip) = &metrics.trip {

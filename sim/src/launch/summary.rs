@@ -27,13 +27,18 @@ pub fn collect(
     (recorder, wall_s): (&Recorder, f64),
     interrupted: bool,
     chaos: Vec<super::chaos::ChaosEvent>,
-    (tasks, unfinished): (Vec<crate::metrics::TaskMetrics>, Vec<u64>),
+    (tasks, unfinished, calibration): (
+        Vec<crate::metrics::TaskMetrics>,
+        Vec<u64>,
+        crate::calibration_truth::CalibrationMetrics,
+    ),
 ) -> anyhow::Result<LaunchMetrics> {
     let world: WorldSummary = read_json(&plan.summary_of("world"))?;
     let coord: CoordinatorSummary = read_json(&plan.summary_of("coordinator"))?;
     let mut run = recorder.metrics(coord.task_time_s, wall_s);
     run.tasks = tasks;
     run.interrupted_tasks = unfinished;
+    run.calibration = (calibration != Default::default()).then_some(calibration);
     let agents: Vec<AgentSummary> = (0..arms)
         .map(|i| read_json(&plan.summary_of(&format!("agent-{i}"))))
         .collect::<anyhow::Result<_>>()?;

@@ -43,6 +43,9 @@ pub struct Watch {
     /// The ids of the tasks the coordinator accepted (the task feeder fills it from
     /// its replies, which arrive on Zenoh's threads).
     pub accepted: std::sync::Arc<std::sync::Mutex<Vec<u64>>>,
+    /// The calibrations' estimates against the truth the world publishes.
+    pub calibration: crate::calibration_truth::CalibrationMetrics,
+    calibration_truth: crate::calibration_truth::CalibrationTruth,
     align: Align,
 }
 
@@ -189,6 +192,8 @@ impl Watch {
             undecodable: 0,
             tasks: Default::default(),
             accepted: Default::default(),
+            calibration: Default::default(),
+            calibration_truth: crate::calibration_truth::CalibrationTruth::of(scenario),
             align: Align::default(),
         })
     }
@@ -260,6 +265,22 @@ impl Watch {
         };
         let truth = self.last_truth.as_ref().map(|w| pose(&w.object_pose));
         self.tasks.ended(ended, truth.as_ref());
+        if let (Some(report), Some(w)) = (&t.calibration, &self.last_truth) {
+            // A world that predates `sensor_zero` gives none: its zero is unknown.
+            let zeros: Option<Vec<_>> = w
+                .arms
+                .iter()
+                .map(|a| a.sensor_zero.map(nalgebra::Vector6::from))
+                .collect();
+            let object = pose(&w.object_pose);
+            let now = crate::calibration_truth::Now {
+                zeros: zeros.as_deref().unwrap_or(&[]),
+                object: &object,
+            };
+            let held = t.rest.as_ref().map(pose);
+            self.calibration_truth
+                .judge(report, held.as_ref(), &now, &mut self.calibration);
+        }
     }
 
     /// The accepted tasks that have not ended (yet), by id.

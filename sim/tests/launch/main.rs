@@ -9,6 +9,7 @@
 mod common;
 
 mod blackout;
+mod calibration;
 mod chaos;
 mod clean;
 mod clearance;

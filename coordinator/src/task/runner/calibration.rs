@@ -199,12 +199,7 @@ impl TaskRunner {
     }
 
     /// What this step at stage time `t` gives the running calibration.
-    pub(super) fn gather(
-        &mut self,
-        t: f64,
-        state: &CooperativeState,
-        inputs: &[ArmInput],
-    ) {
+    pub(super) fn gather(&mut self, t: f64, state: &CooperativeState, inputs: &[ArmInput]) {
         let Some(survey) = self.current.as_mut().and_then(|c| c.survey.as_mut()) else {
             return;
         };

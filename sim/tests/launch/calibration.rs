@@ -1,0 +1,123 @@
+//! `sim launch two-arm-uncalibrated`: the cell calibrates itself over Zenoh, real
+//! processes in real time. The launcher submits the scenario's tasks through the
+//! task queryable — `calibrate wrist`, a pick that holds the box, `calibrate
+//! bases`, `calibrate payload`, two carries — and the launch's `metrics.json`
+//! judges each estimate against the world's published truth. Then this test talks
+//! to the cell as a user would, with `coop calibrate`: `bases` with nothing held is
+//! refused saying why; after `coop task submit --no-place`, `payload --wait` prints
+//! its estimate and exits 0.
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use coop_protocol::task::TaskOutcome;
+
+use crate::common;
+use crate::service::coop;
+
+#[test]
+fn the_uncalibrated_cell_calibrates_over_zenoh_and_coop_calibrate_reports() {
+    let _machine = common::one_cell_at_a_time();
+    let out = common::temp_out("launch-calibration");
+    let scenario = common::scenario_path("two-arm-uncalibrated");
+    let canary = common::Canary::start();
+    let mut launch = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .arg("launch")
+        .arg(&scenario)
+        .args(["--quiet", "--no-record", "--duration", "135", "--out"])
+        .arg(&out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    let (endpoint, log) = common::coordinator_endpoint(&mut launch);
+    let coop_run = |args: &[&str]| {
+        let o = Command::new(coop())
+            .args(args)
+            .arg("--scenario")
+            .arg(&scenario)
+            .args(["--connect", &endpoint])
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stdout).to_string(),
+        )
+    };
+    // The scenario's six tasks take about 107 s: wait for the cell to be idle after.
+    std::thread::sleep(Duration::from_secs(100));
+    loop {
+        let (_, text) = coop_run(&["task", "status"]);
+        if text.contains("no task") {
+            break;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(125),
+            "the scenario's tasks did not end: {text}"
+        );
+        std::thread::sleep(Duration::from_secs(1));
+    }
+    let (code, text) = coop_run(&["calibrate", "bases"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("refused: not_holding") && text.contains("grasp it first"),
+        "{text}"
+    );
+    let (code, text) = coop_run(&["task", "submit", "--carry-to", "0.30,0,0.35", "--no-place"]);
+    assert_eq!(code, Some(0), "{text}");
+    let (code, text) = coop_run(&["calibrate", "payload", "--wait", "25"]);
+    println!("{text}");
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("\"done\"") && text.contains("\"payload\"") && text.contains("\"mass\""),
+        "{text}"
+    );
+    let status = launch.wait().unwrap();
+    let canary = canary.stop();
+    println!("{}", canary.verdict());
+    let log = log.join().unwrap();
+    assert!(status.success(), "sim launch failed:\n{log}");
+    let m: sim::launch::LaunchMetrics =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let tasks = &m.run.tasks;
+    println!("{tasks:#?}");
+    assert!(m.trip.is_none(), "{:?}", m.trip);
+    let done = tasks
+        .iter()
+        .filter(|t| t.outcome == TaskOutcome::Done)
+        .count();
+    let refused = tasks
+        .iter()
+        .filter(|t| t.outcome == TaskOutcome::Refused)
+        .count();
+    assert_eq!((done, refused), (8, 1), "{tasks:#?}");
+    // The estimates against the world's truth: the goals.
+    let c = m
+        .run
+        .calibration
+        .as_ref()
+        .expect("the calibrations are judged");
+    println!("{}", serde_json::to_string(c).unwrap());
+    assert_eq!(c.wrist.len(), 2);
+    for w in &c.wrist {
+        assert!(
+            w.bias_force_error_n <= 0.1 && w.bias_moment_error_nm <= 0.01,
+            "{w:?}"
+        );
+        assert!(
+            w.tool_mass_error_rel <= 0.01 && w.tool_com_error_m <= 0.002,
+            "{w:?}"
+        );
+    }
+    for b in &c.bases {
+        assert!(
+            b.position_error_m <= 5e-4 && b.rotation_error_rad <= 1e-3,
+            "{b:?}"
+        );
+    }
+    let p = c.payload.as_ref().expect("the payload");
+    assert!(p.mass_error_rel <= 0.01 && p.com_error_m <= 0.005, "{p:?}");
+    assert!(p.inertia_error_rel <= 0.10, "{p:?}");
+    common::assert_every_agent_ended_safe(&m);
+    std::fs::remove_dir_all(&out).ok();
+}
