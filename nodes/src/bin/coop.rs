@@ -45,19 +45,7 @@ enum Top {
     },
     /// Calibrations, each a task: wrist sensors and tools, the arms' bases, the
     /// payload.
-    Calibrate {
-        /// `wrist`, `bases` or `payload`.
-        #[arg(value_parser = parse_procedure)]
-        procedure: Procedure,
-        /// The arms whose wrists to calibrate (wrist only; none: every arm).
-        #[arg(long = "arm", value_name = "N")]
-        arms: Vec<u16>,
-        /// Wait up to this many seconds for the task to end and print its result.
-        #[arg(long, value_name = "S")]
-        wait: Option<f64>,
-        #[command(flatten)]
-        conn: Conn,
-    },
+    Calibrate(Box<CalibrateArgs>),
     /// The cell as a scenario describes it.
     Cell {
         #[command(subcommand)]
@@ -109,6 +97,22 @@ enum CellCmd {
         /// The scenario file.
         file: PathBuf,
     },
+}
+
+/// `coop calibrate`'s arguments.
+#[derive(clap::Args)]
+struct CalibrateArgs {
+    /// `wrist`, `bases` or `payload`.
+    #[arg(value_parser = parse_procedure)]
+    procedure: Procedure,
+    /// The arms whose wrists to calibrate (wrist only; none: every arm).
+    #[arg(long = "arm", value_name = "N")]
+    arms: Vec<u16>,
+    /// Wait up to this many seconds for the task to end and print its result.
+    #[arg(long, value_name = "S")]
+    wait: Option<f64>,
+    #[command(flatten)]
+    conn: Conn,
 }
 
 /// Which cell, how to reach it.
@@ -435,12 +439,15 @@ fn run(cli: Cli) -> anyhow::Result<i32> {
     let action = match cli.command {
         Top::Task { action } => *action,
         Top::Obstacle { action } => return obstacle(*action),
-        Top::Calibrate {
-            procedure,
-            arms,
-            wait,
-            conn,
-        } => return calibrate(procedure, arms, wait, conn),
+        Top::Calibrate(a) => {
+            let CalibrateArgs {
+                procedure,
+                arms,
+                wait,
+                conn,
+            } = *a;
+            return calibrate(procedure, arms, wait, conn);
+        }
         Top::Cell {
             action: CellCmd::Clearance { file },
         } => {
