@@ -49,6 +49,9 @@ pub struct EstimationConfig {
     /// The wrist sensor's known first-order lag, undone by a lead ([`SensorLead`]),
     /// ns (None: used as it comes).
     pub wrist_lag_ns: Option<u64>,
+    /// The wrist sensor's bias as a wrist calibration measured it (tip frame): the
+    /// zero is this, fixed, and no tare runs (None: the tare's, or none).
+    pub wrist_bias: Option<Vector6<f64>>,
 }
 
 /// q̇ from encoder positions, two ways:
@@ -332,14 +335,19 @@ pub struct WristZero {
 }
 
 impl WristZero {
-    /// The zero for `tool` with a tare low-pass of `filter_ns` (None: no tare).
-    pub fn new(tool: Option<RigidInertia>, filter_ns: Option<u64>) -> Self {
+    /// The zero for `tool` with a tare low-pass of `filter_ns` (None: no tare), or
+    /// a calibrated `bias` (fixed: no tare then).
+    pub fn new(
+        tool: Option<RigidInertia>,
+        filter_ns: Option<u64>,
+        bias: Option<Vector6<f64>>,
+    ) -> Self {
         Self {
             tool,
-            filter_ns,
-            offset: Vector6::zeros(),
+            filter_ns: filter_ns.filter(|_| bias.is_none()),
+            offset: bias.unwrap_or_else(Vector6::zeros),
             taring: false,
-            tared: false,
+            tared: bias.is_some(),
             last_ns: None,
         }
     }

@@ -46,7 +46,7 @@ impl Estimator {
         Self {
             velocity: VelocityEstimator::new(n, config.velocity_filter_hz),
             observer: config.observer_gain.map(|k| MomentumObserver::new(n, k)),
-            zero: WristZero::new(config.tool, config.tare_filter_ns),
+            zero: WristZero::new(config.tool, config.tare_filter_ns, config.wrist_bias),
             lead: config.wrist_lag_ns.map(SensorLead::new),
             applied: AppliedTorque::new(n),
             joint_bias: vec![0.0; n],

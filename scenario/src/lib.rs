@@ -5,6 +5,7 @@
 //! every arm at its grasp by inverse kinematics and validates every field; errors
 //! name the file, the field and the reason.
 
+mod calibrated;
 mod clearance;
 pub mod imperfections;
 pub mod network;
@@ -436,6 +437,10 @@ pub struct ArmSpec {
     pub fit: ModelFit,
     /// Its capsules' radius where its model has no collision primitives, m.
     pub collision_radius: f64,
+    /// The model's file.
+    pub model_file: PathBuf,
+    /// Its wrist sensor's bias as a calibration measured it (none: uncalibrated).
+    pub wrist_bias: Option<[f64; 6]>,
 }
 
 /// How an arm's model file becomes the controller's model.

@@ -149,6 +149,8 @@ impl Checker<'_> {
             driver,
             fit,
             collision_radius: self.collision_radius(i, a.collision_radius)?,
+            model_file: dir.join(&a.model),
+            wrist_bias: None,
         })
     }
 

@@ -330,6 +330,7 @@ impl AgentEstimationToml {
             velocity_model: self.velocity_model,
             wrist_lag_ns: (self.wrist_bandwidth > 0.0)
                 .then(|| (1e9 / (std::f64::consts::TAU * self.wrist_bandwidth)) as u64),
+            wrist_bias: arm.wrist_bias.map(nalgebra::Vector6::from),
         }
     }
 }

@@ -51,12 +51,12 @@ fn progress_bar(scenario: &Scenario) -> Option<ProgressBar> {
 
 /// Every cycle of the run, recorded when asked; the loop and its wall time.
 fn run_cycles(
-    scenario: &Scenario,
+    (scenario, controller): (&Scenario, &Scenario),
     mut recorder: Option<McapRecorder>,
 ) -> anyhow::Result<(ClosedLoop, f64)> {
     let bar = progress_bar(scenario);
     let started = std::time::Instant::now();
-    let mut cl = ClosedLoop::new(scenario)?;
+    let mut cl = ClosedLoop::calibrated(scenario, controller)?;
     let result: anyhow::Result<()> = (|| {
         for n in 0..scenario.cycles() {
             match recorder.as_mut() {
@@ -101,23 +101,46 @@ fn print_network(cl: &ClosedLoop) {
     );
 }
 
-/// `sim run SCENARIO [--out DIR]`.
+/// `sim run SCENARIO [--out DIR] [--calibration FILE]`: with a calibration file,
+/// the controller believes it (the world stays as the scenario writes it); the
+/// calibrations the run's tasks make are written to `OUT/<name>.calibration.toml`,
+/// over what the file had.
 pub fn run_command(
     path: &Path,
     out: Option<PathBuf>,
     record: bool,
     duration: Option<f64>,
     network: &crate::network_args::NetworkArgs,
+    calibration: Option<&Path>,
 ) -> anyhow::Result<()> {
     let scenario = scenario_for_run(path, duration, network)?;
+    let mut controller = scenario.clone();
+    let mut file = scenario.empty_calibration();
+    if let Some(c) = calibration {
+        controller.load_calibration(c)?;
+        file = coop_calibration::file::CalibrationFile::parse(&std::fs::read_to_string(c)?)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", c.display()))?;
+    }
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let recorder = match record {
         true => Some(McapRecorder::create(&out.join("run.mcap"), &scenario)?),
         false => None,
     };
-    let (cl, wall_s) = run_cycles(&scenario, recorder)?;
+    let (cl, wall_s) = run_cycles((&scenario, &controller), recorder)?;
     let metrics = cl.metrics(wall_s);
+    if !cl.reports.is_empty() {
+        let at = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
+        for r in &cl.reports {
+            scenario.record_calibration(&mut file, r, at);
+        }
+        let path = out.join(format!("{}.calibration.toml", scenario.name));
+        std::fs::write(&path, file.to_text())
+            .with_context(|| format!("writing {}", path.display()))?;
+        println!("  wrote {}", path.display());
+    }
     std::fs::write(
         out.join("metrics.json"),
         serde_json::to_string_pretty(&metrics)? + "\n",

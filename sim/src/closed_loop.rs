@@ -129,11 +129,20 @@ pub struct ClosedLoop {
     /// What calibrations are judged against, and how they fared.
     calibration_truth: CalibrationTruth,
     calibration: CalibrationMetrics,
+    /// What each calibration task reported, in the order they ended.
+    pub reports: Vec<coop_protocol::calibration::CalibrationReport>,
 }
 
 impl ClosedLoop {
     /// Builds the world, the cores and the network of `scenario`.
     pub fn new(scenario: &Scenario) -> Result<Self, RunError> {
+        Self::calibrated(scenario, scenario)
+    }
+
+    /// The world of `scenario` as written, driven by agents and a coordinator that
+    /// believe `controller` (the same cell with a calibration applied:
+    /// `Scenario::apply_calibration`).
+    pub fn calibrated(scenario: &Scenario, controller: &Scenario) -> Result<Self, RunError> {
         let world = World::new(scenario);
         let sensors = Sensors::new(
             scenario.sensors.clone(),
@@ -145,7 +154,7 @@ impl ClosedLoop {
         let plant = &scenario.plant;
         let agents = (0..scenario.arms.len())
             .map(|i| {
-                let model = scenario.arms[i].model.clone();
+                let model = controller.arms[i].model.clone();
                 let robot = SimArm::new(
                     i as u16,
                     model.dof(),
@@ -153,15 +162,15 @@ impl ClosedLoop {
                     plant.gravity_by_robot,
                     &plant.robot_faults,
                 );
-                AgentCore::new(model, scenario.agent_config(i))
+                AgentCore::new(model, controller.agent_config(i))
                     .map(|core| DrivenAgent::new(core, robot))
                     .map_err(|e| RunError::Setup(e.to_string()))
             })
             .collect::<Result<Vec<_>, _>>()?;
         let coordinator = CoordinatorCore::new(
-            scenario.coordinator_config(),
-            scenario.trajectory.clone(),
-            scenario.internal.clone(),
+            controller.coordinator_config(),
+            controller.trajectory.clone(),
+            controller.internal.clone(),
         )
         .map_err(|e| RunError::Setup(e.to_string()))?;
         let k = agents.len();
@@ -188,11 +197,12 @@ impl ClosedLoop {
             spare_states: Vec::new(),
             inbox_commands: Vec::new(),
             to_submit: scenario.tasks.iter().cloned().collect(),
-            validator: scenario.task_validator(),
+            validator: controller.task_validator(),
             tasks: TaskLog::default(),
             accepted: Vec::new(),
             calibration_truth: CalibrationTruth::of(scenario),
             calibration: CalibrationMetrics::default(),
+            reports: Vec::new(),
         })
     }
 
@@ -360,6 +370,7 @@ impl ClosedLoop {
         };
         self.tasks.ended(ended, Some(&self.world.object.pose));
         if let Some(report) = &r.calibration {
+            self.reports.push(report.clone());
             let zeros: Vec<_> = (0..self.world.arms.len())
                 .map(|i| self.sensors.zero(i))
                 .collect();

@@ -41,6 +41,10 @@ enum Command {
         /// The simulated network (on top of the scenario's `[network]`).
         #[command(flatten)]
         network: sim::network_args::NetworkArgs,
+        /// A calibration file the controller believes (`<name>.calibration.toml`,
+        /// docs/calibration.md); the world stays as the scenario writes it.
+        #[arg(long, value_name = "FILE")]
+        calibration: Option<PathBuf>,
     },
     /// The robustness map: run a grid of one-way delays × losses through the
     /// simulated network, with and without latency compensation; write sweep.csv,
@@ -420,7 +424,15 @@ fn main() -> ExitCode {
             no_record,
             duration,
             network,
-        } => sim::cli::run_command(&scenario, out, !no_record, duration, &network),
+            calibration,
+        } => sim::cli::run_command(
+            &scenario,
+            out,
+            !no_record,
+            duration,
+            &network,
+            calibration.as_deref(),
+        ),
         Command::Sweep {
             scenario,
             delay,

@@ -7,6 +7,7 @@ mod common;
 
 mod answering;
 mod base_calibration;
+mod calibration_file;
 mod calibration_tasks;
 mod clearance;
 mod cli_and_files;
