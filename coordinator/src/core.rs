@@ -115,6 +115,9 @@ pub struct CoordinatorConfig {
     pub settle_time: f64,
     /// The clearance monitor's model and distances (None: no clearance checks).
     pub clearance: Option<clearance::ClearanceConfig>,
+    /// The calibration its cell was configured with, for the status (None: the
+    /// nominal cell).
+    pub calibration: Option<coop_protocol::calibration::CalibrationStatus>,
 }
 
 /// What the coordinator core is woken for: the entries of its timer table
@@ -807,6 +810,7 @@ impl CoordinatorCore {
         s.task = self.task_progress();
         s.hold = self.hold_reason();
         s.clearance = self.clearance.as_ref().and_then(|c| c.status());
+        s.calibration.clone_from(&self.config.calibration);
         s.gains = self.schedule.as_ref().map(|g| coop_protocol::GainScale {
             absolute: (*g.absolute()).into(),
             internal: (*g.internal()).into(),

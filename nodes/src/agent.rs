@@ -45,6 +45,11 @@ pub struct AgentArgs {
     /// Write a JSON summary (counters, loop latency) here on exit.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
+    /// The cell's calibration file (`docs/calibration.md`), read at start when it
+    /// exists: this arm's base, tool and wrist zero as calibrated; refused naming
+    /// the field when it was made for another cell.
+    #[arg(long, value_name = "FILE")]
+    pub calibration: Option<PathBuf>,
     #[command(flatten)]
     /// Zenoh options.
     pub zenoh: ZenohArgs,
@@ -406,7 +411,11 @@ pub fn run(args: AgentArgs) -> anyhow::Result<AgentSummary> {
     clock::now_ns();
     shutdown::install();
     crate::realtime::elevate("arm-agent", args.rt_priority);
-    let scenario = Scenario::load(&args.cell.scenario)?;
+    let mut scenario = Scenario::load(&args.cell.scenario)?;
+    if let Some(path) = args.calibration.as_deref().filter(|p| p.exists()) {
+        scenario.load_calibration(path)?;
+        eprintln!("arm-agent: calibrated by {}", path.display());
+    }
     let arm = args.arm;
     let spec = scenario
         .arms

@@ -65,6 +65,12 @@ pub struct CoordinatorArgs {
     /// Write a JSON summary (counters, round trips) here on exit.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
+    /// The cell's calibration file (`docs/calibration.md`): read at start when it
+    /// exists (what the controller believes: every arm's base and tool, the payload;
+    /// refused naming the field when made for another cell), and every calibration
+    /// task's result written into it (write, then rename).
+    #[arg(long, value_name = "FILE")]
+    pub calibration: Option<PathBuf>,
     /// Every command valid exactly this long after its state's sample time, ms,
     /// instead of the validity measured from each arm's round trip (the stale limit
     /// and safe-mode grace follow). A link's round trip p99 must fit in it with a
@@ -241,6 +247,13 @@ struct Shell<'a> {
     task_events: zenoh::pubsub::Publisher<'a>,
     /// The tasks' state file, and what it holds now.
     task_state: Option<(PathBuf, Option<coordinator::task::TaskSnapshot>)>,
+    /// The calibration file, what it holds, and the cell as its scenario writes it
+    /// (the nominal tools an entry records).
+    calibration: Option<(
+        PathBuf,
+        coop_calibration::file::CalibrationFile,
+        Box<Scenario>,
+    )>,
 }
 
 impl Shell<'_> {
@@ -524,8 +537,30 @@ impl Shell<'_> {
         Ok(())
     }
 
+    /// Writes a calibration task's result into the calibration file (write, then
+    /// rename: a crash leaves the old file or the new one).
+    fn save_calibration(&mut self, report: &coop_protocol::calibration::CalibrationReport) {
+        let Some((path, file, nominal)) = self.calibration.as_mut() else {
+            return;
+        };
+        let at = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
+        nominal.record_calibration(file, report, at);
+        let tmp = path.with_extension("tmp");
+        let written =
+            std::fs::write(&tmp, file.to_text()).and_then(|_| std::fs::rename(&tmp, &*path));
+        match written {
+            Ok(()) => eprintln!("coordinator: calibration written to {}", path.display()),
+            Err(e) => eprintln!("coordinator: could not write {}: {e}", path.display()),
+        }
+    }
+
     /// Tells who listens that a task ended, with where it left the object.
     fn tell_ended(&mut self, record: &coordinator::task::TaskRecord) {
+        if let Some(report) = &record.calibration {
+            self.save_calibration(report);
+        }
         let ended = coop_protocol::task::TaskEnded {
             version: coop_protocol::PROTOCOL_VERSION,
             id: record.id,
@@ -699,13 +734,42 @@ fn scenario_of(args: &CoordinatorArgs) -> anyhow::Result<Scenario> {
     Ok(scenario)
 }
 
+/// The calibration file of `args` (None: not asked for): what it holds (empty when
+/// it does not exist yet) and the cell as written; `scenario` made to believe it.
+fn calibration_of(
+    args: &CoordinatorArgs,
+    scenario: &mut Scenario,
+) -> anyhow::Result<
+    Option<(
+        PathBuf,
+        coop_calibration::file::CalibrationFile,
+        Box<Scenario>,
+    )>,
+> {
+    let Some(path) = &args.calibration else {
+        return Ok(None);
+    };
+    let nominal = Box::new(scenario.clone());
+    let file = if path.exists() {
+        scenario.load_calibration(path)?;
+        eprintln!("coordinator: calibrated by {}", path.display());
+        let text = std::fs::read_to_string(path)?;
+        coop_calibration::file::CalibrationFile::parse(&text)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+    } else {
+        scenario.empty_calibration()
+    };
+    Ok(Some((path.clone(), file, nominal)))
+}
+
 /// Runs the coordinator until the task's duration or a stop request.
 pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
     // The process's clock starts now: records and summaries count from its start.
     clock::now_ns();
     shutdown::install();
     crate::realtime::elevate("coordinator", args.rt_priority);
-    let scenario = scenario_of(&args)?;
+    let mut scenario = scenario_of(&args)?;
+    let calibration = calibration_of(&args, &mut scenario)?;
     let k = scenario.arms.len();
     let core = CoordinatorCore::new(
         scenario.coordinator_config(),
@@ -753,6 +817,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
         to_validate: std::collections::VecDeque::new(),
         validating: false,
         task_state: None,
+        calibration,
         task_events: session
             .declare_publisher(keys.task_events())
             .wait()

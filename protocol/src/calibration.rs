@@ -84,6 +84,20 @@ impl Calibrate {
     }
 }
 
+/// What the controller was started believing (a coordinator's status): which
+/// entries of a calibration file it applied.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct CalibrationStatus {
+    /// The arms whose wrist sensor zero and tool are calibrated.
+    pub wrist: Vec<u16>,
+    /// The arms whose base is corrected (relative to arm 0).
+    pub bases: Vec<u16>,
+    /// The payload's mass and inertia are measured.
+    pub payload: bool,
+    /// When its oldest entry was made, s since the Unix epoch.
+    pub oldest_at: f64,
+}
+
 /// What a calibration task found (in its `TaskEnded`, outcome `done`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]

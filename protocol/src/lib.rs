@@ -403,6 +403,10 @@ pub struct CoordinatorStatus {
     /// no clearance, or before every arm reported.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clearance: Option<ClearanceStatus>,
+    /// The calibration the controller was started with (`docs/calibration.md`):
+    /// absent when it runs on the scenario's nominal cell.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<calibration::CalibrationStatus>,
 }
 
 fn yes() -> bool {

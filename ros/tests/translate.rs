@@ -53,6 +53,7 @@ fn status(cell: &CellGeometry, right_alive: bool) -> CoordinatorStatus {
         task: None,
         gains: None,
         clearance: None,
+        calibration: None,
         arms: cell
             .arms
             .iter()

@@ -157,6 +157,17 @@ impl Scenario {
             a.model.base = c * a.model.base;
             a.fit.base = c * a.fit.base;
         }
+        let ats = file.wrist.iter().map(|w| w.at);
+        let ats = ats.chain(file.bases.iter().map(|b| b.at));
+        let oldest = ats
+            .chain(file.payload.iter().map(|p| p.at))
+            .fold(f64::INFINITY, f64::min);
+        self.calibration = Some(coop_protocol::calibration::CalibrationStatus {
+            wrist: file.wrist.iter().map(|w| w.arm as u16).collect(),
+            bases: file.bases.iter().map(|b| b.arm as u16).collect(),
+            payload: file.payload.is_some(),
+            oldest_at: if oldest.is_finite() { oldest } else { 0.0 },
+        });
         if let Some(p) = &file.payload {
             self.object_mass = p.mass;
             // The controller's object is a box about its principal axes: the

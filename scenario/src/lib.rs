@@ -526,6 +526,9 @@ pub struct Scenario {
     pub object_mass: f64,
     /// Object principal inertia about its centre of mass (object axes), kg·m².
     pub object_inertia: Vector3<f64>,
+    /// The calibration applied to what the controller believes
+    /// (`Scenario::apply_calibration`; None: the nominal cell as written).
+    pub calibration: Option<coop_protocol::calibration::CalibrationStatus>,
     /// Initial object pose.
     pub object_pose: Isometry3<f64>,
     /// Grasp stiffness [N/m ×3, N·m/rad ×3], grasp-frame axes.
@@ -659,6 +662,7 @@ impl Scenario {
             }),
             settle_time: self.settle_time,
             clearance: self.clearance_config(),
+            calibration: self.calibration.clone(),
             schedule: self
                 .schedule
                 .enabled

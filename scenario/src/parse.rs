@@ -566,6 +566,7 @@ impl Scenario {
             gravity: Vector3::from(f.gravity),
             object_mass: f.object.mass,
             object_inertia: Vector3::from(f.object.inertia),
+            calibration: None,
             object_pose,
             grasp_stiffness: f.grasp.stiffness,
             grasp_damping: f.grasp.damping,

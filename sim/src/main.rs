@@ -341,6 +341,11 @@ struct LaunchArgs {
     /// beside `sim`), which reads only the status and the truth.
     #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "7448")]
     ros: Option<u16>,
+    /// The cell's calibration file (docs/calibration.md): the agents and the
+    /// coordinator believe it when it exists, and every calibration task's result
+    /// is written into it (default: OUT/NAME.calibration.toml, fresh).
+    #[arg(long, value_name = "FILE")]
+    calibration: Option<PathBuf>,
     /// Applied by every process to its own traffic; outages by the coordinator.
     #[command(flatten)]
     faults: coop_link::FaultArgs,
@@ -366,6 +371,7 @@ fn launch(args: LaunchArgs) -> anyhow::Result<()> {
         command_validity,
         view,
         ros,
+        calibration,
     } = args;
     sim::launch::launch(&sim::launch::LaunchOptions {
         scenario,
@@ -390,6 +396,7 @@ fn launch(args: LaunchArgs) -> anyhow::Result<()> {
         },
         view,
         ros,
+        calibration,
     })
     .map(|_| ())
 }

@@ -56,6 +56,7 @@ fn status_with(q: &[Vec<f64>]) -> CoordinatorStatus {
             })
             .collect(),
         clearance: None,
+        calibration: None,
     }
 }
 

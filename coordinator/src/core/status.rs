@@ -60,5 +60,6 @@ pub fn status(
             })
             .collect(),
         clearance: None,
+        calibration: None,
     }
 }

@@ -27,6 +27,7 @@ pub fn two_arm_config() -> CoordinatorConfig {
         schedule: None,
         settle_time: 0.0,
         clearance: None,
+        calibration: None,
     }
 }
 

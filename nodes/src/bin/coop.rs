@@ -366,6 +366,14 @@ fn status(session: &zenoh::Session, key: &str, timeout: f64) -> anyhow::Result<i
         ),
         None => println!(", no task"),
     }
+    if let Some(c) = &s.calibration {
+        println!(
+            "calibrated: wrists of arms {:?}, bases of arms {:?}, payload {}",
+            c.wrist,
+            c.bases,
+            if c.payload { "measured" } else { "nominal" }
+        );
+    }
     Ok(0)
 }
 

@@ -184,6 +184,10 @@ pub fn launch(options: &LaunchOptions) -> anyhow::Result<(LaunchMetrics, PathBuf
     )?;
     // A fresh cell: no predecessor to take over from.
     std::fs::remove_file(out.join("coordinator-tasks.json")).ok();
+    if options.calibration.is_none() {
+        // The launch's own calibration starts empty: a cell calibrates itself anew.
+        std::fs::remove_file(plan.calibration_file(options, &scenario)).ok();
+    }
     let mut cell = Cell::start(&plan, &exe, &logs)?;
     tell_where(options, &scenario, &plan);
     let started = Instant::now();

@@ -53,4 +53,9 @@ pub struct LaunchOptions {
     pub view: Option<u16>,
     /// Run the ROS 2 bridge (`coop-ros`) with its ROS side listening on this port.
     pub ros: Option<u16>,
+    /// The cell's calibration file: the agents and the coordinator believe it when
+    /// it exists, and the coordinator writes every calibration task's result into
+    /// it (None: `OUT/<name>.calibration.toml`, fresh for the launch and written by
+    /// the coordinator alone).
+    pub calibration: Option<PathBuf>,
 }

@@ -217,6 +217,8 @@ impl Plan {
             // A restarted coordinator (chaos) takes over from this file.
             let state = self.out.join("coordinator-tasks.json");
             a.extend(["--task-state".into(), state.display().to_string()]);
+            let calibration = self.calibration_file(options, scenario);
+            a.extend(["--calibration".into(), calibration.display().to_string()]);
         }
         if options.gathered {
             a.push("--gathered".into());
@@ -289,7 +291,19 @@ impl Plan {
             "--summary".into(),
             self.summary_of(&format!("agent-{i}")).display().to_string(),
         ]);
+        if let Some(c) = &options.calibration {
+            a.extend(["--calibration".into(), c.display().to_string()]);
+        }
         a.extend(fault_args(&options.faults, 2 + i as u64, false));
         a
+    }
+
+    /// The calibration file the coordinator reads and writes: the one asked for, or
+    /// the launch's own.
+    pub fn calibration_file(&self, options: &LaunchOptions, scenario: &Scenario) -> PathBuf {
+        options
+            .calibration
+            .clone()
+            .unwrap_or_else(|| self.out.join(format!("{}.calibration.toml", scenario.name)))
     }
 }

@@ -5,7 +5,8 @@
 //! judges each estimate against the world's published truth. Then this test talks
 //! to the cell as a user would, with `coop calibrate`: `bases` with nothing held is
 //! refused saying why; after `coop task submit --no-place`, `payload --wait` prints
-//! its estimate and exits 0.
+//! its estimate and exits 0. The coordinator wrote every result into the launch's
+//! calibration file.
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -118,6 +119,14 @@ fn the_uncalibrated_cell_calibrates_over_zenoh_and_coop_calibrate_reports() {
     let p = c.payload.as_ref().expect("the payload");
     assert!(p.mass_error_rel <= 0.01 && p.com_error_m <= 0.005, "{p:?}");
     assert!(p.inertia_error_rel <= 0.10, "{p:?}");
+    // The coordinator wrote every result into the launch's calibration file.
+    let path = out.join("two-arm-uncalibrated.calibration.toml");
+    let file = coop_calibration::file::CalibrationFile::parse(
+        &std::fs::read_to_string(&path).expect("the coordinator wrote the calibration file"),
+    )
+    .unwrap();
+    assert_eq!((file.wrist.len(), file.bases.len()), (2, 1), "{file:?}");
+    assert!(file.payload.is_some(), "{file:?}");
     common::assert_every_agent_ended_safe(&m);
     std::fs::remove_dir_all(&out).ok();
 }

@@ -49,6 +49,21 @@ fn a_written_calibration_round_trips_and_the_carry_that_believes_it_is_better() 
     calibrated
         .apply_calibration(&file, "two-arm-uncalibrated.calibration.toml".as_ref())
         .unwrap();
+    // The coordinator says what it believes.
+    let status = coordinator::CoordinatorCore::new(
+        calibrated.coordinator_config(),
+        calibrated.trajectory.clone(),
+        calibrated.internal.clone(),
+    )
+    .unwrap()
+    .status(0)
+    .calibration
+    .expect("a calibrated coordinator's status says so");
+    assert_eq!(
+        (status.wrist, status.bases, status.payload),
+        (vec![0, 1], vec![1], true)
+    );
+    assert!(world.coordinator_config().calibration.is_none());
     let before = run(&world, &world);
     let after = run(&world, &calibrated);
     let line = |m: &sim::Metrics| {
@@ -116,5 +131,23 @@ fn a_calibration_for_another_cell_or_with_a_bad_number_is_refused_naming_the_fie
         .unwrap_err()
         .to_string();
     assert!(e.contains("none.calibration.toml"), "{e}");
+    // A coordinator handed one for another cell does not start, and says why.
+    let mut other = scenario("two-arm-pick-place").empty_calibration();
+    other.scenario = "two-arm-uncalibrated".into();
+    std::fs::write(&path, other.to_text()).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sim"))
+        .arg("coordinator")
+        .arg("--scenario")
+        .arg(crate::common::scenario_path("two-arm-pick-place"))
+        .arg("--calibration")
+        .arg(&path)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("scenario") && err.contains("two-arm-uncalibrated"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
