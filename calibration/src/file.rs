@@ -34,6 +34,10 @@
 
 use serde::{Deserialize, Serialize};
 
+/// How far a measured tool mass may be from its datasheet's before the file is
+/// refused, as a fraction (a wrong gripper, or a sensor that does not feel it).
+pub const TOOL_MASS_DOUBT: f64 = 0.5;
+
 /// The file's version this code reads and writes.
 pub const VERSION: u32 = 1;
 
@@ -245,6 +249,23 @@ impl CalibrationFile {
             if !(w.mass.is_finite() && w.mass > 0.0) {
                 return Err(refuse(format!("{field}.mass"), "must be positive"));
             }
+            // A gripper is not half or twice its datasheet: a sensor that does not
+            // feel the tool (mounted above it, or not reading at all) measures one
+            // that would be believed into the arm's model.
+            if let Some(t) = w.nominal_tool.filter(|t| t.mass > 0.0)
+                && (w.mass - t.mass).abs() > TOOL_MASS_DOUBT * t.mass
+            {
+                return Err(refuse(
+                    format!("{field}.mass"),
+                    format!(
+                        "{:.3} kg measured against the datasheet's {:.3} kg: more than {:.0} % off; \
+                         does the sensor sit under the tool?",
+                        w.mass,
+                        t.mass,
+                        TOOL_MASS_DOUBT * 100.0
+                    ),
+                ));
+            }
         }
         for (k, b) in self.bases.iter().enumerate() {
             let field = format!("bases[{k}]");
@@ -361,6 +382,13 @@ mod tests {
             com: [0.0, 0.0, 0.05],
         });
         assert_eq!(f.check(&c).unwrap_err().field, "wrist[0].nominal_tool");
+        let mut f = file();
+        f.wrist[0].mass = 0.01;
+        let e = f.check(&c).unwrap_err();
+        assert!(
+            e.field == "wrist[0].mass" && e.reason.contains("under the tool"),
+            "{e}"
+        );
         let mut f = file();
         f.bases[0].arm = 0;
         assert_eq!(f.check(&c).unwrap_err().field, "bases[0].arm");
