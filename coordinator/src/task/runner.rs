@@ -188,6 +188,38 @@ struct Current {
     report: Option<coop_protocol::calibration::CalibrationReport>,
 }
 
+impl Current {
+    /// Task `id` as it starts: its request, plan and squeeze, `planned` s of work
+    /// ahead, ending with the object at `end_pose` and the arms at `end_q`.
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        id: u64,
+        request: TaskRequest,
+        plan: Plan,
+        squeeze: Vec<Vector6<f64>>,
+        planned: f64,
+        end_pose: Isometry3<f64>,
+        end_q: Vec<Vec<f64>>,
+        survey: Option<crate::task::survey::Survey>,
+    ) -> Self {
+        Self {
+            id,
+            request,
+            plan,
+            squeeze,
+            squeeze_after_carry: None,
+            outcome: TaskOutcome::Done,
+            reason: None,
+            elapsed_before: 0.0,
+            planned,
+            end_pose,
+            end_q,
+            survey,
+            report: None,
+        }
+    }
+}
+
 /// Where the last task ahead leaves the object, whether it still holds it then, and
 /// every arm's joints there.
 type Ahead<'a> = (Isometry3<f64>, bool, &'a [Vec<f64>]);

@@ -182,6 +182,19 @@ impl TaskCmd {
     }
 }
 
+/// The cell's keys and a session to it (by default, the coordinator on this
+/// machine).
+fn connect(conn: &Conn) -> anyhow::Result<(coop_protocol::keys::CellKeys, zenoh::Session)> {
+    let scenario = coop_scenario::Scenario::load(&conn.cell.scenario)?;
+    let keys = conn.cell.keys(&scenario.name)?;
+    let session = conn
+        .zenoh
+        .clone()
+        .or_local_defaults(&[], &[coop_link::LOCAL_COORDINATOR])
+        .open()?;
+    Ok((keys, session))
+}
+
 /// A procedure by its wire name.
 fn parse_procedure(name: &str) -> Result<Procedure, String> {
     match name {
@@ -200,13 +213,7 @@ fn calibrate(
     wait: Option<f64>,
     conn: Conn,
 ) -> anyhow::Result<i32> {
-    let scenario = coop_scenario::Scenario::load(&conn.cell.scenario)?;
-    let keys = conn.cell.keys(&scenario.name)?;
-    let session = conn
-        .zenoh
-        .clone()
-        .or_local_defaults(&[], &[coop_link::LOCAL_COORDINATOR])
-        .open()?;
+    let (keys, session) = connect(&conn)?;
     // Listening before submitting: a short calibration cannot end unseen.
     let events = session
         .declare_subscriber(keys.task_events())
@@ -410,13 +417,7 @@ fn obstacle(action: ObstacleCmd) -> anyhow::Result<i32> {
         }
         ObstacleCmd::Remove { name, conn } => (ObstacleRequest::remove(name), conn),
     };
-    let scenario = coop_scenario::Scenario::load(&conn.cell.scenario)?;
-    let keys = conn.cell.keys(&scenario.name)?;
-    let session = conn
-        .zenoh
-        .clone()
-        .or_local_defaults(&[], &[coop_link::LOCAL_COORDINATOR])
-        .open()?;
+    let (keys, session) = connect(&conn)?;
     let mut buf = Vec::new();
     encode(&request, &mut buf);
     let r: ObstacleReply = ask(&session, &keys.obstacles(), buf, conn.timeout)?;
@@ -464,18 +465,8 @@ fn run(cli: Cli) -> anyhow::Result<i32> {
             return Ok(0);
         }
     };
-    let Conn {
-        cell,
-        zenoh,
-        timeout,
-    } = action.conn();
-    let timeout = *timeout;
-    let scenario = coop_scenario::Scenario::load(&cell.scenario)?;
-    let keys = cell.keys(&scenario.name)?;
-    let session = zenoh
-        .clone()
-        .or_local_defaults(&[], &[coop_link::LOCAL_COORDINATOR])
-        .open()?;
+    let timeout = action.conn().timeout;
+    let (keys, session) = connect(action.conn())?;
     let mut buf = Vec::new();
     let control = |action: TaskAction, id: Option<u64>, buf: &mut Vec<u8>| {
         encode(

@@ -16,6 +16,58 @@ pub fn scenario_path(name: &str) -> PathBuf {
     coop_testkit::paths::scenario(name)
 }
 
+/// `sim launch SCENARIO --quiet --out OUT EXTRA…` started, its stderr piped (read
+/// it with [`coordinator_endpoint`]).
+pub fn spawn_launch(
+    scenario: &std::path::Path,
+    out: &std::path::Path,
+    extra: &[&str],
+) -> std::process::Child {
+    std::process::Command::new(env!("CARGO_BIN_EXE_sim"))
+        .arg("launch")
+        .arg(scenario)
+        .arg("--quiet")
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// The `coop` client built beside `sim`.
+pub fn coop() -> PathBuf {
+    let p = std::path::Path::new(env!("CARGO_BIN_EXE_sim")).with_file_name("coop");
+    assert!(
+        p.exists(),
+        "{} is not built (cargo build --workspace)",
+        p.display()
+    );
+    p
+}
+
+/// A `coop` client of the cell of `scenario` at `endpoint`: each call runs `coop
+/// ARGS… --scenario … --connect …` and gives its exit code and what it printed
+/// (also printed, for a failing test's output).
+pub fn coop_client(
+    scenario: &std::path::Path,
+    endpoint: &str,
+) -> impl Fn(&[&str]) -> (Option<i32>, String) {
+    let (scenario, endpoint) = (scenario.to_path_buf(), endpoint.to_string());
+    move |args: &[&str]| {
+        let o = std::process::Command::new(coop())
+            .args(args)
+            .arg("--scenario")
+            .arg(&scenario)
+            .args(["--connect", &endpoint])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&o.stdout).to_string();
+        println!("coop {args:?}: {text}");
+        (o.status.code(), text)
+    }
+}
+
 /// A running `sim launch`'s coordinator endpoint, read from the launcher's stderr
 /// (the line that says where to `--connect`), and the rest of its stderr, drained on a
 /// thread meanwhile so the launcher never blocks on it.

@@ -8,13 +8,11 @@
 //! its estimate and exits 0. The coordinator wrote every result into the launch's
 //! calibration file.
 
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use coop_protocol::task::TaskOutcome;
 
 use crate::common;
-use crate::service::coop;
 
 #[test]
 fn the_uncalibrated_cell_calibrates_over_zenoh_and_coop_calibrate_reports() {
@@ -22,29 +20,10 @@ fn the_uncalibrated_cell_calibrates_over_zenoh_and_coop_calibrate_reports() {
     let out = common::temp_out("launch-calibration");
     let scenario = common::scenario_path("two-arm-uncalibrated");
     let canary = common::Canary::start();
-    let mut launch = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .arg("launch")
-        .arg(&scenario)
-        .args(["--quiet", "--no-record", "--duration", "135", "--out"])
-        .arg(&out)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut launch = common::spawn_launch(&scenario, &out, &["--no-record", "--duration", "135"]);
     let started = Instant::now();
     let (endpoint, log) = common::coordinator_endpoint(&mut launch);
-    let coop_run = |args: &[&str]| {
-        let o = Command::new(coop())
-            .args(args)
-            .arg("--scenario")
-            .arg(&scenario)
-            .args(["--connect", &endpoint])
-            .output()
-            .unwrap();
-        (
-            o.status.code(),
-            String::from_utf8_lossy(&o.stdout).to_string(),
-        )
-    };
+    let coop_run = common::coop_client(&scenario, &endpoint);
     // The scenario's six tasks take about 107 s: wait for the cell to be idle after.
     std::thread::sleep(Duration::from_secs(100));
     loop {

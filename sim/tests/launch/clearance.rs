@@ -5,12 +5,9 @@
 //! world's truth (`docs/safety.md`). And an obstacle declared at run time with `coop
 //! obstacle` against a launched service: answered, checked, recorded.
 
-use std::process::{Command, Stdio};
-
 use coop_protocol::task::TaskOutcome;
 
 use crate::common;
-use crate::service::coop;
 
 /// Per message of `topic` in the record at `path`, its JSON.
 fn messages(path: &std::path::Path, topic: &str) -> Vec<serde_json::Value> {
@@ -95,27 +92,9 @@ fn over_zenoh_an_obstacle_declared_at_run_time_is_answered_checked_and_recorded(
     let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-obstacle");
     let scenario = common::scenario_path("two-arm-pick-place");
-    let mut launch = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .arg("launch")
-        .arg(&scenario)
-        .args(["--quiet", "--out"])
-        .arg(&out)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut launch = common::spawn_launch(&scenario, &out, &[]);
     let (endpoint, log) = common::coordinator_endpoint(&mut launch);
-    let coop = |args: &[&str]| {
-        let o = Command::new(coop())
-            .args(args)
-            .arg("--scenario")
-            .arg(&scenario)
-            .args(["--connect", &endpoint])
-            .output()
-            .unwrap();
-        let text = String::from_utf8_lossy(&o.stdout).to_string();
-        println!("coop {args:?}: {text}");
-        (o.status.code(), text)
-    };
+    let coop = common::coop_client(&scenario, &endpoint);
     std::thread::sleep(std::time::Duration::from_secs(5));
     // A crate high over the middle of the table, out of the shipped tasks' way.
     let declare = [

@@ -8,7 +8,7 @@
 //! late still gets an arm's robot description. Needs the Python of
 //! `scripts/py-ros.sh`; without it the test is skipped and counted in the gate log.
 
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use crate::common;
 
@@ -36,14 +36,7 @@ fn a_ros2_node_sees_the_cell_and_sends_it_a_goal() {
     let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-ros2");
     let scenario = common::scenario_path("two-arm-pick-place");
-    let mut launch = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .arg("launch")
-        .arg(&scenario)
-        .args(["--quiet", "--no-record", "--duration", "40", "--out"])
-        .arg(&out)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut launch = common::spawn_launch(&scenario, &out, &["--no-record", "--duration", "40"]);
     let (endpoint, log) = common::coordinator_endpoint(&mut launch);
     let ros_side = coop_testkit::ports::free_endpoint();
     let port = ros_side.rsplit(':').next().unwrap().to_string();

@@ -4,22 +4,9 @@
 //! running cell with the `coop task` client as a user would: the status shows the
 //! phase, a task the cell cannot do is refused with its check.
 
-use std::process::{Command, Stdio};
-
 use coop_protocol::task::TaskOutcome;
 
 use crate::common;
-
-/// The `coop` client built beside `sim`.
-pub(crate) fn coop() -> std::path::PathBuf {
-    let p = std::path::Path::new(env!("CARGO_BIN_EXE_sim")).with_file_name("coop");
-    assert!(
-        p.exists(),
-        "{} is not built (cargo build --workspace)",
-        p.display()
-    );
-    p
-}
 
 #[test]
 fn two_tasks_through_the_zenoh_interface_of_a_launched_cell() {
@@ -27,29 +14,10 @@ fn two_tasks_through_the_zenoh_interface_of_a_launched_cell() {
     let out = common::temp_out("launch-service");
     let scenario = common::scenario_path("two-arm-pick-place");
     let canary = common::Canary::start();
-    let mut launch = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .arg("launch")
-        .arg(&scenario)
-        .args(["--quiet", "--out"])
-        .arg(&out)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut launch = common::spawn_launch(&scenario, &out, &[]);
     let (endpoint, log) = common::coordinator_endpoint(&mut launch);
-    let task = |args: &[&str]| {
-        let o = Command::new(coop())
-            .arg("task")
-            .args(args)
-            .arg("--scenario")
-            .arg(&scenario)
-            .args(["--connect", &endpoint])
-            .output()
-            .unwrap();
-        (
-            o.status.code(),
-            String::from_utf8_lossy(&o.stdout).to_string(),
-        )
-    };
+    let coop = common::coop_client(&scenario, &endpoint);
+    let task = |args: &[&str]| coop(&[&["task"], args].concat());
     std::thread::sleep(std::time::Duration::from_secs(6));
     let (code, text) = task(&["status"]);
     assert_eq!(code, Some(0), "{text}");

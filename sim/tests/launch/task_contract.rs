@@ -6,7 +6,6 @@
 //! `already_paused` for every second pause; progress that stops while paused; where
 //! the object was left (`rest`, `place_error`) in every done task's `TaskEnded`.
 
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use ciborium::Value;
@@ -108,14 +107,7 @@ fn a_client_written_from_the_docs_gets_what_they_say() {
     let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-contract");
     let scenario = common::scenario_path("two-arm-pick-place");
-    let mut launch = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .arg("launch")
-        .arg(&scenario)
-        .args(["--quiet", "--duration", "45", "--out"])
-        .arg(&out)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut launch = common::spawn_launch(&scenario, &out, &["--duration", "45"]);
     let (endpoint, log) = common::coordinator_endpoint(&mut launch);
     // The launcher names the endpoint as it starts the coordinator: retry until it
     // listens.

@@ -180,21 +180,17 @@ impl TaskRunner {
             &[],
         );
         let squeeze = squeeze_of(&task.request, &self.config.default_squeeze);
-        self.current = Some(Current {
+        let planned = end + self.config.settle_s;
+        self.current = Some(Current::new(
             id,
-            request: task.request,
+            task.request,
             plan,
             squeeze,
-            squeeze_after_carry: None,
-            outcome: TaskOutcome::Done,
-            reason: None,
-            elapsed_before: 0.0,
-            planned: end + self.config.settle_s,
+            planned,
             end_pose,
-            end_q: task.end_q,
-            survey: Some(survey),
-            report: None,
-        });
+            task.end_q,
+            Some(survey),
+        ));
         self.enter(stage, now_ns, supervisor, state, inputs);
     }
 

@@ -535,21 +535,7 @@ impl TaskRunner {
             + cfg.settle_s;
         let planned =
             if holding { 0.0 } else { grasp } + carry + if request.place { place } else { 0.0 };
-        let current = Current {
-            id,
-            request,
-            plan,
-            squeeze,
-            squeeze_after_carry: None,
-            outcome: TaskOutcome::Done,
-            reason: None,
-            elapsed_before: 0.0,
-            planned,
-            end_pose,
-            end_q,
-            survey: None,
-            report: None,
-        };
+        let current = Current::new(id, request, plan, squeeze, planned, end_pose, end_q, None);
         (current, approach)
     }
 
