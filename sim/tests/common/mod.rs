@@ -35,6 +35,20 @@ pub fn spawn_launch(
         .unwrap()
 }
 
+/// A launch started with [`spawn_launch`] waited for: it must succeed; its log (the
+/// launcher's stderr, drained by `log`) and its `metrics.json`.
+pub fn finish_launch(
+    mut launch: std::process::Child,
+    log: std::thread::JoinHandle<String>,
+    out: &std::path::Path,
+) -> (sim::launch::LaunchMetrics, String) {
+    let status = launch.wait().unwrap();
+    let log = log.join().unwrap();
+    assert!(status.success(), "sim launch failed:\n{log}");
+    let text = std::fs::read_to_string(out.join("metrics.json")).unwrap();
+    (serde_json::from_str(&text).unwrap(), log)
+}
+
 /// The `coop` client built beside `sim`.
 pub fn coop() -> PathBuf {
     let p = std::path::Path::new(env!("CARGO_BIN_EXE_sim")).with_file_name("coop");

@@ -52,13 +52,8 @@ fn the_uncalibrated_cell_calibrates_over_zenoh_and_coop_calibrate_reports() {
         text.contains("\"done\"") && text.contains("\"payload\"") && text.contains("\"mass\""),
         "{text}"
     );
-    let status = launch.wait().unwrap();
-    let canary = canary.stop();
-    println!("{}", canary.verdict());
-    let log = log.join().unwrap();
-    assert!(status.success(), "sim launch failed:\n{log}");
-    let m: sim::launch::LaunchMetrics =
-        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let (m, _) = common::finish_launch(launch, log, &out);
+    println!("{}", canary.stop().verdict());
     let tasks = &m.run.tasks;
     println!("{tasks:#?}");
     assert!(m.trip.is_none(), "{:?}", m.trip);

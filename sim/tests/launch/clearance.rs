@@ -132,11 +132,7 @@ fn over_zenoh_an_obstacle_declared_at_run_time_is_answered_checked_and_recorded(
     let (code, text) = coop(&["obstacle", "remove", "crate"]);
     assert_eq!(code, Some(1), "{text}");
     assert!(text.contains("no obstacle `crate` was declared"), "{text}");
-    let status = launch.wait().unwrap();
-    let log = log.join().unwrap();
-    assert!(status.success(), "sim launch failed:\n{log}");
-    let m: sim::launch::LaunchMetrics =
-        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let (m, _) = common::finish_launch(launch, log, &out);
     let done = m
         .run
         .tasks

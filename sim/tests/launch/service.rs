@@ -28,14 +28,9 @@ fn two_tasks_through_the_zenoh_interface_of_a_launched_cell() {
         text.contains("refused: ") && text.contains("waypoint 0"),
         "{text}"
     );
-    let status = launch.wait().unwrap();
-    let canary = canary.stop();
-    println!("{}", canary.verdict());
-    let log = log.join().unwrap();
-    assert!(status.success(), "sim launch failed:\n{log}");
+    let (m, log) = common::finish_launch(launch, log, &out);
+    println!("{}", canary.stop().verdict());
     assert_eq!(log.matches("accepted as task").count(), 2, "{log}");
-    let m: sim::launch::LaunchMetrics =
-        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     let tasks = &m.run.tasks;
     let done: Vec<_> = tasks
         .iter()
