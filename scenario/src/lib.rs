@@ -702,6 +702,7 @@ impl Scenario {
         );
         let runner = service.task_config(self.object_pose);
         v.set_lowering(runner.press, runner.place_slowdown);
+        v.set_arm_limits(runner.arm_limits);
         if let Some(size) = self.object_size {
             v.set_supports(self.support_tops(), size);
         }

@@ -53,6 +53,9 @@ pub struct Validator {
     rates: Vec<f64>,
     /// The cell's collision model and margins (none: clearance is not checked).
     clearance: Option<clearance::ClearanceCheck>,
+    /// Each arm's own moves' limits (the runner's `arm_limits`), which time a
+    /// calibration's per-arm legs.
+    arm_limits: MotionLimits,
 }
 
 /// The cell's supports as validation knows them.
@@ -164,7 +167,13 @@ impl Validator {
             supports: None,
             rates: vec![0.0; dof],
             clearance: None,
+            arm_limits: defaults.arm_limits,
         }
+    }
+
+    /// Each arm's own moves' limits, as the runner's `arm_limits`.
+    pub fn set_arm_limits(&mut self, limits: MotionLimits) {
+        self.arm_limits = limits;
     }
 
     /// The lowering as the runner plans it: down to `press` m below the place pose,

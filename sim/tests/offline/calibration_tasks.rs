@@ -149,3 +149,20 @@ fn a_wrist_calibration_visits_eight_poses_and_ends_where_it_started() {
         assert!(off < 1e-6, "{off} rad from the start");
     }
 }
+
+/// A wrist calibration's legs are timed by the arms' own limits, and slowed where a
+/// joint would pass its speed fraction (the rates the runtime guard computes, J⁺ of
+/// each leg's direction): slow joints slow the legs, the shipped UR5s do not.
+#[test]
+fn a_wrist_calibrations_legs_are_slowed_to_its_joints_speed_limits() {
+    let s = scenario("two-arm-uncalibrated");
+    let v = check(&s, Procedure::Wrist, false).unwrap();
+    assert!(v.slowdown().iter().all(|&k| k == 1.0), "{:?}", v.slowdown());
+    let mut slow = s.clone();
+    for j in &mut slow.arms[0].model.joints {
+        j.limits.velocity = 0.1;
+    }
+    let v = check(&slow, Procedure::Wrist, false).unwrap();
+    assert_eq!(v.slowdown().len(), 9, "eight poses and the way back");
+    assert!(v.slowdown().iter().any(|&k| k > 2.0), "{:?}", v.slowdown());
+}

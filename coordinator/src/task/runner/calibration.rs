@@ -107,8 +107,10 @@ impl TaskRunner {
             let mut stops = task.stops.clone();
             stops.push(from.clone());
             let limits = cfg.arm_limits;
-            let (paths, windows) = with_rests(&from, &stops, (settle, rest), |_, a, b| {
-                slowest(a, b, &limits)
+            // Each leg as slow as validation found its joints need.
+            let slowdown_of = |k: usize| task.slowdown.get(k).copied().unwrap_or(1.0).max(1.0);
+            let (paths, windows) = with_rests(&from, &stops, (settle, rest), |k, a, b| {
+                slowest(a, b, &limits) * slowdown_of(k)
             });
             let paths: Vec<Trajectory> = paths
                 .into_iter()

@@ -20,7 +20,7 @@
 use coop_collision::Contacts;
 use coop_protocol::calibration::{Calibrate, Procedure};
 use coop_protocol::task::{Phase, Refusal, TaskRequest};
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3, Vector6};
 
 use super::Validator;
 use super::clearance::Motion;
@@ -236,6 +236,61 @@ impl Validator {
         })
     }
 
+    /// How much slower than the arms' limits time it (the runner's `slowest`) a leg
+    /// of a wrist calibration from tool poses `from` to `to` must run so that no
+    /// joint exceeds its speed fraction along its sampled `states`: the rates are
+    /// the guard's (the minimum-norm q̇ = J⁺ v of the leg's direction at each
+    /// sample, `arm_dynamics::min_norm_joint_rates`), and a minimum-jerk leg of
+    /// duration T moves at most 15/8 of its mean rate.
+    fn wrist_leg_slowdown(
+        &mut self,
+        from: &[Isometry3<f64>],
+        to: &[Isometry3<f64>],
+        states: &[coop_collision::sweep::CellState],
+    ) -> Result<f64, Refusal> {
+        let limits = self.arm_limits;
+        let timed = from
+            .iter()
+            .zip(to)
+            .map(|(a, b)| {
+                let d = (b.translation.vector - a.translation.vector).norm();
+                let r = (b.rotation * a.rotation.inverse()).angle();
+                crate::task::plan::leg_duration(d, r, &limits)
+            })
+            .fold(0.0, f64::max);
+        let frac = self.limits.joint_speed_fraction;
+        let mut need = 0.0_f64;
+        for state in states {
+            for (i, q) in state.q.iter().enumerate() {
+                let (a, b) = (&from[i], &to[i]);
+                // The leg's direction per unit of its path (a straight move about a
+                // fixed axis, as the runner's paths move).
+                let v = b.translation.vector - a.translation.vector;
+                let w = (b.rotation * a.rotation.inverse()).scaled_axis();
+                let dir = Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z);
+                let arm = &mut self.arms[i];
+                arm.update(q, &vec![0.0; q.len()])
+                    .map_err(|e| Refusal::new("unreachable", e.to_string()))?;
+                let j = arm.jacobian();
+                let rates = &mut self.rates[..q.len()];
+                if arm_dynamics::min_norm_joint_rates(q.len(), |r, c| j[(r, c)], &dir, rates)
+                    .is_none()
+                {
+                    return Err(Refusal {
+                        phase: Some(Phase::Calibrate),
+                        arm: Some(i as u16),
+                        ..Refusal::new("singular", "the arm's Jacobian is singular")
+                    });
+                }
+                for (k, rate) in rates.iter().enumerate() {
+                    let limit = self.arms[i].model().joints[k].limits.velocity;
+                    need = need.max(rate.abs() * 1.875 / (frac * limit));
+                }
+            }
+        }
+        Ok((need / timed.max(1e-9)).max(1.0))
+    }
+
     /// Each named arm's wrist through its poses and back, every arm's moves sampled
     /// and swept for clearance (the object where it lies, the tools open).
     fn check_wrist(
@@ -277,14 +332,19 @@ impl Validator {
         };
         let mut seeds = q;
         let mut motions = Vec::new();
+        let mut slowdown = Vec::with_capacity(stops.len() + 1);
         stops.push(home);
         for (s, targets) in stops.iter().enumerate() {
+            let from: Vec<Isometry3<f64>> = (0..k)
+                .map(|i| self.arms[i].model().forward_kinematics(&seeds[i]))
+                .collect();
             let states = self
                 .arm_moves(&seeds, targets, Phase::Calibrate, pick)
                 .map_err(|r| Refusal {
                     waypoint: Some(s as u32),
                     ..r
                 })?;
+            slowdown.push(self.wrist_leg_slowdown(&from, targets, &states)?);
             seeds = states.last().expect("a move has a start").q.clone();
             motions.push(Motion {
                 phase: Phase::Calibrate,
@@ -301,7 +361,7 @@ impl Validator {
             request,
             pick,
             holding: false,
-            slowdown: Vec::new(),
+            slowdown,
             end_q: seeds,
             approach_via: none.clone(),
             retreat_via: none,
