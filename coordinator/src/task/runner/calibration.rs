@@ -197,15 +197,19 @@ impl TaskRunner {
     }
 
     /// What this step at stage time `t` gives the running calibration.
-    pub(super) fn gather(&mut self, t: f64, state: &CooperativeState, inputs: &[ArmInput]) {
+    pub(super) fn gather(&mut self, t: f64, inputs: &[ArmInput]) {
         let Some(survey) = self.current.as_mut().and_then(|c| c.survey.as_mut()) else {
             return;
         };
+        // The object where the runner estimates it (the tools corrected for the
+        // grasps' deflection): the frame `TaskEnded.rest` reports, so the payload's
+        // centre of mass is given where the cell says the object is.
+        self.estimator.update(inputs);
         survey.gather(&Step {
             t,
             inputs,
             raw: &self.raw_wrists,
-            object: (*state.absolute_pose(), *state.v_a()),
+            object: (*self.estimator.absolute_pose(), *self.estimator.v_a()),
             wrists: &self.wrists,
             compliance: self.estimator.compliance(),
         });

@@ -70,7 +70,7 @@ impl TaskRunner {
                 };
                 return self.abort(now_ns, t, reason, supervisor, state, inputs);
             }
-            self.gather(t, state, inputs);
+            self.gather(t, inputs);
         }
         let next = self.stage_over(t, was_held, state, inputs);
         match next {
