@@ -263,11 +263,45 @@ pub(crate) fn print_summary(s: &Scenario, m: &Metrics, out: &Path, record: bool)
     for t in &m.tasks {
         print_task(t);
     }
+    if let Some(c) = &m.calibration {
+        print_calibration(c);
+    }
     println!(
         "  wrote {}/metrics.json, report.png{}",
         out.display(),
         if record { ", run.mcap" } else { "" }
     );
+}
+
+/// Each calibration's estimate against the world's truth, a line each.
+fn print_calibration(c: &crate::calibration_truth::CalibrationMetrics) {
+    for w in &c.wrist {
+        let name = format!("calibrated wrist {} (truth)", w.arm);
+        println!(
+            "  {name:<32} bias {:.3} N / {:.4} N·m off, tool mass {:.2} % off, centre {:.3} mm off",
+            w.bias_force_error_n,
+            w.bias_moment_error_nm,
+            w.tool_mass_error_rel * 100.0,
+            w.tool_com_error_m * 1e3
+        );
+    }
+    for b in &c.bases {
+        let name = format!("calibrated base {} (truth)", b.arm);
+        println!(
+            "  {name:<32} {:.4} mm / {:.4} mrad off",
+            b.position_error_m * 1e3,
+            b.rotation_error_rad * 1e3
+        );
+    }
+    if let Some(p) = &c.payload {
+        println!(
+            "  {:<32} mass {:.2} % off, centre {:.2} mm off, principal inertias {:.1} % off",
+            "calibrated payload (truth)",
+            p.mass_error_rel * 100.0,
+            p.com_error_m * 1e3,
+            p.inertia_error_rel * 100.0
+        );
+    }
 }
 
 /// The world's closest approach of any checked pair and its collisions, in words.
