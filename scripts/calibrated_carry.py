@@ -16,14 +16,12 @@ Stock Python 3.11+ only. Each variant takes a few seconds.
 """
 
 import argparse
-import json
 import pathlib
-import subprocess
 import sys
 import tempfile
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from imperfections import plant_section, variants  # noqa: E402
+from imperfections import plant_section, run, variants  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "config/scenarios/two-arm-uncalibrated.toml"
@@ -44,21 +42,6 @@ def carries_only(text):
     end = text.index("# The UR5")
     text = text[:start] + CARRIES + text[end:]
     return text.replace("duration = 120.0", "duration = 30.0", 1)
-
-
-def run(sim, text, out, extra=()):
-    # Relative model paths resolve against the scenario's folder: keep it there.
-    path = SCENARIO.with_name(f".calibrated-{out.name}.toml")
-    path.write_text(text)
-    try:
-        subprocess.run(
-            [sim, "run", str(path), "--no-record", "--out", str(out), *extra],
-            check=True,
-            capture_output=True,
-        )
-    finally:
-        path.unlink()
-    return json.loads((out / "metrics.json").read_text())
 
 
 def cells(m):

@@ -13,32 +13,22 @@ Stock Python 3.11+ only (tomllib). Each run takes a few seconds.
 """
 
 import argparse
-import json
 import pathlib
 import re
-import subprocess
 import sys
 import tempfile
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from imperfections import run  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "config/scenarios/two-arm-uncalibrated.toml"
 
 
-def run(sim, seed, out):
+def run_seed(sim, seed, out):
     text = SCENARIO.read_text()
     text = re.sub(r"(?m)^seed = \d+$", f"seed = {seed}", text, count=1)
-    # Beside the shipped file, so its relative model paths resolve.
-    path = SCENARIO.with_name(f".calibration-seed-{seed}.toml")
-    path.write_text(text)
-    try:
-        subprocess.run(
-            [sim, "run", str(path), "--no-record", "--out", str(out)],
-            check=True,
-            capture_output=True,
-        )
-    finally:
-        path.unlink()
-    return json.loads((out / "metrics.json").read_text())
+    return run(sim, text, out)
 
 
 def main():
@@ -54,7 +44,7 @@ def main():
     print("|---|---|---|---|---|---|---|---|---|")
     for seed in a.seeds:
         with tempfile.TemporaryDirectory() as d:
-            m = run(a.sim, seed, pathlib.Path(d))
+            m = run_seed(a.sim, seed, pathlib.Path(d))
         c = m.get("calibration")
         if c is None:
             sys.exit(f"seed {seed}: no calibration in metrics.json: {m.get('tasks')}")

@@ -58,13 +58,15 @@ def variants(plant):
     yield "all (two-arm-uncalibrated)", plant
 
 
-def run(sim, text, out):
+def run(sim, text, out, extra=()):
+    """`sim run` of a scenario's `text` (`extra`: more arguments) into `out`; its
+    metrics."""
     # Relative model paths resolve against the scenario's folder: keep it there.
     scenario = BASE.parent / f".imperfections-{out.name}.toml"
     scenario.write_text(text)
     try:
         subprocess.run(
-            [sim, "run", str(scenario), "--no-record", "--out", str(out)],
+            [sim, "run", str(scenario), "--no-record", "--out", str(out), *extra],
             check=True,
             capture_output=True,
         )

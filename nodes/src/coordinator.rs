@@ -751,11 +751,9 @@ fn calibration_of(
     };
     let nominal = Box::new(scenario.clone());
     let file = if path.exists() {
-        scenario.load_calibration(path)?;
+        let file = scenario.load_calibration(path)?;
         eprintln!("coordinator: calibrated by {}", path.display());
-        let text = std::fs::read_to_string(path)?;
-        coop_calibration::file::CalibrationFile::parse(&text)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+        file
     } else {
         scenario.empty_calibration()
     };

@@ -177,15 +177,21 @@ impl Scenario {
         Ok(())
     }
 
-    /// Reads and applies the calibration file at `path`.
-    pub fn load_calibration(&mut self, path: &Path) -> Result<(), ScenarioError> {
+    /// Reads the calibration file at `path` (not yet checked against a cell).
+    pub fn read_calibration(path: &Path) -> Result<CalibrationFile, ScenarioError> {
         let refuse = |field: Option<String>, reason: String| ScenarioError {
             file: path.to_path_buf(),
             field,
             reason,
         };
         let text = std::fs::read_to_string(path).map_err(|e| refuse(None, e.to_string()))?;
-        let file = CalibrationFile::parse(&text).map_err(|e| refuse(Some(e.field), e.reason))?;
-        self.apply_calibration(&file, path)
+        CalibrationFile::parse(&text).map_err(|e| refuse(Some(e.field), e.reason))
+    }
+
+    /// Reads and applies the calibration file at `path`; what it held.
+    pub fn load_calibration(&mut self, path: &Path) -> Result<CalibrationFile, ScenarioError> {
+        let file = Self::read_calibration(path)?;
+        self.apply_calibration(&file, path)?;
+        Ok(file)
     }
 }

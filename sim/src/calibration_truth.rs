@@ -86,9 +86,8 @@ pub struct Now<'a> {
 }
 
 impl CalibrationTruth {
-    /// For `scenario`.
-    pub fn of(scenario: &Scenario) -> Self {
-        let world = World::new(scenario);
+    /// For `scenario`, whose world (as it builds it) is `world`.
+    pub fn of(scenario: &Scenario, world: &World) -> Self {
         let reads_tool = scenario.sensors.tool_weight;
         Self {
             nominal_bases: scenario.arms.iter().map(|a| a.model.base).collect(),

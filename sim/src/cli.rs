@@ -117,9 +117,7 @@ pub fn run_command(
     let mut controller = scenario.clone();
     let mut file = scenario.empty_calibration();
     if let Some(c) = calibration {
-        controller.load_calibration(c)?;
-        file = coop_calibration::file::CalibrationFile::parse(&std::fs::read_to_string(c)?)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", c.display()))?;
+        file = controller.load_calibration(c)?;
     }
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;

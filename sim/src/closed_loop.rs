@@ -144,6 +144,7 @@ impl ClosedLoop {
     /// `Scenario::apply_calibration`).
     pub fn calibrated(scenario: &Scenario, controller: &Scenario) -> Result<Self, RunError> {
         let world = World::new(scenario);
+        let calibration_truth = CalibrationTruth::of(scenario, &world);
         let sensors = Sensors::new(
             scenario.sensors.clone(),
             &world,
@@ -200,7 +201,7 @@ impl ClosedLoop {
             validator: controller.task_validator(),
             tasks: TaskLog::default(),
             accepted: Vec::new(),
-            calibration_truth: CalibrationTruth::of(scenario),
+            calibration_truth,
             calibration: CalibrationMetrics::default(),
             reports: Vec::new(),
         })

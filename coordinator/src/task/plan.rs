@@ -92,6 +92,20 @@ pub fn timed_path(
     legs_path(from, &legs, limits).0
 }
 
+/// The longest of the legs from each of `from` to the matching `to` (every arm, or
+/// the object alone) timed by [`leg_duration`] within `limits`: how long a move of
+/// them all together lasts.
+pub fn slowest_leg(from: &[Isometry3<f64>], to: &[Isometry3<f64>], limits: &MotionLimits) -> f64 {
+    from.iter()
+        .zip(to)
+        .map(|(a, b)| {
+            let d = (b.translation.vector - a.translation.vector).norm();
+            let r = (b.rotation * a.rotation.inverse()).angle();
+            leg_duration(d, r, limits)
+        })
+        .fold(0.0, f64::max)
+}
+
 /// The carry's legs from `pick`: up by the lift (timed by the limits), then through
 /// the carry poses lifted, at the request's `times` when given; each with its
 /// slowdown (`slowdown[0]` the lift's, then one per carry pose; missing: 1).

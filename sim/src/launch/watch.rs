@@ -193,7 +193,10 @@ impl Watch {
             tasks: Default::default(),
             accepted: Default::default(),
             calibration: Default::default(),
-            calibration_truth: crate::calibration_truth::CalibrationTruth::of(scenario),
+            calibration_truth: crate::calibration_truth::CalibrationTruth::of(
+                scenario,
+                &crate::world::World::new(scenario),
+            ),
             align: Align::default(),
         })
     }

@@ -10,7 +10,7 @@
 
 use super::*;
 use crate::law::trajectory::{Timing, Waypoint};
-use crate::task::plan::leg_duration;
+use crate::task::plan::slowest_leg;
 use crate::task::survey::{Step, Survey, WristCorrection};
 use coop_protocol::calibration::{CalibrationReport, Procedure};
 
@@ -57,18 +57,6 @@ pub(super) fn squeeze_of(request: &TaskRequest, default: &[Vector6<f64>]) -> Vec
     }
 }
 
-/// The longest leg from `a` to `b` over the arms (or the object) within `limits`.
-fn slowest(a: &[Isometry3<f64>], b: &[Isometry3<f64>], limits: &MotionLimits) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(a, b)| {
-            let d = (b.translation.vector - a.translation.vector).norm();
-            let r = (b.rotation * a.rotation.inverse()).angle();
-            leg_duration(d, r, limits)
-        })
-        .fold(0.0, f64::max)
-}
-
 impl TaskRunner {
     /// This step's raw wrist readings (tip frame; None: an agent that sends none),
     /// before [`Self::after_step`]: what a calibration measures.
@@ -76,11 +64,6 @@ impl TaskRunner {
         for (i, r) in self.raw_wrists.iter_mut().enumerate() {
             *r = reading(i).map(Vector6::from);
         }
-    }
-
-    /// What this cell's wrist calibrations found, per arm.
-    pub fn wrist_corrections(&self) -> &[Option<WristCorrection>] {
-        &self.wrists
     }
 
     /// Starts calibration `id` from where the cell is (the object at `pick`).
@@ -97,12 +80,13 @@ impl TaskRunner {
         let cfg = self.config.clone();
         let (settle, dwell) = (cfg.calibration_settle_s, cfg.calibration_dwell_s);
         let wrist = calibrate.procedure == Procedure::Wrist;
+        let squeeze = squeeze_of(&task.request, &cfg.default_squeeze);
         // The payload's excitation moves on without resting: it measures in motion.
         let rest = match calibrate.procedure {
             Procedure::Payload => 0.0,
             _ => settle + dwell,
         };
-        let (stage, windows) = if wrist {
+        let (stage, windows, end) = if wrist {
             let from: Vec<_> = inputs.iter().map(|i| i.pose).collect();
             let mut stops = task.stops.clone();
             stops.push(from.clone());
@@ -110,7 +94,7 @@ impl TaskRunner {
             // Each leg as slow as validation found its joints need.
             let slowdown_of = |k: usize| task.slowdown.get(k).copied().unwrap_or(1.0).max(1.0);
             let (paths, windows) = with_rests(&from, &stops, (settle, rest), |k, a, b| {
-                slowest(a, b, &limits) * slowdown_of(k)
+                slowest_leg(a, b, &limits) * slowdown_of(k)
             });
             let paths: Vec<Trajectory> = paths
                 .into_iter()
@@ -127,6 +111,7 @@ impl TaskRunner {
                     end,
                 },
                 windows,
+                end,
             )
         } else {
             let from = self.reference_pose(supervisor);
@@ -136,7 +121,7 @@ impl TaskRunner {
             let slowdown_of = |k: usize| task.slowdown.get(k + 1).copied().unwrap_or(1.0).max(1.0);
             let (mut paths, mut windows) =
                 with_rests(&[from], &stops, (settle, rest), |k, a, b| {
-                    slowest(a, b, &limits) * slowdown_of(k)
+                    slowest_leg(a, b, &limits) * slowdown_of(k)
                 });
             let waypoints = paths.pop().expect("one path");
             let slowdown = std::iter::once(1.0)
@@ -152,7 +137,6 @@ impl TaskRunner {
             } else {
                 windows = vec![(0.0, end)];
             }
-            let squeeze = squeeze_of(&task.request, &self.config.default_squeeze);
             self.decide((path.clone(), steady(&squeeze)), 0.0);
             (
                 Stage::Survey {
@@ -162,11 +146,8 @@ impl TaskRunner {
                     end,
                 },
                 windows,
+                end,
             )
-        };
-        let end = match &stage {
-            Stage::Survey { end, .. } => *end,
-            _ => 0.0,
         };
         let arms = calibrate.wrist_arms(k);
         let survey = Survey::new(calibrate.procedure, arms, windows, k, self.config.gravity);
@@ -181,7 +162,6 @@ impl TaskRunner {
             (cfg.approach, cfg.press, cfg.place_slowdown),
             &[],
         );
-        let squeeze = squeeze_of(&task.request, &self.config.default_squeeze);
         let planned = end + self.config.settle_s;
         self.current = Some(Current::new(
             id,

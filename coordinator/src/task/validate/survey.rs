@@ -248,16 +248,7 @@ impl Validator {
         to: &[Isometry3<f64>],
         states: &[coop_collision::sweep::CellState],
     ) -> Result<f64, Refusal> {
-        let limits = self.arm_limits;
-        let timed = from
-            .iter()
-            .zip(to)
-            .map(|(a, b)| {
-                let d = (b.translation.vector - a.translation.vector).norm();
-                let r = (b.rotation * a.rotation.inverse()).angle();
-                crate::task::plan::leg_duration(d, r, &limits)
-            })
-            .fold(0.0, f64::max);
+        let timed = crate::task::plan::slowest_leg(from, to, &self.arm_limits);
         let frac = self.limits.joint_speed_fraction;
         let mut need = 0.0_f64;
         for state in states {
