@@ -182,7 +182,12 @@ fn worst_excess(ops: &[(f64, Op)], outage: Outage, seconds: f64) -> Worst {
             }
             next += 1;
         }
-        cl.cycle(&mut NoObserver).unwrap();
+        if let Err(e) = cl.cycle(&mut NoObserver) {
+            // A cell that stops (an arm driven into a singularity) is a finding too.
+            worst.ratio = f64::INFINITY;
+            worst.what = format!("the run stopped: {e}");
+            return worst;
+        }
         let c = &cl.coordinator;
 
         let Some(progress) = c.task_progress() else {
@@ -299,16 +304,47 @@ fn a_task_queued_behind_two_keeps_its_limits() {
     );
 }
 
+/// The stories' seed: fixed, so that CI runs the same 32 stories every time (a story
+/// that fails is then a failure of the change, not of the draw); another with
+/// `COOP_STORY_SEED=N` to explore.
+fn story_seed() -> u64 {
+    std::env::var("COOP_STORY_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(25)
+}
+
+/// A story on one line (the shrunk input proptest prints is long and CI's output
+/// may cut it).
+fn story_line(ops: &[(f64, Op)], outage: Outage) -> String {
+    let ops: Vec<String> = ops
+        .iter()
+        .map(|(t, op)| format!("({t:?}, {op:?})"))
+        .collect();
+    format!("ops = [{}], outage = {outage:?}", ops.join(", "))
+}
+
 proptest! {
     // 32 stories of 30 s each (about 20 s of CI): with the old validation (from where
     // the running task leaves the object) about one story in four broke a limit.
-    #![proptest_config(ProptestConfig { cases: 32, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig {
+        cases: 32,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(story_seed()),
+        ..ProptestConfig::default()
+    })]
 
-    /// Random stories never break a limit.
+    /// Random stories never break a limit, and never stop the cell.
     #[test]
     fn no_story_breaks_a_limit((ops, outage) in story()) {
         let w = worst_excess(&ops, outage, 30.0);
-        prop_assert!(w.ratio <= 1.0, "a limit broken by {:.2}x: {}", w.ratio, w.what);
+        prop_assert!(
+            w.ratio <= 1.0,
+            "a limit broken by {:.2}x: {}\n{}",
+            w.ratio,
+            w.what,
+            story_line(&ops, outage)
+        );
     }
 }
 
