@@ -197,3 +197,36 @@ fn an_uncalibrated_cell_carries_and_its_internal_force_loop_absorbs_the_base_err
         assert!((0.009..0.011).contains(&a), "{a} rad");
     }
 }
+
+/// The grasp closes where the fingers touch: an object lying up to the capture
+/// tolerance from where the scenario says — here 3.6 mm and 4 mrad, 4.4 mm at the
+/// grasp frames of a 5 mm tolerance — is squeezed to its desired 20 N within 10 %
+/// (the world's grasps, not the sensors), and its carry's true internal force is
+/// within 0.05 N of the object that lies where it is expected.
+#[test]
+fn an_object_off_by_up_to_the_capture_tolerance_is_squeezed_as_asked() {
+    let carry = |off: Option<PoseToml>| {
+        let mut s = scenario("two-arm-pick-place");
+        // The first task only, held at the end (its place would put a corner of the
+        // offset box over the table's edge).
+        s.tasks.truncate(1);
+        s.tasks[0].request.place = false;
+        s.duration = 12.0;
+        s.plant.object.pose = off;
+        let m = sim::run(&s, &mut NoObserver).unwrap().1;
+        assert!(m.trip.is_none(), "{:?}", m.trip);
+        assert_eq!(m.tasks.len(), 1);
+        assert_eq!(m.tasks[0].outcome, TaskOutcome::Done, "{:?}", m.tasks);
+        m.internal_force_true_rms_n.unwrap()
+    };
+    let nominal = carry(None);
+    let off = carry(Some(pose([0.002, -0.003, 0.0], [0.0, 0.0, 0.004])));
+    assert!(
+        off <= 0.1 * 20.0,
+        "squeezed within 10 %: {off} N RMS off 20 N"
+    );
+    assert!(
+        off <= nominal + 0.05,
+        "as the nominal object: {off} N against {nominal} N"
+    );
+}
