@@ -230,6 +230,9 @@ pub struct CoordinatorCore {
     obstacles: Vec<obstacles::DeclaredObstacle>,
     /// How many times they changed.
     world: u64,
+    /// The payload's mass its last payload calibration measured, kg: what tasks
+    /// are validated with from then on.
+    measured_payload: Option<f64>,
 }
 
 /// Stamps `c` as command `seq`, sent at `now_ns`, answering state `s`: valid until
@@ -312,6 +315,7 @@ impl CoordinatorCore {
                 .map(clearance::ClearanceMonitor::new),
             obstacles: Vec::new(),
             world: 0,
+            measured_payload: None,
             config,
             controller,
             supervisor,
@@ -811,6 +815,10 @@ impl CoordinatorCore {
         s.hold = self.hold_reason();
         s.clearance = self.clearance.as_ref().and_then(|c| c.status());
         s.calibration.clone_from(&self.config.calibration);
+        if self.measured_payload.is_some() {
+            // Measured in this run: believed from then on.
+            s.calibration.get_or_insert_with(Default::default).payload = true;
+        }
         s.gains = self.schedule.as_ref().map(|g| coop_protocol::GainScale {
             absolute: (*g.absolute()).into(),
             internal: (*g.internal()).into(),

@@ -84,17 +84,20 @@ impl Calibrate {
     }
 }
 
-/// What the controller was started believing (a coordinator's status): which
-/// entries of a calibration file it applied.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+/// What the controller believes (a coordinator's status): which entries of a
+/// calibration file it applied at start, and whether it has measured the payload
+/// since.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct CalibrationStatus {
     /// The arms whose wrist sensor zero and tool are calibrated.
     pub wrist: Vec<u16>,
     /// The arms whose base is corrected (relative to arm 0).
     pub bases: Vec<u16>,
-    /// The payload's mass and inertia are measured.
+    /// The payload's mass and inertia are measured: from the file, or by a payload
+    /// calibration since the coordinator started (its tasks are validated with the
+    /// measured mass from then on).
     pub payload: bool,
-    /// When its oldest entry was made, s since the Unix epoch.
+    /// When the file's oldest entry was made, s since the Unix epoch (0: no file).
     pub oldest_at: f64,
 }
 

@@ -7,6 +7,7 @@
 //! `arm_joints` and `drain_task_news`.
 
 use coop_protocol::CellMode;
+use coop_protocol::calibration::CalibrationReport;
 use coop_protocol::task::{Refusal, TaskReply, TaskRequest};
 
 use super::{CoordinatorCore, EVENT_QUEUE};
@@ -127,6 +128,7 @@ impl CoordinatorCore {
             holding: r.starts_holding(),
             obstacles: self.obstacles.clone(),
             world: self.world,
+            payload: self.measured_payload,
         })
     }
 
@@ -156,6 +158,7 @@ impl CoordinatorCore {
                 holding: r.holding,
                 obstacles: self.obstacles.clone(),
                 world: self.world,
+                payload: self.measured_payload,
             },
         ))
     }
@@ -187,7 +190,12 @@ impl CoordinatorCore {
                     id,
                     phase,
                 },
-                TaskNews::Ended(record) => Event::TaskEnded { record },
+                TaskNews::Ended(record) => {
+                    if let Some(CalibrationReport::Payload(p)) = &record.calibration {
+                        self.measured_payload = Some(p.mass);
+                    }
+                    Event::TaskEnded { record }
+                }
             };
             if self.events.len() >= EVENT_QUEUE {
                 self.events.pop_front();

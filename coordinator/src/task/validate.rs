@@ -207,12 +207,29 @@ impl Validator {
         request: TaskRequest,
         input: ValidationInput,
     ) -> Result<Validated, Refusal> {
+        // The payload the cell measured stands for this check only.
+        let believed = self.object_mass;
+        if let Some(mass) = input.payload {
+            self.object_mass = mass;
+        }
+        let checked = self.check_in_world(request, input);
+        self.object_mass = believed;
+        checked
+    }
+
+    /// [`Self::check`] with the payload's mass as the validator has it now.
+    fn check_in_world(
+        &mut self,
+        request: TaskRequest,
+        input: ValidationInput,
+    ) -> Result<Validated, Refusal> {
         let ValidationInput {
             pick,
             q,
             holding,
             obstacles,
             world,
+            payload: _,
         } = input;
         if obstacles.is_empty() || self.clearance.is_none() {
             return self.check_from(request, pick, q, holding, world);

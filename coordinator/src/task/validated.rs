@@ -26,6 +26,11 @@ pub struct ValidationInput {
     /// How many changes of the obstacles the cell has seen: a task validated at an
     /// older count is checked again before it starts.
     pub world: u64,
+    /// The payload's mass as this cell measured it since it started (its last
+    /// payload calibration), kg: a request without its own `mass` is checked with
+    /// it. None: the validator's own (the scenario's, or the calibration file's the
+    /// coordinator started with).
+    pub payload: Option<f64>,
 }
 
 impl ValidationInput {
@@ -38,6 +43,7 @@ impl ValidationInput {
             holding,
             obstacles: Vec::new(),
             world: 0,
+            payload: None,
         }
     }
 }

@@ -7,7 +7,7 @@
 //! separate its unknowns, a procedure started with the object in the wrong state,
 //! poses given by the request, a pause.
 
-use coop_protocol::calibration::{Calibrate, Procedure};
+use coop_protocol::calibration::{Calibrate, CalibrationReport, Procedure};
 use coop_protocol::task::{TaskOutcome, TaskRequest};
 use coordinator::task::ValidationInput;
 use sim::NoObserver;
@@ -165,4 +165,63 @@ fn a_wrist_calibrations_legs_are_slowed_to_its_joints_speed_limits() {
     let v = check(&slow, Procedure::Wrist, false).unwrap();
     assert_eq!(v.slowdown().len(), 9, "eight poses and the way back");
     assert!(v.slowdown().iter().any(|&k| k > 2.0), "{:?}", v.slowdown());
+}
+
+/// What a payload calibration measures is believed at once: the tasks submitted
+/// after it are validated with the measured mass (the world's box weighs 20 % more
+/// than the scenario's 5 kg), and the status says the payload is measured.
+#[test]
+fn a_payload_calibration_is_believed_by_the_tasks_after_it() {
+    let s = scenario("two-arm-uncalibrated");
+    let mut cl = sim::ClosedLoop::new(&s).unwrap();
+    let carry = TaskRequest::carry_to(coop_protocol::Pose::from_isometry(&s.object_pose));
+    let before = cl.coordinator.validation_input(&carry);
+    assert_eq!(before.map(|i| i.payload).ok().flatten(), None);
+    // Wrist, pick, bases, payload: within 100 s.
+    let payload = loop {
+        cl.cycle(&mut NoObserver).unwrap();
+        let found = cl.reports.iter().find_map(|r| match r {
+            CalibrationReport::Payload(p) => Some(p.mass),
+            _ => None,
+        });
+        if let Some(m) = found {
+            break m;
+        }
+        let t = cl.time_ns() as f64 * 1e-9;
+        assert!(t < 100.0, "no payload calibration by {t} s");
+    };
+    let truth = cl.world.object.mass;
+    assert!((truth - 6.0).abs() < 1e-9, "{truth}");
+    let input = cl.coordinator.validation_input(&carry).unwrap();
+    assert_eq!(input.payload, Some(payload));
+    assert!(
+        (payload - truth).abs() < 0.01 * truth,
+        "{payload} kg, truly {truth}"
+    );
+    let status = cl.coordinator.status(0);
+    assert!(
+        status.calibration.as_ref().is_some_and(|c| c.payload),
+        "{status:?}"
+    );
+}
+
+/// A request without its own mass is checked with the payload the validation input
+/// carries: 60 kg is more than the arms hold at the pick, 6 kg is not.
+#[test]
+fn the_validator_checks_a_task_with_the_measured_payload() {
+    let s = scenario("two-arm-pick-place");
+    let q: Vec<Vec<f64>> = s.arms.iter().map(|a| a.q_start.clone()).collect();
+    let to = nalgebra::Isometry3::translation(0.45, 0.0, 0.35);
+    let carry = TaskRequest::carry_to(coop_protocol::Pose::from_isometry(&to));
+    let mut v = s.task_validator().unwrap();
+    let mut input = ValidationInput::new(s.object_pose, q, false);
+    input.payload = Some(6.0);
+    assert!(v.check(carry.clone(), input.clone()).is_ok());
+    input.payload = Some(60.0);
+    let why = v.check(carry.clone(), input.clone()).unwrap_err();
+    assert_eq!(why.check, "torque", "{why}");
+    assert!(why.detail.contains("holding 60 kg"), "{why}");
+    // The measured mass stood for that check only.
+    input.payload = None;
+    assert!(v.check(carry, input).is_ok());
 }
