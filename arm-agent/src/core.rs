@@ -17,6 +17,9 @@
 
 use std::collections::VecDeque;
 
+mod calibration;
+pub use calibration::CalibrationRefused;
+
 use arm_dynamics::{ArmDynamics, ArmModel, StateError, min_jerk};
 use coop_protocol::convert::{vector6, write_row_major};
 use coop_protocol::latency::Histogram;
@@ -109,7 +112,8 @@ const EVENT_QUEUE: usize = 64;
 /// - [`handle_estop`](Self::handle_estop): the emergency stop was engaged or released;
 /// - [`handle_coordinator_liveliness`](Self::handle_coordinator_liveliness): the
 ///   coordinator's token appeared or vanished;
-/// - [`handle_timeout`](Self::handle_timeout): the instant of `poll_timeout` passed.
+/// - [`handle_timeout`](Self::handle_timeout): the instant of `poll_timeout` passed;
+/// - a wrist calibration from the coordinator, believed or refused (`calibration.rs`).
 ///
 /// Outputs:
 /// - [`poll_state`](Self::poll_state): the state message of this cycle's sample,
@@ -277,6 +281,10 @@ impl AgentCore {
                 self.handle_timeout(now_ns);
                 AgentHandled::Taken
             }
+            AgentInput::WristCalibration(r) => match self.handle_wrist_calibration(now_ns, r) {
+                Ok(()) => AgentHandled::Taken,
+                Err(e) => AgentHandled::CalibrationRefused(e),
+            },
         }
     }
 

@@ -332,6 +332,8 @@ pub struct WristZero {
     taring: bool,
     tared: bool,
     last_ns: Option<u64>,
+    /// The gripper was last asked to open (or never asked: the tool is free).
+    open: bool,
 }
 
 impl WristZero {
@@ -349,12 +351,19 @@ impl WristZero {
             taring: false,
             tared: bias.is_some(),
             last_ns: None,
+            open: true,
         }
     }
 
     /// The gripper was asked to open (`true`: tare from now on) or to close (freeze).
     pub fn set_gripper_open(&mut self, open: bool) {
         self.taring = open && self.filter_ns.is_some();
+        self.open = open;
+    }
+
+    /// Whether the gripper was last asked to open (or never asked).
+    pub fn gripper_open(&self) -> bool {
+        self.open
     }
 
     /// The offset learned so far (tip frame).

@@ -7,7 +7,7 @@
 //! The core calls it in the order of a sample (`begin_sample`, `velocity`,
 //! `wrist_wrench`, `observe`) and after each torque (`torque_applied`).
 
-use arm_dynamics::{ArmDynamics, StateError};
+use arm_dynamics::{ArmDynamics, RigidInertia, StateError};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
 use crate::estimation::{
@@ -136,6 +136,21 @@ impl Estimator {
             *t = tau[k] - friction.map_or(0.0, |f| f.torque(k, qd[k]));
         }
         self.applied.set(now_ns, &self.observer_tau);
+    }
+
+    /// Whether the gripper was last asked to open (or never asked).
+    pub fn gripper_open(&self) -> bool {
+        self.zero.gripper_open()
+    }
+
+    /// The wrist sensor's zero from now on: the calibrated `bias` (fixed, no tare)
+    /// under the calibrated `tool`, the gripper as it was asked.
+    pub fn believe_wrist(&mut self, tool: RigidInertia, bias: Vector6<f64>) {
+        let open = self.zero.gripper_open();
+        self.zero = WristZero::new(Some(tool), None, Some(bias));
+        self.zero.set_gripper_open(open);
+        self.config.tool = Some(tool);
+        self.config.wrist_bias = Some(bias);
     }
 
     /// The gripper was asked to open (`true`) or close: the tare follows only while

@@ -75,6 +75,20 @@ pub enum AgentEvent {
         /// The fault, or `None` once cleared.
         detail: Option<String>,
     },
+    /// A wrist calibration is believed from now on (its tool's mass, kg).
+    CalibrationApplied {
+        /// When.
+        at_ns: u64,
+        /// The measured tool's mass, kg.
+        mass: f64,
+    },
+    /// A wrist calibration was refused (the zero and tool stay as they were).
+    CalibrationRefused {
+        /// When.
+        at_ns: u64,
+        /// Why.
+        error: crate::core::CalibrationRefused,
+    },
 }
 
 /// The agent core's own counters (a shell's summary writes them as they are).
@@ -109,4 +123,10 @@ pub struct AgentStats {
     /// Torques computed with the agent's own wrench cancelled instead of the
     /// command's, which was older than the command allowed (`cancellation.rs`).
     pub local_cancellations: u64,
+    /// Wrist calibrations believed while running.
+    #[serde(default)]
+    pub calibrations_applied: u64,
+    /// Wrist calibrations refused.
+    #[serde(default)]
+    pub calibrations_refused: u64,
 }

@@ -4,6 +4,7 @@
 
 use arm_dynamics::StateError;
 use coop_protocol::ArmCommand;
+use coop_protocol::calibration::WristReport;
 
 use crate::command_check::CommandRejected;
 
@@ -32,6 +33,9 @@ pub enum AgentInput<'a> {
     CoordinatorLiveliness(bool),
     /// The instant `poll_timeout` gave has come.
     Timeout,
+    /// A wrist calibration of this arm from the coordinator (`arm/<i>/calibration`):
+    /// believed from now on, or refused with the reason.
+    WristCalibration(&'a WristReport),
 }
 
 /// What the agent core made of an input.
@@ -44,6 +48,8 @@ pub enum AgentHandled {
     SampleRefused(StateError),
     /// A command refused: counted, reported, echoed when the coordinator should know.
     CommandRefused(CommandRejected),
+    /// A wrist calibration refused: counted, reported.
+    CalibrationRefused(crate::core::CalibrationRefused),
 }
 
 impl AgentHandled {

@@ -6,10 +6,11 @@
 //! - [`core`]: the agent's sans-IO state machine ([`AgentCore`]): one input type in
 //!   (`handle`); `poll_state`, `poll_torques`, `poll_gripper`, `poll_timeout`,
 //!   `poll_event`, `stats` out. Modes: following, holding the last command, local
-//!   safe mode.
+//!   safe mode. A wrist calibration handed to it is believed or refused there
+//!   (`core/calibration.rs`, [`core::CalibrationRefused`]).
 //! - [`input`]: that input type ([`AgentInput`]: a sample, a command, the e-stop, a
-//!   robot fault, the coordinator's liveliness, the timeout) and what the core made
-//!   of one ([`AgentHandled`]).
+//!   robot fault, the coordinator's liveliness, the timeout, a wrist calibration) and
+//!   what the core made of one ([`AgentHandled`]).
 //! - [`driven`]: the core joined to its arm's `coop_hardware::Driver` ([`DrivenAgent`]):
 //!   the fault report before each sample, the outputs to the driver, the e-stop
 //!   release that asks a faulted robot to recover.

@@ -246,3 +246,105 @@ fn bad_estimation_settings_are_refused_by_name() {
     let e = AgentCore::new(m, config).unwrap_err();
     assert!(e.to_string().contains("friction.viscous"), "{e}");
 }
+
+/// The UR5 carrying `tool` in its last body, as a scenario builds an arm's model.
+fn model_with(tool: &RigidInertia) -> arm_dynamics::ArmModel {
+    let mut m = model();
+    let tip = m.tip;
+    let last = m.bodies.last_mut().unwrap();
+    *last = last.combined(&tool.transformed(&tip));
+    m
+}
+
+fn agent_with_tool(tool: RigidInertia) -> AgentCore {
+    let mut a = agent(EstimationConfig {
+        tool: Some(tool),
+        tare_filter_ns: Some(50 * MS),
+        ..EstimationConfig::default()
+    });
+    // Rebuilt on the model that carries the tool.
+    let config = a.config().clone();
+    a = AgentCore::new(model_with(&tool), config).unwrap();
+    a
+}
+
+fn report(arm: u16, mass: f64, bias: [f64; 6]) -> coop_protocol::calibration::WristReport {
+    coop_protocol::calibration::WristReport {
+        arm,
+        bias,
+        tool_mass: mass,
+        tool_com: [0.004, -0.002, 0.055],
+        std: [0.0; 4],
+        residual: [0.0; 2],
+        poses: 8,
+        condition: 2.0,
+    }
+}
+
+/// A wrist calibration handed to a running agent is believed at once: a raw reading
+/// that is the measured bias plus the measured tool's weight reads zero, and the
+/// model's gravity torques are those of an agent built with the measured tool. It
+/// is refused, saying why, for another arm, a NaN, a tool 60 % off the configured
+/// one, or a closed gripper — the zero and the model then stay as they were.
+#[test]
+fn a_wrist_calibration_is_believed_while_running_or_refused_saying_why() {
+    use arm_agent::AgentInput;
+    use arm_agent::core::CalibrationRefused;
+    let bias = [1.5, -2.0, 3.0, 0.05, -0.08, 0.03];
+    let measured = RigidInertia {
+        mass: 1.1,
+        com: Vector3::new(0.004, -0.002, 0.055),
+        inertia: tool().inertia,
+    };
+    let mut a = agent_with_tool(tool());
+    a.feed_sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    let before = a.dynamics().gravity_torques().clone();
+    let refusals = [
+        (report(1, 1.1, bias), "arm 1"),
+        (report(0, f64::NAN, bias), "tool_mass"),
+        (report(0, 1.6, bias), "more than 50 % off"),
+    ];
+    for (r, why) in &refusals {
+        let handled = a.handle(MS, AgentInput::WristCalibration(r));
+        let arm_agent::AgentHandled::CalibrationRefused(e) = handled else {
+            panic!("{handled:?}");
+        };
+        assert!(e.to_string().contains(why), "{e}");
+        assert_eq!(a.dynamics().gravity_torques(), &before, "the model stays");
+    }
+    // A closed gripper: the sensor carries what it holds.
+    a.handle(
+        MS,
+        AgentInput::Command(&command(1, 1, 0, GripperCommand::Close)),
+    );
+    let handled = a.handle(2 * MS, AgentInput::WristCalibration(&report(0, 1.1, bias)));
+    assert_eq!(
+        handled,
+        arm_agent::AgentHandled::CalibrationRefused(CalibrationRefused::GripperClosed)
+    );
+    a.handle(
+        3 * MS,
+        AgentInput::Command(&command(2, 1, 0, GripperCommand::Open)),
+    );
+    let handled = a.handle(4 * MS, AgentInput::WristCalibration(&report(0, 1.1, bias)));
+    assert!(handled.is_taken(), "{handled:?}");
+    assert_eq!(a.stats().calibrations_applied, 1);
+    assert_eq!(a.stats().calibrations_refused, 4);
+    // The model: as if built with the measured tool.
+    let mut fresh = agent_with_tool(measured);
+    fresh.feed_sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    let diff = (a.dynamics().gravity_torques() - fresh.dynamics().gravity_torques()).norm();
+    assert!(diff < 1e-9, "gravity torques {diff} off");
+    assert!((a.dynamics().gravity_torques() - &before).norm() > 0.05);
+    // The zero: bias plus the measured tool's weight reads nothing, here and turned.
+    for (k, q) in [Q, [0.4, -1.0, 1.1, -1.6, 0.3, 1.0]].iter().enumerate() {
+        let t = (10 + k as u64) * MS;
+        a.feed_sample(t, q, &[0.0; 6], &[0.0; 6]).unwrap();
+        let r_tip = a.dynamics().tip_pose().rotation;
+        let raw = Vector6::from(bias) + tool_weight(&measured, &r_tip, &Vector3::from(G));
+        a.feed_sample(t + MS / 2, q, &[0.0; 6], raw.as_ref())
+            .unwrap();
+        let h = Vector6::from(a.state().wrench);
+        assert!(h.norm() < 1e-9, "pose {k}: {h}");
+    }
+}

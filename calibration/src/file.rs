@@ -35,8 +35,9 @@
 use serde::{Deserialize, Serialize};
 
 /// How far a measured tool mass may be from its datasheet's before the file is
-/// refused, as a fraction (a wrong gripper, or a sensor that does not feel it).
-pub const TOOL_MASS_DOUBT: f64 = 0.5;
+/// refused, as a fraction (a wrong gripper, or a sensor that does not feel it): the
+/// agents' own bound for a wrist calibration handed to them.
+pub use coop_protocol::calibration::TOOL_MASS_DOUBT;
 
 /// The file's version this code reads and writes.
 pub const VERSION: u32 = 1;

@@ -12,7 +12,7 @@
 //! | key (under `<prefix>/<cell>/`) | accepted from |
 //! |---|---|
 //! | `arm/<i>/state`, `sim/arm/<i>/torque`, liveliness `alive/arm/<i>` | `arm-<i>` |
-//! | `arm/*/command`, `coordinator/status`, liveliness `alive/coordinator` | `coordinator` |
+//! | `arm/*/command`, `arm/*/calibration`, `coordinator/status`, liveliness `alive/coordinator` | `coordinator` |
 //! | `sim/arm/*/sensors`, `sim/truth` | `world` |
 //! | `estop`, queries on `task`, `task/control`, `obstacles` | the operators |
 //! | queryables and replies on `task`, `task/control`, `obstacles` | `coordinator` |
@@ -118,6 +118,7 @@ impl Cell {
                 &["put"],
                 vec![
                     self.key("arm/*/command"),
+                    self.key("arm/*/calibration"),
                     self.key("coordinator/status"),
                     self.key("task/events"),
                 ],

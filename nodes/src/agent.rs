@@ -13,7 +13,7 @@ use arm_agent::{AgentCore, AgentEvent, AgentInput, AgentStats, DrivenAgent};
 use coop_link::control_publisher;
 use coop_link::{CellArgs, Exposure, FaultArgs, Faults, FaultyInbox, FaultyOutbox, ZenohArgs};
 use coop_protocol::latency::{Histogram, LatencySummary};
-use coop_protocol::wire::{decode_command, decode_estop, encode};
+use coop_protocol::wire::{decode_any, decode_command, decode_estop, encode};
 use coop_protocol::{AgentMode, TrafficCounters};
 use coop_scenario::{DriverSpec, Scenario};
 use serde::{Deserialize, Serialize};
@@ -166,6 +166,8 @@ enum Incoming {
     },
     /// An emergency-stop message, undecoded.
     Estop(Vec<u8>),
+    /// A wrist calibration of this arm (`arm/<i>/calibration`), undecoded.
+    Calibration(Vec<u8>),
     /// The coordinator's liveliness token appeared (true) or vanished.
     Coordinator(bool),
 }
@@ -182,6 +184,7 @@ fn exposure(m: &Incoming) -> Exposure {
 struct Subscriptions {
     _commands: zenoh::pubsub::Subscriber<()>,
     _estop: zenoh::pubsub::Subscriber<()>,
+    _calibration: zenoh::pubsub::Subscriber<()>,
     _coordinator: zenoh::pubsub::Subscriber<()>,
 }
 
@@ -210,6 +213,14 @@ fn subscribe(
         })
         .wait()
         .map_err(zerr)?;
+    let tx = inbox.sender();
+    let calibration = session
+        .declare_subscriber(keys.calibration(arm))
+        .callback(move |s| {
+            let _ = tx.send(Incoming::Calibration(s.payload().to_bytes().to_vec()));
+        })
+        .wait()
+        .map_err(zerr)?;
     // A token that comes back is a new coordinator process, whose command sequence
     // starts over (the core's rule).
     let tx = inbox.sender();
@@ -227,6 +238,7 @@ fn subscribe(
     Ok(Subscriptions {
         _commands: commands,
         _estop: estop,
+        _calibration: calibration,
         _coordinator: coordinator,
     })
 }
@@ -341,6 +353,17 @@ impl Shell<'_> {
                 self.core
                     .handle(now, AgentInput::CoordinatorLiveliness(alive));
             }
+            Incoming::Calibration(bytes) => {
+                match decode_any::<coop_protocol::calibration::WristReport>(&bytes) {
+                    // Believed or refused, an event says which.
+                    Ok(r) => drop(self.core.handle(now, AgentInput::WristCalibration(&r))),
+                    Err(e) => drop(self.refusals.refuse(
+                        now,
+                        e.kind(),
+                        &format_args!("calibration: {e}"),
+                    )),
+                }
+            }
         }
         Ok(())
     }
@@ -378,6 +401,14 @@ impl Shell<'_> {
                     Some(d) => eprintln!("arm-agent {}: the robot stopped itself: {d}", self.arm),
                     None => eprintln!("arm-agent {}: the robot recovered", self.arm),
                 },
+                AgentEvent::CalibrationApplied { mass, .. } => eprintln!(
+                    "arm-agent {}: wrist calibration believed (tool {mass:.3} kg)",
+                    self.arm
+                ),
+                AgentEvent::CalibrationRefused { at_ns, error } => {
+                    eprintln!("arm-agent {}: wrist calibration refused: {error}", self.arm);
+                    self.refusals.refuse(at_ns, "calibration_refused", &error);
+                }
             }
         }
         Ok(())

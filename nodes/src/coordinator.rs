@@ -245,6 +245,8 @@ struct Shell<'a> {
     validating: bool,
     /// Where ended tasks are told.
     task_events: zenoh::pubsub::Publisher<'a>,
+    /// Per arm, where its wrist calibration is handed to its agent.
+    wrist_calibrations: Vec<zenoh::pubsub::Publisher<'a>>,
     /// The tasks' state file, and what it holds now.
     task_state: Option<(PathBuf, Option<coordinator::task::TaskSnapshot>)>,
     /// The calibration file, what it holds, and the cell as its scenario writes it
@@ -556,10 +558,31 @@ impl Shell<'_> {
         }
     }
 
+    /// Hands each arm's wrist calibration to its agent, which believes it from then
+    /// on (`arm/<i>/calibration`, docs/protocol.md).
+    fn hand_wrists(&mut self, report: &coop_protocol::calibration::CalibrationReport) {
+        let coop_protocol::calibration::CalibrationReport::Wrist(arms) = report else {
+            return;
+        };
+        for w in arms {
+            let Some(publisher) = self.wrist_calibrations.get(usize::from(w.arm)) else {
+                continue;
+            };
+            encode(w, &mut self.buf);
+            if let Err(e) = publisher.put(self.buf.clone()).wait() {
+                eprintln!(
+                    "coordinator: could not hand arm {} its calibration: {e}",
+                    w.arm
+                );
+            }
+        }
+    }
+
     /// Tells who listens that a task ended, with where it left the object.
     fn tell_ended(&mut self, record: &coordinator::task::TaskRecord) {
         if let Some(report) = &record.calibration {
             self.save_calibration(report);
+            self.hand_wrists(report);
         }
         let ended = coop_protocol::task::TaskEnded {
             version: coop_protocol::PROTOCOL_VERSION,
@@ -820,6 +843,14 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
             .declare_publisher(keys.task_events())
             .wait()
             .map_err(|e| anyhow::anyhow!("{e}"))?,
+        wrist_calibrations: (0..k as u16)
+            .map(|i| {
+                session
+                    .declare_publisher(keys.calibration(i))
+                    .wait()
+                    .map_err(|e| anyhow::anyhow!("{e}"))
+            })
+            .collect::<anyhow::Result<_>>()?,
     };
     if let (Some(path), Some(_)) = (&args.task_state, &scenario.service) {
         shell.take_over(path)?;

@@ -9,6 +9,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::{MessageError, Pose};
 
+/// How far a measured tool mass may be from the one a process was configured with
+/// before it is refused, as a fraction (a wrong gripper, or a sensor that does not
+/// feel it): by a calibration file's check and by an agent handed a wrist
+/// calibration.
+pub const TOOL_MASS_DOUBT: f64 = 0.5;
+
 /// Which calibration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]

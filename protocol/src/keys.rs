@@ -64,6 +64,12 @@ impl CellKeys {
     pub fn command(&self, id: u16) -> String {
         format!("{}/arm/{id}/command", self.base)
     }
+    /// Where the coordinator publishes arm `id`'s wrist calibration (a
+    /// [`crate::calibration::WristReport`], CBOR) when a `calibrate wrist` task
+    /// ends `done`: the agent believes it from then on.
+    pub fn calibration(&self, id: u16) -> String {
+        format!("{}/arm/{id}/calibration", self.base)
+    }
     /// All arms' states (for the coordinator's subscriber).
     pub fn all_states(&self) -> String {
         format!("{}/arm/*/state", self.base)
@@ -147,6 +153,7 @@ mod tests {
         let k = CellKeys::new("coop", "lab-1").unwrap();
         assert_eq!(k.state(3), "coop/lab-1/arm/3/state");
         assert_eq!(k.command(0), "coop/lab-1/arm/0/command");
+        assert_eq!(k.calibration(1), "coop/lab-1/arm/1/calibration");
         assert_eq!(k.status(), "coop/lab-1/coordinator/status");
         assert_eq!(k.task(), "coop/lab-1/task");
         assert_eq!(k.task_control(), "coop/lab-1/task/control");

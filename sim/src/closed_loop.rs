@@ -372,6 +372,17 @@ impl ClosedLoop {
         self.tasks.ended(ended, Some(&self.world.object.pose));
         if let Some(report) = &r.calibration {
             self.reports.push(report.clone());
+            // The coordinator hands each wrist calibration to its agent (as over
+            // `arm/<i>/calibration`; here at once).
+            if let coop_protocol::calibration::CalibrationReport::Wrist(arms) = report {
+                for w in arms {
+                    let i = usize::from(w.arm);
+                    if let Some(agent) = self.agents.get_mut(i) {
+                        let now = self.network.clocks[i].at(self.t_ns);
+                        agent.handle(now, AgentInput::WristCalibration(w));
+                    }
+                }
+            }
             let zeros: Vec<_> = (0..self.world.arms.len())
                 .map(|i| self.sensors.zero(i))
                 .collect();

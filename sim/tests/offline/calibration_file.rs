@@ -151,3 +151,67 @@ fn a_calibration_for_another_cell_or_with_a_bad_number_is_refused_naming_the_fie
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A wrist calibration is believed at once: the agents take the measured bias and
+/// tool from the coordinator when the task ends, and the carries after it in the
+/// same run are those of a calibrated cell (the tools' masses, 10 % off the
+/// datasheet, were the uncalibrated cell's largest error). Each agent reports one
+/// calibration believed and none refused, and its zero is the measured bias.
+#[test]
+fn a_wrist_calibration_is_believed_by_the_agents_for_the_carries_after_it() {
+    let mut calibrated = scenario("two-arm-uncalibrated");
+    calibrated.tasks.retain(|t| {
+        t.request
+            .calibrate
+            .as_ref()
+            .is_some_and(|c| c.procedure == coop_protocol::calibration::Procedure::Wrist)
+            || t.request.place
+    });
+    calibrated.duration = 85.0;
+    assert_eq!(calibrated.tasks.len(), 3);
+    let mut cl = ClosedLoop::new(&calibrated).unwrap();
+    for _ in 0..calibrated.cycles() {
+        cl.cycle(&mut NoObserver).unwrap();
+    }
+    let after = cl.metrics(0.0);
+    let Some(coop_protocol::calibration::CalibrationReport::Wrist(wrists)) = cl.reports.first()
+    else {
+        panic!("a wrist calibration: {:?}", cl.reports);
+    };
+    for w in wrists {
+        let agent = &cl.agents[usize::from(w.arm)];
+        assert_eq!(agent.stats().calibrations_applied, 1, "arm {}", w.arm);
+        assert_eq!(agent.stats().calibrations_refused, 0, "arm {}", w.arm);
+        let zero = agent.tare_offset().expect("a zero");
+        assert!(
+            (zero - nalgebra::Vector6::from(w.bias)).norm() < 1e-12,
+            "{zero}"
+        );
+    }
+    let before = run(&carries_only(), &carries_only());
+    assert!(
+        after.tasks.len() == 3
+            && after
+                .tasks
+                .iter()
+                .all(|t| t.outcome == coop_protocol::task::TaskOutcome::Done),
+        "{:?}",
+        after.tasks
+    );
+    let (b, a) = (
+        before.internal_force_true_rms_n.unwrap(),
+        after.internal_force_true_rms_n.unwrap(),
+    );
+    println!(
+        "carries: uncalibrated {b:.3} N, {:.3} mm; after the wrist calibration {a:.3} N, {:.3} mm",
+        before.absolute_position_rms_m * 1e3,
+        after.absolute_position_rms_m * 1e3
+    );
+    assert!(a < 0.7 * b, "true internal force {b} → {a} N");
+    assert!(
+        after.absolute_position_rms_m < 0.5 * before.absolute_position_rms_m,
+        "absolute RMS {} → {} m",
+        before.absolute_position_rms_m,
+        after.absolute_position_rms_m
+    );
+}
