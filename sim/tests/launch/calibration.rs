@@ -6,7 +6,7 @@
 //! to the cell as a user would, with `coop calibrate`: `bases` with nothing held is
 //! refused saying why; after `coop task submit --no-place`, `payload --wait` prints
 //! its estimate and exits 0. The coordinator wrote every result into the launch's
-//! calibration file.
+//! calibration file, and handed each agent its wrist calibration, which it believed.
 
 use std::time::{Duration, Instant};
 
@@ -101,6 +101,17 @@ fn the_uncalibrated_cell_calibrates_over_zenoh_and_coop_calibrate_reports() {
     .unwrap();
     assert_eq!((file.wrist.len(), file.bases.len()), (2, 1), "{file:?}");
     assert!(file.payload.is_some(), "{file:?}");
+    // Each agent believed its wrist calibration over arm/<i>/calibration when the
+    // task ended (the carries after it ran on the measured tools).
+    for a in &m.agents {
+        assert_eq!(
+            (a.stats.calibrations_applied, a.stats.calibrations_refused),
+            (1, 0),
+            "arm {}: {:?}",
+            a.arm,
+            a.stats
+        );
+    }
     common::assert_every_agent_ended_safe(&m);
     std::fs::remove_dir_all(&out).ok();
 }
