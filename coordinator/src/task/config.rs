@@ -35,6 +35,9 @@ pub struct TaskConfig {
     pub place_slowdown: f64,
     /// Time to settle after each move before its end is checked, s.
     pub settle_s: f64,
+    /// Duration of the move that lets go of the fingers' preload before the lift
+    /// (`relax.rs`; only with `grasp_stiffness`), s.
+    pub relax_s: f64,
     /// The grasp's contact is judged over this last part of the squeeze's settle, s
     /// (`contact.rs`); at most `settle_s`.
     pub contact_window_s: f64,
@@ -90,6 +93,7 @@ impl TaskConfig {
             press: 0.01,
             place_slowdown: 3.0,
             settle_s: 0.3,
+            relax_s: 0.2,
             contact_window_s: 0.1,
             reach_tolerance: 0.003,
             arrive_timeout_s: 2.0,

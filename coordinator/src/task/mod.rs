@@ -4,6 +4,8 @@
 //!
 //! - [`plan`]: the poses and timing of a task (pre-grasp and grasp poses, the object's
 //!   path, the lowering), from the request, the grasp frames and the limits.
+//! - [`relax`]: the move that lets go of the fingers' preload on the resting object
+//!   before the lift.
 //! - [`runner`]: the state machine that runs the queue of tasks, phase by phase, with
 //!   the checks that end a phase (arrival, contact, support) or abort the task.
 //! - [`validate`]: the checks before acceptance (reachability, joint limits,
@@ -21,6 +23,7 @@
 pub mod config;
 pub mod contact;
 pub mod plan;
+pub mod relax;
 pub mod runner;
 pub mod snapshot;
 pub mod support;

@@ -51,7 +51,7 @@ use crate::law::cooperative_state::{CooperativeState, rotate6};
 use crate::law::trajectory::{InternalSchedule, Trajectory};
 use crate::task::config::TaskConfig;
 use crate::task::contact::ContactWindow;
-use crate::task::plan::{Plan, end_time, timed_path};
+use crate::task::plan::{Leg, Plan, end_time, legs_path, timed_path};
 use crate::task::snapshot::{RunningTask, TaskSnapshot};
 use crate::task::validated::Validated;
 
@@ -94,6 +94,16 @@ enum Stage {
     },
     Close,
     Squeeze,
+    /// The contact confirmed, the object still resting: the reference moves to let go
+    /// of the fingers' preload (`relax.rs`), ending at stage time `end`; round
+    /// `round` of at most `RELAX_ROUNDS`, at `gain`, against the released wrench
+    /// `before` it was planned from.
+    Relax {
+        end: f64,
+        round: u32,
+        gain: nalgebra::Vector3<f64>,
+        before: nalgebra::Vector3<f64>,
+    },
     Carry {
         end: f64,
         path: Trajectory,
@@ -139,7 +149,9 @@ impl Stage {
         match self {
             Stage::Idle => Phase::Idle,
             Stage::Approach { .. } => Phase::Approach,
-            Stage::OntoGrasp { .. } | Stage::Close | Stage::Squeeze => Phase::Grasp,
+            Stage::OntoGrasp { .. } | Stage::Close | Stage::Squeeze | Stage::Relax { .. } => {
+                Phase::Grasp
+            }
             Stage::Carry { .. } => Phase::Carry,
             Stage::Lower { .. } | Stage::Settle => Phase::Place,
             Stage::Unsqueeze | Stage::Open | Stage::Retreat { .. } => Phase::Release,
@@ -582,6 +594,7 @@ impl TaskRunner {
         match &self.stage {
             Stage::Close
             | Stage::Squeeze
+            | Stage::Relax { .. }
             | Stage::Carry { .. }
             | Stage::Lower { .. }
             | Stage::Settle

@@ -230,3 +230,56 @@ fn an_object_off_by_up_to_the_capture_tolerance_is_squeezed_as_asked() {
         "as the nominal object: {off} N against {nominal} N"
     );
 }
+
+/// Fingers that close a millimetre off their tools stretch their grasps by that
+/// much; what the loops leave of it the table's friction holds — a net push and a
+/// turn of the resting box — and lets go at the lift, shearing the grasps. The cell
+/// relaxes it before the lift (`coordinator/src/task/relax.rs`): two-arm-uncalibrated's
+/// carries with its fingers' errors alone carry as those without (true internal
+/// force RMS within 0.03 N, the largest measured internal force below 1.2 N, where
+/// the lift sheared 3.8 N before).
+#[test]
+fn fingers_off_their_tools_are_relaxed_before_the_lift() {
+    let carries = |fingers: bool| {
+        let mut s = scenario("two-arm-uncalibrated");
+        s.tasks
+            .retain(|t| t.request.calibrate.is_none() && t.request.place);
+        s.duration = 30.0;
+        let errors: Vec<ArmErrorToml> = s
+            .plant
+            .arms
+            .iter()
+            .map(|a| ArmErrorToml {
+                grasp: a.grasp.filter(|_| fingers),
+                ..ArmErrorToml::default()
+            })
+            .collect();
+        s.plant = sim::scenario::real_arm::PlantToml {
+            arms: errors,
+            ..Default::default()
+        };
+        let m = sim::run(&s, &mut NoObserver).unwrap().1;
+        assert!(m.trip.is_none(), "{:?}", m.trip);
+        assert!(
+            m.tasks.iter().all(|t| t.outcome == TaskOutcome::Done),
+            "{:?}",
+            m.tasks
+        );
+        m
+    };
+    let (with, without) = (carries(true), carries(false));
+    let (f, f0) = (
+        with.internal_force_true_rms_n.unwrap(),
+        without.internal_force_true_rms_n.unwrap(),
+    );
+    println!(
+        "fingers 1 mm off: {f:.3} N RMS (max {:.2} N); without: {f0:.3} N (max {:.2} N)",
+        with.internal_force_max_n, without.internal_force_max_n
+    );
+    assert!(f <= f0 + 0.03, "{f} N against {f0} N");
+    assert!(
+        with.internal_force_max_n < 1.2,
+        "{} N",
+        with.internal_force_max_n
+    );
+}

@@ -68,7 +68,8 @@ impl TaskRunner {
     /// lies where [`Self::object`] says (which a placing task updates as it lets go).
     pub fn holds_object(&self) -> bool {
         match &self.stage {
-            Stage::Carry { .. }
+            Stage::Relax { .. }
+            | Stage::Carry { .. }
             | Stage::Lower { .. }
             | Stage::Settle
             | Stage::Unsqueeze

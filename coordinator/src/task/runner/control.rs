@@ -234,7 +234,7 @@ impl TaskRunner {
                         self.stopped(Stop::Cancel, resume, now_ns, supervisor, state, inputs);
                         true
                     }
-                    Stage::Close | Stage::Squeeze => {
+                    Stage::Close | Stage::Squeeze | Stage::Relax { .. } => {
                         // Not holding yet: let go and back off.
                         self.hold_here(inputs);
                         self.enter(Stage::Open, now_ns, supervisor, state, inputs);

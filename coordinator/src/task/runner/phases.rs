@@ -96,6 +96,7 @@ impl TaskRunner {
             }
             Stage::Close => (t >= self.config.gripper_time_s).then_some(Ok(())),
             Stage::Squeeze => self.contact(t, state, inputs),
+            Stage::Relax { end, .. } => (t >= end + self.config.settle_s).then_some(Ok(())),
             Stage::Carry { end, .. } => (t >= end + self.config.settle_s).then_some(Ok(())),
             // A hold during a brake of the object stopped it where it was: the brake
             // is over (its timing would restart it at the speed it had).
@@ -300,7 +301,13 @@ impl TaskRunner {
                 self.decide(program, 0.0);
                 Stage::Squeeze
             }
-            Stage::Squeeze => self.carry_stage(supervisor),
+            Stage::Squeeze => self.relax_stage(supervisor, inputs, None),
+            Stage::Relax {
+                round,
+                gain,
+                before,
+                ..
+            } => self.relax_stage(supervisor, inputs, Some((round, gain, before))),
             Stage::Carry { .. } => self.after_carry(now_ns, supervisor, inputs),
             Stage::Survey { path, .. } => self.after_survey(path.is_some(), now_ns, inputs),
             Stage::Lower { .. } => {
@@ -376,6 +383,53 @@ impl TaskRunner {
                 weight: carried_weight(inputs),
                 path: lower,
             }
+        }
+    }
+
+    /// The contact is confirmed (`last`: or a round of relaxing, with its round,
+    /// gain and the wrench it started from, is over): the next move that lets go of
+    /// the fingers' preload on the resting object (`relax.rs`), or the carry when
+    /// there is none left to let go of, the rounds are spent, or there is no grasp
+    /// stiffness to judge it by.
+    fn relax_stage(
+        &mut self,
+        supervisor: &Supervisor,
+        inputs: &[ArmInput],
+        last: Option<(u32, nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)>,
+    ) -> Stage {
+        use crate::task::relax;
+        let from = self.reference_pose(supervisor);
+        let next = match last {
+            None => Some((0, nalgebra::Vector3::repeat(1.0))),
+            Some((round, gain, before)) => {
+                let after =
+                    relax::released_at_lift(&relax::net_wrench(inputs, &from.translation.vector));
+                relax::next_gain(&gain, &before, &after).map(|g| (round + 1, g))
+            }
+        };
+        let relaxed = next
+            .filter(|(round, _)| *round < relax::RELAX_ROUNDS)
+            .zip(self.config.grasp_stiffness.as_deref())
+            .and_then(|((round, gain), k)| {
+                relax::relaxed_pose(&from, inputs, k, &gain).map(|r| (round, gain, r))
+            });
+        let Some((round, gain, (to, before))) = relaxed else {
+            return self.carry_stage(supervisor);
+        };
+        let c = self.current.as_ref().expect("a task");
+        let leg = Leg {
+            to,
+            given: Some(self.config.relax_s),
+            slowdown: 1.0,
+        };
+        let (path, _) = legs_path(&from, &[leg], &c.plan.slow);
+        let end = end_time(&path);
+        self.decide((path, steady(&c.squeeze)), 0.0);
+        Stage::Relax {
+            end,
+            round,
+            gain,
+            before,
         }
     }
 
@@ -525,7 +579,12 @@ impl TaskRunner {
             + 2.0 * cfg.settle_s
             + cfg.gripper_time_s
             + cfg.squeeze_ramp_s
-            + cfg.settle_s;
+            + cfg.settle_s
+            + if cfg.grasp_stiffness.is_some() {
+                cfg.relax_s + cfg.settle_s
+            } else {
+                0.0
+            };
         let carry = end_time(&plan.carry) + cfg.settle_s;
         let place = end_time(&plan.lower)
             + cfg.settle_s

@@ -1,0 +1,311 @@
+//! The fingers' preload, let go before the lift. Fingers close a millimetre from
+//! where the tools are (real fingers do; `[[plant.arms]] grasp` in the world), so
+//! once closed each grasp's spring pushes the resting object. The internal-force
+//! loop takes out what the arms push against each other; what they push together
+//! (the net wrench on the object) the table's friction holds, and the lift lets go
+//! of it at once: the object jumps in the grasps, and the internal force with it
+//! (3.8 N peaks with 1 mm fingers against 1.3 N without, docs/control.md). The
+//! remedy: before the lift, move the held object's reference by the small move
+//! that takes the net wrench to zero through the grasps' springs, the object still
+//! held by the table's friction.
+
+use nalgebra::{Isometry3, Matrix3, Matrix6, Translation3, UnitQuaternion, Vector3, Vector6};
+
+use crate::law::arm_input::ArmInput;
+use arm_dynamics::skew;
+
+/// The largest relaxing move, m and rad: a net wrench that needs more is not the
+/// fingers' preload (the object pressed against something); the move stops there.
+pub const RELAX_BOUND: (f64, f64) = (0.002, 0.01);
+
+/// A net wrench below this, in the plane of the table (N) and about the vertical
+/// (N·m), is let be: a few micrometres of tracking error when the fingers close
+/// leave half of it, the sensors' noise a tenth (and it costs the lift nothing
+/// measurable).
+pub const RELAXED: (f64, f64) = (1.0, 0.1);
+
+/// The rounds of relaxing moves at most: the support's own compliance lets the box
+/// follow a move, so a round takes out only part of the wrench (the next round's
+/// gain is raised by what the last one achieved).
+pub const RELAX_ROUNDS: u32 = 4;
+
+/// The net wrench the arms put on the object, [force; moment about `origin`], world
+/// frame: each `h̃_i` is what the object exerts on end-effector i (moment about the
+/// end-effector), so the arm exerts −h̃_i on the object there.
+pub fn net_wrench(inputs: &[ArmInput], origin: &Vector3<f64>) -> Vector6<f64> {
+    inputs.iter().fold(Vector6::zeros(), |acc, a| {
+        let f = -a.wrench.fixed_rows::<3>(0);
+        let m = -a.wrench.fixed_rows::<3>(3);
+        let r = a.pose.translation.vector - origin;
+        let moment = m + r.cross(&f);
+        acc + Vector6::new(f.x, f.y, f.z, moment.x, moment.y, moment.z)
+    })
+}
+
+/// The grasps' stiffness at the object, 6×6 about `origin` (world frame): the
+/// change of the net wrench on a fixed object when every tool moves rigidly with a
+/// small displacement [dp; dθ] about `origin`. Tool i moves by dp + dθ × r_i and
+/// turns by dθ, its spring (`stiffness` [k_t ×3, k_r ×3] along its own axes) then
+/// pushes the object by ΔF_i = K_t,i (dp − S(r_i) dθ), ΔM_i = K_r,i dθ + S(r_i) ΔF_i.
+pub fn grasp_stiffness_at(
+    inputs: &[ArmInput],
+    origin: &Vector3<f64>,
+    stiffness: &[[f64; 6]],
+) -> Matrix6<f64> {
+    let mut k = Matrix6::zeros();
+    for (a, s) in inputs.iter().zip(stiffness) {
+        let rot = a.pose.rotation.to_rotation_matrix();
+        let r = rot.matrix();
+        let kt = r * Matrix3::from_diagonal(&Vector3::new(s[0], s[1], s[2])) * r.transpose();
+        let kr = r * Matrix3::from_diagonal(&Vector3::new(s[3], s[4], s[5])) * r.transpose();
+        let sr = skew(&(a.pose.translation.vector - origin));
+        let mut block = Matrix6::zeros();
+        block.fixed_view_mut::<3, 3>(0, 0).copy_from(&kt);
+        block.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-kt * sr));
+        block.fixed_view_mut::<3, 3>(3, 0).copy_from(&(sr * kt));
+        block
+            .fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&(kr - sr * kt * sr));
+        k += block;
+    }
+    k
+}
+
+/// What a resting object's support lets go of at lift-off, of the arms' net wrench
+/// `h` ([force; moment], world frame): its friction's part — the force in the
+/// table's plane and the moment about the vertical, [f_x, f_y, m_z]. (The weight and
+/// the tilt the support carries come off smoothly as the lift takes them.)
+pub fn released_at_lift(h: &Vector6<f64>) -> Vector3<f64> {
+    Vector3::new(h[0], h[1], h[5])
+}
+
+/// Whether `released` ([`released_at_lift`]) is small enough to lift with.
+pub fn relaxed(released: &Vector3<f64>) -> bool {
+    released.fixed_rows::<2>(0).norm() < RELAXED.0 && released.z.abs() < RELAXED.1
+}
+
+/// The relaxing move of the held object's reference `from` (its origin the
+/// absolute frame's): in the table's plane and about the vertical, δ = −G K⁻¹ H with
+/// H the part of the arms' net wrench the support's friction holds
+/// ([`released_at_lift`]), K the grasps' stiffness for those three (`gain` G, one
+/// per component, ≥ 1, makes up for a support that yields too), limited to [`RELAX_BOUND`] (scaled down
+/// whole). The pose it ends at and H; None when H is already [`relaxed`] or K is
+/// singular.
+pub fn relaxed_pose(
+    from: &Isometry3<f64>,
+    inputs: &[ArmInput],
+    stiffness: &[[f64; 6]],
+    gain: &Vector3<f64>,
+) -> Option<(Isometry3<f64>, Vector3<f64>)> {
+    let origin = from.translation.vector;
+    let h = released_at_lift(&net_wrench(inputs, &origin));
+    if relaxed(&h) {
+        return None;
+    }
+    let k6 = grasp_stiffness_at(inputs, &origin, stiffness);
+    let idx = [0, 1, 5];
+    let k = Matrix3::from_fn(|r, c| k6[(idx[r], idx[c])]);
+    let mut delta = -k.lu().solve(&h)?.component_mul(gain);
+    let (dp, dth) = (delta.fixed_rows::<2>(0).norm(), delta.z.abs());
+    if !(dp.is_finite() && dth.is_finite()) {
+        return None;
+    }
+    let scale = (RELAX_BOUND.0 / dp).min(RELAX_BOUND.1 / dth).min(1.0);
+    delta *= scale;
+    let p = origin + Vector3::new(delta.x, delta.y, 0.0);
+    let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), delta.z);
+    Some((
+        Isometry3::from_parts(Translation3::from(p), turn * from.rotation),
+        h,
+    ))
+}
+
+/// The next round's gains, per component of the released wrench, from what the
+/// last round achieved: it went from `before` to `after` under `gain`; a component
+/// of which a fraction r was taken out says the support yields (1 − r)/r as much as
+/// the grasps along it, so the next asks 1/r as much (within 1–20). A component
+/// already below its [`RELAXED`] bound, or that did not fall (the others' coupling,
+/// or noise), keeps its gain. None when the round made the
+/// released wrench no smaller (weighing a N·m as 10 N): relaxing stops there.
+pub fn next_gain(
+    gain: &Vector3<f64>,
+    before: &Vector3<f64>,
+    after: &Vector3<f64>,
+) -> Option<Vector3<f64>> {
+    let w = Vector3::new(1.0, 1.0, 10.0);
+    if after.component_mul(&w).norm() >= before.component_mul(&w).norm() {
+        return None;
+    }
+    let small = [RELAXED.0 / 2.0, RELAXED.0 / 2.0, RELAXED.1];
+    Some(Vector3::from_fn(|j, _| {
+        if before[j].abs() < small[j] {
+            return gain[j];
+        }
+        let r = 1.0 - after[j] / before[j];
+        if r <= 0.05 {
+            return gain[j];
+        }
+        (gain[j] / r).clamp(1.0, 20.0)
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix6;
+
+    fn arm(pose: Isometry3<f64>, wrench: Vector6<f64>) -> ArmInput {
+        ArmInput {
+            pose,
+            twist: Vector6::zeros(),
+            lambda: Matrix6::identity(),
+            mu: Vector6::zeros(),
+            wrench,
+        }
+    }
+
+    const K: [f64; 6] = [1.0e5, 2.0e5, 1.5e5, 1.0e3, 2.0e3, 1.5e3];
+
+    fn tools() -> [Isometry3<f64>; 2] {
+        [
+            Isometry3::from_parts(
+                Translation3::new(0.4, -0.2, 0.35),
+                UnitQuaternion::from_euler_angles(-std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+            ),
+            Isometry3::from_parts(
+                Translation3::new(0.4, 0.2, 0.35),
+                UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_2, 0.0, 0.3),
+            ),
+        ]
+    }
+
+    /// What each tool feels with its spring stretched by `d` (world): h̃ = −(the
+    /// spring's force on the object) = −K d.
+    fn felt(tool: &Isometry3<f64>, d: &Vector6<f64>) -> Vector6<f64> {
+        let r = tool.rotation.to_rotation_matrix();
+        let r = r.matrix();
+        let kt = r * Matrix3::from_diagonal(&Vector3::new(K[0], K[1], K[2])) * r.transpose();
+        let kr = r * Matrix3::from_diagonal(&Vector3::new(K[3], K[4], K[5])) * r.transpose();
+        let f = kt * d.fixed_rows::<3>(0);
+        let m = kr * d.fixed_rows::<3>(3);
+        -Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z)
+    }
+
+    /// The springs' stretch after both tools move rigidly by `moved` (the object
+    /// fixed): each tool's own displacement added to its stretch.
+    fn after(moved: &Isometry3<f64>, stretch: &[Vector6<f64>]) -> Vec<ArmInput> {
+        tools()
+            .iter()
+            .zip(stretch)
+            .map(|(tool, s)| {
+                let t = moved * tool;
+                let dp = t.translation.vector - tool.translation.vector;
+                let dth = (t.rotation * tool.rotation.inverse()).scaled_axis();
+                let d = s + Vector6::new(dp.x, dp.y, dp.z, dth.x, dth.y, dth.z);
+                arm(t, felt(&t, &d))
+            })
+            .collect()
+    }
+
+    /// Two springs on a fixed object, stretched by their fingers' offsets (1 mm,
+    /// a milliradian): the relaxing move of both tools takes the part of the net
+    /// wrench a table's friction would hold — the force in its plane, the moment
+    /// about the vertical — to zero (to first order), in the direction that does it
+    /// (a flipped sign doubles it), and leaves the vertical force as it was.
+    #[test]
+    fn the_relaxing_move_zeroes_what_the_support_would_let_go_of() {
+        let object = Isometry3::translation(0.4, 0.0, 0.35);
+        let stretch: Vec<Vector6<f64>> = [
+            Vector6::new(0.0, 0.001, 0.0, 0.001, 0.0, 0.0),
+            Vector6::new(0.001, 0.0, 0.0005, 0.0, 0.0, -0.001),
+        ]
+        .iter()
+        .zip(tools())
+        .map(|(e, t)| {
+            let r = t.rotation.to_rotation_matrix();
+            let (a, b) = (r * e.fixed_rows::<3>(0), r * e.fixed_rows::<3>(3));
+            Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z)
+        })
+        .collect();
+        let inputs = after(&Isometry3::identity(), &stretch);
+        let origin = object.translation.vector;
+        let before = net_wrench(&inputs, &origin);
+        let released = released_at_lift(&before);
+        assert!(!relaxed(&released), "{released}");
+        let (pose, h) =
+            relaxed_pose(&object, &inputs, &[K; 2], &Vector3::repeat(1.0)).expect("a move");
+        assert_eq!(h, released);
+        // Only in the table's plane and about the vertical.
+        assert!((pose.translation.vector.z - origin.z).abs() < 1e-15);
+        let turn = (pose.rotation * object.rotation.inverse()).scaled_axis();
+        assert!(turn.x.abs() < 1e-15 && turn.y.abs() < 1e-15, "{turn}");
+        let left = net_wrench(&after(&(pose * object.inverse()), &stretch), &origin);
+        let left_released = released_at_lift(&left);
+        assert!(
+            left_released.norm() < 2e-3 * released.norm(),
+            "{released} → {left_released}"
+        );
+        assert!(
+            (left.z - before.z).abs() < 0.05 * before.z.abs().max(1.0),
+            "{before} {left}"
+        );
+        let dp = (pose.translation.vector - origin).norm();
+        assert!(dp > 1e-5 && dp < RELAX_BOUND.0, "moved {dp} m");
+    }
+
+    #[test]
+    fn a_net_wrench_beyond_a_preload_moves_only_as_far_as_the_bound() {
+        let object = Isometry3::translation(0.4, 0.0, 0.35);
+        // Both tools feel 2 kN along x: 1 cm of springs.
+        let push = Vector6::new(2000.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let at = |y: f64, h: Vector6<f64>| arm(Isometry3::translation(0.4, y, 0.35), h);
+        let inputs = [at(-0.2, push), at(0.2, push)];
+        let one = Vector3::repeat(1.0);
+        let (pose, _) = relaxed_pose(&object, &inputs, &[K; 2], &one).expect("a move");
+        let d = pose.translation.vector - object.translation.vector;
+        assert!((d.norm() - RELAX_BOUND.0).abs() < 1e-12, "{d}");
+        // The object feels the arms pull it −x: the tools move +x to let go.
+        assert!(d.x > 0.0);
+        // Within the noise of a good grasp: nothing to do.
+        let small = Vector6::new(0.3, 0.2, 5.0, 0.0, 0.0, 0.01);
+        let quiet = [at(-0.2, small), at(0.2, small)];
+        assert_eq!(relaxed_pose(&object, &quiet, &[K; 2], &one), None);
+    }
+
+    /// A round that took out half of a component doubles its gain; one that took
+    /// out nothing of it, or a component already small, keeps it; a round that left
+    /// more than it found stops the relaxing.
+    #[test]
+    fn the_next_rounds_gain_asks_what_the_last_fell_short_of() {
+        let g = Vector3::repeat(1.0);
+        let next = next_gain(
+            &g,
+            &Vector3::new(4.0, 2.0, 0.02),
+            &Vector3::new(2.0, 2.5, 0.01),
+        )
+        .unwrap();
+        assert!((next.x - 2.0).abs() < 1e-12, "{next}");
+        assert_eq!(next.y, 1.0, "it did not fall: {next}");
+        assert_eq!(next.z, 1.0, "already small: {next}");
+        assert_eq!(
+            next_gain(
+                &g,
+                &Vector3::new(1.0, 0.0, 0.0),
+                &Vector3::new(-1.5, 0.0, 0.0)
+            ),
+            None
+        );
+        let far = next_gain(
+            &g,
+            &Vector3::new(4.0, 0.0, 0.0),
+            &Vector3::new(3.99, 0.0, 0.0),
+        );
+        assert_eq!(far.unwrap().x, 1.0, "below 5 %: noise, not a support");
+        let soft = next_gain(
+            &Vector3::repeat(5.0),
+            &Vector3::new(4.0, 0.0, 0.0),
+            &Vector3::new(3.2, 0.0, 0.0),
+        );
+        assert_eq!(soft.unwrap().x, 20.0, "bounded");
+    }
+}
