@@ -17,9 +17,6 @@
 
 use std::collections::VecDeque;
 
-mod calibration;
-pub use calibration::CalibrationRefused;
-
 use arm_dynamics::{ArmDynamics, ArmModel, StateError, min_jerk};
 use coop_protocol::convert::{vector6, write_row_major};
 use coop_protocol::latency::Histogram;
@@ -36,6 +33,7 @@ use crate::estimator::{Estimator, world_wrench};
 use crate::events::{AgentEvent, AgentStats, SafeCause};
 use crate::input::{AgentHandled, AgentInput};
 use crate::torque::{Saturation, TorqueConfig, TorqueError, TorqueOutput};
+use crate::wrist_calibration::{self, CalibrationRefused};
 
 /// What the agent core is woken for: the entries of its timer table
 /// ([`AgentCore::next_timer`]).
@@ -113,7 +111,8 @@ const EVENT_QUEUE: usize = 64;
 /// - [`handle_coordinator_liveliness`](Self::handle_coordinator_liveliness): the
 ///   coordinator's token appeared or vanished;
 /// - [`handle_timeout`](Self::handle_timeout): the instant of `poll_timeout` passed;
-/// - a wrist calibration from the coordinator, believed or refused (`calibration.rs`).
+/// - a wrist calibration from the coordinator, believed or refused
+///   (`wrist_calibration.rs`).
 ///
 /// Outputs:
 /// - [`poll_state`](Self::poll_state): the state message of this cycle's sample,
@@ -285,6 +284,53 @@ impl AgentCore {
                 Ok(()) => AgentHandled::Taken,
                 Err(e) => AgentHandled::CalibrationRefused(e),
             },
+        }
+    }
+
+    /// A wrist calibration of this arm: believed from now on (the zero, the weight
+    /// taken off, the model's last body, the model brought to the arm's current
+    /// state at once: τ may be due before the next sample), or refused saying why;
+    /// counted and reported either way.
+    fn handle_wrist_calibration(
+        &mut self,
+        now_ns: u64,
+        report: &coop_protocol::calibration::WristReport,
+    ) -> Result<(), CalibrationRefused> {
+        let e = &self.config.estimation;
+        let open = self.estimator.gripper_open();
+        let believed =
+            wrist_calibration::check(report, self.config.arm, e.tool, open).and_then(|tool| {
+                let model = wrist_calibration::with_tool(self.dynamics.model(), e.tool, &tool);
+                let mut dynamics = ArmDynamics::new(model);
+                dynamics.set_gravity(Vector3::from(self.config.gravity));
+                let (q, qd) = (self.dynamics.q(), self.dynamics.qd());
+                dynamics
+                    .update(q.as_slice(), qd.as_slice())
+                    .map(|()| (tool, dynamics))
+                    .map_err(|_| CalibrationRefused::NotFinite("the model with that tool"))
+            });
+        match believed {
+            Ok((tool, dynamics)) => {
+                let bias = Vector6::from(report.bias);
+                self.dynamics = dynamics;
+                self.config.estimation.tool = Some(tool);
+                self.config.estimation.wrist_bias = Some(bias);
+                self.estimator.believe_wrist(tool, bias);
+                self.stats.calibrations_applied += 1;
+                self.push_event(AgentEvent::CalibrationApplied {
+                    at_ns: now_ns,
+                    mass: tool.mass,
+                });
+                Ok(())
+            }
+            Err(error) => {
+                self.stats.calibrations_refused += 1;
+                self.push_event(AgentEvent::CalibrationRefused {
+                    at_ns: now_ns,
+                    error: error.clone(),
+                });
+                Err(error)
+            }
         }
     }
 

@@ -87,7 +87,7 @@ pub enum AgentEvent {
         /// When.
         at_ns: u64,
         /// Why.
-        error: crate::core::CalibrationRefused,
+        error: crate::wrist_calibration::CalibrationRefused,
     },
 }
 

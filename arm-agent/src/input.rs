@@ -49,7 +49,7 @@ pub enum AgentHandled {
     /// A command refused: counted, reported, echoed when the coordinator should know.
     CommandRefused(CommandRejected),
     /// A wrist calibration refused: counted, reported.
-    CalibrationRefused(crate::core::CalibrationRefused),
+    CalibrationRefused(crate::wrist_calibration::CalibrationRefused),
 }
 
 impl AgentHandled {

@@ -6,8 +6,7 @@
 //! - [`core`]: the agent's sans-IO state machine ([`AgentCore`]): one input type in
 //!   (`handle`); `poll_state`, `poll_torques`, `poll_gripper`, `poll_timeout`,
 //!   `poll_event`, `stats` out. Modes: following, holding the last command, local
-//!   safe mode. A wrist calibration handed to it is believed or refused there
-//!   (`core/calibration.rs`, [`core::CalibrationRefused`]).
+//!   safe mode.
 //! - [`input`]: that input type ([`AgentInput`]: a sample, a command, the e-stop, a
 //!   robot fault, the coordinator's liveliness, the timeout, a wrist calibration) and
 //!   what the core made of one ([`AgentHandled`]).
@@ -29,6 +28,8 @@
 //!   ([`Estimator`]): q̇, the wrist wrench, the observer, the joint bias, the torque
 //!   believed applied.
 //! - [`events`]: the events the core reports and the counters it keeps.
+//! - [`wrist_calibration`]: whether a wrist calibration handed to the agent is
+//!   believed ([`CalibrationRefused`] when not) and the model it makes.
 //! - [`torque`]: τ = J_iᵀ d_i (eq. 38), null-space damping for redundant arms, torque
 //!   and torque-rate bounds, refusal of non-finite commands.
 
@@ -43,6 +44,7 @@ pub mod estimator;
 pub mod events;
 pub mod input;
 pub mod torque;
+pub mod wrist_calibration;
 
 pub use command_check::CommandRejected;
 pub use core::{AgentConfig, AgentCore, HoldGains, Timer};
@@ -54,3 +56,4 @@ pub use estimator::Estimator;
 pub use events::{AgentEvent, AgentStats, SafeCause};
 pub use input::{AgentHandled, AgentInput};
 pub use torque::{Saturation, TorqueConfig, TorqueError, TorqueOutput};
+pub use wrist_calibration::CalibrationRefused;

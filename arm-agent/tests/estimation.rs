@@ -289,7 +289,7 @@ fn report(arm: u16, mass: f64, bias: [f64; 6]) -> coop_protocol::calibration::Wr
 #[test]
 fn a_wrist_calibration_is_believed_while_running_or_refused_saying_why() {
     use arm_agent::AgentInput;
-    use arm_agent::core::CalibrationRefused;
+    use arm_agent::CalibrationRefused;
     let bias = [1.5, -2.0, 3.0, 0.05, -0.08, 0.03];
     let measured = RigidInertia {
         mass: 1.1,

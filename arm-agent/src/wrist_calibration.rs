@@ -1,0 +1,103 @@
+//! A wrist calibration believed while the agent runs (`AgentInput::WristCalibration`):
+//! the coordinator's `calibrate wrist` task measured this arm's sensor bias and its
+//! tool; from then on the sensor's zero is that bias (fixed: no more tare) and the
+//! tool is the measured one, in the weight taken off every reading and in the
+//! model's last body (gravity, Λ, μ). Refused, with the reason, for another arm,
+//! non-finite values, a tool more than [`TOOL_MASS_DOUBT`] off the configured one,
+//! an agent that takes no tool weight off, or a closed gripper (the reading then
+//! carries the object; the coordinator sends it with the tools free). What is
+//! checked and the model it makes are here; the core applies them.
+
+use arm_dynamics::{ArmModel, RigidInertia};
+use coop_protocol::calibration::{TOOL_MASS_DOUBT, WristReport};
+use nalgebra::Vector3;
+
+/// Why a wrist calibration was not believed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CalibrationRefused {
+    /// It is another arm's.
+    #[error("the calibration of arm {got}, and this is arm {this}")]
+    OtherArm {
+        /// The arm it names.
+        got: u16,
+        /// This agent's arm.
+        this: u16,
+    },
+    /// A value is NaN or infinite, or the mass not positive.
+    #[error("{0} is not a finite (positive) number")]
+    NotFinite(&'static str),
+    /// The agent takes no tool weight off its readings: there is no tool to correct.
+    #[error("this agent takes no tool weight off its readings (estimation.tool_weight off)")]
+    NoTool,
+    /// The measured tool is too far from the configured one.
+    #[error(
+        "a tool of {measured:.3} kg measured against the configured {configured:.3} kg: more than {:.0} % off",
+        TOOL_MASS_DOUBT * 100.0
+    )]
+    ToolDoubt {
+        /// Measured, kg.
+        measured: f64,
+        /// Configured, kg.
+        configured: f64,
+    },
+    /// The gripper is closed: the sensor carries what it holds.
+    #[error("the gripper is closed: a calibration is believed with the tool free")]
+    GripperClosed,
+}
+
+/// The measured tool `report` describes, if arm `arm`'s agent, configured with
+/// `configured` (the tool whose weight it takes off) and its gripper last asked to
+/// open (`open`), may believe it.
+pub fn check(
+    report: &WristReport,
+    arm: u16,
+    configured: Option<RigidInertia>,
+    open: bool,
+) -> Result<RigidInertia, CalibrationRefused> {
+    if report.arm != arm {
+        return Err(CalibrationRefused::OtherArm {
+            got: report.arm,
+            this: arm,
+        });
+    }
+    if !report.bias.iter().all(|v| v.is_finite()) {
+        return Err(CalibrationRefused::NotFinite("bias"));
+    }
+    if !(report.tool_mass.is_finite() && report.tool_mass > 0.0) {
+        return Err(CalibrationRefused::NotFinite("tool_mass"));
+    }
+    if !report.tool_com.iter().all(|v| v.is_finite()) {
+        return Err(CalibrationRefused::NotFinite("tool_com"));
+    }
+    let Some(configured) = configured else {
+        return Err(CalibrationRefused::NoTool);
+    };
+    if (report.tool_mass - configured.mass).abs() > TOOL_MASS_DOUBT * configured.mass {
+        return Err(CalibrationRefused::ToolDoubt {
+            measured: report.tool_mass,
+            configured: configured.mass,
+        });
+    }
+    if !open {
+        return Err(CalibrationRefused::GripperClosed);
+    }
+    Ok(RigidInertia {
+        mass: report.tool_mass,
+        com: Vector3::from(report.tool_com),
+        // The fit sees no inertia: the configured one stands.
+        inertia: configured.inertia,
+    })
+}
+
+/// `model` with its last body carrying `tool` instead of `old` (both at the tip).
+pub fn with_tool(model: &ArmModel, old: Option<RigidInertia>, tool: &RigidInertia) -> ArmModel {
+    let mut model = model.clone();
+    let tip = model.tip;
+    if let Some(body) = model.bodies.last_mut() {
+        if let Some(old) = old {
+            *body = body.removed(&old.transformed(&tip)).unwrap_or(*body);
+        }
+        *body = body.combined(&tool.transformed(&tip));
+    }
+    model
+}
