@@ -300,7 +300,11 @@ impl AgentCore {
         let open = self.estimator.gripper_open();
         let believed =
             wrist_calibration::check(report, self.config.arm, e.tool, open).and_then(|tool| {
-                let model = wrist_calibration::with_tool(self.dynamics.model(), e.tool, &tool);
+                let model = self
+                    .dynamics
+                    .model()
+                    .clone()
+                    .with_tool(e.tool.as_ref(), &tool);
                 let mut dynamics = ArmDynamics::new(model);
                 dynamics.set_gravity(Vector3::from(self.config.gravity));
                 let (q, qd) = (self.dynamics.q(), self.dynamics.qd());

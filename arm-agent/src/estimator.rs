@@ -149,8 +149,6 @@ impl Estimator {
         let open = self.zero.gripper_open();
         self.zero = WristZero::new(Some(tool), None, Some(bias));
         self.zero.set_gripper_open(open);
-        self.config.tool = Some(tool);
-        self.config.wrist_bias = Some(bias);
     }
 
     /// The gripper was asked to open (`true`) or close: the tare follows only while

@@ -29,7 +29,7 @@
 //!   believed applied.
 //! - [`events`]: the events the core reports and the counters it keeps.
 //! - [`wrist_calibration`]: whether a wrist calibration handed to the agent is
-//!   believed ([`CalibrationRefused`] when not) and the model it makes.
+//!   believed ([`CalibrationRefused`] when not).
 //! - [`torque`]: τ = J_iᵀ d_i (eq. 38), null-space damping for redundant arms, torque
 //!   and torque-rate bounds, refusal of non-finite commands.
 

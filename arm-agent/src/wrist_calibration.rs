@@ -6,9 +6,9 @@
 //! non-finite values, a tool more than [`TOOL_MASS_DOUBT`] off the configured one,
 //! an agent that takes no tool weight off, or a closed gripper (the reading then
 //! carries the object; the coordinator sends it with the tools free). What is
-//! checked and the model it makes are here; the core applies them.
+//! checked is here; the core applies it (the model through `ArmModel::with_tool`).
 
-use arm_dynamics::{ArmModel, RigidInertia};
+use arm_dynamics::RigidInertia;
 use coop_protocol::calibration::{TOOL_MASS_DOUBT, WristReport};
 use nalgebra::Vector3;
 
@@ -87,17 +87,4 @@ pub fn check(
         // The fit sees no inertia: the configured one stands.
         inertia: configured.inertia,
     })
-}
-
-/// `model` with its last body carrying `tool` instead of `old` (both at the tip).
-pub fn with_tool(model: &ArmModel, old: Option<RigidInertia>, tool: &RigidInertia) -> ArmModel {
-    let mut model = model.clone();
-    let tip = model.tip;
-    if let Some(body) = model.bodies.last_mut() {
-        if let Some(old) = old {
-            *body = body.removed(&old.transformed(&tip)).unwrap_or(*body);
-        }
-        *body = body.combined(&tool.transformed(&tip));
-    }
-    model
 }

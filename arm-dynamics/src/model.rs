@@ -119,6 +119,19 @@ impl ArmModel {
         self
     }
 
+    /// The same arm with `tool` lumped into its last body at the tip, in place of
+    /// `old` (taken out when the body holds it).
+    pub fn with_tool(mut self, old: Option<&RigidInertia>, tool: &RigidInertia) -> Self {
+        let tip = self.tip;
+        if let Some(body) = self.bodies.last_mut() {
+            if let Some(old) = old {
+                *body = body.removed(&old.transformed(&tip)).unwrap_or(*body);
+            }
+            *body = body.combined(&tool.transformed(&tip));
+        }
+        self
+    }
+
     /// Torque (force) limits of all joints.
     pub fn effort_limits(&self) -> Vec<f64> {
         self.joints.iter().map(|j| j.limits.effort).collect()

@@ -141,13 +141,7 @@ impl Scenario {
                 inertia: a.tool.map_or_else(Matrix3::zeros, |t| t.inertia),
             };
             // The model's last body: the datasheet's tool out, the measured one in.
-            let tip = a.model.tip;
-            let last = a.model.bodies.len() - 1;
-            let body = &mut a.model.bodies[last];
-            if let Some(t) = &a.tool {
-                *body = body.removed(&t.transformed(&tip)).unwrap_or(*body);
-            }
-            *body = body.combined(&measured.transformed(&tip));
+            a.model = a.model.clone().with_tool(a.tool.as_ref(), &measured);
             a.tool = Some(measured);
             a.wrist_bias = Some(w.bias);
         }

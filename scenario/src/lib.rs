@@ -482,8 +482,7 @@ impl ModelFit {
     ) -> Result<ArmModel, String> {
         let mut model = model.with_base(self.base);
         if let Some(tool) = tool {
-            let last = model.bodies.len() - 1;
-            model.bodies[last] = model.bodies[last].combined(&tool.transformed(&model.tip));
+            model = model.with_tool(None, tool);
         }
         if let Some(arm) = &self.armature {
             if arm.len() != model.dof() {
