@@ -5,14 +5,15 @@
 //! (the net wrench on the object) the table's friction holds, and the lift lets go
 //! of it at once: the object jumps in the grasps, and the internal force with it
 //! (3.8 N peaks with 1 mm fingers against 1.3 N without, docs/control.md). The
-//! remedy: before the lift, move the held object's reference by the small move
-//! that takes the net wrench to zero through the grasps' springs, the object still
-//! held by the table's friction.
+//! remedy: before the lift, move the resting object's reference in the table's
+//! plane and about the vertical by the small move that takes that part of the net
+//! wrench to zero through the grasps' springs — in rounds, since the support yields
+//! too and the box follows part of each move.
 
 use nalgebra::{Isometry3, Matrix3, Matrix6, Translation3, UnitQuaternion, Vector3, Vector6};
 
 use crate::law::arm_input::ArmInput;
-use arm_dynamics::skew;
+use crate::law::grasp::{w_apply, wt_apply};
 
 /// The largest relaxing move, m and rad: a net wrench that needs more is not the
 /// fingers' preload (the object pressed against something); the move stops there.
@@ -33,20 +34,31 @@ pub const RELAX_ROUNDS: u32 = 4;
 /// frame: each `h̃_i` is what the object exerts on end-effector i (moment about the
 /// end-effector), so the arm exerts −h̃_i on the object there.
 pub fn net_wrench(inputs: &[ArmInput], origin: &Vector3<f64>) -> Vector6<f64> {
-    inputs.iter().fold(Vector6::zeros(), |acc, a| {
-        let f = -a.wrench.fixed_rows::<3>(0);
-        let m = -a.wrench.fixed_rows::<3>(3);
-        let r = a.pose.translation.vector - origin;
-        let moment = m + r.cross(&f);
-        acc + Vector6::new(f.x, f.y, f.z, moment.x, moment.y, moment.z)
-    })
+    inputs
+        .iter()
+        .map(|a| w_apply(&(a.pose.translation.vector - origin), &-a.wrench))
+        .sum()
+}
+
+/// One grasp's spring, `stiffness` [k_t ×3, k_r ×3] along the axes of a tool turned
+/// by `rotation`, in world axes: block-diagonal R K_t Rᵀ, R K_r Rᵀ.
+fn world_stiffness(rotation: &UnitQuaternion<f64>, stiffness: &[f64; 6]) -> Matrix6<f64> {
+    let r = rotation.to_rotation_matrix();
+    let r = r.matrix();
+    let s = stiffness;
+    let mut k = Matrix6::zeros();
+    k.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(r * Matrix3::from_diagonal(&Vector3::new(s[0], s[1], s[2])) * r.transpose()));
+    k.fixed_view_mut::<3, 3>(3, 3)
+        .copy_from(&(r * Matrix3::from_diagonal(&Vector3::new(s[3], s[4], s[5])) * r.transpose()));
+    k
 }
 
 /// The grasps' stiffness at the object, 6×6 about `origin` (world frame): the
 /// change of the net wrench on a fixed object when every tool moves rigidly with a
-/// small displacement [dp; dθ] about `origin`. Tool i moves by dp + dθ × r_i and
-/// turns by dθ, its spring (`stiffness` [k_t ×3, k_r ×3] along its own axes) then
-/// pushes the object by ΔF_i = K_t,i (dp − S(r_i) dθ), ΔM_i = K_r,i dθ + S(r_i) ΔF_i.
+/// small displacement [dp; dθ] about `origin`, Σ W_i K_i W_iᵀ — tool i moves by
+/// W_iᵀ [dp; dθ] = [dp − r_i × dθ; dθ] and its spring K_i (world axes) pushes the
+/// object by W_i of what it then feels.
 pub fn grasp_stiffness_at(
     inputs: &[ArmInput],
     origin: &Vector3<f64>,
@@ -54,19 +66,13 @@ pub fn grasp_stiffness_at(
 ) -> Matrix6<f64> {
     let mut k = Matrix6::zeros();
     for (a, s) in inputs.iter().zip(stiffness) {
-        let rot = a.pose.rotation.to_rotation_matrix();
-        let r = rot.matrix();
-        let kt = r * Matrix3::from_diagonal(&Vector3::new(s[0], s[1], s[2])) * r.transpose();
-        let kr = r * Matrix3::from_diagonal(&Vector3::new(s[3], s[4], s[5])) * r.transpose();
-        let sr = skew(&(a.pose.translation.vector - origin));
-        let mut block = Matrix6::zeros();
-        block.fixed_view_mut::<3, 3>(0, 0).copy_from(&kt);
-        block.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-kt * sr));
-        block.fixed_view_mut::<3, 3>(3, 0).copy_from(&(sr * kt));
-        block
-            .fixed_view_mut::<3, 3>(3, 3)
-            .copy_from(&(kr - sr * kt * sr));
-        k += block;
+        let r = a.pose.translation.vector - origin;
+        let k_i = world_stiffness(&a.pose.rotation, s);
+        for j in 0..6 {
+            let col = w_apply(&r, &(k_i * wt_apply(&r, &Vector6::ith(j, 1.0))));
+            let sum = k.column(j) + col;
+            k.set_column(j, &sum);
+        }
     }
     k
 }
@@ -84,28 +90,33 @@ pub fn relaxed(released: &Vector3<f64>) -> bool {
     released.fixed_rows::<2>(0).norm() < RELAXED.0 && released.z.abs() < RELAXED.1
 }
 
+/// What the support of a resting object held by `inputs` lets go of at the lift
+/// ([`released_at_lift`] of their [`net_wrench`]), about the origin of `from`.
+pub fn released(from: &Isometry3<f64>, inputs: &[ArmInput]) -> Vector3<f64> {
+    released_at_lift(&net_wrench(inputs, &from.translation.vector))
+}
+
 /// The relaxing move of the held object's reference `from` (its origin the
-/// absolute frame's): in the table's plane and about the vertical, δ = −G K⁻¹ H with
-/// H the part of the arms' net wrench the support's friction holds
-/// ([`released_at_lift`]), K the grasps' stiffness for those three (`gain` G, one
-/// per component, ≥ 1, makes up for a support that yields too), limited to [`RELAX_BOUND`] (scaled down
-/// whole). The pose it ends at and H; None when H is already [`relaxed`] or K is
-/// singular.
+/// absolute frame's) against `h`, what the support holds ([`released`]): in the
+/// table's plane and about the vertical, δ = −G K⁻¹ H, K the grasps' stiffness for
+/// those three (`gain` G, one per component, ≥ 1, makes up for a support that
+/// yields too), limited to [`RELAX_BOUND`] (scaled down whole). The pose it ends
+/// at; None when H is already [`relaxed`] or K is singular.
 pub fn relaxed_pose(
     from: &Isometry3<f64>,
+    h: &Vector3<f64>,
     inputs: &[ArmInput],
     stiffness: &[[f64; 6]],
     gain: &Vector3<f64>,
-) -> Option<(Isometry3<f64>, Vector3<f64>)> {
-    let origin = from.translation.vector;
-    let h = released_at_lift(&net_wrench(inputs, &origin));
-    if relaxed(&h) {
+) -> Option<Isometry3<f64>> {
+    if relaxed(h) {
         return None;
     }
+    let origin = from.translation.vector;
     let k6 = grasp_stiffness_at(inputs, &origin, stiffness);
     let idx = [0, 1, 5];
     let k = Matrix3::from_fn(|r, c| k6[(idx[r], idx[c])]);
-    let mut delta = -k.lu().solve(&h)?.component_mul(gain);
+    let mut delta = -k.lu().solve(h)?.component_mul(gain);
     let (dp, dth) = (delta.fixed_rows::<2>(0).norm(), delta.z.abs());
     if !(dp.is_finite() && dth.is_finite()) {
         return None;
@@ -114,9 +125,9 @@ pub fn relaxed_pose(
     delta *= scale;
     let p = origin + Vector3::new(delta.x, delta.y, 0.0);
     let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), delta.z);
-    Some((
-        Isometry3::from_parts(Translation3::from(p), turn * from.rotation),
-        h,
+    Some(Isometry3::from_parts(
+        Translation3::from(p),
+        turn * from.rotation,
     ))
 }
 
@@ -182,13 +193,7 @@ mod tests {
     /// What each tool feels with its spring stretched by `d` (world): h̃ = −(the
     /// spring's force on the object) = −K d.
     fn felt(tool: &Isometry3<f64>, d: &Vector6<f64>) -> Vector6<f64> {
-        let r = tool.rotation.to_rotation_matrix();
-        let r = r.matrix();
-        let kt = r * Matrix3::from_diagonal(&Vector3::new(K[0], K[1], K[2])) * r.transpose();
-        let kr = r * Matrix3::from_diagonal(&Vector3::new(K[3], K[4], K[5])) * r.transpose();
-        let f = kt * d.fixed_rows::<3>(0);
-        let m = kr * d.fixed_rows::<3>(3);
-        -Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z)
+        -(world_stiffness(&tool.rotation, &K) * d)
     }
 
     /// The springs' stretch after both tools move rigidly by `moved` (the object
@@ -231,10 +236,10 @@ mod tests {
         let origin = object.translation.vector;
         let before = net_wrench(&inputs, &origin);
         let released = released_at_lift(&before);
+        assert_eq!(released, super::released(&object, &inputs));
         assert!(!relaxed(&released), "{released}");
-        let (pose, h) =
-            relaxed_pose(&object, &inputs, &[K; 2], &Vector3::repeat(1.0)).expect("a move");
-        assert_eq!(h, released);
+        let pose = relaxed_pose(&object, &released, &inputs, &[K; 2], &Vector3::repeat(1.0))
+            .expect("a move");
         // Only in the table's plane and about the vertical.
         assert!((pose.translation.vector.z - origin.z).abs() < 1e-15);
         let turn = (pose.rotation * object.rotation.inverse()).scaled_axis();
@@ -261,7 +266,8 @@ mod tests {
         let at = |y: f64, h: Vector6<f64>| arm(Isometry3::translation(0.4, y, 0.35), h);
         let inputs = [at(-0.2, push), at(0.2, push)];
         let one = Vector3::repeat(1.0);
-        let (pose, _) = relaxed_pose(&object, &inputs, &[K; 2], &one).expect("a move");
+        let h = released(&object, &inputs);
+        let pose = relaxed_pose(&object, &h, &inputs, &[K; 2], &one).expect("a move");
         let d = pose.translation.vector - object.translation.vector;
         assert!((d.norm() - RELAX_BOUND.0).abs() < 1e-12, "{d}");
         // The object feels the arms pull it −x: the tools move +x to let go.
@@ -269,7 +275,8 @@ mod tests {
         // Within the noise of a good grasp: nothing to do.
         let small = Vector6::new(0.3, 0.2, 5.0, 0.0, 0.0, 0.01);
         let quiet = [at(-0.2, small), at(0.2, small)];
-        assert_eq!(relaxed_pose(&object, &quiet, &[K; 2], &one), None);
+        let h = released(&object, &quiet);
+        assert_eq!(relaxed_pose(&object, &h, &quiet, &[K; 2], &one), None);
     }
 
     /// A round that took out half of a component doubles its gain; one that took

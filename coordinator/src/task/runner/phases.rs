@@ -399,21 +399,21 @@ impl TaskRunner {
     ) -> Stage {
         use crate::task::relax;
         let from = self.reference_pose(supervisor);
+        // What the support holds now: the next move's aim, and the last round's result.
+        let h = relax::released(&from, inputs);
         let next = match last {
             None => Some((0, nalgebra::Vector3::repeat(1.0))),
             Some((round, gain, before)) => {
-                let after =
-                    relax::released_at_lift(&relax::net_wrench(inputs, &from.translation.vector));
-                relax::next_gain(&gain, &before, &after).map(|g| (round + 1, g))
+                relax::next_gain(&gain, &before, &h).map(|g| (round + 1, g))
             }
         };
         let relaxed = next
             .filter(|(round, _)| *round < relax::RELAX_ROUNDS)
             .zip(self.config.grasp_stiffness.as_deref())
             .and_then(|((round, gain), k)| {
-                relax::relaxed_pose(&from, inputs, k, &gain).map(|r| (round, gain, r))
+                relax::relaxed_pose(&from, &h, inputs, k, &gain).map(|to| (round, gain, to))
             });
-        let Some((round, gain, (to, before))) = relaxed else {
+        let Some((round, gain, to)) = relaxed else {
             return self.carry_stage(supervisor);
         };
         let c = self.current.as_ref().expect("a task");
@@ -429,7 +429,7 @@ impl TaskRunner {
             end,
             round,
             gain,
-            before,
+            before: h,
         }
     }
 
