@@ -15,6 +15,8 @@
 //! - `task_service`: the coordinator's task queryables and its validation thread.
 //! - [`record`]: the coordinator's record (its core's inputs and outputs, and its
 //!   set-up), shared with `sim run` and `sim launch`; `sim replay` reads it.
+//! - [`ports`]: loopback endpoints for one machine's cell, away from the ports the
+//!   kernel lends to outgoing connections.
 //! - [`clock`], [`shutdown`]: the process's clock and its Ctrl-C/SIGTERM flag.
 //! - [`realtime`], [`child`]: SCHED_FIFO for control processes; children that die
 //!   with their launcher.
@@ -25,6 +27,7 @@ pub mod coordinator;
 pub mod driver;
 pub mod hardware;
 pub mod path_timing;
+pub mod ports;
 pub mod record;
 pub mod refusals;
 mod task_service;

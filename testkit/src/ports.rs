@@ -1,10 +1,7 @@
 //! Loopback endpoints on free ports.
 
-/// A Zenoh TCP endpoint on a loopback port that was free a moment ago.
+/// A Zenoh TCP endpoint on a loopback port that was free a moment ago
+/// (`coop_nodes::ports::free_endpoint`).
 pub fn free_endpoint() -> String {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .expect("a free loopback port")
-        .port();
-    format!("tcp/127.0.0.1:{port}")
+    coop_nodes::ports::free_endpoint().expect("a free loopback port")
 }

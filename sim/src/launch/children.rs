@@ -102,10 +102,8 @@ impl Drop for Process {
     }
 }
 
-/// A TCP endpoint on a loopback port that was free a moment ago.
+/// A TCP endpoint on a loopback port that was free a moment ago
+/// ([`coop_nodes::ports::free_endpoint`]).
 pub fn free_endpoint() -> anyhow::Result<String> {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port();
-    Ok(format!("tcp/127.0.0.1:{port}"))
+    Ok(coop_nodes::ports::free_endpoint()?)
 }
