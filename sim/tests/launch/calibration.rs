@@ -20,11 +20,12 @@ fn the_uncalibrated_cell_calibrates_over_zenoh_and_coop_calibrate_reports() {
     let out = common::temp_out("launch-calibration");
     let scenario = common::scenario_path("two-arm-uncalibrated");
     let canary = common::Canary::start();
-    let mut launch = common::spawn_launch(&scenario, &out, &["--no-record", "--duration", "135"]);
+    let mut launch = common::spawn_launch(&scenario, &out, &["--no-record", "--duration", "150"]);
     let started = Instant::now();
     let (endpoint, log) = common::coordinator_endpoint(&mut launch);
     let coop_run = common::coop_client(&scenario, &endpoint);
-    // The scenario's six tasks take about 107 s: wait for the cell to be idle after.
+    // The scenario's six tasks take about 110 s (each grasp relaxes the fingers'
+    // preload before its lift, 2–3 s): wait for the cell to be idle after.
     std::thread::sleep(Duration::from_secs(100));
     loop {
         let (_, text) = coop_run(&["task", "status"]);
@@ -32,7 +33,7 @@ fn the_uncalibrated_cell_calibrates_over_zenoh_and_coop_calibrate_reports() {
             break;
         }
         assert!(
-            started.elapsed() < Duration::from_secs(125),
+            started.elapsed() < Duration::from_secs(135),
             "the scenario's tasks did not end: {text}"
         );
         std::thread::sleep(Duration::from_secs(1));
