@@ -18,6 +18,7 @@
 use std::collections::VecDeque;
 
 use arm_dynamics::{ArmDynamics, ArmModel, StateError, min_jerk};
+use coop_protocol::calibration::ArmCalibration;
 use coop_protocol::convert::{vector6, write_row_major};
 use coop_protocol::latency::Histogram;
 use coop_protocol::{
@@ -26,6 +27,7 @@ use coop_protocol::{
 };
 use nalgebra::{Isometry3, Vector3, Vector6};
 
+use crate::calibration_check::{self, CalibrationRefused};
 use crate::cancellation::{WrenchHistory, bounded_cancellation};
 use crate::command_check::{CommandRejected, Receiver, check};
 use crate::estimation::EstimationConfig;
@@ -33,7 +35,6 @@ use crate::estimator::{Estimator, world_wrench};
 use crate::events::{AgentEvent, AgentStats, SafeCause};
 use crate::input::{AgentHandled, AgentInput};
 use crate::torque::{Saturation, TorqueConfig, TorqueError, TorqueOutput};
-use crate::wrist_calibration::{self, CalibrationRefused};
 
 /// What the agent core is woken for: the entries of its timer table
 /// ([`AgentCore::next_timer`]).
@@ -111,8 +112,8 @@ const EVENT_QUEUE: usize = 64;
 /// - [`handle_coordinator_liveliness`](Self::handle_coordinator_liveliness): the
 ///   coordinator's token appeared or vanished;
 /// - [`handle_timeout`](Self::handle_timeout): the instant of `poll_timeout` passed;
-/// - a wrist calibration from the coordinator, believed or refused
-///   (`wrist_calibration.rs`).
+/// - a calibration from the coordinator (its wrist or its base), believed or refused
+///   (`calibration_check.rs`).
 ///
 /// Outputs:
 /// - [`poll_state`](Self::poll_state): the state message of this cycle's sample,
@@ -133,6 +134,8 @@ pub struct AgentCore {
     dynamics: ArmDynamics,
     torque: TorqueOutput,
     state: ArmState,
+    /// Base corrections believed; a state carries it from its sample on.
+    base_revision: u32,
     command: Option<ArmCommand>,
     last_command_seq: Option<u64>,
     mode: AgentMode,
@@ -213,12 +216,14 @@ impl AgentCore {
             echo: CommandEcho::default(),
             refused: None,
             wrist: None,
+            base_revision: 0,
         };
         Ok(Self {
             config,
             dynamics,
             torque,
             state,
+            base_revision: 0,
             command: None,
             last_command_seq: None,
             mode: AgentMode::Idle,
@@ -280,17 +285,32 @@ impl AgentCore {
                 self.handle_timeout(now_ns);
                 AgentHandled::Taken
             }
-            AgentInput::WristCalibration(r) => match self.handle_wrist_calibration(now_ns, r) {
-                Ok(()) => AgentHandled::Taken,
-                Err(e) => AgentHandled::CalibrationRefused(e),
-            },
+            AgentInput::Calibration(c) => {
+                let believed = match c {
+                    ArmCalibration::Wrist(r) => self.handle_wrist_calibration(now_ns, r),
+                    ArmCalibration::Base(r) => self.handle_base_calibration(now_ns, r),
+                };
+                match believed {
+                    Ok(()) => {
+                        self.stats.calibrations_applied += 1;
+                        AgentHandled::Taken
+                    }
+                    Err(error) => {
+                        self.stats.calibrations_refused += 1;
+                        self.push_event(AgentEvent::CalibrationRefused {
+                            at_ns: now_ns,
+                            error: error.clone(),
+                        });
+                        AgentHandled::CalibrationRefused(error)
+                    }
+                }
+            }
         }
     }
 
     /// A wrist calibration of this arm: believed from now on (the zero, the weight
     /// taken off, the model's last body, the model brought to the arm's current
-    /// state at once: τ may be due before the next sample), or refused saying why;
-    /// counted and reported either way.
+    /// state at once: τ may be due before the next sample), or refused saying why.
     fn handle_wrist_calibration(
         &mut self,
         now_ns: u64,
@@ -298,44 +318,60 @@ impl AgentCore {
     ) -> Result<(), CalibrationRefused> {
         let e = &self.config.estimation;
         let open = self.estimator.gripper_open();
-        let believed =
-            wrist_calibration::check(report, self.config.arm, e.tool, open).and_then(|tool| {
-                let model = self
-                    .dynamics
-                    .model()
-                    .clone()
-                    .with_tool(e.tool.as_ref(), &tool);
-                let mut dynamics = ArmDynamics::new(model);
-                dynamics.set_gravity(Vector3::from(self.config.gravity));
-                let (q, qd) = (self.dynamics.q(), self.dynamics.qd());
-                dynamics
-                    .update(q.as_slice(), qd.as_slice())
-                    .map(|()| (tool, dynamics))
-                    .map_err(|_| CalibrationRefused::NotFinite("the model with that tool"))
-            });
-        match believed {
-            Ok((tool, dynamics)) => {
-                let bias = Vector6::from(report.bias);
-                self.dynamics = dynamics;
-                self.config.estimation.tool = Some(tool);
-                self.config.estimation.wrist_bias = Some(bias);
-                self.estimator.believe_wrist(tool, bias);
-                self.stats.calibrations_applied += 1;
-                self.push_event(AgentEvent::CalibrationApplied {
-                    at_ns: now_ns,
-                    mass: tool.mass,
-                });
-                Ok(())
-            }
-            Err(error) => {
-                self.stats.calibrations_refused += 1;
-                self.push_event(AgentEvent::CalibrationRefused {
-                    at_ns: now_ns,
-                    error: error.clone(),
-                });
-                Err(error)
-            }
-        }
+        let tool = calibration_check::wrist(report, self.config.arm, e.tool, open)?;
+        let model = self
+            .dynamics
+            .model()
+            .clone()
+            .with_tool(e.tool.as_ref(), &tool);
+        self.dynamics = self.rebuilt(model, "the model with that tool")?;
+        let bias = Vector6::from(report.bias);
+        self.config.estimation.tool = Some(tool);
+        self.config.estimation.wrist_bias = Some(bias);
+        self.estimator.believe_wrist(tool, bias);
+        self.push_event(AgentEvent::WristCalibrated {
+            at_ns: now_ns,
+            mass: tool.mass,
+        });
+        Ok(())
+    }
+
+    /// A base correction of this arm: its model's base is X · the one it had from now
+    /// on (the model brought to the arm's current state at once), and the states say
+    /// so by their `base_revision`; or refused saying why.
+    fn handle_base_calibration(
+        &mut self,
+        now_ns: u64,
+        report: &coop_protocol::calibration::BaseReport,
+    ) -> Result<(), CalibrationRefused> {
+        let x = calibration_check::base(report, self.config.arm)?;
+        let mut model = self.dynamics.model().clone();
+        model.base = x * model.base;
+        self.dynamics = self.rebuilt(model, "the model on that base")?;
+        self.base_revision += 1;
+        self.push_event(AgentEvent::BaseCorrected {
+            at_ns: now_ns,
+            position: x.translation.vector.norm(),
+            angle: x.rotation.angle(),
+            revision: self.base_revision,
+        });
+        Ok(())
+    }
+
+    /// `model`'s dynamics under this agent's gravity at the arm's current state
+    /// (`what` names it if that state is not finite in it).
+    fn rebuilt(
+        &self,
+        model: ArmModel,
+        what: &'static str,
+    ) -> Result<ArmDynamics, CalibrationRefused> {
+        let mut dynamics = ArmDynamics::new(model);
+        dynamics.set_gravity(Vector3::from(self.config.gravity));
+        let (q, qd) = (self.dynamics.q(), self.dynamics.qd());
+        dynamics
+            .update(q.as_slice(), qd.as_slice())
+            .map_err(|_| CalibrationRefused::NotFinite(what))?;
+        Ok(dynamics)
     }
 
     /// A sensor sample at `now_ns`: joint positions and velocities and the wrist
@@ -746,6 +782,7 @@ impl AgentCore {
         s.q.copy_from_slice(self.dynamics.q().as_slice());
         s.qd.copy_from_slice(self.dynamics.qd().as_slice());
         s.pose = Pose::from_isometry(self.dynamics.tip_pose());
+        s.base_revision = self.base_revision;
         s.twist = (*self.dynamics.tip_twist()).into();
         let j = self.dynamics.jacobian();
         write_row_major(&mut s.jacobian, 6, n, |r, c| j[(r, c)]);

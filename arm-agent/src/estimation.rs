@@ -50,7 +50,8 @@ pub struct EstimationConfig {
     /// ns (None: used as it comes).
     pub wrist_lag_ns: Option<u64>,
     /// The wrist sensor's bias as a wrist calibration measured it (tip frame): the
-    /// zero is this, fixed, and no tare runs (None: the tare's, or none).
+    /// zero starts at this, and a configured tare goes on from it while the gripper
+    /// is open, under the measured tool (None: the tare's from zero, or none).
     pub wrist_bias: Option<Vector6<f64>>,
 }
 
@@ -337,8 +338,10 @@ pub struct WristZero {
 }
 
 impl WristZero {
-    /// The zero for `tool` with a tare low-pass of `filter_ns` (None: no tare), or
-    /// a calibrated `bias` (fixed: no tare then).
+    /// The zero for `tool` with a tare low-pass of `filter_ns` (None: no tare),
+    /// starting at a calibrated `bias` if there is one. With both, the tare goes on
+    /// from the bias while the gripper is open: the tool is then the measured one,
+    /// so what it learns is the sensor's drift since the calibration.
     pub fn new(
         tool: Option<RigidInertia>,
         filter_ns: Option<u64>,
@@ -346,7 +349,7 @@ impl WristZero {
     ) -> Self {
         Self {
             tool,
-            filter_ns: filter_ns.filter(|_| bias.is_none()),
+            filter_ns,
             offset: bias.unwrap_or_else(Vector6::zeros),
             taring: false,
             tared: bias.is_some(),

@@ -143,11 +143,12 @@ impl Estimator {
         self.zero.gripper_open()
     }
 
-    /// The wrist sensor's zero from now on: the calibrated `bias` (fixed, no tare)
-    /// under the calibrated `tool`, the gripper as it was asked.
+    /// The wrist sensor's zero from now on: the calibrated `bias` under the
+    /// calibrated `tool`, the gripper as it was asked; a configured tare goes on
+    /// from there while the gripper is open (it follows the sensor's drift).
     pub fn believe_wrist(&mut self, tool: RigidInertia, bias: Vector6<f64>) {
         let open = self.zero.gripper_open();
-        self.zero = WristZero::new(Some(tool), None, Some(bias));
+        self.zero = WristZero::new(Some(tool), self.config.tare_filter_ns, Some(bias));
         self.zero.set_gripper_open(open);
     }
 

@@ -76,18 +76,30 @@ pub enum AgentEvent {
         detail: Option<String>,
     },
     /// A wrist calibration is believed from now on (its tool's mass, kg).
-    CalibrationApplied {
+    WristCalibrated {
         /// When.
         at_ns: u64,
         /// The measured tool's mass, kg.
         mass: f64,
     },
-    /// A wrist calibration was refused (the zero and tool stay as they were).
+    /// A base correction is believed from now on: the states from the next one on
+    /// are in the corrected frame (their `base_revision` is `revision`).
+    BaseCorrected {
+        /// When.
+        at_ns: u64,
+        /// Its translation, m.
+        position: f64,
+        /// Its rotation angle, rad.
+        angle: f64,
+        /// The states' `base_revision` from now on.
+        revision: u32,
+    },
+    /// A calibration was refused (the zero, tool and base stay as they were).
     CalibrationRefused {
         /// When.
         at_ns: u64,
         /// Why.
-        error: crate::wrist_calibration::CalibrationRefused,
+        error: crate::calibration_check::CalibrationRefused,
     },
 }
 
@@ -123,10 +135,10 @@ pub struct AgentStats {
     /// Torques computed with the agent's own wrench cancelled instead of the
     /// command's, which was older than the command allowed (`cancellation.rs`).
     pub local_cancellations: u64,
-    /// Wrist calibrations believed while running.
+    /// Calibrations believed while running (wrists and bases).
     #[serde(default)]
     pub calibrations_applied: u64,
-    /// Wrist calibrations refused.
+    /// Calibrations refused.
     #[serde(default)]
     pub calibrations_refused: u64,
 }

@@ -4,7 +4,7 @@
 
 use arm_dynamics::StateError;
 use coop_protocol::ArmCommand;
-use coop_protocol::calibration::WristReport;
+use coop_protocol::calibration::ArmCalibration;
 
 use crate::command_check::CommandRejected;
 
@@ -33,9 +33,9 @@ pub enum AgentInput<'a> {
     CoordinatorLiveliness(bool),
     /// The instant `poll_timeout` gave has come.
     Timeout,
-    /// A wrist calibration of this arm from the coordinator (`arm/<i>/calibration`):
-    /// believed from now on, or refused with the reason.
-    WristCalibration(&'a WristReport),
+    /// A calibration of this arm from the coordinator (`arm/<i>/calibration`: its
+    /// wrist or its base): believed from now on, or refused with the reason.
+    Calibration(&'a ArmCalibration),
 }
 
 /// What the agent core made of an input.
@@ -49,7 +49,7 @@ pub enum AgentHandled {
     /// A command refused: counted, reported, echoed when the coordinator should know.
     CommandRefused(CommandRejected),
     /// A wrist calibration refused: counted, reported.
-    CalibrationRefused(crate::wrist_calibration::CalibrationRefused),
+    CalibrationRefused(crate::calibration_check::CalibrationRefused),
 }
 
 impl AgentHandled {

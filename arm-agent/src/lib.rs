@@ -8,7 +8,7 @@
 //!   `poll_event`, `stats` out. Modes: following, holding the last command, local
 //!   safe mode.
 //! - [`input`]: that input type ([`AgentInput`]: a sample, a command, the e-stop, a
-//!   robot fault, the coordinator's liveliness, the timeout, a wrist calibration) and
+//!   robot fault, the coordinator's liveliness, the timeout, a calibration) and
 //!   what the core made of one ([`AgentHandled`]).
 //! - [`driven`]: the core joined to its arm's `coop_hardware::Driver` ([`DrivenAgent`]):
 //!   the fault report before each sample, the outputs to the driver, the e-stop
@@ -28,11 +28,12 @@
 //!   ([`Estimator`]): q̇, the wrist wrench, the observer, the joint bias, the torque
 //!   believed applied.
 //! - [`events`]: the events the core reports and the counters it keeps.
-//! - [`wrist_calibration`]: whether a wrist calibration handed to the agent is
-//!   believed ([`CalibrationRefused`] when not).
+//! - [`calibration_check`]: whether a calibration handed to the agent (its wrist, its
+//!   base) is believed ([`CalibrationRefused`] when not).
 //! - [`torque`]: τ = J_iᵀ d_i (eq. 38), null-space damping for redundant arms, torque
 //!   and torque-rate bounds, refusal of non-finite commands.
 
+pub mod calibration_check;
 pub mod cancellation;
 pub mod claim;
 pub mod command_check;
@@ -44,8 +45,8 @@ pub mod estimator;
 pub mod events;
 pub mod input;
 pub mod torque;
-pub mod wrist_calibration;
 
+pub use calibration_check::CalibrationRefused;
 pub use command_check::CommandRejected;
 pub use core::{AgentConfig, AgentCore, HoldGains, Timer};
 pub use driven::DrivenAgent;
@@ -56,4 +57,3 @@ pub use estimator::Estimator;
 pub use events::{AgentEvent, AgentStats, SafeCause};
 pub use input::{AgentHandled, AgentInput};
 pub use torque::{Saturation, TorqueConfig, TorqueError, TorqueOutput};
-pub use wrist_calibration::CalibrationRefused;

@@ -290,6 +290,7 @@ fn report(arm: u16, mass: f64, bias: [f64; 6]) -> coop_protocol::calibration::Wr
 fn a_wrist_calibration_is_believed_while_running_or_refused_saying_why() {
     use arm_agent::AgentInput;
     use arm_agent::CalibrationRefused;
+    use coop_protocol::calibration::ArmCalibration::Wrist;
     let bias = [1.5, -2.0, 3.0, 0.05, -0.08, 0.03];
     let measured = RigidInertia {
         mass: 1.1,
@@ -305,7 +306,7 @@ fn a_wrist_calibration_is_believed_while_running_or_refused_saying_why() {
         (report(0, 1.6, bias), "more than 50 % off"),
     ];
     for (r, why) in &refusals {
-        let handled = a.handle(MS, AgentInput::WristCalibration(r));
+        let handled = a.handle(MS, AgentInput::Calibration(&Wrist(r.clone())));
         let arm_agent::AgentHandled::CalibrationRefused(e) = handled else {
             panic!("{handled:?}");
         };
@@ -317,7 +318,10 @@ fn a_wrist_calibration_is_believed_while_running_or_refused_saying_why() {
         MS,
         AgentInput::Command(&command(1, 1, 0, GripperCommand::Close)),
     );
-    let handled = a.handle(2 * MS, AgentInput::WristCalibration(&report(0, 1.1, bias)));
+    let handled = a.handle(
+        2 * MS,
+        AgentInput::Calibration(&Wrist(report(0, 1.1, bias))),
+    );
     assert_eq!(
         handled,
         arm_agent::AgentHandled::CalibrationRefused(CalibrationRefused::GripperClosed)
@@ -326,7 +330,10 @@ fn a_wrist_calibration_is_believed_while_running_or_refused_saying_why() {
         3 * MS,
         AgentInput::Command(&command(2, 1, 0, GripperCommand::Open)),
     );
-    let handled = a.handle(4 * MS, AgentInput::WristCalibration(&report(0, 1.1, bias)));
+    let handled = a.handle(
+        4 * MS,
+        AgentInput::Calibration(&Wrist(report(0, 1.1, bias))),
+    );
     assert!(handled.is_taken(), "{handled:?}");
     assert_eq!(a.stats().calibrations_applied, 1);
     assert_eq!(a.stats().calibrations_refused, 4);
@@ -336,15 +343,119 @@ fn a_wrist_calibration_is_believed_while_running_or_refused_saying_why() {
     let diff = (a.dynamics().gravity_torques() - fresh.dynamics().gravity_torques()).norm();
     assert!(diff < 1e-9, "gravity torques {diff} off");
     assert!((a.dynamics().gravity_torques() - &before).norm() > 0.05);
-    // The zero: bias plus the measured tool's weight reads nothing, here and turned.
-    for (k, q) in [Q, [0.4, -1.0, 1.1, -1.6, 0.3, 1.0]].iter().enumerate() {
-        let t = (10 + k as u64) * MS;
+    // The zero: bias plus the measured tool's weight reads nothing, here and turned
+    // (the gripper closed: the tare holds still).
+    a.handle(
+        5 * MS,
+        AgentInput::Command(&command(3, 1, 4 * MS, GripperCommand::Close)),
+    );
+    let raw_at = |a: &mut AgentCore, t: u64, q: &[f64; 6], extra: Vector6<f64>| {
         a.feed_sample(t, q, &[0.0; 6], &[0.0; 6]).unwrap();
         let r_tip = a.dynamics().tip_pose().rotation;
-        let raw = Vector6::from(bias) + tool_weight(&measured, &r_tip, &Vector3::from(G));
+        let raw = Vector6::from(bias) + tool_weight(&measured, &r_tip, &Vector3::from(G)) + extra;
         a.feed_sample(t + MS / 2, q, &[0.0; 6], raw.as_ref())
             .unwrap();
-        let h = Vector6::from(a.state().wrench);
+        Vector6::from(a.state().wrench)
+    };
+    for (k, q) in [Q, [0.4, -1.0, 1.1, -1.6, 0.3, 1.0]].iter().enumerate() {
+        let h = raw_at(&mut a, (10 + k as u64) * MS, q, Vector6::zeros());
         assert!(h.norm() < 1e-9, "pose {k}: {h}");
     }
+    // Open, the tare goes on from the measured bias: a drift of the sensor's zero
+    // is followed (the tare's 50 ms low-pass), with the measured tool's weight off.
+    a.handle(
+        20 * MS,
+        AgentInput::Command(&command(4, 1, 19 * MS, GripperCommand::Open)),
+    );
+    let drift = Vector6::new(0.2, -0.1, 0.05, 0.004, 0.0, -0.002);
+    a.feed_sample(25 * MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    let r_tip = a.dynamics().tip_pose().rotation;
+    let raw = Vector6::from(bias) + tool_weight(&measured, &r_tip, &Vector3::from(G)) + drift;
+    for k in 0..40u64 {
+        a.feed_sample((30 + 25 * k) * MS, &Q, &[0.0; 6], raw.as_ref())
+            .unwrap();
+    }
+    let h = Vector6::from(a.state().wrench);
+    assert!(h.norm() < 1e-6, "the drift is followed: {h}");
+    let zero = a.tare_offset().unwrap();
+    assert!((zero - Vector6::from(bias) - drift).norm() < 1e-6, "{zero}");
+}
+
+fn base_report(
+    arm: u16,
+    xyz: [f64; 3],
+    rpy: [f64; 3],
+) -> coop_protocol::calibration::ArmCalibration {
+    let x = arm_dynamics::dh::pose_from_xyz_rpy(xyz, rpy);
+    coop_protocol::calibration::ArmCalibration::Base(coop_protocol::calibration::BaseReport {
+        arm,
+        correction: coop_protocol::Pose::from_isometry(&x),
+        std: [1e-5, 1e-5],
+        residual: [1e-5, 1e-5],
+        poses: 12,
+    })
+}
+
+/// A base correction handed to a running agent is believed at once, the gripper
+/// closed or not (the bases calibration ends holding the object): from the next
+/// state on, the tool's pose is X · the one before, the Jacobian and the gravity
+/// torques are those of an agent built on the corrected base, and `base_revision`
+/// says so (the state sampled before the report keeps the old revision). Refused,
+/// saying why and changing nothing, for another arm, a NaN, or a correction beyond
+/// `BASE_DOUBT` (30 mm, 0.1 rad).
+#[test]
+fn a_base_correction_is_believed_while_running_or_refused_saying_why() {
+    use arm_agent::AgentInput;
+    let mut a = agent(EstimationConfig::default());
+    a.feed_sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    let before = (
+        *a.dynamics().tip_pose(),
+        a.dynamics().gravity_torques().clone(),
+    );
+    assert_eq!(a.state().base_revision, 0);
+    let refusals = [
+        (base_report(1, [0.002, 0.0, 0.0], [0.0; 3]), "arm 1"),
+        (base_report(0, [f64::NAN, 0.0, 0.0], [0.0; 3]), "correction"),
+        (
+            base_report(0, [0.03, 0.0, 0.0], [0.0; 3]),
+            "more than 0.025 m",
+        ),
+        (base_report(0, [0.0; 3], [0.0, 0.1, 0.0]), "0.060 rad"),
+    ];
+    for (r, why) in &refusals {
+        let handled = a.handle(MS, AgentInput::Calibration(r));
+        let arm_agent::AgentHandled::CalibrationRefused(e) = handled else {
+            panic!("{handled:?}");
+        };
+        assert!(e.to_string().contains(why), "{e}");
+        assert_eq!(a.dynamics().tip_pose(), &before.0, "the model stays");
+    }
+    // Closed: believed all the same.
+    a.handle(
+        MS,
+        AgentInput::Command(&command(1, 1, 0, GripperCommand::Close)),
+    );
+    let (xyz, rpy) = ([0.004, -0.012, 0.002], [0.002, -0.001, 0.02]);
+    let handled = a.handle(2 * MS, AgentInput::Calibration(&base_report(0, xyz, rpy)));
+    assert!(handled.is_taken(), "{handled:?}");
+    assert_eq!(a.stats().calibrations_applied, 1);
+    assert_eq!(a.stats().calibrations_refused, 4);
+    // The state sampled before the report is still the old frame's.
+    assert_eq!(a.state().base_revision, 0);
+    a.feed_sample(3 * MS, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    assert_eq!(a.state().base_revision, 1);
+    let x = arm_dynamics::dh::pose_from_xyz_rpy(xyz, rpy);
+    let moved = x * before.0;
+    let got = a.state().pose.to_isometry();
+    assert!((got.translation.vector - moved.translation.vector).norm() < 1e-9);
+    assert!(got.rotation.angle_to(&moved.rotation) < 1e-9);
+    // As if built on the corrected base.
+    let mut m = model();
+    m.base = x * m.base;
+    let mut fresh = AgentCore::new(m, a.config().clone()).unwrap();
+    fresh.feed_sample(0, &Q, &[0.0; 6], &[0.0; 6]).unwrap();
+    assert_eq!(fresh.state().jacobian, a.state().jacobian);
+    let diff = (a.dynamics().gravity_torques() - fresh.dynamics().gravity_torques()).norm();
+    assert!(diff < 1e-9, "gravity torques {diff} off");
+    assert!((a.dynamics().gravity_torques() - &before.1).norm() > 1e-3);
 }

@@ -819,6 +819,16 @@ impl CoordinatorCore {
             // Measured in this run: believed from then on.
             s.calibration.get_or_insert_with(Default::default).payload = true;
         }
+        for (i, a) in self.arms.iter().enumerate() {
+            // A base its agent corrected in this run.
+            if a.latest.as_ref().is_some_and(|l| l.base_revision > 0) {
+                let c = s.calibration.get_or_insert_with(Default::default);
+                if !c.bases.contains(&(i as u16)) {
+                    c.bases.push(i as u16);
+                    c.bases.sort_unstable();
+                }
+            }
+        }
         s.gains = self.schedule.as_ref().map(|g| coop_protocol::GainScale {
             absolute: (*g.absolute()).into(),
             internal: (*g.internal()).into(),

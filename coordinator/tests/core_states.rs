@@ -367,3 +367,80 @@ fn the_status_reports_unmeasured_links_with_their_sentinels() {
     assert!(s.links[0].age_ns < 1_000_000);
     assert_eq!(s.mode, coop_protocol::CellMode::Starting);
 }
+
+/// Both arms' states at one instant, arm 1's tool `dx` along x and on base revision
+/// `revision`.
+fn pair(seq: u64, t: u64, dx: f64, revision: u32) -> [ArmState; 2] {
+    let mut right = state(1, seq, t, 0.2);
+    right.pose.position[0] += dx;
+    right.base_revision = revision;
+    [state(0, seq, t, -0.2), right]
+}
+
+/// Absolute x of the reference and of the object's estimate after the states of
+/// 5 ms each, arm 1's tool jumping 4 mm along x at 20 ms (`revision`: whether its
+/// base revision grows there).
+fn jump(revision: u32) -> (Vec<(f64, f64)>, Vec<Event>) {
+    let mut c = core_answering(Answering::Gathered);
+    let mut trace = Vec::new();
+    let mut events = Vec::new();
+    for k in 1..=400u64 {
+        let t = k * 5_000_000;
+        let (dx, r) = if t >= 20_000_000 {
+            (0.004, revision)
+        } else {
+            (0.0, 0)
+        };
+        let out = tick(&mut c, t, &pair(k, t, dx, r));
+        events.extend(out.events);
+        let estimate = c.controller().state().absolute_pose().translation.x;
+        trace.push((c.reference().position.x, estimate));
+    }
+    (trace, events)
+}
+
+/// An arm whose states come on a corrected base (`base_revision` grew: its agent
+/// believes a bases calibration) moves the object's estimate without moving the
+/// object. The core re-anchors: that step's reference is the new estimate (no step
+/// in the error), then it blends back onto the task (minimum jerk, the resync's
+/// 0.5 s), said once as `BaseCorrected` and counted. The same jump without a new
+/// revision is an error of the loop from its first step (the reference stays).
+#[test]
+fn a_corrected_base_re_anchors_the_reference_where_the_object_is_estimated() {
+    let (trace, events) = jump(1);
+    let at = 3; // the step of 20 ms
+    let (r, e) = trace[at];
+    assert!((e - 0.002).abs() < 1e-9, "the estimate moves by half: {e}");
+    assert!(
+        (r - e).abs() < 1e-9,
+        "the reference starts at it: {r} vs {e}"
+    );
+    let corrected: Vec<_> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::BaseCorrected { arm, revision, .. } => Some((*arm, *revision)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(corrected, [(1, 1)]);
+    // Back on the task (x = 0) once the blend is over, smoothly: no step of more
+    // than a minimum-jerk's over one period.
+    let worst = trace[at..]
+        .windows(2)
+        .map(|w| (w[1].0 - w[0].0).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.002 * 1.875 * 0.005 / 0.5 * 1.01, "step {worst}");
+    let (r_end, _) = trace[at + 110];
+    assert!(r_end.abs() < 1e-12, "back on the task: {r_end}");
+
+    let (trace, events) = jump(0);
+    assert_eq!(
+        trace[at].0, 0.0,
+        "without a new revision the reference stays"
+    );
+    assert!(
+        !events
+            .iter()
+            .any(|e| matches!(e, Event::BaseCorrected { .. }))
+    );
+}

@@ -354,9 +354,9 @@ impl Shell<'_> {
                     .handle(now, AgentInput::CoordinatorLiveliness(alive));
             }
             Incoming::Calibration(bytes) => {
-                match decode_any::<coop_protocol::calibration::WristReport>(&bytes) {
+                match decode_any::<coop_protocol::calibration::ArmCalibration>(&bytes) {
                     // Believed or refused, an event says which.
-                    Ok(r) => drop(self.core.handle(now, AgentInput::WristCalibration(&r))),
+                    Ok(r) => drop(self.core.handle(now, AgentInput::Calibration(&r))),
                     Err(e) => drop(self.refusals.refuse(
                         now,
                         e.kind(),
@@ -401,12 +401,20 @@ impl Shell<'_> {
                     Some(d) => eprintln!("arm-agent {}: the robot stopped itself: {d}", self.arm),
                     None => eprintln!("arm-agent {}: the robot recovered", self.arm),
                 },
-                AgentEvent::CalibrationApplied { mass, .. } => eprintln!(
+                AgentEvent::WristCalibrated { mass, .. } => eprintln!(
                     "arm-agent {}: wrist calibration believed (tool {mass:.3} kg)",
                     self.arm
                 ),
+                AgentEvent::BaseCorrected {
+                    position, angle, ..
+                } => eprintln!(
+                    "arm-agent {}: base correction believed ({:.2} mm, {:.2} mrad)",
+                    self.arm,
+                    position * 1e3,
+                    angle * 1e3
+                ),
                 AgentEvent::CalibrationRefused { at_ns, error } => {
-                    eprintln!("arm-agent {}: wrist calibration refused: {error}", self.arm);
+                    eprintln!("arm-agent {}: calibration refused: {error}", self.arm);
                     self.refusals.refuse(at_ns, "calibration_refused", &error);
                 }
             }

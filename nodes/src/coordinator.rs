@@ -245,8 +245,8 @@ struct Shell<'a> {
     validating: bool,
     /// Where ended tasks are told.
     task_events: zenoh::pubsub::Publisher<'a>,
-    /// Per arm, where its wrist calibration is handed to its agent.
-    wrist_calibrations: Vec<zenoh::pubsub::Publisher<'a>>,
+    /// Per arm, where its calibrations (wrist, base) are handed to its agent.
+    calibrations: Vec<zenoh::pubsub::Publisher<'a>>,
     /// The tasks' state file, and what it holds now.
     task_state: Option<(PathBuf, Option<coordinator::task::TaskSnapshot>)>,
     /// The calibration file, what it holds, and the cell as its scenario writes it
@@ -534,6 +534,9 @@ impl Shell<'_> {
             Event::ValidityShort { short, .. } => {
                 eprintln!("coordinator: WARNING {short}")
             }
+            Event::BaseCorrected { arm, revision, .. } => eprintln!(
+                "coordinator: arm {arm}'s states are on its corrected base (revision {revision}): the reference starts again where the object is estimated"
+            ),
             Event::Closed { .. } => {}
         }
         Ok(())
@@ -558,21 +561,18 @@ impl Shell<'_> {
         }
     }
 
-    /// Hands each arm's wrist calibration to its agent, which believes it from then
-    /// on (`arm/<i>/calibration`, docs/protocol.md).
-    fn hand_wrists(&mut self, report: &coop_protocol::calibration::CalibrationReport) {
-        let coop_protocol::calibration::CalibrationReport::Wrist(arms) = report else {
-            return;
-        };
-        for w in arms {
-            let Some(publisher) = self.wrist_calibrations.get(usize::from(w.arm)) else {
+    /// Hands each arm its calibration (its wrist or its base), which its agent
+    /// believes from then on (`arm/<i>/calibration`, docs/protocol.md).
+    fn hand_calibrations(&mut self, report: &coop_protocol::calibration::CalibrationReport) {
+        for c in report.per_arm() {
+            let Some(publisher) = self.calibrations.get(usize::from(c.arm())) else {
                 continue;
             };
-            encode(w, &mut self.buf);
+            encode(&c, &mut self.buf);
             if let Err(e) = publisher.put(self.buf.clone()).wait() {
                 eprintln!(
                     "coordinator: could not hand arm {} its calibration: {e}",
-                    w.arm
+                    c.arm()
                 );
             }
         }
@@ -582,7 +582,7 @@ impl Shell<'_> {
     fn tell_ended(&mut self, record: &coordinator::task::TaskRecord) {
         if let Some(report) = &record.calibration {
             self.save_calibration(report);
-            self.hand_wrists(report);
+            self.hand_calibrations(report);
         }
         let ended = coop_protocol::task::TaskEnded {
             version: coop_protocol::PROTOCOL_VERSION,
@@ -843,7 +843,7 @@ pub fn run(args: CoordinatorArgs) -> anyhow::Result<CoordinatorSummary> {
             .declare_publisher(keys.task_events())
             .wait()
             .map_err(|e| anyhow::anyhow!("{e}"))?,
-        wrist_calibrations: (0..k as u16)
+        calibrations: (0..k as u16)
             .map(|i| {
                 session
                     .declare_publisher(keys.calibration(i))

@@ -15,6 +15,12 @@ use crate::{MessageError, Pose};
 /// calibration.
 pub const TOOL_MASS_DOUBT: f64 = 0.5;
 
+/// The largest base correction an agent believes while it runs, position (m) and
+/// rotation (rad): above a hand-measured mounting's errors (a few millimetres and
+/// milliradians) and the 20 mm / 3° a bases calibration recovers, below what would be
+/// another mounting.
+pub const BASE_DOUBT: [f64; 2] = [0.025, 0.06];
+
 /// Which calibration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -139,6 +145,39 @@ pub struct WristReport {
     pub poses: u32,
     /// The scaled design's condition number.
     pub condition: f64,
+}
+
+/// What the coordinator hands an agent on `arm/<i>/calibration` when a calibration
+/// ends `done`: that arm's entry of the report, believed from then on
+/// (`docs/protocol.md`, agent rule 10).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmCalibration {
+    /// Its wrist sensor's bias and its tool.
+    Wrist(WristReport),
+    /// Its base's correction relative to arm 0.
+    Base(BaseReport),
+}
+
+impl ArmCalibration {
+    /// The arm it is for.
+    pub fn arm(&self) -> u16 {
+        match self {
+            Self::Wrist(w) => w.arm,
+            Self::Base(b) => b.arm,
+        }
+    }
+}
+
+impl CalibrationReport {
+    /// Each arm's entry as its agent is handed it (none for a payload's).
+    pub fn per_arm(&self) -> Vec<ArmCalibration> {
+        match self {
+            Self::Wrist(arms) => arms.iter().cloned().map(ArmCalibration::Wrist).collect(),
+            Self::Bases(arms) => arms.iter().cloned().map(ArmCalibration::Base).collect(),
+            Self::Payload(_) => Vec::new(),
+        }
+    }
 }
 
 /// One arm's base relative to arm 0's.

@@ -64,9 +64,10 @@ impl CellKeys {
     pub fn command(&self, id: u16) -> String {
         format!("{}/arm/{id}/command", self.base)
     }
-    /// Where the coordinator publishes arm `id`'s wrist calibration (a
-    /// [`crate::calibration::WristReport`], CBOR) when a `calibrate wrist` task
-    /// ends `done`: the agent believes it from then on.
+    /// Where the coordinator publishes arm `id`'s calibration (a
+    /// [`crate::calibration::ArmCalibration`], CBOR: its wrist or its base) when a
+    /// `calibrate wrist` or `bases` task ends `done`: the agent believes it from then
+    /// on.
     pub fn calibration(&self, id: u16) -> String {
         format!("{}/arm/{id}/calibration", self.base)
     }

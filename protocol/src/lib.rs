@@ -173,6 +173,16 @@ pub struct ArmState {
     /// wrist calibration fits (absent: an agent that predates the field).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wrist: Option<[f64; 6]>,
+    /// How many base corrections the agent believes (agent rule 10): the state in
+    /// which it grows is the first whose pose, twist, Jacobian, Λ and μ are in the
+    /// corrected frame, so the coordinator re-anchors its reference there (absent or
+    /// 0: none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub base_revision: u32,
+}
+
+fn is_zero(v: &u32) -> bool {
+    *v == 0
 }
 
 /// Why an agent refused a command, as its states echo it (the agent's counter
@@ -633,6 +643,7 @@ impl ArmState {
             echo,
             refused,
             wrist,
+            base_revision,
         } = other;
         self.version = *version;
         self.arm = *arm;
@@ -652,6 +663,7 @@ impl ArmState {
         self.echo = *echo;
         self.refused = *refused;
         self.wrist = *wrist;
+        self.base_revision = *base_revision;
     }
 
     /// Checks version, sizes against `dof` and that every number is finite.
@@ -782,6 +794,8 @@ pub(crate) mod tests {
             kind: RefusalKind::Expired,
             late_ns: 1_200_000,
         });
+        other.wrist = Some([1.0; 6]);
+        other.base_revision = 2;
         let mut s = state();
         s.assign(&other);
         assert_eq!(s, other);
@@ -830,6 +844,7 @@ pub(crate) mod tests {
             echo: CommandEcho::default(),
             refused: None,
             wrist: None,
+            base_revision: 0,
         }
     }
 

@@ -220,6 +220,7 @@ impl ClosedLoop {
             .trip()
             .map(|(t, r)| format!("{r} at {:.3} s", t as f64 * 1e-9));
         m.tasks = self.tasks.ended.clone();
+        self.recorder.task_accuracy(&mut m.tasks);
         m.interrupted_tasks = self.tasks.unfinished(&self.accepted);
         m.calibration =
             (self.calibration != CalibrationMetrics::default()).then(|| self.calibration.clone());
@@ -372,15 +373,13 @@ impl ClosedLoop {
         self.tasks.ended(ended, Some(&self.world.object.pose));
         if let Some(report) = &r.calibration {
             self.reports.push(report.clone());
-            // The coordinator hands each wrist calibration to its agent (as over
+            // The coordinator hands each arm its calibration (as over
             // `arm/<i>/calibration`; here at once).
-            if let coop_protocol::calibration::CalibrationReport::Wrist(arms) = report {
-                for w in arms {
-                    let i = usize::from(w.arm);
-                    if let Some(agent) = self.agents.get_mut(i) {
-                        let now = self.network.clocks[i].at(self.t_ns);
-                        agent.handle(now, AgentInput::WristCalibration(w));
-                    }
+            for c in report.per_arm() {
+                let i = usize::from(c.arm());
+                if let Some(agent) = self.agents.get_mut(i) {
+                    let now = self.network.clocks[i].at(self.t_ns);
+                    agent.handle(now, AgentInput::Calibration(&c));
                 }
             }
             let zeros: Vec<_> = (0..self.world.arms.len())

@@ -100,6 +100,15 @@ pub struct TaskMetrics {
     /// from the tools before they opened: what a client without the truth learns.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub estimated_place_error: Option<coop_protocol::task::PlaceError>,
+    /// While this task carried the object together (after the settle time), the
+    /// absolute position error's RMS, the coordinator's estimate against its
+    /// reference (the run's `absolute_position_rms_m`, this task's cycles only), m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub absolute_position_rms_m: Option<f64>,
+    /// The same cycles' true internal force RMS (the run's
+    /// `internal_force_true_rms_n`, this task's cycles only), N.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub internal_force_true_rms_n: Option<f64>,
 }
 
 /// How far a released object may move after its task ended and still count as left
@@ -164,6 +173,8 @@ impl TaskLog {
             place_orientation_error_rad: errors.map(|x| x.angle),
             moved_after_m: placed.map(|_| 0.0),
             estimated_place_error: e.estimate,
+            absolute_position_rms_m: None,
+            internal_force_true_rms_n: None,
         });
     }
 
@@ -240,6 +251,9 @@ pub struct Recorder {
     obj_local_sum: nalgebra::Vector3<f64>,
     obj_local_sq: f64,
     true_force_sq: Option<f64>,
+    /// Per task that carried the object: its id, cycles counted, Σ|e_p|² and the
+    /// true internal force's Σ|f − f_d|².
+    per_task: Vec<(u64, u64, f64, f64)>,
     /// The cooperative state fed the grasps' true wrenches, and its inputs: kept
     /// between cycles (its configuration is the controller's; every update
     /// recomputes it from the inputs).
@@ -431,13 +445,28 @@ impl Recorder {
             self.obj_local_sum += local;
             self.obj_local_sq += local.norm_squared();
             self.obj_ori_sq += obj_ori * obj_ori;
-            if let Some(h_true) = v.internal_true {
-                let sq: f64 = h_true
+            let true_sq = v.internal_true.map(|h_true| {
+                h_true
                     .iter()
                     .zip(v.internal_desired)
                     .map(|(h, hd)| (h - hd).fixed_rows::<3>(0).norm_squared())
-                    .sum();
+                    .sum::<f64>()
+            });
+            if let Some(sq) = true_sq {
                 *self.true_force_sq.get_or_insert(0.0) += sq;
+            }
+            if let Some(id) = v.task {
+                let k = match self.per_task.iter().position(|t| t.0 == id) {
+                    Some(k) => k,
+                    None => {
+                        self.per_task.push((id, 0, 0.0, 0.0));
+                        self.per_task.len() - 1
+                    }
+                };
+                let t = &mut self.per_task[k];
+                t.1 += 1;
+                t.2 += e_p.norm_squared();
+                t.3 += true_sq.unwrap_or(f64::NAN);
             }
         }
         self.trace.push(Sample {
@@ -457,6 +486,19 @@ impl Recorder {
             torque_ratio: v.torque_ratio.clone(),
             clearance,
         });
+    }
+
+    /// Each of `tasks` that carried the object: its own absolute and true internal
+    /// force RMS, from its cycles.
+    pub fn task_accuracy(&self, tasks: &mut [TaskMetrics]) {
+        for t in tasks {
+            let Some(&(_, n, abs_sq, true_sq)) = self.per_task.iter().find(|p| p.0 == t.id) else {
+                continue;
+            };
+            let n = n as f64;
+            t.absolute_position_rms_m = Some((abs_sq / n).sqrt());
+            t.internal_force_true_rms_n = Some((true_sq / n).sqrt()).filter(|v| v.is_finite());
+        }
     }
 
     /// The trace's samples after the settle time.

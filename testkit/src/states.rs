@@ -32,6 +32,7 @@ pub fn arm_state(arm: u16, seq: u64, sample_ns: u64, dof: usize, position: [f64;
         echo: CommandEcho::default(),
         refused: None,
         wrist: None,
+        base_revision: 0,
     }
 }
 

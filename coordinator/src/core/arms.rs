@@ -284,6 +284,9 @@ pub struct Arm {
     pub refusal: Option<RefusalEcho>,
     /// The validity of the last command sent to it, ns (0: none sent yet).
     pub validity_ns: u64,
+    /// Its latest state is the first in a corrected base frame (its
+    /// `base_revision` grew) and the reference has not been re-anchored to it yet.
+    pub rebased: bool,
 }
 
 impl Arm {
@@ -297,6 +300,7 @@ impl Arm {
             refused_since_ns: None,
             refusal: None,
             validity_ns: 0,
+            rebased: false,
         }
     }
 
@@ -321,7 +325,10 @@ impl Arm {
             _ => None,
         };
         match &mut self.latest {
-            Some(held) => held.assign(state),
+            Some(held) => {
+                self.rebased |= held.base_revision != state.base_revision;
+                held.assign(state);
+            }
             slot => *slot = Some(state.clone()),
         }
         self.fresh = true;

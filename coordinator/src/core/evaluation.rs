@@ -184,6 +184,7 @@ impl CoordinatorCore {
         // The step's object estimate, once: the supervision, the task runner and the
         // law read it.
         self.controller.state_mut().update(self.inputs.inputs());
+        self.re_anchor(now_ns);
         if let Some(r) = self.runner.as_mut() {
             let inputs = self.inputs.inputs();
             r.prepare(self.controller.state(), inputs);
@@ -237,6 +238,29 @@ impl CoordinatorCore {
         self.issue(now_ns, law);
         self.run_tasks(now_ns);
         Ok(())
+    }
+
+    /// An arm whose states came in a corrected base frame (`Arm::rebased`): the
+    /// object's estimate moved without the object, so the reference starts again at
+    /// the estimate and blends back onto the task (a hold re-freezes there).
+    fn re_anchor(&mut self, now_ns: u64) {
+        let mut any = false;
+        for i in 0..self.arms.len() {
+            if !std::mem::take(&mut self.arms[i].rebased) {
+                continue;
+            }
+            any = true;
+            let revision = self.arms[i].latest.as_ref().map_or(0, |s| s.base_revision);
+            self.stats.base_corrections += 1;
+            self.push_event(Event::BaseCorrected {
+                at_ns: now_ns,
+                arm: i as u16,
+                revision,
+            });
+        }
+        if any {
+            self.supervisor.re_anchor(now_ns, self.controller.state());
+        }
     }
 
     /// The gains for this step's loop delay (`schedule.rs`): the largest round trip of

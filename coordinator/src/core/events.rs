@@ -100,6 +100,18 @@ pub enum Event {
         /// The arm, its round trip, the validity and what to do.
         short: crate::core::round_trips::ValidityShort,
     },
+    /// An arm's states are in a corrected base frame from this step on (their
+    /// `base_revision` grew: its agent believes a bases calibration): the reference
+    /// starts again at the object as now estimated and blends back onto the task,
+    /// as after a hold.
+    BaseCorrected {
+        /// When.
+        at_ns: u64,
+        /// The arm.
+        arm: u16,
+        /// Its states' `base_revision` now.
+        revision: u32,
+    },
     /// The orderly stop has been sent its last time: the core is done.
     Closed {
         /// When.
@@ -138,6 +150,9 @@ pub struct CoordinatorStats {
     pub states_refused: ReasonCounts,
     /// Agents that came back (their token reappeared).
     pub arm_restarts: u64,
+    /// Base corrections the reference was re-anchored to (`Event::BaseCorrected`).
+    #[serde(default)]
+    pub base_corrections: u64,
     /// Events left out because nobody drained them (the queue holds 256).
     pub events_left_out: u64,
 }

@@ -192,7 +192,7 @@ impl Supervisor {
         self.task_time_ns = 0;
         self.blend = None;
         if blend_s > 0.0 {
-            self.start_blend(now_ns, blend_s, false, estimate);
+            self.start_blend(now_ns, blend_s, (false, true), estimate);
         }
         self.fill_reference(now_ns);
     }
@@ -380,10 +380,10 @@ impl Supervisor {
                         .config
                         .internal_blend_s
                         .max(self.config.timing.resync_blend_s);
-                    self.start_blend(now_ns, s, true, estimate);
+                    self.start_blend(now_ns, s, (true, true), estimate);
                 } else if self.config.internal_blend_s > 0.0 {
                     let s = self.config.internal_blend_s;
-                    self.start_blend(now_ns, s, false, estimate);
+                    self.start_blend(now_ns, s, (false, true), estimate);
                 }
             }
             (CellMode::Running, false) => {
@@ -401,7 +401,22 @@ impl Supervisor {
                 self.hold = None;
                 self.command_blend_since = Some(now_ns);
                 let s = self.config.timing.resync_blend_s;
-                self.start_blend(now_ns, s, true, estimate);
+                self.start_blend(now_ns, s, (true, true), estimate);
+            }
+            _ => {}
+        }
+    }
+
+    /// The object's estimate moved without the object (an arm's base was corrected):
+    /// a hold re-freezes at the new estimate; otherwise the reference starts there
+    /// and blends back onto the task over `resync_blend_s`, the internal wrench
+    /// untouched.
+    pub fn re_anchor(&mut self, now_ns: u64, estimate: &CooperativeState) {
+        match (&mut self.hold, self.mode) {
+            (Some(h), _) => h.pose = *estimate.absolute_pose(),
+            (None, CellMode::Running) => {
+                let s = self.config.timing.resync_blend_s;
+                self.start_blend(now_ns, s, (true, false), estimate);
             }
             _ => {}
         }
@@ -418,12 +433,13 @@ impl Supervisor {
         dp > 5e-3 || dr > 0.05
     }
 
-    /// Offsets that make the reference start at the measured pose and internal wrench.
+    /// Offsets that make the reference start at the measured pose (`pose_too`) and
+    /// internal wrench (`internal_too`).
     fn start_blend(
         &mut self,
         now_ns: u64,
         duration_s: f64,
-        pose_too: bool,
+        (pose_too, internal_too): (bool, bool),
         state: &CooperativeState,
     ) {
         let mut task = self.reference.clone();
@@ -442,7 +458,13 @@ impl Supervisor {
             .h_r_object()
             .iter()
             .zip(&task.internal)
-            .map(|(m, d)| m - d)
+            .map(|(m, d)| {
+                if internal_too {
+                    m - d
+                } else {
+                    Vector6::zeros()
+                }
+            })
             .collect();
         self.blend = (duration_s > 0.0).then_some(Blend {
             since_ns: now_ns,

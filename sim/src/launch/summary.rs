@@ -37,6 +37,7 @@ pub fn collect(
     let coord: CoordinatorSummary = read_json(&plan.summary_of("coordinator"))?;
     let mut run = recorder.metrics(coord.task_time_s, wall_s);
     run.tasks = tasks;
+    recorder.task_accuracy(&mut run.tasks);
     run.interrupted_tasks = unfinished;
     run.calibration = (calibration != Default::default()).then_some(calibration);
     let agents: Vec<AgentSummary> = (0..arms)

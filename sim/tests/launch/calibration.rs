@@ -6,7 +6,8 @@
 //! to the cell as a user would, with `coop calibrate`: `bases` with nothing held is
 //! refused saying why; after `coop task submit --no-place`, `payload --wait` prints
 //! its estimate and exits 0. The coordinator wrote every result into the launch's
-//! calibration file, and handed each agent its wrist calibration, which it believed.
+//! calibration file, and handed each agent its calibrations (its wrist; arm 1 its
+//! base), which it believed; the carries after them are measured per task.
 
 use std::time::{Duration, Instant};
 
@@ -102,16 +103,30 @@ fn the_uncalibrated_cell_calibrates_over_zenoh_and_coop_calibrate_reports() {
     .unwrap();
     assert_eq!((file.wrist.len(), file.bases.len()), (2, 1), "{file:?}");
     assert!(file.payload.is_some(), "{file:?}");
-    // Each agent believed its wrist calibration over arm/<i>/calibration when the
-    // task ended (the carries after it ran on the measured tools).
+    // Each agent believed its calibrations over arm/<i>/calibration when their
+    // tasks ended: both wrists, and arm 1's base (arm 0's is the reference); the
+    // carries after them ran on the measured tools and the corrected base.
     for a in &m.agents {
         assert_eq!(
             (a.stats.calibrations_applied, a.stats.calibrations_refused),
-            (1, 0),
+            (1 + u64::from(a.arm), 0),
             "arm {}: {:?}",
             a.arm,
             a.stats
         );
+    }
+    // The scenario's two carries after its calibrations (tasks 5 and 6).
+    for id in [5, 6] {
+        let t = tasks.iter().find(|t| t.id == id).expect("the carry");
+        let (abs, force) = (
+            t.absolute_position_rms_m.expect("carried"),
+            t.internal_force_true_rms_n.expect("the truth"),
+        );
+        println!(
+            "carry {id}: absolute RMS {:.3} mm, true internal force RMS {force:.3} N",
+            abs * 1e3
+        );
+        assert!(abs < 1e-4 && force < 0.35, "{t:?}");
     }
     common::assert_every_agent_ended_safe(&m);
     std::fs::remove_dir_all(&out).ok();

@@ -152,45 +152,25 @@ fn a_calibration_for_another_cell_or_with_a_bad_number_is_refused_naming_the_fie
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// A wrist calibration is believed at once: the agents take the measured bias and
-/// tool from the coordinator when the task ends, and the carries after it in the
-/// same run are those of a calibrated cell (the tools' masses, 10 % off the
-/// datasheet, were the uncalibrated cell's largest error). Each agent reports one
-/// calibration believed and none refused, and its zero is the measured bias.
+/// Every calibration is believed at once, in the run that made it: each agent takes
+/// its wrist (the measured tool, the zero from the measured bias, taring on from it
+/// while the gripper is open) and arm 1's agent its base correction when the task
+/// ends; the coordinator sees arm 1's states come on the corrected base and
+/// re-anchors its reference once; the payload's mass stands for the checks. The
+/// carries after the calibrations, in the same run, are measured per task against
+/// the same carries uncalibrated (the goal of 0.1 N true is not met: the
+/// numbers are printed, docs/calibration.md explains them).
 #[test]
-fn a_wrist_calibration_is_believed_by_the_agents_for_the_carries_after_it() {
-    let mut calibrated = scenario("two-arm-uncalibrated");
-    calibrated.tasks.retain(|t| {
-        t.request
-            .calibrate
-            .as_ref()
-            .is_some_and(|c| c.procedure == coop_protocol::calibration::Procedure::Wrist)
-            || t.request.place
-    });
-    calibrated.duration = 85.0;
-    assert_eq!(calibrated.tasks.len(), 3);
-    let mut cl = ClosedLoop::new(&calibrated).unwrap();
-    for _ in 0..calibrated.cycles() {
+fn every_calibration_is_believed_at_once_by_the_carries_after_it() {
+    let s = scenario("two-arm-uncalibrated");
+    let mut cl = ClosedLoop::new(&s).unwrap();
+    for _ in 0..s.cycles() {
         cl.cycle(&mut NoObserver).unwrap();
     }
     let after = cl.metrics(0.0);
-    let Some(coop_protocol::calibration::CalibrationReport::Wrist(wrists)) = cl.reports.first()
-    else {
-        panic!("a wrist calibration: {:?}", cl.reports);
-    };
-    for w in wrists {
-        let agent = &cl.agents[usize::from(w.arm)];
-        assert_eq!(agent.stats().calibrations_applied, 1, "arm {}", w.arm);
-        assert_eq!(agent.stats().calibrations_refused, 0, "arm {}", w.arm);
-        let zero = agent.tare_offset().expect("a zero");
-        assert!(
-            (zero - nalgebra::Vector6::from(w.bias)).norm() < 1e-12,
-            "{zero}"
-        );
-    }
-    let before = run(&carries_only(), &carries_only());
+    assert!(after.trip.is_none(), "{:?}", after.trip);
     assert!(
-        after.tasks.len() == 3
+        after.tasks.len() == 6
             && after
                 .tasks
                 .iter()
@@ -198,20 +178,44 @@ fn a_wrist_calibration_is_believed_by_the_agents_for_the_carries_after_it() {
         "{:?}",
         after.tasks
     );
-    let (b, a) = (
-        before.internal_force_true_rms_n.unwrap(),
-        after.internal_force_true_rms_n.unwrap(),
-    );
-    println!(
-        "carries: uncalibrated {b:.3} N, {:.3} mm; after the wrist calibration {a:.3} N, {:.3} mm",
-        before.absolute_position_rms_m * 1e3,
-        after.absolute_position_rms_m * 1e3
-    );
-    assert!(a < 0.7 * b, "true internal force {b} → {a} N");
-    assert!(
-        after.absolute_position_rms_m < 0.5 * before.absolute_position_rms_m,
-        "absolute RMS {} → {} m",
-        before.absolute_position_rms_m,
-        after.absolute_position_rms_m
-    );
+    for (i, agent) in cl.agents.iter().enumerate() {
+        // Arm 0: its wrist; arm 1: its wrist and its base (arm 0's is the reference).
+        assert_eq!(agent.stats().calibrations_applied, 1 + i as u64, "arm {i}");
+        assert_eq!(agent.stats().calibrations_refused, 0, "arm {i}");
+        // The zero follows the sensor's drift while the tool is free: at the end
+        // (the arms free) it is the sensor's true zero within the noise.
+        let zero = agent.tare_offset().expect("a zero");
+        let truth = cl.sensors.zero(i);
+        let off = (zero - truth).fixed_rows::<3>(0).norm();
+        println!("arm {i}: zero {:.4} N from the truth", off);
+        assert!(off < 0.05, "arm {i}: {zero} against {truth}");
+    }
+    assert_eq!(cl.coordinator.stats().base_corrections, 1);
+    let status = cl.coordinator.status(0).calibration.expect("calibrated");
+    assert_eq!((status.bases, status.payload), (vec![1], true));
+    // The two carries after the calibrations (tasks 5 and 6), against the same two
+    // carries of the cell uncalibrated.
+    let before = run(&carries_only(), &carries_only());
+    let figures = |m: &sim::Metrics, ids: [u64; 2]| {
+        ids.map(|id| {
+            let t = m.tasks.iter().find(|t| t.id == id).expect("the carry");
+            (
+                t.absolute_position_rms_m.expect("carried"),
+                t.internal_force_true_rms_n.expect("the truth"),
+            )
+        })
+    };
+    let (b, a) = (figures(&before, [1, 2]), figures(&after, [5, 6]));
+    for (k, (b, a)) in b.iter().zip(&a).enumerate() {
+        println!(
+            "carry {}: uncalibrated {:.3} mm, {:.3} N true; after the calibrations {:.3} mm, {:.3} N true",
+            k + 1,
+            b.0 * 1e3,
+            b.1,
+            a.0 * 1e3,
+            a.1
+        );
+        assert!(a.0 < 1e-4, "absolute RMS {} m", a.0);
+        assert!(a.1 < 0.3 * b.1, "true internal force {} → {} N", b.1, a.1);
+    }
 }
