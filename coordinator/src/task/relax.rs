@@ -133,21 +133,24 @@ pub fn relaxed_pose(
 
 /// The next round's gains, per component of the released wrench, from what the
 /// last round achieved: it went from `before` to `after` under `gain`; a component
-/// of which a fraction r was taken out says the support yields (1 − r)/r as much as
-/// the grasps along it, so the next asks 1/r as much (within 1–20). A component
-/// already below its [`RELAXED`] bound, or that did not fall (the others' coupling,
-/// or noise), keeps its gain. None when the round made the
-/// released wrench no smaller (weighing a N·m as 10 N): relaxing stops there.
+/// of which a fraction r was taken out asks 1/r as much next (the secant: the
+/// support yields (1 − r)/r as much as the grasps along it; r > 1, a move past the
+/// point of release — the object slid on the support and stuck on the other side —
+/// asks less), within 0.25–20. A component already below its [`RELAXED`] bound, or
+/// that did not fall (the others' coupling, or noise), keeps its gain. None when
+/// the round made the released wrench no smaller (weighing a N·m as 10 N) without
+/// any component passing its point of release: relaxing stops there.
 pub fn next_gain(
     gain: &Vector3<f64>,
     before: &Vector3<f64>,
     after: &Vector3<f64>,
 ) -> Option<Vector3<f64>> {
     let w = Vector3::new(1.0, 1.0, 10.0);
-    if after.component_mul(&w).norm() >= before.component_mul(&w).norm() {
+    let small = [RELAXED.0 / 2.0, RELAXED.0 / 2.0, RELAXED.1];
+    let passed = (0..3).any(|j| before[j].abs() >= small[j] && after[j] * before[j] < 0.0);
+    if after.component_mul(&w).norm() >= before.component_mul(&w).norm() && !passed {
         return None;
     }
-    let small = [RELAXED.0 / 2.0, RELAXED.0 / 2.0, RELAXED.1];
     Some(Vector3::from_fn(|j, _| {
         if before[j].abs() < small[j] {
             return gain[j];
@@ -156,7 +159,7 @@ pub fn next_gain(
         if r <= 0.05 {
             return gain[j];
         }
-        (gain[j] / r).clamp(1.0, 20.0)
+        (gain[j] / r).clamp(0.25, 20.0)
     }))
 }
 
@@ -280,8 +283,9 @@ mod tests {
     }
 
     /// A round that took out half of a component doubles its gain; one that took
-    /// out nothing of it, or a component already small, keeps it; a round that left
-    /// more than it found stops the relaxing.
+    /// out nothing of it, or a component already small, keeps it; one that went 2.5
+    /// times as far as the point of release asks 0.4 as much; a round that left more
+    /// than it found, and passed no point of release, stops the relaxing.
     #[test]
     fn the_next_rounds_gain_asks_what_the_last_fell_short_of() {
         let g = Vector3::repeat(1.0);
@@ -294,11 +298,17 @@ mod tests {
         assert!((next.x - 2.0).abs() < 1e-12, "{next}");
         assert_eq!(next.y, 1.0, "it did not fall: {next}");
         assert_eq!(next.z, 1.0, "already small: {next}");
+        let past = next_gain(
+            &g,
+            &Vector3::new(1.0, 0.0, 0.0),
+            &Vector3::new(-1.5, 0.0, 0.0),
+        );
+        assert!((past.unwrap().x - 0.4).abs() < 1e-12, "{past:?}");
         assert_eq!(
             next_gain(
                 &g,
                 &Vector3::new(1.0, 0.0, 0.0),
-                &Vector3::new(-1.5, 0.0, 0.0)
+                &Vector3::new(1.5, 0.0, 0.0)
             ),
             None
         );

@@ -95,14 +95,18 @@ enum Stage {
     Close,
     Squeeze,
     /// The contact confirmed, the object still resting: the reference moves to let go
-    /// of the fingers' preload (`relax.rs`), ending at stage time `end`; round
-    /// `round` of at most `RELAX_ROUNDS`, at `gain`, against the released wrench
-    /// `before` it was planned from.
+    /// of the fingers' preload (`relax.rs`), ending at stage time `end` at `to`;
+    /// round `round` of at most `RELAX_ROUNDS`, at `gain`, against the released
+    /// wrench `before` it was planned from. `settled`: the released wrench summed
+    /// over the settling after the move, and how many steps (its mean judges the
+    /// round: one sample's noise is as large as what is let be).
     Relax {
         end: f64,
+        to: Isometry3<f64>,
         round: u32,
         gain: nalgebra::Vector3<f64>,
         before: nalgebra::Vector3<f64>,
+        settled: (nalgebra::Vector3<f64>, u32),
     },
     Carry {
         end: f64,

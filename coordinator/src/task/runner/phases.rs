@@ -6,6 +6,15 @@
 
 use super::*;
 
+/// A round of relaxing that is over: its round, its gain, the released wrench it
+/// was planned from, and the mean of what the support held while it settled.
+type RoundOver = (
+    u32,
+    nalgebra::Vector3<f64>,
+    nalgebra::Vector3<f64>,
+    Option<nalgebra::Vector3<f64>>,
+);
+
 impl TaskRunner {
     // ---- the phases ----
 
@@ -71,6 +80,14 @@ impl TaskRunner {
                 return self.abort(now_ns, t, reason, supervisor, state, inputs);
             }
             self.gather(t, inputs);
+        }
+        if let Stage::Relax {
+            end, to, settled, ..
+        } = &mut self.stage
+            && t >= *end
+        {
+            settled.0 += crate::task::relax::released(to, inputs);
+            settled.1 += 1;
         }
         let next = self.stage_over(t, was_held, state, inputs);
         match next {
@@ -306,8 +323,12 @@ impl TaskRunner {
                 round,
                 gain,
                 before,
+                settled: (sum, n),
                 ..
-            } => self.relax_stage(supervisor, inputs, Some((round, gain, before))),
+            } => {
+                let mean = (n > 0).then(|| sum / f64::from(n));
+                self.relax_stage(supervisor, inputs, Some((round, gain, before, mean)))
+            }
             Stage::Carry { .. } => self.after_carry(now_ns, supervisor, inputs),
             Stage::Survey { path, .. } => self.after_survey(path.is_some(), now_ns, inputs),
             Stage::Lower { .. } => {
@@ -387,7 +408,8 @@ impl TaskRunner {
     }
 
     /// The contact is confirmed (`last`: or a round of relaxing, with its round,
-    /// gain and the wrench it started from, is over): the next move that lets go of
+    /// gain, the wrench it started from and the mean of what the support held while
+    /// it settled, is over): the next move that lets go of
     /// the fingers' preload on the resting object (`relax.rs`), or the carry when
     /// there is none left to let go of, the rounds are spent, or there is no grasp
     /// stiffness to judge it by.
@@ -395,15 +417,17 @@ impl TaskRunner {
         &mut self,
         supervisor: &Supervisor,
         inputs: &[ArmInput],
-        last: Option<(u32, nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)>,
+        last: Option<RoundOver>,
     ) -> Stage {
         use crate::task::relax;
         let from = self.reference_pose(supervisor);
         // What the support holds now: the next move's aim, and the last round's result.
-        let h = relax::released(&from, inputs);
+        let h = last
+            .and_then(|l| l.3)
+            .unwrap_or_else(|| relax::released(&from, inputs));
         let next = match last {
             None => Some((0, nalgebra::Vector3::repeat(1.0))),
-            Some((round, gain, before)) => {
+            Some((round, gain, before, _)) => {
                 relax::next_gain(&gain, &before, &h).map(|g| (round + 1, g))
             }
         };
@@ -427,9 +451,11 @@ impl TaskRunner {
         self.decide((path, steady(&c.squeeze)), 0.0);
         Stage::Relax {
             end,
+            to,
             round,
             gain,
             before: h,
+            settled: (nalgebra::Vector3::zeros(), 0),
         }
     }
 
