@@ -224,6 +224,18 @@ impl Survey {
         self.procedure
     }
 
+    /// The cell held at stage time `t` (a static procedure's): what the window `t`
+    /// falls in gathered is void — the arms may have moved in the hold — so that
+    /// pose counts only with what it gathers after; a window left empty is dropped
+    /// from the estimate. Whether a window was voided.
+    pub fn void_at(&mut self, t: f64) -> bool {
+        let Some(w) = self.windows.iter().position(|(a, b)| t >= *a && t < *b) else {
+            return false;
+        };
+        self.means[w].iter_mut().for_each(|m| *m = Mean::default());
+        true
+    }
+
     /// Takes what `step` gives, if it falls in a window.
     pub fn gather(&mut self, step: &Step<'_>) {
         let Some(w) = self

@@ -225,3 +225,135 @@ fn the_validator_checks_a_task_with_the_measured_payload() {
     input.payload = None;
     assert!(v.check(carry, input).is_ok());
 }
+
+/// When (s, simulated) task `id` of a run of `s` has calibrated for `after` s.
+fn phase_time(s: &sim::Scenario, id: u64, after: f64) -> f64 {
+    let mut cl = sim::ClosedLoop::new(s).unwrap();
+    let mut since = None;
+    loop {
+        cl.cycle(&mut NoObserver).unwrap();
+        let t = cl.time_ns() as f64 * 1e-9;
+        let calibrating = cl.coordinator.phase() == coop_protocol::task::Phase::Calibrate
+            && cl.coordinator.task_progress().is_some_and(|p| p.id == id);
+        match (calibrating, since) {
+            (true, None) => since = Some(t),
+            (true, Some(t0)) if t - t0 >= after => return t,
+            _ => {}
+        }
+        assert!(t < s.duration, "task {id} never calibrated for {after} s");
+    }
+}
+
+/// When (s, simulated) the arms of a run of `s`, having moved after `after` s, have
+/// been still (every joint under 1 mrad/s) for `still` s.
+fn still_time(s: &sim::Scenario, after: f64, still: f64) -> f64 {
+    let mut cl = sim::ClosedLoop::new(s).unwrap();
+    let (mut moved, mut since) = (false, None);
+    loop {
+        cl.cycle(&mut NoObserver).unwrap();
+        let t = cl.time_ns() as f64 * 1e-9;
+        if t < after {
+            continue;
+        }
+        let fastest = cl
+            .world
+            .arms
+            .iter()
+            .flat_map(|a| a.qd.iter())
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        moved |= fastest > 0.01;
+        match (moved && fastest < 1e-3, since) {
+            (true, None) => since = Some(t),
+            (true, Some(t0)) if t - t0 >= still => return t,
+            (false, _) => since = None,
+            _ => {}
+        }
+        assert!(t < s.duration, "the arms never rested after {after} s");
+    }
+}
+
+/// A hold during a calibration at rest voids only the pose it fell in: a 30 ms
+/// outage of arm 1's link in the middle of `calibrate wrist` holds the cell, and the
+/// calibration still ends `done`, from the poses it kept, within its goals. A hold
+/// during the payload's excitation breaks the motion it measures: that one ends
+/// `aborted` (`calibration_interrupted`) and says why.
+#[test]
+fn a_hold_voids_a_pose_at_rest_but_aborts_the_payloads_excitation() {
+    use coop_scenario::OutageToml;
+    let mut s = scenario("two-arm-uncalibrated");
+    s.tasks.truncate(1);
+    s.duration = 70.0;
+    // Holds in a move (nothing gathered to void) and in a pose's measuring (the
+    // arms still for 0.75 s: its settling is 0.5 s, its measuring the next 0.5 s).
+    let moving = phase_time(&s, 1, 20.0);
+    let measuring = still_time(&s, moving, 0.75);
+    let mut kept = Vec::new();
+    for at in [moving, measuring] {
+        let mut s = s.clone();
+        s.network.outages.push(OutageToml {
+            arm: 1,
+            at,
+            duration: 0.03,
+        });
+        let mut cl = sim::ClosedLoop::new(&s).unwrap();
+        for _ in 0..s.cycles() {
+            cl.cycle(&mut NoObserver).unwrap();
+        }
+        let m = cl.metrics(0.0);
+        assert!(cl.coordinator.holds() >= 1, "the outage held the cell");
+        assert_eq!(m.tasks.len(), 1);
+        assert_eq!(m.tasks[0].outcome, TaskOutcome::Done, "{:?}", m.tasks[0]);
+        let Some(CalibrationReport::Wrist(arms)) = cl.reports.first() else {
+            panic!("{:?}", cl.reports);
+        };
+        let poses: Vec<u32> = arms.iter().map(|a| a.poses).collect();
+        println!("held at {at:.3} s; poses kept {poses:?}");
+        for w in &m.calibration.expect("judged").wrist {
+            assert!(
+                w.bias_force_error_n <= 0.1 && w.tool_mass_error_rel <= 0.01,
+                "{w:?}"
+            );
+        }
+        kept.push(poses);
+    }
+    assert_eq!(
+        kept[0],
+        [8, 8],
+        "a hold away from a pose's measuring voids nothing"
+    );
+    assert_eq!(
+        kept[1],
+        [7, 7],
+        "a hold in a pose's measuring voids that pose"
+    );
+
+    // Pick, hold, payload: the outage one second into the excitation.
+    let mut s = scenario("two-arm-uncalibrated");
+    s.tasks.retain(|t| {
+        t.request
+            .calibrate
+            .as_ref()
+            .is_none_or(|c| c.procedure == Procedure::Payload)
+    });
+    s.tasks.truncate(2);
+    assert!(!s.tasks[0].request.place, "the pick holds the box");
+    s.duration = 40.0;
+    let at = phase_time(&s, 2, 1.0);
+    s.network.outages.push(OutageToml {
+        arm: 0,
+        at,
+        duration: 0.03,
+    });
+    let m = sim::run(&s, &mut NoObserver).unwrap().1;
+    let t = m
+        .tasks
+        .iter()
+        .find(|t| t.id == 2)
+        .expect("the payload task");
+    assert_eq!(t.outcome, TaskOutcome::Aborted, "{t:?}");
+    let r = t.reason.as_ref().unwrap();
+    assert!(
+        r.check == "calibration_interrupted" && r.detail.contains("excitation"),
+        "{r:?}"
+    );
+}

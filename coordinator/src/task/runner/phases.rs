@@ -68,18 +68,29 @@ impl TaskRunner {
             return;
         }
         if matches!(self.stage, Stage::Survey { .. }) {
-            if was_held {
+            let survey = self.current.as_mut().and_then(|c| c.survey.as_mut());
+            let moving = survey
+                .as_ref()
+                .is_none_or(|s| s.procedure() == coop_protocol::calibration::Procedure::Payload);
+            if was_held && moving {
                 let reason = Refusal {
                     phase: Some(Phase::Calibrate),
                     ..Refusal::new(
                         "calibration_interrupted",
-                        "the cell held during the calibration (an arm stale or gone): its \
-                         measurements at rest are void; submit it again",
+                        "the cell held during the payload's excitation (an arm stale or \
+                         gone): the motion it measures was broken; submit it again",
                     )
                 };
                 return self.abort(now_ns, t, reason, supervisor, state, inputs);
             }
-            self.gather(t, inputs);
+            // At rest, a hold voids only the pose it fell in: what that pose gathered
+            // before it, and nothing until the resync is over.
+            if was_held && let Some(s) = survey {
+                s.void_at(t);
+            }
+            if !supervisor.resyncing() {
+                self.gather(t, inputs);
+            }
         }
         if let Stage::Relax {
             end, to, settled, ..
