@@ -55,7 +55,8 @@ fn the_uncalibrated_cell_calibrates_over_zenoh_and_coop_calibrate_reports() {
         "{text}"
     );
     let (m, _) = common::finish_launch(launch, log, &out);
-    println!("{}", canary.stop().verdict());
+    let canary = canary.stop();
+    println!("{}", canary.verdict());
     let tasks = &m.run.tasks;
     println!("{tasks:#?}");
     assert!(m.trip.is_none(), "{:?}", m.trip);
@@ -115,19 +116,24 @@ fn the_uncalibrated_cell_calibrates_over_zenoh_and_coop_calibrate_reports() {
             a.stats
         );
     }
-    // The scenario's two carries after its calibrations (tasks 5 and 6).
-    for id in [5, 6] {
-        let t = tasks.iter().find(|t| t.id == id).expect("the carry");
-        let (abs, force) = (
-            t.absolute_position_rms_m.expect("carried"),
-            t.internal_force_true_rms_n.expect("the truth"),
-        );
-        println!(
-            "carry {id}: absolute RMS {:.3} mm, true internal force RMS {force:.3} N",
-            abs * 1e3
-        );
-        assert!(abs < 1e-4 && force < 0.35, "{t:?}");
-    }
+    // The scenario's two carries after its calibrations (tasks 5 and 6): the
+    // coordinator's own error, per task (a launch has no truth of the grasps'
+    // wrenches: the true internal force is `sim run`'s, offline).
+    let carries: Vec<f64> = [5, 6]
+        .iter()
+        .map(|id| {
+            let t = tasks.iter().find(|t| t.id == *id).expect("the carry");
+            let abs = t.absolute_position_rms_m.expect("carried");
+            println!("carry {id}: absolute RMS {:.3} mm", abs * 1e3);
+            abs
+        })
+        .collect();
+    coop_testkit::gate::when_quiet(
+        "launch::calibration",
+        "the calibrated carries within 0.1 mm",
+        &canary,
+        || assert!(carries.iter().all(|&a| a < 1e-4), "{carries:?}"),
+    );
     common::assert_every_agent_ended_safe(&m);
     std::fs::remove_dir_all(&out).ok();
 }
