@@ -354,8 +354,17 @@ impl Recorder {
         if carried {
             inputs.clear();
             inputs.extend_from_slice(coordinator.arm_inputs());
-            for (input, h) in inputs.iter_mut().zip(&world.grasp_wrench) {
-                input.wrench = *h;
+            for (i, input) in inputs.iter_mut().enumerate() {
+                // The grasp's true wrench as the tool feels it (its own frame), turned
+                // into the world the controller works in: an arm's base known only
+                // relative to arm 0 leaves the whole cell's frame off the world's by
+                // arm 0's error, and the true world's axes would read that turn of
+                // the squeeze as internal force.
+                let tip = world.tip_frame_wrench(i);
+                let r = input.pose.rotation;
+                let f = r * tip.fixed_rows::<3>(0).into_owned();
+                let m = r * tip.fixed_rows::<3>(3).into_owned();
+                input.wrench = nalgebra::Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
             }
             truth.update(&inputs);
         }

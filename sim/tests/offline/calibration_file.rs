@@ -158,8 +158,9 @@ fn a_calibration_for_another_cell_or_with_a_bad_number_is_refused_naming_the_fie
 /// ends; the coordinator sees arm 1's states come on the corrected base and
 /// re-anchors its reference once; the payload's mass stands for the checks. The
 /// carries after the calibrations, in the same run, are measured per task against
-/// the same carries uncalibrated (the goal of 0.1 N true is not met: the
-/// numbers are printed, docs/calibration.md explains them).
+/// the same carries uncalibrated (printed; docs/calibration.md: the 0.1 N true
+/// is met by the carry that grasps the box anew, not by the one that held it since
+/// before the calibrations, its sensors drifting).
 #[test]
 fn every_calibration_is_believed_at_once_by_the_carries_after_it() {
     let s = scenario("two-arm-uncalibrated");

@@ -283,3 +283,56 @@ fn fingers_off_their_tools_are_relaxed_before_the_lift() {
         with.internal_force_max_n
     );
 }
+
+/// The true internal force is read in the frame the controller works in: a cell
+/// whose arms are all off the world by one rigid turn (3 mrad about a vertical —
+/// what a bases calibration, relative to arm 0, leaves of arm 0's own error) carries with the true internal force of the cell that is
+/// not off at all. Read in the world's own axes, the squeeze's 20 N turned by 3 mrad
+/// would count as 0.06 N of internal force that no grasp carries.
+#[test]
+fn a_cell_turned_as_a_whole_carries_with_the_true_internal_force_of_one_that_is_not() {
+    let ideal = scenario("two-arm-pick-place");
+    let mut turned = ideal.clone();
+    // About the vertical through the middle of the carries (x = 0.45 m): the box,
+    // where the scenario puts it, is then within 0.5 mm of where the arms expect it
+    // (10 mrad put the first place's corner over the table's edge: the support check
+    // has no margin for the box's own offset).
+    let middle = Isometry3::translation(0.45, 0.0, 0.0);
+    let turn = middle * Isometry3::rotation(Vector3::z() * 0.003) * middle.inverse();
+    turned.plant.arms = ideal
+        .arms
+        .iter()
+        .map(|a| {
+            let e = a.model.base.inverse() * turn * a.model.base;
+            let (roll, pitch, yaw) = e.rotation.euler_angles();
+            ArmErrorToml {
+                base: Some(pose(e.translation.vector.into(), [roll, pitch, yaw])),
+                ..Default::default()
+            }
+        })
+        .collect();
+    let w = World::new(&turned);
+    for i in 0..2 {
+        let q = &w.arms[i].q;
+        let (dp, da) = close(
+            w.arm_dynamics(i).tip_pose(),
+            &(turn * nominal_tip(&turned, i, q)),
+        );
+        assert!(dp < 1e-9 && da < 1e-9, "arm {i}: {dp} m, {da} rad");
+    }
+    let run = |s: &Scenario| sim::run(s, &mut NoObserver).unwrap().1;
+    let (a, b) = (run(&ideal), run(&turned));
+    for m in [&a, &b] {
+        assert!(
+            m.tasks.iter().all(|t| t.outcome == TaskOutcome::Done),
+            "{:?}",
+            m.tasks
+        );
+    }
+    let (fa, fb) = (
+        a.internal_force_true_rms_n.unwrap(),
+        b.internal_force_true_rms_n.unwrap(),
+    );
+    println!("true internal force: {fa:.4} N as written, {fb:.4} N turned by 3 mrad");
+    assert!((fb - fa).abs() < 0.02, "{fa} N against {fb} N");
+}
