@@ -16,7 +16,9 @@
 //!   the gripper closed too: the procedure ends holding the object.
 
 use arm_dynamics::RigidInertia;
-use coop_protocol::calibration::{BASE_DOUBT, BaseReport, TOOL_MASS_DOUBT, WristReport};
+use coop_protocol::calibration::{
+    ArmCalibration, BASE_DOUBT, BaseReport, TOOL_MASS_DOUBT, WristReport,
+};
 use nalgebra::{Isometry3, Vector3};
 
 /// Why a calibration was not believed.
@@ -64,15 +66,17 @@ pub enum CalibrationRefused {
     },
 }
 
-/// The correction X (the arm's true base is X · the configured one, world frame)
-/// `report` describes, if arm `arm`'s agent may believe it.
-pub fn base(report: &BaseReport, arm: u16) -> Result<Isometry3<f64>, CalibrationRefused> {
-    if report.arm != arm {
-        return Err(CalibrationRefused::OtherArm {
-            got: report.arm,
-            this: arm,
-        });
+/// Whether `calibration` is for arm `arm` (each kind is checked further below).
+pub fn for_arm(calibration: &ArmCalibration, arm: u16) -> Result<(), CalibrationRefused> {
+    match calibration.arm() {
+        got if got == arm => Ok(()),
+        got => Err(CalibrationRefused::OtherArm { got, this: arm }),
     }
+}
+
+/// The correction X (the arm's true base is X · the configured one, world frame)
+/// `report` describes, if the agent may believe it (its arm checked by [`for_arm`]).
+pub fn base(report: &BaseReport) -> Result<Isometry3<f64>, CalibrationRefused> {
     let c = &report.correction;
     if !c
         .position
@@ -95,21 +99,14 @@ pub fn base(report: &BaseReport, arm: u16) -> Result<Isometry3<f64>, Calibration
     Ok(x)
 }
 
-/// The measured tool `report` describes, if arm `arm`'s agent, configured with
-/// `configured` (the tool whose weight it takes off) and its gripper last asked to
-/// open (`open`), may believe it.
+/// The measured tool `report` describes, if the agent (its arm checked by
+/// [`for_arm`]), configured with `configured` (the tool whose weight it takes off)
+/// and its gripper last asked to open (`open`), may believe it.
 pub fn wrist(
     report: &WristReport,
-    arm: u16,
     configured: Option<RigidInertia>,
     open: bool,
 ) -> Result<RigidInertia, CalibrationRefused> {
-    if report.arm != arm {
-        return Err(CalibrationRefused::OtherArm {
-            got: report.arm,
-            this: arm,
-        });
-    }
     if !report.bias.iter().all(|v| v.is_finite()) {
         return Err(CalibrationRefused::NotFinite("bias"));
     }

@@ -286,10 +286,11 @@ impl AgentCore {
                 AgentHandled::Taken
             }
             AgentInput::Calibration(c) => {
-                let believed = match c {
-                    ArmCalibration::Wrist(r) => self.handle_wrist_calibration(now_ns, r),
-                    ArmCalibration::Base(r) => self.handle_base_calibration(now_ns, r),
-                };
+                let believed =
+                    calibration_check::for_arm(c, self.config.arm).and_then(|()| match c {
+                        ArmCalibration::Wrist(r) => self.handle_wrist_calibration(now_ns, r),
+                        ArmCalibration::Base(r) => self.handle_base_calibration(now_ns, r),
+                    });
                 match believed {
                     Ok(()) => {
                         self.stats.calibrations_applied += 1;
@@ -318,7 +319,7 @@ impl AgentCore {
     ) -> Result<(), CalibrationRefused> {
         let e = &self.config.estimation;
         let open = self.estimator.gripper_open();
-        let tool = calibration_check::wrist(report, self.config.arm, e.tool, open)?;
+        let tool = calibration_check::wrist(report, e.tool, open)?;
         let model = self
             .dynamics
             .model()
@@ -344,7 +345,7 @@ impl AgentCore {
         now_ns: u64,
         report: &coop_protocol::calibration::BaseReport,
     ) -> Result<(), CalibrationRefused> {
-        let x = calibration_check::base(report, self.config.arm)?;
+        let x = calibration_check::base(report)?;
         let mut model = self.dynamics.model().clone();
         model.base = x * model.base;
         self.dynamics = self.rebuilt(model, "the model on that base")?;

@@ -360,11 +360,11 @@ impl Recorder {
                 // relative to arm 0 leaves the whole cell's frame off the world's by
                 // arm 0's error, and the true world's axes would read that turn of
                 // the squeeze as internal force.
-                let tip = world.tip_frame_wrench(i);
-                let r = input.pose.rotation;
-                let f = r * tip.fixed_rows::<3>(0).into_owned();
-                let m = r * tip.fixed_rows::<3>(3).into_owned();
-                input.wrench = nalgebra::Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+                let r = input.pose.rotation.to_rotation_matrix();
+                input.wrench = coordinator::law::cooperative_state::rotate6(
+                    r.matrix(),
+                    &world.tip_frame_wrench(i),
+                );
             }
             truth.update(&inputs);
         }
