@@ -462,6 +462,10 @@ pub struct ArmStatus {
     pub wrench: [f64; 6],
     /// Its agent's mode.
     pub mode: AgentMode,
+    /// Its end-effector pose as the state reports it (the agent's model: nominal or
+    /// calibrated base), world frame. Absent from older coordinators.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose: Option<Pose>,
 }
 
 /// The bandwidth the gain schedule leaves each loop, per axis (x, y, z, rx, ry, rz):

@@ -86,6 +86,10 @@ pub struct ArmTruth {
     pub tau_applied: Vec<f64>,
     /// True grasp-spring wrench on the end-effector, world frame.
     pub grasp_wrench: [f64; 6],
+    /// The same wrench in the end-effector's own (true) frame: what its tool feels,
+    /// whatever the base's true pose (absent: a world that predates the field).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tool_wrench: Option<[f64; 6]>,
     /// Distance of the tool from its grasp frame on the object, m.
     #[serde(default)]
     pub grasp_gap: f64,

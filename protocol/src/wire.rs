@@ -281,6 +281,7 @@ mod tests {
                 tau_command: vec![1.0, -5.0],
                 tau_applied: vec![1.0, -5.0],
                 grasp_wrench: [0.0; 6],
+                tool_wrench: Some([0.0, -2.0, 0.0, 0.0, 0.0, 0.0]),
                 grasp_gap: 0.0,
                 gripper_closed: true,
                 sensor_zero: None,

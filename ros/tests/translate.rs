@@ -63,6 +63,7 @@ fn status(cell: &CellGeometry, right_alive: bool) -> CoordinatorStatus {
                     q: q.to_vec(),
                     wrench: [1.0, 2.0, 3.0, 0.1, 0.2, 0.3],
                     mode: AgentMode::Following,
+                    pose: None,
                 })
             })
             .collect(),

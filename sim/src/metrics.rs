@@ -250,7 +250,9 @@ pub struct Recorder {
     /// Sums of the object-frame error and of its squared norm (the std).
     obj_local_sum: nalgebra::Vector3<f64>,
     obj_local_sq: f64,
-    true_force_sq: Option<f64>,
+    /// The true internal force's Σ|f − f_d|² and the cycles that had it (a launch
+    /// may miss the truth of a few).
+    true_force_sq: Option<(f64, u64)>,
     /// Per task that carried the object: its id, cycles counted, Σ|e_p|² and the
     /// true internal force's Σ|f − f_d|².
     per_task: Vec<(u64, u64, f64, f64)>,
@@ -462,7 +464,9 @@ impl Recorder {
                     .sum::<f64>()
             });
             if let Some(sq) = true_sq {
-                *self.true_force_sq.get_or_insert(0.0) += sq;
+                let sum = self.true_force_sq.get_or_insert((0.0, 0));
+                sum.0 += sq;
+                sum.1 += 1;
             }
             if let Some(id) = v.task {
                 let k = match self.per_task.iter().position(|t| t.0 == id) {
@@ -534,7 +538,9 @@ impl Recorder {
             .sqrt(),
             internal_force_rms_n: e.internal_force_rms_n,
             internal_force_max_n: e.internal_force_max_n,
-            internal_force_true_rms_n: self.true_force_sq.map(|sq| (sq / n).sqrt()),
+            internal_force_true_rms_n: self
+                .true_force_sq
+                .map(|(sq, n)| (sq / n.max(1) as f64).sqrt()),
             internal_moment_rms_nm: e.internal_moment_rms_nm,
             peak_torque_ratio: self.peak_torque,
             cycles: self.cycles,

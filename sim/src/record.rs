@@ -85,6 +85,7 @@ pub fn world_truth(time_ns: u64, w: &World) -> WorldTruth {
                 tau_command: a.tau_command.clone(),
                 tau_applied: a.tau_applied.clone(),
                 grasp_wrench: (*h).into(),
+                tool_wrench: Some(w.tip_frame_wrench(i).into()),
                 grasp_gap: w.grasp_gap(i),
                 gripper_closed: w.gripper_closed(i),
                 // The sensors are the world node's: it fills this in.

@@ -52,6 +52,7 @@ fn status_with(q: &[Vec<f64>]) -> CoordinatorStatus {
                     q: q.clone(),
                     wrench: [0.0, 10.0, 0.0, 0.0, 0.0, 0.0],
                     mode: coop_protocol::AgentMode::Following,
+                    pose: None,
                 })
             })
             .collect(),

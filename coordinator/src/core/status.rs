@@ -56,6 +56,7 @@ pub fn status(
                     q: s.q.clone(),
                     wrench: s.wrench,
                     mode: s.mode,
+                    pose: Some(s.pose),
                 })
             })
             .collect(),

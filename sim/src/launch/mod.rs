@@ -23,6 +23,7 @@ mod summary;
 mod supervise;
 pub mod sweep;
 mod tasks;
+pub mod true_internal;
 mod watch;
 
 use std::path::PathBuf;

@@ -46,6 +46,7 @@ pub struct Watch {
     /// The calibrations' estimates against the truth the world publishes.
     pub calibration: crate::calibration_truth::CalibrationMetrics,
     calibration_truth: crate::calibration_truth::CalibrationTruth,
+    true_internal: Option<super::true_internal::TrueInternal>,
     align: Align,
 }
 
@@ -197,6 +198,7 @@ impl Watch {
                 scenario,
                 &crate::world::World::new(scenario),
             ),
+            true_internal: super::true_internal::TrueInternal::of(scenario),
             align: Align::default(),
         })
     }
@@ -338,8 +340,14 @@ impl Watch {
             .zip(&self.limits)
             .map(|(a, l)| torque_ratio(&a.tau_command, l))
             .collect();
+        // The grasps' true internal force while carried (the nearest truth's wrenches,
+        // at most half a truth period, 5 ms, from the status's moment).
+        let internal_true = match self.true_internal.as_mut() {
+            Some(m) if carried => m.at(s, truth),
+            _ => None,
+        };
         self.recorder.observe_values(&CycleValues {
-            internal_true: None,
+            internal_true,
             t,
             phase: s.phase,
             task: s.task.as_ref().map(|p| p.id),

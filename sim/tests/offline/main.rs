@@ -14,6 +14,7 @@ mod cli_and_files;
 mod designed_response;
 mod imperfections;
 mod internal_step;
+mod launch_truth;
 mod network;
 mod real_arm;
 mod record_3d;
