@@ -7,7 +7,8 @@
 //! refused saying why; after `coop task submit --no-place`, `payload --wait` prints
 //! its estimate and exits 0. The coordinator wrote every result into the launch's
 //! calibration file, and handed each agent its calibrations (its wrist; arm 1 its
-//! base), which it believed; the carries after them are measured per task.
+//! base), which it believed; the carries after them are measured per task, the
+//! grasps' true internal force read from the world's truth.
 
 use std::time::{Duration, Instant};
 
@@ -116,23 +117,35 @@ fn the_uncalibrated_cell_calibrates_over_zenoh_and_coop_calibrate_reports() {
             a.stats
         );
     }
-    // The scenario's two carries after its calibrations (tasks 5 and 6): the
-    // coordinator's own error, per task (a launch has no truth of the grasps'
-    // wrenches: the true internal force is `sim run`'s, offline).
-    let carries: Vec<f64> = [5, 6]
+    // The scenario's two carries after its calibrations (tasks 5 and 6: the box
+    // held since the bases, then grasped anew): the coordinator's own absolute error
+    // and the grasps' true internal force (the world's truth mapped as the
+    // coordinator maps its sensors), per task.
+    let carries: Vec<(f64, f64)> = [5, 6]
         .iter()
         .map(|id| {
             let t = tasks.iter().find(|t| t.id == *id).expect("the carry");
             let abs = t.absolute_position_rms_m.expect("carried");
-            println!("carry {id}: absolute RMS {:.3} mm", abs * 1e3);
-            abs
+            let internal = t.internal_force_true_rms_n.expect("the truth read");
+            println!(
+                "carry {id}: absolute RMS {:.3} mm, internal force {:.3} N true",
+                abs * 1e3,
+                internal
+            );
+            (abs, internal)
         })
         .collect();
+    // The carry after the calibrations meets the goal; the one that grasps
+    // anew keeps its lift-off's transient (0.10–0.11 N measured, docs/calibration.md).
     coop_testkit::gate::when_quiet(
         "launch::calibration",
-        "the calibrated carries within 0.1 mm",
+        "the carry after the calibrations within 0.1 mm and 0.1 N true, the next one within 0.1 mm and 0.15 N",
         &canary,
-        || assert!(carries.iter().all(|&a| a < 1e-4), "{carries:?}"),
+        || {
+            let (held, anew) = (carries[0], carries[1]);
+            assert!(held.0 < 1e-4 && held.1 < 0.1, "{carries:?}");
+            assert!(anew.0 < 1e-4 && anew.1 < 0.15, "{carries:?}");
+        },
     );
     common::assert_every_agent_ended_safe(&m);
     std::fs::remove_dir_all(&out).ok();

@@ -158,9 +158,8 @@ fn a_calibration_for_another_cell_or_with_a_bad_number_is_refused_naming_the_fie
 /// ends; the coordinator sees arm 1's states come on the corrected base and
 /// re-anchors its reference once; the payload's mass stands for the checks. The
 /// carries after the calibrations, in the same run, are measured per task against
-/// the same carries uncalibrated (printed; docs/calibration.md: the 0.1 N true
-/// is met by the carry that grasps the box anew, not by the one that held it since
-/// before the calibrations, its sensors drifting).
+/// the same carries uncalibrated (printed; docs/calibration.md): both within the
+/// issue's 0.1 mm and 0.1 N true.
 #[test]
 fn every_calibration_is_believed_at_once_by_the_carries_after_it() {
     let s = scenario("two-arm-uncalibrated");
@@ -217,6 +216,13 @@ fn every_calibration_is_believed_at_once_by_the_carries_after_it() {
             a.1
         );
         assert!(a.0 < 1e-4, "absolute RMS {} m", a.0);
-        assert!(a.1 < 0.3 * b.1, "true internal force {} → {} N", b.1, a.1);
+        // The goal, and below what the loops (the squeeze's integral too)
+        // leave of the uncalibrated cell.
+        assert!(
+            a.1 < 0.1 && a.1 < 0.7 * b.1,
+            "true internal force {} → {} N",
+            b.1,
+            a.1
+        );
     }
 }
