@@ -152,6 +152,20 @@ pub fn run_command(
     Ok(())
 }
 
+/// `sim mjcf`: the scenario's cell as MJCF, written to `out/NAME.xml` (default
+/// `runs/NAME/`).
+pub fn mjcf_command(path: &Path, out: Option<PathBuf>) -> anyhow::Result<()> {
+    let scenario = Scenario::load(path)?;
+    let xml = crate::mjcf::cell::cell(&scenario)
+        .with_context(|| format!("{}: no MuJoCo model", path.display()))?;
+    let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let file = dir.join(format!("{}.xml", scenario.name));
+    std::fs::write(&file, xml).with_context(|| format!("writing {}", file.display()))?;
+    println!("{}", file.display());
+    Ok(())
+}
+
 /// `--duration`: a number of seconds past the scenario's settle time.
 pub fn checked_duration(d: f64, scenario: &Scenario) -> Result<f64, BadOption> {
     if d.is_finite() && d > scenario.settle_time {

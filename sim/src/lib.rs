@@ -26,6 +26,8 @@
 //! - [`world_core`]: the world on a real-time schedule, sans-IO (periods, steps,
 //!   brakes, what it measures).
 //! - [`world_node`]: its Zenoh shell (`sim world`).
+//! - [`mjcf`]: the cell as a MuJoCo model (`sim mjcf`), for a second world that
+//!   shares none of this code (`worlds/mujoco/`, docs/worlds.md).
 //!
 //! The binary `sim` (`src/main.rs`) is the command-line shell: `sim run FILE`.
 
@@ -37,6 +39,7 @@ pub mod contact;
 pub mod launch;
 pub mod lockstep;
 pub mod metrics;
+pub mod mjcf;
 pub mod network;
 pub mod network_args;
 pub mod plant;

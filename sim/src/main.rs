@@ -86,6 +86,15 @@ enum Command {
         /// The record.
         record: PathBuf,
     },
+    /// Write the scenario's cell as a MuJoCo model (MJCF), as the world has it: the
+    /// arms, supports, obstacles and the box (docs/worlds.md). Prints its path.
+    Mjcf {
+        /// Scenario file (config/scenarios/*.toml).
+        scenario: PathBuf,
+        /// Output folder (default runs/NAME); the model is NAME.xml in it.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Run the simulated world as a process, serving the arms over Zenoh in real time.
     World {
         #[command(flatten)]
@@ -422,6 +431,7 @@ fn main() -> ExitCode {
             faults,
         ),
         Command::Replay { record } => replay(&record),
+        Command::Mjcf { scenario, out } => sim::cli::mjcf_command(&scenario, out),
         Command::Agent { args } => coop_nodes::agent::run(args).map(|_| ()),
         Command::Coordinator { args } => coop_nodes::coordinator::run(args).map(|_| ()),
         Command::Launch(args) => launch(args),

@@ -354,3 +354,17 @@ pub fn assert_every_agent_ended_safe(m: &sim::launch::LaunchMetrics) {
         m.agents
     );
 }
+
+/// Why a MuJoCo test skips.
+pub const NO_MUJOCO: &str =
+    "no Python with mujoco and numpy (run scripts/franka-sim-test.sh --install-only)";
+
+/// The Python with mujoco and numpy (scripts/franka-sim-test.sh's venv, or
+/// `COOP_FRANKA_PYTHON`), if there is one.
+pub fn mujoco_python() -> Option<PathBuf> {
+    coop_testkit::python::venv_with(
+        "COOP_FRANKA_PYTHON",
+        "target/franka-sim",
+        &["mujoco", "numpy"],
+    )
+}

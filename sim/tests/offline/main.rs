@@ -15,6 +15,8 @@ mod designed_response;
 mod imperfections;
 mod internal_step;
 mod launch_truth;
+mod mujoco_cell;
+mod mujoco_dynamics;
 mod network;
 mod real_arm;
 mod record_3d;

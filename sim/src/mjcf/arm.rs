@@ -1,0 +1,234 @@
+//! One arm as MJCF: the chain of [`ArmModel`] as nested bodies. Body `i` sits at
+//! `origin_i · motion_i(0)` in its parent — the joint's constant offset baked into
+//! the placement, so MuJoCo's `qpos` is coop's `q` — and turns (slides) about its
+//! joint's axis, which that placement leaves where it was. Each body carries its
+//! lumped inertia (the tool in the last one), each joint its limits and armature;
+//! the tip is a site.
+
+use std::fmt::Write;
+
+use arm_dynamics::{ArmModel, Joint, JointKind, RigidInertia};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
+
+use super::xml::{escape, num, pose, vec3};
+
+/// The names of arm `i`'s elements start with this.
+pub fn prefix(i: usize) -> String {
+    format!("arm{i}_")
+}
+
+/// The name of the site at arm `prefix`'s tip.
+pub fn tip_site(prefix: &str) -> String {
+    format!("{prefix}tip")
+}
+
+/// Why an arm has no MJCF: a body MuJoCo cannot simulate as coop does.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{model}, body {body}: {reason}")]
+pub struct UnphysicalBody {
+    /// The arm model's name.
+    pub model: String,
+    /// The body's name.
+    pub body: String,
+    /// What is wrong with it.
+    pub reason: String,
+}
+
+/// Appends arm `m`'s chain to `out`: a base body at `m.base` (fixed to its parent)
+/// and the moving bodies inside it, `indent` levels deep; `at_tip` (MJCF elements
+/// in the tip's frame, one per line, unindented) goes into the last body, placed at
+/// the tip. Fails on a body MuJoCo
+/// refuses (no mass, or an inertia that is no rigid body's) unless it is the first,
+/// which turns about a fixed axis only and is given an equivalent one ([`physical`]).
+pub fn write_chain(
+    out: &mut String,
+    m: &ArmModel,
+    prefix: &str,
+    indent: usize,
+    at_tip: &str,
+) -> Result<(), UnphysicalBody> {
+    let pad = |d: usize| "  ".repeat(indent + d);
+    let _ = writeln!(
+        out,
+        "{}<body name=\"{}\" {}>",
+        pad(0),
+        escape(&format!("{prefix}{}", m.base_name)),
+        pose(&m.base)
+    );
+    for (i, (j, b)) in m.joints.iter().zip(&m.bodies).enumerate() {
+        let d = i + 1;
+        let name = m
+            .body_names
+            .get(i)
+            .cloned()
+            .unwrap_or_else(|| format!("link{i}"));
+        let _ = writeln!(
+            out,
+            "{}<body name=\"{}\" {}>",
+            pad(d),
+            escape(&format!("{prefix}{name}")),
+            pose(&(j.origin * j.motion(0.0)))
+        );
+        let kind = match j.kind {
+            JointKind::Revolute => "hinge",
+            JointKind::Prismatic => "slide",
+        };
+        let range = if j.limits.lower.is_finite() && j.limits.upper.is_finite() {
+            format!(" range=\"{} {}\"", num(j.limits.lower), num(j.limits.upper))
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            out,
+            "{}<joint name=\"{}\" type=\"{kind}\" axis=\"{}\"{range} armature=\"{}\"/>",
+            pad(d + 1),
+            escape(&format!("{prefix}{}", j.name)),
+            vec3(&j.axis),
+            num(j.armature)
+        );
+        let b = physical(b, j, i == 0).map_err(|reason| UnphysicalBody {
+            model: m.name.clone(),
+            body: name.clone(),
+            reason,
+        })?;
+        let _ = writeln!(
+            out,
+            "{}<inertial pos=\"{}\" mass=\"{}\" {}/>",
+            pad(d + 1),
+            vec3(&b.com),
+            num(b.mass),
+            principal(&b.inertia)
+        );
+    }
+    let _ = writeln!(
+        out,
+        "{}<site name=\"{}\" {}/>",
+        pad(m.dof() + 1),
+        escape(&tip_site(prefix)),
+        pose(&m.tip)
+    );
+    if !at_tip.is_empty() {
+        let _ = writeln!(
+            out,
+            "{}<frame name=\"{}\" {}>",
+            pad(m.dof() + 1),
+            escape(&format!("{prefix}tool")),
+            pose(&m.tip)
+        );
+        for line in at_tip.lines() {
+            let _ = writeln!(out, "{}{line}", pad(m.dof() + 2));
+        }
+        let _ = writeln!(out, "{}</frame>", pad(m.dof() + 1));
+    }
+    for d in (0..=m.dof()).rev() {
+        let _ = writeln!(out, "{}</body>", pad(d));
+    }
+    Ok(())
+}
+
+/// The smallest mass MuJoCo takes for a moving body (its `mjMINVAL` is 1e-15).
+const LEAST_MASS: f64 = 1e-12;
+
+/// Body `b` as MuJoCo can take it. A DH table may give a body no mass and only its
+/// inertia about its joint (PUMA 560's waist: I_yy = 0.35 alone), which no rigid
+/// body has. For the first body of a fixed base that is exact to change: it only
+/// ever turns about its joint's axis `a`, so only aᵀ I a and the mass's moment
+/// about the axis act — it gets `LEAST_MASS` on the axis and I + (aᵀ I a)(1 − a aᵀ).
+/// Any other such body is refused with the reason.
+fn physical(b: &RigidInertia, j: &Joint, first: bool) -> Result<RigidInertia, String> {
+    let d = b.inertia.symmetric_eigen().eigenvalues;
+    let (l0, l1, l2) = (d[0], d[1], d[2]);
+    let triangle = l0 + l1 >= l2 && l1 + l2 >= l0 && l0 + l2 >= l1;
+    let fine = b.mass > LEAST_MASS && d.min() > 0.0 && triangle;
+    if fine {
+        return Ok(*b);
+    }
+    if !first || j.kind != JointKind::Revolute {
+        return Err(format!(
+            "mass {} kg and principal inertias {l0}, {l1}, {l2} kg·m² are no rigid body's (MuJoCo needs a positive mass and A + B ≥ C)",
+            b.mass
+        ));
+    }
+    let a = j.axis.into_inner();
+    let about = a.dot(&(b.inertia * a));
+    let inertia = b.inertia + (Matrix3::identity() - a * a.transpose()) * about;
+    // The mass's moment about the axis through the joint's origin is unchanged when
+    // the body has none.
+    let (mass, com) = if b.mass > LEAST_MASS {
+        (b.mass, b.com)
+    } else {
+        (LEAST_MASS, a * a.dot(&b.com))
+    };
+    Ok(RigidInertia { mass, com, inertia })
+}
+
+/// `quat="…" diaginertia="…"`: the inertia tensor on its principal axes, decomposed
+/// here (nalgebra's symmetric eigensolver, exact to rounding) rather than by MuJoCo
+/// from `fullinertia` (whose iterative solver left 1e-8 of the FR3's mass matrix).
+pub fn principal(inertia: &Matrix3<f64>) -> String {
+    let e = inertia.symmetric_eigen();
+    let mut axes = e.eigenvectors;
+    if axes.determinant() < 0.0 {
+        axes.column_mut(2).neg_mut();
+    }
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(axes));
+    let l = e.eigenvalues;
+    format!(
+        "quat=\"{} {} {} {}\" diaginertia=\"{} {} {}\"",
+        num(q.w),
+        num(q.i),
+        num(q.j),
+        num(q.k),
+        num(l[0]),
+        num(l[1]),
+        num(l[2])
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn principal_axes_rebuild_the_tensor() {
+        let i = Matrix3::new(0.3, 0.01, -0.02, 0.01, 0.2, 0.005, -0.02, 0.005, 0.1);
+        let s = principal(&i);
+        let nums = |key: &str| -> Vec<f64> {
+            s.split(&format!("{key}=\""))
+                .nth(1)
+                .unwrap()
+                .split('"')
+                .next()
+                .unwrap()
+                .split(' ')
+                .map(|x| x.parse().unwrap())
+                .collect()
+        };
+        let (q, d) = (nums("quat"), nums("diaginertia"));
+        let r = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+            .to_rotation_matrix();
+        let rebuilt = r.matrix()
+            * Matrix3::from_diagonal(&nalgebra::Vector3::new(d[0], d[1], d[2]))
+            * r.matrix().transpose();
+        assert!((rebuilt - i).norm() < 1e-15, "{rebuilt} against {i}");
+    }
+
+    #[test]
+    fn a_body_no_rigid_body_could_be_is_made_physical_only_where_that_is_exact() {
+        let root = coop_testkit::paths::root();
+        let puma =
+            arm_dynamics::load_arm(root.join("config/arms/puma560.toml"), None, None).unwrap();
+        // The waist (mass 0, I_yy only) becomes a body that acts the same about its axis.
+        let waist = physical(&puma.bodies[0], &puma.joints[0], true).unwrap();
+        let a = puma.joints[0].axis.into_inner();
+        let about = |i: &Matrix3<f64>| a.dot(&(i * a));
+        assert_eq!(about(&waist.inertia), about(&puma.bodies[0].inertia));
+        assert!(waist.mass > 0.0 && waist.com.cross(&a).norm() == 0.0);
+        // The same body further down the chain is refused, naming it.
+        let mut bad = puma.clone();
+        bad.bodies[1] = puma.bodies[0];
+        let err = write_chain(&mut String::new(), &bad, "p_", 0, "").unwrap_err();
+        assert_eq!(err.body, bad.body_names[1]);
+        assert!(err.to_string().contains("no rigid body's"), "{err}");
+    }
+}

@@ -1,0 +1,105 @@
+//! A scenario's cell as MuJoCo has it (`sim mjcf`): for every shipped scenario with a
+//! table, the generated model loads; at the scenario's start each tool is where
+//! coop's world has it (1e-9 m and rad: the same true bases, tools and chains); held
+//! by exactly its bias forces each arm stays still; and the box, left on its table
+//! for a second, stays where the world says it lies (within 1 mm and 1 mrad: it sinks
+//! into MuJoCo's soft contact by a fraction of a millimetre). Needs the Python of
+//! scripts/franka-sim-test.sh (mujoco, numpy); without it the test is skipped and
+//! counted in the gate log.
+
+use std::io::Write;
+use std::process::{Command, Stdio};
+
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+
+use crate::common;
+
+#[test]
+fn every_cell_with_a_table_loads_in_mujoco_where_coops_world_has_it() {
+    let test = "every_cell_with_a_table_loads_in_mujoco_where_coops_world_has_it";
+    let Some(python) = common::mujoco_python() else {
+        coop_testkit::gate::skip(test, "a cell in MuJoCo", common::NO_MUJOCO);
+        return;
+    };
+    for name in [
+        "two-arm-pick-place",
+        "three-arm-pick-place",
+        "two-arm-obstacle",
+        "two-arm-real",
+        "two-arm-uncalibrated",
+        "two-fr3-service",
+    ] {
+        let s = common::scenario(name);
+        let world = sim::world::World::new(&s);
+        let mjcf = sim::mjcf::cell::cell(&s).unwrap();
+        let arms: Vec<_> = s
+            .arms
+            .iter()
+            .enumerate()
+            .map(|(i, a)| serde_json::json!({"prefix": sim::mjcf::arm::prefix(i), "q": a.q_start}))
+            .collect();
+        let job = serde_json::json!({"mjcf": mjcf, "arms": arms, "seconds": 1.0});
+        let mut child = Command::new(&python)
+            .arg(coop_testkit::paths::root().join("worlds/mujoco/cell_check.py"))
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        child
+            .stdin
+            .take()
+            .unwrap()
+            .write_all(job.to_string().as_bytes())
+            .unwrap();
+        let out = child.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let vec3 = |x: &serde_json::Value| {
+            Vector3::from(serde_json::from_value::<[f64; 3]>(x.clone()).unwrap())
+        };
+        let quat = |x: &serde_json::Value| {
+            let q: [f64; 4] = serde_json::from_value(x.clone()).unwrap();
+            UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
+        };
+        let mut tip_err: f64 = 0.0;
+        for (i, t) in v["tips"].as_array().unwrap().iter().enumerate() {
+            let mut d = world.arm_dynamics(i).clone();
+            d.update_joint_space(&s.arms[i].q_start, &vec![0.0; s.arms[i].q_start.len()])
+                .unwrap();
+            let ours = d.tip_pose();
+            let m: [f64; 9] = serde_json::from_value(t["xmat"].clone()).unwrap();
+            let theirs = Matrix3::from_row_slice(&m);
+            tip_err = tip_err
+                .max((vec3(&t["pos"]) - ours.translation.vector).norm())
+                .max((theirs - ours.rotation.to_rotation_matrix().matrix()).norm());
+        }
+        let (p0, q0) = (
+            vec3(&v["object_start"]["pos"]),
+            quat(&v["object_start"]["quat"]),
+        );
+        let (p1, q1) = (
+            vec3(&v["object_end"]["pos"]),
+            quat(&v["object_end"]["quat"]),
+        );
+        let truth = &world.object.pose;
+        let start_err = (p0 - truth.translation.vector).norm() + q0.angle_to(&truth.rotation);
+        let (moved, turned) = ((p1 - p0).norm(), q1.angle_to(&q0));
+        let speed = v["arm_speed_max"].as_f64().unwrap();
+        println!(
+            "{name}: tips {tip_err:.1e} from coop's world; box starts {start_err:.1e} off, rests {:.3} mm / {:.3} mrad from there; arms' fastest joint {speed:.1e} rad/s",
+            moved * 1e3,
+            turned * 1e3
+        );
+        assert!(tip_err < 1e-9 && start_err < 1e-9, "{name}");
+        assert!(
+            moved < 1e-3 && turned < 1e-3,
+            "{name}: {moved} m, {turned} rad"
+        );
+        assert!(speed < 1e-3, "{name}: {speed} rad/s");
+    }
+}
