@@ -103,3 +103,53 @@ fn every_cell_with_a_table_loads_in_mujoco_where_coops_world_has_it() {
         assert!(speed < 1e-3, "{name}: {speed} rad/s");
     }
 }
+
+#[test]
+fn sim_mjcf_writes_the_cell_next_to_the_runs_outputs() {
+    let out = common::temp_out("mjcf");
+    let path = common::scenario_path("two-arm-pick-place");
+    let run = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args([
+            "mjcf",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let file = out.join("two-arm-pick-place.xml");
+    assert_eq!(
+        String::from_utf8_lossy(&run.stdout).trim(),
+        file.to_str().unwrap()
+    );
+    let written = std::fs::read_to_string(&file).unwrap();
+    let s = common::scenario("two-arm-pick-place");
+    assert_eq!(written, sim::mjcf::cell::cell(&s).unwrap());
+    for part in [
+        "<freejoint name=\"object\"/>",
+        "name=\"table\"",
+        "name=\"arm0_tip\"",
+        "name=\"arm1_pad\"",
+    ] {
+        assert!(written.contains(part), "{part} missing");
+    }
+    // A scenario that is not there: the file named, nothing written.
+    let missing = out.join("nowhere.toml");
+    let run = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args([
+            "mjcf",
+            missing.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("nowhere.toml"));
+    std::fs::remove_dir_all(&out).ok();
+}
