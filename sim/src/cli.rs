@@ -153,15 +153,19 @@ pub fn run_command(
 }
 
 /// `sim mjcf`: the scenario's cell as MJCF, written to `out/NAME.xml` (default
-/// `runs/NAME/`).
+/// `runs/NAME/`), and beside it `NAME.world.json`, the MuJoCo world's settings.
 pub fn mjcf_command(path: &Path, out: Option<PathBuf>) -> anyhow::Result<()> {
     let scenario = Scenario::load(path)?;
     let xml = crate::mjcf::cell::cell(&scenario)
         .with_context(|| format!("{}: no MuJoCo model", path.display()))?;
     let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let file = dir.join(format!("{}.xml", scenario.name));
+    let name = format!("{}.xml", scenario.name);
+    let file = dir.join(&name);
     std::fs::write(&file, xml).with_context(|| format!("writing {}", file.display()))?;
+    let job = dir.join(format!("{}.world.json", scenario.name));
+    let text = serde_json::to_string_pretty(&crate::mjcf::world_job(&scenario, &name))?;
+    std::fs::write(&job, text).with_context(|| format!("writing {}", job.display()))?;
     println!("{}", file.display());
     Ok(())
 }

@@ -9,11 +9,32 @@
 //!   as a site);
 //! - [`cell`]: a scenario's whole cell as the world has it (supports, obstacles, the
 //!   box as a free body, the arms with their tools' pads);
-//! - [`xml`]: number and pose formatting, exact to the last bit.
+//! - [`xml`]: number and pose formatting, exact to the last bit;
+//! - [`world_job`]: what the MuJoCo world process reads beside the model.
 
 pub mod arm;
 pub mod cell;
 pub mod xml;
+
+/// Periods between two `WorldTruth` messages, as `sim world` publishes them.
+pub const TRUTH_EVERY: u64 = 10;
+
+/// What `worlds/mujoco/world.py` needs beside the model `mjcf_file` (a file name in
+/// the same folder): the control period and physics step, s; every `TRUTH_EVERY`
+/// periods a truth; per arm its joint-name prefix, start joints and effort limits.
+pub fn world_job(scenario: &crate::scenario::Scenario, mjcf_file: &str) -> serde_json::Value {
+    serde_json::json!({
+        "mjcf": mjcf_file,
+        "control_period": scenario.control_period_ns as f64 * 1e-9,
+        "physics_step": scenario.physics_step_ns as f64 * 1e-9,
+        "truth_every": TRUTH_EVERY,
+        "arms": scenario.arms.iter().enumerate().map(|(i, a)| serde_json::json!({
+            "prefix": arm::prefix(i),
+            "q_start": a.q_start,
+            "effort": a.model.effort_limits(),
+        })).collect::<Vec<_>>(),
+    })
+}
 
 use arm_dynamics::ArmModel;
 use nalgebra::Vector3;

@@ -16,6 +16,7 @@ mod clearance;
 mod faults;
 mod interrupt;
 mod lossy;
+mod mujoco_world;
 mod replay;
 mod ros2;
 mod secure;

@@ -138,6 +138,14 @@ fn sim_mjcf_writes_the_cell_next_to_the_runs_outputs() {
     ] {
         assert!(written.contains(part), "{part} missing");
     }
+    // Beside it, the MuJoCo world's settings.
+    let job: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("two-arm-pick-place.world.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(job, sim::mjcf::world_job(&s, "two-arm-pick-place.xml"));
+    assert_eq!(job["arms"].as_array().unwrap().len(), 2);
+    assert_eq!(job["control_period"].as_f64(), Some(0.001));
     // A scenario that is not there: the file named, nothing written.
     let missing = out.join("nowhere.toml");
     let run = Command::new(env!("CARGO_BIN_EXE_sim"))

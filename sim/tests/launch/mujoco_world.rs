@@ -1,0 +1,106 @@
+//! The MuJoCo world as a process (`worlds/mujoco/world.py`, docs/worlds.md): it
+//! serves two-arm-pick-place's arms, as `sim mjcf` models them, to two real
+//! `sim agent` processes over Zenoh, exactly as `sim world` would. With no coordinator
+//! the agents hold their arms where they start against gravity (tens of N·m at the
+//! shoulders); MuJoCo and the agents' model agree, so the arms stay within 1 mrad,
+//! every torque is taken and none refused, at 1 kHz.
+//! Needs the Python of scripts/franka-sim-test.sh (mujoco, eclipse-zenoh, cbor2);
+//! without it the test is skipped and counted in the gate log.
+
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use crate::common;
+
+#[test]
+fn the_mujoco_world_serves_a_cells_arms_to_their_agents() {
+    let test = "the_mujoco_world_serves_a_cells_arms_to_their_agents";
+    let Some(python) = coop_testkit::python::venv_with(
+        "COOP_FRANKA_PYTHON",
+        "target/franka-sim",
+        &["mujoco", "numpy", "zenoh", "cbor2"],
+    ) else {
+        coop_testkit::gate::skip(
+            test,
+            "the MuJoCo world over Zenoh",
+            "no Python with mujoco, numpy, eclipse-zenoh and cbor2 (run scripts/franka-sim-test.sh --install-only)",
+        );
+        return;
+    };
+    let _machine = common::one_cell_at_a_time();
+    let out = common::temp_out("mujoco-world");
+    let scenario = common::scenario_path("two-arm-pick-place");
+    let sim = env!("CARGO_BIN_EXE_sim");
+    let made = Command::new(sim)
+        .args([
+            "mjcf",
+            scenario.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let cell = format!("mj{}", std::process::id());
+    let endpoint = coop_testkit::ports::free_endpoint();
+    let world = Command::new(&python)
+        .arg(coop_testkit::paths::root().join("worlds/mujoco/world.py"))
+        .args([
+            "--job",
+            out.join("two-arm-pick-place.world.json").to_str().unwrap(),
+        ])
+        .args(["--cell", &cell, "--listen", &endpoint, "--seconds", "7"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let agents: Vec<_> = (0..2)
+        .map(|i| {
+            Command::new(sim)
+                .args(["agent", "--scenario", scenario.to_str().unwrap()])
+                .args(["--arm", &i.to_string(), "--cell", &cell])
+                .args(["--connect", &endpoint, "--duration", "4"])
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for (i, a) in agents.into_iter().enumerate() {
+        let o = a.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "agent {i}: {err}");
+        assert!(err.contains("driven by Zenoh driver"), "agent {i}: {err}");
+    }
+    let o = world.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    println!("mujoco world: {v}");
+    let s = common::scenario("two-arm-pick-place");
+    for (i, a) in v["arms"].as_array().unwrap().iter().enumerate() {
+        let torques = a["torques"].as_u64().unwrap();
+        // 4 s of an agent at 1 kHz, less its start.
+        assert!(torques > 3000, "arm {i}: {torques} torques");
+        assert_eq!(a["refused"].as_u64(), Some(0), "arm {i}");
+        // What held it: the agent's torques against gravity (the shoulder's tens of
+        // N·m), not the world's brakes.
+        let peak = a["peak_applied_nm"].as_f64().unwrap();
+        assert!(peak > 10.0, "arm {i}: {peak} N·m at most");
+        let q: Vec<f64> = serde_json::from_value(a["q"].clone()).unwrap();
+        let off = q
+            .iter()
+            .zip(&s.arms[i].q_start)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        println!("arm {i}: {off:.2e} rad from where it started");
+        assert!(off < 1e-3, "arm {i}: {off} rad");
+    }
+    assert_eq!(v["refused_unknown"].as_u64(), Some(0));
+    assert!(v["cycles"].as_u64().unwrap() > 5000, "{v}");
+    std::fs::remove_dir_all(&out).ok();
+}
