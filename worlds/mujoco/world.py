@@ -7,12 +7,15 @@
 The job is what `sim mjcf` writes beside the model: the MJCF file, the control period
 and physics step, each arm's joint-name prefix, start joints and effort limits. Every
 control period the world publishes each arm's `SimSensors` (CBOR: arm, time_ns, q, qd,
-wrench) on `<prefix>/<cell>/sim/arm/<i>/sensors`, takes the newest `SimTorque` of each
-arm from `.../torque` (refusing, and counting, a malformed, non-finite, wrongly sized,
-another arm's or an out-of-order one: docs/hardware.md), and every `truth_every`
-periods publishes its `WorldTruth` on `<prefix>/<cell>/sim/truth`
-(docs/protocol.md). An arm is braked — frozen where it is — until its torques come,
-and again when they stop for `--brake-after` s, as `sim world` brakes it.
+wrench) on `<prefix>/<cell>/sim/arm/<i>/sensors`, takes each arm's `SimTorque`s from
+`.../torque` (refusing, and counting, a malformed, non-finite, wrongly sized, another
+arm's or an out-of-order one: docs/hardware.md), and every `truth_every` periods
+publishes its `WorldTruth` on `<prefix>/<cell>/sim/truth` (docs/protocol.md). Its
+schedule is `sim world`'s (sim/src/world_core.rs): the sensors go out at a period's
+start; the physics steps before a torque's arrival run with the old torques, the
+rest with the new; the period ends once every arm that is not braked answered, or at
+its deadline (one physics step before its end). An arm is braked — frozen where it
+is — until its torques come, and again when they stop for `--brake-after` s.
 
 The wrist wrench is what the box exerts on the tool, from MuJoCo's contacts between
 the box and the tool's geoms: tool frame, moment about the tip (an ideal sensor).
@@ -26,7 +29,7 @@ import argparse
 import json
 import math
 import pathlib
-import threading
+import queue
 import time
 
 import cbor2
@@ -54,13 +57,15 @@ class Arm:
         self.applied = np.zeros(self.n)
         self.seq = 0
         self.last_at = None
+        self.braked = True
+        self.answered = False
         self.gripper_closed = False
         self.torques = 0
         self.refused = 0
         self.peak_applied = 0.0
 
-    def take(self, msg):
-        """A SimTorque, checked; False when refused."""
+    def take(self, msg, now):
+        """A SimTorque that arrived at `now` (monotonic s), checked; False when refused."""
         try:
             t = [float(x) for x in msg["tau"]]
             ok = (
@@ -76,7 +81,8 @@ class Arm:
             return False
         self.tau[:] = t
         self.seq = msg["seq"]
-        self.last_at = time.monotonic()
+        self.last_at = now
+        self.answered = True
         self.torques += 1
         g = msg.get("gripper", "keep")
         if g == "close":
@@ -118,6 +124,7 @@ def main() -> None:
     p.add_argument("--connect", action="append", default=[])
     p.add_argument("--seconds", type=float, default=30.0)
     p.add_argument("--brake-after", type=float, default=0.02)
+    p.add_argument("--summary", help="write sim world's summary (JSON) here at the end")
     args = p.parse_args()
 
     job_path = pathlib.Path(args.job)
@@ -125,7 +132,8 @@ def main() -> None:
     model = mujoco.MjModel.from_xml_path(str(job_path.parent / job["mjcf"]))
     data = mujoco.MjData(model)
     period = job["control_period"]
-    substeps = max(1, round(period / model.opt.timestep))
+    step = model.opt.timestep
+    substeps = max(1, round(period / step))
     arms = [Arm(model, i, a) for i, a in enumerate(job["arms"])]
     for a, spec in zip(arms, job["arms"]):
         data.qpos[a.qpos] = spec["q_start"]
@@ -133,22 +141,14 @@ def main() -> None:
     obj = model.body("object").id
     obj_geoms = {g for g in range(model.ngeom) if model.geom_bodyid[g] == obj}
     support_geoms = {g for g in range(model.ngeom) if model.geom_bodyid[g] == 0}
+    start_pos = data.xpos[obj].copy()
 
-    lock = threading.Lock()
+    # Zenoh's callbacks only queue; the main thread owns MuJoCo's data.
+    inbox = queue.Queue()
 
     def on_torque(sample):
-        try:
-            msg = cbor2.loads(bytes(sample.payload.to_bytes()))
-            i = int(msg["arm"])
-        except Exception:  # a malformed message is refused, never applied
-            i = None
-        with lock:
-            if i is None or not 0 <= i < len(arms):
-                stats["refused_unknown"] += 1
-                return
-            arms[i].take(msg)
+        inbox.put((time.monotonic(), bytes(sample.payload.to_bytes())))
 
-    stats = {"refused_unknown": 0}
     config = zenoh.Config()
     config.insert_json5("mode", json.dumps("peer"))
     config.insert_json5("listen/endpoints", json.dumps(args.listen))
@@ -160,30 +160,76 @@ def main() -> None:
     pubs = [session.declare_publisher(f"{base}/arm/{a.index}/sensors") for a in arms]
     truth_pub = session.declare_publisher(f"{base}/truth")
 
-    start = time.monotonic()
-    tick = start
-    cycles = late = 0
-    braked = [0] * len(arms)
-    cycle_s = []
-    while time.monotonic() - start < args.seconds:
-        began = time.perf_counter()
-        now = time.monotonic()
-        with lock:
-            live = [a.last_at is not None and now - a.last_at < args.brake_after for a in arms]
-            for a, on in zip(arms, live):
-                a.applied[:] = np.clip(a.tau, -a.effort, a.effort) if on else 0.0
-                a.peak_applied = max(a.peak_applied, float(np.abs(a.applied).max()))
-        data.qfrc_applied[:] = 0.0
-        for a, on in zip(arms, live):
-            data.qfrc_applied[a.dofs] = a.applied if on else data.qfrc_bias[a.dofs]
-        for _ in range(substeps):
+    summary = {
+        "cycles": 0, "late_cycles": 0, "longest_stall_s": 0.0, "object_travel_max_m": 0.0,
+        "object_drop_max_m": 0.0, "grasp_force_max_n": 0.0, "brake_events": 0,
+        "peak_torque_ratio": 0.0, "max_torque_step_ratio": 0.0, "torques_refused": 0,
+    }
+    # Steps of the current period taken (none is under way before the first).
+    done = substeps
+
+    def integrate_until(steps):
+        nonlocal done
+        while done < steps:
+            for a in arms:
+                data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs] if a.braked else a.applied
             mujoco.mj_step(model, data)
-            for i, (a, on) in enumerate(zip(arms, live)):
-                if not on:
-                    # Braked: frozen where it is.
-                    data.qvel[a.dofs] = 0.0
-        for i, on in enumerate(live):
-            braked[i] += not on
+            for a in arms:
+                if a.braked:
+                    data.qvel[a.dofs] = 0.0  # frozen where it is
+            done += 1
+
+    def take(at, raw, started):
+        try:
+            msg = cbor2.loads(raw)
+            i = int(msg["arm"])
+        except Exception:  # a malformed message is refused, never applied
+            i = None
+        if i is None or not 0 <= i < len(arms):
+            summary["torques_refused"] += 1
+            return
+        a = arms[i]
+        before = a.tau.copy()
+        if not a.take(msg, at):
+            summary["torques_refused"] += 1
+            return
+        # The steps before its arrival ran with the old torques.
+        integrate_until(min(int((at - started) / step) + 1, substeps))
+        if not a.braked:
+            step_ratio = float(np.max(np.abs(a.tau - before) / a.effort))
+            summary["max_torque_step_ratio"] = max(summary["max_torque_step_ratio"], step_ratio)
+        a.applied[:] = np.clip(a.tau, -a.effort, a.effort)
+        a.peak_applied = max(a.peak_applied, float(np.abs(a.applied).max()))
+
+    began_at = time.monotonic()
+    next_start = began_at
+    cycles = 0
+    cycle_s = []
+    while time.monotonic() - began_at < args.seconds:
+        # Between periods: torques that come early wait for the period's start.
+        while True:
+            wait = next_start - time.monotonic()
+            if wait <= 0:
+                break
+            try:
+                at, raw = inbox.get(timeout=wait)
+                take(at, raw, next_start - period)
+            except queue.Empty:
+                break
+        started = time.monotonic()
+        late = started - next_start
+        if late > period:
+            summary["late_cycles"] += 1
+            summary["longest_stall_s"] = max(summary["longest_stall_s"], late)
+        t0 = time.perf_counter()
+        for a in arms:
+            brake = a.last_at is None or started - a.last_at > args.brake_after
+            summary["brake_events"] += int(brake and not a.braked)
+            a.braked = brake
+            a.answered = False
+            ratio = float(np.max(np.abs(a.tau) / a.effort))
+            summary["peak_torque_ratio"] = max(summary["peak_torque_ratio"], ratio)
+        mujoco.mj_forward(model, data)
         t_ns = time.monotonic_ns()
         wrenches = []
         for a, pub in zip(arms, pubs):
@@ -191,86 +237,87 @@ def main() -> None:
             r = data.site_xmat[a.site].reshape(3, 3)
             local = np.concatenate([r.T @ h[:3], r.T @ h[3:]])
             wrenches.append((h, local))
-            pub.put(
-                cbor2.dumps(
-                    {
-                        "arm": a.index,
-                        "time_ns": t_ns,
-                        "q": data.qpos[a.qpos].tolist(),
-                        "qd": data.qvel[a.dofs].tolist(),
-                        "wrench": local.tolist(),
-                    }
-                )
-            )
+            summary["grasp_force_max_n"] = max(summary["grasp_force_max_n"], float(np.linalg.norm(h[:3])))
+            pub.put(cbor2.dumps({
+                "arm": a.index, "time_ns": t_ns, "q": data.qpos[a.qpos].tolist(),
+                "qd": data.qvel[a.dofs].tolist(), "wrench": local.tolist(),
+            }))
         if cycles % job["truth_every"] == 0:
-            resting = any(
-                (c.geom1 in obj_geoms and c.geom2 in support_geoms)
-                or (c.geom2 in obj_geoms and c.geom1 in support_geoms)
-                for c in data.contact[: data.ncon]
-            )
-            q = data.xquat[obj]
-            twist = np.zeros(6)
-            mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, obj, twist, 0)
-            with lock:
-                truth = {
-                    "time_ns": t_ns,
-                    "object_pose": {"position": data.xpos[obj].tolist(), "orientation": q.tolist()},
-                    # MuJoCo gives [ω; v]; coop's twist is [v; ω].
-                    "object_twist": twist[3:].tolist() + twist[:3].tolist(),
-                    "arms": [
-                        {
-                            "q": data.qpos[a.qpos].tolist(),
-                            "qd": data.qvel[a.dofs].tolist(),
-                            "tau_command": a.tau.tolist(),
-                            "tau_applied": a.applied.tolist(),
-                            "grasp_wrench": h.tolist(),
-                            "tool_wrench": local.tolist(),
-                            "grasp_gap": 0.0,
-                            "gripper_closed": a.gripper_closed,
-                            "holding": bool(np.linalg.norm(h[:3]) > 0.0),
-                        }
-                        for a, (h, local) in zip(arms, wrenches)
-                    ],
-                    "object_resting": resting,
-                }
-            truth_pub.put(cbor2.dumps(truth))
+            truth_pub.put(cbor2.dumps(truth(model, data, obj, obj_geoms, support_geoms, arms, wrenches, t_ns)))
+        cycle_s.append(time.perf_counter() - t0)
+        # Collecting: until every arm that is not braked answered, or the deadline.
+        done = 0
+        deadline = started + period - min(step, period / 4)
+        expecting = [a for a in arms if not a.braked]
+        while expecting and not all(a.answered for a in expecting):
+            wait = deadline - time.monotonic()
+            if wait <= 0:
+                break
+            try:
+                at, raw = inbox.get(timeout=wait)
+                take(at, raw, started)
+            except queue.Empty:
+                break
+        t1 = time.perf_counter()
+        integrate_until(substeps)
+        cycle_s[-1] += time.perf_counter() - t1
+        p = data.xpos[obj]
+        if not np.all(np.isfinite(p)):
+            raise SystemExit(f"the simulation diverged at {started - began_at:.3f} s")
+        summary["object_travel_max_m"] = max(summary["object_travel_max_m"], float(np.linalg.norm(p - start_pos)))
+        summary["object_drop_max_m"] = max(summary["object_drop_max_m"], float(start_pos[2] - p[2]))
         cycles += 1
-        cycle_s.append(time.perf_counter() - began)
-        tick += period
-        delay = tick - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        else:
-            late += 1
-            tick = time.monotonic()  # late: do not try to catch up
+        summary["cycles"] = cycles
+        next_start = next_start + period if late <= period else time.monotonic()
 
     sub.undeclare()
     session.close()
+    summary["traffic"] = {"refused": summary["torques_refused"]}
+    if args.summary:
+        pathlib.Path(args.summary).write_text(json.dumps(summary))
     cycle_us = np.array(cycle_s) * 1e6
-    with lock:
-        print(
-            json.dumps(
-                {
-                    "cycles": cycles,
-                    "late": late,
-                    "cycle_us_p50": float(np.percentile(cycle_us, 50)) if cycles else 0.0,
-                    "cycle_us_p99": float(np.percentile(cycle_us, 99)) if cycles else 0.0,
-                    "arms": [
-                        {
-                            "torques": a.torques,
-                            "refused": a.refused,
-                            "braked": b,
-                            "peak_applied_nm": a.peak_applied,
-                            "q": data.qpos[a.qpos].tolist(),
-                        }
-                        for a, b in zip(arms, braked)
-                    ],
-                    "object": data.xpos[obj].tolist(),
-                    **stats,
-                }
-            ),
-            flush=True,
-        )
+    print(json.dumps({
+        "cycles": cycles,
+        "late": summary["late_cycles"],
+        "cycle_us_p50": float(np.percentile(cycle_us, 50)) if cycles else 0.0,
+        "cycle_us_p99": float(np.percentile(cycle_us, 99)) if cycles else 0.0,
+        "arms": [{"torques": a.torques, "refused": a.refused, "peak_applied_nm": a.peak_applied,
+                  "q": data.qpos[a.qpos].tolist()} for a in arms],
+        "object": data.xpos[obj].tolist(),
+        "torques_refused": summary["torques_refused"],
+    }), flush=True)
+
+
+def truth(model, data, obj, obj_geoms, support_geoms, arms, wrenches, t_ns):
+    """The WorldTruth of now (docs/protocol.md)."""
+    resting = any(
+        (c.geom1 in obj_geoms and c.geom2 in support_geoms)
+        or (c.geom2 in obj_geoms and c.geom1 in support_geoms)
+        for c in data.contact[: data.ncon]
+    )
+    twist = np.zeros(6)
+    mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, obj, twist, 0)
+    return {
+        "time_ns": t_ns,
+        "object_pose": {"position": data.xpos[obj].tolist(), "orientation": data.xquat[obj].tolist()},
+        # MuJoCo gives [ω; v]; coop's twist is [v; ω].
+        "object_twist": twist[3:].tolist() + twist[:3].tolist(),
+        "arms": [
+            {
+                "q": data.qpos[a.qpos].tolist(),
+                "qd": data.qvel[a.dofs].tolist(),
+                "tau_command": a.tau.tolist(),
+                "tau_applied": (data.qfrc_bias[a.dofs] if a.braked else a.applied).tolist(),
+                "grasp_wrench": h.tolist(),
+                "tool_wrench": local.tolist(),
+                "grasp_gap": 0.0,
+                "gripper_closed": a.gripper_closed,
+                "holding": bool(np.linalg.norm(h[:3]) > 0.0),
+            }
+            for a, (h, local) in zip(arms, wrenches)
+        ],
+        "object_resting": resting,
+    }
 
 
 if __name__ == "__main__":

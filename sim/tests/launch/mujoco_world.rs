@@ -100,7 +100,7 @@ fn the_mujoco_world_serves_a_cells_arms_to_their_agents() {
         println!("arm {i}: {off:.2e} rad from where it started");
         assert!(off < 1e-3, "arm {i}: {off} rad");
     }
-    assert_eq!(v["refused_unknown"].as_u64(), Some(0));
+    assert_eq!(v["torques_refused"].as_u64(), Some(0));
     assert!(v["cycles"].as_u64().unwrap() > 5000, "{v}");
     std::fs::remove_dir_all(&out).ok();
 }
