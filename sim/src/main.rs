@@ -355,9 +355,50 @@ struct LaunchArgs {
     /// is written into it (default: OUT/NAME.calibration.toml, fresh).
     #[arg(long, value_name = "FILE")]
     calibration: Option<PathBuf>,
+    /// The world: coop's own, or MuJoCo's (worlds/mujoco/world.py, docs/worlds.md),
+    /// run by the Python of COOP_MUJOCO_PYTHON or of target/franka-sim
+    /// (scripts/franka-sim-test.sh --install-only makes it).
+    #[arg(long, value_enum, default_value = "coop")]
+    world: WorldKind,
     /// Applied by every process to its own traffic; outages by the coordinator.
     #[command(flatten)]
     faults: coop_link::FaultArgs,
+}
+
+/// Which world `sim launch` runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum WorldKind {
+    /// coop's own (`sim world`).
+    Coop,
+    /// MuJoCo (`worlds/mujoco/world.py`).
+    Mujoco,
+}
+
+/// The Python that runs the MuJoCo world: `COOP_MUJOCO_PYTHON`, or the venv of
+/// scripts/franka-sim-test.sh in the `target/` folder `sim` was built into; refused
+/// with the way out when it lacks a module.
+fn mujoco_python() -> anyhow::Result<PathBuf> {
+    let python = match std::env::var_os("COOP_MUJOCO_PYTHON") {
+        Some(p) => PathBuf::from(p),
+        None => {
+            let exe = std::env::current_exe()?;
+            let target = exe.parent().and_then(|d| d.parent());
+            target
+                .map(|t| t.join("franka-sim/bin/python"))
+                .unwrap_or_else(|| PathBuf::from("python3"))
+        }
+    };
+    let ok = std::process::Command::new(&python)
+        .args(["-c", "import mujoco, numpy, zenoh, cbor2"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        anyhow::bail!(
+            "--world mujoco: {} lacks mujoco, numpy, eclipse-zenoh or cbor2: run scripts/franka-sim-test.sh --install-only (it makes target/franka-sim), or set COOP_MUJOCO_PYTHON",
+            python.display()
+        );
+    }
+    Ok(python)
 }
 
 /// `sim launch`: the options its arguments give.
@@ -381,7 +422,12 @@ fn launch(args: LaunchArgs) -> anyhow::Result<()> {
         view,
         ros,
         calibration,
+        world,
     } = args;
+    let mujoco = match world {
+        WorldKind::Coop => None,
+        WorldKind::Mujoco => Some(mujoco_python()?),
+    };
     sim::launch::launch(&sim::launch::LaunchOptions {
         scenario,
         out,
@@ -406,6 +452,7 @@ fn launch(args: LaunchArgs) -> anyhow::Result<()> {
         view,
         ros,
         calibration,
+        mujoco,
     })
     .map(|_| ())
 }

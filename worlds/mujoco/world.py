@@ -17,10 +17,14 @@ rest with the new; the period ends once every arm that is not braked answered, o
 its deadline (one physics step before its end). An arm is braked — frozen where it
 is — until its torques come, and again when they stop for `--brake-after` s.
 
-The wrist wrench is what the box exerts on the tool, from MuJoCo's contacts between
-the box and the tool's geoms: tool frame, moment about the tip (an ideal sensor).
-The grippers are not modelled yet (docs/worlds.md): `gripper` is taken and
-reported as `gripper_closed`, nothing closes.
+The wrist wrench is MuJoCo's force/torque sensor between the last link and the
+massless tool body, turned into what the box exerts on the tool: tool frame, moment
+about the tip (an ideal sensor). A gripper that closes while its pad is within the
+capture distance of the box holds it where it is with coop's grasp spring (the
+scenario's `[grasp]` stiffness and damping, grasp-frame axes, as sim/src/world.rs
+has it), applied to the tool and, opposite, to the box at every physics step;
+opening lets go. Fingers that grasp by contact are not modelled yet
+(docs/worlds.md).
 
 Needs: mujoco, numpy, eclipse-zenoh (1.x), cbor2. Prints a JSON summary on exit.
 """
@@ -30,12 +34,18 @@ import json
 import math
 import pathlib
 import queue
+import os
+import signal
+import sys
 import time
 
 import cbor2
 import mujoco
 import numpy as np
 import zenoh
+
+
+DEBUG = bool(os.environ.get("COOP_MUJOCO_DEBUG"))
 
 
 class Arm:
@@ -52,7 +62,13 @@ class Arm:
             raise SystemExit(f"{prefix}: {self.n} joints in the model, {len(spec['q_start'])} in the job")
         self.effort = np.array(spec["effort"], dtype=float)
         self.site = model.site(prefix + "tip").id
-        self.geoms = {g for g in range(model.ngeom) if model.geom(g).name.startswith(prefix)}
+        self.pad = model.geom(prefix + "pad").id
+        self.tool = model.body(prefix + "tool").id
+        self.offset = None  # the grasp frame in the box's frame, while held
+        self.spring = np.zeros(6)
+        self.force = model.sensor(prefix + "force").adr[0]
+        self.torque = model.sensor(prefix + "torque").adr[0]
+        self.engaged = False
         self.tau = np.zeros(self.n)
         self.applied = np.zeros(self.n)
         self.seq = 0
@@ -92,27 +108,96 @@ class Arm:
         return True
 
 
-def tool_wrench(model, data, arm, obj_geoms):
-    """[f; m] the box exerts on the arm's tool: world frame, moment about the tip."""
-    tip = data.site_xpos[arm.site]
-    f = np.zeros(3)
-    m = np.zeros(3)
-    c6 = np.zeros(6)
-    for k in range(data.ncon):
-        c = data.contact[k]
-        g1, g2 = c.geom1, c.geom2
-        if g1 in arm.geoms and g2 in obj_geoms:
-            sign = -1.0  # the force in c's frame acts on geom2 (the box): the tool feels its opposite
-        elif g2 in arm.geoms and g1 in obj_geoms:
-            sign = 1.0
+def tool_wrench(data, arm):
+    """[f; m] the box exerts on the arm's tool, in the tool frame, moment about the
+    tip: the opposite of what the sensor reads (the force and torque its parent link
+    exerts on the massless tool body)."""
+    f = data.sensordata[arm.force : arm.force + 3]
+    m = data.sensordata[arm.torque : arm.torque + 3]
+    return -np.concatenate([f, m])
+
+
+def cross(a, b):
+    """a × b for 3-vectors (numpy's cross costs ten times more at this size)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def grip(model, data, arm, obj, obj_geom, capture):
+    """The gripper's state on the box: a closed gripper whose pad is within `capture`
+    m of the box takes hold where the tool is; an open one lets go."""
+    if arm.gripper_closed and arm.offset is None:
+        gap = mujoco.mj_geomDistance(model, data, arm.pad, obj_geom, capture, None)
+        if gap < capture:
+            # The grasp frame where the tool is, in the box's frame: position and
+            # orientation (the tool body's frame is the tip's).
+            r_o = data.xmat[obj].reshape(3, 3)
+            inv = np.zeros(4)
+            q = np.zeros(4)
+            mujoco.mju_negQuat(inv, data.xquat[obj])
+            mujoco.mju_mulQuat(q, inv, data.xquat[arm.tool])
+            arm.offset = (r_o.T @ (data.site_xpos[arm.site] - data.xpos[obj]), q)
+            arm.engaged = True
+    elif not arm.gripper_closed and arm.offset is not None:
+        arm.offset = None
+        arm.engaged = False
+
+
+class Spring:
+    """coop's grasp spring (sim/src/world.rs): f = K (p_g − p_e) + C (v_g − v_e),
+    m = K_r e_r + C_r (ω_o − ω_e), gains on the grasp frame's axes."""
+
+    def __init__(self, k, c):
+        self.k = np.asarray(k, dtype=float)
+        self.c = np.asarray(c, dtype=float)
+        self.v_o = np.zeros(6)
+        self.v_e = np.zeros(6)
+        self.q_g = np.zeros(4)
+        self.q_inv = np.zeros(4)
+        self.q_err = np.zeros(4)
+        self.e_r = np.zeros(3)
+        self.r_g = np.zeros(9)
+        # Equal gains on the three axes (the usual case) need no turn into the
+        # grasp frame.
+        self.isotropic = bool(
+            np.all(self.k[:3] == self.k[0]) and np.all(self.k[3:] == self.k[3])
+            and np.all(self.c[:3] == self.c[0]) and np.all(self.c[3:] == self.c[3])
+        )
+
+    def apply(self, model, data, arm, obj):
+        """Applies it to the tool body at the tip and, opposite, to the box there;
+        its wrench on the tool, world frame, moment about the tip."""
+        if arm.offset is None:
+            return np.zeros(6)
+        p_e = data.site_xpos[arm.site]
+        p_o = data.xpos[obj]
+        r_o = data.xmat[obj].reshape(3, 3)
+        p_g = p_o + r_o @ arm.offset[0]
+        mujoco.mju_mulQuat(self.q_g, data.xquat[obj], arm.offset[1])
+        mujoco.mju_negQuat(self.q_inv, data.xquat[arm.tool])
+        mujoco.mju_mulQuat(self.q_err, self.q_g, self.q_inv)
+        mujoco.mju_quat2Vel(self.e_r, self.q_err, 1.0)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, obj, self.v_o, 0)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_SITE, arm.site, self.v_e, 0)
+        w_o, w_e = self.v_o[:3], self.v_e[:3]
+        v_g = self.v_o[3:] + cross(w_o, p_g - p_o)
+        k, c = self.k, self.c
+        if self.isotropic:
+            f = k[0] * (p_g - p_e) + c[0] * (v_g - self.v_e[3:])
+            m = k[3] * self.e_r + c[3] * (w_o - w_e)
         else:
-            continue
-        mujoco.mj_contactForce(model, data, k, c6)
-        frame = c.frame.reshape(3, 3)
-        fw = sign * frame.T @ c6[:3]
-        f += fw
-        m += np.cross(c.pos - tip, fw)
-    return np.concatenate([f, m])
+            # Gains on the grasp frame's axes: into it, scaled, back.
+            mujoco.mju_quat2Mat(self.r_g, self.q_g)
+            r_g = self.r_g.reshape(3, 3)
+            f = r_g @ (k[:3] * (r_g.T @ (p_g - p_e)) + c[:3] * (r_g.T @ (v_g - self.v_e[3:])))
+            m = r_g @ (k[3:] * (r_g.T @ self.e_r) + c[3:] * (r_g.T @ (w_o - w_e)))
+        # xfrc_applied acts at each body's centre of mass.
+        data.xfrc_applied[arm.tool, :3] += f
+        data.xfrc_applied[arm.tool, 3:] += m + cross(p_e - data.xipos[arm.tool], f)
+        data.xfrc_applied[obj, :3] -= f
+        data.xfrc_applied[obj, 3:] -= m + cross(p_e - data.xipos[obj], f)
+        return np.concatenate([f, m])
 
 
 def main() -> None:
@@ -125,6 +210,13 @@ def main() -> None:
     p.add_argument("--seconds", type=float, default=30.0)
     p.add_argument("--brake-after", type=float, default=0.02)
     p.add_argument("--summary", help="write sim world's summary (JSON) here at the end")
+    p.add_argument(
+        "--physics-step",
+        type=float,
+        default=0.001,
+        help="MuJoCo's step, s (default 1 ms, one per control period: at the scenario's 0.2 ms "
+        "this Python world takes 0.9 ms a period and cannot keep 1 kHz; docs/worlds.md)",
+    )
     args = p.parse_args()
 
     job_path = pathlib.Path(args.job)
@@ -132,6 +224,7 @@ def main() -> None:
     model = mujoco.MjModel.from_xml_path(str(job_path.parent / job["mjcf"]))
     data = mujoco.MjData(model)
     period = job["control_period"]
+    model.opt.timestep = args.physics_step
     step = model.opt.timestep
     substeps = max(1, round(period / step))
     arms = [Arm(model, i, a) for i, a in enumerate(job["arms"])]
@@ -140,6 +233,9 @@ def main() -> None:
     mujoco.mj_forward(model, data)
     obj = model.body("object").id
     obj_geoms = {g for g in range(model.ngeom) if model.geom_bodyid[g] == obj}
+    obj_geom = model.geom("object").id
+    capture = job["capture_m"]
+    grasp = Spring(job["grasp_stiffness"], job["grasp_damping"])
     support_geoms = {g for g in range(model.ngeom) if model.geom_bodyid[g] == 0}
     start_pos = data.xpos[obj].copy()
 
@@ -171,9 +267,14 @@ def main() -> None:
     def integrate_until(steps):
         nonlocal done
         while done < steps:
+            # Positions and velocities of this step first, so the spring and a braked
+            # arm's hold are of the state they act on.
+            mujoco.mj_step1(model, data)
+            data.xfrc_applied[:] = 0.0
             for a in arms:
                 data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs] if a.braked else a.applied
-            mujoco.mj_step(model, data)
+                a.spring = grasp.apply(model, data, a, obj)
+            mujoco.mj_step2(model, data)
             for a in arms:
                 if a.braked:
                     data.qvel[a.dofs] = 0.0  # frozen where it is
@@ -201,11 +302,20 @@ def main() -> None:
         a.applied[:] = np.clip(a.tau, -a.effort, a.effort)
         a.peak_applied = max(a.peak_applied, float(np.abs(a.applied).max()))
 
+    # `sim launch` stops its children with SIGTERM: end at a period's boundary and
+    # write the summary, as `sim world` does.
+    stop = {"asked": False}
+
+    def on_stop(_signum, _frame):
+        stop["asked"] = True
+
+    signal.signal(signal.SIGTERM, on_stop)
+    signal.signal(signal.SIGINT, on_stop)
     began_at = time.monotonic()
     next_start = began_at
     cycles = 0
     cycle_s = []
-    while time.monotonic() - began_at < args.seconds:
+    while time.monotonic() - began_at < args.seconds and not stop["asked"]:
         # Between periods: torques that come early wait for the period's start.
         while True:
             wait = next_start - time.monotonic()
@@ -229,19 +339,26 @@ def main() -> None:
             a.answered = False
             ratio = float(np.max(np.abs(a.tau) / a.effort))
             summary["peak_torque_ratio"] = max(summary["peak_torque_ratio"], ratio)
+        for a in arms:
+            grip(model, data, a, obj, obj_geom, capture)
         mujoco.mj_forward(model, data)
         t_ns = time.monotonic_ns()
         wrenches = []
         for a, pub in zip(arms, pubs):
-            h = tool_wrench(model, data, a, obj_geoms)
+            local = tool_wrench(data, a)
             r = data.site_xmat[a.site].reshape(3, 3)
-            local = np.concatenate([r.T @ h[:3], r.T @ h[3:]])
+            h = np.concatenate([r @ local[:3], r @ local[3:]])
             wrenches.append((h, local))
             summary["grasp_force_max_n"] = max(summary["grasp_force_max_n"], float(np.linalg.norm(h[:3])))
             pub.put(cbor2.dumps({
                 "arm": a.index, "time_ns": t_ns, "q": data.qpos[a.qpos].tolist(),
                 "qd": data.qvel[a.dofs].tolist(), "wrench": local.tolist(),
             }))
+        if DEBUG and cycles % 50 == 0:
+            print(f"{started - began_at:7.3f} " + " | ".join(
+                f"arm {a.index} {'held' if a.engaged else 'free'} {'closed' if a.gripper_closed else 'open'} {'BRAKED' if a.braked else 'driven'} "
+                + " ".join(f"{x:+8.2f}" for x in local) + f" spring {np.linalg.norm(a.spring[:3]):.2f} tip {np.round(data.site_xpos[a.site], 4)}"
+                for a, (h, local) in zip(arms, wrenches)), file=sys.stderr)
         if cycles % job["truth_every"] == 0:
             truth_pub.put(cbor2.dumps(truth(model, data, obj, obj_geoms, support_geoms, arms, wrenches, t_ns)))
         cycle_s.append(time.perf_counter() - t0)
@@ -272,7 +389,8 @@ def main() -> None:
 
     sub.undeclare()
     session.close()
-    summary["traffic"] = {"refused": summary["torques_refused"]}
+    # Nothing is injected into the world's own traffic (as in `sim launch`'s world).
+    summary["traffic"] = {"refused": summary["torques_refused"], "dropped_in": 0, "dropped_out": 0, "blacked_out": 0}
     if args.summary:
         pathlib.Path(args.summary).write_text(json.dumps(summary))
     cycle_us = np.array(cycle_s) * 1e6
@@ -312,7 +430,7 @@ def truth(model, data, obj, obj_geoms, support_geoms, arms, wrenches, t_ns):
                 "tool_wrench": local.tolist(),
                 "grasp_gap": 0.0,
                 "gripper_closed": a.gripper_closed,
-                "holding": bool(np.linalg.norm(h[:3]) > 0.0),
+                "holding": a.engaged,
             }
             for a, (h, local) in zip(arms, wrenches)
         ],

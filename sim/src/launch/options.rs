@@ -58,4 +58,7 @@ pub struct LaunchOptions {
     /// it (None: `OUT/<name>.calibration.toml`, fresh for the launch and written by
     /// the coordinator alone).
     pub calibration: Option<PathBuf>,
+    /// The world to run: coop's own (`sim world`), or MuJoCo's
+    /// (`worlds/mujoco/world.py`, docs/worlds.md) run by this Python.
+    pub mujoco: Option<PathBuf>,
 }

@@ -18,8 +18,10 @@ pub struct Plan {
     pub world_endpoint: String,
     /// The coordinator's endpoint.
     pub coordinator_endpoint: String,
-    /// `sim world …`.
+    /// `sim world …`, or the MuJoCo world's arguments (`world_program`).
     pub world: Vec<String>,
+    /// The world's program when it is not `sim` (the MuJoCo world's Python).
+    pub world_program: Option<PathBuf>,
     /// `sim coordinator …` without its record (see [`Plan::coordinator`]).
     coordinator: Vec<String>,
     /// `sim agent …` per arm.
@@ -33,6 +35,9 @@ pub struct Plan {
     out: PathBuf,
     record: bool,
 }
+
+/// The MuJoCo world's program, in the source tree `sim` was built from.
+pub const MUJOCO_WORLD: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/mujoco/world.py");
 
 /// The coordinator's record of its `life` in `out`.
 pub fn record_in(out: &Path, life: u32) -> PathBuf {
@@ -98,6 +103,7 @@ impl Plan {
             world_endpoint: w,
             coordinator_endpoint: c,
             world: vec![],
+            world_program: options.mujoco.clone(),
             coordinator: vec![],
             agents: vec![],
             view: None,
@@ -106,7 +112,10 @@ impl Plan {
             out: out.to_path_buf(),
             record: options.record,
         };
-        plan.world = plan.world_args(options, scenario);
+        plan.world = match &options.mujoco {
+            None => plan.world_args(options, scenario),
+            Some(_) => plan.mujoco_world_args(options, scenario)?,
+        };
         plan.coordinator = plan.coordinator_args(options, scenario);
         plan.agents = (0..scenario.arms.len() as u16)
             .map(|i| plan.agent_args(options, scenario, i))
@@ -198,6 +207,41 @@ impl Plan {
         // The faults are those of that network, the agents' and the coordinator's, as
         // `sim run`'s simulated network has them.
         a
+    }
+
+    /// `worlds/mujoco/world.py …` on the cell `sim mjcf` writes into the output
+    /// folder (the same endpoints, duration and summary as `sim world`'s).
+    fn mujoco_world_args(
+        &self,
+        options: &LaunchOptions,
+        scenario: &Scenario,
+    ) -> anyhow::Result<Vec<String>> {
+        if options.secure {
+            anyhow::bail!(
+                "--world mujoco: the MuJoCo world has no TLS configuration yet; run it without --secure"
+            );
+        }
+        let name = format!("{}.xml", scenario.name);
+        let xml = crate::mjcf::cell::cell(scenario)?;
+        std::fs::write(self.out.join(&name), xml)?;
+        let job = self.out.join(format!("{}.world.json", scenario.name));
+        let text = serde_json::to_string_pretty(&crate::mjcf::world_job(scenario, &name))?;
+        std::fs::write(&job, text)?;
+        Ok(vec![
+            MUJOCO_WORLD.into(),
+            "--job".into(),
+            job.display().to_string(),
+            "--cell".into(),
+            scenario.name.clone(),
+            "--listen".into(),
+            self.world_endpoint.clone(),
+            "--connect".into(),
+            self.launcher.clone(),
+            "--seconds".into(),
+            (scenario.duration + 120.0).to_string(),
+            "--summary".into(),
+            self.summary_of("world").display().to_string(),
+        ])
     }
 
     fn coordinator_args(&self, options: &LaunchOptions, scenario: &Scenario) -> Vec<String> {

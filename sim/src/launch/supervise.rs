@@ -107,7 +107,8 @@ fn beside(sim: &Path, name: &str, option: &str) -> anyhow::Result<std::path::Pat
 impl Cell {
     /// Starts the world and the coordinator, waits until both listen, then the agents.
     pub fn start(plan: &Plan, exe: &Path, logs: &Path) -> anyhow::Result<Self> {
-        let mut world = Process::spawn("world", exe, &plan.world, logs)?;
+        let world_exe = plan.world_program.as_deref().unwrap_or(exe);
+        let mut world = Process::spawn("world", world_exe, &plan.world, logs)?;
         let mut coordinator = Process::spawn("coordinator", exe, &plan.coordinator(0), logs)?;
         wait_listening(&plan.world_endpoint, &mut world, Duration::from_secs(20))?;
         wait_listening(

@@ -1,11 +1,12 @@
 //! A scenario's whole cell as MJCF, as the world has it (`World::new`: the true
 //! bases, the tools lumped into the last bodies with their errors, the box with its
 //! true mass, inertia and pose): the floor, the `[[supports]]` as fixed boxes with
-//! their friction, the obstacles, the box as a free body, and at each tip the
-//! tool's pad — the surface that touches the box.
+//! their friction, the obstacles, the box as a free body, and at each tip a
+//! massless tool body behind a wrist force/torque sensor, with the pad that touches
+//! the box.
 //!
-//! Not yet here: fingers that close by contact (the grasp is still coop's spring in
-//! coop's world), the arms' collision geometry.
+//! Not yet here: fingers that close by contact (`worlds/mujoco/world.py` holds the
+//! box with coop's grasp spring meanwhile), the arms' collision geometry.
 
 use std::fmt::Write;
 
@@ -15,7 +16,10 @@ use super::arm::{self, UnphysicalBody};
 use super::xml::{escape, num, pose, vec3};
 
 /// Half the pad's thickness, m: its outer face is the tool frame's z = 0 plane (the
-/// grasp frame sits on the box's face), the pad behind it.
+/// grasp frame sits on the box's face), the pad behind it. It touches nothing: the
+/// grasp is coop's spring (`worlds/mujoco/world.py`), and a stiff contact beside it
+/// made the squeeze's loop unstable (a 60 N internal force error within 0.1 s of
+/// the grasp, docs/worlds.md); the world measures its distance to the box.
 pub const PAD_HALF_THICKNESS: f64 = 0.005;
 
 /// Half the pad's side, m.
@@ -99,20 +103,31 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
     );
     let _ = writeln!(body, "    </body>");
     let pad = format!(
-        "<geom name=\"PAD\" type=\"box\" pos=\"0 0 {}\" size=\"{} {} {}\" friction=\"1 0.005 0.0001\" rgba=\"0.1 0.1 0.1 1\"/>",
+        "<geom name=\"PAD\" type=\"box\" pos=\"0 0 {}\" size=\"{} {} {}\" contype=\"0\" conaffinity=\"0\" rgba=\"0.1 0.1 0.1 1\"/>",
         num(-PAD_HALF_THICKNESS),
         num(PAD_HALF_SIDE),
         num(PAD_HALF_SIDE),
         num(PAD_HALF_THICKNESS)
     );
+    let mut sensors = String::new();
     for i in 0..scenario.arms.len() {
         let p = arm::prefix(i);
-        let tool = pad.replace("PAD", &format!("{p}pad"));
+        // The tool beyond the wrist sensor: a massless body fixed at the tip (its mass
+        // is lumped into the last link, as coop's model has it), so the sensor reads
+        // what the box and the pad exert on it, nothing of its own weight.
+        let tool = format!(
+            "<body name=\"{p}tool\">\n  <site name=\"{p}sensor\"/>\n  {}\n</body>",
+            pad.replace("PAD", &format!("{p}pad"))
+        );
         arm::write_chain(&mut body, world.arm_dynamics(i).model(), &p, 2, &tool)?;
+        let _ = writeln!(
+            sensors,
+            "    <force name=\"{p}force\" site=\"{p}sensor\"/>\n    <torque name=\"{p}torque\" site=\"{p}sensor\"/>"
+        );
     }
     let g = &scenario.gravity;
     Ok(format!(
-        "<mujoco model=\"{}\">\n  <compiler angle=\"radian\" inertiafromgeom=\"false\" autolimits=\"true\"/>\n  <option timestep=\"{}\" gravity=\"{}\" integrator=\"implicitfast\" cone=\"elliptic\"/>\n  <worldbody>\n{body}  </worldbody>\n</mujoco>\n",
+        "<mujoco model=\"{}\">\n  <compiler angle=\"radian\" inertiafromgeom=\"false\" autolimits=\"true\"/>\n  <option timestep=\"{}\" gravity=\"{}\" integrator=\"implicitfast\" cone=\"elliptic\"/>\n  <worldbody>\n{body}  </worldbody>\n  <sensor>\n{sensors}  </sensor>\n</mujoco>\n",
         escape(&scenario.name),
         num(scenario.physics_step_ns as f64 * 1e-9),
         vec3(g),

@@ -161,3 +161,136 @@ fn sim_mjcf_writes_the_cell_next_to_the_runs_outputs() {
     assert!(String::from_utf8_lossy(&run.stderr).contains("nowhere.toml"));
     std::fs::remove_dir_all(&out).ok();
 }
+
+/// The MuJoCo world's grasp (`worlds/mujoco/world.py`: coop's spring, held where the
+/// tool is when the gripper closes) and its wrist sensor: the box moved 1 mm along y
+/// and turned 1 mrad about z after the grippers closed, each tool feels
+/// K (p_g − p_e) and K_r θ — what coop's world's spring gives for that move, computed
+/// here from coop's own kinematics — and its wrist sensor reads exactly that.
+#[test]
+fn the_mujoco_worlds_grasp_is_coops_spring_and_its_sensor_reads_it() {
+    let test = "the_mujoco_worlds_grasp_is_coops_spring_and_its_sensor_reads_it";
+    let Some(python) = common::mujoco_python() else {
+        coop_testkit::gate::skip(test, "the MuJoCo world's grasp", common::NO_MUJOCO);
+        return;
+    };
+    let out = common::temp_out("mjcf-grasp");
+    let path = common::scenario_path("two-arm-pick-place");
+    let run = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args([
+            "mjcf",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let (dx, dth) = (1e-3, 1e-3);
+    let check = Command::new(&python)
+        .arg(coop_testkit::paths::root().join("worlds/mujoco/grasp_check.py"))
+        .args([
+            "--job",
+            out.join("two-arm-pick-place.world.json").to_str().unwrap(),
+        ])
+        .args(["--dx", &dx.to_string(), "--dth", &dth.to_string()])
+        .output()
+        .unwrap();
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
+    let s = common::scenario("two-arm-pick-place");
+    let world = sim::world::World::new(&s);
+    let o = world.object.pose;
+    let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), dth);
+    for (i, a) in v["arms"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(a["held"].as_bool(), Some(true), "arm {i}");
+        let mut d = world.arm_dynamics(i).clone();
+        let n = s.arms[i].q_start.len();
+        d.update_joint_space(&s.arms[i].q_start, &vec![0.0; n])
+            .unwrap();
+        let p_e = d.tip_pose().translation.vector;
+        // The grasp frame where the tool was, carried by the box's move.
+        let p_g =
+            o.translation.vector + Vector3::new(0.0, dx, 0.0) + turn * (p_e - o.translation.vector);
+        let k = s.grasp_stiffness;
+        let f = (p_g - p_e).component_mul(&Vector3::new(k[0], k[1], k[2]));
+        let m = Vector3::new(0.0, 0.0, k[5] * dth);
+        let six = |x: &serde_json::Value| serde_json::from_value::<[f64; 6]>(x.clone()).unwrap();
+        let (spring, sensor) = (six(&a["spring"]), six(&a["sensor"]));
+        let ours = [f.x, f.y, f.z, m.x, m.y, m.z];
+        println!(
+            "arm {i}: MuJoCo's spring {spring:.4?}, coop's {ours:.4?}, the sensor {sensor:.4?}"
+        );
+        for r in 0..6 {
+            // The turn is exact in both (its second order included): 1e-6 N is rounding.
+            assert!(
+                (spring[r] - ours[r]).abs() < 1e-6,
+                "arm {i} row {r}: {spring:?} against {ours:?}"
+            );
+            assert!(
+                (sensor[r] - spring[r]).abs() < 1e-9,
+                "arm {i} row {r}: {sensor:?} against {spring:?}"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&out).ok();
+}
+
+/// `sim launch --world mujoco` says what it needs: without a Python that has the
+/// MuJoCo world's modules it is refused with the way to make one, and with
+/// `--secure` (the MuJoCo world has no TLS configuration yet) refused saying so;
+/// nothing is started either way.
+#[test]
+fn a_mujoco_launch_that_cannot_run_says_why_before_it_starts() {
+    let scenario = common::scenario_path("two-arm-pick-place");
+    let out = common::temp_out("mujoco-refused");
+    let launch = |python: &std::path::Path, extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_sim"))
+            .args([
+                "launch",
+                scenario.to_str().unwrap(),
+                "--world",
+                "mujoco",
+                "--quiet",
+            ])
+            .args(["--out", out.to_str().unwrap()])
+            .args(extra)
+            .env("COOP_MUJOCO_PYTHON", python)
+            .output()
+            .unwrap()
+    };
+    let o = launch(std::path::Path::new("/nonexistent/python"), &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("/nonexistent/python") && err.contains("scripts/franka-sim-test.sh"),
+        "{err}"
+    );
+    match coop_testkit::python::venv_with(
+        "COOP_FRANKA_PYTHON",
+        "target/franka-sim",
+        &["mujoco", "numpy", "zenoh", "cbor2"],
+    ) {
+        Some(python) => {
+            let o = launch(&python, &["--secure"]);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(!o.status.success());
+            assert!(err.contains("no TLS configuration yet"), "{err}");
+            assert!(!out.join("logs/world.log").exists(), "a world was started");
+        }
+        None => coop_testkit::gate::skip(
+            "a_mujoco_launch_that_cannot_run_says_why_before_it_starts",
+            "--world mujoco --secure refused",
+            common::NO_MUJOCO,
+        ),
+    }
+    std::fs::remove_dir_all(&out).ok();
+}
