@@ -374,11 +374,13 @@ enum WorldKind {
     Mujoco,
 }
 
-/// The Python that runs the MuJoCo world: `COOP_MUJOCO_PYTHON`, or the venv of
-/// scripts/franka-sim-test.sh in the `target/` folder `sim` was built into; refused
-/// with the way out when it lacks a module.
+/// The Python that runs the MuJoCo world: `COOP_MUJOCO_PYTHON` (or the tests'
+/// `COOP_FRANKA_PYTHON`), or the venv of scripts/franka-sim-test.sh in the `target/`
+/// folder `sim` was built into; refused with the way out when it lacks a module.
 fn mujoco_python() -> anyhow::Result<PathBuf> {
-    let python = match std::env::var_os("COOP_MUJOCO_PYTHON") {
+    let named =
+        std::env::var_os("COOP_MUJOCO_PYTHON").or_else(|| std::env::var_os("COOP_FRANKA_PYTHON"));
+    let python = match named {
         Some(p) => PathBuf::from(p),
         None => {
             let exe = std::env::current_exe()?;

@@ -2,7 +2,8 @@
 """coop's cell in MuJoCo, served over Zenoh as `sim world` serves coop's own world.
 
     world.py --job runs/NAME/NAME.world.json --cell C --listen tcp/127.0.0.1:7447 \
-             [--prefix coop] [--seconds 30] [--brake-after 0.02]
+             [--prefix coop] [--seconds 30] [--brake-after 0.02] [--rt-priority 20] \
+             [--physics-step 0.001] [--summary FILE]
 
 The job is what `sim mjcf` writes beside the model: the MJCF file, the control period
 and physics step, each arm's joint-name prefix, start joints and effort limits. Every
@@ -211,6 +212,11 @@ def main() -> None:
     p.add_argument("--brake-after", type=float, default=0.02)
     p.add_argument("--summary", help="write sim world's summary (JSON) here at the end")
     p.add_argument(
+        "--rt-priority",
+        type=int,
+        help="run on SCHED_FIFO at this priority (1–99), as sim world does; a warning when not permitted",
+    )
+    p.add_argument(
         "--physics-step",
         type=float,
         default=0.001,
@@ -219,6 +225,11 @@ def main() -> None:
     )
     args = p.parse_args()
 
+    if args.rt_priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
+        except (PermissionError, OSError) as e:
+            print(f"world.py: SCHED_FIFO {args.rt_priority} not permitted ({e}): a normal process", file=sys.stderr)
     job_path = pathlib.Path(args.job)
     job = json.loads(job_path.read_text())
     model = mujoco.MjModel.from_xml_path(str(job_path.parent / job["mjcf"]))

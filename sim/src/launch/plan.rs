@@ -227,8 +227,8 @@ impl Plan {
         let job = self.out.join(format!("{}.world.json", scenario.name));
         let text = serde_json::to_string_pretty(&crate::mjcf::world_job(scenario, &name))?;
         std::fs::write(&job, text)?;
-        Ok(vec![
-            MUJOCO_WORLD.into(),
+        Ok([
+            MUJOCO_WORLD.to_string(),
             "--job".into(),
             job.display().to_string(),
             "--cell".into(),
@@ -241,7 +241,16 @@ impl Plan {
             (scenario.duration + 120.0).to_string(),
             "--summary".into(),
             self.summary_of("world").display().to_string(),
-        ])
+        ]
+        .into_iter()
+        .chain(
+            options
+                .rt_priority
+                .map(|p| ["--rt-priority".to_string(), p.to_string()])
+                .into_iter()
+                .flatten(),
+        )
+        .collect())
     }
 
     fn coordinator_args(&self, options: &LaunchOptions, scenario: &Scenario) -> Vec<String> {

@@ -3,7 +3,8 @@
 //! `sim agent` processes over Zenoh, exactly as `sim world` would. With no coordinator
 //! the agents hold their arms where they start against gravity (tens of N·m at the
 //! shoulders); MuJoCo and the agents' model agree, so the arms stay within 1 mrad,
-//! every torque is taken and none refused, at 1 kHz.
+//! every torque is taken and none refused, at 1 kHz. And a whole service carries
+//! in it.
 //! Needs the Python of scripts/franka-sim-test.sh (mujoco, eclipse-zenoh, cbor2);
 //! without it the test is skipped and counted in the gate log.
 
@@ -102,5 +103,75 @@ fn the_mujoco_world_serves_a_cells_arms_to_their_agents() {
     }
     assert_eq!(v["torques_refused"].as_u64(), Some(0));
     assert!(v["cycles"].as_u64().unwrap() > 5000, "{v}");
+    std::fs::remove_dir_all(&out).ok();
+}
+
+/// `sim launch two-arm-pick-place --world mujoco`: the whole service — approach,
+/// grasp, squeeze, carry, place, release, both tasks — with MuJoCo as the world,
+/// through the real agents and coordinator. Both tasks end `done`, the box placed
+/// within 1 mm where it was asked (the truth: MuJoCo's), no trip; on a quiet machine
+/// the true internal force (MuJoCo's grasp wrenches) within 0.5 N RMS and the
+/// coordinator's absolute error within 0.5 mm (measured 0.115–0.131 N and
+/// 0.054–0.074 mm, docs/worlds.md).
+#[test]
+fn two_arm_pick_place_carries_in_mujoco() {
+    let test = "two_arm_pick_place_carries_in_mujoco";
+    // sim finds the same Python (COOP_FRANKA_PYTHON, or target/franka-sim).
+    let python = coop_testkit::python::venv_with(
+        "COOP_FRANKA_PYTHON",
+        "target/franka-sim",
+        &["mujoco", "numpy", "zenoh", "cbor2"],
+    );
+    if python.is_none() {
+        coop_testkit::gate::skip(
+            test,
+            "a service in MuJoCo",
+            "no Python with mujoco, numpy, eclipse-zenoh and cbor2 (run scripts/franka-sim-test.sh --install-only)",
+        );
+        return;
+    }
+    let _machine = common::one_cell_at_a_time();
+    let out = common::temp_out("mujoco-launch");
+    let l = common::launch(
+        "two-arm-pick-place",
+        &out,
+        &["--world", "mujoco", "--no-record", "--duration", "30"],
+    );
+    let m = &l.m.run;
+    assert!(m.trip.is_none(), "{:?}", m.trip);
+    assert!(
+        out.join("two-arm-pick-place.xml").is_file(),
+        "the model beside the outputs"
+    );
+    assert_eq!(m.tasks.len(), 2, "{:?}", m.tasks);
+    for t in &m.tasks {
+        let off = t.place_position_error_m.expect("placed");
+        println!(
+            "task {}: {:?}, placed {:.3} mm off",
+            t.id,
+            t.outcome,
+            off * 1e3
+        );
+        assert!(t.succeeded(), "{t:?}");
+        assert!(off < 1e-3, "task {}: {off} m", t.id);
+    }
+    let internal = m.internal_force_true_rms_n.expect("the truth read");
+    println!(
+        "in MuJoCo: absolute RMS {:.3} mm, internal force {internal:.3} N true",
+        m.absolute_position_rms_m * 1e3
+    );
+    coop_testkit::gate::when_quiet(
+        "launch::mujoco",
+        "two-arm-pick-place in MuJoCo within 0.5 N true and 0.5 mm",
+        &l.canary,
+        || {
+            assert!(
+                internal < 0.5 && m.absolute_position_rms_m < 5e-4,
+                "{internal} N, {} m",
+                m.absolute_position_rms_m
+            )
+        },
+    );
+    common::assert_every_agent_ended_safe(&l.m);
     std::fs::remove_dir_all(&out).ok();
 }
