@@ -122,11 +122,28 @@ fn two_arm_pick_place_carries_in_mujoco() {
         "target/franka-sim",
         &["mujoco", "numpy", "zenoh", "cbor2"],
     );
-    if python.is_none() {
+    let Some(python) = python else {
         coop_testkit::gate::skip(
             test,
             "a service in MuJoCo",
             "no Python with mujoco, numpy, eclipse-zenoh and cbor2 (run scripts/franka-sim-test.sh --install-only)",
+        );
+        return;
+    };
+    // The Python world keeps 1 kHz only on SCHED_FIFO, as sim launch runs it: at
+    // normal priority 4 of 6 carries tripped (docs/worlds.md).
+    let rt = Command::new(&python)
+        .args([
+            "-c",
+            "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(20))",
+        ])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !rt {
+        coop_testkit::gate::skip(
+            test,
+            "a service in MuJoCo",
+            "SCHED_FIFO is not permitted here",
         );
         return;
     }
