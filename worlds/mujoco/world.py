@@ -247,6 +247,11 @@ def main() -> None:
     obj_geom = model.geom("object").id
     capture = job["capture_m"]
     grasp = Spring(job["grasp_stiffness"], job["grasp_damping"])
+    if job.get("start_held"):
+        # A scripted carry: every gripper closed on the box where its tool is.
+        for a in arms:
+            a.gripper_closed = True
+            grip(model, data, a, obj, obj_geom, math.inf)
     support_geoms = {g for g in range(model.ngeom) if model.geom_bodyid[g] == 0}
     start_pos = data.xpos[obj].copy()
 

@@ -22,8 +22,9 @@ pub const TRUTH_EVERY: u64 = 10;
 /// What `worlds/mujoco/world.py` needs beside the model `mjcf_file` (a file name in
 /// the same folder): the control period and physics step, s; every `TRUTH_EVERY`
 /// periods a truth; the distance within which a closing gripper takes hold, m, and
-/// the grasp spring's stiffness and damping (grasp-frame axes); per arm its
-/// joint-name prefix, start joints and effort limits.
+/// the grasp spring's stiffness and damping (grasp-frame axes); whether the box
+/// starts held (a scripted carry); per arm its joint-name prefix, start joints and
+/// effort limits.
 pub fn world_job(scenario: &crate::scenario::Scenario, mjcf_file: &str) -> serde_json::Value {
     serde_json::json!({
         "mjcf": mjcf_file,
@@ -33,6 +34,8 @@ pub fn world_job(scenario: &crate::scenario::Scenario, mjcf_file: &str) -> serde
         "capture_m": scenario.capture.position,
         "grasp_stiffness": scenario.grasp_stiffness,
         "grasp_damping": scenario.grasp_damping,
+        // A scripted carry starts with the box held (as coop's world starts it).
+        "start_held": scenario.service.is_none(),
         "arms": scenario.arms.iter().enumerate().map(|(i, a)| serde_json::json!({
             "prefix": arm::prefix(i),
             "q_start": a.q_start,
