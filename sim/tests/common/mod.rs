@@ -368,3 +368,56 @@ pub fn mujoco_python() -> Option<PathBuf> {
         &["mujoco", "numpy"],
     )
 }
+
+/// `sim mjcf SCENARIO --out OUT`: the cell's MJCF and the MuJoCo world's settings
+/// written into `out`; the path of the settings (`NAME.world.json`).
+pub fn sim_mjcf(name: &str, out: &std::path::Path) -> PathBuf {
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_sim"))
+        .arg("mjcf")
+        .arg(scenario_path(name))
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "sim mjcf {name}: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    out.join(format!("{name}.world.json"))
+}
+
+/// Runs `worlds/mujoco/SCRIPT` with `python`, the `args` and `job` (JSON) on its
+/// stdin; the JSON it prints. Fails the test, with the script's stderr, when it fails.
+pub fn mujoco_script(
+    python: &std::path::Path,
+    script: &str,
+    args: &[&str],
+    job: Option<&serde_json::Value>,
+) -> serde_json::Value {
+    use std::io::Write;
+    let mut child = std::process::Command::new(python)
+        .arg(
+            coop_testkit::paths::root()
+                .join("worlds/mujoco")
+                .join(script),
+        )
+        .args(args)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    if let Some(job) = job {
+        stdin.write_all(job.to_string().as_bytes()).unwrap();
+    }
+    drop(stdin);
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{script}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}

@@ -32,28 +32,12 @@ fn the_mujoco_world_serves_a_cells_arms_to_their_agents() {
     let out = common::temp_out("mujoco-world");
     let scenario = common::scenario_path("two-arm-pick-place");
     let sim = env!("CARGO_BIN_EXE_sim");
-    let made = Command::new(sim)
-        .args([
-            "mjcf",
-            scenario.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        made.status.success(),
-        "{}",
-        String::from_utf8_lossy(&made.stderr)
-    );
+    let job = common::sim_mjcf("two-arm-pick-place", &out);
     let cell = format!("mj{}", std::process::id());
     let endpoint = coop_testkit::ports::free_endpoint();
     let world = Command::new(&python)
         .arg(coop_testkit::paths::root().join("worlds/mujoco/world.py"))
-        .args([
-            "--job",
-            out.join("two-arm-pick-place.world.json").to_str().unwrap(),
-        ])
+        .args(["--job", job.to_str().unwrap()])
         .args(["--cell", &cell, "--listen", &endpoint, "--seconds", "7"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

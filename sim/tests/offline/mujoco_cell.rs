@@ -7,8 +7,7 @@
 //! scripts/franka-sim-test.sh (mujoco, numpy); without it the test is skipped and
 //! counted in the gate log.
 
-use std::io::Write;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
@@ -39,26 +38,7 @@ fn every_cell_with_a_table_loads_in_mujoco_where_coops_world_has_it() {
             .map(|(i, a)| serde_json::json!({"prefix": sim::mjcf::arm::prefix(i), "q": a.q_start}))
             .collect();
         let job = serde_json::json!({"mjcf": mjcf, "arms": arms, "seconds": 1.0});
-        let mut child = Command::new(&python)
-            .arg(coop_testkit::paths::root().join("worlds/mujoco/cell_check.py"))
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        child
-            .stdin
-            .take()
-            .unwrap()
-            .write_all(job.to_string().as_bytes())
-            .unwrap();
-        let out = child.wait_with_output().unwrap();
-        assert!(
-            out.status.success(),
-            "{name}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let v = common::mujoco_script(&python, "cell_check.py", &[], Some(&job));
         let vec3 = |x: &serde_json::Value| {
             Vector3::from(serde_json::from_value::<[f64; 3]>(x.clone()).unwrap())
         };
@@ -107,26 +87,8 @@ fn every_cell_with_a_table_loads_in_mujoco_where_coops_world_has_it() {
 #[test]
 fn sim_mjcf_writes_the_cell_next_to_the_runs_outputs() {
     let out = common::temp_out("mjcf");
-    let path = common::scenario_path("two-arm-pick-place");
-    let run = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .args([
-            "mjcf",
-            path.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let job_file = common::sim_mjcf("two-arm-pick-place", &out);
     let file = out.join("two-arm-pick-place.xml");
-    assert_eq!(
-        String::from_utf8_lossy(&run.stdout).trim(),
-        file.to_str().unwrap()
-    );
     let written = std::fs::read_to_string(&file).unwrap();
     let s = common::scenario("two-arm-pick-place");
     assert_eq!(written, sim::mjcf::cell::cell(&s).unwrap());
@@ -139,10 +101,8 @@ fn sim_mjcf_writes_the_cell_next_to_the_runs_outputs() {
         assert!(written.contains(part), "{part} missing");
     }
     // Beside it, the MuJoCo world's settings.
-    let job: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(out.join("two-arm-pick-place.world.json")).unwrap(),
-    )
-    .unwrap();
+    let job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&job_file).unwrap()).unwrap();
     assert_eq!(job, sim::mjcf::world_job(&s, "two-arm-pick-place.xml"));
     assert_eq!(job["arms"].as_array().unwrap().len(), 2);
     assert_eq!(job["control_period"].as_f64(), Some(0.001));
@@ -175,37 +135,18 @@ fn the_mujoco_worlds_grasp_is_coops_spring_and_its_sensor_reads_it() {
         return;
     };
     let out = common::temp_out("mjcf-grasp");
-    let path = common::scenario_path("two-arm-pick-place");
-    let run = Command::new(env!("CARGO_BIN_EXE_sim"))
-        .args([
-            "mjcf",
-            path.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let job = common::sim_mjcf("two-arm-pick-place", &out);
     let (dx, dth) = (1e-3, 1e-3);
-    let check = Command::new(&python)
-        .arg(coop_testkit::paths::root().join("worlds/mujoco/grasp_check.py"))
-        .args([
-            "--job",
-            out.join("two-arm-pick-place.world.json").to_str().unwrap(),
-        ])
-        .args(["--dx", &dx.to_string(), "--dth", &dth.to_string()])
-        .output()
-        .unwrap();
-    assert!(
-        check.status.success(),
-        "{}",
-        String::from_utf8_lossy(&check.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
+    let (dx_s, dth_s) = (dx.to_string(), dth.to_string());
+    let args = [
+        "--job",
+        job.to_str().unwrap(),
+        "--dx",
+        &dx_s,
+        "--dth",
+        &dth_s,
+    ];
+    let v = common::mujoco_script(&python, "grasp_check.py", &args, None);
     let s = common::scenario("two-arm-pick-place");
     let world = sim::world::World::new(&s);
     let o = world.object.pose;

@@ -8,9 +8,6 @@
 //! in the model alone is caught. Needs the Python of scripts/franka-sim-test.sh
 //! (mujoco, numpy); without it the test is skipped and counted in the gate log.
 
-use std::io::Write;
-use std::process::{Command, Stdio};
-
 use arm_dynamics::{ArmDynamics, ArmModel};
 use nalgebra::{DMatrix, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -37,26 +34,7 @@ fn mujoco(
         "sites": sites,
         "states": states.iter().map(|(q, qd)| serde_json::json!({"q": q, "qd": qd})).collect::<Vec<_>>(),
     });
-    let mut child = Command::new(python)
-        .arg(coop_testkit::paths::root().join("worlds/mujoco/dynamics_check.py"))
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(job.to_string().as_bytes())
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = common::mujoco_script(python, "dynamics_check.py", &[], Some(&job));
     let matrix = |m: &serde_json::Value| {
         let rows: Vec<Vec<f64>> = serde_json::from_value(m.clone()).unwrap();
         DMatrix::from_fn(rows.len(), rows[0].len(), |r, c| rows[r][c])
