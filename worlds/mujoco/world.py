@@ -290,10 +290,12 @@ def main() -> None:
             for a in arms:
                 data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs] if a.braked else a.applied
                 a.spring = grasp.apply(model, data, a, obj)
+            held = [(a, data.qpos[a.qpos].copy()) for a in arms if a.braked]
             mujoco.mj_step2(model, data)
-            for a in arms:
-                if a.braked:
-                    data.qvel[a.dofs] = 0.0  # frozen where it is
+            for a, q in held:
+                # Braked: frozen where it is, whatever pulls on it (the box it holds).
+                data.qpos[a.qpos] = q
+                data.qvel[a.dofs] = 0.0
             done += 1
 
     def take(at, raw, started):
