@@ -230,6 +230,9 @@ def main() -> None:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
         except (PermissionError, OSError) as e:
             print(f"world.py: SCHED_FIFO {args.rt_priority} not permitted ({e}): a normal process", file=sys.stderr)
+    # MuJoCo's warnings go to this process's log, not to a MUJOCO_LOG.TXT in the
+    # working directory.
+    mujoco.set_mju_user_warning(lambda msg: print(f"world.py: MuJoCo: {msg}", file=sys.stderr))
     job_path = pathlib.Path(args.job)
     job = json.loads(job_path.read_text())
     model = mujoco.MjModel.from_xml_path(str(job_path.parent / job["mjcf"]))
@@ -397,8 +400,10 @@ def main() -> None:
         integrate_until(substeps)
         cycle_s[-1] += time.perf_counter() - t1
         p = data.xpos[obj]
-        if not np.all(np.isfinite(p)):
-            raise SystemExit(f"the simulation diverged at {started - began_at:.3f} s")
+        # MuJoCo resets a simulation whose accelerations blew up (and warns): that is
+        # a divergence, as a non-finite box is.
+        if not np.all(np.isfinite(p)) or data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            raise SystemExit(f"world.py: the simulation diverged at {started - began_at:.3f} s")
         summary["object_travel_max_m"] = max(summary["object_travel_max_m"], float(np.linalg.norm(p - start_pos)))
         summary["object_drop_max_m"] = max(summary["object_drop_max_m"], float(start_pos[2] - p[2]))
         cycles += 1
