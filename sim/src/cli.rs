@@ -156,16 +156,10 @@ pub fn run_command(
 /// `runs/NAME/`), and beside it `NAME.world.json`, the MuJoCo world's settings.
 pub fn mjcf_command(path: &Path, out: Option<PathBuf>) -> anyhow::Result<()> {
     let scenario = Scenario::load(path)?;
-    let xml = crate::mjcf::cell::cell(&scenario)
-        .with_context(|| format!("{}: no MuJoCo model", path.display()))?;
     let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let name = format!("{}.xml", scenario.name);
-    let file = dir.join(&name);
-    std::fs::write(&file, xml).with_context(|| format!("writing {}", file.display()))?;
-    let job = dir.join(format!("{}.world.json", scenario.name));
-    let text = serde_json::to_string_pretty(&crate::mjcf::world_job(&scenario, &name))?;
-    std::fs::write(&job, text).with_context(|| format!("writing {}", job.display()))?;
+    let (file, _) = crate::mjcf::write(&scenario, &dir)
+        .with_context(|| format!("{}: no MuJoCo model", path.display()))?;
     println!("{}", file.display());
     Ok(())
 }

@@ -20,6 +20,9 @@ use crate::sensors::Sensors;
 use crate::world::World;
 use serde::{Deserialize, Serialize};
 
+/// Control periods between two ground-truth messages.
+pub const TRUTH_EVERY: u64 = 10;
+
 /// What the world saw, for the caller's report (`--summary`).
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct WorldSummary {
@@ -208,7 +211,7 @@ impl RealTimeWorld {
         self.sensors_out.pop()
     }
 
-    /// The ground truth, every 10 periods.
+    /// The ground truth, every [`TRUTH_EVERY`] periods.
     pub fn poll_truth(&mut self) -> Option<WorldTruth> {
         self.truth_out.take()
     }
@@ -250,7 +253,7 @@ impl RealTimeWorld {
                 fault: None,
             });
         }
-        if self.summary.cycles.is_multiple_of(10) {
+        if self.summary.cycles.is_multiple_of(TRUTH_EVERY) {
             let mut truth = world_truth(now_ns, &self.world);
             for (i, a) in truth.arms.iter_mut().enumerate() {
                 a.sensor_zero = Some(self.sensors.zero(i).into());

@@ -5,8 +5,9 @@
              [--prefix coop] [--seconds 30] [--brake-after 0.02] [--rt-priority 20] \
              [--physics-step 0.001] [--summary FILE]
 
-The job is what `sim mjcf` writes beside the model: the MJCF file, the control period
-and physics step, each arm's joint-name prefix, start joints and effort limits. Every
+The job is what `sim mjcf` writes beside the model: the MJCF file, the control
+period, the grasp's capture distance, stiffness and damping, whether the box starts
+held, and each arm's joint-name prefix, start joints and effort limits. Every
 control period the world publishes each arm's `SimSensors` (CBOR: arm, time_ns, q, qd,
 wrench) on `<prefix>/<cell>/sim/arm/<i>/sensors`, takes each arm's `SimTorque`s from
 `.../torque` (refusing, and counting, a malformed, non-finite, wrongly sized, another
@@ -33,9 +34,9 @@ Needs: mujoco, numpy, eclipse-zenoh (1.x), cbor2. Prints a JSON summary on exit.
 import argparse
 import json
 import math
+import os
 import pathlib
 import queue
-import os
 import signal
 import sys
 import time
@@ -44,9 +45,6 @@ import cbor2
 import mujoco
 import numpy as np
 import zenoh
-
-
-DEBUG = bool(os.environ.get("COOP_MUJOCO_DEBUG"))
 
 
 class Arm:
@@ -66,10 +64,8 @@ class Arm:
         self.pad = model.geom(prefix + "pad").id
         self.tool = model.body(prefix + "tool").id
         self.offset = None  # the grasp frame in the box's frame, while held
-        self.spring = np.zeros(6)
         self.force = model.sensor(prefix + "force").adr[0]
         self.torque = model.sensor(prefix + "torque").adr[0]
-        self.engaged = False
         self.tau = np.zeros(self.n)
         self.applied = np.zeros(self.n)
         self.seq = 0
@@ -80,6 +76,11 @@ class Arm:
         self.torques = 0
         self.refused = 0
         self.peak_applied = 0.0
+
+    @property
+    def engaged(self):
+        """The gripper holds the box."""
+        return self.offset is not None
 
     def take(self, msg, now):
         """A SimTorque that arrived at `now` (monotonic s), checked; False when refused."""
@@ -128,7 +129,7 @@ def cross(a, b):
 def grip(model, data, arm, obj, obj_geom, capture):
     """The gripper's state on the box: a closed gripper whose pad is within `capture`
     m of the box takes hold where the tool is; an open one lets go."""
-    if arm.gripper_closed and arm.offset is None:
+    if arm.gripper_closed and not arm.engaged:
         gap = mujoco.mj_geomDistance(model, data, arm.pad, obj_geom, capture, None)
         if gap < capture:
             # The grasp frame where the tool is, in the box's frame: position and
@@ -139,10 +140,8 @@ def grip(model, data, arm, obj, obj_geom, capture):
             mujoco.mju_negQuat(inv, data.xquat[obj])
             mujoco.mju_mulQuat(q, inv, data.xquat[arm.tool])
             arm.offset = (r_o.T @ (data.site_xpos[arm.site] - data.xpos[obj]), q)
-            arm.engaged = True
-    elif not arm.gripper_closed and arm.offset is not None:
+    elif not arm.gripper_closed:
         arm.offset = None
-        arm.engaged = False
 
 
 class Spring:
@@ -169,7 +168,7 @@ class Spring:
     def apply(self, model, data, arm, obj):
         """Applies it to the tool body at the tip and, opposite, to the box there;
         its wrench on the tool, world frame, moment about the tip."""
-        if arm.offset is None:
+        if not arm.engaged:
             return np.zeros(6)
         p_e = data.site_xpos[arm.site]
         p_o = data.xpos[obj]
@@ -292,7 +291,7 @@ def main() -> None:
             data.xfrc_applied[:] = 0.0
             for a in arms:
                 data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs] if a.braked else a.applied
-                a.spring = grasp.apply(model, data, a, obj)
+                grasp.apply(model, data, a, obj)
             held = [(a, data.qpos[a.qpos].copy()) for a in arms if a.braked]
             mujoco.mj_step2(model, data)
             for a, q in held:
@@ -375,11 +374,6 @@ def main() -> None:
                 "arm": a.index, "time_ns": t_ns, "q": data.qpos[a.qpos].tolist(),
                 "qd": data.qvel[a.dofs].tolist(), "wrench": local.tolist(),
             }))
-        if DEBUG and cycles % 50 == 0:
-            print(f"{started - began_at:7.3f} " + " | ".join(
-                f"arm {a.index} {'held' if a.engaged else 'free'} {'closed' if a.gripper_closed else 'open'} {'BRAKED' if a.braked else 'driven'} "
-                + " ".join(f"{x:+8.2f}" for x in local) + f" spring {np.linalg.norm(a.spring[:3]):.2f} tip {np.round(data.site_xpos[a.site], 4)}"
-                for a, (h, local) in zip(arms, wrenches)), file=sys.stderr)
         if cycles % job["truth_every"] == 0:
             truth_pub.put(cbor2.dumps(truth(model, data, obj, obj_geoms, support_geoms, arms, wrenches, t_ns)))
         cycle_s.append(time.perf_counter() - t0)

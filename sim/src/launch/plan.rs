@@ -221,12 +221,7 @@ impl Plan {
                 "--world mujoco: the MuJoCo world has no TLS configuration yet; run it without --secure"
             );
         }
-        let name = format!("{}.xml", scenario.name);
-        let xml = crate::mjcf::cell::cell(scenario)?;
-        std::fs::write(self.out.join(&name), xml)?;
-        let job = self.out.join(format!("{}.world.json", scenario.name));
-        let text = serde_json::to_string_pretty(&crate::mjcf::world_job(scenario, &name))?;
-        std::fs::write(&job, text)?;
+        let (_, job) = crate::mjcf::write(scenario, &self.out)?;
         Ok([
             MUJOCO_WORLD.to_string(),
             "--job".into(),

@@ -125,11 +125,16 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
             "    <force name=\"{p}force\" site=\"{p}sensor\"/>\n    <torque name=\"{p}torque\" site=\"{p}sensor\"/>"
         );
     }
-    let g = &scenario.gravity;
-    Ok(format!(
-        "<mujoco model=\"{}\">\n  <compiler angle=\"radian\" inertiafromgeom=\"false\" autolimits=\"true\"/>\n  <option timestep=\"{}\" gravity=\"{}\" integrator=\"implicitfast\" cone=\"elliptic\"/>\n  <worldbody>\n{body}  </worldbody>\n  <sensor>\n{sensors}  </sensor>\n</mujoco>\n",
-        escape(&scenario.name),
+    let option = format!(
+        "timestep=\"{}\" gravity=\"{}\" integrator=\"implicitfast\" cone=\"elliptic\"",
         num(scenario.physics_step_ns as f64 * 1e-9),
-        vec3(g),
+        vec3(&scenario.gravity)
+    );
+    let sensors = format!("  <sensor>\n{sensors}  </sensor>\n");
+    Ok(super::xml::document(
+        &scenario.name,
+        &option,
+        &body,
+        &sensors,
     ))
 }

@@ -16,20 +16,37 @@ pub mod arm;
 pub mod cell;
 pub mod xml;
 
-/// Periods between two `WorldTruth` messages, as `sim world` publishes them.
-pub const TRUTH_EVERY: u64 = 10;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use arm_dynamics::ArmModel;
+use nalgebra::Vector3;
+
+use crate::scenario::Scenario;
+use crate::world_core::TRUTH_EVERY;
+
+/// Writes `scenario`'s cell into `dir`: `NAME.xml` ([`cell::cell`]) and beside it
+/// `NAME.world.json` ([`world_job`]); the paths of both, model first.
+pub fn write(scenario: &Scenario, dir: &Path) -> anyhow::Result<(PathBuf, PathBuf)> {
+    let name = format!("{}.xml", scenario.name);
+    let model = dir.join(&name);
+    let xml = cell::cell(scenario)?;
+    std::fs::write(&model, xml).with_context(|| format!("writing {}", model.display()))?;
+    let job = dir.join(format!("{}.world.json", scenario.name));
+    let text = serde_json::to_string_pretty(&world_job(scenario, &name))?;
+    std::fs::write(&job, text).with_context(|| format!("writing {}", job.display()))?;
+    Ok((model, job))
+}
 
 /// What `worlds/mujoco/world.py` needs beside the model `mjcf_file` (a file name in
-/// the same folder): the control period and physics step, s; every `TRUTH_EVERY`
-/// periods a truth; the distance within which a closing gripper takes hold, m, and
+/// the same folder): the control period, s; every `TRUTH_EVERY` periods a truth; the distance within which a closing gripper takes hold, m, and
 /// the grasp spring's stiffness and damping (grasp-frame axes); whether the box
 /// starts held (a scripted carry); per arm its joint-name prefix, start joints and
 /// effort limits.
-pub fn world_job(scenario: &crate::scenario::Scenario, mjcf_file: &str) -> serde_json::Value {
+pub fn world_job(scenario: &Scenario, mjcf_file: &str) -> serde_json::Value {
     serde_json::json!({
         "mjcf": mjcf_file,
         "control_period": scenario.control_period_ns as f64 * 1e-9,
-        "physics_step": scenario.physics_step_ns as f64 * 1e-9,
         "truth_every": TRUTH_EVERY,
         "capture_m": scenario.capture.position,
         "grasp_stiffness": scenario.grasp_stiffness,
@@ -44,9 +61,6 @@ pub fn world_job(scenario: &crate::scenario::Scenario, mjcf_file: &str) -> serde
     })
 }
 
-use arm_dynamics::ArmModel;
-use nalgebra::Vector3;
-
 /// A model of `arms` alone (no object, no floor), each under the world body at its
 /// base, with `gravity`: what the dynamics cross-check loads. Arm `i`'s names start
 /// with `arm{i}_` ([`arm::prefix`]).
@@ -59,9 +73,13 @@ pub fn arms_only(
     for (i, a) in arms.iter().enumerate() {
         arm::write_chain(&mut body, a, &arm::prefix(i), 2, "")?;
     }
-    Ok(format!(
-        "<mujoco model=\"{}\">\n  <compiler angle=\"radian\" inertiafromgeom=\"false\" autolimits=\"true\"/>\n  <option timestep=\"0.001\" gravity=\"{}\" integrator=\"implicitfast\"/>\n  <worldbody>\n{body}  </worldbody>\n</mujoco>\n",
-        xml::escape(name),
-        xml::vec3(gravity),
+    Ok(xml::document(
+        name,
+        &format!(
+            "timestep=\"0.001\" gravity=\"{}\" integrator=\"implicitfast\"",
+            xml::vec3(gravity)
+        ),
+        &body,
+        "",
     ))
 }

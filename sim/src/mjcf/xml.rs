@@ -27,6 +27,15 @@ pub fn pose(p: &Isometry3<f64>) -> String {
     )
 }
 
+/// A whole MJCF document: model `name`, the `<option>` attributes, the world body's
+/// elements and what follows it (`<sensor>` and the like), each already indented.
+pub fn document(name: &str, option: &str, worldbody: &str, after: &str) -> String {
+    format!(
+        "<mujoco model=\"{}\">\n  <compiler angle=\"radian\" inertiafromgeom=\"false\" autolimits=\"true\"/>\n  <option {option}/>\n  <worldbody>\n{worldbody}  </worldbody>\n{after}</mujoco>\n",
+        escape(name)
+    )
+}
+
 /// A name as an attribute value (`&`, `<`, `>` and `"` escaped).
 pub fn escape(s: &str) -> String {
     s.replace('&', "&amp;")

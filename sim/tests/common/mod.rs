@@ -369,6 +369,19 @@ pub fn mujoco_python() -> Option<PathBuf> {
     )
 }
 
+/// Why a test of the MuJoCo world process skips.
+pub const NO_MUJOCO_WORLD: &str = "no Python with mujoco, numpy, eclipse-zenoh and cbor2 (run scripts/franka-sim-test.sh --install-only)";
+
+/// The Python that runs the MuJoCo world process (mujoco, numpy, eclipse-zenoh,
+/// cbor2): the one `sim launch --world mujoco` finds too.
+pub fn mujoco_world_python() -> Option<PathBuf> {
+    coop_testkit::python::venv_with(
+        "COOP_FRANKA_PYTHON",
+        "target/franka-sim",
+        &["mujoco", "numpy", "zenoh", "cbor2"],
+    )
+}
+
 /// `sim mjcf SCENARIO --out OUT`: the cell's MJCF and the MuJoCo world's settings
 /// written into `out`; the path of the settings (`NAME.world.json`).
 pub fn sim_mjcf(name: &str, out: &std::path::Path) -> PathBuf {

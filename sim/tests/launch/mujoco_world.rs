@@ -16,16 +16,8 @@ use crate::common;
 #[test]
 fn the_mujoco_world_serves_a_cells_arms_to_their_agents() {
     let test = "the_mujoco_world_serves_a_cells_arms_to_their_agents";
-    let Some(python) = coop_testkit::python::venv_with(
-        "COOP_FRANKA_PYTHON",
-        "target/franka-sim",
-        &["mujoco", "numpy", "zenoh", "cbor2"],
-    ) else {
-        coop_testkit::gate::skip(
-            test,
-            "the MuJoCo world over Zenoh",
-            "no Python with mujoco, numpy, eclipse-zenoh and cbor2 (run scripts/franka-sim-test.sh --install-only)",
-        );
+    let Some(python) = common::mujoco_world_python() else {
+        coop_testkit::gate::skip(test, "the MuJoCo world over Zenoh", common::NO_MUJOCO_WORLD);
         return;
     };
     let _machine = common::one_cell_at_a_time();
@@ -101,17 +93,8 @@ fn the_mujoco_world_serves_a_cells_arms_to_their_agents() {
 fn two_arm_pick_place_carries_in_mujoco() {
     let test = "two_arm_pick_place_carries_in_mujoco";
     // sim finds the same Python (COOP_FRANKA_PYTHON, or target/franka-sim).
-    let python = coop_testkit::python::venv_with(
-        "COOP_FRANKA_PYTHON",
-        "target/franka-sim",
-        &["mujoco", "numpy", "zenoh", "cbor2"],
-    );
-    let Some(python) = python else {
-        coop_testkit::gate::skip(
-            test,
-            "a service in MuJoCo",
-            "no Python with mujoco, numpy, eclipse-zenoh and cbor2 (run scripts/franka-sim-test.sh --install-only)",
-        );
+    let Some(python) = common::mujoco_world_python() else {
+        coop_testkit::gate::skip(test, "a service in MuJoCo", common::NO_MUJOCO_WORLD);
         return;
     };
     // The Python world keeps 1 kHz only on SCHED_FIFO, as sim launch runs it: at

@@ -215,11 +215,7 @@ fn a_mujoco_launch_that_cannot_run_says_why_before_it_starts() {
         err.contains("/nonexistent/python") && err.contains("scripts/franka-sim-test.sh"),
         "{err}"
     );
-    match coop_testkit::python::venv_with(
-        "COOP_FRANKA_PYTHON",
-        "target/franka-sim",
-        &["mujoco", "numpy", "zenoh", "cbor2"],
-    ) {
+    match common::mujoco_world_python() {
         Some(python) => {
             let o = launch(&python, &["--secure"]);
             let err = String::from_utf8_lossy(&o.stderr);
@@ -230,7 +226,7 @@ fn a_mujoco_launch_that_cannot_run_says_why_before_it_starts() {
         None => coop_testkit::gate::skip(
             "a_mujoco_launch_that_cannot_run_says_why_before_it_starts",
             "--world mujoco --secure refused",
-            common::NO_MUJOCO,
+            common::NO_MUJOCO_WORLD,
         ),
     }
     std::fs::remove_dir_all(&out).ok();
