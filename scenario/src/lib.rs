@@ -136,6 +136,32 @@ struct GraspToml {
     damping: [f64; 6],
     #[serde(default)]
     capture: CaptureToml,
+    #[serde(default)]
+    fingers: FingersToml,
+}
+
+/// `[grasp.fingers]`: the gripper's two fingers as a world that grasps by contact
+/// models them (the MuJoCo world, docs/worlds.md; coop's own world holds the object
+/// with the `[grasp]` spring and reads none of this).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FingersToml {
+    /// The force each finger closes with, N (its position actuator's force limit).
+    pub grip_force: f64,
+    /// The pads' Coulomb friction coefficient μ against the object.
+    pub friction: f64,
+    /// How far each open finger stands off the object's face, m.
+    pub opening: f64,
+}
+
+impl Default for FingersToml {
+    fn default() -> Self {
+        Self {
+            grip_force: 40.0,
+            friction: 1.0,
+            opening: 0.015,
+        }
+    }
 }
 
 /// How far from its grasp frame a gripper may close and still capture the object.
@@ -536,6 +562,8 @@ pub struct Scenario {
     pub grasp_damping: [f64; 6],
     /// How far from its grasp frame a gripper may close and still capture the object.
     pub capture: CaptureToml,
+    /// The gripper's fingers, for a world that grasps by contact.
+    pub fingers: FingersToml,
     /// Box edges of the object, object axes, m (None: no contact geometry).
     pub object_size: Option<Vector3<f64>>,
     /// The object's shape in the collision model.

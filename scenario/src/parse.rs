@@ -41,6 +41,9 @@ impl Checker<'_> {
         self.positive("control_period", f.control_period)?;
         self.positive("physics_step", f.physics_step)?;
         self.positive("object.mass", f.object.mass)?;
+        self.positive("grasp.fingers.grip_force", f.grasp.fingers.grip_force)?;
+        self.positive("grasp.fingers.friction", f.grasp.fingers.friction)?;
+        self.positive("grasp.fingers.opening", f.grasp.fingers.opening)?;
         if !(f.settle_time >= 0.0 && f.settle_time < f.duration) {
             let reason = format!("{} must lie in [0, duration)", f.settle_time);
             return Err(self.err(Some("settle_time"), reason));
@@ -571,6 +574,7 @@ impl Scenario {
             grasp_stiffness: f.grasp.stiffness,
             grasp_damping: f.grasp.damping,
             capture: f.grasp.capture,
+            fingers: f.grasp.fingers,
             object_size: f.object.size.map(Vector3::from),
             object_shape: f.object.shape,
             supports: f.supports,

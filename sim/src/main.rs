@@ -360,6 +360,11 @@ struct LaunchArgs {
     /// (scripts/franka-sim-test.sh --install-only makes it).
     #[arg(long, value_enum, default_value = "coop")]
     world: WorldKind,
+    /// With `--world mujoco`: how a closed gripper holds the object — coop's grasp
+    /// spring, or its fingers by contact (friction, `[grasp.fingers]`; they do not
+    /// carry as well yet, docs/worlds.md).
+    #[arg(long, value_enum, default_value = "spring", requires = "world")]
+    grasp: sim::launch::MujocoGrasp,
     /// Applied by every process to its own traffic; outages by the coordinator.
     #[command(flatten)]
     faults: coop_link::FaultArgs,
@@ -425,6 +430,7 @@ fn launch(args: LaunchArgs) -> anyhow::Result<()> {
         ros,
         calibration,
         world,
+        grasp,
     } = args;
     let mujoco = match world {
         WorldKind::Coop => None,
@@ -455,6 +461,7 @@ fn launch(args: LaunchArgs) -> anyhow::Result<()> {
         ros,
         calibration,
         mujoco,
+        mujoco_grasp: grasp,
     })
     .map(|_| ())
 }

@@ -53,6 +53,42 @@ pub struct WorldSummary {
     pub torques_refused: u64,
     /// Injected drops and outages.
     pub traffic: TrafficCounters,
+    /// How the grippers held the object: `spring` (coop's grasp spring, coop's own
+    /// world always) or `contact` (the MuJoCo world's fingers).
+    #[serde(default = "spring")]
+    pub grasp: String,
+    /// Per arm, the farthest its tool moved on the object while its fingers held it,
+    /// m (a contact grasp's slip; empty where the grasp is a spring, which cannot).
+    #[serde(default)]
+    pub slip_max_m: Vec<f64>,
+    /// Contacts the cell did not mean, by pair of bodies (the MuJoCo world's: any
+    /// contact but a pad on the object or the object on a support; coop's world
+    /// has none, its bodies pass through each other — the launch's clearance from
+    /// the truth measures how close they came).
+    #[serde(default)]
+    pub collisions: Vec<Collision>,
+}
+
+fn spring() -> String {
+    "spring".into()
+}
+
+/// Two bodies in contact that should not have been, over the run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Collision {
+    /// One body's geometry (MuJoCo's name: `arm0_finger_a_pad`, `table`, `object`).
+    pub a: String,
+    /// The other's.
+    pub b: String,
+    /// World time of the first contact, s.
+    pub first_s: f64,
+    /// World time of the last, s.
+    pub last_s: f64,
+    /// Periods in which they touched (as often as the world read its contacts:
+    /// every truth period, 10 ms).
+    pub periods: u64,
+    /// Largest normal force between them, N.
+    pub max_normal_n: f64,
 }
 
 /// The simulation diverged (a non-finite object position).
@@ -127,7 +163,10 @@ impl RealTimeWorld {
             last_torque_ns: vec![None; k],
             sensors_out: Vec::with_capacity(k),
             truth_out: None,
-            summary: WorldSummary::default(),
+            summary: WorldSummary {
+                grasp: spring(),
+                ..WorldSummary::default()
+            },
         }
     }
 

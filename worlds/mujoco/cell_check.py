@@ -30,6 +30,8 @@ def main() -> None:
             model.joint(j).name
             for j in range(model.njnt)
             if model.joint(j).name.startswith(arm["prefix"])
+            # The arm's own joints, not its gripper's (mount, fingers).
+            and not model.joint(j).name.startswith((arm["prefix"] + "finger_", arm["prefix"] + "grasp_"))
         ]
         if len(names) != len(arm["q"]):
             sys.exit(f"{arm['prefix']}: {len(names)} joints in the model, {len(arm['q'])} positions")
@@ -37,6 +39,11 @@ def main() -> None:
             j = model.joint(name)
             data.qpos[j.qposadr[0]] = q
             dofs.append(j.dofadr[0])
+    # The grippers' compliant mounts locked, as the spring world has them (a palm
+    # settling on its springs would shake the arm it hangs on).
+    for j in range(model.njnt):
+        if "_grasp_" in model.joint(j).name:
+            model.dof_armature[model.joint(j).dofadr[0]] = 1.0e5
     mujoco.mj_forward(model, data)
     obj = model.body("object")
     start = {"pos": data.xpos[obj.id].tolist(), "quat": data.xquat[obj.id].tolist()}

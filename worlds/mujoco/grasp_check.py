@@ -36,6 +36,11 @@ def main() -> None:
     model = mujoco.MjModel.from_xml_path(str(job_path.parent / job["mjcf"]))
     data = mujoco.MjData(model)
     arms = [world.Arm(model, i, a) for i, a in enumerate(job["arms"])]
+    world.lock_mounts(model, arms)
+    # Braked arms: the gripper behind the sensor does not accelerate, so the sensor
+    # reads the spring and the gripper's weight, which the world takes out.
+    for a in arms:
+        model.dof_armature[a.dofs] = world.BRAKE_ARMATURE
     for a, spec in zip(arms, job["arms"]):
         data.qpos[a.qpos] = spec["q_start"]
     mujoco.mj_forward(model, data)
@@ -59,7 +64,7 @@ def main() -> None:
     mujoco.mj_forward(model, data)
     out = []
     for a, h in zip(arms, springs):
-        local = world.tool_wrench(data, a)
+        local = world.tool_wrench(model, data, a)
         r = data.site_xmat[a.site].reshape(3, 3)
         sensed = np.concatenate([r @ local[:3], r @ local[3:]])
         out.append({"spring": h.tolist(), "sensor": sensed.tolist(), "held": a.engaged})

@@ -47,13 +47,23 @@ import numpy as np
 import zenoh
 
 
+# A braked joint's inertia, kg·m² (or kg): what no load in the cell accelerates.
+BRAKE_ARMATURE = 1.0e5
+
+
 class Arm:
     """One arm of the model: its joints' addresses, its tip site and tool geoms."""
 
     def __init__(self, model, index, spec):
         self.index = index
         prefix = spec["prefix"]
-        joints = [model.joint(j) for j in range(model.njnt) if model.joint(j).name.startswith(prefix)]
+        fingers = {prefix + "finger_a", prefix + "finger_b"}
+        # The arm's own joints: not the gripper's (its compliant mount, its fingers).
+        gripper = (prefix + "finger_", prefix + "grasp_")
+        joints = [
+            model.joint(j) for j in range(model.njnt)
+            if model.joint(j).name.startswith(prefix) and not model.joint(j).name.startswith(gripper)
+        ]
         self.qpos = np.array([j.qposadr[0] for j in joints])
         self.dofs = np.array([j.dofadr[0] for j in joints])
         self.n = len(joints)
@@ -64,8 +74,27 @@ class Arm:
         self.pad = model.geom(prefix + "pad").id
         self.tool = model.body(prefix + "tool").id
         self.offset = None  # the grasp frame in the box's frame, while held
+        # The fingers: actuators, joints' qpos addresses, pads; their bodies (whose
+        # weight the sensor reads, compensated as a gripper's known mass is).
+        self.finger_act = [model.actuator(n).id for n in sorted(fingers)]
+        self.finger_qpos = [model.joint(n).qposadr[0] for n in sorted(fingers)]
+        self.mount_joints = [prefix + "grasp_" + n for n in ("x", "y", "z", "rx", "ry", "rz")]
+        self.mount = [model.joint(n).qposadr[0] for n in self.mount_joints]
+        self.finger_pads = [model.geom(n + "_pad").id for n in sorted(fingers)]
+        # Every body behind the sensor (the palm, the fingers): the sensor reads their
+        # weight, which the driver takes out.
+        tool = model.body(prefix + "tool").id
+        self.gripper_bodies = [b for b in range(model.nbody) if b != tool and self._under(model, b, tool)]
+        self.gripper_masses = model.body_mass[self.gripper_bodies].copy()
+        self.gripper_mass = float(self.gripper_masses.sum())
+        self.pad_normal = [0.0, 0.0]  # each pad's normal force on the box, N
+        self.touching = False  # both pads press on the box
+        self.contact_wrench = np.zeros(6)  # the box on the tool through the pads
+        self.slip_ref = None  # the tool in the box's frame when the pads took hold
+        self.slip_max = 0.0
         self.force = model.sensor(prefix + "force").adr[0]
         self.torque = model.sensor(prefix + "torque").adr[0]
+        self.armature = model.dof_armature[self.dofs].copy()
         self.tau = np.zeros(self.n)
         self.applied = np.zeros(self.n)
         self.seq = 0
@@ -77,10 +106,18 @@ class Arm:
         self.refused = 0
         self.peak_applied = 0.0
 
+    @staticmethod
+    def _under(model, b, root):
+        while b > 0:
+            if b == root:
+                return True
+            b = model.body_parentid[b]
+        return False
+
     @property
     def engaged(self):
-        """The gripper holds the box."""
-        return self.offset is not None
+        """The gripper holds the box: the spring is on, or both pads press on it."""
+        return self.offset is not None or self.touching
 
     def take(self, msg, now):
         """A SimTorque that arrived at `now` (monotonic s), checked; False when refused."""
@@ -110,13 +147,199 @@ class Arm:
         return True
 
 
-def tool_wrench(data, arm):
+def tool_wrench(model, data, arm):
     """[f; m] the box exerts on the arm's tool, in the tool frame, moment about the
-    tip: the opposite of what the sensor reads (the force and torque its parent link
-    exerts on the massless tool body)."""
-    f = data.sensordata[arm.force : arm.force + 3]
-    m = data.sensordata[arm.torque : arm.torque + 3]
-    return -np.concatenate([f, m])
+    tip, as the wrist sensor has it: the opposite of what MuJoCo's sensor reads (what
+    the last link exerts on the tool body and the gripper behind it), the gripper's
+    weight (palm, fingers) taken out as a driver takes out a gripper's known mass
+    (what is left of it is its inertia: 0.14 kg times its acceleration)."""
+    f = -data.sensordata[arm.force : arm.force + 3]
+    m = -data.sensordata[arm.torque : arm.torque + 3]
+    r = data.site_xmat[arm.site].reshape(3, 3)
+    w = arm.gripper_mass * model.opt.gravity
+    centre = arm.gripper_masses @ data.xipos[arm.gripper_bodies] / arm.gripper_mass
+    return np.concatenate([f - r.T @ w, m - r.T @ cross(centre - data.site_xpos[arm.site], w)])
+
+
+def cross_rows(a, b):
+    """Row-wise a × b of two (n, 3) arrays (numpy's cross costs ten times more)."""
+    return np.stack(
+        [a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+         a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+
+
+class ContactMap:
+    """Which geoms are which, for reading contacts in arrays: each pad's arm and
+    finger, the box's geoms, the supports'."""
+
+    def __init__(self, model, arms, obj_geoms, support_geoms):
+        self.arm = np.full(model.ngeom, -1)
+        self.finger = np.zeros(model.ngeom, dtype=int)
+        for a in arms:
+            for k, g in enumerate(a.finger_pads):
+                self.arm[g], self.finger[g] = a.index, k
+        self.obj = np.zeros(model.ngeom, dtype=bool)
+        self.obj[list(obj_geoms)] = True
+        self.support = np.zeros(model.ngeom, dtype=bool)
+        self.support[list(support_geoms)] = True
+        self.names = [model.geom(g).name or f"geom{g}" for g in range(model.ngeom)]
+
+
+def read_contacts(data, arms, geoms, collisions, now_s):
+    """One scan of MuJoCo's contacts: each arm's pads on the box (each pad's normal
+    force, and the wrench the box exerts through them on the tool — tool frame,
+    moment about the tip: the grasp's true wrench), and every other contact that is
+    not the box on a support: a collision, noted in `collisions` by its pair of
+    names (first and last time, periods, largest normal force)."""
+    for a in arms:
+        a.pad_normal = [0.0, 0.0]
+        a.contact_wrench = np.zeros(6)
+    n = data.ncon
+    if n == 0:
+        return
+    con = data.contact
+    g1, g2 = con.geom1[:n], con.geom2[:n]
+    adr, dim = con.efc_address[:n], con.dim[:n]
+    # Elliptic cones: each contact's forces in its frame are its first efc rows
+    # (normal, two tangents, the torsion), what mj_contactForce returns.
+    f_c = np.zeros((n, 4))
+    for k in range(4):
+        ok = (dim > k) & (adr >= 0)
+        f_c[ok, k] = data.efc_force[adr[ok] + k]
+    frames = con.frame[:n].reshape(n, 3, 3)  # rows: the normal (geom1 → geom2), tangents
+    pad1, pad2 = geoms.arm[g1] >= 0, geoms.arm[g2] >= 0
+    on_box = (pad1 & geoms.obj[g2]) | (pad2 & geoms.obj[g1])
+    if on_box.any():
+        fr = frames[on_box]
+        # What the box exerts on the pad (mj's force is geom1's on geom2), world frame.
+        sign = np.where(pad1[on_box], -1.0, 1.0)[:, None]
+        f = sign * np.einsum("nij,ni->nj", fr, f_c[on_box, :3])
+        t = sign * fr[:, 0, :] * f_c[on_box, 3:4]
+        pad = np.where(pad1[on_box], g1[on_box], g2[on_box])
+        arm_of, finger_of = geoms.arm[pad], geoms.finger[pad]
+        pos = con.pos[:n][on_box]
+        normal = f_c[on_box, 0]
+        for a in arms:
+            sel = arm_of == a.index
+            if not sel.any():
+                continue
+            p = data.site_xpos[a.site]
+            r = data.site_xmat[a.site].reshape(3, 3)
+            force = f[sel].sum(axis=0)
+            moment = (t[sel] + cross_rows(pos[sel] - p, f[sel])).sum(axis=0)
+            a.contact_wrench = np.concatenate([r.T @ force, r.T @ moment])
+            a.pad_normal = [float(normal[sel & (finger_of == k)].sum()) for k in (0, 1)]
+    resting = (geoms.obj[g1] & geoms.support[g2]) | (geoms.obj[g2] & geoms.support[g1])
+    for i in np.flatnonzero(~on_box & ~resting):
+        pair = tuple(sorted((geoms.names[g1[i]], geoms.names[g2[i]])))
+        entry = collisions.setdefault(pair, {"a": pair[0], "b": pair[1], "first_s": now_s, "last_s": -1.0,
+                                             "periods": 0, "max_normal_n": 0.0})
+        if entry["last_s"] != now_s:
+            entry["periods"] += 1
+        entry["last_s"] = now_s
+        entry["max_normal_n"] = max(entry["max_normal_n"], float(f_c[i, 0]))
+
+
+def lock_mounts(model, arms):
+    """The spring holds the box by the tool body: the fingers' compliant mount is
+    locked (its palm would ring on its springs, and the sensor with it)."""
+    for a in arms:
+        model.dof_armature[[model.joint(n).dofadr[0] for n in a.mount_joints]] = BRAKE_ARMATURE
+
+
+def settle_held(model, data, arms, seconds=0.5):
+    """A scripted carry's box at rest in the closed fingers before the world serves
+    (coop's own world starts it at rest in its springs): the arms braked, the
+    grippers' mounts damped hard, `seconds` of physics, then the clock back to 0."""
+    mounts = [model.joint(a.mount_joints[k]).dofadr[0] for a in arms for k in range(6)]
+    damping = model.dof_damping[mounts].copy()
+    model.dof_damping[mounts] = damping * 50.0
+    for a in arms:
+        model.dof_armature[a.dofs] = BRAKE_ARMATURE
+    held = [data.qpos[a.qpos].copy() for a in arms]
+    for _ in range(int(seconds / model.opt.timestep)):
+        mujoco.mj_step1(model, data)
+        for a in arms:
+            data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs]
+        mujoco.mj_step2(model, data)
+        for a, q in zip(arms, held):
+            data.qpos[a.qpos] = q
+            data.qvel[a.dofs] = 0.0
+    model.dof_damping[mounts] = damping
+    for a in arms:
+        model.dof_armature[a.dofs] = a.armature
+    data.time = 0.0
+
+
+def hold_by_contact(data, arm, obj, closed, min_normal):
+    """The fingers driven to the gripper's command; whether both pads press on the
+    box (each with at least `min_normal` N); and the slip: how far the tool has moved
+    on the box since the pads took hold (the largest so far kept)."""
+    target = closed if arm.gripper_closed else 0.0
+    for u in arm.finger_act:
+        data.ctrl[u] = target
+    arm.touching = arm.gripper_closed and min(arm.pad_normal) >= min_normal
+    if not arm.touching:
+        arm.slip_ref = None
+        return
+    r_o = data.xmat[obj].reshape(3, 3)
+    on_box = r_o.T @ (data.site_xpos[arm.site] - data.xpos[obj])
+    if arm.slip_ref is None:
+        arm.slip_ref = on_box
+    arm.slip_max = max(arm.slip_max, float(np.linalg.norm(on_box - arm.slip_ref)))
+
+
+class SensorModel:
+    """The scenario's `[sensors]` (docs/scenarios.md) on what MuJoCo measures, in
+    sim/src/sensors.rs's order: the wrist's first-order low-pass of the true wrench,
+    the tool's weight (`tool_weight`), the zero's bias and random-walk drift, noise;
+    the encoders' noise and resolution; the velocities' noise, or none
+    (`joint_velocity = false`). Without a `[sensors]` section, ideal."""
+
+    def __init__(self, spec, period, seed, tools, gravity):
+        self.noise = np.array([spec.get("force_noise", [0.0, 0.0])[0]] * 3 + [spec.get("force_noise", [0.0, 0.0])[1]] * 3)
+        self.bias = np.array(spec.get("force_bias", [0.0] * 6), dtype=float)
+        rate = spec.get("force_drift", [0.0, 0.0])
+        self.walk = np.array([rate[0]] * 3 + [rate[1]] * 3) * math.sqrt(period)
+        hz = spec.get("force_lowpass_hz", 0.0)
+        self.alpha = 1.0 if hz <= 0.0 else period / (1.0 / (2.0 * math.pi * hz) + period)
+        self.tool_weight = spec.get("tool_weight", False)
+        self.encoder_noise = spec.get("encoder_noise", 0.0)
+        self.resolution = spec.get("encoder_resolution", 0.0)
+        self.joint_velocity = spec.get("joint_velocity", True)
+        self.velocity_noise = spec.get("velocity_noise", 0.0)
+        self.tools = tools
+        self.gravity = np.asarray(gravity, dtype=float)
+        self.rng = np.random.default_rng(seed)
+        self.drift = {}
+        self.filtered = {}
+
+    def read(self, arm, q, qd, wrench, r_tip):
+        """What arm `arm`'s sensors report of the true q, q̇ and wrist wrench (tool
+        frame), its tip turned by `r_tip` (world from tool)."""
+        prev = self.filtered.get(arm)
+        w = wrench if prev is None else prev + self.alpha * (wrench - prev)
+        self.filtered[arm] = w
+        if self.tool_weight and self.tools[arm] is not None:
+            f = r_tip.T @ (self.gravity * self.tools[arm]["mass"])
+            w = w + np.concatenate([f, cross(np.asarray(self.tools[arm]["com"]), f)])
+        d = self.drift.setdefault(arm, np.zeros(6))
+        if self.walk.any():
+            d += self.walk * self.rng.standard_normal(6)
+        w = w + self.bias + d
+        if self.noise.any():
+            w = w + self.noise * self.rng.standard_normal(6)
+        q = q.copy()
+        if self.encoder_noise > 0.0:
+            q += self.encoder_noise * self.rng.standard_normal(q.shape)
+        if self.resolution > 0.0:
+            q = np.round(q / self.resolution) * self.resolution
+        if not self.joint_velocity:
+            return q, np.zeros(0), w
+        qd = qd.copy()
+        if self.velocity_noise > 0.0:
+            qd += self.velocity_noise * self.rng.standard_normal(qd.shape)
+        return q, qd, w
 
 
 def cross(a, b):
@@ -129,7 +352,7 @@ def cross(a, b):
 def grip(model, data, arm, obj, obj_geom, capture):
     """The gripper's state on the box: a closed gripper whose pad is within `capture`
     m of the box takes hold where the tool is; an open one lets go."""
-    if arm.gripper_closed and not arm.engaged:
+    if arm.gripper_closed and arm.offset is None:
         gap = mujoco.mj_geomDistance(model, data, arm.pad, obj_geom, capture, None)
         if gap < capture:
             # The grasp frame where the tool is, in the box's frame: position and
@@ -168,7 +391,7 @@ class Spring:
     def apply(self, model, data, arm, obj):
         """Applies it to the tool body at the tip and, opposite, to the box there;
         its wrench on the tool, world frame, moment about the tip."""
-        if not arm.engaged:
+        if arm.offset is None:
             return np.zeros(6)
         p_e = data.site_xpos[arm.site]
         p_o = data.xpos[obj]
@@ -211,6 +434,13 @@ def main() -> None:
     p.add_argument("--brake-after", type=float, default=0.02)
     p.add_argument("--summary", help="write sim world's summary (JSON) here at the end")
     p.add_argument(
+        "--grasp",
+        choices=["contact", "spring"],
+        default="spring",
+        help="how a closed gripper holds the box: coop's grasp spring (as coop's own world "
+        "holds it; the default), or its fingers by contact (docs/worlds.md)",
+    )
+    p.add_argument(
         "--rt-priority",
         type=int,
         help="run on SCHED_FIFO at this priority (1–99), as sim world does; a warning when not permitted",
@@ -222,6 +452,8 @@ def main() -> None:
         help="MuJoCo's step, s (default 1 ms, one per control period: at the scenario's 0.2 ms "
         "this Python world takes 0.9 ms a period and cannot keep 1 kHz; docs/worlds.md)",
     )
+    p.add_argument("--trace", default=os.environ.get("COOP_WORLD_TRACE"), help="(or COOP_WORLD_TRACE) write each period's grasp state here (JSON lines: time, per arm the "
+                   "wrench through the pads and as measured, the mount's deflection, the slip)")
     args = p.parse_args()
 
     if args.rt_priority:
@@ -249,12 +481,32 @@ def main() -> None:
     obj_geom = model.geom("object").id
     capture = job["capture_m"]
     grasp = Spring(job["grasp_stiffness"], job["grasp_damping"])
+    by_contact = args.grasp == "contact"
+    fingers = job["fingers"]
+    # Both pads press with at least a quarter of the grip force: the fingers hold.
+    min_normal = 0.25 * fingers["grip_force_n"]
     if job.get("start_held"):
         # A scripted carry: every gripper closed on the box where its tool is.
         for a in arms:
             a.gripper_closed = True
-            grip(model, data, a, obj, obj_geom, math.inf)
+            if by_contact:
+                data.qpos[a.finger_qpos] = fingers["touching"]
+                data.ctrl[a.finger_act] = fingers["closed"]
+            else:
+                grip(model, data, a, obj, obj_geom, math.inf)
+        if by_contact:
+            settle_held(model, data, arms)
+        mujoco.mj_forward(model, data)
+    if not by_contact:
+        lock_mounts(model, arms)
     support_geoms = {g for g in range(model.ngeom) if model.geom_bodyid[g] == 0}
+    # The box on the floor is not on a support: it fell (a collision).
+    supports = support_geoms - {model.geom("floor").id}
+    collisions = {}
+    geoms = ContactMap(model, arms, obj_geoms, supports)
+    trace = open(args.trace, "w") if args.trace else None
+    sensor = SensorModel(job.get("sensors", {}), period, job.get("seed", 1),
+                         [a.get("tool") for a in job["arms"]], model.opt.gravity)
     start_pos = data.xpos[obj].copy()
 
     # Zenoh's callbacks only queue; the main thread owns MuJoCo's data.
@@ -286,8 +538,10 @@ def main() -> None:
         nonlocal done
         while done < steps:
             # Positions and velocities of this step first, so the spring and a braked
-            # arm's hold are of the state they act on.
-            mujoco.mj_step1(model, data)
+            # arm's hold are of the state they act on: the period's first step has
+            # them from the period's mj_forward (its collisions are not found twice).
+            if done > 0:
+                mujoco.mj_step1(model, data)
             data.xfrc_applied[:] = 0.0
             for a in arms:
                 data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs] if a.braked else a.applied
@@ -315,6 +569,8 @@ def main() -> None:
             summary["torques_refused"] += 1
             return
         # The steps before its arrival ran with the old torques.
+        # The steps before its arrival ran with the old torques (to the nearest step:
+        # at a 1 ms step, a torque that came within half the period acts on it all).
         integrate_until(min(int((at - started) / step) + 1, substeps))
         if not a.braked:
             step_ratio = float(np.max(np.abs(a.tau - before) / a.effort))
@@ -346,6 +602,14 @@ def main() -> None:
                 take(at, raw, next_start - period)
             except queue.Empty:
                 break
+        # Whatever is still queued (a late period's, a burst's) is taken now: the
+        # newest torques of each arm act, none waits behind its successors.
+        while True:
+            try:
+                at, raw = inbox.get_nowait()
+            except queue.Empty:
+                break
+            take(at, raw, next_start - period)
         started = time.monotonic()
         late = started - next_start
         if late > period:
@@ -354,27 +618,51 @@ def main() -> None:
         t0 = time.perf_counter()
         for a in arms:
             brake = a.last_at is None or started - a.last_at > args.brake_after
-            summary["brake_events"] += int(brake and not a.braked)
+            if brake and not a.braked:
+                summary["brake_events"] += 1
+                gap = "none yet" if a.last_at is None else f"none for {1e3 * (started - a.last_at):.1f} ms"
+                print(f"world.py: arm {a.index} braked at {started - began_at:.3f} s: torques {gap} (queued {inbox.qsize()}, seq {a.seq}, late {1e3*late:.1f} ms)", file=sys.stderr)
             a.braked = brake
+            # A brake: joints that cannot accelerate (resetting the positions alone
+            # would ratchet a box held by friction down, one step's sag at a time).
+            model.dof_armature[a.dofs] = BRAKE_ARMATURE if brake else a.armature
             a.answered = False
             ratio = float(np.max(np.abs(a.tau) / a.effort))
             summary["peak_torque_ratio"] = max(summary["peak_torque_ratio"], ratio)
-        for a in arms:
-            grip(model, data, a, obj, obj_geom, capture)
+        if not by_contact:
+            for a in arms:
+                grip(model, data, a, obj, obj_geom, capture)
         mujoco.mj_forward(model, data)
+        truth_now = cycles % job["truth_every"] == 0
+        if truth_now:
+            # The contacts at the truth's rate: the fingers' hold (a gripper takes far
+            # longer to close), the slip, the collisions, the grasps' true wrenches.
+            read_contacts(data, arms, geoms, collisions, started - began_at)
+            if by_contact:
+                for a in arms:
+                    hold_by_contact(data, a, obj, fingers["closed"], min_normal)
         t_ns = time.monotonic_ns()
+        if trace:
+            trace.write(json.dumps({"t": started - began_at, "arms": [{
+                "pads": a.contact_wrench.tolist(), "measured": tool_wrench(model, data, a).tolist(),
+                "normal": a.pad_normal, "mount": data.qpos[a.mount].tolist(), "slip": a.slip_max,
+                "braked": a.braked, "tip": data.site_xpos[a.site].tolist()} for a in arms], "box": data.xpos[obj].tolist()}) + "\n")
         wrenches = []
         for a, pub in zip(arms, pubs):
-            local = tool_wrench(data, a)
+            measured = tool_wrench(model, data, a)
             r = data.site_xmat[a.site].reshape(3, 3)
-            h = np.concatenate([r @ local[:3], r @ local[3:]])
-            wrenches.append((h, local))
-            summary["grasp_force_max_n"] = max(summary["grasp_force_max_n"], float(np.linalg.norm(h[:3])))
+            if truth_now:
+                # The truth: through the pads (contact), or what the sensor reads (the
+                # spring acts on the tool body alone).
+                local = a.contact_wrench if by_contact else measured
+                h = np.concatenate([r @ local[:3], r @ local[3:]])
+                wrenches.append((h, local))
+                summary["grasp_force_max_n"] = max(summary["grasp_force_max_n"], float(np.linalg.norm(h[:3])))
+            q, qd, wrench = sensor.read(a.index, data.qpos[a.qpos], data.qvel[a.dofs], measured, r)
             pub.put(cbor2.dumps({
-                "arm": a.index, "time_ns": t_ns, "q": data.qpos[a.qpos].tolist(),
-                "qd": data.qvel[a.dofs].tolist(), "wrench": local.tolist(),
+                "arm": a.index, "time_ns": t_ns, "q": q.tolist(), "qd": qd.tolist(), "wrench": wrench.tolist(),
             }))
-        if cycles % job["truth_every"] == 0:
+        if truth_now:
             truth_pub.put(cbor2.dumps(truth(model, data, obj, obj_geoms, support_geoms, arms, wrenches, t_ns)))
         cycle_s.append(time.perf_counter() - t0)
         # Collecting: until every arm that is not braked answered, or the deadline.
@@ -407,6 +695,9 @@ def main() -> None:
     sub.undeclare()
     session.close()
     # Nothing is injected into the world's own traffic (as in `sim launch`'s world).
+    summary["grasp"] = args.grasp
+    summary["slip_max_m"] = [a.slip_max for a in arms] if by_contact else []
+    summary["collisions"] = sorted(collisions.values(), key=lambda c: c["first_s"])
     summary["traffic"] = {"refused": summary["torques_refused"], "dropped_in": 0, "dropped_out": 0, "blacked_out": 0}
     if args.summary:
         pathlib.Path(args.summary).write_text(json.dumps(summary))
@@ -420,6 +711,9 @@ def main() -> None:
                   "q": data.qpos[a.qpos].tolist()} for a in arms],
         "object": data.xpos[obj].tolist(),
         "torques_refused": summary["torques_refused"],
+        "grasp": args.grasp,
+        "slip_max_m": summary["slip_max_m"],
+        "collisions": summary["collisions"],
     }), flush=True)
 
 

@@ -34,7 +34,7 @@ use coop_nodes::agent::AgentSummary;
 use serde::{Deserialize, Serialize};
 
 pub use children::{Process, free_endpoint};
-pub use options::{LaunchOptions, Remedies};
+pub use options::{LaunchOptions, MujocoGrasp, Remedies};
 use plan::Plan;
 use supervise::{Cell, Ending};
 

@@ -61,4 +61,27 @@ pub struct LaunchOptions {
     /// The world to run: coop's own (`sim world`), or MuJoCo's
     /// (`worlds/mujoco/world.py`, docs/worlds.md) run by this Python.
     pub mujoco: Option<PathBuf>,
+    /// How the MuJoCo world's closed grippers hold the object.
+    pub mujoco_grasp: MujocoGrasp,
+}
+
+/// How a closed gripper holds the object in the MuJoCo world (docs/worlds.md).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum MujocoGrasp {
+    /// coop's grasp spring, as coop's own world holds it (the default: a contact
+    /// grasp does not carry as well yet, docs/worlds.md).
+    #[default]
+    Spring,
+    /// Its two fingers, by friction (`[grasp.fingers]`), on the compliant mount.
+    Contact,
+}
+
+impl MujocoGrasp {
+    /// The world's `--grasp` value.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Contact => "contact",
+            Self::Spring => "spring",
+        }
+    }
 }

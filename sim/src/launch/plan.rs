@@ -236,6 +236,8 @@ impl Plan {
             (scenario.duration + 120.0).to_string(),
             "--summary".into(),
             self.summary_of("world").display().to_string(),
+            "--grasp".into(),
+            options.mujoco_grasp.name().into(),
         ]
         .into_iter()
         .chain(

@@ -101,7 +101,7 @@ pub fn collect(
 }
 
 /// The rows: name, value.
-fn launch_rows(m: &LaunchMetrics) -> [(&'static str, String); 10] {
+fn launch_rows(m: &LaunchMetrics) -> [(&'static str, String); 11] {
     [
         (
             "loop latency p50 / p99 / p99.9",
@@ -168,7 +168,34 @@ fn launch_rows(m: &LaunchMetrics) -> [(&'static str, String); 10] {
             "closest approach (truth)",
             crate::cli::closest_approach(&m.run),
         ),
+        ("world contacts", world_contacts(&m.world)),
     ]
+}
+
+/// The world's grasp, its slip and its unmeant contacts, in one line.
+fn world_contacts(w: &WorldSummary) -> String {
+    let slip = if w.slip_max_m.is_empty() {
+        String::new()
+    } else {
+        format!(
+            ", slip [{}] mm",
+            joined(w.slip_max_m.iter().map(|s| format!("{:.2}", s * 1e3)), " ")
+        )
+    };
+    let collisions = if w.collisions.is_empty() {
+        "no collision".to_string()
+    } else {
+        joined(
+            w.collisions.iter().map(|c| {
+                format!(
+                    "{} — {} at {:.2} s ({} periods, {:.1} N)",
+                    c.a, c.b, c.first_s, c.periods, c.max_normal_n
+                )
+            }),
+            "; ",
+        )
+    };
+    format!("{} grasp{slip}, {collisions}", w.grasp)
 }
 
 /// `items` separated by `sep`.

@@ -2,28 +2,55 @@
 //! bases, the tools lumped into the last bodies with their errors, the box with its
 //! true mass, inertia and pose): the floor, the `[[supports]]` as fixed boxes with
 //! their friction, the obstacles, the box as a free body, and at each tip a
-//! massless tool body behind a wrist force/torque sensor, with the pad that touches
-//! the box.
+//! massless tool body behind a wrist force/torque sensor, with the palm's pad and
+//! two fingers that close on the box by contact ([`super::fingers`]).
 //!
-//! Not yet here: fingers that close by contact (`worlds/mujoco/world.py` holds the
-//! box with coop's grasp spring meanwhile), the arms' collision geometry.
+//! Not yet here: the arms' collision geometry.
 
 use std::fmt::Write;
 
 use crate::scenario::{ObstacleShape, Scenario};
 
 use super::arm::{self, UnphysicalBody};
+use super::fingers::{Fingers, SOLIMP, SOLREF};
 use super::xml::{escape, num, pose, vec3};
 
-/// Half the pad's thickness, m: its outer face is the tool frame's z = 0 plane (the
-/// grasp frame sits on the box's face), the pad behind it. It touches nothing: the
-/// grasp is coop's spring (`worlds/mujoco/world.py`), and a stiff contact beside it
-/// made the squeeze's loop unstable (a 60 N internal force error within 0.1 s of
-/// the grasp, docs/worlds.md); the world measures its distance to the box.
+/// Half the palm pad's thickness, m: its outer face is the tool frame's z = 0 plane
+/// (the grasp frame sits on the box's face), the pad behind it. It touches nothing:
+/// the fingers hold the box, or coop's spring does (`worlds/mujoco/world.py`), and
+/// a stiff palm contact beside the spring made the squeeze's loop unstable (a 60 N
+/// internal force error within 0.1 s of the grasp, docs/worlds.md); the world
+/// measures its distance to the box for the spring's capture.
 pub const PAD_HALF_THICKNESS: f64 = 0.005;
 
 /// Half the pad's side, m.
 pub const PAD_HALF_SIDE: f64 = 0.04;
+
+/// The object's half-edges, m: its `size`, or — a scenario that gives none (its
+/// object is a mass at the grasps) — the box whose faces pass through the grasp
+/// frames, at least 5 cm from its centre on every axis, so that fingers have faces
+/// to close on.
+pub fn half_size(scenario: &Scenario) -> nalgebra::Vector3<f64> {
+    scenario.object_size.map(|s| s * 0.5).unwrap_or_else(|| {
+        scenario
+            .arms
+            .iter()
+            .fold(nalgebra::Vector3::repeat(0.05), |h, a| {
+                h.zip_map(&a.grasp.translation.vector, |h, p| h.max(p.abs()))
+            })
+    })
+}
+
+/// Whether `b` is a rigid body MuJoCo takes: a positive mass and principal
+/// inertias that are positive and satisfy the triangle inequality.
+fn rigid(b: &arm_dynamics::RigidInertia) -> bool {
+    let d = b.inertia.symmetric_eigen().eigenvalues;
+    b.mass > 0.0
+        && d.min() > 0.0
+        && d[0] + d[1] >= d[2]
+        && d[1] + d[2] >= d[0]
+        && d[0] + d[2] >= d[1]
+}
 
 /// The cell of `scenario` as MJCF, its time step the scenario's physics step.
 pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
@@ -48,7 +75,7 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         let name = s.name.clone().unwrap_or_else(|| format!("support{i}"));
         let _ = writeln!(
             body,
-            "    <geom name=\"{}\" type=\"box\" pos=\"{} {} {}\" size=\"{} {} {}\" friction=\"{} 0.005 0.0001\" rgba=\"0.6 0.5 0.4 1\"/>",
+            "    <geom name=\"{}\" type=\"box\" pos=\"{} {} {}\" size=\"{} {} {}\" friction=\"{} 0.005 0.0001\" priority=\"1\" solref=\"{SOLREF}\" solimp=\"{SOLIMP}\" rgba=\"0.6 0.5 0.4 1\"/>",
             escape(&name),
             num(centre[0]),
             num(centre[1]),
@@ -84,10 +111,7 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         );
     }
     let object = &world.object;
-    let size = scenario
-        .object_size
-        .map(|s| s * 0.5)
-        .unwrap_or_else(|| nalgebra::Vector3::repeat(0.05));
+    let size = half_size(scenario);
     let _ = writeln!(body, "    <body name=\"object\" {}>", pose(&object.pose));
     let _ = writeln!(body, "      <freejoint name=\"object\"/>");
     let _ = writeln!(
@@ -110,27 +134,51 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         num(PAD_HALF_THICKNESS)
     );
     let mut sensors = String::new();
-    for i in 0..scenario.arms.len() {
+    let mut actuators = String::new();
+    let mut equalities = String::new();
+    for (i, a) in scenario.arms.iter().enumerate() {
         let p = arm::prefix(i);
+        let fingers = Fingers::new(&(size * 2.0), &a.grasp, scenario.fingers);
         // The tool beyond the wrist sensor: a massless body fixed at the tip (its mass
         // is lumped into the last link, as coop's model has it), so the sensor reads
-        // what the box and the pad exert on it, nothing of its own weight.
+        // what the box exerts on it through the fingers, and the fingers' own weight.
         let tool = format!(
-            "<body name=\"{p}tool\">\n  <site name=\"{p}sensor\"/>\n  {}\n</body>",
-            pad.replace("PAD", &format!("{p}pad"))
+            "<body name=\"{p}tool\">\n  <site name=\"{p}sensor\"/>\n  {}\n{}</body>",
+            pad.replace("PAD", &format!("{p}pad")),
+            fingers.gripper(&p, &scenario.grasp_stiffness, &scenario.grasp_damping)
         );
-        arm::write_chain(&mut body, world.arm_dynamics(i).model(), &p, 2, &tool)?;
+        actuators.push_str(&fingers.actuators(&p));
+        equalities.push_str(&fingers.coupling(&p));
+        // The gripper's moving parts are bodies of their own: their mass and centre
+        // of mass out of the tool lumped into the last link (their rotational
+        // inertia stays), where what is left is still a rigid body — a light last
+        // link (the FR3's) keeps them as a model error of the gripper's 0.14 kg.
+        let mut model = world.arm_dynamics(i).model().clone();
+        let gripper = fingers
+            .inertia(&scenario.grasp_stiffness)
+            .transformed(&model.tip);
+        let gripper = arm_dynamics::RigidInertia {
+            inertia: nalgebra::Matrix3::zeros(),
+            ..gripper
+        };
+        let last = model.bodies.len() - 1;
+        if let Some(rest) = model.bodies[last].removed(&gripper).filter(rigid) {
+            model.bodies[last] = rest;
+        }
+        arm::write_chain(&mut body, &model, &p, 2, &tool)?;
         let _ = writeln!(
             sensors,
             "    <force name=\"{p}force\" site=\"{p}sensor\"/>\n    <torque name=\"{p}torque\" site=\"{p}sensor\"/>"
         );
     }
     let option = format!(
-        "timestep=\"{}\" gravity=\"{}\" integrator=\"implicitfast\" cone=\"elliptic\"",
+        "timestep=\"{}\" gravity=\"{}\" integrator=\"implicitfast\" cone=\"elliptic\" impratio=\"10\" noslip_iterations=\"10\"",
         num(scenario.physics_step_ns as f64 * 1e-9),
         vec3(&scenario.gravity)
     );
-    let sensors = format!("  <sensor>\n{sensors}  </sensor>\n");
+    let sensors = format!(
+        "  <equality>\n{equalities}  </equality>\n  <actuator>\n{actuators}  </actuator>\n  <sensor>\n{sensors}  </sensor>\n"
+    );
     Ok(super::xml::document(
         &scenario.name,
         &option,

@@ -9,11 +9,13 @@
 //!   as a site);
 //! - [`cell`]: a scenario's whole cell as the world has it (supports, obstacles, the
 //!   box as a free body, the arms with their tools' pads);
+//! - [`fingers`]: the gripper's two fingers that grasp by contact;
 //! - [`xml`]: number and pose formatting, exact to the last bit;
 //! - [`world_job`]: what the MuJoCo world process reads beside the model.
 
 pub mod arm;
 pub mod cell;
+pub mod fingers;
 pub mod xml;
 
 use std::path::{Path, PathBuf};
@@ -40,10 +42,14 @@ pub fn write(scenario: &Scenario, dir: &Path) -> anyhow::Result<(PathBuf, PathBu
 
 /// What `worlds/mujoco/world.py` needs beside the model `mjcf_file` (a file name in
 /// the same folder): the control period, s; every `TRUTH_EVERY` periods a truth; the distance within which a closing gripper takes hold, m, and
-/// the grasp spring's stiffness and damping (grasp-frame axes); whether the box
+/// the grasp spring's stiffness and damping (grasp-frame axes); the fingers' joint
+/// positions touching and closed, their grip force, friction and mass; the seed and
+/// the `[sensors]` imperfections, and each arm's true tool; whether the box
 /// starts held (a scripted carry); per arm its joint-name prefix, start joints and
 /// effort limits.
 pub fn world_job(scenario: &Scenario, mjcf_file: &str) -> serde_json::Value {
+    let world = crate::world::World::new(scenario);
+    let s = &scenario.sensors;
     serde_json::json!({
         "mjcf": mjcf_file,
         "control_period": scenario.control_period_ns as f64 * 1e-9,
@@ -51,12 +57,39 @@ pub fn world_job(scenario: &Scenario, mjcf_file: &str) -> serde_json::Value {
         "capture_m": scenario.capture.position,
         "grasp_stiffness": scenario.grasp_stiffness,
         "grasp_damping": scenario.grasp_damping,
+        // The fingers that grasp by contact (`fingers`): each finger's joint where
+        // its pad touches the face and where a closed one aims, m.
+        "fingers": {
+            "touching": scenario.fingers.opening,
+            "closed": fingers::Fingers::new(&nalgebra::Vector3::zeros(), &nalgebra::Isometry3::identity(), scenario.fingers).travel,
+            "grip_force_n": scenario.fingers.grip_force,
+            "friction": scenario.fingers.friction,
+            "mass_kg": fingers::FINGER_MASS,
+        },
+        // The wrist and joint sensors' imperfections (`[sensors]`), seeded.
+        "seed": scenario.seed,
+        "sensors": {
+            "force_noise": s.force_noise,
+            "force_bias": s.force_bias,
+            "force_drift": s.force_drift,
+            "tool_weight": s.tool_weight,
+            "force_lowpass_hz": s.force_lowpass_hz,
+            "encoder_noise": s.encoder_noise,
+            "encoder_resolution": s.encoder_resolution,
+            "joint_velocity": s.joint_velocity,
+            "velocity_noise": s.velocity_noise,
+        },
         // A scripted carry starts with the box held (as coop's world starts it).
         "start_held": scenario.service.is_none(),
         "arms": scenario.arms.iter().enumerate().map(|(i, a)| serde_json::json!({
             "prefix": arm::prefix(i),
             "q_start": a.q_start,
             "effort": a.model.effort_limits(),
+            // The true tool (what a sensor with `tool_weight` reads): mass, kg, and
+            // centre of mass in the tip frame, m.
+            "tool": world.arms[i].tool.as_ref().map(|t| serde_json::json!({
+                "mass": t.mass, "com": [t.com.x, t.com.y, t.com.z],
+            })),
         })).collect::<Vec<_>>(),
     })
 }

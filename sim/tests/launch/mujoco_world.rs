@@ -88,7 +88,8 @@ fn the_mujoco_world_serves_a_cells_arms_to_their_agents() {
 /// within 1 mm where it was asked (the truth: MuJoCo's), no trip; on a quiet machine
 /// the true internal force (MuJoCo's grasp wrenches) within 0.5 N RMS and the
 /// coordinator's absolute error within 0.5 mm (measured 0.115–0.131 N and
-/// 0.054–0.074 mm, docs/worlds.md).
+/// 0.054–0.074 mm, docs/worlds.md); MuJoCo reports no collision (the open fingers
+/// pass the box, nothing touches but the box on the table).
 #[test]
 fn two_arm_pick_place_carries_in_mujoco() {
     let test = "two_arm_pick_place_carries_in_mujoco";
@@ -156,6 +157,10 @@ fn two_arm_pick_place_carries_in_mujoco() {
             )
         },
     );
+    // MuJoCo's contacts: the box only ever touched the table and its grasps.
+    let world = &l.m.world;
+    assert_eq!(world.grasp, "spring");
+    assert!(world.collisions.is_empty(), "{:?}", world.collisions);
     common::assert_every_agent_ended_safe(&l.m);
     std::fs::remove_dir_all(&out).ok();
 }

@@ -171,13 +171,16 @@ fn the_mujoco_worlds_grasp_is_coops_spring_and_its_sensor_reads_it() {
             "arm {i}: MuJoCo's spring {spring:.4?}, coop's {ours:.4?}, the sensor {sensor:.4?}"
         );
         for r in 0..6 {
-            // The turn is exact in both (its second order included): 1e-6 N is rounding.
+            // The turn is exact in both (its second order included): 1e-4 N is the
+            // rounding of a 1e5 N/m spring's 1e-9 m.
             assert!(
-                (spring[r] - ours[r]).abs() < 1e-6,
+                (spring[r] - ours[r]).abs() < 1e-4,
                 "arm {i} row {r}: {spring:?} against {ours:?}"
             );
+            // The sensor reads the gripper behind it too, whose weight the world
+            // takes out; what is left is its motion on braked arms.
             assert!(
-                (sensor[r] - spring[r]).abs() < 1e-9,
+                (sensor[r] - spring[r]).abs() < 1e-4,
                 "arm {i} row {r}: {sensor:?} against {spring:?}"
             );
         }
@@ -229,5 +232,38 @@ fn a_mujoco_launch_that_cannot_run_says_why_before_it_starts() {
             common::NO_MUJOCO_WORLD,
         ),
     }
+    std::fs::remove_dir_all(&out).ok();
+}
+
+/// The fingers that grasp by contact (`sim/src/mjcf/fingers.rs`) against Coulomb's
+/// law: two-arm-carry's 5 kg box held in the air by four fingers, each pad pressing
+/// with the grip force, slips unless 4 μ F ≥ m g. Measured with the arms braked
+/// (`worlds/mujoco/slip_check.py`, 1 s): a grip 10 % under the limit lets the box
+/// slide out of the fingers, one 25 % over it holds the box within a millimetre.
+#[test]
+fn the_fingers_hold_the_box_above_the_coulomb_limit_and_it_slips_below() {
+    let test = "the_fingers_hold_the_box_above_the_coulomb_limit_and_it_slips_below";
+    let Some(python) = common::mujoco_python() else {
+        coop_testkit::gate::skip(test, "the fingers' slip limit", common::NO_MUJOCO);
+        return;
+    };
+    let out = common::temp_out("mjcf-slip");
+    let job = common::sim_mjcf("two-arm-carry", &out);
+    let s = common::scenario("two-arm-carry");
+    let fingers = 2 * s.arms.len();
+    let limit = s.object_mass * s.gravity.norm() / (fingers as f64 * s.fingers.friction);
+    let (under, over) = ((0.9 * limit).to_string(), (1.25 * limit).to_string());
+    let args = ["--job", job.to_str().unwrap(), "--grip", &under, &over];
+    let v = common::mujoco_script(&python, "slip_check.py", &args, None);
+    println!("{v}");
+    let theory = v["theory_n"].as_f64().unwrap();
+    assert!((theory - limit).abs() < 1e-9, "{theory} against {limit}");
+    let runs = v["runs"].as_array().unwrap();
+    let (slip_under, slip_over) = (
+        runs[0]["slip_m"].as_f64().unwrap(),
+        runs[1]["slip_m"].as_f64().unwrap(),
+    );
+    assert!(slip_under > 0.05, "{under} N held: slid {slip_under} m");
+    assert!(slip_over < 1e-3, "{over} N slipped: {slip_over} m");
     std::fs::remove_dir_all(&out).ok();
 }

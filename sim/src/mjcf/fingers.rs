@@ -1,0 +1,249 @@
+//! A gripper that grasps by contact: two fingers on slide joints across the tool's
+//! x axis, each driven by a position actuator whose force limit is the grip force,
+//! each with a friction pad that closes on the object's faces. Sized from the
+//! object's box and the grasp frame, so that the open fingers stand `opening` off
+//! the faces and, closed, press on them with `grip_force` each.
+//!
+//! The fingers are coupled to move as one, as a parallel gripper's linkage moves
+//! them. They sit on a compliant mount: a palm body on three slides and three hinges
+//! along the tool's axes whose springs and dampers are the scenario's `[grasp]`
+//! stiffness and damping — the gripper's compliance, which coop's own world puts
+//! into its grasp spring. A friction grip is rigid (MuJoCo's no-slip solver), and
+//! the squeeze's loop, tuned for that compliance, would go unstable on a rigid one.
+//!
+//! The soft-contact parameters of the pads (and of the supports) are stated here
+//! once: [`SOLREF`], [`SOLIMP`]; docs/worlds.md explains them.
+
+use std::fmt::Write;
+
+use crate::scenario::FingersToml;
+use arm_dynamics::RigidInertia;
+use nalgebra::{Isometry3, Matrix3, Vector3};
+
+use super::xml::num;
+
+/// The pads' and supports' contact `solref` (time constant, damping ratio): 4 ms,
+/// critically damped — at least twice MuJoCo's 1 ms step, as MuJoCo asks of a
+/// stable soft contact.
+pub const SOLREF: &str = "0.004 1";
+
+/// Their `solimp` (impedance from 0.95 at the surface to 0.99 at 1 mm in): a hard
+/// contact, so that a pad holds with little creep.
+pub const SOLIMP: &str = "0.95 0.99 0.001";
+
+/// Each finger's mass, kg (taken out of the tool lumped into the last link, as the
+/// palm's is: [`Fingers::inertia`]).
+pub const FINGER_MASS: f64 = 0.02;
+
+/// Each finger's rotational inertia about its centre, kg·m².
+const FINGER_INERTIA: f64 = 1e-6;
+
+/// The palm's mass, kg, and rotational inertia, kg·m²: the least that keep each of
+/// the mount's springs at ω·Δt ≤ 1 at [`STEP`] (explicit springs).
+fn palm(stiffness: &[f64; 6]) -> (f64, f64) {
+    let k_lin = stiffness[..3].iter().copied().fold(0.0, f64::max);
+    let k_rot = stiffness[3..].iter().copied().fold(0.0, f64::max);
+    (
+        (k_lin * STEP * STEP).max(0.02),
+        (k_rot * STEP * STEP).max(1e-5),
+    )
+}
+
+/// The world's physics step the mount is sized for, s (`world.py`'s default).
+const STEP: f64 = 0.001;
+
+/// Half a pad's thickness across the face, m.
+const PAD_HALF_THICKNESS: f64 = 0.005;
+
+/// How far past the face a closed finger aims, m: the actuator's force is at its
+/// limit long before, so a finger presses with the grip force.
+const OVERTRAVEL: f64 = 0.01;
+
+/// The fingers of one gripper.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fingers {
+    /// The object's half-width across the fingers (the tool's x), m.
+    pub half_width: f64,
+    /// The pad's half-extents along the tool's y and z, m, and its centre's z.
+    pub pad: (f64, f64, f64),
+    /// The joint's travel from open to closed target, m.
+    pub travel: f64,
+    /// The actuator's stiffness, N/m, and damping, N·s/m.
+    pub gains: (f64, f64),
+    /// The parameters they were made from.
+    pub spec: FingersToml,
+}
+
+impl Fingers {
+    /// The fingers that close on a box of `size` (edges along the object's axes, m)
+    /// grasped at `grasp` (ᵒT_g, the tool frame there).
+    pub fn new(size: &Vector3<f64>, grasp: &Isometry3<f64>, spec: FingersToml) -> Self {
+        let r = grasp.rotation.to_rotation_matrix();
+        // The box's extent along each tool axis (the face the grasp sits on is
+        // normal to the tool's z).
+        let extent =
+            |axis: usize| -> f64 { (0..3).map(|k| r.matrix()[(k, axis)].abs() * size[k]).sum() };
+        let half_width = 0.5 * extent(0);
+        let half_y = (0.4 * extent(1)).min(0.03);
+        let half_z = (0.2 * extent(2)).min(0.03);
+        let travel = spec.opening + OVERTRAVEL;
+        // Saturated at the grip force from half the overtravel on; damped to a
+        // critical ratio with the finger's mass.
+        let kp = spec.grip_force / (0.5 * OVERTRAVEL);
+        let kv = 2.0 * (kp * FINGER_MASS).sqrt();
+        Self {
+            half_width,
+            pad: (half_y, half_z, half_z + 0.005),
+            travel,
+            gains: (kp, kv),
+            spec,
+        }
+    }
+
+    /// Where a finger's joint is when its pad touches the face, m.
+    pub fn touching(&self) -> f64 {
+        self.spec.opening
+    }
+
+    /// The gripper to nest in the tool body of the arm `prefix`: the palm on its
+    /// compliant mount (joints `{prefix}grasp_x|y|z|rx|ry|rz`, springs `stiffness`,
+    /// dampers `damping`, tool axes) holding the two fingers (bodies, joints and
+    /// actuators `{prefix}finger_a|b`, pads `{prefix}finger_a|b_pad`). The palm's
+    /// mass and inertia are the least that keep each spring's ω·Δt ≤ 1 at a 1 ms
+    /// step (explicit springs), 0.1 kg and 1e-3 kg·m² for the shipped grasps.
+    pub fn gripper(&self, prefix: &str, stiffness: &[f64; 6], damping: &[f64; 6]) -> String {
+        let (mass, inertia) = palm(stiffness);
+        let mut out = format!(
+            "<body name=\"{prefix}palm\">\n  <inertial pos=\"0 0 0\" mass=\"{}\" diaginertia=\"{i} {i} {i}\"/>\n",
+            num(mass),
+            i = num(inertia)
+        );
+        for (j, name) in ["x", "y", "z", "rx", "ry", "rz"].iter().enumerate() {
+            let axis = match j % 3 {
+                0 => "1 0 0",
+                1 => "0 1 0",
+                _ => "0 0 1",
+            };
+            let _ = writeln!(
+                out,
+                "  <joint name=\"{prefix}grasp_{name}\" type=\"{}\" axis=\"{axis}\" stiffness=\"{}\" damping=\"{}\" limited=\"false\"/>",
+                if j < 3 { "slide" } else { "hinge" },
+                num(stiffness[j]),
+                num(damping[j])
+            );
+        }
+        out.push_str(&self.bodies(prefix));
+        out.push_str("</body>\n");
+        out
+    }
+
+    /// The whole gripper behind the wrist sensor (palm and fingers, the fingers
+    /// touching the faces) as one body in the tool frame: the cell takes its mass
+    /// out of the tool lumped into the last link, so that the arm, the tool and the
+    /// gripper weigh what coop's model says.
+    pub fn inertia(&self, stiffness: &[f64; 6]) -> RigidInertia {
+        let (mass, inertia) = palm(stiffness);
+        let palm = RigidInertia {
+            mass,
+            com: Vector3::zeros(),
+            inertia: Matrix3::identity() * inertia,
+        };
+        [1.0, -1.0].iter().fold(palm, |body, sign| {
+            let x = sign * (self.half_width + PAD_HALF_THICKNESS);
+            body.combined(&RigidInertia {
+                mass: FINGER_MASS,
+                com: Vector3::new(x, 0.0, self.pad.2),
+                inertia: Matrix3::identity() * FINGER_INERTIA,
+            })
+        })
+    }
+
+    /// The two finger bodies; names as [`Self::gripper`] says.
+    fn bodies(&self, prefix: &str) -> String {
+        let mut out = String::new();
+        let (hy, hz, cz) = self.pad;
+        for (side, sign) in [("a", 1.0), ("b", -1.0)] {
+            // The pad's inner face at x = ±(half-width + opening) when open.
+            let x = sign * (self.half_width + self.spec.opening + PAD_HALF_THICKNESS);
+            let _ = writeln!(
+                out,
+                "<body name=\"{prefix}finger_{side}\">\n  \
+                 <joint name=\"{prefix}finger_{side}\" type=\"slide\" axis=\"{} 0 0\" range=\"0 {}\" limited=\"true\" damping=\"1\"/>\n  \
+                 <inertial pos=\"{} 0 {}\" mass=\"{}\" diaginertia=\"{i} {i} {i}\"/>\n  \
+                 <geom name=\"{prefix}finger_{side}_pad\" type=\"box\" pos=\"{} 0 {}\" size=\"{} {} {}\" \
+                 condim=\"4\" friction=\"{} 0.01 0\" priority=\"1\" solref=\"{SOLREF}\" solimp=\"{SOLIMP}\" rgba=\"0.15 0.15 0.15 1\"/>\n  \
+                 <geom type=\"box\" pos=\"{} 0 {}\" size=\"{} {} {}\" contype=\"0\" conaffinity=\"0\" rgba=\"0.5 0.5 0.5 1\"/>\n\
+                 </body>",
+                num(-sign),
+                num(self.travel),
+                num(x),
+                num(cz),
+                num(FINGER_MASS),
+                num(x),
+                num(cz),
+                num(PAD_HALF_THICKNESS),
+                num(hy),
+                num(hz),
+                num(self.spec.friction),
+                // The finger's bar from the palm to the pad, drawn only.
+                num(x + sign * 2.0 * PAD_HALF_THICKNESS),
+                num(0.5 * (cz + hz)),
+                num(PAD_HALF_THICKNESS),
+                num(hy),
+                num(0.5 * (cz + hz)),
+                i = num(FINGER_INERTIA),
+            );
+        }
+        out
+    }
+
+    /// The coupling that moves the two fingers as one (a parallel gripper's
+    /// linkage: with both actuators at their force limit, nothing else would fix
+    /// where the pair stands across the object).
+    pub fn coupling(&self, prefix: &str) -> String {
+        format!(
+            "    <joint name=\"{prefix}fingers\" joint1=\"{prefix}finger_b\" joint2=\"{prefix}finger_a\" polycoef=\"0 1 0 0 0\"/>\n"
+        )
+    }
+
+    /// The two fingers' position actuators (for the `<actuator>` section).
+    pub fn actuators(&self, prefix: &str) -> String {
+        let (kp, kv) = self.gains;
+        let f = self.spec.grip_force;
+        ["a", "b"]
+            .iter()
+            .map(|side| {
+                format!(
+                    "    <position name=\"{prefix}finger_{side}\" joint=\"{prefix}finger_{side}\" kp=\"{}\" kv=\"{}\" ctrlrange=\"0 {}\" forcelimited=\"true\" forcerange=\"{} {}\"/>\n",
+                    num(kp),
+                    num(kv),
+                    num(self.travel),
+                    num(-f),
+                    num(f)
+                )
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::UnitQuaternion;
+
+    #[test]
+    fn fingers_span_the_face_across_the_tools_x() {
+        // The left arm of two-arm-pick-place: tool z along the object's +y, tool x
+        // along its x (0.3 m wide).
+        let grasp = Isometry3::from_parts(
+            Vector3::new(0.0, -0.2, 0.0).into(),
+            UnitQuaternion::from_euler_angles(-std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+        );
+        let f = Fingers::new(&Vector3::new(0.3, 0.4, 0.2), &grasp, FingersToml::default());
+        assert!((f.half_width - 0.15).abs() < 1e-12);
+        assert!(f.pad.2 + f.pad.1 < 0.4, "the pad lies on the face");
+        // Saturated: at touch the actuator asks for more than the grip force.
+        let (kp, _) = f.gains;
+        assert!(kp * (f.travel - f.touching()) > f.spec.grip_force);
+    }
+}
