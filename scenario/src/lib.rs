@@ -157,7 +157,7 @@ pub struct FingersToml {
 impl Default for FingersToml {
     fn default() -> Self {
         Self {
-            grip_force: 40.0,
+            grip_force: 100.0,
             friction: 1.0,
             opening: 0.015,
         }

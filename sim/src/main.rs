@@ -360,10 +360,9 @@ struct LaunchArgs {
     /// (scripts/franka-sim-test.sh --install-only makes it).
     #[arg(long, value_enum, default_value = "coop")]
     world: WorldKind,
-    /// With `--world mujoco`: how a closed gripper holds the object — coop's grasp
-    /// spring, or its fingers by contact (friction, `[grasp.fingers]`; they do not
-    /// carry as well yet, docs/worlds.md).
-    #[arg(long, value_enum, default_value = "spring", requires = "world")]
+    /// With `--world mujoco`: how a closed gripper holds the object — its fingers by
+    /// contact (friction, `[grasp.fingers]`), or coop's grasp spring.
+    #[arg(long, value_enum, default_value = "contact", requires = "world")]
     grasp: sim::launch::MujocoGrasp,
     /// Applied by every process to its own traffic; outages by the coordinator.
     #[command(flatten)]

@@ -436,9 +436,9 @@ def main() -> None:
     p.add_argument(
         "--grasp",
         choices=["contact", "spring"],
-        default="spring",
-        help="how a closed gripper holds the box: coop's grasp spring (as coop's own world "
-        "holds it; the default), or its fingers by contact (docs/worlds.md)",
+        default="contact",
+        help="how a closed gripper holds the box: its fingers by contact (the default; "
+        "docs/worlds.md), or coop's grasp spring (as coop's own world holds it)",
     )
     p.add_argument(
         "--rt-priority",

@@ -68,12 +68,11 @@ pub struct LaunchOptions {
 /// How a closed gripper holds the object in the MuJoCo world (docs/worlds.md).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum MujocoGrasp {
-    /// coop's grasp spring, as coop's own world holds it (the default: a contact
-    /// grasp does not carry as well yet, docs/worlds.md).
-    #[default]
-    Spring,
     /// Its two fingers, by friction (`[grasp.fingers]`), on the compliant mount.
+    #[default]
     Contact,
+    /// coop's grasp spring, as coop's own world holds it.
+    Spring,
 }
 
 impl MujocoGrasp {

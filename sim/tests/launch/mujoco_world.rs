@@ -86,10 +86,10 @@ fn the_mujoco_world_serves_a_cells_arms_to_their_agents() {
 /// grasp, squeeze, carry, place, release, both tasks — with MuJoCo as the world,
 /// through the real agents and coordinator. Both tasks end `done`, the box placed
 /// within 1 mm where it was asked (the truth: MuJoCo's), no trip; on a quiet machine
-/// the true internal force (MuJoCo's grasp wrenches) within 0.5 N RMS and the
-/// coordinator's absolute error within 0.5 mm (measured 0.115–0.131 N and
-/// 0.054–0.074 mm, docs/worlds.md); MuJoCo reports no collision (the open fingers
-/// pass the box, nothing touches but the box on the table).
+/// the true internal force (from MuJoCo's contact forces on the pads) within 0.5 N
+/// RMS and the coordinator's absolute error within 0.5 mm (measured 0.094 N and
+/// 0.045 mm, docs/worlds.md). The grippers hold the box by their fingers' friction;
+/// MuJoCo reports no slip and no collision.
 #[test]
 fn two_arm_pick_place_carries_in_mujoco() {
     let test = "two_arm_pick_place_carries_in_mujoco";
@@ -157,9 +157,15 @@ fn two_arm_pick_place_carries_in_mujoco() {
             )
         },
     );
-    // MuJoCo's contacts: the box only ever touched the table and its grasps.
+    // MuJoCo's contacts: the fingers held the box without slipping (what the
+    // tools moved on it: the pads' compliance, 0.4 mm measured), and it only ever
+    // touched the table and the pads.
     let world = &l.m.world;
-    assert_eq!(world.grasp, "spring");
+    assert_eq!(world.grasp, "contact");
+    assert_eq!(world.slip_max_m.len(), 2);
+    for (i, slip) in world.slip_max_m.iter().enumerate() {
+        assert!(*slip < 1e-3, "arm {i} slipped {slip} m");
+    }
     assert!(world.collisions.is_empty(), "{:?}", world.collisions);
     common::assert_every_agent_ended_safe(&l.m);
     std::fs::remove_dir_all(&out).ok();
