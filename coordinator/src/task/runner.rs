@@ -26,6 +26,7 @@
 mod calibration;
 mod contacts;
 mod control;
+mod grip;
 mod guard;
 mod moves;
 mod paths;
@@ -310,6 +311,8 @@ pub struct TaskRunner {
     rates: Vec<f64>,
     /// The squeeze's contact, over the end of its settle.
     contact: ContactWindow,
+    /// Stage time since which a carry's squeeze has been lost (`grip.rs`).
+    squeeze_lost_since: Option<f64>,
     /// What it decided at this step, until the core takes it.
     decided: Decisions,
     /// This step's raw wrist readings (tip frame), per arm.
@@ -393,6 +396,7 @@ impl TaskRunner {
             guard_trip: None,
             held: false,
             contact: ContactWindow::new(k),
+            squeeze_lost_since: None,
             decided: Decisions::default(),
             rates: Vec::new(),
             raw_wrists: vec![None; k],

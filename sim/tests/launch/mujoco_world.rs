@@ -170,3 +170,81 @@ fn two_arm_pick_place_carries_in_mujoco() {
     common::assert_every_agent_ended_safe(&l.m);
     std::fs::remove_dir_all(&out).ok();
 }
+
+/// A grip too weak for the box (8 N a finger, under the 12.3 N Coulomb limit of
+/// `the_fingers_hold_the_box_above_the_coulomb_limit_and_it_slips_below`): the squeeze
+/// slides the box through the fingers once the grasp is confirmed. The coordinator
+/// notices — the carry's task ends `grasp_slipped` naming the squeeze it holds —
+/// rather than carrying on as if it held; MuJoCo measures the slip.
+#[test]
+fn a_grip_too_weak_slips_in_mujoco_and_the_coordinator_notices() {
+    let test = "a_grip_too_weak_slips_in_mujoco_and_the_coordinator_notices";
+    let Some(_python) = common::mujoco_world_python() else {
+        coop_testkit::gate::skip(test, "a weak grip in MuJoCo", common::NO_MUJOCO_WORLD);
+        return;
+    };
+    let _machine = common::one_cell_at_a_time();
+    let out = common::temp_out("mujoco-weak");
+    std::fs::create_dir_all(&out).unwrap();
+    let shipped = common::scenario_path("two-arm-pick-place");
+    let arms = shipped.parent().unwrap().join("../arms/ur5.urdf");
+    let capture = "capture = { position = 0.005, angle = 0.05 }";
+    let text = std::fs::read_to_string(&shipped)
+        .unwrap()
+        .replace(
+            "\"../arms/ur5.urdf\"",
+            &format!("{:?}", arms.canonicalize().unwrap()),
+        )
+        .replace(
+            "name = \"two-arm-pick-place\"",
+            "name = \"two-arm-weak-grip\"",
+        )
+        .replacen(
+            capture,
+            &format!("{capture}\nfingers = {{ grip_force = 8.0 }}"),
+            1,
+        );
+    assert!(
+        text.contains("grip_force = 8.0"),
+        "the variant grips weakly"
+    );
+    let file = out.join("two-arm-weak-grip.toml");
+    std::fs::write(&file, text).unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .arg("launch")
+        .arg(&file)
+        .args([
+            "--world",
+            "mujoco",
+            "--quiet",
+            "--no-record",
+            "--duration",
+            "12",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    let m: sim::launch::LaunchMetrics =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap())
+            .unwrap_or_else(|e| panic!("{e}: {stderr}"));
+    let task = m.run.tasks.first().expect("task 1 ran");
+    println!(
+        "task 1: {:?} {:?}; trip {:?}; slip {:?} m",
+        task.outcome, task.reason, m.trip, m.world.slip_max_m
+    );
+    assert!(!task.succeeded(), "{task:?}");
+    let reason = task.reason.as_ref().expect("a reason");
+    assert_eq!(reason.check, "grasp_slipped", "{reason:?}");
+    assert!(
+        reason.detail.contains("of its 20.0 N squeeze"),
+        "{reason:?}"
+    );
+    assert!(
+        m.world.slip_max_m.iter().any(|s| *s > 2e-3),
+        "MuJoCo saw it slip: {:?}",
+        m.world.slip_max_m
+    );
+    std::fs::remove_dir_all(&out).ok();
+}

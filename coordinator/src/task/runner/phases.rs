@@ -100,7 +100,7 @@ impl TaskRunner {
             settled.0 += crate::task::relax::released(to, inputs);
             settled.1 += 1;
         }
-        let next = self.stage_over(t, was_held, state, inputs);
+        let next = self.stage_over(t, was_held, supervisor, state, inputs);
         match next {
             None => {}
             Some(Ok(())) => self.advance(now_ns, t, supervisor, state, inputs),
@@ -114,9 +114,14 @@ impl TaskRunner {
         &mut self,
         t: f64,
         was_held: bool,
+        supervisor: &Supervisor,
         state: &CooperativeState,
         inputs: &[ArmInput],
     ) -> Option<Result<(), Refusal>> {
+        if was_held {
+            // A hold's resync disturbs the squeeze; a slip is judged afresh after it.
+            self.squeeze_lost_since = None;
+        }
         match &self.stage {
             Stage::Idle | Stage::HoldObject => (!self.queue.is_empty()).then_some(Ok(())),
             Stage::Approach { paths } | Stage::OntoGrasp { paths } | Stage::Retreat { paths } => {
@@ -125,7 +130,14 @@ impl TaskRunner {
             Stage::Close => (t >= self.config.gripper_time_s).then_some(Ok(())),
             Stage::Squeeze => self.contact(t, state, inputs),
             Stage::Relax { end, .. } => (t >= end + self.config.settle_s).then_some(Ok(())),
-            Stage::Carry { end, .. } => (t >= end + self.config.settle_s).then_some(Ok(())),
+            Stage::Carry { end, .. } => {
+                let end = *end;
+                let desired = &supervisor.reference().internal;
+                match self.grip_held(t, state.h_r_object(), desired) {
+                    Some(slipped) => Some(Err(slipped)),
+                    None => (t >= end + self.config.settle_s).then_some(Ok(())),
+                }
+            }
             // A hold during a brake of the object stopped it where it was: the brake
             // is over (its timing would restart it at the speed it had).
             Stage::Braking { end, resume, .. } => {

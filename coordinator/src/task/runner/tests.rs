@@ -10,7 +10,7 @@ use crate::law::control_law::Controller;
 use crate::task::ValidatedTask;
 use crate::task::{TaskConfig, Validated};
 
-fn runner() -> TaskRunner {
+pub(super) fn runner() -> TaskRunner {
     let grasps = vec![
         Isometry3::translation(0.0, -0.2, 0.0),
         Isometry3::translation(0.0, 0.2, 0.0),
