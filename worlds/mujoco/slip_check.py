@@ -51,13 +51,7 @@ def hold(job_path, grip, seconds):
         model.dof_armature[a.dofs] = world.BRAKE_ARMATURE
     held = [data.qpos[a.qpos].copy() for a in arms]
     for k in range(int(round(seconds / model.opt.timestep))):
-        mujoco.mj_step1(model, data)
-        for a in arms:
-            data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs]
-        mujoco.mj_step2(model, data)
-        for a, q in zip(arms, held):
-            data.qpos[a.qpos] = q
-            data.qvel[a.dofs] = 0.0
+        world.braked_step(model, data, arms, held)
         if k % 10 == 0:
             mujoco.mj_forward(model, data)
             world.read_contacts(data, arms, geoms, {}, data.time)

@@ -3,30 +3,33 @@
 
     world.py --job runs/NAME/NAME.world.json --cell C --listen tcp/127.0.0.1:7447 \
              [--prefix coop] [--seconds 30] [--brake-after 0.02] [--rt-priority 20] \
-             [--physics-step 0.001] [--summary FILE]
+             [--physics-step 0.001] [--grasp contact|spring] [--summary FILE] [--trace FILE]
 
 The job is what `sim mjcf` writes beside the model: the MJCF file, the control
-period, the grasp's capture distance, stiffness and damping, whether the box starts
-held, and each arm's joint-name prefix, start joints and effort limits. Every
-control period the world publishes each arm's `SimSensors` (CBOR: arm, time_ns, q, qd,
-wrench) on `<prefix>/<cell>/sim/arm/<i>/sensors`, takes each arm's `SimTorque`s from
+period, the grasp's capture distance, stiffness and damping, the fingers, the
+sensors' imperfections, whether the box starts held, and each arm's joint-name
+prefix, start joints, effort limits and tool. Every control period the world
+publishes each arm's `SimSensors` (CBOR: arm, time_ns, q, qd, wrench) on
+`<prefix>/<cell>/sim/arm/<i>/sensors`, takes each arm's `SimTorque`s from
 `.../torque` (refusing, and counting, a malformed, non-finite, wrongly sized, another
 arm's or an out-of-order one: docs/hardware.md), and every `truth_every` periods
 publishes its `WorldTruth` on `<prefix>/<cell>/sim/truth` (docs/protocol.md). Its
 schedule is `sim world`'s (sim/src/world_core.rs): the sensors go out at a period's
 start; the physics steps before a torque's arrival run with the old torques, the
 rest with the new; the period ends once every arm that is not braked answered, or at
-its deadline (one physics step before its end). An arm is braked — frozen where it
-is — until its torques come, and again when they stop for `--brake-after` s.
+its deadline (one physics step before its end). An arm is braked — held where it is
+— until its torques come, and again when they stop for `--brake-after` s.
 
 The wrist wrench is MuJoCo's force/torque sensor between the last link and the
-massless tool body, turned into what the box exerts on the tool: tool frame, moment
-about the tip (an ideal sensor). A gripper that closes while its pad is within the
-capture distance of the box holds it where it is with coop's grasp spring (the
-scenario's `[grasp]` stiffness and damping, grasp-frame axes, as sim/src/world.rs
-has it), applied to the tool and, opposite, to the box at every physics step;
-opening lets go. Fingers that grasp by contact are not modelled yet
-(docs/worlds.md).
+massless tool body, turned into what the box exerts on the tool (tool frame, moment
+about the tip), the gripper's weight taken out, the scenario's `[sensors]` applied.
+A closed gripper holds the box by its fingers' friction (`--grasp contact`, the
+default: sim/src/mjcf/fingers.rs), or, closing within the capture distance, by
+coop's grasp spring (`--grasp spring`: the scenario's `[grasp]` stiffness and
+damping, grasp-frame axes, as sim/src/world.rs has it) applied to the tool and,
+opposite, to the box at every physics step; opening lets go. The world reads
+MuJoCo's contacts every truth period: the grasps' true wrenches, each arm's slip and
+the collisions go into the truth and the summary (docs/worlds.md).
 
 Needs: mujoco, numpy, eclipse-zenoh (1.x), cbor2. Prints a JSON summary on exit.
 """
@@ -247,6 +250,18 @@ def lock_mounts(model, arms):
         model.dof_armature[[model.joint(n).dofadr[0] for n in a.mount_joints]] = BRAKE_ARMATURE
 
 
+def braked_step(model, data, arms, held):
+    """One MuJoCo step with every arm braked at its `held` joint positions (their
+    inertia raised already): gravity balanced, the positions restored after it."""
+    mujoco.mj_step1(model, data)
+    for a in arms:
+        data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs]
+    mujoco.mj_step2(model, data)
+    for a, q in zip(arms, held):
+        data.qpos[a.qpos] = q
+        data.qvel[a.dofs] = 0.0
+
+
 def settle_held(model, data, arms, seconds=0.5):
     """A scripted carry's box at rest in the closed fingers before the world serves
     (coop's own world starts it at rest in its springs): the arms braked, the
@@ -258,13 +273,7 @@ def settle_held(model, data, arms, seconds=0.5):
         model.dof_armature[a.dofs] = BRAKE_ARMATURE
     held = [data.qpos[a.qpos].copy() for a in arms]
     for _ in range(int(seconds / model.opt.timestep)):
-        mujoco.mj_step1(model, data)
-        for a in arms:
-            data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs]
-        mujoco.mj_step2(model, data)
-        for a, q in zip(arms, held):
-            data.qpos[a.qpos] = q
-            data.qvel[a.dofs] = 0.0
+        braked_step(model, data, arms, held)
     model.dof_damping[mounts] = damping
     for a in arms:
         model.dof_armature[a.dofs] = a.armature
