@@ -37,7 +37,8 @@ pub struct UnphysicalBody {
 /// Appends arm `m`'s chain to `out`: a base body at `m.base` (fixed to its parent)
 /// and the moving bodies inside it, `indent` levels deep; `at_tip` (MJCF elements
 /// in the tip's frame, one per line, unindented) goes into the last body, placed at
-/// the tip. Fails on a body MuJoCo
+/// the tip; `geoms[0]` (the base's) and `geoms[i + 1]` (body i's), where given, go
+/// into those bodies the same way. Fails on a body MuJoCo
 /// refuses (no mass, or an inertia that is no rigid body's) unless it is the first,
 /// which turns about a fixed axis only and is given an equivalent one ([`physical`]).
 pub fn write_chain(
@@ -46,8 +47,14 @@ pub fn write_chain(
     prefix: &str,
     indent: usize,
     at_tip: &str,
+    geoms: &[String],
 ) -> Result<(), UnphysicalBody> {
     let pad = |d: usize| "  ".repeat(indent + d);
+    let body_geoms = |out: &mut String, k: usize, d: usize| {
+        for line in geoms.get(k).map_or("", String::as_str).lines() {
+            let _ = writeln!(out, "{}{line}", pad(d));
+        }
+    };
     let _ = writeln!(
         out,
         "{}<body name=\"{}\" {}>",
@@ -55,6 +62,7 @@ pub fn write_chain(
         escape(&format!("{prefix}{}", m.base_name)),
         pose(&m.base)
     );
+    body_geoms(out, 0, 1);
     for (i, (j, b)) in m.joints.iter().zip(&m.bodies).enumerate() {
         let d = i + 1;
         let name = m
@@ -99,6 +107,7 @@ pub fn write_chain(
             num(b.mass),
             principal(&b.inertia)
         );
+        body_geoms(out, i + 1, d + 1);
     }
     let _ = writeln!(
         out,
@@ -227,7 +236,7 @@ mod tests {
         // The same body further down the chain is refused, naming it.
         let mut bad = puma.clone();
         bad.bodies[1] = puma.bodies[0];
-        let err = write_chain(&mut String::new(), &bad, "p_", 0, "").unwrap_err();
+        let err = write_chain(&mut String::new(), &bad, "p_", 0, "", &[]).unwrap_err();
         assert_eq!(err.body, bad.body_names[1]);
         assert!(err.to_string().contains("no rigid body's"), "{err}");
     }

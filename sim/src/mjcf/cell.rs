@@ -5,7 +5,7 @@
 //! massless tool body behind a wrist force/torque sensor, with the palm's pad and
 //! two fingers that close on the box by contact ([`super::fingers`]).
 //!
-//! Not yet here: the arms' collision geometry.
+//! The arms collide by coop's own collision model ([`super::shapes`]).
 
 use std::fmt::Write;
 
@@ -13,6 +13,7 @@ use crate::scenario::{ObstacleShape, Scenario};
 
 use super::arm::{self, UnphysicalBody};
 use super::fingers::{Fingers, SOLIMP, SOLREF};
+use super::shapes::{self, Bits};
 use super::xml::{escape, num, pose, vec3};
 
 /// Half the palm pad's thickness, m: its outer face is the tool frame's z = 0 plane
@@ -55,10 +56,14 @@ fn rigid(b: &arm_dynamics::RigidInertia) -> bool {
 /// The cell of `scenario` as MJCF, its time step the scenario's physics step.
 pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
     let world = crate::world::World::new(scenario);
+    let bits = Bits::new(scenario.arms.len());
+    let cell = bits.cell();
     let mut body = String::new();
+    // The floor catches a dropped object; the arms stand on it (their first links
+    // reach into it), so they do not collide with it.
     let _ = writeln!(
         body,
-        "    <geom name=\"floor\" type=\"plane\" size=\"0 0 1\" rgba=\"0.8 0.8 0.8 1\"/>"
+        "    <geom name=\"floor\" type=\"plane\" size=\"0 0 1\" contype=\"1\" conaffinity=\"1\" rgba=\"0.8 0.8 0.8 1\"/>"
     );
     for (i, s) in scenario.supports.iter().enumerate() {
         let bottom = s.thickness.map_or(0.0, |t| s.top - t).max(0.0);
@@ -75,7 +80,7 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         let name = s.name.clone().unwrap_or_else(|| format!("support{i}"));
         let _ = writeln!(
             body,
-            "    <geom name=\"{}\" type=\"box\" pos=\"{} {} {}\" size=\"{} {} {}\" friction=\"{} 0.005 0.0001\" priority=\"1\" solref=\"{SOLREF}\" solimp=\"{SOLIMP}\" rgba=\"0.6 0.5 0.4 1\"/>",
+            "    <geom name=\"{}\" type=\"box\" pos=\"{} {} {}\" size=\"{} {} {}\" friction=\"{} 0.005 0.0001\" priority=\"1\" solref=\"{SOLREF}\" solimp=\"{SOLIMP}\" {cell} rgba=\"0.6 0.5 0.4 1\"/>",
             escape(&name),
             num(centre[0]),
             num(centre[1]),
@@ -105,13 +110,20 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         };
         let _ = writeln!(
             body,
-            "    <geom name=\"{}\" {shape} {} rgba=\"0.7 0.3 0.3 1\"/>",
+            "    <geom name=\"{}\" {shape} {} {cell} rgba=\"0.7 0.3 0.3 1\"/>",
             escape(&o.name),
             pose(&o.pose.to_isometry())
         );
     }
     let object = &world.object;
     let size = half_size(scenario);
+    // An object without a `size` has no shape in coop's collision model either: its
+    // box here is only the faces the fingers close on, which the arms pass through.
+    let object_bits = if scenario.object_size.is_some() {
+        cell.clone()
+    } else {
+        "contype=\"1\" conaffinity=\"1\"".to_string()
+    };
     let _ = writeln!(body, "    <body name=\"object\" {}>", pose(&object.pose));
     let _ = writeln!(body, "      <freejoint name=\"object\"/>");
     let _ = writeln!(
@@ -122,7 +134,7 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
     );
     let _ = writeln!(
         body,
-        "      <geom name=\"object\" type=\"box\" size=\"{}\" rgba=\"0.2 0.4 0.8 1\"/>",
+        "      <geom name=\"object\" type=\"box\" size=\"{}\" {object_bits} rgba=\"0.2 0.4 0.8 1\"/>",
         vec3(&size)
     );
     let _ = writeln!(body, "    </body>");
@@ -135,6 +147,8 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
     );
     let mut sensors = String::new();
     let mut actuators = String::new();
+    let mut assets = String::new();
+    let mut excludes = String::new();
     let mut equalities = String::new();
     for (i, a) in scenario.arms.iter().enumerate() {
         let p = arm::prefix(i);
@@ -145,7 +159,12 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         let tool = format!(
             "<body name=\"{p}tool\">\n  <site name=\"{p}sensor\"/>\n  {}\n{}</body>",
             pad.replace("PAD", &format!("{p}pad")),
-            fingers.gripper(&p, &scenario.grasp_stiffness, &scenario.grasp_damping)
+            fingers.gripper(
+                &p,
+                &scenario.grasp_stiffness,
+                &scenario.grasp_damping,
+                &bits.pads(i)
+            )
         );
         actuators.push_str(&fingers.actuators(&p));
         equalities.push_str(&fingers.coupling(&p));
@@ -165,7 +184,35 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         if let Some(rest) = model.bodies[last].removed(&gripper).filter(rigid) {
             model.bodies[last] = rest;
         }
-        arm::write_chain(&mut body, &model, &p, 2, &tool)?;
+        // coop's collision model of the arm, body by body (base first).
+        let shapes = coop_collision::arm::ArmShapes::of(&a.model, a.collision_radius);
+        let links = bits.links(i);
+        let names = |k: usize| {
+            a.model
+                .body_names
+                .get(k)
+                .cloned()
+                .unwrap_or_else(|| format!("link{k}"))
+        };
+        let geoms: Vec<String> = std::iter::once(shapes::geoms(
+            &shapes.base,
+            &format!("{p}{}", a.model.base_name),
+            &links,
+            &mut assets,
+        ))
+        .chain(shapes.bodies.iter().enumerate().map(|(k, parts)| {
+            shapes::geoms(parts, &format!("{p}{}", names(k)), &links, &mut assets)
+        }))
+        .collect();
+        arm::write_chain(&mut body, &model, &p, 2, &tool, &geoms)?;
+        // The link the gripper is on touches the object it holds, as coop's
+        // allowed-collision rules have it (the flange at the face it grasps): not a
+        // collision, and no path for the squeeze beside the wrist sensor.
+        let _ = writeln!(
+            excludes,
+            "    <exclude body1=\"{}\" body2=\"object\"/>",
+            escape(&format!("{p}{}", names(a.model.dof() - 1)))
+        );
         let _ = writeln!(
             sensors,
             "    <force name=\"{p}force\" site=\"{p}sensor\"/>\n    <torque name=\"{p}torque\" site=\"{p}sensor\"/>"
@@ -177,7 +224,7 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         vec3(&scenario.gravity)
     );
     let sensors = format!(
-        "  <equality>\n{equalities}  </equality>\n  <actuator>\n{actuators}  </actuator>\n  <sensor>\n{sensors}  </sensor>\n"
+        "  <asset>\n{assets}  </asset>\n  <contact>\n{excludes}  </contact>\n  <equality>\n{equalities}  </equality>\n  <actuator>\n{actuators}  </actuator>\n  <sensor>\n{sensors}  </sensor>\n"
     );
     Ok(super::xml::document(
         &scenario.name,

@@ -111,7 +111,13 @@ impl Fingers {
     /// actuators `{prefix}finger_a|b`, pads `{prefix}finger_a|b_pad`). The palm's
     /// mass and inertia are the least that keep each spring's ω·Δt ≤ 1 at a 1 ms
     /// step (explicit springs), 0.1 kg and 1e-3 kg·m² for the shipped grasps.
-    pub fn gripper(&self, prefix: &str, stiffness: &[f64; 6], damping: &[f64; 6]) -> String {
+    pub fn gripper(
+        &self,
+        prefix: &str,
+        stiffness: &[f64; 6],
+        damping: &[f64; 6],
+        pad_bits: &str,
+    ) -> String {
         let (mass, inertia) = palm(stiffness);
         let mut out = format!(
             "<body name=\"{prefix}palm\">\n  <inertial pos=\"0 0 0\" mass=\"{}\" diaginertia=\"{i} {i} {i}\"/>\n",
@@ -132,7 +138,7 @@ impl Fingers {
                 num(damping[j])
             );
         }
-        out.push_str(&self.bodies(prefix));
+        out.push_str(&self.bodies(prefix, pad_bits));
         out.push_str("</body>\n");
         out
     }
@@ -159,7 +165,7 @@ impl Fingers {
     }
 
     /// The two finger bodies; names as [`Self::gripper`] says.
-    fn bodies(&self, prefix: &str) -> String {
+    fn bodies(&self, prefix: &str, pad_bits: &str) -> String {
         let mut out = String::new();
         let (hy, hz, cz) = self.pad;
         for (side, sign) in [("a", 1.0), ("b", -1.0)] {
@@ -171,7 +177,7 @@ impl Fingers {
                  <joint name=\"{prefix}finger_{side}\" type=\"slide\" axis=\"{} 0 0\" range=\"0 {}\" limited=\"true\" damping=\"1\"/>\n  \
                  <inertial pos=\"{} 0 {}\" mass=\"{}\" diaginertia=\"{i} {i} {i}\"/>\n  \
                  <geom name=\"{prefix}finger_{side}_pad\" type=\"box\" pos=\"{} 0 {}\" size=\"{} {} {}\" \
-                 condim=\"4\" friction=\"{} 0.01 0\" priority=\"1\" solref=\"{SOLREF}\" solimp=\"{SOLIMP}\" rgba=\"0.15 0.15 0.15 1\"/>\n  \
+                 condim=\"4\" friction=\"{} 0.01 0\" {pad_bits} priority=\"1\" solref=\"{SOLREF}\" solimp=\"{SOLIMP}\" rgba=\"0.15 0.15 0.15 1\"/>\n  \
                  <geom type=\"box\" pos=\"{} 0 {}\" size=\"{} {} {}\" contype=\"0\" conaffinity=\"0\" rgba=\"0.5 0.5 0.5 1\"/>\n\
                  </body>",
                 num(-sign),

@@ -10,12 +10,14 @@
 //! - [`cell`]: a scenario's whole cell as the world has it (supports, obstacles, the
 //!   box as a free body, the arms with their tools' pads);
 //! - [`fingers`]: the gripper's two fingers that grasp by contact;
+//! - [`shapes`]: the arms' collision geometry, coop's collision model's solids;
 //! - [`xml`]: number and pose formatting, exact to the last bit;
 //! - [`world_job`]: what the MuJoCo world process reads beside the model.
 
 pub mod arm;
 pub mod cell;
 pub mod fingers;
+pub mod shapes;
 pub mod xml;
 
 use std::path::{Path, PathBuf};
@@ -104,7 +106,7 @@ pub fn arms_only(
 ) -> Result<String, arm::UnphysicalBody> {
     let mut body = String::new();
     for (i, a) in arms.iter().enumerate() {
-        arm::write_chain(&mut body, a, &arm::prefix(i), 2, "")?;
+        arm::write_chain(&mut body, a, &arm::prefix(i), 2, "", &[])?;
     }
     Ok(xml::document(
         name,

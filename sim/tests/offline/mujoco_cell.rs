@@ -267,3 +267,59 @@ fn the_fingers_hold_the_box_above_the_coulomb_limit_and_it_slips_below() {
     assert!(slip_over < 1e-3, "{over} N slipped: {slip_over} m");
     std::fs::remove_dir_all(&out).ok();
 }
+
+/// The arms collide in MuJoCo by coop's own collision model (`sim/src/mjcf/shapes.rs`)
+/// and the world reports it (`worlds/mujoco/contact_check.py` reads the contacts as
+/// `world.py` does): two-arm-pick-place's arms where they start touch nothing — not
+/// the floor they stand on, not each other, not themselves; arm 0 with its shoulder
+/// 0.5 rad lower drives its wrist into the table, and each of its three links is
+/// reported against it, by name.
+#[test]
+fn an_arm_driven_into_the_table_is_a_collision_mujoco_reports() {
+    let test = "an_arm_driven_into_the_table_is_a_collision_mujoco_reports";
+    let Some(python) = common::mujoco_python() else {
+        coop_testkit::gate::skip(test, "MuJoCo's collisions", common::NO_MUJOCO);
+        return;
+    };
+    let out = common::temp_out("mjcf-collide");
+    let job = common::sim_mjcf("two-arm-pick-place", &out);
+    let s = common::scenario("two-arm-pick-place");
+    let start: Vec<Vec<f64>> = s.arms.iter().map(|a| a.q_start.clone()).collect();
+    let collisions = |q: &Vec<Vec<f64>>| -> Vec<(String, String)> {
+        let v = common::mujoco_script(
+            &python,
+            "contact_check.py",
+            &["--job", job.to_str().unwrap()],
+            Some(&serde_json::json!({ "q": q })),
+        );
+        v["collisions"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| {
+                (
+                    c["a"].as_str().unwrap().to_string(),
+                    c["b"].as_str().unwrap().to_string(),
+                )
+            })
+            .collect()
+    };
+    assert_eq!(collisions(&start), Vec::<(String, String)>::new());
+    let mut low = start.clone();
+    low[0][1] += 0.5;
+    let hit = collisions(&low);
+    println!("{hit:?}");
+    for link in ["wrist_1_link", "wrist_2_link", "wrist_3_link"] {
+        assert!(
+            hit.iter()
+                .any(|(a, b)| a.starts_with(&format!("arm0_{link}")) && b == "table"),
+            "{link} against the table: {hit:?}"
+        );
+    }
+    assert!(
+        hit.iter()
+            .all(|(a, b)| a.starts_with("arm0_") && !b.starts_with("arm")),
+        "only arm 0, against the cell: {hit:?}"
+    );
+    std::fs::remove_dir_all(&out).ok();
+}
