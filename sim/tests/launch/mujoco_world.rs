@@ -175,7 +175,8 @@ fn two_arm_pick_place_carries_in_mujoco() {
 /// `the_fingers_hold_the_box_above_the_coulomb_limit_and_it_slips_below`): the squeeze
 /// slides the box through the fingers once the grasp is confirmed. The coordinator
 /// notices — the carry's task ends `grasp_slipped` naming the squeeze it holds —
-/// rather than carrying on as if it held; MuJoCo measures the slip.
+/// rather than carrying on as if it held, and holds with what the grasp holds (no
+/// trip, no collision); MuJoCo measures the slip (3.6 and 5.4 mm measured).
 #[test]
 fn a_grip_too_weak_slips_in_mujoco_and_the_coordinator_notices() {
     let test = "a_grip_too_weak_slips_in_mujoco_and_the_coordinator_notices";
@@ -246,5 +247,7 @@ fn a_grip_too_weak_slips_in_mujoco_and_the_coordinator_notices() {
         "MuJoCo saw it slip: {:?}",
         m.world.slip_max_m
     );
+    assert!(m.trip.is_none(), "held, not tripped: {:?}", m.trip);
+    assert!(m.world.collisions.is_empty(), "{:?}", m.world.collisions);
     std::fs::remove_dir_all(&out).ok();
 }

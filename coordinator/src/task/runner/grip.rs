@@ -4,7 +4,9 @@
 //! while the arms close in on an object that slides between them. The rule: the
 //! measured internal force of a pair, along its desired squeeze, below
 //! `contact_fraction` of it for `contact_window_s` without a break, is a slipped
-//! grasp (a lossy link's extrapolated states last a few steps; a slip lasts).
+//! grasp (a lossy link's extrapolated states last a few steps; a slip lasts). The
+//! task is aborted, and the cell holds the object with the internal force the grasp
+//! still holds (`phases.rs`, `abort`).
 
 use coop_protocol::task::{Phase, Refusal};
 use nalgebra::Vector6;

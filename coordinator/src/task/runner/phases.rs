@@ -666,7 +666,14 @@ impl TaskRunner {
         match self.stage.law() {
             Law::Cooperative if reason.check != "missed_grasp" => {
                 let pose = *state.absolute_pose();
-                let program = hold_program(&pose, steady(&self.squeeze_now()));
+                // A grasp that slipped cannot hold the task's squeeze: asking for it
+                // would close the arms in on the sliding object. Hold what it holds.
+                let squeeze = if reason.check == "grasp_slipped" {
+                    state.h_r_object().to_vec()
+                } else {
+                    self.squeeze_now()
+                };
+                let program = hold_program(&pose, steady(&squeeze));
                 self.decide(program, 0.0);
                 self.finish(now_ns, TaskOutcome::Aborted, Some(reason));
                 self.enter(Stage::HoldObject, now_ns, supervisor, state, inputs);
