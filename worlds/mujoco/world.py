@@ -81,13 +81,16 @@ class Arm:
         # weight the sensor reads, compensated as a gripper's known mass is).
         self.finger_act = [model.actuator(n).id for n in sorted(fingers)]
         self.finger_qpos = [model.joint(n).qposadr[0] for n in sorted(fingers)]
-        self.mount_joints = [prefix + "grasp_" + n for n in ("x", "y", "z", "rx", "ry", "rz")]
-        self.mount = [model.joint(n).qposadr[0] for n in self.mount_joints]
+        # The compliant mount's joints: positions (the trace's), velocities.
+        mount = [model.joint(prefix + "grasp_" + n) for n in ("x", "y", "z", "rx", "ry", "rz")]
+        self.mount = [j.qposadr[0] for j in mount]
+        self.mount_dofs = [j.dofadr[0] for j in mount]
         self.finger_pads = [model.geom(n + "_pad").id for n in sorted(fingers)]
         # Every body behind the sensor (the palm, the fingers): the sensor reads their
         # weight, which the driver takes out.
-        tool = model.body(prefix + "tool").id
-        self.gripper_bodies = [b for b in range(model.nbody) if b != tool and self._under(model, b, tool)]
+        self.gripper_bodies = [
+            b for b in range(model.nbody) if b != self.tool and self._under(model, b, self.tool)
+        ]
         self.gripper_masses = model.body_mass[self.gripper_bodies].copy()
         self.gripper_mass = float(self.gripper_masses.sum())
         self.pad_normal = [0.0, 0.0]  # each pad's normal force on the box, N
@@ -247,7 +250,7 @@ def lock_mounts(model, arms):
     """The spring holds the box by the tool body: the fingers' compliant mount is
     locked (its palm would ring on its springs, and the sensor with it)."""
     for a in arms:
-        model.dof_armature[[model.joint(n).dofadr[0] for n in a.mount_joints]] = BRAKE_ARMATURE
+        model.dof_armature[a.mount_dofs] = BRAKE_ARMATURE
 
 
 def braked_step(model, data, arms, held):
@@ -266,7 +269,7 @@ def settle_held(model, data, arms, seconds=0.5):
     """A scripted carry's box at rest in the closed fingers before the world serves
     (coop's own world starts it at rest in its springs): the arms braked, the
     grippers' mounts damped hard, `seconds` of physics, then the clock back to 0."""
-    mounts = [model.joint(a.mount_joints[k]).dofadr[0] for a in arms for k in range(6)]
+    mounts = [d for a in arms for d in a.mount_dofs]
     damping = model.dof_damping[mounts].copy()
     model.dof_damping[mounts] = damping * 50.0
     for a in arms:
@@ -306,7 +309,8 @@ class SensorModel:
     (`joint_velocity = false`). Without a `[sensors]` section, ideal."""
 
     def __init__(self, spec, period, seed, tools, gravity):
-        self.noise = np.array([spec.get("force_noise", [0.0, 0.0])[0]] * 3 + [spec.get("force_noise", [0.0, 0.0])[1]] * 3)
+        noise = spec.get("force_noise", [0.0, 0.0])
+        self.noise = np.array([noise[0]] * 3 + [noise[1]] * 3)
         self.bias = np.array(spec.get("force_bias", [0.0] * 6), dtype=float)
         rate = spec.get("force_drift", [0.0, 0.0])
         self.walk = np.array([rate[0]] * 3 + [rate[1]] * 3) * math.sqrt(period)
@@ -577,9 +581,8 @@ def main() -> None:
         if not a.take(msg, at):
             summary["torques_refused"] += 1
             return
-        # The steps before its arrival ran with the old torques.
-        # The steps before its arrival ran with the old torques (to the nearest step:
-        # at a 1 ms step, a torque that came within half the period acts on it all).
+        # The steps before its arrival ran with the old torques (at a 1 ms step, the
+        # period's one step: a torque acts from the next period).
         integrate_until(min(int((at - started) / step) + 1, substeps))
         if not a.braked:
             step_ratio = float(np.max(np.abs(a.tau - before) / a.effort))

@@ -65,11 +65,7 @@ pub fn write_chain(
     body_geoms(out, 0, 1);
     for (i, (j, b)) in m.joints.iter().zip(&m.bodies).enumerate() {
         let d = i + 1;
-        let name = m
-            .body_names
-            .get(i)
-            .cloned()
-            .unwrap_or_else(|| format!("link{i}"));
+        let name = body_name(m, i);
         let _ = writeln!(
             out,
             "{}<body name=\"{}\" {}>",
@@ -138,6 +134,24 @@ pub fn write_chain(
 /// The smallest mass MuJoCo takes for a moving body (its `mjMINVAL` is 1e-15).
 const LEAST_MASS: f64 = 1e-12;
 
+/// Moving body `i`'s name in `m`'s chain (before the arm's prefix): the model's,
+/// or `link{i}`.
+pub fn body_name(m: &ArmModel, i: usize) -> String {
+    m.body_names
+        .get(i)
+        .cloned()
+        .unwrap_or_else(|| format!("link{i}"))
+}
+
+/// Whether MuJoCo takes `b` as it is: a mass of at least [`LEAST_MASS`], and
+/// principal inertias that are positive and satisfy A + B ≥ C.
+pub fn rigid(b: &RigidInertia) -> bool {
+    let d = b.inertia.symmetric_eigen().eigenvalues;
+    let (l0, l1, l2) = (d[0], d[1], d[2]);
+    let triangle = l0 + l1 >= l2 && l1 + l2 >= l0 && l0 + l2 >= l1;
+    b.mass > LEAST_MASS && d.min() > 0.0 && triangle
+}
+
 /// Body `b` as MuJoCo can take it. A DH table may give a body no mass and only its
 /// inertia about its joint (PUMA 560's waist: I_yy = 0.35 alone), which no rigid
 /// body has. For the first body of a fixed base that is exact to change: it only
@@ -145,13 +159,11 @@ const LEAST_MASS: f64 = 1e-12;
 /// about the axis act — it gets `LEAST_MASS` on the axis and I + (aᵀ I a)(1 − a aᵀ).
 /// Any other such body is refused with the reason.
 fn physical(b: &RigidInertia, j: &Joint, first: bool) -> Result<RigidInertia, String> {
-    let d = b.inertia.symmetric_eigen().eigenvalues;
-    let (l0, l1, l2) = (d[0], d[1], d[2]);
-    let triangle = l0 + l1 >= l2 && l1 + l2 >= l0 && l0 + l2 >= l1;
-    let fine = b.mass > LEAST_MASS && d.min() > 0.0 && triangle;
-    if fine {
+    if rigid(b) {
         return Ok(*b);
     }
+    let d = b.inertia.symmetric_eigen().eigenvalues;
+    let (l0, l1, l2) = (d[0], d[1], d[2]);
     if !first || j.kind != JointKind::Revolute {
         return Err(format!(
             "mass {} kg and principal inertias {l0}, {l1}, {l2} kg·m² are no rigid body's (MuJoCo needs a positive mass and A + B ≥ C)",

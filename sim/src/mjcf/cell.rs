@@ -42,17 +42,6 @@ pub fn half_size(scenario: &Scenario) -> nalgebra::Vector3<f64> {
     })
 }
 
-/// Whether `b` is a rigid body MuJoCo takes: a positive mass and principal
-/// inertias that are positive and satisfy the triangle inequality.
-fn rigid(b: &arm_dynamics::RigidInertia) -> bool {
-    let d = b.inertia.symmetric_eigen().eigenvalues;
-    b.mass > 0.0
-        && d.min() > 0.0
-        && d[0] + d[1] >= d[2]
-        && d[1] + d[2] >= d[0]
-        && d[0] + d[2] >= d[1]
-}
-
 /// The cell of `scenario` as MJCF, its time step the scenario's physics step.
 pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
     let world = crate::world::World::new(scenario);
@@ -174,26 +163,16 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         // link (the FR3's) keeps them as a model error of the gripper's 0.14 kg.
         let mut model = world.arm_dynamics(i).model().clone();
         let gripper = fingers
-            .inertia(&scenario.grasp_stiffness)
+            .mass_point(&scenario.grasp_stiffness)
             .transformed(&model.tip);
-        let gripper = arm_dynamics::RigidInertia {
-            inertia: nalgebra::Matrix3::zeros(),
-            ..gripper
-        };
         let last = model.bodies.len() - 1;
-        if let Some(rest) = model.bodies[last].removed(&gripper).filter(rigid) {
+        if let Some(rest) = model.bodies[last].removed(&gripper).filter(arm::rigid) {
             model.bodies[last] = rest;
         }
         // coop's collision model of the arm, body by body (base first).
         let shapes = coop_collision::arm::ArmShapes::of(&a.model, a.collision_radius);
         let links = bits.links(i);
-        let names = |k: usize| {
-            a.model
-                .body_names
-                .get(k)
-                .cloned()
-                .unwrap_or_else(|| format!("link{k}"))
-        };
+        let names = |k: usize| arm::body_name(&a.model, k);
         let geoms: Vec<String> = std::iter::once(shapes::geoms(
             &shapes.base,
             &format!("{p}{}", a.model.base_name),
@@ -223,13 +202,8 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         num(scenario.physics_step_ns as f64 * 1e-9),
         vec3(&scenario.gravity)
     );
-    let sensors = format!(
+    let after = format!(
         "  <asset>\n{assets}  </asset>\n  <contact>\n{excludes}  </contact>\n  <equality>\n{equalities}  </equality>\n  <actuator>\n{actuators}  </actuator>\n  <sensor>\n{sensors}  </sensor>\n"
     );
-    Ok(super::xml::document(
-        &scenario.name,
-        &option,
-        &body,
-        &sensors,
-    ))
+    Ok(super::xml::document(&scenario.name, &option, &body, &after))
 }

@@ -32,7 +32,7 @@ pub const SOLREF: &str = "0.004 1";
 pub const SOLIMP: &str = "0.95 0.99 0.001";
 
 /// Each finger's mass, kg (taken out of the tool lumped into the last link, as the
-/// palm's is: [`Fingers::inertia`]).
+/// palm's is: [`Fingers::mass_point`]).
 pub const FINGER_MASS: f64 = 0.02;
 
 /// Each finger's rotational inertia about its centre, kg·m².
@@ -58,6 +58,12 @@ const PAD_HALF_THICKNESS: f64 = 0.005;
 /// How far past the face a closed finger aims, m: the actuator's force is at its
 /// limit long before, so a finger presses with the grip force.
 const OVERTRAVEL: f64 = 0.01;
+
+/// A finger's joint travel from open to its closed target, m: past the face by
+/// [`OVERTRAVEL`].
+pub fn travel(spec: &FingersToml) -> f64 {
+    spec.opening + OVERTRAVEL
+}
 
 /// The fingers of one gripper.
 #[derive(Debug, Clone, PartialEq)]
@@ -86,7 +92,7 @@ impl Fingers {
         let half_width = 0.5 * extent(0);
         let half_y = (0.4 * extent(1)).min(0.03);
         let half_z = (0.2 * extent(2)).min(0.03);
-        let travel = spec.opening + OVERTRAVEL;
+        let travel = travel(&spec);
         // Saturated at the grip force from half the overtravel on; damped to a
         // critical ratio with the finger's mass.
         let kp = spec.grip_force / (0.5 * OVERTRAVEL);
@@ -144,24 +150,30 @@ impl Fingers {
     }
 
     /// The whole gripper behind the wrist sensor (palm and fingers, the fingers
-    /// touching the faces) as one body in the tool frame: the cell takes its mass
-    /// out of the tool lumped into the last link, so that the arm, the tool and the
-    /// gripper weigh what coop's model says.
-    pub fn inertia(&self, stiffness: &[f64; 6]) -> RigidInertia {
-        let (mass, inertia) = palm(stiffness);
-        let palm = RigidInertia {
-            mass,
-            com: Vector3::zeros(),
-            inertia: Matrix3::identity() * inertia,
-        };
-        [1.0, -1.0].iter().fold(palm, |body, sign| {
-            let x = sign * (self.half_width + PAD_HALF_THICKNESS);
-            body.combined(&RigidInertia {
-                mass: FINGER_MASS,
-                com: Vector3::new(x, 0.0, self.pad.2),
-                inertia: Matrix3::identity() * FINGER_INERTIA,
+    /// touching the faces) as a point mass at its centre of mass, tool frame: what
+    /// the cell takes out of the tool lumped into the last link, so that the arm,
+    /// the tool and the gripper weigh what coop's model says (their rotational
+    /// inertia stays in the link: taken out too, the fingers spread across a wide
+    /// box would leave no rigid body).
+    pub fn mass_point(&self, stiffness: &[f64; 6]) -> RigidInertia {
+        let (palm_mass, _) = palm(stiffness);
+        let mass = palm_mass + 2.0 * FINGER_MASS;
+        // The palm at the tool's origin, the fingers where they touch the faces.
+        let fingers: Vector3<f64> = [1.0, -1.0]
+            .iter()
+            .map(|sign| {
+                Vector3::new(
+                    sign * (self.half_width + PAD_HALF_THICKNESS),
+                    0.0,
+                    self.pad.2,
+                )
             })
-        })
+            .sum();
+        RigidInertia {
+            mass,
+            com: fingers * (FINGER_MASS / mass),
+            inertia: Matrix3::zeros(),
+        }
     }
 
     /// The two finger bodies; names as [`Self::gripper`] says.

@@ -45,7 +45,7 @@ pub fn write(scenario: &Scenario, dir: &Path) -> anyhow::Result<(PathBuf, PathBu
 /// What `worlds/mujoco/world.py` needs beside the model `mjcf_file` (a file name in
 /// the same folder): the control period, s; every `TRUTH_EVERY` periods a truth; the distance within which a closing gripper takes hold, m, and
 /// the grasp spring's stiffness and damping (grasp-frame axes); the fingers' joint
-/// positions touching and closed, their grip force, friction and mass; the seed and
+/// positions touching and closed, their grip force and friction; the seed and
 /// the `[sensors]` imperfections, and each arm's true tool; whether the box
 /// starts held (a scripted carry); per arm its joint-name prefix, start joints and
 /// effort limits.
@@ -63,10 +63,9 @@ pub fn world_job(scenario: &Scenario, mjcf_file: &str) -> serde_json::Value {
         // its pad touches the face and where a closed one aims, m.
         "fingers": {
             "touching": scenario.fingers.opening,
-            "closed": fingers::Fingers::new(&nalgebra::Vector3::zeros(), &nalgebra::Isometry3::identity(), scenario.fingers).travel,
+            "closed": fingers::travel(&scenario.fingers),
             "grip_force_n": scenario.fingers.grip_force,
             "friction": scenario.fingers.friction,
-            "mass_kg": fingers::FINGER_MASS,
         },
         // The wrist and joint sensors' imperfections (`[sensors]`), seeded.
         "seed": scenario.seed,

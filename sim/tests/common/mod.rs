@@ -114,8 +114,19 @@ pub fn coordinator_endpoint(
 /// `sim run` of shipped scenario `name` with `args`, writing into `out`; it must
 /// succeed (its stderr is the failure's message). Returns its output.
 pub fn sim_run(name: &str, args: &[&str], out: &std::path::Path) -> std::process::Output {
+    sim_on("run", name, args, out)
+}
+
+/// `sim SUBCOMMAND` of shipped scenario `name` with `args`, writing into `out`; it
+/// must succeed (its stderr is the failure's message). Returns its output.
+fn sim_on(
+    subcommand: &str,
+    name: &str,
+    args: &[&str],
+    out: &std::path::Path,
+) -> std::process::Output {
     let run = std::process::Command::new(env!("CARGO_BIN_EXE_sim"))
-        .arg("run")
+        .arg(subcommand)
         .arg(scenario_path(name))
         .args(args)
         .arg("--out")
@@ -124,10 +135,27 @@ pub fn sim_run(name: &str, args: &[&str], out: &std::path::Path) -> std::process
         .unwrap();
     assert!(
         run.status.success(),
-        "{}",
+        "sim {subcommand} {name}: {}",
         String::from_utf8_lossy(&run.stderr)
     );
     run
+}
+
+/// Shipped scenario `name`'s text for a variant called `variant` written anywhere:
+/// renamed, its UR5 model's path made absolute. The test edits the rest.
+pub fn scenario_variant(name: &str, variant: &str) -> String {
+    let shipped = scenario_path(name);
+    let arms = shipped.parent().unwrap().join("../arms/ur5.urdf");
+    std::fs::read_to_string(&shipped)
+        .unwrap()
+        .replace(
+            "\"../arms/ur5.urdf\"",
+            &format!("{:?}", arms.canonicalize().unwrap()),
+        )
+        .replace(
+            &format!("name = \"{name}\""),
+            &format!("name = \"{variant}\""),
+        )
 }
 
 /// A shipped scenario, loaded.
@@ -385,18 +413,7 @@ pub fn mujoco_world_python() -> Option<PathBuf> {
 /// `sim mjcf SCENARIO --out OUT`: the cell's MJCF and the MuJoCo world's settings
 /// written into `out`; the path of the settings (`NAME.world.json`).
 pub fn sim_mjcf(name: &str, out: &std::path::Path) -> PathBuf {
-    let run = std::process::Command::new(env!("CARGO_BIN_EXE_sim"))
-        .arg("mjcf")
-        .arg(scenario_path(name))
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "sim mjcf {name}: {}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    sim_on("mjcf", name, &[], out);
     out.join(format!("{name}.world.json"))
 }
 

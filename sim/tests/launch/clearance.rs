@@ -25,19 +25,10 @@ fn over_zenoh_a_reference_pushed_at_a_post_is_stopped_before_it_touches() {
     let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("launch-clearance");
     std::fs::create_dir_all(&out).unwrap();
-    let shipped = common::scenario_path("two-arm-carry");
-    let arms = shipped.parent().unwrap().join("../arms/ur5.urdf");
-    let text = std::fs::read_to_string(&shipped)
-        .unwrap()
-        .replace(
-            "\"../arms/ur5.urdf\"",
-            &format!("{:?}", arms.canonicalize().unwrap()),
-        )
-        .replace("name = \"two-arm-carry\"", "name = \"two-arm-post\"")
-        .replace(
-            "pose = { xyz = [0.30, 0.0, 0.35] }",
-            "pose = { xyz = [0.30, 0.0, 0.35] }\nsize = [0.3, 0.4, 0.2]",
-        );
+    let text = common::scenario_variant("two-arm-carry", "two-arm-post").replace(
+        "pose = { xyz = [0.30, 0.0, 0.35] }",
+        "pose = { xyz = [0.30, 0.0, 0.35] }\nsize = [0.3, 0.4, 0.2]",
+    );
     let file = out.join("two-arm-post.toml");
     std::fs::write(
         &file,

@@ -187,24 +187,12 @@ fn a_grip_too_weak_slips_in_mujoco_and_the_coordinator_notices() {
     let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("mujoco-weak");
     std::fs::create_dir_all(&out).unwrap();
-    let shipped = common::scenario_path("two-arm-pick-place");
-    let arms = shipped.parent().unwrap().join("../arms/ur5.urdf");
     let capture = "capture = { position = 0.005, angle = 0.05 }";
-    let text = std::fs::read_to_string(&shipped)
-        .unwrap()
-        .replace(
-            "\"../arms/ur5.urdf\"",
-            &format!("{:?}", arms.canonicalize().unwrap()),
-        )
-        .replace(
-            "name = \"two-arm-pick-place\"",
-            "name = \"two-arm-weak-grip\"",
-        )
-        .replacen(
-            capture,
-            &format!("{capture}\nfingers = {{ grip_force = 8.0 }}"),
-            1,
-        );
+    let text = common::scenario_variant("two-arm-pick-place", "two-arm-weak-grip").replacen(
+        capture,
+        &format!("{capture}\nfingers = {{ grip_force = 8.0 }}"),
+        1,
+    );
     assert!(
         text.contains("grip_force = 8.0"),
         "the variant grips weakly"
