@@ -79,6 +79,12 @@ enum Command {
     /// Start the world, one agent per arm and the coordinator as separate processes
     /// over Zenoh on loopback, in real time; write metrics, record and report.
     Launch(LaunchArgs),
+    /// Launch one scenario in coop's world and then in MuJoCo's (docs/worlds.md) and
+    /// print the same table for each: tracking, internal force measured and true,
+    /// torque peaks, each task's outcome, placement and phase times; writes
+    /// OUT/compare.md, OUT/compare.json and each launch's outputs in OUT/coop and
+    /// OUT/mujoco.
+    Compare(CompareArgs),
     /// Feed a coordinator core the inputs of a record (`run.mcap` of `sim run` or `sim
     /// launch`, or `coordinator --record`) exactly as they were handled, and compare
     /// its commands with the recorded ones: exit 0 only when every one is equal.
@@ -369,6 +375,63 @@ struct LaunchArgs {
     faults: coop_link::FaultArgs,
 }
 
+/// `sim compare`'s arguments.
+#[derive(clap::Args)]
+struct CompareArgs {
+    /// Scenario file (config/scenarios/*.toml).
+    scenario: PathBuf,
+    /// Output folder (default runs/NAME-compare).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Override the scenario's duration, s.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Write each launch's run.mcap.
+    #[arg(long)]
+    record: bool,
+    /// Run the launched processes at normal priority.
+    #[arg(long)]
+    no_rt: bool,
+    /// How MuJoCo's closed grippers hold the object (as `sim launch --grasp`).
+    #[arg(long, value_enum, default_value = "contact")]
+    grasp: sim::launch::MujocoGrasp,
+}
+
+/// `sim compare`: both launches, the table printed.
+fn compare(args: CompareArgs) -> anyhow::Result<()> {
+    let python = sim::launch::mujoco_python()?;
+    let name = sim::Scenario::load(&args.scenario)?.name;
+    let out = args
+        .out
+        .unwrap_or_else(|| PathBuf::from("runs").join(format!("{name}-compare")));
+    let base = sim::launch::LaunchOptions {
+        scenario: args.scenario,
+        out: None,
+        duration: args.duration,
+        record: args.record,
+        faults: Default::default(),
+        live: false,
+        low_latency: true,
+        rt_priority: (!args.no_rt).then_some(20),
+        secure: false,
+        chaos: None,
+        gathered: false,
+        remedies: Default::default(),
+        view: None,
+        ros: None,
+        calibration: None,
+        mujoco: None,
+        mujoco_grasp: args.grasp,
+    };
+    let c = sim::launch::compare::compare(&base, &out, python, args.grasp)?;
+    println!("{}", c.table());
+    eprintln!(
+        "sim compare: the table in {}",
+        out.join("compare.md").display()
+    );
+    Ok(())
+}
+
 /// Which world `sim launch` runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum WorldKind {
@@ -376,35 +439,6 @@ enum WorldKind {
     Coop,
     /// MuJoCo (`worlds/mujoco/world.py`).
     Mujoco,
-}
-
-/// The Python that runs the MuJoCo world: `COOP_MUJOCO_PYTHON` (or the tests'
-/// `COOP_FRANKA_PYTHON`), or the venv of scripts/franka-sim-test.sh in the `target/`
-/// folder `sim` was built into; refused with the way out when it lacks a module.
-fn mujoco_python() -> anyhow::Result<PathBuf> {
-    let named =
-        std::env::var_os("COOP_MUJOCO_PYTHON").or_else(|| std::env::var_os("COOP_FRANKA_PYTHON"));
-    let python = match named {
-        Some(p) => PathBuf::from(p),
-        None => {
-            let exe = std::env::current_exe()?;
-            let target = exe.parent().and_then(|d| d.parent());
-            target
-                .map(|t| t.join("franka-sim/bin/python"))
-                .unwrap_or_else(|| PathBuf::from("python3"))
-        }
-    };
-    let ok = std::process::Command::new(&python)
-        .args(["-c", "import mujoco, numpy, zenoh, cbor2"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        anyhow::bail!(
-            "--world mujoco: {} lacks mujoco, numpy, eclipse-zenoh or cbor2: run scripts/franka-sim-test.sh --install-only (it makes target/franka-sim), or set COOP_MUJOCO_PYTHON",
-            python.display()
-        );
-    }
-    Ok(python)
 }
 
 /// `sim launch`: the options its arguments give.
@@ -433,7 +467,7 @@ fn launch(args: LaunchArgs) -> anyhow::Result<()> {
     } = args;
     let mujoco = match world {
         WorldKind::Coop => None,
-        WorldKind::Mujoco => Some(mujoco_python()?),
+        WorldKind::Mujoco => Some(sim::launch::mujoco_python()?),
     };
     sim::launch::launch(&sim::launch::LaunchOptions {
         scenario,
@@ -490,6 +524,7 @@ fn main() -> ExitCode {
         Command::Agent { args } => coop_nodes::agent::run(args).map(|_| ()),
         Command::Coordinator { args } => coop_nodes::coordinator::run(args).map(|_| ()),
         Command::Launch(args) => launch(args),
+        Command::Compare(args) => compare(args),
         Command::Run {
             scenario,
             out,

@@ -109,6 +109,21 @@ pub struct TaskMetrics {
     /// `internal_force_true_rms_n`, this task's cycles only), N.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub internal_force_true_rms_n: Option<f64>,
+    /// The phases it went through, in order, with how long each took (from the
+    /// status the run watched: 10 ms resolution in `sim launch`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub phases: Vec<PhaseTime>,
+}
+
+/// One phase of a task and its time.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct PhaseTime {
+    /// The phase (`approach`, `grasp`, `carry`, `place`, `release`, …).
+    pub phase: coop_protocol::task::Phase,
+    /// When the run's trace first showed the task in it, s.
+    pub started_s: f64,
+    /// Until the trace showed the next phase (or the task ended), s.
+    pub duration_s: f64,
 }
 
 /// How far a released object may move after its task ended and still count as left
@@ -175,6 +190,7 @@ impl TaskLog {
             estimated_place_error: e.estimate,
             absolute_position_rms_m: None,
             internal_force_true_rms_n: None,
+            phases: Vec::new(),
         });
     }
 
@@ -505,6 +521,7 @@ impl Recorder {
     /// force RMS, from its cycles.
     pub fn task_accuracy(&self, tasks: &mut [TaskMetrics]) {
         for t in tasks {
+            t.phases = phase_times(&self.trace, t.id, t.ended_s);
             let Some(&(_, n, abs_sq, true_sq)) = self.per_task.iter().find(|p| p.0 == t.id) else {
                 continue;
             };
@@ -576,4 +593,82 @@ fn median(values: impl Iterator<Item = f64>) -> f64 {
     }
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+/// Task `id`'s phases in the trace: each run of samples in one phase, from its first
+/// sample to the next phase's first (the last until `ended_s`).
+fn phase_times(trace: &[Sample], id: u64, ended_s: f64) -> Vec<PhaseTime> {
+    let mut phases: Vec<PhaseTime> = Vec::new();
+    let mut last_t = f64::NAN;
+    for s in trace.iter().filter(|s| s.task == Some(id)) {
+        if phases.last().is_none_or(|p| p.phase != s.phase) {
+            if let Some(p) = phases.last_mut() {
+                p.duration_s = s.t - p.started_s;
+            }
+            phases.push(PhaseTime {
+                phase: s.phase,
+                started_s: s.t,
+                duration_s: 0.0,
+            });
+        }
+        last_t = s.t;
+    }
+    if let Some(p) = phases.last_mut() {
+        p.duration_s = ended_s.max(last_t) - p.started_s;
+    }
+    phases
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use coop_protocol::task::Phase;
+
+    fn sample(t: f64, task: Option<u64>, phase: Phase) -> Sample {
+        Sample {
+            t,
+            phase,
+            task,
+            carried: false,
+            grasp_gap: vec![],
+            gripper_closed: vec![],
+            position_error: [0.0; 3],
+            orientation_error: [0.0; 3],
+            object_error: [0.0; 3],
+            reference: [0.0; 3],
+            object: [0.0; 3],
+            internal: vec![],
+            internal_desired: vec![],
+            torque_ratio: vec![],
+            clearance: f64::NAN,
+        }
+    }
+
+    #[test]
+    fn a_tasks_phases_are_timed_from_the_trace_until_it_ends() {
+        use Phase::*;
+        let trace: Vec<Sample> = [
+            (0.0, None, Idle),
+            (0.5, Some(1), Approach),
+            (1.0, Some(1), Approach),
+            (1.5, Some(1), Grasp),
+            (2.0, Some(1), Carry),
+            (3.0, Some(1), Carry),
+            (3.5, Some(2), Approach),
+        ]
+        .into_iter()
+        .map(|(t, task, p)| sample(t, task, p))
+        .collect();
+        let phases = phase_times(&trace, 1, 3.25);
+        let got: Vec<_> = phases
+            .iter()
+            .map(|p| (p.phase, p.started_s, p.duration_s))
+            .collect();
+        assert_eq!(
+            got,
+            vec![(Approach, 0.5, 1.0), (Grasp, 1.5, 0.5), (Carry, 2.0, 1.25)]
+        );
+        assert_eq!(phase_times(&trace, 2, 3.5)[0].duration_s, 0.0);
+        assert!(phase_times(&trace, 3, 9.0).is_empty());
+    }
 }

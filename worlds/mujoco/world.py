@@ -103,6 +103,13 @@ class Arm:
         self.armature = model.dof_armature[self.dofs].copy()
         self.tau = np.zeros(self.n)
         self.applied = np.zeros(self.n)
+        # The actuators as the scenario's [plant] has them: a first-order lag behind
+        # the (saturated) command, and a ripple that scales it with the joint angle.
+        act = spec.get("actuation", {})
+        self.lag_s = float(act.get("lag_s", 0.0))
+        self.ripple = float(act.get("ripple", 0.0))
+        self.ripple_periods = float(act.get("ripple_periods", 0.0))
+        self.motor = np.zeros(self.n)
         self.seq = 0
         self.last_at = None
         self.braked = True
@@ -111,6 +118,17 @@ class Arm:
         self.torques = 0
         self.refused = 0
         self.peak_applied = 0.0
+
+    def actuated(self, data, step):
+        """The torque the joints feel over the next `step` s: the applied command
+        through the actuator's lag, times its ripple at the joints' angles."""
+        if self.lag_s > 0.0:
+            self.motor += (self.applied - self.motor) * (1.0 - math.exp(-step / self.lag_s))
+        else:
+            self.motor[:] = self.applied
+        if self.ripple == 0.0:
+            return self.motor
+        return self.motor * (1.0 + self.ripple * np.sin(self.ripple_periods * data.qpos[self.qpos]))
 
     @staticmethod
     def _under(model, b, root):
@@ -557,7 +575,9 @@ def main() -> None:
                 mujoco.mj_step1(model, data)
             data.xfrc_applied[:] = 0.0
             for a in arms:
-                data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs] if a.braked else a.applied
+                # The actuator runs on while braked, as coop's world has it.
+                tau = a.actuated(data, step)
+                data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs] if a.braked else tau
                 grasp.apply(model, data, a, obj)
             held = [(a, data.qpos[a.qpos].copy()) for a in arms if a.braked]
             mujoco.mj_step2(model, data)

@@ -13,10 +13,12 @@
 //! - [`supervise`]: the processes started in order, watched, stopped in order.
 //! - [`watch`]: the launcher's own session: status and truth, the record, the metrics.
 //! - [`chaos`]: `--chaos N`, kills and restarts.
+//! - [`compare`]: `sim compare FILE`, a launch in each world and one table.
 //! - [`summary`]: the summaries collected into `metrics.json`; the printed rows.
 
 pub mod chaos;
 mod children;
+pub mod compare;
 mod options;
 mod plan;
 mod summary;
@@ -34,7 +36,7 @@ use coop_nodes::agent::AgentSummary;
 use serde::{Deserialize, Serialize};
 
 pub use children::{Process, free_endpoint};
-pub use options::{LaunchOptions, MujocoGrasp, Remedies};
+pub use options::{LaunchOptions, MujocoGrasp, Remedies, mujoco_python};
 use plan::Plan;
 use supervise::{Cell, Ending};
 

@@ -84,3 +84,32 @@ impl MujocoGrasp {
         }
     }
 }
+
+/// The Python that runs the MuJoCo world: `COOP_MUJOCO_PYTHON` (or the tests'
+/// `COOP_FRANKA_PYTHON`), or the venv of scripts/franka-sim-test.sh in the `target/`
+/// folder `sim` was built into; refused with the way out when it lacks a module.
+pub fn mujoco_python() -> anyhow::Result<PathBuf> {
+    let named =
+        std::env::var_os("COOP_MUJOCO_PYTHON").or_else(|| std::env::var_os("COOP_FRANKA_PYTHON"));
+    let python = match named {
+        Some(p) => PathBuf::from(p),
+        None => {
+            let exe = std::env::current_exe()?;
+            let target = exe.parent().and_then(|d| d.parent());
+            target
+                .map(|t| t.join("franka-sim/bin/python"))
+                .unwrap_or_else(|| PathBuf::from("python3"))
+        }
+    };
+    let ok = std::process::Command::new(&python)
+        .args(["-c", "import mujoco, numpy, zenoh, cbor2"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        anyhow::bail!(
+            "--world mujoco: {} lacks mujoco, numpy, eclipse-zenoh or cbor2: run scripts/franka-sim-test.sh --install-only (it makes target/franka-sim), or set COOP_MUJOCO_PYTHON",
+            python.display()
+        );
+    }
+    Ok(python)
+}

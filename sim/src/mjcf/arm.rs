@@ -34,11 +34,55 @@ pub struct UnphysicalBody {
     pub reason: String,
 }
 
+/// A joint's friction as MuJoCo models it: viscous `damping`, N·m·s/rad, and dry
+/// `frictionloss`, N·m (a constraint that holds the joint still below it and opposes
+/// its motion with it).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct JointDrag {
+    /// Viscous friction, N·m·s/rad.
+    pub damping: f64,
+    /// Dry (Coulomb) friction, N·m.
+    pub frictionloss: f64,
+}
+
+impl JointDrag {
+    /// Per joint, the `[plant]` friction of a scenario (viscous plus
+    /// `joint_friction`, and Coulomb) for an arm of `dof` joints; empty when the
+    /// plant has none. Its breakaway (`stiction`) has no MuJoCo counterpart: a
+    /// `frictionloss` is the same at rest and in motion, so it is the Coulomb level.
+    pub fn of_plant(plant: &crate::scenario::PlantToml, dof: usize) -> Vec<JointDrag> {
+        let f = plant.friction.as_ref();
+        if f.is_none() && plant.joint_friction == 0.0 {
+            return Vec::new();
+        }
+        (0..dof)
+            .map(|k| JointDrag {
+                damping: f.and_then(|f| f.viscous.get(k)).copied().unwrap_or(0.0)
+                    + plant.joint_friction,
+                frictionloss: f.and_then(|f| f.coulomb.get(k)).copied().unwrap_or(0.0),
+            })
+            .collect()
+    }
+
+    /// ` damping="…" frictionloss="…"`, each only when not zero.
+    fn attributes(&self) -> String {
+        let mut a = String::new();
+        if self.damping != 0.0 {
+            let _ = write!(a, " damping=\"{}\"", num(self.damping));
+        }
+        if self.frictionloss != 0.0 {
+            let _ = write!(a, " frictionloss=\"{}\"", num(self.frictionloss));
+        }
+        a
+    }
+}
+
 /// Appends arm `m`'s chain to `out`: a base body at `m.base` (fixed to its parent)
 /// and the moving bodies inside it, `indent` levels deep; `at_tip` (MJCF elements
 /// in the tip's frame, one per line, unindented) goes into the last body, placed at
 /// the tip; `geoms[0]` (the base's) and `geoms[i + 1]` (body i's), where given, go
-/// into those bodies the same way. Fails on a body MuJoCo
+/// into those bodies the same way; `drag[i]`, where given, is joint i's friction.
+/// Fails on a body MuJoCo
 /// refuses (no mass, or an inertia that is no rigid body's) unless it is the first,
 /// which turns about a fixed axis only and is given an equivalent one ([`physical`]).
 pub fn write_chain(
@@ -48,6 +92,7 @@ pub fn write_chain(
     indent: usize,
     at_tip: &str,
     geoms: &[String],
+    drag: &[JointDrag],
 ) -> Result<(), UnphysicalBody> {
     let pad = |d: usize| "  ".repeat(indent + d);
     let body_geoms = |out: &mut String, k: usize, d: usize| {
@@ -82,9 +127,10 @@ pub fn write_chain(
         } else {
             String::new()
         };
+        let drag = drag.get(i).map_or(String::new(), JointDrag::attributes);
         let _ = writeln!(
             out,
-            "{}<joint name=\"{}\" type=\"{kind}\" axis=\"{}\"{range} armature=\"{}\"/>",
+            "{}<joint name=\"{}\" type=\"{kind}\" axis=\"{}\"{range} armature=\"{}\"{drag}/>",
             pad(d + 1),
             escape(&format!("{prefix}{}", j.name)),
             vec3(&j.axis),
@@ -248,7 +294,7 @@ mod tests {
         // The same body further down the chain is refused, naming it.
         let mut bad = puma.clone();
         bad.bodies[1] = puma.bodies[0];
-        let err = write_chain(&mut String::new(), &bad, "p_", 0, "", &[]).unwrap_err();
+        let err = write_chain(&mut String::new(), &bad, "p_", 0, "", &[], &[]).unwrap_err();
         assert_eq!(err.body, bad.body_names[1]);
         assert!(err.to_string().contains("no rigid body's"), "{err}");
     }

@@ -183,7 +183,10 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
             shapes::geoms(parts, &format!("{p}{}", names(k)), &links, &mut assets)
         }))
         .collect();
-        arm::write_chain(&mut body, &model, &p, 2, &tool, &geoms)?;
+        // The plant's joint friction (`[plant]`): what two-arm-real's agents
+        // compensate has to be there.
+        let drag = arm::JointDrag::of_plant(&scenario.plant, model.dof());
+        arm::write_chain(&mut body, &model, &p, 2, &tool, &geoms, &drag)?;
         // The link the gripper is on touches the object it holds, as coop's
         // allowed-collision rules have it (the flange at the face it grasps): not a
         // collision, and no path for the squeeze beside the wrist sensor.

@@ -32,6 +32,12 @@ use crate::world_core::TRUTH_EVERY;
 /// Writes `scenario`'s cell into `dir`: `NAME.xml` ([`cell::cell`]) and beside it
 /// `NAME.world.json` ([`world_job`]); the paths of both, model first.
 pub fn write(scenario: &Scenario, dir: &Path) -> anyhow::Result<(PathBuf, PathBuf)> {
+    if scenario.plant.gravity_by_robot {
+        anyhow::bail!(
+            "{}: [plant] gravity_by_robot: the MuJoCo world applies the torques as sent and compensates no gravity for the arms; run it in coop's world",
+            scenario.file.display()
+        );
+    }
     let name = format!("{}.xml", scenario.name);
     let model = dir.join(&name);
     let xml = cell::cell(scenario)?;
@@ -48,7 +54,7 @@ pub fn write(scenario: &Scenario, dir: &Path) -> anyhow::Result<(PathBuf, PathBu
 /// positions touching and closed, their grip force and friction; the seed and
 /// the `[sensors]` imperfections, and each arm's true tool; whether the box
 /// starts held (a scripted carry); per arm its joint-name prefix, start joints and
-/// effort limits.
+/// effort limits and its actuators' lag and ripple (`[plant]`).
 pub fn world_job(scenario: &Scenario, mjcf_file: &str) -> serde_json::Value {
     let world = crate::world::World::new(scenario);
     let s = &scenario.sensors;
@@ -91,6 +97,13 @@ pub fn world_job(scenario: &Scenario, mjcf_file: &str) -> serde_json::Value {
             "tool": world.arms[i].tool.as_ref().map(|t| serde_json::json!({
                 "mass": t.mass, "com": [t.com.x, t.com.y, t.com.z],
             })),
+            // The actuators' imperfections (`[plant]`); their friction is the
+            // model's joints' (`arm::JointDrag`).
+            "actuation": {
+                "lag_s": scenario.plant.actuator_lag,
+                "ripple": scenario.plant.torque_ripple,
+                "ripple_periods": scenario.plant.ripple_periods,
+            },
         })).collect::<Vec<_>>(),
     })
 }
@@ -105,7 +118,7 @@ pub fn arms_only(
 ) -> Result<String, arm::UnphysicalBody> {
     let mut body = String::new();
     for (i, a) in arms.iter().enumerate() {
-        arm::write_chain(&mut body, a, &arm::prefix(i), 2, "", &[])?;
+        arm::write_chain(&mut body, a, &arm::prefix(i), 2, "", &[], &[])?;
     }
     Ok(xml::document(
         name,

@@ -4,7 +4,7 @@
 //! the agents hold their arms where they start against gravity (tens of N·m at the
 //! shoulders); MuJoCo and the agents' model agree, so the arms stay within 1 mrad,
 //! every torque is taken and none refused, at 1 kHz. And a whole service carries
-//! in it.
+//! in it; a weak grip slips; and `sim compare` carries two-arm-real in both worlds.
 //! Needs the Python of scripts/franka-sim-test.sh (mujoco, eclipse-zenoh, cbor2);
 //! without it the test is skipped and counted in the gate log.
 
@@ -82,6 +82,23 @@ fn the_mujoco_world_serves_a_cells_arms_to_their_agents() {
     std::fs::remove_dir_all(&out).ok();
 }
 
+/// The Python world keeps 1 kHz only on SCHED_FIFO, as sim launch runs it: at normal
+/// priority 4 of 6 carries tripped (docs/worlds.md). Whether it may; when not, `test`
+/// is skipped and counted.
+fn real_time_permitted(python: &std::path::Path, test: &str) -> bool {
+    let rt = Command::new(python)
+        .args([
+            "-c",
+            "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(20))",
+        ])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !rt {
+        coop_testkit::gate::skip(test, "a cell in MuJoCo", "SCHED_FIFO is not permitted here");
+    }
+    rt
+}
+
 /// `sim launch two-arm-pick-place --world mujoco`: the whole service — approach,
 /// grasp, squeeze, carry, place, release, both tasks — with MuJoCo as the world,
 /// through the real agents and coordinator. Both tasks end `done`, the box placed
@@ -98,21 +115,7 @@ fn two_arm_pick_place_carries_in_mujoco() {
         coop_testkit::gate::skip(test, "a service in MuJoCo", common::NO_MUJOCO_WORLD);
         return;
     };
-    // The Python world keeps 1 kHz only on SCHED_FIFO, as sim launch runs it: at
-    // normal priority 4 of 6 carries tripped (docs/worlds.md).
-    let rt = Command::new(&python)
-        .args([
-            "-c",
-            "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(20))",
-        ])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !rt {
-        coop_testkit::gate::skip(
-            test,
-            "a service in MuJoCo",
-            "SCHED_FIFO is not permitted here",
-        );
+    if !real_time_permitted(&python, test) {
         return;
     }
     let _machine = common::one_cell_at_a_time();
@@ -237,5 +240,68 @@ fn a_grip_too_weak_slips_in_mujoco_and_the_coordinator_notices() {
     );
     assert!(m.trip.is_none(), "held, not tripped: {:?}", m.trip);
     assert!(m.world.collisions.is_empty(), "{:?}", m.world.collisions);
+    std::fs::remove_dir_all(&out).ok();
+}
+
+/// `sim compare two-arm-real`: the real-arm cell — mass and tool errors, joint
+/// friction, actuator lag and ripple, a biased, drifting, lagging wrist sensor — with
+/// every remedy of its agents on (friction feed-forward, the disturbance observer,
+/// tare and tool weight), launched in coop's world and then in MuJoCo's, where the
+/// friction is MuJoCo's own (joint damping and dry `frictionloss`, a constraint and
+/// not coop's smooth model) and the grasp is by the fingers. The task is done in both,
+/// the box placed within 1 mm (truth), no trip, no collision in MuJoCo; the table
+/// prints both columns (docs/worlds.md has the figures).
+#[test]
+fn two_arm_real_with_its_remedies_is_done_in_both_worlds() {
+    let test = "two_arm_real_with_its_remedies_is_done_in_both_worlds";
+    let Some(python) = common::mujoco_world_python() else {
+        coop_testkit::gate::skip(test, "two-arm-real in both worlds", common::NO_MUJOCO_WORLD);
+        return;
+    };
+    if !real_time_permitted(&python, test) {
+        return;
+    }
+    let _machine = common::one_cell_at_a_time();
+    let out = common::temp_out("compare-real");
+    let o = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .arg("compare")
+        .arg(common::scenario_path("two-arm-real"))
+        .args(["--duration", "20", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    println!("{stdout}");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("| two-arm-real | coop's world | MuJoCo (contact grasp) |"));
+    // MuJoCo's arms have the plant's friction.
+    let model = std::fs::read_to_string(out.join("mujoco/two-arm-real.xml")).unwrap();
+    assert!(
+        model.contains("damping=\"10.0\" frictionloss=\"7.0\""),
+        "the shoulder's friction"
+    );
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
+    for world in ["coop", "mujoco"] {
+        let m: sim::launch::LaunchMetrics = serde_json::from_value(c[world]["ran"].clone())
+            .unwrap_or_else(|e| panic!("{world}: {e}: {}", c[world]));
+        assert!(m.run.trip.is_none(), "{world}: {:?}", m.run.trip);
+        assert_eq!(m.run.tasks.len(), 1, "{world}: {:?}", m.run.tasks);
+        let t = &m.run.tasks[0];
+        assert!(t.succeeded(), "{world}: {t:?}");
+        let off = t.place_position_error_m.expect("placed");
+        assert!(off < 1e-3, "{world}: placed {off} m off");
+        let phases: Vec<_> = t.phases.iter().map(|p| p.phase.name()).collect();
+        assert_eq!(
+            phases,
+            ["approach", "grasp", "carry", "place", "release"],
+            "{world}"
+        );
+        assert!(
+            m.world.collisions.is_empty(),
+            "{world}: {:?}",
+            m.world.collisions
+        );
+    }
     std::fs::remove_dir_all(&out).ok();
 }
