@@ -483,7 +483,7 @@ def main() -> None:
         help="MuJoCo's step, s (default 1 ms, one per control period: at the scenario's 0.2 ms "
         "this Python world takes 0.9 ms a period and cannot keep 1 kHz; docs/worlds.md)",
     )
-    p.add_argument("--trace", default=os.environ.get("COOP_WORLD_TRACE"), help="(or COOP_WORLD_TRACE) write each period's grasp state here (JSON lines: time, per arm the "
+    p.add_argument("--trace", default=os.environ.get("COOP_WORLD_TRACE"), help="(or COOP_WORLD_TRACE) write each period's grasp state here (JSON lines: time, per arm its joints and applied torques, the "
                    "wrench through the pads and as measured, the mount's deflection, the slip)")
     args = p.parse_args()
 
@@ -678,7 +678,9 @@ def main() -> None:
             trace.write(json.dumps({"t": started - began_at, "arms": [{
                 "pads": a.contact_wrench.tolist(), "measured": tool_wrench(model, data, a).tolist(),
                 "normal": a.pad_normal, "mount": data.qpos[a.mount].tolist(), "slip": a.slip_max,
-                "braked": a.braked, "tip": data.site_xpos[a.site].tolist()} for a in arms], "box": data.xpos[obj].tolist()}) + "\n")
+                "braked": a.braked, "tip": data.site_xpos[a.site].tolist(),
+                "q": data.qpos[a.qpos].tolist(), "tau": a.applied.tolist()} for a in arms],
+                "box": data.xpos[obj].tolist()}) + "\n")
         wrenches = []
         for a, pub in zip(arms, pubs):
             measured = tool_wrench(model, data, a)

@@ -34,6 +34,37 @@ pub struct UnphysicalBody {
     pub reason: String,
 }
 
+/// The tip's apparent mass, kg, along each of its own axes and apparent inertia,
+/// kg·m², about each, at joints `q`: what a force or a moment applied there alone
+/// meets, 1 / (J M⁻¹ Jᵀ)ₖₖ in the tip's axes (the whole arm free to move). A tip
+/// that cannot move along an axis at `q` (a singular arm) meets an infinite one.
+pub fn apparent_inertia(m: &ArmModel, q: &[f64]) -> Result<[f64; 6], arm_dynamics::StateError> {
+    let mut d = arm_dynamics::ArmDynamics::new(m.clone());
+    d.update_joint_space(q, &vec![0.0; q.len()])?;
+    let r = d.tip_pose().rotation.to_rotation_matrix();
+    let j = d.jacobian();
+    let m_inv_jt = d
+        .mass_matrix()
+        .clone()
+        .cholesky()
+        .expect("a mass matrix is positive definite")
+        .solve(&j.transpose());
+    let inv = j * m_inv_jt;
+    let mut out = [0.0; 6];
+    for (k, o) in out.iter_mut().enumerate() {
+        // The tip's axis k (linear, then angular) in world axes.
+        let axis = r.matrix().column(k % 3).into_owned();
+        let block = inv.fixed_view::<3, 3>(3 * (k / 3), 3 * (k / 3));
+        let mobility = (axis.transpose() * block * axis)[0];
+        *o = if mobility > 0.0 {
+            1.0 / mobility
+        } else {
+            f64::INFINITY
+        };
+    }
+    Ok(out)
+}
+
 /// A joint's friction as MuJoCo models it: viscous `damping`, N·m·s/rad, and dry
 /// `frictionloss`, N·m (a constraint that holds the joint still below it and opposes
 /// its motion with it).
@@ -297,5 +328,37 @@ mod tests {
         let err = write_chain(&mut String::new(), &bad, "p_", 0, "", &[], &[]).unwrap_err();
         assert_eq!(err.body, bad.body_names[1]);
         assert!(err.to_string().contains("no rigid body's"), "{err}");
+    }
+
+    #[test]
+    fn the_tips_apparent_inertia_is_what_a_push_on_it_alone_meets() {
+        // The FR3 of two-fr3-carry at its start: a unit force or moment on the tip
+        // along each of its axes (gravity balanced, at rest) accelerates it along that
+        // axis by 1 / the apparent inertia — the forward dynamics, another path.
+        let s = coop_scenario::Scenario::load(
+            coop_testkit::paths::root().join("config/scenarios/two-fr3-carry.toml"),
+        )
+        .unwrap();
+        let (m, q) = (&s.arms[0].model, &s.arms[0].q_start);
+        let apparent = apparent_inertia(m, q).unwrap();
+        let mut d = arm_dynamics::ArmDynamics::new(m.clone());
+        d.update_joint_space(q, &vec![0.0; q.len()]).unwrap();
+        let r = d.tip_pose().rotation.to_rotation_matrix();
+        let g: Vec<f64> = d.gravity_torques().iter().copied().collect();
+        for (k, a) in apparent.iter().enumerate() {
+            let axis = r.matrix().column(k % 3).into_owned();
+            let mut h = nalgebra::Vector6::zeros();
+            h.fixed_rows_mut::<3>(3 * (k / 3)).copy_from(&axis);
+            let mut qdd = vec![0.0; q.len()];
+            d.forward_dynamics(&g, &h, &mut qdd).unwrap();
+            let acc = d.jacobian() * nalgebra::DVector::from_vec(qdd);
+            let along = acc.fixed_rows::<3>(3 * (k / 3)).dot(&axis);
+            assert!(
+                (along * a - 1.0).abs() < 1e-9,
+                "axis {k}: {along} against 1/{a}"
+            );
+        }
+        // Its flange turns about its own axis with little more than link 7.
+        assert!(apparent[5] < 2e-4, "{apparent:?}");
     }
 }

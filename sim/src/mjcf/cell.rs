@@ -142,21 +142,6 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
     for (i, a) in scenario.arms.iter().enumerate() {
         let p = arm::prefix(i);
         let fingers = Fingers::new(&(size * 2.0), &a.grasp, scenario.fingers);
-        // The tool beyond the wrist sensor: a massless body fixed at the tip (its mass
-        // is lumped into the last link, as coop's model has it), so the sensor reads
-        // what the box exerts on it through the fingers, and the fingers' own weight.
-        let tool = format!(
-            "<body name=\"{p}tool\">\n  <site name=\"{p}sensor\"/>\n  {}\n{}</body>",
-            pad.replace("PAD", &format!("{p}pad")),
-            fingers.gripper(
-                &p,
-                &scenario.grasp_stiffness,
-                &scenario.grasp_damping,
-                &bits.pads(i)
-            )
-        );
-        actuators.push_str(&fingers.actuators(&p));
-        equalities.push_str(&fingers.coupling(&p));
         // The gripper's moving parts are bodies of their own: their mass and centre
         // of mass out of the tool lumped into the last link (their rotational
         // inertia stays), where what is left is still a rigid body — a light last
@@ -169,6 +154,27 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         if let Some(rest) = model.bodies[last].removed(&gripper).filter(arm::rigid) {
             model.bodies[last] = rest;
         }
+        // What the mount's springs hang from: the tip as the arm starts.
+        let tip = arm::apparent_inertia(&model, &a.q_start).map_err(|e| UnphysicalBody {
+            model: a.model.name.clone(),
+            body: "tip".into(),
+            reason: format!("its start joints: {e}"),
+        })?;
+        // The tool beyond the wrist sensor: a massless body fixed at the tip (its mass
+        // is lumped into the last link, as coop's model has it), so the sensor reads
+        // what the box exerts on it through the fingers, and the fingers' own weight.
+        let tool = format!(
+            "<body name=\"{p}tool\">\n  <site name=\"{p}sensor\"/>\n  {}\n{}</body>",
+            pad.replace("PAD", &format!("{p}pad")),
+            fingers.gripper(
+                &p,
+                (&scenario.grasp_stiffness, &scenario.grasp_damping),
+                &tip,
+                &bits.pads(i)
+            )
+        );
+        actuators.push_str(&fingers.actuators(&p));
+        equalities.push_str(&fingers.coupling(&p));
         // coop's collision model of the arm, body by body (base first).
         let shapes = coop_collision::arm::ArmShapes::of(&a.model, a.collision_radius);
         let links = bits.links(i);

@@ -49,6 +49,35 @@ fn palm(stiffness: &[f64; 6]) -> (f64, f64) {
     )
 }
 
+/// The mount's springs are explicit in MuJoCo: each, between the palm and the tip it
+/// hangs from, keeps ω·Δt within this at [`STEP`] (symplectic Euler, which MuJoCo's
+/// springs are, is unstable from 2).
+const MOUNT_OMEGA_DT: f64 = 1.5;
+
+/// The mount's springs: the scenario's `stiffness`, each capped where the palm and
+/// the tip it hangs from (`arm`: the tip's apparent mass and inertia on each axis,
+/// [`super::arm::apparent_inertia`]) would ring faster than [`MOUNT_OMEGA_DT`] —
+/// ω² = k (1/m_arm + 1/m_palm). A light last link meets this: the FR3's flange turns
+/// about its own axis with 1.1e-4 kg·m², against which the 1 000 N·m/rad the grasp
+/// asks rings at ω·Δt = 3. The capped axes, each with the stiffness it gets.
+pub fn mount_stiffness(stiffness: &[f64; 6], arm: &[f64; 6]) -> ([f64; 6], Vec<(usize, f64)>) {
+    let (mass, inertia) = palm(stiffness);
+    let mut out = *stiffness;
+    let mut capped = Vec::new();
+    for (j, k) in out.iter_mut().enumerate() {
+        let body = if j < 3 { mass } else { inertia };
+        let most = MOUNT_OMEGA_DT * MOUNT_OMEGA_DT / (STEP * STEP * (1.0 / arm[j] + 1.0 / body));
+        if *k > most {
+            *k = most;
+            capped.push((j, most));
+        }
+    }
+    (out, capped)
+}
+
+/// The mount's joints, by tool axis: slides, then hinges.
+const MOUNT_AXES: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
+
 /// The world's physics step the mount is sized for, s (`world.py`'s default).
 const STEP: f64 = 0.001;
 
@@ -116,21 +145,37 @@ impl Fingers {
     /// dampers `damping`, tool axes) holding the two fingers (bodies, joints and
     /// actuators `{prefix}finger_a|b`, pads `{prefix}finger_a|b_pad`). The palm's
     /// mass and inertia are the least that keep each spring's ω·Δt ≤ 1 at a 1 ms
-    /// step (explicit springs), 0.1 kg and 1e-3 kg·m² for the shipped grasps.
+    /// step (explicit springs), 0.1 kg and 1e-3 kg·m² for the shipped grasps; a
+    /// spring the tip (`arm`, its apparent mass and inertia) is too light for is
+    /// capped ([`mount_stiffness`]), with a comment in the model saying so.
     pub fn gripper(
         &self,
         prefix: &str,
-        stiffness: &[f64; 6],
-        damping: &[f64; 6],
+        (stiffness, damping): (&[f64; 6], &[f64; 6]),
+        arm: &[f64; 6],
         pad_bits: &str,
     ) -> String {
         let (mass, inertia) = palm(stiffness);
+        let (springs, capped) = mount_stiffness(stiffness, arm);
         let mut out = format!(
             "<body name=\"{prefix}palm\">\n  <inertial pos=\"0 0 0\" mass=\"{}\" diaginertia=\"{i} {i} {i}\"/>\n",
             num(mass),
             i = num(inertia)
         );
-        for (j, name) in ["x", "y", "z", "rx", "ry", "rz"].iter().enumerate() {
+        for (j, k) in &capped {
+            let _ = writeln!(
+                out,
+                "  <!-- grasp_{}: {k:.0} instead of the scenario's {}: the tip's apparent {} on this axis would ring on it at a 1 ms step -->",
+                MOUNT_AXES[*j],
+                stiffness[*j],
+                if *j < 3 {
+                    format!("mass {:.3} kg", arm[*j])
+                } else {
+                    format!("inertia {:.2e} kg·m²", arm[*j])
+                }
+            );
+        }
+        for (j, name) in MOUNT_AXES.iter().enumerate() {
             let axis = match j % 3 {
                 0 => "1 0 0",
                 1 => "0 1 0",
@@ -140,7 +185,7 @@ impl Fingers {
                 out,
                 "  <joint name=\"{prefix}grasp_{name}\" type=\"{}\" axis=\"{axis}\" stiffness=\"{}\" damping=\"{}\" limited=\"false\"/>",
                 if j < 3 { "slide" } else { "hinge" },
-                num(stiffness[j]),
+                num(springs[j]),
                 num(damping[j])
             );
         }
@@ -263,5 +308,25 @@ mod tests {
         // Saturated: at touch the actuator asks for more than the grip force.
         let (kp, _) = f.gains;
         assert!(kp * (f.travel - f.touching()) > f.spec.grip_force);
+    }
+
+    #[test]
+    fn a_mount_spring_is_capped_only_where_the_tip_is_too_light_for_it() {
+        let k = [1.0e5, 1.0e5, 1.0e5, 1.0e3, 1.0e3, 1.0e3];
+        let (mass, inertia) = palm(&k);
+        // A UR5's tip (5–10 kg, 0.2 kg·m²): every spring as the scenario asks.
+        let (springs, capped) = mount_stiffness(&k, &[7.2, 5.0, 10.0, 0.22, 0.2, 0.2]);
+        assert_eq!(springs, k);
+        assert!(capped.is_empty());
+        // The FR3's flange about its axis (1.1e-4 kg·m²): rz capped, to ω·Δt = 1.5.
+        let arm = [2.2, 1.8, 3.3, 0.034, 0.086, 1.1e-4];
+        let (springs, capped) = mount_stiffness(&k, &arm);
+        assert_eq!(capped.len(), 1);
+        assert_eq!(capped[0].0, 5);
+        let omega_dt = (springs[5] * (1.0 / arm[5] + 1.0 / inertia)).sqrt() * STEP;
+        assert!((omega_dt - MOUNT_OMEGA_DT).abs() < 1e-12, "{omega_dt}");
+        // The rest, and the palm, unchanged.
+        assert_eq!(&springs[..5], &k[..5]);
+        assert_eq!(palm(&k), (mass, inertia));
     }
 }
