@@ -4,8 +4,8 @@ to its support.
 
 Reads one JSON object on stdin:
   {"mjcf": "<mujoco …>", "arms": [{"prefix": "arm0_", "q": […]}, …], "seconds": 1.0}
-holds each arm at its q (its joints' bias forces applied as torques: the arm is held
-by exactly what holds it still), steps MuJoCo for `seconds`, and prints one JSON
+holds each arm at its q (its joints' bias forces applied as torques, less a weightless
+gripper's gravity compensation: the arm is held by exactly what holds it still), steps MuJoCo for `seconds`, and prints one JSON
 object: each arm's tip site at the start (`tips`: pos, xmat), the box's pose at the
 start and at the end (`object_start`, `object_end`: pos, quat w x y z), and the
 largest speed of any arm joint over the run.
@@ -54,7 +54,8 @@ def main() -> None:
     fastest = 0.0
     for _ in range(int(round(job["seconds"] / model.opt.timestep))):
         data.qfrc_applied[:] = 0.0
-        data.qfrc_applied[dofs] = data.qfrc_bias[dofs]
+        # Less what MuJoCo gives a weightless gripper already (gravcomp).
+        data.qfrc_applied[dofs] = data.qfrc_bias[dofs] - data.qfrc_gravcomp[dofs]
         mujoco.mj_step(model, data)
         fastest = max(fastest, float(np.abs(data.qvel[dofs]).max()))
     end = {"pos": data.xpos[obj.id].tolist(), "quat": data.xquat[obj.id].tolist()}

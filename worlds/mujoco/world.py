@@ -91,7 +91,9 @@ class Arm:
         self.gripper_bodies = [
             b for b in range(model.nbody) if b != self.tool and self._under(model, b, self.tool)
         ]
-        self.gripper_masses = model.body_mass[self.gripper_bodies].copy()
+        # What of them weighs on the sensor: not a gripper the model compensates for
+        # gravity (`gravcomp`, one the arm's model has no tool to take it from).
+        self.gripper_masses = (model.body_mass * (1.0 - model.body_gravcomp))[self.gripper_bodies]
         self.gripper_mass = float(self.gripper_masses.sum())
         self.pad_normal = [0.0, 0.0]  # each pad's normal force on the box, N
         self.touching = False  # both pads press on the box
@@ -176,10 +178,13 @@ def tool_wrench(model, data, arm):
     tip, as the wrist sensor has it: the opposite of what MuJoCo's sensor reads (what
     the last link exerts on the tool body and the gripper behind it), the gripper's
     weight (palm, fingers) taken out as a driver takes out a gripper's known mass
-    (what is left of it is its inertia: 0.14 kg times its acceleration)."""
+    (what is left of it is its inertia: 0.14 kg times its acceleration); a weightless
+    gripper's (gravcomp) has none to take out."""
     f = -data.sensordata[arm.force : arm.force + 3]
     m = -data.sensordata[arm.torque : arm.torque + 3]
     r = data.site_xmat[arm.site].reshape(3, 3)
+    if arm.gripper_mass == 0.0:
+        return np.concatenate([f, m])
     w = arm.gripper_mass * model.opt.gravity
     centre = arm.gripper_masses @ data.xipos[arm.gripper_bodies] / arm.gripper_mass
     return np.concatenate([f - r.T @ w, m - r.T @ cross(centre - data.site_xpos[arm.site], w)])
@@ -264,6 +269,12 @@ def read_contacts(data, arms, geoms, collisions, now_s):
         entry["max_normal_n"] = max(entry["max_normal_n"], float(f_c[i, 0]))
 
 
+def holding(data, dofs):
+    """The joint torques that hold `dofs` still: their bias forces, less what MuJoCo
+    already gives a weightless gripper (`gravcomp`)."""
+    return data.qfrc_bias[dofs] - data.qfrc_gravcomp[dofs]
+
+
 def lock_mounts(model, arms):
     """The spring holds the box by the tool body: the fingers' compliant mount is
     locked (its palm would ring on its springs, and the sensor with it)."""
@@ -276,7 +287,7 @@ def braked_step(model, data, arms, held):
     inertia raised already): gravity balanced, the positions restored after it."""
     mujoco.mj_step1(model, data)
     for a in arms:
-        data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs]
+        data.qfrc_applied[a.dofs] = holding(data, a.dofs)
     mujoco.mj_step2(model, data)
     for a, q in zip(arms, held):
         data.qpos[a.qpos] = q
@@ -577,7 +588,7 @@ def main() -> None:
             for a in arms:
                 # The actuator runs on while braked, as coop's world has it.
                 tau = a.actuated(data, step)
-                data.qfrc_applied[a.dofs] = data.qfrc_bias[a.dofs] if a.braked else tau
+                data.qfrc_applied[a.dofs] = holding(data, a.dofs) if a.braked else tau
                 grasp.apply(model, data, a, obj)
             held = [(a, data.qpos[a.qpos].copy()) for a in arms if a.braked]
             mujoco.mj_step2(model, data)
@@ -770,7 +781,7 @@ def truth(model, data, obj, obj_geoms, support_geoms, arms, wrenches, t_ns):
                 "q": data.qpos[a.qpos].tolist(),
                 "qd": data.qvel[a.dofs].tolist(),
                 "tau_command": a.tau.tolist(),
-                "tau_applied": (data.qfrc_bias[a.dofs] if a.braked else a.applied).tolist(),
+                "tau_applied": (holding(data, a.dofs) if a.braked else a.applied).tolist(),
                 "grasp_wrench": h.tolist(),
                 "tool_wrench": local.tolist(),
                 "grasp_gap": 0.0,

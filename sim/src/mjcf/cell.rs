@@ -144,14 +144,18 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         let fingers = Fingers::new(&(size * 2.0), &a.grasp, scenario.fingers);
         // The gripper's moving parts are bodies of their own: their mass and centre
         // of mass out of the tool lumped into the last link (their rotational
-        // inertia stays), where what is left is still a rigid body — a light last
-        // link (the FR3's) keeps them as a model error of the gripper's 0.14 kg.
+        // inertia stays), where what is left is still a rigid body. A light last
+        // link with no tool to take them from (the FR3's) keeps them, weightless
+        // (compensated, as a robot compensates a load it is told of): their
+        // inertia alone is a model error.
         let mut model = world.arm_dynamics(i).model().clone();
         let gripper = fingers
             .mass_point(&scenario.grasp_stiffness)
             .transformed(&model.tip);
         let last = model.bodies.len() - 1;
-        if let Some(rest) = model.bodies[last].removed(&gripper).filter(arm::rigid) {
+        let rest = model.bodies[last].removed(&gripper).filter(arm::rigid);
+        let weightless = rest.is_none();
+        if let Some(rest) = rest {
             model.bodies[last] = rest;
         }
         // What the mount's springs hang from: the tip as the arm starts.
@@ -170,7 +174,8 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
                 &p,
                 (&scenario.grasp_stiffness, &scenario.grasp_damping),
                 &tip,
-                &bits.pads(i)
+                &bits.pads(i),
+                weightless
             )
         );
         actuators.push_str(&fingers.actuators(&p));

@@ -147,18 +147,22 @@ impl Fingers {
     /// mass and inertia are the least that keep each spring's ω·Δt ≤ 1 at a 1 ms
     /// step (explicit springs), 0.1 kg and 1e-3 kg·m² for the shipped grasps; a
     /// spring the tip (`arm`, its apparent mass and inertia) is too light for is
-    /// capped ([`mount_stiffness`]), with a comment in the model saying so.
+    /// capped ([`mount_stiffness`]), with a comment in the model saying so. A
+    /// `weightless` gripper's bodies are compensated for gravity (MuJoCo's
+    /// `gravcomp`): one whose mass the arm's model has no tool to take from.
     pub fn gripper(
         &self,
         prefix: &str,
         (stiffness, damping): (&[f64; 6], &[f64; 6]),
         arm: &[f64; 6],
         pad_bits: &str,
+        weightless: bool,
     ) -> String {
         let (mass, inertia) = palm(stiffness);
         let (springs, capped) = mount_stiffness(stiffness, arm);
+        let gravcomp = if weightless { " gravcomp=\"1\"" } else { "" };
         let mut out = format!(
-            "<body name=\"{prefix}palm\">\n  <inertial pos=\"0 0 0\" mass=\"{}\" diaginertia=\"{i} {i} {i}\"/>\n",
+            "<body name=\"{prefix}palm\"{gravcomp}>\n  <inertial pos=\"0 0 0\" mass=\"{}\" diaginertia=\"{i} {i} {i}\"/>\n",
             num(mass),
             i = num(inertia)
         );
@@ -189,7 +193,7 @@ impl Fingers {
                 num(damping[j])
             );
         }
-        out.push_str(&self.bodies(prefix, pad_bits));
+        out.push_str(&self.bodies(prefix, pad_bits, gravcomp));
         out.push_str("</body>\n");
         out
     }
@@ -222,7 +226,7 @@ impl Fingers {
     }
 
     /// The two finger bodies; names as [`Self::gripper`] says.
-    fn bodies(&self, prefix: &str, pad_bits: &str) -> String {
+    fn bodies(&self, prefix: &str, pad_bits: &str, gravcomp: &str) -> String {
         let mut out = String::new();
         let (hy, hz, cz) = self.pad;
         for (side, sign) in [("a", 1.0), ("b", -1.0)] {
@@ -230,7 +234,7 @@ impl Fingers {
             let x = sign * (self.half_width + self.spec.opening + PAD_HALF_THICKNESS);
             let _ = writeln!(
                 out,
-                "<body name=\"{prefix}finger_{side}\">\n  \
+                "<body name=\"{prefix}finger_{side}\"{gravcomp}>\n  \
                  <joint name=\"{prefix}finger_{side}\" type=\"slide\" axis=\"{} 0 0\" range=\"0 {}\" limited=\"true\" damping=\"1\"/>\n  \
                  <inertial pos=\"{} 0 {}\" mass=\"{}\" diaginertia=\"{i} {i} {i}\"/>\n  \
                  <geom name=\"{prefix}finger_{side}_pad\" type=\"box\" pos=\"{} 0 {}\" size=\"{} {} {}\" \
