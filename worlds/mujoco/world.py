@@ -67,8 +67,11 @@ class Arm:
             model.joint(j) for j in range(model.njnt)
             if model.joint(j).name.startswith(prefix) and not model.joint(j).name.startswith(gripper)
         ]
-        self.qpos = np.array([j.qposadr[0] for j in joints])
-        self.dofs = np.array([j.dofadr[0] for j in joints])
+        # Slices where the joints are consecutive (an arm's chain is): numpy's basic
+        # indexing gives views, ten times cheaper than an index array's copies.
+        self.qpos = contiguous([j.qposadr[0] for j in joints])
+        self.dofs = contiguous([j.dofadr[0] for j in joints])
+        self.dof_index = np.array([j.dofadr[0] for j in joints])
         self.n = len(joints)
         if self.n != len(spec["q_start"]):
             raise SystemExit(f"{prefix}: {self.n} joints in the model, {len(spec['q_start'])} in the job")
@@ -95,6 +98,8 @@ class Arm:
         # gravity (`gravcomp`, one the arm's model has no tool to take it from).
         self.gripper_masses = (model.body_mass * (1.0 - model.body_gravcomp))[self.gripper_bodies]
         self.gripper_mass = float(self.gripper_masses.sum())
+        self.gripper_weight = self.gripper_mass * np.array(model.opt.gravity)
+        self._views = None
         self.pad_normal = [0.0, 0.0]  # each pad's normal force on the box, N
         self.touching = False  # both pads press on the box
         self.contact_wrench = np.zeros(6)  # the box on the tool through the pads
@@ -112,6 +117,12 @@ class Arm:
         self.ripple = float(act.get("ripple", 0.0))
         self.ripple_periods = float(act.get("ripple_periods", 0.0))
         self.motor = np.zeros(self.n)
+        self.imperfect = self.lag_s > 0.0 or self.ripple != 0.0
+        self._lag_step, self._lag_alpha = None, 1.0
+        # The joints' friction as the scenario's [plant] gives it (viscous, Coulomb
+        # through a smooth sign, breakaway), applied by the world in place of the
+        # model's own approximation (`frictionloss`, a dry friction that sticks).
+        self.friction = spec.get("friction")
         self.seq = 0
         self.last_at = None
         self.braked = True
@@ -125,12 +136,24 @@ class Arm:
         """The torque the joints feel over the next `step` s: the applied command
         through the actuator's lag, times its ripple at the joints' angles."""
         if self.lag_s > 0.0:
-            self.motor += (self.applied - self.motor) * (1.0 - math.exp(-step / self.lag_s))
+            if self._lag_step != step:
+                self._lag_step, self._lag_alpha = step, 1.0 - math.exp(-step / self.lag_s)
+            self.motor += (self.applied - self.motor) * self._lag_alpha
         else:
             self.motor[:] = self.applied
         if self.ripple == 0.0:
             return self.motor
         return self.motor * (1.0 + self.ripple * np.sin(self.ripple_periods * data.qpos[self.qpos]))
+
+    def views(self, data):
+        """This arm's parts of `data`'s arrays, made once (MjData's arrays never move):
+        its wrist sensor's force and torque, its tip site's position and axes, the
+        bodies' centres of mass."""
+        if self._views is None or self._views[0] is not data:
+            s = data.sensordata
+            self._views = (data, s[self.force : self.force + 3], s[self.torque : self.torque + 3],
+                           data.site_xpos[self.site], data.site_xmat[self.site].reshape(3, 3), data.xipos)
+        return self._views
 
     @staticmethod
     def _under(model, b, root):
@@ -180,14 +203,18 @@ def tool_wrench(model, data, arm):
     weight (palm, fingers) taken out as a driver takes out a gripper's known mass
     (what is left of it is its inertia: 0.14 kg times its acceleration); a weightless
     gripper's (gravcomp) has none to take out."""
-    f = -data.sensordata[arm.force : arm.force + 3]
-    m = -data.sensordata[arm.torque : arm.torque + 3]
-    r = data.site_xmat[arm.site].reshape(3, 3)
-    if arm.gripper_mass == 0.0:
-        return np.concatenate([f, m])
-    w = arm.gripper_mass * model.opt.gravity
-    centre = arm.gripper_masses @ data.xipos[arm.gripper_bodies] / arm.gripper_mass
-    return np.concatenate([f - r.T @ w, m - r.T @ cross(centre - data.site_xpos[arm.site], w)])
+    _, force, torque, tip, axes, xipos = arm.views(data)
+    out = np.empty(6)
+    out[:3] = force
+    out[3:] = torque
+    if arm.gripper_mass != 0.0:
+        # The gripper's weight w at its centre c, about the tip p: [w; (c − p) × w]
+        # in the world's axes, both turned into the tool's by one product.
+        w = arm.gripper_weight
+        lever = arm.gripper_masses @ xipos[arm.gripper_bodies] / arm.gripper_mass - tip
+        both = np.array([w, cross(lever, w)])
+        out += (both @ axes).ravel()
+    return -out
 
 
 def cross_rows(a, b):
@@ -267,6 +294,35 @@ def read_contacts(data, arms, geoms, collisions, now_s):
             entry["periods"] += 1
         entry["last_s"] = now_s
         entry["max_normal_n"] = max(entry["max_normal_n"], float(f_c[i, 0]))
+
+
+class Friction:
+    """The arms' joint friction as the scenario's [plant] gives it, τ_f = F_v q̇ +
+    (F_c + F_s exp(−(q̇/v_s)²)) tanh(q̇/ε) (sim/src/plant.rs's law), applied in place
+    of the model's own approximation (`frictionloss`, a dry friction that sticks) as
+    the joints' damping τ_f(q̇)/q̇, which MuJoCo integrates implicitly: its slope at
+    rest, (F_c + F_s)/ε, would ring on a light joint as an explicit torque. All the
+    arms' joints in one pass (a step's budget is tens of µs)."""
+
+    def __init__(self, model, arms):
+        specs = [(a, a.friction) for a in arms if a.friction is not None]
+        self.dofs = np.concatenate([a.dof_index for a, _ in specs]) if specs else np.zeros(0, dtype=int)
+        pick = lambda key: np.concatenate([np.asarray(f[key], dtype=float) for _, f in specs]) if specs else np.zeros(0)
+        each = lambda key: np.concatenate([np.full(a.n, float(f[key])) for a, f in specs]) if specs else np.zeros(0)
+        self.viscous, self.coulomb, self.stiction = pick("viscous"), pick("coulomb"), pick("stiction")
+        self.eps, self.v_s = each("smoothing_velocity"), each("stribeck_velocity")
+        model.dof_frictionloss[self.dofs] = 0.0
+
+    def update(self, model, data):
+        """The next step's damping, of the velocities it starts from."""
+        if len(self.dofs) == 0:
+            return
+        qd = data.qvel[self.dofs]
+        small = np.abs(qd) < 1e-9 * self.eps
+        safe = np.where(small, 1.0, qd)
+        sign_over_v = np.where(small, 1.0 / self.eps, np.tanh(safe / self.eps) / safe)
+        dry = self.coulomb + self.stiction * np.exp(-((qd / self.v_s) ** 2))
+        model.dof_damping[self.dofs] = self.viscous + dry * sign_over_v
 
 
 def holding(data, dofs):
@@ -352,36 +408,52 @@ class SensorModel:
         self.velocity_noise = spec.get("velocity_noise", 0.0)
         self.tools = tools
         self.gravity = np.asarray(gravity, dtype=float)
+        # Each tool's weight (world axes) and centre of mass (tip frame), once.
+        self.weights = [None if t is None else (self.gravity * t["mass"], np.asarray(t["com"], dtype=float))
+                        for t in tools]
         self.rng = np.random.default_rng(seed)
-        self.drift = {}
-        self.filtered = {}
+        self.drift = [np.zeros(6) for _ in tools]
+        self.filtered = [None for _ in tools]
+        self.drifting = bool(self.walk.any())
+        self.noisy = bool(self.noise.any())
 
     def read(self, arm, q, qd, wrench, r_tip):
         """What arm `arm`'s sensors report of the true q, q̇ and wrist wrench (tool
         frame), its tip turned by `r_tip` (world from tool)."""
-        prev = self.filtered.get(arm)
+        prev = self.filtered[arm]
         w = wrench if prev is None else prev + self.alpha * (wrench - prev)
         self.filtered[arm] = w
-        if self.tool_weight and self.tools[arm] is not None:
-            f = r_tip.T @ (self.gravity * self.tools[arm]["mass"])
-            w = w + np.concatenate([f, cross(np.asarray(self.tools[arm]["com"]), f)])
-        d = self.drift.setdefault(arm, np.zeros(6))
-        if self.walk.any():
+        if self.tool_weight and self.weights[arm] is not None:
+            weight, com = self.weights[arm]
+            f = weight @ r_tip  # r_tipᵀ weight
+            w = w + np.concatenate([f, cross(com, f)])
+        d = self.drift[arm]
+        if self.drifting:
             d += self.walk * self.rng.standard_normal(6)
         w = w + self.bias + d
-        if self.noise.any():
-            w = w + self.noise * self.rng.standard_normal(6)
+        if self.noisy:
+            w += self.noise * self.rng.standard_normal(6)
         q = q.copy()
         if self.encoder_noise > 0.0:
             q += self.encoder_noise * self.rng.standard_normal(q.shape)
         if self.resolution > 0.0:
             q = np.round(q / self.resolution) * self.resolution
         if not self.joint_velocity:
-            return q, np.zeros(0), w
+            return q, EMPTY, w
         qd = qd.copy()
         if self.velocity_noise > 0.0:
             qd += self.velocity_noise * self.rng.standard_normal(qd.shape)
         return q, qd, w
+
+
+EMPTY = np.zeros(0)
+
+
+def contiguous(indices):
+    """`indices` as a slice when they are consecutive, else as an index array."""
+    if len(indices) and list(indices) == list(range(indices[0], indices[0] + len(indices))):
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return np.array(indices, dtype=int)
 
 
 def cross(a, b):
@@ -575,6 +647,8 @@ def main() -> None:
     }
     # Steps of the current period taken (none is under way before the first).
     done = substeps
+    friction = Friction(model, arms)
+    friction.update(model, data)
 
     def integrate_until(steps):
         nonlocal done
@@ -587,7 +661,7 @@ def main() -> None:
             data.xfrc_applied[:] = 0.0
             for a in arms:
                 # The actuator runs on while braked, as coop's world has it.
-                tau = a.actuated(data, step)
+                tau = a.actuated(data, step) if a.imperfect else a.applied
                 data.qfrc_applied[a.dofs] = holding(data, a.dofs) if a.braked else tau
                 grasp.apply(model, data, a, obj)
             held = [(a, data.qpos[a.qpos].copy()) for a in arms if a.braked]
@@ -596,6 +670,7 @@ def main() -> None:
                 # Braked: frozen where it is, whatever pulls on it (the box it holds).
                 data.qpos[a.qpos] = q
                 data.qvel[a.dofs] = 0.0
+            friction.update(model, data)
             done += 1
 
     def take(at, raw, started):

@@ -144,7 +144,8 @@ fn rows(run: &WorldRun) -> Vec<(String, String)> {
     };
     let r = &m.run;
     let tasks = r.tasks.len() + r.interrupted_tasks.len();
-    let outcome = match (&r.trip, tasks) {
+    // A launch's trip is the coordinator's (`LaunchMetrics::trip`).
+    let outcome = match (&m.trip, tasks) {
         (Some(trip), _) => format!("tripped: {trip}"),
         (None, 0) => "carried".into(),
         (None, _) => {

@@ -97,14 +97,39 @@ pub fn world_job(scenario: &Scenario, mjcf_file: &str) -> serde_json::Value {
             "tool": world.arms[i].tool.as_ref().map(|t| serde_json::json!({
                 "mass": t.mass, "com": [t.com.x, t.com.y, t.com.z],
             })),
-            // The actuators' imperfections (`[plant]`); their friction is the
-            // model's joints' (`arm::JointDrag`).
+            // The joints' friction (`[plant]`), the law the world applies at every
+            // step (the model's `damping` and `frictionloss` are MuJoCo's own
+            // approximation of it, for the model on its own).
+            "friction": plant_friction(&scenario.plant, a.model.dof()),
+            // The actuators' imperfections (`[plant]`).
             "actuation": {
                 "lag_s": scenario.plant.actuator_lag,
                 "ripple": scenario.plant.torque_ripple,
                 "ripple_periods": scenario.plant.ripple_periods,
             },
         })).collect::<Vec<_>>(),
+    })
+}
+
+/// The `[plant]` friction of an arm of `dof` joints as the world job carries it
+/// (viscous with `joint_friction`, Coulomb, breakaway, its two velocities), or null.
+fn plant_friction(plant: &crate::scenario::PlantToml, dof: usize) -> serde_json::Value {
+    if plant.friction.is_none() && plant.joint_friction == 0.0 {
+        return serde_json::Value::Null;
+    }
+    let mut f = plant
+        .friction
+        .as_ref()
+        .map_or_else(|| arm_dynamics::JointFriction::none(dof), |f| f.model());
+    f.viscous
+        .iter_mut()
+        .for_each(|v| *v += plant.joint_friction);
+    serde_json::json!({
+        "viscous": f.viscous,
+        "coulomb": f.coulomb,
+        "stiction": f.stiction,
+        "stribeck_velocity": f.stribeck_velocity,
+        "smoothing_velocity": f.smoothing_velocity,
     })
 }
 
