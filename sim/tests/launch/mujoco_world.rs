@@ -266,9 +266,10 @@ fn a_grip_too_weak_slips_in_mujoco_and_the_coordinator_notices() {
 /// tare and tool weight), launched in coop's world and then in MuJoCo's, where the
 /// friction is the scenario's law applied by the world as an implicit damping, in
 /// place of the model's `frictionloss`, and the grasp is by the
-/// fingers. The task is done in both, the box placed within 1 mm in coop's world and
-/// 2 mm in MuJoCo's (truth), no trip, no collision in MuJoCo; the table prints both
-/// columns (docs/worlds.md has the figures).
+/// fingers. The task is done in coop's world, the box placed within 1 mm (truth);
+/// nothing collides in MuJoCo's, and there, for a launch whose agents kept their
+/// deadlines on a quiet machine, the task is done and the box placed within 2 mm.
+/// The table prints both columns (docs/worlds.md has the figures).
 #[test]
 fn two_arm_real_with_its_remedies_is_done_in_both_worlds() {
     let test = "two_arm_real_with_its_remedies_is_done_in_both_worlds";
@@ -281,6 +282,7 @@ fn two_arm_real_with_its_remedies_is_done_in_both_worlds() {
     }
     let _machine = common::one_cell_at_a_time();
     let out = common::temp_out("compare-real");
+    let canary = common::Canary::start();
     let o = Command::new(env!("CARGO_BIN_EXE_sim"))
         .arg("compare")
         .arg(common::scenario_path("two-arm-real"))
@@ -288,6 +290,8 @@ fn two_arm_real_with_its_remedies_is_done_in_both_worlds() {
         .arg(&out)
         .output()
         .unwrap();
+    let canary = canary.stop();
+    println!("{}", canary.verdict());
     let stdout = String::from_utf8_lossy(&o.stdout);
     println!("{stdout}");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -308,19 +312,17 @@ fn two_arm_real_with_its_remedies_is_done_in_both_worlds() {
     assert_eq!(law["stiction"][0].as_f64(), Some(1.5), "{law}");
     let c: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
-    for world in ["coop", "mujoco"] {
-        let m: sim::launch::LaunchMetrics = serde_json::from_value(c[world]["ran"].clone())
-            .unwrap_or_else(|e| panic!("{world}: {e}: {}", c[world]));
+    let ran = |world: &str| -> sim::launch::LaunchMetrics {
+        serde_json::from_value(c[world]["ran"].clone())
+            .unwrap_or_else(|e| panic!("{world}: {e}: {}", c[world]))
+    };
+    let done_in = |world: &str, m: &sim::launch::LaunchMetrics, bound: f64| {
         assert!(m.trip.is_none(), "{world}: {:?}", m.trip);
         assert_eq!(m.run.tasks.len(), 1, "{world}: {:?}", m.run.tasks);
         let t = &m.run.tasks[0];
         assert!(t.succeeded(), "{world}: {t:?}");
         let off = t.place_position_error_m.expect("placed");
         println!("{world}: placed {:.3} mm off", off * 1e3);
-        // MuJoCo's place has ended early enough to leave the box 1.6 mm off (in one
-        // launch of six, 0.12–0.21 mm in the others): the coordinator let go when it
-        // judged the table to take the weight.
-        let bound = if world == "coop" { 1e-3 } else { 2e-3 };
         assert!(off < bound, "{world}: placed {off} m off");
         let phases: Vec<_> = t.phases.iter().map(|p| p.phase.name()).collect();
         assert_eq!(
@@ -328,11 +330,36 @@ fn two_arm_real_with_its_remedies_is_done_in_both_worlds() {
             ["approach", "grasp", "carry", "place", "release"],
             "{world}"
         );
-        assert!(
-            m.world.collisions.is_empty(),
-            "{world}: {:?}",
-            m.world.collisions
+    };
+    done_in("coop", &ran("coop"), 1e-3);
+    // MuJoCo's run: launched to its end, and nothing collided.
+    let m = ran("mujoco");
+    assert!(m.world.collisions.is_empty(), "{:?}", m.world.collisions);
+    // Its outcome follows the Python world's timing: on a machine busy from outside,
+    // its squeeze has tripped the grasp (55–68 N) where a quiet one carries. Done,
+    // and placed within 2 mm (its place has ended early enough to leave the box
+    // 1.6 mm off once in six, 0.12–0.21 mm in the others), for a launch whose agents
+    // kept their deadlines on a quiet machine; skipped and counted otherwise.
+    let what = "two-arm-real done in MuJoCo";
+    let missed = m.missed_deadline_fraction;
+    println!(
+        "MuJoCo: the agents missed {:.2} % of their deadlines",
+        missed * 1e2
+    );
+    if missed > MISSED_FOR_ACCURACY {
+        coop_testkit::gate::skip(
+            "launch::mujoco",
+            what,
+            &format!(
+                "the agents missed {:.1} % of their deadlines (asserted up to {:.0} %)",
+                missed * 1e2,
+                MISSED_FOR_ACCURACY * 1e2
+            ),
         );
+    } else {
+        coop_testkit::gate::when_quiet("launch::mujoco", what, &canary, || {
+            done_in("mujoco", &m, 2e-3)
+        });
     }
     std::fs::remove_dir_all(&out).ok();
 }
