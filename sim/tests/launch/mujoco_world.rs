@@ -82,11 +82,17 @@ fn the_mujoco_world_serves_a_cells_arms_to_their_agents() {
     std::fs::remove_dir_all(&out).ok();
 }
 
-/// The Python world keeps 1 kHz only on SCHED_FIFO, as sim launch runs it: at normal
-/// priority 4 of 6 carries tripped (docs/worlds.md). Whether it may; when not, `test`
-/// is skipped and counted.
-fn real_time_permitted(python: &std::path::Path, test: &str) -> bool {
-    let rt = Command::new(python)
+/// The Python that runs a real-time MuJoCo world for `test` (`what` it checks), or
+/// None with the skip counted: the Python must have its packages, and SCHED_FIFO be
+/// permitted — the world keeps 1 kHz only on it, as sim launch runs it (at normal
+/// priority 4 of 6 carries tripped, docs/worlds.md).
+fn real_time_world(test: &str, what: &str) -> Option<std::path::PathBuf> {
+    // sim finds the same Python (COOP_FRANKA_PYTHON, or target/franka-sim).
+    let Some(python) = common::mujoco_world_python() else {
+        coop_testkit::gate::skip(test, what, common::NO_MUJOCO_WORLD);
+        return None;
+    };
+    let rt = Command::new(&python)
         .args([
             "-c",
             "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(20))",
@@ -94,14 +100,45 @@ fn real_time_permitted(python: &std::path::Path, test: &str) -> bool {
         .output()
         .is_ok_and(|o| o.status.success());
     if !rt {
-        coop_testkit::gate::skip(test, "a cell in MuJoCo", "SCHED_FIFO is not permitted here");
+        coop_testkit::gate::skip(test, what, "SCHED_FIFO is not permitted here");
+        return None;
     }
-    rt
+    Some(python)
 }
 
 /// The agents' missed-deadline fraction up to which a MuJoCo launch's accuracy is
 /// asserted.
 const MISSED_FOR_ACCURACY: f64 = 0.02;
+
+/// `check` (`what` a MuJoCo launch achieved) for a launch whose agents missed at
+/// most [`MISSED_FOR_ACCURACY`] of their deadlines (`missed`) on a machine the
+/// `canary` found quiet; skipped and counted otherwise. The MuJoCo world's results
+/// follow its timing (docs/worlds.md): on a machine busy from outside, which the
+/// canary inside does not always see, its agents miss 4–11 % of their deadlines.
+fn when_kept_deadlines(
+    what: &str,
+    missed: f64,
+    canary: &coop_testkit::machine::CanaryReport,
+    check: impl FnOnce(),
+) {
+    println!(
+        "MuJoCo: the agents missed {:.2} % of their deadlines",
+        missed * 1e2
+    );
+    if missed > MISSED_FOR_ACCURACY {
+        coop_testkit::gate::skip(
+            "launch::mujoco",
+            what,
+            &format!(
+                "the agents missed {:.1} % of their deadlines (asserted up to {:.0} %)",
+                missed * 1e2,
+                MISSED_FOR_ACCURACY * 1e2
+            ),
+        );
+    } else {
+        coop_testkit::gate::when_quiet("launch::mujoco", what, canary, check);
+    }
+}
 
 /// `sim launch two-arm-pick-place --world mujoco`: the whole service — approach,
 /// grasp, squeeze, carry, place, release, both tasks — with MuJoCo as the world,
@@ -109,17 +146,13 @@ const MISSED_FOR_ACCURACY: f64 = 0.02;
 /// within 1 mm where it was asked (the truth: MuJoCo's), no trip; on a quiet machine
 /// the true internal force (from MuJoCo's contact forces on the pads) within 0.5 N
 /// RMS and the coordinator's absolute error within 0.5 mm (measured 0.094 N and
-/// 0.045 mm, docs/worlds.md), when the agents missed at most 2 % of their deadlines. The grippers hold the box by their fingers' friction;
-/// MuJoCo reports no slip and no collision.
+/// 0.045 mm, docs/worlds.md), when the agents missed at most 2 % of their
+/// deadlines. The grippers hold the box by their fingers' friction; MuJoCo reports
+/// no slip and no collision.
 #[test]
 fn two_arm_pick_place_carries_in_mujoco() {
     let test = "two_arm_pick_place_carries_in_mujoco";
-    // sim finds the same Python (COOP_FRANKA_PYTHON, or target/franka-sim).
-    let Some(python) = common::mujoco_world_python() else {
-        coop_testkit::gate::skip(test, "a service in MuJoCo", common::NO_MUJOCO_WORLD);
-        return;
-    };
-    if !real_time_permitted(&python, test) {
+    if real_time_world(test, "a service in MuJoCo").is_none() {
         return;
     }
     let _machine = common::one_cell_at_a_time();
@@ -156,27 +189,13 @@ fn two_arm_pick_place_carries_in_mujoco() {
     // (1.4 % at 0.045 mm, 4–7 % at 0.2–1 mm on a machine busy from outside, which the
     // canary inside does not see). The bound holds for a launch that kept them.
     let what = "two-arm-pick-place in MuJoCo within 0.5 N true and 0.5 mm";
-    let missed = l.m.missed_deadline_fraction;
-    println!("missed deadlines: {:.2} %", missed * 1e2);
-    if missed > MISSED_FOR_ACCURACY {
-        coop_testkit::gate::skip(
-            "launch::mujoco",
-            what,
-            &format!(
-                "the agents missed {:.1} % of their deadlines (the bound holds up to {:.0} %)",
-                missed * 1e2,
-                MISSED_FOR_ACCURACY * 1e2
-            ),
-        );
-    } else {
-        coop_testkit::gate::when_quiet("launch::mujoco", what, &l.canary, || {
-            assert!(
-                internal < 0.5 && m.absolute_position_rms_m < 5e-4,
-                "{internal} N, {} m",
-                m.absolute_position_rms_m
-            )
-        });
-    }
+    when_kept_deadlines(what, l.m.missed_deadline_fraction, &l.canary, || {
+        assert!(
+            internal < 0.5 && m.absolute_position_rms_m < 5e-4,
+            "{internal} N, {} m",
+            m.absolute_position_rms_m
+        )
+    });
     // MuJoCo's contacts: the fingers held the box without slipping (what the
     // tools moved on it: the pads' compliance, 0.4 mm measured), and it only ever
     // touched the table and the pads.
@@ -273,11 +292,7 @@ fn a_grip_too_weak_slips_in_mujoco_and_the_coordinator_notices() {
 #[test]
 fn two_arm_real_with_its_remedies_is_done_in_both_worlds() {
     let test = "two_arm_real_with_its_remedies_is_done_in_both_worlds";
-    let Some(python) = common::mujoco_world_python() else {
-        coop_testkit::gate::skip(test, "two-arm-real in both worlds", common::NO_MUJOCO_WORLD);
-        return;
-    };
-    if !real_time_permitted(&python, test) {
+    if real_time_world(test, "two-arm-real in both worlds").is_none() {
         return;
     }
     let _machine = common::one_cell_at_a_time();
@@ -340,26 +355,11 @@ fn two_arm_real_with_its_remedies_is_done_in_both_worlds() {
     // and placed within 2 mm (its place has ended early enough to leave the box
     // 1.6 mm off once in six, 0.12–0.21 mm in the others), for a launch whose agents
     // kept their deadlines on a quiet machine; skipped and counted otherwise.
-    let what = "two-arm-real done in MuJoCo";
-    let missed = m.missed_deadline_fraction;
-    println!(
-        "MuJoCo: the agents missed {:.2} % of their deadlines",
-        missed * 1e2
+    when_kept_deadlines(
+        "two-arm-real done in MuJoCo",
+        m.missed_deadline_fraction,
+        &canary,
+        || done_in("mujoco", &m, 2e-3),
     );
-    if missed > MISSED_FOR_ACCURACY {
-        coop_testkit::gate::skip(
-            "launch::mujoco",
-            what,
-            &format!(
-                "the agents missed {:.1} % of their deadlines (asserted up to {:.0} %)",
-                missed * 1e2,
-                MISSED_FOR_ACCURACY * 1e2
-            ),
-        );
-    } else {
-        coop_testkit::gate::when_quiet("launch::mujoco", what, &canary, || {
-            done_in("mujoco", &m, 2e-3)
-        });
-    }
     std::fs::remove_dir_all(&out).ok();
 }
