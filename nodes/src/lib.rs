@@ -12,7 +12,8 @@
 //! - [`hardware`]: the driver a scenario names per arm, and the checks that it fits
 //!   (the FR3's with the `franka` feature).
 //! - [`refusals`]: refused messages counted per reason, logged without flooding.
-//! - `task_service`: the coordinator's task queryables and its validation thread.
+//! - `task_service`: the coordinator's task queryables and its validation thread;
+//!   [`task_journal`]: its journal of accepted tasks on disk, synced record by record.
 //! - [`record`]: the coordinator's record (its core's inputs and outputs, and its
 //!   set-up), shared with `sim run` and `sim launch`; `sim replay` reads it.
 //! - [`ports`]: loopback endpoints for one machine's cell, away from the ports the
@@ -30,6 +31,7 @@ pub mod path_timing;
 pub mod ports;
 pub mod record;
 pub mod refusals;
+pub mod task_journal;
 mod task_service;
 
 /// The process's own monotonic clock.

@@ -11,6 +11,8 @@
 //! - [`validate`]: the checks before acceptance (reachability, joint limits,
 //!   singularities, speeds, static torques along the whole path).
 //! - [`validated`]: a task as its validation left it, and its record form.
+//! - [`journal`]: the accepted tasks' append-only journal (records framed and
+//!   checked; the tasks a restarted coordinator still owes).
 //! - [`snapshot`]: what a restarted coordinator needs to know of its predecessor's
 //!   tasks.
 //! - [`survey`]: what a calibration gathers at its stops and the estimate it makes
@@ -22,6 +24,7 @@
 
 pub mod config;
 pub mod contact;
+pub mod journal;
 pub mod plan;
 pub mod relax;
 pub mod runner;
