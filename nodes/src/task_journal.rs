@@ -56,11 +56,6 @@ impl TaskJournalFile {
             .and_then(|()| self.file.sync_data())
             .with_context(|| format!("appending to the task journal {}", self.path.display()))
     }
-
-    /// Where it is.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
 }
 
 #[cfg(test)]
@@ -76,6 +71,15 @@ mod tests {
         .unwrap()
     }
 
+    /// A fresh folder `name` for a test's journal, and the journal's path in it.
+    fn fresh(name: &str) -> (PathBuf, PathBuf) {
+        let dir = coop_testkit::paths::temp_out(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("tasks.journal");
+        std::fs::remove_file(&path).ok();
+        (dir, path)
+    }
+
     fn accepted(id: u64) -> TaskJournalRecord {
         TaskJournalRecord::Accepted {
             id,
@@ -85,10 +89,7 @@ mod tests {
 
     #[test]
     fn a_torn_append_is_cut_and_the_journal_goes_on() {
-        let dir = coop_testkit::paths::temp_out("task-journal");
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("tasks.journal");
-        std::fs::remove_file(&path).ok();
+        let (dir, path) = fresh("task-journal");
         {
             let (mut j, back) = TaskJournalFile::open(&path).unwrap();
             assert!(back.records.is_empty());
@@ -129,10 +130,7 @@ mod tests {
 
     #[test]
     fn a_damaged_journal_is_refused_naming_the_file_and_the_record() {
-        let dir = coop_testkit::paths::temp_out("task-journal-damaged");
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("tasks.journal");
-        std::fs::remove_file(&path).ok();
+        let (dir, path) = fresh("task-journal-damaged");
         {
             let (mut j, _) = TaskJournalFile::open(&path).unwrap();
             j.append(&accepted(1)).unwrap();

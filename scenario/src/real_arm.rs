@@ -177,6 +177,18 @@ pub const ROBOT_FAULT_KINDS: [&str; 6] = [
 ];
 
 impl PlantToml {
+    /// The plant's friction on each of an arm's `dof` joints: `friction` (none if
+    /// absent), its viscous part raised by `joint_friction`. The world's actuation
+    /// and the MuJoCo model and world both take it from here.
+    pub fn joint_friction_model(&self, dof: usize) -> JointFriction {
+        let mut f = self
+            .friction
+            .as_ref()
+            .map_or_else(|| JointFriction::none(dof), FrictionToml::model);
+        f.viscous.iter_mut().for_each(|v| *v += self.joint_friction);
+        f
+    }
+
     /// Arm `i`'s kinematic errors (none when `[[plant.arms]]` does not reach it).
     pub fn arm_errors(&self, i: usize) -> crate::imperfections::ArmErrorToml {
         self.arms.get(i).cloned().unwrap_or_default()

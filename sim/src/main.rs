@@ -423,7 +423,7 @@ fn compare(args: CompareArgs) -> anyhow::Result<()> {
         mujoco: None,
         mujoco_grasp: args.grasp,
     };
-    let c = sim::launch::compare::compare(&base, &out, python, args.grasp)?;
+    let c = sim::launch::compare::compare(&base, &out, python)?;
     println!("{}", c.table());
     eprintln!(
         "sim compare: the table in {}",

@@ -89,14 +89,7 @@ impl Actuation {
     /// The actuation of an arm with `effort` limits in `plant`.
     pub fn new(effort: Vec<f64>, plant: &PlantToml) -> Self {
         let n = effort.len();
-        let mut friction = plant
-            .friction
-            .as_ref()
-            .map_or_else(|| JointFriction::none(n), |f| f.model());
-        friction
-            .viscous
-            .iter_mut()
-            .for_each(|v| *v += plant.joint_friction);
+        let friction = plant.joint_friction_model(n);
         Self {
             effort,
             lag_s: plant.actuator_lag,

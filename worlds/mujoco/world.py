@@ -71,7 +71,6 @@ class Arm:
         # indexing gives views, ten times cheaper than an index array's copies.
         self.qpos = contiguous([j.qposadr[0] for j in joints])
         self.dofs = contiguous([j.dofadr[0] for j in joints])
-        self.dof_index = np.array([j.dofadr[0] for j in joints])
         self.n = len(joints)
         if self.n != len(spec["q_start"]):
             raise SystemExit(f"{prefix}: {self.n} joints in the model, {len(spec['q_start'])} in the job")
@@ -306,7 +305,8 @@ class Friction:
 
     def __init__(self, model, arms):
         specs = [(a, a.friction) for a in arms if a.friction is not None]
-        self.dofs = np.concatenate([a.dof_index for a, _ in specs]) if specs else np.zeros(0, dtype=int)
+        every = np.arange(model.nv)
+        self.dofs = np.concatenate([every[a.dofs] for a, _ in specs]) if specs else np.zeros(0, dtype=int)
         pick = lambda key: np.concatenate([np.asarray(f[key], dtype=float) for _, f in specs]) if specs else np.zeros(0)
         each = lambda key: np.concatenate([np.full(a.n, float(f[key])) for a, f in specs]) if specs else np.zeros(0)
         self.viscous, self.coulomb, self.stiction = pick("viscous"), pick("coulomb"), pick("stiction")

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::{LaunchMetrics, LaunchOptions, MujocoGrasp};
+use super::{LaunchMetrics, LaunchOptions};
 
 /// How one world's launch ended.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -34,13 +34,9 @@ pub struct Comparison {
 }
 
 /// Launches `base`'s scenario in both worlds (`OUT/coop`, `OUT/mujoco`), MuJoCo's
-/// run by `python`; writes `OUT/compare.json` and `OUT/compare.md` and returns them.
-pub fn compare(
-    base: &LaunchOptions,
-    out: &Path,
-    python: PathBuf,
-    grasp: MujocoGrasp,
-) -> anyhow::Result<Comparison> {
+/// run by `python` with `base`'s grasp; writes `OUT/compare.json` and
+/// `OUT/compare.md` and returns them.
+pub fn compare(base: &LaunchOptions, out: &Path, python: PathBuf) -> anyhow::Result<Comparison> {
     let scenario = crate::scenario::Scenario::load(&base.scenario)?;
     let run = |name: &str, mujoco: Option<PathBuf>| {
         let dir = out.join(name);
@@ -57,7 +53,6 @@ pub fn compare(
         launch_one(&LaunchOptions {
             out: Some(dir),
             mujoco,
-            mujoco_grasp: grasp,
             ..base.clone()
         })
     };
@@ -68,7 +63,7 @@ pub fn compare(
     let mujoco = run("mujoco", Some(python));
     let c = Comparison {
         scenario: scenario.name.clone(),
-        mujoco_grasp: grasp.name().into(),
+        mujoco_grasp: base.mujoco_grasp.name().into(),
         coop,
         mujoco,
     };

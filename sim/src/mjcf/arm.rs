@@ -77,20 +77,20 @@ pub struct JointDrag {
 }
 
 impl JointDrag {
-    /// Per joint, the `[plant]` friction of a scenario (viscous plus
-    /// `joint_friction`, and Coulomb) for an arm of `dof` joints; empty when the
-    /// plant has none. Its breakaway (`stiction`) has no MuJoCo counterpart: a
-    /// `frictionloss` is the same at rest and in motion, so it is the Coulomb level.
-    pub fn of_plant(plant: &crate::scenario::PlantToml, dof: usize) -> Vec<JointDrag> {
-        let f = plant.friction.as_ref();
-        if f.is_none() && plant.joint_friction == 0.0 {
+    /// Per joint, MuJoCo's approximation of the friction `f` (the plant's,
+    /// [`PlantToml::joint_friction_model`](crate::scenario::PlantToml::joint_friction_model));
+    /// empty when it is zero. Its breakaway (`stiction`) has no MuJoCo counterpart:
+    /// a `frictionloss` is the same at rest and in motion, so it is the Coulomb level.
+    pub fn of(f: &arm_dynamics::JointFriction) -> Vec<JointDrag> {
+        if f.is_zero() {
             return Vec::new();
         }
-        (0..dof)
-            .map(|k| JointDrag {
-                damping: f.and_then(|f| f.viscous.get(k)).copied().unwrap_or(0.0)
-                    + plant.joint_friction,
-                frictionloss: f.and_then(|f| f.coulomb.get(k)).copied().unwrap_or(0.0),
+        f.viscous
+            .iter()
+            .zip(&f.coulomb)
+            .map(|(&damping, &frictionloss)| JointDrag {
+                damping,
+                frictionloss,
             })
             .collect()
     }

@@ -196,7 +196,7 @@ pub fn cell(scenario: &Scenario) -> Result<String, UnphysicalBody> {
         .collect();
         // The plant's joint friction (`[plant]`): what two-arm-real's agents
         // compensate has to be there.
-        let drag = arm::JointDrag::of_plant(&scenario.plant, model.dof());
+        let drag = arm::JointDrag::of(&scenario.plant.joint_friction_model(model.dof()));
         arm::write_chain(&mut body, &model, &p, 2, &tool, &geoms, &drag)?;
         // The link the gripper is on touches the object it holds, as coop's
         // allowed-collision rules have it (the flange at the face it grasps): not a

@@ -59,20 +59,14 @@ const MOUNT_OMEGA_DT: f64 = 1.5;
 /// [`super::arm::apparent_inertia`]) would ring faster than [`MOUNT_OMEGA_DT`] —
 /// ω² = k (1/m_arm + 1/m_palm). A light last link meets this: the FR3's flange turns
 /// about its own axis with 1.1e-4 kg·m², against which the 1 000 N·m/rad the grasp
-/// asks rings at ω·Δt = 3. The capped axes, each with the stiffness it gets.
-pub fn mount_stiffness(stiffness: &[f64; 6], arm: &[f64; 6]) -> ([f64; 6], Vec<(usize, f64)>) {
+/// asks rings at ω·Δt = 3.
+pub fn mount_stiffness(stiffness: &[f64; 6], arm: &[f64; 6]) -> [f64; 6] {
     let (mass, inertia) = palm(stiffness);
-    let mut out = *stiffness;
-    let mut capped = Vec::new();
-    for (j, k) in out.iter_mut().enumerate() {
+    std::array::from_fn(|j| {
         let body = if j < 3 { mass } else { inertia };
         let most = MOUNT_OMEGA_DT * MOUNT_OMEGA_DT / (STEP * STEP * (1.0 / arm[j] + 1.0 / body));
-        if *k > most {
-            *k = most;
-            capped.push((j, most));
-        }
-    }
-    (out, capped)
+        stiffness[j].min(most)
+    })
 }
 
 /// The mount's joints, by tool axis: slides, then hinges.
@@ -159,23 +153,24 @@ impl Fingers {
         weightless: bool,
     ) -> String {
         let (mass, inertia) = palm(stiffness);
-        let (springs, capped) = mount_stiffness(stiffness, arm);
+        let springs = mount_stiffness(stiffness, arm);
         let gravcomp = if weightless { " gravcomp=\"1\"" } else { "" };
         let mut out = format!(
             "<body name=\"{prefix}palm\"{gravcomp}>\n  <inertial pos=\"0 0 0\" mass=\"{}\" diaginertia=\"{i} {i} {i}\"/>\n",
             num(mass),
             i = num(inertia)
         );
-        for (j, k) in &capped {
+        for j in (0..6).filter(|&j| springs[j] < stiffness[j]) {
             let _ = writeln!(
                 out,
-                "  <!-- grasp_{}: {k:.0} instead of the scenario's {}: the tip's apparent {} on this axis would ring on it at a 1 ms step -->",
-                MOUNT_AXES[*j],
-                stiffness[*j],
-                if *j < 3 {
-                    format!("mass {:.3} kg", arm[*j])
+                "  <!-- grasp_{}: {:.0} instead of the scenario's {}: the tip's apparent {} on this axis would ring on it at a 1 ms step -->",
+                MOUNT_AXES[j],
+                springs[j],
+                stiffness[j],
+                if j < 3 {
+                    format!("mass {:.3} kg", arm[j])
                 } else {
-                    format!("inertia {:.2e} kg·m²", arm[*j])
+                    format!("inertia {:.2e} kg·m²", arm[j])
                 }
             );
         }
@@ -319,14 +314,12 @@ mod tests {
         let k = [1.0e5, 1.0e5, 1.0e5, 1.0e3, 1.0e3, 1.0e3];
         let (mass, inertia) = palm(&k);
         // A UR5's tip (5–10 kg, 0.2 kg·m²): every spring as the scenario asks.
-        let (springs, capped) = mount_stiffness(&k, &[7.2, 5.0, 10.0, 0.22, 0.2, 0.2]);
+        let springs = mount_stiffness(&k, &[7.2, 5.0, 10.0, 0.22, 0.2, 0.2]);
         assert_eq!(springs, k);
-        assert!(capped.is_empty());
         // The FR3's flange about its axis (1.1e-4 kg·m²): rz capped, to ω·Δt = 1.5.
         let arm = [2.2, 1.8, 3.3, 0.034, 0.086, 1.1e-4];
-        let (springs, capped) = mount_stiffness(&k, &arm);
-        assert_eq!(capped.len(), 1);
-        assert_eq!(capped[0].0, 5);
+        let springs = mount_stiffness(&k, &arm);
+        assert!(springs[5] < k[5]);
         let omega_dt = (springs[5] * (1.0 / arm[5] + 1.0 / inertia)).sqrt() * STEP;
         assert!((omega_dt - MOUNT_OMEGA_DT).abs() < 1e-12, "{omega_dt}");
         // The rest, and the palm, unchanged.

@@ -112,18 +112,13 @@ pub fn world_job(scenario: &Scenario, mjcf_file: &str) -> serde_json::Value {
 }
 
 /// The `[plant]` friction of an arm of `dof` joints as the world job carries it
-/// (viscous with `joint_friction`, Coulomb, breakaway, its two velocities), or null.
+/// (viscous with `joint_friction`, Coulomb, breakaway, its two velocities), or null
+/// where it has none.
 fn plant_friction(plant: &crate::scenario::PlantToml, dof: usize) -> serde_json::Value {
-    if plant.friction.is_none() && plant.joint_friction == 0.0 {
+    let f = plant.joint_friction_model(dof);
+    if f.is_zero() {
         return serde_json::Value::Null;
     }
-    let mut f = plant
-        .friction
-        .as_ref()
-        .map_or_else(|| arm_dynamics::JointFriction::none(dof), |f| f.model());
-    f.viscous
-        .iter_mut()
-        .for_each(|v| *v += plant.joint_friction);
     serde_json::json!({
         "viscous": f.viscous,
         "coulomb": f.coulomb,
